@@ -1,0 +1,9 @@
+"""Crane Mission: plan, fly and review UAV inspections of port portal cranes.
+
+The data flows down: planning (scene -> camera -> voxel -> route -> correction -> corridor -> minsnap -> metrics),
+then flight (items -> link -> upload -> offboard), then outputs (export, record, report).
+"""
+
+from mission.planning.minsnap import min_snap
+
+__all__ = ["min_snap"]
