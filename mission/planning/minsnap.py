@@ -420,46 +420,58 @@ def corridor_min_snap(
     i_rows = n_fix + n_cont + (NCOEF * h_idx[:, None, None] + np.arange(NCOEF)[None, :, None]) + 0 * ax[None, None, :]
     i_cols = 3 * NCOEF * seg_of_row[:, None, None] + 3 * np.arange(NCOEF)[None, :, None] + ax[None, None, :]
     i_vals = np.broadcast_to(a_all[:, None, :], i_rows.shape)
-    n_rows = n_fix + n_cont + NCOEF * n_hs
+    # Eliminate the fixed control points: x = x_fix + S z over the free ones (smaller, better scaled QP).
+    x_fix = np.zeros(nv)
+    x_fix[fixed_var] = fixed_val
+    free = np.ones(nv, dtype=bool)
+    free[fixed_var] = False
+    a_cont = sp.csc_matrix((c_vals, (c_rows, c_cols)), shape=(n_cont, nv))
+    a_ineq = sp.csc_matrix((i_vals.ravel(), (i_rows.ravel() - n_fix - n_cont, i_cols.ravel())), shape=(NCOEF * n_hs, nv))
+    b_ineq = np.repeat(b_all, NCOEF)
+    # inequality rows on a fixed control point are constant (the waypoint check above covers them): drop them
+    keep = np.diff(a_ineq[:, free].tocsr().indptr) > 0
+    a_red = sp.vstack([a_cont[:, free], a_ineq[keep][:, free]], format="csc")
+    lower = np.concatenate([-(a_cont @ x_fix), np.full(int(keep.sum()), -np.inf)])
+    upper_b = np.concatenate([-(a_cont @ x_fix), b_ineq[keep] - a_ineq[keep] @ x_fix])
+    p_full = p_mat + sp.triu(p_mat, k=1).T
+    p_red = sp.triu(p_full[free][:, free], format="csc")
+    q_red = p_full[free] @ x_fix
 
-    a_mat = sp.csc_matrix(
-        (
-            np.concatenate([np.ones(n_fix), c_vals, i_vals.ravel()]),
-            (
-                np.concatenate([np.arange(n_fix), n_fix + c_rows, i_rows.ravel()]),
-                np.concatenate([fixed_var, c_cols, i_cols.ravel()]),
-            ),
-        ),
-        shape=(n_rows, nv),
-    )
-    lower = np.concatenate([fixed_val, np.zeros(n_cont), np.full(NCOEF * n_hs, -np.inf)])
-    upper_b = np.concatenate([fixed_val, np.zeros(n_cont), np.repeat(b_all, NCOEF)])
-
-    x0 = control_points_m(min_snap(waypoints_m, durations_s)).reshape(-1)
+    x0 = control_points_m(min_snap(waypoints_m, durations_s)).reshape(-1)[free]
 
     prob = osqp.OSQP()
     prob.setup(
-        p_mat,
-        np.zeros(nv),
-        a_mat,
+        p_red,
+        q_red,
+        a_red,
         lower,
         upper_b,
         eps_abs=eps,
         eps_rel=eps,
         polishing=True,
+        polish_refine_iter=10,
         max_iter=max_iter,
         verbose=False,
     )
     prob.warm_start(x=x0)
-    res = prob.solve(raise_error=False)
-    status = str(res.info.status)
-    status_val = res.info.status_val
-    if status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-        raise CorridorInfeasibleError(
-            f"corridor QP not solved: OSQP status '{status}' after {res.info.iter} iterations "
-            f"({n_seg} segments); widen the corridor or change the durations"
-        )
-    cps = res.x.reshape(n_seg, NCOEF, 3)
+    iterations = 0
+    for attempt in range(2):
+        res = prob.solve(raise_error=False)
+        iterations += int(res.info.iter)
+        status = str(res.info.status)
+        if res.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
+            raise CorridorInfeasibleError(
+                f"corridor QP not solved: OSQP status '{status}' after {iterations} iterations "
+                f"({n_seg} segments); widen the corridor or change the durations"
+            )
+        slack = np.max(a_red @ res.x - upper_b) if a_red.shape[0] else 0.0
+        if res.info.status_polish == 1 or slack <= 0.1 * tolerance_m or attempt == 1:
+            break
+        # polishing failed and the ADMM point is not tight enough: continue from it with 100x tighter eps
+        prob.update_settings(eps_abs=eps * 1e-2, eps_rel=eps * 1e-2)
+    x_sol = x_fix.copy()
+    x_sol[free] = res.x
+    cps = x_sol.reshape(n_seg, NCOEF, 3)
     coeffs = _normalised_to_local(np.einsum("kj,nja->nka", _B2P, cps), durations_s)
     traj = PiecewisePolynomial(coeffs=coeffs, durations_s=durations_s.copy())
 
@@ -469,7 +481,7 @@ def corridor_min_snap(
     max_violation = float(viol.max())
     x_out = cp_out.reshape(-1)
     cont_res = (
-        float(np.max(np.abs(sp.csr_matrix((c_vals, (c_rows, c_cols)), shape=(n_cont, nv)) @ x_out)))
+        float(np.max(np.abs(a_cont @ x_out)))
         if n_cont
         else 0.0
     )
@@ -478,8 +490,10 @@ def corridor_min_snap(
         max_violation_m=max_violation,
         max_continuity_error=cont_res,
         solver_status=status,
-        polish_status=str(getattr(res.info, "status_polish", "")),
-        iterations=int(res.info.iter),
+        polish_status={1: "successful", 0: "not performed", -1: "unsuccessful"}.get(
+            int(res.info.status_polish), str(res.info.status_polish)
+        ),
+        iterations=iterations,
         solve_ms=(time.perf_counter() - t_start) * 1e3,
     )
     return traj, report
