@@ -1,0 +1,344 @@
+"""Geometric SE(3) tracking controller (Lee, Leok, McClamroch 2010; Mellinger & Kumar 2011).
+
+Tang et al. 2022 eqs. 5-6, written in NED/FRD (thrust along -z_frd):
+
+    F_des = m (a_ref - g e3) - kp e_p - kv e_v - F_drag(v_ref)        (eq. 5, force vector)
+    T     = -F_des . (R e3)                                            (eq. 5, projected on z_B)
+    tau   = -kR e_R - kw e_w + w x J w - J (w^ R^T R_d W_d - R^T R_d dW_d)   (eq. 6 + Lee's feedforward)
+    e_R   = 0.5 vee(R_d^T R - R^T R_d),    e_w = w - R^T R_d W_d
+
+R_d follows Mellinger-Kumar: z_B,d = -F_des/|F_des|, y_C = (-sin psi, cos psi, 0),
+x_B,d = y_C x z_B,d / |.|, y_B,d = z_B,d x x_B,d, which makes the ZYX-Euler yaw of R_d exactly psi.
+
+Additions needed for a usable autopilot target:
+* the PD term is written as a velocity loop, a_fb = -kv (v - v_ref - c), c = -(kp/kv) e_p, which
+  equals eq. 5 when unsaturated; c is clipped (max_vel_correction_*), then the commanded
+  acceleration is clipped (max_acc_*), then the thrust vector's tilt (max_tilt) -- a 30 m step
+  becomes a bounded-speed flight instead of a flip;
+* linear drag is compensated in the feedforward with the known model at the reference velocity;
+* W_d and dW_d come from the flat reference (acc, jerk, snap, yaw, yaw rate) by central
+  differences of R_d(t +- delta) -- exact up to O(delta^2), no feedback terms;
+* rotor lag (first-order, known tau) is pre-compensated by a lead f_cmd = f + tau_m df/dt;
+* partial setpoints, as in PX4 SET_POSITION_TARGET type_mask: pos None/NaN axis -> no position
+  loop on it (velocity control), vel None/NaN -> 0, acc None -> 0, yaw None -> hold (integrating
+  yaw_rate if given).
+
+Everything is plain floats: this runs at up to 500 Hz inside a Python SITL.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sitl.dynamics import QuadrotorParams, rot_to_quat
+
+_NAN = float("nan")
+
+
+@dataclass
+class ControllerGains:
+    """Gains in acceleration units (multiplied by mass / inertia inside): robust to mass changes."""
+
+    kp_xy_s2: float = 16.0  # horizontal position gain, (m/s^2)/m
+    kp_z_s2: float = 20.0
+    kv_xy_s: float = 8.0  # velocity gain, (m/s^2)/(m/s)
+    kv_z_s: float = 9.0
+    kr_xy_s2: float = 300.0  # attitude gain, (rad/s^2)/rad (times J)
+    kr_z_s2: float = 120.0
+    kw_xy_s: float = 32.0  # rate gain, (rad/s^2)/(rad/s) (times J)
+    kw_z_s: float = 22.0
+    max_vel_correction_xy_m_s: float = 5.0  # clip on -(kp/kv) e_p (large position errors)
+    max_vel_correction_z_m_s: float = 2.5
+    max_acc_xy_m_s2: float = 6.0  # clip on the commanded horizontal acceleration
+    max_acc_up_m_s2: float = 6.0
+    max_acc_down_m_s2: float = 5.0  # commanded downward acceleration (< g: rotors never off)
+    feedforward_delta_s: float = 0.01  # central-difference step for W_d, dW_d
+    motor_lag_compensation: bool = True
+    drag_compensation: bool = True
+
+
+@dataclass
+class AttitudeTarget:
+    """Controller's attitude target (for MAVLink ATTITUDE_TARGET)."""
+
+    quat_wxyz: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    body_rate_frd_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    thrust_n: float = 0.0
+    thrust_normalized: float = 0.0  # thrust_n / (4 f_max), MAVLink convention 0..1
+
+
+def _vec3_or_nan(v) -> tuple[float, float, float] | None:
+    if v is None:
+        return None
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def desired_rotation(fn: float, fe: float, fd: float, yaw: float) -> tuple:
+    """Mellinger-Kumar R_d (row-major 9-tuple) from a thrust force vector (NED) and yaw."""
+    n = math.sqrt(fn * fn + fe * fe + fd * fd)
+    if n < 1e-9:
+        zn, ze, zd = 0.0, 0.0, 1.0
+    else:
+        zn, ze, zd = -fn / n, -fe / n, -fd / n
+    yc_n, yc_e = -math.sin(yaw), math.cos(yaw)
+    # x = y_C x z
+    xn = yc_e * zd
+    xe = -yc_n * zd
+    xd = yc_n * ze - yc_e * zn
+    nx = math.sqrt(xn * xn + xe * xe + xd * xd)
+    xn, xe, xd = xn / nx, xe / nx, xd / nx
+    # y = z x x
+    yn = ze * xd - zd * xe
+    ye = zd * xn - zn * xd
+    yd = zn * xe - ze * xn
+    return (xn, yn, zn, xe, ye, ze, xd, yd, zd)
+
+
+class GeometricController:
+    """Stateful wrapper: yaw hold and rotor-lag lead. Call `update` at the controller rate."""
+
+    def __init__(self, params: QuadrotorParams, gains: ControllerGains | None = None, dt_s: float = 0.002):
+        self.params = params
+        self.gains = gains or ControllerGains()
+        self.dt_s = float(dt_s)
+        g = self.gains
+        p = params
+        self._m = float(p.mass_kg)
+        self._g = float(p.gravity_m_s2)
+        self._j = tuple(float(v) for v in p.inertia_kg_m2)
+        self._d = tuple(float(v) for v in p.drag_coeff_frd_n_per_m_s)
+        self._fmax = float(p.max_thrust_per_rotor_n)
+        self._tan_tilt = math.tan(float(p.max_tilt_rad))
+        self._tau_m = float(p.motor_time_constant_s)
+        minv = np.linalg.inv(p.mixer_matrix())
+        self._minv = tuple(tuple(float(v) for v in row) for row in minv)
+        self._kp = (g.kp_xy_s2, g.kp_xy_s2, g.kp_z_s2)
+        self._kv = (g.kv_xy_s, g.kv_xy_s, g.kv_z_s)
+        jx, jy, jz = self._j
+        self._kr = (g.kr_xy_s2 * jx, g.kr_xy_s2 * jy, g.kr_z_s2 * jz)
+        self._kw = (g.kw_xy_s * jx, g.kw_xy_s * jy, g.kw_z_s * jz)
+        self._yaw_hold: float | None = None
+        self._f_prev: list[float] | None = None
+        self._target = ((1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)
+        self.motor_cmd_n = [0.0, 0.0, 0.0, 0.0]
+
+    def reset(self) -> None:
+        self._yaw_hold = None
+        self._f_prev = None
+
+    # -- force -----------------------------------------------------------------------------------
+    def _drag_force(self, r, vn, ve, vd):
+        """Known body-frame linear drag at world velocity v (N, NED); zero airspeed wind assumed."""
+        dx, dy, dz = self._d
+        bx = -dx * (r[0] * vn + r[3] * ve + r[6] * vd)
+        by = -dy * (r[1] * vn + r[4] * ve + r[7] * vd)
+        bz = -dz * (r[2] * vn + r[5] * ve + r[8] * vd)
+        return (r[0] * bx + r[1] * by + r[2] * bz,
+                r[3] * bx + r[4] * by + r[5] * bz,
+                r[6] * bx + r[7] * by + r[8] * bz)
+
+    def _limit_force(self, fn, fe, fd):
+        """Tilt limit on the thrust vector: keep its vertical part, shrink the horizontal one."""
+        up = -fd
+        min_up = 0.1 * self._m * self._g
+        if up < min_up:
+            up = min_up
+        h = math.sqrt(fn * fn + fe * fe)
+        hmax = up * self._tan_tilt
+        if h > hmax:
+            k = hmax / h
+            fn, fe = fn * k, fe * k
+        return fn, fe, -up
+
+    # -- main ------------------------------------------------------------------------------------
+    def update(self, s: list[float], sp) -> list[float]:
+        """Motor thrust commands (4, N) for the 17-float state `s` and a `Setpoint` `sp` (or None)."""
+        m, gr = self._m, self._g
+        pn, pe, pd, vn, ve, vd = s[0], s[1], s[2], s[3], s[4], s[5]
+        qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+        wx, wy, wz = s[10], s[11], s[12]
+        xx, yy, zz = qx * qx, qy * qy, qz * qz
+        xy, xz, yz = qx * qy, qx * qz, qy * qz
+        wxq, wyq, wzq = qw * qx, qw * qy, qw * qz
+        r = (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wzq), 2.0 * (xz + wyq),
+             2.0 * (xy + wzq), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wxq),
+             2.0 * (xz - wyq), 2.0 * (yz + wxq), 1.0 - 2.0 * (xx + yy))
+        yaw_now = math.atan2(r[3], r[0])
+        g = self.gains
+
+        pos = _vec3_or_nan(sp.pos_ned_m)
+        vel = _vec3_or_nan(sp.vel_ned_m_s)
+        acc = _vec3_or_nan(sp.acc_ned_m_s2)
+        jerk = _vec3_or_nan(getattr(sp, "jerk_ned_m_s3", None))
+        snap = _vec3_or_nan(getattr(sp, "snap_ned_m_s4", None))
+        vr = [0.0, 0.0, 0.0] if vel is None else [0.0 if v != v else v for v in vel]
+        ar = [0.0, 0.0, 0.0] if acc is None else [0.0 if v != v else v for v in acc]
+        jr = (0.0, 0.0, 0.0) if jerk is None else tuple(0.0 if v != v else v for v in jerk)
+        sr = (0.0, 0.0, 0.0) if snap is None else tuple(0.0 if v != v else v for v in snap)
+
+        # yaw: given, or held (integrating the yaw rate)
+        yaw_rate = 0.0 if sp.yaw_rate_rad_s is None or sp.yaw_rate_rad_s != sp.yaw_rate_rad_s else float(sp.yaw_rate_rad_s)
+        yaw_acc = getattr(sp, "yaw_acc_rad_s2", None)
+        yaw_acc = 0.0 if yaw_acc is None or yaw_acc != yaw_acc else float(yaw_acc)
+        if sp.yaw_rad is not None and sp.yaw_rad == sp.yaw_rad:
+            yaw_d = float(sp.yaw_rad)
+            self._yaw_hold = None
+        else:
+            if self._yaw_hold is None:
+                self._yaw_hold = yaw_now
+            else:
+                self._yaw_hold += yaw_rate * self.dt_s
+            yaw_d = self._yaw_hold
+
+        # eq. 5 as a velocity loop: v_target = v_ref - (kp/kv) e_p, clipped
+        kp, kv = self._kp, self._kv
+        cn = ce = cd = 0.0
+        if pos is not None:
+            if pos[0] == pos[0]:
+                cn = -kp[0] / kv[0] * (pn - pos[0])
+            if pos[1] == pos[1]:
+                ce = -kp[1] / kv[1] * (pe - pos[1])
+            if pos[2] == pos[2]:
+                cd = -kp[2] / kv[2] * (pd - pos[2])
+            ch = math.sqrt(cn * cn + ce * ce)
+            if ch > g.max_vel_correction_xy_m_s:
+                k = g.max_vel_correction_xy_m_s / ch
+                cn, ce = cn * k, ce * k
+            cd = min(max(cd, -g.max_vel_correction_z_m_s), g.max_vel_correction_z_m_s)
+        an = ar[0] - kv[0] * (vn - vr[0] - cn)
+        ae = ar[1] - kv[1] * (ve - vr[1] - ce)
+        ad = ar[2] - kv[2] * (vd - vr[2] - cd)
+        ah = math.sqrt(an * an + ae * ae)
+        if ah > g.max_acc_xy_m_s2:
+            k = g.max_acc_xy_m_s2 / ah
+            an, ae = an * k, ae * k
+        ad = min(max(ad, -g.max_acc_up_m_s2), g.max_acc_down_m_s2)
+
+        # thrust force vector, drag compensated at the reference velocity
+        if g.drag_compensation:
+            dn, de, dd = self._drag_force(r, vr[0], vr[1], vr[2])
+        else:
+            dn = de = dd = 0.0
+        fn, fe, fd = self._limit_force(m * an - dn, m * ae - de, m * (ad - gr) - dd)
+        rd = desired_rotation(fn, fe, fd, yaw_d)
+        thrust = -(fn * r[2] + fe * r[5] + fd * r[8])
+        if thrust < 0.0:
+            thrust = 0.0
+
+        # feedforward body rate / acceleration of the reference R_d (central differences)
+        if jerk is None and snap is None and yaw_rate == 0.0 and yaw_acc == 0.0:
+            wdx = wdy = wdz = 0.0
+            adx = ady = adz = 0.0
+        else:
+            h = g.feedforward_delta_s
+
+            def ref_rot(tau):
+                a0 = ar[0] + jr[0] * tau + 0.5 * sr[0] * tau * tau
+                a1 = ar[1] + jr[1] * tau + 0.5 * sr[1] * tau * tau
+                a2 = ar[2] + jr[2] * tau + 0.5 * sr[2] * tau * tau
+                if g.drag_compensation:
+                    e0, e1, e2 = self._drag_force(r, vr[0] + ar[0] * tau, vr[1] + ar[1] * tau, vr[2] + ar[2] * tau)
+                else:
+                    e0 = e1 = e2 = 0.0
+                f0, f1, f2 = self._limit_force(m * a0 - e0, m * a1 - e1, m * (a2 - gr) - e2)
+                return desired_rotation(f0, f1, f2, yaw_d + yaw_rate * tau + 0.5 * yaw_acc * tau * tau)
+
+            rm, r0, rp = ref_rot(-h), ref_rot(0.0), ref_rot(h)
+            # W^ = R0^T dR,  dW = vee(skew(R0^T ddR))
+            i2h, ih2 = 0.5 / h, 1.0 / (h * h)
+            dr = [(a - b) * i2h for a, b in zip(rp, rm)]
+            ddr = [(a - 2.0 * b + c) * ih2 for a, b, c in zip(rp, r0, rm)]
+
+            def rt_mul(a, b, i, j):  # (a^T b)[i][j]
+                return a[i] * b[j] + a[3 + i] * b[3 + j] + a[6 + i] * b[6 + j]
+
+            wdx = 0.5 * (rt_mul(r0, dr, 2, 1) - rt_mul(r0, dr, 1, 2))
+            wdy = 0.5 * (rt_mul(r0, dr, 0, 2) - rt_mul(r0, dr, 2, 0))
+            wdz = 0.5 * (rt_mul(r0, dr, 1, 0) - rt_mul(r0, dr, 0, 1))
+            adx = 0.5 * (rt_mul(r0, ddr, 2, 1) - rt_mul(r0, ddr, 1, 2))
+            ady = 0.5 * (rt_mul(r0, ddr, 0, 2) - rt_mul(r0, ddr, 2, 0))
+            adz = 0.5 * (rt_mul(r0, ddr, 1, 0) - rt_mul(r0, ddr, 0, 1))
+
+        # eq. 6: attitude errors on SO(3)
+        # E = R_d^T R ; e_R = 0.5 vee(E - E^T)
+        def rtr(a, b, i, j):  # (a^T b)[i][j], a, b row-major 3x3 tuples
+            return a[i] * b[j] + a[3 + i] * b[3 + j] + a[6 + i] * b[6 + j]
+
+        e = [rtr(rd, r, i, j) for i in range(3) for j in range(3)]  # R_d^T R, row-major
+        erx = 0.5 * (e[7] - e[5])
+        ery = 0.5 * (e[2] - e[6])
+        erz = 0.5 * (e[3] - e[1])
+        # R^T R_d = E^T ; W_d expressed in the body: Wb = E^T W_d ; dWb = E^T dW_d
+        wbx = e[0] * wdx + e[3] * wdy + e[6] * wdz
+        wby = e[1] * wdx + e[4] * wdy + e[7] * wdz
+        wbz = e[2] * wdx + e[5] * wdy + e[8] * wdz
+        abx = e[0] * adx + e[3] * ady + e[6] * adz
+        aby = e[1] * adx + e[4] * ady + e[7] * adz
+        abz = e[2] * adx + e[5] * ady + e[8] * adz
+        ewx, ewy, ewz = wx - wbx, wy - wby, wz - wbz
+        jx, jy, jz = self._j
+        kr, kw = self._kr, self._kw
+        # w x J w - J (w^ Wb - dWb)
+        gx = wy * jz * wz - wz * jy * wy
+        gy = wz * jx * wx - wx * jz * wz
+        gz = wx * jy * wy - wy * jx * wx
+        tx = -kr[0] * erx - kw[0] * ewx + gx - jx * ((wy * wbz - wz * wby) - abx)
+        ty = -kr[1] * ery - kw[1] * ewy + gy - jy * ((wz * wbx - wx * wbz) - aby)
+        tz = -kr[2] * erz - kw[2] * ewz + gz - jz * ((wx * wby - wy * wbx) - abz)
+
+        f = self.mix(thrust, tx, ty, tz)
+        fmax = self._fmax
+        if g.motor_lag_compensation:
+            fp = self._f_prev
+            self._f_prev = f
+            if fp is not None:
+                k = self._tau_m / self.dt_s
+                f = [a + k * (a - b) for a, b in zip(f, fp)]
+        f = [0.0 if v < 0.0 else (fmax if v > fmax else v) for v in f]
+        self.motor_cmd_n = f
+        self._target = (rd, (wdx, wdy, wdz), thrust)
+        return f
+
+    @property
+    def attitude_target(self) -> AttitudeTarget:
+        """Last desired attitude R_d, feedforward body rate W_d and thrust (built on demand)."""
+        rd, w, thrust = self._target
+        return AttitudeTarget(
+            quat_wxyz=rot_to_quat(((rd[0], rd[1], rd[2]), (rd[3], rd[4], rd[5]), (rd[6], rd[7], rd[8]))),
+            body_rate_frd_rad_s=np.array(w),
+            thrust_n=thrust,
+            thrust_normalized=min(1.0, thrust / (4.0 * self._fmax)),
+        )
+
+    def mix(self, thrust: float, tx: float, ty: float, tz: float) -> list[float]:
+        """Motor thrusts from [T, tau_frd], clipped to [0, f_max]; roll/pitch before yaw.
+
+        1. roll/pitch: if their spread exceeds f_max they are scaled down; the collective is
+           shifted (within [0, f_max] per rotor) so they fit -- attitude before thrust;
+        2. yaw is then scaled by the largest k in [0, 1] that keeps every rotor in range.
+        """
+        mi = self._minv
+        fmax = self._fmax
+        rp = [mi[i][1] * tx + mi[i][2] * ty for i in range(4)]
+        lo, hi = min(rp), max(rp)
+        if hi - lo > fmax:
+            k = fmax / (hi - lo)
+            rp = [v * k for v in rp]
+            lo, hi = lo * k, hi * k
+        base = thrust * 0.25
+        if base + lo < 0.0:
+            base = -lo
+        if base + hi > fmax:
+            base = fmax - hi
+        f0 = [base + v for v in rp]
+        fy = [mi[i][3] * tz for i in range(4)]
+        k = 1.0
+        for a, b in zip(f0, fy):
+            if b > 0.0 and a + b > fmax:
+                k = min(k, max(0.0, (fmax - a) / b))
+            elif b < 0.0 and a + b < 0.0:
+                k = min(k, max(0.0, -a / b))
+        return [a + k * b for a, b in zip(f0, fy)]

@@ -1,0 +1,275 @@
+"""Quadrotor rigid-body model (Tang et al. 2022, eqs. 3-4) with rotor lag, drag and ground contact.
+
+Frames (team decision): world = local NED (x north, y east, z down, origin = home on the ground),
+body = FRD (x forward, y right, z down). ``quat_wxyz`` rotates body FRD -> world NED.
+Gravity is +g along world z; the ground is the plane z_ned = 0.
+
+Equations (NED form of the paper's eqs. 3-4, thrust acts along -z_frd):
+
+    m dv/dt  = m g e3 - T R e3 + F_drag            (eq. 3, plus linear drag)
+    J dw/dt  = tau - w x J w                       (eq. 4)
+    dq/dt    = 0.5 q (x) (0, w)
+    df_i/dt  = (f_cmd_i - f_i) / tau_motor         (first-order rotor lag)
+
+with T = sum f_i, tau = M f (X mixer: roll/pitch from the lever arms, yaw = k_m f_i times the
+rotor spin sign) and F_drag = -R D R^T (v - v_wind) (diagonal body-frame linear drag D).
+
+The derivative and RK4 step use plain Python floats: at 500 Hz, numpy call overhead on (3,)
+arrays would dominate. The state is a flat list of 17 floats (``STATE_LEN``):
+    [pn, pe, pd, vn, ve, vd, qw, qx, qy, qz, wx, wy, wz, f1, f2, f3, f4].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+GRAVITY_M_S2 = 9.80665
+STATE_LEN = 17
+
+# Motor order (PX4 quad-X numbering): 1 front-right, 2 rear-left, 3 front-left, 4 rear-right.
+# Unit arm directions in FRD (x forward, y right) and spin sign: +1 = counter-clockwise seen
+# from above (reaction torque on the body is +yaw, i.e. clockwise seen from above, NED/FRD +z).
+_S2 = math.sqrt(0.5)
+MOTOR_DIR_X = (_S2, -_S2, _S2, -_S2)
+MOTOR_DIR_Y = (_S2, -_S2, -_S2, _S2)
+MOTOR_SPIN = (1.0, 1.0, -1.0, -1.0)
+
+
+@dataclass
+class QuadrotorParams:
+    """Vehicle constants. Defaults: a 2.5 kg X500-class inspection quad (see docs/sitl_vehicle.md)."""
+
+    mass_kg: float = 2.5
+    inertia_kg_m2: tuple[float, float, float] = (0.030, 0.030, 0.055)  # diag(Jxx, Jyy, Jzz), FRD
+    arm_length_m: float = 0.25  # centre to rotor axis; X frame, arms at +-45 deg
+    max_thrust_per_rotor_n: float = 15.0  # thrust/weight = 4*15/(2.5*9.81) = 2.45
+    yaw_torque_coeff_m: float = 0.016  # k_m: rotor reaction torque [N m] = k_m * thrust [N]
+    motor_time_constant_s: float = 0.03  # first-order lag thrust command -> thrust
+    drag_coeff_frd_n_per_m_s: tuple[float, float, float] = (0.25, 0.25, 0.30)  # body-frame linear drag
+    max_tilt_rad: float = math.radians(35.0)  # controller tilt limit
+    idle_thrust_fraction: float = 0.05  # armed + no setpoint: each rotor at this fraction of max
+    gravity_m_s2: float = GRAVITY_M_S2
+
+    @property
+    def weight_n(self) -> float:
+        return self.mass_kg * self.gravity_m_s2
+
+    @property
+    def max_total_thrust_n(self) -> float:
+        return 4.0 * self.max_thrust_per_rotor_n
+
+    def mixer_matrix(self) -> np.ndarray:
+        """4x4 matrix M with [T, tau_x, tau_y, tau_z]_frd = M @ f (motor thrusts, N)."""
+        d = self.arm_length_m
+        km = self.yaw_torque_coeff_m
+        m = np.empty((4, 4))
+        for i in range(4):
+            x, y = d * MOTOR_DIR_X[i], d * MOTOR_DIR_Y[i]
+            # thrust (0, 0, -f) at (x, y, 0): r x F = (-y f, x f, 0)
+            m[:, i] = (1.0, -y, x, MOTOR_SPIN[i] * km)
+        return m
+
+
+@dataclass
+class VehicleState:
+    """Full vehicle state; world NED, body FRD, quat_wxyz rotates FRD -> NED."""
+
+    t_s: float = 0.0
+    pos_ned_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    vel_ned_m_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    quat_wxyz: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    omega_frd_rad_s: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    motor_thrust_n: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+    def to_list(self) -> list[float]:
+        """Flat 17-float state used by `derivative` / `rk4_step`."""
+        return [
+            *map(float, self.pos_ned_m),
+            *map(float, self.vel_ned_m_s),
+            *map(float, self.quat_wxyz),
+            *map(float, self.omega_frd_rad_s),
+            *map(float, self.motor_thrust_n),
+        ]
+
+    @classmethod
+    def from_list(cls, t_s: float, s: list[float]) -> "VehicleState":
+        return cls(
+            t_s=t_s,
+            pos_ned_m=np.array(s[0:3]),
+            vel_ned_m_s=np.array(s[3:6]),
+            quat_wxyz=np.array(s[6:10]),
+            omega_frd_rad_s=np.array(s[10:13]),
+            motor_thrust_n=np.array(s[13:17]),
+        )
+
+    def rotation_frd_to_ned(self) -> np.ndarray:
+        return quat_to_rot(self.quat_wxyz)
+
+    @property
+    def yaw_ned_rad(self) -> float:
+        return yaw_from_quat(self.quat_wxyz)
+
+
+def quat_to_rot(q_wxyz) -> np.ndarray:
+    """Rotation matrix (FRD -> NED) of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = (float(v) for v in q_wxyz)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def rot_to_quat(r) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method)."""
+    r00, r01, r02 = float(r[0][0]), float(r[0][1]), float(r[0][2])
+    r10, r11, r12 = float(r[1][0]), float(r[1][1]), float(r[1][2])
+    r20, r21, r22 = float(r[2][0]), float(r[2][1]), float(r[2][2])
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s)
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q = ((r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s)
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q = ((r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q = ((r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s)
+    qa = np.array(q)
+    if qa[0] < 0.0:
+        qa = -qa
+    return qa / np.linalg.norm(qa)
+
+
+def yaw_from_quat(q_wxyz) -> float:
+    """ZYX-Euler yaw (NED: 0 = north, positive clockwise seen from above) of a FRD->NED quaternion."""
+    w, x, y, z = (float(v) for v in q_wxyz)
+    return math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quat_from_yaw(yaw_rad: float) -> np.ndarray:
+    return np.array([math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)])
+
+
+class DynamicsConstants:
+    """Per-vehicle constants unpacked to floats once (the hot loop must not touch dataclasses)."""
+
+    __slots__ = (
+        "inv_mass", "g", "jx", "jy", "jz", "inv_jx", "inv_jy", "inv_jz", "dx", "dy", "dz",
+        "inv_tau_m", "mix", "f_max", "mass", "weight",
+    )
+
+    def __init__(self, p: QuadrotorParams):
+        self.mass = float(p.mass_kg)
+        self.inv_mass = 1.0 / self.mass
+        self.g = float(p.gravity_m_s2)
+        self.weight = self.mass * self.g
+        self.jx, self.jy, self.jz = (float(v) for v in p.inertia_kg_m2)
+        self.inv_jx, self.inv_jy, self.inv_jz = 1.0 / self.jx, 1.0 / self.jy, 1.0 / self.jz
+        self.dx, self.dy, self.dz = (float(v) for v in p.drag_coeff_frd_n_per_m_s)
+        self.inv_tau_m = 1.0 / float(p.motor_time_constant_s)
+        self.mix = tuple(tuple(float(v) for v in row) for row in p.mixer_matrix())
+        self.f_max = float(p.max_thrust_per_rotor_n)
+
+
+def derivative(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, float],
+               c: DynamicsConstants) -> list[float]:
+    """Time derivative of the 17-float state (paper eqs. 3-4 in NED/FRD, plus drag and rotor lag).
+
+    `f_cmd` (4 rotor thrust commands, N) and `wind_ned` (m/s) are held constant over the step
+    (zero-order hold), which is what the flight controller and the wind model produce.
+    """
+    vn, ve, vd = s[3], s[4], s[5]
+    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+    wx, wy, wz = s[10], s[11], s[12]
+    f1, f2, f3, f4 = s[13], s[14], s[15], s[16]
+    # rotation FRD -> NED
+    xx, yy, zz = qx * qx, qy * qy, qz * qz
+    xy, xz, yz = qx * qy, qx * qz, qy * qz
+    wxq, wyq, wzq = qw * qx, qw * qy, qw * qz
+    r00 = 1.0 - 2.0 * (yy + zz); r01 = 2.0 * (xy - wzq); r02 = 2.0 * (xz + wyq)
+    r10 = 2.0 * (xy + wzq); r11 = 1.0 - 2.0 * (xx + zz); r12 = 2.0 * (yz - wxq)
+    r20 = 2.0 * (xz - wyq); r21 = 2.0 * (yz + wxq); r22 = 1.0 - 2.0 * (xx + yy)
+    # drag on the airspeed, body frame: F_b = -D R^T (v - w)
+    an, ae, ad = vn - wind_ned[0], ve - wind_ned[1], vd - wind_ned[2]
+    fbx = -c.dx * (r00 * an + r10 * ae + r20 * ad)
+    fby = -c.dy * (r01 * an + r11 * ae + r21 * ad)
+    fbz = -c.dz * (r02 * an + r12 * ae + r22 * ad)
+    # total body force: drag + thrust along -z_frd
+    thrust = f1 + f2 + f3 + f4
+    fbz -= thrust
+    im = c.inv_mass
+    acc_n = (r00 * fbx + r01 * fby + r02 * fbz) * im
+    acc_e = (r10 * fbx + r11 * fby + r12 * fbz) * im
+    acc_d = (r20 * fbx + r21 * fby + r22 * fbz) * im + c.g
+    # torques from the mixer
+    m = c.mix
+    m1, m2, m3 = m[1], m[2], m[3]
+    tx = m1[0] * f1 + m1[1] * f2 + m1[2] * f3 + m1[3] * f4
+    ty = m2[0] * f1 + m2[1] * f2 + m2[2] * f3 + m2[3] * f4
+    tz = m3[0] * f1 + m3[1] * f2 + m3[2] * f3 + m3[3] * f4
+    jx, jy, jz = c.jx, c.jy, c.jz
+    # eq. 4: J dw = tau - w x (J w)
+    dwx = (tx - (wy * jz * wz - wz * jy * wy)) * c.inv_jx
+    dwy = (ty - (wz * jx * wx - wx * jz * wz)) * c.inv_jy
+    dwz = (tz - (wx * jy * wy - wy * jx * wx)) * c.inv_jz
+    # dq = 0.5 q (x) (0, w)
+    dqw = -0.5 * (qx * wx + qy * wy + qz * wz)
+    dqx = 0.5 * (qw * wx + qy * wz - qz * wy)
+    dqy = 0.5 * (qw * wy + qz * wx - qx * wz)
+    dqz = 0.5 * (qw * wz + qx * wy - qy * wx)
+    k = c.inv_tau_m
+    return [
+        vn, ve, vd, acc_n, acc_e, acc_d, dqw, dqx, dqy, dqz, dwx, dwy, dwz,
+        (f_cmd[0] - f1) * k, (f_cmd[1] - f2) * k, (f_cmd[2] - f3) * k, (f_cmd[3] - f4) * k,
+    ]
+
+
+def rk4_step(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, float],
+             dt_s: float, c: DynamicsConstants) -> list[float]:
+    """One classical fixed-step RK4 step with zero-order-hold inputs; quaternion renormalised."""
+    h2 = 0.5 * dt_s
+    k1 = derivative(s, f_cmd, wind_ned, c)
+    k2 = derivative([a + h2 * b for a, b in zip(s, k1)], f_cmd, wind_ned, c)
+    k3 = derivative([a + h2 * b for a, b in zip(s, k2)], f_cmd, wind_ned, c)
+    k4 = derivative([a + dt_s * b for a, b in zip(s, k3)], f_cmd, wind_ned, c)
+    h6 = dt_s / 6.0
+    out = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+    qw, qx, qy, qz = out[6], out[7], out[8], out[9]
+    n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    out[6], out[7], out[8], out[9] = qw * n, qx * n, qy * n, qz * n
+    return out
+
+
+def apply_ground_contact(s: list[float], c: DynamicsConstants) -> bool:
+    """Ground plane z_ned = 0, in place. Returns True if the vehicle is in contact (resting).
+
+    Inelastic contact, no bounce: at or below the ground, the vehicle is put back on it and its
+    downward velocity removed. If the rotors' upward thrust cannot lift the weight it rests:
+    velocity and rates zeroed, attitude levelled keeping yaw (a quad on its legs on flat ground).
+    If thrust exceeds the weight it is free to climb (take-off).
+    """
+    if s[2] < 0.0:
+        return False
+    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    lift_n = (s[13] + s[14] + s[15] + s[16]) * r22
+    s[2] = 0.0
+    if lift_n > c.weight:
+        if s[5] > 0.0:
+            s[5] = 0.0
+        return False
+    s[3] = s[4] = s[5] = 0.0
+    s[10] = s[11] = s[12] = 0.0
+    # level, keeping yaw
+    yaw = math.atan2(2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
+    s[6], s[7], s[8], s[9] = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
+    return True

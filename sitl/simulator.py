@@ -1,0 +1,295 @@
+"""Quadrotor SITL core: rigid-body physics (eqs. 3-4) + geometric controller (eqs. 5-6) + wind.
+
+The MAVLink autopilot (`sitl/autopilot.py`) drives a `Simulator` with `Setpoint`s in world NED.
+Physics runs at `rate_hz` (fixed-step RK4, default 500 Hz); the controller runs every
+`rate_hz / controller_rate_hz` physics steps with its motor commands held in between
+(zero-order hold; default: every step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from sitl.controller import AttitudeTarget, ControllerGains, GeometricController
+from sitl.dynamics import (
+    STATE_LEN,
+    DynamicsConstants,
+    QuadrotorParams,
+    VehicleState,
+    apply_ground_contact,
+    rk4_step,
+)
+from sitl.wind import WindModel, WindParams
+
+
+@dataclass
+class Setpoint:
+    """Target in world NED. None fields (or NaN components) are ignored as PX4's type_mask does.
+
+    pos None -> pure velocity control; vel None -> zero velocity target; acc None -> no
+    feedforward; yaw None -> hold the current yaw (integrating yaw_rate if given).
+    jerk / snap / yaw_acc are optional extras for in-process trajectory tracking (feedforward body rate
+    and angular acceleration); MAVLink setpoints leave them None.
+    """
+
+    pos_ned_m: np.ndarray | None = None
+    vel_ned_m_s: np.ndarray | None = None
+    acc_ned_m_s2: np.ndarray | None = None
+    yaw_rad: float | None = None  # NED yaw, 0 = north, positive clockwise seen from above
+    yaw_rate_rad_s: float | None = None
+    jerk_ned_m_s3: np.ndarray | None = None
+    snap_ned_m_s4: np.ndarray | None = None
+    yaw_acc_rad_s2: float | None = None
+
+
+@dataclass
+class EstimateNoise:
+    """White Gaussian noise added to the true state by `Simulator.estimate()` (std per axis)."""
+
+    pos_std_m: float = 0.0
+    vel_std_m_s: float = 0.0
+    att_std_rad: float = 0.0  # small-angle rotation noise
+    gyro_std_rad_s: float = 0.0
+    controller_uses_estimate: bool = True  # the controller sees the noisy estimate, like an EKF output
+
+
+class TruthLog:
+    """True state every `every_n_steps` steps, in preallocated arrays that double when full."""
+
+    def __init__(self, every_n_steps: int = 1, capacity: int = 8192):
+        self.every_n_steps = max(1, int(every_n_steps))
+        self._buf = np.empty((capacity, 1 + STATE_LEN))
+        self._n = 0
+
+    def append(self, t_s: float, s: list[float]) -> None:
+        if self._n >= self._buf.shape[0]:
+            self._buf = np.concatenate([self._buf, np.empty_like(self._buf)])
+        row = self._buf[self._n]
+        row[0] = t_s
+        row[1:] = s
+        self._n += 1
+
+    def __len__(self) -> int:
+        return self._n
+
+    def as_arrays(self) -> dict[str, np.ndarray]:
+        """Copies: t_s (N,), pos_ned_m (N,3), vel_ned_m_s (N,3), quat_wxyz (N,4),
+        omega_frd_rad_s (N,3), motor_thrust_n (N,4)."""
+        b = self._buf[: self._n]
+        return {
+            "t_s": b[:, 0].copy(),
+            "pos_ned_m": b[:, 1:4].copy(),
+            "vel_ned_m_s": b[:, 4:7].copy(),
+            "quat_wxyz": b[:, 7:11].copy(),
+            "omega_frd_rad_s": b[:, 11:14].copy(),
+            "motor_thrust_n": b[:, 14:18].copy(),
+        }
+
+
+class Simulator:
+    """Quadrotor on the ground at the NED origin, disarmed. Advance with `step`."""
+
+    def __init__(
+        self,
+        params: QuadrotorParams,
+        wind: WindParams | None = None,
+        *,
+        rate_hz: float = 500.0,
+        seed: int = 0,
+        estimate_noise: EstimateNoise | None = None,
+        gains: ControllerGains | None = None,
+        controller_rate_hz: float | None = None,
+        initial_state: VehicleState | None = None,
+        truth_log: TruthLog | bool | None = None,
+    ):
+        if rate_hz < 400.0:
+            raise ValueError(f"rate_hz: {rate_hz} < 400 (RK4 with a 0.03 s rotor lag needs >= 400 Hz)")
+        self.params = params
+        self.rate_hz = float(rate_hz)
+        self.dt_s = 1.0 / self.rate_hz
+        ctrl_hz = self.rate_hz if controller_rate_hz is None else float(controller_rate_hz)
+        div = self.rate_hz / ctrl_hz
+        if ctrl_hz <= 0 or abs(div - round(div)) > 1e-9:
+            raise ValueError(f"controller_rate_hz: {ctrl_hz} must divide rate_hz {self.rate_hz}")
+        self._ctrl_div = int(round(div))
+        self.controller_rate_hz = ctrl_hz
+        self._c = DynamicsConstants(params)
+        self.controller = GeometricController(params, gains, dt_s=self._ctrl_div * self.dt_s)
+        self.wind = WindModel(wind, self.dt_s, seed=seed)
+        self.estimate_noise = estimate_noise or EstimateNoise()
+        self._noisy = any(
+            v > 0.0 for v in (self.estimate_noise.pos_std_m, self.estimate_noise.vel_std_m_s,
+                              self.estimate_noise.att_std_rad, self.estimate_noise.gyro_std_rad_s))
+        self._rng = np.random.default_rng(seed + 1_000_003)
+        self._s: list[float] = (initial_state or VehicleState()).to_list()
+        self.t_s = 0.0 if initial_state is None else float(initial_state.t_s)
+        self._k = 0  # physics step counter
+        self._f_cmd = [0.0, 0.0, 0.0, 0.0]
+        self.armed = False
+        self._contact = self._s[2] >= 0.0
+        apply_ground_contact(self._s, self._c)
+        self._state_cache: VehicleState | None = None
+        if truth_log is True:
+            truth_log = TruthLog()
+        self.truth_log: TruthLog | None = truth_log or None
+        if self.truth_log is not None:
+            self.truth_log.append(self.t_s, self._s)
+
+    # -- arming ----------------------------------------------------------------------------------
+    def arm(self) -> None:
+        self.armed = True
+        self.controller.reset()
+
+    def disarm(self) -> None:
+        """Motors commanded to zero thrust (they spin down with the rotor lag)."""
+        self.armed = False
+        self.controller.reset()
+
+    # -- state -----------------------------------------------------------------------------------
+    @property
+    def state(self) -> VehicleState:
+        """True state (a fresh copy; cached until the next step)."""
+        if self._state_cache is None:
+            self._state_cache = VehicleState.from_list(self.t_s, self._s)
+        return self._state_cache
+
+    def set_state(self, state: VehicleState) -> None:
+        """Teleport (tests, starting in the air)."""
+        self._s = state.to_list()
+        self._contact = apply_ground_contact(self._s, self._c)
+        self._state_cache = None
+
+    @property
+    def on_ground(self) -> bool:
+        """Resting on the ground (in contact, thrust below weight) after the last step."""
+        return self._contact
+
+    @property
+    def last_thrusts_n(self) -> np.ndarray:
+        """Actual rotor thrusts (N, motor order 1..4 = FR, RL, FL, RR) -- paper Fig. 10."""
+        return np.array(self._s[13:17])
+
+    @property
+    def last_motor_cmd_n(self) -> np.ndarray:
+        return np.array(self._f_cmd)
+
+    @property
+    def last_attitude_target(self) -> AttitudeTarget:
+        return self.controller.attitude_target
+
+    @property
+    def wind_ned_m_s(self) -> np.ndarray:
+        return np.array(self.wind.current_ned_m_s)
+
+    def estimate(self) -> VehicleState:
+        """True state plus `estimate_noise` (no noise by default)."""
+        if not self._noisy:
+            return VehicleState.from_list(self.t_s, self._s)
+        return VehicleState.from_list(self.t_s, self._noisy_list())
+
+    def _noisy_list(self) -> list[float]:
+        n = self.estimate_noise
+        s = list(self._s)
+        z = self._rng.standard_normal(12)
+        for i in range(3):
+            s[i] += n.pos_std_m * z[i]
+            s[3 + i] += n.vel_std_m_s * z[3 + i]
+            s[10 + i] += n.gyro_std_rad_s * z[9 + i]
+        if n.att_std_rad > 0.0:
+            ax, ay, az = (0.5 * n.att_std_rad * z[6 + i] for i in range(3))
+            qw, qx, qy, qz = s[6:10]
+            # q (x) (1, a)
+            q = (qw - qx * ax - qy * ay - qz * az, qx + qw * ax + qy * az - qz * ay,
+                 qy + qw * ay + qz * ax - qx * az, qz + qw * az + qx * ay - qy * ax)
+            norm = math.sqrt(sum(v * v for v in q))
+            s[6:10] = [v / norm for v in q]
+        return s
+
+    # -- stepping --------------------------------------------------------------------------------
+    def step(self, setpoint: Setpoint | None, n_steps: int = 1) -> None:
+        """Advance `n_steps` physics steps, the controller tracking `setpoint`.
+
+        Disarmed: zero thrust. Armed with `setpoint=None`: idle thrust (below the weight).
+        """
+        c = self._c
+        dt = self.dt_s
+        div = self._ctrl_div
+        ctrl = self.controller
+        wind = self.wind
+        log = self.truth_log
+        log_every = log.every_n_steps if log is not None else 0
+        idle = self.params.idle_thrust_fraction * self.params.max_thrust_per_rotor_n
+        s = self._s
+        for _ in range(n_steps):
+            if self._k % div == 0:
+                if not self.armed:
+                    self._f_cmd = [0.0, 0.0, 0.0, 0.0]
+                elif setpoint is None:
+                    self._f_cmd = [idle, idle, idle, idle]
+                    ctrl.reset()
+                else:
+                    sc = self._noisy_list() if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
+                    self._f_cmd = ctrl.update(sc, setpoint)
+            w = wind.step()
+            s = rk4_step(s, self._f_cmd, w, dt, c)
+            self._contact = apply_ground_contact(s, c)
+            self._k += 1
+            self.t_s = self._k * dt
+            if log_every and self._k % log_every == 0:
+                log.append(self.t_s, s)
+        self._s = s
+        self._state_cache = None
+
+
+def figure_eight_reference(t_s: float, *, amplitude_m: float = 6.0, peak_speed_m_s: float = 3.5,
+                           altitude_m: float = 10.0, yaw_amplitude_rad: float = 0.5,
+                           center_ned_m=(0.0, 0.0)) -> Setpoint:
+    """Lemniscate-of-Gerono figure-eight with analytic derivatives (for tests and the bench).
+
+    n = A sin(w t), e = (A/2) sin(2 w t), d = -altitude; peak speed |v(0)| = A w sqrt(2).
+    Yaw is a slow sinusoid psi = yaw_amp sin(w t) (not tangent to the path).
+    """
+    a = amplitude_m
+    w = peak_speed_m_s / (a * math.sqrt(2.0))
+    st, ct = math.sin(w * t_s), math.cos(w * t_s)
+    s2, c2 = math.sin(2 * w * t_s), math.cos(2 * w * t_s)
+    b = 0.5 * a
+    return Setpoint(
+        pos_ned_m=np.array([center_ned_m[0] + a * st, center_ned_m[1] + b * s2, -altitude_m]),
+        vel_ned_m_s=np.array([a * w * ct, 2 * b * w * c2, 0.0]),
+        acc_ned_m_s2=np.array([-a * w * w * st, -4 * b * w * w * s2, 0.0]),
+        jerk_ned_m_s3=np.array([-a * w ** 3 * ct, -8 * b * w ** 3 * c2, 0.0]),
+        snap_ned_m_s4=np.array([a * w ** 4 * st, 16 * b * w ** 4 * s2, 0.0]),
+        yaw_rad=yaw_amplitude_rad * st,
+        yaw_rate_rad_s=yaw_amplitude_rad * w * ct,
+        yaw_acc_rad_s2=-yaw_amplitude_rad * w * w * st,
+    )
+
+
+def figure_eight_period_s(amplitude_m: float = 6.0, peak_speed_m_s: float = 3.5) -> float:
+    return 2.0 * math.pi * amplitude_m * math.sqrt(2.0) / peak_speed_m_s
+
+
+def state_on_reference(params: QuadrotorParams, setpoint: Setpoint, gains: ControllerGains | None = None,
+                       t_s: float = 0.0) -> VehicleState:
+    """A state sitting exactly on a (full) reference: position, velocity, the controller's R_d,
+    feedforward body rate and the matching rotor thrusts -- to start tracking tests without a
+    take-off transient."""
+    ctrl = GeometricController(params, gains)
+    ctrl.gains.motor_lag_compensation = False
+    st = VehicleState(t_s=t_s, pos_ned_m=np.array(setpoint.pos_ned_m, float),
+                      vel_ned_m_s=np.array(setpoint.vel_ned_m_s if setpoint.vel_ned_m_s is not None else np.zeros(3), float))
+    f = [params.weight_n / 4.0] * 4
+    for _ in range(4):
+        s = st.to_list()
+        s[13:17] = f
+        f = ctrl.update(s, setpoint)
+        at = ctrl.attitude_target
+        st.quat_wxyz = at.quat_wxyz
+        st.omega_frd_rad_s = at.body_rate_frd_rad_s
+        ctrl.reset()
+    st.motor_thrust_n = np.array(f)
+    return st
