@@ -8,6 +8,7 @@ Physics runs at `rate_hz` (fixed-step RK4, default 500 Hz); the controller runs 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -134,7 +135,7 @@ class Simulator:
         self._state_cache: VehicleState | None = None
         if truth_log is True:
             truth_log = TruthLog()
-        self.truth_log: TruthLog | None = truth_log or None
+        self.truth_log: TruthLog | None = truth_log if isinstance(truth_log, TruthLog) else None
         if self.truth_log is not None:
             self.truth_log.append(self.t_s, self._s)
 
@@ -278,8 +279,7 @@ def state_on_reference(params: QuadrotorParams, setpoint: Setpoint, gains: Contr
     """A state sitting exactly on a (full) reference: position, velocity, the controller's R_d,
     feedforward body rate and the matching rotor thrusts -- to start tracking tests without a
     take-off transient."""
-    ctrl = GeometricController(params, gains)
-    ctrl.gains.motor_lag_compensation = False
+    ctrl = GeometricController(params, dataclasses.replace(gains or ControllerGains(), motor_lag_compensation=False))
     st = VehicleState(t_s=t_s, pos_ned_m=np.array(setpoint.pos_ned_m, float),
                       vel_ned_m_s=np.array(setpoint.vel_ned_m_s if setpoint.vel_ned_m_s is not None else np.zeros(3), float))
     f = [params.weight_n / 4.0] * 4
