@@ -1,0 +1,193 @@
+"""The crane scene configuration: structure, vulnerable points, site, camera and planning limits.
+
+Loaded from YAML and validated with pydantic so that every bad field is reported as one line naming it
+(``ConfigError``, exit code 2 at the CLI). Geometry is given in the *crane frame*: metres, origin at the centre
+of the portal on the rail level, x along the boom (the slewing direction the crane is parked in), y to the
+left of the boom, z up. ``site.heading_deg`` rotates the crane frame into local ENU about ``site`` (see
+``mission.frames``).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from mission.errors import ConfigError
+
+Vec3 = tuple[float, float, float]
+Positive = Annotated[float, Field(gt=0)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BoxSolid(_Strict):
+    """An oriented box: centre, full size along its own axes, rotated by yaw (about z) then pitch (about y)."""
+
+    kind: Literal["box"]
+    name: str
+    center_m: Vec3
+    size_m: tuple[Positive, Positive, Positive]
+    yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+
+
+class CylinderSolid(_Strict):
+    """A cylinder between two end points with a radius (rods, legs, the slewing ring)."""
+
+    kind: Literal["cylinder"]
+    name: str
+    start_m: Vec3
+    end_m: Vec3
+    radius_m: Positive
+
+    @model_validator(mode="after")
+    def _distinct_ends(self) -> "CylinderSolid":
+        if math.dist(self.start_m, self.end_m) < 1e-6:
+            raise ValueError("start_m and end_m coincide")
+        return self
+
+
+Solid = Annotated[Union[BoxSolid, CylinderSolid], Field(discriminator="kind")]
+
+
+class VulnerablePoint(_Strict):
+    """A point of the structure to photograph (paper Fig. 1) and the outward direction to photograph it from."""
+
+    name: str
+    part: str
+    position_m: Vec3
+    outward: Vec3
+
+    @field_validator("outward")
+    @classmethod
+    def _non_zero(cls, v: Vec3) -> Vec3:
+        if math.hypot(*v) < 1e-9:
+            raise ValueError("outward direction must be non-zero")
+        return v
+
+
+class Site(_Strict):
+    """Geodetic origin of the crane frame (WGS84) and the crane's heading."""
+
+    latitude_deg: Annotated[float, Field(ge=-90, le=90)]
+    longitude_deg: Annotated[float, Field(ge=-180, le=180)]
+    ground_altitude_amsl_m: float
+    heading_deg: float = Field(description="compass heading of the crane's +x axis (boom), clockwise from north")
+
+
+class Camera(_Strict):
+    """HD camera (paper Fig. 3): CCD chip size, focal length and the field of view each image must cover."""
+
+    chip_width_mm: Positive
+    chip_height_mm: Positive
+    focal_length_mm: Positive
+    required_fov_width_m: Positive = Field(description="object width one image must cover (Fov_H of eq. 1)")
+
+
+class Vehicle(_Strict):
+    max_speed_m_s: Positive
+    max_acceleration_m_s2: Positive
+
+
+class Planning(_Strict):
+    safety_margin_m: Positive = Field(description="minimum distance from the UAV centre to any crane surface")
+    voxel_m: Positive
+    corridor_half_width_m: Positive
+    min_altitude_m: Annotated[float, Field(ge=0)] = 2.0
+    map_padding_m: Positive = 12.0
+    hold_s: Annotated[float, Field(ge=0)] = 3.0
+    standoff_cone_deg: Annotated[float, Field(gt=0, le=90)] = 45.0
+    max_corner_cut_m: Positive = 3.0
+
+
+class Route(_Strict):
+    start_m: Vec3 = Field(description="take-off point on the ground, crane frame")
+    takeoff_altitude_m: Positive
+    order: list[str] | None = Field(default=None, description="visit order by point name; default: listed order")
+    optimise_order: bool = False
+
+
+class CraneConfig(_Strict):
+    name: str
+    site: Site
+    solids: Annotated[list[Solid], Field(min_length=1)]
+    vulnerable_points: Annotated[list[VulnerablePoint], Field(min_length=1)]
+    camera: Camera
+    vehicle: Vehicle
+    planning: Planning
+    route: Route
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "CraneConfig":
+        names = [p.name for p in self.vulnerable_points]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise ValueError(f"vulnerable_points: duplicate name(s) {', '.join(dupes)}")
+        if self.route.order is not None:
+            unknown = [n for n in self.route.order if n not in names]
+            if unknown:
+                raise ValueError(f"route.order: unknown point(s) {', '.join(unknown)}")
+            if len(set(self.route.order)) != len(self.route.order):
+                raise ValueError("route.order: a point is listed twice")
+        return self
+
+    def ordered_points(self) -> list[VulnerablePoint]:
+        """The vulnerable points in the configured visit order."""
+        if self.route.order is None:
+            return list(self.vulnerable_points)
+        by_name = {p.name: p for p in self.vulnerable_points}
+        return [by_name[n] for n in self.route.order]
+
+
+def _field_path(loc: tuple, data: object) -> str:
+    """Turn pydantic's location tuple into ``solids[3].radius_m`` (named list entries where possible)."""
+    parts: list[str] = []
+    node = data
+    for key in loc:
+        if isinstance(key, int):
+            label = f"[{key}]"
+            if isinstance(node, list) and key < len(node) and isinstance(node[key], dict) and "name" in node[key]:
+                label = f"[{key}:{node[key]['name']}]"
+            parts.append(label)
+            node = node[key] if isinstance(node, list) and key < len(node) else None
+        elif key in ("box", "cylinder") and parts:
+            continue  # discriminator tag, not a field
+        else:
+            parts.append(("." if parts else "") + str(key))
+            node = node.get(key) if isinstance(node, dict) else None
+    return "".join(parts) or "config"
+
+
+def parse_config(data: object, source: str = "config") -> CraneConfig:
+    """Validate already-parsed YAML data; raises ``ConfigError`` with one line naming the first bad field."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expected a mapping at the top level")
+    try:
+        return CraneConfig.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        more = f" (+{exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
+        msg = err["msg"].removeprefix("Value error, ")
+        raise ConfigError(f"{source}: {_field_path(err['loc'], data)}: {msg}{more}") from None
+
+
+def load_config(path: str | Path) -> CraneConfig:
+    """Read and validate a crane config file (YAML)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config ({exc.strerror or exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark else ""
+        raise ConfigError(f"{path}: not valid YAML{where}") from None
+    return parse_config(data, str(path))

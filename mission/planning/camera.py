@@ -1,0 +1,133 @@
+"""Camera standoff (paper eqs. 1-2) and the viewpoint of each vulnerable point.
+
+Eq. 1: Fov(H|V) = d_C(H|V) / Om, so the optical magnification that frames the required object width is
+Om = d_C,H / Fov_H. The working distance follows from the pinhole model: an object of width Fov_H at
+distance d_work images onto d_C,H through focal length d_f, so d_work = d_f * Fov_H / d_C,H = d_f / Om.
+(The paper prints eq. 2 as d_f * d_C / Fov; with eq. 1's Om = d_C / Fov that is d_f * Om, which has the wrong
+dimension and the wrong trend, so we use the pinhole form, which both equations are meant to express.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.config import Camera, CraneConfig, VulnerablePoint
+from mission.errors import MissionError
+from mission.frames import crane_to_enu, crane_to_enu_rotation
+from mission.planning.scene import CraneScene, segment_clearance_lower_bound
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """Derived optics of the inspection camera (eqs. 1-2)."""
+
+    optical_magnification: float
+    fov_width_m: float
+    fov_height_m: float
+    working_distance_m: float
+    hfov_rad: float
+    vfov_rad: float
+
+
+def camera_model(camera: Camera) -> CameraModel:
+    """Eqs. 1-2: magnification, object-side field of view (H and V) and the working distance d_work."""
+    om = camera.chip_width_mm / (camera.required_fov_width_m * 1000.0)
+    fov_w = camera.chip_width_mm / om / 1000.0
+    fov_h = camera.chip_height_mm / om / 1000.0
+    d_work = camera.focal_length_mm / om / 1000.0
+    return CameraModel(
+        optical_magnification=om,
+        fov_width_m=fov_w,
+        fov_height_m=fov_h,
+        working_distance_m=d_work,
+        hfov_rad=2 * np.arctan(camera.chip_width_mm / (2 * camera.focal_length_mm)),
+        vfov_rad=2 * np.arctan(camera.chip_height_mm / (2 * camera.focal_length_mm)),
+    )
+
+
+@dataclass(frozen=True)
+class Viewpoint:
+    """Where the UAV hovers to photograph one vulnerable point (ENU metres)."""
+
+    name: str
+    part: str
+    target_enu_m: np.ndarray
+    position_enu_m: np.ndarray
+    outward_enu: np.ndarray  # unit, the configured direction
+    working_distance_m: float
+    adjusted_deg: float  # angle between the configured outward direction and the one used
+    clearance_m: float  # certified lower bound of the viewpoint's distance to the crane
+
+    @property
+    def yaw_enu_rad(self) -> float:
+        """Heading (ENU, counter-clockwise from east) that points the camera at the target."""
+        d = self.target_enu_m - self.position_enu_m
+        return float(np.arctan2(d[1], d[0]))
+
+    @property
+    def gimbal_pitch_rad(self) -> float:
+        """Camera pitch (negative down) that points at the target."""
+        d = self.target_enu_m - self.position_enu_m
+        return float(np.arctan2(d[2], np.hypot(d[0], d[1])))
+
+
+def _cone_directions(axis: np.ndarray, max_deg: float, step_deg: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions on rings around ``axis`` out to ``max_deg``, sorted by angle from the axis."""
+    helper = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    u = np.cross(axis, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    dirs, angles = [axis], [0.0]
+    for ang in np.arange(step_deg, max_deg + 1e-9, step_deg):
+        n = max(8, int(round(360 * np.sin(np.radians(ang)) / step_deg)))
+        phi = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        a = np.radians(ang)
+        ring = np.cos(a) * axis + np.sin(a) * (np.cos(phi)[:, None] * u + np.sin(phi)[:, None] * v)
+        dirs.extend(ring)
+        angles.extend([ang] * n)
+    return np.array(dirs), np.array(angles)
+
+
+def place_viewpoint(
+    point: VulnerablePoint, config: CraneConfig, scene: CraneScene, d_work_m: float, required_clearance_m: float
+) -> Viewpoint:
+    """Eq. 2 standoff along the outward direction; if that spot is unsafe, the nearest safe direction in a cone.
+
+    Safe means the viewpoint and the camera's line of sight to the target (except its last ``required`` metres,
+    which necessarily approach the surface) keep ``required_clearance_m`` from the structure.
+    """
+    heading = config.site.heading_deg
+    target = crane_to_enu(np.array(point.position_m), heading)
+    axis = crane_to_enu_rotation(heading) @ np.array(point.outward)
+    axis /= np.linalg.norm(axis)
+    dirs, angles = _cone_directions(axis, config.planning.standoff_cone_deg)
+    candidates = target + d_work_m * dirs
+    clear = scene.signed_distance(candidates)
+    # the line of sight from the camera towards the target must not be blocked by another member
+    sight_end = target + required_clearance_m * dirs
+    sight = segment_clearance_lower_bound(scene, candidates, sight_end, step_m=0.1)
+    ok = np.flatnonzero((clear >= required_clearance_m) & (sight > 0.0))
+    if len(ok) == 0:
+        raise MissionError(
+            f"viewpoint {point.name}: no safe spot at d_work={d_work_m:.2f} m within "
+            f"{config.planning.standoff_cone_deg:g} deg of its outward direction"
+        )
+    best = ok[0]  # directions are sorted by angle from the axis: the nearest safe one
+    return Viewpoint(
+        name=point.name,
+        part=point.part,
+        target_enu_m=target,
+        position_enu_m=candidates[best],
+        outward_enu=axis,
+        working_distance_m=float(d_work_m),
+        adjusted_deg=float(angles[best]),
+        clearance_m=float(clear[best]),
+    )
+
+
+def place_viewpoints(config: CraneConfig, scene: CraneScene, required_clearance_m: float) -> list[Viewpoint]:
+    """Viewpoints of all vulnerable points in the configured visit order."""
+    d_work = camera_model(config.camera).working_distance_m
+    return [place_viewpoint(p, config, scene, d_work, required_clearance_m) for p in config.ordered_points()]

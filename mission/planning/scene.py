@@ -1,0 +1,135 @@
+"""The crane as solids in the planning frame (ENU) and its exact signed distance field.
+
+The signed distance (positive outside, negative inside) is exact outside each box and cylinder and 1-Lipschitz,
+which is what makes the clearance checks in ``route``, ``correction``, ``corridor`` and ``metrics`` rigorous:
+if every sample of a curve, spaced at most ``h`` apart, is at distance >= m + h/2, the whole curve is at >= m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.config import BoxSolid, CraneConfig, CylinderSolid
+from mission.frames import crane_to_enu_rotation
+
+_CHUNK = 65536
+
+
+def _box_axes(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """Columns are the box's own x, y, z axes in the crane frame: x elevated by pitch after yaw about z."""
+    y, p = np.radians(yaw_deg), np.radians(pitch_deg)
+    x_axis = np.array([np.cos(p) * np.cos(y), np.cos(p) * np.sin(y), np.sin(p)])
+    y_axis = np.array([-np.sin(y), np.cos(y), 0.0])
+    return np.column_stack([x_axis, y_axis, np.cross(x_axis, y_axis)])
+
+
+@dataclass(frozen=True)
+class CraneScene:
+    """Boxes and cylinders of the crane in ENU metres, as arrays for vectorised distance queries."""
+
+    names: tuple[str, ...]
+    box_center_enu_m: np.ndarray  # (B, 3)
+    box_axes_enu: np.ndarray  # (B, 3, 3), columns are the box axes
+    box_half_m: np.ndarray  # (B, 3)
+    cyl_start_enu_m: np.ndarray  # (C, 3)
+    cyl_axis_enu: np.ndarray  # (C, 3) unit
+    cyl_length_m: np.ndarray  # (C,)
+    cyl_radius_m: np.ndarray  # (C,)
+
+    @classmethod
+    def from_config(cls, config: CraneConfig) -> "CraneScene":
+        rot = crane_to_enu_rotation(config.site.heading_deg)
+        boxes = [s for s in config.solids if isinstance(s, BoxSolid)]
+        cyls = [s for s in config.solids if isinstance(s, CylinderSolid)]
+        b_center = np.array([rot @ np.array(b.center_m) for b in boxes]).reshape(-1, 3)
+        b_axes = np.array([rot @ _box_axes(b.yaw_deg, b.pitch_deg) for b in boxes]).reshape(-1, 3, 3)
+        b_half = np.array([np.array(b.size_m) / 2 for b in boxes]).reshape(-1, 3)
+        c0 = np.array([rot @ np.array(c.start_m) for c in cyls]).reshape(-1, 3)
+        c1 = np.array([rot @ np.array(c.end_m) for c in cyls]).reshape(-1, 3)
+        length = np.linalg.norm(c1 - c0, axis=1)
+        return cls(
+            names=tuple(s.name for s in boxes) + tuple(s.name for s in cyls),
+            box_center_enu_m=b_center,
+            box_axes_enu=b_axes,
+            box_half_m=b_half,
+            cyl_start_enu_m=c0,
+            cyl_axis_enu=(c1 - c0) / length[:, None] if len(cyls) else c0,
+            cyl_length_m=length,
+            cyl_radius_m=np.array([c.radius_m for c in cyls]),
+        )
+
+    def bounds_enu_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounding box (lower, upper) of all solids."""
+        lo, hi = self.solid_bounds_enu_m()
+        return lo.min(axis=0), hi.max(axis=0)
+
+    @property
+    def num_boxes(self) -> int:
+        return len(self.box_half_m)
+
+    def solid_bounds_enu_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned bounds (lower (S, 3), upper (S, 3)) of each solid, boxes first."""
+        box_extent = np.einsum("bij,bj->bi", np.abs(self.box_axes_enu), self.box_half_m)
+        ends = np.stack([self.cyl_start_enu_m, self.cyl_start_enu_m + self.cyl_axis_enu * self.cyl_length_m[:, None]])
+        # a disc of radius r perpendicular to unit axis a extends r*sqrt(1 - a_i^2) along axis i
+        cyl_extent = self.cyl_radius_m[:, None] * np.sqrt(np.clip(1 - self.cyl_axis_enu**2, 0, 1))
+        lo = np.concatenate([self.box_center_enu_m - box_extent, ends.min(axis=0) - cyl_extent])
+        hi = np.concatenate([self.box_center_enu_m + box_extent, ends.max(axis=0) + cyl_extent])
+        return lo, hi
+
+    def per_solid_distance(self, points_enu_m: np.ndarray, solids: slice | np.ndarray = slice(None)) -> np.ndarray:
+        """Signed distance (M, S) from each point to each selected solid (indices over boxes first, then cylinders)."""
+        p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
+        sel = np.arange(self.num_boxes + len(self.cyl_radius_m))[solids]
+        b = sel[sel < self.num_boxes]
+        c = sel[sel >= self.num_boxes] - self.num_boxes
+        # boxes: local coordinates, then the exact box SDF
+        local = np.einsum("mbj,bjk->mbk", p[:, None, :] - self.box_center_enu_m[b][None], self.box_axes_enu[b])
+        q = np.abs(local) - self.box_half_m[b][None]
+        box = np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2, initial=-np.inf), 0.0)
+        # finite cylinders with flat caps
+        axis = self.cyl_axis_enu[c]
+        rel = p[:, None, :] - self.cyl_start_enu_m[c][None]
+        t = np.einsum("mcj,cj->mc", rel, axis)
+        radial = np.linalg.norm(rel - t[..., None] * axis[None], axis=2)
+        half = self.cyl_length_m[c] / 2
+        d = np.stack([radial - self.cyl_radius_m[c], np.abs(t - half) - half], axis=2)
+        cyl = np.linalg.norm(np.maximum(d, 0.0), axis=2) + np.minimum(d.max(axis=2), 0.0)
+        return np.concatenate([box, cyl], axis=1)
+
+    def signed_distance(self, points_enu_m: np.ndarray) -> np.ndarray:
+        """Signed distance (M,) from each point to the crane (min over solids), positive outside."""
+        p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
+        out = np.empty(len(p))
+        for i in range(0, len(p), _CHUNK):
+            out[i : i + _CHUNK] = self.per_solid_distance(p[i : i + _CHUNK]).min(axis=1)
+        return out
+
+    def nearest_solid(self, point_enu_m: np.ndarray) -> tuple[str, float]:
+        """Name of the solid nearest to one point, and its signed distance."""
+        d = self.per_solid_distance(np.asarray(point_enu_m)[None])[0]
+        i = int(np.argmin(d))
+        return self.names[i], float(d[i])
+
+
+def segment_clearance_lower_bound(
+    scene: CraneScene, a_enu_m: np.ndarray, b_enu_m: np.ndarray, step_m: float = 0.1
+) -> np.ndarray:
+    """Certified lower bound of the clearance of straight segments a->b (K, 3 each): min SDF over samples minus h/2.
+
+    Uses the 1-Lipschitz property of the distance field; ``step_m`` bounds the sample spacing h.
+    """
+    a = np.atleast_2d(np.asarray(a_enu_m, dtype=float))
+    b = np.atleast_2d(np.asarray(b_enu_m, dtype=float))
+    length = np.linalg.norm(b - a, axis=1)
+    n = np.maximum(1, np.ceil(length / step_m).astype(int))
+    counts = n + 1
+    seg = np.repeat(np.arange(len(a)), counts)
+    s = np.concatenate([np.linspace(0.0, 1.0, k) for k in counts]) if len(a) else np.zeros(0)
+    pts = a[seg] + s[:, None] * (b - a)[seg]
+    d = scene.signed_distance(pts)
+    mins = np.full(len(a), np.inf)
+    np.minimum.at(mins, seg, d)
+    return mins - (length / n) / 2

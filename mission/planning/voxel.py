@@ -1,0 +1,72 @@
+"""The crane rasterised into an occupancy grid (ENU), inflated by the safety margin.
+
+A cell is blocked when its centre is closer to the structure than ``margin + voxel*sqrt(3)/2``: then every point
+of a straight step between two free neighbouring centres (each point within voxel*sqrt(3)/2 of one of them) keeps
+the full safety margin, so an A* path on the free cells is collision-free as a polyline, not just at its nodes.
+Cells below the minimum altitude are blocked too (the ground).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.planning.scene import CraneScene
+
+
+@dataclass(frozen=True)
+class VoxelMap:
+    origin_enu_m: np.ndarray  # centre of cell (0, 0, 0)
+    voxel_m: float
+    free: np.ndarray  # (nx, ny, nz) bool, True where the UAV centre may be
+    inflation_m: float
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.free.shape
+
+    def center(self, index: np.ndarray) -> np.ndarray:
+        """ENU centre (..., 3) of cell indices (..., 3)."""
+        return self.origin_enu_m + np.asarray(index) * self.voxel_m
+
+    def index(self, point_enu_m: np.ndarray) -> np.ndarray:
+        """Nearest cell index (..., 3) of ENU points, clipped to the grid."""
+        idx = np.rint((np.asarray(point_enu_m) - self.origin_enu_m) / self.voxel_m).astype(int)
+        return np.clip(idx, 0, np.array(self.shape) - 1)
+
+    def contains(self, point_enu_m: np.ndarray) -> bool:
+        idx = np.rint((np.asarray(point_enu_m) - self.origin_enu_m) / self.voxel_m)
+        return bool(np.all(idx >= 0) and np.all(idx < np.array(self.shape)))
+
+
+def build_voxel_map(
+    scene: CraneScene,
+    voxel_m: float,
+    safety_margin_m: float,
+    min_altitude_m: float,
+    include_points_enu_m: np.ndarray,
+    padding_m: float,
+) -> VoxelMap:
+    """Rasterise the scene over its bounds and the given points, padded; the ground (z=0) bounds the grid."""
+    lo, hi = scene.bounds_enu_m()
+    pts = np.asarray(include_points_enu_m).reshape(-1, 3)
+    lo = np.minimum(lo, pts.min(axis=0)) - padding_m
+    hi = np.maximum(hi, pts.max(axis=0)) + padding_m
+    lo[2] = 0.0
+    shape = np.ceil((hi - lo) / voxel_m).astype(int) + 1
+    axes = [lo[i] + voxel_m * np.arange(shape[i]) for i in range(3)]
+    inflation = safety_margin_m + voxel_m * np.sqrt(3) / 2
+    # distance only matters near each solid: evaluate each one in its own inflated bounding box
+    free = np.ones(tuple(shape), dtype=bool)
+    s_lo, s_hi = scene.solid_bounds_enu_m()
+    for k in range(len(s_lo)):
+        sel = [np.flatnonzero((a >= s_lo[k, i] - inflation) & (a <= s_hi[k, i] + inflation)) for i, a in enumerate(axes)]
+        if not all(len(s) for s in sel):
+            continue
+        gx, gy, gz = np.meshgrid(axes[0][sel[0]], axes[1][sel[1]], axes[2][sel[2]], indexing="ij")
+        pts = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
+        d = scene.per_solid_distance(pts, np.array([k]))[:, 0].reshape(gx.shape)
+        free[np.ix_(sel[0], sel[1], sel[2])] &= d >= inflation
+    free[:, :, axes[2] < min_altitude_m] = False
+    return VoxelMap(origin_enu_m=lo, voxel_m=voxel_m, free=free, inflation_m=inflation)
