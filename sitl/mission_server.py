@@ -1,0 +1,819 @@
+"""Vehicle side of the MAVLink mission protocol (https://mavlink.io/en/services/mission.html).
+
+Handles MISSION (0), FENCE (1) and RALLY (2) mission types for two flavours:
+
+* ``"px4"`` -- modelled on PX4 ``src/modules/mavlink/mavlink_mission.cpp`` and the recorded PX4 SIH session
+  (``/work/shared/reference/px4_sih_mavsdk_session.jsonl.gz``): the server starts in "float mode", so the very first
+  upload request of its lifetime is the legacy MISSION_REQUEST; a MISSION_ACK of type MAV_MISSION_UNSUPPORTED from the
+  client toggles it to MISSION_REQUEST_INT and the request is repeated.  A received MISSION_ITEM_INT /
+  MISSION_REQUEST_INT switches to int mode, a MISSION_ITEM / MISSION_REQUEST back to float mode (as PX4 does).
+  Items are validated like ``parse_mavlink_mission_item()``: position commands only in global frames, commands without
+  a position only in MAV_FRAME_MISSION (so NAV_RETURN_TO_LAUNCH in frame 6 is rejected with MAV_MISSION_UNSUPPORTED,
+  as the team measured), any other frame -> MAV_MISSION_UNSUPPORTED_FRAME.  Retry every 250 ms, give up 5 s after the
+  last message from the client (STATUSTEXT "Operation timeout", no ACK -- like PX4).
+* ``"ardupilot"`` -- modelled on ArduPilot ``GCS_MAVLink/MissionItemProtocol.cpp`` / ``AP_Mission.cpp`` and the recorded
+  ArduCopter session: uploads are always requested with the legacy MISSION_REQUEST (MISSION_ITEM_INT answers accepted),
+  seq 0 is the home position (the client's seq-0 item is replaced by the vehicle's home), out-of-sequence items are
+  answered MAV_MISSION_INVALID_SEQUENCE, requests repeat every 1 s and the upload is cancelled with
+  MAV_MISSION_OPERATION_CANCELLED 8 s after the last item.  Read-back returns frame 3 (GLOBAL_RELATIVE_ALT) for
+  items sent in frame 6 and 0 (GLOBAL) for frame 5, and NAV_LAND param4 as +1/-1 (``mission_cmd_to_mavlink_int``).
+
+Both flavours replace a stored list atomically, only when the final item has been accepted (the spec's "Mission update
+must be robust" rule; real ArduPilot is not atomic, see the spec's ArduPilot notes).  All times come from ``now_s()``
+(simulated time).
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, replace
+from typing import Any, Callable
+
+os.environ.setdefault("MAVLINK20", "1")  # mission_type fields are MAVLink 2 extensions
+
+from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (constants only; messages come from `mav`)
+
+# --- constants (MAVLink common.xml) -----------------------------------------------------------------------------
+MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # 0
+MISSION_TYPE_FENCE = mavlink.MAV_MISSION_TYPE_FENCE  # 1
+MISSION_TYPE_RALLY = mavlink.MAV_MISSION_TYPE_RALLY  # 2
+MISSION_TYPE_ALL = mavlink.MAV_MISSION_TYPE_ALL  # 255 (only valid for MISSION_CLEAR_ALL)
+
+FRAME_GLOBAL = 0
+FRAME_MISSION = 2
+FRAME_GLOBAL_RELATIVE_ALT = 3
+FRAME_GLOBAL_INT = 5
+FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+FRAME_GLOBAL_TERRAIN_ALT = 10
+FRAME_GLOBAL_TERRAIN_ALT_INT = 11
+GLOBAL_FRAMES_FLOAT = (FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT)
+GLOBAL_FRAMES_INT = (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT)
+RELATIVE_ALT_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT)
+
+CMD_NAV_WAYPOINT = 16
+CMD_NAV_LOITER_UNLIM = 17
+CMD_NAV_LOITER_TURNS = 18
+CMD_NAV_LOITER_TIME = 19
+CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_NAV_LOITER_TO_ALT = 31
+CMD_NAV_ROI = 80
+CMD_NAV_SPLINE_WAYPOINT = 82
+CMD_NAV_VTOL_TAKEOFF = 84
+CMD_NAV_VTOL_LAND = 85
+CMD_NAV_DELAY = 93
+CMD_CONDITION_DELAY = 112
+CMD_CONDITION_DISTANCE = 114
+CMD_CONDITION_YAW = 115
+CMD_DO_SET_MODE = 176
+CMD_DO_JUMP = 177
+CMD_DO_CHANGE_SPEED = 178
+CMD_DO_SET_HOME = 179
+CMD_DO_SET_SERVO = 183
+CMD_DO_SET_RELAY = 181
+CMD_DO_SET_ACTUATOR = 187
+CMD_DO_LAND_START = 189
+CMD_DO_SET_ROI_LOCATION = 195
+CMD_DO_SET_ROI_WPNEXT_OFFSET = 196
+CMD_DO_SET_ROI_NONE = 197
+CMD_DO_CONTROL_VIDEO = 200
+CMD_DO_SET_ROI = 201
+CMD_DO_DIGICAM_CONFIGURE = 202
+CMD_DO_DIGICAM_CONTROL = 203
+CMD_DO_MOUNT_CONFIGURE = 204
+CMD_DO_MOUNT_CONTROL = 205
+CMD_DO_SET_CAM_TRIGG_DIST = 206
+CMD_DO_GRIPPER = 211
+CMD_DO_SET_CAM_TRIGG_INTERVAL = 214
+CMD_OBLIQUE_SURVEY = 260
+CMD_SET_CAMERA_MODE = 530
+CMD_SET_CAMERA_ZOOM = 531
+CMD_SET_CAMERA_FOCUS = 532
+CMD_SET_CAMERA_SOURCE = 534
+CMD_DO_GIMBAL_MANAGER_PITCHYAW = 1000
+CMD_DO_GIMBAL_MANAGER_CONFIGURE = 1001
+CMD_IMAGE_START_CAPTURE = 2000
+CMD_IMAGE_STOP_CAPTURE = 2001
+CMD_DO_TRIGGER_CONTROL = 2003
+CMD_VIDEO_START_CAPTURE = 2500
+CMD_VIDEO_STOP_CAPTURE = 2501
+CMD_DO_VTOL_TRANSITION = 3000
+CMD_CONDITION_GATE = 4501
+CMD_NAV_FENCE_RETURN_POINT = 5000
+CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
+CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
+CMD_NAV_FENCE_CIRCLE_INCLUSION = 5003
+CMD_NAV_FENCE_CIRCLE_EXCLUSION = 5004
+CMD_NAV_RALLY_POINT = 5100
+CMD_DO_WINCH = 42600
+
+FENCE_COMMANDS = frozenset({CMD_NAV_FENCE_RETURN_POINT, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                            CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                            CMD_NAV_FENCE_CIRCLE_EXCLUSION})
+RALLY_COMMANDS = frozenset({CMD_NAV_RALLY_POINT})
+
+# PX4 parse_mavlink_mission_item(): commands accepted with a global frame ...
+PX4_GLOBAL_FRAME_COMMANDS = frozenset({
+    CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TIME, CMD_NAV_LAND, CMD_NAV_TAKEOFF,
+    CMD_NAV_LOITER_TO_ALT, CMD_NAV_ROI, CMD_DO_SET_ROI, CMD_DO_SET_ROI_LOCATION, CMD_NAV_VTOL_TAKEOFF,
+    CMD_NAV_VTOL_LAND, CMD_CONDITION_GATE}) | FENCE_COMMANDS | RALLY_COMMANDS
+# ... and with MAV_FRAME_MISSION (no position).
+PX4_MISSION_FRAME_COMMANDS = frozenset({
+    CMD_DO_JUMP, CMD_NAV_ROI, CMD_DO_SET_ROI, CMD_DO_WINCH, CMD_DO_GRIPPER, CMD_DO_CHANGE_SPEED, CMD_DO_SET_HOME,
+    CMD_DO_LAND_START, CMD_DO_TRIGGER_CONTROL, CMD_DO_DIGICAM_CONTROL, CMD_DO_MOUNT_CONFIGURE,
+    CMD_DO_MOUNT_CONTROL, CMD_DO_GIMBAL_MANAGER_PITCHYAW, CMD_SET_CAMERA_FOCUS, CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+    CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE, CMD_VIDEO_START_CAPTURE, CMD_VIDEO_STOP_CAPTURE,
+    CMD_DO_CONTROL_VIDEO, CMD_DO_SET_CAM_TRIGG_DIST, CMD_OBLIQUE_SURVEY, CMD_DO_SET_CAM_TRIGG_INTERVAL,
+    CMD_SET_CAMERA_MODE, CMD_SET_CAMERA_SOURCE, CMD_DO_VTOL_TRANSITION, CMD_NAV_DELAY, CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_DO_SET_ROI_WPNEXT_OFFSET, CMD_DO_SET_ROI_NONE, CMD_CONDITION_DELAY, CMD_CONDITION_DISTANCE,
+    CMD_DO_SET_ACTUATOR})
+
+# ArduPilot AP_Mission::stored_in_location(): commands whose x/y/z are a location (frame checked, range checked).
+AP_LOCATION_COMMANDS = frozenset({
+    CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_TIME, CMD_NAV_LAND,
+    CMD_NAV_TAKEOFF, CMD_NAV_LOITER_TO_ALT, CMD_NAV_SPLINE_WAYPOINT, CMD_NAV_VTOL_TAKEOFF, CMD_NAV_VTOL_LAND,
+    CMD_DO_SET_HOME, CMD_DO_SET_ROI, CMD_DO_SET_ROI_LOCATION, CMD_DO_LAND_START, 30, 83, 94}) | FENCE_COMMANDS \
+    | RALLY_COMMANDS
+# ArduPilot mavlink_int_to_mission_cmd(): the (sub)set of recognised mission commands modelled here.
+AP_MISSION_COMMANDS = AP_LOCATION_COMMANDS | frozenset({
+    CMD_NAV_RETURN_TO_LAUNCH, 92, CMD_NAV_DELAY, CMD_CONDITION_DELAY, CMD_CONDITION_DISTANCE, CMD_CONDITION_YAW,
+    CMD_DO_SET_MODE, CMD_DO_JUMP, CMD_DO_CHANGE_SPEED, CMD_DO_SET_RELAY, 182, CMD_DO_SET_SERVO, 184, 191,
+    CMD_DO_SET_ROI_NONE, CMD_DO_DIGICAM_CONFIGURE, CMD_DO_DIGICAM_CONTROL, CMD_DO_MOUNT_CONTROL,
+    CMD_DO_SET_CAM_TRIGG_DIST, 207, 208, 210, CMD_DO_GRIPPER, 212, 194, 222, 223, 213, 215, CMD_DO_VTOL_TRANSITION,
+    CMD_DO_WINCH, CMD_DO_GIMBAL_MANAGER_PITCHYAW, CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE,
+    CMD_VIDEO_START_CAPTURE, CMD_VIDEO_STOP_CAPTURE, CMD_SET_CAMERA_ZOOM, CMD_SET_CAMERA_FOCUS,
+    CMD_DO_SET_CAM_TRIGG_INTERVAL, CMD_DO_SET_ROI_WPNEXT_OFFSET})
+AP_FRAMES = (FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT,
+             FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT)
+AP_LOCATION_ALT_MAX_M = 83000.0  # AP_Common/Location.h LOCATION_ALT_MAX_M
+
+MAV_ROI_NONE, MAV_ROI_WPNEXT, MAV_ROI_WPINDEX, MAV_ROI_LOCATION = 0, 1, 2, 3
+
+# --- timeouts (seconds) -------------------------------------------------------------------------------------------
+SPEC_ITEM_TIMEOUT_S = 0.25  # mission.md "Timeouts and Retries": mission items 250 ms, default 1500 ms, 5 retries
+PX4_RETRY_TIMEOUT_S = 0.25  # PX4 MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT (250000 us)
+PX4_PROTOCOL_TIMEOUT_S = 5.0  # PX4 MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT (5000000 us), since the last message
+AP_RETRY_TIMEOUT_S = 1.0  # ArduPilot MissionItemProtocol::update(): wp_recv_timeout_ms = 1000 + stream slowdown
+AP_UPLOAD_TIMEOUT_S = 8.0  # ArduPilot MissionItemProtocol.h upload_timeout_ms = 8000
+MAX_ITEMS = 2000
+
+MAV_COMP_ID_MISSIONPLANNER = 190
+MAV_SEVERITY_CRITICAL = 2
+MAV_SEVERITY_INFO = 6
+
+
+@dataclass
+class MissionItem:
+    """One stored mission item, laid out as MISSION_ITEM_INT (x, y in degE7 for global frames, else raw param5/6)."""
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+    mission_type: int
+
+    @property
+    def lat_deg(self) -> float:
+        return self.x * 1e-7
+
+    @property
+    def lon_deg(self) -> float:
+        return self.y * 1e-7
+
+    @property
+    def has_position(self) -> bool:
+        """True if x/y/z carry a global position (global frame, not MAV_FRAME_MISSION)."""
+        return self.frame in GLOBAL_FRAMES_FLOAT + GLOBAL_FRAMES_INT + (FRAME_GLOBAL_TERRAIN_ALT,
+                                                                          FRAME_GLOBAL_TERRAIN_ALT_INT)
+
+    @property
+    def alt_is_relative(self) -> bool:
+        return self.frame in RELATIVE_ALT_FRAMES
+
+
+def item_from_msg(msg: Any) -> MissionItem:
+    """Build a MissionItem from a received MISSION_ITEM_INT or (legacy, float lat/lon) MISSION_ITEM.
+
+    Legacy float x/y are converted to degE7 for the global frames (and any command except DIGICAM, as ArduPilot's
+    convert_MISSION_ITEM_to_MISSION_ITEM_INT does for location items); in MAV_FRAME_MISSION they are rounded as-is."""
+    is_int = msg.get_type() == "MISSION_ITEM_INT"
+    x, y = msg.x, msg.y
+    if not is_int:
+        if msg.frame in GLOBAL_FRAMES_FLOAT + GLOBAL_FRAMES_INT + (FRAME_GLOBAL_TERRAIN_ALT,
+                                                                     FRAME_GLOBAL_TERRAIN_ALT_INT):
+            x, y = _deg_to_e7(x), _deg_to_e7(y)
+        else:
+            x, y = _round_int(x), _round_int(y)
+    return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
+                       autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
+                       param4=msg.param4, x=int(x), y=int(y), z=msg.z,
+                       mission_type=getattr(msg, "mission_type", 0))
+
+
+def _deg_to_e7(v: float) -> int:
+    if not math.isfinite(v):
+        return 2**31 - 1  # becomes an out-of-range latitude -> rejected by the range check
+    return int(max(min(round(v * 1e7), 2**31 - 1), -(2**31)))
+
+
+def _round_int(v: float) -> int:
+    if not math.isfinite(v):
+        return 0
+    return int(max(min(round(v), 2**31 - 1), -(2**31)))
+
+
+def _f32(v: float) -> float:
+    """Round to IEEE float32 (what the autopilot stores)."""
+    import struct
+    return struct.unpack("<f", struct.pack("<f", v))[0]
+
+
+def _px4_wrap_yaw_deg(yaw_deg: float) -> float:
+    """PX4 stores yaw as wrap_2pi(radians(param4)) and returns degrees() of it: NaN stays NaN, -90 -> 270."""
+    if not math.isfinite(yaw_deg):
+        return yaw_deg
+    rad = _f32(math.radians(_f32(yaw_deg)))
+    rad = math.fmod(rad, 2 * math.pi)
+    if rad < 0:
+        rad += 2 * math.pi
+    return _f32(math.degrees(_f32(rad)))
+
+
+# --- validation (pure functions) ---------------------------------------------------------------------------------
+def _check_position(item: MissionItem, check_alt: bool) -> int:
+    """Range check of a global position as AP_Mission::mavlink_int_to_mission_cmd does (check_lat/check_lng)."""
+    if abs(item.x) > 90 * 10**7:
+        return mavlink.MAV_MISSION_INVALID_PARAM5_X
+    if abs(item.y) > 180 * 10**7:
+        return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    if check_alt and (not math.isfinite(item.z) or abs(item.z) >= AP_LOCATION_ALT_MAX_M):
+        return mavlink.MAV_MISSION_INVALID_PARAM7
+    return mavlink.MAV_MISSION_ACCEPTED
+
+
+def _check_type_and_fence(item: MissionItem, mission_type: int) -> int:
+    """Mission-type consistency: fence/rally commands only in their own list (PX4 rejects them in a mission with
+    MAV_MISSION_ERROR); stricter than PX4: only fence/rally commands in a fence/rally list.  Polygon vertices need a
+    vertex count >= 3 (PX4 'Fence: too few vertices' -> MAV_MISSION_ERROR); circles need a radius > 0."""
+    cmd = item.command
+    if mission_type == MISSION_TYPE_MISSION and (cmd in FENCE_COMMANDS or cmd in RALLY_COMMANDS):
+        return mavlink.MAV_MISSION_ERROR
+    if mission_type == MISSION_TYPE_FENCE:
+        if cmd not in FENCE_COMMANDS:
+            return mavlink.MAV_MISSION_UNSUPPORTED
+        if cmd in (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            if not math.isfinite(item.param1) or int(item.param1 + 0.5) < 3:
+                return mavlink.MAV_MISSION_ERROR
+        if cmd in (CMD_NAV_FENCE_CIRCLE_INCLUSION, CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+            if not math.isfinite(item.param1) or item.param1 <= 0:
+                return mavlink.MAV_MISSION_INVALID_PARAM1
+    if mission_type == MISSION_TYPE_RALLY and cmd not in RALLY_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    return mavlink.MAV_MISSION_ACCEPTED
+
+
+def validate_item_px4(item: MissionItem, int_mode: bool, mission_type: int) -> int:
+    """MAV_MISSION_RESULT for one item, following PX4 MavlinkMissionManager::parse_mavlink_mission_item().
+
+    Global frames 0/3 always, 5/6 only in int mode (MISSION_ITEM_INT); MAV_FRAME_MISSION only for commands without a
+    position; any other frame (local frames, terrain frames) -> MAV_MISSION_UNSUPPORTED_FRAME."""
+    frame, cmd = item.frame, item.command
+    if frame in GLOBAL_FRAMES_FLOAT or (int_mode and frame in GLOBAL_FRAMES_INT):
+        if cmd not in PX4_GLOBAL_FRAME_COMMANDS:
+            return mavlink.MAV_MISSION_UNSUPPORTED
+        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and int(item.param1) not in (MAV_ROI_LOCATION, MAV_ROI_NONE):
+            return mavlink.MAV_MISSION_INVALID_PARAM1
+        result = _check_position(item, check_alt=False)
+        if result == mavlink.MAV_MISSION_ACCEPTED and not math.isfinite(item.z):
+            result = mavlink.MAV_MISSION_INVALID_PARAM7
+    elif frame == FRAME_MISSION:
+        if cmd not in PX4_MISSION_FRAME_COMMANDS:
+            return mavlink.MAV_MISSION_UNSUPPORTED
+        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and int(item.param1) not in (MAV_ROI_NONE, MAV_ROI_WPNEXT,
+                                                                               MAV_ROI_WPINDEX):
+            return mavlink.MAV_MISSION_INVALID_PARAM1
+        result = mavlink.MAV_MISSION_ACCEPTED
+    else:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if result != mavlink.MAV_MISSION_ACCEPTED:
+        return result
+    return _check_type_and_fence(item, mission_type)
+
+
+def validate_item_ardupilot(item: MissionItem, mission_type: int) -> int:
+    """MAV_MISSION_RESULT for one item, following ArduPilot AP_Mission::mavlink_int_to_mission_cmd(): unknown command
+    -> UNSUPPORTED; location commands need frame 0/2/3/5/6/10/11 (else UNSUPPORTED_FRAME) and a valid lat/lon/alt."""
+    cmd = item.command
+    if mission_type == MISSION_TYPE_MISSION and cmd not in AP_MISSION_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if cmd in AP_LOCATION_COMMANDS:
+        if item.frame not in AP_FRAMES:
+            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+        result = _check_position(item, check_alt=True)
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            return result
+    return _check_type_and_fence(item, mission_type)
+
+
+# --- read-back formatting (pure functions) -----------------------------------------------------------------------
+def px4_readback(item: MissionItem, int_mode: bool) -> MissionItem:
+    """What PX4 format_mavlink_mission_item() sends back for a stored item.
+
+    Position items: frame is re-derived from the relative-altitude flag (6/5 in int mode, 3/0 in float mode), params
+    are zeroed and only the ones PX4 stores are restored (WAYPOINT p1 hold, p2 acceptance radius, p4 yaw wrapped to
+    [0, 360); TAKEOFF/LAND/VTOL p4 yaw; fence vertex count / circle radius p1; ...).  MAV_FRAME_MISSION items are
+    returned as stored."""
+    if item.frame == FRAME_MISSION:
+        return replace(item)
+    out = replace(item, param1=0.0, param2=0.0, param3=0.0, param4=0.0)
+    rel = item.alt_is_relative
+    out.frame = (FRAME_GLOBAL_RELATIVE_ALT_INT if rel else FRAME_GLOBAL_INT) if int_mode else \
+        (FRAME_GLOBAL_RELATIVE_ALT if rel else FRAME_GLOBAL)
+    c = item.command
+    if c == CMD_NAV_WAYPOINT:
+        out.param1, out.param2, out.param4 = item.param1, item.param2, _px4_wrap_yaw_deg(item.param4)
+    elif c == CMD_NAV_LOITER_UNLIM:
+        out.param3, out.param4 = item.param3, _px4_wrap_yaw_deg(item.param4)
+    elif c == CMD_NAV_LOITER_TIME:
+        out.param1, out.param2, out.param3 = item.param1, float(item.param2 > 0), item.param3
+        out.param4 = float(item.param4 > 0)
+    elif c in (CMD_NAV_LAND,):
+        out.param2, out.param4 = item.param2, _px4_wrap_yaw_deg(item.param4)
+    elif c in (CMD_NAV_TAKEOFF, CMD_NAV_VTOL_TAKEOFF, CMD_NAV_VTOL_LAND):
+        out.param4 = _px4_wrap_yaw_deg(item.param4)
+    elif c == CMD_NAV_LOITER_TO_ALT:
+        out.param1, out.param2, out.param4 = float(item.param1 > 0), item.param2, float(item.param4 > 0)
+    elif c in (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+        out.param1 = float(int(item.param1 + 0.5))
+    elif c in (CMD_NAV_FENCE_CIRCLE_INCLUSION, CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+        out.param1 = item.param1
+    elif c in (CMD_NAV_ROI, CMD_DO_SET_ROI):
+        out.param1 = item.param1  # PX4 keeps params[0] = MAV_ROI_LOCATION / NONE
+    return out
+
+
+def ardupilot_readback(item: MissionItem) -> MissionItem:
+    """What ArduPilot mission_cmd_to_mavlink_int() sends back: location items come back in frame 3 (relative alt) or
+    0 (absolute) -- even inside MISSION_ITEM_INT -- and NAV_LAND param4 as -1/+1 (loiter_ccw).  Nothing else of
+    ArduPilot's re-encoding is modelled."""
+    out = replace(item, current=0)
+    if item.command in AP_LOCATION_COMMANDS and item.frame != FRAME_MISSION:
+        if item.frame in RELATIVE_ALT_FRAMES:
+            out.frame = FRAME_GLOBAL_RELATIVE_ALT
+        elif item.frame in (FRAME_GLOBAL, FRAME_GLOBAL_INT):
+            out.frame = FRAME_GLOBAL
+        elif item.frame in (FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT):
+            out.frame = FRAME_GLOBAL_TERRAIN_ALT
+    if item.command == CMD_NAV_LAND:
+        out.param4 = -1.0 if (math.isfinite(item.param4) and item.param4 < 0) else 1.0
+    return out
+
+
+# --- transfer state ----------------------------------------------------------------------------------------------
+@dataclass
+class _Upload:
+    partner_sysid: int
+    partner_compid: int
+    mission_type: int
+    count: int
+    next_seq: int = 0
+    items: list | None = None
+    last_request_s: float = 0.0
+    last_recv_s: float = 0.0
+    requests_sent: int = 0
+
+
+@dataclass
+class _Download:
+    partner_sysid: int
+    partner_compid: int
+    mission_type: int
+    count: int
+    next_seq: int = 0
+    last_recv_s: float = 0.0
+
+
+class MissionServer:
+    """Vehicle-side mission protocol state machine (upload, download, clear, set current) for PX4 or ArduPilot.
+
+    ``send(msg)`` is called with pymavlink message objects built with ``mav`` (the vehicle's own MAVLink instance).
+    ``home_lat_lon_alt`` (deg, deg, m AMSL) is used by the ArduPilot flavour for seq 0; set it with ``set_home``."""
+
+    def __init__(self, flavour: str, send: Callable[[Any], None], now_s: Callable[[], float], mav: Any,
+                 home_lat_lon_alt: tuple[float, float, float] | None = None):
+        f = flavour.lower()
+        if f in ("px4",):
+            self.flavour = "px4"
+        elif f in ("ardupilot", "apm", "arducopter", "ap"):
+            self.flavour = "ardupilot"
+        else:
+            raise ValueError(f"unknown flavour {flavour!r} (px4 or ardupilot)")
+        self._send = send
+        self._now_s = now_s
+        self._mav = mav
+        self._lists: dict[int, list[MissionItem]] = {MISSION_TYPE_MISSION: [], MISSION_TYPE_FENCE: [],
+                                                     MISSION_TYPE_RALLY: []}
+        self.current_seq: int = 0
+        self.on_mission_changed: Callable[[], None] | None = None
+        self.on_current_changed: Callable[[int], None] | None = None
+        self.home_lat_lon_alt = home_lat_lon_alt
+        self._int_mode = False  # PX4: MavlinkMissionManager starts in float mode (first request is MISSION_REQUEST)
+        self._upload: _Upload | None = None
+        self._download: _Download | None = None
+        self._last_upload_done: tuple[int, int, int, int] | None = None  # (sysid, compid, type, count) for dup ACK
+        self.statustexts: list[str] = []  # every STATUSTEXT this server sent (for tests / logs)
+
+    # --- public stores -----------------------------------------------------------------------------------------
+    @property
+    def mission(self) -> list[MissionItem]:
+        return self._lists[MISSION_TYPE_MISSION]
+
+    @property
+    def fence(self) -> list[MissionItem]:
+        return self._lists[MISSION_TYPE_FENCE]
+
+    @property
+    def rally(self) -> list[MissionItem]:
+        return self._lists[MISSION_TYPE_RALLY]
+
+    @property
+    def busy(self) -> bool:
+        """True while an upload or download transfer is in progress."""
+        return self._upload is not None or self._download is not None
+
+    @property
+    def own_sysid(self) -> int:
+        return int(getattr(self._mav, "srcSystem", 1))
+
+    @property
+    def own_compid(self) -> int:
+        return int(getattr(self._mav, "srcComponent", 1))
+
+    def set_home(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> None:
+        """Vehicle home (ArduPilot flavour: returned as seq 0 on download and stored over the client's seq 0)."""
+        self.home_lat_lon_alt = (lat_deg, lon_deg, alt_amsl_m)
+        if self.flavour == "ardupilot" and self.mission:
+            self.mission[0] = self._home_item()
+
+    def set_current(self, seq: int) -> bool:
+        """Set the current mission item (MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT).  On success broadcast
+        MISSION_CURRENT (spec "Set Current Mission Item"); on failure a STATUSTEXT (PX4 wording)."""
+        n = len(self.mission)
+        if self.busy and self.flavour == "px4":
+            self._statustext("WPM: IGN WP CURR CMD: Busy", MAV_SEVERITY_CRITICAL)
+            return False
+        if not 0 <= seq < n:
+            self._statustext("WPM: WP CURR CMD: Not in list", MAV_SEVERITY_CRITICAL)
+            return False
+        self.current_seq = int(seq)
+        self._send(self.mission_current_msg())
+        if self.on_current_changed is not None:
+            self.on_current_changed(self.current_seq)
+        return True
+
+    def mission_current_msg(self, mission_state: int = 0, mission_mode: int = 0) -> Any:
+        """MISSION_CURRENT for the stored mission (PX4: total = count or UINT16_MAX when empty; ArduPilot:
+        total = count - 1, i.e. without home, as in the recordings)."""
+        n = len(self.mission)
+        if self.flavour == "px4":
+            total = n if n > 0 else 65535
+        else:
+            total = max(n - 1, 0)
+        return self._mav.mission_current_encode(self.current_seq, total, mission_state, mission_mode)
+
+    # --- message entry point -----------------------------------------------------------------------------------
+    def handle(self, msg: Any) -> bool:
+        """Process one received message; True if it was a mission-protocol message addressed to this vehicle."""
+        t = msg.get_type()
+        handler = {
+            "MISSION_COUNT": self._on_count,
+            "MISSION_ITEM_INT": self._on_item,
+            "MISSION_ITEM": self._on_item,
+            "MISSION_REQUEST_LIST": self._on_request_list,
+            "MISSION_REQUEST_INT": self._on_request,
+            "MISSION_REQUEST": self._on_request,
+            "MISSION_ACK": self._on_ack,
+            "MISSION_CLEAR_ALL": self._on_clear_all,
+            "MISSION_SET_CURRENT": self._on_set_current,
+        }.get(t)
+        if handler is None:
+            return False
+        if not self._addressed_to_me(msg):
+            return False
+        handler(msg)
+        return True
+
+    def tick(self) -> None:
+        """Retries and timeouts of an in-progress transfer (simulated time from now_s())."""
+        now = self._now_s()
+        up = self._upload
+        if up is not None:
+            if self.flavour == "px4":
+                if now - up.last_recv_s > PX4_PROTOCOL_TIMEOUT_S:
+                    self._upload = None
+                    self._statustext("Operation timeout", MAV_SEVERITY_CRITICAL)
+                elif now - up.last_request_s > PX4_RETRY_TIMEOUT_S:
+                    self._request_item(up)
+            else:
+                if now - up.last_recv_s > AP_UPLOAD_TIMEOUT_S:
+                    self._upload = None
+                    self._ack(up.partner_sysid, up.partner_compid, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                              up.mission_type)
+                elif now - up.last_request_s > AP_RETRY_TIMEOUT_S:
+                    self._request_item(up)
+        dl = self._download
+        if dl is not None and now - dl.last_recv_s > PX4_PROTOCOL_TIMEOUT_S:
+            self._download = None
+            if self.flavour == "px4":
+                self._statustext("Operation timeout", MAV_SEVERITY_CRITICAL)
+
+    # --- helpers -------------------------------------------------------------------------------------------------
+    def _addressed_to_me(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", None)
+        tc = getattr(msg, "target_component", None)
+        if ts is None:
+            return True
+        if ts != self.own_sysid:
+            return False
+        return tc in (self.own_compid, MAV_COMP_ID_MISSIONPLANNER, 0)
+
+    @staticmethod
+    def _src(msg: Any) -> tuple[int, int]:
+        return int(msg.get_srcSystem()), int(msg.get_srcComponent())
+
+    def _ack(self, sysid: int, compid: int, result: int, mission_type: int) -> None:
+        self._send(self._mav.mission_ack_encode(sysid, compid, result, mission_type))
+
+    def _statustext(self, text: str, severity: int) -> None:
+        self.statustexts.append(text)
+        payload = text if self.flavour != "px4" else text + "\t"  # PX4 terminates its texts with a tab (recording)
+        self._send(self._mav.statustext_encode(severity, payload.encode()[:50]))
+
+    def _home_item(self) -> MissionItem:
+        lat, lon, alt = self.home_lat_lon_alt if self.home_lat_lon_alt is not None else (0.0, 0.0, 0.0)
+        return MissionItem(seq=0, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, current=0, autocontinue=1,
+                           param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=_deg_to_e7(lat), y=_deg_to_e7(lon),
+                           z=float(alt), mission_type=MISSION_TYPE_MISSION)
+
+    def _request_item(self, up: _Upload) -> None:
+        """Send the request for up.next_seq: PX4 uses MISSION_REQUEST_INT in int mode, MISSION_REQUEST otherwise;
+        ArduPilot always the legacy MISSION_REQUEST (as recorded)."""
+        use_int = self.flavour == "px4" and self._int_mode
+        enc = self._mav.mission_request_int_encode if use_int else self._mav.mission_request_encode
+        self._send(enc(up.partner_sysid, up.partner_compid, up.next_seq, up.mission_type))
+        up.last_request_s = self._now_s()
+        up.requests_sent += 1
+
+    def _validate(self, item: MissionItem, mission_type: int) -> int:
+        if self.flavour == "px4":
+            return validate_item_px4(item, self._int_mode, mission_type)
+        return validate_item_ardupilot(item, mission_type)
+
+    # --- upload ------------------------------------------------------------------------------------------------
+    def _on_count(self, msg: Any) -> None:
+        sysid, compid = self._src(msg)
+        mtype = int(getattr(msg, "mission_type", 0))
+        now = self._now_s()
+        if mtype not in self._lists:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID, mtype)
+            return
+        up = self._upload
+        if up is not None:
+            same_partner = (sysid, compid) == (up.partner_sysid, up.partner_compid)
+            if self.flavour == "px4":
+                if not same_partner:
+                    self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+                    return
+                if up.next_seq == 0 and up.mission_type == mtype and up.count == msg.count:
+                    up.last_recv_s = now  # our first request was probably lost: ask again (PX4 "again")
+                    self._request_item(up)
+                    return
+                self._statustext("WPM: REJ. CMD: Busy", MAV_SEVERITY_CRITICAL)
+                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+                return
+            if not same_partner:  # ArduPilot: only the uploading GCS may restart
+                self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
+                return
+            self._upload = None  # ArduPilot: same GCS restarts the upload
+        if self._download is not None and self.flavour == "px4":
+            self._statustext("WPM: IGN MISSION_COUNT: Busy", MAV_SEVERITY_CRITICAL)
+            self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+            return
+        if msg.count > MAX_ITEMS:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_NO_SPACE, mtype)
+            return
+        if msg.count == 0:  # spec: an empty upload is the same as clearing
+            self._store(mtype, [])
+            self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+            return
+        self._upload = _Upload(sysid, compid, mtype, int(msg.count), items=[], last_recv_s=now)
+        self._request_item(self._upload)
+
+    def _on_item(self, msg: Any) -> None:
+        sysid, compid = self._src(msg)
+        is_int = msg.get_type() == "MISSION_ITEM_INT"
+        mtype = int(getattr(msg, "mission_type", 0))
+        if self.flavour == "px4":
+            self._int_mode = is_int  # PX4 handle_mission_item(_int) switches mode to what it receives
+        up = self._upload
+        if up is None:
+            done = self._last_upload_done
+            if self.flavour == "px4" and done is not None and done[:2] == (sysid, compid) \
+                    and done[2] == mtype and msg.seq == done[3] - 1:
+                # duplicate of the last item: the GCS did not get our final ACK (PX4 behaviour)
+                self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+            elif self.flavour == "px4":
+                self._statustext("IGN MISSION_ITEM: No transfer", MAV_SEVERITY_CRITICAL)
+                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+            return
+        if (sysid, compid) != (up.partner_sysid, up.partner_compid):
+            if self.flavour == "px4":
+                self._statustext("REJ. MIS ITEM: partner id mismatch", MAV_SEVERITY_CRITICAL)
+            else:
+                self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
+            return
+        if mtype != up.mission_type:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+            return
+        now = self._now_s()
+        up.last_recv_s = now
+        if msg.seq != up.next_seq:
+            # Spec: out-of-sequence items are dropped and the expected one re-requested (not an error).
+            # PX4 drops silently and its 250 ms retry re-requests; ArduPilot answers MAV_MISSION_INVALID_SEQUENCE.
+            if self.flavour == "ardupilot":
+                self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            return
+        item = item_from_msg(msg)
+        item.mission_type = mtype
+        result = self._validate(item, mtype)
+        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION and item.seq == 0:
+            result = mavlink.MAV_MISSION_ACCEPTED  # seq 0 is home: whatever the GCS sent is replaced
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            if self.flavour == "px4":
+                self._statustext("IGN MISSION_ITEM: Invalid item", MAV_SEVERITY_CRITICAL)
+            self._ack(sysid, compid, result, mtype)
+            self._upload = None  # the stored list is unchanged (atomic replace)
+            return
+        up.items.append(item)
+        up.next_seq += 1
+        if up.next_seq < up.count:
+            self._request_item(up)
+            return
+        self._upload = None
+        self._last_upload_done = (sysid, compid, mtype, up.count)
+        items = up.items
+        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION:
+            items[0] = self._home_item()
+        self._store(mtype, items)
+        self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION:
+            self._statustext("Flight plan received", MAV_SEVERITY_INFO)  # as in the ArduCopter recording
+
+    def _store(self, mtype: int, items: list[MissionItem]) -> None:
+        self._lists[mtype] = list(items)
+        if mtype == MISSION_TYPE_MISSION:
+            current = [i.seq for i in items if i.current]
+            self.current_seq = current[0] if (self.flavour == "px4" and current) else 0
+            if self.on_mission_changed is not None:
+                self.on_mission_changed()
+
+    # --- download ----------------------------------------------------------------------------------------------
+    def _download_list(self, mtype: int) -> list[MissionItem]:
+        items = self._lists[mtype]
+        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION:
+            home = self._home_item()
+            return [home] + items[1:] if items else [home]
+        return items
+
+    def _on_request_list(self, msg: Any) -> None:
+        sysid, compid = self._src(msg)
+        mtype = int(getattr(msg, "mission_type", 0))
+        if mtype not in self._lists:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID, mtype)
+            return
+        if self._upload is not None:
+            if self.flavour == "px4":
+                self._statustext("Mission download request ignored, already active", MAV_SEVERITY_INFO)
+            else:
+                self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
+            return
+        count = len(self._download_list(mtype))
+        if self.flavour == "px4":
+            dl = self._download
+            if dl is not None and dl.next_seq < dl.count and (sysid, compid, mtype) != (
+                    dl.partner_sysid, dl.partner_compid, dl.mission_type):
+                self._statustext("Mission download request ignored, already active", MAV_SEVERITY_INFO)
+                return
+            self._download = _Download(sysid, compid, mtype, count, last_recv_s=self._now_s())
+        self._send(self._mav.mission_count_encode(sysid, compid, count, mtype))
+
+    def _on_request(self, msg: Any) -> None:
+        sysid, compid = self._src(msg)
+        mtype = int(getattr(msg, "mission_type", 0))
+        is_int = msg.get_type() == "MISSION_REQUEST_INT"
+        if self.flavour == "px4":
+            self._int_mode = is_int  # PX4 handle_mission_request(_int)
+            dl = self._download
+            if dl is None:
+                return  # PX4 silently ignores requests without a transfer (also our own upload requests echoed)
+            if (sysid, compid) != (dl.partner_sysid, dl.partner_compid):
+                self._statustext("WPM: REJ. CMD: partner id mismatch", MAV_SEVERITY_CRITICAL)
+                return
+            if mtype != dl.mission_type:
+                return
+            dl.last_recv_s = self._now_s()
+            if msg.seq == dl.next_seq and dl.next_seq < dl.count:
+                dl.next_seq += 1
+            elif msg.seq == dl.next_seq - 1:
+                pass  # repeated request
+            else:
+                self._download = None
+                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+                self._statustext("WPM: REJ. CMD: Req. WP was unexpected", MAV_SEVERITY_CRITICAL)
+                return
+            items = self._download_list(mtype)
+            if msg.seq >= len(items):
+                self._download = None
+                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+                return
+            self._send_item(sysid, compid, px4_readback(items[msg.seq], is_int), as_int=is_int)
+            return
+        # ArduPilot: stateless read of any item; denied during an upload
+        if self._upload is not None:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
+            return
+        if mtype not in self._lists:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID, mtype)
+            return
+        items = self._download_list(mtype)
+        if not 0 <= msg.seq < len(items):
+            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            return
+        self._send_item(sysid, compid, ardupilot_readback(items[msg.seq]), as_int=is_int)
+
+    def _send_item(self, sysid: int, compid: int, item: MissionItem, as_int: bool) -> None:
+        current = 1 if (item.mission_type == MISSION_TYPE_MISSION and item.seq == self.current_seq
+                        and self.flavour == "px4") else 0
+        if as_int:
+            m = self._mav.mission_item_int_encode(sysid, compid, item.seq, item.frame, item.command, current,
+                                                  item.autocontinue, item.param1, item.param2, item.param3,
+                                                  item.param4, int(item.x), int(item.y), item.z, item.mission_type)
+        else:
+            if item.has_position:
+                x, y = item.x * 1e-7, item.y * 1e-7
+            else:
+                x, y = float(item.x), float(item.y)
+            m = self._mav.mission_item_encode(sysid, compid, item.seq, item.frame, item.command, current,
+                                              item.autocontinue, item.param1, item.param2, item.param3, item.param4,
+                                              x, y, item.z, item.mission_type)
+        self._send(m)
+
+    def _on_ack(self, msg: Any) -> None:
+        sysid, compid = self._src(msg)
+        mtype = int(getattr(msg, "mission_type", 0))
+        dl = self._download
+        if dl is not None and (sysid, compid) == (dl.partner_sysid, dl.partner_compid) and mtype == dl.mission_type:
+            self._download = None  # any ACK from the partner ends the download (PX4 SENDLIST -> IDLE)
+            return
+        up = self._upload
+        if up is not None and self.flavour == "px4" and (sysid, compid) == (up.partner_sysid, up.partner_compid):
+            if msg.type == mavlink.MAV_MISSION_UNSUPPORTED:
+                # The client does not support the request variant we used: toggle int/float and ask again
+                # (PX4 handle_mission_ack; recorded with MAVSDK: MISSION_REQUEST -> ACK 3 -> MISSION_REQUEST_INT).
+                up.last_recv_s = self._now_s()
+                self._int_mode = not self._int_mode
+                self._request_item(up)
+            elif msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                self._upload = None
+        # ArduPilot ignores MISSION_ACK during an upload (spec notes: a NACK does not terminate it)
+
+    # --- clear / set current -----------------------------------------------------------------------------------
+    def _on_clear_all(self, msg: Any) -> None:
+        sysid, compid = self._src(msg)
+        mtype = int(getattr(msg, "mission_type", 0))
+        if self.busy:
+            if self.flavour == "px4":
+                self._statustext("WPM: IGN CLEAR CMD: Busy", MAV_SEVERITY_CRITICAL)
+            else:
+                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+            return
+        if mtype == MISSION_TYPE_ALL and self.flavour == "px4":
+            for t in (MISSION_TYPE_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_RALLY):
+                self._store(t, [])
+        elif mtype in self._lists:
+            self._store(mtype, [])
+        else:
+            self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
+            return
+        self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
+
+    def _on_set_current(self, msg: Any) -> None:
+        self.set_current(int(msg.seq))
