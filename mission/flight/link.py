@@ -1,0 +1,320 @@
+"""A MAVLink connection to one autopilot, opened with pymavlink.
+
+This is the only module of the package that imports pymavlink: it forces MAVLink 2 first
+(`MAVLINK20=1` must be in the environment before pymavlink is imported, or mavutil picks the
+MAVLink 1 dialects and `mission_type` — a MAVLink 2 extension field — is silently dropped, so fence
+and rally transfers would turn into mission transfers; see https://mavlink.io/en/services/mission.html
+"Mission Types"). Everything else imports `mavutil` / `mavlink` from here.
+
+What `connect()` does, in the order a GCS must do it (https://mavlink.io/en/services/heartbeat.html):
+1. open the pymavlink connection (dialect `common` for PX4, `ardupilotmega` for ArduPilot),
+2. start our own GCS heartbeat at 1 Hz from a background thread (sysid 255, compid 190
+   MAV_COMP_ID_MISSIONPLANNER by default): a vehicle on a `udpin` port only learns our address from
+   our first packet, and PX4/ArduPilot treat a GCS without heartbeat as lost (GCS failsafe),
+3. wait for the autopilot's heartbeat — ignoring GCSs and non-autopilot components — and take the
+   target system/component and the autopilot flavour from it.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import threading  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
+from typing import Any, Callable, Iterable  # noqa: E402
+
+from pymavlink import mavutil  # noqa: E402
+
+from mission.errors import MissionError  # noqa: E402
+
+#: The generated dialect module imported at start-up (ardupilotmega, a superset of common):
+#: use it for constants only (MAV_FRAME_*, MAV_CMD_*, MAV_MISSION_*). Encode messages with the
+#: connection's own `link.mav`, because `mavutil.mavlink` is swapped globally by every
+#: `mavlink_connection(dialect=...)` call.
+mavlink = mavutil.mavlink
+
+FLAVOUR_PX4 = "px4"
+FLAVOUR_ARDUPILOT = "ardupilot"
+#: Anything else that is an autopilot (MAV_AUTOPILOT_GENERIC, e.g. MAVSDK's autopilot-side server).
+FLAVOUR_GENERIC = "generic"
+FLAVOURS = (FLAVOUR_PX4, FLAVOUR_ARDUPILOT, FLAVOUR_GENERIC)
+
+_DIALECT_BY_FLAVOUR = {FLAVOUR_PX4: "common", FLAVOUR_ARDUPILOT: "ardupilotmega", FLAVOUR_GENERIC: "common"}
+
+GCS_SYSTEM_ID_DEFAULT = 255
+GCS_COMPONENT_ID_DEFAULT = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
+HEARTBEAT_PERIOD_S = 1.0  # https://mavlink.io/en/services/heartbeat.html: "typically 1 Hz"
+
+
+def flavour_of_autopilot(autopilot: int) -> str:
+    """MAV_AUTOPILOT of a HEARTBEAT -> "px4" (12), "ardupilot" (3) or "generic" (anything else)."""
+    if autopilot == mavlink.MAV_AUTOPILOT_PX4:
+        return FLAVOUR_PX4
+    if autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+        return FLAVOUR_ARDUPILOT
+    return FLAVOUR_GENERIC
+
+
+def is_autopilot_heartbeat(msg: Any) -> bool:
+    """True for a HEARTBEAT sent by a flight controller, not a GCS or a camera/gimbal/companion.
+
+    Per https://mavlink.io/en/services/heartbeat.html a component that is not a flight controller
+    reports MAV_AUTOPILOT_INVALID, and ground stations report MAV_TYPE_GCS.
+    """
+    return (
+        msg.get_type() == "HEARTBEAT"
+        and msg.type != mavlink.MAV_TYPE_GCS
+        and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
+    )
+
+
+def pymavlink_device(connection_string: str) -> tuple[str, int | None]:
+    """Our connection string -> (pymavlink device, serial baud or None).
+
+    Accepted (pymavlink's own syntax, plus the MAVSDK/QGC `scheme://` spellings):
+    - `udp:HOST:PORT` / `udpin:HOST:PORT` / `udp://HOST:PORT` / `udpin://HOST:PORT`: listen on that port,
+      as QGC and MAVSDK do for PX4 SITL (which sends to 14540/14550),
+    - `udpout:HOST:PORT` / `udpout://HOST:PORT`: send to a vehicle listening there,
+    - `tcp:HOST:PORT` / `tcp://HOST:PORT`: TCP client (ArduPilot SITL's 5760),
+    - serial: `/dev/ttyACM0`, `/dev/ttyACM0:57600`, `/dev/ttyUSB0,921600`, `serial:///dev/ttyUSB0:57600`, `COM3:57600`.
+    """
+    s = connection_string.strip()
+    if not s:
+        raise MissionError("empty MAVLink connection string (expected e.g. udp:127.0.0.1:14540)")
+    for scheme, prefix in (("udpin://", "udpin:"), ("udp://", "udpin:"), ("udpout://", "udpout:"),
+                           ("tcp://", "tcp:"), ("serial://", "serial:")):
+        if s.startswith(scheme):
+            s = prefix + s[len(scheme):]
+            break
+    if s.startswith("udp:"):
+        s = "udpin:" + s[4:]
+    if s.startswith(("udpin:", "udpout:", "tcp:")):
+        host_port = s.split(":", 1)[1]
+        host, _, port = host_port.rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise MissionError(f"bad MAVLink connection string {connection_string!r}: expected HOST:PORT after the scheme")
+        return s, None
+    if s.startswith("serial:"):
+        s = s[len("serial:"):]
+    if s.startswith("/dev/") or s.upper().startswith("COM"):
+        for sep in (",", ":"):
+            dev, _, baud = s.rpartition(sep)
+            if dev and baud.isdigit():
+                return dev, int(baud)
+        return s, 57600
+    raise MissionError(
+        f"bad MAVLink connection string {connection_string!r}: expected udp:HOST:PORT (listen), "
+        "udpout:HOST:PORT, tcp:HOST:PORT or a serial device like /dev/ttyACM0:57600"
+    )
+
+
+@dataclass
+class Link:
+    """One open MAVLink connection to one autopilot (pymavlink `mavfile` + the ids to address it).
+
+    `target_system`/`target_component` are the autopilot's, taken from its heartbeat; `source_*` are ours.
+    Send only through `send()` (one lock for this thread and the heartbeat thread: pymavlink's
+    sequence counter and socket writes are not thread-safe). Receive only from one thread.
+    """
+
+    conn: Any
+    connection_string: str
+    target_system: int = 0
+    target_component: int = 0
+    flavour: str = FLAVOUR_GENERIC
+    source_system: int = GCS_SYSTEM_ID_DEFAULT
+    source_component: int = GCS_COMPONENT_ID_DEFAULT
+    _send_lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _stop: threading.Event = field(default_factory=threading.Event, repr=False)
+    _hb_thread: threading.Thread | None = field(default=None, repr=False)
+
+    @property
+    def mav(self) -> Any:
+        """The connection's pymavlink MAVLink encoder (use its `*_encode` methods, then `send`)."""
+        return self.conn.mav
+
+    def send(self, msg: Any) -> None:
+        """Send one encoded message (thread-safe)."""
+        with self._send_lock:
+            self.conn.mav.send(msg)
+
+    def send_heartbeat(self) -> None:
+        """Our GCS heartbeat: MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, state ACTIVE."""
+        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                            0, 0, mavlink.MAV_STATE_ACTIVE))
+
+    def start_heartbeat(self, period_s: float = HEARTBEAT_PERIOD_S) -> None:
+        """Send our heartbeat now and then every `period_s` from a daemon thread until `close()`."""
+        if self._hb_thread is not None:
+            return
+
+        def run() -> None:
+            while True:
+                try:
+                    self.send_heartbeat()
+                except (OSError, ValueError):  # socket closed under us: close() is running
+                    return
+                if self._stop.wait(period_s):
+                    return
+
+        self._hb_thread = threading.Thread(target=run, name=f"gcs-heartbeat {self.connection_string}", daemon=True)
+        self._hb_thread.start()
+
+    def drain(self) -> None:
+        """Drop whatever is already queued (stale answers of an earlier transfer must not be taken for new ones)."""
+        while self.conn.recv_match(blocking=False) is not None:
+            pass
+
+    def recv_match(
+        self,
+        types: str | Iterable[str],
+        timeout_s: float,
+        condition: Callable[[Any], bool] | None = None,
+        *,
+        from_target: bool = True,
+    ) -> Any | None:
+        """Wait up to `timeout_s` for a message of one of `types`; None on timeout (never raises on timeout).
+
+        With `from_target` only messages sent by our autopilot (`target_system`/`target_component`) and
+        addressed to us (or broadcast: target 0) count, so a second GCS on the same link (QGC, MAVSDK) or
+        another vehicle cannot be mistaken for our peer. `condition(msg)` filters further. Blocking
+        select() with the remaining time: no sleeps, returns as soon as the message is there.
+        """
+        wanted = {types} if isinstance(types, str) else set(types)
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            msg = self.conn.recv_match(type=wanted, blocking=True, timeout=remaining)
+            if msg is None:
+                continue  # pymavlink returned early (idle hook, partial packet): re-check the deadline
+            if from_target and not self._is_from_target_to_us(msg):
+                continue
+            if condition is not None and not condition(msg):
+                continue
+            return msg
+
+    def _is_from_target_to_us(self, msg: Any) -> bool:
+        if self.target_system and msg.get_srcSystem() != self.target_system:
+            return False
+        if self.target_component and msg.get_srcComponent() != self.target_component:
+            return False
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.source_system) and tc in (0, self.source_component)
+
+    def wait_heartbeat(self, timeout_s: float = 10.0, target_system: int | None = None) -> Any:
+        """Wait for an autopilot heartbeat; set target ids and flavour from it; return it.
+
+        Heartbeats from GCSs (MAV_TYPE_GCS) and from components that are no autopilot
+        (MAV_AUTOPILOT_INVALID: cameras, gimbals, companions) are skipped. With `target_system`, only
+        that system counts. Raises MissionError (one line, naming the connection string) on timeout.
+        """
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                who = f"system {target_system}" if target_system else "any autopilot"
+                raise MissionError(
+                    f"no autopilot heartbeat on {self.connection_string} within {timeout_s:g} s (waited for {who}; "
+                    "check the connection string, that the vehicle/SITL is running and the port is not used by another program)"
+                )
+            msg = self.conn.recv_match(type="HEARTBEAT", blocking=True, timeout=remaining)
+            if msg is None or not is_autopilot_heartbeat(msg):
+                continue
+            if msg.get_srcSystem() == self.source_system and msg.get_srcComponent() == self.source_component:
+                continue  # our own echo
+            if target_system and msg.get_srcSystem() != target_system:
+                continue
+            self.target_system = msg.get_srcSystem()
+            self.target_component = msg.get_srcComponent()
+            self.flavour = flavour_of_autopilot(msg.autopilot)
+            return msg
+
+    def close(self) -> None:
+        """Stop the heartbeat thread and close the socket/port. Idempotent."""
+        self._stop.set()
+        if self._hb_thread is not None and self._hb_thread is not threading.current_thread():
+            self._hb_thread.join(timeout=2.0)
+        with self._send_lock:
+            try:
+                self.conn.close()
+            except OSError:
+                pass
+
+    def __enter__(self) -> "Link":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def open_connection(
+    connection_string: str,
+    *,
+    flavour: str | None = None,
+    source_system: int = GCS_SYSTEM_ID_DEFAULT,
+    source_component: int = GCS_COMPONENT_ID_DEFAULT,
+) -> Link:
+    """Open the pymavlink connection only (no heartbeat thread, no wait): for tests and tools.
+
+    The dialect is `common` for PX4, `ardupilotmega` for ArduPilot; when the flavour is not known yet
+    (None) `ardupilotmega` is used, a superset of `common` that parses both autopilots' messages.
+    """
+    if flavour is not None and flavour not in FLAVOURS:
+        raise MissionError(f"unknown autopilot flavour {flavour!r}: expected one of {', '.join(FLAVOURS)}")
+    if not 1 <= source_system <= 255 or not 0 <= source_component <= 255:
+        raise MissionError(f"bad GCS ids sysid={source_system} compid={source_component}: sysid 1..255, compid 0..255")
+    device, baud = pymavlink_device(connection_string)
+    dialect = _DIALECT_BY_FLAVOUR.get(flavour or "", "ardupilotmega")
+    kwargs: dict[str, Any] = dict(source_system=source_system, source_component=source_component, dialect=dialect)
+    if baud is not None:
+        kwargs["baud"] = baud
+    try:
+        conn = mavutil.mavlink_connection(device, **kwargs)
+    except (OSError, ValueError) as exc:
+        raise MissionError(f"cannot open MAVLink connection {connection_string}: {exc}") from None
+    return Link(conn=conn, connection_string=connection_string, flavour=flavour or FLAVOUR_GENERIC,
+                source_system=source_system, source_component=source_component)
+
+
+def connect(
+    connection_string: str,
+    *,
+    flavour: str | None = None,
+    timeout_s: float = 10.0,
+    target_system: int | None = None,
+    source_system: int = GCS_SYSTEM_ID_DEFAULT,
+    source_component: int = GCS_COMPONENT_ID_DEFAULT,
+    heartbeat_period_s: float = HEARTBEAT_PERIOD_S,
+) -> Link:
+    """Open `connection_string`, start our 1 Hz GCS heartbeat, wait for the autopilot's heartbeat.
+
+    `flavour` (None = detect) picks the dialect; the flavour detected from the heartbeat must agree
+    with it, or this raises (a PX4 plan sent to ArduPilot would be misread, e.g. seq 0 is home there).
+    """
+    link = open_connection(connection_string, flavour=flavour,
+                           source_system=source_system, source_component=source_component)
+    try:
+        link.start_heartbeat(heartbeat_period_s)
+        link.wait_heartbeat(timeout_s, target_system=target_system)
+        if flavour is not None and link.flavour != flavour:
+            detected = link.flavour
+            raise MissionError(
+                f"{connection_string}: expected a {flavour} autopilot but system {link.target_system} "
+                f"reports {detected} in its heartbeat"
+            )
+    except BaseException:
+        link.close()
+        raise
+    return link
+
+
+__all__ = [
+    "FLAVOURS", "FLAVOUR_ARDUPILOT", "FLAVOUR_GENERIC", "FLAVOUR_PX4", "Link", "connect", "flavour_of_autopilot",
+    "is_autopilot_heartbeat", "mavlink", "mavutil", "open_connection", "pymavlink_device",
+]
