@@ -164,7 +164,7 @@ class DynamicsConstants:
 
     __slots__ = (
         "inv_mass", "g", "jx", "jy", "jz", "inv_jx", "inv_jy", "inv_jz", "dx", "dy", "dz",
-        "inv_tau_m", "mix", "f_max", "mass", "weight",
+        "inv_tau_m", "mix", "mix1", "mix2", "mix3", "f_max", "mass", "weight",
     )
 
     def __init__(self, p: QuadrotorParams):
@@ -177,6 +177,7 @@ class DynamicsConstants:
         self.dx, self.dy, self.dz = (float(v) for v in p.drag_coeff_frd_n_per_m_s)
         self.inv_tau_m = 1.0 / float(p.motor_time_constant_s)
         self.mix = tuple(tuple(float(v) for v in row) for row in p.mixer_matrix())
+        self.mix1, self.mix2, self.mix3 = self.mix[1], self.mix[2], self.mix[3]
         self.f_max = float(p.max_thrust_per_rotor_n)
 
 
@@ -187,10 +188,15 @@ def derivative(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float,
     `f_cmd` (4 rotor thrust commands, N) and `wind_ned` (m/s) are held constant over the step
     (zero-order hold), which is what the flight controller and the wind model produce.
     """
-    vn, ve, vd = s[3], s[4], s[5]
-    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-    wx, wy, wz = s[10], s[11], s[12]
-    f1, f2, f3, f4 = s[13], s[14], s[15], s[16]
+    return _derivative_at(s, s, 0.0, f_cmd, wind_ned, c)
+
+
+def _derivative_at(s: list[float], k: list[float], h: float, f_cmd, wind_ned, c: DynamicsConstants) -> list[float]:
+    """`derivative` evaluated at the RK4 stage state s + h k (without building that list)."""
+    vn = s[3] + h * k[3]; ve = s[4] + h * k[4]; vd = s[5] + h * k[5]
+    qw = s[6] + h * k[6]; qx = s[7] + h * k[7]; qy = s[8] + h * k[8]; qz = s[9] + h * k[9]
+    wx = s[10] + h * k[10]; wy = s[11] + h * k[11]; wz = s[12] + h * k[12]
+    f1 = s[13] + h * k[13]; f2 = s[14] + h * k[14]; f3 = s[15] + h * k[15]; f4 = s[16] + h * k[16]
     # rotation FRD -> NED
     xx, yy, zz = qx * qx, qy * qy, qz * qz
     xy, xz, yz = qx * qy, qx * qz, qy * qz
@@ -202,34 +208,30 @@ def derivative(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float,
     an, ae, ad = vn - wind_ned[0], ve - wind_ned[1], vd - wind_ned[2]
     fbx = -c.dx * (r00 * an + r10 * ae + r20 * ad)
     fby = -c.dy * (r01 * an + r11 * ae + r21 * ad)
-    fbz = -c.dz * (r02 * an + r12 * ae + r22 * ad)
-    # total body force: drag + thrust along -z_frd
-    thrust = f1 + f2 + f3 + f4
-    fbz -= thrust
+    fbz = -c.dz * (r02 * an + r12 * ae + r22 * ad) - (f1 + f2 + f3 + f4)  # + thrust along -z_frd
     im = c.inv_mass
-    acc_n = (r00 * fbx + r01 * fby + r02 * fbz) * im
-    acc_e = (r10 * fbx + r11 * fby + r12 * fbz) * im
-    acc_d = (r20 * fbx + r21 * fby + r22 * fbz) * im + c.g
     # torques from the mixer
-    m = c.mix
-    m1, m2, m3 = m[1], m[2], m[3]
+    m1, m2, m3 = c.mix1, c.mix2, c.mix3
     tx = m1[0] * f1 + m1[1] * f2 + m1[2] * f3 + m1[3] * f4
     ty = m2[0] * f1 + m2[1] * f2 + m2[2] * f3 + m2[3] * f4
     tz = m3[0] * f1 + m3[1] * f2 + m3[2] * f3 + m3[3] * f4
     jx, jy, jz = c.jx, c.jy, c.jz
-    # eq. 4: J dw = tau - w x (J w)
-    dwx = (tx - (wy * jz * wz - wz * jy * wy)) * c.inv_jx
-    dwy = (ty - (wz * jx * wx - wx * jz * wz)) * c.inv_jy
-    dwz = (tz - (wx * jy * wy - wy * jx * wx)) * c.inv_jz
-    # dq = 0.5 q (x) (0, w)
-    dqw = -0.5 * (qx * wx + qy * wy + qz * wz)
-    dqx = 0.5 * (qw * wx + qy * wz - qz * wy)
-    dqy = 0.5 * (qw * wy + qz * wx - qx * wz)
-    dqz = 0.5 * (qw * wz + qx * wy - qy * wx)
-    k = c.inv_tau_m
+    kt = c.inv_tau_m
     return [
-        vn, ve, vd, acc_n, acc_e, acc_d, dqw, dqx, dqy, dqz, dwx, dwy, dwz,
-        (f_cmd[0] - f1) * k, (f_cmd[1] - f2) * k, (f_cmd[2] - f3) * k, (f_cmd[3] - f4) * k,
+        vn, ve, vd,
+        (r00 * fbx + r01 * fby + r02 * fbz) * im,
+        (r10 * fbx + r11 * fby + r12 * fbz) * im,
+        (r20 * fbx + r21 * fby + r22 * fbz) * im + c.g,
+        # dq = 0.5 q (x) (0, w)
+        -0.5 * (qx * wx + qy * wy + qz * wz),
+        0.5 * (qw * wx + qy * wz - qz * wy),
+        0.5 * (qw * wy + qz * wx - qx * wz),
+        0.5 * (qw * wz + qx * wy - qy * wx),
+        # eq. 4: J dw = tau - w x (J w)
+        (tx - (jz - jy) * wy * wz) * c.inv_jx,
+        (ty - (jx - jz) * wz * wx) * c.inv_jy,
+        (tz - (jy - jx) * wx * wy) * c.inv_jz,
+        (f_cmd[0] - f1) * kt, (f_cmd[1] - f2) * kt, (f_cmd[2] - f3) * kt, (f_cmd[3] - f4) * kt,
     ]
 
 
@@ -237,12 +239,12 @@ def rk4_step(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, f
              dt_s: float, c: DynamicsConstants) -> list[float]:
     """One classical fixed-step RK4 step with zero-order-hold inputs; quaternion renormalised."""
     h2 = 0.5 * dt_s
-    k1 = derivative(s, f_cmd, wind_ned, c)
-    k2 = derivative([a + h2 * b for a, b in zip(s, k1)], f_cmd, wind_ned, c)
-    k3 = derivative([a + h2 * b for a, b in zip(s, k2)], f_cmd, wind_ned, c)
-    k4 = derivative([a + dt_s * b for a, b in zip(s, k3)], f_cmd, wind_ned, c)
+    k1 = _derivative_at(s, s, 0.0, f_cmd, wind_ned, c)
+    k2 = _derivative_at(s, k1, h2, f_cmd, wind_ned, c)
+    k3 = _derivative_at(s, k2, h2, f_cmd, wind_ned, c)
+    k4 = _derivative_at(s, k3, dt_s, f_cmd, wind_ned, c)
     h6 = dt_s / 6.0
-    out = [a + h6 * (b1 + 2.0 * (b2 + b3) + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+    out = [a + h6 * (b1 + b4 + 2.0 * (b2 + b3)) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
     qw, qx, qy, qz = out[6], out[7], out[8], out[9]
     n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     out[6], out[7], out[8], out[9] = qw * n, qx * n, qy * n, qz * n

@@ -147,7 +147,7 @@ def parse_vehicle_config(data: Any, source: str = "<config>") -> VehicleConfig:
     if 4 * params.max_thrust_per_rotor_n <= params.weight_n * 1.1:
         raise VehicleConfigError(f"{source}: vehicle.max_thrust_per_rotor_n: thrust/weight "
                                  f"{4 * params.max_thrust_per_rotor_n / params.weight_n:.2f} must exceed 1.1")
-    gains = ControllerGains(**{k: getattr(c, k) for k in ControllerGains.__dataclass_fields__ if k in c.model_fields})
+    gains = ControllerGains(**{k: getattr(c, k) for k in ControllerGains.__dataclass_fields__ if k in type(c).model_fields})
     if c.controller_rate_hz is not None:
         ratio = c.rate_hz / c.controller_rate_hz
         if c.controller_rate_hz > c.rate_hz or abs(ratio - round(ratio)) > 1e-9:
