@@ -46,9 +46,8 @@ class CorridorInfeasibleError(MissionError):
 # input checks
 
 
-def _check_waypoints_durations(waypoints_m, durations_s) -> tuple[np.ndarray, np.ndarray]:
+def _check_waypoints(waypoints_m) -> np.ndarray:
     waypoints_m = np.asarray(waypoints_m, dtype=float)
-    durations_s = np.asarray(durations_s, dtype=float)
     if waypoints_m.ndim != 2 or waypoints_m.shape[1] != 3:
         raise ValueError(f"waypoints_m must have shape (N+1, 3), got {waypoints_m.shape}")
     if waypoints_m.shape[0] < 2:
@@ -56,13 +55,20 @@ def _check_waypoints_durations(waypoints_m, durations_s) -> tuple[np.ndarray, np
     if not np.all(np.isfinite(waypoints_m)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(waypoints_m), axis=1))[0])
         raise ValueError(f"waypoints_m contains NaN or inf (first at waypoint {bad})")
+    return waypoints_m
+
+
+def _check_waypoints_durations(waypoints_m, durations_s) -> tuple[np.ndarray, np.ndarray]:
+    waypoints_m = _check_waypoints(waypoints_m)
+    durations_s = np.asarray(durations_s, dtype=float)
     n_seg = waypoints_m.shape[0] - 1
     if durations_s.ndim != 1 or durations_s.shape[0] != n_seg:
         raise ValueError(
             f"durations_s must have shape ({n_seg},) for {n_seg + 1} waypoints, got {durations_s.shape}"
         )
     if np.any(np.isnan(durations_s)):
-        raise ValueError(f"durations_s contains NaN (first at segment {int(np.flatnonzero(np.isnan(durations_s))[0])})")
+        bad = int(np.flatnonzero(np.isnan(durations_s))[0])
+        raise ValueError(f"durations_s contains NaN (first at segment {bad})")
     if np.any(~np.isfinite(durations_s)) or np.any(durations_s <= 0):
         bad = int(np.flatnonzero(~np.isfinite(durations_s) | (durations_s <= 0))[0])
         raise ValueError(f"durations_s must be finite and > 0 (segment {bad} has {durations_s[bad]})")
@@ -187,8 +193,8 @@ def snap_cost(traj: PiecewisePolynomial) -> float:
 def _peak_speed_accel(traj: PiecewisePolynomial, samples_per_segment: int = 64) -> tuple[float, float]:
     """Peak |velocity| and |acceleration| from a dense, uniform per-segment sampling (including joints).
 
-    For degree-6/-5 polynomials 64 samples per segment put the sampled peak within ~1e-4 of the true peak,
-    which the margin in scale_to_limits covers.
+    Sampling can only under-estimate a peak; on random 40-segment problems 64 samples per segment came within
+    5e-4 (relative) of a 20,000-sample reference, which the 1% margin in scale_to_limits covers.
     """
     u = np.linspace(0.0, 1.0, samples_per_segment)
     t = (traj.segment_times_s[:-1, None] + u[None, :] * traj.durations_s[:, None]).ravel()
@@ -231,8 +237,7 @@ def allocate_durations(
     raised to it so no duration is zero. The min-snap curve with those times is then uniformly time-scaled
     (scale_to_limits) so the peak speed or acceleration, whichever binds, sits 1% under its limit.
     """
-    waypoints_m = np.asarray(waypoints_m, dtype=float)
-    _check_waypoints_durations(waypoints_m, np.ones(max(waypoints_m.shape[0] - 1, 0)) if waypoints_m.ndim == 2 else [])
+    waypoints_m = _check_waypoints(waypoints_m)
     _check_limits(v_max_m_s, a_max_m_s2)
     d = np.maximum(np.linalg.norm(np.diff(waypoints_m, axis=0), axis=1), min_distance_m)
     d_ramp = v_max_m_s**2 / a_max_m_s2
@@ -405,7 +410,6 @@ def corridor_min_snap(
         fixed_val.append(waypoints_m[-1])
     fixed_var = np.concatenate(fixed_var)
     fixed_val = np.concatenate(fixed_val)
-    n_fix = fixed_var.size
 
     c_rows, c_cols, c_vals, n_cont = _continuity_rows(durations_s, continuity_order)
 
@@ -415,18 +419,19 @@ def corridor_min_snap(
     b_all = np.concatenate([b_i for _, b_i in hs])  # (K,)
     seg_of_row = np.repeat(seg_idx, k_counts)  # (K,)
     n_hs = a_all.shape[0]
-    # row = n_fix + n_cont + 8 * h + k for halfspace row h and control point k
+    # row 8 h + k: halfspace row h applied to control point k of its segment
     h_idx = np.arange(n_hs)
-    i_rows = n_fix + n_cont + (NCOEF * h_idx[:, None, None] + np.arange(NCOEF)[None, :, None]) + 0 * ax[None, None, :]
-    i_cols = 3 * NCOEF * seg_of_row[:, None, None] + 3 * np.arange(NCOEF)[None, :, None] + ax[None, None, :]
-    i_vals = np.broadcast_to(a_all[:, None, :], i_rows.shape)
+    cp = np.arange(NCOEF)
+    i_rows = np.broadcast_to((NCOEF * h_idx[:, None] + cp[None, :])[:, :, None], (n_hs, NCOEF, 3))
+    i_cols = 3 * NCOEF * seg_of_row[:, None, None] + 3 * cp[None, :, None] + ax[None, None, :]
+    i_vals = np.broadcast_to(a_all[:, None, :], (n_hs, NCOEF, 3))
     # Eliminate the fixed control points: x = x_fix + S z over the free ones (smaller, better scaled QP).
     x_fix = np.zeros(nv)
     x_fix[fixed_var] = fixed_val
     free = np.ones(nv, dtype=bool)
     free[fixed_var] = False
     a_cont = sp.csc_matrix((c_vals, (c_rows, c_cols)), shape=(n_cont, nv))
-    a_ineq = sp.csc_matrix((i_vals.ravel(), (i_rows.ravel() - n_fix - n_cont, i_cols.ravel())), shape=(NCOEF * n_hs, nv))
+    a_ineq = sp.csc_matrix((i_vals.ravel(), (i_rows.ravel(), i_cols.ravel())), shape=(NCOEF * n_hs, nv))
     b_ineq = np.repeat(b_all, NCOEF)
     # inequality rows on a fixed control point are constant (the waypoint check above covers them): drop them
     keep = np.diff(a_ineq[:, free].tocsr().indptr) > 0
@@ -462,7 +467,8 @@ def corridor_min_snap(
         if res.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
             raise CorridorInfeasibleError(
                 f"corridor QP not solved: OSQP status '{status}' after {iterations} iterations "
-                f"({n_seg} segments); widen the corridor or change the durations"
+                f"({n_seg} segments, continuity_order={continuity_order}); widen the corridor (give the boxes some "
+            "room past the joints at sharp corners), lower continuity_order to 3, or change the durations"
             )
         slack = np.max(a_red @ res.x - upper_b) if a_red.shape[0] else 0.0
         if res.info.status_polish == 1 or slack <= 0.1 * tolerance_m or attempt == 1:

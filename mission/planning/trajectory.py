@@ -15,7 +15,7 @@ import numpy as np
 MAX_DERIVATIVE = 4  # position .. snap, the orders the minimum-snap objective (eq. 9-10) talks about
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # eq=False: == on ndarray fields would be ambiguous; compare arrays explicitly
 class PiecewisePolynomial:
     """N polynomial segments in the power basis of LOCAL segment time.
 
