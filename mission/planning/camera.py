@@ -103,27 +103,33 @@ def place_viewpoint(
     axis = crane_to_enu_rotation(heading) @ np.array(point.outward)
     axis /= np.linalg.norm(axis)
     dirs, angles = _cone_directions(axis, config.planning.standoff_cone_deg)
-    candidates = target + d_work_m * dirs
-    clear = scene.signed_distance(candidates)
-    # the line of sight from the camera towards the target must not be blocked by another member
-    sight_end = target + required_clearance_m * dirs
-    sight = segment_clearance_lower_bound(scene, candidates, sight_end, step_m=0.1)
-    ok = np.flatnonzero((clear >= required_clearance_m) & (sight > 0.0))
-    if len(ok) == 0:
+    best = None
+    # ring by ring, nearest to the configured direction first (most viewpoints are fine on the axis itself)
+    for ring in np.unique(angles):
+        idx = np.flatnonzero(angles == ring)
+        candidates = target + d_work_m * dirs[idx]
+        clear = scene.signed_distance(candidates)
+        # the line of sight from the camera towards the target must not be blocked by another member
+        sight = segment_clearance_lower_bound(scene, candidates, target + required_clearance_m * dirs[idx], 0.1)
+        ok = np.flatnonzero((clear >= required_clearance_m) & (sight > 0.0))
+        if len(ok):
+            best = idx[ok[np.argmax(clear[ok])]]
+            break
+    if best is None:
         raise MissionError(
             f"viewpoint {point.name}: no safe spot at d_work={d_work_m:.2f} m within "
             f"{config.planning.standoff_cone_deg:g} deg of its outward direction"
         )
-    best = ok[0]  # directions are sorted by angle from the axis: the nearest safe one
+    position = target + d_work_m * dirs[best]
     return Viewpoint(
         name=point.name,
         part=point.part,
         target_enu_m=target,
-        position_enu_m=candidates[best],
+        position_enu_m=position,
         outward_enu=axis,
         working_distance_m=float(d_work_m),
         adjusted_deg=float(angles[best]),
-        clearance_m=float(clear[best]),
+        clearance_m=float(scene.signed_distance(position[None])[0]),
     )
 
 

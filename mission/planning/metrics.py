@@ -1,0 +1,123 @@
+"""Plan metrics (definitions in docs/metrics.md): deviation from the pruned A* path, length, clearance, limits.
+
+Sampling is uniform in time at ``dt`` chosen so that consecutive samples are at most ``spacing_m`` apart.
+Clearance is continuous, not sampled: the distance field is 1-Lipschitz, so min(sample clearance) - h/2 is a
+certified lower bound for the whole curve (h = the largest sample spacing); the lowest local minima are then
+refined with a bounded scalar search to give the actual minimum.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from mission.planning.scene import CraneScene
+from mission.planning.trajectory import PiecewisePolynomial
+
+
+@dataclass(frozen=True)
+class TrajectoryMetrics:
+    avg_deviation_m: float
+    max_deviation_m: float
+    length_m: float
+    min_clearance_m: float
+    min_clearance_lower_bound_m: float
+    collision_free: bool
+    margin_respected: bool
+    peak_speed_m_s: float
+    peak_acceleration_m_s2: float
+    speed_limit_m_s: float
+    acceleration_limit_m_s2: float
+    duration_s: float
+
+    def as_dict(self) -> dict:
+        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+
+def point_to_polyline_distance(points_m: np.ndarray, polyline_m: np.ndarray, chunk: int = 4096) -> np.ndarray:
+    """Distance (M,) from each point to the nearest point of the polyline (K+1 vertices)."""
+    p = np.asarray(points_m, dtype=float)
+    a, b = polyline_m[:-1], polyline_m[1:]
+    ab = b - a
+    denom = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
+    out = np.empty(len(p))
+    for i in range(0, len(p), chunk):
+        q = p[i : i + chunk, None, :]
+        t = np.clip(np.einsum("mkj,kj->mk", q - a[None], ab) / denom, 0.0, 1.0)
+        closest = a[None] + t[..., None] * ab[None]
+        out[i : i + chunk] = np.linalg.norm(q - closest, axis=2).min(axis=1)
+    return out
+
+
+def sample_times(traj: PiecewisePolynomial, spacing_m: float, max_speed_m_s: float) -> np.ndarray:
+    dt = spacing_m / max(max_speed_m_s, 1e-6)
+    n = max(2, int(np.ceil(traj.duration_s / dt)) + 1)
+    return np.linspace(0.0, traj.duration_s, n)
+
+
+def continuous_min_clearance(
+    scene: CraneScene, traj: PiecewisePolynomial, t_s: np.ndarray, positions_m: np.ndarray, refine: int = 8
+) -> tuple[float, float]:
+    """(refined minimum clearance, certified lower bound) of the trajectory against the crane."""
+    d = scene.signed_distance(positions_m)
+    spacing = np.linalg.norm(np.diff(positions_m, axis=0), axis=1).max(initial=0.0)
+    lower = float(d.min() - spacing / 2)
+    # refine around the lowest local minima of the sampled clearance
+    interior = np.flatnonzero((d[1:-1] <= d[:-2]) & (d[1:-1] <= d[2:])) + 1
+    cands = np.concatenate([interior, [0, len(d) - 1]])
+    cands = cands[np.argsort(d[cands])][:refine]
+    best = float(d.min())
+    for i in cands:
+        lo, hi = t_s[max(i - 1, 0)], t_s[min(i + 1, len(t_s) - 1)]
+        if hi <= lo:
+            continue
+        res = minimize_scalar(
+            lambda t: float(scene.signed_distance(traj.evaluate(np.array([t]))[0][None])[0]),
+            bounds=(lo, hi),
+            method="bounded",
+            options={"xatol": 1e-6},
+        )
+        best = min(best, float(res.fun))
+    return best, lower
+
+
+def trajectory_metrics(
+    traj: PiecewisePolynomial,
+    astar_path_m: np.ndarray,
+    scene: CraneScene,
+    margin_m: float,
+    speed_limit_m_s: float,
+    acceleration_limit_m_s2: float,
+    spacing_m: float = 0.05,
+) -> TrajectoryMetrics:
+    """The paper's deviation measures (Table 3) plus length, clearance and dynamic limits.
+
+    Deviation is the distance of each trajectory point from the pruned A* path, averaged over arc length
+    (so hovering does not dilute it) and maximised over the samples.
+    """
+    t = sample_times(traj, spacing_m, max(speed_limit_m_s, 1.0) * 1.5)
+    pos = traj.evaluate(t)
+    speed = np.linalg.norm(traj.evaluate(t, 1), axis=1)
+    acc = np.linalg.norm(traj.evaluate(t, 2), axis=1)
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    dev = point_to_polyline_distance(pos, astar_path_m)
+    dev_mid = 0.5 * (dev[1:] + dev[:-1])
+    length = float(step.sum())
+    avg_dev = float((dev_mid * step).sum() / length) if length > 0 else 0.0
+    clearance, lower = continuous_min_clearance(scene, traj, t, pos)
+    return TrajectoryMetrics(
+        avg_deviation_m=avg_dev,
+        max_deviation_m=float(dev.max()),
+        length_m=length,
+        min_clearance_m=clearance,
+        min_clearance_lower_bound_m=lower,
+        collision_free=bool(lower > 0.0),
+        margin_respected=bool(clearance >= margin_m - 1e-6),
+        peak_speed_m_s=float(speed.max()),
+        peak_acceleration_m_s2=float(acc.max()),
+        speed_limit_m_s=speed_limit_m_s,
+        acceleration_limit_m_s2=acceleration_limit_m_s2,
+        duration_s=traj.duration_s,
+    )

@@ -1,0 +1,178 @@
+"""The planning pipeline: crane config -> ``Plan``.
+
+scene -> viewpoints (eqs. 1-2) -> voxel map -> A* route -> pruning -> corner correction (Fig. 5) ->
+corridor (eq. 15) -> minimum snap (eqs. 7-14) with and without the corridor -> metrics (Table 3).
+
+The UAV stops at every viewpoint to take its picture, so the trajectory is one rest-to-rest minimum-snap leg
+per pair of consecutive stops, joined by hover segments of ``planning.hold_s``. "Before" is the paper's
+baseline: minimum snap through the pruned A* waypoints, no correction, no corridor. "After" is ours: corrected
+corners and the corridor-constrained minimum snap.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mission.config import CraneConfig
+from mission.frames import crane_to_enu
+from mission.planning.camera import CameraModel, Viewpoint, camera_model, place_viewpoints
+from mission.planning.correction import correct_corners
+from mission.planning.corridor import CorridorBox, build_corridor
+from mission.planning.metrics import TrajectoryMetrics, trajectory_metrics
+from mission.planning.minsnap import allocate_durations, corridor_min_snap, min_snap, scale_to_limits
+from mission.planning.route import Leg, optimise_order, plan_route
+from mission.planning.scene import CraneScene
+from mission.planning.trajectory import PiecewisePolynomial
+from mission.planning.voxel import VoxelMap, build_voxel_map
+
+
+@dataclass
+class Plan:
+    """Everything a flight, an export or a review needs. Positions in ENU metres about the crane's site."""
+
+    config: CraneConfig
+    camera: CameraModel
+    viewpoints: list[Viewpoint]  # in visit order
+    start_enu_m: np.ndarray  # the take-off point at take-off altitude: where the trajectory starts and ends
+    legs: list[Leg]
+    corrected_legs: list[np.ndarray]
+    corridors: list[list[CorridorBox]]
+    before: PiecewisePolynomial
+    after: PiecewisePolynomial
+    before_metrics: TrajectoryMetrics
+    after_metrics: TrajectoryMetrics
+    corridor_contained: bool
+    viewpoint_times_s: np.ndarray  # (V,) start of the hover at each viewpoint on ``after``
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def astar_path_enu_m(self) -> np.ndarray:
+        """The whole pruned A* path as one polyline."""
+        return _join([leg.pruned_enu_m for leg in self.legs])
+
+    @property
+    def corrected_path_enu_m(self) -> np.ndarray:
+        return _join(self.corrected_legs)
+
+    @property
+    def d_work_m(self) -> float:
+        return self.camera.working_distance_m
+
+
+def _join(polylines: list[np.ndarray]) -> np.ndarray:
+    return np.vstack([polylines[0]] + [p[1:] for p in polylines[1:]])
+
+
+def concatenate(pieces: list[PiecewisePolynomial]) -> PiecewisePolynomial:
+    """Join trajectories end to end (each must start where the previous one ends)."""
+    return PiecewisePolynomial(
+        np.concatenate([p.coeffs for p in pieces]), np.concatenate([p.durations_s for p in pieces])
+    )
+
+
+def hover(position_m: np.ndarray, duration_s: float, order: int = 8) -> PiecewisePolynomial:
+    """A constant-position segment (all derivatives zero) of ``duration_s``."""
+    coeffs = np.zeros((1, order, 3))
+    coeffs[0, 0] = position_m
+    return PiecewisePolynomial(coeffs, np.array([duration_s]))
+
+
+def _leg_trajectory(waypoints: np.ndarray, v_max: float, a_max: float) -> PiecewisePolynomial:
+    return min_snap(waypoints, allocate_durations(waypoints, v_max, a_max))
+
+
+def _assemble(
+    legs: list[PiecewisePolynomial], stops: np.ndarray, hold_s: float
+) -> tuple[PiecewisePolynomial, np.ndarray]:
+    """Legs with a hover at every intermediate stop (the viewpoints); returns the hover start times."""
+    pieces, hover_t, t = [], [], 0.0
+    for k, leg in enumerate(legs):
+        pieces.append(leg)
+        t += leg.duration_s
+        if k < len(legs) - 1 and hold_s > 0:
+            hover_t.append(t)
+            pieces.append(hover(stops[k + 1], hold_s))
+            t += hold_s
+        elif k < len(legs) - 1:
+            hover_t.append(t)
+    return concatenate(pieces), np.array(hover_t)
+
+
+def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: tuple | None = None) -> Plan:
+    """Plan the inspection of ``config``. ``order``/``start_m`` override the route (for the experiments)."""
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def lap(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = round((now - clock) * 1000, 2)
+        clock = now
+
+    p = config.planning
+    if order is not None:
+        config = config.model_copy(update={"route": config.route.model_copy(update={"order": order})})
+    start_crane = np.array(start_m if start_m is not None else config.route.start_m, dtype=float)
+    scene = CraneScene.from_config(config)
+    cam = camera_model(config.camera)
+    grid_inflation = p.safety_margin_m + p.voxel_m * np.sqrt(3) / 2
+    viewpoints = place_viewpoints(config, scene, grid_inflation)
+    start = crane_to_enu(start_crane + np.array([0.0, 0.0, config.route.takeoff_altitude_m]), config.site.heading_deg)
+    if config.route.optimise_order:
+        idx = optimise_order(start, np.array([v.position_enu_m for v in viewpoints]))
+        viewpoints = [viewpoints[i] for i in idx]
+    lap("viewpoints")
+
+    stops = np.vstack([start] + [v.position_enu_m for v in viewpoints] + [start])
+    names = ["start"] + [v.name for v in viewpoints] + ["start"]
+    vmap = build_voxel_map(scene, p.voxel_m, p.safety_margin_m, p.min_altitude_m, stops, p.map_padding_m)
+    lap("voxel_map")
+    # shortcuts keep room for the corridor around them (its boxes reach sqrt(2) w from the axis sideways)
+    shortcut_margin = p.safety_margin_m + np.sqrt(2) * p.corridor_half_width_m
+    legs = plan_route(vmap, scene, stops, names, p.safety_margin_m, shortcut_margin)
+    lap("astar")
+
+    v_max, a_max = config.vehicle.max_speed_m_s, config.vehicle.max_acceleration_m_s2
+    before_legs = [_leg_trajectory(leg.pruned_enu_m, v_max, a_max) for leg in legs]
+    before, _ = _assemble(before_legs, stops, p.hold_s)
+    lap("minsnap_before")
+
+    corrected, corridors, after_legs, contained = [], [], [], True
+    for leg in legs:
+        path = correct_corners(scene, leg.pruned_enu_m, p.safety_margin_m, p.max_corner_cut_m, p.corridor_half_width_m / 2)
+        boxes = build_corridor(scene, path, p.corridor_half_width_m, p.safety_margin_m)
+        durations = allocate_durations(path, v_max, a_max)
+        if len(path) > 2:
+            traj, report = corridor_min_snap(path, durations, [b.halfspaces() for b in boxes])
+            contained &= report.contained
+            traj = scale_to_limits(traj, v_max, a_max)  # a time scaling keeps the geometry inside the corridor
+        else:
+            traj = min_snap(path, durations)  # a straight leg: the min-snap curve stays on the segment
+        corrected.append(path)
+        corridors.append(boxes)
+        after_legs.append(traj)
+    after, hover_t = _assemble(after_legs, stops, p.hold_s)
+    lap("correction_corridor_qp")
+
+    astar_path = _join([leg.pruned_enu_m for leg in legs])
+    metrics = [trajectory_metrics(t, astar_path, scene, p.safety_margin_m, v_max, a_max) for t in (before, after)]
+    lap("metrics")
+    return Plan(
+        config=config,
+        camera=cam,
+        viewpoints=viewpoints,
+        start_enu_m=start,
+        legs=legs,
+        corrected_legs=corrected,
+        corridors=corridors,
+        before=before,
+        after=after,
+        before_metrics=metrics[0],
+        after_metrics=metrics[1],
+        corridor_contained=bool(contained),
+        viewpoint_times_s=hover_t,
+        timings_ms=timings,
+    )

@@ -1,0 +1,168 @@
+"""Route: visit order, A* on the 26-connected voxel grid between consecutive stops, line-of-sight pruning.
+
+A* runs in C (libtcod's pathfinder, python-tcod). Edge costs are the step lengths 1, sqrt(2), sqrt(3) scaled to
+integers (1000, 1414, 1732); the heuristic is libtcod's octile distance on two axes plus ``318 * |d|`` on the
+third, which never exceeds the cost of any of the 26 steps, so it is admissible and consistent and the path is
+optimal for those costs. The search runs in a window around the two end points and widens to the whole map if
+the window has no path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import tcod.path
+
+from mission.errors import MissionError
+from mission.planning.scene import CraneScene, segment_clearance_lower_bound
+from mission.planning.voxel import VoxelMap
+
+STEP_COST = (0, 1000, 1414, 1732)  # by the number of axes a step moves along
+HEURISTIC = dict(cardinal=1000, diagonal=1414, z=318)  # admissible: 318 <= 1732 - 1414 and <= 1414 - 1000
+_EDGE_MAP = np.array(
+    [[[STEP_COST[abs(i - 1) + abs(j - 1) + abs(k - 1)] for k in range(3)] for j in range(3)] for i in range(3)]
+)
+_WINDOW_PAD_CELLS = 24
+# tcod's heuristic is weakest along its first axis: put the map's north axis there (the crane's left-right
+# crossing; most travel is along the boom and in height). Any order is admissible.
+_AXIS_ORDER = (1, 0, 2)
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One stop-to-stop piece of the route, ENU metres."""
+
+    start_name: str
+    end_name: str
+    grid_path_enu_m: np.ndarray  # (K, 3): stop, free cell centres found by A*, stop
+    pruned_enu_m: np.ndarray  # (P, 3): the same after line-of-sight pruning
+
+
+def astar_cells(free: np.ndarray, start: tuple[int, int, int], goal: tuple[int, int, int]) -> np.ndarray | None:
+    """Shortest 26-connected path of cell indices (K, 3) from start to goal over ``free`` cells, or None."""
+    order = np.array(_AXIS_ORDER)
+    grid = np.ascontiguousarray(free.transpose(order), dtype=np.int8)
+    graph = tcod.path.CustomGraph(grid.shape)
+    graph.add_edges(edge_map=_EDGE_MAP, cost=grid)
+    graph.set_heuristic(**HEURISTIC)
+    finder = tcod.path.Pathfinder(graph)
+    finder.add_root(tuple(int(start[i]) for i in order))
+    path = finder.path_to(tuple(int(goal[i]) for i in order))
+    if len(path) == 0 or tuple(path[-1]) != tuple(int(goal[i]) for i in order):
+        return None
+    return path[:, np.argsort(order)]
+
+
+def path_cost(cells: np.ndarray) -> int:
+    """Integer cost of a cell path with the A* step costs (for optimality checks)."""
+    steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
+    return int(np.sum(np.take(STEP_COST, steps)))
+
+
+def _entry_cell(vmap: VoxelMap, scene: CraneScene, point: np.ndarray, margin_m: float, name: str) -> np.ndarray:
+    """The nearest free cell that can be reached from ``point`` in a straight, safe line."""
+    if not vmap.contains(point):
+        raise MissionError(f"route: {name} at {np.round(point, 2).tolist()} is outside the voxel map")
+    base = vmap.index(point)
+    for radius in (1, 2, 3):
+        rng = np.arange(-radius, radius + 1)
+        offsets = np.stack(np.meshgrid(rng, rng, rng, indexing="ij"), axis=-1).reshape(-1, 3)
+        cells = np.clip(base + offsets, 0, np.array(vmap.shape) - 1)
+        cells = cells[vmap.free[cells[:, 0], cells[:, 1], cells[:, 2]]]
+        if len(cells) == 0:
+            continue
+        centres = vmap.center(cells)
+        order = np.argsort(np.linalg.norm(centres - point, axis=1))
+        clear = segment_clearance_lower_bound(scene, np.repeat(point[None], len(order), 0), centres[order], 0.1)
+        ok = np.flatnonzero(clear >= margin_m)
+        if len(ok):
+            return cells[order[ok[0]]]
+    raise MissionError(f"route: {name} has no free voxel nearby (too close to the structure or the ground)")
+
+
+def plan_leg_cells(vmap: VoxelMap, start_cell: np.ndarray, goal_cell: np.ndarray) -> np.ndarray | None:
+    """A* in a window around both ends, widened to the whole map if the window has no path."""
+    lo = np.maximum(np.minimum(start_cell, goal_cell) - _WINDOW_PAD_CELLS, 0)
+    hi = np.minimum(np.maximum(start_cell, goal_cell) + _WINDOW_PAD_CELLS + 1, np.array(vmap.shape))
+    window = vmap.free[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
+    cells = astar_cells(window, tuple(start_cell - lo), tuple(goal_cell - lo))
+    if cells is not None:
+        return cells + lo
+    if np.all(lo == 0) and np.all(hi == np.array(vmap.shape)):
+        return None
+    return astar_cells(vmap.free, tuple(start_cell), tuple(goal_cell))
+
+
+def prune_line_of_sight(
+    scene: CraneScene, points_enu_m: np.ndarray, margin_m: float, shortcut_margin_m: float, step_m: float = 0.25
+) -> np.ndarray:
+    """Greedy string pulling: from each kept point jump to the furthest point visible with ``shortcut_margin_m``.
+
+    The next point is always reachable (consecutive points of an A* path keep ``margin_m`` by construction of
+    the inflated map), so pruning never makes the path less safe than the grid path.
+    """
+    pts = np.asarray(points_enu_m, dtype=float)
+    kept = [0]
+    i = 0
+    while i < len(pts) - 1:
+        cand = np.arange(i + 2, len(pts))
+        nxt = i + 1
+        if len(cand):
+            clear = segment_clearance_lower_bound(scene, np.repeat(pts[i][None], len(cand), 0), pts[cand], step_m)
+            # prefer shortcuts that leave room for the corridor; else any shortcut that keeps the margin
+            for need in (shortcut_margin_m, margin_m):
+                ok = cand[clear >= need]
+                if len(ok):
+                    nxt = int(ok.max())
+                    break
+        kept.append(nxt)
+        i = nxt
+    return pts[kept]
+
+
+def optimise_order(start_enu_m: np.ndarray, stops_enu_m: np.ndarray) -> np.ndarray:
+    """A short closed tour start -> all stops -> start: nearest neighbour, then 2-opt (Euclidean lengths)."""
+    pts = np.vstack([start_enu_m[None], stops_enu_m])
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    tour = [0]
+    left = set(range(1, len(pts)))
+    while left:
+        nxt = min(left, key=lambda j: dist[tour[-1], j])
+        tour.append(nxt)
+        left.remove(nxt)
+    tour.append(0)
+    improved = True
+    while improved:
+        improved = False
+        for a in range(1, len(tour) - 2):
+            for b in range(a + 1, len(tour) - 1):
+                delta = (dist[tour[a - 1], tour[b]] + dist[tour[a], tour[b + 1]]) - (
+                    dist[tour[a - 1], tour[a]] + dist[tour[b], tour[b + 1]]
+                )
+                if delta < -1e-9:
+                    tour[a : b + 1] = tour[a : b + 1][::-1]
+                    improved = True
+    return np.array(tour[1:-1]) - 1
+
+
+def plan_route(
+    vmap: VoxelMap,
+    scene: CraneScene,
+    stops_enu_m: np.ndarray,
+    stop_names: list[str],
+    margin_m: float,
+    shortcut_margin_m: float,
+) -> list[Leg]:
+    """A* between each consecutive pair of stops, then line-of-sight pruning; one ``Leg`` per pair."""
+    stops = np.asarray(stops_enu_m, dtype=float)
+    cells = [_entry_cell(vmap, scene, p, margin_m, n) for p, n in zip(stops, stop_names)]
+    legs = []
+    for k in range(len(stops) - 1):
+        path = plan_leg_cells(vmap, cells[k], cells[k + 1])
+        if path is None:
+            raise MissionError(f"route: no collision-free path from {stop_names[k]} to {stop_names[k + 1]}")
+        grid = np.vstack([stops[k][None], vmap.center(path), stops[k + 1][None]])
+        pruned = prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m)
+        legs.append(Leg(stop_names[k], stop_names[k + 1], grid, pruned))
+    return legs
