@@ -1,0 +1,121 @@
+"""The ``mission`` command: a thin layer over the library. Errors are one line on stderr and a non-zero exit."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mission.errors import MissionError
+
+TABLE_ROWS = (
+    ("avg_deviation_m", "Average deviation distance/m", "{:.3f}"),
+    ("max_deviation_m", "Maximum deviation distance/m", "{:.3f}"),
+    ("length_m", "Track length/m", "{:.2f}"),
+    ("min_clearance_m", "Minimum clearance/m", "{:.3f}"),
+    ("collision_free", "Collision-free", "{}"),
+)
+JSON_KEYS = ("avg_deviation_m", "max_deviation_m", "length_m", "min_clearance_m", "collision_free")
+
+
+def _comparison(plan) -> dict:
+    """Before/after figures of one plan, as the paper's Table 3 (plus clearance), for JSON output."""
+    out = {}
+    for label, m in (("before", plan.before_metrics), ("after", plan.after_metrics)):
+        d = m.as_dict()
+        out[label] = {k: d[k] for k in JSON_KEYS}
+    out["after"]["corridor_contained"] = plan.corridor_contained
+    return out
+
+
+def format_table(comparison: dict, title: str = "") -> str:
+    lines = [title] if title else []
+    lines.append(f"{'':32}{'Before':>12}{'After':>12}")
+    for key, label, fmt in TABLE_ROWS:
+        lines.append(f"{label:32}{fmt.format(comparison['before'][key]):>12}{fmt.format(comparison['after'][key]):>12}")
+    return "\n".join(lines)
+
+
+def _experiment_routes(config, n: int) -> list[tuple[str, list[str] | None, tuple, bool]]:
+    """N routes: take-off points on a 20 m ring around the portal, with the config, reversed and optimised orders."""
+    names = [p.name for p in config.ordered_points()]
+    routes = []
+    for k in range(n):
+        ang = 2 * np.pi * k / max(n, 1) + np.pi / 2
+        start = (round(20 * np.cos(ang), 2), round(20 * np.sin(ang), 2), 0.0)
+        kind = ("config order", "reversed order", "optimised order")[k % 3]
+        order = names[::-1] if k % 3 == 1 else names
+        routes.append((f"Experiment {k + 1} ({kind}, start {start[0]:g}, {start[1]:g})", order, start, k % 3 == 2))
+    return routes
+
+
+def cmd_plan(args) -> int:
+    from mission.config import load_config
+    from mission.planning.pipeline import plan_mission
+    from mission.planning.plan_io import save_plan
+
+    config = load_config(args.config)
+    if args.experiments:
+        if args.experiments < 1:
+            raise MissionError("--experiments must be at least 1", exit_code=2)
+        results = []
+        for title, order, start, optimise in _experiment_routes(config, args.experiments):
+            cfg = config.model_copy(update={"route": config.route.model_copy(update={"optimise_order": optimise})})
+            comp = _comparison(plan_mission(cfg, order=order, start_m=start))
+            results.append((title, comp))
+        mean = {
+            side: {k: float(np.mean([c[side][k] for _, c in results])) for k in JSON_KEYS if k != "collision_free"}
+            for side in ("before", "after")
+        }
+        for side in mean:
+            mean[side]["collision_free"] = all(c[side]["collision_free"] for _, c in results)
+        if args.json:
+            print(json.dumps({"experiments": [dict(title=t, **c) for t, c in results], "mean": mean}, indent=1))
+        else:
+            for title, comp in results:
+                print(format_table(comp, title) + "\n")
+            print(format_table(mean, f"Mean of {len(results)} experiments"))
+        return 0
+
+    plan = plan_mission(config)
+    out = Path(args.out)
+    save_plan(plan, out)
+    comp = _comparison(plan)
+    if args.json:
+        print(json.dumps(comp, indent=1))
+    else:
+        print(format_table(comp, f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work {plan.d_work_m:.2f} m"))
+        print(f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
+              f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mission", description="Plan, fly and review UAV crane inspections.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("plan", help="plan the inspection of a crane config")
+    p.add_argument("config", help="crane config (YAML), e.g. configs/portal_crane.yaml")
+    p.add_argument("--out", default="out/plan", help="plan directory to write (default: out/plan)")
+    p.add_argument("--json", action="store_true", help="print the before/after figures as JSON")
+    p.add_argument("--experiments", type=int, metavar="N", help="run N routes (starts and orders) and their mean")
+    p.set_defaults(func=cmd_plan)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except MissionError as exc:
+        print(f"mission: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("mission: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
