@@ -1,0 +1,1485 @@
+"""Autopilot state machine of the built-in SITL: PX4 (default) or ArduCopter behaviour over MAVLink.
+
+Everything here runs on SIMULATED time (``sim.t_s``): time_boot_ms/time_usec in every message,
+stream intervals, COM_OF_LOSS_T, GUID_TIMEOUT, auto-disarm, EKF-ready delay. The server
+(`sitl/server.py`) owns the loop and the wall-clock pacing; this module never sleeps.
+
+Ground truth for the behaviour is the pair of recordings in /work/shared/reference/
+(``px4_sih_mavsdk_session`` and ``ardupilot_copter_pymavlink_session``); docs/sitl.md lists
+what was matched and where the SITL deliberately differs.
+
+Frames: local NED about home on the ground (the simulator's world frame), body FRD.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import pymap3d
+
+from sitl.simulator import Setpoint
+
+# ---------------------------------------------------------------------------------------------- MAVLink constants
+MAV_TYPE_QUADROTOR = 2
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_AUTOPILOT_PX4 = 12
+MAV_STATE_STANDBY = 3
+MAV_STATE_ACTIVE = 4
+
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
+MAV_MODE_FLAG_AUTO_ENABLED = 4
+MAV_MODE_FLAG_GUIDED_ENABLED = 8
+MAV_MODE_FLAG_STABILIZE_ENABLED = 16
+MAV_MODE_FLAG_MANUAL_INPUT_ENABLED = 64
+MAV_MODE_FLAG_SAFETY_ARMED = 128
+
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_TEMPORARILY_REJECTED = 1
+MAV_RESULT_DENIED = 2
+MAV_RESULT_UNSUPPORTED = 3
+MAV_RESULT_FAILED = 4
+
+MAV_LANDED_STATE_ON_GROUND = 1
+MAV_LANDED_STATE_IN_AIR = 2
+MAV_LANDED_STATE_TAKEOFF = 3
+MAV_LANDED_STATE_LANDING = 4
+
+SEV_CRITICAL = 2
+SEV_WARNING = 4
+SEV_INFO = 6
+
+MAV_FRAME_GLOBAL_INT = 5
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_LOCAL_OFFSET_NED = 7
+MAV_FRAME_BODY_NED = 8
+MAV_FRAME_BODY_OFFSET_NED = 9
+
+# type_mask bits of SET_POSITION_TARGET_* (mavlink.io POSITION_TARGET_TYPEMASK)
+_IGN_POS = (1, 2, 4)
+_IGN_VEL = (8, 16, 32)
+_IGN_ACC = (64, 128, 256)
+_IGN_YAW = 1024
+_IGN_YAW_RATE = 2048
+
+# Commands
+CMD_NAV_WAYPOINT = 16
+CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_DO_SET_MODE = 176
+CMD_DO_CHANGE_SPEED = 178
+CMD_DO_SET_HOME = 179
+CMD_DO_REPOSITION = 192
+CMD_MISSION_START = 300
+CMD_COMPONENT_ARM_DISARM = 400
+CMD_GET_MESSAGE_INTERVAL = 510
+CMD_SET_MESSAGE_INTERVAL = 511
+CMD_REQUEST_MESSAGE = 512
+CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+# ---------------------------------------------------------------------------------------------- modes
+# PX4 custom_mode = main << 16 | sub << 24 (PX4 px4_custom_mode.h); names as QGC shows them.
+PX4_MODES: dict[str, tuple[int, int]] = {
+    "MANUAL": (1, 0),
+    "POSCTL": (3, 0),
+    "AUTO.TAKEOFF": (4, 2),
+    "AUTO.LOITER": (4, 3),
+    "AUTO.MISSION": (4, 4),
+    "AUTO.RTL": (4, 5),
+    "AUTO.LAND": (4, 6),
+    "OFFBOARD": (6, 0),
+}
+_PX4_BY_MAIN_SUB = {v: k for k, v in PX4_MODES.items()}
+# base_mode flags per mode as PX4 reports them (recording: 29 disarmed AUTO, 157 armed AUTO, 145 armed OFFBOARD)
+_PX4_BASE_FLAGS = {
+    "MANUAL": MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED,
+    "POSCTL": MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED,
+    "OFFBOARD": MAV_MODE_FLAG_STABILIZE_ENABLED,
+}
+_PX4_AUTO_FLAGS = MAV_MODE_FLAG_AUTO_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
+PX4_MODE_NAMES_FOR_TEXT = {"MANUAL": "Manual", "POSCTL": "Position", "AUTO.TAKEOFF": "Takeoff",
+                           "AUTO.LOITER": "Hold", "AUTO.MISSION": "Mission", "AUTO.RTL": "Return",
+                           "AUTO.LAND": "Land", "OFFBOARD": "Offboard"}
+
+# ArduCopter custom_mode numbers (ArduCopter/mode.h)
+AP_MODES: dict[str, int] = {"STABILIZE": 0, "AUTO": 3, "GUIDED": 4, "LOITER": 5, "RTL": 6, "LAND": 9}
+_AP_BY_NUMBER = {v: k for k, v in AP_MODES.items()}
+
+# What each mode does (one behaviour per concept; both flavours share them).
+_BEHAVIOUR = {
+    "MANUAL": "hold", "POSCTL": "hold", "AUTO.LOITER": "hold", "LOITER": "hold", "STABILIZE": "hold",
+    "AUTO.TAKEOFF": "takeoff", "AUTO.MISSION": "mission", "AUTO": "mission",
+    "AUTO.RTL": "rtl", "RTL": "rtl", "AUTO.LAND": "land", "LAND": "land",
+    "OFFBOARD": "external", "GUIDED": "external",
+}
+
+# ---------------------------------------------------------------------------------------------- parameters
+# name -> (default, is_int). PX4 defaults from the PX4 parameter reference; ArduCopter in its units (cm, cm/s).
+PX4_PARAMS: dict[str, tuple[float, bool]] = {
+    "COM_OF_LOSS_T": (1.0, False),      # s, offboard setpoint stream timeout
+    "COM_OBL_RC_ACT": (0, True),        # offboard loss action: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
+    "COM_DISARM_LAND": (2.0, False),    # s, auto-disarm after landing
+    "COM_DISARM_PRFLT": (10.0, False),  # s, auto-disarm if no takeoff after arming
+    "MIS_TAKEOFF_ALT": (2.5, False),    # m above home
+    "MPC_XY_CRUISE": (5.0, False),      # m/s
+    "MPC_Z_V_AUTO_UP": (3.0, False),    # m/s
+    "MPC_Z_V_AUTO_DN": (1.5, False),    # m/s
+    "MPC_TKO_SPEED": (1.5, False),      # m/s
+    "MPC_LAND_SPEED": (0.7, False),     # m/s
+    "MPC_ACC_HOR": (3.0, False),        # m/s^2
+    "RTL_RETURN_ALT": (60.0, False),    # m above home
+    "NAV_ACC_RAD": (2.0, False),        # m
+}
+AP_PARAMS: dict[str, tuple[float, bool]] = {
+    "GUID_TIMEOUT": (3.0, False),       # s, velocity/accel target timeout in GUIDED
+    "WPNAV_SPEED": (1000.0, False),     # cm/s
+    "WPNAV_SPEED_UP": (250.0, False),   # cm/s
+    "WPNAV_SPEED_DN": (150.0, False),   # cm/s
+    "WPNAV_ACCEL": (250.0, False),      # cm/s^2
+    "WPNAV_RADIUS": (200.0, False),     # cm
+    "LAND_SPEED": (50.0, False),        # cm/s
+    "RTL_ALT": (1500.0, False),         # cm
+    "DISARM_DELAY": (10, True),         # s, auto-disarm when landed and idle
+}
+
+MAV_PARAM_TYPE_INT32 = 6
+MAV_PARAM_TYPE_REAL32 = 9
+
+# ---------------------------------------------------------------------------------------------- telemetry defaults
+# Rates in Hz of SIMULATED time. PX4 flavour: close to the PX4 SITL recording (onboard link, 14540).
+PX4_DEFAULT_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0, "SYS_STATUS": 5.0, "EXTENDED_SYS_STATE": 1.0, "ATTITUDE": 100.0,
+    "ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 30.0, "GLOBAL_POSITION_INT": 50.0,
+    "ATTITUDE_TARGET": 10.0, "POSITION_TARGET_LOCAL_NED": 10.0, "VFR_HUD": 10.0, "GPS_RAW_INT": 8.0,
+    "SYSTEM_TIME": 1.0, "BATTERY_STATUS": 0.5, "HOME_POSITION": 0.5, "MISSION_CURRENT": 1.0,
+}
+# ArduCopter sends only HEARTBEAT (and STATUSTEXT) until streams are requested (AP recording).
+AP_DEFAULT_RATES_HZ: dict[str, float] = {"HEARTBEAT": 1.0}
+
+MSG_IDS: dict[str, int] = {
+    "HEARTBEAT": 0, "SYS_STATUS": 1, "SYSTEM_TIME": 2, "GPS_RAW_INT": 24, "ATTITUDE": 30,
+    "ATTITUDE_QUATERNION": 31, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33, "MISSION_CURRENT": 42,
+    "NAV_CONTROLLER_OUTPUT": 62, "VFR_HUD": 74, "ATTITUDE_TARGET": 83, "POSITION_TARGET_LOCAL_NED": 85,
+    "BATTERY_STATUS": 147, "AUTOPILOT_VERSION": 148, "EKF_STATUS_REPORT": 193, "HOME_POSITION": 242,
+    "EXTENDED_SYS_STATE": 245, "GPS_GLOBAL_ORIGIN": 49,
+}
+MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
+
+# ArduPilot REQUEST_DATA_STREAM groups (MAV_DATA_STREAM_*), roughly as ArduCopter's GCS_MAVLINK streams.
+_AP_STREAM_GROUPS = {
+    1: ["SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT"],  # EXTENDED_STATUS
+    6: ["GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"],  # POSITION
+    10: ["ATTITUDE"],  # EXTRA1
+    11: ["VFR_HUD"],  # EXTRA2
+    12: ["SYSTEM_TIME", "BATTERY_STATUS"],  # EXTRA3
+}
+
+# PX4 recording: AUTOPILOT_VERSION (PX4 main, July 2025, SIH)
+PX4_AUTOPILOT_VERSION = dict(
+    capabilities=59647, flight_sw_version=255, middleware_sw_version=255, os_sw_version=101854463,
+    board_version=1, flight_custom_version=[0, 0, 0, 27, 61, 205, 46, 117],
+    middleware_custom_version=[0, 0, 0, 27, 61, 205, 46, 117], os_custom_version=[0] * 8,
+    vendor_id=0, product_id=0, uid=5283920058631409231,
+)
+# PX4 recording SYS_STATUS sensor bitmasks (health includes MAV_SYS_STATUS_PREARM_CHECK and GPS: MAVSDK's
+# health flags are derived from these bits).
+PX4_SENSORS = (50348079, 50413615, 320915519)
+# ArduCopter recording SYS_STATUS before / after "EKF3 IMU0 is using GPS".
+AP_SENSORS_NOT_READY = (1399979055, 1398930479, 1198652463)
+AP_SENSORS_READY = (1399979055, 1398930479, 1467087919)
+MAV_SYS_STATUS_SENSOR_GPS = 32
+
+
+@dataclass
+class AutopilotConfig:
+    """Static configuration. ``ekf_ready_delay_s``: ArduPilot flavour refuses to arm before this SIM time
+    (the real ArduCopter took ~41 s of boot in the recording; we default to 2 s to keep tests fast).
+    ``offboard_min_stream_s``: extra PX4 requirement of an uninterrupted setpoint stream before OFFBOARD
+    may be entered; 0 = PX4's real behaviour (the recording shows OFFBOARD accepted 6 ms after the
+    first setpoint, which MAVSDK's ``offboard.start()`` relies on)."""
+
+    flavour: str = "px4"
+    home_lat_deg: float = 31.2304
+    home_lon_deg: float = 121.4737
+    home_alt_m: float = 10.0
+    system_id: int = 1
+    component_id: int = 1
+    ekf_ready_delay_s: float = 2.0
+    offboard_min_stream_s: float = 0.0
+    rates_hz: dict[str, float] | None = None  # overrides of the flavour's default stream rates
+    params: dict[str, float] | None = None  # overrides of parameter defaults
+
+
+@dataclass
+class CommandArgs:
+    """COMMAND_LONG / COMMAND_INT normalised: params 1..7 (x, y as degrees for COMMAND_INT)."""
+
+    command: int
+    p: tuple[float, float, float, float, float, float, float]
+    frame: int | None = None  # COMMAND_INT only
+    src_system: int = 0
+    src_component: int = 0
+
+
+@dataclass
+class _Stream:
+    interval_s: float
+    next_due_s: float = 0.0
+
+
+@dataclass
+class _ExternalTarget:
+    """Last OFFBOARD/GUIDED setpoint as received, in local NED (NaN = ignored component)."""
+
+    t_rx_s: float
+    pos: np.ndarray | None
+    vel: np.ndarray | None
+    acc: np.ndarray | None
+    yaw: float | None
+    yaw_rate: float | None
+
+
+def _nan_to_none(v: float) -> float | None:
+    return None if v is None or math.isnan(v) else float(v)
+
+
+def _f(v: Any, default: float = math.nan) -> float:
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return default
+    return x
+
+
+def quat_to_euler(q_wxyz) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad, ZYX) of the FRD->NED rotation."""
+    w, x, y, z = (float(c) for c in q_wxyz)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    sp = max(-1.0, min(1.0, 2 * (w * y - z * x)))
+    pitch = math.asin(sp)
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class Autopilot:
+    """PX4 / ArduCopter-like autopilot on top of a `Simulator`.
+
+    ``send(msg)`` transmits a pymavlink message built with ``mav`` (the endpoint's MAVLink encoder).
+    Call ``handle(msg)`` for every received message and ``update()`` once per control period
+    (before stepping the simulator with ``setpoint``), then ``send_telemetry()``.
+    """
+
+    def __init__(self, sim: Any, config: AutopilotConfig, send: Callable[[Any], None], mav: Any):
+        if config.flavour not in ("px4", "ardupilot"):
+            raise ValueError(f"autopilot: '{config.flavour}' is not px4 or ardupilot")
+        self.sim = sim
+        self.cfg = config
+        self.flavour = config.flavour
+        self.px4 = config.flavour == "px4"
+        self.mav = mav
+        self._send_raw = send
+        self.home_lat_deg = config.home_lat_deg
+        self.home_lon_deg = config.home_lon_deg
+        self.home_alt_m = config.home_alt_m
+        self.home_ned_m = np.zeros(3)
+        self._unix_epoch_offset_s = time.time()
+        # parameters
+        table = PX4_PARAMS if self.px4 else {**PX4_PARAMS, **AP_PARAMS}
+        self.param_table = table if self.px4 else AP_PARAMS
+        self.params: dict[str, float] = {k: float(v[0]) for k, v in self.param_table.items()}
+        for k, v in (config.params or {}).items():
+            if k not in self.params:
+                raise ValueError(f"params: unknown parameter '{k}' for {self.flavour}")
+            self.params[k] = float(v)
+        # streams
+        rates = dict(PX4_DEFAULT_RATES_HZ if self.px4 else AP_DEFAULT_RATES_HZ)
+        rates.update(config.rates_hz or {})
+        self._default_rates_hz = dict(rates)
+        self.streams: dict[str, _Stream] = {}
+        for name, hz in rates.items():
+            self._set_stream(name, hz)
+        # state machine
+        self.mode = "AUTO.LOITER" if self.px4 else "STABILIZE"
+        self.landed = True
+        self._took_off_since_arm = False
+        self._armed_at_s = 0.0
+        self._on_ground_since_s: float | None = 0.0
+        self._setpoint: Setpoint | None = None
+        self._ref_pos = np.zeros(3)
+        self._ref_vel = np.zeros(3)
+        self._goal = np.zeros(3)
+        self._yaw_hold = 0.0
+        self._rtl_phase = "climb"
+        self._takeoff_alt_m = 0.0
+        self._ext: _ExternalTarget | None = None
+        self._ext_stream_start_s: float | None = None
+        self._ext_timed_out = False
+        self._ap_guided_takeoff = False
+        self._executor = None
+        self._executor_items_key = None
+        self._mission_started = False
+        self._mission_land = False
+        self._ekf_announced = False
+        self._mission_finished_announced = False
+        self.events: list[tuple[float, str]] = []  # (sim time, text) of notable events, for tests and logs
+        self.statustexts: list[tuple[float, int, str]] = []
+        self.gcs_heartbeat_s: float | None = None
+        self.xy_speed_override_m_s: float | None = None
+        self._control_dt_s = 0.01
+        self._est_cache = None
+        self._est_cache_t = None
+        self._statustext_id = 0
+        self._init_geodesy()
+        self._mission_server = None
+        self._init_mission_server()
+        if not self.px4:
+            self._statustext("ArduPilot Ready", SEV_INFO)
+        self._hold_here()
+
+    # ------------------------------------------------------------------------------------------ helpers
+    @property
+    def t_s(self) -> float:
+        return float(self.sim.t_s)
+
+    @property
+    def time_boot_ms(self) -> int:
+        return int(self.t_s * 1000.0) & 0xFFFFFFFF
+
+    @property
+    def time_usec(self) -> int:
+        return int(self.t_s * 1e6)
+
+    @property
+    def armed(self) -> bool:
+        return bool(self.sim.armed)
+
+    @property
+    def ekf_ready(self) -> bool:
+        return self.px4 or self.t_s >= self.cfg.ekf_ready_delay_s
+
+    @property
+    def setpoint(self) -> Setpoint | None:
+        """The setpoint to fly until the next ``update()``."""
+        return self._setpoint
+
+    @property
+    def mission_server(self):
+        return self._mission_server
+
+    def send(self, msg: Any) -> None:
+        self._send_raw(msg)
+
+    def _event(self, text: str) -> None:
+        self.events.append((self.t_s, text))
+
+    def _statustext(self, text: str, severity: int = SEV_INFO) -> None:
+        """STATUSTEXT; PX4 (events-backed) texts end with a tab in the recording, so we append one."""
+        self.statustexts.append((self.t_s, severity, text))
+        wire = (text + "\t") if self.px4 else text
+        self._statustext_id = (self._statustext_id + 1) & 0xFFFF if self.px4 else 0
+        self.send(self.mav.statustext_encode(severity, wire.encode()[:50], self._statustext_id))
+
+    def _ack(self, cmd: CommandArgs, result: int) -> None:
+        self.send(self.mav.command_ack_encode(cmd.command, result, 0, 0, cmd.src_system, cmd.src_component))
+
+    def p(self, name: str) -> float:
+        return self.params[name]
+
+    def _xy_cruise_m_s(self) -> float:
+        if self.xy_speed_override_m_s is not None:
+            return self.xy_speed_override_m_s
+        return self.p("MPC_XY_CRUISE") if self.px4 else self.p("WPNAV_SPEED") / 100.0
+
+    def _v_up_m_s(self) -> float:
+        return self.p("MPC_Z_V_AUTO_UP") if self.px4 else self.p("WPNAV_SPEED_UP") / 100.0
+
+    def _v_dn_m_s(self) -> float:
+        return self.p("MPC_Z_V_AUTO_DN") if self.px4 else self.p("WPNAV_SPEED_DN") / 100.0
+
+    def _land_speed_m_s(self) -> float:
+        return self.p("MPC_LAND_SPEED") if self.px4 else self.p("LAND_SPEED") / 100.0
+
+    def _acc_m_s2(self) -> float:
+        return self.p("MPC_ACC_HOR") if self.px4 else self.p("WPNAV_ACCEL") / 100.0
+
+    def _rtl_alt_m(self) -> float:
+        return self.p("RTL_RETURN_ALT") if self.px4 else self.p("RTL_ALT") / 100.0
+
+    def _estimate(self):
+        """State estimate, cached per simulated instant (many messages per tick read it)."""
+        t = self.sim.t_s
+        if self._est_cache_t != t:
+            self._est_cache = self.sim.estimate()
+            self._est_cache_t = t
+        return self._est_cache
+
+    # geodetic <-> local NED about the simulator origin (= the initial home on the ground)
+    def _init_geodesy(self) -> None:
+        """Local tangent-plane coefficients at the origin, taken from pymap3d by central differences.
+
+        pymap3d's exact ned2geodetic costs ~0.4 ms (iterative ecef2geodetic), too slow for 50 Hz
+        GLOBAL_POSITION_INT at 10x+ speed-up. Within 2 km of home the linear map plus the Earth-curvature
+        drop (n^2+e^2)/(2R) agrees with pymap3d to < 1 cm (tests/test_sitl_endpoint.py checks it)."""
+        lat0, lon0, h0 = self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m
+        step = 100.0
+        la_n, _, _ = pymap3d.ned2geodetic(step, 0.0, 0.0, lat0, lon0, h0)
+        la_s, _, _ = pymap3d.ned2geodetic(-step, 0.0, 0.0, lat0, lon0, h0)
+        _, lo_e, _ = pymap3d.ned2geodetic(0.0, step, 0.0, lat0, lon0, h0)
+        _, lo_w, _ = pymap3d.ned2geodetic(0.0, -step, 0.0, lat0, lon0, h0)
+        self._deg_per_m_n = float(la_n - la_s) / (2 * step)
+        self._deg_per_m_e = float(lo_e - lo_w) / (2 * step)
+        _, _, h_n = pymap3d.ned2geodetic(1000.0, 0.0, 0.0, lat0, lon0, h0)
+        self._inv_2r_m = float(h_n - h0) / 1000.0 ** 2  # negative: the surface falls away
+
+    def ned_to_geodetic(self, ned) -> tuple[float, float, float]:
+        n, e, d = float(ned[0]), float(ned[1]), float(ned[2])
+        return (self.cfg.home_lat_deg + n * self._deg_per_m_n, self.cfg.home_lon_deg + e * self._deg_per_m_e,
+                self.cfg.home_alt_m - d + (n * n + e * e) * self._inv_2r_m)
+
+    def ned_to_geodetic_exact(self, ned) -> tuple[float, float, float]:
+        lat, lon, alt = pymap3d.ned2geodetic(float(ned[0]), float(ned[1]), float(ned[2]),
+                                             self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m)
+        return float(lat), float(lon), float(alt)
+
+    def geodetic_to_ned(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:
+        n, e, d = pymap3d.geodetic2ned(lat_deg, lon_deg, alt_amsl_m,
+                                       self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m)
+        return np.array([float(n), float(e), float(d)])
+
+    # ------------------------------------------------------------------------------------------ mission glue
+    def _init_mission_server(self) -> None:
+        try:
+            from sitl.mission_server import MissionServer
+        except ImportError:  # the mission-server module is written by another engineer; run without it
+            return
+        try:
+            self._mission_server = MissionServer(
+                self.flavour, self.send, lambda: self.t_s, self.mav,
+                home_lat_lon_alt=(self.home_lat_deg, self.home_lon_deg, self.home_alt_m))
+        except TypeError:
+            self._mission_server = MissionServer(self.flavour, self.send, lambda: self.t_s)
+
+    @property
+    def mission_items(self) -> list:
+        return list(self._mission_server.mission) if self._mission_server is not None else []
+
+    def _mission_has_nav_items(self) -> bool:
+        items = self.mission_items
+        if not self.px4:
+            items = items[1:]  # ArduPilot seq 0 is home
+        return len(items) > 0
+
+    def _make_executor(self):
+        try:
+            from sitl.mission_exec import MissionExecutor
+        except ImportError:
+            self._statustext("Mission executor not available", SEV_WARNING)
+            return None
+        items = self.mission_items
+        try:
+            ex = MissionExecutor(items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m, self.flavour, self.send)
+        except TypeError:
+            ex = MissionExecutor(items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m, self.flavour,
+                                 self.send, mav=self.mav)
+        # optional hooks the executor may offer
+        for name, value in (("mav", self.mav), ("autopilot", self)):
+            if hasattr(ex, "set_" + name):
+                try:
+                    getattr(ex, "set_" + name)(value)
+                except Exception:
+                    pass
+        return ex
+
+    # ------------------------------------------------------------------------------------------ message input
+    def handle(self, msg: Any) -> None:
+        """Dispatch one received message (never raises: a bad message is dropped)."""
+        try:
+            self._handle(msg)
+        except Exception as exc:  # a malformed field must not stop the vehicle
+            self._event(f"error handling {msg.get_type()}: {exc!r}")
+
+    def _addressed_to_us(self, msg: Any) -> bool:
+        ts = getattr(msg, "target_system", 0)
+        tc = getattr(msg, "target_component", 0)
+        return ts in (0, self.cfg.system_id) and tc in (0, self.cfg.component_id)
+
+    def _handle(self, msg: Any) -> None:
+        t = msg.get_type()
+        if self._mission_server is not None and t.startswith("MISSION_"):
+            if self._mission_server.handle(msg):
+                return
+        if t == "HEARTBEAT":
+            if msg.get_srcSystem() != self.cfg.system_id:
+                self.gcs_heartbeat_s = self.t_s
+            return
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            if not self._addressed_to_us(msg):
+                return
+            self._on_command(msg)
+        elif t == "SET_POSITION_TARGET_LOCAL_NED":
+            if self._addressed_to_us(msg):
+                self._on_position_target_local(msg)
+        elif t == "SET_POSITION_TARGET_GLOBAL_INT":
+            if self._addressed_to_us(msg):
+                self._on_position_target_global(msg)
+        elif t == "SET_MODE":
+            if self._addressed_to_us(msg) or getattr(msg, "target_system", 0) == self.cfg.system_id:
+                self._on_set_mode_msg(msg)
+        elif t == "PARAM_REQUEST_LIST":
+            if self._addressed_to_us(msg):
+                for i, name in enumerate(self.params):
+                    self._send_param(name, i)
+        elif t == "PARAM_REQUEST_READ":
+            if self._addressed_to_us(msg):
+                self._on_param_read(msg)
+        elif t == "PARAM_SET":
+            if self._addressed_to_us(msg):
+                self._on_param_set(msg)
+        elif t == "REQUEST_DATA_STREAM":
+            if not self.px4 and self._addressed_to_us(msg):
+                self._on_request_data_stream(msg)
+        elif t == "TIMESYNC":
+            if msg.tc1 == 0:
+                self.send(self.mav.timesync_encode(int(self.t_s * 1e9), msg.ts1))
+
+    # ------------------------------------------------------------------------------------------ parameters
+    def _param_id(self, raw: Any) -> str:
+        if isinstance(raw, bytes):
+            raw = raw.decode(errors="ignore")
+        return str(raw).split("\x00", 1)[0].strip()
+
+    def _encode_param(self, name: str) -> tuple[float, int]:
+        value = self.params[name]
+        is_int = self.param_table[name][1]
+        if not is_int:
+            return float(value), MAV_PARAM_TYPE_REAL32
+        if self.px4:  # PX4 encodes ints bytewise in the float field (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
+            return struct.unpack("<f", struct.pack("<i", int(value)))[0], MAV_PARAM_TYPE_INT32
+        return float(int(value)), MAV_PARAM_TYPE_INT32
+
+    def _decode_param(self, name: str, value: float, ptype: int) -> float:
+        if self.param_table[name][1] and self.px4 and ptype in (1, 2, 3, 4, 5, 6):
+            return float(struct.unpack("<i", struct.pack("<f", value))[0])
+        return float(value)
+
+    def _send_param(self, name: str, index: int | None = None) -> None:
+        names = list(self.params)
+        idx = names.index(name) if index is None else index
+        value, ptype = self._encode_param(name)
+        self.send(self.mav.param_value_encode(name.encode(), value, ptype, len(names), idx))
+
+    def _on_param_read(self, msg: Any) -> None:
+        names = list(self.params)
+        if msg.param_index >= 0:
+            if msg.param_index < len(names):
+                self._send_param(names[msg.param_index], msg.param_index)
+            return
+        name = self._param_id(msg.param_id)
+        if name in self.params:
+            self._send_param(name)
+
+    def _on_param_set(self, msg: Any) -> None:
+        name = self._param_id(msg.param_id)
+        if name not in self.params:
+            return  # PX4 and ArduPilot stay silent for unknown parameters
+        value = self._decode_param(name, float(msg.param_value), int(msg.param_type))
+        if math.isfinite(value):
+            self.params[name] = value
+        self._send_param(name)
+
+    # ------------------------------------------------------------------------------------------ streams
+    def _set_stream(self, name: str, rate_hz: float | None) -> None:
+        if rate_hz is None or rate_hz <= 0:
+            self.streams.pop(name, None)
+            return
+        self.streams[name] = _Stream(interval_s=1.0 / rate_hz, next_due_s=self.t_s)
+
+    def _on_request_data_stream(self, msg: Any) -> None:
+        """Old ArduPilot/MAVProxy stream request: groups of messages at req_message_rate Hz."""
+        sid = int(msg.req_stream_id)
+        groups = list(_AP_STREAM_GROUPS) if sid == 0 else [sid]
+        for g in groups:
+            for name in _AP_STREAM_GROUPS.get(g, []):
+                self._set_stream(name, float(msg.req_message_rate) if msg.start_stop else None)
+
+    def send_telemetry(self) -> None:
+        """Send every stream that is due at the current simulated time (at most once per call)."""
+        t = self.t_s
+        for name, st in list(self.streams.items()):
+            if t + 1e-9 >= st.next_due_s:
+                st.next_due_s = max(st.next_due_s + st.interval_s, t)
+                self._send_message_by_name(name)
+
+    def _send_message_by_name(self, name: str) -> bool:
+        builder = getattr(self, "_msg_" + name.lower(), None)
+        if builder is None:
+            return False
+        msg = builder()
+        if msg is not None:
+            self.send(msg)
+        return True
+
+    # ------------------------------------------------------------------------------------------ messages out
+    def custom_mode(self) -> int:
+        if self.px4:
+            main, sub = PX4_MODES[self.mode]
+            return (main << 16) | (sub << 24)
+        return AP_MODES[self.mode]
+
+    def base_mode(self) -> int:
+        if self.px4:
+            flags = _PX4_BASE_FLAGS.get(self.mode, _PX4_AUTO_FLAGS)
+        else:  # ArduCopter recording: 81 STABILIZE, 89 GUIDED/AUTO/LAND disarmed, 217 armed
+            flags = MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
+            if self.mode != "STABILIZE":
+                flags |= MAV_MODE_FLAG_GUIDED_ENABLED
+        flags |= MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        if self.armed:
+            flags |= MAV_MODE_FLAG_SAFETY_ARMED
+        return flags
+
+    def system_status(self) -> int:
+        if self.px4:  # PX4: ACTIVE whenever armed (recording 3.34 s)
+            return MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+        return MAV_STATE_ACTIVE if (self.armed and not self.landed) else MAV_STATE_STANDBY  # ArduCopter: flying
+
+    def landed_state(self) -> int:
+        if self.landed:
+            return MAV_LANDED_STATE_ON_GROUND
+        beh = _BEHAVIOUR[self.mode]
+        if beh == "takeoff" or (self._ap_guided_takeoff and beh == "external"):
+            return MAV_LANDED_STATE_TAKEOFF
+        if beh == "land" or (beh == "rtl" and self._rtl_phase == "land") or (beh == "mission" and self._mission_land):
+            return MAV_LANDED_STATE_LANDING
+        return MAV_LANDED_STATE_IN_AIR
+
+    def _msg_heartbeat(self):
+        autopilot = MAV_AUTOPILOT_PX4 if self.px4 else MAV_AUTOPILOT_ARDUPILOTMEGA
+        return self.mav.heartbeat_encode(MAV_TYPE_QUADROTOR, autopilot, self.base_mode(), self.custom_mode(),
+                                         self.system_status())
+
+    def _msg_sys_status(self):
+        if self.px4:
+            present, enabled, health = PX4_SENSORS
+            volt, cur = 16200, -100
+        else:
+            present, enabled, health = AP_SENSORS_READY if self.ekf_ready else AP_SENSORS_NOT_READY
+            volt, cur = 12600, 0
+        return self.mav.sys_status_encode(present, enabled, health, 100 if self.px4 else 0, volt, cur, 100,
+                                          0, 0, 0, 0, 0, 0)
+
+    def _msg_extended_sys_state(self):
+        return self.mav.extended_sys_state_encode(0, self.landed_state())
+
+    def _msg_attitude(self):
+        s = self._estimate()
+        r, p, y = quat_to_euler(s.quat_wxyz)
+        w = s.omega_frd_rad_s
+        return self.mav.attitude_encode(self.time_boot_ms, r, p, y, float(w[0]), float(w[1]), float(w[2]))
+
+    def _msg_attitude_quaternion(self):
+        s = self._estimate()
+        q = [float(c) for c in s.quat_wxyz]
+        w = s.omega_frd_rad_s
+        return self.mav.attitude_quaternion_encode(self.time_boot_ms, q[0], q[1], q[2], q[3],
+                                                   float(w[0]), float(w[1]), float(w[2]), [0.0] * 4)
+
+    def _msg_local_position_ned(self):
+        if not self.ekf_ready:
+            return None  # ArduCopter has no local position before the EKF origin is set
+        s = self._estimate()
+        p, v = s.pos_ned_m, s.vel_ned_m_s
+        return self.mav.local_position_ned_encode(self.time_boot_ms, float(p[0]), float(p[1]), float(p[2]),
+                                                  float(v[0]), float(v[1]), float(v[2]))
+
+    def _msg_global_position_int(self):
+        s = self._estimate()
+        if not self.ekf_ready:  # ArduCopter recording: zeros until the EKF has a position
+            return self.mav.global_position_int_encode(self.time_boot_ms, 0, 0, 0, 0, 0, 0, 0, 0)
+        p, v = s.pos_ned_m, s.vel_ned_m_s
+        lat, lon, alt = self.ned_to_geodetic(p)
+        _, _, yaw = quat_to_euler(s.quat_wxyz)
+        hdg = int(round(math.degrees(yaw) % 360.0 * 100)) % 36000
+        rel_mm = int(round((-(float(p[2]) - self.home_ned_m[2])) * 1000))
+        return self.mav.global_position_int_encode(
+            self.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), rel_mm,
+            int(round(v[0] * 100)), int(round(v[1] * 100)), int(round(v[2] * 100)), hdg)
+
+    def _msg_gps_raw_int(self):
+        if not self.ekf_ready:
+            return self.mav.gps_raw_int_encode(0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
+        s = self._estimate()
+        p, v = s.pos_ned_m, s.vel_ned_m_s
+        lat, lon, alt = self.ned_to_geodetic(p)
+        gs = math.hypot(float(v[0]), float(v[1]))
+        cog = int(round(math.degrees(math.atan2(float(v[1]), float(v[0]))) % 360.0 * 100)) % 36000
+        alt_mm = int(round(alt * 1000))
+        return self.mav.gps_raw_int_encode(self.time_usec, 3, int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm,
+                                           70, 110, int(round(gs * 100)), cog, 10, alt_mm, 900, 1780, 400, 0, 0)
+
+    def _msg_vfr_hud(self):
+        s = self._estimate()
+        v = s.vel_ned_m_s
+        gs = math.hypot(float(v[0]), float(v[1]))
+        _, _, yaw = quat_to_euler(s.quat_wxyz)
+        _, _, alt = self.ned_to_geodetic(s.pos_ned_m)
+        thrust = float(np.sum(self.sim.last_thrusts_n)) / max(1e-6, 4 * self.sim.params.max_thrust_per_rotor_n)
+        return self.mav.vfr_hud_encode(gs, gs, int(math.degrees(yaw) % 360.0), int(round(100 * thrust)),
+                                       float(alt), float(-v[2]))
+
+    def _msg_home_position(self):
+        h = self.home_ned_m
+        return self.mav.home_position_encode(
+            int(round(self.home_lat_deg * 1e7)), int(round(self.home_lon_deg * 1e7)), int(round(self.home_alt_m * 1000)),
+            float(h[0]), float(h[1]), float(h[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.time_usec)
+
+    def _msg_gps_global_origin(self):
+        return self.mav.gps_global_origin_encode(
+            int(round(self.cfg.home_lat_deg * 1e7)), int(round(self.cfg.home_lon_deg * 1e7)),
+            int(round(self.cfg.home_alt_m * 1000)), self.time_usec)
+
+    def _msg_system_time(self):
+        return self.mav.system_time_encode(int((self._unix_epoch_offset_s + self.t_s) * 1e6), self.time_boot_ms)
+
+    def _msg_battery_status(self):
+        return self.mav.battery_status_encode(0, 1, 1, 32767, [16200 if self.px4 else 12600] + [65535] * 9,
+                                              -100, 0, -1, 100, 0, 1)
+
+    def _msg_attitude_target(self):
+        at = self.sim.last_attitude_target
+        q = [float(c) for c in at.quat_wxyz]
+        w = at.body_rate_frd_rad_s
+        return self.mav.attitude_target_encode(self.time_boot_ms, 0, q, float(w[0]), float(w[1]), float(w[2]),
+                                               float(at.thrust_normalized))
+
+    def _msg_position_target_local_ned(self):
+        sp = self._setpoint
+        nan = math.nan
+        pos = vel = acc = None
+        yaw, yaw_rate = nan, nan
+        mask = 0
+        if sp is not None:
+            pos, vel, acc = sp.pos_ned_m, sp.vel_ned_m_s, sp.acc_ned_m_s2
+            yaw = nan if sp.yaw_rad is None else sp.yaw_rad
+            yaw_rate = nan if sp.yaw_rate_rad_s is None else sp.yaw_rate_rad_s
+        vals = []
+        for vec, bits in ((pos, _IGN_POS), (vel, _IGN_VEL), (acc, _IGN_ACC)):
+            for i in range(3):
+                x = nan if vec is None else float(vec[i])
+                if math.isnan(x):
+                    mask |= bits[i]
+                vals.append(x)
+        if math.isnan(yaw):
+            mask |= _IGN_YAW
+        if math.isnan(yaw_rate):
+            mask |= _IGN_YAW_RATE
+        return self.mav.position_target_local_ned_encode(self.time_boot_ms, MAV_FRAME_LOCAL_NED, mask, *vals,
+                                                         yaw, yaw_rate)
+
+    def _msg_mission_current(self):
+        items = self.mission_items
+        if not items:
+            return self.mav.mission_current_encode(0, 65535 if self.px4 else 0, 1, 0 if not self.px4 else 2)
+        ex = self._executor
+        seq = int(getattr(ex, "current_seq", 0)) if ex is not None else int(getattr(self._mission_server, "current_seq", 0))
+        in_mission = _BEHAVIOUR[self.mode] == "mission"
+        total = len(items) if self.px4 else len(items) - 1
+        if ex is not None and getattr(ex, "finished", False):
+            state = 5
+        elif in_mission and self.armed:
+            state = 3
+        elif self._mission_started:
+            state = 4
+        else:
+            state = 2
+        return self.mav.mission_current_encode(seq, total, state, 1 if in_mission else (2 if self.px4 else 0))
+
+    def _msg_ekf_status_report(self):
+        if not hasattr(self.mav, "ekf_status_report_encode"):
+            return None
+        flags = 831 if self.ekf_ready else 167  # values from the ArduCopter recording
+        return self.mav.ekf_status_report_encode(flags, 0.01, 0.01, 0.01, 0.01, 0.0)
+
+    def _msg_nav_controller_output(self):
+        s = self._estimate()
+        d = self._goal - s.pos_ned_m
+        bearing = int(math.degrees(math.atan2(d[1], d[0]))) % 360
+        return self.mav.nav_controller_output_encode(0.0, 0.0, bearing, bearing, int(min(65535, np.hypot(d[0], d[1]))),
+                                                     float(-d[2]), 0.0, 0.0)
+
+    def _msg_autopilot_version(self):
+        if self.px4:
+            return self.mav.autopilot_version_encode(**PX4_AUTOPILOT_VERSION)
+        # Not in the ArduPilot recording: MISSION_FLOAT|PARAM_FLOAT|MISSION_INT|COMMAND_INT|SET_ATTITUDE_TARGET|
+        # SET_POSITION_TARGET_LOCAL_NED|SET_POSITION_TARGET_GLOBAL_INT|FLIGHT_TERMINATION|MAVLINK2|FENCE|RALLY
+        caps = 1 | 2 | 4 | 8 | 64 | 128 | 256 | 2048 | 8192 | 16384 | 32768
+        return self.mav.autopilot_version_encode(caps, 0x04070000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0)
+
+    # ------------------------------------------------------------------------------------------ commands
+    def _on_command(self, msg: Any) -> None:
+        if msg.get_type() == "COMMAND_INT":
+            x = msg.x / 1e7 if msg.frame in (0, 3, 5, 6, 10, 11) else float(msg.x)
+            y = msg.y / 1e7 if msg.frame in (0, 3, 5, 6, 10, 11) else float(msg.y)
+            cmd = CommandArgs(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z), msg.frame,
+                              msg.get_srcSystem(), msg.get_srcComponent())
+        else:
+            cmd = CommandArgs(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
+                                            msg.param7), None, msg.get_srcSystem(), msg.get_srcComponent())
+        handler = {
+            CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
+            CMD_NAV_TAKEOFF: self._cmd_takeoff,
+            CMD_NAV_LAND: self._cmd_land,
+            CMD_NAV_RETURN_TO_LAUNCH: self._cmd_rtl,
+            CMD_DO_SET_MODE: self._cmd_set_mode,
+            CMD_MISSION_START: self._cmd_mission_start,
+            CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
+            CMD_GET_MESSAGE_INTERVAL: self._cmd_get_message_interval,
+            CMD_REQUEST_MESSAGE: self._cmd_request_message,
+            CMD_REQUEST_AUTOPILOT_CAPABILITIES: self._cmd_request_capabilities,
+            CMD_DO_SET_HOME: self._cmd_set_home,
+            CMD_DO_REPOSITION: self._cmd_reposition,
+            CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
+        }.get(cmd.command)
+        if handler is None:
+            self._ack(cmd, MAV_RESULT_UNSUPPORTED)
+            return
+        handler(cmd)
+
+    def _cmd_arm_disarm(self, cmd: CommandArgs) -> None:
+        want_arm = _f(cmd.p[0], 0.0) >= 0.5
+        force = abs(_f(cmd.p[1], 0.0) - 21196.0) < 0.5
+        if want_arm:
+            if self.armed:
+                self._ack(cmd, MAV_RESULT_ACCEPTED)
+                return
+            reason = self._arming_refusal()
+            if reason is not None and not force:
+                self._statustext(reason, SEV_CRITICAL)
+                self._ack(cmd, MAV_RESULT_FAILED if not self.px4 else MAV_RESULT_DENIED)
+                return
+            self._arm()
+            self._ack(cmd, MAV_RESULT_ACCEPTED)
+        else:
+            if not self.armed:
+                self._ack(cmd, MAV_RESULT_ACCEPTED)
+                return
+            if not self.landed and not force:
+                if self.px4:
+                    self._statustext("Disarming denied: not landed", SEV_CRITICAL)
+                self._ack(cmd, MAV_RESULT_DENIED if self.px4 else MAV_RESULT_FAILED)
+                return
+            self._ack(cmd, MAV_RESULT_ACCEPTED)
+            self._disarm("Disarmed by external command" if self.px4 else "Disarming motors")
+
+    def _arming_refusal(self) -> str | None:
+        if not self.ekf_ready:
+            return "Arm: Need Position Estimate"  # ArduCopter recording, until "EKF3 IMU0 is using GPS"
+        if not self.px4 and self.mode == "AUTO":
+            return "Arm: Mode not armable"
+        return None
+
+    def _arm(self) -> None:
+        self.sim.arm()
+        self._armed_at_s = self.t_s
+        self._took_off_since_arm = False
+        self._on_ground_since_s = self.t_s
+        self._statustext("Armed by external command" if self.px4 else "Arming motors")
+        self._event("armed")
+        # ArduCopter re-sends HOME_POSITION on arming (recording 43.16 s): home = the arming position
+        s = self._estimate()
+        self._set_home_ned(s.pos_ned_m.copy())
+        if not self.px4:
+            self.send(self._msg_gps_global_origin())
+            self.send(self._msg_home_position())
+        self._hold_here()
+
+    def _disarm(self, text: str) -> None:
+        self.sim.disarm()
+        self._statustext(text)
+        self._event("disarmed")
+        self._setpoint = None
+        self._ap_guided_takeoff = False
+
+    def _set_home_ned(self, ned: np.ndarray) -> None:
+        self.home_ned_m = np.array(ned, dtype=float)
+        self.home_ned_m[2] = min(0.0, self.home_ned_m[2])
+        self.home_lat_deg, self.home_lon_deg, self.home_alt_m = self.ned_to_geodetic(self.home_ned_m)
+        if self._mission_server is not None and hasattr(self._mission_server, "set_home"):
+            self._mission_server.set_home(self.home_lat_deg, self.home_lon_deg, self.home_alt_m)
+
+    def _cmd_takeoff(self, cmd: CommandArgs) -> None:
+        alt_amsl = _f(cmd.p[6])
+        if self.px4:
+            if not math.isfinite(alt_amsl):
+                alt_rel = self.p("MIS_TAKEOFF_ALT")
+                self._statustext(f"Using default takeoff altitude: {alt_rel:.1f} m")
+            else:
+                alt_rel = alt_amsl - self.home_alt_m  # PX4 NAV_TAKEOFF param7 is AMSL
+            self._ack(cmd, MAV_RESULT_ACCEPTED)
+            self._takeoff_alt_m = max(1.0, alt_rel)
+            self._set_mode("AUTO.TAKEOFF")
+            return
+        # ArduCopter: GUIDED, armed, on the ground; param7 is the altitude above home
+        if self.mode != "GUIDED" or not self.armed or not self.landed:
+            self._ack(cmd, MAV_RESULT_FAILED)
+            return
+        alt_rel = _f(cmd.p[6], 0.0)
+        if alt_rel <= 0:
+            self._ack(cmd, MAV_RESULT_FAILED)
+            return
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        s = self._estimate()
+        self._ext = None
+        self._ap_guided_takeoff = True
+        self._start_ref(s)
+        self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], self.home_ned_m[2] - alt_rel])
+
+    def _cmd_land(self, cmd: CommandArgs) -> None:
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self._set_mode("AUTO.LAND" if self.px4 else "LAND")
+
+    def _cmd_rtl(self, cmd: CommandArgs) -> None:
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self._set_mode("AUTO.RTL" if self.px4 else "RTL")
+
+    def _cmd_set_mode(self, cmd: CommandArgs) -> None:
+        if self.px4:
+            base = int(_f(cmd.p[0], 0.0))
+            if not base & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self._ack(cmd, MAV_RESULT_UNSUPPORTED)
+                return
+            main, sub = int(_f(cmd.p[1], 0.0)), int(_f(cmd.p[2], 0.0))
+            if main != 4:
+                sub = 0
+            name = _PX4_BY_MAIN_SUB.get((main, sub))
+        else:
+            name = _AP_BY_NUMBER.get(int(_f(cmd.p[1], -1.0)))
+        if name is None:
+            self._ack(cmd, MAV_RESULT_UNSUPPORTED)
+            return
+        self._ack(cmd, self.request_mode(name))
+
+    def _on_set_mode_msg(self, msg: Any) -> None:
+        """Legacy SET_MODE message (no ACK on the wire besides the HEARTBEAT)."""
+        if self.px4:
+            cm = int(msg.custom_mode)
+            name = _PX4_BY_MAIN_SUB.get(((cm >> 16) & 0xFF, (cm >> 24) & 0xFF if (cm >> 16) & 0xFF == 4 else 0))
+        else:
+            name = _AP_BY_NUMBER.get(int(msg.custom_mode))
+        if name is not None:
+            self.request_mode(name)
+
+    def request_mode(self, name: str) -> int:
+        """Mode change as commanded by a GCS; returns the MAV_RESULT."""
+        if name == self.mode:
+            return MAV_RESULT_ACCEPTED
+        if name == "OFFBOARD" and not self._offboard_signal_ok():
+            # PX4 commander: "Switching to <mode> is currently not available" + TEMPORARILY_REJECTED
+            self._statustext("Switching to Offboard is currently not available", SEV_CRITICAL)
+            return MAV_RESULT_TEMPORARILY_REJECTED
+        if name == "AUTO.MISSION" and not self._mission_has_nav_items():
+            self._statustext("Switching to Mission is currently not available", SEV_CRITICAL)
+            return MAV_RESULT_TEMPORARILY_REJECTED
+        if name == "AUTO" and not self._mission_has_nav_items():
+            self._statustext("Mode change to AUTO failed: no mission", SEV_WARNING)
+            return MAV_RESULT_FAILED
+        if name == "AUTO.TAKEOFF":
+            self._takeoff_alt_m = self.p("MIS_TAKEOFF_ALT")
+        self._set_mode(name)
+        return MAV_RESULT_ACCEPTED
+
+    def _cmd_mission_start(self, cmd: CommandArgs) -> None:
+        if not self._mission_has_nav_items():
+            self._ack(cmd, MAV_RESULT_FAILED if not self.px4 else MAV_RESULT_DENIED)
+            return
+        if not self.px4 and not self.armed:
+            self._ack(cmd, MAV_RESULT_FAILED)
+            return
+        first = int(_f(cmd.p[0], 0.0)) if math.isfinite(_f(cmd.p[0], 0.0)) else 0
+        if first > 0 and self._mission_server is not None and hasattr(self._mission_server, "set_current"):
+            self._mission_server.set_current(first)
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self._executor = None  # restart from the current item
+        self._set_mode("AUTO.MISSION" if self.px4 else "AUTO")
+
+    def _cmd_set_message_interval(self, cmd: CommandArgs) -> None:
+        msg_id = int(_f(cmd.p[0], -1.0))
+        interval_us = _f(cmd.p[1], 0.0)
+        name = MSG_NAMES.get(msg_id)
+        if name is None or not hasattr(self, "_msg_" + name.lower()):
+            self._ack(cmd, MAV_RESULT_UNSUPPORTED if self.px4 else MAV_RESULT_FAILED)
+            return
+        if interval_us < 0:  # -1: disable
+            self._set_stream(name, None)
+        elif interval_us == 0:  # 0: default rate
+            self._set_stream(name, self._default_rates_hz.get(name))
+        else:
+            self._set_stream(name, 1e6 / interval_us)
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+
+    def _cmd_get_message_interval(self, cmd: CommandArgs) -> None:
+        msg_id = int(_f(cmd.p[0], -1.0))
+        name = MSG_NAMES.get(msg_id)
+        st = self.streams.get(name) if name else None
+        self._ack(cmd, MAV_RESULT_ACCEPTED if name else MAV_RESULT_UNSUPPORTED)
+        if name:
+            self.send(self.mav.message_interval_encode(msg_id, int(st.interval_s * 1e6) if st else -1))
+
+    def _cmd_request_message(self, cmd: CommandArgs) -> None:
+        msg_id = int(_f(cmd.p[0], -1.0))
+        name = MSG_NAMES.get(msg_id)
+        if name is None or not hasattr(self, "_msg_" + name.lower()):
+            self._ack(cmd, MAV_RESULT_UNSUPPORTED if self.px4 else MAV_RESULT_FAILED)
+            return
+        # recording: the requested message goes out before the ACK
+        self._send_message_by_name(name)
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+
+    def _cmd_request_capabilities(self, cmd: CommandArgs) -> None:
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self.send(self._msg_autopilot_version())
+
+    def _cmd_set_home(self, cmd: CommandArgs) -> None:
+        if _f(cmd.p[0], 0.0) >= 0.5:
+            self._set_home_ned(self._estimate().pos_ned_m.copy())
+        else:
+            lat, lon, alt = _f(cmd.p[4]), _f(cmd.p[5]), _f(cmd.p[6])
+            if not all(math.isfinite(v) for v in (lat, lon, alt)):
+                self._ack(cmd, MAV_RESULT_DENIED)
+                return
+            self._set_home_ned(self.geodetic_to_ned(lat, lon, alt))
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self.send(self._msg_home_position())
+
+    def _cmd_reposition(self, cmd: CommandArgs) -> None:
+        """DO_REPOSITION (MAVSDK goto_location): fly to lat/lon/alt and hold there (PX4: AUTO.LOITER)."""
+        if not self.armed or self.landed:
+            self._ack(cmd, MAV_RESULT_DENIED)
+            return
+        s = self._estimate()
+        lat, lon, alt = _f(cmd.p[4]), _f(cmd.p[5]), _f(cmd.p[6])
+        cur_lat, cur_lon, cur_alt = self.ned_to_geodetic(s.pos_ned_m)
+        lat = lat if math.isfinite(lat) else cur_lat
+        lon = lon if math.isfinite(lon) else cur_lon
+        if not math.isfinite(alt):
+            alt = cur_alt
+        elif cmd.frame in (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT):
+            alt = alt + self.home_alt_m
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self._set_mode("AUTO.LOITER" if self.px4 else "GUIDED")
+        self._start_ref(s)
+        self._goal = self.geodetic_to_ned(lat, lon, alt)
+        self._ext = None
+
+    def _cmd_change_speed(self, cmd: CommandArgs) -> None:
+        speed = _f(cmd.p[1])
+        if math.isfinite(speed) and speed > 0:
+            self.xy_speed_override_m_s = speed
+        elif math.isfinite(speed) and speed == -2:
+            self.xy_speed_override_m_s = None
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+
+    # ------------------------------------------------------------------------------------------ offboard / guided input
+    def _on_position_target_local(self, msg: Any) -> None:
+        frame = int(msg.coordinate_frame)
+        if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED):
+            return
+        pos = np.array([msg.x, msg.y, msg.z], dtype=float)
+        vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+        acc = np.array([msg.afx, msg.afy, msg.afz], dtype=float)
+        if frame != MAV_FRAME_LOCAL_NED:
+            s = self._estimate()
+            if frame in (MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED):
+                _, _, yaw = quat_to_euler(s.quat_wxyz)
+                c, sn = math.cos(yaw), math.sin(yaw)
+                rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+                pos, vel, acc = rot @ pos, rot @ vel, rot @ acc
+            pos = pos + s.pos_ned_m
+        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate))
+
+    def _on_position_target_global(self, msg: Any) -> None:
+        frame = int(msg.coordinate_frame)
+        if frame not in (MAV_FRAME_GLOBAL_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+                         MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT):
+            return
+        alt = float(msg.alt)
+        if frame != MAV_FRAME_GLOBAL_INT and frame != MAV_FRAME_GLOBAL:
+            alt += self.home_alt_m  # relative (terrain treated as relative: flat ground at home altitude)
+        pos = self.geodetic_to_ned(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
+        vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
+        acc = np.array([msg.afx, msg.afy, msg.afz], dtype=float)
+        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate))
+
+    def _accept_external(self, mask: int, pos, vel, acc, yaw: float, yaw_rate: float) -> None:
+        """Store an OFFBOARD/GUIDED setpoint honouring type_mask (ignored component -> NaN, whole vector -> None)."""
+        def masked(vec, bits):
+            out = np.array(vec, dtype=float)
+            for i, b in enumerate(bits):
+                if mask & b:
+                    out[i] = math.nan
+            return None if np.all(np.isnan(out)) else out
+
+        p, v, a = masked(pos, _IGN_POS), masked(vel, _IGN_VEL), masked(acc, _IGN_ACC)
+        y = None if (mask & _IGN_YAW) else _nan_to_none(yaw)
+        yr = None if (mask & _IGN_YAW_RATE) else _nan_to_none(yaw_rate)
+        if p is None and v is None and a is None and y is None and yr is None:
+            return
+        now = self.t_s
+        prev = self._ext
+        gap_limit_s = self.p("COM_OF_LOSS_T") if self.px4 else self.p("GUID_TIMEOUT")
+        if prev is None or now - prev.t_rx_s > gap_limit_s:
+            self._ext_stream_start_s = now  # a new stream starts
+        if not self.px4 and self.mode != "GUIDED":
+            # ArduCopter ignores position targets outside GUIDED
+            self._ext = None
+            return
+        self._ext = _ExternalTarget(now, p, v, a, y, yr)
+        self._ext_timed_out = False
+        if not self.px4:
+            self._ap_guided_takeoff = False
+
+    def _offboard_signal_ok(self) -> bool:
+        """PX4: offboard is available while setpoints arrive within COM_OF_LOSS_T (plus the optional
+        ``offboard_min_stream_s`` stream duration)."""
+        ext = self._ext
+        if ext is None or self._ext_stream_start_s is None:
+            return False
+        now = self.t_s
+        if now - ext.t_rx_s > self.p("COM_OF_LOSS_T"):
+            return False
+        return now - self._ext_stream_start_s >= self.cfg.offboard_min_stream_s
+
+    # ------------------------------------------------------------------------------------------ mode machine
+    def _set_mode(self, name: str) -> None:
+        if name == self.mode and _BEHAVIOUR[name] != "takeoff":
+            return
+        old = self.mode
+        self.mode = name
+        self._event(f"mode {old} -> {name}")
+        beh = _BEHAVIOUR[name]
+        s = self._estimate()
+        if beh != "mission":
+            self._mission_land = False
+        if beh == "hold":
+            self._hold_here()
+        elif beh == "takeoff":
+            self._start_ref(s)
+            self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], self.home_ned_m[2] - self._takeoff_alt_m])
+        elif beh == "land":
+            if self.px4:
+                self._statustext("Landing at current position")
+            self._start_ref(s)
+            self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], 1.0])
+        elif beh == "rtl":
+            self._rtl_phase = "climb"
+            self._start_ref(s)
+            self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1],
+                                   min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())])
+            if self.px4:
+                self._statustext(f"RTL: climb to {self._rtl_alt_m():.0f} m above home")
+        elif beh == "mission":
+            self._mission_finished_announced = False
+            if self.px4:
+                self._statustext("Executing Mission")
+        elif beh == "external":
+            self._ap_guided_takeoff = False
+            if not self.px4:
+                self._hold_here()  # GUIDED with no target yet: hold
+
+    def _start_ref(self, s) -> None:
+        self._ref_pos = np.array(s.pos_ned_m, dtype=float)
+        self._ref_vel = np.array(s.vel_ned_m_s, dtype=float)
+        _, _, self._yaw_hold = quat_to_euler(s.quat_wxyz)
+
+    def _hold_here(self) -> None:
+        """Hold (PX4 AUTO.LOITER / ArduCopter LOITER): brake to a stop, then hold that point."""
+        s = self._estimate()
+        self._start_ref(s)
+        v = np.array(s.vel_ned_m_s, dtype=float)
+        speed = float(np.linalg.norm(v))
+        self._goal = np.array(s.pos_ned_m, dtype=float) + v * speed / (2.0 * max(0.5, self._acc_m_s2()))
+
+    def _ref_step(self, dt: float, v_xy: float, v_up: float, v_dn: float) -> Setpoint:
+        """Move the reference toward ``_goal`` with speed and acceleration limits (a crude PX4/AC position
+        smoother); returns the setpoint (pos + feed-forward vel)."""
+        a = self._acc_m_s2()
+        # horizontal
+        d = self._goal[:2] - self._ref_pos[:2]
+        dist = float(np.hypot(d[0], d[1]))
+        v_des = d / dist * min(v_xy, math.sqrt(2.0 * a * dist)) if dist > 1e-4 else np.zeros(2)
+        dv = v_des - self._ref_vel[:2]
+        n = float(np.hypot(dv[0], dv[1]))
+        if n > a * dt:
+            dv *= a * dt / n
+        self._ref_vel[:2] += dv
+        # vertical (NED: up is negative)
+        dz = float(self._goal[2] - self._ref_pos[2])
+        vmax = v_dn if dz > 0 else v_up
+        vz_des = math.copysign(min(vmax, math.sqrt(2.0 * a * abs(dz))), dz) if abs(dz) > 1e-4 else 0.0
+        dvz = max(-a * dt, min(a * dt, vz_des - self._ref_vel[2]))
+        self._ref_vel[2] += dvz
+        self._ref_pos += self._ref_vel * dt
+        if dist < 0.02 and abs(dz) < 0.02 and float(np.linalg.norm(self._ref_vel)) < 0.1:
+            self._ref_pos = self._goal.copy()
+            self._ref_vel[:] = 0.0
+        return Setpoint(pos_ned_m=self._ref_pos.copy(), vel_ned_m_s=self._ref_vel.copy(), yaw_rad=self._yaw_hold)
+
+    def _ref_reached(self, tol_m: float = 0.3) -> bool:
+        s = self._estimate()
+        return (float(np.linalg.norm(self._goal - s.pos_ned_m)) < tol_m
+                and float(np.linalg.norm(s.vel_ned_m_s)) < 0.5)
+
+    def update(self, dt_s: float) -> Setpoint | None:
+        """Advance the state machine by one control period (``dt_s`` of sim time) and return the setpoint."""
+        self._control_dt_s = dt_s
+        if self._mission_server is not None:
+            try:
+                self._mission_server.tick()
+            except Exception as exc:
+                self._event(f"mission server tick error: {exc!r}")
+        if not self.px4 and not self._ekf_announced and self.ekf_ready:
+            self._ekf_announced = True
+            self._statustext("EKF3 IMU0 is using GPS")
+            self.send(self._msg_gps_global_origin())
+            self.send(self._msg_home_position())
+        self._update_landed()
+        self._check_auto_disarm()
+        if not self.armed:
+            self._setpoint = None
+            return None
+        beh = _BEHAVIOUR[self.mode]
+        sp: Setpoint | None
+        if beh == "hold":
+            sp = None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+        elif beh == "takeoff":
+            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self.p("MPC_TKO_SPEED") if self.px4 else self._v_up_m_s(),
+                                self._v_dn_m_s())
+            if self._ref_reached():
+                self._set_mode("AUTO.LOITER")
+        elif beh == "land":
+            sp = self._land_step(dt_s)
+        elif beh == "rtl":
+            sp = self._rtl_step(dt_s)
+        elif beh == "mission":
+            sp = self._mission_step(dt_s)
+        else:
+            sp = self._external_step(dt_s)
+        self._setpoint = sp
+        return sp
+
+    def _land_step(self, dt_s: float) -> Setpoint | None:
+        if self.landed:
+            return None  # idle on the ground until auto-disarm
+        s = self._estimate()
+        # descend fast to 10 m above home like PX4/AC, then at the land speed
+        h = -(float(s.pos_ned_m[2]) - self.home_ned_m[2])
+        v_dn = self._v_dn_m_s() if h > 10.0 else self._land_speed_m_s()
+        return self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), v_dn)
+
+    def _rtl_step(self, dt_s: float) -> Setpoint | None:
+        if self._rtl_phase == "climb":
+            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            if self._ref_reached(0.5):
+                self._rtl_phase = "return"
+                self._goal = np.array([self.home_ned_m[0], self.home_ned_m[1], self._goal[2]])
+            return sp
+        if self._rtl_phase == "return":
+            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            if self._ref_reached(0.5):
+                self._rtl_phase = "land"
+                self._goal = np.array([self.home_ned_m[0], self.home_ned_m[1], 1.0])
+            return sp
+        return self._land_step(dt_s)
+
+    def _mission_step(self, dt_s: float) -> Setpoint | None:
+        if self._mission_land:
+            return self._land_step(dt_s)
+        key = tuple((i.seq, i.command, i.x, i.y, i.z) for i in self.mission_items)
+        if self._executor is None or key != self._executor_items_key:
+            self._executor = self._make_executor()
+            self._executor_items_key = key
+            self._mission_started = True
+            if self._executor is None:
+                self._set_mode("AUTO.LOITER" if self.px4 else "LOITER")
+                return None
+        ex = self._executor
+        try:
+            sp = ex.update(self.t_s, self._estimate())
+        except Exception as exc:
+            self._event(f"mission executor error: {exc!r}")
+            self._statustext("Mission failed", SEV_CRITICAL)
+            self._set_mode("AUTO.LOITER" if self.px4 else "LOITER")
+            return None
+        if getattr(ex, "wants_rtl", False):
+            if self.px4:  # PX4 switches the navigation state to RTL for a mission RTL item
+                self._set_mode("AUTO.RTL")
+            else:  # ArduCopter flies the RTL inside AUTO
+                self._rtl_in_auto()
+            return self._setpoint
+        if getattr(ex, "wants_land", False) and sp is None:
+            self._mission_land = True
+            s = self._estimate()
+            self._start_ref(s)
+            self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], 1.0])
+            return self._land_step(dt_s)
+        if sp is None:
+            if getattr(ex, "finished", False) and not self._mission_finished_announced:
+                self._mission_finished_announced = True
+                if self.px4:
+                    self._statustext("Mission finished, loitering")
+            if self.landed:
+                return None
+            s = self._estimate()
+            if self._setpoint is None or getattr(self._setpoint, "pos_ned_m", None) is None:
+                self._hold_here()
+            return self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+        # keep the reference in sync so that a later hold starts from where the mission was
+        if sp.pos_ned_m is not None and not np.any(np.isnan(sp.pos_ned_m)):
+            self._ref_pos = np.array(sp.pos_ned_m, dtype=float)
+            self._goal = self._ref_pos.copy()
+            self._ref_vel = np.zeros(3) if sp.vel_ned_m_s is None else np.nan_to_num(np.array(sp.vel_ned_m_s, float))
+        return sp
+
+    def _rtl_in_auto(self) -> None:
+        s = self._estimate()
+        self._mission_land = False
+        self._rtl_phase = "climb"
+        self._start_ref(s)
+        self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1],
+                               min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())])
+        self._executor = _RtlShim(self)
+        self._setpoint = None
+
+    def _external_step(self, dt_s: float) -> Setpoint | None:
+        now = self.t_s
+        ext = self._ext
+        if self.px4:
+            if ext is None or now - ext.t_rx_s > self.p("COM_OF_LOSS_T"):
+                self._offboard_lost()
+                return self.update_after_failsafe(dt_s)
+            return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
+                            yaw_rate_rad_s=ext.yaw_rate)
+        # ArduCopter GUIDED
+        if self._ap_guided_takeoff:
+            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            if self._ref_reached():
+                self._ap_guided_takeoff = False
+                self._hold_here()
+            return sp
+        if ext is None:
+            return None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(),
+                                                           self._v_dn_m_s())
+        has_motion = ext.vel is not None or ext.acc is not None
+        age = now - ext.t_rx_s
+        if has_motion and age > self.p("GUID_TIMEOUT"):
+            # ArduCopter: velocity/accel targets time out after GUID_TIMEOUT -> stop and hold (recording 196.5 s)
+            if not self._ext_timed_out:
+                self._ext_timed_out = True
+                self._event("guided timeout")
+                self._hold_here()
+            return self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+        # ArduCopter propagates a pos+vel(+acc) target along the velocity (recording: 2 m/s kept for 3 s)
+        vel = None if ext.vel is None else np.nan_to_num(ext.vel)
+        acc = None if ext.acc is None else np.nan_to_num(ext.acc)
+        pos = None
+        if ext.pos is not None:
+            pos = ext.pos.copy()
+            if vel is not None:
+                pos = pos + vel * age + (0.5 * acc * age * age if acc is not None else 0.0)
+        if vel is not None and acc is not None:
+            vel = vel + acc * age
+        if ext.vel is not None:
+            vel = np.where(np.isnan(ext.vel), math.nan, vel)
+        yaw = ext.yaw
+        if yaw is None and ext.yaw_rate is not None:
+            yaw = None
+        sp = Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=ext.yaw_rate)
+        return sp
+
+    def _offboard_lost(self) -> None:
+        """PX4 offboard loss failsafe after COM_OF_LOSS_T (action COM_OBL_RC_ACT; no RC in the SITL, so the
+        position/altitude/manual fallbacks 0..2 become Hold, as PX4 does without manual control)."""
+        act = int(self.p("COM_OBL_RC_ACT"))
+        target = {3: "AUTO.RTL", 4: "AUTO.LAND"}.get(act, "AUTO.LOITER")
+        self._event("offboard lost")
+        self._statustext("Failsafe: offboard control lost", SEV_CRITICAL)
+        if act == 7 and self.landed:
+            self._disarm("Disarmed by failsafe")
+            return
+        self._set_mode(target)
+
+    def update_after_failsafe(self, dt_s: float) -> Setpoint | None:
+        beh = _BEHAVIOUR[self.mode]
+        if beh == "external":
+            return None
+        if beh == "land":
+            return self._land_step(dt_s)
+        if beh == "rtl":
+            return self._rtl_step(dt_s)
+        return None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+
+    # ------------------------------------------------------------------------------------------ landing / disarm
+    def _update_landed(self) -> None:
+        s = self.sim.state
+        now = self.t_s
+        on_ground = bool(self.sim.on_ground)
+        if on_ground:
+            if self._on_ground_since_s is None:
+                self._on_ground_since_s = now
+        else:
+            self._on_ground_since_s = None
+        if self.landed:
+            if self.armed and not on_ground and -(float(s.pos_ned_m[2]) - self.home_ned_m[2]) > 0.3:
+                self.landed = False
+                self._took_off_since_arm = True
+                self._event("takeoff detected")
+                if self.px4:
+                    self._statustext("Takeoff detected")
+        else:
+            descending_or_idle = _BEHAVIOUR[self.mode] in ("land", "rtl", "mission", "external", "hold")
+            if on_ground and now - self._on_ground_since_s >= 0.3 and descending_or_idle:
+                self.landed = True
+                self._event("landing detected")
+                if self.px4:
+                    self._statustext("Landing detected")
+                else:
+                    self._statustext(f"SIM Hit ground at {abs(float(s.vel_ned_m_s[2])):.6f} m/s")
+
+    def _check_auto_disarm(self) -> None:
+        if not self.armed or not self.landed or self._on_ground_since_s is None:
+            return
+        now = self.t_s
+        since = now - max(self._on_ground_since_s, self._armed_at_s)
+        if self.px4:
+            limit = self.p("COM_DISARM_LAND") if self._took_off_since_arm else self.p("COM_DISARM_PRFLT")
+            if limit > 0 and since >= limit:
+                self._disarm("Disarmed by landing" if self._took_off_since_arm else "Disarmed: no takeoff")
+        else:
+            landing = _BEHAVIOUR[self.mode] in ("land", "rtl") or self._mission_land
+            limit = 2.0 if (landing and self._took_off_since_arm) else self.p("DISARM_DELAY")
+            if limit > 0 and since >= limit:
+                self._disarm("Disarming motors")
+
+
+class _RtlShim:
+    """Stands in for the mission executor while ArduCopter flies a mission RTL item inside AUTO."""
+
+    finished = False
+    wants_land = False
+    wants_rtl = False
+
+    def __init__(self, ap: Autopilot):
+        self.ap = ap
+        self.current_seq = int(getattr(ap._executor, "current_seq", 0))
+
+    def update(self, t_s: float, est: Any) -> Setpoint | None:
+        return self.ap._rtl_step(self.ap._control_dt_s)

@@ -1,0 +1,208 @@
+"""SitlServer: the whole SITL (physics + autopilot + MAVLink link) in a background thread.
+
+The loop advances simulated time in fixed chunks of one control period (default 10 ms of SIM time:
+read messages -> autopilot.update -> physics steps -> telemetry) and paces itself so that simulated
+time runs ``speedup`` times faster than wall time. While it waits it sleeps in ``select`` on the
+socket and answers incoming messages at once (with the current sim timestamp), so commands are
+acknowledged promptly at any speed-up. ``speedup=math.inf`` runs as fast as the CPU allows.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from sitl.autopilot import Autopilot, AutopilotConfig
+from sitl.endpoint import MavlinkEndpoint
+
+DEFAULT_HOME = (31.2304, 121.4737, 10.0)  # as both reference recordings
+
+
+def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_hz: float | None, truth_log: bool):
+    """Simulator from configs/quadrotor.yaml (vehicle engineer's loader) or the built-in defaults."""
+    from sitl.simulator import Simulator, TruthLog
+
+    log = TruthLog(every_n_steps=5) if truth_log else None
+    try:
+        from sitl.params import DEFAULT_CONFIG_PATH, load_vehicle_config
+    except ImportError:  # pragma: no cover - loader missing
+        load_vehicle_config, DEFAULT_CONFIG_PATH = None, None
+    path = Path(config_path) if config_path is not None else DEFAULT_CONFIG_PATH
+    if load_vehicle_config is not None and path is not None and (config_path is not None or path.exists()):
+        cfg = load_vehicle_config(path)
+        kw: dict[str, Any] = dict(seed=seed, truth_log=log)
+        if cfg.controller_rate_hz is None and controller_rate_hz is not None:
+            kw["controller_rate_hz"] = controller_rate_hz
+        return cfg.make_simulator(**kw)
+    if config_path is not None:
+        raise FileNotFoundError(f"config: {config_path} not found")
+    from sitl.dynamics import QuadrotorParams
+
+    return Simulator(QuadrotorParams(), seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log)
+
+
+class SitlServer:
+    """In-process SITL. ``start()`` binds the link and runs the loop in a thread; ``stop()`` joins it.
+
+    ``out``: the link URL (``udp:HOST:PORT`` = PX4 style: send there and answer any peer; ``udpin:``,
+    ``tcpin:``). ``speedup``: sim seconds per wall second (``math.inf`` = as fast as possible).
+    ``home``: (lat_deg, lon_deg, alt_amsl_m) of the NED origin. ``ekf_ready_delay_s``: ArduPilot
+    flavour refuses arming before this SIM time. ``rates_hz`` / ``params`` override the telemetry
+    defaults and autopilot parameters. ``control_period_s`` is the autopilot/loop chunk in sim time.
+    """
+
+    def __init__(
+        self,
+        config_path: str | Path | None = None,
+        autopilot: str = "px4",
+        speedup: float = 1.0,
+        out: str = "udp:127.0.0.1:14540",
+        home: tuple[float, float, float] | None = None,
+        *,
+        seed: int = 0,
+        ekf_ready_delay_s: float = 2.0,
+        offboard_min_stream_s: float = 0.0,
+        rates_hz: dict[str, float] | None = None,
+        params: dict[str, float] | None = None,
+        control_period_s: float = 0.01,
+        controller_rate_hz: float | None = 250.0,
+        bind_port: int = 0,
+        truth_log: bool = True,
+    ):
+        if autopilot not in ("px4", "ardupilot"):
+            raise ValueError(f"autopilot: '{autopilot}' is not px4 or ardupilot")
+        if not (speedup > 0):
+            raise ValueError(f"speedup: {speedup} must be > 0")
+        if not (0.001 <= control_period_s <= 0.1):
+            raise ValueError(f"control_period_s: {control_period_s} must be within 0.001..0.1 s")
+        home = DEFAULT_HOME if home is None else tuple(float(v) for v in home)
+        if len(home) != 3 or not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
+            raise ValueError(f"home: {home} is not (lat -90..90, lon -180..180, alt)")
+        self.flavour = autopilot
+        self.speedup = float(speedup)
+        self.out = out
+        self.home = home
+        self.bind_port = bind_port
+        self.sim = _make_simulator(config_path, seed, controller_rate_hz, truth_log)
+        self.ap_config = AutopilotConfig(
+            flavour=autopilot, home_lat_deg=home[0], home_lon_deg=home[1], home_alt_m=home[2],
+            ekf_ready_delay_s=ekf_ready_delay_s, offboard_min_stream_s=offboard_min_stream_s,
+            rates_hz=rates_hz, params=params)
+        self._steps_per_chunk = max(1, int(round(control_period_s / self.sim.dt_s)))
+        self.control_period_s = self._steps_per_chunk * self.sim.dt_s
+        self.endpoint: MavlinkEndpoint | None = None
+        self.autopilot: Autopilot | None = None
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._ready = threading.Event()
+        self.error: BaseException | None = None
+        self.wall_started_s: float | None = None
+        self.wall_elapsed_s = 0.0
+        self.sim_elapsed_s = 0.0
+        self.lag_resets = 0
+        self._lock = threading.Lock()
+
+    # ------------------------------------------------------------------------------------------ lifecycle
+    def start(self) -> "SitlServer":
+        if self._thread is not None:
+            return self
+        self.endpoint = MavlinkEndpoint(self.out, self.flavour, bind_port=self.bind_port)
+        self.autopilot = Autopilot(self.sim, self.ap_config, self.endpoint.send, self.endpoint.mav)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=f"sitl-{self.flavour}", daemon=True)
+        self._thread.start()
+        return self
+
+    def wait_ready(self, timeout_s: float = 10.0) -> bool:
+        """Block until the loop is running (link bound, first telemetry out)."""
+        ok = self._ready.wait(timeout_s)
+        if self.error is not None:
+            raise RuntimeError(f"SITL loop failed: {self.error!r}") from self.error
+        return ok
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None
+        if self.endpoint is not None:
+            self.endpoint.close()
+
+    def __enter__(self) -> "SitlServer":
+        self.start()
+        self.wait_ready()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    @property
+    def running(self) -> bool:
+        return self._thread is not None and self._thread.is_alive()
+
+    # ------------------------------------------------------------------------------------------ info
+    @property
+    def sim_time_s(self) -> float:
+        """The simulated clock (what every MAVLink timestamp is based on)."""
+        return float(self.sim.t_s)
+
+    @property
+    def local_address(self) -> tuple[str, int]:
+        return self.endpoint.local_address if self.endpoint is not None else ("", 0)
+
+    @property
+    def truth_log(self):
+        """The simulator's TruthLog (``as_arrays()`` for the recorder)."""
+        return self.sim.truth_log
+
+    @property
+    def rtf(self) -> float:
+        """Measured real-time factor so far: sim seconds / wall seconds."""
+        return self.sim_elapsed_s / self.wall_elapsed_s if self.wall_elapsed_s > 0 else 0.0
+
+    # ------------------------------------------------------------------------------------------ loop
+    def _pump(self) -> None:
+        for msg in self.endpoint.poll():
+            self.autopilot.handle(msg)
+
+    def _run(self) -> None:
+        try:
+            self._loop()
+        except BaseException as exc:  # surfaced by wait_ready() / the error attribute
+            self.error = exc
+            self._ready.set()
+
+    def _loop(self) -> None:
+        ap, sim, ep = self.autopilot, self.sim, self.endpoint
+        n, dt = self._steps_per_chunk, self.control_period_s
+        k = self.speedup
+        paced = math.isfinite(k)
+        wall0 = time.perf_counter()
+        sim0 = sim.t_s
+        self.wall_started_s = wall0
+        t_start_sim = sim.t_s
+        ap.send_telemetry()
+        self._ready.set()
+        while not self._stop.is_set():
+            self._pump()
+            sp = ap.update(dt)
+            sim.step(sp, n)
+            ap.send_telemetry()
+            now = time.perf_counter()
+            self.wall_elapsed_s = now - wall0 if not paced else now - self.wall_started_s
+            self.sim_elapsed_s = sim.t_s - t_start_sim
+            if not paced:
+                continue
+            target = wall0 + (sim.t_s - sim0) / k
+            delay = target - now
+            if delay < -0.25:  # more than 250 ms behind: re-anchor instead of bursting to catch up
+                wall0, sim0 = now, sim.t_s
+                self.lag_resets += 1
+                continue
+            while delay > 0 and not self._stop.is_set():
+                if ep.wait_readable(delay):
+                    self._pump()
+                delay = target - time.perf_counter()
