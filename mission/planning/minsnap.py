@@ -7,7 +7,7 @@ Three pure functions and one report:
   by the A^-1 b substitution of Richter et al. 2016 (eq. 13), which needs a dense solve. We use the equivalent
   optimality conditions of Wang et al. 2022 (MINCO, Thm. 2 for s = 4): the optimum is the unique 7th-order
   spline that interpolates the waypoints, is C6 at interior joints and satisfies the end conditions. Those
-  8N conditions form one banded linear system (15 diagonals), solved for the three axes at once, so the cost is
+  8N conditions form one banded linear system (9 diagonals), solved for the three axes at once, so the cost is
   linear in the number of segments.
 - `allocate_durations` / `scale_to_limits`: segment times from speed and acceleration limits.
 - `corridor_min_snap`: eq. 15 generalised to 3D convex polytopes per segment, solved as a sparse QP with OSQP.
@@ -35,7 +35,7 @@ DEGREE = 7  # 2s - 1 for s = 4 (snap), eq. 7
 NCOEF = DEGREE + 1
 SNAP = 4
 # Banded system layout (see _minco_banded): lower and upper bandwidths of the 8N x 8N matrix.
-_LOWER, _UPPER = 11, 3
+_LOWER, _UPPER = 5, 3
 
 
 class CorridorInfeasibleError(MissionError):
@@ -80,61 +80,41 @@ def _check_waypoints_durations(waypoints_m, durations_s) -> tuple[np.ndarray, np
 
 
 def _minco_banded(durations_s: np.ndarray) -> np.ndarray:
-    """The 8N x 8N MINCO matrix for s = 4 in LAPACK band storage, shape (15, 8N).
+    """The 8N x 8N MINCO matrix for s = 4 in LAPACK band storage, shape (9, 8N).
 
     Unknowns: per segment i the coefficients a_ik of p_i(u) = sum_k a_ik u^k in NORMALISED time u = tau / T_i
     (better conditioned than the power basis in seconds). Rows, in order:
       0..3            start: d-th derivative at u = 0 (divided by d!/T^d), i.e. a_0d = start state
       4+8j            joint j: p_j(1) = waypoint j+1
-      4+8j+1+d        joint j, d = 0..6: continuity of the d-th derivative, scaled by min(T_j, T_j+1)^d / d!
+      4+8j+1+d        joint j, d = 0..6: continuity of the d-th derivative, scaled by min(T_j, T_j+1)^d / d!:
+                      sum_{k>=d} C(k,d) (T_min/T_j)^d a_jk - (T_min/T_j+1)^d a_j+1,d = 0
       8N-4..8N-1      end: d-th derivative at u = 1, d = 0..3
-    Lower/upper bandwidths are 11 and 3.
+    Row 4+8j+1+d touches columns 8j+d .. 8j+8+d only, so the lower/upper bandwidths are 5 and 3. The block
+    pattern repeats every 8 rows/columns, so each band entry is filled for all joints by one strided slice.
     """
     n_seg = durations_s.shape[0]
     n = NCOEF * n_seg
     ab = np.zeros((_LOWER + _UPPER + 1, n))
-    binom = np.array([[comb(k, d) for k in range(NCOEF)] for d in range(NCOEF)], dtype=float)  # [d, k]
 
-    rows, cols, vals = [], [], []
-    # start rows: a_0d
-    d4 = np.arange(4)
-    rows.append(d4)
-    cols.append(d4)
-    vals.append(np.ones(4))
-    # end rows: sum_{k>=d} C(k, d) a_{N-1,k}
-    dd, kk = np.meshgrid(d4, np.arange(NCOEF), indexing="ij")
-    mask = kk >= dd
-    rows.append((n - 4 + dd)[mask])
-    cols.append((n - NCOEF + kk)[mask])
-    vals.append(binom[dd, kk][mask])
+    def put(row_in_block: int, col_in_block: int, values) -> None:
+        # entry (4 + 8j + row_in_block, 8j + col_in_block) for every joint j = 0..N-2
+        ab[_UPPER + 4 + row_in_block - col_in_block, col_in_block : col_in_block + NCOEF * (n_seg - 1) : NCOEF] = values
+
+    ab[_UPPER, 0:4] = 1.0  # start rows: a_0d
+    for d in range(4):  # end rows: sum_{k>=d} C(k, d) a_{N-1,k}
+        for k in range(d, NCOEF):
+            ab[_UPPER + 4 + d - k, n - NCOEF + k] = comb(k, d)
     if n_seg > 1:
-        j = np.arange(n_seg - 1)
-        base = 4 + NCOEF * j  # (J,)
-        # waypoint rows: sum_k a_jk
-        rows.append(np.repeat(base, NCOEF))
-        cols.append((NCOEF * j[:, None] + np.arange(NCOEF)[None, :]).ravel())
-        vals.append(np.ones(NCOEF * j.size))
-        # continuity rows d = 0..6
-        t_left = durations_s[:-1]
-        t_right = durations_s[1:]
-        t_min = np.minimum(t_left, t_right)
-        d7 = np.arange(DEGREE)
-        s_left = (t_min[:, None] / t_left[:, None]) ** d7[None, :]  # (J, 7)
-        s_right = (t_min[:, None] / t_right[:, None]) ** d7[None, :]
-        dd, kk = np.meshgrid(d7, np.arange(NCOEF), indexing="ij")  # (7, 8)
-        mask = kk >= dd
-        r_left = base[:, None, None] + 1 + dd[None]  # (J, 7, 8)
-        c_left = NCOEF * j[:, None, None] + kk[None]
-        v_left = binom[dd, kk][None] * s_left[:, :, None]
-        rows.append(r_left[:, mask].ravel())
-        cols.append(c_left[:, mask].ravel())
-        vals.append(v_left[:, mask].ravel())
-        rows.append((base[:, None] + 1 + d7[None, :]).ravel())
-        cols.append((NCOEF * (j[:, None] + 1) + d7[None, :]).ravel())
-        vals.append((-s_right).ravel())
-    r = np.concatenate(rows)
-    c = np.concatenate(cols)
-    ab[_UPPER + r - c, c] = np.concatenate(vals)
+        t_min = np.minimum(durations_s[:-1], durations_s[1:])
+        r_left = t_min / durations_s[:-1]
+        r_right = t_min / durations_s[1:]
+        for k in range(NCOEF):  # waypoint rows
+            put(0, k, 1.0)
+        for d in range(DEGREE):  # continuity rows
+            s_left = r_left**d
+            for k in range(d, NCOEF):
+                put(1 + d, k, comb(k, d) * s_left)
+            put(1 + d, NCOEF + d, -(r_right**d))
     return ab
 
 
@@ -158,7 +138,7 @@ def min_snap(waypoints_m, durations_s) -> PiecewisePolynomial:
     Passes through waypoint i at the cumulative time sum(durations_s[:i]); velocity, acceleration and jerk are
     zero at both ends; position..6th derivative are continuous at interior joints (the natural optimality
     conditions, which include the C3 continuity of eq. 14). Minimises the sum of eq. 12. Closed form: one banded
-    LU solve (Wang et al. 2022, MINCO), O(N) time and memory.
+    LU solve (Wang et al. 2022, MINCO; bandwidths 5 and 3), O(N) time and memory.
     """
     waypoints_m, durations_s = _check_waypoints_durations(waypoints_m, durations_s)
     ab = _minco_banded(durations_s)
