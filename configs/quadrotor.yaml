@@ -27,7 +27,7 @@ controller:
   max_acc_xy_m_s2: 6.0
   max_acc_up_m_s2: 6.0
   max_acc_down_m_s2: 5.0
-  motor_lag_compensation: true
+  motor_lag_compensation: false   # lead on rotor lag; amplifies estimate noise x tau/dt, off
   drag_compensation: true
 
 wind:                          # calm by default; configs/wind_5ms.yaml for the wind tests

@@ -56,7 +56,7 @@ class ControllerGains:
     max_acc_up_m_s2: float = 6.0
     max_acc_down_m_s2: float = 5.0  # commanded downward acceleration (< g: rotors never off)
     feedforward_delta_s: float = 0.01  # central-difference step for W_d, dW_d
-    motor_lag_compensation: bool = True
+    motor_lag_compensation: bool = False  # lead f + tau_m df/dt: amplifies estimate noise by tau_m/dt
     drag_compensation: bool = True
 
 
@@ -70,10 +70,25 @@ class AttitudeTarget:
     thrust_normalized: float = 0.0  # thrust_n / (4 f_max), MAVLink convention 0..1
 
 
-def _vec3_or_nan(v) -> tuple[float, float, float] | None:
+def _as_list(v) -> list[float] | None:
+    """3-vector (numpy array, list or tuple) as a list of floats; None stays None."""
     if v is None:
         return None
-    return (float(v[0]), float(v[1]), float(v[2]))
+    return v.tolist() if isinstance(v, np.ndarray) else [float(v[0]), float(v[1]), float(v[2])]
+
+
+def _as_list_zero(v) -> list[float]:
+    """3-vector as floats with None -> zeros and NaN components -> 0 (ignored fields)."""
+    if v is None:
+        return [0.0, 0.0, 0.0]
+    out = v.tolist() if isinstance(v, np.ndarray) else [float(v[0]), float(v[1]), float(v[2])]
+    if out[0] != out[0] or out[1] != out[1] or out[2] != out[2]:
+        out = [0.0 if x != x else x for x in out]
+    return out
+
+
+def _float_zero(v) -> float:
+    return 0.0 if v is None or v != v else float(v)
 
 
 def desired_rotation(fn: float, fe: float, fd: float, yaw: float) -> tuple:
@@ -117,6 +132,7 @@ class GeometricController:
         self._minv = tuple(tuple(float(v) for v in row) for row in minv)
         self._kp = (g.kp_xy_s2, g.kp_xy_s2, g.kp_z_s2)
         self._kv = (g.kv_xy_s, g.kv_xy_s, g.kv_z_s)
+        self._kp_over_kv = tuple(a / b for a, b in zip(self._kp, self._kv))
         jx, jy, jz = self._j
         self._kr = (g.kr_xy_s2 * jx, g.kr_xy_s2 * jy, g.kr_z_s2 * jz)
         self._kw = (g.kw_xy_s * jx, g.kw_xy_s * jy, g.kw_z_s * jz)
@@ -155,7 +171,7 @@ class GeometricController:
 
     # -- main ------------------------------------------------------------------------------------
     def update(self, s: list[float], sp) -> list[float]:
-        """Motor thrust commands (4, N) for the 17-float state `s` and a `Setpoint` `sp` (or None)."""
+        """Motor thrust commands (4, N) for the 17-float state `s` and a `Setpoint` `sp`."""
         m, gr = self._m, self._g
         pn, pe, pd, vn, ve, vd = s[0], s[1], s[2], s[3], s[4], s[5]
         qw, qx, qy, qz = s[6], s[7], s[8], s[9]
@@ -166,48 +182,45 @@ class GeometricController:
         r = (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wzq), 2.0 * (xz + wyq),
              2.0 * (xy + wzq), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wxq),
              2.0 * (xz - wyq), 2.0 * (yz + wxq), 1.0 - 2.0 * (xx + yy))
-        yaw_now = math.atan2(r[3], r[0])
         g = self.gains
 
-        pos = _vec3_or_nan(sp.pos_ned_m)
-        vel = _vec3_or_nan(sp.vel_ned_m_s)
-        acc = _vec3_or_nan(sp.acc_ned_m_s2)
-        jerk = _vec3_or_nan(getattr(sp, "jerk_ned_m_s3", None))
-        snap = _vec3_or_nan(getattr(sp, "snap_ned_m_s4", None))
-        vr = [0.0, 0.0, 0.0] if vel is None else [0.0 if v != v else v for v in vel]
-        ar = [0.0, 0.0, 0.0] if acc is None else [0.0 if v != v else v for v in acc]
-        jr = (0.0, 0.0, 0.0) if jerk is None else tuple(0.0 if v != v else v for v in jerk)
-        sr = (0.0, 0.0, 0.0) if snap is None else tuple(0.0 if v != v else v for v in snap)
+        pos = _as_list(sp.pos_ned_m)
+        vr = _as_list_zero(sp.vel_ned_m_s)
+        ar = _as_list_zero(sp.acc_ned_m_s2)
+        jerk = getattr(sp, "jerk_ned_m_s3", None)
+        snap = getattr(sp, "snap_ned_m_s4", None)
 
         # yaw: given, or held (integrating the yaw rate)
-        yaw_rate = 0.0 if sp.yaw_rate_rad_s is None or sp.yaw_rate_rad_s != sp.yaw_rate_rad_s else float(sp.yaw_rate_rad_s)
-        yaw_acc = getattr(sp, "yaw_acc_rad_s2", None)
-        yaw_acc = 0.0 if yaw_acc is None or yaw_acc != yaw_acc else float(yaw_acc)
-        if sp.yaw_rad is not None and sp.yaw_rad == sp.yaw_rad:
-            yaw_d = float(sp.yaw_rad)
+        yaw_rate = _float_zero(sp.yaw_rate_rad_s)
+        yaw_acc = _float_zero(getattr(sp, "yaw_acc_rad_s2", None))
+        yaw_sp = sp.yaw_rad
+        if yaw_sp is not None and yaw_sp == yaw_sp:
+            yaw_d = float(yaw_sp)
             self._yaw_hold = None
         else:
             if self._yaw_hold is None:
-                self._yaw_hold = yaw_now
+                self._yaw_hold = math.atan2(r[3], r[0])
             else:
                 self._yaw_hold += yaw_rate * self.dt_s
             yaw_d = self._yaw_hold
 
         # eq. 5 as a velocity loop: v_target = v_ref - (kp/kv) e_p, clipped
-        kp, kv = self._kp, self._kv
+        kv = self._kv
         cn = ce = cd = 0.0
         if pos is not None:
+            kpv = self._kp_over_kv
             if pos[0] == pos[0]:
-                cn = -kp[0] / kv[0] * (pn - pos[0])
+                cn = -kpv[0] * (pn - pos[0])
             if pos[1] == pos[1]:
-                ce = -kp[1] / kv[1] * (pe - pos[1])
+                ce = -kpv[1] * (pe - pos[1])
             if pos[2] == pos[2]:
-                cd = -kp[2] / kv[2] * (pd - pos[2])
+                cd = -kpv[2] * (pd - pos[2])
             ch = math.sqrt(cn * cn + ce * ce)
             if ch > g.max_vel_correction_xy_m_s:
                 k = g.max_vel_correction_xy_m_s / ch
                 cn, ce = cn * k, ce * k
-            cd = min(max(cd, -g.max_vel_correction_z_m_s), g.max_vel_correction_z_m_s)
+            vz_max = g.max_vel_correction_z_m_s
+            cd = -vz_max if cd < -vz_max else (vz_max if cd > vz_max else cd)
         an = ar[0] - kv[0] * (vn - vr[0] - cn)
         ae = ar[1] - kv[1] * (ve - vr[1] - ce)
         ad = ar[2] - kv[2] * (vd - vr[2] - cd)
@@ -215,10 +228,14 @@ class GeometricController:
         if ah > g.max_acc_xy_m_s2:
             k = g.max_acc_xy_m_s2 / ah
             an, ae = an * k, ae * k
-        ad = min(max(ad, -g.max_acc_up_m_s2), g.max_acc_down_m_s2)
+        if ad < -g.max_acc_up_m_s2:
+            ad = -g.max_acc_up_m_s2
+        elif ad > g.max_acc_down_m_s2:
+            ad = g.max_acc_down_m_s2
 
-        # thrust force vector, drag compensated at the reference velocity
-        if g.drag_compensation:
+        # thrust force vector, drag compensated at the reference velocity (known model)
+        drag = g.drag_compensation
+        if drag:
             dn, de, dd = self._drag_force(r, vr[0], vr[1], vr[2])
         else:
             dn = de = dd = 0.0
@@ -230,64 +247,69 @@ class GeometricController:
 
         # feedforward body rate / acceleration of the reference R_d (central differences)
         if jerk is None and snap is None and yaw_rate == 0.0 and yaw_acc == 0.0:
-            wdx = wdy = wdz = 0.0
-            adx = ady = adz = 0.0
+            wdx = wdy = wdz = adx = ady = adz = 0.0
         else:
+            jr = _as_list_zero(jerk)
+            sr = _as_list_zero(snap)
             h = g.feedforward_delta_s
-
-            def ref_rot(tau):
-                a0 = ar[0] + jr[0] * tau + 0.5 * sr[0] * tau * tau
-                a1 = ar[1] + jr[1] * tau + 0.5 * sr[1] * tau * tau
-                a2 = ar[2] + jr[2] * tau + 0.5 * sr[2] * tau * tau
-                if g.drag_compensation:
-                    e0, e1, e2 = self._drag_force(r, vr[0] + ar[0] * tau, vr[1] + ar[1] * tau, vr[2] + ar[2] * tau)
-                else:
-                    e0 = e1 = e2 = 0.0
-                f0, f1, f2 = self._limit_force(m * a0 - e0, m * a1 - e1, m * (a2 - gr) - e2)
-                return desired_rotation(f0, f1, f2, yaw_d + yaw_rate * tau + 0.5 * yaw_acc * tau * tau)
-
-            rm, r0, rp = ref_rot(-h), ref_rot(0.0), ref_rot(h)
-            # W^ = R0^T dR,  dW = vee(skew(R0^T ddR))
+            hh = 0.5 * h * h
+            # drag is linear in v: drag(v_ref + a_ref tau) = drag(v_ref) + tau drag(a_ref)
+            if drag:
+                da0, da1, da2 = self._drag_force(r, ar[0], ar[1], ar[2])
+            else:
+                da0 = da1 = da2 = 0.0
+            rots = []
+            for tau in (-h, 0.0, h):
+                t2 = hh if tau != 0.0 else 0.0
+                a0 = ar[0] + jr[0] * tau + sr[0] * t2
+                a1 = ar[1] + jr[1] * tau + sr[1] * t2
+                a2 = ar[2] + jr[2] * tau + sr[2] * t2
+                f0, f1, f2 = self._limit_force(m * a0 - dn - tau * da0, m * a1 - de - tau * da1,
+                                               m * (a2 - gr) - dd - tau * da2)
+                rots.append(desired_rotation(f0, f1, f2, yaw_d + yaw_rate * tau + yaw_acc * t2))
+            rm, r0, rp = rots
             i2h, ih2 = 0.5 / h, 1.0 / (h * h)
-            dr = [(a - b) * i2h for a, b in zip(rp, rm)]
-            ddr = [(a - 2.0 * b + c) * ih2 for a, b, c in zip(rp, r0, rm)]
+            # dR (central) and ddR (second difference), row-major
+            d = [(a - b) * i2h for a, b in zip(rp, rm)]
+            q = [(a - 2.0 * b + c) * ih2 for a, b, c in zip(rp, r0, rm)]
+            # W^ = R0^T dR ; dW = vee(skew(R0^T ddR)); (R0^T X)[i][j] = sum_k R0[k][i] X[k][j]
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = r0
+            wdx = 0.5 * ((r02 * d[1] + r12 * d[4] + r22 * d[7]) - (r01 * d[2] + r11 * d[5] + r21 * d[8]))
+            wdy = 0.5 * ((r00 * d[2] + r10 * d[5] + r20 * d[8]) - (r02 * d[0] + r12 * d[3] + r22 * d[6]))
+            wdz = 0.5 * ((r01 * d[0] + r11 * d[3] + r21 * d[6]) - (r00 * d[1] + r10 * d[4] + r20 * d[7]))
+            adx = 0.5 * ((r02 * q[1] + r12 * q[4] + r22 * q[7]) - (r01 * q[2] + r11 * q[5] + r21 * q[8]))
+            ady = 0.5 * ((r00 * q[2] + r10 * q[5] + r20 * q[8]) - (r02 * q[0] + r12 * q[3] + r22 * q[6]))
+            adz = 0.5 * ((r01 * q[0] + r11 * q[3] + r21 * q[6]) - (r00 * q[1] + r10 * q[4] + r20 * q[7]))
 
-            def rt_mul(a, b, i, j):  # (a^T b)[i][j]
-                return a[i] * b[j] + a[3 + i] * b[3 + j] + a[6 + i] * b[6 + j]
-
-            wdx = 0.5 * (rt_mul(r0, dr, 2, 1) - rt_mul(r0, dr, 1, 2))
-            wdy = 0.5 * (rt_mul(r0, dr, 0, 2) - rt_mul(r0, dr, 2, 0))
-            wdz = 0.5 * (rt_mul(r0, dr, 1, 0) - rt_mul(r0, dr, 0, 1))
-            adx = 0.5 * (rt_mul(r0, ddr, 2, 1) - rt_mul(r0, ddr, 1, 2))
-            ady = 0.5 * (rt_mul(r0, ddr, 0, 2) - rt_mul(r0, ddr, 2, 0))
-            adz = 0.5 * (rt_mul(r0, ddr, 1, 0) - rt_mul(r0, ddr, 0, 1))
-
-        # eq. 6: attitude errors on SO(3)
-        # E = R_d^T R ; e_R = 0.5 vee(E - E^T)
-        def rtr(a, b, i, j):  # (a^T b)[i][j], a, b row-major 3x3 tuples
-            return a[i] * b[j] + a[3 + i] * b[3 + j] + a[6 + i] * b[6 + j]
-
-        e = [rtr(rd, r, i, j) for i in range(3) for j in range(3)]  # R_d^T R, row-major
-        erx = 0.5 * (e[7] - e[5])
-        ery = 0.5 * (e[2] - e[6])
-        erz = 0.5 * (e[3] - e[1])
-        # R^T R_d = E^T ; W_d expressed in the body: Wb = E^T W_d ; dWb = E^T dW_d
-        wbx = e[0] * wdx + e[3] * wdy + e[6] * wdz
-        wby = e[1] * wdx + e[4] * wdy + e[7] * wdz
-        wbz = e[2] * wdx + e[5] * wdy + e[8] * wdz
-        abx = e[0] * adx + e[3] * ady + e[6] * adz
-        aby = e[1] * adx + e[4] * ady + e[7] * adz
-        abz = e[2] * adx + e[5] * ady + e[8] * adz
+        # eq. 6: attitude errors on SO(3). E = R_d^T R ; e_R = 0.5 vee(E - E^T)
+        d00, d01, d02, d10, d11, d12, d20, d21, d22 = rd
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        e00 = d00 * r00 + d10 * r10 + d20 * r20
+        e01 = d00 * r01 + d10 * r11 + d20 * r21
+        e02 = d00 * r02 + d10 * r12 + d20 * r22
+        e10 = d01 * r00 + d11 * r10 + d21 * r20
+        e11 = d01 * r01 + d11 * r11 + d21 * r21
+        e12 = d01 * r02 + d11 * r12 + d21 * r22
+        e20 = d02 * r00 + d12 * r10 + d22 * r20
+        e21 = d02 * r01 + d12 * r11 + d22 * r21
+        e22 = d02 * r02 + d12 * r12 + d22 * r22
+        erx = 0.5 * (e21 - e12)
+        ery = 0.5 * (e02 - e20)
+        erz = 0.5 * (e10 - e01)
+        # R^T R_d = E^T: W_d and dW_d in the body frame
+        wbx = e00 * wdx + e10 * wdy + e20 * wdz
+        wby = e01 * wdx + e11 * wdy + e21 * wdz
+        wbz = e02 * wdx + e12 * wdy + e22 * wdz
+        abx = e00 * adx + e10 * ady + e20 * adz
+        aby = e01 * adx + e11 * ady + e21 * adz
+        abz = e02 * adx + e12 * ady + e22 * adz
         ewx, ewy, ewz = wx - wbx, wy - wby, wz - wbz
         jx, jy, jz = self._j
         kr, kw = self._kr, self._kw
-        # w x J w - J (w^ Wb - dWb)
-        gx = wy * jz * wz - wz * jy * wy
-        gy = wz * jx * wx - wx * jz * wz
-        gz = wx * jy * wy - wy * jx * wx
-        tx = -kr[0] * erx - kw[0] * ewx + gx - jx * ((wy * wbz - wz * wby) - abx)
-        ty = -kr[1] * ery - kw[1] * ewy + gy - jy * ((wz * wbx - wx * wbz) - aby)
-        tz = -kr[2] * erz - kw[2] * ewz + gz - jz * ((wx * wby - wy * wbx) - abz)
+        # tau = -kR e_R - kw e_w + w x J w - J (w^ Wb - dWb)
+        tx = -kr[0] * erx - kw[0] * ewx + (jz - jy) * wy * wz - jx * ((wy * wbz - wz * wby) - abx)
+        ty = -kr[1] * ery - kw[1] * ewy + (jx - jz) * wz * wx - jy * ((wz * wbx - wx * wbz) - aby)
+        tz = -kr[2] * erz - kw[2] * ewz + (jy - jx) * wx * wy - jz * ((wx * wby - wy * wbx) - abz)
 
         f = self.mix(thrust, tx, ty, tz)
         fmax = self._fmax

@@ -63,7 +63,7 @@ class _Controller(_Strict):
     max_acc_xy_m_s2: Pos
     max_acc_up_m_s2: Pos
     max_acc_down_m_s2: Pos
-    motor_lag_compensation: bool = True
+    motor_lag_compensation: bool = False
     drag_compensation: bool = True
 
 

@@ -105,7 +105,10 @@ class Simulator:
         controller_rate_hz: float | None = None,
         initial_state: VehicleState | None = None,
         truth_log: TruthLog | bool | None = None,
+        controller_params: QuadrotorParams | None = None,
     ):
+        """`controller_params`: the controller's model of the vehicle (default: the true `params`;
+        give a perturbed copy to test robustness to model error)."""
         if rate_hz < 400.0:
             raise ValueError(f"rate_hz: {rate_hz} < 400 (RK4 with a 0.03 s rotor lag needs >= 400 Hz)")
         self.params = params
@@ -118,7 +121,7 @@ class Simulator:
         self._ctrl_div = int(round(div))
         self.controller_rate_hz = ctrl_hz
         self._c = DynamicsConstants(params)
-        self.controller = GeometricController(params, gains, dt_s=self._ctrl_div * self.dt_s)
+        self.controller = GeometricController(controller_params or params, gains, dt_s=self._ctrl_div * self.dt_s)
         self.wind = WindModel(wind, self.dt_s, seed=seed)
         self.estimate_noise = estimate_noise or EstimateNoise()
         self._noisy = any(

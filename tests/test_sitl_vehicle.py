@@ -261,3 +261,17 @@ def test_config_loads_and_bad_field_is_one_line_value_error():
     data["controller"]["kp_xy_s2"] = -1
     with pytest.raises(ValueError, match=r"controller\.kp_xy_s2"):
         parse_vehicle_config(data, "q.yaml")
+
+
+def test_estimate_noise_is_configurable_and_controller_still_holds():
+    from sitl.simulator import EstimateNoise
+
+    sim = Simulator(P, initial_state=hover_state([0.0, 0.0, -5.0]),
+                    estimate_noise=EstimateNoise(pos_std_m=0.01, vel_std_m_s=0.02, att_std_rad=0.002,
+                                                 gyro_std_rad_s=0.005), seed=4)
+    assert np.array_equal(Simulator(P).estimate().pos_ned_m, np.zeros(3))  # default: no noise
+    sim.arm()
+    sim.step(Setpoint(pos_ned_m=np.array([0.0, 0.0, -5.0]), yaw_rad=0.0), 1000)
+    d = np.array([sim.estimate().pos_ned_m - sim.state.pos_ned_m for _ in range(400)])
+    assert d.std() == pytest.approx(0.01, rel=0.2)
+    assert np.linalg.norm(sim.state.pos_ned_m - [0.0, 0.0, -5.0]) < 0.02
