@@ -26,7 +26,7 @@ def _comparison(plan) -> dict:
     out = {}
     for label, m in (("before", plan.before_metrics), ("after", plan.after_metrics)):
         d = m.as_dict()
-        out[label] = {k: d[k] for k in JSON_KEYS}
+        out[label] = {k: (round(d[k], 4) if isinstance(d[k], float) else d[k]) for k in JSON_KEYS}
     out["after"]["corridor_contained"] = plan.corridor_contained
     return out
 

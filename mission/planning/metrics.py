@@ -33,7 +33,7 @@ class TrajectoryMetrics:
     duration_s: float
 
     def as_dict(self) -> dict:
-        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+        return asdict(self)
 
 
 def point_to_polyline_distance(points_m: np.ndarray, polyline_m: np.ndarray, chunk: int = 4096) -> np.ndarray:

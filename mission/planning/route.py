@@ -49,7 +49,8 @@ def astar_cells(free: np.ndarray, start: tuple[int, int, int], goal: tuple[int, 
     finder = tcod.path.Pathfinder(graph)
     finder.add_root(tuple(int(start[i]) for i in order))
     path = finder.path_to(tuple(int(goal[i]) for i in order))
-    if len(path) == 0 or tuple(path[-1]) != tuple(int(goal[i]) for i in order):
+    # an unreachable goal comes back as the goal alone
+    if len(path) == 0 or tuple(path[0]) != tuple(int(start[i]) for i in order):
         return None
     return path[:, np.argsort(order)]
 
