@@ -30,11 +30,11 @@ from pymavlink import mavutil  # noqa: E402
 
 from mission.errors import MissionError  # noqa: E402
 
-#: The generated dialect module imported at start-up (ardupilotmega, a superset of common):
-#: use it for constants only (MAV_FRAME_*, MAV_CMD_*, MAV_MISSION_*). Encode messages with the
-#: connection's own `link.mav`, because `mavutil.mavlink` is swapped globally by every
-#: `mavlink_connection(dialect=...)` call.
-mavlink = mavutil.mavlink
+#: pymavlink's MAVLink 2 `ardupilotmega` dialect module (a superset of `common`), pinned here for
+#: constants and enum names (MAV_FRAME_*, MAV_CMD_*, MAV_MISSION_*). Not `mavutil.mavlink`: that global
+#: is swapped by every `mavlink_connection(dialect=...)` call (and is `all` by default in pymavlink
+#: 2.4.50). Encode messages with the connection's own `link.mav`.
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
 FLAVOUR_PX4 = "px4"
 FLAVOUR_ARDUPILOT = "ardupilot"

@@ -1,0 +1,634 @@
+"""Our mission client against small vehicle-side peers written here with pymavlink, over real UDP.
+
+`Vehicle` below is not a mock of our code: it is a second implementation of the *vehicle* side of
+https://mavlink.io/en/services/mission.html (MISSION_COUNT -> requests -> MISSION_ACK, MISSION_REQUEST_LIST,
+MISSION_CLEAR_ALL, its own 250 ms re-request timeout) running in a thread on its own UDP socket, with
+knobs for the behaviours real autopilots show: the deprecated MISSION_REQUEST (PX4 after boot, ArduPilot
+always), lost messages, NACKs with every MAV_MISSION_RESULT, a different mission on board, and an
+ArduPilot-like store (seq 0 = home, frame 3 read back for frame 6, altitude in cm, NaN stored as 0,
+NAV_LAND yaw 0 -> 1, non-atomic writes).
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import threading
+import time
+from dataclasses import replace
+
+import pytest
+
+from mission.errors import MissionError
+from mission.flight.items import (
+    CMD_DO_SET_ROI_LOCATION,
+    CMD_IMAGE_START_CAPTURE,
+    CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    CMD_NAV_LAND,
+    CMD_NAV_RALLY_POINT,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_MISSION,
+    INT_FRAME_OF,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+)
+from mission.flight.link import connect, mavlink, mavutil, open_connection, pymavlink_device
+from mission.flight.upload import (
+    MissionTransferError,
+    RESULT_MEANING,
+    clear,
+    compare,
+    download,
+    download_with_report,
+    upload,
+    upload_verified,
+)
+
+pytestmark = pytest.mark.timeout(60)
+
+NAN = float("nan")
+LAT0_E7, LON0_E7 = 535_400_000, 99_800_000
+HOME_E7 = (535_399_000, 99_799_000, 3.2)  # the ArduPilot-like vehicle's home: lat, lon (deg*1e7), alt AMSL m
+ERROR_RESULTS = sorted(RESULT_MEANING)  # every MAV_MISSION_RESULT but ACCEPTED
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_until(predicate, timeout_s: float = 5.0) -> bool:
+    """Poll a condition set by the vehicle thread (an Event would do too; this keeps tests short)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.005)
+    return predicate()
+
+
+def mission(n_waypoints: int = 15, mission_type: int = MISSION_TYPE_MISSION, land: bool = False) -> list[MissionItem]:
+    rows = [(FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, NAN), LAT0_E7, LON0_E7, 12.5),
+            (FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_DO_SET_ROI_LOCATION, (0.0, 0.0, 0.0, 0.0), LAT0_E7 + 1234, LON0_E7 + 4321, 35.0),
+            (FRAME_MISSION, CMD_IMAGE_START_CAPTURE, (0.0, 2.0, 0.0, 0.0), 0, 0, 0.0)]
+    rows += [(FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_WAYPOINT, (0.5, 0.3, 0.0, NAN), LAT0_E7 + 97 * i, LON0_E7 - 61 * i,
+              20.0 + 0.25 * i) for i in range(n_waypoints)]
+    if land:
+        rows.append((FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_LAND, (0.0, 0.0, 0.0, 0.0), LAT0_E7, LON0_E7, 0.0))
+    rows.append((FRAME_MISSION, CMD_NAV_RETURN_TO_LAUNCH, (0.0, 0.0, 0.0, 0.0), 0, 0, 0.0))
+    return [MissionItem(seq=i, frame=f, command=c, current=int(i == 0), autocontinue=1, param1=p[0], param2=p[1],
+                        param3=p[2], param4=p[3], x=x, y=y, z=z, mission_type=mission_type)
+            for i, (f, c, p, x, y, z) in enumerate(rows)]
+
+
+def waypoints(n: int, mission_type: int = MISSION_TYPE_MISSION) -> list[MissionItem]:
+    return [MissionItem(seq=i, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, current=0, autocontinue=1,
+                        param1=0.0, param2=1.0, param3=0.0, param4=NAN, x=LAT0_E7 + 10 * i, y=LON0_E7 + 7 * i,
+                        z=10.0 + 0.5 * i, mission_type=mission_type) for i in range(n)]
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The vehicle side
+# ---------------------------------------------------------------------------------------------------------
+
+def ardupilot_store(items: list[MissionItem], mission_type: int) -> list[MissionItem]:
+    """What ArduPilot gives back for what it was sent (AP_Mission packs items into 15 bytes)."""
+    out = []
+    for it in items:
+        if mission_type == MISSION_TYPE_MISSION and it.seq == 0:
+            lat, lon, alt = HOME_E7
+            out.append(replace(it, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=lat, y=lon, z=alt,
+                               param1=0.0, param2=0.0, param3=0.0, param4=0.0, current=0))
+            continue
+        params = [0.0 if math.isnan(p) else round(p, 2) for p in it.params]
+        if it.command == CMD_NAV_LAND and params[3] == 0.0:
+            params[3] = 1.0
+        frame = {v: k for k, v in INT_FRAME_OF.items()}.get(it.frame, it.frame)
+        if it.frame == FRAME_MISSION:
+            frame = FRAME_GLOBAL_RELATIVE_ALT
+        x, y, z = it.x, it.y, (0.0 if math.isnan(it.z) else round(it.z * 100) / 100)
+        if it.command == CMD_NAV_RETURN_TO_LAUNCH:
+            x, y, z = 0, 0, 0.0
+        out.append(replace(it, frame=frame, param1=params[0], param2=params[1], param3=params[2], param4=params[3],
+                           x=x, y=y, z=z, current=0))
+    return out
+
+
+class Vehicle:
+    """Vehicle side of the mission protocol on a real UDP socket (thread), with fault knobs.
+
+    listen=True: binds udpin:127.0.0.1:port (our Link uses udpout:); False: sends to a Link listening
+    on `udp:` (as PX4 SITL does towards QGC/MAVSDK).
+    """
+
+    def __init__(self, *, autopilot: int = mavlink.MAV_AUTOPILOT_PX4, sysid: int = 1, compid: int = 1,
+                 listen: bool = True, legacy_requests: bool = False, drop_first_count: bool = False,
+                 drop_item_once: int | None = None, drop_first_request_for: int | None = None,
+                 silent: bool = False, nack: tuple[int, int | str] | None = None, nack_download: int | None = None,
+                 store=None, corrupt_commits: int = 0, decoy_heartbeats: bool = False, stored=None,
+                 port: int | None = None):
+        self.port = port or free_udp_port()
+        self.autopilot, self.sysid, self.compid = autopilot, sysid, compid
+        self.legacy_requests, self.drop_first_count, self.drop_item_once = legacy_requests, drop_first_count, drop_item_once
+        self.drop_first_request_for, self.silent, self.nack, self.nack_download = drop_first_request_for, silent, nack, nack_download
+        self.store = store or (lambda items, mission_type: items)
+        self.corrupt_commits = corrupt_commits
+        self.decoy_heartbeats = decoy_heartbeats
+        self.storage: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
+        self.storage.update(stored or {})
+        self.received: list[str] = []  # message types from the GCS, in order
+        self.requests_sent: list[tuple[str, int]] = []
+        self.gcs_heartbeats: list[float] = []
+        self.counts: list[int] = []
+        self.gcs_acks: list[int] = []
+        self.commits = 0
+        device = f"udpin:127.0.0.1:{self.port}" if listen else f"udpout:127.0.0.1:{self.port}"
+        self.conn = mavutil.mavlink_connection(device, source_system=sysid, source_component=compid)
+        self._stop = threading.Event()
+        self._upload: dict | None = None
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    # -- helpers
+    def _heartbeat(self) -> None:
+        mav = self.conn.mav
+        if self.decoy_heartbeats:  # a second GCS and a camera on the same link: the Link must skip both
+            mav.srcSystem, mav.srcComponent = 200, 190
+            mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            mav.srcSystem, mav.srcComponent = self.sysid, 100
+            mav.heartbeat_send(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            mav.srcSystem, mav.srcComponent = self.sysid, self.compid
+        mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, self.autopilot, 0, 0, mavlink.MAV_STATE_STANDBY)
+
+    def _request(self, seq: int, mission_type: int) -> None:
+        if self.legacy_requests:
+            self.conn.mav.mission_request_send(255, 190, seq, mission_type)
+            self.requests_sent.append(("MISSION_REQUEST", seq))
+        else:
+            self.conn.mav.mission_request_int_send(255, 190, seq, mission_type)
+            self.requests_sent.append(("MISSION_REQUEST_INT", seq))
+        if self._upload is not None:
+            self._upload["asked_at"] = time.monotonic()
+
+    def _ack(self, result: int, mission_type: int) -> None:
+        self.conn.mav.mission_ack_send(255, 190, result, mission_type)
+
+    def _commit(self, items: list[MissionItem], mission_type: int) -> None:
+        stored = self.store(items, mission_type)
+        if self.commits < self.corrupt_commits and len(stored) > 3:
+            # Non-atomic store raced by someone else: one item ends up with another altitude.
+            stored = list(stored)
+            stored[3] = replace(stored[3], z=stored[3].z + 7.0)
+        self.storage[mission_type] = list(stored)
+        self.commits += 1
+
+    # -- the loop
+    def _run(self) -> None:
+        self._heartbeat()
+        next_hb = time.monotonic() + 1.0
+        while not self._stop.is_set():
+            now = time.monotonic()
+            if now >= next_hb:
+                self._heartbeat()
+                next_hb = now + 1.0
+            up = self._upload
+            if up is not None and now - up["asked_at"] > 0.25:  # vehicle-side item timeout [spec]: re-request
+                up["tries"] += 1
+                if up["tries"] > 5:
+                    self._upload = None
+                else:
+                    self._request(up["expected"], up["type"])
+            try:
+                msg = self.conn.recv_match(blocking=True, timeout=0.05)
+            except OSError:
+                return
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            self._handle(msg)
+
+    def _handle(self, msg) -> None:
+        kind = msg.get_type()
+        if msg.get_srcSystem() != 255:
+            return
+        self.received.append(kind)
+        if kind == "MISSION_COUNT":
+            self.counts.append(msg.count)
+        if kind == "HEARTBEAT":
+            self.gcs_heartbeats.append(time.monotonic())
+            if len(self.gcs_heartbeats) == 1:
+                self._heartbeat()  # answer the first one at once: connect() need not wait a second
+            return
+        if self.silent:
+            return
+        mission_type = getattr(msg, "mission_type", 0)
+        if kind == "MISSION_COUNT":
+            if self.drop_first_count and len(self.counts) == 1:
+                return
+            if self.nack and self.nack[1] == "count":
+                self._ack(self.nack[0], mission_type)
+                return
+            if msg.count == 0:
+                self._commit([], mission_type)
+                self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
+                return
+            self._upload = dict(type=mission_type, count=msg.count, expected=0, items=[], tries=0, dropped=False,
+                                asked_at=time.monotonic())
+            self._request(0, mission_type)
+        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            up = self._upload
+            if up is None or mission_type != up["type"]:
+                return
+            if self.drop_item_once == msg.seq and not up["dropped"]:
+                up["dropped"] = True  # "lost on the radio": our 250 ms timer re-requests it
+                return
+            if msg.seq != up["expected"]:
+                self._request(up["expected"], mission_type)  # out of sequence: re-request the expected one [spec]
+                return
+            if self.nack and self.nack[1] == msg.seq:
+                self._upload = None
+                self._ack(self.nack[0], mission_type)
+                return
+            up["items"].append(MissionItem.from_msg(msg))
+            up["expected"] += 1
+            up["tries"] = 0
+            if up["expected"] == up["count"]:
+                self._upload = None
+                self._commit(up["items"], mission_type)
+                self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
+            else:
+                self._request(up["expected"], mission_type)
+        elif kind == "MISSION_REQUEST_LIST":
+            if self.nack_download is not None:
+                self._ack(self.nack_download, mission_type)
+                return
+            self.conn.mav.mission_count_send(255, 190, len(self.storage[mission_type]), mission_type)
+        elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            if self.drop_first_request_for == msg.seq:
+                self.drop_first_request_for = None
+                return
+            items = self.storage[mission_type]
+            if 0 <= msg.seq < len(items):
+                item = items[msg.seq]
+                self.conn.mav.send(item.to_msg(self.conn.mav, 255, 190))
+        elif kind == "MISSION_ACK":
+            self.gcs_acks.append(msg.type)
+        elif kind == "MISSION_CLEAR_ALL":
+            for t in ((0, 1, 2) if mission_type == mavlink.MAV_MISSION_TYPE_ALL else (mission_type,)):
+                self.storage[t] = []
+            self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
+
+    def link(self, **kwargs):
+        return connect(f"udpout:127.0.0.1:{self.port}", timeout_s=5.0, **kwargs)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+        self.conn.close()
+
+
+@pytest.fixture
+def make_vehicle():
+    made = []
+
+    def make(**kwargs):
+        vehicle = Vehicle(**kwargs)
+        link = vehicle.link()
+        made.append((vehicle, link))
+        return vehicle, link
+
+    yield make
+    for vehicle, link in made:
+        link.close()
+        vehicle.close()
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Link
+# ---------------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("autopilot, flavour", [(mavlink.MAV_AUTOPILOT_PX4, "px4"),
+                                                (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "ardupilot"),
+                                                (mavlink.MAV_AUTOPILOT_GENERIC, "generic")])
+def test_link_detects_flavour_and_targets(make_vehicle, autopilot, flavour):
+    _v, link = make_vehicle(autopilot=autopilot, sysid=42, compid=1)
+    assert (link.target_system, link.target_component, link.flavour) == (42, 1, flavour)
+
+
+def test_link_skips_gcs_and_camera_heartbeats(make_vehicle):
+    _v, link = make_vehicle(decoy_heartbeats=True, sysid=7, compid=1)
+    assert (link.target_system, link.target_component, link.flavour) == (7, 1, "px4")
+
+
+def test_link_dialect_follows_flavour():
+    v = Vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    try:
+        with v.link(flavour="ardupilot") as link:
+            assert type(link.mav).__module__ == "pymavlink.dialects.v20.ardupilotmega"  # MAVLink 2
+        with pytest.raises(MissionError, match="expected a px4 autopilot .* reports ardupilot"):
+            v.link(flavour="px4")
+    finally:
+        v.close()
+    v = Vehicle(autopilot=mavlink.MAV_AUTOPILOT_PX4)
+    try:
+        with v.link(flavour="px4") as link:
+            assert type(link.mav).__module__ == "pymavlink.dialects.v20.common"
+    finally:
+        v.close()
+
+
+def test_link_listens_like_qgc_for_px4_sitl():
+    """`udp:HOST:PORT` listens; the vehicle sends to it (as PX4 SITL sends to 14540/14550)."""
+    port = free_udp_port()
+    link = open_connection(f"udp:127.0.0.1:{port}")
+    vehicle = Vehicle(listen=False, port=port)
+    try:
+        link.start_heartbeat()
+        link.wait_heartbeat(5.0)
+        assert (link.target_system, link.flavour) == (1, "px4")
+        items = waypoints(5)
+        upload(link, items)
+        assert compare(items, download(link), "px4") == []
+    finally:
+        link.close()
+        vehicle.close()
+
+
+def test_wait_heartbeat_timeout_names_the_connection_string():
+    port = free_udp_port()
+    t0 = time.monotonic()
+    with pytest.raises(MissionError) as err:
+        connect(f"udpout:127.0.0.1:{port}", timeout_s=0.3)
+    assert f"udpout:127.0.0.1:{port}" in str(err.value) and "heartbeat" in str(err.value)
+    assert "\n" not in str(err.value)
+    assert time.monotonic() - t0 < 2.0
+
+
+def test_gcs_heartbeat_is_sent_at_1_hz(make_vehicle):
+    v, _link = make_vehicle()
+    assert wait_until(lambda: len(v.gcs_heartbeats) >= 3, timeout_s=4.0)
+    gaps = [b - a for a, b in zip(v.gcs_heartbeats, v.gcs_heartbeats[1:])]
+    assert all(0.8 < g < 1.3 for g in gaps), gaps
+
+
+@pytest.mark.parametrize("text, device, baud", [
+    ("udp:127.0.0.1:14540", "udpin:127.0.0.1:14540", None),
+    ("udpin://0.0.0.0:14550", "udpin:0.0.0.0:14550", None),
+    ("udpout:10.0.0.2:14555", "udpout:10.0.0.2:14555", None),
+    ("tcp:127.0.0.1:5760", "tcp:127.0.0.1:5760", None),
+    ("/dev/ttyACM0", "/dev/ttyACM0", 57600),
+    ("/dev/ttyUSB0:921600", "/dev/ttyUSB0", 921600),
+    ("serial:///dev/ttyUSB1,115200", "/dev/ttyUSB1", 115200),
+])
+def test_connection_strings(text, device, baud):
+    assert pymavlink_device(text) == (device, baud)
+
+
+@pytest.mark.parametrize("text", ["", "udp:14540", "udpout:host:port", "http://x", "tcp:127.0.0.1:99999"])
+def test_bad_connection_strings_are_one_line_errors(text):
+    with pytest.raises(MissionError) as err:
+        pymavlink_device(text)
+    assert "\n" not in str(err.value)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# MissionItem
+# ---------------------------------------------------------------------------------------------------------
+
+def test_item_round_trips_through_mission_item_int():
+    item = mission()[3]
+    mav = mavlink.MAVLink(None, 255, 190)
+    msg = item.to_msg(mav, 1, 1)
+    assert msg.get_type() == "MISSION_ITEM_INT" and (msg.target_system, msg.target_component) == (1, 1)
+    back = MissionItem.from_msg(mav.decode(bytearray(msg.pack(mav))))
+    assert compare([item], [back], "px4") == [] and (back.x, back.y) == (item.x, item.y)
+
+
+def test_legacy_mission_item_is_converted_to_int_encoding():
+    mav = mavlink.MAVLink(None, 1, 1)
+    msg = mav.mission_item_encode(255, 190, 4, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, 0, 1, 0, 1, 0, NAN,
+                                  53.54, 9.98, 20.0, 0)
+    item = MissionItem.from_msg(mav.decode(bytearray(msg.pack(mav))))
+    # float32 carries ~7 digits: 53.54 deg comes back within 1e-5 deg (about 1 m) - why MISSION_ITEM is deprecated
+    assert abs(item.x - 535_400_000) <= 100 and abs(item.y - 99_800_000) <= 100
+    assert (item.seq, item.frame, item.z) == (4, FRAME_GLOBAL_RELATIVE_ALT, 20.0) and math.isnan(item.param4)
+    local = mav.mission_item_encode(255, 190, 0, mavlink.MAV_FRAME_LOCAL_NED, CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+                                    5.0, -2.5, -10.0, 0)
+    assert (MissionItem.from_msg(mav.decode(bytearray(local.pack(mav)))).x, MissionItem.from_msg(mav.decode(bytearray(local.pack(mav)))).y) == (50000, -25000)
+
+
+@pytest.mark.parametrize("field, value, needle", [
+    ("x", 2**31, "x=2147483648 is outside"), ("seq", -1, "seq=-1"), ("param1", "1", "param1 must be a number"),
+    ("mission_type", 3, "mission_type=3"), ("z", float("inf"), "z is infinite"), ("frame", 1.0, "frame must be an integer"),
+])
+def test_bad_items_are_one_line_errors(field, value, needle):
+    with pytest.raises(MissionError, match=needle):
+        replace(waypoints(1)[0], **{field: value})
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Upload / download / clear
+# ---------------------------------------------------------------------------------------------------------
+
+def test_upload_and_download_200_items_fast(make_vehicle):
+    v, link = make_vehicle()
+    items = waypoints(200)
+    up = upload(link, items)
+    back, down = download_with_report(link)
+    assert compare(items, back, "px4") == []
+    assert up.duration_s + down.duration_s < 5.0, (up, down)
+    assert up.timeouts == down.timeouts == 0 and v.gcs_acks == [mavlink.MAV_MISSION_ACCEPTED]
+
+
+def test_old_mission_request_is_answered_with_mission_item_int(make_vehicle):
+    v, link = make_vehicle(legacy_requests=True)
+    items = mission()
+    report = upload(link, items)
+    assert report.legacy_requests == len(items)
+    assert "MISSION_ITEM" not in v.received and v.received.count("MISSION_ITEM_INT") == len(items)
+    assert compare(items, v.storage[0], "px4") == []
+
+
+def test_mission_count_is_resent_after_the_spec_timeout(make_vehicle):
+    v, link = make_vehicle(drop_first_count=True)
+    items = waypoints(4)
+    t0 = time.monotonic()
+    report = upload(link, items)  # default timeout: 1.5 s per mavlink.io
+    assert v.counts == [4, 4] and report.count_sends == 2 and report.timeouts == 1
+    assert 1.4 < time.monotonic() - t0 < 3.0
+    assert compare(items, v.storage[0], "px4") == []
+
+
+def test_repeated_request_for_a_lost_item_is_answered_again(make_vehicle):
+    v, link = make_vehicle(drop_item_once=3)
+    items = waypoints(6)
+    report = upload(link, items)
+    assert [s for k, s in v.requests_sent].count(3) == 2  # the vehicle asked twice for seq 3
+    assert report.item_sends == 7 and compare(items, v.storage[0], "px4") == []
+
+
+def test_download_re_requests_a_lost_item(make_vehicle):
+    v, link = make_vehicle(drop_first_request_for=2, stored={0: waypoints(5)})
+    back, report = download_with_report(link)
+    assert compare(waypoints(5), back, "px4") == [] and report.timeouts == 1 and report.item_sends == 6
+
+
+def test_silent_vehicle_times_out_with_a_clear_error(make_vehicle):
+    v, link = make_vehicle(silent=True)
+    with pytest.raises(MissionTransferError) as err:
+        upload(link, waypoints(3), timeout_s=0.1, retries=2)
+    text = str(err.value)
+    assert "timeout" in text and "MISSION_COUNT=3" in text and link.connection_string in text and "\n" not in text
+    assert wait_until(lambda: v.counts == [3, 3, 3], 1.0), v.counts
+    with pytest.raises(MissionTransferError, match="no MISSION_COUNT for MISSION_REQUEST_LIST"):
+        download(link, timeout_s=0.1, retries=1)
+
+
+@pytest.mark.parametrize("result", ERROR_RESULTS, ids=lambda r: mavlink.enums["MAV_MISSION_RESULT"][r].name)
+def test_every_mission_ack_error_is_named(make_vehicle, result):
+    v, link = make_vehicle(nack=(result, 2))
+    items = mission()
+    with pytest.raises(MissionTransferError) as err:
+        upload(link, items)
+    name = mavlink.enums["MAV_MISSION_RESULT"][result].name
+    text = str(err.value)
+    assert name in text and RESULT_MEANING[result] in text and "seq 2" in text and "\n" not in text
+    assert err.value.result == result and err.value.seq == 2
+    assert v.storage[0] == []  # the vehicle kept its old (empty) mission
+
+
+def test_no_space_in_reply_to_mission_count(make_vehicle):
+    _v, link = make_vehicle(nack=(mavlink.MAV_MISSION_NO_SPACE, "count"))
+    with pytest.raises(MissionTransferError, match=r"MAV_MISSION_NO_SPACE .* in reply to MISSION_COUNT=200"):
+        upload(link, waypoints(200))
+
+
+def test_invalid_param_error_shows_the_offending_value(make_vehicle):
+    _v, link = make_vehicle(nack=(mavlink.MAV_MISSION_INVALID_PARAM1, 3))
+    with pytest.raises(MissionTransferError, match=r"seq 3 MAV_CMD_NAV_WAYPOINT .*param1=0.5"):
+        upload(link, mission())
+
+
+def test_download_refused(make_vehicle):
+    _v, link = make_vehicle(nack_download=mavlink.MAV_MISSION_DENIED)
+    with pytest.raises(MissionTransferError, match="MAV_MISSION_DENIED .* in reply to MISSION_REQUEST_LIST"):
+        download(link)
+
+
+@pytest.mark.parametrize("mission_type, command", [(MISSION_TYPE_FENCE, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION),
+                                                   (MISSION_TYPE_RALLY, CMD_NAV_RALLY_POINT)])
+def test_fence_and_rally_use_their_own_storage(make_vehicle, mission_type, command):
+    v, link = make_vehicle()
+    upload(link, mission())
+    other = [replace(it, command=command, frame=FRAME_GLOBAL_INT, param1=4.0 if mission_type == 1 else 0.0,
+                     param4=0.0, current=0) for it in waypoints(4, mission_type)]
+    upload(link, other, mission_type)
+    assert compare(other, download(link, mission_type), "px4") == []
+    assert compare(mission(), download(link, MISSION_TYPE_MISSION), "px4") == []
+    clear(link, mission_type)
+    assert v.storage[mission_type] == [] and len(v.storage[MISSION_TYPE_MISSION]) == len(mission())
+    assert download(link, mission_type) == []
+
+
+def test_bad_upload_input_is_refused_before_sending(make_vehicle):
+    v, link = make_vehicle()
+    items = waypoints(3)
+    with pytest.raises(MissionError, match="position 1 has seq 2"):
+        upload(link, [items[0], items[2]])
+    with pytest.raises(MissionError, match="mission_type 0 but the upload is MAV_MISSION_TYPE_FENCE"):
+        upload(link, items, MISSION_TYPE_FENCE)
+    with pytest.raises(MissionError, match="mission_type=7"):
+        download(link, 7)
+    assert v.counts == []
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Compare and verified upload
+# ---------------------------------------------------------------------------------------------------------
+
+def test_compare_reports_a_different_mission_on_board(make_vehicle):
+    ours = mission()
+    theirs = list(ours)
+    theirs[4] = replace(theirs[4], z=theirs[4].z + 3.0)
+    theirs[5] = replace(theirs[5], command=CMD_NAV_LAND)
+    theirs[6] = replace(theirs[6], x=theirs[6].x + 50, param4=0.0)
+    _v, link = make_vehicle(stored={0: theirs[:-1]})
+    diffs = compare(ours, download(link), "px4")
+    text = "\n".join(diffs)
+    assert f"item count: sent {len(ours)}, vehicle has {len(ours) - 1}" in text
+    assert "seq 4 MAV_CMD_NAV_WAYPOINT: z sent 20.25, vehicle has 23.25" in text
+    assert "seq 5 MAV_CMD_NAV_WAYPOINT: command sent MAV_CMD_NAV_WAYPOINT, vehicle has MAV_CMD_NAV_LAND" in text
+    assert "seq 6 MAV_CMD_NAV_WAYPOINT: x sent" in text
+    assert f"missing on vehicle: seq {len(ours) - 1} MAV_CMD_NAV_RETURN_TO_LAUNCH" in text
+    assert not any("seq 6" in d and "param4" in d for d in diffs)  # NaN sent, 0 back: same by rule
+    assert len(diffs) == 5, diffs
+
+
+def test_compare_rules_per_flavour():
+    wp = mission()[3]
+    assert compare([wp], [replace(wp, param4=0.0)], "px4") == []  # NaN -> 0
+    assert compare([wp], [replace(wp, current=1)], "px4") == []  # current is vehicle state
+    assert compare([wp], [replace(wp, x=wp.x + 1)], "px4") == []  # 1e-7 deg
+    assert compare([wp], [replace(wp, x=wp.x + 2)], "px4") != []
+    assert compare([wp], [replace(wp, z=wp.z + 0.004)], "ardupilot") == []  # cm storage
+    assert compare([wp], [replace(wp, z=wp.z + 0.004)], "px4") != []
+    assert compare([wp], [replace(wp, frame=FRAME_GLOBAL_RELATIVE_ALT)], "ardupilot") == []
+    assert compare([wp], [replace(wp, frame=FRAME_GLOBAL_RELATIVE_ALT)], "px4") != []
+    assert compare([wp], [replace(wp, frame=FRAME_GLOBAL)], "ardupilot") != []  # AMSL is not relative
+    assert compare([wp], [replace(wp, param1=0.51)], "ardupilot") == []
+    assert compare([wp], [replace(wp, param1=0.52)], "ardupilot") != []
+    assert compare([wp], [replace(wp, param1=NAN)], "px4") != []  # sent 0.5, NaN back
+    land = mission(land=True)[-2]
+    assert compare([land], [replace(land, param4=1.0)], "ardupilot") == []
+    assert compare([land], [replace(land, param4=1.0)], "px4") != []
+    with pytest.raises(MissionError, match="unknown autopilot flavour"):
+        compare([wp], [wp], "inav")
+
+
+def test_upload_verified_ardupilot_like(make_vehicle):
+    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store)
+    assert link.flavour == "ardupilot"
+    items = mission(land=True)
+    back = upload_verified(link, items, MISSION_TYPE_MISSION, "ardupilot")
+    assert v.counts == [len(items) + 1]  # home placeholder + N
+    assert v.storage[0][0].x == HOME_E7[0]  # the vehicle kept its own home at seq 0
+    assert [it.seq for it in back] == list(range(len(items)))
+    assert back[0].frame == FRAME_GLOBAL_RELATIVE_ALT and back[0].command == CMD_NAV_TAKEOFF
+    assert "MISSION_ITEM" not in v.received  # old MISSION_REQUEST answered with MISSION_ITEM_INT
+    # the same read-back judged by PX4 rules is not the same mission: the tolerances are what lets it pass
+    raw = [replace(it, seq=it.seq - 1) for it in download(link)[1:]]
+    assert any("frame sent MAV_FRAME_GLOBAL_RELATIVE_ALT_INT" in d for d in compare(items, raw, "px4"))
+
+
+def test_upload_verified_ardupilot_fence_has_no_home_slot(make_vehicle):
+    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store)
+    fence = [replace(it, command=CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, frame=FRAME_GLOBAL_INT, param1=4.0,
+                     param4=0.0, current=0) for it in waypoints(4, MISSION_TYPE_FENCE)]
+    back = upload_verified(link, fence, MISSION_TYPE_FENCE)
+    assert v.counts == [4] and len(back) == 4
+
+
+def test_upload_verified_re_uploads_after_a_non_atomic_store(make_vehicle):
+    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store,
+                           corrupt_commits=1)
+    items = mission()
+    upload_verified(link, items, MISSION_TYPE_MISSION, "ardupilot", attempts=3)
+    assert v.commits == 2 and v.counts == [len(items) + 1] * 2
+
+
+def test_upload_verified_raises_naming_the_differences(make_vehicle):
+    v, link = make_vehicle(corrupt_commits=99)
+    items = mission()
+    with pytest.raises(MissionError) as err:
+        upload_verified(link, items, MISSION_TYPE_MISSION, attempts=2)
+    text = str(err.value)
+    assert "after 2 attempt(s)" in text and "seq 3 MAV_CMD_NAV_WAYPOINT: z sent 20, vehicle has 27" in text
+    assert "\n" not in text and v.commits == 2
