@@ -194,9 +194,9 @@ class Simulator:
             return VehicleState.from_list(self.t_s, self._s)
         return VehicleState.from_list(self.t_s, self._noisy_list())
 
-    def _noisy_list(self) -> list[float]:
+    def _noisy_list(self, true_s: list[float] | None = None) -> list[float]:
         n = self.estimate_noise
-        s = list(self._s)
+        s = list(self._s if true_s is None else true_s)
         z = self._rng.standard_normal(12)
         for i in range(3):
             s[i] += n.pos_std_m * z[i]
@@ -235,7 +235,7 @@ class Simulator:
                     self._f_cmd = [idle, idle, idle, idle]
                     ctrl.reset()
                 else:
-                    sc = self._noisy_list() if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
+                    sc = self._noisy_list(s) if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
                     self._f_cmd = ctrl.update(sc, setpoint)
             w = wind.step()
             s = rk4_step(s, self._f_cmd, w, dt, c)
