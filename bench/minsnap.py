@@ -205,6 +205,7 @@ def bench_corridor(notes: list[str]) -> tuple[dict, dict]:
 def main() -> None:
     quick = "--quick" in sys.argv
     notes: list[str] = []
+    load_start = os.getloadavg()
     ours = {}
     for n in OURS_SIZES:
         w, dur = problem(n)
@@ -232,7 +233,12 @@ def main() -> None:
         },
         "agreement": {"rotorpy": rot_agree, "minsnap_trajectories": mst_agree},
         "corridor_qp": corridor_info,
-        "machine": {"cpus": os.cpu_count(), "python": sys.version.split()[0]},
+        "machine": {
+            "cpus": os.cpu_count(),
+            "python": sys.version.split()[0],
+            "loadavg_1_5_15_start": [round(x, 2) for x in load_start],
+            "loadavg_1_5_15_end": [round(x, 2) for x in os.getloadavg()],
+        },
         "notes": notes
         + [
             "sizes are segments (N+1 waypoints); durations = length / 2 m/s for every solver",
