@@ -467,6 +467,14 @@ class Autopilot:
                 home_lat_lon_alt=(self.home_lat_deg, self.home_lon_deg, self.home_alt_m))
         except TypeError:
             self._mission_server = MissionServer(self.flavour, self.send, lambda: self.t_s)
+        if hasattr(self._mission_server, "on_current_changed"):
+            self._mission_server.on_current_changed = self._on_mission_current_changed
+
+    def _on_mission_current_changed(self, seq: int) -> None:
+        """MISSION_SET_CURRENT while a mission runs: jump there (the executor restarts that item)."""
+        ex = self._executor
+        if ex is not None and hasattr(ex, "set_current"):
+            ex.set_current(int(seq))
 
     @property
     def mission_items(self) -> list:
@@ -479,25 +487,22 @@ class Autopilot:
         return len(items) > 0
 
     def _make_executor(self):
+        """MissionExecutor (mission-server engineer's sitl/mission_exec.py) for the stored mission, starting at the
+        mission server's current item, with this autopilot's speed/acceptance parameters."""
         try:
             from sitl.mission_exec import MissionExecutor
         except ImportError:
             self._statustext("Mission executor not available", SEV_WARNING)
             return None
-        items = self.mission_items
-        try:
-            ex = MissionExecutor(items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m, self.flavour, self.send)
-        except TypeError:
-            ex = MissionExecutor(items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m, self.flavour,
-                                 self.send, mav=self.mav)
-        # optional hooks the executor may offer
-        for name, value in (("mav", self.mav), ("autopilot", self)):
-            if hasattr(ex, "set_" + name):
-                try:
-                    getattr(ex, "set_" + name)(value)
-                except Exception:
-                    pass
-        return ex
+        start = getattr(self._mission_server, "current_seq", None)
+        if not self.px4 and not start:
+            start = None  # ArduPilot: seq 0 is home, the executor starts at 1
+        shared = {k: v for k, v in self.params.items()}
+        if self.xy_speed_override_m_s is not None:
+            shared["MPC_XY_CRUISE" if self.px4 else "WPNAV_SPEED"] = (
+                self.xy_speed_override_m_s if self.px4 else 100.0 * self.xy_speed_override_m_s)
+        return MissionExecutor(self.mission_items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m,
+                               self.flavour, self.send, self.mav, params=shared, start_seq=start)
 
     # ------------------------------------------------------------------------------------------ message input
     def handle(self, msg: Any) -> None:
@@ -1264,7 +1269,9 @@ class Autopilot:
             sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self.p("MPC_TKO_SPEED") if self.px4 else self._v_up_m_s(),
                                 self._v_dn_m_s())
             if self._ref_reached():
+                goal = self._goal.copy()
                 self._set_mode("AUTO.LOITER")
+                self._goal = goal  # hold at the takeoff point, not where the vehicle was when it got there
         elif beh == "land":
             sp = self._land_step(dt_s)
         elif beh == "rtl":
@@ -1301,10 +1308,10 @@ class Autopilot:
         return self._land_step(dt_s)
 
     def _mission_step(self, dt_s: float) -> Setpoint | None:
-        if self._mission_land:
-            return self._land_step(dt_s)
+        """AUTO.MISSION / AUTO: fly the executor's setpoints; it flies NAV_LAND itself (``wants_land`` only
+        changes the reported landed state), NAV_RETURN_TO_LAUNCH hands over to RTL (``wants_rtl``)."""
         key = tuple((i.seq, i.command, i.x, i.y, i.z) for i in self.mission_items)
-        if self._executor is None or key != self._executor_items_key:
+        if self._executor is None or (key != self._executor_items_key and not isinstance(self._executor, _RtlShim)):
             self._executor = self._make_executor()
             self._executor_items_key = key
             self._mission_started = True
@@ -1312,6 +1319,8 @@ class Autopilot:
                 self._set_mode("AUTO.LOITER" if self.px4 else "LOITER")
                 return None
         ex = self._executor
+        if isinstance(ex, _RtlShim):
+            return ex.update(self.t_s, None)
         try:
             sp = ex.update(self.t_s, self._estimate())
         except Exception as exc:
@@ -1319,34 +1328,26 @@ class Autopilot:
             self._statustext("Mission failed", SEV_CRITICAL)
             self._set_mode("AUTO.LOITER" if self.px4 else "LOITER")
             return None
+        self._mission_land = bool(getattr(ex, "wants_land", False))
         if getattr(ex, "wants_rtl", False):
             if self.px4:  # PX4 switches the navigation state to RTL for a mission RTL item
                 self._set_mode("AUTO.RTL")
-            else:  # ArduCopter flies the RTL inside AUTO
-                self._rtl_in_auto()
-            return self._setpoint
-        if getattr(ex, "wants_land", False) and sp is None:
-            self._mission_land = True
-            s = self._estimate()
-            self._start_ref(s)
-            self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], 1.0])
-            return self._land_step(dt_s)
+                return self._rtl_step(dt_s)
+            self._rtl_in_auto()  # ArduCopter flies the RTL inside AUTO
+            return self._rtl_step(dt_s)
+        if getattr(ex, "finished", False) and not self._mission_finished_announced:
+            self._mission_finished_announced = True
+            self._event("mission finished")
+            if self.px4 and not self._mission_land:
+                self._statustext("Mission finished, loitering")
+        if self.landed and (self._mission_land or getattr(ex, "finished", False)):
+            return None  # on the ground after the mission's landing: idle until auto-disarm
         if sp is None:
-            if getattr(ex, "finished", False) and not self._mission_finished_announced:
-                self._mission_finished_announced = True
-                if self.px4:
-                    self._statustext("Mission finished, loitering")
-            if self.landed:
-                return None
-            s = self._estimate()
-            if self._setpoint is None or getattr(self._setpoint, "pos_ned_m", None) is None:
-                self._hold_here()
-            return self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            return None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(),
+                                                           self._v_dn_m_s())
         # keep the reference in sync so that a later hold starts from where the mission was
         if sp.pos_ned_m is not None and not np.any(np.isnan(sp.pos_ned_m)):
-            self._ref_pos = np.array(sp.pos_ned_m, dtype=float)
-            self._goal = self._ref_pos.copy()
-            self._ref_vel = np.zeros(3) if sp.vel_ned_m_s is None else np.nan_to_num(np.array(sp.vel_ned_m_s, float))
+            self._goal = np.array(sp.pos_ned_m, dtype=float)
         return sp
 
     def _rtl_in_auto(self) -> None:
@@ -1356,8 +1357,7 @@ class Autopilot:
         self._start_ref(s)
         self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1],
                                min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())])
-        self._executor = _RtlShim(self)
-        self._setpoint = None
+        self._executor = _RtlShim(self, self._executor)
 
     def _external_step(self, dt_s: float) -> Setpoint | None:
         now = self.t_s
@@ -1477,9 +1477,9 @@ class _RtlShim:
     wants_land = False
     wants_rtl = False
 
-    def __init__(self, ap: Autopilot):
+    def __init__(self, ap: Autopilot, replaced: Any):
         self.ap = ap
-        self.current_seq = int(getattr(ap._executor, "current_seq", 0))
+        self.current_seq = int(getattr(replaced, "current_seq", 0))
 
     def update(self, t_s: float, est: Any) -> Setpoint | None:
         return self.ap._rtl_step(self.ap._control_dt_s)

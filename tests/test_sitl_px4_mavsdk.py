@@ -1,0 +1,297 @@
+"""PX4 flavour of the built-in SITL flown by the real C++ MAVSDK (``mavsdk`` 4.x native binding) and by pymavlink,
+over real UDP sockets on free ports. No mocks: the SITL runs in-process in its thread, the clients talk UDP.
+
+Waits are on the vehicle's state (telemetry) and the simulated clock; wall-clock timeouts are only a safety net.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil  # noqa: E402
+
+from sitl.server import SitlServer  # noqa: E402
+
+mavsdk = pytest.importorskip("mavsdk")
+from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
+from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
+
+SPEEDUP = 5.0
+HOME = (31.2304, 121.4737, 10.0)
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+def wait_until(pred, wall_timeout_s: float, what: str, poll_s: float = 0.02):
+    """Poll ``pred`` (vehicle state / sim clock) until true; the wall timeout is only a safety net."""
+    t_end = time.monotonic() + wall_timeout_s
+    while time.monotonic() < t_end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+@pytest.fixture
+def px4_sitl():
+    port = free_udp_port()
+    srv = SitlServer(autopilot="px4", speedup=SPEEDUP, out=f"udp:127.0.0.1:{port}", home=HOME)
+    srv.start()
+    srv.wait_ready()
+    yield srv, port
+    srv.stop()
+
+
+def _mission_items_available() -> bool:
+    try:
+        import sitl.mission_exec  # noqa: F401
+        import sitl.mission_server  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
+    """MAVSDK: health_all_ok, arm, takeoff, mission_raw upload + fly to completion (needs sitl.mission_server /
+    sitl.mission_exec from the mission-server engineer), offboard circle with set_position_velocity_ned, land."""
+    srv, port = px4_sitl
+    ap = srv.autopilot
+    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
+        system = mav.first_autopilot(10.0)
+        assert system is not None, "MAVSDK did not discover the SITL autopilot"
+        tel, act, off, mis = Telemetry(system), Action(system), Offboard(system), MissionRaw(system)
+
+        wait_until(tel.health_all_ok, 20, "health_all_ok")
+        h = tel.health()
+        assert h.is_global_position_ok and h.is_home_position_ok and h.is_local_position_ok and h.is_armable
+        home = tel.home()
+        assert abs(home.latitude_deg - HOME[0]) < 1e-5 and abs(home.longitude_deg - HOME[1]) < 1e-5
+
+        act.arm()
+        wait_until(tel.armed, 10, "armed")
+        act.takeoff()
+        wait_until(lambda: tel.flight_mode() == FlightMode.TAKEOFF, 10, "TAKEOFF mode")
+        wait_until(lambda: tel.flight_mode() == FlightMode.HOLD, 30, "HOLD after takeoff")
+        assert abs(tel.position().relative_altitude_m - 2.5) < 0.4  # MIS_TAKEOFF_ALT default
+        assert tel.landed_state() == LandedState.IN_AIR
+
+        # ---- mission (mission-server engineer's modules) ----
+        if _mission_items_available():
+            lat0, lon0 = HOME[0], HOME[1]
+            dlat = 15.0 / 111_320.0
+            dlon = 15.0 / (111_320.0 * math.cos(math.radians(lat0)))
+            items = [
+                MissionItem(0, 6, 16, 1, 1, 0.0, 0.0, 0.0, math.nan, int((lat0 + dlat) * 1e7), int(lon0 * 1e7), 6.0, 0),
+                MissionItem(1, 6, 16, 0, 1, 0.0, 0.0, 0.0, math.nan, int((lat0 + dlat) * 1e7),
+                            int((lon0 + dlon) * 1e7), 6.0, 0),
+            ]
+            mis.upload_mission(items)
+            downloaded = mis.download_mission()
+            assert [(i.seq, i.command, i.x, i.y) for i in downloaded] == [(i.seq, i.command, i.x, i.y) for i in items]
+            progress = []
+            mis.subscribe_mission_progress(lambda p, _ud: progress.append((p.current, p.total)))
+            mis.start_mission()
+            wait_until(lambda: tel.flight_mode() == FlightMode.MISSION, 10, "MISSION mode")
+            # finished = the last item reported reached (MAVSDK: current == total after MISSION_ITEM_REACHED)
+            wait_until(lambda: any(c == t == 2 for c, t in progress), 60, "mission finished")
+            p = tel.position_velocity_ned().position
+            assert math.hypot(p.north_m - 15.0, p.east_m - 15.0) < 3.0
+        else:
+            pytest.fail("sitl.mission_server / sitl.mission_exec not importable: mission part not flown")
+
+        # ---- offboard circle (radius 5 m about the current point, 2 m/s) ----
+        pv = tel.position_velocity_ned().position
+        c_n, c_e, alt_d = pv.north_m - 5.0, pv.east_m, -6.0
+        radius, speed = 5.0, 2.0
+        omega = speed / radius
+
+        def circle_sp(t):
+            a = omega * t
+            return (PositionNedYaw(c_n + radius * math.cos(a), c_e + radius * math.sin(a), alt_d, 0.0),
+                    VelocityNedYaw(-speed * math.sin(a), speed * math.cos(a), 0.0, 0.0))
+
+        off.set_position_velocity_ned(*circle_sp(0.0))
+        off.start()
+        wait_until(lambda: tel.flight_mode() == FlightMode.OFFBOARD, 10, "OFFBOARD mode")
+        t0 = srv.sim_time_s
+        period = 2 * math.pi / omega
+        errs = []
+        while srv.sim_time_s - t0 < period:
+            t = srv.sim_time_s - t0
+            off.set_position_velocity_ned(*circle_sp(t))
+            p = tel.position_velocity_ned().position
+            if t > 3.0:
+                errs.append(abs(math.hypot(p.north_m - c_n, p.east_m - c_e) - radius))
+            time.sleep(0.02)
+        assert errs and max(errs) < 1.0, f"circle radius error {max(errs):.2f} m"
+        assert tel.flight_mode() == FlightMode.OFFBOARD
+        off.stop()
+        wait_until(lambda: tel.flight_mode() == FlightMode.HOLD, 10, "HOLD after offboard.stop")
+
+        act.land()
+        wait_until(lambda: tel.flight_mode() == FlightMode.LAND, 10, "LAND mode")
+        wait_until(lambda: tel.landed_state() == LandedState.ON_GROUND, 60, "on ground")
+        wait_until(lambda: not tel.armed(), 30, "auto-disarm after landing")
+        assert ap.mode == "AUTO.LAND"  # PX4 keeps the last mode across landing
+    finally:
+        mav.destroy()
+
+
+# ---------------------------------------------------------------------------------------------- pymavlink checks
+def _gcs(port: int):
+    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, source_component=190,
+                                      dialect="common")
+
+
+def _ack(gcs, command: int, wall_timeout_s: float = 5.0):
+    t_end = time.monotonic() + wall_timeout_s
+    while time.monotonic() < t_end:
+        m = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if m is not None and m.command == command:
+            return m
+    raise AssertionError(f"no COMMAND_ACK for {command}")
+
+
+def _heartbeat_mode(gcs, wall_timeout_s: float = 5.0):
+    m = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=wall_timeout_s)
+    assert m is not None
+    return m
+
+
+def _drain(gcs):
+    while gcs.recv_match(blocking=False) is not None:
+        pass
+
+
+def _arm_takeoff(srv, gcs, alt_m=5.0):
+    hb = _heartbeat_mode(gcs)
+    assert (hb.autopilot, hb.type, hb.base_mode, hb.custom_mode, hb.system_status) == (12, 2, 29, 50593792, 3)
+    gcs.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+    assert _ack(gcs, 400).result == 0
+    gcs.mav.command_long_send(1, 1, 22, 0, 0, 0, 0, 0, 0, 0, HOME[2] + alt_m)
+    assert _ack(gcs, 22).result == 0
+    wait_until(lambda: srv.autopilot.mode == "AUTO.LOITER" and not srv.autopilot.landed, 30, "hold after takeoff")
+
+
+@pytest.mark.timeout(60)
+def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
+    """OFFBOARD is refused in the air without setpoints (TEMPORARILY_REJECTED + PX4's STATUSTEXT); with a stream it
+    is accepted; when the stream stops the vehicle fails safe COM_OF_LOSS_T (1.0 s SIM time) after the last setpoint."""
+    srv, port = px4_sitl
+    ap = srv.autopilot
+    gcs = _gcs(port)
+    _arm_takeoff(srv, gcs)
+    _drain(gcs)
+    gcs.mav.command_long_send(1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
+    ack = _ack(gcs, 176)
+    assert ack.result == 1  # MAV_RESULT_TEMPORARILY_REJECTED
+    texts = [t for _, _, t in ap.statustexts]
+    assert "Switching to Offboard is currently not available" in texts
+    assert ap.mode == "AUTO.LOITER"
+
+    # stream position setpoints at ~10 Hz of SIM time (mask 3576: position only)
+    mask = 0b0000110111111000
+    t_next = srv.sim_time_s
+    sent = 0
+    accepted = False
+    last_sent_sim_s = None
+    while True:
+        now = srv.sim_time_s
+        if now >= t_next:
+            gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, mask, 3.0, 0.0, -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            last_sent_sim_s = srv.sim_time_s
+            sent += 1
+            t_next = now + 0.1
+            if sent == 3:
+                gcs.mav.command_long_send(1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
+                accepted = _ack(gcs, 176).result == 0
+            if sent >= 40:
+                break
+        time.sleep(0.002)
+    assert accepted
+    assert ap.mode == "OFFBOARD"
+    # last setpoint sent; the failsafe must come COM_OF_LOSS_T after it, on the sim clock
+    wait_until(lambda: ap.mode != "OFFBOARD", 10, "offboard loss failsafe")
+    t_switch = next(t for t, e in reversed(ap.events) if e.startswith("mode OFFBOARD ->"))
+    delay = t_switch - last_sent_sim_s
+    assert 0.95 <= delay <= 1.15, f"failsafe {delay:.3f} s after the last setpoint"
+    assert ap.mode == "AUTO.LOITER"  # COM_OBL_RC_ACT 0 without RC -> Hold
+    hb = wait_until(lambda: (lambda m: m if m.custom_mode == 50593792 else None)(_heartbeat_mode(gcs)), 10,
+                    "HEARTBEAT with AUTO.LOITER")
+    assert hb.base_mode == 157
+
+
+@pytest.mark.timeout(60)
+def test_px4_protocol_basics(px4_sitl):
+    """REQUEST_MESSAGE(148) -> AUTOPILOT_VERSION (recorded capabilities) then ACK; SET_MESSAGE_INTERVAL; unknown
+    command -> UNSUPPORTED; PARAM read/set; time_boot_ms follows the SIM clock."""
+    srv, port = px4_sitl
+    gcs = _gcs(port)
+    _heartbeat_mode(gcs)
+    gcs.mav.command_long_send(1, 1, 512, 0, 148, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan)
+    av = gcs.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=5)
+    assert av is not None and av.capabilities == 59647 and av.uid == 5283920058631409231
+    assert _ack(gcs, 512).result == 0
+    # EXTENDED_SYS_STATE at 1 Hz (MAVSDK's first SET_MESSAGE_INTERVAL) -> 5 Hz
+    gcs.mav.command_long_send(1, 1, 511, 0, 245, 200000, 0, 0, 0, 0, 0)
+    assert _ack(gcs, 511).result == 0
+    _drain(gcs)
+    t0 = srv.sim_time_s
+    n = 0
+    while srv.sim_time_s - t0 < 2.0:
+        if gcs.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=0.2) is not None:
+            n += 1
+    assert 8 <= n <= 13, n
+    gcs.mav.command_long_send(1, 1, 511, 0, 245, -1, 0, 0, 0, 0, 0)
+    assert _ack(gcs, 511).result == 0
+    _drain(gcs)
+    t0 = srv.sim_time_s
+    wait_until(lambda: srv.sim_time_s - t0 > 2.0, 5, "2 s of sim time")
+    msgs = []
+    while (m := gcs.recv_match(blocking=False)) is not None:
+        msgs.append(m.get_type())
+    assert "EXTENDED_SYS_STATE" not in msgs and "HEARTBEAT" in msgs
+    gcs.mav.command_long_send(1, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert _ack(gcs, 31000).result == 3  # MAV_RESULT_UNSUPPORTED
+    # parameters
+    gcs.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
+    pv = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+    assert pv.param_id == "MIS_TAKEOFF_ALT" and abs(pv.param_value - 2.5) < 1e-6
+    gcs.mav.param_set_send(1, 1, b"COM_OF_LOSS_T", 2.0, 9)
+    pv = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+    assert pv.param_id == "COM_OF_LOSS_T" and abs(pv.param_value - 2.0) < 1e-6
+    assert srv.autopilot.p("COM_OF_LOSS_T") == 2.0
+    gcs.mav.param_request_list_send(1, 1)
+    names = {}
+    n_params = len(srv.autopilot.params)
+    t_end = time.monotonic() + 5
+    while time.monotonic() < t_end and len(names) < n_params:
+        m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+        if m is not None:
+            names[m.param_id] = m
+    assert {"COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "RTL_RETURN_ALT",
+            "NAV_ACC_RAD"} <= set(names)
+    assert names["COM_OBL_RC_ACT"].param_type == 6  # INT32, bytewise-encoded like PX4
+    # timestamps are simulated time
+    att = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=5)
+    assert abs(att.time_boot_ms / 1000.0 - srv.sim_time_s) < 0.5
