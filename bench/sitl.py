@@ -1,12 +1,16 @@
 """SITL benchmarks. Prints one JSON object.
 
-    python bench/sitl.py [--seconds 60]
+    python bench/sitl.py [--seconds 60] [--sections physics,tracking]
 
 Sections (one function each, `main()` assembles the dict):
 * physics: real-time factor of RK4 physics + SE(3) controller at 500 Hz, no MAVLink:
   5 s hover then the 3.5 m/s figure-eight for the rest, reference setpoints precomputed (so the
   figure is the simulator's cost, not the reference generator's). RTF = sim time / wall time.
   Also with the controller at 250 Hz (zero-order hold), and the figure-eight tracking error.
+* tracking: hover error, 2 m / 1 m step overshoot and settling, figure-eight max/rms position and
+  max yaw error without wind, with 5 m/s wind + gusts (configs/wind_5ms.yaml) and with model error.
+
+    python bench/sitl.py --sections tracking
 """
 
 from __future__ import annotations
@@ -24,7 +28,13 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numpy as np  # noqa: E402
 
 from sitl.dynamics import QuadrotorParams, VehicleState  # noqa: E402
-from sitl.simulator import Setpoint, Simulator, figure_eight_reference, state_on_reference  # noqa: E402
+from sitl.simulator import (  # noqa: E402
+    Setpoint,
+    Simulator,
+    figure_eight_period_s,
+    figure_eight_reference,
+    state_on_reference,
+)
 
 HOVER_S = 5.0
 
@@ -81,13 +91,97 @@ def physics(seconds: float = 60.0) -> dict:
     }
 
 
+def _fig8_lap(wind=None, laps: float = 1.0, params: QuadrotorParams | None = None, **kw) -> tuple[float, float, float]:
+    """(max position error m, rms m, max yaw error rad) over `laps` of the figure-eight."""
+    p = QuadrotorParams()
+    sim = Simulator(params or p, wind, initial_state=state_on_reference(p, figure_eight_reference(0.0)), **kw)
+    sim.arm()
+    n = int(laps * figure_eight_period_s() / sim.dt_s)
+    e_max = e_sq = y_max = 0.0
+    for _ in range(n):
+        sim.step(figure_eight_reference(sim.t_s))
+        r = figure_eight_reference(sim.t_s)
+        st = sim.state
+        e = float(np.linalg.norm(st.pos_ned_m - r.pos_ned_m))
+        e_max, e_sq = max(e_max, e), e_sq + e * e
+        y_max = max(y_max, abs((st.yaw_ned_rad - r.yaw_rad + math.pi) % (2 * math.pi) - math.pi))
+    return e_max, math.sqrt(e_sq / n), y_max
+
+
+def _wind5():
+    from sitl.params import load_wind
+
+    return load_wind(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "wind_5ms.yaml"))
+
+
+def tracking() -> dict:
+    """Hover, step and figure-eight tracking figures (the ones quoted in docs/sitl_vehicle.md)."""
+    p = QuadrotorParams()
+    out: dict = {}
+    # hover: take off from the ground to (1, -2, -5), settle 8 s, max error over the next 2 s
+    sim = Simulator(p)
+    sim.arm()
+    target = np.array([1.0, -2.0, -5.0])
+    sim.step(Setpoint(pos_ned_m=target, yaw_rad=0.3), 4000)
+    err = []
+    for _ in range(1000):
+        sim.step(Setpoint(pos_ned_m=target, yaw_rad=0.3))
+        err.append(float(np.linalg.norm(sim.state.pos_ned_m - target)))
+    out["hover_max_err_m"] = max(err)
+    # the same hover in 5 m/s wind + gusts (no integrator: the steady wind drag is a steady error)
+    sim = Simulator(p, _wind5(), initial_state=state_on_reference(p, Setpoint(pos_ned_m=target, yaw_rad=0.3)))
+    sim.arm()
+    sim.step(Setpoint(pos_ned_m=target, yaw_rad=0.3), 2500)
+    err = []
+    for _ in range(5000):
+        sim.step(Setpoint(pos_ned_m=target, yaw_rad=0.3))
+        err.append(float(np.linalg.norm(sim.state.pos_ned_m - target)))
+    out["hover_wind5_gusts_max_err_m"] = max(err)
+    out["hover_wind5_gusts_mean_err_m"] = sum(err) / len(err)
+    # step 2 m north, 1 m up from hover
+    start = state_on_reference(p, Setpoint(pos_ned_m=np.array([0.0, 0.0, -5.0]), yaw_rad=0.0))
+    sim = Simulator(p, initial_state=start, truth_log=True)
+    sim.arm()
+    sim.step(Setpoint(pos_ned_m=np.array([2.0, 0.0, -6.0]), yaw_rad=0.0), 3000)
+    log = sim.truth_log.as_arrays()
+    pos, t = log["pos_ned_m"], log["t_s"]
+    out["step_overshoot_north_m"] = float(pos[:, 0].max() - 2.0)
+    out["step_overshoot_up_m"] = float(-6.0 - pos[:, 2].min())
+    far = np.linalg.norm(pos - [2.0, 0.0, -6.0], axis=1) > 0.05
+    out["step_settle_5cm_s"] = float(t[np.nonzero(far)[0][-1] + 1]) if far.any() else 0.0
+    # figure-eight, 3.5 m/s peak, yaw = 0.5 sin(w t)
+    wind5 = _wind5()
+    cases = {
+        "fig8_no_wind": {},
+        "fig8_no_wind_ctrl250": {"controller_rate_hz": 250.0},
+        "fig8_wind5_gusts": {"wind": wind5},
+        "fig8_wind5_gusts_2laps": {"wind": wind5, "laps": 2.0},
+        "fig8_no_wind_model_mismatch": {
+            "params": QuadrotorParams(mass_kg=2.6, inertia_kg_m2=(0.033, 0.033, 0.06),
+                                      drag_coeff_frd_n_per_m_s=(0.325, 0.325, 0.39), motor_time_constant_s=0.04),
+            "controller_params": p},
+    }
+    for name, kw in cases.items():
+        e_max, e_rms, y_max = _fig8_lap(**kw)
+        out[f"{name}_max_err_m"] = e_max
+        out[f"{name}_rms_err_m"] = e_rms
+        out[f"{name}_max_yaw_err_rad"] = y_max
+    return {k: float(f"{v:.3g}") for k, v in out.items()}
+
+
+SECTIONS = {"physics": physics, "tracking": tracking}
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="simulated seconds for the physics RTF")
+    ap.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {list(SECTIONS)}")
     args = ap.parse_args(argv)
     out: dict = {"python": platform.python_version(), "cpu_count": os.cpu_count()}
-    out.update(physics(args.seconds))
-    # further sections (e.g. "sitl_rtf": the whole SITL with MAVLink) are added here
+    for name in args.sections.split(","):
+        fn = SECTIONS[name.strip()]
+        out.update(fn(args.seconds) if name.strip() == "physics" else fn())
+    # further sections (e.g. "sitl_rtf": the whole SITL with MAVLink) are added to SECTIONS
     print(json.dumps(out))
     return out
 
