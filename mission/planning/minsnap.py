@@ -215,7 +215,8 @@ def allocate_durations(
     Rule: each segment first gets the time of a rest-to-rest trapezoidal (bang-coast-bang) profile over its
     length d: d/v + v/a if d >= v^2/a, else 2 sqrt(d/a) (the relative times); lengths below min_distance_m are
     raised to it so no duration is zero. The min-snap curve with those times is then uniformly time-scaled
-    (scale_to_limits) so the peak speed or acceleration, whichever binds, sits 1% under its limit.
+    (scale_to_limits) so the peak speed or acceleration, whichever binds, sits 1% (speed) or 2% (acceleration)
+    under its limit.
     """
     waypoints_m = _check_waypoints(waypoints_m)
     _check_limits(v_max_m_s, a_max_m_s2)
