@@ -222,6 +222,9 @@ class Vehicle:
         self.received.append(kind)
         if kind == "MISSION_COUNT":
             self.counts.append(msg.count)
+        if kind == "MISSION_ACK":
+            self.gcs_acks.append(msg.type)
+            return
         if kind == "HEARTBEAT":
             self.gcs_heartbeats.append(time.monotonic())
             if len(self.gcs_heartbeats) == 1:
@@ -279,8 +282,6 @@ class Vehicle:
             if 0 <= msg.seq < len(items):
                 item = items[msg.seq]
                 self.conn.mav.send(item.to_msg(self.conn.mav, 255, 190))
-        elif kind == "MISSION_ACK":
-            self.gcs_acks.append(msg.type)
         elif kind == "MISSION_CLEAR_ALL":
             for t in ((0, 1, 2) if mission_type == mavlink.MAV_MISSION_TYPE_ALL else (mission_type,)):
                 self.storage[t] = []
@@ -422,7 +423,8 @@ def test_legacy_mission_item_is_converted_to_int_encoding():
     assert (item.seq, item.frame, item.z) == (4, FRAME_GLOBAL_RELATIVE_ALT, 20.0) and math.isnan(item.param4)
     local = mav.mission_item_encode(255, 190, 0, mavlink.MAV_FRAME_LOCAL_NED, CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
                                     5.0, -2.5, -10.0, 0)
-    assert (MissionItem.from_msg(mav.decode(bytearray(local.pack(mav)))).x, MissionItem.from_msg(mav.decode(bytearray(local.pack(mav)))).y) == (50000, -25000)
+    local_item = MissionItem.from_msg(mav.decode(bytearray(local.pack(mav))))
+    assert (local_item.x, local_item.y, local_item.z) == (50000, -25000, -10.0)  # local frames: metres * 1e4
 
 
 @pytest.mark.parametrize("field, value, needle", [
@@ -488,6 +490,7 @@ def test_silent_vehicle_times_out_with_a_clear_error(make_vehicle):
     text = str(err.value)
     assert "timeout" in text and "MISSION_COUNT=3" in text and link.connection_string in text and "\n" not in text
     assert wait_until(lambda: v.counts == [3, 3, 3], 1.0), v.counts
+    assert wait_until(lambda: v.gcs_acks == [mavlink.MAV_MISSION_OPERATION_CANCELLED], 1.0), v.gcs_acks  # back to idle
     with pytest.raises(MissionTransferError, match="no MISSION_COUNT for MISSION_REQUEST_LIST"):
         download(link, timeout_s=0.1, retries=1)
 

@@ -129,6 +129,15 @@ def _timed_out(link: Link, what: str, timeout_s: float, retries: int) -> Mission
         f"(waited {timeout_s:g} s x {retries + 1} tries, per mavlink.io mission protocol)")
 
 
+def _cancel(link: Link, mission_type: int) -> None:
+    """Best effort MISSION_ACK OPERATION_CANCELLED so the vehicle returns to idle [spec §Canceling Operations]."""
+    try:
+        link.send(link.mav.mission_ack_encode(link.target_system, link.target_component,
+                                              mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type))
+    except OSError:
+        pass
+
+
 def _check_mission_type(mission_type: int, *, allow_all: bool = False) -> None:
     ok = MISSION_TYPES + ((MISSION_TYPE_ALL,) if allow_all else ())
     if isinstance(mission_type, bool) or mission_type not in ok:
@@ -186,6 +195,7 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
             if tries_left <= 0:
                 what = (f"no MISSION_REQUEST for MISSION_COUNT={n}" if last_sent is None
                         else f"no request or MISSION_ACK after {last_sent.describe()}")
+                _cancel(link, mission_type)
                 raise _timed_out(link, what, timeout_s, retries)
             tries_left -= 1
             timeouts += 1
@@ -216,6 +226,7 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
         last_seq_sent = last_seq_sent or seq == n - 1
         tries_left = retries
         if item_sends > max_answers:
+            _cancel(link, mission_type)
             raise MissionTransferError(
                 f"{link.connection_string}: vehicle keeps re-requesting {mission_type_name(mission_type)} items "
                 f"({item_sends} answers for {n} items): link too lossy or vehicle stuck")
@@ -288,6 +299,7 @@ def download_with_report(link: Link, mission_type: int = MISSION_TYPE_MISSION, *
                 break
             timeouts += 1
         if got is None:
+            _cancel(link, mission_type)
             raise _timed_out(link, f"no MISSION_ITEM_INT for seq {seq} of {count} ({mission_type_name(mission_type)})",
                              item_timeout_s, retries)
         items.append(got)
