@@ -58,6 +58,7 @@ ARDUPILOT_DEFAULTS: dict[str, float] = {
     "LAND_SPEED": 50.0, "WPNAV_RADIUS": 200.0, "ATC_SLEW_YAW": 6000.0, "WP_YAW_BEHAVIOR": 2,
 }
 AP_ALT_REACHED_M = 0.5  # model choice: takeoff altitude tolerance for the ArduPilot flavour
+LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
 LANDED_ALT_M = 0.3  # below this height above home with |v_z| < LANDED_VZ_M_S the land item is complete
 LANDED_VZ_M_S = 0.25
 REACHED_REPEAT_PERIOD_S = 1.0  # PX4 re-sends MISSION_ITEM_REACHED ~1/s (recording), at most 10 times
@@ -461,6 +462,12 @@ class MissionExecutor:
             return True
         return False
 
+    def _land_descent_m_s(self, height_m: float) -> float:
+        """Descent speed while landing: the auto descent speed above LAND_ALT_FAST_M (PX4 MPC_LAND_ALT1 10 m,
+        ArduCopter LAND_ALT_LOW 10 m), the land speed below (PX4 blends between MPC_LAND_ALT1 and ALT2; not
+        modelled)."""
+        return self.descent_m_s if height_m > LAND_ALT_FAST_M else self.land_m_s
+
     def _report_reached(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
         """MISSION_ITEM_REACHED (spec 'Monitor Mission Progress'); PX4 repeats it ~1/s (recording)."""
         self.reached_seqs.append(item.seq)
@@ -572,7 +579,7 @@ class MissionExecutor:
         item = self.items[self.current_seq] if self.current_seq < len(self.items) else None
         if item is not None and item.command == ms.CMD_NAV_LAND and self._land_phase == 1:
             self._sp_pos = np.array([self._leg.target_ned_m[0], self._leg.target_ned_m[1], pos[2]])
-            self._sp_vel = np.array([0.0, 0.0, self.land_m_s])
+            self._sp_vel = np.array([0.0, 0.0, self._land_descent_m_s(-pos[2])])
             yaw = self._yaw_target(pos, None)
             self._slew_yaw(yaw, dt)
             return Setpoint(pos_ned_m=np.array([self._sp_pos[0], self._sp_pos[1], math.nan]),

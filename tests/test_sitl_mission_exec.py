@@ -113,8 +113,10 @@ def test_px4_small_mission_on_simulator():
         if seq != 0:
             assert math.hypot(*(pos[:2] - tgt[:2])) <= 1.0, seq
         assert abs(pos[2] - tgt[2]) <= 0.8, seq  # NAV_MC_ALT_RAD
-    assert [m.seq for m in cap.of("MISSION_ITEM_REACHED")][:4] == [0, 0, 1, 1] or \
-        sorted(set(m.seq for m in cap.of("MISSION_ITEM_REACHED"))) == [0, 1, 3, 6]
+    # MISSION_ITEM_REACHED for each position item, PX4 repeating the last one about once a second (recording)
+    sent = [m.seq for m in cap.of("MISSION_ITEM_REACHED")]
+    assert sorted(set(sent)) == [0, 1, 3, 6] and sent == sorted(sent)
+    assert sent.count(3) >= 3  # reached, then repeated during the 3 s hold
 
     # captures: at WP1 (seq 2) and WP3 (seq 7), with the vehicle position
     assert [c[1] for c in exe.images_captured] == [2, 7]

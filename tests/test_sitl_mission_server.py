@@ -155,6 +155,22 @@ def test_px4_download_round_trip_equal_to_recording():
     assert [g.current for g in got] == [1, 0, 0]  # as recorded: the current item is flagged
 
 
+def test_px4_readback_normalises_like_px4():
+    """PX4 keeps only the params it stores: waypoint yaw comes back wrapped to [0, 360), takeoff param1 and
+    waypoint param3 are dropped (format_mavlink_mission_item); MAV_FRAME_MISSION items come back unchanged."""
+    link = Link("px4")
+    items = [link.item(0, 6, 22, p1=15.0, p4=-90.0, lat=31.2304, lon=121.4737, z=10.0),
+             link.item(1, 6, 16, p1=2.0, p2=0.5, p3=3.0, p4=-45.0, lat=31.2305, lon=121.4737, z=12.0),
+             link.item(2, 2, 178, p1=1.0, p2=3.0, p3=-1.0, p4=0.0, z=math.nan),
+             link.item(3, 3, 16, p4=math.nan, lat=31.2306, lon=121.4737, z=12.0)]  # frame 3 in MISSION_ITEM_INT
+    assert acks(link.upload(items)) == [(0, 0)]
+    got = link.download()
+    assert (got[0].param1, got[0].param4) == (0.0, 270.0)
+    assert (got[1].param1, got[1].param2, got[1].param3, got[1].param4) == (2.0, 0.5, 0.0, 315.0)
+    assert (got[2].param1, got[2].param2, got[2].param3, got[2].frame) == (1.0, 3.0, -1.0, 2) and math.isnan(got[2].z)
+    assert got[3].frame == 6 and got[3].x == 312306000  # re-derived from the relative-altitude flag
+
+
 def test_px4_legacy_download_gets_float_items():
     """PX4 answers the legacy MISSION_REQUEST with MISSION_ITEM (float mode), frame 3, lat/lon in degrees."""
     link = Link("px4")
