@@ -266,10 +266,11 @@ def test_px4_protocol_basics(px4_sitl):
     assert _ack(gcs, 511).result == 0
     _drain(gcs)
     t0 = srv.sim_time_s
-    wait_until(lambda: srv.sim_time_s - t0 > 2.0, 5, "2 s of sim time")
     msgs = []
-    while (m := gcs.recv_match(blocking=False)) is not None:
-        msgs.append(m.get_type())
+    while srv.sim_time_s - t0 < 2.0:  # read continuously (a sleeping client overflows its UDP buffer at 5x)
+        m = gcs.recv_match(blocking=True, timeout=0.1)
+        if m is not None:
+            msgs.append(m.get_type())
     assert "EXTENDED_SYS_STATE" not in msgs and "HEARTBEAT" in msgs
     gcs.mav.command_long_send(1, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0)
     assert _ack(gcs, 31000).result == 3  # MAV_RESULT_UNSUPPORTED
