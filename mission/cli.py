@@ -102,6 +102,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the before/after figures as JSON")
     p.add_argument("--experiments", type=int, metavar="N", help="run N routes (starts and orders) and their mean")
     p.set_defaults(func=cmd_plan)
+    # each stage adds its own commands: flight (upload, fly, demo) and outputs (export, review, report)
+    from mission.flight import commands as flight_commands
+    from mission.outputs import commands as output_commands
+
+    flight_commands.register(sub)
+    output_commands.register(sub)
     return parser
 
 

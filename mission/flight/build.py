@@ -1,0 +1,173 @@
+"""Plan -> MAVLink mission, geofence and rally point (MISSION_ITEM_INT lists) for PX4 or ArduPilot.
+
+Mission (mavlink.io mission protocol, MAV_CMD semantics as PX4 and ArduPilot execute them):
+  NAV_TAKEOFF above the take-off point; DO_CHANGE_SPEED to the planned cruise speed; then per viewpoint
+  DO_SET_ROI_LOCATION at its vulnerable point (the nose, and a gimbal that supports ROI, turn to it),
+  NAV_WAYPOINTs at the interior vertices of the leg's corrected path (points the trajectory passes through, whose
+  straight lines are the corridor axes: inside the corridor and collision-free, which is checked again here),
+  NAV_WAYPOINT at the viewpoint with the hover time and the yaw that faces the point, and IMAGE_START_CAPTURE
+  (one image), which both autopilots run when the waypoint and its hover are done. Finally DO_SET_ROI_NONE, the
+  way back and NAV_RETURN_TO_LAUNCH (or NAV_LAND).
+Frames: items with a position in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (x, y = deg * 1e7, z = m above home), items
+without one in MAV_FRAME_MISSION (PX4 rejects the whole mission otherwise). Positions are converted from the plan's
+ENU (about the crane site) to WGS84 with pymap3d, through ``mission.frames``.
+Geofence: an inclusion polygon (the convex hull of the flight, grown by ``fence_margin_m``); rally: the take-off
+point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from mission.errors import MissionError
+from mission.flight.items import (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
+                                  MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem)
+from mission.flight.link import mavlink
+from mission.frames import enu_to_geodetic, yaw_enu_to_ned
+from mission.planning.pipeline import Plan
+from mission.planning.scene import CraneScene, segment_clearance_lower_bound
+
+CMD = mavlink  # MAV_CMD_* constants from pymavlink
+VIEWPOINT_ACCEPTANCE_M = 0.3
+PASS_ACCEPTANCE_M = 0.5
+
+
+@dataclass(frozen=True)
+class MissionSet:
+    """The three lists a vehicle stores, plus what the flight report needs to read them."""
+
+    mission: list[MissionItem]
+    fence: list[MissionItem]
+    rally: list[MissionItem]
+    home_lla: tuple[float, float, float]  # latitude deg, longitude deg, altitude AMSL m
+    viewpoint_seqs: dict[str, int]  # viewpoint name -> seq of its NAV_WAYPOINT
+    capture_seqs: dict[str, int]  # viewpoint name -> seq of its IMAGE_START_CAPTURE
+    cruise_speed_m_s: float
+
+
+class _Items:
+    """Builder that numbers items and converts ENU positions to global ones relative to home."""
+
+    def __init__(self, plan: Plan, home_enu_m: np.ndarray, mission_type: int):
+        self.site = plan.config.site
+        self.home_enu = home_enu_m
+        self.mission_type = mission_type
+        self.items: list[MissionItem] = []
+
+    def lla(self, p_enu: np.ndarray) -> tuple[float, float, float]:
+        lat, lon, _ = enu_to_geodetic(p_enu, self.site.latitude_deg, self.site.longitude_deg,
+                                      self.site.ground_altitude_amsl_m)
+        return float(lat), float(lon), float(p_enu[2] - self.home_enu[2])
+
+    def add(self, command: int, params=(0.0, 0.0, 0.0, 0.0), p_enu: np.ndarray | None = None,
+            frame: int = FRAME_GLOBAL_RELATIVE_ALT_INT) -> int:
+        if p_enu is None:
+            frame, x, y, z = FRAME_MISSION, 0, 0, 0.0
+        else:
+            lat, lon, rel = self.lla(np.asarray(p_enu, dtype=float))
+            x, y, z = round(lat * 1e7), round(lon * 1e7), rel
+        seq = len(self.items)
+        self.items.append(MissionItem(seq=seq, frame=frame, command=command, current=int(seq == 0), autocontinue=1,
+                                      param1=float(params[0]), param2=float(params[1]), param3=float(params[2]),
+                                      param4=float(params[3]), x=x, y=y, z=float(z), mission_type=self.mission_type))
+        return seq
+
+
+def _yaw_deg(yaw_enu_rad: float) -> float:
+    """NAV_WAYPOINT param4: heading in degrees, clockwise from north, in [0, 360)."""
+    return float(np.degrees(yaw_enu_to_ned(yaw_enu_rad)) % 360.0)
+
+
+def check_straight_lines(plan: Plan, points_enu_m: np.ndarray, what: str) -> float:
+    """Certified clearance of the straight lines an autopilot flies between ``points``; raises if below margin."""
+    scene = CraneScene.from_config(plan.config)
+    clear = segment_clearance_lower_bound(scene, points_enu_m[:-1], points_enu_m[1:], step_m=0.05)
+    worst = int(np.argmin(clear))
+    if clear[worst] < plan.config.planning.safety_margin_m - 1e-6:
+        raise MissionError(f"{what}: the straight line {worst}->{worst + 1} passes {clear[worst]:.2f} m from the "
+                           f"crane (margin {plan.config.planning.safety_margin_m} m)")
+    return float(clear.min())
+
+
+def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "rtl",
+                  fence_margin_m: float = 10.0) -> MissionSet:
+    """The mission, fence and rally lists of ``plan``. ``home_enu_m``: where the vehicle armed (its HOME_POSITION),
+    default the take-off point on the ground. Relative altitudes are above that home."""
+    if end not in ("rtl", "land"):
+        raise MissionError(f"end must be 'rtl' or 'land', got {end!r}")
+    start = plan.start_enu_m
+    home = np.array([start[0], start[1], start[2] - plan.config.route.takeoff_altitude_m]) \
+        if home_enu_m is None else np.asarray(home_enu_m, dtype=float)
+    speed = plan.config.vehicle.max_speed_m_s
+    m = _Items(plan, home, MISSION_TYPE_MISSION)
+    m.add(CMD.MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan), start)
+    m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
+    flown = [start]
+    viewpoint_seqs, capture_seqs = {}, {}
+    for k, corrected in enumerate(plan.corrected_legs):
+        vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None
+        if vp is not None:
+            m.add(CMD.MAV_CMD_DO_SET_ROI_LOCATION, (0.0, 0.0, 0.0, 0.0), vp.target_enu_m)
+        else:
+            m.add(CMD.MAV_CMD_DO_SET_ROI_NONE)
+        for p in corrected[1:-1]:
+            m.add(CMD.MAV_CMD_NAV_WAYPOINT, (0.0, PASS_ACCEPTANCE_M, 0.0, math.nan), p)
+            flown.append(p)
+        if vp is not None:
+            viewpoint_seqs[vp.name] = m.add(
+                CMD.MAV_CMD_NAV_WAYPOINT,
+                (plan.config.planning.hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, _yaw_deg(vp.yaw_enu_rad)),
+                vp.position_enu_m)
+            # param1 target camera id (0 = all), param2 interval 0, param3 one image, param4 sequence number
+            capture_seqs[vp.name] = m.add(CMD.MAV_CMD_IMAGE_START_CAPTURE, (0.0, 0.0, 1.0, float(k + 1)))
+        else:
+            m.add(CMD.MAV_CMD_NAV_WAYPOINT, (0.0, PASS_ACCEPTANCE_M, 0.0, math.nan), corrected[-1])
+        flown.append(corrected[-1])
+    if end == "rtl":
+        m.add(CMD.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    else:
+        m.add(CMD.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, math.nan), np.array([start[0], start[1], home[2]]))
+    check_straight_lines(plan, np.array(flown), "mission")
+    lat, lon, _ = m.lla(home)
+    home_lla = (lat, lon, plan.config.site.ground_altitude_amsl_m + float(home[2]))
+    return MissionSet(mission=m.items, fence=build_fence(plan, home, fence_margin_m), rally=build_rally(plan, home),
+                      home_lla=home_lla, viewpoint_seqs=viewpoint_seqs, capture_seqs=capture_seqs,
+                      cruise_speed_m_s=speed)
+
+
+def fence_polygon_enu_m(plan: Plan, margin_m: float) -> np.ndarray:
+    """Counter-clockwise (K, 2) east/north vertices: hull of the trajectory and the crane, grown by ``margin_m``.
+
+    The growth is the Minkowski sum with a regular octagon that circumscribes the margin circle (radius
+    margin / cos 22.5 deg), so every point of the inner hull is at least ``margin_m`` inside the fence.
+    """
+    t = np.linspace(0.0, plan.after.duration_s, 2000)
+    lo, hi = CraneScene.from_config(plan.config).bounds_enu_m()
+    crane = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
+    pts = np.vstack([plan.after.evaluate(t)[:, :2], plan.start_enu_m[None, :2], crane])
+    hull = pts[ConvexHull(pts).vertices]
+    ring = np.radians(np.arange(0.0, 360.0, 45.0))
+    octagon = margin_m / np.cos(np.radians(22.5)) * np.stack([np.cos(ring), np.sin(ring)], axis=1)
+    grown = (hull[:, None, :] + octagon[None]).reshape(-1, 2)
+    return grown[ConvexHull(grown).vertices]  # scipy returns 2-D hull vertices counter-clockwise
+
+
+def build_fence(plan: Plan, home_enu_m: np.ndarray, margin_m: float) -> list[MissionItem]:
+    """Inclusion polygon (MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 = vertex count), MAV_FRAME_GLOBAL_INT."""
+    poly = fence_polygon_enu_m(plan, margin_m)
+    f = _Items(plan, home_enu_m, MISSION_TYPE_FENCE)
+    for e, n in poly:
+        f.add(CMD.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, (float(len(poly)), 0.0, 0.0, 0.0),
+              np.array([e, n, home_enu_m[2]]), frame=FRAME_GLOBAL_INT)
+    return [replace(it, z=0.0, current=0) for it in f.items]
+
+
+def build_rally(plan: Plan, home_enu_m: np.ndarray) -> list[MissionItem]:
+    """One rally point above the take-off point at the take-off altitude (MAV_CMD_NAV_RALLY_POINT)."""
+    r = _Items(plan, home_enu_m, MISSION_TYPE_RALLY)
+    r.add(CMD.MAV_CMD_NAV_RALLY_POINT, (0.0, 0.0, 0.0, 0.0), plan.start_enu_m)
+    return [replace(it, current=0) for it in r.items]
