@@ -1,0 +1,80 @@
+"""The planned trajectory sampled into setpoints: position, velocity, acceleration and yaw, at a fixed rate.
+
+One source for everything that needs setpoints (the offboard streamer, the CSV export, the flight report).
+Positions are ENU about the crane site as planned; ``SetpointTable.local_ned(home_enu_m)`` gives the MAVLink
+local NED frame of a vehicle whose local origin is ``home_enu_m`` (its HOME_POSITION / EKF origin).
+
+Yaw: the camera faces each vulnerable point while hovering at its viewpoint; on the way from one stop to the next
+the heading turns from one viewpoint's yaw to the next with a quintic smoothstep (zero yaw rate and yaw
+acceleration at both ends), along the shorter way round.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mission.frames import enu_to_ned, wrap_pi, yaw_enu_to_ned
+from mission.planning.pipeline import Plan
+
+
+@dataclass(frozen=True)
+class SetpointTable:
+    t_s: np.ndarray  # (M,) time since the trajectory start
+    pos_enu_m: np.ndarray  # (M, 3)
+    vel_enu_m_s: np.ndarray
+    acc_enu_m_s2: np.ndarray
+    yaw_enu_rad: np.ndarray  # (M,) counter-clockwise from east
+    yaw_rate_enu_rad_s: np.ndarray
+
+    def local_ned(self, home_enu_m: np.ndarray, home_local_ned_m: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The same setpoints in MAVLink's local NED frame whose point ``home_local_ned_m`` (default the origin)
+        is at ENU ``home_enu_m``. Yaw is NED (clockwise from north); yaw rate flips sign with the handedness."""
+        offset = np.zeros(3) if home_local_ned_m is None else np.asarray(home_local_ned_m, dtype=float)
+        return {
+            "pos_ned_m": enu_to_ned(self.pos_enu_m - np.asarray(home_enu_m, dtype=float)) + offset,
+            "vel_ned_m_s": enu_to_ned(self.vel_enu_m_s),
+            "acc_ned_m_s2": enu_to_ned(self.acc_enu_m_s2),
+            "yaw_ned_rad": np.asarray(yaw_enu_to_ned(self.yaw_enu_rad)),
+            "yaw_rate_ned_rad_s": -self.yaw_rate_enu_rad_s,
+        }
+
+
+def _smoothstep5(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """s(u) = 10u^3 - 15u^4 + 6u^5 and ds/du on [0, 1]."""
+    u = np.clip(u, 0.0, 1.0)
+    return u**3 * (10 - 15 * u + 6 * u**2), 30 * u**2 * (1 - u) ** 2
+
+
+def yaw_profile(plan: Plan, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(yaw_enu_rad, yaw_rate_enu_rad_s) at times ``t_s`` on ``plan.after``."""
+    t = np.asarray(t_s, dtype=float)
+    yaws = np.array([v.yaw_enu_rad for v in plan.viewpoints])
+    hover_start = np.asarray(plan.viewpoint_times_s, dtype=float)
+    hover_end = hover_start + plan.config.planning.hold_s
+    # turn k runs from the end of stop k-1's hover (0 for the take-off) to the start of stop k's hover
+    turn_start = np.concatenate([[0.0], hover_end])
+    turn_end = np.concatenate([hover_start, [plan.after.duration_s]])
+    yaw_from = np.concatenate([[yaws[0]], yaws])
+    yaw_to = np.concatenate([yaws, [yaws[-1]]])
+    delta = np.asarray(wrap_pi(yaw_to - yaw_from))
+    k = np.clip(np.searchsorted(turn_start, t, side="right") - 1, 0, len(turn_start) - 1)
+    span = np.maximum(turn_end[k] - turn_start[k], 1e-9)
+    s, ds = _smoothstep5((t - turn_start[k]) / span)
+    yaw = np.asarray(wrap_pi(yaw_from[k] + delta[k] * s))
+    rate = delta[k] * ds / span
+    return yaw, rate
+
+
+def sample_setpoints(plan: Plan, rate_hz: float = 50.0) -> SetpointTable:
+    """The corridor-constrained trajectory (``plan.after``) sampled at ``rate_hz``, ending exactly at its end (at rest)."""
+    if not rate_hz > 0:
+        raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+    traj = plan.after
+    n = int(np.floor(traj.duration_s * rate_hz)) + 1
+    t = np.arange(n) / rate_hz
+    if t[-1] < traj.duration_s:
+        t = np.append(t, traj.duration_s)
+    yaw, yaw_rate = yaw_profile(plan, t)
+    return SetpointTable(t, traj.evaluate(t), traj.evaluate(t, 1), traj.evaluate(t, 2), yaw, yaw_rate)
