@@ -255,6 +255,7 @@ class MissionExecutor:
         self._sp_vel = np.zeros(3)
         self._yaw_sp: float | None = None
         self._leg_yaw: float | None = None
+        self._pending_condition_yaw: float | None = None  # ArduCopter CONDITION_YAW for the next leg
         self._last_t: float | None = None
         self._image_index = 0
         self._interval_capture: tuple[float, int, float, int] | None = None  # (interval, remaining, next_t, seq)
@@ -349,13 +350,20 @@ class MissionExecutor:
         c = item.command
         if c == ms.CMD_NAV_TAKEOFF:
             tgt = self._sp_pos.copy()
-            tgt[2] = self.item_ned_m(item, pos)[2]
+            z_tgt = self.item_ned_m(item, pos)[2]
+            if pos[2] > z_tgt - self.alt_rad_m:  # climb, unless already at or above the takeoff altitude (then the
+                tgt[2] = z_tgt                   # item is reached where we are, as PX4 and ArduCopter do)
             self._start_leg(tgt, t_s, speed_m_s=self.takeoff_m_s)
         elif c in (ms.CMD_NAV_WAYPOINT, ms.CMD_NAV_SPLINE_WAYPOINT, ms.CMD_NAV_LOITER_TIME):
             self._hold_s = max(float(item.param1), 0.0) if math.isfinite(item.param1) else 0.0
             self._start_leg(self.item_ned_m(item, pos), t_s, end_speed_m_s=self._pass_speed(item, pos))
+            # PX4 flies the waypoint's yaw (param4, NaN = yaw mode); ArduCopter ignores it (not stored) but a
+            # CONDITION_YAW placed before this waypoint holds its heading during this leg.
             yaw = item.param4
-            self._leg_yaw = math.radians(yaw) if (math.isfinite(yaw) and c == ms.CMD_NAV_WAYPOINT) else None
+            if self.flavour == "px4":
+                self._leg_yaw = math.radians(yaw) if (math.isfinite(yaw) and c == ms.CMD_NAV_WAYPOINT) else None
+            else:
+                self._leg_yaw, self._pending_condition_yaw = self._pending_condition_yaw, None
         elif c == ms.CMD_NAV_LOITER_UNLIM:
             self._start_leg(self.item_ned_m(item, pos), t_s)
         elif c == ms.CMD_NAV_LAND:
@@ -496,12 +504,22 @@ class MissionExecutor:
                 self.cruise_m_s = self.default_cruise_m_s
         elif c == ms.CMD_DO_SET_ROI_LOCATION or (c in (ms.CMD_DO_SET_ROI, ms.CMD_NAV_ROI)
                                                   and int(item.param1) == ms.MAV_ROI_LOCATION):
-            self.roi_ned_m = self.item_ned_m(item) if item.has_position else None
+            # ArduPilot treats a location in MAV_FRAME_MISSION as absolute altitude; PX4 rejects it on upload
+            located = item.has_position or (self.flavour == "ardupilot" and item.frame == ms.FRAME_MISSION)
+            self.roi_ned_m = self.item_ned_m(item) if located else None
             self.gimbal.follows_roi = self.roi_ned_m is not None
         elif c == ms.CMD_DO_SET_ROI_NONE or (c in (ms.CMD_DO_SET_ROI, ms.CMD_NAV_ROI)
                                               and int(item.param1) == ms.MAV_ROI_NONE):
             self.roi_ned_m = None
             self.gimbal.follows_roi = False
+        elif c == ms.CMD_CONDITION_YAW and self.flavour == "ardupilot":
+            # p1 target angle (deg), p4 0 = absolute (north), 1 = relative to the current heading (p3 direction)
+            ang = math.radians(_finite(item.param1))
+            if int(_finite(item.param4)) == 1:
+                direction = -1.0 if _finite(item.param3) < 0 else 1.0
+                ang = (self._yaw_sp or 0.0) + direction * ang
+            self._pending_condition_yaw = wrap_pi(ang)
+            self._leg_yaw = self._pending_condition_yaw  # also turn now (e.g. while holding at a waypoint)
         elif c == ms.CMD_DO_MOUNT_CONTROL:
             self.gimbal = GimbalState(pitch_deg=_finite(item.param1), roll_deg=_finite(item.param2),
                                       yaw_deg=_finite(item.param3), yaw_is_earth=False, follows_roi=False)

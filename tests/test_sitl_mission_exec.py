@@ -190,3 +190,43 @@ def test_interval_capture_and_gimbal_quaternion():
     # camera x axis (optical axis) in NED = R * [1, 0, 0] points down
     r20 = 2 * (x * z - w * y)
     assert r20 == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_heading_from_waypoint_yaw_or_condition_yaw(flavour):
+    """PX4 flies the waypoint's param4 yaw; ArduCopter ignores it (WP_YAW_BEHAVIOR faces the waypoint) unless a
+    CONDITION_YAW precedes the leg."""
+    if flavour == "px4":
+        items = [nav(0, 22, alt=8.0), nav(1, 16, n=25.0, alt=8.0, p2=1.0, p4=90.0)]
+    else:
+        items = [MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0, 0), nav(1, 22, alt=8.0),
+                 nav(2, 16, n=25.0, alt=8.0, p4=90.0),                 # p4 ignored: faces north (travel)
+                 do(3, 115, p1=90.0, p2=0.0, p3=1.0, p4=0.0),          # CONDITION_YAW 90 deg absolute
+                 nav(4, 16, n=50.0, alt=8.0, p4=math.nan)]
+    cap = Capture()
+    exe = MissionExecutor(items, *HOME, flavour, cap, cap.mav)
+    trace = fly(exe, 60.0)
+    assert exe.finished
+
+    def yaw_deg_near(n_m):
+        return min((abs(p[0] - n_m), math.degrees(y)) for _, p, _, y, _ in trace)[1]
+    if flavour == "px4":
+        assert yaw_deg_near(20.0) == pytest.approx(90.0, abs=3.0)
+    else:
+        assert yaw_deg_near(20.0) == pytest.approx(0.0, abs=3.0)
+        assert yaw_deg_near(45.0) == pytest.approx(90.0, abs=3.0)
+
+
+def test_takeoff_item_when_already_above_is_reached_without_descending():
+    items = [nav(0, 22, alt=5.0), nav(1, 16, n=10.0, alt=12.0, p2=1.0)]
+    cap = Capture()
+    exe = MissionExecutor(items, *HOME, "px4", cap, cap.mav)
+
+    class Est:
+        t_s = 0.0
+        pos_ned_m = np.array([0.0, 0.0, -12.0])
+        vel_ned_m_s = np.zeros(3)
+        quat_wxyz = np.array([1.0, 0.0, 0.0, 0.0])
+    sp = exe.update(0.0, Est())
+    assert exe.reached_seqs == [0] and exe.current_seq == 1
+    assert sp.pos_ned_m[2] == pytest.approx(-12.0)
