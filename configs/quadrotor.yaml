@@ -18,6 +18,9 @@ controller:
   kp_z_s2: 20.0
   kv_xy_s: 8.0
   kv_z_s: 9.0
+  ki_xy_s2: 4.0                # velocity-error integrator (steady wind); 0 = pure eq. 5
+  ki_z_s2: 4.0
+  max_integral_acc_m_s2: 2.0
   kr_xy_s2: 300.0
   kr_z_s2: 120.0
   kw_xy_s: 32.0

@@ -46,6 +46,9 @@ class ControllerGains:
     kp_z_s2: float = 20.0
     kv_xy_s: float = 8.0  # velocity gain, (m/s^2)/(m/s)
     kv_z_s: float = 9.0
+    ki_xy_s2: float = 4.0  # velocity-error integral gain, (m/s^2)/m (0 = pure eq. 5, no integrator)
+    ki_z_s2: float = 4.0
+    max_integral_acc_m_s2: float = 2.0  # clip on the integral's acceleration contribution
     kr_xy_s2: float = 300.0  # attitude gain, (rad/s^2)/rad (times J)
     kr_z_s2: float = 120.0
     kw_xy_s: float = 32.0  # rate gain, (rad/s^2)/(rad/s) (times J)
@@ -133,6 +136,9 @@ class GeometricController:
         self._kp = (g.kp_xy_s2, g.kp_xy_s2, g.kp_z_s2)
         self._kv = (g.kv_xy_s, g.kv_xy_s, g.kv_z_s)
         self._kp_over_kv = tuple(a / b for a, b in zip(self._kp, self._kv))
+        self._ki = (g.ki_xy_s2, g.ki_xy_s2, g.ki_z_s2)
+        self._use_i = any(k > 0.0 for k in self._ki)
+        self._i_acc = [0.0, 0.0, 0.0]  # integral term, already in m/s^2
         jx, jy, jz = self._j
         self._kr = (g.kr_xy_s2 * jx, g.kr_xy_s2 * jy, g.kr_z_s2 * jz)
         self._kw = (g.kw_xy_s * jx, g.kw_xy_s * jy, g.kw_z_s * jz)
@@ -144,6 +150,11 @@ class GeometricController:
     def reset(self) -> None:
         self._yaw_hold = None
         self._f_prev = None
+        self._i_acc = [0.0, 0.0, 0.0]
+
+    def reset_integrator(self) -> None:
+        """Called by the simulator while resting on the ground (no wind-up before take-off)."""
+        self._i_acc = [0.0, 0.0, 0.0]
 
     # -- force -----------------------------------------------------------------------------------
     def _drag_force(self, r, vn, ve, vd):
@@ -221,17 +232,32 @@ class GeometricController:
                 cn, ce = cn * k, ce * k
             vz_max = g.max_vel_correction_z_m_s
             cd = -vz_max if cd < -vz_max else (vz_max if cd > vz_max else cd)
-        an = ar[0] - kv[0] * (vn - vr[0] - cn)
-        ae = ar[1] - kv[1] * (ve - vr[1] - ce)
-        ad = ar[2] - kv[2] * (vd - vr[2] - cd)
+        en, ee, ed = vn - vr[0] - cn, ve - vr[1] - ce, vd - vr[2] - cd  # velocity-loop error
+        an = ar[0] - kv[0] * en
+        ae = ar[1] - kv[1] * ee
+        ad = ar[2] - kv[2] * ed
+        if self._use_i:
+            ia = self._i_acc
+            an, ae, ad = an + ia[0], ae + ia[1], ad + ia[2]
         ah = math.sqrt(an * an + ae * ae)
-        if ah > g.max_acc_xy_m_s2:
+        sat_h = ah > g.max_acc_xy_m_s2
+        if sat_h:
             k = g.max_acc_xy_m_s2 / ah
             an, ae = an * k, ae * k
+        sat_z = True
         if ad < -g.max_acc_up_m_s2:
             ad = -g.max_acc_up_m_s2
         elif ad > g.max_acc_down_m_s2:
             ad = g.max_acc_down_m_s2
+        else:
+            sat_z = False
+        if self._use_i:
+            # conditional integration (anti-windup): frozen on an axis whose command saturates
+            ki, lim, dt = self._ki, g.max_integral_acc_m_s2, self.dt_s
+            for i, e, sat in ((0, en, sat_h), (1, ee, sat_h), (2, ed, sat_z)):
+                if not sat:
+                    v = ia[i] - ki[i] * e * dt
+                    ia[i] = -lim if v < -lim else (lim if v > lim else v)
 
         # thrust force vector, drag compensated at the reference velocity (known model)
         drag = g.drag_compensation

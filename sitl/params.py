@@ -54,6 +54,9 @@ class _Controller(_Strict):
     kp_z_s2: Pos
     kv_xy_s: Pos
     kv_z_s: Pos
+    ki_xy_s2: NonNeg = 4.0
+    ki_z_s2: NonNeg = 4.0
+    max_integral_acc_m_s2: NonNeg = 2.0
     kr_xy_s2: Pos
     kr_z_s2: Pos
     kw_xy_s: Pos

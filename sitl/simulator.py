@@ -240,6 +240,8 @@ class Simulator:
             w = wind.step()
             s = rk4_step(s, self._f_cmd, w, dt, c)
             self._contact = apply_ground_contact(s, c)
+            if self._contact:
+                ctrl.reset_integrator()
             self._k += 1
             self.t_s = self._k * dt
             if log_every and self._k % log_every == 0:

@@ -275,3 +275,17 @@ def test_estimate_noise_is_configurable_and_controller_still_holds():
     d = np.array([sim.estimate().pos_ned_m - sim.state.pos_ned_m for _ in range(400)])
     assert d.std() == pytest.approx(0.01, rel=0.2)
     assert np.linalg.norm(sim.state.pos_ned_m - [0.0, 0.0, -5.0]) < 0.02
+
+
+def test_hover_in_5_m_s_wind_with_gusts_within_5cm_thanks_to_integrator():
+    wind = load_vehicle_config(wind_path=DEFAULT_CONFIG_PATH.parent / "wind_5ms.yaml").wind
+    target = np.array([0.0, 0.0, -8.0])
+    sim = Simulator(P, wind, initial_state=hover_state(target), controller_rate_hz=250.0)
+    sim.arm()
+    sp = Setpoint(pos_ned_m=target, yaw_rad=0.0)
+    sim.step(sp, 2500)  # settle 5 s
+    err = []
+    for _ in range(500):  # 5 s
+        sim.step(sp, 5)
+        err.append(np.linalg.norm(sim.state.pos_ned_m - target))
+    assert max(err) < 0.05
