@@ -1,0 +1,138 @@
+"""``sitl`` console script: run the built-in quadrotor SITL as a MAVLink vehicle until Ctrl-C.
+
+    sitl serve [--config FILE] [--autopilot px4|ardupilot] [--speedup K|max] [--out udp:127.0.0.1:14540]
+               [--home LAT,LON,ALT] [--ekf-delay S] [--seed N]
+
+Bad input prints one line naming the field and exits with status 2 (no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+from pathlib import Path
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too; keep just the cause)
+        print(f"sitl: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def _parse_home(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise ValueError(f"--home: '{text}' is not LAT,LON,ALT")
+    try:
+        lat, lon, alt = (float(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"--home: '{text}' has a non-numeric value") from None
+    if not all(math.isfinite(v) for v in (lat, lon, alt)):
+        raise ValueError(f"--home: '{text}' has a non-finite value")
+    if not -90.0 <= lat <= 90.0:
+        raise ValueError(f"--home: latitude {lat} outside -90..90")
+    if not -180.0 <= lon <= 180.0:
+        raise ValueError(f"--home: longitude {lon} outside -180..180")
+    return lat, lon, alt
+
+
+def _parse_speedup(text: str) -> float:
+    if text.strip().lower() in ("max", "inf"):
+        return math.inf
+    try:
+        k = float(text)
+    except ValueError:
+        raise ValueError(f"--speedup: '{text}' is not a number or 'max'") from None
+    if not (k > 0) or math.isnan(k):
+        raise ValueError(f"--speedup: {text} must be > 0")
+    return k
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="sitl", description="Built-in quadrotor SITL speaking MAVLink 2 (PX4 or ArduCopter flavour).")
+    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    s = sub.add_parser("serve", help="run the SITL until Ctrl-C")
+    s.add_argument("--config", help="vehicle config YAML (default configs/quadrotor.yaml)")
+    s.add_argument("--autopilot", default="px4", help="px4 (default) or ardupilot")
+    s.add_argument("--speedup", default="1", help="simulated seconds per wall second, or 'max' (default 1)")
+    s.add_argument("--out", default="udp:127.0.0.1:14540",
+                   help="link: udp:HOST:PORT (PX4 style, default udp:127.0.0.1:14540), udpin:HOST:PORT, tcpin:HOST:PORT")
+    s.add_argument("--home", help="home LAT,LON,ALT (deg, deg, m AMSL; default 31.2304,121.4737,10)")
+    s.add_argument("--ekf-delay", default="2", help="ArduPilot flavour: seconds of sim time before arming is allowed")
+    s.add_argument("--seed", default="0", help="random seed (wind gusts)")
+    return p
+
+
+def _validate(args) -> dict:
+    from sitl.endpoint import parse_url
+
+    if args.autopilot not in ("px4", "ardupilot"):
+        raise ValueError(f"--autopilot: '{args.autopilot}' is not px4 or ardupilot")
+    kw: dict = dict(autopilot=args.autopilot, speedup=_parse_speedup(args.speedup), out=args.out)
+    parse_url(args.out)  # raises EndpointError (a ValueError) naming the cause
+    if args.home is not None:
+        kw["home"] = _parse_home(args.home)
+    try:
+        kw["ekf_ready_delay_s"] = float(args.ekf_delay)
+    except ValueError:
+        raise ValueError(f"--ekf-delay: '{args.ekf_delay}' is not a number") from None
+    if not kw["ekf_ready_delay_s"] >= 0:
+        raise ValueError(f"--ekf-delay: {args.ekf_delay} must be >= 0")
+    try:
+        kw["seed"] = int(args.seed)
+    except ValueError:
+        raise ValueError(f"--seed: '{args.seed}' is not an integer") from None
+    if args.config is not None:
+        path = Path(args.config)
+        if not path.is_file():
+            raise ValueError(f"--config: {args.config}: no such file")
+        kw["config_path"] = path
+    return kw
+
+
+def serve(kw: dict) -> int:
+    from sitl.server import SitlServer
+
+    srv = SitlServer(**kw)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    srv.start()
+    srv.wait_ready()
+    host, port = srv.local_address
+    print(f"sitl: {kw['autopilot']} vehicle on {kw['out']} (local udp/tcp port {port}), speed-up {kw['speedup']:g}; "
+          f"Ctrl-C to stop", flush=True)
+    try:
+        while not stop.wait(0.5):
+            if not srv.running:
+                print(f"sitl: loop stopped: {srv.error!r}", file=sys.stderr)
+                return 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        srv.stop()
+    print(f"sitl: stopped at sim time {srv.sim_time_s:.1f} s (RTF {srv.rtf:.1f})", flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command != "serve":
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        kw = _validate(args)
+        return serve(kw)
+    except (ValueError, OSError) as exc:  # config errors (ConfigError is a ValueError), bind errors
+        text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"sitl: {text}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
