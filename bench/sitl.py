@@ -169,7 +169,59 @@ def tracking() -> dict:
     return {k: float(f"{v:.3g}") for k, v in out.items()}
 
 
-SECTIONS = {"physics": physics, "tracking": tracking}
+def sitl_rtf(seconds: float = 60.0) -> dict:
+    """Whole SITL (physics + PX4-flavour autopilot + MAVLink telemetry at the default rates over real UDP to a
+    draining pymavlink-free reader), speed-up unlimited: armed, taken off (over MAVLink) and hovering.
+    RTF = sim time / wall time of the loop (owner: sitl/server.py)."""
+    import socket
+    import threading
+
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from sitl.server import SitlServer
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.2)
+    counts = {"datagrams": 0}
+    done = threading.Event()
+
+    def drain():
+        while not done.is_set():
+            try:
+                rx.recvfrom(65535)
+                counts["datagrams"] += 1
+            except OSError:
+                pass
+
+    th = threading.Thread(target=drain, daemon=True)
+    th.start()
+    srv = SitlServer(autopilot="px4", speedup=math.inf, out=f"udp:127.0.0.1:{rx.getsockname()[1]}")
+    srv.start()
+    srv.wait_ready()
+    gcs = mavlink2.MAVLink(None, srcSystem=245, srcComponent=190)
+    addr = srv.local_address
+    rx.sendto(gcs.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(gcs), ("127.0.0.1", addr[1]))
+    rx.sendto(gcs.command_long_encode(1, 1, 22, 0, 0, 0, 0, 0, 0, 0, 20.0).pack(gcs), ("127.0.0.1", addr[1]))
+    t_wall0, t_sim0, n0, sent0 = time.perf_counter(), srv.sim_time_s, counts["datagrams"], srv.endpoint.packets_out
+    while srv.sim_time_s - t_sim0 < seconds:
+        time.sleep(0.05)
+    wall = time.perf_counter() - t_wall0
+    sim = srv.sim_time_s - t_sim0
+    n = counts["datagrams"] - n0
+    sent = srv.endpoint.packets_out - sent0
+    airborne = not srv.autopilot.landed
+    srv.stop()
+    done.set()
+    th.join(1.0)
+    rx.close()
+    return {"sitl_rtf": round(sim / wall, 2), "sitl_rtf_sim_s": round(sim, 1),
+            "sitl_rtf_msgs_sent_per_sim_s": round(sent / sim, 1),
+            "sitl_rtf_msgs_received_per_sim_s": round(n / sim, 1), "sitl_rtf_airborne": airborne,
+            "sitl_rtf_scenario": "px4 flavour, default telemetry rates, arm + takeoff to 10 m then hover, speedup max"}
+
+
+SECTIONS = {"physics": physics, "tracking": tracking, "sitl_rtf": sitl_rtf}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -180,7 +232,7 @@ def main(argv: list[str] | None = None) -> dict:
     out: dict = {"python": platform.python_version(), "cpu_count": os.cpu_count()}
     for name in args.sections.split(","):
         fn = SECTIONS[name.strip()]
-        out.update(fn(args.seconds) if name.strip() == "physics" else fn())
+        out.update(fn(args.seconds) if name.strip() in ("physics", "sitl_rtf") else fn())
     # further sections (e.g. "sitl_rtf": the whole SITL with MAVLink) are added to SECTIONS
     print(json.dumps(out))
     return out
