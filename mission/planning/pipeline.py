@@ -22,7 +22,9 @@ from mission.planning.camera import CameraModel, Viewpoint, camera_model, place_
 from mission.planning.correction import correct_corners
 from mission.planning.corridor import CorridorBox, build_corridor
 from mission.planning.metrics import TrajectoryMetrics, trajectory_metrics
-from mission.planning.minsnap import allocate_durations, corridor_min_snap, min_snap, scale_to_limits
+from mission.errors import MissionError
+from mission.planning.minsnap import (CorridorInfeasibleError, allocate_durations, corridor_min_snap, min_snap,
+                                      scale_to_limits)
 from mission.planning.route import Leg, optimise_order, plan_route
 from mission.planning.scene import CraneScene
 from mission.planning.trajectory import PiecewisePolynomial
@@ -101,6 +103,19 @@ def _assemble(
     return concatenate(pieces), np.array(hover_t)
 
 
+def _corridor_leg(path: np.ndarray, durations: np.ndarray, boxes: list[CorridorBox], name: str):
+    """Corridor QP continuous through snap; where thin boxes at sharp corners leave no such curve, through jerk
+    (eq. 14's requirement). Fails naming the leg if neither exists."""
+    halfspaces = [b.halfspaces() for b in boxes]
+    try:
+        return corridor_min_snap(path, durations, halfspaces, continuity_order=4)
+    except CorridorInfeasibleError:
+        try:
+            return corridor_min_snap(path, durations, halfspaces, continuity_order=3)
+        except CorridorInfeasibleError as exc:
+            raise MissionError(f"corridor: leg {name}: {exc}") from None
+
+
 def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: tuple | None = None) -> Plan:
     """Plan the inspection of ``config``. ``order``/``start_m`` override the route (for the experiments)."""
     timings: dict[str, float] = {}
@@ -146,7 +161,7 @@ def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: t
         boxes = build_corridor(scene, path, p.corridor_half_width_m, p.safety_margin_m)
         durations = allocate_durations(path, v_max, a_max)
         if len(path) > 2:
-            traj, report = corridor_min_snap(path, durations, [b.halfspaces() for b in boxes])
+            traj, report = _corridor_leg(path, durations, boxes, f"{leg.start_name}->{leg.end_name}")
             contained &= report.contained
             traj = scale_to_limits(traj, v_max, a_max)  # a time scaling keeps the geometry inside the corridor
         else:
