@@ -12,6 +12,7 @@ flavour          PX4 (m, m/s, m/s^2, deg/s)                ArduPilot (cm, cm/s, 
 =============== ========================================= ============================================================
 cruise           MPC_XY_CRUISE 5                           WPNAV_SPEED 1000
 accel            MPC_ACC_HOR 3                             WPNAV_ACCEL 250
+accel vertical   MPC_ACC_UP_MAX 4 / MPC_ACC_DOWN_MAX 3     WPNAV_ACCEL_Z 100
 climb / descent  MPC_Z_V_AUTO_UP 3 / MPC_Z_V_AUTO_DN 1.5    WPNAV_SPEED_UP 250 / WPNAV_SPEED_DN 150
 takeoff speed    MPC_TKO_SPEED 1.5                         WPNAV_SPEED_UP
 land speed       MPC_LAND_SPEED 0.7                        LAND_SPEED 50
@@ -51,11 +52,12 @@ except ImportError:  # pragma: no cover - only while sitl/simulator.py does not 
 PX4_DEFAULTS: dict[str, float] = {
     "MPC_XY_CRUISE": 5.0, "MPC_ACC_HOR": 3.0, "MPC_Z_V_AUTO_UP": 3.0, "MPC_Z_V_AUTO_DN": 1.5,
     "MPC_TKO_SPEED": 1.5, "MPC_LAND_SPEED": 0.7, "NAV_ACC_RAD": 10.0, "NAV_MC_ALT_RAD": 0.8,
-    "MPC_YAWRAUTO_MAX": 45.0, "MIS_YAWMODE": 0,
+    "MPC_YAWRAUTO_MAX": 45.0, "MIS_YAWMODE": 0, "MPC_ACC_UP_MAX": 4.0, "MPC_ACC_DOWN_MAX": 3.0,
 }
 ARDUPILOT_DEFAULTS: dict[str, float] = {
     "WPNAV_SPEED": 1000.0, "WPNAV_ACCEL": 250.0, "WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0,
     "LAND_SPEED": 50.0, "WPNAV_RADIUS": 200.0, "ATC_SLEW_YAW": 6000.0, "WP_YAW_BEHAVIOR": 2,
+    "WPNAV_ACCEL_Z": 100.0,
 }
 AP_ALT_REACHED_M = 0.5  # model choice: takeoff altitude tolerance for the ArduPilot flavour
 LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
@@ -210,6 +212,8 @@ class MissionExecutor:
         if self.flavour == "px4":
             self.default_cruise_m_s = float(p["MPC_XY_CRUISE"])
             self.accel_m_s2 = float(p["MPC_ACC_HOR"])
+            self.accel_up_m_s2 = float(p["MPC_ACC_UP_MAX"])
+            self.accel_down_m_s2 = float(p["MPC_ACC_DOWN_MAX"])
             self.climb_m_s = float(p["MPC_Z_V_AUTO_UP"])
             self.descent_m_s = float(p["MPC_Z_V_AUTO_DN"])
             self.takeoff_m_s = float(p["MPC_TKO_SPEED"])
@@ -221,6 +225,7 @@ class MissionExecutor:
         else:
             self.default_cruise_m_s = float(p["WPNAV_SPEED"]) / 100.0
             self.accel_m_s2 = float(p["WPNAV_ACCEL"]) / 100.0
+            self.accel_up_m_s2 = self.accel_down_m_s2 = float(p["WPNAV_ACCEL_Z"]) / 100.0
             self.climb_m_s = float(p["WPNAV_SPEED_UP"]) / 100.0
             self.descent_m_s = float(p["WPNAV_SPEED_DN"]) / 100.0
             self.takeoff_m_s = self.climb_m_s
@@ -401,8 +406,17 @@ class MissionExecutor:
         u = d / length if length > 1e-9 else np.zeros(3)
         v_max = self._line_speed_limit(u, speed_m_s)
         v0 = max(float(np.dot(self._sp_vel, u)), 0.0)
-        prof = trapezoid_profile(length, v0, min(end_speed_m_s, v_max), v_max, self.accel_m_s2)
+        prof = trapezoid_profile(length, v0, min(end_speed_m_s, v_max), v_max, self._line_accel_limit(u))
         self._leg = _Leg(start, np.asarray(target_ned_m, dtype=float), prof, t_s)
+
+    def _line_accel_limit(self, u: np.ndarray) -> float:
+        """Largest acceleration along unit direction u with horizontal <= MPC_ACC_HOR / WPNAV_ACCEL and vertical
+        <= MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX / WPNAV_ACCEL_Z (one limit for the whole trapezoid, both signs)."""
+        h = math.hypot(u[0], u[1])
+        lim = [self.accel_m_s2 / h] if h > 1e-6 else []
+        if abs(u[2]) > 1e-6:
+            lim.append(min(self.accel_up_m_s2, self.accel_down_m_s2) / abs(u[2]))
+        return min(lim) if lim else self.accel_m_s2
 
     def _line_speed_limit(self, u: np.ndarray, speed_m_s: float | None) -> float:
         """Largest speed along unit direction u with horizontal speed <= cruise and vertical <= climb/descent."""

@@ -111,7 +111,7 @@ def test_px4_small_mission_on_simulator():
     for t_s, seq, pos in exe.reached_log:
         tgt = np.array(targets[seq])
         if seq != 0:
-            assert math.hypot(*(pos[:2] - tgt[:2])) <= 1.0, seq
+            assert math.hypot(*(pos[:2] - tgt[:2])) <= 1.0 + 0.02, seq  # + degE7 rounding of the target
         assert abs(pos[2] - tgt[2]) <= 0.8, seq  # NAV_MC_ALT_RAD
     # MISSION_ITEM_REACHED for each position item, PX4 repeating the last one about once a second (recording)
     sent = [m.seq for m in cap.of("MISSION_ITEM_REACHED")]
