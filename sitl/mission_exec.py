@@ -273,11 +273,14 @@ class MissionExecutor:
     # --- geodesy ---------------------------------------------------------------------------------------------
     def item_ned_m(self, item: MissionItem, est_pos_ned_m: np.ndarray | None = None) -> np.ndarray:
         """NED position (about home) of a positional item: frames 3/6 (and terrain 10/11, no terrain model) alt above
-        home; 0/5 AMSL.  ArduPilot: lat = lon = 0 means 'here' (current horizontal position)."""
+        home; 0/5 AMSL; NaN altitude = home level.  lat = lon = 0 means 'here' (current horizontal position): ArduPilot
+        semantics, applied to the PX4 flavour too (real PX4 would refuse such a mission in its MIS_DIST_1WP
+        feasibility check instead -- not modelled)."""
         lat0, lon0, h0 = self.home
         rel = item.frame in (ms.FRAME_GLOBAL_RELATIVE_ALT, ms.FRAME_GLOBAL_RELATIVE_ALT_INT,
                              ms.FRAME_GLOBAL_TERRAIN_ALT, ms.FRAME_GLOBAL_TERRAIN_ALT_INT)
-        h = h0 + item.z if rel else item.z
+        z = item.z if math.isfinite(item.z) else (0.0 if rel else h0)  # NaN altitude (NAV_LAND): home level
+        h = h0 + z if rel else z
         if item.x == 0 and item.y == 0 and est_pos_ned_m is not None:
             return np.array([est_pos_ned_m[0], est_pos_ned_m[1], -(h - h0)])
         n, e, d = pymap3d.geodetic2ned(item.lat_deg, item.lon_deg, h, lat0, lon0, h0)

@@ -292,7 +292,10 @@ def validate_item_px4(item: MissionItem, int_mode: bool, mission_type: int) -> i
         if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and int(item.param1) not in (MAV_ROI_LOCATION, MAV_ROI_NONE):
             return mavlink.MAV_MISSION_INVALID_PARAM1
         result = _check_position(item, check_alt=False)
-        if result == mavlink.MAV_MISSION_ACCEPTED and not math.isfinite(item.z):
+        # stricter than PX4's upload (its feasibility check comes later): a NaN altitude is a generator bug,
+        # except for NAV_LAND (lands on the ground whatever the altitude)
+        if result == mavlink.MAV_MISSION_ACCEPTED and not math.isfinite(item.z) and cmd not in (
+                CMD_NAV_LAND, CMD_NAV_VTOL_LAND):
             result = mavlink.MAV_MISSION_INVALID_PARAM7
     elif frame == FRAME_MISSION:
         if cmd not in PX4_MISSION_FRAME_COMMANDS:
