@@ -12,6 +12,7 @@ NAV_LAND yaw 0 -> 1, non-atomic writes).
 from __future__ import annotations
 
 import math
+import random
 import socket
 import threading
 import time
@@ -135,13 +136,19 @@ class Vehicle:
                  drop_item_once: int | None = None, drop_first_request_for: int | None = None,
                  silent: bool = False, nack: tuple[int, int | str] | None = None, nack_download: int | None = None,
                  store=None, corrupt_commits: int = 0, decoy_heartbeats: bool = False, stored=None,
-                 port: int | None = None):
+                 port: int | None = None, reack_last: bool = True, drop_ack_once: bool = False,
+                 loss: float = 0.0, seed: int = 0):
         self.port = port or free_udp_port()
         self.autopilot, self.sysid, self.compid = autopilot, sysid, compid
         self.legacy_requests, self.drop_first_count, self.drop_item_once = legacy_requests, drop_first_count, drop_item_once
         self.drop_first_request_for, self.silent, self.nack, self.nack_download = drop_first_request_for, silent, nack, nack_download
         self.store = store or (lambda items, mission_type: items)
         self.corrupt_commits = corrupt_commits
+        # PX4-like: an idle vehicle that gets the last item of the transfer it just finished again
+        # (our re-send after a lost ACK) answers ACCEPTED once more. False: ignore it (worst case).
+        self.reack_last, self.drop_ack_once = reack_last, drop_ack_once
+        self.loss, self._rng = loss, random.Random(seed)  # drop mission messages both ways (not heartbeats)
+        self._last_done: dict[int, int] = {}  # mission_type -> count of the last completed upload
         self.decoy_heartbeats = decoy_heartbeats
         self.storage: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         self.storage.update(stored or {})
@@ -169,18 +176,24 @@ class Vehicle:
             mav.srcSystem, mav.srcComponent = self.sysid, self.compid
         mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, self.autopilot, 0, 0, mavlink.MAV_STATE_STANDBY)
 
+    def _send(self, msg) -> None:
+        if self.loss and self._rng.random() < self.loss:
+            return  # lost on the radio
+        self.conn.mav.send(msg)
+
     def _request(self, seq: int, mission_type: int) -> None:
+        mav = self.conn.mav
         if self.legacy_requests:
-            self.conn.mav.mission_request_send(255, 190, seq, mission_type)
+            self._send(mav.mission_request_encode(255, 190, seq, mission_type))
             self.requests_sent.append(("MISSION_REQUEST", seq))
         else:
-            self.conn.mav.mission_request_int_send(255, 190, seq, mission_type)
+            self._send(mav.mission_request_int_encode(255, 190, seq, mission_type))
             self.requests_sent.append(("MISSION_REQUEST_INT", seq))
         if self._upload is not None:
             self._upload["asked_at"] = time.monotonic()
 
     def _ack(self, result: int, mission_type: int) -> None:
-        self.conn.mav.mission_ack_send(255, 190, result, mission_type)
+        self._send(self.conn.mav.mission_ack_encode(255, 190, result, mission_type))
 
     def _commit(self, items: list[MissionItem], mission_type: int) -> None:
         stored = self.store(items, mission_type)
@@ -232,6 +245,8 @@ class Vehicle:
             return
         if self.silent:
             return
+        if self.loss and self._rng.random() < self.loss:
+            return  # lost on the radio
         mission_type = getattr(msg, "mission_type", 0)
         if kind == "MISSION_COUNT":
             if self.drop_first_count and len(self.counts) == 1:
@@ -248,11 +263,16 @@ class Vehicle:
             self._request(0, mission_type)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             up = self._upload
+            if up is None and self.reack_last and msg.seq + 1 == self._last_done.get(mission_type):
+                self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)  # our ACK was lost: say it again
+                return
             if up is None or mission_type != up["type"]:
                 return
             if self.drop_item_once == msg.seq and not up["dropped"]:
                 up["dropped"] = True  # "lost on the radio": our 250 ms timer re-requests it
                 return
+            if msg.seq < up["expected"]:
+                return  # a duplicate of an item we have (answer to a re-request that crossed it)
             if msg.seq != up["expected"]:
                 self._request(up["expected"], mission_type)  # out of sequence: re-request the expected one [spec]
                 return
@@ -266,6 +286,10 @@ class Vehicle:
             if up["expected"] == up["count"]:
                 self._upload = None
                 self._commit(up["items"], mission_type)
+                self._last_done[mission_type] = up["count"]
+                if self.drop_ack_once:
+                    self.drop_ack_once = False
+                    return
                 self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
             else:
                 self._request(up["expected"], mission_type)
@@ -273,7 +297,7 @@ class Vehicle:
             if self.nack_download is not None:
                 self._ack(self.nack_download, mission_type)
                 return
-            self.conn.mav.mission_count_send(255, 190, len(self.storage[mission_type]), mission_type)
+            self._send(self.conn.mav.mission_count_encode(255, 190, len(self.storage[mission_type]), mission_type))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             if self.drop_first_request_for == msg.seq:
                 self.drop_first_request_for = None
@@ -281,7 +305,7 @@ class Vehicle:
             items = self.storage[mission_type]
             if 0 <= msg.seq < len(items):
                 item = items[msg.seq]
-                self.conn.mav.send(item.to_msg(self.conn.mav, 255, 190))
+                self._send(item.to_msg(self.conn.mav, 255, 190))
         elif kind == "MISSION_CLEAR_ALL":
             for t in ((0, 1, 2) if mission_type == mavlink.MAV_MISSION_TYPE_ALL else (mission_type,)):
                 self.storage[t] = []
@@ -635,3 +659,41 @@ def test_upload_verified_raises_naming_the_differences(make_vehicle):
     text = str(err.value)
     assert "after 2 attempt(s)" in text and "seq 3 MAV_CMD_NAV_WAYPOINT: z sent 20, vehicle has 27" in text
     assert "\n" not in text and v.commits == 2
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Lost final ACK and lossy links
+# ---------------------------------------------------------------------------------------------------------
+
+def test_lost_final_ack_is_recovered_by_re_sending_the_last_item(make_vehicle):
+    v, link = make_vehicle(drop_ack_once=True)  # PX4-like: re-ACKs a repeated last item
+    items = waypoints(5)
+    report = upload(link, items)
+    assert report.timeouts == 1 and v.commits == 1 and compare(items, v.storage[0], "px4") == []
+
+
+def test_lost_final_ack_on_a_silent_vehicle_is_uncertain_and_verified_by_download(make_vehicle):
+    v, link = make_vehicle(drop_ack_once=True, reack_last=False)
+    items = waypoints(5)
+    with pytest.raises(MissionTransferError) as err:
+        upload(link, items, timeout_s=0.2, retries=1)
+    assert err.value.uncertain and err.value.result is None
+    v.drop_ack_once = True
+    back = upload_verified(link, items, MISSION_TYPE_MISSION, "px4", timeout_s=0.2, retries=1)
+    assert compare(items, back, "px4") == [] and v.commits == 2
+
+
+def test_a_refusal_before_the_end_is_not_uncertain(make_vehicle):
+    _v, link = make_vehicle(nack=(mavlink.MAV_MISSION_ERROR, 1))
+    with pytest.raises(MissionTransferError) as err:
+        upload_verified(link, waypoints(5), MISSION_TYPE_MISSION, "px4")
+    assert not err.value.uncertain and "MAV_MISSION_ERROR" in str(err.value)
+
+
+def test_upload_and_download_over_a_lossy_link(make_vehicle):
+    v, link = make_vehicle(loss=0.1, seed=7)
+    items = mission()
+    t0 = time.monotonic()
+    back = upload_verified(link, items, MISSION_TYPE_MISSION, "px4")
+    assert compare(items, back, "px4") == []
+    assert time.monotonic() - t0 < 20.0

@@ -80,12 +80,18 @@ _RESULT_FIELD = {
 
 
 class MissionTransferError(MissionError):
-    """A mission transfer that failed: refused by the vehicle (`result` set) or timed out (`result` None)."""
+    """A mission transfer that failed: refused by the vehicle (`result` set) or timed out (`result` None).
 
-    def __init__(self, message: str, result: int | None = None, seq: int | None = None):
+    `uncertain` is True when the failure came only after every item had been sent and the vehicle then
+    went quiet (or NACKed our re-sent last item): its final ACCEPTED may just have been lost, so the
+    mission may be stored after all. Only a download can tell (`upload_verified` does that).
+    """
+
+    def __init__(self, message: str, result: int | None = None, seq: int | None = None, uncertain: bool = False):
         super().__init__(message)
         self.result = result
         self.seq = seq
+        self.uncertain = uncertain
 
 
 @dataclass(frozen=True)
@@ -185,6 +191,7 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
     count_sends, item_sends, legacy, timeouts = 1, 0, 0, 0
     last_sent: MissionItem | None = None
     last_seq_sent = False
+    resent_after_last = False  # a timeout re-send happened after the final item went out
     tries_left = retries
     # A vehicle that re-requests forever must not hang us: bound the answers.
     max_answers = (n + 1) * (retries + 1) + 10
@@ -196,9 +203,12 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
                 what = (f"no MISSION_REQUEST for MISSION_COUNT={n}" if last_sent is None
                         else f"no request or MISSION_ACK after {last_sent.describe()}")
                 _cancel(link, mission_type)
-                raise _timed_out(link, what, timeout_s, retries)
+                err = _timed_out(link, what, timeout_s, retries)
+                err.uncertain = last_seq_sent
+                raise err
             tries_left -= 1
             timeouts += 1
+            resent_after_last = last_seq_sent
             if last_sent is None:
                 link.send(count_msg)
                 count_sends += 1
@@ -214,7 +224,9 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
                                           timeouts)
                 continue  # an ACCEPTED before we sent the last item is stale (an earlier transfer's)
             where = f"in reply to MISSION_COUNT={n}" if last_sent is None else ""
-            raise _refused(link, "upload", mission_type, msg.type, item=last_sent, where=where)
+            err = _refused(link, "upload", mission_type, msg.type, item=last_sent, where=where)
+            err.uncertain = resent_after_last
+            raise err
         seq = msg.seq
         if not 0 <= seq < n:
             continue  # not ours to answer (stale request of an earlier, longer transfer)
@@ -224,6 +236,7 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
         link.send(last_sent.to_msg(link.mav, link.target_system, link.target_component))
         item_sends += 1
         last_seq_sent = last_seq_sent or seq == n - 1
+        resent_after_last = False
         tries_left = retries
         if item_sends > max_answers:
             _cancel(link, mission_type)
@@ -477,7 +490,9 @@ def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int 
     `flavour` defaults to `link.flavour`. For ArduPilot MISSION uploads pass the real items (seq 0..N-1):
     a home placeholder is prepended (MISSION_COUNT = N+1) and the vehicle's seq 0 (its home) is
     stripped from the read-back before comparing; the returned items are the stripped ones, seq 0..N-1.
-    Raises MissionError naming the differences if they persist.
+    An upload that failed only after every item was sent (`MissionTransferError.uncertain`: the final
+    ACK lost) is judged by the read-back instead of failing. Raises MissionError naming the differences
+    if they persist.
     """
     flavour = flavour or link.flavour
     tolerances_for(flavour)
@@ -489,7 +504,12 @@ def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int 
     wire = ([ardupilot_home_placeholder(mission_type)] + [replace(it, seq=it.seq + 1) for it in items]) if home else items
     diffs: list[str] = []
     for _attempt in range(attempts):
-        upload(link, wire, mission_type, timeout_s=timeout_s, retries=retries)
+        try:
+            upload(link, wire, mission_type, timeout_s=timeout_s, retries=retries)
+        except MissionTransferError as exc:
+            if not exc.uncertain:
+                raise
+            # Every item went out and only the final ACK is missing: the read-back decides.
         back = download(link, mission_type, timeout_s=timeout_s, item_timeout_s=item_timeout_s, retries=retries)
         if home:
             if not back:
