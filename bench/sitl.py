@@ -8,7 +8,8 @@ Sections (one function each, `main()` assembles the dict):
   figure is the simulator's cost, not the reference generator's). RTF = sim time / wall time.
   Also with the controller at 250 Hz (zero-order hold), and the figure-eight tracking error.
 * tracking: hover error, 2 m / 1 m step overshoot and settling, figure-eight max/rms position and
-  max yaw error without wind, with 5 m/s wind + gusts (configs/wind_5ms.yaml) and with model error.
+  max yaw error without wind, with 5 m/s wind + gusts (configs/wind_5ms.yaml), with model error,
+  without drag compensation and with estimate noise (with and without the rotor-lag lead).
 
     python bench/sitl.py --sections tracking
 """
@@ -28,7 +29,9 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numpy as np  # noqa: E402
 
 from sitl.dynamics import QuadrotorParams, VehicleState  # noqa: E402
+from sitl.controller import ControllerGains  # noqa: E402
 from sitl.simulator import (  # noqa: E402
+    EstimateNoise,
     Setpoint,
     Simulator,
     figure_eight_period_s,
@@ -37,6 +40,7 @@ from sitl.simulator import (  # noqa: E402
 )
 
 HOVER_S = 5.0
+NOISE = EstimateNoise(pos_std_m=0.01, vel_std_m_s=0.02, att_std_rad=0.002, gyro_std_rad_s=0.005)
 
 
 def _run_physics(seconds: float, rate_hz: float, controller_rate_hz: float) -> dict:
@@ -160,6 +164,10 @@ def tracking() -> dict:
             "params": QuadrotorParams(mass_kg=2.6, inertia_kg_m2=(0.033, 0.033, 0.06),
                                       drag_coeff_frd_n_per_m_s=(0.325, 0.325, 0.39), motor_time_constant_s=0.04),
             "controller_params": p},
+        "fig8_no_wind_no_drag_comp": {"gains": ControllerGains(drag_compensation=False)},
+        "fig8_no_wind_estimate_noise": {"estimate_noise": NOISE},
+        "fig8_no_wind_estimate_noise_lag_lead": {"estimate_noise": NOISE,
+                                                 "gains": ControllerGains(motor_lag_compensation=True)},
     }
     for name, kw in cases.items():
         e_max, e_rms, y_max = _fig8_lap(**kw)
