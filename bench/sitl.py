@@ -9,7 +9,8 @@ Sections (one function each, `main()` assembles the dict):
   Also with the controller at 250 Hz (zero-order hold), and the figure-eight tracking error.
 * tracking: hover error, 2 m / 1 m step overshoot and settling, figure-eight max/rms position and
   max yaw error without wind, with 5 m/s wind + gusts (configs/wind_5ms.yaml), with model error,
-  without drag compensation and with estimate noise (with and without the rotor-lag lead).
+  without drag compensation, with estimate noise (with and without the rotor-lag lead), and with
+  MAVLink-like setpoints (pos/vel/acc/yaw/yaw rate only, held at 50 or 20 Hz).
 
     python bench/sitl.py --sections tracking
 """
@@ -40,6 +41,7 @@ from sitl.simulator import (  # noqa: E402
 )
 
 HOVER_S = 5.0
+PVA_YAW = ("pos_ned_m", "vel_ned_m_s", "acc_ned_m_s2", "yaw_rad", "yaw_rate_rad_s")
 NOISE = EstimateNoise(pos_std_m=0.01, vel_std_m_s=0.02, att_std_rad=0.002, gyro_std_rad_s=0.005)
 
 
@@ -95,15 +97,25 @@ def physics(seconds: float = 60.0) -> dict:
     }
 
 
-def _fig8_lap(wind=None, laps: float = 1.0, params: QuadrotorParams | None = None, **kw) -> tuple[float, float, float]:
-    """(max position error m, rms m, max yaw error rad) over `laps` of the figure-eight."""
+def _fig8_lap(wind=None, laps: float = 1.0, params: QuadrotorParams | None = None, zoh_hz: float | None = None,
+              fields: tuple[str, ...] | None = None, **kw) -> tuple[float, float, float]:
+    """(max position error m, rms m, max yaw error rad) over `laps` of the figure-eight.
+
+    Default: the full reference every step. `zoh_hz` / `fields`: like MAVLink setpoints, only
+    `fields` of the reference, sampled at `zoh_hz` and held in between."""
     p = QuadrotorParams()
     sim = Simulator(params or p, wind, initial_state=state_on_reference(p, figure_eight_reference(0.0)), **kw)
     sim.arm()
     n = int(laps * figure_eight_period_s() / sim.dt_s)
+    div = 1 if zoh_hz is None else int(round(sim.rate_hz / zoh_hz))
     e_max = e_sq = y_max = 0.0
-    for _ in range(n):
-        sim.step(figure_eight_reference(sim.t_s))
+    sp = None
+    for k in range(n):
+        if k % div == 0:
+            sp = figure_eight_reference(sim.t_s)
+            if fields is not None:
+                sp = Setpoint(**{f: getattr(sp, f) for f in fields})
+        sim.step(sp)
         r = figure_eight_reference(sim.t_s)
         st = sim.state
         e = float(np.linalg.norm(st.pos_ned_m - r.pos_ned_m))
@@ -164,6 +176,9 @@ def tracking() -> dict:
             "params": QuadrotorParams(mass_kg=2.6, inertia_kg_m2=(0.033, 0.033, 0.06),
                                       drag_coeff_frd_n_per_m_s=(0.325, 0.325, 0.39), motor_time_constant_s=0.04),
             "controller_params": p},
+        "fig8_no_wind_zoh50_pos_vel_acc_yaw_rate": {"zoh_hz": 50.0, "fields": PVA_YAW},
+        "fig8_no_wind_zoh20_pos_vel_acc_yaw_rate": {"zoh_hz": 20.0, "fields": PVA_YAW},
+        "fig8_no_wind_zoh50_pos_vel_yaw": {"zoh_hz": 50.0, "fields": ("pos_ned_m", "vel_ned_m_s", "yaw_rad")},
         "fig8_no_wind_no_drag_comp": {"gains": ControllerGains(drag_compensation=False)},
         "fig8_no_wind_estimate_noise": {"estimate_noise": NOISE},
         "fig8_no_wind_estimate_noise_lag_lead": {"estimate_noise": NOISE,
