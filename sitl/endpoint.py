@@ -237,9 +237,16 @@ class MavlinkEndpoint:
             peer.parser = self.dialect.MAVLink(None)
             peer.parser.robust_parsing = True
             return []
+        if self.url.kind != "tcpin":
+            # UDP: a datagram is a whole unit; a truncated frame must not swallow the next datagram's bytes
+            p = peer.parser
+            p.buf = bytearray()
+            p.buf_index = 0
+            p.expected_length = 8  # HEADER_LEN_V1 + 2, as after construction
+            p.have_prefix_error = False
         good = []
         for m in msgs:
-            if m is None or m.get_type() in ("BAD_DATA", "UNKNOWN"):
+            if m is None or m.get_type() == "BAD_DATA" or m.get_type().startswith("UNKNOWN"):
                 self.bad_packets += 1
                 continue
             good.append(m)
