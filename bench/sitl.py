@@ -29,7 +29,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np  # noqa: E402
 
-from sitl.dynamics import QuadrotorParams, VehicleState  # noqa: E402
+from sitl.dynamics import QuadrotorParams  # noqa: E402
 from sitl.controller import ControllerGains  # noqa: E402
 from sitl.simulator import (  # noqa: E402
     EstimateNoise,

@@ -129,8 +129,9 @@ class Simulator:
                               self.estimate_noise.att_std_rad, self.estimate_noise.gyro_std_rad_s))
         self._rng = np.random.default_rng(seed + 1_000_003)
         self._s: list[float] = (initial_state or VehicleState()).to_list()
-        self.t_s = 0.0 if initial_state is None else float(initial_state.t_s)
-        self._k = 0  # physics step counter
+        self._t0_s = 0.0 if initial_state is None else float(initial_state.t_s)
+        self.t_s = self._t0_s
+        self._k = 0  # physics step counter (t_s = t0 + k dt, no accumulated round-off)
         self._f_cmd = [0.0, 0.0, 0.0, 0.0]
         self.armed = False
         self._contact = self._s[2] >= 0.0
@@ -161,7 +162,7 @@ class Simulator:
         return self._state_cache
 
     def set_state(self, state: VehicleState) -> None:
-        """Teleport (tests, starting in the air)."""
+        """Teleport (tests, starting in the air); the clock is kept (state.t_s is ignored)."""
         self._s = state.to_list()
         self._contact = apply_ground_contact(self._s, self._c)
         self._state_cache = None
@@ -243,7 +244,7 @@ class Simulator:
             if self._contact:
                 ctrl.reset_integrator()
             self._k += 1
-            self.t_s = self._k * dt
+            self.t_s = self._t0_s + self._k * dt
             if log_every and self._k % log_every == 0:
                 log.append(self.t_s, s)
         self._s = s
