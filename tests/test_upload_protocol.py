@@ -616,6 +616,18 @@ def test_compare_rules_per_flavour():
     land = mission(land=True)[-2]
     assert compare([land], [replace(land, param4=1.0)], "ardupilot") == []
     assert compare([land], [replace(land, param4=1.0)], "px4") != []
+    # yaw is an angle: -90 and 270 are the same heading (PX4 returns wrap_2pi)
+    yawed = replace(wp, param4=-90.0)
+    assert compare([yawed], [replace(yawed, param4=270.0)], "px4") == []
+    assert compare([yawed], [replace(yawed, param4=269.0)], "px4") != []
+    assert compare([replace(wp, param1=-90.0)], [replace(wp, param1=270.0)], "px4") != []  # hold time is no angle
+    # PX4 does not store a waypoint's pass radius (param3) nor a takeoff's pitch (param1) in global frames
+    assert compare([replace(wp, param3=0.3)], [replace(wp, param3=0.0)], "px4") == []
+    assert compare([replace(wp, param3=0.3)], [replace(wp, param3=0.0)], "generic") != []
+    takeoff = mission()[0]
+    assert compare([replace(takeoff, param1=15.0)], [takeoff], "px4") == []
+    capture = mission()[2]  # MAV_FRAME_MISSION: PX4 returns it as stored, so all params count
+    assert compare([capture], [replace(capture, param2=3.0)], "px4") != []
     with pytest.raises(MissionError, match="unknown autopilot flavour"):
         compare([wp], [wp], "inav")
 

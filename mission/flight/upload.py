@@ -25,7 +25,9 @@ from typing import Any, Sequence
 
 from mission.errors import MissionError
 from mission.flight.items import (
+    CMD_DO_SET_ROI_LOCATION,
     CMD_NAV_LAND,
+    CMD_NAV_TAKEOFF,
     CMD_NAV_RETURN_TO_LAUNCH,
     CMD_NAV_WAYPOINT,
     FRAME_GLOBAL_INT,
@@ -41,7 +43,7 @@ from mission.flight.items import (
     frame_name,
     mission_type_name,
 )
-from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOURS, Link, mavlink
+from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, Link, mavlink
 
 # [spec §Timeouts and Retries]: "Timeout (default): 1500 ms, Timeout (mission items): 250 ms, Retries (max): 5".
 DEFAULT_TIMEOUT_S = 1.5
@@ -377,11 +379,47 @@ TOLERANCES_ARDUPILOT = Tolerances(xy_lsb=1, z_m=0.01, param_abs=0.01, param_rel=
 
 
 #: ArduPilot fields that come back changed by design and are therefore not compared:
-#: NAV_LAND param4 (yaw; observed: sent 0, came back 1), NAV_RETURN_TO_LAUNCH x/y/z (RTL stores no location).
+#: NAV_LAND param4 (yaw; observed: sent 0, came back 1; ArduPilot returns the loiter direction +1/-1 there),
+#: NAV_RETURN_TO_LAUNCH x/y/z (RTL stores no location).
 ARDUPILOT_IGNORED_FIELDS: dict[int, frozenset[str]] = {
     CMD_NAV_LAND: frozenset({"param4"}),
     CMD_NAV_RETURN_TO_LAUNCH: frozenset({"x", "y", "z"}),
 }
+
+#: PX4 keeps only some params of an item in a *global* frame and returns the others as 0
+#: (MavlinkMissionManager::format_mavlink_mission_item(), as modelled in sitl/mission_server.py px4_readback):
+#: command -> params it stores. Params not listed are not compared; commands not listed are compared fully.
+#: Items in MAV_FRAME_MISSION come back as stored.
+PX4_STORED_PARAMS: dict[int, frozenset[str]] = {
+    CMD_NAV_WAYPOINT: frozenset({"param1", "param2", "param4"}),  # hold, acceptance radius, yaw (not pass radius)
+    mavlink.MAV_CMD_NAV_LOITER_UNLIM: frozenset({"param3", "param4"}),
+    mavlink.MAV_CMD_NAV_LOITER_TIME: frozenset({"param1", "param2", "param3", "param4"}),
+    CMD_NAV_LAND: frozenset({"param2", "param4"}),
+    CMD_NAV_TAKEOFF: frozenset({"param4"}),  # yaw; pitch (param1) is a fixed-wing parameter PX4 does not store
+    mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: frozenset({"param4"}),
+    mavlink.MAV_CMD_NAV_VTOL_LAND: frozenset({"param4"}),
+    mavlink.MAV_CMD_NAV_LOITER_TO_ALT: frozenset({"param1", "param2", "param4"}),
+    CMD_DO_SET_ROI_LOCATION: frozenset(),
+    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: frozenset({"param1"}),
+    mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: frozenset({"param1"}),
+    mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: frozenset({"param1"}),
+    mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: frozenset({"param1"}),
+    mavlink.MAV_CMD_NAV_RALLY_POINT: frozenset(),
+}
+
+#: Commands whose param4 is a yaw/heading in degrees: compared modulo 360 (PX4 returns -90 as 270).
+YAW_PARAM4_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_TAKEOFF, CMD_NAV_LAND, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+                                 mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_LAND})
+_PARAMS = frozenset({"param1", "param2", "param3", "param4"})
+
+
+def ignored_fields(item: MissionItem, flavour: str) -> frozenset[str]:
+    """Fields of `item` that `compare` skips for `flavour` (the autopilot does not keep them as sent)."""
+    if flavour == FLAVOUR_ARDUPILOT:
+        return ARDUPILOT_IGNORED_FIELDS.get(item.command, frozenset())
+    if flavour == FLAVOUR_PX4 and item.frame in GLOBAL_FRAMES and item.command in PX4_STORED_PARAMS:
+        return _PARAMS - PX4_STORED_PARAMS[item.command]
+    return frozenset()
 
 
 def tolerances_for(flavour: str) -> Tolerances:
@@ -406,13 +444,16 @@ def _frame_matches(sent: MissionItem, got: MissionItem, flavour: str) -> bool:
     return sent.frame == FRAME_MISSION
 
 
-def _param_matches(a: float, b: float, tol: Tolerances) -> bool:
+def _param_matches(a: float, b: float, tol: Tolerances, angle_deg: bool = False) -> bool:
     if math.isnan(a):
         return math.isnan(b) or b == 0.0  # NaN = "unchanged/default": PX4 may keep NaN, others store 0
     if math.isnan(b):
         return False
     a = _f32(a)
-    return abs(a - b) <= tol.param_abs + tol.param_rel * abs(a)
+    d = abs(a - b)
+    if angle_deg:
+        d = abs((a - b + 180.0) % 360.0 - 180.0)
+    return d <= tol.param_abs + tol.param_rel * abs(a)
 
 
 def compare(sent: Sequence[MissionItem], received: Sequence[MissionItem], flavour: str) -> list[str]:
@@ -425,6 +466,8 @@ def compare(sent: Sequence[MissionItem], received: Sequence[MissionItem], flavou
     - x, y: within `xy_lsb` (1e-7 deg);
     - z: within `z_m` (PX4/generic 1 mm, ArduPilot 1 cm) after float32 rounding;
     - param1..4: sent NaN matches NaN or 0; else within param_abs + param_rel*|v| after float32 rounding;
+      a yaw param4 (YAW_PARAM4_COMMANDS) modulo 360 deg;
+    - px4: params PX4 does not store for global-frame items (PX4_STORED_PARAMS) skipped;
     - ardupilot: ARDUPILOT_IGNORED_FIELDS skipped.
     Strip ArduPilot's seq-0 home from `received` before calling (upload_verified does).
     """
@@ -434,7 +477,7 @@ def compare(sent: Sequence[MissionItem], received: Sequence[MissionItem], flavou
         diffs.append(f"item count: sent {len(sent)}, vehicle has {len(received)}")
     for a, b in zip(sent, received):
         label = a.describe()
-        ignored = ARDUPILOT_IGNORED_FIELDS.get(a.command, frozenset()) if flavour == FLAVOUR_ARDUPILOT else frozenset()
+        ignored = ignored_fields(a, flavour)
         if a.command != b.command:
             diffs.append(f"{label}: command sent {command_name(a.command)}, vehicle has {command_name(b.command)}")
             continue  # the other fields mean different things now
@@ -459,7 +502,7 @@ def compare(sent: Sequence[MissionItem], received: Sequence[MissionItem], flavou
             if name in ignored:
                 continue
             pa, pb = getattr(a, name), getattr(b, name)
-            if not _param_matches(pa, pb, tol):
+            if not _param_matches(pa, pb, tol, angle_deg=(i == 4 and a.command in YAW_PARAM4_COMMANDS)):
                 diffs.append(f"{label}: {name} sent {_fmt(pa)}, vehicle has {_fmt(pb)}, "
                              f"tolerance {tol.param_abs:g}+{tol.param_rel:g}*|v|")
     for b in received[len(sent):]:
@@ -525,7 +568,7 @@ def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int 
 
 
 __all__ = [
-    "ARDUPILOT_IGNORED_FIELDS", "DEFAULT_TIMEOUT_S", "ITEM_TIMEOUT_S", "MAX_RETRIES", "MissionTransferError",
+    "ARDUPILOT_IGNORED_FIELDS", "PX4_STORED_PARAMS", "YAW_PARAM4_COMMANDS", "ignored_fields", "DEFAULT_TIMEOUT_S", "ITEM_TIMEOUT_S", "MAX_RETRIES", "MissionTransferError",
     "RESULT_MEANING", "TOLERANCES_ARDUPILOT", "TOLERANCES_EXACT", "Tolerances", "TransferReport",
     "ardupilot_home_placeholder", "clear", "compare", "download", "download_with_report", "tolerances_for", "upload",
     "upload_verified",
