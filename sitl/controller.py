@@ -133,6 +133,10 @@ class GeometricController:
         self._tau_m = float(p.motor_time_constant_s)
         minv = np.linalg.inv(p.mixer_matrix())
         self._minv = tuple(tuple(float(v) for v in row) for row in minv)
+        # per rotor: coefficients of tau_x, tau_y, tau_z (the collective share is 1/4 for all)
+        self._mix_rows = tuple((row[1], row[2], row[3]) for row in self._minv)
+        self._mix_t = self._minv[0][0]
+        assert all(abs(row[0] - self._mix_t) < 1e-12 for row in self._minv)
         self._kp = (g.kp_xy_s2, g.kp_xy_s2, g.kp_z_s2)
         self._kv = (g.kv_xy_s, g.kv_xy_s, g.kv_z_s)
         self._kp_over_kv = tuple(a / b for a, b in zip(self._kp, self._kv))
@@ -368,25 +372,27 @@ class GeometricController:
            shifted (within [0, f_max] per rotor) so they fit -- attitude before thrust;
         2. yaw is then scaled by the largest k in [0, 1] that keeps every rotor in range.
         """
-        mi = self._minv
+        (x1, y1, z1), (x2, y2, z2), (x3, y3, z3), (x4, y4, z4) = self._mix_rows
         fmax = self._fmax
-        rp = [mi[i][1] * tx + mi[i][2] * ty for i in range(4)]
-        lo, hi = min(rp), max(rp)
+        r1, r2, r3, r4 = x1 * tx + y1 * ty, x2 * tx + y2 * ty, x3 * tx + y3 * ty, x4 * tx + y4 * ty
+        lo = min(r1, r2, r3, r4)
+        hi = max(r1, r2, r3, r4)
         if hi - lo > fmax:
             k = fmax / (hi - lo)
-            rp = [v * k for v in rp]
+            r1, r2, r3, r4 = r1 * k, r2 * k, r3 * k, r4 * k
             lo, hi = lo * k, hi * k
-        base = thrust * 0.25
+        base = thrust * self._mix_t
         if base + lo < 0.0:
             base = -lo
         if base + hi > fmax:
             base = fmax - hi
-        f0 = [base + v for v in rp]
-        fy = [mi[i][3] * tz for i in range(4)]
+        f0 = (base + r1, base + r2, base + r3, base + r4)
+        fy = (z1 * tz, z2 * tz, z3 * tz, z4 * tz)
         k = 1.0
         for a, b in zip(f0, fy):
-            if b > 0.0 and a + b > fmax:
-                k = min(k, max(0.0, (fmax - a) / b))
+            if b > 0.0:
+                if a + b > fmax:
+                    k = min(k, max(0.0, (fmax - a) / b))
             elif b < 0.0 and a + b < 0.0:
                 k = min(k, max(0.0, -a / b))
         return [a + k * b for a, b in zip(f0, fy)]
