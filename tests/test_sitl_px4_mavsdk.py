@@ -296,3 +296,42 @@ def test_px4_protocol_basics(px4_sitl):
     # timestamps are simulated time
     att = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=5)
     assert abs(att.time_boot_ms / 1000.0 - srv.sim_time_s) < 0.5
+
+
+@pytest.mark.timeout(90)
+def test_px4_global_int_offboard_then_rtl(px4_sitl):
+    """SET_POSITION_TARGET_GLOBAL_INT (relative alt, position only) in OFFBOARD, then RTL with RTL_RETURN_ALT set
+    through PARAM_SET: climb, return home, land, auto-disarm."""
+    srv, port = px4_sitl
+    ap = srv.autopilot
+    gcs = _gcs(port)
+    _arm_takeoff(srv, gcs, alt_m=5.0)
+    gcs.mav.param_set_send(1, 1, b"RTL_RETURN_ALT", 8.0, 9)
+    wait_until(lambda: ap.p("RTL_RETURN_ALT") == 8.0, 5, "param set")
+    lat = int(round(HOME[0] * 1e7))
+    lon = int(round((HOME[1] + 12.0 / (111_320.0 * math.cos(math.radians(HOME[0])))) * 1e7))
+    mask = 0b0000110111111000  # position only
+    t_next, sent = srv.sim_time_s, 0
+    while True:
+        now = srv.sim_time_s
+        if now >= t_next:
+            gcs.mav.set_position_target_global_int_send(0, 1, 1, 6, mask, lat, lon, 5.0, 0, 0, 0, 0, 0, 0, 0, 0)
+            sent += 1
+            t_next = now + 0.1
+            if sent == 2:
+                gcs.mav.command_long_send(1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
+                assert _ack(gcs, 176).result == 0
+            s = srv.sim.state
+            if sent > 2 and abs(s.pos_ned_m[1] - 12.0) < 0.3 and abs(s.pos_ned_m[2] + 5.0) < 0.3:
+                break
+            assert now < 60, "did not reach the global target"
+        time.sleep(0.002)
+    assert ap.mode == "OFFBOARD"
+    gcs.mav.command_long_send(1, 1, 20, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert _ack(gcs, 20).result == 0
+    assert ap.mode == "AUTO.RTL"
+    wait_until(lambda: -srv.sim.state.pos_ned_m[2] > 7.7, 30, "RTL climb to RTL_RETURN_ALT")
+    wait_until(lambda: not ap.armed, 60, "RTL landing and disarm")
+    s = srv.sim.state
+    assert math.hypot(s.pos_ned_m[0], s.pos_ned_m[1]) < 0.5 and s.pos_ned_m[2] > -0.1
+    assert ap.mode == "AUTO.RTL"
