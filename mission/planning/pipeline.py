@@ -94,12 +94,11 @@ def _assemble(
     for k, leg in enumerate(legs):
         pieces.append(leg)
         t += leg.duration_s
-        if k < len(legs) - 1 and hold_s > 0:
+        if k < len(legs) - 1:  # every stop but the last is a viewpoint
             hover_t.append(t)
-            pieces.append(hover(stops[k + 1], hold_s))
-            t += hold_s
-        elif k < len(legs) - 1:
-            hover_t.append(t)
+            if hold_s > 0:
+                pieces.append(hover(stops[k + 1], hold_s))
+                t += hold_s
     return concatenate(pieces), np.array(hover_t)
 
 
