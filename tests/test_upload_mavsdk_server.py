@@ -183,6 +183,7 @@ def test_fence_and_rally_are_kept_apart_from_the_mission(vehicle, mission_type, 
                          x=LAT0_E7 + 1000 * (i % 2), y=LON0_E7 + 1000 * (i // 2), z=0.0 if mission_type == 1 else 30.0,
                          mission_type=mission_type) for i in range(4)]
     upload(link, other, mission_type)
+    assert_identical(other, ap.next_incoming())  # MAVSDK reports fence/rally uploads through the same callback
     assert_identical(other, download(link, mission_type))
     assert_identical(mission, download(link, MISSION_TYPE_MISSION))
 
