@@ -156,6 +156,12 @@ class GeometricController:
         self._f_prev = None
         self._i_acc = [0.0, 0.0, 0.0]
 
+    def set_passive_target(self, yaw_rad: float, thrust_n: float) -> None:
+        """Attitude target while the controller is not running (disarmed / idle): level at the
+        current yaw, zero rate, the commanded total thrust."""
+        c, s_ = math.cos(yaw_rad), math.sin(yaw_rad)
+        self._target = ((c, -s_, 0.0, s_, c, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), thrust_n)
+
     def reset_integrator(self) -> None:
         """Called by the simulator while resting on the ground (no wind-up before take-off)."""
         self._i_acc = [0.0, 0.0, 0.0]

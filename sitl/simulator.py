@@ -230,11 +230,13 @@ class Simulator:
         s = self._s
         for _ in range(n_steps):
             if self._k % div == 0:
-                if not self.armed:
-                    self._f_cmd = [0.0, 0.0, 0.0, 0.0]
-                elif setpoint is None:
-                    self._f_cmd = [idle, idle, idle, idle]
+                if not self.armed or setpoint is None:
+                    f = idle if self.armed else 0.0
+                    self._f_cmd = [f, f, f, f]
                     ctrl.reset()
+                    qw, qz = s[6], s[9]
+                    ctrl.set_passive_target(
+                        math.atan2(2.0 * (s[7] * s[8] + qw * qz), 1.0 - 2.0 * (s[8] * s[8] + qz * qz)), 4.0 * f)
                 else:
                     sc = self._noisy_list(s) if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
                     self._f_cmd = ctrl.update(sc, setpoint)

@@ -135,6 +135,13 @@ def test_hover_holds_position_within_5cm():
         err.append(np.linalg.norm(sim.state.pos_ned_m - target))
     assert max(err) < 0.05
     assert abs(wrap(sim.state.yaw_ned_rad - 0.3)) < 1e-3
+    at = sim.last_attitude_target  # for ATTITUDE_TARGET: level at yaw 0.3, thrust = weight
+    assert yaw_from_quat(at.quat_wxyz) == pytest.approx(0.3, abs=1e-6)
+    assert at.thrust_n == pytest.approx(P.weight_n, rel=0.01)
+    assert at.thrust_normalized == pytest.approx(P.weight_n / P.max_total_thrust_n, rel=0.01)
+    sim.disarm()
+    sim.step(None)
+    assert sim.last_attitude_target.thrust_n == 0.0
 
 
 def test_step_response_2m_north_1m_up_is_stable_with_small_overshoot():
