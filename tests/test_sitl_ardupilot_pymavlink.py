@@ -243,3 +243,23 @@ def test_ardupilot_mission_start_from_ground(ap_sitl):
     lp = gcs.last["LOCAL_POSITION_NED"]
     assert abs(lp.x - 12.0) < 2.0 and lp.z > -0.5
     assert ap.mode == "AUTO"
+
+
+@pytest.mark.timeout(30)
+def test_ardupilot_request_data_stream(ap_sitl):
+    """MAVProxy-style REQUEST_DATA_STREAM (MAV_DATA_STREAM_POSITION at 5 Hz) starts GLOBAL_POSITION_INT."""
+    srv, gcs = ap_sitl
+    gcs.heartbeat()
+    gcs.conn.mav.request_data_stream_send(1, 1, 6, 5, 1)
+    gcs.wait(lambda: "GLOBAL_POSITION_INT" in gcs.last, 5, "GLOBAL_POSITION_INT")
+    n0 = sum(1 for _, m in gcs.seen if m.get_type() == "GLOBAL_POSITION_INT")
+    t0 = srv.sim_time_s
+    gcs.wait(lambda: srv.sim_time_s - t0 > 4.0, 5, "4 s sim")
+    n = sum(1 for _, m in gcs.seen if m.get_type() == "GLOBAL_POSITION_INT") - n0
+    assert 16 <= n <= 24, n
+    gcs.conn.mav.request_data_stream_send(1, 1, 6, 0, 0)
+    gcs.pump(0.2)
+    n1 = len(gcs.seen)
+    t0 = srv.sim_time_s
+    gcs.wait(lambda: srv.sim_time_s - t0 > 2.0, 5, "2 s sim")
+    assert not any(m.get_type() == "GLOBAL_POSITION_INT" for _, m in gcs.seen[n1:])

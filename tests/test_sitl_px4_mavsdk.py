@@ -293,6 +293,10 @@ def test_px4_protocol_basics(px4_sitl):
     assert {"COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "RTL_RETURN_ALT",
             "NAV_ACC_RAD"} <= set(names)
     assert names["COM_OBL_RC_ACT"].param_type == 6  # INT32, bytewise-encoded like PX4
+    import struct
+    as_float = struct.unpack("<f", struct.pack("<i", 4))[0]  # what MAVSDK sends for set_param_int(.., 4) on PX4
+    gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", as_float, 6)
+    wait_until(lambda: srv.autopilot.p("COM_OBL_RC_ACT") == 4, 5, "int param set bytewise")
     # timestamps are simulated time
     att = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=5)
     assert abs(att.time_boot_ms / 1000.0 - srv.sim_time_s) < 0.5
