@@ -137,7 +137,8 @@ class Vehicle:
                  silent: bool = False, nack: tuple[int, int | str] | None = None, nack_download: int | None = None,
                  store=None, corrupt_commits: int = 0, decoy_heartbeats: bool = False, stored=None,
                  port: int | None = None, reack_last: bool = True, drop_ack_once: bool = False,
-                 loss: float = 0.0, seed: int = 0):
+                 loss: float = 0.0, seed: int = 0, seq_nack: bool = False, rerequest_s: float = 0.25,
+                 max_rerequests: int = 5, stall_request: tuple[int, float] | None = None):
         self.port = port or free_udp_port()
         self.autopilot, self.sysid, self.compid = autopilot, sysid, compid
         self.legacy_requests, self.drop_first_count, self.drop_item_once = legacy_requests, drop_first_count, drop_item_once
@@ -149,6 +150,11 @@ class Vehicle:
         self.reack_last, self.drop_ack_once = reack_last, drop_ack_once
         self.loss, self._rng = loss, random.Random(seed)  # drop mission messages both ways (not heartbeats)
         self._last_done: dict[int, int] = {}  # mission_type -> count of the last completed upload
+        # ArduPilot-like: NACK an out-of-sequence item with INVALID_SEQUENCE and carry on; re-request every 1 s.
+        self.seq_nack, self.rerequest_s, self.max_rerequests = seq_nack, rerequest_s, max_rerequests
+        self.stall_request = stall_request  # (seq, s): requests for seq are lost for s after the first one
+        self._stall_until: float | None = None
+        self.acks_sent: list[int] = []
         self.decoy_heartbeats = decoy_heartbeats
         self.storage: dict[int, list[MissionItem]] = {0: [], 1: [], 2: []}
         self.storage.update(stored or {})
@@ -183,16 +189,22 @@ class Vehicle:
 
     def _request(self, seq: int, mission_type: int) -> None:
         mav = self.conn.mav
+        if self._upload is not None:
+            self._upload["asked_at"] = time.monotonic()
+        if self.stall_request and self.stall_request[0] == seq:
+            if self._stall_until is None:
+                self._stall_until = time.monotonic() + self.stall_request[1]
+            if time.monotonic() < self._stall_until:
+                return  # lost on the radio
         if self.legacy_requests:
             self._send(mav.mission_request_encode(255, 190, seq, mission_type))
             self.requests_sent.append(("MISSION_REQUEST", seq))
         else:
             self._send(mav.mission_request_int_encode(255, 190, seq, mission_type))
             self.requests_sent.append(("MISSION_REQUEST_INT", seq))
-        if self._upload is not None:
-            self._upload["asked_at"] = time.monotonic()
 
     def _ack(self, result: int, mission_type: int) -> None:
+        self.acks_sent.append(result)
         self._send(self.conn.mav.mission_ack_encode(255, 190, result, mission_type))
 
     def _commit(self, items: list[MissionItem], mission_type: int) -> None:
@@ -214,9 +226,9 @@ class Vehicle:
                 self._heartbeat()
                 next_hb = now + 1.0
             up = self._upload
-            if up is not None and now - up["asked_at"] > 0.25:  # vehicle-side item timeout [spec]: re-request
+            if up is not None and now - up["asked_at"] > self.rerequest_s:  # vehicle-side item timeout: re-request
                 up["tries"] += 1
-                if up["tries"] > 5:
+                if up["tries"] > self.max_rerequests:
                     self._upload = None
                 else:
                     self._request(up["expected"], up["type"])
@@ -270,6 +282,9 @@ class Vehicle:
                 return
             if self.drop_item_once == msg.seq and not up["dropped"]:
                 up["dropped"] = True  # "lost on the radio": our 250 ms timer re-requests it
+                return
+            if self.seq_nack and msg.seq != up["expected"]:
+                self._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)  # ArduPilot: NACK, keep receiving
                 return
             if msg.seq < up["expected"]:
                 return  # a duplicate of an item we have (answer to a re-request that crossed it)
@@ -709,3 +724,14 @@ def test_upload_and_download_over_a_lossy_link(make_vehicle):
     back = upload_verified(link, items, MISSION_TYPE_MISSION, "px4")
     assert compare(items, back, "px4") == []
     assert time.monotonic() - t0 < 20.0
+
+
+def test_ardupilot_invalid_sequence_after_our_re_send_is_recovered(make_vehicle):
+    """Requests for seq 3 are lost for 1.7 s: at 1.5 s we re-send item 2, the ArduPilot-like vehicle NACKs it with
+    INVALID_SEQUENCE (spec: recoverable) and re-requests 3 on its 1 s timer; the upload must go on."""
+    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, seq_nack=True,
+                           rerequest_s=1.0, max_rerequests=8, stall_request=(3, 1.7))
+    items = waypoints(6)
+    report = upload(link, items)
+    assert mavlink.MAV_MISSION_INVALID_SEQUENCE in v.acks_sent and v.acks_sent[-1] == mavlink.MAV_MISSION_ACCEPTED
+    assert report.timeouts == 1 and compare(items, v.storage[0], "ardupilot") == []

@@ -181,7 +181,9 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
     means our item was lost). If nothing arrives within `timeout_s`, re-sends the last message
     (MISSION_COUNT, or the last item) up to `retries` times. Finishes on MISSION_ACK ACCEPTED once the
     last item was sent; any other MISSION_ACK raises MissionTransferError naming the result and the
-    item it came after. Items are sent as they are: ArduPilot's seq-0 home is `upload_verified`'s job.
+    item it came after — except MAV_MISSION_INVALID_SEQUENCE, which the spec calls recoverable: it
+    raises only if no request follows within `timeout_s` (ArduPilot NACKs a duplicate item that way and
+    carries on). Items are sent as they are: ArduPilot's seq-0 home is `upload_verified`'s job.
     """
     _check_mission_type(mission_type)
     items = _check_items(items, mission_type)
@@ -194,6 +196,7 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
     last_sent: MissionItem | None = None
     last_seq_sent = False
     resent_after_last = False  # a timeout re-send happened after the final item went out
+    seq_nack = None  # a MAV_MISSION_INVALID_SEQUENCE not yet followed by a request
     tries_left = retries
     # A vehicle that re-requests forever must not hang us: bound the answers.
     max_answers = (n + 1) * (retries + 1) + 10
@@ -201,6 +204,10 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
     while True:
         msg = link.recv_match(wanted, timeout_s, condition=_of_type(mission_type))
         if msg is None:
+            if seq_nack is not None:  # the vehicle did not go on after its INVALID_SEQUENCE: it gave up
+                err = _refused(link, "upload", mission_type, seq_nack, item=last_sent)
+                err.uncertain = resent_after_last
+                raise err
             if tries_left <= 0:
                 what = (f"no MISSION_REQUEST for MISSION_COUNT={n}" if last_sent is None
                         else f"no request or MISSION_ACK after {last_sent.describe()}")
@@ -225,6 +232,11 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
                     return TransferReport(mission_type, n, time.monotonic() - t0, count_sends, item_sends, legacy,
                                           timeouts)
                 continue  # an ACCEPTED before we sent the last item is stale (an earlier transfer's)
+            if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and last_sent is not None and seq_nack is None:
+                # [spec §Errors]: out-of-sequence is recoverable. ArduPilot NACKs a duplicate item (our re-send
+                # after a lost request) this way and then re-requests the item it expects: wait one timeout.
+                seq_nack = msg.type
+                continue
             where = f"in reply to MISSION_COUNT={n}" if last_sent is None else ""
             err = _refused(link, "upload", mission_type, msg.type, item=last_sent, where=where)
             err.uncertain = resent_after_last
@@ -234,6 +246,7 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
             continue  # not ours to answer (stale request of an earlier, longer transfer)
         if kind == "MISSION_REQUEST":
             legacy += 1
+        seq_nack = None
         last_sent = items[seq]
         link.send(last_sent.to_msg(link.mav, link.target_system, link.target_component))
         item_sends += 1
