@@ -79,6 +79,8 @@ CMD_DO_SET_MODE = 176
 CMD_DO_CHANGE_SPEED = 178
 CMD_DO_SET_HOME = 179
 CMD_DO_REPOSITION = 192
+CMD_DO_PAUSE_CONTINUE = 193
+CMD_DO_SET_MISSION_CURRENT = 224
 CMD_MISSION_START = 300
 CMD_COMPONENT_ARM_DISARM = 400
 CMD_GET_MESSAGE_INTERVAL = 510
@@ -859,6 +861,8 @@ class Autopilot:
             CMD_DO_SET_HOME: self._cmd_set_home,
             CMD_DO_REPOSITION: self._cmd_reposition,
             CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
+            CMD_DO_SET_MISSION_CURRENT: self._cmd_set_mission_current,
+            CMD_DO_PAUSE_CONTINUE: self._cmd_pause_continue,
         }.get(cmd.command)
         if handler is None:
             self._ack(cmd, MAV_RESULT_UNSUPPORTED)
@@ -1091,6 +1095,26 @@ class Autopilot:
         self._goal = self.geodetic_to_ned(lat, lon, alt)
         self._ext = None
 
+    def _cmd_set_mission_current(self, cmd: CommandArgs) -> None:
+        """MAV_CMD_DO_SET_MISSION_CURRENT: same as MISSION_SET_CURRENT (mission server validates the index)."""
+        seq = int(_f(cmd.p[0], -1.0)) if math.isfinite(_f(cmd.p[0], -1.0)) else -1
+        srv = self._mission_server
+        ok = srv is not None and hasattr(srv, "set_current") and seq >= 0 and bool(srv.set_current(seq))
+        self._ack(cmd, MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED)
+
+    def _cmd_pause_continue(self, cmd: CommandArgs) -> None:
+        """MAV_CMD_DO_PAUSE_CONTINUE: 0 = pause (hold), 1 = continue the mission."""
+        if _f(cmd.p[0], 1.0) < 0.5:
+            self._ack(cmd, MAV_RESULT_ACCEPTED)
+            if _BEHAVIOUR[self.mode] == "mission":
+                self._set_mode("AUTO.LOITER" if self.px4 else "LOITER")
+            return
+        if not self._mission_has_nav_items():
+            self._ack(cmd, MAV_RESULT_DENIED)
+            return
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        self._set_mode("AUTO.MISSION" if self.px4 else "AUTO")
+
     def _cmd_change_speed(self, cmd: CommandArgs) -> None:
         speed = _f(cmd.p[1])
         if math.isfinite(speed) and speed > 0:
@@ -1199,6 +1223,12 @@ class Autopilot:
                 self._statustext(f"RTL: climb to {self._rtl_alt_m():.0f} m above home")
         elif beh == "mission":
             self._mission_finished_announced = False
+            ex = self._executor
+            if isinstance(ex, _RtlShim):
+                self._executor = None
+            elif ex is not None and hasattr(ex, "set_current") and not getattr(ex, "finished", False):
+                # resume: restart the current item from where the vehicle is (its legs are time-parameterised)
+                ex.set_current(int(getattr(ex, "current_seq", 0)))
             if self.px4:
                 self._statustext("Executing Mission")
         elif beh == "external":

@@ -112,6 +112,16 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
             mis.subscribe_mission_progress(lambda p, _ud: progress.append((p.current, p.total)))
             mis.start_mission()
             wait_until(lambda: tel.flight_mode() == FlightMode.MISSION, 10, "MISSION mode")
+            # pause (MAVSDK: HOLD) after the first waypoint, then resume: the leg restarts from where it stopped
+            wait_until(lambda: any(c >= 1 for c, _ in progress), 60, "first waypoint reached")
+            mis.pause_mission()
+            wait_until(lambda: tel.flight_mode() == FlightMode.HOLD, 10, "HOLD on pause")
+            t_pause = srv.sim_time_s
+            wait_until(lambda: srv.sim_time_s - t_pause > 3.0, 10, "3 s sim in HOLD")
+            v = tel.position_velocity_ned().velocity
+            assert math.hypot(v.north_m_s, v.east_m_s) < 0.5
+            mis.start_mission()
+            wait_until(lambda: tel.flight_mode() == FlightMode.MISSION, 10, "MISSION mode again")
             # finished = the last item reported reached (MAVSDK: current == total after MISSION_ITEM_REACHED)
             wait_until(lambda: any(c == t == 2 for c, t in progress), 60, "mission finished")
             p = tel.position_velocity_ned().position
