@@ -1,0 +1,154 @@
+"""The flight log: what the vehicle reported and what we sent, on the AUTOPILOT's clock, written as it flies.
+
+One JSON object per line (JSONL), flushed line by line, so a crash, a lost link or Ctrl-C keeps everything up to
+the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since boot, s, from the message's
+``time_boot_ms``/``time_usec``, or the clock estimate for messages without one). Kinds:
+
+- ``meta``: flavour, connection, plan summary, home (lat/lon/alt and local NED), home ENU about the site;
+- ``pos``: LOCAL_POSITION_NED (``p`` NED m, ``v`` NED m/s); ``att``: ATTITUDE (``rpy`` rad, NED yaw);
+- ``gpos``: GLOBAL_POSITION_INT (``lla`` deg, deg, m AMSL; ``rel`` m above home);
+- ``cam``: CAMERA_IMAGE_CAPTURED (``lla``, ``rel``, ``idx`` image index, ``ok``);
+- ``cur``: MISSION_CURRENT seq; ``reached``: MISSION_ITEM_REACHED seq; ``mode``: a mode change from HEARTBEAT
+  (``name``, ``armed``); ``text``: STATUSTEXT; ``ack``: COMMAND_ACK; ``event``: our own actions;
+- ``sp``: a setpoint sent (``tau`` trajectory time s, ``seg`` segment name, ``p``/``v``/``a`` NED, ``yaw`` NED rad,
+  ``w`` wall send time s for the jitter figures).
+
+``FlightLog.load(path)`` reads it back (a truncated last line, from a crash mid-write, is skipped).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+
+def _round(v: Any, nd: int = 5) -> Any:
+    if isinstance(v, float):
+        return round(v, nd)
+    if isinstance(v, (list, tuple)):
+        return [_round(x, nd) for x in v]
+    if isinstance(v, np.ndarray):
+        return [_round(float(x), nd) for x in v.ravel()]
+    if isinstance(v, np.floating):
+        return round(float(v), nd)
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+@dataclass
+class FlightLog:
+    """All records of one flight, in arrival order; optionally appended to ``path`` as they come."""
+
+    path: Path | None = None
+    records: list[dict] = field(default_factory=list)
+    _fh: IO[str] | None = field(default=None, repr=False)
+
+    # ------------------------------------------------------------------------------------------ writing
+    @classmethod
+    def create(cls, path: str | Path | None) -> "FlightLog":
+        """A new log; with ``path`` every record is appended to that file (parent directories created) and flushed."""
+        log = cls(Path(path) if path is not None else None)
+        if log.path is not None:
+            log.path.parent.mkdir(parents=True, exist_ok=True)
+            log._fh = open(log.path, "w", encoding="utf-8")
+        return log
+
+    def record(self, kind: str, t_s: float | None, **data: Any) -> dict:
+        rec = {"k": kind, "t": None if t_s is None else round(float(t_s), 4)}
+        rec.update({k: _round(v) for k, v in data.items()})
+        self.records.append(rec)
+        if self._fh is not None:
+            self._fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
+            self._fh.flush()
+        return rec
+
+    def close(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+
+    def __enter__(self) -> "FlightLog":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------------------------------ reading
+    @classmethod
+    def load(cls, path: str | Path) -> "FlightLog":
+        from mission.errors import MissionError
+
+        p = Path(path)
+        if not p.is_file():
+            raise MissionError(f"flight log {p}: no such file")
+        records = []
+        with open(p, encoding="utf-8") as fh:
+            for n, line in enumerate(fh, 1):
+                line = line.strip()
+                if not line:
+                    continue
+                try:
+                    records.append(json.loads(line))
+                except json.JSONDecodeError:
+                    break  # a line cut by a crash: keep what came before
+        return cls(p, records)
+
+    def of(self, kind: str) -> list[dict]:
+        return [r for r in self.records if r["k"] == kind]
+
+    @property
+    def meta(self) -> dict:
+        out: dict = {}
+        for r in self.of("meta"):
+            out.update({k: v for k, v in r.items() if k not in ("k", "t")})
+        return out
+
+    def positions_ned(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t_s (N,), pos_ned_m (N, 3), vel_ned_m_s (N, 3)) from LOCAL_POSITION_NED."""
+        rs = self.of("pos")
+        if not rs:
+            return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+        return (np.array([r["t"] for r in rs]), np.array([r["p"] for r in rs], dtype=float),
+                np.array([r["v"] for r in rs], dtype=float))
+
+    def yaw_ned(self) -> tuple[np.ndarray, np.ndarray]:
+        """(t_s, yaw_ned_rad) from ATTITUDE."""
+        rs = self.of("att")
+        if not rs:
+            return np.zeros(0), np.zeros(0)
+        return np.array([r["t"] for r in rs]), np.array([r["rpy"][2] for r in rs], dtype=float)
+
+    def setpoints(self, segment: str | None = None) -> dict[str, np.ndarray]:
+        """Sent setpoints (optionally of one segment): t_s, tau_s, wall_s, pos/vel/acc NED, yaw NED."""
+        rs = [r for r in self.of("sp") if segment is None or r.get("seg") == segment]
+        if not rs:
+            z = np.zeros(0)
+            return {"t_s": z, "tau_s": z, "wall_s": z, "pos_ned_m": np.zeros((0, 3)), "vel_ned_m_s": np.zeros((0, 3)),
+                    "acc_ned_m_s2": np.zeros((0, 3)), "yaw_ned_rad": z}
+        return {
+            "t_s": np.array([r["t"] for r in rs]), "tau_s": np.array([r["tau"] for r in rs]),
+            "wall_s": np.array([r.get("w", np.nan) for r in rs], dtype=float),
+            "pos_ned_m": np.array([r["p"] for r in rs], dtype=float),
+            "vel_ned_m_s": np.array([r["v"] for r in rs], dtype=float),
+            "acc_ned_m_s2": np.array([r["a"] for r in rs], dtype=float),
+            "yaw_ned_rad": np.array([r["yaw"] for r in rs], dtype=float),
+        }
+
+    def captures(self) -> list[dict]:
+        """CAMERA_IMAGE_CAPTURED records (t, lla, rel, idx, ok)."""
+        return self.of("cam")
+
+    def events(self, kind: str = "event") -> list[tuple[float | None, str]]:
+        return [(r["t"], r.get("text", "")) for r in self.of(kind)]
+
+    def event_time(self, text: str) -> float | None:
+        """Autopilot time of the first ``event`` record whose text is ``text``."""
+        for r in self.of("event"):
+            if r.get("text") == text:
+                return r["t"]
+        return None

@@ -1,0 +1,275 @@
+"""The flight report, from a flight log (pure functions: arrays in, figures out).
+
+Definitions (docs/flight.md):
+- *Tracking error* (the paper's Fig. 12): at every LOCAL_POSITION_NED / ATTITUDE sample of the inspection (the
+  trajectory proper, from its first to its last setpoint), the flown position/yaw minus the setpoint we sent for that
+  moment of the autopilot's clock (sent setpoints linearly interpolated at the telemetry time). Reported per axis
+  in ENU about the site (x east, y north, z up) as max |.|, the Euclidean max and RMS, and the max |yaw error|
+  (wrapped). Once raw and once with the best constant time shift removed (the shift in [-1, 1] s minimising the RMS
+  Euclidean error: a pure lag, e.g. link latency or a controller's phase lag, is not a path error).
+- *Deviation from the A\\* path*: distance of each flown sample to the pruned A* polyline (mean, max), the paper's
+  measure of the planned trajectories applied to the flown one.
+- *Flown length*: sum of the distances between consecutive position samples of the inspection.
+- *Per viewpoint*: reached = the flown track came within the acceptance radius of the viewpoint while hovering
+  there (offboard: the planned hover window; AUTO: while MISSION_CURRENT was its waypoint); working distance =
+  |camera position at CAMERA_IMAGE_CAPTURED - vulnerable point| (offboard flights without a camera answer: the
+  telemetry position at the capture request, ``capture_source`` says which), against ``d_work``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from mission.flight.flightlog import FlightLog
+from mission.frames import geodetic_to_enu, ned_to_enu, wrap_pi
+from mission.planning.metrics import point_to_polyline_distance
+
+VIEWPOINT_ACCEPTANCE_M = 0.3  # = mission.flight.build.VIEWPOINT_ACCEPTANCE_M (NAV_WAYPOINT param2 at viewpoints)
+MAX_SHIFT_S = 1.0
+
+
+@dataclass(frozen=True)
+class TrackingErrors:
+    max_x_m: float
+    max_y_m: float
+    max_z_m: float
+    max_error_m: float
+    rms_error_m: float
+    max_yaw_error_rad: float
+    time_shift_s: float
+    samples: int
+
+
+@dataclass(frozen=True)
+class ViewpointResult:
+    name: str
+    reached: bool
+    min_distance_m: float  # closest approach to the viewpoint during its hover
+    working_distance_m: float | None
+    d_work_m: float
+    capture_source: str  # "image" (CAMERA_IMAGE_CAPTURED), "telemetry" or "none"
+
+
+@dataclass(frozen=True)
+class FlightReport:
+    kind: str  # "offboard" or "mission"
+    tracking: TrackingErrors | None
+    tracking_shifted: TrackingErrors | None
+    astar_deviation_mean_m: float | None
+    astar_deviation_max_m: float | None
+    flown_length_m: float
+    planned_length_m: float | None
+    images_captured: int
+    viewpoints: list[ViewpointResult]
+
+    def as_dict(self) -> dict:
+        d = asdict(self)
+        for key in ("tracking", "tracking_shifted"):
+            if d[key] is not None:
+                d[key] = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d[key].items()}
+        for k in ("astar_deviation_mean_m", "astar_deviation_max_m", "flown_length_m", "planned_length_m"):
+            if d[k] is not None:
+                d[k] = round(d[k], 4)
+        for v in d["viewpoints"]:
+            for k in ("min_distance_m", "working_distance_m", "d_work_m"):
+                if v[k] is not None:
+                    v[k] = round(v[k], 4)
+        return d
+
+
+# ---------------------------------------------------------------------------------------------- pure math
+def ned_local_to_enu(pos_ned_m: np.ndarray, home_enu_m: np.ndarray, home_local_ned_m: np.ndarray) -> np.ndarray:
+    """Local NED positions of a vehicle whose local point ``home_local_ned_m`` is at ENU ``home_enu_m`` -> site ENU."""
+    return np.asarray(home_enu_m, dtype=float) + ned_to_enu(np.asarray(pos_ned_m, dtype=float)
+                                                           - np.asarray(home_local_ned_m, dtype=float))
+
+
+def _interp_rows(t: np.ndarray, tp: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    return np.stack([np.interp(t, tp, rows[:, i]) for i in range(rows.shape[1])], axis=1)
+
+
+def tracking_errors(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, t_yaw_s: np.ndarray, yaw_enu_rad: np.ndarray,
+                    sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray, sp_yaw_enu_rad: np.ndarray,
+                    shift_s: float = 0.0) -> TrackingErrors:
+    """Errors of the flown samples against the setpoints at (telemetry time - ``shift_s``), over the setpoints' span."""
+    t_lo, t_hi = float(sp_t_s[0]), float(sp_t_s[-1])
+    tq = np.asarray(t_pos_s) - shift_s
+    m = (tq >= t_lo) & (tq <= t_hi)
+    planned = _interp_rows(tq[m], sp_t_s, sp_pos_enu_m)
+    err = np.asarray(pos_enu_m)[m] - planned
+    ty = np.asarray(t_yaw_s) - shift_s
+    my = (ty >= t_lo) & (ty <= t_hi)
+    yaw_planned = np.interp(ty[my], sp_t_s, np.unwrap(sp_yaw_enu_rad))
+    yaw_err = np.abs(np.asarray(wrap_pi(np.asarray(yaw_enu_rad)[my] - yaw_planned)))
+    if not m.any():
+        nan = float("nan")
+        return TrackingErrors(nan, nan, nan, nan, nan, nan, shift_s, 0)
+    e = np.linalg.norm(err, axis=1)
+    ax = np.max(np.abs(err), axis=0)
+    return TrackingErrors(float(ax[0]), float(ax[1]), float(ax[2]), float(e.max()), float(np.sqrt(np.mean(e**2))),
+                          float(yaw_err.max()) if yaw_err.size else float("nan"), float(shift_s), int(m.sum()))
+
+
+def best_time_shift(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray,
+                    max_shift_s: float = MAX_SHIFT_S) -> float:
+    """The constant delay (s, positive = the vehicle lags) minimising the RMS Euclidean tracking error."""
+    t_pos_s, pos_enu_m = np.asarray(t_pos_s), np.asarray(pos_enu_m)
+    inner = (t_pos_s >= sp_t_s[0] + max_shift_s) & (t_pos_s <= sp_t_s[-1] - max_shift_s)  # same samples for all shifts
+    tq, pq = t_pos_s[inner], pos_enu_m[inner]
+    if len(tq) < 3:
+        return 0.0
+
+    def rms(shift: float) -> float:
+        planned = _interp_rows(tq - shift, sp_t_s, sp_pos_enu_m)
+        return float(np.mean(np.sum((pq - planned) ** 2, axis=1)))
+
+    # coarse grid (the RMS need not be unimodal over a second), then a bounded refinement around the best node
+    grid = np.linspace(-max_shift_s, max_shift_s, 81)
+    k = int(np.argmin([rms(g) for g in grid]))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    res = minimize_scalar(rms, bounds=(lo, hi), method="bounded", options={"xatol": 1e-4})
+    return float(res.x)
+
+
+def path_deviation(track_enu_m: np.ndarray, polyline_enu_m: np.ndarray) -> tuple[float, float]:
+    """(mean, max) distance of the flown samples to a polyline (the A* path)."""
+    if len(track_enu_m) == 0:
+        return float("nan"), float("nan")
+    d = point_to_polyline_distance(track_enu_m, polyline_enu_m)
+    return float(d.mean()), float(d.max())
+
+
+def flown_length(track_enu_m: np.ndarray) -> float:
+    track = np.asarray(track_enu_m, dtype=float)
+    return float(np.sum(np.linalg.norm(np.diff(track, axis=0), axis=1))) if len(track) > 1 else 0.0
+
+
+# ---------------------------------------------------------------------------------------------- from a log
+def _frames(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
+    meta = log.meta
+    if "home_enu_m" not in meta or "home_local_ned_m" not in meta:
+        from mission.errors import MissionError
+
+        raise MissionError(f"flight log {log.path}: no home (the flight stopped before the vehicle's home was read)")
+    return np.array(meta["home_enu_m"], dtype=float), np.array(meta["home_local_ned_m"], dtype=float)
+
+
+def _capture_enu(rec: dict, site) -> np.ndarray:
+    return geodetic_to_enu(np.array(rec["lla"], dtype=float), site.latitude_deg, site.longitude_deg,
+                           site.ground_altitude_amsl_m)
+
+
+def offboard_report(log: FlightLog, plan) -> FlightReport:
+    """Report of an offboard flight of ``plan`` (see the module docstring for the definitions)."""
+    home_enu, home_local = _frames(log)
+    t_pos, pos_ned, _ = log.positions_ned()
+    pos_enu = ned_local_to_enu(pos_ned, home_enu, home_local) if len(t_pos) else np.zeros((0, 3))
+    t_yaw, yaw_ned = log.yaw_ned()
+    yaw_enu = np.asarray(wrap_pi(np.pi / 2 - yaw_ned)) if len(t_yaw) else np.zeros(0)
+    sp = log.setpoints("inspection")
+    if len(sp["t_s"]) < 2:
+        from mission.errors import MissionError
+
+        raise MissionError(f"flight log {log.path}: no inspection setpoints (the trajectory was not flown)")
+    sp_pos_enu = ned_local_to_enu(sp["pos_ned_m"], home_enu, home_local)
+    sp_yaw_enu = np.asarray(wrap_pi(np.pi / 2 - sp["yaw_ned_rad"]))
+    raw = tracking_errors(t_pos, pos_enu, t_yaw, yaw_enu, sp["t_s"], sp_pos_enu, sp_yaw_enu)
+    shift = best_time_shift(t_pos, pos_enu, sp["t_s"], sp_pos_enu)
+    shifted = tracking_errors(t_pos, pos_enu, t_yaw, yaw_enu, sp["t_s"], sp_pos_enu, sp_yaw_enu, shift)
+    m = (t_pos >= sp["t_s"][0]) & (t_pos <= sp["t_s"][-1])
+    dev_mean, dev_max = path_deviation(pos_enu[m], plan.astar_path_enu_m)
+    t_insp0 = float(sp["t_s"][0] - sp["tau_s"][0])
+    hold = plan.config.planning.hold_s
+    requests = {r.get("viewpoint"): r["t"] for r in log.of("event") if r.get("text") == "capture request"}
+    captures = log.captures()
+    vps = []
+    for vp, t_vp in zip(plan.viewpoints, plan.viewpoint_times_s):
+        w = (t_pos >= t_insp0 + t_vp) & (t_pos <= t_insp0 + t_vp + hold)
+        dmin = float(np.min(np.linalg.norm(pos_enu[w] - vp.position_enu_m, axis=1))) if w.any() else float("inf")
+        wd, src = None, "none"
+        cams = [c for c in captures if t_insp0 + t_vp - 0.5 <= c["t"] <= t_insp0 + t_vp + hold + 0.5]
+        if cams:
+            wd, src = float(np.linalg.norm(_capture_enu(cams[0], plan.config.site) - vp.target_enu_m)), "image"
+        elif vp.name in requests and len(t_pos):
+            k = int(np.argmin(np.abs(t_pos - requests[vp.name])))
+            wd, src = float(np.linalg.norm(pos_enu[k] - vp.target_enu_m)), "telemetry"
+        vps.append(ViewpointResult(vp.name, bool(dmin <= VIEWPOINT_ACCEPTANCE_M), dmin, wd, plan.d_work_m, src))
+    return FlightReport("offboard", raw, shifted, dev_mean, dev_max, flown_length(pos_enu[m]),
+                        float(plan.after_metrics.length_m), len(captures), vps)
+
+
+def mission_report(log: FlightLog, plan) -> FlightReport:
+    """Report of the uploaded mission flown in AUTO: every viewpoint's waypoint, its capture and working distance."""
+    meta = log.meta
+    site = plan.config.site
+    t_pos, pos_ned, _ = log.positions_ned()
+    home = meta.get("mission_home")
+    if home is None:
+        from mission.errors import MissionError
+
+        raise MissionError(f"flight log {log.path}: no home recorded for the mission flight")
+    home_enu = geodetic_to_enu(np.array([home["lat_deg"], home["lon_deg"], home["alt_m"]]), site.latitude_deg,
+                               site.longitude_deg, site.ground_altitude_amsl_m)
+    pos_enu = ned_local_to_enu(pos_ned, home_enu, np.array(home["local_ned_m"])) if len(t_pos) else np.zeros((0, 3))
+    off = int(meta.get("seq_offset", 0))
+    vseq = {k: int(v) + off for k, v in meta["viewpoint_seqs"].items()}
+    cseq = {k: int(v) + off for k, v in meta["capture_seqs"].items()}
+    cur = [(r["t"], r["seq"]) for r in log.of("cur") if r["t"] is not None]
+    t_end = float(t_pos[-1]) if len(t_pos) else 0.0
+
+    def windows(seq: int) -> list[tuple[float, float]]:
+        out = []
+        for i, (t, s) in enumerate(cur):
+            if s == seq:
+                out.append((t, cur[i + 1][0] if i + 1 < len(cur) else t_end))
+        return out
+
+    def seq_at(t: float) -> int | None:
+        s = None
+        for tc, sc in cur:
+            if tc <= t:
+                s = sc
+        return s
+
+    captures = log.captures()
+    by_vp: dict[str, dict] = {}
+    for c in captures:
+        s = seq_at(c["t"])
+        name = next((n for n in cseq if s in (cseq[n], vseq[n])), None)
+        if name is None:  # no MISSION_CURRENT to go by: the nearest viewpoint
+            p = _capture_enu(c, site)
+            name = min(plan.viewpoints, key=lambda v: float(np.linalg.norm(v.position_enu_m - p))).name
+        by_vp.setdefault(name, c)
+    vps = []
+    for vp in plan.viewpoints:
+        dmin = float("inf")
+        for a, b in windows(vseq[vp.name]):
+            w = (t_pos >= a) & (t_pos <= b + 1.0)
+            if w.any():
+                dmin = min(dmin, float(np.min(np.linalg.norm(pos_enu[w] - vp.position_enu_m, axis=1))))
+        c = by_vp.get(vp.name)
+        wd = None if c is None else float(np.linalg.norm(_capture_enu(c, site) - vp.target_enu_m))
+        vps.append(ViewpointResult(vp.name, bool(dmin <= VIEWPOINT_ACCEPTANCE_M), dmin, wd, plan.d_work_m,
+                                   "image" if c is not None else "none"))
+    airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
+    return FlightReport("mission", None, None, None, None, flown_length(pos_enu[airborne]), None, len(captures), vps)
+
+
+def report_json(report: FlightReport) -> dict:
+    """The ``mission fly --json`` layout: tracking {max_x_m, max_y_m, max_z_m, max_error_m, max_yaw_error_rad},
+    flown_length_m, images_captured, viewpoints [{name, reached, working_distance_m, d_work_m}] (plus more keys)."""
+    d = report.as_dict()
+    out = {"kind": d["kind"]}
+    if d["tracking"] is not None:
+        out["tracking"] = d["tracking"]
+        out["tracking_time_shifted"] = d["tracking_shifted"]
+        out["astar_deviation_m"] = {"mean": d["astar_deviation_mean_m"], "max": d["astar_deviation_max_m"]}
+    out["flown_length_m"] = d["flown_length_m"]
+    if d["planned_length_m"] is not None:
+        out["planned_length_m"] = d["planned_length_m"]
+    out["images_captured"] = d["images_captured"]
+    out["viewpoints"] = d["viewpoints"]
+    return out
