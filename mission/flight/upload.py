@@ -21,7 +21,7 @@ import math
 import struct
 import time
 from dataclasses import dataclass, replace
-from typing import Any, Sequence
+from typing import Sequence
 
 from mission.errors import MissionError
 from mission.flight.items import (
