@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import struct
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -295,8 +295,7 @@ class Autopilot:
         self.home_ned_m = np.zeros(3)
         self._unix_epoch_offset_s = time.time()
         # parameters
-        table = PX4_PARAMS if self.px4 else {**PX4_PARAMS, **AP_PARAMS}
-        self.param_table = table if self.px4 else AP_PARAMS
+        self.param_table = PX4_PARAMS if self.px4 else AP_PARAMS
         self.params: dict[str, float] = {k: float(v[0]) for k, v in self.param_table.items()}
         for k, v in (config.params or {}).items():
             if k not in self.params:
@@ -1435,11 +1434,7 @@ class Autopilot:
             vel = vel + acc * age
         if ext.vel is not None:
             vel = np.where(np.isnan(ext.vel), math.nan, vel)
-        yaw = ext.yaw
-        if yaw is None and ext.yaw_rate is not None:
-            yaw = None
-        sp = Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=ext.yaw_rate)
-        return sp
+        return Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=ext.yaw, yaw_rate_rad_s=ext.yaw_rate)
 
     def _offboard_lost(self) -> None:
         """PX4 offboard loss failsafe after COM_OF_LOSS_T (action COM_OBL_RC_ACT; no RC in the SITL, so the
