@@ -74,6 +74,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     try:
         with os.fdopen(fd, "w", newline="") as f:
             f.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp makes it private; exports are for the crew's tools
         os.replace(tmp, path)
     except OSError as exc:
         raise MissionError(f"{path}: cannot write ({exc.strerror or exc})") from None
