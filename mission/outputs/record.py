@@ -287,26 +287,38 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
     _scalars(rec, f"plots/deviation/{name}", t, point_to_polyline_distance(pos, plan.astar_path_enu_m),
              f"{name}: distance to the A* path (m)")
     t0 = inspection_start_s(log)
-    if t0 is not None:  # offboard: the trajectory is a function of time, so the error is too
+    sp = log.setpoints("inspection") if hasattr(log, "setpoints") else {"t_s": np.zeros(0)}
+    if len(sp["t_s"]) >= 2:  # offboard, as mission.flight.tracking defines it: flown - setpoint sent for that time
+        home_enu, home_local = _home_of(plan, log.meta)
+        sp_enu = home_enu + ned_to_enu(np.asarray(sp["pos_ned_m"]) - home_local)
+        on = (t >= sp["t_s"][0]) & (t <= sp["t_s"][-1])
+        ref = np.column_stack([np.interp(t[on], sp["t_s"], sp_enu[:, i]) for i in range(3)])
+        _scalars(rec, f"plots/tracking_error/{name}", t[on], np.linalg.norm(pos[on] - ref, axis=1),
+                 f"{name}: |flown - setpoint| (m)")
+        t0 = float(sp["t_s"][0] - sp["tau_s"][0]) if t0 is None else t0
+    elif t0 is not None:  # offboard without setpoint records: the planned trajectory at the same time
         tau = t - t0
         on = (tau >= 0) & (tau <= plan.after.duration_s)
-        err = np.linalg.norm(pos[on] - plan.after.evaluate(tau[on]), axis=1)
-        _scalars(rec, f"plots/tracking_error/{name}", t[on], err, f"{name}: |flown - planned| at the same time (m)")
-        _scalars(rec, f"plots/working_distance/{name}", t[on], working_distance_m(plan, tau[on], pos[on]),
-                 f"{name}: distance to the current vulnerable point (m)")
-    else:  # a mission flown by the autopilot: its own timing, so the error is the distance to the planned path
+        _scalars(rec, f"plots/tracking_error/{name}", t[on], np.linalg.norm(pos[on] - plan.after.evaluate(tau[on]), axis=1),
+                 f"{name}: |flown - planned| at the same time (m)")
+    else:  # a mission flown by the autopilot on its own timing: the distance to the planned path instead
         _scalars(rec, f"plots/tracking_error/{name}", t, point_to_polyline_distance(pos, samples),
                  f"{name}: distance to the planned trajectory (m)")
-    caps = log.captures() if hasattr(log, "captures") else []
+    if t0 is not None:
+        tau = t - t0
+        on = (tau >= 0) & (tau <= plan.after.duration_s)
+        _scalars(rec, f"plots/working_distance/{name}", t[on], working_distance_m(plan, tau[on], pos[on]),
+                 f"{name}: distance to the current vulnerable point (m)")
+    caps = [c for c in (log.captures() if hasattr(log, "captures") else []) if c.get("lla") and c.get("t") is not None]
     if caps:
+        # the camera is on the vehicle: its track at the capture time (telemetry positions are logged to 1e-5 m,
+        # while FlightLog rounds the capture's lat/lon to 5 decimals, ~1 m); lat/lon only outside the track
+        t_cap = np.array([c["t"] for c in caps], dtype=float)
         s = plan.config.site
-        lla = np.array([c["lla"] for c in caps], dtype=float)
-        homes = _home_of(plan, log.meta)
-        e_n = geodetic_to_enu(np.column_stack([lla[:, :2], np.full(len(lla), s.ground_altitude_amsl_m)]),
-                              s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m)
-        up = np.array([homes[0][2] + float(c["rel"]) if c.get("rel") is not None else a - s.ground_altitude_amsl_m
-                       for c, a in zip(caps, lla[:, 2])])
-        cap_enu = np.column_stack([e_n[:, :2], up])
+        cap_enu = geodetic_to_enu(np.array([c["lla"] for c in caps], dtype=float), s.latitude_deg, s.longitude_deg,
+                                  s.ground_altitude_amsl_m)
+        inside = (t_cap >= t[0]) & (t_cap <= t[-1])
+        cap_enu[inside] = np.column_stack([np.interp(t_cap[inside], t, pos[:, i]) for i in range(3)])
         targets = np.array([v.target_enu_m for v in plan.viewpoints])
         vps = np.array([v.position_enu_m for v in plan.viewpoints])
         nearest = np.argmin(np.linalg.norm(cap_enu[:, None] - vps[None], axis=2), axis=1)
@@ -314,7 +326,7 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
         rec.log(f"world/flights/{name}/captures", rr.Points3D(
             cap_enu, labels=[f"{plan.viewpoints[k].name} {dk:.2f} m" for k, dk in zip(nearest, d)],
             colors=(255, 255, 255), radii=0.3), static=True)
-        _scalars(rec, f"plots/working_distance/{name}_at_capture", np.array([c["t"] for c in caps], dtype=float), d,
+        _scalars(rec, f"plots/working_distance/{name}_at_capture", t_cap, d,
                  f"{name}: working distance at capture (m)", points=True)
     return t, pos
 

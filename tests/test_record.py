@@ -1,0 +1,189 @@
+"""Rerun recordings read back with rerun-sdk 0.41's ``rr.chunk.RrdReader(path).stream()`` (the old ``rr.dataframe``
+module is gone): the named entities exist, with the right number of points/rows, on the ``sim_time`` timeline.
+
+The flight log is a real ``mission.flight.flightlog.FlightLog`` filled with records of the kinds the flight stage
+writes (meta home, "inspection scheduled", pos, sp, cam), from the plan plus a known offset, so the expected
+tracking error is known; the truth log is a real ``sitl.simulator.TruthLog``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mission.config import load_config
+from mission.errors import MissionError
+from mission.frames import enu_to_geodetic, enu_to_ned
+from mission.outputs.record import open_viewer, record_demo, record_plan
+from mission.planning.pipeline import plan_mission
+from mission.planning.scene import CraneScene
+
+ROOT = Path(__file__).resolve().parents[1]
+OFFSET_ENU_M = np.array([0.05, -0.02, 0.03])  # the synthetic flight flies this far from its setpoints
+T_INSPECTION_S = 12.0
+
+
+@pytest.fixture(scope="module")
+def plan():
+    return plan_mission(load_config(ROOT / "configs" / "portal_crane.yaml"))
+
+
+def read_rrd(path: Path) -> dict[str, list]:
+    """entity path -> its chunks' record batches (recording store only)."""
+    from rerun.chunk import RrdReader
+
+    out: dict[str, list] = defaultdict(list)
+    for chunk in RrdReader(path).stream():
+        out[str(chunk.entity_path)].append((chunk.timeline_names, chunk.to_record_batch()))
+    return out
+
+
+def column(entities: dict, path: str, component: str) -> list:
+    """All values of ``component`` logged at ``path`` (row by row)."""
+    rows = []
+    for _, batch in entities[path]:
+        if component in batch.schema.names:
+            rows += batch.column(component).to_pylist()
+    assert rows, f"{path}: no {component}"
+    return rows
+
+
+def synthetic_flight(plan):
+    from mission.flight.flightlog import FlightLog
+
+    log = FlightLog.create(None)
+    home_enu = plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])
+    home_local = np.array([0.1, -0.2, 0.0])
+    log.record("meta", None, flavour="px4", what="offboard")
+    log.record("meta", 1.0, home_enu_m=home_enu, home_local_ned_m=home_local)
+    log.record("event", 2.0, text="inspection scheduled", t_inspection_s=T_INSPECTION_S)
+    tau = np.arange(0.0, plan.after.duration_s, 0.1)
+    pos = plan.after.evaluate(tau)
+    local = enu_to_ned(pos - home_enu) + home_local
+    for tk, p in zip(tau, local):
+        log.record("sp", T_INSPECTION_S + tk, tau=tk, seg="inspection", p=p, v=[0, 0, 0], a=[0, 0, 0], yaw=0.0)
+    flown = enu_to_ned(pos + OFFSET_ENU_M - home_enu) + home_local
+    for tk, p in zip(tau, flown):
+        log.record("pos", T_INSPECTION_S + tk + 0.05, p=p, v=[0, 0, 0])
+    s = plan.config.site
+    for vp, tv in zip(plan.viewpoints, plan.viewpoint_times_s):
+        lla = enu_to_geodetic(vp.position_enu_m, s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m)
+        log.record("cam", T_INSPECTION_S + tv + 1.0, lla=lla, rel=float(vp.position_enu_m[2] - home_enu[2]), idx=0,
+                   ok=1)
+    return log, len(tau)
+
+
+def truth_log(n: int = 500):
+    from sitl.dynamics import STATE_LEN
+    from sitl.simulator import TruthLog
+
+    log = TruthLog()
+    for k in range(n):
+        s = [0.0] * STATE_LEN
+        s[2] = -5.0
+        s[6] = 1.0  # quaternion w
+        s[13:17] = [3.0 + 0.01 * k, 3.1, 3.2, 3.3]
+        log.append(0.01 * k, s)
+    return log
+
+
+def test_plan_recording_entities(plan, tmp_path):
+    out = record_plan(plan, tmp_path / "plan.rrd")
+    assert out.is_file() and sorted(p.name for p in tmp_path.iterdir()) == ["plan.rrd"]
+    ents = read_rrd(out)
+    scene = CraneScene.from_config(plan.config)
+    assert column(ents, "/world", "ViewCoordinates:xyz")
+    (boxes,) = column(ents, "/world/crane/boxes", "Boxes3D:centers")
+    assert len(boxes) == scene.num_boxes
+    assert np.allclose(boxes, scene.box_center_enu_m, atol=1e-4)
+    assert len(column(ents, "/world/crane/boxes", "Boxes3D:quaternions")[0]) == scene.num_boxes
+    (cyl,) = column(ents, "/world/crane/cylinders", "Cylinders3D:lengths")
+    assert len(cyl) == len(scene.cyl_radius_m) and np.allclose(cyl, scene.cyl_length_m, atol=1e-4)
+    ((astar,),) = column(ents, "/world/path/astar", "LineStrips3D:strips")
+    assert np.allclose(astar, plan.astar_path_enu_m, atol=1e-4)
+    ((corrected,),) = column(ents, "/world/path/corrected", "LineStrips3D:strips")
+    assert len(corrected) == len(plan.corrected_path_enu_m)
+    (corridors,) = column(ents, "/world/corridors", "Boxes3D:half_sizes")
+    assert len(corridors) == sum(len(c) for c in plan.corridors)
+    (after,) = column(ents, "/world/trajectory/after", "LineStrips3D:strips")
+    n = len(np.arange(0.0, plan.after.duration_s, 0.1)) + 1
+    assert len(after) == n - 1 and all(len(s) == 2 for s in after)
+    (colors,) = column(ents, "/world/trajectory/after", "LineStrips3D:colors")
+    assert len(colors) == n - 1 and len(set(colors)) > 5  # coloured by speed
+    (targets,) = column(ents, "/world/targets", "Points3D:positions")
+    assert len(targets) == len(plan.viewpoints)
+    for vp in plan.viewpoints:
+        (d,) = column(ents, f"/world/cameras/{vp.name}", "Pinhole:image_plane_distance")
+        assert d == pytest.approx([vp.working_distance_m], rel=1e-6)
+        (t,) = column(ents, f"/world/cameras/{vp.name}", "Transform3D:translation")
+        assert np.allclose(t, vp.position_enu_m, atol=1e-4)
+    for path in ("/plots/deviation/after", "/plots/deviation/before", "/plots/working_distance/planned",
+                 "/world/trajectory/vehicle"):
+        assert any("sim_time" in names for names, _ in ents[path]), path
+    assert len(column(ents, "/plots/deviation/after", "Scalars:scalars")) == n
+    dev = np.array(column(ents, "/plots/deviation/after", "Scalars:scalars")).ravel()
+    assert dev.max() == pytest.approx(plan.after_metrics.max_deviation_m, abs=0.05)  # same measure, coarser samples
+    from rerun.chunk import RrdReader
+
+    assert RrdReader(out).blueprints(), "no blueprint in the recording"
+
+
+def test_demo_recording_with_flight_and_truth(plan, tmp_path):
+    log, n_pos = synthetic_flight(plan)
+    truth = truth_log()
+    out = record_demo(plan, tmp_path / "demo.rrd", flight_logs={"offboard": log}, truth_log=truth)
+    ents = read_rrd(out)
+    ((track,),) = column(ents, "/world/flights/offboard/track", "LineStrips3D:strips")
+    assert len(track) == n_pos
+    tau = np.arange(0.0, plan.after.duration_s, 0.1)
+    assert np.abs(np.array(track) - (plan.after.evaluate(tau) + OFFSET_ENU_M)).max() < 1e-3  # frames undone
+    err = np.array(column(ents, "/plots/tracking_error/offboard", "Scalars:scalars")).ravel()
+    # 0.05 s late on a trajectory of <= 3 m/s: |offset| +- 0.15 m
+    assert len(err) > 0.9 * n_pos and abs(np.median(err) - np.linalg.norm(OFFSET_ENU_M)) < 0.05
+    caps = column(ents, "/world/flights/offboard/captures", "Points3D:positions")[0]
+    assert len(caps) == len(plan.viewpoints)
+    at_cap = np.array(column(ents, "/plots/working_distance/offboard_at_capture", "Scalars:scalars")).ravel()
+    expected = [np.linalg.norm(v.position_enu_m + OFFSET_ENU_M - v.target_enu_m) for v in plan.viewpoints]
+    assert np.allclose(at_cap, expected, atol=0.01)  # the flown camera position, not the planned one
+    for k in range(1, 5):
+        thrust = column(ents, f"/plots/thrust/m{k}", "Scalars:scalars")
+        assert len(thrust) == len(truth)
+    assert np.allclose(np.array(column(ents, "/plots/thrust/m2", "Scalars:scalars")).ravel(), 3.1)
+    assert "/plots/working_distance/offboard" in ents and "/world/flights/truth/track" in ents
+    # the plan is shifted to the inspection start: the first planned sample sits at T_INSPECTION_S
+    (names, batch), *_ = [c for c in ents["/plots/deviation/after"] if "sim_time" in c[0]]
+    t0 = batch.column("sim_time").to_pylist()[0]
+    assert abs(t0.total_seconds() - T_INSPECTION_S) < 1e-6
+
+
+def test_voxels_optional(plan, tmp_path):
+    ents = read_rrd(record_plan(plan, tmp_path / "v.rrd", voxels=True))
+    (vox,) = column(ents, "/world/voxels", "Points3D:positions")
+    assert len(vox) > 100
+    assert "/world/voxels" not in read_rrd(record_plan(plan, tmp_path / "nv.rrd"))
+
+
+def test_bad_path_raises_and_writes_nothing(plan, tmp_path):
+    with pytest.raises(MissionError, match=r"\.rrd"):
+        record_plan(plan, tmp_path / "plan.txt")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_review_without_display_is_one_line_error(tmp_path, plan, monkeypatch):
+    rrd = record_plan(plan, tmp_path / "p.rrd")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(MissionError, match="no display"):
+        open_viewer(rrd)
+    with pytest.raises(MissionError, match="no such recording"):
+        open_viewer(tmp_path / "missing.rrd")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run([sys.executable, "-m", "mission", "review", str(rrd)], capture_output=True, text=True,
+                       timeout=60, env=env)
+    assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "no display" in r.stderr
