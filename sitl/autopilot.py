@@ -933,14 +933,14 @@ class Autopilot:
     def _cmd_takeoff(self, cmd: CommandArgs) -> None:
         alt_amsl = _f(cmd.p[6])
         if self.px4:
-            if not math.isfinite(alt_amsl):
-                alt_rel = self.p("MIS_TAKEOFF_ALT")
-                self._statustext(f"Using default takeoff altitude: {alt_rel:.1f} m")
-            else:
-                alt_rel = alt_amsl - self.home_alt_m  # PX4 NAV_TAKEOFF param7 is AMSL
-            self._ack(cmd, MAV_RESULT_ACCEPTED)
+            default = not math.isfinite(alt_amsl)
+            alt_rel = self.p("MIS_TAKEOFF_ALT") if default else alt_amsl - self.home_alt_m  # param7 is AMSL
             self._takeoff_alt_m = max(1.0, alt_rel)
+            # state first, then the ACK: whoever sees the ACK sees the new mode (in-process readers too)
             self._set_mode("AUTO.TAKEOFF")
+            self._ack(cmd, MAV_RESULT_ACCEPTED)
+            if default:  # recording: ACK 3.34 s, then this text 3.38 s
+                self._statustext(f"Using default takeoff altitude: {alt_rel:.1f} m")
             return
         # ArduCopter: GUIDED, armed, on the ground; param7 is the altitude above home
         if self.mode != "GUIDED" or not self.armed or not self.landed:
@@ -958,12 +958,12 @@ class Autopilot:
         self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], self.home_ned_m[2] - alt_rel])
 
     def _cmd_land(self, cmd: CommandArgs) -> None:
-        self._ack(cmd, MAV_RESULT_ACCEPTED)
         self._set_mode("AUTO.LAND" if self.px4 else "LAND")
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
 
     def _cmd_rtl(self, cmd: CommandArgs) -> None:
-        self._ack(cmd, MAV_RESULT_ACCEPTED)
         self._set_mode("AUTO.RTL" if self.px4 else "RTL")
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
 
     def _cmd_set_mode(self, cmd: CommandArgs) -> None:
         if self.px4:
@@ -1021,9 +1021,9 @@ class Autopilot:
         first = int(_f(cmd.p[0], 0.0)) if math.isfinite(_f(cmd.p[0], 0.0)) else 0
         if first > 0 and self._mission_server is not None and hasattr(self._mission_server, "set_current"):
             self._mission_server.set_current(first)
-        self._ack(cmd, MAV_RESULT_ACCEPTED)
         self._executor = None  # restart from the current item
         self._set_mode("AUTO.MISSION" if self.px4 else "AUTO")
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
 
     def _cmd_set_message_interval(self, cmd: CommandArgs) -> None:
         msg_id = int(_f(cmd.p[0], -1.0))
@@ -1088,11 +1088,11 @@ class Autopilot:
             alt = cur_alt
         elif cmd.frame in (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT):
             alt = alt + self.home_alt_m
-        self._ack(cmd, MAV_RESULT_ACCEPTED)
         self._set_mode("AUTO.LOITER" if self.px4 else "GUIDED")
         self._start_ref(s)
         self._goal = self.geodetic_to_ned(lat, lon, alt)
         self._ext = None
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
 
     def _cmd_set_mission_current(self, cmd: CommandArgs) -> None:
         """MAV_CMD_DO_SET_MISSION_CURRENT: same as MISSION_SET_CURRENT (mission server validates the index)."""

@@ -169,8 +169,19 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
 
 # ---------------------------------------------------------------------------------------------- pymavlink checks
 def _gcs(port: int):
-    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, source_component=190,
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, source_component=190,
                                       dialect="common")
+    # A test that waits on the sim clock does not read the socket meanwhile; at 5x the SITL sends ~1400
+    # datagrams/s, so drain before every command (_cmd) or the ACK can be dropped by a full receive buffer.
+    return conn
+
+
+def _cmd(gcs, command: int, *params: float):
+    """Drain the receive buffer, send COMMAND_LONG, return its COMMAND_ACK."""
+    _drain(gcs)
+    p = list(params) + [0.0] * (7 - len(params))
+    gcs.mav.command_long_send(1, 1, command, 0, *p)
+    return _ack(gcs, command)
 
 
 def _ack(gcs, command: int, wall_timeout_s: float = 5.0):
@@ -196,10 +207,8 @@ def _drain(gcs):
 def _arm_takeoff(srv, gcs, alt_m=5.0):
     hb = _heartbeat_mode(gcs)
     assert (hb.autopilot, hb.type, hb.base_mode, hb.custom_mode, hb.system_status) == (12, 2, 29, 50593792, 3)
-    gcs.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
-    assert _ack(gcs, 400).result == 0
-    gcs.mav.command_long_send(1, 1, 22, 0, 0, 0, 0, 0, 0, 0, HOME[2] + alt_m)
-    assert _ack(gcs, 22).result == 0
+    assert _cmd(gcs, 400, 1, 0, 0, 0, 0, 0, 0).result == 0
+    assert _cmd(gcs, 22, 0, 0, 0, 0, 0, 0, HOME[2] + alt_m).result == 0
     wait_until(lambda: srv.autopilot.mode == "AUTO.LOITER" and not srv.autopilot.landed, 30, "hold after takeoff")
 
 
@@ -212,8 +221,7 @@ def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
     gcs = _gcs(port)
     _arm_takeoff(srv, gcs)
     _drain(gcs)
-    gcs.mav.command_long_send(1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
-    ack = _ack(gcs, 176)
+    ack = _cmd(gcs, 176, 129, 6, 0, 0, 0, 0, 0)
     assert ack.result == 1  # MAV_RESULT_TEMPORARILY_REJECTED
     texts = [t for _, _, t in ap.statustexts]
     assert "Switching to Offboard is currently not available" in texts
@@ -233,8 +241,7 @@ def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
             sent += 1
             t_next = now + 0.1
             if sent == 3:
-                gcs.mav.command_long_send(1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
-                accepted = _ack(gcs, 176).result == 0
+                accepted = _cmd(gcs, 176, 129, 6, 0, 0, 0, 0, 0).result == 0
             if sent >= 40:
                 break
         time.sleep(0.002)
@@ -258,13 +265,13 @@ def test_px4_protocol_basics(px4_sitl):
     srv, port = px4_sitl
     gcs = _gcs(port)
     _heartbeat_mode(gcs)
+    _drain(gcs)
     gcs.mav.command_long_send(1, 1, 512, 0, 148, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan)
     av = gcs.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=5)
     assert av is not None and av.capabilities == 59647 and av.uid == 5283920058631409231
     assert _ack(gcs, 512).result == 0
     # EXTENDED_SYS_STATE at 1 Hz (MAVSDK's first SET_MESSAGE_INTERVAL) -> 5 Hz
-    gcs.mav.command_long_send(1, 1, 511, 0, 245, 200000, 0, 0, 0, 0, 0)
-    assert _ack(gcs, 511).result == 0
+    assert _cmd(gcs, 511, 245, 200000, 0, 0, 0, 0, 0).result == 0
     _drain(gcs)
     t0 = srv.sim_time_s
     n = 0
@@ -272,8 +279,7 @@ def test_px4_protocol_basics(px4_sitl):
         if gcs.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=0.2) is not None:
             n += 1
     assert 8 <= n <= 13, n
-    gcs.mav.command_long_send(1, 1, 511, 0, 245, -1, 0, 0, 0, 0, 0)
-    assert _ack(gcs, 511).result == 0
+    assert _cmd(gcs, 511, 245, -1, 0, 0, 0, 0, 0).result == 0
     _drain(gcs)
     t0 = srv.sim_time_s
     msgs = []
@@ -282,8 +288,7 @@ def test_px4_protocol_basics(px4_sitl):
         if m is not None:
             msgs.append(m.get_type())
     assert "EXTENDED_SYS_STATE" not in msgs and "HEARTBEAT" in msgs
-    gcs.mav.command_long_send(1, 1, 31000, 0, 0, 0, 0, 0, 0, 0, 0)
-    assert _ack(gcs, 31000).result == 3  # MAV_RESULT_UNSUPPORTED
+    assert _cmd(gcs, 31000, 0, 0, 0, 0, 0, 0, 0).result == 3  # MAV_RESULT_UNSUPPORTED
     # parameters
     gcs.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
     pv = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
@@ -314,8 +319,8 @@ def test_px4_protocol_basics(px4_sitl):
 
 @pytest.mark.timeout(90)
 def test_px4_global_int_offboard_then_rtl(px4_sitl):
-    """SET_POSITION_TARGET_GLOBAL_INT (relative alt, position only) in OFFBOARD, then RTL with RTL_RETURN_ALT set
-    through PARAM_SET: climb, return home, land, auto-disarm."""
+    """SET_POSITION_TARGET_GLOBAL_INT (relative alt, position only) in OFFBOARD, COMMAND_INT DO_REPOSITION, then RTL
+    with RTL_RETURN_ALT set through PARAM_SET: climb, return home, land, auto-disarm."""
     srv, port = px4_sitl
     ap = srv.autopilot
     gcs = _gcs(port)
@@ -333,16 +338,21 @@ def test_px4_global_int_offboard_then_rtl(px4_sitl):
             sent += 1
             t_next = now + 0.1
             if sent == 2:
-                gcs.mav.command_long_send(1, 1, 176, 0, 129, 6, 0, 0, 0, 0, 0)
-                assert _ack(gcs, 176).result == 0
+                assert _cmd(gcs, 176, 129, 6, 0, 0, 0, 0, 0).result == 0
             s = srv.sim.state
             if sent > 2 and abs(s.pos_ned_m[1] - 12.0) < 0.3 and abs(s.pos_ned_m[2] + 5.0) < 0.3:
                 break
             assert now < 60, "did not reach the global target"
         time.sleep(0.002)
     assert ap.mode == "OFFBOARD"
-    gcs.mav.command_long_send(1, 1, 20, 0, 0, 0, 0, 0, 0, 0, 0)
-    assert _ack(gcs, 20).result == 0
+    # COMMAND_INT DO_REPOSITION (MAVSDK goto_location): 8 m north of home at 6 m relative -> AUTO.LOITER there
+    lat_n = int(round((HOME[0] + 8.0 / 111_320.0) * 1e7))
+    _drain(gcs)
+    gcs.mav.command_int_send(1, 1, 6, 192, 0, 0, -1, 0, 0, math.nan, lat_n, int(round(HOME[1] * 1e7)), 6.0)
+    assert _ack(gcs, 192).result == 0
+    assert ap.mode == "AUTO.LOITER"
+    wait_until(lambda: math.dist(srv.sim.state.pos_ned_m, (8.0, 0.0, -6.0)) < 0.5, 30, "reposition target")
+    assert _cmd(gcs, 20, 0, 0, 0, 0, 0, 0, 0).result == 0
     assert ap.mode == "AUTO.RTL"
     wait_until(lambda: -srv.sim.state.pos_ned_m[2] > 7.7, 30, "RTL climb to RTL_RETURN_ALT")
     wait_until(lambda: not ap.armed, 60, "RTL landing and disarm")
