@@ -373,20 +373,26 @@ def load_mission_file(path: str | Path) -> MissionSet:
 # Geometry shared by KML and the report
 # ---------------------------------------------------------------------------------------------------------
 
-def solid_outline_points_enu_m(scene: CraneScene, ring: int = 16) -> np.ndarray:
-    """(K, 3) points on every solid's hull: box corners and points on each cylinder's end circles."""
-    pts = []
+def solid_point_sets_enu_m(scene: CraneScene, ring: int = 16) -> list[np.ndarray]:
+    """Per solid (boxes first), (K, 3) points whose convex hull is the solid: box corners, points on each
+    cylinder's end circles."""
+    sets = []
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     for c, axes, half in zip(scene.box_center_enu_m, scene.box_axes_enu, scene.box_half_m):
-        pts.append(c + (signs * half) @ axes.T)
+        sets.append(c + (signs * half) @ axes.T)
     ang = np.linspace(0, 2 * np.pi, ring, endpoint=False)
     for p0, a, length, r in zip(scene.cyl_start_enu_m, scene.cyl_axis_enu, scene.cyl_length_m, scene.cyl_radius_m):
         u = np.cross(a, [0.0, 0.0, 1.0] if abs(a[2]) < 0.9 else [1.0, 0.0, 0.0])
         u /= np.linalg.norm(u)
         v = np.cross(a, u)
         circle = r * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
-        pts += [p0 + circle, p0 + a * length + circle]
-    return np.vstack(pts)
+        sets.append(np.vstack([p0 + circle, p0 + a * length + circle]))
+    return sets
+
+
+def solid_outline_points_enu_m(scene: CraneScene, ring: int = 16) -> np.ndarray:
+    """(K, 3) points on every solid's hull (all solids together)."""
+    return np.vstack(solid_point_sets_enu_m(scene, ring))
 
 
 def crane_footprint_enu_m(scene: CraneScene) -> np.ndarray:
