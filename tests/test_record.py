@@ -187,3 +187,50 @@ def test_review_without_display_is_one_line_error(tmp_path, plan, monkeypatch):
     r = subprocess.run([sys.executable, "-m", "mission", "review", str(rrd)], capture_output=True, text=True,
                        timeout=60, env=env)
     assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "no display" in r.stderr
+
+
+def svg_blocks(text: str) -> list[str]:
+    """The top-level <svg>...</svg> elements of an HTML page (nested <svg> counted)."""
+    import re
+
+    out, depth, start = [], 0, 0
+    for m in re.finditer(r"<svg\b|</svg>", text):
+        if m.group() != "</svg>":
+            start = m.start() if depth == 0 else start
+            depth += 1
+        else:
+            depth -= 1
+            if depth == 0:
+                out.append(text[start:m.end()])
+    return out
+
+
+def test_report_html_self_contained(plan, tmp_path):
+    """`mission report`: plan views, deviation, and with a flight log the tracking-error figure and tables."""
+    import xml.etree.ElementTree as ET
+
+    from mission.flight.flightlog import FlightLog
+    from mission.planning.plan_io import save_plan
+    from mission.outputs.report import write_report
+
+    save_plan(plan, tmp_path / "plan")
+    synthetic, _ = synthetic_flight(plan)
+    log = FlightLog.create(tmp_path / "flight.jsonl")
+    for r in synthetic.records:
+        log.record(r["k"], r["t"], **{k: v for k, v in r.items() if k not in ("k", "t")})
+    log.close()
+    for args in ((tmp_path / "plan", tmp_path / "a.html"), (tmp_path / "flight.jsonl", tmp_path / "b.html")):
+        kw = {"plan_path": tmp_path / "plan"} if "flight" in str(args[0]) else {"flight_log": None}
+        text = write_report(*args, **kw).read_text()
+        svgs = svg_blocks(text)
+        for svg in svgs:
+            ET.fromstring(svg)  # well-formed
+        assert "src=" not in text and "href=" not in text  # nothing external
+        assert "Average deviation distance" in text and all(f"<td>{v.name}</td>" in text for v in plan.viewpoints)
+        if "b.html" in str(args[1]):
+            assert len(svgs) == 4 and "Tracking error" in text
+        else:
+            assert len(svgs) == 3
+    r = subprocess.run([sys.executable, "-m", "mission", "report", str(tmp_path / "flight.jsonl"), "--out",
+                        str(tmp_path / "c.html")], capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "--plan" in r.stderr and not (tmp_path / "c.html").exists()

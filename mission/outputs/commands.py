@@ -34,7 +34,7 @@ def cmd_review(args) -> int:
 def cmd_report(args) -> int:
     from mission.outputs.report import write_report
 
-    path = write_report(args.input, args.out, flight_log=args.flight_log)
+    path = write_report(args.input, args.out, flight_log=args.flight_log, plan_path=args.plan)
     print(f"report: {path}")
     return 0
 
@@ -59,7 +59,8 @@ def register(sub: "argparse._SubParsersAction") -> None:
     p.set_defaults(func=cmd_review)
 
     p = sub.add_parser("report", help="static HTML report (plan/side views, deviation, tracking error, tables)")
-    p.add_argument("input", help="plan directory or plan.json; or a flight log with --flight-log")
-    p.add_argument("--out", required=True, help="HTML file to write")
-    p.add_argument("--flight-log", help="flight log (JSON from the flight stage) for the tracking-error figure")
+    p.add_argument("input", help="plan directory or plan.json, or a flight log (.jsonl) together with --plan")
+    p.add_argument("--out", required=True, help="HTML file to write (written atomically)")
+    p.add_argument("--flight-log", help="flight log (JSONL from 'mission fly'/'mission demo') to add to a plan's report")
+    p.add_argument("--plan", help="the plan a flight log given as INPUT flew")
     p.set_defaults(func=cmd_report)

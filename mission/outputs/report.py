@@ -60,6 +60,7 @@ class SvgPlot:
     ylabel: str = ""
     title: str = ""
     margin: tuple[int, int, int, int] = (34, 16, 44, 58)  # top, right, bottom, left
+    legend_outside: bool = False  # in the right margin (maps), else inside the top-right corner (time plots)
     parts: list[str] = field(default_factory=list)
     legend: list[tuple[str, str, str]] = field(default_factory=list)
 
@@ -138,12 +139,15 @@ class SvgPlot:
         out.append(f'<text transform="translate(14 {t + self.ph / 2}) rotate(-90)" text-anchor="middle">'
                    f'{html.escape(self.ylabel)}</text>')
         out.append(f'<text x="{l}" y="{t - 12}" font-size="13" font-weight="bold">{html.escape(self.title)}</text>')
-        x = l + self.pw - 4
         for k, (name, color, kind) in enumerate(self.legend):
             y = t + 14 + 14 * k
+            if self.legend_outside:  # marker then text, left-aligned in the right margin
+                x, tx, anchor = l + self.pw + 30, l + self.pw + 34, "start"
+            else:
+                x, tx, anchor = l + self.pw - 4, l + self.pw - 30, "end"
             mark = (f'<line x1="{x - 22}" y1="{y - 4}" x2="{x - 6}" y2="{y - 4}" stroke="{color}" stroke-width="2"/>'
                     if kind == "line" else f'<rect x="{x - 18}" y="{y - 9}" width="10" height="9" fill="{color}"/>')
-            out.append(mark + f'<text x="{x - 26}" y="{y}" text-anchor="end" font-size="10">{html.escape(name)}</text>')
+            out.append(mark + f'<text x="{tx}" y="{y}" text-anchor="{anchor}" font-size="10">{html.escape(name)}</text>')
         out.append("</svg>")
         return "\n".join(out)
 
@@ -184,7 +188,8 @@ def _view(plan: Plan, axes: np.ndarray, title: str, xlabel: str, ylabel: str, fl
     allpts = np.vstack(outlines + [after, before] + ([flown @ axes.T] if flown is not None else [])
                        + ([fence] if fence is not None else []))
     lo, hi = allpts.min(axis=0) - 3, allpts.max(axis=0) + 3
-    plot = SvgPlot((lo[0], hi[0]), (lo[1], hi[1]), equal=True, title=title, xlabel=xlabel, ylabel=ylabel)
+    plot = SvgPlot((lo[0], hi[0]), (lo[1], hi[1]), width=1000, height=520, equal=True, title=title, xlabel=xlabel,
+                   ylabel=ylabel, margin=(34, 190, 44, 58), legend_outside=True)
     if fence is not None:
         plot.line(fence[:, 0], fence[:, 1], COLORS["fence"], 1.0, "geofence", dash="4 3")
     for k, o in enumerate(outlines):
