@@ -200,7 +200,8 @@ def test_ardupilot_guided_streams_timeout_land(ap_sitl):
 
 
 @pytest.mark.timeout(90)
-def test_ardupilot_mission_start_from_ground(ap_sitl):
+@pytest.mark.parametrize("last_cmd", [21, 20], ids=["NAV_LAND", "NAV_RETURN_TO_LAUNCH"])
+def test_ardupilot_mission_start_from_ground(ap_sitl, last_cmd):
     """Recording's AUTO flow: upload (seq 0 home placeholder, NAV_TAKEOFF, NAV_WAYPOINT, NAV_LAND) answered with the
     old MISSION_REQUEST, arm in GUIDED, MAV_CMD_MISSION_START -> AUTO; flown to the landing (needs the mission-server
     engineer's sitl.mission_server / sitl.mission_exec)."""
@@ -214,7 +215,7 @@ def test_ardupilot_mission_start_from_ground(ap_sitl):
     lat0, lon0 = HOME[0], HOME[1]
     lat1 = int(round((lat0 + 12.0 / 111_320.0) * 1e7))
     items = [(0, 0, 16, 0, 0, 0.0), (1, 6, 22, 0, 0, 6.0), (2, 6, 16, lat1, int(lon0 * 1e7), 6.0),
-             (3, 6, 21, lat1, int(lon0 * 1e7), 0.0)]
+             (3, 6, 21, lat1, int(lon0 * 1e7), 0.0) if last_cmd == 21 else (3, 3, 20, 0, 0, 0.0)]
     gcs.conn.mav.mission_count_send(1, 1, len(items), 0)
     sent = set()
 
@@ -241,8 +242,8 @@ def test_ardupilot_mission_start_from_ground(ap_sitl):
     gcs.wait(lambda: 2 in reached(), 40, "waypoint reached")
     gcs.wait(lambda: not ap.armed, 60, "mission landing and disarm")
     lp = gcs.last["LOCAL_POSITION_NED"]
-    assert abs(lp.x - 12.0) < 2.0 and lp.z > -0.5
-    assert ap.mode == "AUTO"
+    assert (abs(lp.x - 12.0) if last_cmd == 21 else abs(lp.x)) < 2.0 and lp.z > -0.5
+    assert ap.mode == "AUTO"  # ArduCopter flies LAND and RTL items inside AUTO
 
 
 @pytest.mark.timeout(30)
