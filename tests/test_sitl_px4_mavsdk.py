@@ -359,3 +359,47 @@ def test_px4_global_int_offboard_then_rtl(px4_sitl):
     s = srv.sim.state
     assert math.hypot(s.pos_ned_m[0], s.pos_ned_m[1]) < 0.5 and s.pos_ned_m[2] > -0.1
     assert ap.mode == "AUTO.RTL"
+
+
+@pytest.mark.timeout(120)
+def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
+    """The recording's mission (NAV_TAKEOFF frame 6, NAV_WAYPOINT frame 6, NAV_RETURN_TO_LAUNCH frame 2) started from
+    the ground with MAVSDK; MAVSDK's param plugin sets RTL_RETURN_ALT (float) and COM_OBL_RC_ACT (int, bytewise).
+    PX4 switches to AUTO.RTL for the RTL item, lands at home and disarms."""
+    from mavsdk.plugins.param import Param
+
+    srv, port = px4_sitl
+    ap = srv.autopilot
+    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
+        system = mav.first_autopilot(10.0)
+        assert system is not None
+        tel, act, mis, par = Telemetry(system), Action(system), MissionRaw(system), Param(system)
+        wait_until(tel.health_all_ok, 20, "health_all_ok")
+        par.set_param_float("RTL_RETURN_ALT", 15.0)
+        par.set_param_int("COM_OBL_RC_ACT", 5)
+        assert abs(par.get_param_float("RTL_RETURN_ALT") - 15.0) < 1e-6
+        assert par.get_param_int("COM_OBL_RC_ACT") == 5 and ap.p("COM_OBL_RC_ACT") == 5
+        items = [  # as in px4_sih_mavsdk_session (3.32 s)
+            MissionItem(0, 6, 22, 1, 1, 0.0, 0.0, 0.0, math.nan, 312304000, 1214737000, 10.0, 0),
+            MissionItem(1, 6, 16, 0, 1, 0.0, 0.0, 0.0, math.nan, 312305000, 1214737000, 12.0, 0),
+            MissionItem(2, 2, 20, 0, 1, 0.0, 0.0, 0.0, math.nan, 0, 0, 0.0, 0),
+        ]
+        mis.upload_mission(items)
+        act.arm()
+        wait_until(tel.armed, 10, "armed")
+        modes = set()
+        mis.start_mission()
+        wait_until(lambda: modes.add(tel.flight_mode()) or tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH, 60,
+                   "RTL after the mission")
+        assert FlightMode.MISSION in modes
+        wait_until(lambda: not tel.armed(), 90, "landed at home and disarmed")
+        p = tel.position_velocity_ned().position
+        assert math.hypot(p.north_m, p.east_m) < 1.0 and p.down_m > -0.3
+        assert ap.mode == "AUTO.RTL"
+        track = srv.truth_log.as_arrays()["pos_ned_m"]
+        assert track[:, 0].max() > 10.0  # flew to the waypoint 11 m north
+        assert -track[:, 2].max() > -0.5 and -track[:, 2].min() > 14.5  # RTL climbed to RTL_RETURN_ALT (15 m)
+    finally:
+        mav.destroy()
