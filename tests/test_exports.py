@@ -28,8 +28,7 @@ import pytest
 from mission.config import load_config
 from mission.errors import MissionError
 from mission.flight.build import build_mission
-from mission.flight.items import (CMD_IMAGE_START_CAPTURE, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                  GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION,
+from mission.flight.items import (CMD_IMAGE_START_CAPTURE, GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION,
                                   MISSION_TYPE_RALLY, MissionItem)
 from mission.flight.setpoints import sample_setpoints
 from mission.flight.upload import compare
@@ -385,12 +384,17 @@ def upload_verified_items(link, items, mission_type):
     return upload_verified(link, items, mission_type)
 
 
-def test_saved_plan_exports_via_cli(tmp_path, planned):
+def test_saved_plan_exports_via_cli(tmp_path, planned, capsys):
+    """`mission export` in-process (the subprocess path is covered by the bad-input test)."""
+    from mission.cli import main
+
     plan, ms, _ = planned
     save_plan(plan, tmp_path / "plan")
     for fmt, name in (("plan", "m.plan"), ("waypoints", "m.waypoints"), ("kml", "m.kml"), ("csv", "s.csv")):
-        r = subprocess.run([sys.executable, "-m", "mission", "export", str(tmp_path / "plan"), "--format", fmt,
-                            "--out", str(tmp_path / name)], capture_output=True, text=True, timeout=60)
-        assert r.returncode == 0, r.stderr
+        assert main(["export", str(tmp_path / "plan"), "--format", fmt, "--out", str(tmp_path / name)]) == 0
+    assert main(["export", str(tmp_path / "plan"), "--out", str(tmp_path / "a.plan"), "--autopilot", "ardupilot"]) == 0
+    assert json.loads((tmp_path / "a.plan").read_text())["mission"]["firmwareType"] == 3
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 5 and out[0].startswith("plan: ") and "69 mission items" not in out[2]
     assert compare(ms.mission, load_mission_file(tmp_path / "m.plan").mission, "generic") == []
-    assert [it.frame for it in ms.mission if it.frame in (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT)]
+    assert compare(ms.mission, load_mission_file(tmp_path / "m.waypoints").mission, "generic") == []

@@ -157,6 +157,12 @@ def inspection_start_s(log: Any) -> float | None:
 def _truth_arrays(truth_log: Any) -> dict | None:
     if truth_log is None:
         return None
+    if isinstance(truth_log, (str, Path)):  # an .npz of TruthLog.as_arrays()
+        try:
+            with np.load(truth_log) as z:
+                return {k: z[k] for k in z.files}
+        except OSError as exc:
+            raise MissionError(f"truth log {truth_log}: cannot read ({exc})") from None
     if isinstance(truth_log, dict):
         return truth_log
     if hasattr(truth_log, "as_arrays"):
@@ -421,7 +427,7 @@ def record_demo(plan: Plan, out_path: str | Path, flight_logs: Any = None, truth
                 spawn: bool = False, *, voxels: bool = False) -> Path:
     """The plan plus its flights: ``flight_logs`` a FlightLog, a path to one, or a list/dict of them (dict keys
     name the flights); ``truth_log`` the SITL's TruthLog (or its ``as_arrays()``) for the motor thrusts and the
-    true track. Written atomically to ``out_path`` (.rrd); ``spawn`` also streams to a new viewer."""
+    true track (or a path to an .npz of it). Written atomically to ``out_path`` (.rrd); ``spawn`` also streams to a new viewer."""
     return _record(plan, out_path, flight_logs, truth_log, spawn, voxels)
 
 
