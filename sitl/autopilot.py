@@ -162,7 +162,7 @@ PX4_DEFAULT_RATES_HZ: dict[str, float] = {
     "HEARTBEAT": 1.0, "SYS_STATUS": 5.0, "EXTENDED_SYS_STATE": 1.0, "ATTITUDE": 100.0,
     "ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 30.0, "GLOBAL_POSITION_INT": 50.0,
     "ATTITUDE_TARGET": 10.0, "POSITION_TARGET_LOCAL_NED": 10.0, "VFR_HUD": 10.0, "GPS_RAW_INT": 8.0,
-    "SYSTEM_TIME": 1.0, "BATTERY_STATUS": 0.5, "HOME_POSITION": 0.5, "MISSION_CURRENT": 1.0,
+    "SYSTEM_TIME": 1.0, "BATTERY_STATUS": 0.5, "HOME_POSITION": 0.5, "MISSION_CURRENT": 1.0, "ALTITUDE": 10.0,
 }
 # ArduCopter sends only HEARTBEAT (and STATUSTEXT) until streams are requested (AP recording).
 AP_DEFAULT_RATES_HZ: dict[str, float] = {"HEARTBEAT": 1.0}
@@ -172,7 +172,7 @@ MSG_IDS: dict[str, int] = {
     "ATTITUDE_QUATERNION": 31, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33, "MISSION_CURRENT": 42,
     "NAV_CONTROLLER_OUTPUT": 62, "VFR_HUD": 74, "ATTITUDE_TARGET": 83, "POSITION_TARGET_LOCAL_NED": 85,
     "BATTERY_STATUS": 147, "AUTOPILOT_VERSION": 148, "EKF_STATUS_REPORT": 193, "HOME_POSITION": 242,
-    "EXTENDED_SYS_STATE": 245, "GPS_GLOBAL_ORIGIN": 49,
+    "EXTENDED_SYS_STATE": 245, "GPS_GLOBAL_ORIGIN": 49, "ALTITUDE": 141,
 }
 MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 
@@ -747,6 +747,14 @@ class Autopilot:
         thrust = float(np.sum(self.sim.last_thrusts_n)) / max(1e-6, 4 * self.sim.params.max_thrust_per_rotor_n)
         return self.mav.vfr_hud_encode(gs, gs, int(math.degrees(yaw) % 360.0), int(round(100 * thrust)),
                                        float(alt), float(-v[2]))
+
+    def _msg_altitude(self):
+        """ALTITUDE (MAVSDK telemetry.altitude): monotonic/AMSL/local/relative; no terrain model (flat ground at home)."""
+        s = self._estimate()
+        d = float(s.pos_ned_m[2])
+        amsl = self.cfg.home_alt_m - d
+        rel = -(d - self.home_ned_m[2])
+        return self.mav.altitude_encode(self.time_usec, amsl, amsl, -d, rel, -d, max(0.0, -d))
 
     def _msg_home_position(self):
         h = self.home_ned_m
