@@ -21,27 +21,58 @@ from sitl.endpoint import MavlinkEndpoint
 DEFAULT_HOME = (31.2304, 121.4737, 10.0)  # as both reference recordings
 
 
+def _parse_home_block(block, source: str) -> tuple[float, float, float]:
+    """``home: {lat_deg, lon_deg, alt_m}`` from the vehicle YAML (the SITL's own key, removed before the vehicle
+    engineer's strict schema sees the file)."""
+    if not isinstance(block, dict) or set(block) - {"lat_deg", "lon_deg", "alt_m"}:
+        raise ValueError(f"{source}: home: expected a mapping with lat_deg, lon_deg, alt_m")
+    try:
+        lat, lon, alt = (float(block.get(k, d)) for k, d in zip(("lat_deg", "lon_deg", "alt_m"), DEFAULT_HOME))
+    except (TypeError, ValueError):
+        raise ValueError(f"{source}: home: lat_deg, lon_deg and alt_m must be numbers") from None
+    if not (-90.0 <= lat <= 90.0):
+        raise ValueError(f"{source}: home.lat_deg: {lat} outside -90..90")
+    if not (-180.0 <= lon <= 180.0):
+        raise ValueError(f"{source}: home.lon_deg: {lon} outside -180..180")
+    if not math.isfinite(alt):
+        raise ValueError(f"{source}: home.alt_m: {alt} is not finite")
+    return lat, lon, alt
+
+
 def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_hz: float | None, truth_log: bool):
-    """Simulator from configs/quadrotor.yaml (vehicle engineer's loader) or the built-in defaults."""
+    """(Simulator, home or None) from configs/quadrotor.yaml (vehicle engineer's loader) or the built-in defaults.
+    An optional top-level ``home:`` block in that YAML sets the home position."""
     from sitl.simulator import Simulator, TruthLog
 
     log = TruthLog(every_n_steps=5) if truth_log else None
     try:
-        from sitl.params import DEFAULT_CONFIG_PATH, load_vehicle_config
+        from sitl.params import DEFAULT_CONFIG_PATH, parse_vehicle_config
     except ImportError:  # pragma: no cover - loader missing
-        load_vehicle_config, DEFAULT_CONFIG_PATH = None, None
+        parse_vehicle_config, DEFAULT_CONFIG_PATH = None, None
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG_PATH
-    if load_vehicle_config is not None and path is not None and (config_path is not None or path.exists()):
-        cfg = load_vehicle_config(path)
+    if parse_vehicle_config is not None and path is not None and (config_path is not None or path.exists()):
+        import yaml
+
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot read config ({exc.strerror or exc})") from None
+        except yaml.YAMLError:
+            raise ValueError(f"{path}: not valid YAML") from None
+        home = None
+        if isinstance(data, dict) and "home" in data:
+            data = dict(data)
+            home = _parse_home_block(data.pop("home"), str(path))
+        cfg = parse_vehicle_config(data, str(path))
         kw: dict[str, Any] = dict(seed=seed, truth_log=log)
         if cfg.controller_rate_hz is None and controller_rate_hz is not None:
             kw["controller_rate_hz"] = controller_rate_hz
-        return cfg.make_simulator(**kw)
+        return cfg.make_simulator(**kw), home
     if config_path is not None:
         raise FileNotFoundError(f"config: {config_path} not found")
     from sitl.dynamics import QuadrotorParams
 
-    return Simulator(QuadrotorParams(), seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log)
+    return Simulator(QuadrotorParams(), seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log), None
 
 
 class SitlServer:
@@ -49,7 +80,8 @@ class SitlServer:
 
     ``out``: the link URL (``udp:HOST:PORT`` = PX4 style: send there and answer any peer; ``udpin:``,
     ``tcpin:``). ``speedup``: sim seconds per wall second (``math.inf`` = as fast as possible).
-    ``home``: (lat_deg, lon_deg, alt_amsl_m) of the NED origin. ``ekf_ready_delay_s``: ArduPilot
+    ``home``: (lat_deg, lon_deg, alt_amsl_m) of the NED origin (default: the config's optional ``home:`` block
+    ``{lat_deg, lon_deg, alt_m}``, else 31.2304 N 121.4737 E 10 m as the recordings). ``ekf_ready_delay_s``: ArduPilot
     flavour refuses arming before this SIM time. ``rates_hz`` / ``params`` override the telemetry
     defaults and autopilot parameters. ``control_period_s`` is the autopilot/loop chunk in sim time.
     """
@@ -78,7 +110,10 @@ class SitlServer:
             raise ValueError(f"speedup: {speedup} must be > 0")
         if not (0.001 <= control_period_s <= 0.1):
             raise ValueError(f"control_period_s: {control_period_s} must be within 0.001..0.1 s")
-        home = DEFAULT_HOME if home is None else tuple(float(v) for v in home)
+        self.sim, config_home = _make_simulator(config_path, seed, controller_rate_hz, truth_log)
+        if home is None:  # argument > config file's home: block > the recordings' home
+            home = config_home or DEFAULT_HOME
+        home = tuple(float(v) for v in home)
         if len(home) != 3 or not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
             raise ValueError(f"home: {home} is not (lat -90..90, lon -180..180, alt)")
         self.flavour = autopilot
@@ -86,7 +121,6 @@ class SitlServer:
         self.out = out
         self.home = home
         self.bind_port = bind_port
-        self.sim = _make_simulator(config_path, seed, controller_rate_hz, truth_log)
         self.ap_config = AutopilotConfig(
             flavour=autopilot, home_lat_deg=home[0], home_lon_deg=home[1], home_alt_m=home[2],
             ekf_ready_delay_s=ekf_ready_delay_s, offboard_min_stream_s=offboard_min_stream_s,

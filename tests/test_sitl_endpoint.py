@@ -188,3 +188,23 @@ def test_cli_bad_input_one_line_exit_2(args, needle):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+
+
+def test_home_from_config_block_and_override(tmp_path):
+    """configs/quadrotor.yaml may carry a `home:` block (the SITL removes it before the vehicle schema sees it);
+    the `home=` argument / --home wins; a bad block is a one-line error naming the field."""
+    import yaml
+
+    from sitl.params import DEFAULT_CONFIG_PATH
+
+    data = yaml.safe_load(DEFAULT_CONFIG_PATH.read_text())
+    data["home"] = {"lat_deg": 22.3, "lon_deg": 114.1, "alt_m": 5.0}
+    cfg = tmp_path / "q.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    assert SitlServer(config_path=cfg).home == (22.3, 114.1, 5.0)
+    assert SitlServer(config_path=cfg, home=(1.0, 2.0, 3.0)).home == (1.0, 2.0, 3.0)
+    data["home"] = {"lat_deg": 122.3}
+    cfg.write_text(yaml.safe_dump(data))
+    r = subprocess.run([sys.executable, "-m", "sitl.cli", "serve", "--config", str(cfg)], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 2 and r.stderr.strip() == f"sitl: {cfg}: home.lat_deg: 122.3 outside -90..90"
