@@ -1,9 +1,451 @@
-"""The ``mission`` subcommands of the flight stage (upload, fly, demo), registered on the top-level parser."""
+"""The ``mission`` subcommands of the flight stage (upload, fly, demo), registered on the top-level parser.
+
+- ``mission upload PLAN_OR_FILE --connect URL``: mission + fence + rally, each uploaded and read back (upload_verified).
+- ``mission fly PLAN (--connect URL | --sitl)``: the trajectory flown in offboard with our streamer; flight report.
+- ``mission demo``: plan the default crane, start the built-in SITL, upload + verify, fly offboard, fly the mission
+  in AUTO, write everything to ``out/``.
+Bad input is one line naming the field or cause and a non-zero exit (MissionError), nothing half-written.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import socket
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mission.errors import MissionError
+
+DEFAULT_SITL_SPEEDUP = 5.0
+DEMO_SPEEDUP = 5.0
+#: telemetry the built-in SITL's PX4 flavour streams by default that no flight here reads (ATTITUDE_QUATERNION,
+#: ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, VFR_HUD, GPS_RAW_INT, BATTERY_STATUS): switched off when the SITL
+#: runs in our process, where every message parsed is time the shared interpreter lock does not give the stream
+SITL_QUIET_STREAMS = (31, 83, 85, 74, 24, 147)
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
+# ---------------------------------------------------------------------------------------------- helpers
+def _flavour_arg(value: str | None) -> str | None:
+    if value is None:
+        return None
+    if value not in ("px4", "ardupilot"):
+        raise MissionError(f"--autopilot: {value!r} is not px4 or ardupilot", exit_code=2)
+    return value
+
+
+def _load_plan(path: str | Path):
+    from mission.planning.plan_io import load_plan
+
+    p = Path(path)
+    if not p.exists():
+        raise MissionError(f"plan: {p}: no such file or directory", exit_code=2)
+    return load_plan(p)
+
+
+def _config_path(name: str) -> Path:
+    p = Path(name)
+    if p.exists():
+        return p
+    q = REPO_ROOT / name
+    if q.exists():
+        return q
+    raise MissionError(f"config: {name}: no such file", exit_code=2)
+
+
+def takeoff_ground_lla(plan) -> tuple[float, float, float]:
+    """WGS84 (lat deg, lon deg, alt m AMSL) of the plan's take-off point on the ground."""
+    from mission.frames import enu_to_geodetic
+
+    s, site = plan.start_enu_m, plan.config.site
+    ground = np.array([s[0], s[1], s[2] - plan.config.route.takeoff_altitude_m])
+    lat, lon, alt = enu_to_geodetic(ground, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)
+    return float(lat), float(lon), float(alt)
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_sitl(plan, flavour: str, speedup: float, *, wind: bool = False, seed: int = 0,
+               ekf_ready_delay_s: float = 2.0, truth_log: bool = False):
+    """The built-in SITL in this process, home at the plan's take-off point; returns (server, connection string).
+
+    Wind: ``configs/wind_5ms.yaml`` (5 m/s steady + gusts). SitlServer takes no wind file, so the simulator is
+    replaced before ``start()`` with one built by the SITL's own config loader (same vehicle, that wind)."""
+    from sitl.server import SitlServer
+
+    if not (speedup > 0) or not math.isfinite(speedup):
+        raise MissionError(f"--speedup: {speedup} must be a finite number > 0", exit_code=2)
+    port = _free_udp_port()
+    url = f"udp:127.0.0.1:{port}"
+    srv = SitlServer(autopilot=flavour, speedup=speedup, out=url, home=takeoff_ground_lla(plan), seed=seed,
+                     ekf_ready_delay_s=ekf_ready_delay_s, truth_log=truth_log)
+    if wind:
+        from sitl.params import DEFAULT_CONFIG_PATH, load_vehicle_config
+        from sitl.simulator import TruthLog
+
+        cfg = load_vehicle_config(DEFAULT_CONFIG_PATH, wind_path=_config_path("configs/wind_5ms.yaml"))
+        srv.sim = cfg.make_simulator(seed=seed, truth_log=TruthLog(every_n_steps=5) if truth_log else None)
+    # the SITL thread and ours share the interpreter lock: hand it over every 1 ms (default 5 ms), or a setpoint
+    # due while the physics runs waits up to 5 ms of wall time, i.e. 5 * speedup ms of simulated time
+    sys.setswitchinterval(0.001)
+    srv.start()
+    if not srv.wait_ready(10.0):
+        srv.stop()
+        raise MissionError("the built-in SITL did not start within 10 s")
+    return srv, url
+
+
+class _Progress:
+    """tqdm bar over the trajectory: segment (next viewpoint), distance flown, time left (simulated and wall)."""
+
+    def __init__(self, plan, enabled: bool):
+        self.plan = plan
+        self.bar = None
+        self.last_pos = None
+        self.dist_m = 0.0
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(plan.after.duration_s, 1), unit="s", file=sys.stderr, leave=False,
+                            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
+        self.t_wall0 = time.perf_counter()
+        self.tau0 = None
+
+    def __call__(self, info: dict) -> None:
+        if self.bar is None:
+            return
+        tau, dur = info["tau_s"], info["duration_s"]
+        pos = info.get("pos_ned_m")
+        if pos is not None and tau >= 0:
+            if self.last_pos is not None:
+                self.dist_m += float(np.linalg.norm(np.asarray(pos) - self.last_pos))
+            self.last_pos = np.asarray(pos, dtype=float)
+        if tau < 0:
+            seg = "take-off"
+        else:
+            times = np.asarray(self.plan.viewpoint_times_s)
+            k = int(np.searchsorted(times, tau, side="right"))
+            hold = self.plan.config.planning.hold_s
+            if k > 0 and tau < times[k - 1] + hold:
+                seg = f"capture {self.plan.viewpoints[k - 1].name} ({k}/{len(times)})"
+            elif k < len(times):
+                seg = f"-> {self.plan.viewpoints[k].name} ({k + 1}/{len(times)})"
+            else:
+                seg = "-> take-off point"
+        if self.tau0 is None and tau >= 0:
+            self.tau0, self.t_wall0 = tau, time.perf_counter()
+        left = max(0.0, dur - max(tau, 0.0))
+        self.bar.n = round(min(max(tau, 0.0), dur), 1)
+        self.bar.set_postfix_str(f"{seg}, flown {self.dist_m:.0f} m, {left:.0f} s left", refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _status(text: str) -> None:
+    print(f"mission: {text}", file=sys.stderr, flush=True)
+
+
+def format_tracking(report) -> str:
+    """The flight report as text: tracking (raw / time-shifted), A* deviation, length, per-viewpoint table."""
+    lines = []
+    tr, ts = report.tracking, report.tracking_shifted
+    if tr is not None:
+        lines.append(f"{'Tracking error (ENU)':32}{'raw':>12}{'shift removed':>15}")
+        for key, label, fmt in (("max_x_m", "max |x| (east)/m", "{:.3f}"), ("max_y_m", "max |y| (north)/m", "{:.3f}"),
+                                ("max_z_m", "max |z| (up)/m", "{:.3f}"), ("max_error_m", "max Euclidean/m", "{:.3f}"),
+                                ("rms_error_m", "RMS Euclidean/m", "{:.3f}"),
+                                ("max_yaw_error_rad", "max |yaw|/rad", "{:.2e}"), ("time_shift_s", "time shift/s", "{:+.3f}")):
+            lines.append(f"{label:32}{fmt.format(getattr(tr, key)):>12}{fmt.format(getattr(ts, key)):>15}")
+        lines.append(f"{'A* path deviation mean/max/m':32}{report.astar_deviation_mean_m:>12.3f}"
+                     f"{report.astar_deviation_max_m:>15.3f}")
+    planned = f" (planned {report.planned_length_m:.1f} m)" if report.planned_length_m is not None else ""
+    lines.append(f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}")
+    lines.append(f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source")
+    for v in report.viewpoints:
+        wd = "-" if v.working_distance_m is None else f"{v.working_distance_m:.3f}"
+        err = "-" if v.working_distance_m is None else f"{100 * (v.working_distance_m / v.d_work_m - 1):+.1f}%"
+        lines.append(f"{v.name:10}{'yes' if v.reached else 'NO':>9}{v.min_distance_m:>11.3f}{wd:>16}"
+                     f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------- upload
+def _mission_source(path: Path, flavour: str):
+    """(MissionSet, plan or None) from a plan directory / plan.json, or an exported .plan / .waypoints file."""
+    if path.is_file() and path.suffix in (".plan", ".waypoints"):
+        try:
+            from mission.outputs.export import load_mission_file
+        except ImportError:
+            raise MissionError(f"{path}: loading {path.suffix} files needs mission.outputs.export.load_mission_file, "
+                               "which is not installed in this tree") from None
+        return load_mission_file(path), None
+    plan = _load_plan(path)
+    return None, plan
+
+
+def upload_mission_set(link, mission_set, flavour: str) -> dict:
+    """Mission, fence and rally, each with upload_verified; returns counts and the link time taken."""
+    from mission.flight.items import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY
+    from mission.flight.upload import upload_verified
+
+    out = {}
+    for name, items, mtype in (("mission", mission_set.mission, MISSION_TYPE_MISSION),
+                               ("fence", mission_set.fence, MISSION_TYPE_FENCE),
+                               ("rally", mission_set.rally, MISSION_TYPE_RALLY)):
+        if not items:
+            out[name] = {"items": 0, "verified": True, "wall_s": 0.0}
+            continue
+        t = time.perf_counter()
+        back = upload_verified(link, items, mtype, flavour=flavour)
+        out[name] = {"items": len(items), "read_back": len(back), "verified": True,
+                     "wall_s": round(time.perf_counter() - t, 3)}
+    return out
+
+
+def _read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
+    """HOME_POSITION if the vehicle has one (ArduPilot before its position estimate has none): None otherwise."""
+    from mission.flight.link import mavlink
+
+    link.send(link.mav.command_long_encode(link.target_system, link.target_component,
+                                           mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0))
+    msg = link.recv_match("HOME_POSITION", timeout_s)
+    if msg is None:
+        return None
+    return {"lat_deg": msg.latitude / 1e7, "lon_deg": msg.longitude / 1e7, "alt_m": msg.altitude / 1000.0}
+
+
+def cmd_upload(args) -> int:
+    from mission.flight.build import build_mission
+    from mission.flight.link import connect
+    from mission.flight.offboard import check_home, home_enu_of
+
+    flavour = _flavour_arg(args.autopilot)
+    path = Path(args.plan)
+    if not path.exists():
+        raise MissionError(f"plan: {path}: no such file or directory", exit_code=2)
+    mission_set, plan = _mission_source(path, flavour or "px4")
+    link = connect(args.connect, flavour=flavour, timeout_s=args.timeout)
+    try:
+        note = ""
+        if plan is not None:
+            home = _read_home_for_upload(link)
+            if home is not None:
+                home_enu = home_enu_of(home, plan.config.site)
+                off = check_home(plan, home_enu, args.max_home_offset)
+                note = f"relative to the vehicle's home ({off:.1f} m from the take-off point)"
+            else:
+                home_enu = None
+                note = "relative to the plan's take-off point (the vehicle reported no home yet)"
+            mission_set = build_mission(plan, home_enu_m=home_enu, end=args.end)
+        t = time.perf_counter()
+        summary = upload_mission_set(link, mission_set, link.flavour)
+        wall = time.perf_counter() - t
+    finally:
+        link.close()
+    if args.json:
+        print(json.dumps({"autopilot": link.flavour, "connection": args.connect, **summary,
+                          "wall_s": round(wall, 3)}, indent=1))
+    else:
+        parts = ", ".join(f"{k} {v['items']} items" for k, v in summary.items())
+        print(f"uploaded to {link.flavour} system {link.target_system} on {args.connect}: {parts}; "
+              f"each read back and identical (per-field rules) in {wall:.2f} s" + (f"; altitudes {note}" if note else ""))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- fly
+def _fly(plan, url: str, flavour: str | None, log_path: Path, opts, progress_enabled: bool, wind_note: str = ""):
+    from mission.flight.flightlog import FlightLog
+    from mission.flight.link import connect
+    from mission.flight.offboard import fly_offboard
+    from mission.flight.tracking import offboard_report
+
+    link = connect(url, flavour=flavour, timeout_s=15.0)
+    log = FlightLog.create(log_path)
+    bar = _Progress(plan, progress_enabled)
+    try:
+        result = fly_offboard(link, plan, log, opts, status=_status, progress=bar)
+    finally:
+        bar.close()
+        log.close()
+        link.close()
+    return result, offboard_report(FlightLog.load(log_path), plan)
+
+
+def cmd_fly(args) -> int:
+    from mission.flight.offboard import FlightOptions
+    from mission.flight.tracking import report_json
+
+    flavour = _flavour_arg(args.autopilot)
+    if (args.connect is None) == (not args.sitl):
+        raise MissionError("fly: give exactly one of --connect URL or --sitl", exit_code=2)
+    if not (1.0 <= args.rate <= 200.0):
+        raise MissionError(f"--rate: {args.rate:g} Hz is outside 1..200 Hz", exit_code=2)
+    if args.wind and not args.sitl:
+        raise MissionError("--wind: only with --sitl (the built-in SITL's wind model)", exit_code=2)
+    plan = _load_plan(args.plan)
+    plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
+    log_path = Path(args.log) if args.log else plan_dir / "flight_offboard.jsonl"
+    srv = None
+    speedup = args.speedup if args.speedup is not None else (DEFAULT_SITL_SPEEDUP if args.sitl else 1.0)
+    opts = FlightOptions(rate_hz=args.rate, end=args.end, speedup_hint=speedup, capture=True,
+                         max_home_offset_m=args.max_home_offset,
+                         quiet_streams=SITL_QUIET_STREAMS if args.sitl else ())
+    t0 = time.perf_counter()
+    try:
+        if args.sitl:
+            srv, url = start_sitl(plan, flavour or "px4", speedup, wind=args.wind)
+        else:
+            url = args.connect
+        result, report = _fly(plan, url, flavour, log_path, opts, not args.json)
+    finally:
+        if srv is not None:
+            srv.stop()
+    wall = time.perf_counter() - t0
+    if args.json:
+        out = report_json(report)
+        out.update({"autopilot": result.flavour, "wind": bool(args.wind), "speedup": speedup, "rate_hz": args.rate,
+                    "late_setpoints_skipped": result.late_skipped, "wall_s": round(wall, 2), "log": str(log_path)})
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"flew {len(plan.viewpoints)} viewpoints on {result.flavour} ({'SITL x%g' % speedup if args.sitl else url}"
+              f"{', wind 5 m/s + gusts' if args.wind else ''}) in {wall:.1f} s wall; log {log_path}")
+        print(format_tracking(report))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- demo
+def cmd_demo(args) -> int:
+    from mission.cli import _comparison, format_table
+    from mission.config import load_config
+    from mission.flight.build import build_mission
+    from mission.flight.flightlog import FlightLog
+    from mission.flight.link import connect
+    from mission.flight.offboard import FlightOptions, fly_mission
+    from mission.flight.tracking import mission_report, report_json
+    from mission.planning.pipeline import plan_mission
+    from mission.planning.plan_io import save_plan
+
+    flavour = _flavour_arg(args.autopilot) or "px4"
+    speedup = args.speedup
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    config = load_config(_config_path(args.config))
+    plan = plan_mission(config)
+    save_plan(plan, out / "plan")
+    print(format_table(_comparison(plan), f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work "
+                                          f"{plan.d_work_m:.2f} m, trajectory {plan.after.duration_s:.0f} s"))
+    srv, url = start_sitl(plan, flavour, speedup, truth_log=True)
+    timings = {"plan_s": round(time.perf_counter() - t0, 2)}
+    try:
+        mission_set = build_mission(plan)
+        link = connect(url, flavour=flavour, timeout_s=15.0)
+        try:
+            t = time.perf_counter()
+            sim_t = srv.sim_time_s
+            summary = upload_mission_set(link, mission_set, flavour)
+            timings["upload_wall_s"] = round(time.perf_counter() - t, 2)
+            timings["upload_sim_s"] = round(srv.sim_time_s - sim_t, 2)
+        finally:
+            link.close()
+        print(f"uploaded and verified on the {flavour} SITL (x{speedup:g}): " +
+              ", ".join(f"{k} {v['items']} items" for k, v in summary.items()) +
+              f" in {timings['upload_sim_s']:.2f} s of simulated link time")
+        opts = FlightOptions(rate_hz=50.0, end="land", speedup_hint=speedup, quiet_streams=SITL_QUIET_STREAMS)
+        t = time.perf_counter()
+        _result, off_report = _fly(plan, url, flavour, out / "flight_offboard.jsonl", opts, True)
+        timings["offboard_wall_s"] = round(time.perf_counter() - t, 2)
+        print(f"\noffboard flight ({timings['offboard_wall_s']:.0f} s wall):")
+        print(format_tracking(off_report))
+        link = connect(url, flavour=flavour, timeout_s=15.0)
+        log = FlightLog.create(out / "flight_mission.jsonl")
+        t = time.perf_counter()
+        try:
+            fly_mission(link, mission_set, log, opts, status=_status)
+        finally:
+            log.close()
+            link.close()
+        timings["mission_wall_s"] = round(time.perf_counter() - t, 2)
+        auto_report = mission_report(FlightLog.load(out / "flight_mission.jsonl"), plan)
+        print(f"\nmission in AUTO ({timings['mission_wall_s']:.0f} s wall):")
+        print(format_tracking(auto_report))
+        truth = srv.truth_log
+    finally:
+        srv.stop()
+    written = [out / "plan" / "plan.json", out / "flight_offboard.jsonl", out / "flight_mission.jsonl"]
+    try:
+        from mission.outputs.export import write_exports
+    except ImportError:
+        write_exports = None
+    if write_exports is not None:
+        written += write_exports(plan, mission_set, out, flavour)
+    try:
+        from mission.outputs.record import record_demo
+    except ImportError:
+        record_demo = None
+    if record_demo is not None:
+        try:
+            written.append(record_demo(plan, out / "demo.rrd", {"offboard": out / "flight_offboard.jsonl",
+                                                               "mission": out / "flight_mission.jsonl"}, truth))
+        except MissionError as exc:
+            _status(f"recording skipped: {exc}")
+    timings["total_wall_s"] = round(time.perf_counter() - t0, 2)
+    report = {"offboard": report_json(off_report), "mission": report_json(auto_report), "upload": summary,
+              "timings": timings, "autopilot": flavour, "speedup": speedup}
+    (out / "report.json").write_text(json.dumps(report, indent=1))
+    written.append(out / "report.json")
+    print(f"\ndemo finished in {timings['total_wall_s']:.0f} s wall; wrote " + ", ".join(str(p) for p in written))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------- registration
 def register(sub: "argparse._SubParsersAction") -> None:
     """Add this stage's subcommands to ``mission``'s parser."""
+    p = sub.add_parser("upload", help="upload a plan's mission, geofence and rally point and verify them by read-back")
+    p.add_argument("plan", metavar="PLAN_OR_FILE", help="plan directory (or plan.json), or an exported .plan/.waypoints")
+    p.add_argument("--connect", required=True, metavar="URL",
+                   help="MAVLink connection: udp:HOST:PORT (listen, PX4 SITL 14540), tcp:HOST:PORT (ArduPilot SITL 5760), "
+                        "udpout:HOST:PORT, serial /dev/ttyACM0:57600")
+    p.add_argument("--autopilot", choices=None, help="px4 or ardupilot (default: from the heartbeat)")
+    p.add_argument("--end", default="rtl", choices=("rtl", "land"), help="last mission item (default rtl)")
+    p.add_argument("--max-home-offset", type=float, default=20.0, metavar="M",
+                   help="refuse if the vehicle's home is farther than this from the take-off point (default 20 m)")
+    p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the autopilot's heartbeat")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_upload)
+
+    f = sub.add_parser("fly", help="fly a plan's trajectory in offboard (PX4) / guided (ArduPilot) with our streamer")
+    f.add_argument("plan", help="plan directory (or plan.json)")
+    f.add_argument("--connect", metavar="URL", help="MAVLink connection of the vehicle (see 'mission upload')")
+    f.add_argument("--sitl", action="store_true", help="start the built-in SITL in this process, home at the take-off point")
+    f.add_argument("--autopilot", help="px4 or ardupilot (default: from the heartbeat; px4 with --sitl)")
+    f.add_argument("--speedup", type=float, help=f"SITL speed-up (default {DEFAULT_SITL_SPEEDUP:g}); with --connect "
+                                                  "only a hint for the clock estimate")
+    f.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (default 50 Hz)")
+    f.add_argument("--wind", action="store_true", help="with --sitl: configs/wind_5ms.yaml (5 m/s + gusts)")
+    f.add_argument("--end", default="land", choices=("land", "rtl"),
+                   help="after the trajectory, which ends above the take-off point: land there (default) or RTL")
+    f.add_argument("--max-home-offset", type=float, default=20.0, metavar="M",
+                   help="refuse to fly if home is farther than this from the take-off point (default 20 m)")
+    f.add_argument("--json", action="store_true", help="print the flight report as JSON")
+    f.add_argument("--log", metavar="FILE", help="flight log (JSONL; default PLAN/flight_offboard.jsonl)")
+    f.set_defaults(func=cmd_fly)
+
+    d = sub.add_parser("demo", help="plan the default crane, upload, fly offboard and in AUTO on the built-in SITL")
+    d.add_argument("--out", default="out", help="output directory (default out/)")
+    d.add_argument("--speedup", type=float, default=DEMO_SPEEDUP, help=f"SITL speed-up (default {DEMO_SPEEDUP:g})")
+    d.add_argument("--autopilot", default="px4", help="px4 (default) or ardupilot")
+    d.add_argument("--config", default="configs/portal_crane.yaml", help=argparse.SUPPRESS)
+    d.set_defaults(func=cmd_demo)

@@ -1,6 +1,6 @@
 """The flight log: what the vehicle reported and what we sent, on the AUTOPILOT's clock, written as it flies.
 
-One JSON object per line (JSONL), flushed line by line, so a crash, a lost link or Ctrl-C keeps everything up to
+One JSON object per line (JSONL), flushed as it goes, so a crash, a lost link or Ctrl-C keeps everything up to
 the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since boot, s, from the message's
 ``time_boot_ms``/``time_usec``, or the clock estimate for messages without one). Kinds:
 
@@ -13,17 +13,25 @@ the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since 
 - ``sp``: a setpoint sent (``tau`` trajectory time s, ``seg`` segment name, ``p``/``v``/``a`` NED, ``yaw`` NED rad,
   ``w`` wall send time s for the jitter figures).
 
-``FlightLog.load(path)`` reads it back (a truncated last line, from a crash mid-write, is skipped).
+Telemetry lines are flushed at least every 0.1 s, events at once. ``FlightLog.load(path)`` reads it back (a truncated last line, from a crash mid-write, is skipped).
 """
 
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import numpy as np
+
+#: telemetry and setpoints (tens per second) are flushed at least every FLUSH_PERIOD_S of wall time; everything
+#: else (modes, events, captures, texts) at once. A flush per line costs ~0.1 ms, which the stream cannot spare.
+FLUSH_PERIOD_S = 0.1
+_BULK_KINDS = frozenset({"pos", "att", "gpos", "sp"})
+#: latitude/longitude in degrees keep 8 decimals (1 mm); everything else 5 (10 um, 10 urad)
+_LATLON_KEYS = frozenset({"lla", "lat_deg", "lon_deg", "home"})
 
 
 def _round(v: Any, nd: int = 5) -> Any:
@@ -47,12 +55,17 @@ class FlightLog:
     path: Path | None = None
     records: list[dict] = field(default_factory=list)
     _fh: IO[str] | None = field(default=None, repr=False)
+    _flushed_s: float = field(default=0.0, repr=False)
 
     # ------------------------------------------------------------------------------------------ writing
+    keep: bool = True  # keep the records in memory too (always without a path)
+
     @classmethod
-    def create(cls, path: str | Path | None) -> "FlightLog":
-        """A new log; with ``path`` every record is appended to that file (parent directories created) and flushed."""
-        log = cls(Path(path) if path is not None else None)
+    def create(cls, path: str | Path | None, keep: bool = False) -> "FlightLog":
+        """A new log; with ``path`` every record is appended to that file (parent directories created) and flushed,
+        and by default NOT kept in memory (``FlightLog.load`` reads it back): a list of tens of thousands of dicts
+        makes every full garbage collection a pause of tens of milliseconds, which the stream cannot afford."""
+        log = cls(Path(path) if path is not None else None, keep=keep or path is None)
         if log.path is not None:
             log.path.parent.mkdir(parents=True, exist_ok=True)
             log._fh = open(log.path, "w", encoding="utf-8")
@@ -60,11 +73,15 @@ class FlightLog:
 
     def record(self, kind: str, t_s: float | None, **data: Any) -> dict:
         rec = {"k": kind, "t": None if t_s is None else round(float(t_s), 4)}
-        rec.update({k: _round(v) for k, v in data.items()})
-        self.records.append(rec)
+        rec.update({k: _round(v, 8 if k in _LATLON_KEYS else 5) for k, v in data.items()})
+        if self.keep:
+            self.records.append(rec)
         if self._fh is not None:
             self._fh.write(json.dumps(rec, separators=(",", ":")) + "\n")
-            self._fh.flush()
+            now = time.monotonic()
+            if kind not in _BULK_KINDS or now - self._flushed_s >= FLUSH_PERIOD_S:
+                self._fh.flush()
+                self._flushed_s = now
         return rec
 
     def close(self) -> None:

@@ -27,6 +27,8 @@ Sequences (the facts measured on real PX4 / ArduCopter SITLs, issue 4; docs/flig
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import select
 import threading
@@ -70,7 +72,7 @@ TYPE_MASK_POS_VEL = 64 | 128 | 256 | 1024 | 2048
 STREAM_RATES_HZ = {32: 50.0, 30: 50.0, 33: 10.0, 242: 1.0, 1: 2.0, 42: 2.0, 245: 2.0, 2: 1.0}
 _REQUIRED_STREAMS = (32, 30)  # LOCAL_POSITION_NED, ATTITUDE: no flight without them
 
-MAX_EXTRAPOLATION_S = 0.25  # autopilot seconds the clock may run ahead of the last telemetry timestamp
+MAX_EXTRAPOLATION_S = 0.05  # autopilot seconds the clock may run ahead of the last telemetry timestamp
 
 
 def mode_name(flavour: str, custom_mode: int) -> str:
@@ -131,12 +133,25 @@ class TableSource:
         if len(self.t_s) < 1 or self.t_s[0] != 0.0:
             raise ValueError(f"{name}: a table source starts at t = 0")
         self.duration_s = float(self.t_s[-1])
+        d = np.diff(self.t_s[:-1]) if len(self.t_s) > 2 else np.zeros(0)
+        self._dt = float(d[0]) if len(d) and d[0] > 0 and np.allclose(d, d[0], rtol=0, atol=1e-9) else None
 
     @classmethod
     def from_local(cls, name: str, t_s: np.ndarray, local: dict[str, np.ndarray]) -> "TableSource":
         """From ``SetpointTable.t_s`` and ``SetpointTable.local_ned(...)``."""
         return cls(name, t_s, local["pos_ned_m"], local["vel_ned_m_s"], local["acc_ned_m_s2"], local["yaw_ned_rad"],
                    local["yaw_rate_ned_rad_s"])
+
+    def _index(self, tau_s: float) -> int:
+        t = self.t_s
+        if self._dt is not None:  # uniform grid (the sampler's): direct index, no search
+            i = min(int(tau_s / self._dt), len(t) - 2)
+            while i > 0 and t[i] > tau_s:
+                i -= 1
+            while i < len(t) - 2 and t[i + 1] <= tau_s:
+                i += 1
+            return i
+        return int(np.searchsorted(t, tau_s, side="right")) - 1
 
     def setpoint_at(self, tau_s: float) -> Setpoint:
         t = self.t_s
@@ -145,7 +160,7 @@ class TableSource:
         elif tau_s >= t[-1]:
             i, f = len(t) - 1, 0.0
         else:
-            i = int(np.searchsorted(t, tau_s, side="right")) - 1
+            i = self._index(tau_s)
             f = (tau_s - t[i]) / (t[i + 1] - t[i])
         if f == 0.0:
             return Setpoint(self.pos[i].copy(), self.vel[i].copy(), self.acc[i].copy(), float(self.yaw[i]),
@@ -253,15 +268,16 @@ class ProducerSource:
 class AutopilotClock:
     """The autopilot's time since boot (s), from the timestamps of its telemetry, extrapolated between messages.
 
-    Rate (autopilot s per wall s: the SITL speed-up) from the samples of the last ~2 s of wall time; the estimate is
-    anchored on the sample that arrived with the least delay (max of t_ap - rate * t_wall), never runs more than
+    Rate (autopilot s per wall s: the SITL speed-up) from the samples of the last ~2 s of wall time. The estimate
+    is anchored on the least-delayed of the last few samples (max of t_ap + rate * (now - t_wall)): recent, so a
+    pause of the autopilot (a SITL that lagged) is not extrapolated over; it never runs more than
     ``MAX_EXTRAPOLATION_S`` past the newest timestamp (telemetry stops -> the clock stops) and never goes back."""
 
-    def __init__(self, rate_hint: float = 1.0, window_wall_s: float = 2.0):
+    def __init__(self, rate_hint: float = 1.0, window_wall_s: float = 2.0, anchor_samples: int = 8):
         self.rate = float(rate_hint)
         self.window_wall_s = window_wall_s
         self._samples: deque[tuple[float, float]] = deque()
-        self._anchor: tuple[float, float] | None = None  # (wall, ap)
+        self._recent: deque[tuple[float, float]] = deque(maxlen=anchor_samples)
         self.last_ap_s: float | None = None
         self._last_out = -math.inf
         self._next_fit_wall = 0.0
@@ -273,27 +289,26 @@ class AutopilotClock:
     def observe(self, t_ap_s: float, wall_s: float) -> None:
         if self.last_ap_s is not None and t_ap_s + 1.0 < self.last_ap_s:  # autopilot rebooted: start over
             self._samples.clear()
-            self._anchor = None
+            self._recent.clear()
             self._last_out = -math.inf
+            self.last_ap_s = None
         if self.last_ap_s is None or t_ap_s >= self.last_ap_s:
             self.last_ap_s = t_ap_s
         self._samples.append((wall_s, t_ap_s))
+        self._recent.append((wall_s, t_ap_s))
         while self._samples and wall_s - self._samples[0][0] > self.window_wall_s:
             self._samples.popleft()
         if wall_s >= self._next_fit_wall and len(self._samples) >= 5:
             w0, a0 = self._samples[0]
             if wall_s - w0 > 0.2 and t_ap_s > a0:
                 self.rate = (t_ap_s - a0) / (wall_s - w0)
-            self._anchor = max(self._samples, key=lambda s: s[1] - self.rate * s[0])
             self._next_fit_wall = wall_s + 0.2
-        elif self._anchor is None or t_ap_s - self.rate * wall_s > self._anchor[1] - self.rate * self._anchor[0]:
-            self._anchor = (wall_s, t_ap_s)
 
     def now(self, wall_s: float | None = None) -> float | None:
-        if self._anchor is None or self.last_ap_s is None:
+        if self.last_ap_s is None:
             return None
         w = time.perf_counter() if wall_s is None else wall_s
-        t = self._anchor[1] + self.rate * (w - self._anchor[0])
+        t = max(a + self.rate * (w - wa) for wa, a in self._recent)
         t = min(t, self.last_ap_s + MAX_EXTRAPOLATION_S)
         t = max(t, self._last_out)
         self._last_out = t
@@ -434,11 +449,16 @@ class VehicleSession:
                 ready = [True]
             if not ready:
                 return
+            # drain what is queued, but return in time for the next setpoint: a backlog must not stop the stream
+            stop_at = time.perf_counter() + max(timeout_wall_s, 0.0005)
             while True:
                 msg = conn.recv_msg()
                 if msg is None:
                     return
-                self._handle(msg, time.perf_counter())
+                wall = time.perf_counter()
+                self._handle(msg, wall)
+                if wall >= stop_at:
+                    return
         msg = conn.recv_match(blocking=True, timeout=max(0.001, timeout_wall_s))
         if msg is not None:
             self._handle(msg, time.perf_counter())
@@ -703,6 +723,9 @@ class FlightOptions:
     speedup_hint: float = 1.0
     link_timeout_s: float = 3.0
     stall_after_tau_s: float | None = None  # testing the watchdog: the source stops producing at this tau
+    #: message ids to switch off (SET_MESSAGE_INTERVAL -1) on this link: less to parse when the SITL shares our
+    #: process (its GIL); never needed on a real vehicle
+    quiet_streams: tuple[int, ...] = ()
 
 
 @dataclass
@@ -751,6 +774,8 @@ def _session_start(link: Link, log: FlightLog, opts: FlightOptions, status, what
                        link_timeout_s=opts.link_timeout_s, status=status)
     log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz)
     s.request_streams()
+    for msg_id in opts.quiet_streams:
+        s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)
     s.wait(lambda: s.clock.started and s.state.mode is not None, 10.0, "telemetry with timestamps and a HEARTBEAT")
     return s
 
@@ -759,13 +784,32 @@ def fly_offboard(link: Link, plan: Any, log: FlightLog, opts: FlightOptions | No
                  status: Callable[[str], None] | None = None,
                  progress: Callable[[dict], None] | None = None) -> FlightResult:
     """Fly ``plan.after`` in OFFBOARD (PX4) / GUIDED (ArduPilot) with our streamer; see the module docstring."""
-    from mission.flight.setpoints import sample_setpoints
-
     opts = opts or FlightOptions()
     if opts.end not in ("land", "rtl"):
         raise MissionError(f"end: {opts.end!r} is not land or rtl")
     status = status or (lambda text: None)
     s = _session_start(link, log, opts, status, "offboard")
+    with _no_gc_pauses():
+        return _fly_offboard(s, link, plan, log, opts, status, progress)
+
+
+@contextlib.contextmanager
+def _no_gc_pauses():
+    """No automatic full garbage collections while streaming (a gen-2 pass over a big heap stops every thread for
+    tens of ms: a gap in the stream); what the flight allocates is freed by reference counting anyway."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def _fly_offboard(s: "VehicleSession", link: Link, plan: Any, log: FlightLog, opts: FlightOptions, status,
+                  progress) -> FlightResult:
+    from mission.flight.setpoints import sample_setpoints
+
     px4 = s.flavour == FLAVOUR_PX4
     if s.flavour not in (FLAVOUR_PX4, FLAVOUR_ARDUPILOT):
         raise MissionError(f"{link.connection_string}: offboard flight needs a PX4 or ArduPilot autopilot, "
@@ -834,8 +878,13 @@ def fly_offboard(link: Link, plan: Any, log: FlightLog, opts: FlightOptions | No
         t_done = t_insp + traj.duration_s + opts.settle_s
         last_progress = [-1.0]
 
+        flying_mode = "OFFBOARD" if px4 else "GUIDED"
+
         def flown() -> bool:
             now = s.now() or 0.0
+            if s.state.mode != flying_mode:
+                raise MissionError(f"the autopilot left {flying_mode} for {s.state.mode} during the flight"
+                                   + (f": {s.state.last_text}" if s.state.last_text else ""))
             while captures and now >= captures[0][0]:
                 _, k, name = captures.pop(0)
                 # camera protocol: one image (param3 = 1), sequence number param4; no ACK wait (streaming goes on)
@@ -892,6 +941,12 @@ def fly_mission(link: Link, mission_set: Any, log: FlightLog, opts: FlightOption
     opts = opts or FlightOptions()
     status = status or (lambda text: None)
     s = _session_start(link, log, opts, status, "mission")
+    with _no_gc_pauses():
+        return _fly_mission(s, link, mission_set, log, opts, status, progress, timeout_s)
+
+
+def _fly_mission(s: "VehicleSession", link: Link, mission_set: Any, log: FlightLog, opts: FlightOptions, status,
+                 progress, timeout_s: float) -> FlightResult:
     px4 = s.flavour == FLAVOUR_PX4
     seq_offset = 0 if px4 else 1  # ArduPilot's seq 0 is home
     log.record("meta", s.now(), seq_offset=seq_offset, viewpoint_seqs=mission_set.viewpoint_seqs,
