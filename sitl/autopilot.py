@@ -129,6 +129,7 @@ _BEHAVIOUR = {
 PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "COM_OF_LOSS_T": (1.0, False),      # s, offboard setpoint stream timeout
     "COM_OBL_RC_ACT": (0, True),        # offboard loss action: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
+    "COM_FAIL_ACT_T": (5.0, False),     # s in Hold before a Return/Land failsafe action (PX4 >= 1.14)
     "COM_DISARM_LAND": (2.0, False),    # s, auto-disarm after landing
     "COM_DISARM_PRFLT": (10.0, False),  # s, auto-disarm if no takeoff after arming
     "MIS_TAKEOFF_ALT": (2.5, False),    # m above home
@@ -336,6 +337,7 @@ class Autopilot:
         self.gcs_heartbeat_s: float | None = None
         self.xy_speed_override_m_s: float | None = None
         self._control_dt_s = 0.01
+        self._pending_failsafe: tuple[str, float] | None = None
         self._est_cache = None
         self._est_cache_t = None
         self._statustext_id = 0
@@ -1301,6 +1303,7 @@ class Autopilot:
             self.send(self._msg_home_position())
         self._update_landed()
         self._check_auto_disarm()
+        self._run_pending_failsafe()
         if not self.armed:
             self._setpoint = None
             return None
@@ -1445,8 +1448,9 @@ class Autopilot:
         return Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=ext.yaw, yaw_rate_rad_s=ext.yaw_rate)
 
     def _offboard_lost(self) -> None:
-        """PX4 offboard loss failsafe after COM_OF_LOSS_T (action COM_OBL_RC_ACT; no RC in the SITL, so the
-        position/altitude/manual fallbacks 0..2 become Hold, as PX4 does without manual control)."""
+        """PX4 offboard loss failsafe after COM_OF_LOSS_T: Hold at once, then COM_OBL_RC_ACT after COM_FAIL_ACT_T
+        (PX4's failsafe hold delay). No RC in the SITL, so the position/altitude/manual actions 0..2 stay Hold, as
+        PX4 does without manual control."""
         act = int(self.p("COM_OBL_RC_ACT"))
         target = {3: "AUTO.RTL", 4: "AUTO.LAND"}.get(act, "AUTO.LOITER")
         self._event("offboard lost")
@@ -1454,7 +1458,23 @@ class Autopilot:
         if act == 7 and self.landed:
             self._disarm("Disarmed by failsafe")
             return
-        self._set_mode(target)
+        delay = self.p("COM_FAIL_ACT_T")
+        if target == "AUTO.LOITER" or delay <= 0:
+            self._set_mode(target)
+            return
+        self._set_mode("AUTO.LOITER")
+        self._pending_failsafe = (target, self.t_s + delay)
+
+    def _run_pending_failsafe(self) -> None:
+        pending = self._pending_failsafe
+        if pending is None:
+            return
+        if self.mode != "AUTO.LOITER":  # the user took over during the hold delay
+            self._pending_failsafe = None
+        elif self.t_s >= pending[1]:
+            self._pending_failsafe = None
+            self._event(f"failsafe action {pending[0]}")
+            self._set_mode(pending[0])
 
     def update_after_failsafe(self, dt_s: float) -> Setpoint | None:
         beh = _BEHAVIOUR[self.mode]

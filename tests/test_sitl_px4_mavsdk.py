@@ -227,6 +227,11 @@ def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
     assert "Switching to Offboard is currently not available" in texts
     assert ap.mode == "AUTO.LOITER"
 
+    # failsafe action Land after a 2 s hold delay (INT32 param bytewise-encoded, as MAVSDK/QGC send it to PX4)
+    import struct
+    gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", struct.unpack("<f", struct.pack("<i", 4))[0], 6)
+    gcs.mav.param_set_send(1, 1, b"COM_FAIL_ACT_T", 2.0, 9)
+    wait_until(lambda: ap.p("COM_OBL_RC_ACT") == 4 and ap.p("COM_FAIL_ACT_T") == 2.0, 5, "failsafe params")
     # stream position setpoints at ~10 Hz of SIM time (mask 3576: position only)
     mask = 0b0000110111111000
     t_next = srv.sim_time_s
@@ -252,10 +257,13 @@ def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
     t_switch = next(t for t, e in reversed(ap.events) if e.startswith("mode OFFBOARD ->"))
     delay = t_switch - last_sent_sim_s
     assert 0.95 <= delay <= 1.15, f"failsafe {delay:.3f} s after the last setpoint"
-    assert ap.mode == "AUTO.LOITER"  # COM_OBL_RC_ACT 0 without RC -> Hold
+    assert ap.mode == "AUTO.LOITER"  # Hold first (PX4 failsafe hold delay COM_FAIL_ACT_T)
     hb = wait_until(lambda: (lambda m: m if m.custom_mode == 50593792 else None)(_heartbeat_mode(gcs)), 10,
                     "HEARTBEAT with AUTO.LOITER")
     assert hb.base_mode == 157
+    wait_until(lambda: ap.mode == "AUTO.LAND", 10, "failsafe action Land")
+    t_land = next(t for t, e in reversed(ap.events) if e == "mode AUTO.LOITER -> AUTO.LAND")
+    assert abs(t_land - t_switch - 2.0) < 0.05
 
 
 @pytest.mark.timeout(60)
