@@ -905,8 +905,9 @@ class Autopilot:
             self._disarm("Disarmed by external command" if self.px4 else "Disarming motors")
 
     def _arming_refusal(self) -> str | None:
-        if not self.ekf_ready:
-            return "Arm: Need Position Estimate"  # ArduCopter recording, until "EKF3 IMU0 is using GPS"
+        if not self.ekf_ready and self.mode in ("GUIDED", "LOITER", "AUTO", "RTL"):
+            # ArduCopter recording (GUIDED), until "EKF3 IMU0 is using GPS"; only modes that need a position
+            return "Arm: Need Position Estimate"
         if not self.px4 and self.mode == "AUTO":
             return "Arm: Mode not armable"
         return None
