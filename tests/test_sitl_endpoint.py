@@ -208,3 +208,19 @@ def test_home_from_config_block_and_override(tmp_path):
     r = subprocess.run([sys.executable, "-m", "sitl.cli", "serve", "--config", str(cfg)], capture_output=True,
                        text=True, timeout=30)
     assert r.returncode == 2 and r.stderr.strip() == f"sitl: {cfg}: home.lat_deg: 122.3 outside -90..90"
+
+
+@pytest.mark.timeout(30)
+def test_ardupilot_over_tcpin_like_serial0():
+    """The ArduPilot recording's link: TCP (SERIAL0, 5760 style) with a pymavlink tcp: client."""
+    port = free_port(socket.SOCK_STREAM)
+    with SitlServer(autopilot="ardupilot", speedup=5.0, out=f"tcpin:127.0.0.1:{port}") as srv:
+        gcs = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190,
+                                         dialect="ardupilotmega")
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
+        assert hb is not None and (hb.autopilot, hb.custom_mode) == (3, 0)
+        gcs.mav.command_long_send(1, 1, 176, 0, 1, 4, 0, 0, 0, 0, 0)
+        ack = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None and ack.command == 176 and ack.result == 0
+        assert srv.autopilot.mode == "GUIDED"
+        gcs.close()
