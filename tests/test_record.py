@@ -234,3 +234,47 @@ def test_report_html_self_contained(plan, tmp_path):
     r = subprocess.run([sys.executable, "-m", "mission", "report", str(tmp_path / "flight.jsonl"), "--out",
                         str(tmp_path / "c.html")], capture_output=True, text=True, timeout=60)
     assert r.returncode != 0 and "--plan" in r.stderr and not (tmp_path / "c.html").exists()
+
+
+@pytest.mark.timeout(150)
+def test_real_offboard_flight_recorded(plan, tmp_path):
+    """The whole loop on the built-in SITL (PX4 flavour, real UDP, 10x): the flight stage's fly_offboard writes its
+    FlightLog, the SITL its TruthLog; the recording's tracking error is the flight report's (same definition)."""
+    import socket
+
+    offboard = pytest.importorskip("mission.flight.offboard")
+    tracking = pytest.importorskip("mission.flight.tracking")
+    from mission.flight.flightlog import FlightLog
+    from mission.flight.link import connect
+    from sitl.server import SitlServer
+
+    s = plan.config.site
+    lat, lon, _ = enu_to_geodetic(plan.start_enu_m, s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    speedup = 10.0
+    with SitlServer(autopilot="px4", speedup=speedup, out=f"udpin:127.0.0.1:{port}",
+                    home=(float(lat), float(lon), s.ground_altitude_amsl_m)) as srv:
+        link = connect(f"udpout:127.0.0.1:{port}", timeout_s=5.0)
+        try:
+            with FlightLog.create(tmp_path / "flight.jsonl") as log:
+                result = offboard.fly_offboard(link, plan, log,
+                                               offboard.FlightOptions(speedup_hint=speedup, wait_landed=False))
+        finally:
+            link.close()
+        truth = srv.truth_log.as_arrays()
+    assert result.completed
+    out = record_demo(plan, tmp_path / "demo.rrd", flight_logs={"offboard": log}, truth_log=truth)
+    log = FlightLog.load(tmp_path / "flight.jsonl")  # (the flight may keep its records on disk only)
+    ents = read_rrd(out)
+    ((track,),) = column(ents, "/world/flights/offboard/track", "LineStrips3D:strips")
+    assert len(track) == len(log.of("pos"))
+    err = np.array(column(ents, "/plots/tracking_error/offboard", "Scalars:scalars")).ravel()
+    report = tracking.offboard_report(log, plan)
+    assert err.max() == pytest.approx(report.tracking.max_error_m, abs=1e-3)
+    assert err.max() < plan.config.planning.safety_margin_m
+    for k in range(1, 5):
+        assert len(column(ents, f"/plots/thrust/m{k}", "Scalars:scalars")) == len(truth["t_s"])
+    (names, batch), *_ = [c for c in ents["/plots/deviation/after"] if "sim_time" in c[0]]
+    assert batch.column("sim_time").to_pylist()[0].total_seconds() == pytest.approx(result.inspection_t0_s, abs=0.05)

@@ -116,6 +116,10 @@ def _as_flight_logs(flight_logs: Any) -> list[tuple[str, Any]]:
             log = FlightLog.load(log)
         if hasattr(log, "log") and not hasattr(log, "records"):  # a FlightResult
             log = log.log
+        if not getattr(log, "records", None) and getattr(log, "path", None) is not None:
+            from mission.flight.flightlog import FlightLog  # written to its file only (not kept in memory)
+
+            log = FlightLog.load(log.path)
         meta = getattr(log, "meta", {}) or {}
         out.append((name or f"{meta.get('what', 'flight')}_{k + 1}", log))
     return out
@@ -317,8 +321,8 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
                  f"{name}: distance to the current vulnerable point (m)")
     caps = [c for c in (log.captures() if hasattr(log, "captures") else []) if c.get("lla") and c.get("t") is not None]
     if caps:
-        # the camera is on the vehicle: its track at the capture time (telemetry positions are logged to 1e-5 m,
-        # while FlightLog rounds the capture's lat/lon to 5 decimals, ~1 m); lat/lon only outside the track
+        # the camera is on the vehicle: its track at the capture time, in the same frame as the rest of the flight
+        # (CAMERA_IMAGE_CAPTURED's lat/lon/alt only for a capture outside the track)
         t_cap = np.array([c["t"] for c in caps], dtype=float)
         s = plan.config.site
         cap_enu = geodetic_to_enu(np.array([c["lla"] for c in caps], dtype=float), s.latitude_deg, s.longitude_deg,
