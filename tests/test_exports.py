@@ -28,7 +28,7 @@ import pytest
 from mission.config import load_config
 from mission.errors import MissionError
 from mission.flight.build import build_mission
-from mission.flight.items import (CMD_IMAGE_START_CAPTURE, GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION,
+from mission.flight.items import (CMD_IMAGE_START_CAPTURE, FRAME_GLOBAL_INT, GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION,
                                   MISSION_TYPE_RALLY, MissionItem)
 from mission.flight.setpoints import sample_setpoints
 from mission.flight.upload import compare
@@ -297,15 +297,15 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def sitl_px4():
+@pytest.fixture(params=["px4", "ardupilot"])
+def sitl_port(request):
     from sitl.server import SitlServer
 
     port = free_udp_port()
-    srv = SitlServer(autopilot="px4", speedup=5.0, out=f"udp:127.0.0.1:{port}")
+    srv = SitlServer(autopilot=request.param, speedup=5.0, out=f"udp:127.0.0.1:{port}")
     srv.start()
     srv.wait_ready()
-    yield port
+    yield request.param, port
     srv.stop()
 
 
@@ -316,23 +316,32 @@ def from_mavsdk(it) -> MissionItem:
 
 
 @pytest.mark.timeout(60)
-def test_mavsdk_importers_parse_our_files(planned, sitl_px4):
+def test_mavsdk_importers_parse_our_files(planned, sitl_port):
     """MAVSDK 4.1's importers need a MissionRaw plugin, i.e. a discovered System: a ground-station Mavsdk is
-    connected to the built-in SITL (PX4 flavour) first. What MAVSDK does differently from us, by design:
-    it keeps the file's non-INT frame (3, 0), sets `current` on the first item of each list, leaves fence and rally
-    autocontinue 0, and its Mission Planner importer keeps line 0 (home) as a mission item."""
+    connected to the built-in SITL first (PX4 and ArduPilot flavours: MAVSDK imports differently for each).
+    What MAVSDK does differently from us, by design: it keeps the file's non-INT frame (3, 0), sets `current` on
+    the first item of each list, leaves fence and rally autocontinue 0, and its Mission Planner importer keeps line 0
+    (home) as a mission item. For ArduPilot it prepends a home item at seq 0: from plannedHomePosition (.plan), or
+    a copy of the first line (.waypoints, whose first line already is home: home twice)."""
     mavsdk = pytest.importorskip("mavsdk")
     from mavsdk.plugins.mission_raw import MissionRaw
 
     _, ms, files = planned
     mav = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
     try:
-        assert mav.add_any_connection(f"udpin://0.0.0.0:{sitl_px4}").name == "SUCCESS"
+        flavour, port = sitl_port
+        ardupilot = flavour == "ardupilot"
+        assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
         system = mav.first_autopilot(10.0)
         assert system is not None
         raw = MissionRaw(system)
         qgc = raw.import_qgroundcontrol_mission(str(files["mission.plan"]))
         got = [from_mavsdk(i) for i in qgc.mission_items]
+        if ardupilot:
+            home, got = got[0], [replace(i, seq=i.seq - 1) for i in got[1:]]
+            assert (home.frame, home.command, home.x, home.y) == (FRAME_GLOBAL_INT, 16, round(ms.home_lla[0] * 1e7),
+                                                                  round(ms.home_lla[1] * 1e7))
+            assert home.z == pytest.approx(ms.home_lla[2], abs=1e-3)  # AMSL
         assert compare(normalised(ms.mission), normalised(got), "generic") == []
         fence = [replace(from_mavsdk(i), autocontinue=1) for i in qgc.geofence_items]
         assert compare(normalised(ms.fence), normalised(fence), "generic") == []
@@ -341,6 +350,9 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_px4):
         assert compare(normalised(ms.rally), normalised(rally), "generic") == []
         mp = raw.import_mission_planner_mission(str(files["mission.waypoints"]))
         got = [from_mavsdk(i) for i in mp.mission_items]
+        if ardupilot:
+            assert (got[0].x, got[0].y, got[0].z) == (got[1].x, got[1].y, got[1].z)  # home twice
+            got = [replace(i, seq=i.seq - 1) for i in got[1:]]
         home, rest = got[0], [replace(i, seq=i.seq - 1) for i in got[1:]]
         assert (home.frame, home.command, home.x, home.y) == (0, 16, round(ms.home_lla[0] * 1e7),
                                                               round(ms.home_lla[1] * 1e7))
