@@ -84,6 +84,10 @@ class FlightLog:
                 self._flushed_s = now
         return rec
 
+    def flush(self) -> None:
+        if self._fh is not None:
+            self._fh.flush()
+
     def close(self) -> None:
         if self._fh is not None:
             self._fh.close()

@@ -586,7 +586,7 @@ class VehicleSession:
                 raise MissionError(f"timed out after {timeout_s:g} s (autopilot time) waiting for {what}{extra}")
             self.poll(0.02)
 
-    def wait_for_s(self, duration_s: float) -> None:
+    def wait_for_s(self, duration_s: float, *, raise_on_stall: bool = True) -> None:
         """Let ``duration_s`` of autopilot time pass (streaming and logging meanwhile)."""
         t_end = None
 
@@ -599,7 +599,7 @@ class VehicleSession:
                 t_end = now + duration_s
             return now >= t_end
 
-        self.wait(done, duration_s + 5.0, f"{duration_s:g} s of autopilot time")
+        self.wait(done, duration_s + 5.0, f"{duration_s:g} s of autopilot time", raise_on_stall=raise_on_stall)
 
     # ------------------------------------------------------------------------------------------ commands
     def send_command(self, command: int, *params: float, confirmation: int = 0,

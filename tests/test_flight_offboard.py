@@ -1,0 +1,227 @@
+"""The offboard streamer and flight sequences against the built-in SITL in-process over real UDP (both flavours),
+plus the pure parts (clock, sources, mode codes, tracking maths).
+
+Waits are on the autopilot's state and clock (the code under test waits that way); wall time only bounds them.
+A shortened plan (two viewpoints, ~46 s of trajectory) keeps the suite fast; the full 18-viewpoint inspection is
+flown by ``mission demo`` and ``python bench/stream.py --full``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from mission.config import parse_config  # noqa: E402
+from mission.errors import MissionError  # noqa: E402
+from mission.flight.commands import SITL_QUIET_STREAMS, start_sitl  # noqa: E402
+from mission.flight.flightlog import FlightLog  # noqa: E402
+from mission.flight.link import connect  # noqa: E402
+from mission.flight.offboard import (AutopilotClock, ChainSource, FlightOptions, HoldSource, ProducerSource,  # noqa: E402
+                                     Setpoint, TableSource, VehicleSession, fly_offboard, mode_command_params,
+                                     mode_name, quintic_transfer)
+from mission.flight.tracking import best_time_shift, flown_length, offboard_report, tracking_errors  # noqa: E402
+from mission.planning.pipeline import plan_mission  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SPEEDUP = 5.0
+
+
+def short_config(names=("L9", "L8")):
+    data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
+    data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in names]
+    data["route"]["order"] = list(names)
+    return parse_config(data, "short test config")
+
+
+@pytest.fixture(scope="module")
+def short_plan():
+    return plan_mission(short_config())
+
+
+# ---------------------------------------------------------------------------------------------- pure parts
+def test_mode_codes_round_trip():
+    for name in ("OFFBOARD", "AUTO.LOITER", "AUTO.MISSION", "AUTO.LAND", "AUTO.RTL"):
+        _, main, sub = mode_command_params("px4", name)
+        assert mode_name("px4", int(main) << 16 | int(sub) << 24) == name
+    assert mode_name("ardupilot", 4) == "GUIDED" and mode_command_params("ardupilot", "LOITER")[1] == 5
+    with pytest.raises(MissionError):
+        mode_command_params("px4", "GUIDED")
+
+
+def test_clock_follows_the_autopilot_rate_and_stops_with_its_telemetry():
+    clock = AutopilotClock(rate_hint=1.0)
+    for k in range(1000):  # 10x speed-up, 100 Hz of autopilot time, 0-2 ms of random delivery delay
+        wall = k * 0.001
+        clock.observe(k * 0.01, wall + 0.002 * ((k * 7919) % 10) / 10)
+    assert clock.rate == pytest.approx(10.0, rel=0.05)
+    t = clock.now(1.0)
+    assert t == pytest.approx(10.0, abs=0.03)
+    # no more telemetry: the estimate stops at most MAX_EXTRAPOLATION_S past the last timestamp
+    assert clock.now(5.0) <= 9.99 + 0.05 + 1e-9
+
+
+def test_sources_table_chain_and_producer_watchdog():
+    t = np.linspace(0, 1, 51)
+    pos = np.stack([t, 0 * t, -t], axis=1)
+    table = TableSource("leg", t, pos, np.ones((51, 3)), np.zeros((51, 3)), np.zeros(51), np.zeros(51))
+    assert table.setpoint_at(0.5).pos_ned_m == pytest.approx([0.5, 0.0, -0.5])
+    assert table.setpoint_at(9.0).pos_ned_m == pytest.approx([1.0, 0.0, -1.0])  # holds its end
+    climb = quintic_transfer("climb", [0, 0, 0], 0.0, [0, 0, -5], 1.0, v_max_m_s=1.5, a_max_m_s2=1.0)
+    end = climb.setpoint_at(climb.duration_s)
+    assert end.pos_ned_m == pytest.approx([0, 0, -5]) and np.allclose(end.vel_ned_m_s, 0) and end.yaw_ned_rad == 1.0
+    v = np.array([climb.setpoint_at(x).vel_ned_m_s[2] for x in np.linspace(0, climb.duration_s, 200)])
+    assert np.max(np.abs(v)) <= 1.5 + 1e-9
+    chain = ChainSource([climb, HoldSource("settle", [0, 0, -5], 1.0, 1.0), table])
+    assert chain.segment_at(climb.duration_s + 0.5)[0] == "settle"
+    assert chain.segment_at(climb.duration_s + 1.25)[0] == "leg"
+    prod = ProducerSource()
+    sp = Setpoint(np.zeros(3), np.zeros(3), np.zeros(3), 0.0, 0.0)
+    assert prod.setpoint_at(0.0) is None
+    prod.push(0.0, sp)
+    prod.push(0.02, sp)
+    assert prod.setpoint_at(0.02) is sp and prod.setpoint_at(0.021) is None  # stalled: nothing, not the last one
+
+
+def test_tracking_errors_and_time_shift():
+    t = np.arange(0, 10, 0.02)
+    sp = np.stack([np.sin(t), np.cos(t), 0.1 * t], axis=1)
+    lag = 0.1
+    flown = np.stack([np.sin(t - lag), np.cos(t - lag), 0.1 * (t - lag)], axis=1)
+    raw = tracking_errors(t, flown, t, np.zeros_like(t), t, sp, np.zeros_like(t))
+    assert raw.max_error_m == pytest.approx(0.1 * math.hypot(1, 0.1), rel=0.05)
+    shift = best_time_shift(t, flown, t, sp)
+    assert shift == pytest.approx(lag, abs=2e-3)
+    fixed = tracking_errors(t, flown, t, np.zeros_like(t), t, sp, np.zeros_like(t), shift)
+    assert fixed.max_error_m < 5e-3
+    assert flown_length(np.array([[0, 0, 0], [3, 4, 0], [3, 4, 1.0]])) == pytest.approx(6.0)
+
+
+# ---------------------------------------------------------------------------------------------- against the SITL
+def _flight(plan, flavour, tmp_path, opts=None, **sitl_kw):
+    srv, url = start_sitl(plan, flavour, sitl_kw.pop("speedup", SPEEDUP), **sitl_kw)
+    link = connect(url, flavour=flavour, timeout_s=15.0)
+    log = FlightLog.create(tmp_path / f"{flavour}.jsonl")
+    texts: list[str] = []
+    opts = opts or FlightOptions(speedup_hint=SPEEDUP, quiet_streams=SITL_QUIET_STREAMS)
+    try:
+        yield srv, link, log, texts, opts
+    finally:
+        log.close()
+        link.close()
+        srv.stop()
+
+
+def test_watchdog_stops_the_stream_when_the_source_stalls_px4(short_plan, tmp_path):
+    """The trajectory source stops producing 3 s into the inspection: no setpoint after that moment reaches the
+    vehicle (not a re-sent last one), the flight ends with an error and the vehicle holds (AUTO.LOITER)."""
+    opts = FlightOptions(speedup_hint=SPEEDUP, quiet_streams=SITL_QUIET_STREAMS, stall_after_tau_s=3.0)
+    gen = _flight(short_plan, "px4", tmp_path, opts)
+    srv, link, log, texts, opts = next(gen)
+    try:
+        with pytest.raises(MissionError, match="stalled"):
+            fly_offboard(link, short_plan, log, opts, status=texts.append)
+        log.flush()
+        back = FlightLog.load(log.path)
+        sent = back.setpoints("inspection")
+        assert sent["tau_s"].max() <= 3.0 + 1e-6
+        t_stall = back.event_time("stream stalled")
+        last_rx = srv.autopilot._ext.t_rx_s  # the SITL's receive time of the last setpoint it got
+        assert last_rx <= t_stall + 0.05, (last_rx, t_stall)
+        assert srv.autopilot.mode == "AUTO.LOITER"
+        # and nothing more arrives while the vehicle holds
+        sim_then = srv.sim_time_s
+        session = VehicleSession(link, FlightLog.create(None), speedup_hint=SPEEDUP)
+        session.wait(lambda: srv.sim_time_s > sim_then + 2.0, 10.0, "2 s of autopilot time")
+        assert srv.autopilot._ext.t_rx_s == last_rx
+        assert srv.autopilot.armed and not srv.autopilot.landed
+    finally:
+        gen.close()
+
+
+def test_producer_thread_that_stops_stops_the_stream(short_plan, tmp_path):
+    """A live producer (thread) pushing setpoints 0.1 s ahead of the autopilot clock, then stopping: the session
+    stops sending within one period of the producer's last sample (MAVSDK would re-send the last one forever)."""
+    gen = _flight(short_plan, "px4", tmp_path)
+    srv, link, log, texts, opts = next(gen)
+    try:
+        s = VehicleSession(link, log, speedup_hint=SPEEDUP)
+        s.request_streams()
+        s.wait(lambda: s.clock.started and s.state.pos_ned_m is not None, 10.0, "telemetry")
+        src = ProducerSource("live")
+        stop = threading.Event()
+        t0 = s.now()
+        p0 = s.state.pos_ned_m.copy()
+
+        def produce():
+            k = 0
+            while not stop.is_set():
+                while k * 0.02 <= srv.sim_time_s - t0 + 0.1:
+                    src.push(k * 0.02, Setpoint(p0, np.zeros(3), np.zeros(3), 0.0, 0.0))
+                    k += 1
+                time.sleep(0.001)
+
+        th = threading.Thread(target=produce, daemon=True)
+        th.start()
+        s.start_stream(src, t0)
+        s.wait(lambda: s.stream_age_s() > 1.5, 10.0, "1.5 s of streaming")
+        stop.set()
+        th.join()
+        horizon = src.horizon_s
+        s.wait(lambda: s.stalled_at_s is not None, 5.0, "the watchdog", raise_on_stall=False)
+        log.flush()
+        sent = FlightLog.load(log.path).setpoints("live")
+        assert sent["tau_s"].max() <= horizon + 1e-9
+        n = s.sent
+        s.wait_for_s(1.0, raise_on_stall=False)
+        assert s.sent == n  # nothing re-sent
+    finally:
+        gen.close()
+
+
+def test_refuses_to_fly_when_home_is_far_from_the_take_off_point(short_plan, tmp_path):
+    far = replace(short_plan, start_enu_m=short_plan.start_enu_m + np.array([60.0, 0.0, 0.0]))
+    gen = _flight(short_plan, "px4", tmp_path)
+    srv, link, log, texts, opts = next(gen)
+    try:
+        with pytest.raises(MissionError, match=r"home is 60\.\d m from the plan's take-off point"):
+            fly_offboard(link, far, log, opts)
+        assert not srv.autopilot.armed
+        log.flush()
+        assert not FlightLog.load(log.path).setpoints()["t_s"].size  # nothing streamed
+    finally:
+        gen.close()
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
+    """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
+    position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream."""
+    gen = _flight(short_plan, flavour, tmp_path, ekf_ready_delay_s=6.0 if flavour == "ardupilot" else 2.0)
+    srv, link, log, texts, opts = next(gen)
+    try:
+        result = fly_offboard(link, short_plan, log, opts, status=texts.append)
+    finally:
+        gen.close()
+    assert result.completed and not srv.autopilot.armed and srv.autopilot.landed
+    if flavour == "ardupilot":
+        assert any("Need Position Estimate" in t for t in texts), texts
+    back = FlightLog.load(tmp_path / f"{flavour}.jsonl")
+    modes = [r["name"] for r in back.of("mode")]
+    assert ("OFFBOARD" if flavour == "px4" else "GUIDED") in modes
+    sp = back.setpoints("inspection")
+    assert np.allclose(sp["vel_ned_m_s"][-1], 0.0, atol=1e-4) and np.allclose(sp["acc_ned_m_s2"][-1], 0.0, atol=1e-4)
+    end = back.setpoints("end")  # then zero-velocity setpoints until LAND is confirmed
+    assert len(end["t_s"]) > 10 and not np.any(end["vel_ned_m_s"]) and not np.any(end["acc_ned_m_s2"])
+    rep = offboard_report(back, short_plan)
+    assert all(v.reached for v in rep.viewpoints)
+    assert rep.tracking.max_error_m <= 0.10, rep.tracking
