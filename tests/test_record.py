@@ -278,3 +278,10 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
         assert len(column(ents, f"/plots/thrust/m{k}", "Scalars:scalars")) == len(truth["t_s"])
     (names, batch), *_ = [c for c in ents["/plots/deviation/after"] if "sim_time" in c[0]]
     assert batch.column("sim_time").to_pylist()[0].total_seconds() == pytest.approx(result.inspection_t0_s, abs=0.05)
+
+
+def test_spawn_without_display_still_writes(plan, tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    out = record_plan(plan, tmp_path / "s.rrd", spawn=True)
+    assert out.is_file() and "mission review" in capsys.readouterr().err

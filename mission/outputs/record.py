@@ -395,13 +395,7 @@ def _record(plan: Plan, out_path: str | Path, flight_logs: Any, truth_log: Any, 
     os.close(fd)
     rec = rr.RecordingStream(APPLICATION_ID, make_default=False, make_thread_default=False)
     try:
-        if spawn and _has_display():
-            rec.spawn(connect=False)
-            rec.set_sinks(rr.FileSink(tmp), rr.GrpcSink(), default_blueprint=bp)
-        else:
-            if spawn:
-                print("mission: no display: the recording is written to the file only", file=sys.stderr)
-            rec.save(tmp, default_blueprint=bp)
+        rec.save(tmp, default_blueprint=bp)
         _log_scene(rec, plan, voxels)
         _log_trajectories(rec, plan, offset)
         samples = plan.after.evaluate(np.linspace(0.0, plan.after.duration_s, 4000))
@@ -418,7 +412,23 @@ def _record(plan: Plan, out_path: str | Path, flight_logs: Any, truth_log: Any, 
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    if spawn:
+        spawn_viewer(out)
     return out
+
+
+def spawn_viewer(path: Path) -> bool:
+    """Open the viewer on the written file, detached, without waiting. Streaming to the viewer while logging
+    (rr.spawn + GrpcSink) is not used: without a working viewer the SDK's flush fails and the file would be lost
+    with it. No viewer or no display: a note on stderr, and the file is still there for ``mission review``."""
+    exe = shutil.which("rerun")
+    if exe is None or not _has_display():
+        why = "no 'rerun' viewer on PATH" if exe is None else "no display"
+        print(f"mission: {why}: recording written to {path} (open it with 'mission review')", file=sys.stderr)
+        return False
+    subprocess.Popen([exe, str(path)], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     start_new_session=True)
+    return True
 
 
 def record_plan(plan: Plan, path: str | Path, *, voxels: bool = False, spawn: bool = False) -> Path:
@@ -431,7 +441,8 @@ def record_demo(plan: Plan, out_path: str | Path, flight_logs: Any = None, truth
                 spawn: bool = False, *, voxels: bool = False) -> Path:
     """The plan plus its flights: ``flight_logs`` a FlightLog, a path to one, or a list/dict of them (dict keys
     name the flights); ``truth_log`` the SITL's TruthLog (or its ``as_arrays()``) for the motor thrusts and the
-    true track (or a path to an .npz of it). Written atomically to ``out_path`` (.rrd); ``spawn`` also streams to a new viewer."""
+    true track (or a path to an .npz of it). Written atomically to ``out_path`` (.rrd); ``spawn`` then opens the
+    viewer on it."""
     return _record(plan, out_path, flight_logs, truth_log, spawn, voxels)
 
 
