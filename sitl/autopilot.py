@@ -140,7 +140,7 @@ PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "MPC_LAND_SPEED": (0.7, False),     # m/s
     "MPC_ACC_HOR": (3.0, False),        # m/s^2
     "RTL_RETURN_ALT": (60.0, False),    # m above home
-    "NAV_ACC_RAD": (2.0, False),        # m
+    "NAV_ACC_RAD": (10.0, False),       # m, PX4 default (multicopter missions accept early)
 }
 AP_PARAMS: dict[str, tuple[float, bool]] = {
     "GUID_TIMEOUT": (3.0, False),       # s, velocity/accel target timeout in GUIDED
