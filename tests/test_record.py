@@ -285,3 +285,18 @@ def test_spawn_without_display_still_writes(plan, tmp_path, monkeypatch, capsys)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     out = record_plan(plan, tmp_path / "s.rrd", spawn=True)
     assert out.is_file() and "mission review" in capsys.readouterr().err
+
+
+def test_mission_flight_window_by_mission_current(plan):
+    """AUTO flights: the distance to the planned path is taken from the end of the take-off item to the start of
+    the RTL item (the RTL climb is the autopilot's, not the plan's)."""
+    from mission.flight.flightlog import FlightLog
+    from mission.outputs.record import inspection_window
+
+    log = FlightLog.create(None)
+    log.record("meta", 0.0, seq_offset=1, n_items=10)
+    for t, seq in ((1.0, 1), (5.0, 2), (9.0, 9), (20.0, 10)):
+        log.record("cur", t, seq=seq)
+    t = np.arange(0.0, 30.0, 1.0)
+    mask = inspection_window(plan, log, t, np.zeros((len(t), 3)))
+    assert t[mask][0] == 5.0 and t[mask][-1] == 20.0

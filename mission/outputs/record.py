@@ -158,6 +158,27 @@ def inspection_start_s(log: Any) -> float | None:
     return None
 
 
+def inspection_window(plan: Plan, log: Any, t_s: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
+    """Mask of a mission flight's samples from the end of its take-off item to the start of its last item (RTL or
+    LAND), by MISSION_CURRENT: the inspection proper, without take-off, RTL climb and landing, which the plan leaves
+    to the autopilot. Without MISSION_CURRENT records: between the first and last pass within 1 m of the
+    trajectory's start/end point; all samples if neither is known."""
+    meta = log.meta
+    cur = [(r["t"], int(r["seq"]) - int(meta.get("seq_offset", 0))) for r in log.of("cur") if r.get("t") is not None]
+    n = meta.get("n_items")
+    if cur and n:
+        t0 = next((t for t, s in cur if s >= 1), None)
+        t1 = next((t for t, s in cur if s >= int(n) - 1), None)
+        if t0 is not None:
+            return (t_s >= t0) & (t_s <= (t1 if t1 is not None else np.inf))
+    near = np.flatnonzero(np.linalg.norm(pos_enu_m - plan.start_enu_m, axis=1) <= 1.0)
+    if len(near) < 2:
+        return np.ones(len(t_s), dtype=bool)
+    mask = np.zeros(len(t_s), dtype=bool)
+    mask[near[0]:near[-1] + 1] = True
+    return mask
+
+
 def _truth_arrays(truth_log: Any) -> dict | None:
     if truth_log is None:
         return None
@@ -312,7 +333,8 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
         _scalars(rec, f"plots/tracking_error/{name}", t[on], np.linalg.norm(pos[on] - plan.after.evaluate(tau[on]), axis=1),
                  f"{name}: |flown - planned| at the same time (m)")
     else:  # a mission flown by the autopilot on its own timing: the distance to the planned path instead
-        _scalars(rec, f"plots/tracking_error/{name}", t, point_to_polyline_distance(pos, samples),
+        on = inspection_window(plan, log, t, pos)
+        _scalars(rec, f"plots/tracking_error/{name}", t[on], point_to_polyline_distance(pos[on], samples),
                  f"{name}: distance to the planned trajectory (m)")
     if t0 is not None:
         tau = t - t0
