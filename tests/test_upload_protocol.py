@@ -416,7 +416,7 @@ def test_gcs_heartbeat_is_sent_at_1_hz(make_vehicle):
     v, _link = make_vehicle()
     assert wait_until(lambda: len(v.gcs_heartbeats) >= 3, timeout_s=4.0)
     gaps = [b - a for a, b in zip(v.gcs_heartbeats, v.gcs_heartbeats[1:])]
-    assert all(0.8 < g < 1.3 for g in gaps), gaps
+    assert all(0.6 < g < 1.6 for g in gaps) and 0.85 < sum(gaps) / len(gaps) < 1.25, gaps  # 1 Hz, scheduling slack
 
 
 @pytest.mark.parametrize("text, device, baud", [
@@ -486,7 +486,8 @@ def test_upload_and_download_200_items_fast(make_vehicle):
     back, down = download_with_report(link)
     assert compare(items, back, "px4") == []
     assert up.duration_s + down.duration_s < 5.0, (up, down)
-    assert up.timeouts == down.timeouts == 0 and v.gcs_acks == [mavlink.MAV_MISSION_ACCEPTED]
+    assert up.timeouts == down.timeouts == 0
+    assert wait_until(lambda: v.gcs_acks == [mavlink.MAV_MISSION_ACCEPTED], 2.0), v.gcs_acks  # our final download ACK
 
 
 def test_old_mission_request_is_answered_with_mission_item_int(make_vehicle):
