@@ -220,15 +220,15 @@ def plan_and_side_views(plan: Plan, flown: np.ndarray | None = None, fence_enu: 
 
 
 def deviation_figure(plan: Plan, flown_t_pos: tuple[np.ndarray, np.ndarray] | None = None,
-                     t_offset_s: float = 0.0) -> str:
-    """Fig. 9: distance to the pruned A* path over time, before and after (and flown, on trajectory time)."""
+                     t_offset_s: float = 0.0, flown_mask: np.ndarray | None = None) -> str:
+    """Fig. 9: distance to the pruned A* path over time, before and after (and flown, from its inspection start)."""
     series = []
     for label, traj, color in (("before", plan.before, COLORS["before"]), ("after", plan.after, COLORS["after"])):
         t = np.linspace(0.0, traj.duration_s, 3000)
         series.append((label, t, point_to_polyline_distance(traj.evaluate(t), plan.astar_path_enu_m), color))
     if flown_t_pos is not None:
         t, pos = flown_t_pos
-        m = (t - t_offset_s >= 0) & (t - t_offset_s <= plan.after.duration_s)
+        m = (t - t_offset_s >= 0) & (t - t_offset_s <= plan.after.duration_s) if flown_mask is None else flown_mask
         if m.any():
             series.append(("flown", t[m] - t_offset_s, point_to_polyline_distance(pos[m], plan.astar_path_enu_m),
                            COLORS["flown"]))
@@ -268,10 +268,11 @@ class FlightData:
     error_t_s: np.ndarray | None
     error_enu_m: np.ndarray | None
     report: Any | None  # mission.flight.tracking.FlightReport
+    inspection: np.ndarray | None = None  # (N,) mask of the samples of the inspection proper
 
 
 def flight_data(plan: Plan, log: Any) -> FlightData:
-    from mission.outputs.record import flight_track_enu, inspection_start_s, _home_of
+    from mission.outputs.record import _home_of, flight_track_enu, inspection_start_s, inspection_window
     from mission.frames import ned_to_enu
 
     track = flight_track_enu(plan, log)
@@ -297,7 +298,12 @@ def flight_data(plan: Plan, log: Any) -> FlightData:
     t0 = inspection_start_s(log)
     if t0 is None and len(sp["t_s"]):
         t0 = float(sp["t_s"][0] - sp["tau_s"][0])
-    return FlightData(kind, t, pos, t0, err_t, err, report)
+    if t0 is None:  # AUTO: the autopilot's own timing, from the end of its take-off item to its RTL
+        window = inspection_window(plan, log, t, pos)
+        t0 = float(t[window][0]) if window.any() else None
+    else:
+        window = (t >= t0) & (t <= t0 + plan.after.duration_s)
+    return FlightData(kind, t, pos, t0, err_t, err, report, window)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -386,7 +392,8 @@ def render_report(plan: Plan, flight: FlightData | None = None, fence_enu: np.nd
              "<h2>Before / after (Table 3)</h2>", comparison_table(plan),
              "<h2>Deviation (Fig. 9)</h2><div class='figs'>",
              deviation_figure(plan, None if flight is None else (flight.t_s, flight.pos_enu_m),
-                              0.0 if flight is None or flight.t_inspection_s is None else flight.t_inspection_s),
+                              0.0 if flight is None or flight.t_inspection_s is None else flight.t_inspection_s,
+                              None if flight is None else flight.inspection),
              "</div>"]
     if flight is not None:
         parts.append("<h2>Flight</h2>")
