@@ -31,7 +31,7 @@ from scipy.spatial import ConvexHull
 from mission.errors import MissionError
 from mission.flight.build import MissionSet, fence_polygon_enu_m
 from mission.flight.items import (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_RALLY_POINT, CMD_NAV_WAYPOINT,
-                                  FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT,
+                                  FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT,
                                   FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_GLOBAL_TERRAIN_ALT, FRAME_MISSION,
                                   GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION,
                                   MISSION_TYPE_RALLY, MissionItem)

@@ -363,7 +363,7 @@ def flight_table(flight: FlightData) -> str:
             rows += [[f"Tracking error {label}: max x / y / z (m)", f"{tr.max_x_m:.3f} / {tr.max_y_m:.3f} / {tr.max_z_m:.3f}"],
                      [f"Tracking error {label}: max / RMS (m)", f"{tr.max_error_m:.3f} / {tr.rms_error_m:.3f}"],
                      [f"Tracking error {label}: max yaw (deg)", f"{math.degrees(tr.max_yaw_error_rad):.2f}"],
-                     [f"Time shift (s)", f"{tr.time_shift_s:.3f}"]]
+                     ["Time shift (s)", f"{tr.time_shift_s:.3f}"]]
     if r.astar_deviation_mean_m is not None:
         rows.append(["Flown deviation from the A* path: mean / max (m)",
                      f"{r.astar_deviation_mean_m:.3f} / {r.astar_deviation_max_m:.3f}"])
