@@ -1,0 +1,205 @@
+"""``mission upload`` / ``mission fly --sitl --json`` end to end over real UDP against the built-in SITL (in-process,
+both flavours), the read-back check catching a vehicle that stored something else, a 200-item upload, the AUTO
+flight of the uploaded mission (viewpoints reached, one image each at d_work), and bad input.
+
+The issue's targets are asserted as stated; a target the SITL does not meet is marked xfail(strict=True) with the
+measured figure, not loosened.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from mission import cli  # noqa: E402
+from mission.config import parse_config  # noqa: E402
+from mission.flight.build import build_mission  # noqa: E402
+from mission.flight.commands import SITL_QUIET_STREAMS, start_sitl, upload_mission_set  # noqa: E402
+from mission.flight.flightlog import FlightLog  # noqa: E402
+from mission.flight.items import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem  # noqa: E402
+from mission.flight.link import connect, mavlink  # noqa: E402
+from mission.flight.offboard import FlightOptions, fly_mission  # noqa: E402
+from mission.flight.tracking import mission_report  # noqa: E402
+from mission.flight.upload import upload_verified  # noqa: E402
+from mission.planning.pipeline import plan_mission  # noqa: E402
+from mission.planning.plan_io import save_plan  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SPEEDUP = 5.0
+
+
+def _config(names):
+    data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
+    data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in names]
+    data["route"]["order"] = list(names)
+    return parse_config(data, "short test config")
+
+
+@pytest.fixture(scope="module")
+def plan_dir(tmp_path_factory):
+    """Two viewpoints on the boom's left side (~46 s of trajectory)."""
+    d = tmp_path_factory.mktemp("plan")
+    plan = plan_mission(_config(("L9", "L8")))
+    save_plan(plan, d)
+    return d, plan
+
+
+def _run(argv, capsys):
+    code = cli.main(argv)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+# ---------------------------------------------------------------------------------------------- upload
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_mission_upload_of_a_plan_verified(plan_dir, capsys, flavour):
+    d, plan = plan_dir
+    srv, url = start_sitl(plan, flavour, SPEEDUP)
+    try:
+        code, out, err = _run(["upload", str(d), "--connect", url, "--autopilot", flavour, "--json"], capsys)
+        assert code == 0, err
+        summary = json.loads(out)
+        assert summary["mission"]["verified"] and summary["fence"]["verified"] and summary["rally"]["verified"]
+        ms = build_mission(plan)
+        assert summary["mission"]["items"] == len(ms.mission)
+        stored = srv.autopilot.mission_server.mission
+        assert len(stored) == len(ms.mission) + (1 if flavour == "ardupilot" else 0)  # ArduPilot: home at seq 0
+        assert len(srv.autopilot.mission_server.fence) == len(ms.fence)
+        assert len(srv.autopilot.mission_server.rally) == 1
+    finally:
+        srv.stop()
+
+
+def test_a_different_mission_on_the_vehicle_is_detected_by_the_read_back(plan_dir, capsys):
+    """The vehicle stores something other than what it acknowledged (here: one altitude 5 m off, as a racing GCS
+    or a non-atomic store would leave it): ``mission upload`` re-uploads, then fails naming the difference."""
+    d, plan = plan_dir
+    srv, url = start_sitl(plan, "px4", SPEEDUP)
+    try:
+        server = srv.autopilot.mission_server
+        real_store = server._store
+
+        def corrupting_store(mtype, items):
+            items = list(items)
+            if mtype == MISSION_TYPE_MISSION and len(items) > 3:
+                items[3] = replace(items[3], z=items[3].z + 5.0)
+            real_store(mtype, items)
+
+        server._store = corrupting_store
+        code, out, err = _run(["upload", str(d), "--connect", url], capsys)
+        assert code == 1
+        line = err.strip()
+        assert "\n" not in line and "differs" in line and "seq 3" in line, line
+    finally:
+        srv.stop()
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_200_item_mission_round_trip_under_5_s_of_link_time(plan_dir, flavour):
+    d, plan = plan_dir
+    srv, url = start_sitl(plan, flavour, 1.0)  # real time: the link time is what it would be on a vehicle
+    link = connect(url, flavour=flavour)
+    try:
+        items = [MissionItem(seq=k, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                             current=int(k == 0), autocontinue=1, param1=0.0, param2=0.5, param3=0.0, param4=math.nan,
+                             x=int(round((31.2304 + 1e-5 * k) * 1e7)), y=int(round(121.4737 * 1e7)), z=10.0 + 0.1 * k,
+                             mission_type=MISSION_TYPE_MISSION) for k in range(200)]
+        sim0 = srv.sim_time_s
+        back = upload_verified(link, items, MISSION_TYPE_MISSION, flavour=flavour)
+        link_time_s = srv.sim_time_s - sim0
+        assert len(back) == 200
+        assert link_time_s < 5.0, f"{link_time_s:.2f} s of simulated link time"
+    finally:
+        link.close()
+        srv.stop()
+
+
+# ---------------------------------------------------------------------------------------------- fly
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
+    d, plan = plan_dir
+    log = tmp_path / "flight.jsonl"
+    code, out, err = _run(["fly", str(d), "--sitl", "--autopilot", flavour, "--speedup", str(SPEEDUP), "--json",
+                           "--log", str(log)], capsys)
+    assert code == 0, err
+    rep = json.loads(out)
+    for key in ("max_x_m", "max_y_m", "max_z_m", "max_error_m", "max_yaw_error_rad"):
+        assert key in rep["tracking"]
+    assert {"flown_length_m", "images_captured", "viewpoints"} <= set(rep)
+    assert [v["name"] for v in rep["viewpoints"]] == ["L9", "L8"]
+    assert all(v["reached"] for v in rep["viewpoints"])
+    for v in rep["viewpoints"]:
+        assert abs(v["working_distance_m"] - v["d_work_m"]) <= 0.1 * v["d_work_m"]
+    assert rep["flown_length_m"] == pytest.approx(rep["planned_length_m"], rel=0.02)
+    assert rep["tracking"]["max_error_m"] <= 0.10, rep["tracking"]
+    assert FlightLog.load(log).of("pos")  # the log on disk
+
+
+@pytest.fixture(scope="module")
+def turn_plan_dir(tmp_path_factory):
+    """L9 then R9: the camera turns 180 deg between the boom's two sides (yaw rate up to 0.41 rad/s)."""
+    d = tmp_path_factory.mktemp("turn")
+    save_plan(plan_mission(_config(("L9", "R9"))), d)
+    return d
+
+
+@pytest.mark.xfail(strict=True, reason="yaw target not met by the built-in SITL: max yaw error measured 4.8e-3 and "
+                                       "6.8e-3 rad (PX4 flavour, x5) on this plan with a 180 deg turn; its yaw lags "
+                                       "the setpoint by ~10 ms and has a dynamic error of ~3.7e-3 rad even with that "
+                                       "lag removed (the position targets are met on the same flights)")
+def test_yaw_error_target_over_the_inspection(turn_plan_dir, capsys, tmp_path):
+    code, out, err = _run(["fly", str(turn_plan_dir), "--sitl", "--speedup", str(SPEEDUP), "--json", "--log",
+                           str(tmp_path / "f.jsonl")], capsys)
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["tracking"]["max_error_m"] <= 0.10, rep["tracking"]  # (passes: it is the yaw that fails)
+    assert rep["tracking"]["max_yaw_error_rad"] <= 5e-4, rep["tracking"]
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_uploaded_mission_flown_in_auto(plan_dir, flavour, tmp_path):
+    """Upload (verified), then AUTO from the ground: every viewpoint reached within its acceptance radius, one image
+    per viewpoint, each at a working distance within 10 % of d_work."""
+    d, plan = plan_dir
+    srv, url = start_sitl(plan, flavour, 8.0)
+    link = connect(url, flavour=flavour)
+    ms = build_mission(plan, end="land")
+    try:
+        upload_mission_set(link, ms, flavour)
+        log = FlightLog.create(tmp_path / "mission.jsonl")
+        fly_mission(link, ms, log, FlightOptions(speedup_hint=8.0, quiet_streams=SITL_QUIET_STREAMS))
+        log.close()
+    finally:
+        link.close()
+        srv.stop()
+    rep = mission_report(FlightLog.load(tmp_path / "mission.jsonl"), plan)
+    assert rep.images_captured == len(plan.viewpoints)
+    for v in rep.viewpoints:
+        assert v.reached, v
+        assert v.capture_source == "image"
+        assert abs(v.working_distance_m - v.d_work_m) <= 0.1 * v.d_work_m, v
+
+
+# ---------------------------------------------------------------------------------------------- bad input
+def test_bad_input_is_one_line_and_non_zero(plan_dir, capsys, tmp_path):
+    d, _ = plan_dir
+    code, out, err = _run(["fly", str(tmp_path / "nope"), "--sitl"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "no such file" in err
+    code, out, err = _run(["fly", str(d)], capsys)
+    assert code == 2 and "--connect" in err and err.count("\n") == 1
+    code, out, err = _run(["fly", str(d), "--sitl", "--rate", "0"], capsys)
+    assert code == 2 and "--rate" in err
+    code, out, err = _run(["upload", str(d), "--connect", "bogus"], capsys)
+    assert code != 0 and "connection string" in err and err.count("\n") == 1
+    code, out, err = _run(["fly", str(d), "--sitl", "--autopilot", "inav"], capsys)
+    assert code == 2 and "--autopilot" in err
+    assert not (tmp_path / "nope").exists()
