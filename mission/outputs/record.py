@@ -342,7 +342,8 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
         _scalars(rec, f"plots/working_distance/{name}", t[on], working_distance_m(plan, tau[on], pos[on]),
                  f"{name}: distance to the current vulnerable point (m)")
     caps = [c for c in (log.captures() if hasattr(log, "captures") else []) if c.get("lla") and c.get("t") is not None]
-    if caps:
+    by_name = {v.name: k for k, v in enumerate(plan.viewpoints)}
+    if caps:  # CAMERA_IMAGE_CAPTURED: the image's viewpoint is the nearest one
         # the camera is on the vehicle: its track at the capture time, in the same frame as the rest of the flight
         # (CAMERA_IMAGE_CAPTURED's lat/lon/alt only for a capture outside the track)
         t_cap = np.array([c["t"] for c in caps], dtype=float)
@@ -351,15 +352,25 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
                                   s.ground_altitude_amsl_m)
         inside = (t_cap >= t[0]) & (t_cap <= t[-1])
         cap_enu[inside] = np.column_stack([np.interp(t_cap[inside], t, pos[:, i]) for i in range(3)])
-        targets = np.array([v.target_enu_m for v in plan.viewpoints])
         vps = np.array([v.position_enu_m for v in plan.viewpoints])
-        nearest = np.argmin(np.linalg.norm(cap_enu[:, None] - vps[None], axis=2), axis=1)
-        d = np.linalg.norm(cap_enu - targets[nearest], axis=1)
+        index = np.argmin(np.linalg.norm(cap_enu[:, None] - vps[None], axis=2), axis=1)
+        source = "image"
+    else:  # no camera answered (offboard without a camera): where the vehicle was when we asked for the image
+        reqs = [r for r in log.of("event") if r.get("text") == "capture request" and r.get("viewpoint") in by_name
+                and r.get("t") is not None and t[0] <= r["t"] <= t[-1]]
+        t_cap = np.array([r["t"] for r in reqs], dtype=float)
+        cap_enu = np.column_stack([np.interp(t_cap, t, pos[:, i]) for i in range(3)]) if reqs else np.zeros((0, 3))
+        index = np.array([by_name[r["viewpoint"]] for r in reqs], dtype=int)
+        source = "request"
+    if len(t_cap):
+        targets = np.array([v.target_enu_m for v in plan.viewpoints])
+        d = np.linalg.norm(cap_enu - targets[index], axis=1)
         rec.log(f"world/flights/{name}/captures", rr.Points3D(
-            cap_enu, labels=[f"{plan.viewpoints[k].name} {dk:.2f} m" for k, dk in zip(nearest, d)],
+            cap_enu, labels=[f"{plan.viewpoints[k].name} {dk:.2f} m" for k, dk in zip(index, d)],
             colors=(255, 255, 255), radii=0.3), static=True)
         _scalars(rec, f"plots/working_distance/{name}_at_capture", t_cap, d,
-                 f"{name}: working distance at capture (m)", points=True)
+                 f"{name}: working distance at capture ({'image' if source == 'image' else 'capture request'}) (m)",
+                 points=True)
     return t, pos
 
 
