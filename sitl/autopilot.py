@@ -128,7 +128,7 @@ _BEHAVIOUR = {
 # name -> (default, is_int). PX4 defaults from the PX4 parameter reference; ArduCopter in its units (cm, cm/s).
 PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "COM_OF_LOSS_T": (1.0, False),      # s, offboard setpoint stream timeout
-    "COM_OBL_RC_ACT": (0, True),        # offboard loss action: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
+    "COM_OBL_RC_ACT": (0, True),        # offboard loss: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
     "COM_FAIL_ACT_T": (5.0, False),     # s in Hold before a Return/Land failsafe action (PX4 >= 1.14)
     "COM_DISARM_LAND": (2.0, False),    # s, auto-disarm after landing
     "COM_DISARM_PRFLT": (10.0, False),  # s, auto-disarm if no takeoff after arming
@@ -179,7 +179,7 @@ MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 
 # ArduPilot REQUEST_DATA_STREAM groups (MAV_DATA_STREAM_*), roughly as ArduCopter's GCS_MAVLINK streams.
 _AP_STREAM_GROUPS = {
-    1: ["SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT"],  # EXTENDED_STATUS
+    1: ["SYS_STATUS", "GPS_RAW_INT", "MISSION_CURRENT", "NAV_CONTROLLER_OUTPUT", "EKF_STATUS_REPORT"],  # EXT_STATUS
     6: ["GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"],  # POSITION
     10: ["ATTITUDE"],  # EXTRA1
     11: ["VFR_HUD"],  # EXTRA2
@@ -431,7 +431,8 @@ class Autopilot:
 
         pymap3d's exact ned2geodetic costs ~0.4 ms (iterative ecef2geodetic), too slow for 50 Hz
         GLOBAL_POSITION_INT at 10x+ speed-up. The tangent-plane map with altitude scaling, meridian convergence and
-        the curvature drop (n^2+e^2)/(2R) agrees with pymap3d to < 1 cm within 2 km of home (tests/test_sitl_endpoint.py checks it)."""
+        the curvature drop (n^2+e^2)/(2R) agrees with pymap3d to < 1 cm within 2 km of home
+        (tests/test_sitl_endpoint.py checks it)."""
         lat0, lon0, h0 = self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m
         step = 100.0
         la_n, _, _ = pymap3d.ned2geodetic(step, 0.0, 0.0, lat0, lon0, h0)
@@ -751,7 +752,7 @@ class Autopilot:
                                        float(alt), float(-v[2]))
 
     def _msg_altitude(self):
-        """ALTITUDE (MAVSDK telemetry.altitude): monotonic/AMSL/local/relative; no terrain model (flat ground at home)."""
+        """ALTITUDE (MAVSDK telemetry.altitude); no terrain model: flat ground at the home altitude."""
         s = self._estimate()
         d = float(s.pos_ned_m[2])
         amsl = self.cfg.home_alt_m - d
@@ -761,7 +762,8 @@ class Autopilot:
     def _msg_home_position(self):
         h = self.home_ned_m
         return self.mav.home_position_encode(
-            int(round(self.home_lat_deg * 1e7)), int(round(self.home_lon_deg * 1e7)), int(round(self.home_alt_m * 1000)),
+            int(round(self.home_lat_deg * 1e7)), int(round(self.home_lon_deg * 1e7)),
+            int(round(self.home_alt_m * 1000)),
             float(h[0]), float(h[1]), float(h[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.time_usec)
 
     def _msg_gps_global_origin(self):
@@ -812,7 +814,8 @@ class Autopilot:
         if not items:
             return self.mav.mission_current_encode(0, 65535 if self.px4 else 0, 1, 0 if not self.px4 else 2)
         ex = self._executor
-        seq = int(getattr(ex, "current_seq", 0)) if ex is not None else int(getattr(self._mission_server, "current_seq", 0))
+        src = ex if ex is not None else self._mission_server
+        seq = int(getattr(src, "current_seq", 0))
         in_mission = _BEHAVIOUR[self.mode] == "mission"
         total = len(items) if self.px4 else len(items) - 1
         if ex is not None and getattr(ex, "finished", False):
@@ -1136,7 +1139,8 @@ class Autopilot:
     # ------------------------------------------------------------------------------------------ offboard / guided input
     def _on_position_target_local(self, msg: Any) -> None:
         frame = int(msg.coordinate_frame)
-        if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED):
+        if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED,
+                         MAV_FRAME_BODY_OFFSET_NED):
             return
         pos = np.array([msg.x, msg.y, msg.z], dtype=float)
         vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
@@ -1284,6 +1288,10 @@ class Autopilot:
             self._ref_vel[:] = 0.0
         return Setpoint(pos_ned_m=self._ref_pos.copy(), vel_ned_m_s=self._ref_vel.copy(), yaw_rad=self._yaw_hold)
 
+    def _cruise_step(self, dt_s: float) -> Setpoint:
+        """Reference step at the cruise / auto climb / auto descent speeds."""
+        return self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+
     def _ref_reached(self, tol_m: float = 0.3) -> bool:
         s = self._estimate()
         return (float(np.linalg.norm(self._goal - s.pos_ned_m)) < tol_m
@@ -1311,7 +1319,7 @@ class Autopilot:
         beh = _BEHAVIOUR[self.mode]
         sp: Setpoint | None
         if beh == "hold":
-            sp = None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            sp = None if self.landed else self._cruise_step(dt_s)
         elif beh == "takeoff":
             sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self.p("MPC_TKO_SPEED") if self.px4 else self._v_up_m_s(),
                                 self._v_dn_m_s())
@@ -1341,13 +1349,13 @@ class Autopilot:
 
     def _rtl_step(self, dt_s: float) -> Setpoint | None:
         if self._rtl_phase == "climb":
-            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            sp = self._cruise_step(dt_s)
             if self._ref_reached(0.5):
                 self._rtl_phase = "return"
                 self._goal = np.array([self.home_ned_m[0], self.home_ned_m[1], self._goal[2]])
             return sp
         if self._rtl_phase == "return":
-            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            sp = self._cruise_step(dt_s)
             if self._ref_reached(0.5):
                 self._rtl_phase = "land"
                 self._goal = np.array([self.home_ned_m[0], self.home_ned_m[1], 1.0])
@@ -1390,8 +1398,7 @@ class Autopilot:
         if self.landed and (self._mission_land or getattr(ex, "finished", False)):
             return None  # on the ground after the mission's landing: idle until auto-disarm
         if sp is None:
-            return None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(),
-                                                           self._v_dn_m_s())
+            return None if self.landed else self._cruise_step(dt_s)
         # keep the reference in sync so that a later hold starts from where the mission was
         if sp.pos_ned_m is not None and not np.any(np.isnan(sp.pos_ned_m)):
             self._goal = np.array(sp.pos_ned_m, dtype=float)
@@ -1417,14 +1424,13 @@ class Autopilot:
                             yaw_rate_rad_s=ext.yaw_rate)
         # ArduCopter GUIDED
         if self._ap_guided_takeoff:
-            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            sp = self._cruise_step(dt_s)
             if self._ref_reached():
                 self._ap_guided_takeoff = False
                 self._hold_here()
             return sp
         if ext is None:
-            return None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(),
-                                                           self._v_dn_m_s())
+            return None if self.landed else self._cruise_step(dt_s)
         has_motion = ext.vel is not None or ext.acc is not None
         age = now - ext.t_rx_s
         if has_motion and age > self.p("GUID_TIMEOUT"):
@@ -1433,7 +1439,7 @@ class Autopilot:
                 self._ext_timed_out = True
                 self._event("guided timeout")
                 self._hold_here()
-            return self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+            return self._cruise_step(dt_s)
         # ArduCopter propagates a pos+vel(+acc) target along the velocity (recording: 2 m/s kept for 3 s)
         vel = None if ext.vel is None else np.nan_to_num(ext.vel)
         acc = None if ext.acc is None else np.nan_to_num(ext.acc)
@@ -1485,7 +1491,7 @@ class Autopilot:
             return self._land_step(dt_s)
         if beh == "rtl":
             return self._rtl_step(dt_s)
-        return None if self.landed else self._ref_step(dt_s, self._xy_cruise_m_s(), self._v_up_m_s(), self._v_dn_m_s())
+        return None if self.landed else self._cruise_step(dt_s)
 
     # ------------------------------------------------------------------------------------------ landing / disarm
     def _update_landed(self) -> None:

@@ -61,7 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--autopilot", default="px4", help="px4 (default) or ardupilot")
     s.add_argument("--speedup", default="1", help="simulated seconds per wall second, or 'max' (default 1)")
     s.add_argument("--out", default="udp:127.0.0.1:14540",
-                   help="link: udp:HOST:PORT (PX4 style, default udp:127.0.0.1:14540), udpin:HOST:PORT, tcpin:HOST:PORT")
+                   help="link: udp:HOST:PORT (PX4 style, default udp:127.0.0.1:14540), udpin:HOST:PORT, "
+                        "tcpin:HOST:PORT")
     s.add_argument("--home", help="home LAT,LON,ALT (deg, deg, m AMSL; default 31.2304,121.4737,10)")
     s.add_argument("--ekf-delay", default="2", help="ArduPilot flavour: seconds of sim time before arming is allowed")
     s.add_argument("--seed", default="0", help="random seed (wind gusts)")
