@@ -215,7 +215,7 @@ def test_kml_parses_and_matches_the_plan(planned):
     root = ET.parse(files["mission.kml"]).getroot()
     marks = root.findall(".//k:Placemark", ns)
     by_name = {m.findtext("k:name", namespaces=ns): m for m in marks}
-    line = next(m for m in marks if m.find(".//k:LineString", ns) is not None)
+    line = by_name["trajectory (corridor-constrained minimum snap)"]
     assert line.findtext(".//k:LineString/k:altitudeMode", namespaces=ns) == "absolute"
     coords = np.array([[float(v) for v in c.split(",")]
                        for c in line.findtext(".//k:LineString/k:coordinates", namespaces=ns).split()])
@@ -234,6 +234,8 @@ def test_kml_parses_and_matches_the_plan(planned):
     assert len(fence) == len(ms.fence) + 1  # closed ring
     lon, lat, _ = (float(v) for v in fence[0].split(","))
     assert abs(lat - ms.fence[0].x / 1e7) < 1e-7 and abs(lon - ms.fence[0].y / 1e7) < 1e-7
+    lon, lat, alt = (float(v) for v in by_name["take-off (home)"].findtext(".//k:coordinates", namespaces=ns).split(","))
+    assert abs(lat - ms.home_lla[0]) < 1e-6 and abs(lon - ms.home_lla[1]) < 1e-6 and abs(alt - ms.home_lla[2]) < 0.01
     crane = by_name["crane footprint"].findtext(".//k:outerBoundaryIs//k:coordinates", namespaces=ns).split()
     assert len(crane) >= 4
 

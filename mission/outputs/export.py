@@ -436,7 +436,8 @@ def _kml_coords(lla: np.ndarray) -> list[tuple[float, float, float]]:
 
 def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: float = 2.0,
              fence_margin_m: float = 10.0) -> str:
-    """KML document: trajectory (absolute altitudes), viewpoints L1..R9, crane footprint, geofence."""
+    """KML document: trajectory (absolute altitudes), viewpoints L1..R9 and their lines of sight, the take-off
+    point, the crane footprint and the geofence."""
     import simplekml
 
     kml = simplekml.Kml(name=f"{plan.config.name}: crane inspection")
@@ -458,6 +459,17 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
         pm.description = (f"stop {k + 1}: {vp.part}. Vulnerable point at lat {tgt[0]:.8f}, lon {tgt[1]:.8f}, "
                           f"alt {tgt[2]:.2f} m AMSL; working distance {vp.working_distance_m:.2f} m; "
                           f"heading {math.degrees(math.pi / 2 - vp.yaw_enu_rad) % 360:.1f} deg")
+    sight = kml.newfolder(name="lines of sight (viewpoint to vulnerable point)")
+    for vp in plan.viewpoints:
+        ls = sight.newlinestring(name=f"{vp.name} line of sight", coords=_kml_coords(plan_lla(plan, np.vstack([vp.position_enu_m,
+                                                                                            vp.target_enu_m]))))
+        ls.altitudemode = simplekml.AltitudeMode.absolute
+        ls.style.linestyle.color = simplekml.Color.yellow
+    home = plan_lla(plan, home_enu_m(plan, mission_set))
+    takeoff = kml.newpoint(name="take-off (home)", coords=_kml_coords(home))
+    takeoff.altitudemode = simplekml.AltitudeMode.absolute
+    takeoff.description = (f"home at {home[2]:.2f} m AMSL; the trajectory starts and ends "
+                           f"{plan.start_enu_m[2] - home_enu_m(plan, mission_set)[2]:.1f} m above it")
     scene = CraneScene.from_config(plan.config)
     lo, hi = scene.bounds_enu_m()
     fp = crane_footprint_enu_m(scene)
