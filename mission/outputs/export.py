@@ -461,8 +461,8 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
                           f"heading {math.degrees(math.pi / 2 - vp.yaw_enu_rad) % 360:.1f} deg")
     sight = kml.newfolder(name="lines of sight (viewpoint to vulnerable point)")
     for vp in plan.viewpoints:
-        ls = sight.newlinestring(name=f"{vp.name} line of sight", coords=_kml_coords(plan_lla(plan, np.vstack([vp.position_enu_m,
-                                                                                            vp.target_enu_m]))))
+        ends = plan_lla(plan, np.vstack([vp.position_enu_m, vp.target_enu_m]))
+        ls = sight.newlinestring(name=f"{vp.name} line of sight", coords=_kml_coords(ends))
         ls.altitudemode = simplekml.AltitudeMode.absolute
         ls.style.linestyle.color = simplekml.Color.yellow
     home = plan_lla(plan, home_enu_m(plan, mission_set))
