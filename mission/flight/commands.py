@@ -116,7 +116,7 @@ class _Progress:
         if enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=round(plan.after.duration_s, 1), unit="s", file=sys.stderr, leave=False,
+            self.bar = tqdm(total=round(plan.after.duration_s, 1), unit="s", file=sys.stderr, leave=False, disable=None,
                             bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
         self.t_wall0 = time.perf_counter()
         self.tau0 = None
@@ -350,7 +350,9 @@ def cmd_demo(args) -> int:
     srv, url = start_sitl(plan, flavour, speedup, truth_log=True)
     timings = {"plan_s": round(time.perf_counter() - t0, 2)}
     try:
-        mission_set = build_mission(plan)
+        # NAV_LAND at the take-off point (where the trajectory ends) rather than RTL: the same place, without the
+        # SITL's climb to RTL_RETURN_ALT (60 m) and back down, which would add ~80 s of simulated time
+        mission_set = build_mission(plan, end="land")
         link = connect(url, flavour=flavour, timeout_s=15.0)
         try:
             t = time.perf_counter()
