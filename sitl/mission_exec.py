@@ -623,6 +623,9 @@ class MissionExecutor:
             p, v, acc, _ = self._leg.sample(t_s)
             self._sp_pos, self._sp_vel = p, v
         elif self.finished:
+            # PX4 loiters at the last waypoint ("Mission finished, loitering"), not where it was accepted
+            if self._leg is not None:
+                self._sp_pos = np.asarray(self._leg.target_ned_m, dtype=float).copy()
             self._sp_vel = np.zeros(3)
         yaw = self._yaw_target(pos, self._leg)
         self._slew_yaw(yaw, dt)

@@ -230,3 +230,16 @@ def test_takeoff_item_when_already_above_is_reached_without_descending():
     sp = exe.update(0.0, Est())
     assert exe.reached_seqs == [0] and exe.current_seq == 1
     assert sp.pos_ned_m[2] == pytest.approx(-12.0)
+
+
+def test_px4_loiters_at_the_last_waypoint_not_where_it_was_accepted():
+    """With the default acceptance radius (param2 0 -> NAV_ACC_RAD 10 m) the last waypoint counts as reached 10 m
+    early; PX4 then loiters at the waypoint itself, so the vehicle must settle there."""
+    items = [nav(0, 22, alt=10.0), nav(1, 16, n=40.0, e=0.0, alt=10.0, p2=0.0)]
+    cap = Capture()
+    exe = MissionExecutor(items, *HOME, "px4", cap, cap.mav, params={"NAV_ACC_RAD": 10.0})
+    done_at = []
+    trace = fly(exe, 60.0, stop=lambda e: e.finished and (done_at.append(1) or len(done_at) > 50 * 12))
+    final = trace[-1][1]
+    assert exe.finished
+    assert math.hypot(final[0] - 40.0, final[1]) < 0.3 and abs(final[2] + 10.0) < 0.3
