@@ -144,6 +144,18 @@ def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
     assert FlightLog.load(log).of("pos")  # the log on disk
 
 
+def test_mission_fly_sitl_json_in_wind(plan_dir, capsys, tmp_path):
+    """configs/wind_5ms.yaml: 5 m/s steady from the north-east plus gusts; the issue's target is 0.28 m."""
+    d, plan = plan_dir
+    code, out, err = _run(["fly", str(d), "--sitl", "--wind", "--speedup", str(SPEEDUP), "--json", "--log",
+                           str(tmp_path / "wind.jsonl")], capsys)
+    assert code == 0, err
+    rep = json.loads(out)
+    assert rep["wind"] is True
+    assert all(v["reached"] for v in rep["viewpoints"])
+    assert rep["tracking"]["max_error_m"] <= 0.28, rep["tracking"]
+
+
 @pytest.fixture(scope="module")
 def turn_plan_dir(tmp_path_factory):
     """L9 then R9: the camera turns 180 deg between the boom's two sides (yaw rate up to 0.41 rad/s)."""

@@ -202,7 +202,7 @@ def test_refuses_to_fly_when_home_is_far_from_the_take_off_point(short_plan, tmp
         gen.close()
 
 
-@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+@pytest.mark.parametrize("flavour", ["ardupilot"])  # PX4: tests/test_flight_cli.py flies it through the CLI
 def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
     position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream."""
