@@ -83,6 +83,10 @@ def cmd_plan(args) -> int:
     plan = plan_mission(config)
     out = Path(args.out)
     save_plan(plan, out)
+    if args.record:
+        from mission.outputs.record import record_plan
+
+        record_plan(plan, args.record, voxels=args.voxels, spawn=args.spawn)
     comp = _comparison(plan)
     if args.json:
         print(json.dumps(comp, indent=1))
@@ -101,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/plan", help="plan directory to write (default: out/plan)")
     p.add_argument("--json", action="store_true", help="print the before/after figures as JSON")
     p.add_argument("--experiments", type=int, metavar="N", help="run N routes (starts and orders) and their mean")
+    p.add_argument("--record", metavar="FILE.rrd", help="also write a Rerun recording of the plan")
+    p.add_argument("--voxels", action="store_true", help="include the occupied voxels in the recording")
+    p.add_argument("--spawn", action="store_true", help="open the Rerun viewer on the recording")
     p.set_defaults(func=cmd_plan)
     # each stage adds its own commands: flight (upload, fly, demo) and outputs (export, review, report)
     from mission.flight import commands as flight_commands

@@ -352,9 +352,14 @@ def test_plan_round_trip(plan, tmp_path):
 
 
 def test_cli_plan_json(tmp_path):
-    res = subprocess.run([sys.executable, "-m", "mission", "plan", str(CONFIG), "--out", str(tmp_path / "o"), "--json"],
-                         capture_output=True, text=True, check=True)
+    rrd = tmp_path / "plan.rrd"
+    res = subprocess.run([sys.executable, "-m", "mission", "plan", str(CONFIG), "--out", str(tmp_path / "o"), "--json",
+                          "--record", str(rrd)], capture_output=True, text=True, check=True)
     data = json.loads(res.stdout)
     for side in ("before", "after"):
         assert set(data[side]) >= {"avg_deviation_m", "max_deviation_m", "length_m", "min_clearance_m", "collision_free"}
     assert (tmp_path / "o" / "plan.json").exists()
+    import rerun as rr
+
+    entities = {str(chunk.entity_path) for chunk in rr.chunk.RrdReader(str(rrd)).stream()}
+    assert {"/world/path/astar", "/world/trajectory/after", "/world/cameras/L1", "/world/corridors"} <= entities
