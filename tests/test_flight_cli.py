@@ -123,6 +123,22 @@ def test_200_item_mission_round_trip_under_5_s_of_link_time(plan_dir, flavour):
         srv.stop()
 
 
+def test_mission_upload_of_an_exported_plan_file(plan_dir, capsys, tmp_path):
+    """Crews re-upload what they exported: the QGC .plan written by mission.outputs.export."""
+    export = pytest.importorskip("mission.outputs.export")
+    d, plan = plan_dir
+    ms = build_mission(plan)
+    path = [p for p in export.write_exports(plan, ms, tmp_path, "px4") if p.suffix == ".plan"][0]
+    srv, url = start_sitl(plan, "px4", SPEEDUP)
+    try:
+        code, out, err = _run(["upload", str(path), "--connect", url, "--json"], capsys)
+        assert code == 0, err
+        assert json.loads(out)["mission"]["items"] == len(ms.mission)
+        assert len(srv.autopilot.mission_server.mission) == len(ms.mission)
+    finally:
+        srv.stop()
+
+
 # ---------------------------------------------------------------------------------------------- fly
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):

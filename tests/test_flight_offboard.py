@@ -202,6 +202,31 @@ def test_refuses_to_fly_when_home_is_far_from_the_take_off_point(short_plan, tmp
         gen.close()
 
 
+def test_lost_link_stops_the_flight_and_keeps_the_log(short_plan, tmp_path):
+    """The SITL (the vehicle's link) goes silent 5 s into the inspection: the flight ends with a one-line link-lost
+    error within the link timeout, and the log on disk has everything up to then."""
+    gen = _flight(short_plan, "px4", tmp_path)
+    srv, link, log, texts, opts = next(gen)
+    try:
+        def kill_at_20_s():  # the vehicle side: watches its own clock, then stops (no fixed sleep)
+            while srv.sim_time_s < 20.0:
+                time.sleep(0.01)
+            srv.stop()
+
+        killer = threading.Thread(target=kill_at_20_s, daemon=True)
+        killer.start()
+        t = time.monotonic()
+        with pytest.raises(MissionError, match="link lost"):
+            fly_offboard(link, short_plan, log, opts)
+        assert time.monotonic() - t < 60.0
+        log.close()
+        back = FlightLog.load(log.path)
+        assert back.setpoints("inspection")["t_s"].size > 0 and back.of("pos")
+        assert any(r.get("text") == "link lost" for r in back.of("event"))
+    finally:
+        gen.close()
+
+
 @pytest.mark.parametrize("flavour", ["ardupilot"])  # PX4: tests/test_flight_cli.py flies it through the CLI
 def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
