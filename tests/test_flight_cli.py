@@ -180,9 +180,11 @@ def turn_plan_dir(tmp_path_factory):
 
 
 @pytest.mark.xfail(strict=True, reason="yaw target not met by the built-in SITL: max yaw error measured 4.8e-3 and "
-                                       "6.8e-3 rad (PX4 flavour, x5) on this plan with a 180 deg turn; its yaw lags "
-                                       "the setpoint by ~10 ms and has a dynamic error of ~3.7e-3 rad even with that "
-                                       "lag removed (the position targets are met on the same flights)")
+                                       "6.8e-3 rad (PX4 flavour, x5, in-process) on this plan with a 180 deg turn "
+                                       "(yaw rate 0.41 rad/s); with the SITL in its own process 4.2e-3 rad raw and "
+                                       "1.4e-3 rad with the best time shift (9 ms) removed: the vehicle's yaw lags "
+                                       "the setpoint by about one control period and its yaw loop keeps ~1e-3 rad "
+                                       "of dynamic error (the position targets are met on the same flights)")
 def test_yaw_error_target_over_the_inspection(turn_plan_dir, capsys, tmp_path):
     code, out, err = _run(["fly", str(turn_plan_dir), "--sitl", "--speedup", str(SPEEDUP), "--json", "--log",
                            str(tmp_path / "f.jsonl")], capsys)
