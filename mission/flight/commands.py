@@ -22,7 +22,7 @@ import numpy as np
 from mission.errors import MissionError
 
 DEFAULT_SITL_SPEEDUP = 5.0
-DEMO_SPEEDUP = 5.0
+DEMO_SPEEDUP = 6.0
 #: telemetry the built-in SITL's PX4 flavour streams by default that no flight here reads (ATTITUDE_QUATERNION,
 #: ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, VFR_HUD, GPS_RAW_INT, BATTERY_STATUS): switched off when the SITL
 #: runs in our process, where every message parsed is time the shared interpreter lock does not give the stream
