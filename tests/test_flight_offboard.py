@@ -227,6 +227,35 @@ def test_lost_link_stops_the_flight_and_keeps_the_log(short_plan, tmp_path):
         gen.close()
 
 
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavour):
+    """Ctrl-C 10 s into the inspection: the stream stops and the vehicle holds where it is (PX4 AUTO.LOITER;
+    ArduPilot a zero-velocity setpoint, then LOITER: not the last velocity for GUID_TIMEOUT)."""
+    import _thread
+
+    gen = _flight(short_plan, flavour, tmp_path)
+    srv, link, log, texts, opts = next(gen)
+    try:
+        def interrupt_in_flight():  # watches the vehicle's clock, no fixed sleep
+            while not (srv.autopilot.mode in ("OFFBOARD", "GUIDED") and srv.sim_time_s > 25.0):
+                time.sleep(0.01)
+            _thread.interrupt_main()
+
+        threading.Thread(target=interrupt_in_flight, daemon=True).start()
+        with pytest.raises(KeyboardInterrupt):
+            fly_offboard(link, short_plan, log, opts)
+        log.close()
+        assert srv.autopilot.mode == ("AUTO.LOITER" if flavour == "px4" else "LOITER")
+        assert srv.autopilot.armed and not srv.autopilot.landed
+        if flavour == "ardupilot":
+            assert srv.autopilot._ext is not None and np.allclose(srv.autopilot._ext.vel, 0.0)
+        back = FlightLog.load(log.path)
+        assert any(r.get("text") == "hold" and "Ctrl-C" in r.get("why", "") for r in back.of("event"))
+        assert back.of("pos") and back.setpoints()["t_s"].size
+    finally:
+        gen.close()
+
+
 @pytest.mark.parametrize("flavour", ["ardupilot"])  # PX4: tests/test_flight_cli.py flies it through the CLI
 def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
