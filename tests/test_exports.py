@@ -15,7 +15,6 @@ import csv
 import json
 import math
 import re
-import socket
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -36,6 +35,7 @@ from mission.frames import enu_to_ned, geodetic_to_enu
 from mission.outputs.export import (CSV_COLUMNS, home_enu_m, load_mission_file, parse_plan_document, write_exports)
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
+from netutil import free_udp_port  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "portal_crane.yaml"
@@ -292,11 +292,6 @@ def test_plan_parse_errors_name_the_field(planned):
 
 
 # ------------------------------------------------------------------------------------- MAVSDK and the SITL
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(params=["px4", "ardupilot"])

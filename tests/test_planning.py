@@ -17,7 +17,6 @@ from mission.frames import (crane_to_enu, enu_to_geodetic, enu_to_ned, geodetic_
                             yaw_enu_to_ned, yaw_ned_to_enu)
 from mission.planning.camera import camera_model, place_viewpoints
 from mission.planning.correction import correct_corners
-from mission.planning.corridor import build_corridor
 from mission.planning.metrics import point_to_polyline_distance
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import load_plan, save_plan

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import time
 
 import pytest
@@ -20,18 +19,11 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from sitl.server import SitlServer  # noqa: E402
+from netutil import free_udp_port  # noqa: E402
 
 SPEEDUP = 8.0
 EKF_DELAY_S = 6.0
 HOME = (31.2304, 121.4737, 10.0)
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Gcs:

@@ -20,14 +20,7 @@ from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 from sitl.autopilot import Autopilot  # noqa: E402
 from sitl.endpoint import EndpointError, MavlinkEndpoint, parse_url  # noqa: E402
 from sitl.server import SitlServer  # noqa: E402
-
-
-def free_port(kind=socket.SOCK_DGRAM) -> int:
-    s = socket.socket(socket.AF_INET, kind)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from netutil import free_port  # noqa: E402
 
 
 def _recv_until(ep: MavlinkEndpoint, pred, wall_timeout_s=3.0):

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import queue
-import socket
 import time
 
 import pytest
@@ -46,16 +45,12 @@ from mavsdk.plugins.mission_raw_server.mission_raw_server import (  # noqa: E402
     MissionRawServerResult,
 )
 
+from netutil import free_udp_port  # noqa: E402
+
 pytestmark = pytest.mark.timeout(60)
 
 NAN = float("nan")
 LAT0_E7, LON0_E7 = 535_400_000, 99_800_000  # Hamburg container terminal, deg * 1e7
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def crane_mission(n_waypoints: int = 15, mission_type: int = MISSION_TYPE_MISSION) -> list[MissionItem]:

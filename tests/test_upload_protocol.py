@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import random
-import socket
 import threading
 import time
 from dataclasses import replace
@@ -52,6 +51,7 @@ from mission.flight.upload import (
     upload,
     upload_verified,
 )
+from netutil import free_udp_port  # noqa: E402
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -59,12 +59,6 @@ NAN = float("nan")
 LAT0_E7, LON0_E7 = 535_400_000, 99_800_000
 HOME_E7 = (535_399_000, 99_799_000, 3.2)  # the ArduPilot-like vehicle's home: lat, lon (deg*1e7), alt AMSL m
 ERROR_RESULTS = sorted(RESULT_MEANING)  # every MAV_MISSION_RESULT but ACCEPTED
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def wait_until(predicate, timeout_s: float = 5.0) -> bool:
