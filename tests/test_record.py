@@ -54,6 +54,14 @@ def column(entities: dict, path: str, component: str) -> list:
     return rows
 
 
+def first_time_s(batch, timeline: str) -> float:
+    """First value of a duration timeline in seconds, read as integer nanoseconds: pyarrow's conversion to
+    datetime.timedelta refuses durations that are not whole microseconds unless pandas is installed."""
+    import pyarrow as pa
+
+    return batch.column(timeline).cast(pa.int64())[0].as_py() / 1e9
+
+
 def synthetic_flight(plan):
     from mission.flight.flightlog import FlightLog
 
@@ -158,8 +166,7 @@ def test_demo_recording_with_flight_and_truth(plan, tmp_path):
     assert "/plots/working_distance/offboard" in ents and "/world/flights/truth/track" in ents
     # the plan is shifted to the inspection start: the first planned sample sits at T_INSPECTION_S
     (names, batch), *_ = [c for c in ents["/plots/deviation/after"] if "sim_time" in c[0]]
-    t0 = batch.column("sim_time").to_pylist()[0]
-    assert abs(t0.total_seconds() - T_INSPECTION_S) < 1e-6
+    assert abs(first_time_s(batch, "sim_time") - T_INSPECTION_S) < 1e-6
 
 
 def test_voxels_optional(plan, tmp_path):
@@ -277,7 +284,7 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     for k in range(1, 5):
         assert len(column(ents, f"/plots/thrust/m{k}", "Scalars:scalars")) == len(truth["t_s"])
     (names, batch), *_ = [c for c in ents["/plots/deviation/after"] if "sim_time" in c[0]]
-    assert batch.column("sim_time").to_pylist()[0].total_seconds() == pytest.approx(result.inspection_t0_s, abs=0.05)
+    assert first_time_s(batch, "sim_time") == pytest.approx(result.inspection_t0_s, abs=0.05)
 
 
 def test_spawn_without_display_still_writes(plan, tmp_path, monkeypatch, capsys):
