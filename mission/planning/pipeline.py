@@ -127,9 +127,10 @@ def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: t
         clock = now
 
     p = config.planning
-    if order is not None:
-        config = config.model_copy(update={"route": config.route.model_copy(update={"order": order})})
-    start_crane = np.array(start_m if start_m is not None else config.route.start_m, dtype=float)
+    overrides = {k: v for k, v in (("order", order), ("start_m", start_m)) if v is not None}
+    if overrides:  # the plan keeps the route it was made for
+        config = config.model_copy(update={"route": config.route.model_copy(update=overrides)})
+    start_crane = np.array(config.route.start_m, dtype=float)
     scene = CraneScene.from_config(config)
     cam = camera_model(config.camera)
     grid_inflation = p.safety_margin_m + p.voxel_m * np.sqrt(3) / 2
