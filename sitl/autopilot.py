@@ -256,11 +256,12 @@ def _nan_to_none(v: float) -> float | None:
 
 
 def _f(v: Any, default: float = math.nan) -> float:
+    """A command parameter as a finite float, else ``default`` (NaN means "unset" in COMMAND_LONG/INT)."""
     try:
         x = float(v)
     except (TypeError, ValueError):
         return default
-    return x
+    return x if math.isfinite(x) else default
 
 
 def quat_to_euler(q_wxyz) -> tuple[float, float, float]:
@@ -512,7 +513,8 @@ class Autopilot:
             shared["MPC_XY_CRUISE" if self.px4 else "WPNAV_SPEED"] = (
                 self.xy_speed_override_m_s if self.px4 else 100.0 * self.xy_speed_override_m_s)
         return MissionExecutor(self.mission_items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m,
-                               self.flavour, self.send, self.mav, params=shared, start_seq=start)
+                               self.flavour, self.send, self.mav, params=shared, start_seq=start,
+                               origin=(self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m))
 
     # ------------------------------------------------------------------------------------------ message input
     def handle(self, msg: Any) -> None:
@@ -882,7 +884,12 @@ class Autopilot:
         handler(cmd)
 
     def _cmd_arm_disarm(self, cmd: CommandArgs) -> None:
-        want_arm = _f(cmd.p[0], 0.0) >= 0.5
+        if _f(cmd.p[0]) not in (0.0, 1.0):  # only 0 (disarm) and 1 (arm), as PX4's Commander and ArduPilot
+            if self.px4:
+                self._statustext("Unsupported ARM_DISARM param", SEV_WARNING)
+            self._ack(cmd, MAV_RESULT_DENIED if self.px4 else MAV_RESULT_UNSUPPORTED)
+            return
+        want_arm = _f(cmd.p[0]) == 1.0
         force = abs(_f(cmd.p[1], 0.0) - 21196.0) < 0.5
         if want_arm:
             if self.armed:

@@ -199,11 +199,14 @@ class MissionExecutor:
 
     def __init__(self, items: list[MissionItem], home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: float,
                  flavour: str, send: Callable[[Any], None], mav: Any, params: dict | None = None,
-                 start_seq: int | None = None):
+                 start_seq: int | None = None, origin: tuple[float, float, float] | None = None):
         f = flavour.lower()
         self.flavour = "px4" if f == "px4" else "ardupilot"
         self.items = list(items)
         self.home = (float(home_lat_deg), float(home_lon_deg), float(home_alt_amsl_m))
+        # the local NED frame's geodetic origin (the EKF origin: fixed, unlike home, which moves to where the
+        # vehicle last armed); relative altitudes are above home, positions are NED about the origin
+        self.origin = self.home if origin is None else tuple(float(v) for v in origin)
         self._send = send
         self._mav = mav
         defaults = PX4_DEFAULTS if self.flavour == "px4" else ARDUPILOT_DEFAULTS
@@ -276,18 +279,19 @@ class MissionExecutor:
         home; 0/5 AMSL; NaN altitude = home level.  lat = lon = 0 means 'here' (current horizontal position): ArduPilot
         semantics, applied to the PX4 flavour too (real PX4 would refuse such a mission in its MIS_DIST_1WP
         feasibility check instead -- not modelled)."""
-        lat0, lon0, h0 = self.home
+        h0 = self.home[2]
+        lat_o, lon_o, h_o = self.origin
         rel = item.frame in (ms.FRAME_GLOBAL_RELATIVE_ALT, ms.FRAME_GLOBAL_RELATIVE_ALT_INT,
                              ms.FRAME_GLOBAL_TERRAIN_ALT, ms.FRAME_GLOBAL_TERRAIN_ALT_INT)
         z = item.z if math.isfinite(item.z) else (0.0 if rel else h0)  # NaN altitude (NAV_LAND): home level
         h = h0 + z if rel else z
         if item.x == 0 and item.y == 0 and est_pos_ned_m is not None:
-            return np.array([est_pos_ned_m[0], est_pos_ned_m[1], -(h - h0)])
-        n, e, d = pymap3d.geodetic2ned(item.lat_deg, item.lon_deg, h, lat0, lon0, h0)
+            return np.array([est_pos_ned_m[0], est_pos_ned_m[1], -(h - h_o)])
+        n, e, d = pymap3d.geodetic2ned(item.lat_deg, item.lon_deg, h, lat_o, lon_o, h_o)
         return np.array([float(n), float(e), float(d)])
 
     def ned_to_geodetic(self, pos_ned_m: np.ndarray) -> tuple[float, float, float]:
-        lat0, lon0, h0 = self.home
+        lat0, lon0, h0 = self.origin
         lat, lon, h = pymap3d.ned2geodetic(float(pos_ned_m[0]), float(pos_ned_m[1]), float(pos_ned_m[2]),
                                            lat0, lon0, h0)
         return float(lat), float(lon), float(h)
@@ -520,13 +524,13 @@ class MissionExecutor:
             elif item.param2 == -1 or item.param2 == -2:
                 self.cruise_m_s = self.default_cruise_m_s
         elif c == ms.CMD_DO_SET_ROI_LOCATION or (c in (ms.CMD_DO_SET_ROI, ms.CMD_NAV_ROI)
-                                                  and int(item.param1) == ms.MAV_ROI_LOCATION):
+                                                  and math.isfinite(item.param1) and int(item.param1) == ms.MAV_ROI_LOCATION):
             # ArduPilot treats a location in MAV_FRAME_MISSION as absolute altitude; PX4 rejects it on upload
             located = item.has_position or (self.flavour == "ardupilot" and item.frame == ms.FRAME_MISSION)
             self.roi_ned_m = self.item_ned_m(item) if located else None
             self.gimbal.follows_roi = self.roi_ned_m is not None
         elif c == ms.CMD_DO_SET_ROI_NONE or (c in (ms.CMD_DO_SET_ROI, ms.CMD_NAV_ROI)
-                                              and int(item.param1) == ms.MAV_ROI_NONE):
+                                              and math.isfinite(item.param1) and int(item.param1) == ms.MAV_ROI_NONE):
             self.roi_ned_m = None
             self.gimbal.follows_roi = False
         elif c == ms.CMD_CONDITION_YAW and self.flavour == "ardupilot":

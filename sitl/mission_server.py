@@ -280,6 +280,11 @@ def _check_type_and_fence(item: MissionItem, mission_type: int) -> int:
     return mavlink.MAV_MISSION_ACCEPTED
 
 
+
+def _roi_mode(item: MissionItem) -> int:
+    """MAV_ROI mode in param1 of NAV_ROI/DO_SET_ROI; -1 for NaN/inf (answered INVALID_PARAM1, never a crash)."""
+    return int(item.param1) if math.isfinite(item.param1) else -1
+
 def validate_item_px4(item: MissionItem, int_mode: bool, mission_type: int) -> int:
     """MAV_MISSION_RESULT for one item, following PX4 MavlinkMissionManager::parse_mavlink_mission_item().
 
@@ -289,7 +294,7 @@ def validate_item_px4(item: MissionItem, int_mode: bool, mission_type: int) -> i
     if frame in GLOBAL_FRAMES_FLOAT or (int_mode and frame in GLOBAL_FRAMES_INT):
         if cmd not in PX4_GLOBAL_FRAME_COMMANDS:
             return mavlink.MAV_MISSION_UNSUPPORTED
-        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and int(item.param1) not in (MAV_ROI_LOCATION, MAV_ROI_NONE):
+        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and _roi_mode(item) not in (MAV_ROI_LOCATION, MAV_ROI_NONE):
             return mavlink.MAV_MISSION_INVALID_PARAM1
         result = _check_position(item, check_alt=False)
         # stricter than PX4's upload (its feasibility check comes later): a NaN altitude is a generator bug,
@@ -300,7 +305,7 @@ def validate_item_px4(item: MissionItem, int_mode: bool, mission_type: int) -> i
     elif frame == FRAME_MISSION:
         if cmd not in PX4_MISSION_FRAME_COMMANDS:
             return mavlink.MAV_MISSION_UNSUPPORTED
-        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and int(item.param1) not in (MAV_ROI_NONE, MAV_ROI_WPNEXT,
+        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and _roi_mode(item) not in (MAV_ROI_NONE, MAV_ROI_WPNEXT,
                                                                                MAV_ROI_WPINDEX):
             return mavlink.MAV_MISSION_INVALID_PARAM1
         result = mavlink.MAV_MISSION_ACCEPTED

@@ -108,11 +108,17 @@ def test_server_survives_garbage_and_stops_cleanly():
         for _ in range(50):
             raw.sendto(os.urandom(int.from_bytes(os.urandom(1), "little") + 1), ("127.0.0.1", srv.local_address[1]))
         # a well-formed COMMAND_LONG with NaN/huge params for every handled command must not crash the loop
-        for cmd in (400, 22, 21, 20, 176, 300, 511, 512, 179, 192, 178):
+        cmds = (400, 22, 21, 20, 176, 300, 511, 512, 179, 192, 178)
+        for cmd in cmds:
             gcs.mav.command_long_send(1, 1, cmd, 0, math.nan, 1e30, -1e30, math.nan, math.inf, -math.inf, math.nan)
-        t_end = time.monotonic() + 0.3  # keep reading so the client's UDP buffer does not overflow
-        while time.monotonic() < t_end:
-            gcs.recv_match(blocking=True, timeout=0.05)
+        # ... and each is answered with a COMMAND_ACK (a GCS would otherwise time out and retry)
+        acked: set[int] = set()
+        t_end = time.monotonic() + 5.0  # keep reading so the client's UDP buffer does not overflow
+        while time.monotonic() < t_end and not set(cmds) <= acked:
+            m = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.05)
+            if m is not None:
+                acked.add(m.command)
+        assert set(cmds) <= acked, f"no COMMAND_ACK for {sorted(set(cmds) - acked)}"
         raw.close()
         gcs.mav.command_long_send(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)
         t_end = time.monotonic() + 5

@@ -243,3 +243,20 @@ def test_px4_loiters_at_the_last_waypoint_not_where_it_was_accepted():
     final = trace[-1][1]
     assert exe.finished
     assert math.hypot(final[0] - 40.0, final[1]) < 0.3 and abs(final[2] + 10.0) < 0.3
+
+
+def test_waypoints_are_flown_about_the_fixed_origin_when_home_has_moved():
+    """Home moves to where the vehicle last armed; the local NED frame (the EKF origin) does not. A waypoint's
+    position must come out the same whatever home is: only relative altitudes refer to home."""
+    home_n = 30.0  # the vehicle armed 30 m north of the origin earlier (home), and now flies from the origin
+    home_lat, home_lon, _ = pymap3d.ned2geodetic(home_n, 0.0, 0.0, *HOME)
+    items = [nav(0, 22, alt=10.0), nav(1, 16, n=0.0, e=20.0, alt=10.0, p1=2.0, p2=0.5)]
+    cap = Capture()
+    exe = MissionExecutor(items, home_lat, home_lon, HOME[2], "px4", cap, cap.mav, params={}, origin=HOME)
+    np.testing.assert_allclose(exe.item_ned_m(items[1]), [0.0, 20.0, -10.0], atol=0.01)
+    fly(exe, 40.0)
+    (t_s, seq, pos), = [r for r in exe.reached_log if r[1] == 1]
+    assert math.hypot(pos[0] - 0.0, pos[1] - 20.0) <= 0.5 + 0.02
+    lat, lon, _ = exe.ned_to_geodetic(np.array([0.0, 20.0, -10.0]))
+    x, y = ll(0.0, 20.0)
+    assert abs(lat * 1e7 - x) < 1 and abs(lon * 1e7 - y) < 1
