@@ -279,3 +279,45 @@ def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     rep = offboard_report(back, short_plan)
     assert all(v.reached for v in rep.viewpoints)
     assert rep.tracking.max_error_m <= 0.10, rep.tracking
+
+
+def test_home_anchor_ignores_gps_altitude_error():
+    """Relative altitudes and the local frame are measured from where the vehicle sits: a HOME_POSITION whose GPS
+    altitude is 7 m off must not move the mission's altitudes, only its horizontal position counts."""
+    from mission.config import load_config
+    from mission.flight.build import build_mission
+    from mission.flight.setpoints import home_altitude_discrepancy_m, home_enu_of, takeoff_ground_enu_m
+    from mission.frames import enu_to_geodetic
+    from mission.planning.pipeline import plan_mission
+
+    plan = plan_mission(load_config(REPO / "configs" / "portal_crane.yaml"))
+    site = plan.config.site
+    ground = takeoff_ground_enu_m(plan)
+    lat, lon, alt = enu_to_geodetic(ground + [3.0, -4.0, 7.0], site.latitude_deg, site.longitude_deg,
+                                    site.ground_altitude_amsl_m)
+    home = {"lat_deg": float(lat), "lon_deg": float(lon), "alt_m": float(alt)}
+    anchor = home_enu_of(home, plan)
+    np.testing.assert_allclose(anchor, ground + [3.0, -4.0, 0.0], atol=1e-6)
+    assert home_altitude_discrepancy_m(home, plan) == pytest.approx(7.0, abs=1e-3)  # ENU up vs AMSL: curvature
+    exact = build_mission(plan)
+    moved = build_mission(plan, home_enu_m=anchor)
+    assert [round(a.z, 6) for a in exact.mission] == [round(b.z, 6) for b in moved.mission]
+
+
+
+def test_fence_contains_a_displaced_home():
+    """A vehicle armed up to max_home_offset_m (20 m) from the take-off point must be inside its inclusion fence,
+    and the climb from there is clearance-checked like the rest of the mission."""
+    from mission.config import load_config
+    from mission.flight.build import build_mission, fence_polygon_enu_m
+    from mission.flight.setpoints import takeoff_ground_enu_m
+    from mission.planning.pipeline import plan_mission
+
+    plan = plan_mission(load_config(REPO / "configs" / "portal_crane.yaml"))
+    home = takeoff_ground_enu_m(plan) + np.array([-19.0, 6.0, 0.0])
+    poly = fence_polygon_enu_m(plan, 10.0, home)
+    edges = np.roll(poly, -1, axis=0) - poly
+    rel = home[:2] - poly
+    cross = edges[:, 0] * rel[:, 1] - edges[:, 1] * rel[:, 0]
+    assert (cross > 0).all()  # counter-clockwise polygon: strictly left of every edge = inside
+    assert len(build_mission(plan, home_enu_m=home).fence) == len(poly)

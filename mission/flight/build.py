@@ -27,6 +27,7 @@ from mission.errors import MissionError
 from mission.flight.items import (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
                                   MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem)
 from mission.flight.link import mavlink
+from mission.flight.setpoints import takeoff_ground_enu_m
 from mission.frames import enu_to_geodetic, yaw_enu_to_ned
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
@@ -100,13 +101,13 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     if end not in ("rtl", "land"):
         raise MissionError(f"end must be 'rtl' or 'land', got {end!r}")
     start = plan.start_enu_m
-    home = np.array([start[0], start[1], start[2] - plan.config.route.takeoff_altitude_m]) \
-        if home_enu_m is None else np.asarray(home_enu_m, dtype=float)
+    home = takeoff_ground_enu_m(plan) if home_enu_m is None else np.asarray(home_enu_m, dtype=float)
     speed = plan.config.vehicle.max_speed_m_s
     m = _Items(plan, home, MISSION_TYPE_MISSION)
     m.add(CMD.MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, math.nan), start)
     m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
-    flown = [start]
+    # the autopilot climbs where it armed (home, up to max_home_offset_m from the take-off point), then flies on
+    flown = [home, np.array([home[0], home[1], start[2]]), start]
     viewpoint_seqs, capture_seqs = {}, {}
     for k, corrected in enumerate(plan.corrected_legs):
         vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None
@@ -139,7 +140,7 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
                       cruise_speed_m_s=speed)
 
 
-def fence_polygon_enu_m(plan: Plan, margin_m: float) -> np.ndarray:
+def fence_polygon_enu_m(plan: Plan, margin_m: float, home_enu_m: np.ndarray | None = None) -> np.ndarray:
     """Counter-clockwise (K, 2) east/north vertices: hull of the trajectory and the crane, grown by ``margin_m``.
 
     The growth is the Minkowski sum with a regular octagon that circumscribes the margin circle (radius
@@ -148,7 +149,11 @@ def fence_polygon_enu_m(plan: Plan, margin_m: float) -> np.ndarray:
     t = np.linspace(0.0, plan.after.duration_s, 2000)
     lo, hi = CraneScene.from_config(plan.config).bounds_enu_m()
     crane = np.array([[lo[0], lo[1]], [lo[0], hi[1]], [hi[0], lo[1]], [hi[0], hi[1]]])
-    pts = np.vstack([plan.after.evaluate(t)[:, :2], plan.start_enu_m[None, :2], crane])
+    pts = [plan.after.evaluate(t)[:, :2], plan.start_enu_m[None, :2], crane]
+    # a home within a metre of the take-off point adds nothing but a near-duplicate hull vertex
+    if home_enu_m is not None and np.linalg.norm(np.asarray(home_enu_m)[:2] - plan.start_enu_m[:2]) > 1.0:
+        pts.append(np.asarray(home_enu_m, dtype=float)[None, :2])
+    pts = np.vstack(pts)
     hull = pts[ConvexHull(pts).vertices]
     ring = np.radians(np.arange(0.0, 360.0, 45.0))
     octagon = margin_m / np.cos(np.radians(22.5)) * np.stack([np.cos(ring), np.sin(ring)], axis=1)
@@ -158,7 +163,7 @@ def fence_polygon_enu_m(plan: Plan, margin_m: float) -> np.ndarray:
 
 def build_fence(plan: Plan, home_enu_m: np.ndarray, margin_m: float) -> list[MissionItem]:
     """Inclusion polygon (MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, param1 = vertex count), MAV_FRAME_GLOBAL_INT."""
-    poly = fence_polygon_enu_m(plan, margin_m)
+    poly = fence_polygon_enu_m(plan, margin_m, home_enu_m)  # the vehicle must arm inside its own fence
     f = _Items(plan, home_enu_m, MISSION_TYPE_FENCE)
     for e, n in poly:
         f.add(CMD.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, (float(len(poly)), 0.0, 0.0, 0.0),

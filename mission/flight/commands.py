@@ -185,11 +185,8 @@ def format_tracking(report) -> str:
 def _mission_source(path: Path, flavour: str):
     """(MissionSet, plan or None) from a plan directory / plan.json, or an exported .plan / .waypoints file."""
     if path.is_file() and path.suffix in (".plan", ".waypoints"):
-        try:
-            from mission.outputs.export import load_mission_file
-        except ImportError:
-            raise MissionError(f"{path}: loading {path.suffix} files needs mission.outputs.export.load_mission_file, "
-                               "which is not installed in this tree") from None
+        from mission.outputs.export import load_mission_file
+
         return load_mission_file(path), None
     plan = _load_plan(path)
     return None, plan
@@ -229,7 +226,8 @@ def _read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
 def cmd_upload(args) -> int:
     from mission.flight.build import build_mission
     from mission.flight.link import connect
-    from mission.flight.offboard import check_home, home_enu_of
+    from mission.flight.offboard import check_home
+    from mission.flight.setpoints import home_enu_of
 
     flavour = _flavour_arg(args.autopilot)
     path = Path(args.plan)
@@ -242,7 +240,7 @@ def cmd_upload(args) -> int:
         if plan is not None:
             home = _read_home_for_upload(link)
             if home is not None:
-                home_enu = home_enu_of(home, plan.config.site)
+                home_enu = home_enu_of(home, plan)
                 off = check_home(plan, home_enu, args.max_home_offset)
                 note = f"relative to the vehicle's home ({off:.1f} m from the take-off point)"
             else:
@@ -271,8 +269,8 @@ def _fly(plan, url: str, flavour: str | None, log_path: Path, opts, progress_ena
     from mission.flight.offboard import fly_offboard
     from mission.flight.tracking import offboard_report
 
+    log = FlightLog.create(log_path)  # before connecting: a log that cannot be written stops us on the ground
     link = connect(url, flavour=flavour, timeout_s=15.0)
-    log = FlightLog.create(log_path)
     bar = _Progress(plan, progress_enabled)
     try:
         result = fly_offboard(link, plan, log, opts, status=_status, progress=bar)
@@ -385,27 +383,20 @@ def cmd_demo(args) -> int:
         truth = srv.truth_log
     finally:
         srv.stop()
+    from mission.outputs.export import write_exports, write_text_atomic
+    from mission.outputs.record import record_demo
+
     written = [out / "plan" / "plan.json", out / "flight_offboard.jsonl", out / "flight_mission.jsonl"]
+    written += write_exports(plan, mission_set, out, flavour)
     try:
-        from mission.outputs.export import write_exports
-    except ImportError:
-        write_exports = None
-    if write_exports is not None:
-        written += write_exports(plan, mission_set, out, flavour)
-    try:
-        from mission.outputs.record import record_demo
-    except ImportError:
-        record_demo = None
-    if record_demo is not None:
-        try:
-            written.append(record_demo(plan, out / "demo.rrd", {"offboard": out / "flight_offboard.jsonl",
-                                                               "mission": out / "flight_mission.jsonl"}, truth))
-        except MissionError as exc:
-            _status(f"recording skipped: {exc}")
+        written.append(record_demo(plan, out / "demo.rrd", {"offboard": out / "flight_offboard.jsonl",
+                                                           "mission": out / "flight_mission.jsonl"}, truth))
+    except MissionError as exc:
+        _status(f"recording skipped: {exc}")
     timings["total_wall_s"] = round(time.perf_counter() - t0, 2)
     report = {"offboard": report_json(off_report), "mission": report_json(auto_report), "upload": summary,
               "timings": timings, "autopilot": flavour, "speedup": speedup}
-    (out / "report.json").write_text(json.dumps(report, indent=1))
+    write_text_atomic(out / "report.json", json.dumps(report, indent=1))
     written.append(out / "report.json")
     print(f"\ndemo finished in {timings['total_wall_s']:.0f} s wall; wrote " + ", ".join(str(p) for p in written))
     return 0

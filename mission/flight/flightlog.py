@@ -26,6 +26,8 @@ from typing import IO, Any
 
 import numpy as np
 
+from mission.errors import MissionError
+
 #: telemetry and setpoints (tens per second) are flushed at least every FLUSH_PERIOD_S of wall time; everything
 #: else (modes, events, captures, texts) at once. A flush per line costs ~0.1 ms, which the stream cannot spare.
 FLUSH_PERIOD_S = 0.1
@@ -67,8 +69,11 @@ class FlightLog:
         makes every full garbage collection a pause of tens of milliseconds, which the stream cannot afford."""
         log = cls(Path(path) if path is not None else None, keep=keep or path is None)
         if log.path is not None:
-            log.path.parent.mkdir(parents=True, exist_ok=True)
-            log._fh = open(log.path, "w", encoding="utf-8")
+            try:
+                log.path.parent.mkdir(parents=True, exist_ok=True)
+                log._fh = open(log.path, "w", encoding="utf-8")
+            except OSError as exc:
+                raise MissionError(f"{log.path}: cannot write the flight log ({exc.strerror or exc})") from None
         return log
 
     def record(self, kind: str, t_s: float | None, **data: Any) -> dict:

@@ -42,7 +42,8 @@ import numpy as np
 from mission.errors import MissionError
 from mission.flight.flightlog import FlightLog
 from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, Link, mavlink
-from mission.frames import geodetic_to_enu, wrap_pi
+from mission.flight.setpoints import home_altitude_discrepancy_m, home_enu_of, takeoff_ground_enu_m
+from mission.frames import wrap_pi
 
 # ---------------------------------------------------------------------------------------------- modes
 #: PX4 custom_mode = main << 16 | sub << 24 (px4_custom_mode.h); names as QGC shows them.
@@ -622,7 +623,7 @@ class VehicleSession:
 
             try:
                 return self.wait(acked, timeout_s, f"COMMAND_ACK of command {command}")[0]
-            except StreamStalled:
+            except (StreamStalled, LinkLost):  # not a lost ACK: retrying cannot help
                 raise
             except MissionError:
                 continue
@@ -650,7 +651,7 @@ class VehicleSession:
                 self.wait(lambda: self.state.mode == name, timeout_s, f"HEARTBEAT in mode {name}")
                 self.log.record("event", self._t(), text=f"mode {name} confirmed")
                 return
-            except StreamStalled:
+            except (StreamStalled, LinkLost):  # not a lost ACK: retrying cannot help
                 raise
             except MissionError:
                 continue
@@ -741,17 +742,9 @@ class FlightResult:
     late_skipped: int
 
 
-def home_enu_of(home: dict, site: Any) -> np.ndarray:
-    """HOME_POSITION lat/lon/alt -> ENU about the crane site (pymap3d via mission.frames)."""
-    return geodetic_to_enu(np.array([home["lat_deg"], home["lon_deg"], home["alt_m"]]), site.latitude_deg,
-                           site.longitude_deg, site.ground_altitude_amsl_m)
-
-
 def check_home(plan: Any, home_enu_m: np.ndarray, max_offset_m: float) -> float:
-    """Distance from the vehicle's home to the plan's take-off point on the ground; raises if beyond the limit."""
-    ground = np.array([plan.start_enu_m[0], plan.start_enu_m[1],
-                       plan.start_enu_m[2] - plan.config.route.takeoff_altitude_m])
-    off = float(np.linalg.norm(np.asarray(home_enu_m) - ground))
+    """Horizontal distance from the vehicle's home to the plan's take-off point; raises if beyond the limit."""
+    off = float(np.linalg.norm(np.asarray(home_enu_m)[:2] - takeoff_ground_enu_m(plan)[:2]))
     if off > max_offset_m:
         raise MissionError(f"vehicle home is {off:.1f} m from the plan's take-off point (limit {max_offset_m:g} m): "
                            "move the vehicle to the take-off point or re-plan from where it is")
@@ -828,7 +821,11 @@ def _fly_offboard(s: "VehicleSession", link: Link, plan: Any, log: FlightLog, op
             s.set_mode("GUIDED")
             s.arm(opts.arm_timeout_s)  # waits for the position estimate, visibly
             home = s.read_home()  # ArduPilot's home is where it armed
-        home_enu = home_enu_of(home, plan.config.site)
+        home_enu = home_enu_of(home, plan)
+        dz = home_altitude_discrepancy_m(home, plan)
+        if abs(dz) > 5.0:
+            status(f"home altitude {dz:+.1f} m from the plan's ground (GPS or site altitude): altitudes stay "
+                   "relative to where the vehicle sits")
         home_local = np.array(home["local_ned_m"], dtype=float)
         try:
             off = check_home(plan, home_enu, opts.max_home_offset_m)

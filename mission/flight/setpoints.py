@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.frames import enu_to_ned, wrap_pi, yaw_enu_to_ned
+from mission.frames import enu_to_ned, geodetic_to_enu, wrap_pi, yaw_enu_to_ned
 from mission.planning.pipeline import Plan
 
 
@@ -78,3 +78,26 @@ def sample_setpoints(plan: Plan, rate_hz: float = 50.0) -> SetpointTable:
         t = np.append(t, traj.duration_s)
     yaw, yaw_rate = yaw_profile(plan, t)
     return SetpointTable(t, traj.evaluate(t), traj.evaluate(t, 1), traj.evaluate(t, 2), yaw, yaw_rate)
+
+
+def takeoff_ground_enu_m(plan: Plan) -> np.ndarray:
+    """The take-off point on the ground (ENU): the trajectory starts ``takeoff_altitude_m`` above it."""
+    return plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])
+
+
+def home_enu_of(home: dict, plan: Plan) -> np.ndarray:
+    """The vehicle's home as the anchor of the plan in the vehicle's frames, ENU about the crane site.
+
+    East/north come from HOME_POSITION's lat/lon (pymap3d via mission.frames); the height is the plan's ground at
+    the take-off point, not HOME_POSITION's GPS altitude: relative altitudes (mission items) and the local NED frame
+    are measured from where the vehicle sits (baro), and a GPS altitude metres off must not shift every altitude
+    of the inspection. ``home_altitude_discrepancy_m`` reports that GPS offset."""
+    site = plan.config.site
+    e, n, _ = geodetic_to_enu(np.array([home["lat_deg"], home["lon_deg"], home["alt_m"]]), site.latitude_deg,
+                              site.longitude_deg, site.ground_altitude_amsl_m)
+    return np.array([e, n, takeoff_ground_enu_m(plan)[2]])
+
+
+def home_altitude_discrepancy_m(home: dict, plan: Plan) -> float:
+    """HOME_POSITION's altitude minus the plan's take-off ground altitude (AMSL): GPS error or a wrong site altitude."""
+    return float(home["alt_m"]) - (plan.config.site.ground_altitude_amsl_m + takeoff_ground_enu_m(plan)[2])

@@ -24,6 +24,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from mission.flight.flightlog import FlightLog
+from mission.flight.setpoints import home_enu_of
 from mission.frames import geodetic_to_enu, ned_to_enu, wrap_pi
 from mission.planning.metrics import point_to_polyline_distance
 
@@ -211,8 +212,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         from mission.errors import MissionError
 
         raise MissionError(f"flight log {log.path}: no home recorded for the mission flight")
-    home_enu = geodetic_to_enu(np.array([home["lat_deg"], home["lon_deg"], home["alt_m"]]), site.latitude_deg,
-                               site.longitude_deg, site.ground_altitude_amsl_m)
+    home_enu = home_enu_of(home, plan)
     pos_enu = ned_local_to_enu(pos_ned, home_enu, np.array(home["local_ned_m"])) if len(t_pos) else np.zeros((0, 3))
     off = int(meta.get("seq_offset", 0))
     vseq = {k: int(v) + off for k, v in meta["viewpoint_seqs"].items()}

@@ -46,8 +46,9 @@ EXPORT_FILES = {"plan": "mission.plan", "waypoints": "mission.waypoints", "kml":
 #: MAV_AUTOPILOT of the .plan ``firmwareType``; MAV_TYPE_QUADROTOR for ``vehicleType``.
 FIRMWARE_TYPE = {"px4": mavlink.MAV_AUTOPILOT_PX4, "ardupilot": mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA}  # 12, 3
 VEHICLE_TYPE_QUADROTOR = mavlink.MAV_TYPE_QUADROTOR  # 2
-#: QGC's AltitudeMode per stored frame: 1 relative to home, 2 AMSL, 3 above terrain (calculated).
-ALTITUDE_MODE = {FRAME_GLOBAL_RELATIVE_ALT: 1, FRAME_GLOBAL: 2, FRAME_GLOBAL_TERRAIN_ALT: 3}
+#: QGC's AltitudeMode (its AltMode enum) per stored frame: 1 Relative (to home), 2 Absolute (AMSL),
+#: 4 TerrainFrame (MAV_FRAME_GLOBAL_TERRAIN_ALT); 3 CalcAboveTerrain is an AMSL altitude QGC derives itself.
+ALTITUDE_MODE = {FRAME_GLOBAL_RELATIVE_ALT: 1, FRAME_GLOBAL: 2, FRAME_GLOBAL_TERRAIN_ALT: 4}
 #: INT frame -> the non-INT twin QGC and Mission Planner store in files (same datum).
 FILE_FRAME_OF = {v: k for k, v in INT_FRAME_OF.items()}
 CMD_FENCE_POLYGON_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION  # 5002
@@ -72,7 +73,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     except OSError as exc:
         raise MissionError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
-        with os.fdopen(fd, "w", newline="") as f:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as f:
             f.write(text)
         os.chmod(tmp, 0o644)  # mkstemp makes it private; exports are for the crew's tools
         os.replace(tmp, path)

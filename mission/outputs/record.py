@@ -30,6 +30,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mission.errors import MissionError
+from mission.flight.setpoints import home_enu_of
 from mission.frames import geodetic_to_enu, ned_to_enu
 from mission.planning.metrics import point_to_polyline_distance
 from mission.planning.pipeline import Plan
@@ -133,11 +134,8 @@ def _home_of(plan: Plan, meta: dict) -> tuple[np.ndarray, np.ndarray] | None:
     home = meta.get("home") or meta.get("mission_home")
     if not isinstance(home, dict) or "lat_deg" not in home:
         return None
-    s = plan.config.site
-    e, n, _ = geodetic_to_enu(np.array([home["lat_deg"], home["lon_deg"], s.ground_altitude_amsl_m]),
-                              s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m)
     local = np.asarray(home.get("local_ned_m", home_local), dtype=float)
-    return np.array([e, n, float(home.get("alt_m", s.ground_altitude_amsl_m)) - s.ground_altitude_amsl_m]), local
+    return home_enu_of({"alt_m": plan.config.site.ground_altitude_amsl_m, **home}, plan), local
 
 
 def flight_track_enu(plan: Plan, log: Any) -> tuple[np.ndarray, np.ndarray] | None:

@@ -102,14 +102,19 @@ def plan_from_dict(data: dict, source: str = "plan") -> Plan:
 def save_plan(plan: Plan, out_dir: str | Path) -> Path:
     """Write ``out_dir/plan.json`` atomically; returns its path."""
     out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+    text = json.dumps(plan_to_dict(plan), indent=1)
+    tmp = None
     try:
-        (tmp / PLAN_FILE).write_text(json.dumps(plan_to_dict(plan), indent=1))
+        out_dir.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
+        (tmp / PLAN_FILE).write_text(text, encoding="utf-8")
         out_dir.mkdir(exist_ok=True)
         os.replace(tmp / PLAN_FILE, out_dir / PLAN_FILE)
+    except OSError as exc:
+        raise MissionError(f"{out_dir}: cannot write the plan ({exc.strerror or exc})") from None
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
     return out_dir / PLAN_FILE
 
 
