@@ -392,6 +392,11 @@ class VehicleSession:
         if typ == "BAD_DATA" or msg.get_srcSystem() != self.link.target_system:
             return
         self._last_rx_wall = wall_s
+        # other components of the vehicle (a camera, a companion computer) share its system id: only the
+        # autopilot's own messages drive the clock, the vehicle state and the command ACKs; CAMERA_IMAGE_CAPTURED
+        # is taken from any component (a MAVLink camera sends it itself)
+        if not self._from_target(msg) and typ != "CAMERA_IMAGE_CAPTURED":
+            return
         tb = getattr(msg, "time_boot_ms", None)
         if tb is not None and typ in ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME",
                                       "ATTITUDE_QUATERNION"):
@@ -410,8 +415,6 @@ class VehicleSession:
                 log.record("gpos", tb / 1000.0, lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
                            rel=msg.relative_alt / 1000.0)
         elif typ == "HEARTBEAT":
-            if not self._from_target(msg):
-                return
             name = mode_name(self.flavour, int(msg.custom_mode))
             armed = bool(msg.base_mode & 128)
             if name != st.mode or armed != st.armed:
@@ -438,6 +441,8 @@ class VehicleSession:
             st.last_text = text
             log.record("text", self._t(), sev=int(msg.severity), text=text)
         elif typ == "COMMAND_ACK":
+            if getattr(msg, "target_system", 0) not in (0, self.link.source_system):
+                return  # the answer to another ground station's command
             self._acks.append((int(msg.command), int(msg.result), self._t()))
             log.record("ack", self._t(), cmd=int(msg.command), result=int(msg.result))
 
