@@ -78,7 +78,7 @@ class _Items:
         return seq
 
 
-def _yaw_deg(yaw_enu_rad: float) -> float:
+def heading_deg(yaw_enu_rad: float) -> float:
     """NAV_WAYPOINT param4: heading in degrees, clockwise from north, in [0, 360)."""
     return float(np.degrees(yaw_enu_to_ned(yaw_enu_rad)) % 360.0)
 
@@ -121,7 +121,7 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
         if vp is not None:
             viewpoint_seqs[vp.name] = m.add(
                 CMD.MAV_CMD_NAV_WAYPOINT,
-                (plan.config.planning.hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, _yaw_deg(vp.yaw_enu_rad)),
+                (plan.config.planning.hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg(vp.yaw_enu_rad)),
                 vp.position_enu_m)
             # param1 target camera id (0 = all), param2 interval 0, param3 one image, param4 sequence number
             capture_seqs[vp.name] = m.add(CMD.MAV_CMD_IMAGE_START_CAPTURE, (0.0, 0.0, 1.0, float(k + 1)))

@@ -23,12 +23,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from mission.flight.build import VIEWPOINT_ACCEPTANCE_M  # NAV_WAYPOINT param2 at the viewpoints
 from mission.flight.flightlog import FlightLog
 from mission.flight.setpoints import home_enu_of
-from mission.frames import geodetic_to_enu, ned_to_enu, wrap_pi
+from mission.frames import geodetic_to_enu, ned_to_enu, wrap_pi, yaw_ned_to_enu
 from mission.planning.metrics import point_to_polyline_distance
 
-VIEWPOINT_ACCEPTANCE_M = 0.3  # = mission.flight.build.VIEWPOINT_ACCEPTANCE_M (NAV_WAYPOINT param2 at viewpoints)
 MAX_SHIFT_S = 1.0
 
 
@@ -169,14 +169,14 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     t_pos, pos_ned, _ = log.positions_ned()
     pos_enu = ned_local_to_enu(pos_ned, home_enu, home_local) if len(t_pos) else np.zeros((0, 3))
     t_yaw, yaw_ned = log.yaw_ned()
-    yaw_enu = np.asarray(wrap_pi(np.pi / 2 - yaw_ned)) if len(t_yaw) else np.zeros(0)
+    yaw_enu = np.asarray(yaw_ned_to_enu(yaw_ned)) if len(t_yaw) else np.zeros(0)
     sp = log.setpoints("inspection")
     if len(sp["t_s"]) < 2:
         from mission.errors import MissionError
 
         raise MissionError(f"flight log {log.path}: no inspection setpoints (the trajectory was not flown)")
     sp_pos_enu = ned_local_to_enu(sp["pos_ned_m"], home_enu, home_local)
-    sp_yaw_enu = np.asarray(wrap_pi(np.pi / 2 - sp["yaw_ned_rad"]))
+    sp_yaw_enu = np.asarray(yaw_ned_to_enu(sp["yaw_ned_rad"]))
     raw = tracking_errors(t_pos, pos_enu, t_yaw, yaw_enu, sp["t_s"], sp_pos_enu, sp_yaw_enu)
     shift = best_time_shift(t_pos, pos_enu, sp["t_s"], sp_pos_enu)
     shifted = tracking_errors(t_pos, pos_enu, t_yaw, yaw_enu, sp["t_s"], sp_pos_enu, sp_yaw_enu, shift)

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from mission.errors import MissionError
-from mission.flight.build import MissionSet, fence_polygon_enu_m
+from mission.flight.build import MissionSet, fence_polygon_enu_m, heading_deg
 from mission.flight.items import (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_RALLY_POINT, CMD_NAV_WAYPOINT,
                                   FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT,
                                   FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_GLOBAL_TERRAIN_ALT, FRAME_MISSION,
@@ -459,7 +459,7 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
         tgt = plan_lla(plan, vp.target_enu_m)
         pm.description = (f"stop {k + 1}: {vp.part}. Vulnerable point at lat {tgt[0]:.8f}, lon {tgt[1]:.8f}, "
                           f"alt {tgt[2]:.2f} m AMSL; working distance {vp.working_distance_m:.2f} m; "
-                          f"heading {math.degrees(math.pi / 2 - vp.yaw_enu_rad) % 360:.1f} deg")
+                          f"heading {heading_deg(vp.yaw_enu_rad):.1f} deg")
     sight = kml.newfolder(name="lines of sight (viewpoint to vulnerable point)")
     for vp in plan.viewpoints:
         ends = plan_lla(plan, np.vstack([vp.position_enu_m, vp.target_enu_m]))
