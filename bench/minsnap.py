@@ -29,6 +29,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
+from mission.planning.corridor import segment_box  # noqa: E402
 from mission.planning.minsnap import allocate_durations, corridor_min_snap, min_snap, snap_cost  # noqa: E402
 from mission.planning.trajectory import PiecewisePolynomial  # noqa: E402
 
@@ -161,17 +162,9 @@ def bench_mst(notes: list[str]) -> tuple[dict, dict]:
 # ---- corridor QP ---------------------------------------------------------------------------------------
 
 
-def box_halfspaces(p0: np.ndarray, p1: np.ndarray, half_width_m: float, end_margin_m: float):
-    """Oriented box around segment p0-p1: +-half_width across, end_margin beyond each end (6 halfspaces)."""
-    e = (p1 - p0) / np.linalg.norm(p1 - p0)
-    ref = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    n1 = np.cross(e, ref)
-    n1 /= np.linalg.norm(n1)
-    n2 = np.cross(e, n1)
-    a = np.array([e, -e, n1, -n1, n2, -n2])
-    b = np.array([e @ p1 + end_margin_m, -e @ p0 + end_margin_m, n1 @ p0 + half_width_m, -n1 @ p0 + half_width_m,
-                  n2 @ p0 + half_width_m, -n2 @ p0 + half_width_m])
-    return a, b
+def box_halfspaces(p0, p1, half_width_m, end_margin_m):
+    """Oriented box around p0-p1 as 6 halfspaces: the planner's own corridor box."""
+    return segment_box(p0, p1, half_width_m, end_margin_m).halfspaces()
 
 
 def zigzag_m(n_seg: int) -> np.ndarray:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.optimize import lsq_linear
 
+from mission.planning.corridor import segment_box
 from mission.planning.minsnap import (
     CorridorInfeasibleError,
     control_points_m,
@@ -16,16 +17,8 @@ from mission.planning.minsnap import (
 
 
 def box(p0, p1, half_width_m, end_margin_m):
-    """Oriented box around p0-p1 as 6 halfspaces (what the planner's corridor stage hands in)."""
-    e = (p1 - p0) / np.linalg.norm(p1 - p0)
-    ref = np.array([0.0, 0.0, 1.0]) if abs(e[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    n1 = np.cross(e, ref)
-    n1 /= np.linalg.norm(n1)
-    n2 = np.cross(e, n1)
-    a = np.array([e, -e, n1, -n1, n2, -n2])
-    b = np.array([e @ p1 + end_margin_m, -e @ p0 + end_margin_m, n1 @ p0 + half_width_m, -n1 @ p0 + half_width_m,
-                  n2 @ p0 + half_width_m, -n2 @ p0 + half_width_m])
-    return a, b
+    """Oriented box around p0-p1 as 6 halfspaces: the planner's own corridor box."""
+    return segment_box(p0, p1, half_width_m, end_margin_m).halfspaces()
 
 
 def zigzag(n_seg):

@@ -50,9 +50,14 @@ def build_corridor(
     a, b = pts[:-1], pts[1:]
     clearance = segment_clearance_lower_bound(scene, a, b, step_m=0.05)
     widths = np.clip((clearance - margin_m) / np.sqrt(3), _MIN_HALF_WIDTH_M, half_width_m)
-    boxes = []
-    for p, q, w in zip(a, b, widths):
-        axes = _frame(q - p)
-        length = np.linalg.norm(q - p)
-        boxes.append(CorridorBox((p + q) / 2, axes, np.array([length / 2 + w, w, w])))
-    return boxes
+    return [segment_box(p, q, w) for p, q, w in zip(a, b, widths)]
+
+
+def segment_box(p0_m: np.ndarray, p1_m: np.ndarray, half_width_m: float, end_margin_m: float | None = None
+                ) -> CorridorBox:
+    """The box aligned with p0 -> p1: ``half_width_m`` to each side, ``end_margin_m`` (default the half-width)
+    beyond both ends."""
+    p0, p1 = np.asarray(p0_m, dtype=float), np.asarray(p1_m, dtype=float)
+    end = half_width_m if end_margin_m is None else end_margin_m
+    length = np.linalg.norm(p1 - p0)
+    return CorridorBox((p0 + p1) / 2, _frame(p1 - p0), np.array([length / 2 + end, half_width_m, half_width_m]))
