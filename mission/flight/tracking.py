@@ -92,26 +92,32 @@ def _interp_rows(t: np.ndarray, tp: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(t, tp, rows[:, i]) for i in range(rows.shape[1])], axis=1)
 
 
+def setpoint_error_series(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray,
+                          shift_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """(times, flown - setpoint (K, 3) ENU) for the flown samples whose (time - ``shift_s``) is within the
+    setpoints' span: the tracking error as the flight report defines it (setpoints interpolated linearly)."""
+    tq = np.asarray(t_pos_s, dtype=float) - shift_s
+    m = (tq >= float(sp_t_s[0])) & (tq <= float(sp_t_s[-1]))
+    return np.asarray(t_pos_s, dtype=float)[m], np.asarray(pos_enu_m)[m] - _interp_rows(tq[m], sp_t_s, sp_pos_enu_m)
+
+
 def tracking_errors(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, t_yaw_s: np.ndarray, yaw_enu_rad: np.ndarray,
                     sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray, sp_yaw_enu_rad: np.ndarray,
                     shift_s: float = 0.0) -> TrackingErrors:
     """Errors of the flown samples against the setpoints at (telemetry time - ``shift_s``), over the setpoints' span."""
     t_lo, t_hi = float(sp_t_s[0]), float(sp_t_s[-1])
-    tq = np.asarray(t_pos_s) - shift_s
-    m = (tq >= t_lo) & (tq <= t_hi)
-    planned = _interp_rows(tq[m], sp_t_s, sp_pos_enu_m)
-    err = np.asarray(pos_enu_m)[m] - planned
+    t_err, err = setpoint_error_series(t_pos_s, pos_enu_m, sp_t_s, sp_pos_enu_m, shift_s)
     ty = np.asarray(t_yaw_s) - shift_s
     my = (ty >= t_lo) & (ty <= t_hi)
     yaw_planned = np.interp(ty[my], sp_t_s, np.unwrap(sp_yaw_enu_rad))
     yaw_err = np.abs(np.asarray(wrap_pi(np.asarray(yaw_enu_rad)[my] - yaw_planned)))
-    if not m.any():
+    if not len(t_err):
         nan = float("nan")
         return TrackingErrors(nan, nan, nan, nan, nan, nan, shift_s, 0)
     e = np.linalg.norm(err, axis=1)
     ax = np.max(np.abs(err), axis=0)
     return TrackingErrors(float(ax[0]), float(ax[1]), float(ax[2]), float(e.max()), float(np.sqrt(np.mean(e**2))),
-                          float(yaw_err.max()) if yaw_err.size else float("nan"), float(shift_s), int(m.sum()))
+                          float(yaw_err.max()) if yaw_err.size else float("nan"), float(shift_s), len(t_err))
 
 
 def best_time_shift(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray,

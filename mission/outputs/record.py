@@ -31,6 +31,7 @@ from scipy.spatial.transform import Rotation
 
 from mission.errors import MissionError
 from mission.flight.setpoints import home_enu_of
+from mission.flight.tracking import ned_local_to_enu, setpoint_error_series
 from mission.frames import geodetic_to_enu, ned_to_enu
 from mission.planning.metrics import point_to_polyline_distance
 from mission.planning.pipeline import Plan
@@ -318,11 +319,9 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray) -> tu
     t0 = inspection_start_s(log)
     sp = log.setpoints("inspection") if hasattr(log, "setpoints") else {"t_s": np.zeros(0)}
     if len(sp["t_s"]) >= 2:  # offboard, as mission.flight.tracking defines it: flown - setpoint sent for that time
-        home_enu, home_local = _home_of(plan, log.meta)
-        sp_enu = home_enu + ned_to_enu(np.asarray(sp["pos_ned_m"]) - home_local)
-        on = (t >= sp["t_s"][0]) & (t <= sp["t_s"][-1])
-        ref = np.column_stack([np.interp(t[on], sp["t_s"], sp_enu[:, i]) for i in range(3)])
-        _scalars(rec, f"plots/tracking_error/{name}", t[on], np.linalg.norm(pos[on] - ref, axis=1),
+        sp_enu = ned_local_to_enu(sp["pos_ned_m"], *_home_of(plan, log.meta))
+        t_err, err = setpoint_error_series(t, pos, sp["t_s"], sp_enu)
+        _scalars(rec, f"plots/tracking_error/{name}", t_err, np.linalg.norm(err, axis=1),
                  f"{name}: |flown - setpoint| (m)")
         t0 = float(sp["t_s"][0] - sp["tau_s"][0]) if t0 is None else t0
     elif t0 is not None:  # offboard without setpoint records: the planned trajectory at the same time

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from mission.errors import MissionError
+from mission.flight import tracking
 from mission.frames import crane_to_enu_rotation
 from mission.planning.metrics import point_to_polyline_distance
 from mission.planning.pipeline import Plan
@@ -273,7 +274,6 @@ class FlightData:
 
 def flight_data(plan: Plan, log: Any) -> FlightData:
     from mission.outputs.record import _home_of, flight_track_enu, inspection_start_s, inspection_window
-    from mission.frames import ned_to_enu
 
     track = flight_track_enu(plan, log)
     if track is None:
@@ -282,19 +282,14 @@ def flight_data(plan: Plan, log: Any) -> FlightData:
     kind = log.meta.get("what", "flight")
     report = None
     try:
-        from mission.flight import tracking
-
         report = tracking.offboard_report(log, plan) if kind == "offboard" else tracking.mission_report(log, plan)
-    except (ImportError, MissionError, KeyError):
+    except (MissionError, KeyError):
         report = None
     err_t = err = None
     sp = log.setpoints("inspection")
     if len(sp["t_s"]) >= 2:
-        home_enu, home_local = _home_of(plan, log.meta)
-        sp_enu = home_enu + ned_to_enu(np.asarray(sp["pos_ned_m"]) - home_local)
-        on = (t >= sp["t_s"][0]) & (t <= sp["t_s"][-1])
-        ref = np.column_stack([np.interp(t[on], sp["t_s"], sp_enu[:, i]) for i in range(3)])
-        err_t, err = t[on], pos[on] - ref
+        sp_enu = tracking.ned_local_to_enu(sp["pos_ned_m"], *_home_of(plan, log.meta))
+        err_t, err = tracking.setpoint_error_series(t, pos, sp["t_s"], sp_enu)
     t0 = inspection_start_s(log)
     if t0 is None and len(sp["t_s"]):
         t0 = float(sp["t_s"][0] - sp["tau_s"][0])
