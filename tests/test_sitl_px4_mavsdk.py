@@ -6,6 +6,7 @@ Waits are on the vehicle's state (telemetry) and the simulated clock; wall-clock
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -60,17 +61,26 @@ def _mission_items_available() -> bool:
     return True
 
 
+@contextlib.contextmanager
+def mavsdk_autopilot(port: int):
+    """A MAVSDK ground station listening on ``port``; yields the SITL autopilot it discovers, destroyed after."""
+    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
+        system = mav.first_autopilot(10.0)
+        assert system is not None, "MAVSDK did not discover the SITL autopilot"
+        yield system
+    finally:
+        mav.destroy()
+
+
 @pytest.mark.timeout(120)
 def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
     """MAVSDK: health_all_ok, arm, takeoff, mission_raw upload + fly to completion (needs sitl.mission_server /
     sitl.mission_exec from the mission-server engineer), offboard circle with set_position_velocity_ned, land."""
     srv, port = px4_sitl
     ap = srv.autopilot
-    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
-        system = mav.first_autopilot(10.0)
-        assert system is not None, "MAVSDK did not discover the SITL autopilot"
+    with mavsdk_autopilot(port) as system:
         tel, act, off, mis = Telemetry(system), Action(system), Offboard(system), MissionRaw(system)
 
         wait_until(tel.health_all_ok, 20, "health_all_ok")
@@ -162,8 +172,6 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
         wait_until(lambda: tel.landed_state() == LandedState.ON_GROUND, 60, "on ground")
         wait_until(lambda: not tel.armed(), 30, "auto-disarm after landing")
         assert ap.mode == "AUTO.LAND"  # PX4 keeps the last mode across landing
-    finally:
-        mav.destroy()
 
 
 # ---------------------------------------------------------------------------------------------- pymavlink checks
@@ -377,11 +385,7 @@ def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
 
     srv, port = px4_sitl
     ap = srv.autopilot
-    mav = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    try:
-        assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
-        system = mav.first_autopilot(10.0)
-        assert system is not None
+    with mavsdk_autopilot(port) as system:
         tel, act, mis, par = Telemetry(system), Action(system), MissionRaw(system), Param(system)
         wait_until(tel.health_all_ok, 20, "health_all_ok")
         par.set_param_float("RTL_RETURN_ALT", 15.0)
@@ -408,5 +412,3 @@ def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
         track = srv.truth_log.as_arrays()["pos_ned_m"]
         assert track[:, 0].max() > 10.0  # flew to the waypoint 11 m north
         assert -track[:, 2].max() > -0.5 and -track[:, 2].min() > 14.5  # RTL climbed to RTL_RETURN_ALT (15 m)
-    finally:
-        mav.destroy()
