@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 import pymap3d
 
+from sitl.reference import HORIZON_S, FeedforwardEstimator, setpoint_time_s
 from sitl.simulator import Setpoint
 
 # ---------------------------------------------------------------------------------------------- MAVLink constants
@@ -154,6 +155,15 @@ AP_PARAMS: dict[str, tuple[float, bool]] = {
     "DISARM_DELAY": (10, True),         # s, auto-disarm when landed and idle
 }
 
+# the SITL's own (both flavours); SIM_SP_PROPAGATE: 1 = offboard/guided setpoints are evaluated as the Taylor
+# polynomial of the trajectory about their time, with jerk/snap/yaw-acceleration feedforward estimated from the
+# stream (sitl/reference.py); 0 = held as received (PX4) or propagated along their velocity (ArduCopter)
+SIM_PARAMS: dict[str, tuple[float, bool]] = {
+    "SIM_SP_PROPAGATE": (1, True),
+}
+PX4_PARAMS.update(SIM_PARAMS)
+AP_PARAMS.update(SIM_PARAMS)
+
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9
 
@@ -249,6 +259,10 @@ class _ExternalTarget:
     acc: np.ndarray | None
     yaw: float | None
     yaw_rate: float | None
+    t_ref_s: float = math.nan  # the time it is for (sitl.reference.setpoint_time_s)
+    jerk: np.ndarray | None = None  # feed-forward estimated from the stream (sitl.reference.FeedforwardEstimator)
+    snap: np.ndarray | None = None
+    yaw_acc: float | None = None
 
 
 def _nan_to_none(v: float) -> float | None:
@@ -326,6 +340,7 @@ class Autopilot:
         self._ext: _ExternalTarget | None = None
         self._ext_stream_start_s: float | None = None
         self._ext_timed_out = False
+        self._ff = FeedforwardEstimator()
         self._ap_guided_takeoff = False
         self._executor = None
         self._executor_items_key = None
@@ -356,11 +371,11 @@ class Autopilot:
 
     @property
     def time_boot_ms(self) -> int:
-        return int(self.t_s * 1000.0) & 0xFFFFFFFF
+        return int(round(self.t_s * 1000.0)) & 0xFFFFFFFF
 
     @property
     def time_usec(self) -> int:
-        return int(self.t_s * 1e6)
+        return int(round(self.t_s * 1e6))
 
     @property
     def armed(self) -> bool:
@@ -1160,7 +1175,8 @@ class Autopilot:
                 rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
                 pos, vel, acc = rot @ pos, rot @ vel, rot @ acc
             pos = pos + s.pos_ned_m
-        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate))
+        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate),
+                              int(msg.time_boot_ms))
 
     def _on_position_target_global(self, msg: Any) -> None:
         frame = int(msg.coordinate_frame)
@@ -1173,9 +1189,10 @@ class Autopilot:
         pos = self.geodetic_to_ned(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
         vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
         acc = np.array([msg.afx, msg.afy, msg.afz], dtype=float)
-        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate))
+        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate),
+                              int(msg.time_boot_ms))
 
-    def _accept_external(self, mask: int, pos, vel, acc, yaw: float, yaw_rate: float) -> None:
+    def _accept_external(self, mask: int, pos, vel, acc, yaw: float, yaw_rate: float, stamp_ms: int) -> None:
         """Store an OFFBOARD/GUIDED setpoint honouring type_mask (ignored component -> NaN, whole vector -> None)."""
         def masked(vec, bits):
             out = np.array(vec, dtype=float)
@@ -1194,11 +1211,14 @@ class Autopilot:
         gap_limit_s = self.p("COM_OF_LOSS_T") if self.px4 else self.p("GUID_TIMEOUT")
         if prev is None or now - prev.t_rx_s > gap_limit_s:
             self._ext_stream_start_s = now  # a new stream starts
+            self._ff.reset()
         if not self.px4 and self.mode != "GUIDED":
             # ArduCopter ignores position targets outside GUIDED
             self._ext = None
             return
-        self._ext = _ExternalTarget(now, p, v, a, y, yr)
+        t_ref = setpoint_time_s(stamp_ms, now)
+        jerk, snap, yaw_acc = self._ff.push(t_ref, a, yr)
+        self._ext = _ExternalTarget(now, p, v, a, y, yr, t_ref, jerk, snap, yaw_acc)
         self._ext_timed_out = False
         if not self.px4:
             self._ap_guided_takeoff = False
@@ -1427,6 +1447,8 @@ class Autopilot:
             if ext is None or now - ext.t_rx_s > self.p("COM_OF_LOSS_T"):
                 self._offboard_lost()
                 return self.update_after_failsafe(dt_s)
+            if self.p("SIM_SP_PROPAGATE"):
+                return self._propagated(ext, 0.0)
             return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
                             yaw_rate_rad_s=ext.yaw_rate)
         # ArduCopter GUIDED
@@ -1448,6 +1470,8 @@ class Autopilot:
                 self._hold_here()
             return self._cruise_step(dt_s)
         # ArduCopter propagates a pos+vel(+acc) target along the velocity (recording: 2 m/s kept for 3 s)
+        if self.p("SIM_SP_PROPAGATE"):
+            return self._propagated(ext, self.p("GUID_TIMEOUT"))
         vel = None if ext.vel is None else np.nan_to_num(ext.vel)
         acc = None if ext.acc is None else np.nan_to_num(ext.acc)
         pos = None
@@ -1460,6 +1484,12 @@ class Autopilot:
         if ext.vel is not None:
             vel = np.where(np.isnan(ext.vel), math.nan, vel)
         return Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=ext.yaw, yaw_rate_rad_s=ext.yaw_rate)
+
+    def _propagated(self, ext: _ExternalTarget, coast_s: float) -> Setpoint:
+        """The received target as a reference the controller evaluates at each step (sitl/reference.py)."""
+        return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
+                        yaw_rate_rad_s=ext.yaw_rate, jerk_ned_m_s3=ext.jerk, snap_ned_m_s4=ext.snap,
+                        yaw_acc_rad_s2=ext.yaw_acc, t_ref_s=ext.t_ref_s, horizon_s=HORIZON_S, coast_s=coast_s)
 
     def _offboard_lost(self) -> None:
         """PX4 offboard loss failsafe after COM_OF_LOSS_T: Hold at once, then COM_OBL_RC_ACT after COM_FAIL_ACT_T

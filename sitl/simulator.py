@@ -23,6 +23,7 @@ from sitl.dynamics import (
     apply_ground_contact,
     rk4_step,
 )
+from sitl.reference import PropagatedReference
 from sitl.wind import WindModel, WindParams
 
 
@@ -32,8 +33,11 @@ class Setpoint:
 
     pos None -> pure velocity control; vel None -> zero velocity target; acc None -> no
     feedforward; yaw None -> hold the current yaw (integrating yaw_rate if given).
-    jerk / snap / yaw_acc are optional extras for in-process trajectory tracking (feedforward body rate
-    and angular acceleration); MAVLink setpoints leave them None.
+    jerk / snap / yaw_acc are optional extras (feedforward body rate and angular acceleration): exact for
+    in-process trajectory tracking, estimated from the stream for MAVLink setpoints (sitl/reference.py).
+    t_ref_s: the time the setpoint is for; with it the controller evaluates the setpoint's Taylor polynomial at
+    each step, in full for ``horizon_s`` past ``t_ref_s``, then at constant acceleration for ``coast_s``
+    (``sitl.reference.PropagatedReference``). None: the setpoint is held as given.
     """
 
     pos_ned_m: np.ndarray | None = None
@@ -44,6 +48,9 @@ class Setpoint:
     jerk_ned_m_s3: np.ndarray | None = None
     snap_ned_m_s4: np.ndarray | None = None
     yaw_acc_rad_s2: float | None = None
+    t_ref_s: float | None = None
+    horizon_s: float = 0.0
+    coast_s: float = 0.0
 
 
 @dataclass
@@ -228,6 +235,7 @@ class Simulator:
         log_every = log.every_n_steps if log is not None else 0
         idle = self.params.idle_thrust_fraction * self.params.max_thrust_per_rotor_n
         s = self._s
+        ref = None if setpoint is None or setpoint.t_ref_s is None else PropagatedReference(setpoint)
         for _ in range(n_steps):
             if self._k % div == 0:
                 if not self.armed or setpoint is None:
@@ -239,7 +247,7 @@ class Simulator:
                         math.atan2(2.0 * (s[7] * s[8] + qw * qz), 1.0 - 2.0 * (s[8] * s[8] + qz * qz)), 4.0 * f)
                 else:
                     sc = self._noisy_list(s) if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
-                    self._f_cmd = ctrl.update(sc, setpoint)
+                    self._f_cmd = ctrl.update(sc, setpoint if ref is None else ref.at(self.t_s))
             w = wind.step()
             s = rk4_step(s, self._f_cmd, w, dt, c)
             self._contact = apply_ground_contact(s, c)

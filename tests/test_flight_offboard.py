@@ -138,6 +138,10 @@ def test_watchdog_stops_the_stream_when_the_source_stalls_px4(short_plan, tmp_pa
         last_rx = srv.autopilot._ext.t_rx_s  # the SITL's receive time of the last setpoint it got
         assert last_rx <= t_stall + 0.05, (last_rx, t_stall)
         assert srv.autopilot.mode == "AUTO.LOITER"
+        # commanded by us at once, not the autopilot's own offboard-loss failsafe 1 s later
+        assert back.event_time("mode AUTO.LOITER confirmed") is not None
+        assert not [t for t, text in back.events() if text.startswith("hold failed")]
+        assert back.event_time("mode AUTO.LOITER confirmed") < t_stall + 0.5
         # and nothing more arrives while the vehicle holds
         sim_then = srv.sim_time_s
         session = VehicleSession(link, FlightLog.create(None), speedup_hint=SPEEDUP)

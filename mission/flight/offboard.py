@@ -317,6 +317,11 @@ class AutopilotClock:
 
 
 # ---------------------------------------------------------------------------------------------- the session
+def _on_ms_grid(t_s: float) -> float:
+    """``t_s`` rounded to the millisecond, the resolution of a setpoint's time_boot_ms."""
+    return round(t_s * 1000.0) / 1000.0
+
+
 class LinkLost(MissionError):
     """No message from the autopilot for ``link_timeout_s`` of wall time."""
 
@@ -475,7 +480,7 @@ class VehicleSession:
         now = self.clock.now()
         if now is None:
             raise MissionError("no telemetry timestamps from the autopilot yet: cannot start the setpoint stream")
-        t0 = now if t0_s is None else float(t0_s)
+        t0 = _on_ms_grid(now if t0_s is None else float(t0_s))
         self._stream = _Stream(source, t0, 1.0 / self.rate_hz, 0, time.perf_counter())
         self.log.record("event", now, text="stream start", source=source.name, t0=t0)
         self._send_due()
@@ -486,7 +491,7 @@ class VehicleSession:
         s = self._stream
         if s is None:
             return self.start_stream(source)
-        t0 = s.t0_s + s.k * s.period_s
+        t0 = _on_ms_grid(s.t0_s + s.k * s.period_s)
         self._stream = _Stream(source, t0, s.period_s, 0, s.started_wall_s)
         self.log.record("event", self.clock.now(), text="stream switch", source=source.name, t0=t0)
         return t0
@@ -520,7 +525,10 @@ class VehicleSession:
             self.late_skipped += behind
             s.k += behind
             due = s.t0_s + s.k * s.period_s
-        tau = due - s.t0_s
+        # the setpoint is for the moment its time_boot_ms says, to the millisecond: the SITL (and a reviewer of the
+        # log) place it there, and at a 0.4 rad/s camera turn 1 ms is 4e-4 rad of yaw
+        stamp_s = _on_ms_grid(due)
+        tau = stamp_s - s.t0_s
         if isinstance(s.source, ChainSource):
             seg, local, sp = s.source.segment_at(tau)
         else:
@@ -530,15 +538,15 @@ class VehicleSession:
             self._stream = None
             self.log.record("event", now, text="stream stalled", tau=tau, seg=seg)
             return
-        self._send_setpoint(due, sp, TYPE_MASK_FULL)
-        self.log.record("sp", due, tau=local, seg=seg, p=sp.pos_ned_m, v=sp.vel_ned_m_s, a=sp.acc_ned_m_s2,
+        self._send_setpoint(stamp_s, sp, TYPE_MASK_FULL)
+        self.log.record("sp", stamp_s, tau=local, seg=seg, p=sp.pos_ned_m, v=sp.vel_ned_m_s, a=sp.acc_ned_m_s2,
                         yaw=sp.yaw_ned_rad, w=time.perf_counter())
         s.k += 1
 
     def _send_setpoint(self, t_s: float, sp: Setpoint, type_mask: int) -> None:
         p, v, a = sp.pos_ned_m, sp.vel_ned_m_s, sp.acc_ned_m_s2
         msg = self.link.mav.set_position_target_local_ned_encode(
-            int(t_s * 1000) & 0xFFFFFFFF, self.link.target_system, self.link.target_component,
+            int(round(t_s * 1000)) & 0xFFFFFFFF, self.link.target_system, self.link.target_component,
             mavlink.MAV_FRAME_LOCAL_NED, type_mask, float(p[0]), float(p[1]), float(p[2]),
             float(v[0]), float(v[1]), float(v[2]), float(a[0]), float(a[1]), float(a[2]),
             float(sp.yaw_ned_rad), float(sp.yaw_rate_ned_rad_s))
@@ -699,6 +707,7 @@ class VehicleSession:
         """Stop streaming and hold here: PX4 AUTO.LOITER; ArduPilot a zero-velocity setpoint at the current position
         (it would keep flying the last velocity for GUID_TIMEOUT), then LOITER. Best effort: never raises."""
         self.stop_stream(why)
+        self.stalled_at_s = None  # reported already; the hold's own commands must not be refused for it
         self.log.record("event", self._t(), text="hold", why=why)
         try:
             if self.flavour == FLAVOUR_ARDUPILOT:
