@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 import pymap3d
 
+from sitl.camera import CameraTrigger
 from sitl.reference import HORIZON_S, FeedforwardEstimator, setpoint_time_s
 from sitl.simulator import Setpoint
 
@@ -88,6 +89,8 @@ CMD_GET_MESSAGE_INTERVAL = 510
 CMD_SET_MESSAGE_INTERVAL = 511
 CMD_REQUEST_MESSAGE = 512
 CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+CMD_IMAGE_START_CAPTURE = 2000
+CMD_IMAGE_STOP_CAPTURE = 2001
 
 # ---------------------------------------------------------------------------------------------- modes
 # PX4 custom_mode = main << 16 | sub << 24 (PX4 px4_custom_mode.h); names as QGC shows them.
@@ -344,6 +347,8 @@ class Autopilot:
         self._ap_guided_takeoff = False
         self._executor = None
         self._executor_items_key = None
+        # one camera for missions and commands (WGS84 about the fixed EKF origin; relative altitude above home)
+        self.camera = CameraTrigger(self.send, self.mav, self.ned_to_geodetic_exact, lambda: self.home_alt_m)
         self._mission_started = False
         self._mission_land = False
         self._ekf_announced = False
@@ -529,7 +534,8 @@ class Autopilot:
                 self.xy_speed_override_m_s if self.px4 else 100.0 * self.xy_speed_override_m_s)
         return MissionExecutor(self.mission_items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m,
                                self.flavour, self.send, self.mav, params=shared, start_seq=start,
-                               origin=(self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m))
+                               origin=(self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m),
+                               camera=self.camera)
 
     # ------------------------------------------------------------------------------------------ message input
     def handle(self, msg: Any) -> None:
@@ -892,6 +898,8 @@ class Autopilot:
             CMD_DO_CHANGE_SPEED: self._cmd_change_speed,
             CMD_DO_SET_MISSION_CURRENT: self._cmd_set_mission_current,
             CMD_DO_PAUSE_CONTINUE: self._cmd_pause_continue,
+            CMD_IMAGE_START_CAPTURE: self._cmd_image_start_capture,
+            CMD_IMAGE_STOP_CAPTURE: self._cmd_image_stop_capture,
         }.get(cmd.command)
         if handler is None:
             self._ack(cmd, MAV_RESULT_UNSUPPORTED)
@@ -1150,6 +1158,30 @@ class Autopilot:
         self._ack(cmd, MAV_RESULT_ACCEPTED)
         self._set_mode("AUTO.MISSION" if self.px4 else "AUTO")
 
+    def _camera_quat_wxyz(self, s: Any) -> list[float]:
+        """The camera's attitude: the mission's gimbal/ROI while a mission executor has one, else the vehicle's
+        heading with the gimbal level."""
+        ex = self._executor
+        if hasattr(ex, "camera_quat_wxyz"):
+            return ex.camera_quat_wxyz(s)
+        _, _, yaw = quat_to_euler(s.quat_wxyz)
+        return [math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)]
+
+    def _cmd_image_start_capture(self, cmd: CommandArgs) -> None:
+        """MAV_CMD_IMAGE_START_CAPTURE outside a mission (param2 interval s, param3 total images, param4 sequence
+        number): ACK, then CAMERA_IMAGE_CAPTURED per image, as PX4's camera trigger and ArduPilot's AP_Camera do."""
+        interval_s, total, seq = _f(cmd.p[1], 0.0), _f(cmd.p[2], 1.0), _f(cmd.p[3], 0.0)
+        if interval_s < 0 or total < 0 or (interval_s == 0 and total != 1):
+            self._ack(cmd, MAV_RESULT_DENIED)  # an image sequence needs an interval
+            return
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+        s = self._estimate()
+        self.camera.start(self.t_s, int(seq), interval_s, int(total), s.pos_ned_m, self._camera_quat_wxyz(s))
+
+    def _cmd_image_stop_capture(self, cmd: CommandArgs) -> None:
+        self.camera.stop()
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+
     def _cmd_change_speed(self, cmd: CommandArgs) -> None:
         speed = _f(cmd.p[1])
         if math.isfinite(speed) and speed > 0:
@@ -1340,6 +1372,9 @@ class Autopilot:
         self._update_landed()
         self._check_auto_disarm()
         self._run_pending_failsafe()
+        if self.camera.capturing:
+            s = self._estimate()
+            self.camera.tick(self.t_s, s.pos_ned_m, self._camera_quat_wxyz(s))
         if not self.armed:
             self._setpoint = None
             return None

@@ -36,6 +36,7 @@ import numpy as np
 import pymap3d
 
 from sitl import mission_server as ms
+from sitl.camera import CameraTrigger
 from sitl.mission_server import MissionItem
 
 try:  # the vehicle engineer's Setpoint (sitl/simulator.py)
@@ -199,7 +200,8 @@ class MissionExecutor:
 
     def __init__(self, items: list[MissionItem], home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: float,
                  flavour: str, send: Callable[[Any], None], mav: Any, params: dict | None = None,
-                 start_seq: int | None = None, origin: tuple[float, float, float] | None = None):
+                 start_seq: int | None = None, origin: tuple[float, float, float] | None = None,
+                 camera: CameraTrigger | None = None):
         f = flavour.lower()
         self.flavour = "px4" if f == "px4" else "ardupilot"
         self.items = list(items)
@@ -248,7 +250,9 @@ class MissionExecutor:
         self.current_seq = int(start_seq)
         self.reached_seqs: list[int] = []  # every MISSION_ITEM_REACHED, in order
         self.reached_log: list[tuple[float, int, np.ndarray]] = []  # (t_s, seq, vehicle position NED)
-        self.images_captured: list[tuple[float, int, float, float, float]] = []  # (t_s, seq, lat, lon, alt AMSL)
+        # the vehicle's camera (shared with commands, which the autopilot ticks); standalone: our own
+        self._owns_camera = camera is None
+        self.camera = camera or CameraTrigger(send, mav, self.ned_to_geodetic, lambda: self.home[2])
         self.gimbal = GimbalState()
         self.roi_ned_m: np.ndarray | None = None
         self.statustexts: list[str] = []
@@ -265,8 +269,6 @@ class MissionExecutor:
         self._leg_yaw: float | None = None
         self._pending_condition_yaw: float | None = None  # ArduCopter CONDITION_YAW for the next leg
         self._last_t: float | None = None
-        self._image_index = 0
-        self._interval_capture: tuple[float, int, float, int] | None = None  # (interval, remaining, next_t, seq)
         self._trigg_dist_m = 0.0
         self._last_trigger_pos: np.ndarray | None = None
         self._repeat_reached: tuple[int, float, int] | None = None  # (seq, next_t, remaining)
@@ -549,13 +551,10 @@ class MissionExecutor:
             self.gimbal = GimbalState(pitch_deg=_finite(item.param1), yaw_deg=_finite(item.param2),
                                       yaw_is_earth=bool(flags & GIMBAL_MANAGER_FLAGS_YAW_LOCK), follows_roi=False)
         elif c == ms.CMD_IMAGE_START_CAPTURE:
-            interval_s, total = float(_finite(item.param2)), int(_finite(item.param3))
-            self._capture(t_s, item.seq, est)
-            if interval_s > 0 and total != 1:
-                remaining = total - 1 if total > 1 else -1  # -1: until IMAGE_STOP_CAPTURE
-                self._interval_capture = (interval_s, remaining, t_s + interval_s, item.seq)
+            self.camera.start(t_s, item.seq, float(_finite(item.param2)), int(_finite(item.param3)),
+                              est.pos_ned_m, self.camera_quat_wxyz(est))
         elif c == ms.CMD_IMAGE_STOP_CAPTURE:
-            self._interval_capture = None
+            self.camera.stop()
         elif c == ms.CMD_DO_DIGICAM_CONTROL:
             if int(item.x) == 1:  # param5 'shoot' = 1
                 self._capture(t_s, item.seq, est)
@@ -567,13 +566,14 @@ class MissionExecutor:
         # other DO items (servo, relay, ...) are accepted and ignored
 
     # --- camera -----------------------------------------------------------------------------------------------
+    @property
+    def images_captured(self) -> list[tuple[float, int, float, float, float]]:
+        """(t_s, seq, lat, lon, alt AMSL) of every image of the camera."""
+        return self.camera.images_captured
+
     def _camera_tick(self, t_s: float, est: Any) -> None:
-        ic = self._interval_capture
-        if ic is not None and t_s >= ic[2]:
-            interval, remaining, next_t, seq = ic
-            self._capture(t_s, seq, est)
-            remaining = remaining - 1 if remaining > 0 else remaining
-            self._interval_capture = None if remaining == 0 else (interval, remaining, next_t + interval, seq)
+        if self._owns_camera:
+            self.camera.tick(t_s, est.pos_ned_m, self.camera_quat_wxyz(est))
         if self._trigg_dist_m > 0 and self._last_trigger_pos is not None:
             pos = np.asarray(est.pos_ned_m, dtype=float)
             if float(np.linalg.norm(pos - self._last_trigger_pos)) >= self._trigg_dist_m:
@@ -596,17 +596,7 @@ class MissionExecutor:
         return quat_wxyz_from_euler(wrap_pi(yaw), pitch, math.radians(g.roll_deg))
 
     def _capture(self, t_s: float, seq: int, est: Any) -> None:
-        """Emit CAMERA_IMAGE_CAPTURED with the vehicle's position (camera protocol v2 fields)."""
-        pos = np.asarray(est.pos_ned_m, dtype=float)
-        lat, lon, alt = self.ned_to_geodetic(pos)
-        rel_alt = alt - self.home[2]
-        q = self.camera_quat_wxyz(est)
-        msg = self._mav.camera_image_captured_encode(
-            int(round(t_s * 1000.0)), 0, 0, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            int(round(rel_alt * 1000.0)), q, self._image_index, 1, b"")
-        self._image_index += 1
-        self.images_captured.append((t_s, seq, lat, lon, alt))
-        self._send(msg)
+        self.camera.capture(t_s, seq, est.pos_ned_m, self.camera_quat_wxyz(est))
 
     def _statustext(self, text: str) -> None:
         self.statustexts.append(text)

@@ -152,6 +152,8 @@ def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
     assert all(v["reached"] for v in rep["viewpoints"])
     for v in rep["viewpoints"]:
         assert abs(v["working_distance_m"] - v["d_work_m"]) <= 0.1 * v["d_work_m"]
+        assert v["capture_source"] == "image"  # the SITL's camera answered IMAGE_START_CAPTURE
+    assert rep["images_captured"] == 2
     assert rep["flown_length_m"] == pytest.approx(rep["planned_length_m"], rel=0.02)
     assert rep["tracking"]["max_error_m"] <= 0.10, rep["tracking"]
     assert FlightLog.load(log).of("pos")  # the log on disk

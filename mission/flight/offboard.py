@@ -375,6 +375,7 @@ class VehicleSession:
         self.status = status or (lambda text: None)
         self._stream: _Stream | None = None
         self.stalled_at_s: float | None = None
+        self.camera_component: int | None = None  # a MAVLink camera of the vehicle (its HEARTBEAT), else the autopilot
         self._acks: list[tuple[int, int, float | None]] = []  # (command, result, t)
         self._last_rx_wall = time.perf_counter()
         self._fd = getattr(link.conn, "fd", None)
@@ -399,9 +400,14 @@ class VehicleSession:
         self._last_rx_wall = wall_s
         # other components of the vehicle (a camera, a companion computer) share its system id: only the
         # autopilot's own messages drive the clock, the vehicle state and the command ACKs; CAMERA_IMAGE_CAPTURED
-        # is taken from any component (a MAVLink camera sends it itself)
-        if not self._from_target(msg) and typ != "CAMERA_IMAGE_CAPTURED":
-            return
+        # is taken from any component (a MAVLink camera sends it itself), and a camera's HEARTBEAT tells where
+        # camera commands go (mavlink.io camera protocol: to the camera component)
+        own = self._from_target(msg)
+        if not own:
+            if typ == "HEARTBEAT" and int(msg.type) == mavlink.MAV_TYPE_CAMERA:
+                self.camera_component = msg.get_srcComponent()
+            if typ != "CAMERA_IMAGE_CAPTURED":
+                return
         tb = getattr(msg, "time_boot_ms", None)
         if tb is not None and typ in ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME",
                                       "ATTITUDE_QUATERNION"):
@@ -438,7 +444,9 @@ class VehicleSession:
             log.record("reached", self._t(), seq=int(msg.seq))
         elif typ == "CAMERA_IMAGE_CAPTURED":
             st.images += 1
-            log.record("cam", msg.time_boot_ms / 1000.0, lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
+            # a camera's time_boot_ms is its own clock: its images are timed on the autopilot's at receipt
+            t_cam = msg.time_boot_ms / 1000.0 if own else self._t()
+            log.record("cam", t_cam, lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
                        rel=msg.relative_alt / 1000.0, idx=int(msg.image_index), ok=int(msg.capture_result))
         elif typ == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")
@@ -899,7 +907,8 @@ def _fly_offboard(s: "VehicleSession", link: Link, plan: Any, log: FlightLog, op
             while captures and now >= captures[0][0]:
                 _, k, name = captures.pop(0)
                 # camera protocol: one image (param3 = 1), sequence number param4; no ACK wait (streaming goes on)
-                s.send_command(mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1, k + 1)
+                s.send_command(mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1, k + 1,
+                               target_component=s.camera_component)
                 log.record("event", now, text="capture request", viewpoint=name)
             if progress is not None and now - last_progress[0] >= 0.5:
                 last_progress[0] = now
