@@ -171,6 +171,33 @@ def test_mission_fly_sitl_json_in_wind(plan_dir, capsys, tmp_path):
     assert rep["tracking"]["max_error_m"] <= 0.28, rep["tracking"]
 
 
+def test_upload_and_fly_over_tcp_as_to_an_ardupilot_sitl(plan_dir, capsys, tmp_path):
+    """ArduPilot SITL's own link is TCP (SERIAL0 on 5760): the SITL listens (tcpin), we connect with tcp:HOST:PORT,
+    upload (verified), then fly offboard in GUIDED."""
+    import socket
+
+    from mission.flight.commands import takeoff_ground_lla
+    from sitl.server import SitlServer
+
+    d, plan = plan_dir
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    with SitlServer(autopilot="ardupilot", speedup=SPEEDUP, out=f"tcpin:127.0.0.1:{port}",
+                    home=takeoff_ground_lla(plan)) as srv:
+        url = f"tcp:127.0.0.1:{port}"
+        code, out, err = _run(["upload", str(d), "--connect", url, "--json"], capsys)
+        assert code == 0, err
+        assert json.loads(out)["mission"]["verified"]
+        assert len(srv.autopilot.mission_server.mission) == len(build_mission(plan).mission) + 1  # + home at seq 0
+        code, out, err = _run(["fly", str(d), "--connect", url, "--speedup", str(SPEEDUP), "--json", "--log",
+                               str(tmp_path / "tcp.jsonl")], capsys)
+        assert code == 0, err
+        rep = json.loads(out)
+        assert rep["autopilot"] == "ardupilot" and all(v["reached"] for v in rep["viewpoints"])
+        assert rep["tracking"]["max_error_m"] <= 0.10, rep["tracking"]
+
+
 @pytest.fixture(scope="module")
 def turn_plan_dir(tmp_path_factory):
     """L9 then R9: the camera turns 180 deg between the boom's two sides (yaw rate up to 0.41 rad/s)."""
