@@ -160,4 +160,5 @@ class PropagatedReference:
         if d > 0.0:  # coasting: the reference's acceleration is constant, no higher-order feedforward
             return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate)
         return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate,
-                        jerk_ned_m_s3=sp.jerk_ned_m_s3, snap_ned_m_s4=sp.snap_ned_m_s4, yaw_acc_rad_s2=sp.yaw_acc_rad_s2)
+                        jerk_ned_m_s3=sp.jerk_ned_m_s3, snap_ned_m_s4=sp.snap_ned_m_s4,
+                        yaw_acc_rad_s2=sp.yaw_acc_rad_s2)
