@@ -10,7 +10,8 @@ Sections (one function each, `main()` assembles the dict):
 * tracking: hover error, 2 m / 1 m step overshoot and settling, figure-eight max/rms position and
   max yaw error without wind, with 5 m/s wind + gusts (configs/wind_5ms.yaml), with model error,
   without drag compensation, with estimate noise (with and without the rotor-lag lead), and with
-  MAVLink-like setpoints (pos/vel/acc/yaw/yaw rate only, held at 50 or 20 Hz).
+  MAVLink-like setpoints (pos/vel/acc/yaw/yaw rate only, held at 50 or 20 Hz, or propagated as the SITL's
+  autopilot does). physics also times the SITL's loop shape fed a 50 Hz stream, held vs propagated.
 
     python bench/sitl.py --sections tracking
 """
@@ -31,6 +32,8 @@ import numpy as np  # noqa: E402
 
 from sitl.dynamics import QuadrotorParams  # noqa: E402
 from sitl.controller import ControllerGains  # noqa: E402
+from sitl.reference import HORIZON_S as REFERENCE_HORIZON_S  # noqa: E402
+from sitl.reference import FeedforwardEstimator  # noqa: E402
 from sitl.simulator import (  # noqa: E402
     EstimateNoise,
     Setpoint,
@@ -66,6 +69,39 @@ def _run_physics(seconds: float, rate_hz: float, controller_rate_hz: float) -> d
     return {"sim_s": n * dt, "wall_s": wall, "rtf": (n * dt) / wall, "us_per_step": wall / n * 1e6}
 
 
+def _stream_setpoints(n_samples: int, stream_hz: float, propagate: bool) -> list[Setpoint]:
+    """The figure-eight as a MAVLink stream carries it (pos, vel, acc, yaw, yaw rate at ``stream_hz``); propagated:
+    with the time and the feedforward the SITL's autopilot adds (sitl/reference.py), else held as received."""
+    est = FeedforwardEstimator()
+    out = []
+    for k in range(n_samples):
+        t_k = k / stream_hz
+        r = figure_eight_reference(t_k)
+        jerk, snap, yaw_acc = est.push(t_k, r.acc_ned_m_s2, r.yaw_rate_rad_s)
+        extra = dict(jerk_ned_m_s3=jerk, snap_ned_m_s4=snap, yaw_acc_rad_s2=yaw_acc, t_ref_s=t_k,
+                     horizon_s=REFERENCE_HORIZON_S) if propagate else {}
+        out.append(Setpoint(**{f: getattr(r, f) for f in PVA_YAW}, **extra))
+    return out
+
+
+def _run_stream(seconds: float, propagate: bool, stream_hz: float = 50.0, chunk_steps: int = 5) -> dict:
+    """Real-time factor of the SITL's own loop shape: 500 Hz physics, controller at 250 Hz, one setpoint per 10 ms
+    chunk (SitlServer's defaults), fed a precomputed 50 Hz figure-eight stream, held or propagated."""
+    p = QuadrotorParams()
+    sim = Simulator(p, controller_rate_hz=250.0, initial_state=state_on_reference(p, figure_eight_reference(0.0)))
+    sim.arm()
+    chunk_s = chunk_steps * sim.dt_s
+    n_chunks = int(round(seconds / chunk_s))
+    stream = _stream_setpoints(int(seconds * stream_hz) + 2, stream_hz, propagate)
+    sps = [stream[int(k * chunk_s * stream_hz + 1e-9)] for k in range(n_chunks)]
+    step = sim.step
+    t0 = time.perf_counter()
+    for sp in sps:
+        step(sp, chunk_steps)
+    wall = time.perf_counter() - t0
+    return {"rtf": n_chunks * chunk_s / wall}
+
+
 def _fig8_error(rate_hz: float, controller_rate_hz: float, seconds: float = 15.0) -> dict:
     p = QuadrotorParams()
     sim = Simulator(p, rate_hz=rate_hz, controller_rate_hz=controller_rate_hz,
@@ -85,12 +121,17 @@ def physics(seconds: float = 60.0) -> dict:
     """Physics + controller real-time factor at 500 Hz (controller at 500 Hz and at 250 Hz)."""
     full = _run_physics(seconds, 500.0, 500.0)
     half = _run_physics(seconds, 500.0, 250.0)
+    held = _run_stream(seconds, propagate=False)
+    prop = _run_stream(seconds, propagate=True)
     return {
         "physics_rtf": round(full["rtf"], 2),
         "rate_hz": 500,
         "controller_rate_hz": 500,
         "physics_us_per_step": round(full["us_per_step"], 1),
         "physics_rtf_controller_250hz": round(half["rtf"], 2),
+        "physics_rtf_stream50_held": round(held["rtf"], 2),
+        "physics_rtf_stream50_propagated": round(prop["rtf"], 2),
+        "physics_stream50_propagated_over_held": round(prop["rtf"] / held["rtf"], 3),
         "physics_sim_s": full["sim_s"],
         "physics_scenario": f"{HOVER_S:.0f} s hover + figure-eight 3.5 m/s peak, no wind, setpoints precomputed",
         **{k: float(f"{v:.3g}") for k, v in _fig8_error(500.0, 500.0).items()},
@@ -98,21 +139,27 @@ def physics(seconds: float = 60.0) -> dict:
 
 
 def _fig8_lap(wind=None, laps: float = 1.0, params: QuadrotorParams | None = None, zoh_hz: float | None = None,
-              fields: tuple[str, ...] | None = None, **kw) -> tuple[float, float, float]:
+              fields: tuple[str, ...] | None = None, stream_hz: float | None = None,
+              **kw) -> tuple[float, float, float]:
     """(max position error m, rms m, max yaw error rad) over `laps` of the figure-eight.
 
     Default: the full reference every step. `zoh_hz` / `fields`: like MAVLink setpoints, only
-    `fields` of the reference, sampled at `zoh_hz` and held in between."""
+    `fields` of the reference, sampled at `zoh_hz` and held in between. `stream_hz`: the MAVLink fields at that
+    rate, propagated as the SITL's autopilot does (`_stream_setpoints`)."""
     p = QuadrotorParams()
     sim = Simulator(params or p, wind, initial_state=state_on_reference(p, figure_eight_reference(0.0)), **kw)
     sim.arm()
     n = int(laps * figure_eight_period_s() / sim.dt_s)
     div = 1 if zoh_hz is None else int(round(sim.rate_hz / zoh_hz))
+    stream = None
+    if stream_hz is not None:
+        div = int(round(sim.rate_hz / stream_hz))
+        stream = _stream_setpoints(n // div + 2, stream_hz, propagate=True)
     e_max = e_sq = y_max = 0.0
     sp = None
     for k in range(n):
         if k % div == 0:
-            sp = figure_eight_reference(sim.t_s)
+            sp = figure_eight_reference(sim.t_s) if stream is None else stream[k // div]
             if fields is not None:
                 sp = Setpoint(**{f: getattr(sp, f) for f in fields})
         sim.step(sp)
@@ -179,6 +226,8 @@ def tracking() -> dict:
         "fig8_no_wind_zoh50_pos_vel_acc_yaw_rate": {"zoh_hz": 50.0, "fields": PVA_YAW},
         "fig8_no_wind_zoh20_pos_vel_acc_yaw_rate": {"zoh_hz": 20.0, "fields": PVA_YAW},
         "fig8_no_wind_zoh50_pos_vel_yaw": {"zoh_hz": 50.0, "fields": ("pos_ned_m", "vel_ned_m_s", "yaw_rad")},
+        "fig8_no_wind_stream50_propagated": {"stream_hz": 50.0, "controller_rate_hz": 250.0},
+        "fig8_no_wind_stream20_propagated": {"stream_hz": 20.0, "controller_rate_hz": 250.0},
         "fig8_no_wind_no_drag_comp": {"gains": ControllerGains(drag_compensation=False)},
         "fig8_no_wind_estimate_noise": {"estimate_noise": NOISE},
         "fig8_no_wind_estimate_noise_lag_lead": {"estimate_noise": NOISE,

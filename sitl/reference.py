@@ -127,6 +127,7 @@ class PropagatedReference:
         self._ya0 = 0.0 if ya is None or ya != ya else float(ya)
 
     def at(self, t_s: float):
+        """The reference at ``t_s`` (a Setpoint without ``t_ref_s``: what the controller tracks at that step)."""
         tau = t_s - self.t_ref_s
         h = self.horizon_s
         d = 0.0
@@ -135,28 +136,35 @@ class PropagatedReference:
             tau = h
         elif tau < -h:
             tau = -h
-        v0, a0, j0 = self._v0, self._a0, self._j0
+        (v0, v1, v2), (a0, a1, a2), (j0, j1, j2) = self._v0, self._a0, self._j0
         t2, t3 = tau * tau / 2.0, tau * tau * tau / 6.0
         # the full polynomial up to the horizon ...
-        vt = [v0[i] + a0[i] * tau + j0[i] * t2 for i in range(3)]
-        at = [a0[i] + j0[i] * tau for i in range(3)]
+        w0, w1, w2 = v0 + a0 * tau + j0 * t2, v1 + a1 * tau + j1 * t2, v2 + a2 * tau + j2 * t2
+        b0, b1, b2 = a0 + j0 * tau, a1 + j1 * tau, a2 + j2 * tau
         pos = vel = acc = None
-        if self._p is not None:
-            pos = [self._p[i] + v0[i] * tau + a0[i] * t2 + j0[i] * t3 for i in range(3)]
+        p = self._p
+        if p is not None:
+            pos = [p[0] + v0 * tau + a0 * t2 + j0 * t3, p[1] + v1 * tau + a1 * t2 + j1 * t3,
+                   p[2] + v2 * tau + a2 * t2 + j2 * t3]
             if d > 0.0:  # ... then constant acceleration
-                pos = [pos[i] + vt[i] * d + at[i] * d * d / 2.0 for i in range(3)]
-        if self._v is not None:
-            vel = [vt[i] + at[i] * d if self._v[i] == self._v[i] else math.nan for i in range(3)]
-        if self._a is not None:
-            acc = [at[i] if self._a[i] == self._a[i] else math.nan for i in range(3)]
+                dd = d * d / 2.0
+                pos = [pos[0] + w0 * d + b0 * dd, pos[1] + w1 * d + b1 * dd, pos[2] + w2 * d + b2 * dd]
+        v = self._v
+        if v is not None:
+            vel = [w0 + b0 * d, w1 + b1 * d, w2 + b2 * d]
+            if v[0] != v[0] or v[1] != v[1] or v[2] != v[2]:  # masked axes stay masked
+                vel = [math.nan if v[i] != v[i] else vel[i] for i in range(3)]
+        a = self._a
+        if a is not None:
+            acc = [b0, b1, b2]
+            if a[0] != a[0] or a[1] != a[1] or a[2] != a[2]:
+                acc = [math.nan if a[i] != a[i] else acc[i] for i in range(3)]
         yaw = self._yaw
         rt = self._r0 + self._ya0 * tau
         if yaw is not None:
             yaw = yaw + self._r0 * tau + self._ya0 * tau * tau / 2.0 + rt * d
-        rate = self.sp.yaw_rate_rad_s
-        if rate is not None:
-            rate = rt
         sp = self.sp
+        rate = None if sp.yaw_rate_rad_s is None else rt
         if d > 0.0:  # coasting: the reference's acceleration is constant, no higher-order feedforward
             return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate)
         return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate,
