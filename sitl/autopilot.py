@@ -23,8 +23,10 @@ import numpy as np
 import pymap3d
 
 from sitl.camera import CameraTrigger
+from sitl.dynamics import euler_from_quat, quat_from_euler, yaw_from_quat
 from sitl.reference import HORIZON_S, FeedforwardEstimator, setpoint_time_s
 from sitl.simulator import Setpoint
+from sitl.statustext import SEV_CRITICAL, SEV_INFO, SEV_WARNING, StatusTextSender
 
 # ---------------------------------------------------------------------------------------------- MAVLink constants
 MAV_TYPE_QUADROTOR = 2
@@ -51,9 +53,6 @@ MAV_LANDED_STATE_IN_AIR = 2
 MAV_LANDED_STATE_TAKEOFF = 3
 MAV_LANDED_STATE_LANDING = 4
 
-SEV_CRITICAL = 2
-SEV_WARNING = 4
-SEV_INFO = 6
 
 MAV_FRAME_GLOBAL_INT = 5
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
@@ -281,16 +280,6 @@ def _f(v: Any, default: float = math.nan) -> float:
     return x if math.isfinite(x) else default
 
 
-def quat_to_euler(q_wxyz) -> tuple[float, float, float]:
-    """Roll, pitch, yaw (rad, ZYX) of the FRD->NED rotation."""
-    w, x, y, z = (float(c) for c in q_wxyz)
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    sp = max(-1.0, min(1.0, 2 * (w * y - z * x)))
-    pitch = math.asin(sp)
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
 class Autopilot:
     """PX4 / ArduCopter-like autopilot on top of a `Simulator`.
 
@@ -354,14 +343,15 @@ class Autopilot:
         self._ekf_announced = False
         self._mission_finished_announced = False
         self.events: list[tuple[float, str]] = []  # (sim time, text) of notable events, for tests and logs
-        self.statustexts: list[tuple[float, int, str]] = []
+        # one STATUSTEXT sender for the autopilot, its mission server and executor: (t_s, severity, text) in .sent
+        self._statustext = StatusTextSender(self.send, self.mav, self.flavour, lambda: self.t_s)
+        self.statustexts = self._statustext.sent
         self.gcs_heartbeat_s: float | None = None
         self.xy_speed_override_m_s: float | None = None
         self._control_dt_s = 0.01
         self._pending_failsafe: tuple[str, float] | None = None
         self._est_cache = None
         self._est_cache_t = None
-        self._statustext_id = 0
         self._init_geodesy()
         self._mission_server = None
         self._init_mission_server()
@@ -404,13 +394,6 @@ class Autopilot:
 
     def _event(self, text: str) -> None:
         self.events.append((self.t_s, text))
-
-    def _statustext(self, text: str, severity: int = SEV_INFO) -> None:
-        """STATUSTEXT; PX4 (events-backed) texts end with a tab in the recording, so we append one."""
-        self.statustexts.append((self.t_s, severity, text))
-        wire = (text + "\t") if self.px4 else text
-        self._statustext_id = (self._statustext_id + 1) & 0xFFFF if self.px4 else 0
-        self.send(self.mav.statustext_encode(severity, wire.encode()[:50], self._statustext_id))
 
     def _ack(self, cmd: CommandArgs, result: int) -> None:
         self.send(self.mav.command_ack_encode(cmd.command, result, 0, 0, cmd.src_system, cmd.src_component))
@@ -495,7 +478,7 @@ class Autopilot:
         try:
             self._mission_server = MissionServer(
                 self.flavour, self.send, lambda: self.t_s, self.mav,
-                home_lat_lon_alt=(self.home_lat_deg, self.home_lon_deg, self.home_alt_m))
+                home_lat_lon_alt=(self.home_lat_deg, self.home_lon_deg, self.home_alt_m), statustext=self._statustext)
         except TypeError:
             self._mission_server = MissionServer(self.flavour, self.send, lambda: self.t_s)
         if hasattr(self._mission_server, "on_current_changed"):
@@ -535,7 +518,7 @@ class Autopilot:
         return MissionExecutor(self.mission_items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m,
                                self.flavour, self.send, self.mav, params=shared, start_seq=start,
                                origin=(self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m),
-                               camera=self.camera)
+                               camera=self.camera, statustext=self._statustext)
 
     # ------------------------------------------------------------------------------------------ message input
     def handle(self, msg: Any) -> None:
@@ -720,7 +703,7 @@ class Autopilot:
 
     def _msg_attitude(self):
         s = self._estimate()
-        r, p, y = quat_to_euler(s.quat_wxyz)
+        r, p, y = euler_from_quat(s.quat_wxyz)
         w = s.omega_frd_rad_s
         return self.mav.attitude_encode(self.time_boot_ms, r, p, y, float(w[0]), float(w[1]), float(w[2]))
 
@@ -745,7 +728,7 @@ class Autopilot:
             return self.mav.global_position_int_encode(self.time_boot_ms, 0, 0, 0, 0, 0, 0, 0, 0)
         p, v = s.pos_ned_m, s.vel_ned_m_s
         lat, lon, alt = self.ned_to_geodetic(p)
-        _, _, yaw = quat_to_euler(s.quat_wxyz)
+        _, _, yaw = euler_from_quat(s.quat_wxyz)
         hdg = int(round(math.degrees(yaw) % 360.0 * 100)) % 36000
         rel_mm = int(round((-(float(p[2]) - self.home_ned_m[2])) * 1000))
         return self.mav.global_position_int_encode(
@@ -768,7 +751,7 @@ class Autopilot:
         s = self._estimate()
         v = s.vel_ned_m_s
         gs = math.hypot(float(v[0]), float(v[1]))
-        _, _, yaw = quat_to_euler(s.quat_wxyz)
+        _, _, yaw = euler_from_quat(s.quat_wxyz)
         _, _, alt = self.ned_to_geodetic(s.pos_ned_m)
         thrust = float(np.sum(self.sim.last_thrusts_n)) / max(1e-6, 4 * self.sim.params.max_thrust_per_rotor_n)
         return self.mav.vfr_hud_encode(gs, gs, int(math.degrees(yaw) % 360.0), int(round(100 * thrust)),
@@ -1164,8 +1147,7 @@ class Autopilot:
         ex = self._executor
         if hasattr(ex, "camera_quat_wxyz"):
             return ex.camera_quat_wxyz(s)
-        _, _, yaw = quat_to_euler(s.quat_wxyz)
-        return [math.cos(yaw / 2.0), 0.0, 0.0, math.sin(yaw / 2.0)]
+        return quat_from_euler(yaw_from_quat(s.quat_wxyz), 0.0)
 
     def _cmd_image_start_capture(self, cmd: CommandArgs) -> None:
         """MAV_CMD_IMAGE_START_CAPTURE outside a mission (param2 interval s, param3 total images, param4 sequence
@@ -1202,7 +1184,7 @@ class Autopilot:
         if frame != MAV_FRAME_LOCAL_NED:
             s = self._estimate()
             if frame in (MAV_FRAME_BODY_NED, MAV_FRAME_BODY_OFFSET_NED):
-                _, _, yaw = quat_to_euler(s.quat_wxyz)
+                _, _, yaw = euler_from_quat(s.quat_wxyz)
                 c, sn = math.cos(yaw), math.sin(yaw)
                 rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
                 pos, vel, acc = rot @ pos, rot @ vel, rot @ acc
@@ -1312,7 +1294,7 @@ class Autopilot:
     def _start_ref(self, s) -> None:
         self._ref_pos = np.array(s.pos_ned_m, dtype=float)
         self._ref_vel = np.array(s.vel_ned_m_s, dtype=float)
-        _, _, self._yaw_hold = quat_to_euler(s.quat_wxyz)
+        _, _, self._yaw_hold = euler_from_quat(s.quat_wxyz)
 
     def _hold_here(self) -> None:
         """Hold (PX4 AUTO.LOITER / ArduCopter LOITER): brake to a stop, then hold that point."""

@@ -155,6 +155,23 @@ def yaw_from_quat(q_wxyz) -> float:
     return math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (y * y + z * z))
 
 
+def euler_from_quat(q_wxyz) -> tuple[float, float, float]:
+    """Roll, pitch, yaw (rad, ZYX) of the FRD->NED rotation."""
+    w, x, y, z = (float(c) for c in q_wxyz)
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    return roll, pitch, math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def quat_from_euler(yaw_rad: float, pitch_rad: float, roll_rad: float = 0.0) -> list[float]:
+    """Quaternion (w, x, y, z) of the ZYX (yaw, pitch, roll) rotation, frame -> NED."""
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
 def quat_from_yaw(yaw_rad: float) -> np.ndarray:
     return np.array([math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)])
 
@@ -272,6 +289,6 @@ def apply_ground_contact(s: list[float], c: DynamicsConstants) -> bool:
     s[3] = s[4] = s[5] = 0.0
     s[10] = s[11] = s[12] = 0.0
     # level, keeping yaw
-    yaw = math.atan2(2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
+    yaw = yaw_from_quat((qw, qx, qy, qz))
     s[6], s[7], s[8], s[9] = math.cos(0.5 * yaw), 0.0, 0.0, math.sin(0.5 * yaw)
     return True

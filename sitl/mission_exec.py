@@ -29,7 +29,7 @@ the vehicle is within WPNAV_RADIUS (3D).  Geodesy with pymap3d about home (lat0,
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -37,6 +37,8 @@ import pymap3d
 
 from sitl import mission_server as ms
 from sitl.camera import CameraTrigger
+from sitl.dynamics import quat_from_euler, yaw_from_quat
+from sitl.statustext import SEV_INFO, StatusTextSender
 from sitl.mission_server import MissionItem
 
 try:  # the vehicle engineer's Setpoint (sitl/simulator.py)
@@ -148,20 +150,6 @@ def wrap_pi(a_rad: float) -> float:
     return (a_rad + math.pi) % (2 * math.pi) - math.pi
 
 
-def yaw_from_quat_wxyz(q: np.ndarray) -> float:
-    w, x, y, z = (float(v) for v in q)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def quat_wxyz_from_euler(yaw_rad: float, pitch_rad: float, roll_rad: float = 0.0) -> list[float]:
-    """Quaternion (w, x, y, z) of the ZYX (yaw, pitch, roll) rotation, frame -> NED."""
-    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
-    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
-
-
 @dataclass
 class _Leg:
     """A straight line from start to target flown with a trapezoid profile, started at t0."""
@@ -201,7 +189,7 @@ class MissionExecutor:
     def __init__(self, items: list[MissionItem], home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: float,
                  flavour: str, send: Callable[[Any], None], mav: Any, params: dict | None = None,
                  start_seq: int | None = None, origin: tuple[float, float, float] | None = None,
-                 camera: CameraTrigger | None = None):
+                 camera: CameraTrigger | None = None, statustext: Callable[[str, int], None] | None = None):
         f = flavour.lower()
         self.flavour = "px4" if f == "px4" else "ardupilot"
         self.items = list(items)
@@ -256,6 +244,8 @@ class MissionExecutor:
         self.gimbal = GimbalState()
         self.roi_ned_m: np.ndarray | None = None
         self.statustexts: list[str] = []
+        # the vehicle's STATUSTEXT sender (the autopilot's); standalone: our own
+        self._statustext_out = statustext or StatusTextSender(send, mav, self.flavour, lambda: self._last_t or 0.0)
 
         # internal
         self._leg: _Leg | None = None
@@ -319,7 +309,7 @@ class MissionExecutor:
         if self._sp_pos is None:
             self._sp_pos = pos.copy()
         if self._yaw_sp is None:
-            self._yaw_sp = yaw_from_quat_wxyz(np.asarray(est.quat_wxyz))
+            self._yaw_sp = yaw_from_quat(est.quat_wxyz)
         dt = 0.0 if self._last_t is None else max(t_s - self._last_t, 0.0)
         self._last_t = t_s
         self._repeat_reached_tick(t_s)
@@ -583,7 +573,7 @@ class MissionExecutor:
     def camera_quat_wxyz(self, est: Any) -> list[float]:
         """Camera attitude (NED) for a stabilised gimbal: vehicle yaw (+ gimbal yaw, or gimbal yaw alone when
         yaw-locked to north) and gimbal pitch/roll; the body roll/pitch is removed by the stabilisation."""
-        yaw_v = yaw_from_quat_wxyz(np.asarray(est.quat_wxyz))
+        yaw_v = yaw_from_quat(est.quat_wxyz)
         g = self.gimbal
         pitch = math.radians(g.pitch_deg)
         yaw = math.radians(g.yaw_deg) if g.yaw_is_earth else yaw_v + math.radians(g.yaw_deg)
@@ -593,14 +583,14 @@ class MissionExecutor:
             if h > 1e-3 or abs(d[2]) > 1e-3:
                 pitch = math.atan2(-d[2], h)  # up positive (MAVLink gimbal pitch convention)
                 yaw = math.atan2(d[1], d[0]) if h > 1e-3 else yaw
-        return quat_wxyz_from_euler(wrap_pi(yaw), pitch, math.radians(g.roll_deg))
+        return quat_from_euler(wrap_pi(yaw), pitch, math.radians(g.roll_deg))
 
     def _capture(self, t_s: float, seq: int, est: Any) -> None:
         self.camera.capture(t_s, seq, est.pos_ned_m, self.camera_quat_wxyz(est))
 
     def _statustext(self, text: str) -> None:
         self.statustexts.append(text)
-        self._send(self._mav.statustext_encode(ms.MAV_SEVERITY_INFO, text.encode()[:50]))
+        self._statustext_out(text, SEV_INFO)
 
     # --- setpoint ----------------------------------------------------------------------------------------------
     def _setpoint(self, t_s: float, dt: float, pos: np.ndarray) -> Setpoint:

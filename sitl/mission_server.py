@@ -32,6 +32,7 @@ from typing import Any, Callable
 os.environ.setdefault("MAVLINK20", "1")  # mission_type fields are MAVLink 2 extensions
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (constants only; messages come from `mav`)
+from sitl.statustext import StatusTextSender  # noqa: E402
 
 # --- constants (MAVLink common.xml) -----------------------------------------------------------------------------
 MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # 0
@@ -416,7 +417,8 @@ class MissionServer:
     ``home_lat_lon_alt`` (deg, deg, m AMSL) is used by the ArduPilot flavour for seq 0; set it with ``set_home``."""
 
     def __init__(self, flavour: str, send: Callable[[Any], None], now_s: Callable[[], float], mav: Any,
-                 home_lat_lon_alt: tuple[float, float, float] | None = None):
+                 home_lat_lon_alt: tuple[float, float, float] | None = None,
+                 statustext: Callable[[str, int], None] | None = None):
         f = flavour.lower()
         if f in ("px4",):
             self.flavour = "px4"
@@ -438,6 +440,8 @@ class MissionServer:
         self._download: _Download | None = None
         self._last_upload_done: tuple[int, int, int, int] | None = None  # (sysid, compid, type, count) for dup ACK
         self.statustexts: list[str] = []  # every STATUSTEXT this server sent (for tests / logs)
+        # the vehicle's STATUSTEXT sender (the autopilot's); standalone: our own
+        self._statustext_out = statustext or StatusTextSender(send, mav, self.flavour, now_s)
 
     # --- public stores -----------------------------------------------------------------------------------------
     @property
@@ -562,8 +566,7 @@ class MissionServer:
 
     def _statustext(self, text: str, severity: int) -> None:
         self.statustexts.append(text)
-        payload = text if self.flavour != "px4" else text + "\t"  # PX4 terminates its texts with a tab (recording)
-        self._send(self._mav.statustext_encode(severity, payload.encode()[:50]))
+        self._statustext_out(text, severity)
 
     def _home_item(self) -> MissionItem:
         lat, lon, alt = self.home_lat_lon_alt if self.home_lat_lon_alt is not None else (0.0, 0.0, 0.0)

@@ -22,6 +22,7 @@ from sitl.dynamics import (
     VehicleState,
     apply_ground_contact,
     rk4_step,
+    yaw_from_quat,
 )
 from sitl.reference import PropagatedReference
 from sitl.wind import WindModel, WindParams
@@ -242,9 +243,7 @@ class Simulator:
                     f = idle if self.armed else 0.0
                     self._f_cmd = [f, f, f, f]
                     ctrl.reset()
-                    qw, qz = s[6], s[9]
-                    ctrl.set_passive_target(
-                        math.atan2(2.0 * (s[7] * s[8] + qw * qz), 1.0 - 2.0 * (s[8] * s[8] + qz * qz)), 4.0 * f)
+                    ctrl.set_passive_target(yaw_from_quat(s[6:10]), 4.0 * f)
                 else:
                     sc = self._noisy_list(s) if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
                     self._f_cmd = ctrl.update(sc, setpoint if ref is None else ref.at(self.t_s))

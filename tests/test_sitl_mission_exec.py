@@ -16,7 +16,8 @@ import pytest  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from sitl.dynamics import QuadrotorParams  # noqa: E402
-from sitl.mission_exec import MissionExecutor, trapezoid_profile, yaw_from_quat_wxyz  # noqa: E402
+from sitl.dynamics import yaw_from_quat  # noqa: E402
+from sitl.mission_exec import MissionExecutor, trapezoid_profile  # noqa: E402
 from sitl.mission_server import MissionItem  # noqa: E402
 from sitl.simulator import Simulator  # noqa: E402
 
@@ -45,7 +46,7 @@ def fly(exe: MissionExecutor, t_max_s: float, stop=lambda e: e.finished):
     while sim.t_s < t_max_s:
         est = sim.estimate()
         sp = exe.update(sim.t_s, est)
-        trace.append((sim.t_s, est.pos_ned_m.copy(), est.vel_ned_m_s.copy(), yaw_from_quat_wxyz(est.quat_wxyz),
+        trace.append((sim.t_s, est.pos_ned_m.copy(), est.vel_ned_m_s.copy(), yaw_from_quat(est.quat_wxyz),
                       exe.current_seq))
         if stop(exe):
             break

@@ -28,7 +28,7 @@ from mission.planning.minsnap import (CorridorInfeasibleError, allocate_duration
 from mission.planning.route import Leg, optimise_order, plan_route
 from mission.planning.scene import CraneScene
 from mission.planning.trajectory import PiecewisePolynomial
-from mission.planning.voxel import VoxelMap, build_voxel_map
+from mission.planning.voxel import build_voxel_map
 
 
 @dataclass

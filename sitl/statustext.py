@@ -1,0 +1,33 @@
+"""STATUSTEXT out, the way each autopilot sends it: one sender for the autopilot, its mission server and its mission
+executor, so ids and formatting agree.
+
+PX4 (events-backed texts) ends every text with a tab and counts ``id`` up (recording px4_sih_mavsdk_session);
+ArduPilot sends id 0 and no tab (ardupilot_copter_pymavlink_session). Texts are cut to the field's 50 bytes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+SEV_CRITICAL = 2
+SEV_WARNING = 4
+SEV_INFO = 6
+
+
+class StatusTextSender:
+    """``sender(text, severity)`` sends one STATUSTEXT; ``sent`` keeps (t_s, severity, text) of each."""
+
+    def __init__(self, send: Callable[[Any], None], mav: Any, flavour: str, now_s: Callable[[], float]):
+        self._send = send
+        self._mav = mav
+        self._px4 = flavour == "px4"
+        self._now_s = now_s
+        self._id = 0
+        self.sent: list[tuple[float, int, str]] = []
+
+    def __call__(self, text: str, severity: int = SEV_INFO) -> None:
+        self.sent.append((self._now_s(), severity, text))
+        wire = text + "\t" if self._px4 else text
+        if self._px4:
+            self._id = (self._id + 1) & 0xFFFF
+        self._send(self._mav.statustext_encode(severity, wire.encode()[:50], self._id))
