@@ -890,21 +890,28 @@ class Autopilot:
         handler(cmd)
 
     def _cmd_arm_disarm(self, cmd: CommandArgs) -> None:
-        if _f(cmd.p[0]) not in (0.0, 1.0):  # only 0 (disarm) and 1 (arm), as PX4's Commander and ArduPilot
+        """PX4 (Commander.cpp): param1 rounded; anything but 0/1 gets a critical text and no ACK at all; a refused arm
+        or a disarm in the air (without 21196) is TEMPORARILY_REJECTED, and 21196 does not skip the arming checks
+        of a MAVLink command. ArduCopter: exactly 0/1 else UNSUPPORTED, refusals FAILED, 21196 forces both."""
+        p1 = _f(cmd.p[0])
+        if self.px4 and math.isfinite(p1):
+            p1 = float(math.floor(p1 + 0.5))
+        if p1 not in (0.0, 1.0):
             if self.px4:
-                self._statustext("Unsupported ARM_DISARM param", SEV_WARNING)
-            self._ack(cmd, MAV_RESULT_DENIED if self.px4 else MAV_RESULT_UNSUPPORTED)
+                self._statustext(f"Unsupported ARM_DISARM param: {_f(cmd.p[0]):.3f}", SEV_CRITICAL)
+                return  # PX4 leaves the result UNSUPPORTED, which it does not acknowledge
+            self._ack(cmd, MAV_RESULT_UNSUPPORTED)
             return
-        want_arm = _f(cmd.p[0]) == 1.0
+        want_arm = p1 == 1.0
         force = abs(_f(cmd.p[1], 0.0) - 21196.0) < 0.5
         if want_arm:
             if self.armed:
                 self._ack(cmd, MAV_RESULT_ACCEPTED)
                 return
             reason = self._arming_refusal()
-            if reason is not None and not force:
+            if reason is not None and (self.px4 or not force):
                 self._statustext(reason, SEV_CRITICAL)
-                self._ack(cmd, MAV_RESULT_FAILED if not self.px4 else MAV_RESULT_DENIED)
+                self._ack(cmd, MAV_RESULT_TEMPORARILY_REJECTED if self.px4 else MAV_RESULT_FAILED)
                 return
             self._arm()
             self._ack(cmd, MAV_RESULT_ACCEPTED)
@@ -915,10 +922,11 @@ class Autopilot:
             if not self.landed and not force:
                 if self.px4:
                     self._statustext("Disarming denied: not landed", SEV_CRITICAL)
-                self._ack(cmd, MAV_RESULT_DENIED if self.px4 else MAV_RESULT_FAILED)
+                self._ack(cmd, MAV_RESULT_TEMPORARILY_REJECTED if self.px4 else MAV_RESULT_FAILED)
                 return
-            self._ack(cmd, MAV_RESULT_ACCEPTED)
-            self._disarm("Disarmed by external command" if self.px4 else "Disarming motors")
+            # state first, then the ACK (whoever sees the ACK sees the vehicle disarmed), then the text
+            self._disarm("Disarmed by external command" if self.px4 else "Disarming motors",
+                         before_text=lambda: self._ack(cmd, MAV_RESULT_ACCEPTED))
 
     def _arming_refusal(self) -> str | None:
         if not self.ekf_ready and self.mode in ("GUIDED", "LOITER", "AUTO", "RTL"):
@@ -928,12 +936,12 @@ class Autopilot:
             return "Arm: Mode not armable"
         return None
 
-    def _arm(self) -> None:
+    def _arm(self, text: str | None = None) -> None:
         self.sim.arm()
         self._armed_at_s = self.t_s
         self._took_off_since_arm = False
         self._on_ground_since_s = self.t_s
-        self._statustext("Armed by external command" if self.px4 else "Arming motors")
+        self._statustext(text or ("Armed by external command" if self.px4 else "Arming motors"))
         self._event("armed")
         # ArduCopter re-sends HOME_POSITION on arming (recording 43.16 s): home = the arming position
         s = self._estimate()
@@ -943,8 +951,10 @@ class Autopilot:
             self.send(self._msg_home_position())
         self._hold_here()
 
-    def _disarm(self, text: str) -> None:
+    def _disarm(self, text: str, before_text: Callable[[], None] | None = None) -> None:
         self.sim.disarm()
+        if before_text is not None:
+            before_text()
         self._statustext(text)
         self._event("disarmed")
         self._setpoint = None
@@ -960,14 +970,20 @@ class Autopilot:
     def _cmd_takeoff(self, cmd: CommandArgs) -> None:
         alt_amsl = _f(cmd.p[6])
         if self.px4:
+            # Navigator (takeoff.cpp): param7 is AMSL, NaN = MIS_TAKEOFF_ALT above the current altitude; a target
+            # below the vehicle is raised to where it is ("Already higher than takeoff altitude"): never down
             default = not math.isfinite(alt_amsl)
-            alt_rel = self.p("MIS_TAKEOFF_ALT") if default else alt_amsl - self.home_alt_m  # param7 is AMSL
-            self._takeoff_alt_m = max(1.0, alt_rel)
+            cur_amsl = self.ned_to_geodetic(self._estimate().pos_ned_m)[2]
+            target_amsl = cur_amsl + self.p("MIS_TAKEOFF_ALT") if default else alt_amsl
+            higher = target_amsl < cur_amsl
+            self._takeoff_alt_m = max(target_amsl, cur_amsl) - self.home_alt_m
             # state first, then the ACK: whoever sees the ACK sees the new mode (in-process readers too)
             self._set_mode("AUTO.TAKEOFF")
             self._ack(cmd, MAV_RESULT_ACCEPTED)
             if default:  # recording: ACK 3.34 s, then this text 3.38 s
-                self._statustext(f"Using default takeoff altitude: {alt_rel:.1f} m")
+                self._statustext(f"Using default takeoff altitude: {self.p('MIS_TAKEOFF_ALT'):.1f} m")
+            if higher:
+                self._statustext("Already higher than takeoff altitude", SEV_CRITICAL)
             return
         # ArduCopter: GUIDED, armed, on the ground; param7 is the altitude above home
         if self.mode != "GUIDED" or not self.armed or not self.landed:
@@ -1001,7 +1017,13 @@ class Autopilot:
             main, sub = int(_f(cmd.p[1], 0.0)), int(_f(cmd.p[2], 0.0))
             if main != 4:
                 sub = 0
+            elif sub == 0:  # Commander.cpp: an AUTO main mode without a sub mode is Mission
+                sub = PX4_MODES["AUTO.MISSION"][1]
             name = _PX4_BY_MAIN_SUB.get((main, sub))
+            if name is None and main == 4:
+                self._statustext("Unsupported auto mode", SEV_CRITICAL)
+                self._ack(cmd, MAV_RESULT_TEMPORARILY_REJECTED)
+                return
         else:
             name = _AP_BY_NUMBER.get(int(_f(cmd.p[1], -1.0)))
         if name is None:
@@ -1033,23 +1055,43 @@ class Autopilot:
         if name == "AUTO" and not self._mission_has_nav_items():
             self._statustext("Mode change to AUTO failed: no mission", SEV_WARNING)
             return MAV_RESULT_FAILED
-        if name == "AUTO.TAKEOFF":
-            self._takeoff_alt_m = self.p("MIS_TAKEOFF_ALT")
+        if name == "AUTO.TAKEOFF":  # as a NAV_TAKEOFF without an altitude: MIS_TAKEOFF_ALT above where it is
+            cur_amsl = self.ned_to_geodetic(self._estimate().pos_ned_m)[2]
+            self._takeoff_alt_m = cur_amsl - self.home_alt_m + self.p("MIS_TAKEOFF_ALT")
         self._set_mode(name)
         return MAV_RESULT_ACCEPTED
 
     def _cmd_mission_start(self, cmd: CommandArgs) -> None:
+        """PX4 (Commander.cpp): no valid mission -> DENIED + text; param1 (first item) not finite, < -1 or past the
+        end -> DENIED; else AUTO.MISSION and, if disarmed, arm ("Armed by mission start"), TEMPORARILY_REJECTED if
+        the arming checks refuse; param1 >= 0 restarts from that item. ArduCopter: armed only (FAILED otherwise)."""
         if not self._mission_has_nav_items():
+            if self.px4:
+                self._statustext("Mission start denied! No valid mission", SEV_CRITICAL)
             self._ack(cmd, MAV_RESULT_FAILED if not self.px4 else MAV_RESULT_DENIED)
             return
         if not self.px4 and not self.armed:
             self._ack(cmd, MAV_RESULT_FAILED)
             return
-        first = int(_f(cmd.p[0], 0.0)) if math.isfinite(_f(cmd.p[0], 0.0)) else 0
-        if first > 0 and self._mission_server is not None and hasattr(self._mission_server, "set_current"):
+        p1 = _f(cmd.p[0])
+        if self.px4:
+            if not math.isfinite(p1) or p1 < -1 or p1 >= len(self.mission_items):
+                self._ack(cmd, MAV_RESULT_DENIED)
+                return
+            first = int(p1)
+        else:
+            first = int(p1) if math.isfinite(p1) and p1 > 0 else -1  # ArduCopter: 0 = continue from the current item
+        if first >= 0 and self._mission_server is not None and hasattr(self._mission_server, "set_current"):
             self._mission_server.set_current(first)
         self._executor = None  # restart from the current item
         self._set_mode("AUTO.MISSION" if self.px4 else "AUTO")
+        if self.px4 and not self.armed:
+            reason = self._arming_refusal()
+            if reason is not None:
+                self._statustext("Switching to Mission is currently not available", SEV_CRITICAL)
+                self._ack(cmd, MAV_RESULT_TEMPORARILY_REJECTED)
+                return
+            self._arm("Armed by mission start")
         self._ack(cmd, MAV_RESULT_ACCEPTED)
 
     def _cmd_set_message_interval(self, cmd: CommandArgs) -> None:
@@ -1102,10 +1144,34 @@ class Autopilot:
         self.send(self._msg_home_position())
 
     def _cmd_reposition(self, cmd: CommandArgs) -> None:
-        """DO_REPOSITION (MAVSDK goto_location): fly to lat/lon/alt and hold there (PX4: AUTO.LOITER)."""
+        """DO_REPOSITION (MAVSDK goto_location): fly to lat/lon/alt and hold there (PX4: AUTO.LOITER).
+
+        PX4 (Commander.cpp, Navigator): param2 must be exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE (1) to switch to
+        Hold, else UNSUPPORTED, though an armed vehicle already in Hold still takes the new target; disarmed, the
+        switch to Hold is accepted and the target dropped."""
+        if self.px4:
+            flags = int(_f(cmd.p[1], 0.0)) if math.isfinite(_f(cmd.p[1], 0.0)) else 0
+            if flags != 1:
+                if self.armed and not self.landed and self.mode == "AUTO.LOITER":
+                    self._reposition_to(cmd)
+                self._ack(cmd, MAV_RESULT_UNSUPPORTED)
+                return
+            if not self.armed:
+                self._set_mode("AUTO.LOITER")
+                self._ack(cmd, MAV_RESULT_ACCEPTED)
+                return
+        elif self.mode != "GUIDED" and not (int(_f(cmd.p[1], 0.0)) & 1 if math.isfinite(_f(cmd.p[1], 0.0)) else 0):
+            self._ack(cmd, MAV_RESULT_DENIED)  # ArduCopter: outside GUIDED only with the change-mode flag
+            return
         if not self.armed or self.landed:
             self._ack(cmd, MAV_RESULT_DENIED)
             return
+        self._set_mode("AUTO.LOITER" if self.px4 else "GUIDED")
+        self._reposition_to(cmd)
+        self._ack(cmd, MAV_RESULT_ACCEPTED)
+
+    def _reposition_to(self, cmd: CommandArgs) -> None:
+        """The hold target of a DO_REPOSITION: its lat/lon/alt, NaN fields keeping the current ones."""
         s = self._estimate()
         lat, lon, alt = _f(cmd.p[4]), _f(cmd.p[5]), _f(cmd.p[6])
         cur_lat, cur_lon, cur_alt = self.ned_to_geodetic(s.pos_ned_m)
@@ -1115,11 +1181,9 @@ class Autopilot:
             alt = cur_alt
         elif cmd.frame in (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT):
             alt = alt + self.home_alt_m
-        self._set_mode("AUTO.LOITER" if self.px4 else "GUIDED")
         self._start_ref(s)
         self._goal = self.geodetic_to_ned(lat, lon, alt)
         self._ext = None
-        self._ack(cmd, MAV_RESULT_ACCEPTED)
 
     def _cmd_set_mission_current(self, cmd: CommandArgs) -> None:
         """MAV_CMD_DO_SET_MISSION_CURRENT: same as MISSION_SET_CURRENT (mission server validates the index)."""

@@ -111,14 +111,20 @@ def test_server_survives_garbage_and_stops_cleanly():
         cmds = (400, 22, 21, 20, 176, 300, 511, 512, 179, 192, 178)
         for cmd in cmds:
             gcs.mav.command_long_send(1, 1, cmd, 0, math.nan, 1e30, -1e30, math.nan, math.inf, -math.inf, math.nan)
-        # ... and each is answered with a COMMAND_ACK (a GCS would otherwise time out and retry)
+        # ... and each is answered with a COMMAND_ACK (a GCS would otherwise time out and retry), except as PX4's
+        # Commander does: ARM_DISARM with a param1 that is not 0/1 (here NaN) gets a critical STATUSTEXT, no ACK
         acked: set[int] = set()
+        texts: list[str] = []
+        answered = set(cmds) - {400}
         t_end = time.monotonic() + 5.0  # keep reading so the client's UDP buffer does not overflow
-        while time.monotonic() < t_end and not set(cmds) <= acked:
-            m = gcs.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.05)
-            if m is not None:
+        while time.monotonic() < t_end and not (answered <= acked and texts):
+            m = gcs.recv_match(type=["COMMAND_ACK", "STATUSTEXT"], blocking=True, timeout=0.05)
+            if m is not None and m.get_type() == "COMMAND_ACK":
                 acked.add(m.command)
-        assert set(cmds) <= acked, f"no COMMAND_ACK for {sorted(set(cmds) - acked)}"
+            elif m is not None and m.text.startswith("Unsupported ARM_DISARM param: nan"):
+                texts.append(m.text)
+        assert answered <= acked, f"no COMMAND_ACK for {sorted(answered - acked)}"
+        assert 400 not in acked and texts == ["Unsupported ARM_DISARM param: nan\t"]
         raw.close()
         gcs.mav.command_long_send(1, 1, 512, 0, 148, 0, 0, 0, 0, 0, 0)
         t_end = time.monotonic() + 5

@@ -360,10 +360,14 @@ def test_px4_global_int_offboard_then_rtl(px4_sitl):
             assert now < 60, "did not reach the global target"
         time.sleep(0.002)
     assert ap.mode == "OFFBOARD"
-    # COMMAND_INT DO_REPOSITION (MAVSDK goto_location): 8 m north of home at 6 m relative -> AUTO.LOITER there
+    # COMMAND_INT DO_REPOSITION (MAVSDK goto_location): 8 m north of home at 6 m relative -> AUTO.LOITER there;
+    # PX4 (Commander.cpp) needs param2 = MAV_DO_REPOSITION_FLAGS_CHANGE_MODE to change mode, else UNSUPPORTED
     lat_n = int(round((HOME[0] + 8.0 / 111_320.0) * 1e7))
     _drain(gcs)
     gcs.mav.command_int_send(1, 1, 6, 192, 0, 0, -1, 0, 0, math.nan, lat_n, int(round(HOME[1] * 1e7)), 6.0)
+    assert _ack(gcs, 192).result == 3 and ap.mode == "OFFBOARD"
+    _drain(gcs)
+    gcs.mav.command_int_send(1, 1, 6, 192, 0, 0, -1, 1, 0, math.nan, lat_n, int(round(HOME[1] * 1e7)), 6.0)
     assert _ack(gcs, 192).result == 0
     assert ap.mode == "AUTO.LOITER"
     wait_until(lambda: math.dist(srv.sim.state.pos_ned_m, (8.0, 0.0, -6.0)) < 0.5, 30, "reposition target")
@@ -412,3 +416,53 @@ def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
         track = srv.truth_log.as_arrays()["pos_ned_m"]
         assert track[:, 0].max() > 10.0  # flew to the waypoint 11 m north
         assert -track[:, 2].max() > -0.5 and -track[:, 2].min() > 14.5  # RTL climbed to RTL_RETURN_ALT (15 m)
+
+
+@pytest.mark.timeout(120)
+def test_px4_command_results_as_commander_gives_them(px4_sitl):
+    """PX4's Commander.cpp / Navigator results (not the recording, which has only ACCEPTED): ARM_DISARM rounds param1;
+    a disarm in the air is TEMPORARILY_REJECTED; MISSION_START without a mission is DENIED with its text, and with
+    one it arms; DO_SET_MODE AUTO without a sub mode means Mission, an unknown sub mode is TEMPORARILY_REJECTED;
+    NAV_TAKEOFF below the vehicle does not descend."""
+    from mission.flight.items import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION
+    from mission.flight.items import MissionItem as OurItem
+    from mission.flight.link import connect
+    from mission.flight.upload import upload
+
+    srv, port = px4_sitl
+    ap = srv.autopilot
+    gcs = _gcs(port)
+    _heartbeat_mode(gcs)
+    assert _cmd(gcs, 300, 0, 0, 0, 0, 0, 0, 0).result == 2  # DENIED
+    texts = lambda: [t for _, _, t in ap.statustexts]  # noqa: E731  (what went out as STATUSTEXT)
+    assert "Mission start denied! No valid mission" in texts()
+    assert _cmd(gcs, 176, 129, 4, 0, 0, 0, 0, 0).result == 1  # AUTO + sub 0 = Mission: no mission to switch to
+    assert _cmd(gcs, 176, 129, 4, 9, 0, 0, 0, 0).result == 1
+    assert "Unsupported auto mode" in texts()
+    assert _cmd(gcs, 400, 0.6, 0, 0, 0, 0, 0, 0).result == 0 and ap.armed  # lroundf(0.6) = 1: arm
+    assert _cmd(gcs, 400, 0.4, 0, 0, 0, 0, 0, 0).result == 0 and not ap.armed
+    _arm_takeoff(srv, gcs, alt_m=6.0)
+    assert _cmd(gcs, 400, 0, 0, 0, 0, 0, 0, 0).result == 1 and ap.armed  # in the air: TEMPORARILY_REJECTED
+    z_before = srv.sim.state.pos_ned_m[2]
+    assert _cmd(gcs, 22, 0, 0, 0, math.nan, math.nan, math.nan, HOME[2] + 2.0).result == 0
+    wait_until(lambda: "Already higher than takeoff altitude" in texts(), 5, "the text (it follows the ACK)")
+    t0 = srv.sim_time_s
+    wait_until(lambda: srv.sim_time_s > t0 + 3.0, 10, "3 s of sim time")
+    assert srv.sim.state.pos_ned_m[2] < z_before + 0.2  # held its altitude (NED: down is +)
+    assert _cmd(gcs, 21, 0, 0, 0, math.nan, math.nan, math.nan, math.nan).result == 0
+    wait_until(lambda: not ap.armed, 60, "landing and disarm")
+    # with a mission on board, MISSION_START from the ground arms and starts it
+    gcs.close()
+    link = connect(f"udpin:127.0.0.1:{port}", flavour="px4", timeout_s=10.0)
+    try:
+        wp = OurItem(seq=0, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=16, current=1, autocontinue=1, param1=0.0,
+                     param2=0.5, param3=0.0, param4=math.nan, x=int(round(HOME[0] * 1e7)),
+                     y=int(round(HOME[1] * 1e7)), z=3.0, mission_type=MISSION_TYPE_MISSION)
+        upload(link, [wp], MISSION_TYPE_MISSION)
+        link.mav.command_long_send(1, 1, 300, 0, 0, 0, 0, 0, 0, 0, 0)
+        ack = link.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)
+        assert ack is not None and ack.command == 300 and ack.result == 0
+        assert ap.armed and ap.mode == "AUTO.MISSION"
+        assert "Armed by mission start" in texts()
+    finally:
+        link.close()

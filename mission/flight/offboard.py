@@ -755,7 +755,7 @@ class FlightOptions:
 class FlightResult:
     log: FlightLog
     flavour: str
-    home_enu_m: np.ndarray
+    home_enu_m: np.ndarray | None  # the plan's anchor (offboard); None for a mission, which needs no plan to fly
     home_local_ned_m: np.ndarray
     inspection_t0_s: float  # autopilot time of trajectory time 0
     duration_s: float  # trajectory duration
@@ -999,8 +999,7 @@ def _fly_mission(s: "VehicleSession", link: Link, mission_set: Any, log: FlightL
 
         s.wait(done, timeout_s, "the mission to end with the vehicle landed and disarmed")
         log.record("event", s.now(), text="mission flown")
-        home_enu = np.zeros(3)
-        return FlightResult(log, s.flavour, home_enu, np.array(home["local_ned_m"]), 0.0, 0.0, True, s.state.images, 0)
+        return FlightResult(log, s.flavour, None, np.array(home["local_ned_m"]), 0.0, 0.0, True, s.state.images, 0)
     except KeyboardInterrupt:
         s.hold("interrupted (Ctrl-C)")
         raise
