@@ -271,3 +271,45 @@ def test_bad_input_is_one_line_and_non_zero(plan_dir, capsys, tmp_path):
     code, out, err = _run(["fly", str(d), "--sitl", "--autopilot", "inav"], capsys)
     assert code == 2 and "--autopilot" in err
     assert not (tmp_path / "nope").exists()
+
+
+def test_upload_over_a_serial_link(plan_dir, capsys):
+    """A serial device (a USB autopilot, a SiK telemetry radio) as `--connect /dev/...:57600`: here a pseudo-terminal
+    whose other end is bridged to the SITL's UDP port, so pymavlink's serial code (pyserial) carries the protocol."""
+    import select
+    import socket
+    import threading
+
+    from sitl.server import SitlServer
+
+    d, plan = plan_dir
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        sitl_port = probe.getsockname()[1]
+    master, slave = os.openpty()
+    stop = threading.Event()
+    udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp.bind(("127.0.0.1", 0))
+
+    def bridge():  # bytes from the serial side -> datagrams to the SITL, and back
+        while not stop.is_set():
+            ready, _, _ = select.select([master, udp], [], [], 0.05)
+            if master in ready:
+                udp.sendto(os.read(master, 4096), ("127.0.0.1", sitl_port))
+            if udp in ready:
+                os.write(master, udp.recv(65535))
+
+    with SitlServer(autopilot="px4", speedup=SPEEDUP, out=f"udpin:127.0.0.1:{sitl_port}") as srv:
+        th = threading.Thread(target=bridge, daemon=True)
+        th.start()
+        try:
+            code, out, err = _run(["upload", str(d), "--connect", f"{os.ttyname(slave)}:57600", "--json"], capsys)
+        finally:
+            stop.set()
+            th.join(2.0)
+            udp.close()
+            os.close(master)
+            os.close(slave)
+        assert code == 0, err
+        assert json.loads(out)["mission"]["verified"]
+        assert len(srv.autopilot.mission_server.mission) == len(build_mission(plan).mission)
