@@ -66,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--home", help="home LAT,LON,ALT (deg, deg, m AMSL; default 31.2304,121.4737,10)")
     s.add_argument("--ekf-delay", default="2", help="ArduPilot flavour: seconds of sim time before arming is allowed")
     s.add_argument("--seed", default="0", help="random seed (wind gusts)")
+    s.add_argument("--wind", help="wind YAML replacing the vehicle config's, e.g. configs/wind_5ms.yaml")
     return p
 
 
@@ -93,6 +94,10 @@ def _validate(args) -> dict:
         if not path.is_file():
             raise ValueError(f"--config: {args.config}: no such file")
         kw["config_path"] = path
+    if args.wind is not None:
+        if not Path(args.wind).is_file():
+            raise ValueError(f"--wind: {args.wind}: no such file")
+        kw["wind_path"] = Path(args.wind)
     return kw
 
 

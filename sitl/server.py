@@ -39,9 +39,11 @@ def _parse_home_block(block, source: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
-def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_hz: float | None, truth_log: bool):
+def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_hz: float | None, truth_log: bool,
+                    wind_path: str | Path | None = None):
     """(Simulator, home or None) from configs/quadrotor.yaml (vehicle engineer's loader) or the built-in defaults.
-    An optional top-level ``home:`` block in that YAML sets the home position."""
+    An optional top-level ``home:`` block in that YAML sets the home position; ``wind_path`` (a wind YAML such as
+    configs/wind_5ms.yaml) replaces its wind."""
     from sitl.simulator import Simulator, TruthLog
 
     log = TruthLog(every_n_steps=5) if truth_log else None
@@ -64,6 +66,10 @@ def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_h
             data = dict(data)
             home = _parse_home_block(data.pop("home"), str(path))
         cfg = parse_vehicle_config(data, str(path))
+        if wind_path is not None:
+            from sitl.params import load_wind
+
+            cfg.wind = load_wind(wind_path)
         kw: dict[str, Any] = dict(seed=seed, truth_log=log)
         if cfg.controller_rate_hz is None and controller_rate_hz is not None:
             kw["controller_rate_hz"] = controller_rate_hz
@@ -71,8 +77,10 @@ def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_h
     if config_path is not None:
         raise FileNotFoundError(f"config: {config_path} not found")
     from sitl.dynamics import QuadrotorParams
+    from sitl.params import load_wind
 
-    return Simulator(QuadrotorParams(), seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log), None
+    wind = None if wind_path is None else load_wind(wind_path)
+    return Simulator(QuadrotorParams(), wind, seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log), None
 
 
 class SitlServer:
@@ -84,6 +92,7 @@ class SitlServer:
     ``{lat_deg, lon_deg, alt_m}``, else 31.2304 N 121.4737 E 10 m as the recordings). ``ekf_ready_delay_s``: ArduPilot
     flavour refuses arming before this SIM time. ``rates_hz`` / ``params`` override the telemetry
     defaults and autopilot parameters. ``control_period_s`` is the autopilot/loop chunk in sim time.
+    ``wind_path``: a wind YAML (e.g. configs/wind_5ms.yaml) instead of the vehicle config's wind.
     """
 
     def __init__(
@@ -103,6 +112,7 @@ class SitlServer:
         controller_rate_hz: float | None = 250.0,
         bind_port: int = 0,
         truth_log: bool = True,
+        wind_path: str | Path | None = None,
     ):
         if autopilot not in ("px4", "ardupilot"):
             raise ValueError(f"autopilot: '{autopilot}' is not px4 or ardupilot")
@@ -110,7 +120,7 @@ class SitlServer:
             raise ValueError(f"speedup: {speedup} must be > 0")
         if not (0.001 <= control_period_s <= 0.1):
             raise ValueError(f"control_period_s: {control_period_s} must be within 0.001..0.1 s")
-        self.sim, config_home = _make_simulator(config_path, seed, controller_rate_hz, truth_log)
+        self.sim, config_home = _make_simulator(config_path, seed, controller_rate_hz, truth_log, wind_path)
         if home is None:  # argument > config file's home: block > the recordings' home
             home = config_home or DEFAULT_HOME
         home = tuple(float(v) for v in home)

@@ -9,6 +9,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -187,6 +188,8 @@ def test_local_geodesy_matches_pymap3d():
     (["serve", "--home", "95,0,0"], "--home"),
     (["serve", "--out", "serial:/dev/ttyS0"], "unsupported scheme"),
     (["serve", "--config", "/nonexistent.yaml"], "--config"),
+    (["serve", "--wind", "/nonexistent.yaml"], "--wind"),
+    (["serve", "--wind", "pyproject.toml"], "pyproject.toml"),
 ])
 def test_cli_bad_input_one_line_exit_2(args, needle):
     r = subprocess.run([sys.executable, "-m", "sitl.cli", *args], capture_output=True, text=True, timeout=30)
@@ -229,3 +232,18 @@ def test_ardupilot_over_tcpin_like_serial0():
         assert ack is not None and ack.command == 176 and ack.result == 0
         assert srv.autopilot.mode == "GUIDED"
         gcs.close()
+
+
+def test_wind_file_replaces_the_vehicle_configs_wind():
+    """`sitl serve --wind configs/wind_5ms.yaml` / SitlServer(wind_path=...): 5 m/s steady (plus gusts)."""
+    import numpy as np
+
+    from sitl.server import SitlServer
+
+    calm = SitlServer(out=f"udp:127.0.0.1:{free_port()}")
+    windy = SitlServer(out=f"udp:127.0.0.1:{free_port()}",
+                       wind_path=Path(__file__).resolve().parents[1] / "configs" / "wind_5ms.yaml")
+    for srv in (calm, windy):
+        srv.sim.step(None, 500)  # 1 s on the ground, disarmed: the wind model runs
+    assert np.linalg.norm(calm.sim.wind_ned_m_s) == 0.0
+    assert 3.0 < np.linalg.norm(windy.sim.wind_ned_m_s) < 7.0

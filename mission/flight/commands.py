@@ -78,8 +78,7 @@ def start_sitl(plan, flavour: str, speedup: float, *, wind: bool = False, seed: 
                ekf_ready_delay_s: float = 2.0, truth_log: bool = False):
     """The built-in SITL in this process, home at the plan's take-off point; returns (server, connection string).
 
-    Wind: ``configs/wind_5ms.yaml`` (5 m/s steady + gusts). SitlServer takes no wind file, so the simulator is
-    replaced before ``start()`` with one built by the SITL's own config loader (same vehicle, that wind)."""
+    Wind: ``configs/wind_5ms.yaml`` (5 m/s steady + gusts)."""
     from sitl.server import SitlServer
 
     if not (speedup > 0) or not math.isfinite(speedup):
@@ -87,13 +86,8 @@ def start_sitl(plan, flavour: str, speedup: float, *, wind: bool = False, seed: 
     port = _free_udp_port()
     url = f"udp:127.0.0.1:{port}"
     srv = SitlServer(autopilot=flavour, speedup=speedup, out=url, home=takeoff_ground_lla(plan), seed=seed,
-                     ekf_ready_delay_s=ekf_ready_delay_s, truth_log=truth_log)
-    if wind:
-        from sitl.params import DEFAULT_CONFIG_PATH, load_vehicle_config
-        from sitl.simulator import TruthLog
-
-        cfg = load_vehicle_config(DEFAULT_CONFIG_PATH, wind_path=_config_path("configs/wind_5ms.yaml"))
-        srv.sim = cfg.make_simulator(seed=seed, truth_log=TruthLog(every_n_steps=5) if truth_log else None)
+                     ekf_ready_delay_s=ekf_ready_delay_s, truth_log=truth_log,
+                     wind_path=_config_path("configs/wind_5ms.yaml") if wind else None)
     # the SITL thread and ours share the interpreter lock: hand it over every 1 ms (default 5 ms), or a setpoint
     # due while the physics runs waits up to 5 ms of wall time, i.e. 5 * speedup ms of simulated time
     sys.setswitchinterval(0.001)
