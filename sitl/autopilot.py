@@ -22,6 +22,7 @@ from typing import Any, Callable
 import numpy as np
 import pymap3d
 
+from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
 from sitl.camera import CameraTrigger
 from sitl.dynamics import euler_from_quat, quat_from_euler, yaw_from_quat
 from sitl.reference import HORIZON_S, FeedforwardEstimator, setpoint_time_s
@@ -127,44 +128,6 @@ _BEHAVIOUR = {
     "OFFBOARD": "external", "GUIDED": "external",
 }
 
-# ---------------------------------------------------------------------------------------------- parameters
-# name -> (default, is_int). PX4 defaults from the PX4 parameter reference; ArduCopter in its units (cm, cm/s).
-PX4_PARAMS: dict[str, tuple[float, bool]] = {
-    "COM_OF_LOSS_T": (1.0, False),      # s, offboard setpoint stream timeout
-    "COM_OBL_RC_ACT": (0, True),        # offboard loss: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
-    "COM_FAIL_ACT_T": (5.0, False),     # s in Hold before a Return/Land failsafe action (PX4 >= 1.14)
-    "COM_DISARM_LAND": (2.0, False),    # s, auto-disarm after landing
-    "COM_DISARM_PRFLT": (10.0, False),  # s, auto-disarm if no takeoff after arming
-    "MIS_TAKEOFF_ALT": (2.5, False),    # m above home
-    "MPC_XY_CRUISE": (5.0, False),      # m/s
-    "MPC_Z_V_AUTO_UP": (3.0, False),    # m/s
-    "MPC_Z_V_AUTO_DN": (1.5, False),    # m/s
-    "MPC_TKO_SPEED": (1.5, False),      # m/s
-    "MPC_LAND_SPEED": (0.7, False),     # m/s
-    "MPC_ACC_HOR": (3.0, False),        # m/s^2
-    "RTL_RETURN_ALT": (60.0, False),    # m above home
-    "NAV_ACC_RAD": (10.0, False),       # m, PX4 default (multicopter missions accept early)
-}
-AP_PARAMS: dict[str, tuple[float, bool]] = {
-    "GUID_TIMEOUT": (3.0, False),       # s, velocity/accel target timeout in GUIDED
-    "WPNAV_SPEED": (1000.0, False),     # cm/s
-    "WPNAV_SPEED_UP": (250.0, False),   # cm/s
-    "WPNAV_SPEED_DN": (150.0, False),   # cm/s
-    "WPNAV_ACCEL": (250.0, False),      # cm/s^2
-    "WPNAV_RADIUS": (200.0, False),     # cm
-    "LAND_SPEED": (50.0, False),        # cm/s
-    "RTL_ALT": (1500.0, False),         # cm
-    "DISARM_DELAY": (10, True),         # s, auto-disarm when landed and idle
-}
-
-# the SITL's own (both flavours); SIM_SP_PROPAGATE: 1 = offboard/guided setpoints are evaluated as the Taylor
-# polynomial of the trajectory about their time, with jerk/snap/yaw-acceleration feedforward estimated from the
-# stream (sitl/reference.py); 0 = held as received (PX4) or propagated along their velocity (ArduCopter)
-SIM_PARAMS: dict[str, tuple[float, bool]] = {
-    "SIM_SP_PROPAGATE": (1, True),
-}
-PX4_PARAMS.update(SIM_PARAMS)
-AP_PARAMS.update(SIM_PARAMS)
 
 MAV_PARAM_TYPE_INT32 = 6
 MAV_PARAM_TYPE_REAL32 = 9

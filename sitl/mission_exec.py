@@ -36,6 +36,7 @@ import numpy as np
 import pymap3d
 
 from sitl import mission_server as ms
+from sitl.autopilot_params import default_values
 from sitl.camera import CameraTrigger
 from sitl.dynamics import quat_from_euler, yaw_from_quat
 from sitl.statustext import SEV_INFO, StatusTextSender
@@ -52,16 +53,6 @@ except ImportError:  # pragma: no cover - only while sitl/simulator.py does not 
         yaw_rad: float | None = None
         yaw_rate_rad_s: float | None = None
 
-PX4_DEFAULTS: dict[str, float] = {
-    "MPC_XY_CRUISE": 5.0, "MPC_ACC_HOR": 3.0, "MPC_Z_V_AUTO_UP": 3.0, "MPC_Z_V_AUTO_DN": 1.5,
-    "MPC_TKO_SPEED": 1.5, "MPC_LAND_SPEED": 0.7, "NAV_ACC_RAD": 10.0, "NAV_MC_ALT_RAD": 0.8,
-    "MPC_YAWRAUTO_MAX": 45.0, "MIS_YAWMODE": 0, "MPC_ACC_UP_MAX": 4.0, "MPC_ACC_DOWN_MAX": 3.0,
-}
-ARDUPILOT_DEFAULTS: dict[str, float] = {
-    "WPNAV_SPEED": 1000.0, "WPNAV_ACCEL": 250.0, "WPNAV_SPEED_UP": 250.0, "WPNAV_SPEED_DN": 150.0,
-    "LAND_SPEED": 50.0, "WPNAV_RADIUS": 200.0, "ATC_SLEW_YAW": 6000.0, "WP_YAW_BEHAVIOR": 2,
-    "WPNAV_ACCEL_Z": 100.0,
-}
 AP_ALT_REACHED_M = 0.5  # model choice: takeoff altitude tolerance for the ArduPilot flavour
 LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
 LANDED_ALT_M = 0.3  # below this height above home with |v_z| < LANDED_VZ_M_S the land item is complete
@@ -199,8 +190,7 @@ class MissionExecutor:
         self.origin = self.home if origin is None else tuple(float(v) for v in origin)
         self._send = send
         self._mav = mav
-        defaults = PX4_DEFAULTS if self.flavour == "px4" else ARDUPILOT_DEFAULTS
-        self.params: dict[str, float] = {**defaults, **(params or {})}
+        self.params: dict[str, float] = {**default_values(self.flavour), **(params or {})}
         p = self.params
         if self.flavour == "px4":
             self.default_cruise_m_s = float(p["MPC_XY_CRUISE"])

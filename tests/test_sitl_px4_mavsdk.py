@@ -327,6 +327,10 @@ def test_px4_protocol_basics(px4_sitl):
     as_float = struct.unpack("<f", struct.pack("<i", 4))[0]  # what MAVSDK sends for set_param_int(.., 4) on PX4
     gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", as_float, 6)
     wait_until(lambda: srv.autopilot.p("COM_OBL_RC_ACT") == 4, 5, "int param set bytewise")
+    # the mission executor's parameters are the autopilot's: a PARAM_SET reaches the next mission
+    gcs.mav.param_set_send(1, 1, b"MPC_YAWRAUTO_MAX", 30.0, 9)
+    wait_until(lambda: srv.autopilot.p("MPC_YAWRAUTO_MAX") == 30.0, 5, "MPC_YAWRAUTO_MAX set")
+    assert math.isclose(srv.autopilot._make_executor().yaw_rate_rad_s, math.radians(30.0))
     # timestamps are simulated time
     att = gcs.recv_match(type="ATTITUDE", blocking=True, timeout=5)
     assert abs(att.time_boot_ms / 1000.0 - srv.sim_time_s) < 0.5
