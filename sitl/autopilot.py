@@ -25,7 +25,7 @@ import pymap3d
 from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
 from sitl.camera import CameraTrigger
 from sitl.dynamics import euler_from_quat, quat_from_euler, yaw_from_quat
-from sitl.reference import HORIZON_S, FeedforwardEstimator, setpoint_time_s
+from sitl.reference import HORIZON_S, FeedforwardEstimator, setpoint_time_s, stamp_on_clock
 from sitl.simulator import Setpoint
 from sitl.statustext import SEV_CRITICAL, SEV_INFO, SEV_WARNING, StatusTextSender
 
@@ -1111,7 +1111,7 @@ class Autopilot:
 
         PX4 (Commander.cpp, Navigator): param2 must be exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE (1) to switch to
         Hold, else UNSUPPORTED, though an armed vehicle already in Hold still takes the new target; disarmed, the
-        switch to Hold is accepted and the target dropped."""
+        switch to Hold is accepted and the target dropped (also when armed on the ground)."""
         if self.px4:
             flags = int(_f(cmd.p[1], 0.0)) if math.isfinite(_f(cmd.p[1], 0.0)) else 0
             if flags != 1:
@@ -1119,7 +1119,7 @@ class Autopilot:
                     self._reposition_to(cmd)
                 self._ack(cmd, MAV_RESULT_UNSUPPORTED)
                 return
-            if not self.armed:
+            if not self.armed or self.landed:  # Commander switches to Hold; the Navigator has nothing to fly
                 self._set_mode("AUTO.LOITER")
                 self._ack(cmd, MAV_RESULT_ACCEPTED)
                 return
@@ -1172,7 +1172,7 @@ class Autopilot:
         """The camera's attitude: the mission's gimbal/ROI while a mission executor has one, else the vehicle's
         heading with the gimbal level."""
         ex = self._executor
-        if hasattr(ex, "camera_quat_wxyz"):
+        if _BEHAVIOUR[self.mode] == "mission" and hasattr(ex, "camera_quat_wxyz"):
             return ex.camera_quat_wxyz(s)
         return quat_from_euler(yaw_from_quat(s.quat_wxyz), 0.0)
 
@@ -1258,7 +1258,11 @@ class Autopilot:
             self._ext = None
             return
         t_ref = setpoint_time_s(stamp_ms, now)
-        jerk, snap, yaw_acc = self._ff.push(t_ref, a, yr)
+        if stamp_on_clock(stamp_ms, now):
+            jerk, snap, yaw_acc = self._ff.push(t_ref, a, yr)
+        else:  # receive times are quantised to the control period: their derivatives would be noise
+            self._ff.reset()
+            jerk = snap = yaw_acc = None
         self._ext = _ExternalTarget(now, p, v, a, y, yr, t_ref, jerk, snap, yaw_acc)
         self._ext_timed_out = False
         if not self.px4:
@@ -1492,7 +1496,7 @@ class Autopilot:
                 self._offboard_lost()
                 return self.update_after_failsafe(dt_s)
             if self.p("SIM_SP_PROPAGATE"):
-                return self._propagated(ext, 0.0)
+                return self._propagated(ext, None)
             return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
                             yaw_rate_rad_s=ext.yaw_rate)
         # ArduCopter GUIDED
@@ -1529,11 +1533,17 @@ class Autopilot:
             vel = np.where(np.isnan(ext.vel), math.nan, vel)
         return Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=ext.yaw, yaw_rate_rad_s=ext.yaw_rate)
 
-    def _propagated(self, ext: _ExternalTarget, coast_s: float) -> Setpoint:
-        """The received target as a reference the controller evaluates at each step (sitl/reference.py)."""
+    def _propagated(self, ext: _ExternalTarget, coast_until_rx_plus_s: float | None) -> Setpoint:
+        """The received target as a reference the controller evaluates at each step (sitl/reference.py): the full
+        polynomial until HORIZON_S after it arrived (a setpoint that arrives late is not held on arrival), then held
+        (PX4) or coasting at constant acceleration until ``coast_until_rx_plus_s`` after it arrived (ArduCopter,
+        GUID_TIMEOUT)."""
+        horizon = max(ext.t_rx_s - ext.t_ref_s, 0.0) + HORIZON_S
+        coast = 0.0 if coast_until_rx_plus_s is None else max(
+            ext.t_rx_s + coast_until_rx_plus_s - (ext.t_ref_s + horizon), 0.0)
         return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
                         yaw_rate_rad_s=ext.yaw_rate, jerk_ned_m_s3=ext.jerk, snap_ned_m_s4=ext.snap,
-                        yaw_acc_rad_s2=ext.yaw_acc, t_ref_s=ext.t_ref_s, horizon_s=HORIZON_S, coast_s=coast_s)
+                        yaw_acc_rad_s2=ext.yaw_acc, t_ref_s=ext.t_ref_s, horizon_s=horizon, coast_s=coast)
 
     def _offboard_lost(self) -> None:
         """PX4 offboard loss failsafe after COM_OF_LOSS_T: Hold at once, then COM_OBL_RC_ACT after COM_FAIL_ACT_T

@@ -32,22 +32,32 @@ from collections import deque
 import numpy as np
 
 #: a setpoint's time_boot_ms is taken as its time when within this of the receive time (else: receive time)
-STAMP_TOLERANCE_S = 0.25
+STAMP_TOLERANCE_S = 0.1
 #: how long past its time the full Taylor polynomial of a setpoint is used (5 periods of a 50 Hz stream)
 HORIZON_S = 0.1
 #: samples closer than this, or farther apart, give no derivative estimates (a burst, or a gap in the stream)
 MIN_SAMPLE_DT_S = 0.002
 MAX_SAMPLE_DT_S = 0.2
-#: estimates beyond these are a step in the stream, not a smooth trajectory: no feedforward for that sample
+#: a change between consecutive samples beyond these is a step in the stream (a new target, a mode's first
+#: setpoint), not a smooth trajectory: the samples before it are forgotten. A smooth 50 Hz stream changes its
+#: acceleration by jerk x 20 ms (0.12 m/s^2 at the crane plan's 6 m/s^3) and its yaw rate by 0.002 rad/s per sample.
+MAX_ACC_STEP_M_S2 = 0.5
+MAX_YAW_RATE_STEP_RAD_S = 0.1
+#: and estimates beyond these are not used (a sanity bound)
 MAX_JERK_M_S3 = 50.0
 MAX_SNAP_M_S4 = 2000.0
 MAX_YAW_ACC_RAD_S2 = 20.0
 
 
+def stamp_on_clock(stamp_ms: int, t_rx_s: float) -> bool:
+    """A setpoint's time_boot_ms is on the autopilot's clock (our streamer's are; MAVSDK's and most senders' are
+    not): within ``STAMP_TOLERANCE_S`` of when it arrived."""
+    return abs(stamp_ms / 1000.0 - t_rx_s) <= STAMP_TOLERANCE_S
+
+
 def setpoint_time_s(stamp_ms: int, t_rx_s: float) -> float:
     """The time a received setpoint is for: its stamp if that is on the autopilot's clock, else its receive time."""
-    stamp_s = stamp_ms / 1000.0
-    return stamp_s if abs(stamp_s - t_rx_s) <= STAMP_TOLERANCE_S else t_rx_s
+    return stamp_ms / 1000.0 if stamp_on_clock(stamp_ms, t_rx_s) else t_rx_s
 
 
 def _finite3(v) -> bool:
@@ -57,7 +67,9 @@ def _finite3(v) -> bool:
 class FeedforwardEstimator:
     """Jerk, snap (from the acceleration) and yaw acceleration (from the yaw rate) of a sampled trajectory at its
     newest sample, from its last three samples. Non-uniform spacing is fine (Lagrange derivatives at the newest
-    point); a gap, a burst, a masked field or a step gives None for that quantity."""
+    point); a gap, a burst or a step starts over from the newest sample, a masked field gives None for that
+    quantity. Feed it only samples with trustworthy times (stamps on the autopilot's clock): derivatives of
+    receive times quantised to a control period are noise."""
 
     def __init__(self) -> None:
         self._t: deque[float] = deque(maxlen=3)
@@ -69,13 +81,20 @@ class FeedforwardEstimator:
         self._acc.clear()
         self._rate.clear()
 
+    def _is_step(self, acc, yaw_rate) -> bool:
+        a1, r1 = self._acc[-1], self._rate[-1]
+        return ((acc is not None and a1 is not None and float(np.max(np.abs(acc - a1))) > MAX_ACC_STEP_M_S2)
+                or (yaw_rate is not None and r1 is not None and abs(yaw_rate - r1) > MAX_YAW_RATE_STEP_RAD_S))
+
     def push(self, t_s: float, acc, yaw_rate: float | None):
         """Add a sample; returns (jerk (3,) | None, snap (3,) | None, yaw_acc | None) at ``t_s``."""
-        if self._t and not (MIN_SAMPLE_DT_S <= t_s - self._t[-1] <= MAX_SAMPLE_DT_S):
+        a = np.array(acc, dtype=float) if _finite3(acc) else None
+        r = float(yaw_rate) if yaw_rate is not None and math.isfinite(yaw_rate) else None
+        if self._t and (not (MIN_SAMPLE_DT_S <= t_s - self._t[-1] <= MAX_SAMPLE_DT_S) or self._is_step(a, r)):
             self.reset()
         self._t.append(float(t_s))
-        self._acc.append(np.array(acc, dtype=float) if _finite3(acc) else None)
-        self._rate.append(float(yaw_rate) if yaw_rate is not None and math.isfinite(yaw_rate) else None)
+        self._acc.append(a)
+        self._rate.append(r)
         if len(self._t) < 3:
             return None, None, None
         t0, t1, t2 = self._t
@@ -131,6 +150,7 @@ class PropagatedReference:
         tau = t_s - self.t_ref_s
         h = self.horizon_s
         d = 0.0
+        stale = tau > h  # held or coasting: no jerk/snap/yaw-acceleration feedforward any more
         if tau > h:
             d = min(tau - h, self.coast_s)
             tau = h
@@ -165,7 +185,7 @@ class PropagatedReference:
             yaw = yaw + self._r0 * tau + self._ya0 * tau * tau / 2.0 + rt * d
         sp = self.sp
         rate = None if sp.yaw_rate_rad_s is None else rt
-        if d > 0.0:  # coasting: the reference's acceleration is constant, no higher-order feedforward
+        if stale:  # the reference no longer moves along the polynomial: no higher-order feedforward
             return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate)
         return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate,
                         jerk_ned_m_s3=sp.jerk_ned_m_s3, snap_ned_m_s4=sp.snap_ned_m_s4,

@@ -16,6 +16,7 @@ from sitl.reference import (
     FeedforwardEstimator,
     PropagatedReference,
     setpoint_time_s,
+    stamp_on_clock,
 )
 from sitl.simulator import Setpoint, Simulator, figure_eight_period_s, figure_eight_reference, state_on_reference
 
@@ -43,9 +44,17 @@ def test_feedforward_gives_nothing_across_a_gap_a_step_or_a_masked_field():
     est.reset()
     for t in (0.0, 0.02):
         est.push(t, [0.0, 0.0, 0.0], 0.0)
-    # a 5 m/s^2 step is not a smooth trajectory: no jerk feedforward for it; the yaw rate is still fine
-    jerk, snap, yaw_acc = est.push(0.04, [5.0, 0.0, 0.0], 0.0)
-    assert jerk is None and snap is None and yaw_acc == 0.0
+    # a 0.6 m/s^2 step is a new target, not a smooth trajectory: the samples before it are forgotten, so there is
+    # no feedforward at the step nor on the next sample (whose window would still straddle it)
+    assert est.push(0.04, [0.6, 0.0, 0.0], 0.0) == (None, None, None)
+    assert est.push(0.06, [0.6, 0.0, 0.0], 0.0) == (None, None, None)
+    jerk, snap, yaw_acc = est.push(0.08, [0.6, 0.0, 0.0], 0.0)
+    np.testing.assert_allclose(jerk, 0.0, atol=1e-9)
+    np.testing.assert_allclose(snap, 0.0, atol=1e-6)
+    # a yaw-rate step (MAVSDK's yaw-rate control) at 20 Hz: never a yaw-acceleration spike
+    est.reset()
+    out = [est.push(k * 0.05, None, 0.0 if k < 3 else 0.5)[2] for k in range(6)]
+    assert out[:5] == [None, None, 0.0, None, None] and out[5] == pytest.approx(0.0)
     est.reset()
     for t in (0.0, 0.02):
         est.push(t, [0.0, 0.0, 0.0], None)
@@ -54,6 +63,7 @@ def test_feedforward_gives_nothing_across_a_gap_a_step_or_a_masked_field():
 
 
 def test_setpoint_time_is_its_stamp_only_on_the_autopilot_clock():
+    assert stamp_on_clock(12_340, 12.345) and not stamp_on_clock(12_600, 12.345)
     assert setpoint_time_s(12_340, 12.345) == 12.34
     assert setpoint_time_s(int((12.345 + STAMP_TOLERANCE_S + 0.01) * 1000), 12.345) == 12.345
     assert setpoint_time_s(0, 12.345) == 12.345  # senders that leave time_boot_ms at 0
@@ -83,9 +93,11 @@ def test_propagation_is_the_taylor_polynomial_within_the_horizon_then_holds():
         np.testing.assert_allclose(r.vel_ned_m_s, v, atol=1e-12)
         assert r.yaw_rad == pytest.approx(yaw, abs=1e-12)
         assert r.yaw_rate_rad_s == pytest.approx(0.4 - 0.5 * tau, abs=1e-12)
-    # past the horizon a stale setpoint is held (PX4: until the offboard-loss failsafe)
+    # past the horizon a stale setpoint is held (PX4: until the offboard-loss failsafe), without the estimated
+    # feedforward (the reference no longer moves); its velocity and yaw rate stay, as a held PX4 setpoint's do
     late = ref.at(10.0 + 5.0)
     np.testing.assert_allclose(late.pos_ned_m, ref.at(10.0 + HORIZON_S).pos_ned_m, atol=1e-12)
+    assert late.jerk_ned_m_s3 is None and late.snap_ned_m_s4 is None and late.yaw_acc_rad_s2 is None
 
 
 def test_coasting_continues_at_constant_acceleration_for_coast_s_then_holds():
@@ -147,3 +159,33 @@ def test_a_50_hz_stream_is_tracked_like_the_continuous_reference_only_when_propa
     pos_held, yaw_held = _fly_sampled_figure_eight(False)
     assert pos_prop < 0.005 and yaw_prop < 2e-4, (pos_prop, yaw_prop)
     assert pos_held > 5 * pos_prop and yaw_held > 5 * yaw_prop, (pos_held, yaw_held)
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_autopilot_times_each_setpoint_and_estimates_feedforward_only_from_on_clock_stamps(flavour):
+    """The autopilot side (sitl/autopilot.py): a setpoint stamped 50 ms before it arrived still gets its full
+    100 ms of polynomial after arrival; ArduCopter coasts until GUID_TIMEOUT after arrival; stamps off the clock
+    (MAVSDK's, or 0) give receive times and no feedforward."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from sitl.autopilot import Autopilot, AutopilotConfig
+
+    ap = Autopilot(Simulator(QuadrotorParams()), AutopilotConfig(flavour=flavour), lambda m: None,
+                   mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
+    if not ap.px4:
+        ap.mode = "GUIDED"  # ArduCopter takes targets only in GUIDED
+    ap.sim.step(None, 500)  # t = 1.0 s
+    for k in range(3):  # a smooth stream on the autopilot's clock (arrival quantised as in the SITL's loop)
+        t_stamp = 0.91 + 0.02 * k
+        ap._accept_external(0, [0.0, 0.0, -5.0], [1.0, 0.0, 0.0], [0.1 * k, 0.0, 0.0], 0.0, 0.05 * k,
+                            int(round(t_stamp * 1000)))
+    ext = ap._ext
+    assert ext.t_ref_s == pytest.approx(0.95) and ext.t_rx_s == pytest.approx(1.0)
+    np.testing.assert_allclose(ext.jerk, [5.0, 0.0, 0.0], atol=1e-9)  # 0.1 m/s^2 per 20 ms
+    assert ext.yaw_acc == pytest.approx(2.5)
+    sp = ap._propagated(ext, None if ap.px4 else ap.p("GUID_TIMEOUT"))
+    assert sp.t_ref_s + sp.horizon_s == pytest.approx(1.0 + HORIZON_S)  # from arrival, not from the stamp
+    assert sp.t_ref_s + sp.horizon_s + sp.coast_s == pytest.approx(1.0 + (HORIZON_S if ap.px4 else 3.0))
+    for k in range(3):  # the same stream with time_boot_ms = 0: receive times, no feedforward
+        ap._accept_external(0, [0.0, 0.0, -5.0], [1.0, 0.0, 0.0], [0.1 * k, 0.0, 0.0], 0.0, 0.05 * k, 0)
+    assert ap._ext.t_ref_s == pytest.approx(1.0) and ap._ext.jerk is None and ap._ext.yaw_acc is None
