@@ -7,6 +7,7 @@ inspection, and bad input. The issue's targets are asserted as stated, not loose
 from __future__ import annotations
 
 import json
+import signal
 import math
 import os
 from dataclasses import replace
@@ -313,3 +314,33 @@ def test_upload_over_a_serial_link(plan_dir, capsys):
         assert code == 0, err
         assert json.loads(out)["mission"]["verified"]
         assert len(srv.autopilot.mission_server.mission) == len(build_mission(plan).mission)
+
+
+def test_sigterm_stops_mission_fly_with_the_vehicle_holding(plan_dir, tmp_path):
+    """A supervisor's SIGTERM (systemd, `kill`) stops `mission fly` as Ctrl-C does: the vehicle is commanded to hold,
+    the log is kept, exit 130 with one line. The log on disk is the witness (the SITL lives in that process)."""
+    import subprocess
+    import sys
+    import time
+
+    d, _ = plan_dir
+    log = tmp_path / "term.jsonl"
+    proc = subprocess.Popen([sys.executable, "-m", "mission.cli", "fly", str(d), "--sitl", "--speedup", str(SPEEDUP),
+                             "--log", str(log), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and proc.poll() is None:  # wait on the flight's own state: the log
+            if log.exists() and '"inspection scheduled"' in log.read_text():
+                break
+            time.sleep(0.1)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "mission: interrupted" and "Traceback" not in err
+    events = [(r.get("text"), r.get("why")) for r in FlightLog.load(log).of("event")]
+    assert ("hold", "interrupted (Ctrl-C or SIGTERM)") in events
+    assert ("mode AUTO.LOITER confirmed", None) in events

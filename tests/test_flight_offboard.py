@@ -236,7 +236,11 @@ def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavou
     """Ctrl-C 10 s into the inspection: the stream stops and the vehicle holds where it is (PX4 AUTO.LOITER;
     ArduPilot a zero-velocity setpoint, then LOITER: not the last velocity for GUID_TIMEOUT)."""
     import _thread
+    import signal
 
+    # a test run started as a background job of a non-interactive shell inherits SIGINT ignored, and then
+    # interrupt_main() does nothing: give this test Python's own Ctrl-C handler, as an interactive run has
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     gen = _flight(short_plan, flavour, tmp_path)
     srv, link, log, texts, opts = next(gen)
     try:
@@ -258,6 +262,7 @@ def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavou
         assert back.of("pos") and back.setpoints()["t_s"].size
     finally:
         gen.close()
+        signal.signal(signal.SIGINT, previous)
 
 
 @pytest.mark.parametrize("flavour", ["ardupilot"])  # PX4: tests/test_flight_cli.py flies it through the CLI

@@ -934,7 +934,7 @@ def _fly_offboard(s: "VehicleSession", link: Link, plan: Any, log: FlightLog, op
         return FlightResult(log, s.flavour, home_enu, home_local, t_insp, traj.duration_s, completed, s.state.images,
                             s.late_skipped)
     except KeyboardInterrupt:
-        s.hold("interrupted (Ctrl-C)")
+        s.hold("interrupted (Ctrl-C or SIGTERM)")
         raise
     except LinkLost:
         log.record("event", None, text="link lost")
@@ -1001,7 +1001,7 @@ def _fly_mission(s: "VehicleSession", link: Link, mission_set: Any, log: FlightL
         log.record("event", s.now(), text="mission flown")
         return FlightResult(log, s.flavour, None, np.array(home["local_ned_m"]), 0.0, 0.0, True, s.state.images, 0)
     except KeyboardInterrupt:
-        s.hold("interrupted (Ctrl-C)")
+        s.hold("interrupted (Ctrl-C or SIGTERM)")
         raise
     except LinkLost:
         raise
