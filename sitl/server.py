@@ -147,7 +147,6 @@ class SitlServer:
         self.wall_elapsed_s = 0.0
         self.sim_elapsed_s = 0.0
         self.lag_resets = 0
-        self._lock = threading.Lock()
 
     # ------------------------------------------------------------------------------------------ lifecycle
     def start(self) -> "SitlServer":

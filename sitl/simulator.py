@@ -144,7 +144,10 @@ class Simulator:
         self.armed = False
         self._contact = self._s[2] >= 0.0
         apply_ground_contact(self._s, self._c)
-        self._state_cache: VehicleState | None = None
+        # (t_s, state list) published at once at the end of each step: a reader on another thread (a test, the
+        # server's properties) never pairs a newer time with an older state; the cache is keyed by that tuple
+        self._snapshot: tuple[float, list[float]] = (self.t_s, self._s)
+        self._state_cache: tuple[tuple, VehicleState] | None = None
         if truth_log is True:
             truth_log = TruthLog()
         self.truth_log: TruthLog | None = truth_log if isinstance(truth_log, TruthLog) else None
@@ -165,15 +168,18 @@ class Simulator:
     @property
     def state(self) -> VehicleState:
         """True state (a fresh copy; cached until the next step)."""
-        if self._state_cache is None:
-            self._state_cache = VehicleState.from_list(self.t_s, self._s)
-        return self._state_cache
+        snap = self._snapshot
+        cache = self._state_cache
+        if cache is None or cache[0] is not snap:
+            cache = (snap, VehicleState.from_list(*snap))
+            self._state_cache = cache
+        return cache[1]
 
     def set_state(self, state: VehicleState) -> None:
         """Teleport (tests, starting in the air); the clock is kept (state.t_s is ignored)."""
         self._s = state.to_list()
         self._contact = apply_ground_contact(self._s, self._c)
-        self._state_cache = None
+        self._snapshot = (self.t_s, self._s)
 
     @property
     def on_ground(self) -> bool:
@@ -236,6 +242,7 @@ class Simulator:
         log_every = log.every_n_steps if log is not None else 0
         idle = self.params.idle_thrust_fraction * self.params.max_thrust_per_rotor_n
         s = self._s
+        t = self.t_s
         ref = None if setpoint is None or setpoint.t_ref_s is None else PropagatedReference(setpoint)
         for _ in range(n_steps):
             if self._k % div == 0:
@@ -246,18 +253,19 @@ class Simulator:
                     ctrl.set_passive_target(yaw_from_quat(s[6:10]), 4.0 * f)
                 else:
                     sc = self._noisy_list(s) if (self._noisy and self.estimate_noise.controller_uses_estimate) else s
-                    self._f_cmd = ctrl.update(sc, setpoint if ref is None else ref.at(self.t_s))
+                    self._f_cmd = ctrl.update(sc, setpoint if ref is None else ref.at(t))
             w = wind.step()
             s = rk4_step(s, self._f_cmd, w, dt, c)
             self._contact = apply_ground_contact(s, c)
             if self._contact:
                 ctrl.reset_integrator()
             self._k += 1
-            self.t_s = self._t0_s + self._k * dt
+            t = self._t0_s + self._k * dt
             if log_every and self._k % log_every == 0:
-                log.append(self.t_s, s)
+                log.append(t, s)
         self._s = s
-        self._state_cache = None
+        self.t_s = t
+        self._snapshot = (t, s)
 
 
 def figure_eight_reference(t_s: float, *, amplitude_m: float = 6.0, peak_speed_m_s: float = 3.5,

@@ -54,6 +54,34 @@ def test_free_fall_matches_half_g_t_squared():
     assert sim.state.vel_ned_m_s[2] == pytest.approx(p.gravity_m_s2 * t, abs=1e-9)
 
 
+def test_state_read_from_another_thread_pairs_time_and_state_consistently():
+    """The SITL loop steps the simulator on its own thread while tests and the server read ``sim.state``: every
+    read must pair a time with the state at that time (here free fall without drag: z = z0 + g t^2 / 2)."""
+    import threading
+
+    p = dataclasses.replace(P, drag_coeff_frd_n_per_m_s=(0.0, 0.0, 0.0))
+    sim = Simulator(p, initial_state=VehicleState(pos_ned_m=np.array([0.0, 0.0, -2000.0])))
+    done = threading.Event()
+    reads: list[tuple[float, float]] = []
+
+    def reader():
+        while not done.is_set():
+            st = sim.state
+            reads.append((st.t_s, float(st.pos_ned_m[2])))
+
+    th = threading.Thread(target=reader)
+    th.start()
+    try:
+        for _ in range(400):  # 8 s in 10 ms chunks, as the server's loop does
+            sim.step(None, 5)
+    finally:
+        done.set()
+        th.join()
+    t, z = np.array(reads).T
+    assert len(reads) > 100 and t.max() > 1.0
+    np.testing.assert_allclose(z, -2000.0 + 0.5 * p.gravity_m_s2 * t * t, atol=1e-8)
+
+
 def test_torque_free_rotation_conserves_energy_momentum_and_quat_norm():
     p = dataclasses.replace(P, inertia_kg_m2=(0.02, 0.03, 0.05))
     c = DynamicsConstants(p)
