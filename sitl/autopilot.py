@@ -1112,8 +1112,8 @@ class Autopilot:
         PX4 (Commander.cpp, Navigator): param2 must be exactly MAV_DO_REPOSITION_FLAGS_CHANGE_MODE (1) to switch to
         Hold, else UNSUPPORTED, though an armed vehicle already in Hold still takes the new target; disarmed, the
         switch to Hold is accepted and the target dropped (also when armed on the ground)."""
+        flags = int(_f(cmd.p[1], 0.0))  # MAV_DO_REPOSITION_FLAGS (NaN: none)
         if self.px4:
-            flags = int(_f(cmd.p[1], 0.0)) if math.isfinite(_f(cmd.p[1], 0.0)) else 0
             if flags != 1:
                 if self.armed and not self.landed and self.mode == "AUTO.LOITER":
                     self._reposition_to(cmd)
@@ -1123,7 +1123,7 @@ class Autopilot:
                 self._set_mode("AUTO.LOITER")
                 self._ack(cmd, MAV_RESULT_ACCEPTED)
                 return
-        elif self.mode != "GUIDED" and not (int(_f(cmd.p[1], 0.0)) & 1 if math.isfinite(_f(cmd.p[1], 0.0)) else 0):
+        elif self.mode != "GUIDED" and not flags & 1:
             self._ack(cmd, MAV_RESULT_DENIED)  # ArduCopter: outside GUIDED only with the change-mode flag
             return
         if not self.armed or self.landed:
@@ -1150,7 +1150,7 @@ class Autopilot:
 
     def _cmd_set_mission_current(self, cmd: CommandArgs) -> None:
         """MAV_CMD_DO_SET_MISSION_CURRENT: same as MISSION_SET_CURRENT (mission server validates the index)."""
-        seq = int(_f(cmd.p[0], -1.0)) if math.isfinite(_f(cmd.p[0], -1.0)) else -1
+        seq = int(_f(cmd.p[0], -1.0))
         srv = self._mission_server
         ok = srv is not None and hasattr(srv, "set_current") and seq >= 0 and bool(srv.set_current(seq))
         self._ack(cmd, MAV_RESULT_ACCEPTED if ok else MAV_RESULT_DENIED)

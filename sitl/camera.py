@@ -24,7 +24,6 @@ class CameraTrigger:
         self._mav = mav
         self._ned_to_geodetic = ned_to_geodetic
         self._home_alt_m = home_alt_m
-        self.image_index = 0
         self.images_captured: list[tuple[float, int, float, float, float]] = []  # (t_s, seq, lat, lon, alt AMSL)
         self._interval: tuple[float, int, float, int] | None = None  # (interval, remaining, next_t, seq)
 
@@ -35,8 +34,7 @@ class CameraTrigger:
         rel_alt = alt - float(self._home_alt_m())
         msg = self._mav.camera_image_captured_encode(
             int(round(t_s * 1000.0)), 0, 0, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000.0)),
-            int(round(rel_alt * 1000.0)), [float(c) for c in quat_wxyz], self.image_index, 1, b"")
-        self.image_index += 1
+            int(round(rel_alt * 1000.0)), [float(c) for c in quat_wxyz], len(self.images_captured), 1, b"")
         self.images_captured.append((t_s, seq, lat, lon, alt))
         self._send(msg)
 

@@ -73,14 +73,14 @@ class AttitudeTarget:
     thrust_normalized: float = 0.0  # thrust_n / (4 f_max), MAVLink convention 0..1
 
 
-def _as_list(v) -> list[float] | None:
+def as_list(v) -> list[float] | None:
     """3-vector (numpy array, list or tuple) as a list of floats; None stays None."""
     if v is None:
         return None
     return v.tolist() if isinstance(v, np.ndarray) else [float(v[0]), float(v[1]), float(v[2])]
 
 
-def _as_list_zero(v) -> list[float]:
+def as_list_zero(v) -> list[float]:
     """3-vector as floats with None -> zeros and NaN components -> 0 (ignored fields)."""
     if v is None:
         return [0.0, 0.0, 0.0]
@@ -205,9 +205,9 @@ class GeometricController:
              2.0 * (xz - wyq), 2.0 * (yz + wxq), 1.0 - 2.0 * (xx + yy))
         g = self.gains
 
-        pos = _as_list(sp.pos_ned_m)
-        vr = _as_list_zero(sp.vel_ned_m_s)
-        ar = _as_list_zero(sp.acc_ned_m_s2)
+        pos = as_list(sp.pos_ned_m)
+        vr = as_list_zero(sp.vel_ned_m_s)
+        ar = as_list_zero(sp.acc_ned_m_s2)
         jerk = getattr(sp, "jerk_ned_m_s3", None)
         snap = getattr(sp, "snap_ned_m_s4", None)
 
@@ -285,8 +285,8 @@ class GeometricController:
         if jerk is None and snap is None and yaw_rate == 0.0 and yaw_acc == 0.0:
             wdx = wdy = wdz = adx = ady = adz = 0.0
         else:
-            jr = _as_list_zero(jerk)
-            sr = _as_list_zero(snap)
+            jr = as_list_zero(jerk)
+            sr = as_list_zero(snap)
             h = g.feedforward_delta_s
             hh = 0.5 * h * h
             # drag is linear in v: drag(v_ref + a_ref tau) = drag(v_ref) + tau drag(a_ref)

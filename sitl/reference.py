@@ -31,6 +31,8 @@ from collections import deque
 
 import numpy as np
 
+from sitl.controller import as_list, as_list_zero
+
 #: a setpoint's time_boot_ms is taken as its time when within this of the receive time (else: receive time)
 STAMP_TOLERANCE_S = 0.1
 #: how long past its time the full Taylor polynomial of a setpoint is used (5 periods of a 50 Hz stream)
@@ -117,14 +119,6 @@ class FeedforwardEstimator:
         return jerk, snap, yaw_acc
 
 
-def _vec(v) -> list[float] | None:
-    return None if v is None else [float(v[0]), float(v[1]), float(v[2])]
-
-
-def _zero_nan(v: list[float] | None) -> list[float]:
-    return [0.0, 0.0, 0.0] if v is None else [0.0 if x != x else x for x in v]
-
-
 class PropagatedReference:
     """A setpoint with ``t_ref_s`` evaluated at any time (see the module docstring). Built once per received
     setpoint (or control chunk), evaluated at every controller step."""
@@ -134,11 +128,11 @@ class PropagatedReference:
         self.t_ref_s = float(sp.t_ref_s)
         self.horizon_s = float(sp.horizon_s)
         self.coast_s = float(sp.coast_s)
-        self._p = _vec(sp.pos_ned_m)
-        self._v = _vec(sp.vel_ned_m_s)
-        self._a = _vec(sp.acc_ned_m_s2)
-        self._v0, self._a0 = _zero_nan(self._v), _zero_nan(self._a)
-        self._j0 = _zero_nan(_vec(sp.jerk_ned_m_s3))
+        self._p = as_list(sp.pos_ned_m)
+        self._v = as_list(sp.vel_ned_m_s)
+        self._a = as_list(sp.acc_ned_m_s2)
+        self._v0, self._a0 = as_list_zero(self._v), as_list_zero(self._a)
+        self._j0 = as_list_zero(sp.jerk_ned_m_s3)
         self._yaw = sp.yaw_rad
         r = sp.yaw_rate_rad_s
         self._r0 = 0.0 if r is None or r != r else float(r)

@@ -30,6 +30,7 @@ from mission.flight.tracking import mission_report  # noqa: E402
 from mission.flight.upload import upload_verified  # noqa: E402
 from mission.planning.pipeline import plan_mission  # noqa: E402
 from mission.planning.plan_io import save_plan  # noqa: E402
+from netutil import free_port, free_udp_port  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SPEEDUP = 5.0
@@ -181,9 +182,7 @@ def test_upload_and_fly_over_tcp_as_to_an_ardupilot_sitl(plan_dir, capsys, tmp_p
     from sitl.server import SitlServer
 
     d, plan = plan_dir
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        port = sock.getsockname()[1]
+    port = free_port(socket.SOCK_STREAM)
     with SitlServer(autopilot="ardupilot", speedup=SPEEDUP, out=f"tcpin:127.0.0.1:{port}",
                     home=takeoff_ground_lla(plan)) as srv:
         url = f"tcp:127.0.0.1:{port}"
@@ -284,9 +283,7 @@ def test_upload_over_a_serial_link(plan_dir, capsys):
     from sitl.server import SitlServer
 
     d, plan = plan_dir
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        sitl_port = probe.getsockname()[1]
+    sitl_port = free_udp_port()
     master, slave = os.openpty()
     stop = threading.Event()
     udp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

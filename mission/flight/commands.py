@@ -60,11 +60,12 @@ def _config_path(name: str) -> Path:
 
 def takeoff_ground_lla(plan) -> tuple[float, float, float]:
     """WGS84 (lat deg, lon deg, alt m AMSL) of the plan's take-off point on the ground."""
+    from mission.flight.setpoints import takeoff_ground_enu_m
     from mission.frames import enu_to_geodetic
 
-    s, site = plan.start_enu_m, plan.config.site
-    ground = np.array([s[0], s[1], s[2] - plan.config.route.takeoff_altitude_m])
-    lat, lon, alt = enu_to_geodetic(ground, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)
+    site = plan.config.site
+    lat, lon, alt = enu_to_geodetic(takeoff_ground_enu_m(plan), site.latitude_deg, site.longitude_deg,
+                                    site.ground_altitude_amsl_m)
     return float(lat), float(lon), float(alt)
 
 

@@ -30,6 +30,7 @@ from scipy.spatial import ConvexHull
 
 from mission.errors import MissionError
 from mission.flight.build import MissionSet, fence_polygon_enu_m, heading_deg
+from mission.flight.setpoints import takeoff_ground_enu_m
 from mission.flight.items import (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_RALLY_POINT, CMD_NAV_WAYPOINT,
                                   FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT,
                                   FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_GLOBAL_TERRAIN_ALT, FRAME_MISSION,
@@ -407,8 +408,7 @@ def home_enu_m(plan: Plan, mission_set: MissionSet | None) -> np.ndarray:
     below the take-off point)."""
     site = plan.config.site
     if mission_set is None:
-        s = plan.start_enu_m
-        return np.array([s[0], s[1], s[2] - plan.config.route.takeoff_altitude_m])
+        return takeoff_ground_enu_m(plan)
     lat, lon, alt = mission_set.home_lla
     e, n, _ = geodetic_to_enu(np.array([lat, lon, site.ground_altitude_amsl_m]), site.latitude_deg,
                               site.longitude_deg, site.ground_altitude_amsl_m)
@@ -466,11 +466,12 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
         ls = sight.newlinestring(name=f"{vp.name} line of sight", coords=_kml_coords(ends))
         ls.altitudemode = simplekml.AltitudeMode.absolute
         ls.style.linestyle.color = simplekml.Color.yellow
-    home = plan_lla(plan, home_enu_m(plan, mission_set))
+    home_enu = home_enu_m(plan, mission_set)
+    home = plan_lla(plan, home_enu)
     takeoff = kml.newpoint(name="take-off (home)", coords=_kml_coords(home))
     takeoff.altitudemode = simplekml.AltitudeMode.absolute
     takeoff.description = (f"home at {home[2]:.2f} m AMSL; the trajectory starts and ends "
-                           f"{plan.start_enu_m[2] - home_enu_m(plan, mission_set)[2]:.1f} m above it")
+                           f"{plan.start_enu_m[2] - home_enu[2]:.1f} m above it")
     scene = CraneScene.from_config(plan.config)
     lo, hi = scene.bounds_enu_m()
     fp = crane_footprint_enu_m(scene)
