@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from mission.flight.flightlog import FlightLog
-from mission.flight.position_feedback import DEFAULT_LIMIT_M_S, MAX_ESTIMATE_AGE_S, feedback_velocity_ned
+from mission.flight.position_feedback import (DEFAULT_LIMIT_M_S, MAX_ESTIMATE_AGE_S, feedback_velocity_ned,
+                                              feedback_yaw_rate_ned, within_speed)
 from realutil import REPO, plan_short
 
 
@@ -22,10 +23,34 @@ def test_feedback_is_the_gain_times_the_error_capped_and_only_from_a_fresh_estim
     assert np.all(feedback_velocity_ned(sp, est, 0.02, 0.0) == 0.0)  # off
     assert np.all(feedback_velocity_ned(sp, None, 0.02, 3.0) == 0.0)  # no estimate yet
     assert np.all(feedback_velocity_ned(sp, est, MAX_ESTIMATE_AGE_S + 0.01, 3.0) == 0.0)  # stale telemetry
-    assert np.all(feedback_velocity_ned(sp, est, -0.01, 3.0) == 0.0)  # from the future: a clock reset
+    # a few ms younger than the setpoint's grid time is fed back too; far from it either way is not (a clock reset)
+    assert np.allclose(feedback_velocity_ned(sp, est, -0.01, 3.0), [0.3, -0.6, 0.0])
+    assert np.all(feedback_velocity_ned(sp, est, -MAX_ESTIMATE_AGE_S - 0.01, 3.0) == 0.0)
+    # the estimate is carried to the setpoint's moment with its velocity: 0.05 s old at 2 m/s north is 0.1 m on
+    assert np.allclose(feedback_velocity_ned(sp, est, 0.05, 3.0, estimate_vel_ned_m_s=np.array([2.0, 0, 0])),
+                       [0.0, -0.6, 0.0])
+    assert np.allclose(feedback_velocity_ned(sp, est, -0.05, 3.0, estimate_vel_ned_m_s=np.array([2.0, 0, 0])),
+                       [0.6, -0.6, 0.0])
     far = feedback_velocity_ned(sp, est + np.array([10.0, 0.0, 0.0]), 0.02, 3.0)
     assert np.isclose(np.linalg.norm(far), DEFAULT_LIMIT_M_S) and far[0] < 0  # capped, same direction
     assert np.all(feedback_velocity_ned(sp, np.array([np.nan, 0, 0]), 0.02, 3.0) == 0.0)
+
+
+def test_feedback_never_takes_the_sent_velocity_past_the_vehicle_speed():
+    v, fb = np.array([2.9, 0.0, 0.0]), np.array([0.5, 1.0, 0.0])
+    out = within_speed(v, fb, 3.0)
+    assert np.isclose(np.linalg.norm(v + out), 3.0) and np.allclose(np.cross(out, fb), 0.0) and 0 < out[1] < 1.0
+    assert np.allclose(within_speed(v, -fb, 3.0), -fb)  # slowing down is always allowed
+    assert np.allclose(within_speed(np.zeros(3), fb, 3.0), fb)  # well inside: untouched
+    assert np.all(within_speed(np.array([3.0, 0, 0]), np.array([0.5, 0, 0]), 3.0) == 0.0)  # at the limit, adding
+
+
+def test_yaw_feedback_is_the_gain_times_the_wrapped_error_capped():
+    assert np.isclose(feedback_yaw_rate_ned(0.10, 0.08, 0.01, 2.0), 0.04)
+    assert np.isclose(feedback_yaw_rate_ned(np.pi - 0.01, -np.pi + 0.01, 0.01, 2.0), -0.04)  # across +-pi
+    assert np.isclose(feedback_yaw_rate_ned(0.10, 0.08, 0.05, 2.0, yaw_rate_estimate_rad_s=0.2), 0.02)  # carried on
+    assert feedback_yaw_rate_ned(1.0, 0.0, 0.01, 5.0) == pytest.approx(0.2)  # capped
+    assert feedback_yaw_rate_ned(0.1, None, 0.01, 2.0) == 0.0 and feedback_yaw_rate_ned(0.1, 0.0, 0.5, 2.0) == 0.0
 
 
 def _fly(plan, tmp_path, gain: float) -> tuple[dict, FlightLog]:

@@ -204,6 +204,9 @@ def cmd_fly(args) -> int:
     if not (0.0 <= args.position_feedback <= MAX_POSITION_FEEDBACK_PER_S):
         raise MissionError(f"--position-feedback: {args.position_feedback:g} 1/s is outside "
                            f"0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
+    if not (0.0 <= args.yaw_feedback <= MAX_POSITION_FEEDBACK_PER_S):
+        raise MissionError(f"--yaw-feedback: {args.yaw_feedback:g} 1/s is outside "
+                           f"0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
     key = signing_key_arg(args)
     plan = load_plan_arg(args.plan)
     plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
@@ -214,7 +217,8 @@ def cmd_fly(args) -> int:
     opts = FlightOptions(rate_hz=args.rate, end=args.end, speedup_hint=speedup, capture=True,
                          max_home_offset_m=args.max_home_offset,
                          quiet_streams=SITL_QUIET_STREAMS if args.sitl else (),
-                         position_feedback_gain_per_s=args.position_feedback)
+                         position_feedback_gain_per_s=args.position_feedback,
+                         yaw_feedback_gain_per_s=args.yaw_feedback)
     t0 = time.perf_counter()
     try:
         if args.sitl:
@@ -359,6 +363,9 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
     f.add_argument("--position-feedback", type=float, default=0.0, metavar="K",
                    help="offboard: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5 (default 0: off); "
                         "holds real PX4 3-4x closer to the trajectory at K=3 (docs/flight.md, 'Position feedback')")
+    f.add_argument("--yaw-feedback", type=float, default=0.0, metavar="K",
+                   help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5 "
+                        "(default 0: off)")
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
     f.add_argument("--log", metavar="FILE", help="flight log (JSONL; default a new PLAN/flight_offboard-<UTC time>.jsonl, "
                                                  "flight_mission-<UTC time>.jsonl with --mode auto)")

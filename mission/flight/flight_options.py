@@ -30,6 +30,8 @@ class FlightOptions:
     quiet_streams: tuple[int, ...] = ()
     #: client-side position feedback gain K (1/s) added to the velocity feedforward (position_feedback.py); 0 = off
     position_feedback_gain_per_s: float = 0.0
+    #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s); 0 = off
+    yaw_feedback_gain_per_s: float = 0.0
 
 
 @dataclass

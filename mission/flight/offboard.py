@@ -78,6 +78,7 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
     log.record("meta", s.now(), limits=limits_info)
     table = sample_setpoints(plan, opts.rate_hz)
     vlim = plan.config.vehicle
+    s.position_feedback_speed_limit_m_s = vlim.max_speed_m_s  # the feedback never flies faster than the plan may
     completed = False
     try:
         s.wait(lambda: s.state.pos_ned_m is not None or not px4, 10.0, "LOCAL_POSITION_NED")
@@ -113,7 +114,15 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
             first = ardupilot_takeoff(s, opts, start, home_local, status)
         # feedforward (mission/flight/feedforward.py): drag and acceleration lag identified on a short out-and-back
         # at the trajectory's start, then a(t + lead) + c v(t + lead) as the acceleration sent
-        ff = identify_feedforward(s, plan, first, start, home_enu, home_local, opts, status)
+        # the identification measures the vehicle's own response: with our feedback on, its loop would hide the
+        # drag deficit (real PX4 crane: drag share 0, then 1.1-1.5 m behind on the 2.8 m/s legs once the feedback
+        # was kept within the vehicle's speed); the feedback then corrects what the feedforward leaves
+        gains = s.position_feedback_gain_per_s, s.yaw_feedback_gain_per_s
+        s.position_feedback_gain_per_s = s.yaw_feedback_gain_per_s = 0.0
+        try:
+            ff = identify_feedforward(s, plan, first, start, home_enu, home_local, opts, status)
+        finally:
+            s.position_feedback_gain_per_s, s.yaw_feedback_gain_per_s = gains
         limits_info["feedforward"] = ff
         local_ff = dict(local, acc_ned_m_s2=feedforward_acceleration(
             table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]))

@@ -57,6 +57,9 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         #: client-side position feedback (position_feedback.py): K 1/s, 0 = off; its velocity cap m/s
         self.position_feedback_gain_per_s = 0.0
         self.position_feedback_limit_m_s = DEFAULT_LIMIT_M_S
+        #: the speed (m/s) that planned velocity + feedback must not pass: the plan's vehicle.max_speed_m_s
+        self.position_feedback_speed_limit_m_s: float | None = None
+        self.yaw_feedback_gain_per_s = 0.0  # the heading's client-side loop (position_feedback.py), 1/s, 0 = off
 
     # ------------------------------------------------------------------------------------------ time
     def now(self) -> float | None:
@@ -127,6 +130,7 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
     s = VehicleSession(link, log, rate_hz=opts.rate_hz, speedup_hint=opts.speedup_hint,
                        link_timeout_s=opts.link_timeout_s, status=status)
     s.position_feedback_gain_per_s = opts.position_feedback_gain_per_s
+    s.yaw_feedback_gain_per_s = opts.yaw_feedback_gain_per_s
     log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz)
     s.request_streams()
     for msg_id in opts.quiet_streams:

@@ -15,7 +15,7 @@ from typing import Any
 
 from mavshared.errors import MissionError
 from mission.flight.link import mavlink
-from mission.flight.position_feedback import feedback_velocity_ned
+from mission.flight.position_feedback import feedback_velocity_ned, feedback_yaw_rate_ned, within_speed
 from mission.flight.setpoint_sources import ChainSource, Setpoint
 
 #: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
@@ -121,12 +121,22 @@ class SetpointStreaming:
         fb = None
         if self.position_feedback_gain_per_s > 0.0:
             st = self.state
-            age = stamp_s - st.pos_t_s if st.pos_t_s is not None else -1.0
+            age = stamp_s - st.pos_t_s if st.pos_t_s is not None else math.inf
             fb = feedback_velocity_ned(sp.pos_ned_m, st.pos_ned_m, age, self.position_feedback_gain_per_s,
-                                       self.position_feedback_limit_m_s)
+                                       self.position_feedback_limit_m_s, st.vel_ned_m_s)
+            if self.position_feedback_speed_limit_m_s is not None:
+                fb = within_speed(sp.vel_ned_m_s, fb, self.position_feedback_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
-        self._send_setpoint(stamp_s, sent, TYPE_MASK_FULL)
         extra = {} if fb is None else {"fb": fb}  # the feedback velocity added to v (v is the planned one)
+        if self.yaw_feedback_gain_per_s > 0.0:
+            st = self.state
+            yaw_ref = sp.yaw_ned_rad if sp.yaw_ref_ned_rad is None else sp.yaw_ref_ned_rad
+            fbw = feedback_yaw_rate_ned(yaw_ref, st.yaw_ned_rad,
+                                        stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
+                                        self.yaw_feedback_gain_per_s, st.yaw_rate_rad_s)
+            sent = dataclasses.replace(sent, yaw_rate_ned_rad_s=sent.yaw_rate_ned_rad_s + fbw)
+            extra["fbw"] = fbw  # the feedback yaw rate added to the one sent
+        self._send_setpoint(stamp_s, sent, TYPE_MASK_FULL)
         if sp.yaw_ref_ned_rad is None:
             self.log.record("sp", stamp_s, tau=local, seg=seg, p=sp.pos_ned_m, v=sp.vel_ned_m_s, a=sp.acc_ned_m_s2,
                             yaw=sp.yaw_ned_rad, w=time.perf_counter(), **extra)

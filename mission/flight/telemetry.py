@@ -41,6 +41,8 @@ class VehicleState:
     pos_t_s: float | None = None  # vehicle time of pos_ned_m (LOCAL_POSITION_NED time_boot_ms)
     vel_ned_m_s: np.ndarray | None = None
     yaw_ned_rad: float | None = None
+    yaw_t_s: float | None = None  # vehicle time of yaw_ned_rad (ATTITUDE time_boot_ms)
+    yaw_rate_rad_s: float = 0.0  # ATTITUDE yawspeed (body z; the heading's rate at small tilt)
     lla: tuple[float, float, float] | None = None
     home: dict | None = None  # lat_deg, lon_deg, alt_m, local_ned_m
     landed_state: int | None = None
@@ -96,7 +98,7 @@ class TelemetryReceiver:
             if self.capture is not None:  # telemetry kept for the feedforward's identification (feedforward.py)
                 self.capture["pos"].append((tb / 1000.0, msg.vx, msg.vy, msg.vz))
         elif typ == "ATTITUDE":
-            st.yaw_ned_rad = float(msg.yaw)
+            st.yaw_ned_rad, st.yaw_t_s, st.yaw_rate_rad_s = float(msg.yaw), tb / 1000.0, float(msg.yawspeed)
             log.record("att", tb / 1000.0, rpy=[msg.roll, msg.pitch, msg.yaw])
             if self.capture is not None:
                 self.capture["att"].append((tb / 1000.0, msg.roll, msg.pitch, msg.yaw))
