@@ -25,6 +25,7 @@ from mission.config import parse_config  # noqa: E402
 from mission.flight.build import build_mission  # noqa: E402
 from mission.flight.fidelity import fly_builtin  # noqa: E402
 from mission.flight.flightlog import FlightLog  # noqa: E402
+from mission.flight.position_feedback import DEFAULT_GAINS_PER_S  # noqa: E402
 from mission.flight.link import connect, mavlink  # noqa: E402
 from mission.flight.auto_mission import fly_mission  # noqa: E402
 from mission.flight.flight_options import FlightOptions  # noqa: E402
@@ -162,7 +163,12 @@ def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
         assert v["capture_source"] == ("image" if flavour == "px4" else "feedback")
     assert rep["images_captured"] == 2
     assert rep["flown_length_m"] == pytest.approx(rep["planned_length_m"], rel=0.15)  # PX4's estimate wanders
-    assert FlightLog.load(log).of("pos")  # the log on disk
+    flight = FlightLog.load(log)
+    assert flight.of("pos")  # the log on disk
+    # the client-side feedback is on by default (position_feedback.DEFAULT_GAINS_PER_S), logged as such
+    meta = next(r for r in flight.of("meta") if "position_feedback_per_s" in r)
+    assert (meta["position_feedback_per_s"], meta["yaw_feedback_per_s"]) == DEFAULT_GAINS_PER_S[flavour]
+    assert any(any(r.get("fb", (0, 0, 0))) for r in flight.of("sp") if r.get("seg") == "inspection")
 
 
 def _autopilot_true(code: int, out: str, err: str, flavour: str) -> dict:

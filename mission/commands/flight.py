@@ -201,12 +201,9 @@ def cmd_fly(args) -> int:
         raise MissionError(f"--rate: {args.rate:g} Hz is outside 1..200 Hz", exit_code=2)
     if args.wind and not args.sitl:
         raise MissionError("--wind: only with --sitl (the built-in SITL's wind model)", exit_code=2)
-    if not (0.0 <= args.position_feedback <= MAX_POSITION_FEEDBACK_PER_S):
-        raise MissionError(f"--position-feedback: {args.position_feedback:g} 1/s is outside "
-                           f"0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
-    if not (0.0 <= args.yaw_feedback <= MAX_POSITION_FEEDBACK_PER_S):
-        raise MissionError(f"--yaw-feedback: {args.yaw_feedback:g} 1/s is outside "
-                           f"0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
+    for name, gain in (("--position-feedback", args.position_feedback), ("--yaw-feedback", args.yaw_feedback)):
+        if gain is not None and not (0.0 <= gain <= MAX_POSITION_FEEDBACK_PER_S):
+            raise MissionError(f"{name}: {gain:g} 1/s is outside 0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
     key = signing_key_arg(args)
     plan = load_plan_arg(args.plan)
     plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
@@ -360,12 +357,13 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
     f.add_argument("--mode", default="offboard", choices=("offboard", "auto"),
                    help="offboard (default): stream the trajectory in OFFBOARD/GUIDED; auto: fly the mission uploaded "
                         "with 'mission upload' in AUTO (checked against this plan first; with --sitl it is uploaded)")
-    f.add_argument("--position-feedback", type=float, default=0.0, metavar="K",
-                   help="offboard: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5 (default 0: off); "
-                        "holds real PX4 3-4x closer to the trajectory at K=3 (docs/flight.md, 'Position feedback')")
-    f.add_argument("--yaw-feedback", type=float, default=0.0, metavar="K",
-                   help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5 "
-                        "(default 0: off)")
+    f.add_argument("--position-feedback", type=float, default=None, metavar="K",
+                   help="offboard: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
+                        "(default 3 on PX4 and ArduPilot: 2-3x closer to the trajectory; docs/flight.md, "
+                        "'Position feedback')")
+    f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
+                   help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
+                        "(default 2 on PX4 and ArduPilot)")
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
     f.add_argument("--log", metavar="FILE", help="flight log (JSONL; default a new PLAN/flight_offboard-<UTC time>.jsonl, "
                                                  "flight_mission-<UTC time>.jsonl with --mode auto)")

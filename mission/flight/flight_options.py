@@ -28,10 +28,11 @@ class FlightOptions:
     #: message ids to switch off (SET_MESSAGE_INTERVAL -1) on this link: less to parse when the SITL shares our
     #: process (its GIL); never needed on a real vehicle
     quiet_streams: tuple[int, ...] = ()
-    #: client-side position feedback gain K (1/s) added to the velocity feedforward (position_feedback.py); 0 = off
-    position_feedback_gain_per_s: float = 0.0
-    #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s); 0 = off
-    yaw_feedback_gain_per_s: float = 0.0
+    #: client-side position feedback gain K (1/s) added to the velocity feedforward (position_feedback.py); 0 = off,
+    #: None = the autopilot's default (position_feedback.DEFAULT_GAINS_PER_S)
+    position_feedback_gain_per_s: float | None = None
+    #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s)
+    yaw_feedback_gain_per_s: float | None = None
 
 
 @dataclass

@@ -12,6 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+#: the gains flown unless asked otherwise (1/s), per autopilot: (position, heading). Measured on the real autopilots'
+#: whole default crane (docs/flight.md, "Position feedback"): PX4 SIH 0.99-1.10 m max without, 0.33-0.47 m with
+#: K = 3; ArduCopter 0.22 m without, 0.09 m with
+DEFAULT_GAINS_PER_S = {"px4": (3.0, 2.0), "ardupilot": (3.0, 2.0)}
 #: the largest gain accepted (1/s): on real PX4 SIH K = 4 was already worse than 3 (noise fed back)
 MAX_GAIN_PER_S = 5.0
 #: the feedback's velocity is at most this (m/s): a wrong or jumping estimate cannot command a dash. 1 m/s capped
@@ -22,6 +26,12 @@ DEFAULT_YAW_LIMIT_RAD_S = 0.2
 #: an estimate further than this (s of vehicle time) from the setpoint's moment is not fed back: a stalled telemetry
 #: stream is no position
 MAX_ESTIMATE_AGE_S = 0.1
+
+
+def default_gains_per_s(flavour: str | None) -> tuple[float, float]:
+    """(position, heading) feedback gains (1/s) flown on ``flavour`` when the flight does not say: none on an
+    autopilot it was not measured on."""
+    return DEFAULT_GAINS_PER_S.get(flavour or "", (0.0, 0.0))
 
 
 def feedback_velocity_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None,

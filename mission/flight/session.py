@@ -14,7 +14,7 @@ from mission.flight.flight_options import FlightOptions
 from mission.flight.flightlog import FlightLog
 from mission.flight.hold import Holding
 from mission.flight.link import Link, mavlink
-from mission.flight.position_feedback import DEFAULT_LIMIT_M_S
+from mission.flight.position_feedback import DEFAULT_LIMIT_M_S, default_gains_per_s
 from mission.flight.setpoint_stream import ActiveStream, SetpointStreaming, StreamStalled
 from mission.flight.telemetry import LinkLost, TelemetryReceiver, VehicleState
 from mission.flight.vehicle_commands import VehicleCommands
@@ -129,9 +129,11 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
     ``opts.quiet_streams`` switched off), returned once timestamped telemetry and a HEARTBEAT came."""
     s = VehicleSession(link, log, rate_hz=opts.rate_hz, speedup_hint=opts.speedup_hint,
                        link_timeout_s=opts.link_timeout_s, status=status)
-    s.position_feedback_gain_per_s = opts.position_feedback_gain_per_s
-    s.yaw_feedback_gain_per_s = opts.yaw_feedback_gain_per_s
-    log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz)
+    k_pos, k_yaw = default_gains_per_s(link.flavour)
+    s.position_feedback_gain_per_s = k_pos if opts.position_feedback_gain_per_s is None else opts.position_feedback_gain_per_s
+    s.yaw_feedback_gain_per_s = k_yaw if opts.yaw_feedback_gain_per_s is None else opts.yaw_feedback_gain_per_s
+    log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz,
+               position_feedback_per_s=s.position_feedback_gain_per_s, yaw_feedback_per_s=s.yaw_feedback_gain_per_s)
     s.request_streams()
     for msg_id in opts.quiet_streams:
         s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)
