@@ -63,20 +63,19 @@ def test_limits_read_retimed_and_drag_identified(flavour, tmp_path_factory):
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tmp_path):
     """The issue's fidelity target on the short plan: built-in (autopilot-true flavour, `sitl serve` in its own
-    process, same client, speed-up 5) / real tracking within [0.67, 1.5] for max and RMS error, [0.5, 2] for yaw.
-    PX4's estimate wanders at random, so one flight is one draw: its figures are medians, of three fresh real
-    flights and of six built-in seeds (a seed's flight repeats within a few per cent: the built-in side is nearly a
-    fixed number, the real side is the draw). Measured 2026-12-18 on this plan, flown as `bench/sitl_fidelity.py
-    --plans short --repeats N` flies it: real max 0.66-1.08 m over 6 flights (median 0.74), RMS 0.36-0.50 (median
-    0.38); built-in seeds 0-5 median 0.85 m / 0.41 m (seeds 0-9: 0.52-1.03, median 0.80). CI's three real
-    flights gave a median of 0.64 m, which failed against the earlier model's 1.01 m (its E velocity error 0.32 m/s,
-    now 0.27). ArduCopter (no random estimate): one flight."""
+    process, same client, speed-up 5) / real tracking within [0.67, 1.5] for max and RMS error, [0.5, 2] for yaw,
+    both flown with the product's defaults (position and heading feedback on). PX4's estimate wanders at random, so
+    one flight is one draw: its figures are medians of three fresh real flights and three built-in seeds. With the
+    feedback (2026-12-22, `bench/sitl_fidelity.py --plans short --repeats 3`): real max 0.345-0.355 m, RMS
+    0.135-0.143 m, yaw 0.019-0.024 rad; built-in 0.27-0.33 m, 0.122-0.146 m, 0.019-0.022 rad (ratios 0.92, 1.04,
+    0.90). Without it the real max spread 0.66-1.08 m over six flights and six built-in seeds were needed (CI once
+    drew a real median of 0.64 m against a built-in 1.01 m). ArduCopter (no random estimate): one flight."""
     plan, real = _real_flight(flavour, tmp_path_factory)
     reals = [{"report": real}]
     if flavour == "px4":
         reals += [{"report": _fly_real(flavour, plan, tmp_path / f"again-{k}.jsonl")} for k in range(2)]
     flights = [fly_builtin(plan, flavour, REAL_SPEED, fidelity="autopilot", log=tmp_path / f"builtin-{seed}.jsonl",
-                           timeout_s=400, seed=seed) for seed in range(6 if flavour == "px4" else 1)]
+                           timeout_s=400, seed=seed) for seed in range(3 if flavour == "px4" else 1)]
     for built in flights:
         assert built["exit"] in (0, 3), built["error"]  # 3: flown, with violations (PX4 misses viewpoints, as real)
     built, real = median_tracking(flights), median_tracking(reals)
