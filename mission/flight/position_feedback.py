@@ -1,11 +1,13 @@
-"""Client-side position feedback: the offboard/GUIDED velocity feedforward corrected by the vehicle's own position
-error, v_sent = v_planned + K (p_setpoint - p_estimate), bounded, from the freshest LOCAL_POSITION_NED only.
+"""Client-side position and heading feedback: the offboard/GUIDED velocity feedforward corrected by the vehicle's own
+position error, v_sent = v_planned + K (p_setpoint - p_estimate), and its yaw rate by K_yaw (yaw_setpoint -
+yaw_estimate), bounded, from a fresh estimate only. On by default (DEFAULT_GAINS_PER_S).
 
 Why: PX4's position loop (MulticopterPositionControl, vel_sp = vel_ff + MPC_XY_P e, MPC_XY_P 0.95 1/s) lets its
 estimate wander from the setpoint when EKF2's velocity is off and GPS fusion pulls the position back (docs/sitl.md,
-"The estimate, measured"): hovering on real PX4 SIH the estimate sat 0.38-0.49 m RMS off the setpoint, with this
-feedback at K = 3 1/s 0.10-0.11 m; the whole crane 0.58 m max / 0.19 m RMS / 18 of 18 viewpoints against
-0.96-1.10 m / 0.39-0.41 m / 11-16 (docs/flight.md, "Position feedback"). Off unless asked (``--position-feedback``).
+"The estimate, measured"): hovering on real PX4 SIH the estimate sat 0.29-0.49 m RMS off the setpoint, with this
+feedback at K = 3 1/s 0.10-0.15 m. The whole crane (docs/flight.md, "Position and heading feedback"): real PX4
+0.32-0.60 m max / 0.13-0.15 m RMS / 18 of 18 viewpoints against 0.96-1.10 m / 0.39-0.41 m / 10-16; real
+ArduCopter 0.09 m against 0.22 m.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 
 #: the gains flown unless asked otherwise (1/s), per autopilot: (position, heading). Measured on the real autopilots'
-#: whole default crane (docs/flight.md, "Position feedback"): PX4 SIH 0.99-1.10 m max without, 0.33-0.47 m with
-#: K = 3; ArduCopter 0.22 m without, 0.09 m with
+#: whole default crane (docs/flight.md, "Position and heading feedback"): PX4 SIH 0.96-1.10 m max without,
+#: 0.32-0.60 m with; ArduCopter 0.22 m without, 0.09 m with (heading 0.017 rad against 0.023 with K_yaw = 0)
 DEFAULT_GAINS_PER_S = {"px4": (3.0, 2.0), "ardupilot": (3.0, 2.0)}
 #: the largest gain accepted (1/s): on real PX4 SIH K = 4 was already worse than 3 (noise fed back)
 MAX_GAIN_PER_S = 5.0
