@@ -264,6 +264,7 @@ def write_stats(srv, path: Path) -> None:
     ep, ap = srv.endpoint, srv.autopilot
     data = {"sim_time_s": srv.sim_time_s, "wall_s": srv.wall_elapsed_s, "rss_kb": _rss_kb(),
             "loop_bin_ms": 0.1, "loop_hist": srv.loop_hist.snapshot(), "lag_resets": srv.lag_resets,
+            "client_waits": srv.client_waits,
             "packets_in": ep.packets_in, "packets_out": ep.packets_out, "bad_packets": ep.bad_packets,
             "handler_errors": dict(ap.handler_errors), "running": srv.running}
     tmp = path.with_name(path.name + ".tmp")

@@ -35,6 +35,10 @@ from sitl.statustext import SEV_CRITICAL
 #: PX4 offboard loss: the failsafe action came 4.92-5.30 s after the last setpoint on the real SIH in 5 runs, with
 #: COM_OF_LOSS_T 1 or 3 s and COM_FAIL_ACT_T 2 or 5 s alike (docs/sitl.md "Offboard loss")
 PX4_OFFBOARD_LOSS_ACTION_S = 5.0
+#: a client streaming on the vehicle's clock is late when the clock has run this far past its newest setpoint's
+#: time plus the stream's own period (our streamer's clock runs at most 50 ms past the newest telemetry: never a
+#: deadlock) -- where the reference leaves the full polynomial of a setpoint (sitl.reference.HORIZON_S)
+CLIENT_LATE_S = HORIZON_S
 
 
 @dataclass
@@ -51,6 +55,7 @@ class ExternalTarget:
     jerk: np.ndarray | None = None  # feed-forward estimated from the stream (sitl.reference.FeedforwardEstimator)
     snap: np.ndarray | None = None
     yaw_acc: float | None = None
+    period_s: float = -1.0  # since the one before, both stamped on the vehicle's clock (0: the first; -1: not stamped)
 
 
 class ExternalControl:
@@ -118,15 +123,28 @@ class ExternalControl:
             self._ext = None
             return
         t_ref = setpoint_time_s(stamp_ms, now)
+        period = 0.0
         if stamp_on_clock(stamp_ms, now):
             jerk, snap, yaw_acc = self._ff.push(t_ref, a, yr)
+            if prev is not None and prev.period_s >= 0.0 and math.isfinite(prev.t_ref_s):
+                period = max(0.0, t_ref - prev.t_ref_s)
         else:  # receive times are quantised to the control period: their derivatives would be noise
             self._ff.reset()
             jerk = snap = yaw_acc = None
-        self._ext = ExternalTarget(now, p, v, a, y, yr, t_ref, jerk, snap, yaw_acc)
+            period = -1.0
+        self._ext = ExternalTarget(now, p, v, a, y, yr, t_ref, jerk, snap, yaw_acc, period_s=period)
         self._ext_timed_out = False
         if not self.px4:
             self._ap_guided_takeoff = False
+
+    def late_client_setpoint(self) -> ExternalTarget | None:
+        """The newest external setpoint if the vehicle flies it (OFFBOARD / GUIDED), its client stamps them on the
+        vehicle's clock (our streamer: setpoint k for the moment t0 + k / rate) and the clock has run past it by more
+        than the stream's period + CLIENT_LATE_S: a client that fell behind (sitl.server waits for it, once)."""
+        ext = self._ext
+        if ext is None or ext.period_s < 0.0 or BEHAVIOUR[self.mode] != "external":
+            return None
+        return ext if self.t_s - ext.t_ref_s > ext.period_s + CLIENT_LATE_S else None
 
     def _offboard_signal_ok(self) -> bool:
         """PX4: offboard is available while setpoints arrive within COM_OF_LOSS_T (plus the optional

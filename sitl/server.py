@@ -5,6 +5,11 @@ read messages -> autopilot.update -> physics steps -> telemetry) and paces itsel
 time runs ``speedup`` times faster than wall time. While it waits it sleeps in ``select`` on the
 socket and answers incoming messages at once (with the current sim timestamp), so commands are
 acknowledged promptly at any speed-up. ``speedup=math.inf`` runs as fast as the CPU allows.
+
+A client that streams setpoints on the vehicle's clock and falls behind it (a starved process on a loaded machine:
+at 5x, 20 ms of its wall time are 0.1 s of the vehicle's) is waited for: the clock holds until its next setpoint,
+at most ``CLIENT_WAIT_WALL_S`` once per setpoint, so a stream that stopped still meets the vehicle's failsafe.
+A real vehicle runs in real time, where the client keeps up; the speed-up is the SITL's, and so is the wait.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ DEFAULT_HOME = (31.2304, 121.4737, 10.0)  # as both reference recordings
 
 LOOP_BIN_PER_S = 10000.0  # loop-time histogram: 0.1 ms bins ...
 LOOP_BINS = 1000  # ... up to 100 ms (the last bin holds everything slower)
+#: the longest the clock holds for a late client's next setpoint (wall s; Autopilot.late_client_setpoint)
+CLIENT_WAIT_WALL_S = 1.0
 
 
 class LoopHistogram:
@@ -238,6 +245,8 @@ class SitlServer:
         self.wall_elapsed_s = 0.0
         self.sim_elapsed_s = 0.0
         self.lag_resets = 0
+        self.client_waits = 0  # times the clock held for a late client (_wait_for_late_client)
+        self._waited_for = None
         self.loop_hist = LoopHistogram()
 
     # ------------------------------------------------------------------------------------------ lifecycle
@@ -316,6 +325,24 @@ class SitlServer:
         for msg in self.endpoint.poll():
             self.autopilot.handle(msg)
 
+    def _wait_for_late_client(self) -> bool:
+        """Hold the clock while the client streaming on it is late, until its next setpoint (at most
+        CLIENT_WAIT_WALL_S, once per setpoint: then the stream is taken as stopped). True if it held."""
+        ap, ep = self.autopilot, self.endpoint
+        late = ap.late_client_setpoint()
+        if late is None or late is self._waited_for:
+            return False
+        self._waited_for = late
+        self.client_waits += 1
+        t_end = time.perf_counter() + CLIENT_WAIT_WALL_S
+        while ap.late_client_setpoint() is late and not self._stop.is_set():
+            left = t_end - time.perf_counter()
+            if left <= 0.0:
+                break
+            if ep.wait_readable(left):
+                self._pump()
+        return True
+
     def _run(self) -> None:
         try:
             self._loop()
@@ -336,6 +363,8 @@ class SitlServer:
         self._ready.set()
         hist = self.loop_hist.counts
         while not self._stop.is_set():
+            if paced and self._wait_for_late_client():
+                wall0, sim0 = time.perf_counter(), sim.t_s  # the clock held: no burst to catch up
             t_loop = time.perf_counter()
             self._pump()
             sp = ap.update(dt)

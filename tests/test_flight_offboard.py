@@ -301,6 +301,40 @@ def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     assert rep.tracking.max_error_m <= REAL_SHORT_PLAN_MAX_ERROR_M[flavour], rep.tracking  # as the real ArduCopter
 
 
+def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):
+    """On a loaded machine the streamer's process can get no CPU for a while: here it sleeps 0.6 s of wall time in
+    the inspection (3 s of the vehicle's at 5x), reading and sending nothing. The SITL holds its clock for the
+    client's next setpoint (sitl.server CLIENT_WAIT_WALL_S): the stream has no gap on the vehicle's clock beyond
+    the period + sitl.external_control.CLIENT_LATE_S (+ a control period, + the 50 ms the client's clock may run
+    past its newest telemetry), the vehicle stays in OFFBOARD and the flight tracks as unstarved (without the
+    wait: a 1.7 s gap in the stream on the vehicle's clock)."""
+    from sitl.external_control import CLIENT_LATE_S
+
+    gen = _flight(short_plan, "px4", tmp_path)
+    srv, link, log, texts, opts = next(gen)
+    starved = []
+
+    def progress(p):
+        if p["tau_s"] > 10.0 and not starved:
+            starved.append(srv.sim_time_s)
+            time.sleep(0.6)  # the starvation itself (what is waited on is the vehicle's clock, below)
+
+    try:
+        result = fly_offboard(link, short_plan, log, opts, status=texts.append, progress=progress)
+    finally:
+        gen.close()
+    assert starved and result.completed
+    back = FlightLog.load(tmp_path / "px4.jsonl")
+    t = back.setpoints("inspection")["t_s"]
+    gap_s = np.diff(t).max()
+    assert gap_s < 1.0 / opts.rate_hz + CLIENT_LATE_S + srv.control_period_s + 0.05 + 1e-3, gap_s
+    t_flown = back.event_time("inspection flown")
+    assert [r["name"] for r in back.of("mode") if t[0] < r["t"] < t_flown] == [], "left OFFBOARD"
+    rep = offboard_report(back, short_plan)
+    assert rep.tracking.max_error_m <= REAL_SHORT_PLAN_MAX_ERROR_M["px4"], rep.tracking
+    assert srv.client_waits >= 1
+
+
 def test_home_anchor_ignores_gps_altitude_error():
     """Relative altitudes and the local frame are measured from where the vehicle sits: a HOME_POSITION whose GPS
     altitude is 7 m off must not move the mission's altitudes, only its horizontal position counts."""
