@@ -31,9 +31,22 @@ def _session(flavour: str, tmp_path, **kw):
     link = connect(url, flavour=flavour)
     log = FlightLog.create(tmp_path / "cam.jsonl")
     s = VehicleSession(link, log, speedup_hint=8.0)
+    s.shot_at_s = []  # each image's vehicle time as the camera stamped it (_vehicle_stamp_s)
+    s.add_listener(lambda msg: s.shot_at_s.append(t) if (t := _vehicle_stamp_s(msg)) is not None else None)
     s.request_streams()
     s.wait(lambda: s.clock.started, 10.0, "telemetry")
     return srv, link, log, s
+
+
+def _vehicle_stamp_s(msg) -> float | None:
+    """The vehicle time an image was taken at, as its confirmation carries it: CAMERA_IMAGE_CAPTURED's time_boot_ms
+    (the built-in camera stamps the vehicle's), CAMERA_FEEDBACK's time_usec (the vehicle's clock plus a fixed UTC
+    offset: its differences are vehicle time). Not the receipt time: that is when this process got to it."""
+    if msg.get_type() == "CAMERA_IMAGE_CAPTURED":
+        return msg.time_boot_ms / 1000.0
+    if msg.get_type() == "CAMERA_FEEDBACK":
+        return msg.time_usec / 1e6
+    return None
 
 
 def _single_interval_stop(s: VehicleSession, log: FlightLog, first_idx: int, send) -> None:
@@ -52,8 +65,10 @@ def _single_interval_stop(s: VehicleSession, log: FlightLog, first_idx: int, sen
     log.flush()
     cams = FlightLog.load(log.path).captures()
     assert [c["idx"] for c in cams] == list(range(first_idx, first_idx + len(cams)))
-    t = np.array([c["t"] for c in cams[1:4]])
-    np.testing.assert_allclose(np.diff(t), 0.5, atol=0.021)  # on the simulated clock (10 ms control period)
+    # 0.5 s apart on the simulated clock (10 ms control period), as the vehicle stamped them: on a loaded machine
+    # the receipt times in the log also hold how late this process read each one (28 ms seen under a full suite)
+    assert len(s.shot_at_s) == len(cams)
+    np.testing.assert_allclose(np.diff(s.shot_at_s[1:4]), 0.5, atol=0.021)
     for c in cams:  # on the ground at home
         assert c["lla"][0] == pytest.approx(HOME[0], abs=1e-6) and c["lla"][1] == pytest.approx(HOME[1], abs=1e-6)
         assert abs(c["rel"]) < 0.25 and c["ok"] == 1  # the vehicle's estimate (autopilot fidelity: 0.1 m off)
