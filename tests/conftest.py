@@ -1,3 +1,59 @@
+"""The suite runs in parallel xdist workers (pyproject's addopts: ``-n 4 --dist loadgroup``): most of its tests wait
+on a vehicle's clock, a boot or a link, not on the CPU (a serial run kept 2 cores at a load of ~0.5), and the
+built-in SITL holds its clock for a client that falls behind (docs/sitl.md), so a busy machine slows them down
+without changing what they measure.
+
+The real autopilots do not wait: a real PX4 SIH or ArduCopter at speed-up 5 runs on while its client is starved,
+and their tracking, drag identification and upload timing then degrade (seen with 3 workers at a load of 5: real
+ArduCopter 0.35 m against its 0.3 m bound, no drag identified on PX4). So the tests that boot one are kept apart:
+one xdist group per autopilot (``real-px4``, ``real-ardupilot``), at most one real vehicle of each kind at a time,
+as in a serial run. That also keeps the tests that share a boot or a flight (test_real_upload's ``vehicle``
+fixture, test_real_tracking's ``_FLIGHTS``) on one worker, so it is made once. The long tests are handed out first
+(``SLOW_FIRST``), so that no worker is left with one at the end.
+"""
+
 import os
 
+import pytest
+
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink reads it at import: MAVLink 2 with mission_type fields
+
+#: tests of 25 s or more in a serial run (its --durations), longest first; the rest keep their order
+SLOW_FIRST = (
+    "test_real_tracking.py::test_built_in_sitl_predicts_the_real_autopilot[px4]",
+    "test_record.py::test_real_offboard_flight_recorded",
+    "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
+    "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
+    "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
+)
+REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilot"}
+
+
+def _real_autopilot(item) -> str | None:
+    """px4 / ardupilot if ``item`` boots that real autopilot (tests/test_real_*.py, test_fence_flight's ``real``
+    target), named in its parameters or its name; else None."""
+    module = item.path.name
+    params = getattr(getattr(item, "callspec", None), "params", {})
+    if not (module.startswith("test_real_") or (module == "test_fence_flight.py" and "real" in item.name)):
+        return None
+    words = [str(v) for v in params.values()] + item.originalname.split("_")
+    for word in words:
+        for key, flavour in REAL_FLAVOURS.items():
+            if word.startswith(key):
+                return flavour
+    return None
+
+
+def _slow_rank(nodeid: str) -> int:
+    for rank, prefix in enumerate(SLOW_FIRST):
+        if nodeid.startswith("tests/" + prefix):
+            return rank
+    return len(SLOW_FIRST)
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        flavour = _real_autopilot(item)
+        if flavour is not None:
+            item.add_marker(pytest.mark.xdist_group(f"real-{flavour}"))
+    items.sort(key=lambda item: _slow_rank(item.nodeid))  # stable: the same order on every worker
