@@ -28,7 +28,7 @@ from sitl.mavlink_enums import (
     MAV_FRAME_LOCAL_NED,
     MAV_FRAME_LOCAL_OFFSET_NED,
 )
-from sitl.reference import HORIZON_S, setpoint_time_s, stamp_on_clock
+from sitl.reference import HORIZON_S, STAMP_TOLERANCE_S, setpoint_time_s, stamp_on_clock
 from sitl.simulator import Setpoint
 from sitl.statustext import SEV_CRITICAL
 
@@ -36,9 +36,11 @@ from sitl.statustext import SEV_CRITICAL
 #: COM_OF_LOSS_T 1 or 3 s and COM_FAIL_ACT_T 2 or 5 s alike (docs/sitl.md "Offboard loss")
 PX4_OFFBOARD_LOSS_ACTION_S = 5.0
 #: a client streaming on the vehicle's clock is late when the clock has run this far past its newest setpoint's
-#: time plus the stream's own period (our streamer's clock runs at most 50 ms past the newest telemetry: never a
-#: deadlock) -- where the reference leaves the full polynomial of a setpoint (sitl.reference.HORIZON_S)
-CLIENT_LATE_S = HORIZON_S
+#: time plus the stream's own period: half of STAMP_TOLERANCE_S, so that its next setpoint, late as it is, is still
+#: taken at its own time (checked once per 10 ms control period), and the reference propagates a setpoint 50 ms
+#: longer at most (a whole-crane flight at 6x under a load of 6 missed its 5e-4 rad yaw target with 100 ms). Never a
+#: deadlock: our streamer's clock runs up to 50 ms past the newest telemetry, so its next setpoint is due by then
+CLIENT_LATE_S = STAMP_TOLERANCE_S / 2
 
 
 @dataclass

@@ -7,7 +7,7 @@ socket and answers incoming messages at once (with the current sim timestamp), s
 acknowledged promptly at any speed-up. ``speedup=math.inf`` runs as fast as the CPU allows.
 
 A client that streams setpoints on the vehicle's clock and falls behind it (a starved process on a loaded machine:
-at 5x, 20 ms of its wall time are 0.1 s of the vehicle's) is waited for: the clock holds until its next setpoint,
+at 5x, 10 ms of its wall time are 50 ms of the vehicle's) is waited for: the clock holds until its next setpoint,
 at most ``CLIENT_WAIT_WALL_S`` once per setpoint, so a stream that stopped still meets the vehicle's failsafe.
 A real vehicle runs in real time, where the client keeps up; the speed-up is the SITL's, and so is the wait.
 """
