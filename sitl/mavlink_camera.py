@@ -324,7 +324,8 @@ class MavlinkCamera:
                 if self._vehicle_ms is None or tb > self._vehicle_ms:
                     self._vehicle_ms = tb
             if typ == "GLOBAL_POSITION_INT":
-                self._pos = msg
+                if msg.lat or msg.lon:  # ArduCopter sends 0, 0 until its EKF has an origin: no position yet
+                    self._pos = msg
             elif typ == "ATTITUDE_QUATERNION":
                 self._quat = (msg.q1, msg.q2, msg.q3, msg.q4)
                 self._quat_from_quaternion = True

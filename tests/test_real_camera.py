@@ -127,7 +127,13 @@ def test_camera_component_protocol_answers(peer):
                                                              100)
     # before the vehicle's position: no geotag, no image
     ap.command(START, 0, 0, 1, 1, expect=mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+    # ArduCopter's GLOBAL_POSITION_INT before its EKF has an origin: 0, 0 -- not a position (a loaded suite run saw
+    # an image geotagged 0, 0 when the camera's first fix on SERIAL1 was still that one)
+    (lat, lon), (ap.lat, ap.lon) = (ap.lat, ap.lon), (0.0, 0.0)
     ap.advance()
+    wait_for(lambda: cam.vehicle_time_ms == ap.t_ms, 5.0, "the camera to see the vehicle's telemetry", ap.pump)
+    ap.command(START, 0, 0, 1, 1, expect=mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+    ap.lat, ap.lon = lat, lon
     # the camera asks the autopilot for the geotag streams (MAV_CMD_SET_MESSAGE_INTERVAL, 10 Hz), to its system now
     wait_for(lambda: {int(c.param1) for c in ap.got.get("COMMAND_LONG", []) if c.command == 511} >= {33, 31}, 5.0,
              "SET_MESSAGE_INTERVAL requests", ap.pump)
