@@ -41,6 +41,20 @@ PX4_ONBOARD_CAMERA_PORTS = (14030, 14280)
 ARDUPILOT_SERIAL1_URL = "tcp:127.0.0.1:5762"
 
 
+def nice_prefix() -> list[str]:
+    """``nice -n N`` for everything run in a vehicle's network (the vehicle, the clients started there) when
+    ``$CRANE_REAL_NICE`` is N (e.g. -10, as the test suite sets it; unset: nothing). A real vehicle at a speed-up runs
+    on while it or its client is starved, unlike the built-in SITL, which waits for a late client: on a busy machine
+    (the suite's workers, CPU burners) the priority gives both the CPU a vehicle and its ground station each have."""
+    value = os.environ.get("CRANE_REAL_NICE", "").strip()
+    if not value:
+        return []
+    try:
+        return ["nice", "-n", str(int(value))]
+    except ValueError:
+        raise ValueError(f"CRANE_REAL_NICE: {value!r} is not an integer (a nice value, e.g. -10)") from None
+
+
 class RealAutopilotUnavailable(RuntimeError):
     """The real autopilot binaries (or what running them needs: unshare, nsenter, ip) are not on this machine."""
 
@@ -126,8 +140,8 @@ class Namespace:
         self.netns_path = f"/proc/{self.pid}/ns/net"
 
     def command(self, argv: list[str]) -> list[str]:
-        """``argv`` run inside this namespace."""
-        return ["nsenter", f"--net={self.netns_path}", "--", *argv]
+        """``argv`` run inside this namespace (at ``$CRANE_REAL_NICE``'s priority: ``nice_prefix``)."""
+        return ["nsenter", f"--net={self.netns_path}", "--", *nice_prefix(), *argv]
 
     def popen(self, argv: list[str], **kw) -> subprocess.Popen:
         return subprocess.Popen(self.command(argv), **kw)

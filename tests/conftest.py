@@ -7,7 +7,7 @@ The real autopilots do not wait: a real PX4 SIH or ArduCopter at speed-up 5 runs
 and their tracking, drag identification and upload timing then degrade (seen with 3 workers at a load of 5: real
 ArduCopter 0.35 m against its 0.3 m bound, no drag identified on PX4). So the tests that boot one are kept apart:
 one xdist group per autopilot (``real-px4``, ``real-ardupilot``), at most one real vehicle of each kind at a time,
-as in a serial run. That also keeps the tests that share a boot or a flight (test_real_upload's ``vehicle``
+as in a serial run, and what runs in a vehicle's network runs at a higher priority (``CRANE_REAL_NICE`` below). That also keeps the tests that share a boot or a flight (test_real_upload's ``vehicle``
 fixture, test_real_tracking's ``_FLIGHTS``) on one worker, so it is made once. The long tests are handed out first
 (``SLOW_FIRST``), so that no worker is left with one at the end.
 """
@@ -17,6 +17,9 @@ import os
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")  # pymavlink reads it at import: MAVLink 2 with mission_type fields
+# the real vehicles and the clients run in their networks at a higher priority (sitl.real.nice_prefix): under two
+# CPU burners (#12) real PX4 flights gave 1.5-3.4 m and 0.37-0.53 rad of yaw error (0.7-1.1 m, 0.02 rad unloaded)
+os.environ.setdefault("CRANE_REAL_NICE", "-10")
 
 #: tests of 25 s or more in a serial run (its --durations), longest first; the rest keep their order
 SLOW_FIRST = (

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from mission.flight.flightlog import FlightLog
@@ -30,3 +32,17 @@ def test_offboard_flight_as_the_first_client_after_boot(flavour, tmp_path):
     armed_modes = {r["name"] for r in log.of("mode") if r["armed"] and r["t"] is not None and r["t"] < t_airborne}
     assert armed_modes == {FLYING_MODE[flavour]}, armed_modes
     assert log.event_time("landed and disarmed") is not None
+
+
+def test_what_runs_in_a_vehicles_network_runs_at_the_suites_priority(monkeypatch):
+    """tests/conftest.py sets CRANE_REAL_NICE: the vehicle and its clients (``Namespace.run``/``popen``) run at that
+    priority, a loaded machine's other work behind them; a bad value is one line."""
+    require("px4")
+    from sitl.real import Namespace
+
+    assert os.environ["CRANE_REAL_NICE"] == "-10"
+    with Namespace() as ns:
+        assert ns.run(["nice"], capture_output=True, text=True).stdout.strip() == "-10"
+        monkeypatch.setenv("CRANE_REAL_NICE", "high")
+        with pytest.raises(ValueError, match="CRANE_REAL_NICE: 'high' is not an integer"):
+            ns.run(["nice"])
