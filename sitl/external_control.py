@@ -28,13 +28,19 @@ from sitl.mavlink_enums import (
     MAV_FRAME_LOCAL_NED,
     MAV_FRAME_LOCAL_OFFSET_NED,
 )
-from sitl.reference import HORIZON_S, setpoint_time_s, stamp_on_clock
+from sitl.reference import HORIZON_S, STAMP_TOLERANCE_S, setpoint_time_s, stamp_on_clock
 from sitl.simulator import Setpoint
 from sitl.statustext import SEV_CRITICAL
 
 #: PX4 offboard loss: the failsafe action came 4.92-5.30 s after the last setpoint on the real SIH in 5 runs, with
 #: COM_OF_LOSS_T 1 or 3 s and COM_FAIL_ACT_T 2 or 5 s alike (docs/sitl.md "Offboard loss")
 PX4_OFFBOARD_LOSS_ACTION_S = 5.0
+#: a client streaming on the vehicle's clock is late when the clock has run this far past its newest setpoint's
+#: time plus the stream's own period: half of STAMP_TOLERANCE_S, so that its next setpoint, late as it is, is still
+#: taken at its own time (checked once per 10 ms control period), and the reference propagates a setpoint 50 ms
+#: longer at most (a whole-crane flight at 6x under a load of 6 missed its 5e-4 rad yaw target with 100 ms). Never a
+#: deadlock: our streamer's clock runs up to 50 ms past the newest telemetry, so its next setpoint is due by then
+CLIENT_LATE_S = STAMP_TOLERANCE_S / 2
 
 
 @dataclass
@@ -51,6 +57,7 @@ class ExternalTarget:
     jerk: np.ndarray | None = None  # feed-forward estimated from the stream (sitl.reference.FeedforwardEstimator)
     snap: np.ndarray | None = None
     yaw_acc: float | None = None
+    period_s: float = -1.0  # since the one before, both stamped on the vehicle's clock (0: the first; -1: not stamped)
 
 
 class ExternalControl:
@@ -118,15 +125,28 @@ class ExternalControl:
             self._ext = None
             return
         t_ref = setpoint_time_s(stamp_ms, now)
+        period = 0.0
         if stamp_on_clock(stamp_ms, now):
             jerk, snap, yaw_acc = self._ff.push(t_ref, a, yr)
+            if prev is not None and prev.period_s >= 0.0 and math.isfinite(prev.t_ref_s):
+                period = max(0.0, t_ref - prev.t_ref_s)
         else:  # receive times are quantised to the control period: their derivatives would be noise
             self._ff.reset()
             jerk = snap = yaw_acc = None
-        self._ext = ExternalTarget(now, p, v, a, y, yr, t_ref, jerk, snap, yaw_acc)
+            period = -1.0
+        self._ext = ExternalTarget(now, p, v, a, y, yr, t_ref, jerk, snap, yaw_acc, period_s=period)
         self._ext_timed_out = False
         if not self.px4:
             self._ap_guided_takeoff = False
+
+    def late_client_setpoint(self) -> ExternalTarget | None:
+        """The newest external setpoint if the vehicle flies it (OFFBOARD / GUIDED), its client stamps them on the
+        vehicle's clock (our streamer: setpoint k for the moment t0 + k / rate) and the clock has run past it by more
+        than the stream's period + CLIENT_LATE_S: a client that fell behind (sitl.server waits for it, once)."""
+        ext = self._ext
+        if ext is None or ext.period_s < 0.0 or BEHAVIOUR[self.mode] != "external":
+            return None
+        return ext if self.t_s - ext.t_ref_s > ext.period_s + CLIENT_LATE_S else None
 
     def _offboard_signal_ok(self) -> bool:
         """PX4: offboard is available while setpoints arrive within COM_OF_LOSS_T (plus the optional
