@@ -21,9 +21,9 @@ REAL_SPEED = 5.0
 FLAVOURS = ("px4", "ardupilot")
 #: tracking max error (m) of the real autopilots on a short plan (two viewpoints of the default crane), with margin
 #: (docs/flight.md): the bound for them and for the built-in SITL's autopilot-true flavours, which predict them.
-#: With the default position feedback (2026-12-22, L9 -> R9, 3 fresh boots each): real PX4 0.345-0.355 m (0.66-1.08
-#: without), real ArduCopter 0.057-0.060 m (0.16 without); built-in 0.27-0.33 / 0.062-0.070 m
-REAL_SHORT_PLAN_MAX_ERROR_M = {"px4": 0.7, "ardupilot": 0.2}
+#: With the default position feedback (PX4; 2026-12-22, L9 -> R9, 3 fresh boots each): real 0.345-0.355 m (0.66-1.08
+#: without), built-in 0.27-0.33 m. ArduCopter flies without it by default: real 0.163 m on this plan (2026-12-18)
+REAL_SHORT_PLAN_MAX_ERROR_M = {"px4": 0.7, "ardupilot": 0.3}
 
 
 def require(flavour: str) -> None:

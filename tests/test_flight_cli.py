@@ -168,7 +168,8 @@ def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
     # the client-side feedback is on by default (position_feedback.DEFAULT_GAINS_PER_S), logged as such
     meta = next(r for r in flight.of("meta") if "position_feedback_per_s" in r)
     assert (meta["position_feedback_per_s"], meta["yaw_feedback_per_s"]) == DEFAULT_GAINS_PER_S[flavour]
-    assert any(any(r.get("fb", (0, 0, 0))) for r in flight.of("sp") if r.get("seg") == "inspection")
+    fed = any(any(r.get("fb", (0, 0, 0))) for r in flight.of("sp") if r.get("seg") == "inspection")
+    assert fed == (DEFAULT_GAINS_PER_S[flavour][0] > 0)
 
 
 def _autopilot_true(code: int, out: str, err: str, flavour: str) -> dict:

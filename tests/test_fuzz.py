@@ -239,13 +239,17 @@ def test_udp_peers_are_bounded_and_the_newest_answered(px4):
     port = srv.local_address[1]
     hb = gcs.mav.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs.mav)
     socks = []
-    for _ in range(400):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        s.sendto(hb, ("127.0.0.1", port))
-        socks.append(s)
+    n0 = srv.endpoint.packets_in
     try:
-        _wait(lambda: srv.endpoint.packets_in >= 400, 10, "400 datagrams in")
+        # in batches of 50, each heard before the next: 400 at once overflow the socket's receive buffer when the
+        # SITL's thread is slow to read (a loaded machine), and the kernel drops the rest
+        for batch in range(8):
+            for _ in range(50):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                s.bind(("127.0.0.1", 0))
+                s.sendto(hb, ("127.0.0.1", port))
+                socks.append(s)
+            _wait(lambda: srv.endpoint.packets_in >= n0 + 50 * (batch + 1), 10, f"{50 * (batch + 1)} datagrams in")
         t0, w0 = srv.sim_time_s, time.monotonic()
         _wait(lambda: srv.sim_time_s > t0 + 2.0, 10, "2 s of vehicle time")
         assert (srv.sim_time_s - t0) / (time.monotonic() - w0) > 0.6 * srv.speedup

@@ -359,11 +359,11 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
                         "with 'mission upload' in AUTO (checked against this plan first; with --sitl it is uploaded)")
     f.add_argument("--position-feedback", type=float, default=None, metavar="K",
                    help="offboard: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
-                        "(default 3 on PX4 and ArduPilot: 2-3x closer to the trajectory; docs/flight.md, "
-                        "'Position feedback')")
+                        "(default 3 on PX4: 2x closer to the trajectory; 0 on ArduPilot; docs/flight.md, "
+                        "'Position and heading feedback')")
     f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
                    help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
-                        "(default 2 on PX4 and ArduPilot)")
+                        "(default 2 on PX4, 0 on ArduPilot)")
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
     f.add_argument("--log", metavar="FILE", help="flight log (JSONL; default a new PLAN/flight_offboard-<UTC time>.jsonl, "
                                                  "flight_mission-<UTC time>.jsonl with --mode auto)")

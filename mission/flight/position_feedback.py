@@ -16,8 +16,11 @@ import numpy as np
 
 #: the gains flown unless asked otherwise (1/s), per autopilot: (position, heading). Measured on the real autopilots'
 #: whole default crane (docs/flight.md, "Position and heading feedback"): PX4 SIH 0.96-1.10 m max without,
-#: 0.32-0.60 m with; ArduCopter 0.22 m without, 0.09 m with (heading 0.017 rad against 0.023 with K_yaw = 0)
-DEFAULT_GAINS_PER_S = {"px4": (3.0, 2.0), "ardupilot": (3.0, 2.0)}
+#: 0.32-0.60 m with; ArduCopter 0.22 m without, 0.09 m with K = 3, K_yaw = 2 (heading 0.017 rad against 0.023 with
+#: K_yaw = 0). Off on ArduPilot for now: the built-in ArduCopter flavour fell into a 0.8 m vertical limit cycle
+#: (period 4.6 s, the feedback saturated at 2 m/s) with it, in 3 of its flights in a parallel suite run, where the
+#: real one held 0.06-0.09 m; a crew flies it with --position-feedback 3 --yaw-feedback 2
+DEFAULT_GAINS_PER_S = {"px4": (3.0, 2.0), "ardupilot": (0.0, 0.0)}
 #: the largest gain accepted (1/s): on real PX4 SIH K = 4 was already worse than 3 (noise fed back)
 MAX_GAIN_PER_S = 5.0
 #: the feedback's velocity is at most this (m/s): a wrong or jumping estimate cannot command a dash. 1 m/s capped
