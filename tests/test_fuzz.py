@@ -232,12 +232,18 @@ def test_loop_histogram_percentiles():
 def test_udp_peers_are_bounded_and_the_newest_answered(px4):
     """Datagrams from 400 source ports (any host on the network can send them): the SITL answers at most
     MAX_UDP_PEERS of them, the ones heard last, so its sends per message stay bounded and its clock holds (before:
-    every one got all the telemetry, 200 ports slowed the clock from 5x to 2.6x, 1,000 to 0.7x)."""
+    every one got all the telemetry, 200 ports slowed the clock from 5x to 2.6x, 1,000 to 0.7x: the rate with the
+    flood is compared with the rate just before it)."""
     from sitl.endpoint import MAX_UDP_PEERS
 
     srv, gcs = px4
     port = srv.local_address[1]
     hb = gcs.mav.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs.mav)
+    # the clock's rate before the flood, on this machine under its load now: the flood's is compared with it (a
+    # fixed share of the speed-up failed in a parallel suite run, 2.3x against 3x, with the peers bounded)
+    t0, w0 = srv.sim_time_s, time.monotonic()
+    _wait(lambda: srv.sim_time_s > t0 + 2.0, 10, "2 s of vehicle time")
+    rate_before = (srv.sim_time_s - t0) / (time.monotonic() - w0)
     socks = []
     n0 = srv.endpoint.packets_in
     try:
@@ -252,7 +258,7 @@ def test_udp_peers_are_bounded_and_the_newest_answered(px4):
             _wait(lambda: srv.endpoint.packets_in >= n0 + 50 * (batch + 1), 10, f"{50 * (batch + 1)} datagrams in")
         t0, w0 = srv.sim_time_s, time.monotonic()
         _wait(lambda: srv.sim_time_s > t0 + 2.0, 10, "2 s of vehicle time")
-        assert (srv.sim_time_s - t0) / (time.monotonic() - w0) > 0.6 * srv.speedup
+        assert (srv.sim_time_s - t0) / (time.monotonic() - w0) > 0.6 * rate_before
         assert len(srv.endpoint.peers) <= MAX_UDP_PEERS == 16
         newest = socks[-1]
         newest.settimeout(5.0)

@@ -467,6 +467,10 @@ def _product_counts_one_image_per_trigger(ap: real.RealAutopilot, tmp_path: Path
         s = VehicleSession(link, log, speedup_hint=5.0)
         s.request_streams()
         s.wait(lambda: s.clock.started and s.state.lla is not None, 60.0, "telemetry with a position")
+        # the camera on SERIAL1 hears ArduCopter's first fix up to one of its stream periods after we do on SERIAL0,
+        # and refuses a capture without one (sitl camera: no image geotagged at 0, 0): a CI run's first trigger
+        # came 'EKF3 IMU0 origin set' and got no image
+        s.wait_for_s(2.0)
         s.wait(lambda: s.camera_component == COMPONENT_ID, 30.0, "the camera's HEARTBEAT")
         while s.command(START, 0, 0, 1, 1) != mavlink.MAV_RESULT_ACCEPTED:  # AP_Camera finds the camera >= 10 s
             s.wait_for_s(1.0)
