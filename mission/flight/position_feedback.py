@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mission.frames import wrap_pi
+
 #: the gains flown unless asked otherwise (1/s), per autopilot: (position, heading). Measured on the real autopilots'
 #: whole default crane (docs/flight.md, "Position and heading feedback"): PX4 SIH 0.96-1.10 m max without,
 #: 0.32-0.60 m with; ArduCopter 0.22 m without, 0.09 m with K = 3, K_yaw = 2 (heading 0.017 rad against 0.023 with
@@ -91,7 +93,7 @@ def feedback_yaw_rate_ned(yaw_ref_ned_rad: float, yaw_estimate_ned_rad: float | 
     if gain_per_s <= 0.0 or yaw_estimate_ned_rad is None or not abs(estimate_age_s) <= MAX_ESTIMATE_AGE_S:
         return 0.0
     rate = float(yaw_rate_estimate_rad_s) if np.isfinite(yaw_rate_estimate_rad_s) else 0.0
-    err = (float(yaw_ref_ned_rad) - (float(yaw_estimate_ned_rad) + rate * estimate_age_s) + np.pi) % (2 * np.pi) - np.pi
+    err = wrap_pi(float(yaw_ref_ned_rad) - (float(yaw_estimate_ned_rad) + rate * estimate_age_s))
     if not np.isfinite(err):
         return 0.0
     return float(np.clip(gain_per_s * err, -limit_rad_s, limit_rad_s))

@@ -129,9 +129,10 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
     ``opts.quiet_streams`` switched off), returned once timestamped telemetry and a HEARTBEAT came."""
     s = VehicleSession(link, log, rate_hz=opts.rate_hz, speedup_hint=opts.speedup_hint,
                        link_timeout_s=opts.link_timeout_s, status=status)
-    k_pos, k_yaw = default_gains_per_s(link.flavour)
-    s.position_feedback_gain_per_s = k_pos if opts.position_feedback_gain_per_s is None else opts.position_feedback_gain_per_s
-    s.yaw_feedback_gain_per_s = k_yaw if opts.yaw_feedback_gain_per_s is None else opts.yaw_feedback_gain_per_s
+    k_pos, k_yaw = default_gains_per_s(link.flavour)  # what the flight does not choose: the autopilot's defaults
+    asked_pos, asked_yaw = opts.position_feedback_gain_per_s, opts.yaw_feedback_gain_per_s
+    s.position_feedback_gain_per_s = k_pos if asked_pos is None else asked_pos
+    s.yaw_feedback_gain_per_s = k_yaw if asked_yaw is None else asked_yaw
     log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz,
                position_feedback_per_s=s.position_feedback_gain_per_s, yaw_feedback_per_s=s.yaw_feedback_gain_per_s)
     s.request_streams()
