@@ -161,8 +161,11 @@ def test_watchdog_stops_the_stream_when_the_source_stalls_px4(short_plan, tmp_pa
 
 
 def test_producer_thread_that_stops_stops_the_stream(short_plan, tmp_path):
-    """A live producer (thread) pushing setpoints 0.1 s ahead of the autopilot clock, then stopping: the session
-    stops sending within one period of the producer's last sample (MAVSDK would re-send the last one forever)."""
+    """A live producer (thread) pushing setpoints 0.5 s ahead of the autopilot clock, then stopping: the session
+    stops sending within one period of the producer's last sample (MAVSDK would re-send the last one forever).
+    The producer reads the clock the session streams on (``s.now()``), as a live planner in the product would: the
+    simulator's own time can fall behind it on a loaded machine (it waits for a starved client), and a producer
+    keyed to that stalled the stream once in CI."""
     gen = _flight(short_plan, "px4", tmp_path)
     srv, link, log, texts, opts = next(gen)
     try:
@@ -177,7 +180,8 @@ def test_producer_thread_that_stops_stops_the_stream(short_plan, tmp_path):
         def produce():
             k = 0
             while not stop.is_set():
-                while k * 0.02 <= srv.sim_time_s - t0 + 0.1:
+                now = s.now()
+                while now is not None and k * 0.02 <= now - t0 + 0.5:
                     src.push(k * 0.02, Setpoint(p0, np.zeros(3), np.zeros(3), 0.0, 0.0))
                     k += 1
                 time.sleep(0.001)
