@@ -2,16 +2,17 @@
 
     python bench/real_autopilots.py [--autopilots px4,ardupilot] [--modes offboard,auto] [--speed 5]
                                     [--config configs/portal_crane.yaml] [--no-camera]
-                                    [--feedback default,0,3,3:2] [--repeats 1]
+                                    [--feedback default,0,3:0:2,0:0.8:2] [--repeats 1]
 
 Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (sitl/real.py), default
 parameters, the product as its first client, and the simulated MAVLink camera (`sitl camera`) on the vehicle's camera
 link unless --no-camera. Offboard: `mission fly PLAN --connect URL --json`. AUTO: `mission upload` then
 `mission fly PLAN --connect URL --mode auto --json`. Prints one JSON object: per run the tracking figures, viewpoints
 reached, images, working distances, the inspection's duration and the wall time. ``--feedback`` flies each
-offboard run once per gain listed, P or P:Y in 1/s (`mission fly --position-feedback P --yaw-feedback Y`; Y
-defaults to 0) or ``default`` (the product's own gains, the default of this option); the gains flown are read back
-from the flight log,
+offboard run once per gain triple listed, K:G:Y (`mission fly --position-feedback K --position-offset G
+--yaw-feedback Y`: velocity form K 1/s, position form G, heading Y 1/s; missing ones 0, so `0` is no feedback) or
+``default`` (the product's own gains, the default of this option); the gains flown are read back from the flight
+log,
 ``--repeats`` that many fresh boots of each; a run with position feedback also reports how many of its inspection
 setpoints went out without any.
 """
@@ -86,15 +87,16 @@ CAMERA_PARAMS = {"ardupilot": {"SERVO9_FUNCTION": 10}}
 
 
 def _feedback_gaps(log: Path) -> dict:
-    """Inspection setpoints sent with and without position feedback (a zero ``fb``: no fresh estimate)."""
+    """Inspection setpoints sent with and without position feedback (a zero ``fb`` or ``fbp``: no fresh estimate)."""
     from mission.flight.flightlog import FlightLog
 
-    fbs = [r["fb"] for r in FlightLog.load(log).of("sp") if r.get("seg") == "inspection" and "fb" in r]
+    fbs = [r.get("fb", r.get("fbp")) for r in FlightLog.load(log).of("sp")
+           if r.get("seg") == "inspection" and ("fb" in r or "fbp" in r)]
     return {"setpoints": len(fbs), "without_feedback": sum(1 for f in fbs if not any(f))}
 
 
 def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: Path,
-        feedback_per_s: float | None = None, tag: str = "", yaw_feedback_per_s: float | None = None) -> dict:
+        gains: tuple[float, float, float] | None = None, tag: str = "") -> dict:
     t0 = time.perf_counter()
     res: dict = {"autopilot": flavour, "mode": mode, "speed": speed}
     params = CAMERA_PARAMS.get(flavour, {}) if camera else {}
@@ -112,8 +114,9 @@ def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: P
                     return res
             log = work / f"{flavour}-{mode}{tag}.jsonl"
             argv = ["fly", str(plan), "--json", "--log", str(log)] + (["--mode", "auto"] if mode == "auto" else [])
-            if mode == "offboard" and feedback_per_s is not None:
-                argv += ["--position-feedback", f"{feedback_per_s:g}", "--yaw-feedback", f"{yaw_feedback_per_s or 0:g}"]
+            if mode == "offboard" and gains is not None:
+                for flag, g in zip(("--position-feedback", "--position-offset", "--yaw-feedback"), gains):
+                    argv += [flag, f"{g:g}"]
             code, out, err = _mission(ap, *argv)
             res["exit"] = code
             if code != 0:
@@ -123,9 +126,9 @@ def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: P
                 from mission.flight.flightlog import FlightLog
 
                 meta = next((r for r in FlightLog.load(log).of("meta") if "position_feedback_per_s" in r), {})
-                res["position_feedback_per_s"] = meta.get("position_feedback_per_s")
-                res["yaw_feedback_per_s"] = meta.get("yaw_feedback_per_s")
-                if res["position_feedback_per_s"]:
+                for name in ("position_feedback_per_s", "position_offset_gain", "yaw_feedback_per_s"):
+                    res[name] = meta.get(name)
+                if res["position_feedback_per_s"] or res["position_offset_gain"]:
                     res["feedback"] = _feedback_gaps(log)
         finally:
             if cam is not None:
@@ -142,8 +145,8 @@ def main() -> int:
     ap.add_argument("--speed", type=float, default=5.0)
     ap.add_argument("--config", default=str(REPO / "configs" / "portal_crane.yaml"))
     ap.add_argument("--no-camera", action="store_true")
-    ap.add_argument("--feedback", default="default", help="offboard gains to fly, comma-separated P or P:Y (1/s): "
-                                                    "position and yaw feedback")
+    ap.add_argument("--feedback", default="default", help="offboard gains to fly, comma-separated K:G:Y (velocity "
+                                                    "form 1/s, position form, heading 1/s) or default")
     ap.add_argument("--repeats", type=int, default=1, help="fresh boots per (autopilot, mode, gain)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-real-"))
@@ -160,12 +163,12 @@ def main() -> int:
             if why:
                 runs.append({"autopilot": flavour, "mode": mode, "skipped": why})
                 continue
-            gains = [(None, None) if g == "default" else tuple(float(x) for x in (g + ":0").split(":")[:2])
+            gains = [None if g == "default" else tuple(float(x) for x in (g + ":0:0").split(":")[:3])
                      for g in args.feedback.split(",")]
             for rep in range(args.repeats):
-                for gain, yaw_gain in (gains if mode == "offboard" else [(None, None)]):
-                    tag = ("-default" if gain is None else f"-k{gain:g}-y{yaw_gain:g}") + f"-r{rep}"
-                    runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, yaw_gain))
+                for gain in (gains if mode == "offboard" else [None]):
+                    tag = ("-default" if gain is None else "-k{:g}-g{:g}-y{:g}".format(*gain)) + f"-r{rep}"
+                    runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag))
                     print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
     print(json.dumps({"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs},
                      indent=1))

@@ -13,6 +13,7 @@ import os
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -25,7 +26,7 @@ from mission.config import parse_config  # noqa: E402
 from mission.flight.build import build_mission  # noqa: E402
 from mission.flight.fidelity import fly_builtin  # noqa: E402
 from mission.flight.flightlog import FlightLog  # noqa: E402
-from mission.flight.position_feedback import DEFAULT_GAINS_PER_S  # noqa: E402
+from mission.flight.position_feedback import DEFAULT_GAINS  # noqa: E402
 from mission.flight.link import connect, mavlink  # noqa: E402
 from mission.flight.auto_mission import fly_mission  # noqa: E402
 from mission.flight.flight_options import FlightOptions  # noqa: E402
@@ -165,11 +166,15 @@ def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
     assert rep["flown_length_m"] == pytest.approx(rep["planned_length_m"], rel=0.15)  # PX4's estimate wanders
     flight = FlightLog.load(log)
     assert flight.of("pos")  # the log on disk
-    # the client-side feedback is on by default (position_feedback.DEFAULT_GAINS_PER_S), logged as such
+    # the client-side feedback is on by default (position_feedback.DEFAULT_GAINS), logged as such, in each
+    # autopilot's form: velocity on PX4 (fb), position on ArduPilot (fbp), heading on both (fbw)
     meta = next(r for r in flight.of("meta") if "position_feedback_per_s" in r)
-    assert (meta["position_feedback_per_s"], meta["yaw_feedback_per_s"]) == DEFAULT_GAINS_PER_S[flavour]
-    fed = any(any(r.get("fb", (0, 0, 0))) for r in flight.of("sp") if r.get("seg") == "inspection")
-    assert fed == (DEFAULT_GAINS_PER_S[flavour][0] > 0)
+    flown = meta["position_feedback_per_s"], meta["position_offset_gain"], meta["yaw_feedback_per_s"]
+    assert flown == DEFAULT_GAINS[flavour]
+    insp = [r for r in flight.of("sp") if r.get("seg") == "inspection"]
+    for key, gain in zip(("fb", "fbp", "fbw"), flown):
+        fed = any(np.any(np.asarray(r.get(key, 0.0)) != 0.0) for r in insp)
+        assert fed == (gain > 0), (key, gain)
 
 
 def _autopilot_true(code: int, out: str, err: str, flavour: str) -> dict:

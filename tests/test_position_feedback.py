@@ -1,6 +1,7 @@
-"""Client-side position feedback (mission/flight/position_feedback.py, ``mission fly --position-feedback K``): the
-velocity sent gains K (setpoint - estimate), bounded and from a fresh estimate only; on the PX4 flavour, whose
-estimate wanders as real PX4's does, it holds the vehicle closer to the trajectory."""
+"""Client-side position feedback (mission/flight/position_feedback.py): on PX4 the velocity sent gains K (setpoint -
+estimate) (``mission fly --position-feedback K``), on ArduPilot the position sent gains G (setpoint - estimate)
+(``--position-offset G``), bounded and from a fresh estimate only; on the PX4 flavour, whose estimate wanders as
+real PX4's does, it holds the vehicle closer to the trajectory. Its stability after a kick: test_feedback_kick.py."""
 
 from __future__ import annotations
 
@@ -12,8 +13,9 @@ import numpy as np
 import pytest
 
 from mission.flight.flightlog import FlightLog
-from mission.flight.position_feedback import (DEFAULT_LIMIT_M_S, MAX_ESTIMATE_AGE_S, feedback_velocity_ned,
-                                              feedback_yaw_rate_ned, within_speed)
+from mission.flight.position_feedback import (DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, MAX_ESTIMATE_AGE_S,
+                                              feedback_offset_ned, feedback_velocity_ned, feedback_yaw_rate_ned,
+                                              within_speed)
 from realutil import REPO, plan_short
 
 
@@ -34,6 +36,19 @@ def test_feedback_is_the_gain_times_the_error_capped_and_only_from_a_fresh_estim
     far = feedback_velocity_ned(sp, est + np.array([10.0, 0.0, 0.0]), 0.02, 3.0)
     assert np.isclose(np.linalg.norm(far), DEFAULT_LIMIT_M_S) and far[0] < 0  # capped, same direction
     assert np.all(feedback_velocity_ned(sp, np.array([np.nan, 0, 0]), 0.02, 3.0) == 0.0)
+
+
+def test_offset_is_the_gain_times_the_error_capped_and_only_from_a_fresh_estimate():
+    sp, est = np.array([1.0, 2.0, -5.0]), np.array([0.9, 2.2, -5.05])
+    assert np.allclose(feedback_offset_ned(sp, est, 0.02, 0.8), [0.08, -0.16, 0.04])  # metres, not m/s
+    assert np.all(feedback_offset_ned(sp, est, 0.02, 0.0) == 0.0)
+    assert np.all(feedback_offset_ned(sp, None, 0.02, 0.8) == 0.0)
+    assert np.all(feedback_offset_ned(sp, est, MAX_ESTIMATE_AGE_S + 0.01, 0.8) == 0.0)
+    # carried to the setpoint's moment: 0.05 s old at 2 m/s north is 0.1 m on, no error left north
+    assert np.allclose(feedback_offset_ned(sp, est, 0.05, 0.8, estimate_vel_ned_m_s=np.array([2.0, 0, 0]))[0], 0.0)
+    far = feedback_offset_ned(sp, est + np.array([0.0, 0.0, 3.0]), 0.02, 0.8)
+    assert np.isclose(np.linalg.norm(far), DEFAULT_OFFSET_LIMIT_M) and far[2] < 0  # capped, back up
+    assert np.all(feedback_offset_ned(sp, np.array([0, np.inf, 0]), 0.02, 0.8) == 0.0)
 
 
 def test_feedback_never_takes_the_sent_velocity_past_the_vehicle_speed():
@@ -76,7 +91,23 @@ def test_px4_flavour_tracks_closer_with_position_feedback(tmp_path):
     assert not any("fb" in r for r in log_off.of("sp"))
 
 
-def test_position_feedback_out_of_range_is_one_line(tmp_path):
-    r = subprocess.run([sys.executable, "-m", "mission", "fly", str(tmp_path), "--sitl", "--position-feedback", "-1"],
+@pytest.mark.parametrize("flag,value", [("--position-feedback", "-1"), ("--position-offset", "1")])
+def test_feedback_out_of_range_is_one_line(tmp_path, flag, value):
+    r = subprocess.run([sys.executable, "-m", "mission", "fly", str(tmp_path), "--sitl", flag, value],
                        capture_output=True, text=True, cwd=REPO, timeout=60)
-    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "--position-feedback" in r.stderr, r.stderr
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and flag in r.stderr, r.stderr
+
+
+def test_velocity_form_is_refused_on_ardupilot_before_anything_is_sent(tmp_path):
+    """ArduCopter's GUIDED shapes its target: K (setpoint - estimate) added to the velocity cycles there after a kick
+    (test_feedback_kick.py), so the flight stops at the start, in one line, nothing armed or streamed."""
+    plan = plan_short(tmp_path, ("L9", "L8"))
+    log = tmp_path / "refused.jsonl"
+    r = subprocess.run([sys.executable, "-m", "mission", "fly", str(plan), "--sitl", "--autopilot", "ardupilot",
+                        "--position-feedback", "3", "--log", str(log)], capture_output=True, text=True, cwd=REPO,
+                       timeout=120)
+    assert r.returncode == 1 and r.stderr.strip().count("\n") == 0, r.stderr
+    assert "--position-feedback" in r.stderr and "--position-offset" in r.stderr, r.stderr
+    if log.exists():
+        flight = FlightLog.load(log)
+        assert not flight.of("sp") and not any("arm" in text for _, text in flight.events())

@@ -18,6 +18,7 @@ from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREA
 from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
 from mission.flight.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
+from mission.flight.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
 
 DEMO_SPEEDUP = 6.0
 #: ``mission fly`` flew the whole flight but outside the plan's promises (``violations`` in the report and JSON)
@@ -204,6 +205,9 @@ def cmd_fly(args) -> int:
     for name, gain in (("--position-feedback", args.position_feedback), ("--yaw-feedback", args.yaw_feedback)):
         if gain is not None and not (0.0 <= gain <= MAX_POSITION_FEEDBACK_PER_S):
             raise MissionError(f"{name}: {gain:g} 1/s is outside 0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
+    if args.position_offset is not None and not (0.0 <= args.position_offset <= MAX_OFFSET_GAIN):
+        raise MissionError(f"--position-offset: {args.position_offset:g} is outside 0..{MAX_OFFSET_GAIN:g} (the loop "
+                           "is stable below 1)", exit_code=2)
     key = signing_key_arg(args)
     plan = load_plan_arg(args.plan)
     plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
@@ -215,6 +219,7 @@ def cmd_fly(args) -> int:
                          max_home_offset_m=args.max_home_offset,
                          quiet_streams=SITL_QUIET_STREAMS if args.sitl else (),
                          position_feedback_gain_per_s=args.position_feedback,
+                         position_offset_gain=args.position_offset,
                          yaw_feedback_gain_per_s=args.yaw_feedback)
     t0 = time.perf_counter()
     try:
@@ -358,12 +363,16 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
                    help="offboard (default): stream the trajectory in OFFBOARD/GUIDED; auto: fly the mission uploaded "
                         "with 'mission upload' in AUTO (checked against this plan first; with --sitl it is uploaded)")
     f.add_argument("--position-feedback", type=float, default=None, metavar="K",
-                   help="offboard: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
-                        "(default 3 on PX4: 2x closer to the trajectory; 0 on ArduPilot; docs/flight.md, "
-                        "'Position and heading feedback')")
+                   help="offboard on PX4: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
+                        "(default 3: 2x closer to the trajectory; refused on ArduPilot, where it cycles; "
+                        "docs/flight.md, 'Position and heading feedback')")
+    f.add_argument("--position-offset", type=float, default=None, metavar="G",
+                   help=f"offboard: add G (setpoint - estimate) to the position sent, G dimensionless, "
+                        f"0..{MAX_OFFSET_GAIN:g}, 0 = off (default {DEFAULT_GAINS['ardupilot'][1]:g} on ArduPilot, "
+                        f"{DEFAULT_GAINS['px4'][1]:g} on PX4)")
     f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
                    help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
-                        "(default 2 on PX4, 0 on ArduPilot)")
+                        "(default 2)")
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
     f.add_argument("--log", metavar="FILE", help="flight log (JSONL; default a new PLAN/flight_offboard-<UTC time>.jsonl, "
                                                  "flight_mission-<UTC time>.jsonl with --mode auto)")

@@ -28,9 +28,12 @@ class FlightOptions:
     #: message ids to switch off (SET_MESSAGE_INTERVAL -1) on this link: less to parse when the SITL shares our
     #: process (its GIL); never needed on a real vehicle
     quiet_streams: tuple[int, ...] = ()
-    #: client-side position feedback gain K (1/s) added to the velocity feedforward (position_feedback.py); 0 = off,
-    #: None = the autopilot's default (position_feedback.DEFAULT_GAINS_PER_S)
+    #: client-side position feedback (position_feedback.py), velocity form: K (1/s) times the position error added
+    #: to the velocity sent; 0 = off, None = the autopilot's default (position_feedback.DEFAULT_GAINS); PX4 only
     position_feedback_gain_per_s: float | None = None
+    #: position form: G (dimensionless, < 1) times the position error added to the position sent; 0 = off, None =
+    #: the autopilot's default
+    position_offset_gain: float | None = None
     #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s)
     yaw_feedback_gain_per_s: float | None = None
 

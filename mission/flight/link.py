@@ -22,10 +22,12 @@ one command: no answer means it ignores unsigned senders, said in one line inste
 
 from __future__ import annotations
 
+import contextlib
 import os
 
 os.environ.setdefault("MAVLINK20", "1")
 
+import sys  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
@@ -332,7 +334,10 @@ def open_connection(
     if baud is not None:
         kwargs["baud"] = baud
     try:
-        conn = mavutil.mavlink_connection(device, **kwargs)
+        # pymavlink's TCP client prints its retries ("[Errno 111] Connection refused sleeping") on stdout, where a
+        # --json command's report goes: they go to stderr
+        with contextlib.redirect_stdout(sys.stderr):
+            conn = mavutil.mavlink_connection(device, **kwargs)
     except (OSError, ValueError) as exc:
         raise MissionError(f"cannot open MAVLink connection {connection_string}: {exc}") from None
     link = Link(conn=conn, connection_string=connection_string, flavour=flavour or FLAVOUR_GENERIC,

@@ -117,12 +117,12 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         # the identification measures the vehicle's own response: with our feedback on, its loop would hide the
         # drag deficit (real PX4 crane: drag share 0, then 1.1-1.5 m behind on the 2.8 m/s legs once the feedback
         # was kept within the vehicle's speed); the feedback then corrects what the feedforward leaves
-        gains = s.position_feedback_gain_per_s, s.yaw_feedback_gain_per_s
-        s.position_feedback_gain_per_s = s.yaw_feedback_gain_per_s = 0.0
+        gains = s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s
+        s.position_feedback_gain_per_s = s.position_offset_gain = s.yaw_feedback_gain_per_s = 0.0
         try:
             ff = identify_feedforward(s, plan, first, start, home_enu, home_local, opts, status)
         finally:
-            s.position_feedback_gain_per_s, s.yaw_feedback_gain_per_s = gains
+            s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s = gains
         limits_info["feedforward"] = ff
         local_ff = dict(local, acc_ned_m_s2=feedforward_acceleration(
             table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]))

@@ -1,13 +1,20 @@
-"""Client-side position and heading feedback: the offboard/GUIDED velocity feedforward corrected by the vehicle's own
-position error, v_sent = v_planned + K (p_setpoint - p_estimate), and its yaw rate by K_yaw (yaw_setpoint -
-yaw_estimate), bounded, from a fresh estimate only. On by default (DEFAULT_GAINS_PER_S).
+"""Client-side position and heading feedback: the offboard/GUIDED setpoint corrected by the vehicle's own position
+error e = p_setpoint - p_estimate, bounded, from a fresh estimate only, in the form each autopilot's loop takes safely;
+and the yaw rate by K_yaw wrap(yaw_setpoint - yaw_estimate). On by default (DEFAULT_GAINS).
 
-Why: PX4's position loop (MulticopterPositionControl, vel_sp = vel_ff + MPC_XY_P e, MPC_XY_P 0.95 1/s) lets its
-estimate wander from the setpoint when EKF2's velocity is off and GPS fusion pulls the position back (docs/sitl.md,
-"The estimate, measured"): hovering on real PX4 SIH the estimate sat 0.29-0.49 m RMS off the setpoint, with this
-feedback at K = 3 1/s 0.10-0.15 m. The whole crane (docs/flight.md, "Position and heading feedback"): real PX4
-0.32-0.60 m max / 0.13-0.15 m RMS / 18 of 18 viewpoints against 0.96-1.10 m / 0.39-0.41 m / 10-16; real
-ArduCopter 0.09 m against 0.22 m.
+- PX4, velocity form: v_sent = v_planned + K e (K in 1/s). PX4's offboard position loop (MulticopterPositionControl,
+  vel_sp = vel_ff + MPC_XY_P e, MPC_XY_P 0.95 1/s) has no input shaper: K adds to its P gain. It lets its estimate
+  wander from the setpoint when EKF2's velocity is off and GPS fusion pulls the position back (docs/sitl.md, "The
+  estimate, measured"): hovering on real PX4 SIH 0.29-0.49 m RMS off the setpoint, 0.10-0.15 m with K = 3.
+- ArduPilot, position form: p_sent = p_planned + G e (G dimensionless). ArduCopter's GUIDED shapes the target it is
+  sent (AC_PosControl input_pos_vel_accel_*: a jerk-limited sqrt controller, linear only within
+  WPNAV_ACCEL_Z^3 / PSC_JERK_Z^2 = 4 cm vertically): a velocity that disagrees with the target's position runs its
+  desired state past the target, and the velocity form became a limit cycle after one kick. Measured on the real
+  ArduCopter, hovering, a 0.3 m step in the held position with K = 3: 1.76 m peak to peak, undamped (the built-in
+  flavour 1.93 m). In the position form the loop is ArduCopter's own position step response (4 % overshoot) times G:
+  by the small-gain theorem it is stable for any G < 1 whatever the kick (the built-in flavour: G = 0.8 settles
+  after 0.3-2 m kicks on every axis, G = 1 cycles 0.18 m vertically). It divides a steady error by 1 + G.
+Whole-crane figures per form: docs/flight.md, "Position and heading feedback".
 """
 
 from __future__ import annotations
@@ -16,13 +23,15 @@ import numpy as np
 
 from mission.frames import wrap_pi
 
-#: the gains flown unless asked otherwise (1/s), per autopilot: (position, heading). Measured on the real autopilots'
-#: whole default crane (docs/flight.md, "Position and heading feedback"): PX4 SIH 0.96-1.10 m max without,
-#: 0.32-0.60 m with; ArduCopter 0.22 m without, 0.09 m with K = 3, K_yaw = 2 (heading 0.017 rad against 0.023 with
-#: K_yaw = 0). Off on ArduPilot for now: the built-in ArduCopter flavour fell into a 0.8 m vertical limit cycle
-#: (period 4.6 s, the feedback saturated at 2 m/s) with it, in 3 of its flights in a parallel suite run, where the
-#: real one held 0.06-0.09 m; a crew flies it with --position-feedback 3 --yaw-feedback 2
-DEFAULT_GAINS_PER_S = {"px4": (3.0, 2.0), "ardupilot": (0.0, 0.0)}
+#: the gains flown unless asked otherwise, per autopilot: (velocity form K 1/s, position form G, heading K_yaw 1/s).
+#: PX4 (docs/flight.md, "Position and heading feedback"): whole default crane on real PX4 SIH 0.96-1.10 m max without,
+#: 0.32-0.60 m with K = 3, K_yaw = 2. ArduPilot, the position form only (module docstring): real ArduCopter 0.22 m
+#: without, 0.16 m with G = 0.8 (0.18 m with 0.5), heading 0.021 -> 0.017 rad.
+DEFAULT_GAINS = {"px4": (3.0, 0.0, 2.0), "ardupilot": (0.0, 0.8, 2.0)}
+#: the largest position-form gain accepted: the small-gain bound is 1 (module docstring)
+MAX_OFFSET_GAIN = 0.9
+#: the position form's offset is at most this (m): a wrong or jumping estimate cannot move the target far
+DEFAULT_OFFSET_LIMIT_M = 0.5
 #: the largest gain accepted (1/s): on real PX4 SIH K = 4 was already worse than 3 (noise fed back)
 MAX_GAIN_PER_S = 5.0
 #: the feedback's velocity is at most this (m/s): a wrong or jumping estimate cannot command a dash. 1 m/s capped
@@ -35,34 +44,56 @@ DEFAULT_YAW_LIMIT_RAD_S = 0.2
 MAX_ESTIMATE_AGE_S = 0.1
 
 
-def default_gains_per_s(flavour: str | None) -> tuple[float, float]:
-    """(position, heading) feedback gains (1/s) flown on ``flavour`` when the flight does not say: none on an
-    autopilot it was not measured on."""
-    return DEFAULT_GAINS_PER_S.get(flavour or "", (0.0, 0.0))
+def default_gains(flavour: str | None) -> tuple[float, float, float]:
+    """(velocity-form K 1/s, position-form G, heading K_yaw 1/s) flown on ``flavour`` when the flight does not say:
+    none on an autopilot they were not measured on."""
+    return DEFAULT_GAINS.get(flavour or "", (0.0, 0.0, 0.0))
+
+
+def carried_error_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None, estimate_age_s: float,
+                      estimate_vel_ned_m_s: np.ndarray | None = None) -> np.ndarray | None:
+    """p_setpoint - p_estimate in local NED (m), the estimate carried to the setpoint's moment with its velocity.
+
+    ``estimate_age_s`` is the setpoint's time minus the estimate's (vehicle clock). It is negative when the newest
+    LOCAL_POSITION_NED is a few ms younger than the setpoint's grid time (the setpoint goes out up to one period
+    after it was due): both signs are used. Carried, p + v age, an estimate 30 ms old at 2.7 m/s does not read as
+    8 cm of lag. None without an estimate, or one more than MAX_ESTIMATE_AGE_S from the setpoint's time either way
+    (a stalled stream, a clock reset), or a non-finite one."""
+    if estimate_pos_ned_m is None or not abs(estimate_age_s) <= MAX_ESTIMATE_AGE_S:
+        return None
+    estimate = np.asarray(estimate_pos_ned_m, dtype=float)
+    if estimate_vel_ned_m_s is not None and np.all(np.isfinite(estimate_vel_ned_m_s)):
+        estimate = estimate + np.asarray(estimate_vel_ned_m_s, dtype=float) * estimate_age_s
+    err = np.asarray(setpoint_pos_ned_m, dtype=float) - estimate
+    return err if np.all(np.isfinite(err)) else None
+
+
+def _capped(v: np.ndarray, limit: float) -> np.ndarray:
+    norm = float(np.linalg.norm(v))
+    return v * (limit / norm) if norm > limit else v
 
 
 def feedback_velocity_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None,
                           estimate_age_s: float, gain_per_s: float,
                           limit_m_s: float = DEFAULT_LIMIT_M_S,
                           estimate_vel_ned_m_s: np.ndarray | None = None) -> np.ndarray:
-    """K (p_setpoint - p_estimate) in local NED (m/s), its norm capped at ``limit_m_s``.
+    """The velocity form (PX4): K (p_setpoint - p_estimate) in local NED (m/s), its norm capped at ``limit_m_s``;
+    zero when the gain is 0 or there is no usable estimate (``carried_error_ned``)."""
+    err = carried_error_ned(setpoint_pos_ned_m, estimate_pos_ned_m, estimate_age_s, estimate_vel_ned_m_s)
+    if gain_per_s <= 0.0 or err is None:
+        return np.zeros(3)
+    return _capped(gain_per_s * err, limit_m_s)
 
-    ``estimate_age_s`` is the setpoint's time minus the estimate's (vehicle clock). It is negative when the newest
-    LOCAL_POSITION_NED is a few ms younger than the setpoint's grid time (the setpoint goes out up to one period
-    after it was due): both signs are fed back. With the estimate's velocity the estimate is carried to the
-    setpoint's moment, p + v age, so that an estimate 30 ms old at 2.7 m/s does not read as 8 cm of lag.
-    Zero when the gain is 0, there is no estimate, or it is more than MAX_ESTIMATE_AGE_S away from the setpoint's
-    time either way (a stalled stream, a clock reset)."""
-    if gain_per_s <= 0.0 or estimate_pos_ned_m is None or not abs(estimate_age_s) <= MAX_ESTIMATE_AGE_S:
+
+def feedback_offset_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None,
+                        estimate_age_s: float, gain: float, limit_m: float = DEFAULT_OFFSET_LIMIT_M,
+                        estimate_vel_ned_m_s: np.ndarray | None = None) -> np.ndarray:
+    """The position form (ArduPilot): G (p_setpoint - p_estimate) in local NED (m), added to the position sent, its
+    norm capped at ``limit_m``; zero when G is 0 or there is no usable estimate (``carried_error_ned``)."""
+    err = carried_error_ned(setpoint_pos_ned_m, estimate_pos_ned_m, estimate_age_s, estimate_vel_ned_m_s)
+    if gain <= 0.0 or err is None:
         return np.zeros(3)
-    estimate = np.asarray(estimate_pos_ned_m, dtype=float)
-    if estimate_vel_ned_m_s is not None and np.all(np.isfinite(estimate_vel_ned_m_s)):
-        estimate = estimate + np.asarray(estimate_vel_ned_m_s, dtype=float) * estimate_age_s
-    v = gain_per_s * (np.asarray(setpoint_pos_ned_m, dtype=float) - estimate)
-    if not np.all(np.isfinite(v)):
-        return np.zeros(3)
-    norm = float(np.linalg.norm(v))
-    return v * (limit_m_s / norm) if norm > limit_m_s else v
+    return _capped(gain * err, limit_m)
 
 
 def within_speed(planned_vel_ned_m_s: np.ndarray, feedback_ned_m_s: np.ndarray, speed_limit_m_s: float) -> np.ndarray:

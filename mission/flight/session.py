@@ -13,8 +13,8 @@ from mission.flight.fence import FenceRefused
 from mission.flight.flight_options import FlightOptions
 from mission.flight.flightlog import FlightLog
 from mission.flight.hold import Holding
-from mission.flight.link import Link, mavlink
-from mission.flight.position_feedback import DEFAULT_LIMIT_M_S, default_gains_per_s
+from mission.flight.link import FLAVOUR_ARDUPILOT, Link, mavlink
+from mission.flight.position_feedback import DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, default_gains
 from mission.flight.setpoint_stream import ActiveStream, SetpointStreaming, StreamStalled
 from mission.flight.telemetry import LinkLost, TelemetryReceiver, VehicleState
 from mission.flight.vehicle_commands import VehicleCommands
@@ -54,9 +54,12 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         self._images_seen: set[tuple[int, int]] = set()  # (component, image_index) of CAMERA_IMAGE_CAPTURED
         self.fence_guard: Any = None  # mission/flight/fence.FenceGuard: a setpoint it does not allow is never sent
         self.fence_refused: str | None = None  # why the stream was stopped at the fence
-        #: client-side position feedback (position_feedback.py): K 1/s, 0 = off; its velocity cap m/s
+        #: client-side position feedback (position_feedback.py), velocity form: K 1/s, 0 = off; its velocity cap m/s
         self.position_feedback_gain_per_s = 0.0
         self.position_feedback_limit_m_s = DEFAULT_LIMIT_M_S
+        #: position form: G (dimensionless), 0 = off; its offset cap m
+        self.position_offset_gain = 0.0
+        self.position_offset_limit_m = DEFAULT_OFFSET_LIMIT_M
         #: the speed (m/s) that planned velocity + feedback must not pass: the plan's vehicle.max_speed_m_s
         self.position_feedback_speed_limit_m_s: float | None = None
         self.yaw_feedback_gain_per_s = 0.0  # the heading's client-side loop (position_feedback.py), 1/s, 0 = off
@@ -129,12 +132,16 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
     ``opts.quiet_streams`` switched off), returned once timestamped telemetry and a HEARTBEAT came."""
     s = VehicleSession(link, log, rate_hz=opts.rate_hz, speedup_hint=opts.speedup_hint,
                        link_timeout_s=opts.link_timeout_s, status=status)
-    k_pos, k_yaw = default_gains_per_s(link.flavour)  # what the flight does not choose: the autopilot's defaults
-    asked_pos, asked_yaw = opts.position_feedback_gain_per_s, opts.yaw_feedback_gain_per_s
-    s.position_feedback_gain_per_s = k_pos if asked_pos is None else asked_pos
-    s.yaw_feedback_gain_per_s = k_yaw if asked_yaw is None else asked_yaw
+    if link.flavour == FLAVOUR_ARDUPILOT and (opts.position_feedback_gain_per_s or 0.0) > 0.0:
+        raise MissionError("--position-feedback: ArduPilot's GUIDED shapes the target it is sent and the velocity "
+                           "form cycles there (1.8 m peak to peak after a 0.3 m kick on the real ArduCopter); use "
+                           "--position-offset G")
+    defaults = default_gains(link.flavour)  # what the flight does not choose: the autopilot's defaults
+    asked = opts.position_feedback_gain_per_s, opts.position_offset_gain, opts.yaw_feedback_gain_per_s
+    k_pos, g_pos, k_yaw = (d if a is None else a for d, a in zip(defaults, asked))
+    s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s = k_pos, g_pos, k_yaw
     log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz,
-               position_feedback_per_s=s.position_feedback_gain_per_s, yaw_feedback_per_s=s.yaw_feedback_gain_per_s)
+               position_feedback_per_s=k_pos, position_offset_gain=g_pos, yaw_feedback_per_s=k_yaw)
     s.request_streams()
     for msg_id in opts.quiet_streams:
         s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)

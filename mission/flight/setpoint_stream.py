@@ -15,7 +15,8 @@ from typing import Any
 
 from mavshared.errors import MissionError
 from mission.flight.link import mavlink
-from mission.flight.position_feedback import feedback_velocity_ned, feedback_yaw_rate_ned, within_speed
+from mission.flight.position_feedback import (feedback_offset_ned, feedback_velocity_ned, feedback_yaw_rate_ned,
+                                              within_speed)
 from mission.flight.setpoint_sources import ChainSource, Setpoint
 
 #: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
@@ -111,25 +112,33 @@ class SetpointStreaming:
             self._stream = None
             self.log.record("event", now, text="stream stalled", tau=tau, seg=seg)
             return
-        if self.fence_guard is not None and not self.fence_guard.allows(sp.pos_ned_m):
+        st = self.state
+        pos_age = stamp_s - st.pos_t_s if st.pos_t_s is not None else math.inf
+        fbp = None
+        if self.position_offset_gain > 0.0:  # the position form (ArduPilot): the target moved by G e
+            fbp = feedback_offset_ned(sp.pos_ned_m, st.pos_ned_m, pos_age, self.position_offset_gain,
+                                      self.position_offset_limit_m, st.vel_ned_m_s)
+        sent_pos = sp.pos_ned_m if fbp is None else sp.pos_ned_m + fbp
+        if self.fence_guard is not None and not self.fence_guard.allows(sent_pos):
             self._stream = None
-            n, e, d = (float(x) for x in sp.pos_ned_m)
+            n, e, d = (float(x) for x in sent_pos)
             self.fence_refused = (f"the setpoint of '{seg}' at {local:.2f} s (local NED {n:.1f}, {e:.1f}, {d:.1f} m) "
                                   "is outside the vehicle's fence: not sent, stream stopped")
-            self.log.record("event", now, text="setpoint outside the fence", tau=local, seg=seg, p=sp.pos_ned_m)
+            self.log.record("event", now, text="setpoint outside the fence", tau=local, seg=seg, p=sent_pos)
             return
         fb = None
-        if self.position_feedback_gain_per_s > 0.0:
-            st = self.state
-            age = stamp_s - st.pos_t_s if st.pos_t_s is not None else math.inf
-            fb = feedback_velocity_ned(sp.pos_ned_m, st.pos_ned_m, age, self.position_feedback_gain_per_s,
+        if self.position_feedback_gain_per_s > 0.0:  # the velocity form (PX4): K e added to the velocity
+            fb = feedback_velocity_ned(sp.pos_ned_m, st.pos_ned_m, pos_age, self.position_feedback_gain_per_s,
                                        self.position_feedback_limit_m_s, st.vel_ned_m_s)
             if self.position_feedback_speed_limit_m_s is not None:
                 fb = within_speed(sp.vel_ned_m_s, fb, self.position_feedback_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
+        if fbp is not None:
+            sent = dataclasses.replace(sent, pos_ned_m=sent_pos)
         extra = {} if fb is None else {"fb": fb}  # the feedback velocity added to v (v is the planned one)
+        if fbp is not None:
+            extra["fbp"] = fbp  # the feedback offset added to p (p is the planned one)
         if self.yaw_feedback_gain_per_s > 0.0:
-            st = self.state
             yaw_ref = sp.yaw_ned_rad if sp.yaw_ref_ned_rad is None else sp.yaw_ref_ned_rad
             fbw = feedback_yaw_rate_ned(yaw_ref, st.yaw_ned_rad,
                                         stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
