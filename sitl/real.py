@@ -46,13 +46,37 @@ def nice_prefix() -> list[str]:
     ``$CRANE_REAL_NICE`` is N (e.g. -10, as the test suite sets it; unset: nothing). A real vehicle at a speed-up runs
     on while it or its client is starved, unlike the built-in SITL, which waits for a late client: on a busy machine
     (the suite's workers, CPU burners) the priority gives both the CPU a vehicle and its ground station each have."""
+    nice = _real_nice()
+    return [] if nice is None else ["nice", "-n", str(nice)]
+
+
+def _real_nice() -> int | None:
     value = os.environ.get("CRANE_REAL_NICE", "").strip()
     if not value:
-        return []
+        return None
     try:
-        return ["nice", "-n", str(int(value))]
+        return int(value)
     except ValueError:
         raise ValueError(f"CRANE_REAL_NICE: {value!r} is not an integer (a nice value, e.g. -10)") from None
+
+
+@contextlib.contextmanager
+def client_priority():
+    """The calling thread, and the threads it starts (a link's heartbeat), at ``$CRANE_REAL_NICE``'s priority while
+    in the body: what ``nice_prefix`` gives the processes in a vehicle's network, for a client of a real vehicle
+    that runs in this process (a test's link). Under two CPU burners the real ArduCopter's 200-item upload took
+    10.4-13.9 s of its clock with our client at the default priority (2.7-4.7 s unloaded)."""
+    nice = _real_nice()
+    if nice is None:
+        yield
+        return
+    tid = threading.get_native_id()
+    before = os.getpriority(os.PRIO_PROCESS, tid)
+    os.setpriority(os.PRIO_PROCESS, tid, nice)
+    try:
+        yield
+    finally:
+        os.setpriority(os.PRIO_PROCESS, tid, before)
 
 
 class RealAutopilotUnavailable(RuntimeError):

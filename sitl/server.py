@@ -27,8 +27,10 @@ DEFAULT_HOME = (31.2304, 121.4737, 10.0)  # as both reference recordings
 
 LOOP_BIN_PER_S = 10000.0  # loop-time histogram: 0.1 ms bins ...
 LOOP_BINS = 1000  # ... up to 100 ms (the last bin holds everything slower)
-#: the longest the clock holds for a late client's next setpoint (wall s; Autopilot.late_client_setpoint)
-CLIENT_WAIT_WALL_S = 1.0
+#: the longest the clock holds for a late client's next setpoint (wall s; Autopilot.late_client_setpoint). 1 s was
+#: too short under two CPU burners and the suite's four workers: a client starved longer lost OFFBOARD to the
+#: failsafe ("Failsafe activated" before the inspection, test_fence_flight, 2026-12-23)
+CLIENT_WAIT_WALL_S = 3.0
 
 
 class LoopHistogram:

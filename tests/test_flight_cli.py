@@ -235,6 +235,12 @@ def turn_plan_dir(tmp_path_factory):
     return d
 
 
+#: the paper's yardstick measures the trajectory and its controller: our client-side loop (position_feedback.py) is
+#: for the real autopilots' estimates and is off here (on an exact estimate it only feeds back the telemetry's timing:
+#: 7e-4 rad of yaw under two CPU burners)
+PAPER_CONTROLLER_ONLY = ("--position-feedback", "0", "--position-offset", "0", "--yaw-feedback", "0")
+
+
 def test_tracking_targets_over_the_whole_inspection(tmp_path):
     """Ideal mode (the paper's geometric controller, setpoints propagated; not what a real autopilot gives): the
     default crane's whole inspection (18 viewpoints), PX4 flavour, no wind: max Euclidean error <= 0.10 m and max
@@ -245,7 +251,8 @@ def test_tracking_targets_over_the_whole_inspection(tmp_path):
     d = tmp_path / "plan"
     save_plan(plan_mission(parse_config(yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text()),
                                         "portal_crane.yaml")), d)
-    flight = fly_builtin(d, "px4", 6.0, fidelity="ideal", log=tmp_path / "f.jsonl", timeout_s=280)
+    flight = fly_builtin(d, "px4", 6.0, fidelity="ideal", log=tmp_path / "f.jsonl", timeout_s=280,
+                         fly_args=PAPER_CONTROLLER_ONLY)
     assert flight["exit"] == 0, flight["error"]
     rep = flight["report"]
     assert len(rep["viewpoints"]) == 18 and all(v["reached"] for v in rep["viewpoints"])
@@ -258,7 +265,7 @@ def test_yaw_through_the_180_deg_turn_on_ardupilot(turn_plan_dir, tmp_path):
     (GUIDED), `sitl serve` and `mission fly --connect` each in its own process (in one process a CI run saw
     0.047 rad: the SITL thread starved by the streamer). Measured: 1.05e-4 rad, 0.7 mm."""
     flight = fly_builtin(turn_plan_dir, "ardupilot", SPEEDUP, fidelity="ideal", log=tmp_path / "f.jsonl",
-                         timeout_s=200)
+                         timeout_s=200, fly_args=PAPER_CONTROLLER_ONLY)
     assert flight["exit"] == 0, flight["error"]
     rep = flight["report"]
     assert rep["tracking"]["max_error_m"] <= 0.10, rep["tracking"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 
 import pytest
 
@@ -43,6 +44,17 @@ def test_what_runs_in_a_vehicles_network_runs_at_the_suites_priority(monkeypatch
     assert os.environ["CRANE_REAL_NICE"] == "-10"
     with Namespace() as ns:
         assert ns.run(["nice"], capture_output=True, text=True).stdout.strip() == "-10"
+        from sitl.real import client_priority
+
+        tid = threading.get_native_id()
+        before = os.getpriority(os.PRIO_PROCESS, tid)
+        with client_priority():  # an in-process client: this thread, and the threads it starts
+            seen = []
+            t = threading.Thread(target=lambda: seen.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id())))
+            t.start()
+            t.join()
+            assert os.getpriority(os.PRIO_PROCESS, tid) == -10 and seen == [-10]
+        assert os.getpriority(os.PRIO_PROCESS, tid) == before
         monkeypatch.setenv("CRANE_REAL_NICE", "high")
         with pytest.raises(ValueError, match="CRANE_REAL_NICE: 'high' is not an integer"):
             ns.run(["nice"])

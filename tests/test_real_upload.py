@@ -33,7 +33,7 @@ from mission.flight.verified_upload import upload_verified
 from mission.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
 from mission.planning.plan_io import load_plan
 from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
-from sitl.real import RealAutopilot, wait_heartbeat
+from sitl.real import RealAutopilot, client_priority, wait_heartbeat
 
 FLAVOURS = ("px4", "ardupilot")
 
@@ -249,7 +249,13 @@ def test_px4_rtl_takes_our_rally_point(vehicle, short_plan):
 
 def test_200_items_in_under_10_s_of_vehicle_time(vehicle):
     """The issue's target: 200 mission items uploaded and read back (upload_verified) in < 10 s of the vehicle's
-    clock. Measured: PX4 0.60-0.74 s, ArduCopter 2.7-4.7 s (ArduCopter re-requests each item from its main loop)."""
+    clock. Measured: PX4 0.60-0.74 s, ArduCopter 2.7-4.7 s (ArduCopter re-requests each item from its main loop).
+    Our client at the vehicle's priority, as the suite runs every client of a real vehicle (sitl.real.client_priority)."""
+    with client_priority():
+        _upload_200_items(vehicle)
+
+
+def _upload_200_items(vehicle) -> None:
     link = link_to(vehicle)
     try:
         lat, lon = 312304000, 1214737000

@@ -21,6 +21,7 @@ from mavshared.errors import MissionError
 from mission.config import load_config
 from mission.frames import enu_to_geodetic, enu_to_ned
 from mission.outputs.record import record_demo, record_plan
+from mission.outputs.recording_layout import camera_rotation
 from mission.outputs.recording_viewer import open_viewer
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
@@ -123,6 +124,27 @@ def truth_log(n: int = 500):
         s[13:17] = [3.0 + 0.01 * k, 3.1, 3.2, 3.3]
         log.append(0.01 * k, s)
     return log
+
+
+def test_camera_rotation_looks_at_the_target_for_one_camera_or_a_track():
+    """Columns right, down, forward (RDF) in ENU: forward at the target, down towards the ground for a level view,
+    orthonormal and right-handed; a track's (N, 3) positions in one call equal the calls one by one; the identity
+    where the camera sits on its target (a vehicle's recorded track, mission/outputs/record.py)."""
+    rng = np.random.default_rng(7)
+    pos, tgt = rng.normal(size=(40, 3)) * 10, rng.normal(size=(40, 3)) * 10
+    tgt[4] = pos[4]
+    tgt[9] = pos[9] + [0.0, 0.0, -5.0]  # straight down
+    rot = camera_rotation(pos, tgt)
+    assert rot.shape == (40, 3, 3)
+    for k in range(40):
+        assert np.allclose(camera_rotation(pos[k], tgt[k]), rot[k])
+    assert np.allclose(rot[4], np.eye(3))
+    assert np.allclose(np.einsum("nji,njk->nik", rot, rot), np.eye(3)) and np.allclose(np.linalg.det(rot), 1.0)
+    ahead = np.delete(np.arange(40), 4)
+    f = (tgt - pos)[ahead] / np.linalg.norm((tgt - pos)[ahead], axis=1, keepdims=True)
+    assert np.allclose(rot[ahead, :, 2], f)
+    level = camera_rotation(np.zeros(3), np.array([0.0, 10.0, 0.0]))  # looking north
+    assert np.allclose(level[:, 0], [1, 0, 0]) and np.allclose(level[:, 1], [0, 0, -1])  # right east, down down
 
 
 def test_plan_recording_entities(plan, tmp_path):
@@ -279,7 +301,7 @@ def test_report_html_self_contained(plan, tmp_path):
     assert r.returncode != 0 and "--plan" in r.stderr and not (tmp_path / "c.html").exists()
 
 
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(400)  # 69 s unloaded, 146 s under two CPU burners (the flight waits on the vehicle's clock)
 def test_real_offboard_flight_recorded(plan, tmp_path):
     """The whole loop on the built-in SITL (PX4 flavour, real UDP, 5x): the flight stage's fly_offboard writes its
     FlightLog, the SITL its TruthLog; the recording's tracking error is the flight report's (same definition)."""

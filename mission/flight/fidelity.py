@@ -84,9 +84,10 @@ def _report(r: subprocess.CompletedProcess) -> dict:
 
 
 def fly_builtin(plan_dir: Path, flavour: str, speed: float, *, fidelity: str = "autopilot",
-                log: Path | None = None, timeout_s: float = 1800.0, seed: int = 0) -> dict:
+                log: Path | None = None, timeout_s: float = 1800.0, seed: int = 0,
+                fly_args: tuple[str, ...] = ()) -> dict:
     """``sitl serve`` (home at the plan's take-off point) and ``mission fly --connect``, each in its own process.
-    ``seed``: the vehicle's random processes (PX4's estimate error, gusts)."""
+    ``seed``: the vehicle's random processes (PX4's estimate error, gusts); ``fly_args``: more for ``mission fly``."""
     from mission.flight.setpoints import takeoff_ground_lla
     from mission.flight.sitl_process import SITL_CAMERA_PARAMS, SitlProcess
     from mission.planning.plan_io import load_plan
@@ -95,7 +96,7 @@ def fly_builtin(plan_dir: Path, flavour: str, speed: float, *, fidelity: str = "
     with SitlProcess(flavour, speed, takeoff_ground_lla(load_plan(plan_dir)), fidelity=fidelity, seed=seed,
                      params=SITL_CAMERA_PARAMS.get(flavour)) as sitl:
         argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", sitl.url, "--speedup",
-                f"{speed:g}", "--json"] + (["--log", str(log)] if log else [])
+                f"{speed:g}", "--json", *fly_args] + (["--log", str(log)] if log else [])
         return _report(subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=timeout_s))
 
 

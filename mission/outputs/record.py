@@ -171,7 +171,7 @@ def _log_vehicle(rec, plan: Plan, path: str, t_s: np.ndarray, pos_enu_m: np.ndar
             rr.LineStrips3D([[[-arm, -arm, 0], [arm, arm, 0]], [[-arm, arm, 0], [arm, -arm, 0]]], colors=color,
                             radii=0.08), static=True)
     targets = np.array([v.target_enu_m for v in plan.viewpoints])[current_target_index(plan, tau)]
-    rot = np.array([camera_rotation(p, q) if np.linalg.norm(q - p) > 1e-6 else np.eye(3) for p, q in zip(pos, targets)])
+    rot = camera_rotation(pos, targets)
     rec.send_columns(f"{path}/camera", indexes=_times(t), columns=rr.Transform3D.columns(mat3x3=rot))
     cam = plan.camera
     aspect = math.tan(cam.hfov_rad / 2) / math.tan(cam.vfov_rad / 2)

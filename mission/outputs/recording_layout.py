@@ -50,13 +50,19 @@ def z_to_axis_quaternion(axis: np.ndarray) -> np.ndarray:
 
 
 def camera_rotation(position_enu_m: np.ndarray, target_enu_m: np.ndarray) -> np.ndarray:
-    """Columns right, down, forward (the RDF camera axes) in ENU for a camera at ``position`` looking at ``target``."""
-    f = np.asarray(target_enu_m, dtype=float) - np.asarray(position_enu_m, dtype=float)
-    f /= np.linalg.norm(f)
-    up = np.array([0.0, 0.0, 1.0]) if abs(f[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+    """Columns right, down, forward (the RDF camera axes) in ENU for a camera at ``position`` looking at ``target``:
+    (3, 3) for one camera, (N, 3, 3) for (N, 3) positions and targets; the identity where they coincide."""
+    p, q = np.asarray(position_enu_m, dtype=float), np.asarray(target_enu_m, dtype=float)
+    f = np.atleast_2d(q - p)
+    n = np.linalg.norm(f, axis=1, keepdims=True)
+    same = n[:, 0] <= 1e-6
+    f = np.where(same[:, None], [0.0, 1.0, 0.0], f / np.where(same, 1.0, n[:, 0])[:, None])
+    up = np.where((np.abs(f[:, 2]) < 0.99)[:, None], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0])
     r = np.cross(f, up)
-    r /= np.linalg.norm(r)
-    return np.column_stack([r, np.cross(f, r), f])
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    rot = np.stack([r, np.cross(f, r), f], axis=2)
+    rot[same] = np.eye(3)
+    return rot[0] if p.ndim == 1 and q.ndim == 1 else rot
 
 
 def speed_colors(speed_m_s: np.ndarray, v_max_m_s: float) -> np.ndarray:
