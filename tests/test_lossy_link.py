@@ -162,11 +162,13 @@ def test_link_back_after_loss_leaves_the_vehicle_in_its_failsafe(short_plan, tmp
             return any(r.get("text") == "link lost" for r in FlightLog.load(log.path).of("event"))
 
         def outage():  # down at 40 s of the vehicle's clock (in the inspection), back once the product said so
+            # and the vehicle is in its failsafe (the SITL first holds its clock for a silent client, up to
+            # sitl.server.CLIENT_WAIT_WALL_S: it cannot tell a dead link from a starved client)
             deadline = time.monotonic() + 120.0
             while srv.sim_time_s < 40.0 and time.monotonic() < deadline:
                 time.sleep(0.01)
             relay.pause()
-            while not lost_declared() and time.monotonic() < deadline:
+            while not (lost_declared() and srv.autopilot.mode == "POSCTL") and time.monotonic() < deadline:
                 time.sleep(0.05)
             relay.resume()
             while time.monotonic() < deadline and not done.is_set():

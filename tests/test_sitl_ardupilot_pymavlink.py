@@ -187,7 +187,11 @@ def test_ardupilot_guided_streams_timeout_land(ap_sitl):
     assert gcs.command(176, 1, 9).result == 0  # LAND
     gcs.wait(lambda: not ap.armed, 40, "landed and disarmed")
     assert gcs.last["GLOBAL_POSITION_INT"].relative_alt < 300
-    hb = gcs.heartbeat()
+    # the first HEARTBEAT read after the disarm can be one sent before it (a loaded machine reads late): the one
+    # that says disarmed must say LAND and standby
+    n0 = len(gcs.seen)
+    hb = gcs.wait(lambda: next((m for _, m in gcs.seen[n0:] if m.get_type() == "HEARTBEAT" and not m.base_mode & 128),
+                               None), 5, "a disarmed HEARTBEAT")
     assert (hb.base_mode, hb.custom_mode, hb.system_status) == (89, 9, 3)
 
 

@@ -87,15 +87,20 @@ def fly_builtin(plan_dir: Path, flavour: str, speed: float, *, fidelity: str = "
                 log: Path | None = None, timeout_s: float = 1800.0, seed: int = 0,
                 fly_args: tuple[str, ...] = ()) -> dict:
     """``sitl serve`` (home at the plan's take-off point) and ``mission fly --connect``, each in its own process.
-    ``seed``: the vehicle's random processes (PX4's estimate error, gusts); ``fly_args``: more for ``mission fly``."""
+    ``seed``: the vehicle's random processes (PX4's estimate error, gusts); ``fly_args``: more for ``mission fly``.
+    Both run at the real vehicles' priority (``sitl.real.nice_prefix``, ``$CRANE_REAL_NICE``; none unless set), so a
+    comparison with ``fly_real`` on a busy machine gives both sides the same CPU: under two CPU burners the built-in
+    ArduCopter's yaw error, flown at the default priority, read 2.4x the real one's (0.039 against 0.016 rad)."""
     from mission.flight.setpoints import takeoff_ground_lla
     from mission.flight.sitl_process import SITL_CAMERA_PARAMS, SitlProcess
     from mission.planning.plan_io import load_plan
+    from sitl.real import nice_prefix
 
+    prefix = tuple(nice_prefix())
     # the vehicle's camera set up as a crew would (SITL_CAMERA_PARAMS: ArduCopter CAM1_TYPE)
     with SitlProcess(flavour, speed, takeoff_ground_lla(load_plan(plan_dir)), fidelity=fidelity, seed=seed,
-                     params=SITL_CAMERA_PARAMS.get(flavour)) as sitl:
-        argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", sitl.url, "--speedup",
+                     params=SITL_CAMERA_PARAMS.get(flavour), argv_prefix=prefix) as sitl:
+        argv = [*prefix, sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", sitl.url, "--speedup",
                 f"{speed:g}", "--json", *fly_args] + (["--log", str(log)] if log else [])
         return _report(subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=timeout_s))
 

@@ -49,13 +49,15 @@ class SitlProcess:
     def __init__(self, flavour: str, speedup: float, home_lla: tuple[float, float, float], *,
                  fidelity: str = "autopilot", wind_path: Path | None = None, truth_log: Path | None = None,
                  params: dict[str, float] | None = None, seed: int = 0, start_timeout_s: float = 30.0,
-                 stats: Path | None = None, signing_key: bytes | None = None):
+                 stats: Path | None = None, signing_key: bytes | None = None, argv_prefix: tuple[str, ...] = ()):
+        """``argv_prefix``: run the SITL under it (e.g. ``nice -n -10``)."""
         if not (speedup > 0) or not math.isfinite(speedup):
             raise MissionError(f"--speedup: {speedup} must be a finite number > 0", exit_code=2)
         self.port = free_udp_port()
         self.url = f"udp:127.0.0.1:{self.port}"
         lat, lon, alt = home_lla
-        self.argv = [sys.executable, "-m", "sitl.cli", "serve", "--autopilot", flavour, "--fidelity", fidelity,
+        self.argv = [*argv_prefix, sys.executable, "-m", "sitl.cli", "serve", "--autopilot", flavour,
+                     "--fidelity", fidelity,
                      "--speedup", f"{speedup:g}", "--out", self.url, "--home", f"{lat!r},{lon!r},{alt!r}",
                      "--seed", str(int(seed))]
         # absolute: sitl serve runs in the project's folder, not in the caller's
