@@ -282,14 +282,27 @@ def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavou
 @pytest.mark.parametrize("flavour", ["ardupilot"])  # PX4: tests/test_flight_cli.py flies it through the CLI
 def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
-    position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream."""
+    position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream. Each
+    setpoint reaches the vehicle ahead of the moment it is for by the autopilot's SEND_AHEAD_S (ArduCopter flies a
+    target from its arrival), as the SITL's receive times show."""
+    from mission.flight.setpoint_stream import SEND_AHEAD_S
+
     # 12 s: past the vehicle-limit read (5 s here: the SITL lacks three of the parameters), so arming waits
     gen = _flight(short_plan, flavour, tmp_path, ekf_ready_delay_s=12.0 if flavour == "ardupilot" else 2.0)
     srv, link, log, texts, opts = next(gen)
+    early_s: list[float] = []  # the moment a setpoint is for, minus when the SITL received it (vehicle s)
+
+    def progress(p):
+        ext = srv.autopilot._ext
+        if ext is not None and p["tau_s"] > 1.0:
+            early_s.append(ext.t_ref_s - ext.t_rx_s)
+
     try:
-        result = fly_offboard(link, short_plan, log, opts, status=texts.append)
+        result = fly_offboard(link, short_plan, log, opts, status=texts.append, progress=progress)
     finally:
         gen.close()
+    ahead = SEND_AHEAD_S.get(flavour, 0.0)
+    assert len(early_s) > 10 and abs(float(np.median(early_s)) - ahead) <= 0.015, (ahead, np.median(early_s))
     assert result.completed and not srv.autopilot.armed and srv.autopilot.landed
     if flavour == "ardupilot":
         assert any("Need Position Estimate" in t for t in texts), texts

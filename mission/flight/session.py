@@ -15,7 +15,7 @@ from mission.flight.flightlog import FlightLog
 from mission.flight.hold import Holding
 from mission.flight.link import FLAVOUR_ARDUPILOT, Link, mavlink
 from mission.flight.position_feedback import DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, default_gains
-from mission.flight.setpoint_stream import ActiveStream, SetpointStreaming, StreamStalled
+from mission.flight.setpoint_stream import SEND_AHEAD_S, ActiveStream, SetpointStreaming, StreamStalled
 from mission.flight.telemetry import LinkLost, TelemetryReceiver, VehicleState
 from mission.flight.vehicle_commands import VehicleCommands
 
@@ -63,6 +63,8 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         #: the speed (m/s) that planned velocity + feedback must not pass: the plan's vehicle.max_speed_m_s
         self.position_feedback_speed_limit_m_s: float | None = None
         self.yaw_feedback_gain_per_s = 0.0  # the heading's client-side loop (position_feedback.py), 1/s, 0 = off
+        #: each setpoint goes out this long before the moment it is for (vehicle s; setpoint_stream.SEND_AHEAD_S)
+        self.send_ahead_s = SEND_AHEAD_S.get(self.flavour, 0.0)
 
     # ------------------------------------------------------------------------------------------ time
     def now(self) -> float | None:
@@ -141,7 +143,8 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
     k_pos, g_pos, k_yaw = (d if a is None else a for d, a in zip(defaults, asked))
     s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s = k_pos, g_pos, k_yaw
     log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz,
-               position_feedback_per_s=k_pos, position_offset_gain=g_pos, yaw_feedback_per_s=k_yaw)
+               position_feedback_per_s=k_pos, position_offset_gain=g_pos, yaw_feedback_per_s=k_yaw,
+               send_ahead_s=s.send_ahead_s)
     s.request_streams()
     for msg_id in opts.quiet_streams:
         s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)

@@ -19,6 +19,11 @@ from mission.flight.position_feedback import (feedback_offset_ned, feedback_velo
                                               within_speed)
 from mission.flight.setpoint_sources import ChainSource, Setpoint
 
+#: how early each autopilot's setpoint is sent (vehicle s; SetpointStreaming.send_ahead_s): ArduCopter flies a GUIDED
+#: target from the moment it arrives (set_destination_posvelaccel ignores time_boot_ms) and moves it on at its own
+#: velocity, so a setpoint for t that arrives at t + d leaves the vehicle d behind the plan; sent 30 ms early, real
+#: ArduCopter's whole crane went from 0.162 m max to 0.140-0.143 m (2026-12-23). PX4: not measured, none
+SEND_AHEAD_S = {"ardupilot": 0.03}
 #: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
 TYPE_MASK_FULL = 0
 #: position + velocity only (the hold after an abort: stop here, no acceleration or yaw change).
@@ -92,9 +97,10 @@ class SetpointStreaming:
         if now is None:
             return
         due = s.t0_s + s.k * s.period_s
-        if now + 1e-6 < due:
+        ahead = self.send_ahead_s  # the setpoint for ``due`` goes out this much before it (SEND_AHEAD_S)
+        if now + 1e-6 < due - ahead:
             return
-        behind = int((now - due) // s.period_s)  # setpoints we are late for: send only the newest
+        behind = int((now + ahead - due) // s.period_s)  # setpoints we are late for: send only the newest
         if behind > 0:
             self.late_skipped += behind
             s.k += behind
@@ -171,7 +177,7 @@ class SetpointStreaming:
         now = self.clock.now(wall_s)
         if now is None:
             return 0.005
-        due = s.t0_s + s.k * s.period_s
+        due = s.t0_s + s.k * s.period_s - self.send_ahead_s
         return max(0.0, (due - now) / max(self.clock.rate, 1e-3))
 
 
