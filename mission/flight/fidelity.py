@@ -173,7 +173,9 @@ def fly_across_fence(flavour: str, target: str, work: Path, *, speed: float = 5.
     verified, flown by a raw setpoint stream (no fence guard) from 10 m above home due east at ``speed_m_s`` to
     ``past_m`` beyond the fence, and followed for ``watch_s`` (vehicle time) after it left OFFBOARD/GUIDED: the
     fence parameters it reports, each mode change and STATUSTEXT with the vehicle's signed distance inside the fence
-    then (``margin_m``, negative outside), the deepest excursion and where it ended (bench/fence_breach.py)."""
+    then (``margin_m``, negative outside), the deepest excursion and where it ended (bench/fence_breach.py). Raw:
+    none of our client-side feedback; our client at the real vehicles' priority (``sitl.real.client_priority``: under
+    two CPU burners the real ArduCopter, starved of setpoints, stopped 2.5 m inside the fence)."""
     from mission.config import load_config
     from mission.flight.build import build_mission
     from mission.flight.fence import guard_from_items
@@ -185,17 +187,19 @@ def fly_across_fence(flavour: str, target: str, work: Path, *, speed: float = 5.
     from mission.flight.setpoints import home_enu_of, takeoff_ground_lla
     from mission.flight.upload_set import upload_mission_set
     from mission.planning.pipeline import plan_mission
+    from sitl.real import client_priority
 
     plan = plan_mission(load_config(short_crane_config(work / "short.yaml")))
     home_lla = takeoff_ground_lla(plan)
     params = dict(params or {})
     out: dict = {"autopilot": flavour, "target": target, "params_set": params}
-    with _vehicle(flavour, target, speed, home_lla, params) as (url, entered):
+    with _vehicle(flavour, target, speed, home_lla, params) as (url, entered), client_priority():
         with entered():
             link = connect(url, flavour=flavour, timeout_s=60.0)
         try:
             log = FlightLog.create(work / f"{flavour}-{target}.jsonl", keep=True)
-            opts = FlightOptions(speedup_hint=speed)
+            opts = FlightOptions(speedup_hint=speed, position_feedback_gain_per_s=0.0, position_offset_gain=0.0,
+                                 yaw_feedback_gain_per_s=0.0)
             s = start_session(link, log, opts, lambda t: None, "fence breach")
             out["params"] = s.read_params(FENCE_PARAMS[flavour])
             home = s.read_home()
