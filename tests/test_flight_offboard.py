@@ -283,12 +283,14 @@ def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavou
 def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
     position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream. Each
-    setpoint reaches the vehicle ahead of the moment it is for by the autopilot's SEND_AHEAD_S (ArduCopter flies a
-    target from its arrival), as the SITL's receive times show."""
+    setpoint reaches the vehicle ahead of the moment it is for by ``send_ahead_s`` (ArduPilot here 30 ms, as
+    `mission fly --send-ahead 0.03`; PX4 the default, none), as the SITL's receive times show."""
     from mission.flight.setpoint_stream import SEND_AHEAD_S
 
+    ahead = 0.03 if flavour == "ardupilot" else SEND_AHEAD_S.get(flavour, 0.0)
+    opts = FlightOptions(speedup_hint=SPEEDUP, quiet_streams=SITL_QUIET_STREAMS, send_ahead_s=ahead)
     # 12 s: past the vehicle-limit read (5 s here: the SITL lacks three of the parameters), so arming waits
-    gen = _flight(short_plan, flavour, tmp_path, ekf_ready_delay_s=12.0 if flavour == "ardupilot" else 2.0)
+    gen = _flight(short_plan, flavour, tmp_path, opts, ekf_ready_delay_s=12.0 if flavour == "ardupilot" else 2.0)
     srv, link, log, texts, opts = next(gen)
     early_s: list[float] = []  # the moment a setpoint is for, minus when the SITL received it (vehicle s)
 
@@ -301,7 +303,6 @@ def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
         result = fly_offboard(link, short_plan, log, opts, status=texts.append, progress=progress)
     finally:
         gen.close()
-    ahead = SEND_AHEAD_S.get(flavour, 0.0)
     assert len(early_s) > 10 and abs(float(np.median(early_s)) - ahead) <= 0.015, (ahead, np.median(early_s))
     assert result.completed and not srv.autopilot.armed and srv.autopilot.landed
     if flavour == "ardupilot":

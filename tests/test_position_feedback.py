@@ -91,7 +91,7 @@ def test_px4_flavour_tracks_closer_with_position_feedback(tmp_path):
     assert not any("fb" in r for r in log_off.of("sp"))
 
 
-@pytest.mark.parametrize("flag,value", [("--position-feedback", "-1"), ("--position-offset", "1")])
+@pytest.mark.parametrize("flag,value", [("--position-feedback", "-1"), ("--position-offset", "1"), ("--send-ahead", "0.5")])
 def test_feedback_out_of_range_is_one_line(tmp_path, flag, value):
     r = subprocess.run([sys.executable, "-m", "mission", "fly", str(tmp_path), "--sitl", flag, value],
                        capture_output=True, text=True, cwd=REPO, timeout=60)

@@ -19,6 +19,7 @@ from mission.commands.options import add_signing_args, flavour_arg, load_plan_ar
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
 from mission.flight.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
 from mission.flight.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
+from mission.flight.setpoint_stream import MAX_SEND_AHEAD_S
 
 DEMO_SPEEDUP = 6.0
 #: ``mission fly`` flew the whole flight but outside the plan's promises (``violations`` in the report and JSON)
@@ -205,6 +206,8 @@ def cmd_fly(args) -> int:
     for name, gain in (("--position-feedback", args.position_feedback), ("--yaw-feedback", args.yaw_feedback)):
         if gain is not None and not (0.0 <= gain <= MAX_POSITION_FEEDBACK_PER_S):
             raise MissionError(f"{name}: {gain:g} 1/s is outside 0..{MAX_POSITION_FEEDBACK_PER_S:g} 1/s", exit_code=2)
+    if args.send_ahead is not None and not (0.0 <= args.send_ahead <= MAX_SEND_AHEAD_S):
+        raise MissionError(f"--send-ahead: {args.send_ahead:g} s is outside 0..{MAX_SEND_AHEAD_S:g} s", exit_code=2)
     if args.position_offset is not None and not (0.0 <= args.position_offset <= MAX_OFFSET_GAIN):
         raise MissionError(f"--position-offset: {args.position_offset:g} is outside 0..{MAX_OFFSET_GAIN:g} (the loop "
                            "is stable below 1)", exit_code=2)
@@ -219,7 +222,7 @@ def cmd_fly(args) -> int:
                          max_home_offset_m=args.max_home_offset,
                          quiet_streams=SITL_QUIET_STREAMS if args.sitl else (),
                          position_feedback_gain_per_s=args.position_feedback,
-                         position_offset_gain=args.position_offset,
+                         position_offset_gain=args.position_offset, send_ahead_s=args.send_ahead,
                          yaw_feedback_gain_per_s=args.yaw_feedback)
     t0 = time.perf_counter()
     try:
@@ -370,6 +373,10 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
                    help=f"offboard: add G (setpoint - estimate) to the position sent, G dimensionless, "
                         f"0..{MAX_OFFSET_GAIN:g}, 0 = off (default {DEFAULT_GAINS['ardupilot'][1]:g} on ArduPilot, "
                         f"{DEFAULT_GAINS['px4'][1]:g} on PX4)")
+    f.add_argument("--send-ahead", type=float, default=None, metavar="S",
+                   help=f"offboard: send each setpoint S seconds before the moment it is for, 0..{MAX_SEND_AHEAD_S:g} "
+                        "(default 0; 0.03 on ArduPilot: real ArduCopter 0.16 -> 0.12 m, docs/flight.md 'Sent ahead of "
+                        "their moment')")
     f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
                    help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
                         "(default 2)")

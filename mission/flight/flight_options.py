@@ -34,6 +34,9 @@ class FlightOptions:
     #: position form: G (dimensionless, < 1) times the position error added to the position sent; 0 = off, None =
     #: the autopilot's default
     position_offset_gain: float | None = None
+    #: each setpoint sent this long (s, vehicle clock) before the moment it is for; None = the autopilot's default
+    #: (setpoint_stream.SEND_AHEAD_S)
+    send_ahead_s: float | None = None
     #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s)
     yaw_feedback_gain_per_s: float | None = None
 

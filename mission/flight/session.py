@@ -142,6 +142,8 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
     asked = opts.position_feedback_gain_per_s, opts.position_offset_gain, opts.yaw_feedback_gain_per_s
     k_pos, g_pos, k_yaw = (d if a is None else a for d, a in zip(defaults, asked))
     s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s = k_pos, g_pos, k_yaw
+    if opts.send_ahead_s is not None:
+        s.send_ahead_s = opts.send_ahead_s
     log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz,
                position_feedback_per_s=k_pos, position_offset_gain=g_pos, yaw_feedback_per_s=k_yaw,
                send_ahead_s=s.send_ahead_s)

@@ -19,11 +19,15 @@ from mission.flight.position_feedback import (feedback_offset_ned, feedback_velo
                                               within_speed)
 from mission.flight.setpoint_sources import ChainSource, Setpoint
 
-#: how early each autopilot's setpoint is sent (vehicle s; SetpointStreaming.send_ahead_s): ArduCopter flies a GUIDED
-#: target from the moment it arrives (set_destination_posvelaccel ignores time_boot_ms) and moves it on at its own
-#: velocity, so a setpoint for t that arrives at t + d leaves the vehicle d behind the plan; sent 30 ms early, real
-#: ArduCopter's whole crane went from 0.162 m max to 0.140-0.143 m (2026-12-23). PX4: not measured, none
-SEND_AHEAD_S = {"ardupilot": 0.03}
+#: how early each autopilot's setpoint is sent by default (vehicle s; SetpointStreaming.send_ahead_s, `mission fly
+#: --send-ahead S`): ArduCopter flies a GUIDED target from the moment it arrives (set_destination_posvelaccel ignores
+#: time_boot_ms) and moves it on at its own velocity, so a setpoint for t that arrives at t + d leaves the vehicle d
+#: behind the plan. Sent 30 ms early, real ArduCopter's whole crane went from 0.162 m max to 0.122 m (2026-12-23).
+#: Not a default yet: the built-in flavour gains more from it than the real vehicle (short plan 0.093 m against
+#: 0.141 m, a ratio of 0.66, outside the fidelity bounds the built-in is held to, #10). PX4: not measured
+SEND_AHEAD_S: dict[str, float] = {}
+#: the most --send-ahead takes (s): more than a few setpoint periods is no latency
+MAX_SEND_AHEAD_S = 0.1
 #: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
 TYPE_MASK_FULL = 0
 #: position + velocity only (the hold after an abort: stop here, no acceleration or yaw change).
