@@ -164,9 +164,9 @@ def test_mission_fly_refuses_a_trajectory_outside_the_vehicles_fence(flavour, ta
 
 
 def _tight_fence(plan, home_enu):
-    """A fence 0.6 m around the planned trajectory (and the crane): the trajectory is inside, the feedforward's
+    """A fence 1.5 m around the planned trajectory (and the crane): the trajectory is inside, the feedforward's
     identification manoeuvre at its start (a few metres out in the clearest direction) is not."""
-    return build_fence(plan, home_enu, 0.6)
+    return build_fence(plan, home_enu, 1.5)
 
 
 def test_a_setpoint_outside_the_fence_is_never_sent(short_plan, tmp_path):

@@ -503,11 +503,14 @@ def test_auto_mission_gives_one_image_per_capture_item(setup, tmp_path):
         try:
             if setup == "ardupilot-mavlink":
                 _product_counts_one_image_per_trigger(ap, tmp_path)
-            gcs = Gcs(ap)
-            try:
-                _fly_capture_mission(gcs, px4, mavlink_camera)
-            finally:
-                gcs.close()
+            # the ground station in this process, at the vehicle's priority (sitl.real.client_priority): on a busy
+            # machine (a fresh-clone suite at load 5) ArduCopter cancelled its upload (MISSION_ACK 13) waiting for it
+            with real.client_priority():
+                gcs = Gcs(ap)
+                try:
+                    _fly_capture_mission(gcs, px4, mavlink_camera)
+                finally:
+                    gcs.close()
         finally:
             if cam is not None:
                 _stop_camera(cam)
