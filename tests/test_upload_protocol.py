@@ -410,31 +410,6 @@ def test_link_listens_like_qgc_for_px4_sitl():
         vehicle.close()
 
 
-def test_link_keeps_two_seconds_of_telemetry_it_did_not_read():
-    """A client descheduled on a loaded machine reads its socket late: 2,000 datagrams (the built-in SITL's ~280
-    messages per vehicle second at 5x, for 1.4 s) sent while it reads nothing are all there afterwards. With the
-    kernel's default receive buffer a few hundred were (a one-off STATUSTEXT of real PX4 went missing so)."""
-    import socket
-
-    port = free_udp_port()
-    link = open_connection(f"udpin:127.0.0.1:{port}")
-    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    try:
-        for k in range(2000):
-            out.sendto(mav.statustext_encode(6, f"message {k}".encode()).pack(mav), ("127.0.0.1", port))
-        got = set()
-        while True:
-            msg = link.conn.recv_match(type="STATUSTEXT", blocking=True, timeout=0.5)
-            if msg is None:
-                break
-            got.add(msg.text)
-        assert len(got) == 2000
-    finally:
-        out.close()
-        link.close()
-
-
 def test_wait_heartbeat_timeout_names_the_connection_string():
     port = free_udp_port()
     t0 = time.monotonic()

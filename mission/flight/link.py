@@ -27,7 +27,6 @@ import os
 
 os.environ.setdefault("MAVLINK20", "1")
 
-import socket  # noqa: E402
 import sys  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
@@ -310,20 +309,6 @@ class Link:
         self.close()
 
 
-#: the socket receive buffer asked for (bytes; the kernel caps it at net.core.rmem_max): a vehicle's telemetry at a
-#: SITL's speed-up is ~100 kB/s, so the default 208 kB holds 2 s of it, and a client descheduled longer (a loaded
-#: machine) lost datagrams: a real PX4's one-off "Geofence" STATUSTEXT went missing under two CPU burners
-RECEIVE_BUFFER_BYTES = 4 * 1024 * 1024
-
-
-def _widen_receive_buffer(conn: Any) -> None:
-    """Ask for RECEIVE_BUFFER_BYTES on the connection's socket (UDP or TCP; serial ports have none)."""
-    sock = getattr(conn, "port", None)
-    if isinstance(sock, socket.socket):
-        with contextlib.suppress(OSError):
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
-
-
 def open_connection(
     connection_string: str,
     *,
@@ -355,7 +340,6 @@ def open_connection(
             conn = mavutil.mavlink_connection(device, **kwargs)
     except (OSError, ValueError) as exc:
         raise MissionError(f"cannot open MAVLink connection {connection_string}: {exc}") from None
-    _widen_receive_buffer(conn)
     link = Link(conn=conn, connection_string=connection_string, flavour=flavour or FLAVOUR_GENERIC,
                 source_system=source_system, source_component=source_component)
     if signing_key is not None:
