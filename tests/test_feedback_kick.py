@@ -11,8 +11,9 @@ import sys
 
 import pytest
 
-from netutil import free_port
+from mission.flight.sitl_process import SitlProcess
 from realutil import REPO
+from sitl.server import DEFAULT_HOME
 
 KICK = [sys.executable, str(REPO / "tests" / "kickflight.py")]
 #: what a settled hold may still move over its last 10 s (m, peak to peak, estimate): ArduCopter's estimate is steady
@@ -30,13 +31,7 @@ def check_kicks(out: dict, flavour: str) -> None:
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_the_default_feedback_settles_after_a_kick_on_the_built_in_sitl(flavour):
-    port = free_port()
-    srv = subprocess.Popen(["sitl", "serve", "--autopilot", flavour, "--speedup", "5",
-                            "--out", f"tcpin:127.0.0.1:{port}"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    try:
-        r = subprocess.run([*KICK, f"tcp:127.0.0.1:{port}"], capture_output=True, text=True, timeout=240)
-        assert r.returncode == 0, r.stderr[-2000:]
-        check_kicks(json.loads(r.stdout), flavour)
-    finally:
-        srv.terminate()
-        srv.wait(10)
+    with SitlProcess(flavour, 5.0, DEFAULT_HOME) as sitl:
+        r = subprocess.run([*KICK, sitl.url], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr[-2000:]
+    check_kicks(json.loads(r.stdout), flavour)

@@ -143,10 +143,9 @@ class SetpointStreaming:
             if self.position_feedback_speed_limit_m_s is not None:
                 fb = within_speed(sp.vel_ned_m_s, fb, self.position_feedback_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
-        if fbp is not None:
-            sent = dataclasses.replace(sent, pos_ned_m=sent_pos)
         extra = {} if fb is None else {"fb": fb}  # the feedback velocity added to v (v is the planned one)
         if fbp is not None:
+            sent = dataclasses.replace(sent, pos_ned_m=sent_pos)
             extra["fbp"] = fbp  # the feedback offset added to p (p is the planned one)
         if self.yaw_feedback_gain_per_s > 0.0:
             yaw_ref = sp.yaw_ned_rad if sp.yaw_ref_ned_rad is None else sp.yaw_ref_ned_rad
