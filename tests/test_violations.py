@@ -63,3 +63,50 @@ def test_flown_speed_is_measured_over_windows_not_samples():
     pos += np.random.default_rng(0).normal(0.0, 0.02, pos.shape)  # 2 cm estimate noise: 1.4 m/s per sample pair
     v = flown_speeds_m_s(t, pos)
     assert v.max() == pytest.approx(2.0, abs=0.25)  # 3.5 sigma of the window's noise (0.057 m/s)
+
+
+def _auto_log(plan, late_current_s: float):
+    """A PX4-like AUTO log of the short plan: the vehicle passes within 0.2 m of each viewpoint only in the first
+    0.5 s after the item before that viewpoint's waypoint is reported reached; MISSION_CURRENT names the waypoint
+    ``late_current_s`` after that (PX4 sends it up to 0.7 s of its time later)."""
+    from mission.flight.build import build_mission
+    from mission.flight.flightlog import FlightLog
+    from mission.frames import enu_to_geodetic
+    from mission.flight.setpoints import takeoff_ground_enu_m
+
+    ms = build_mission(plan, end="land", flavour="px4")
+    site, home = plan.config.site, takeoff_ground_enu_m(plan)
+    lat, lon, alt = enu_to_geodetic(home, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)
+    log = FlightLog.create(None)
+    log.record("meta", None, seq_offset=0, viewpoint_seqs=ms.viewpoint_seqs, capture_seqs=ms.capture_seqs)
+    log.record("meta", None, mission_home={"lat_deg": float(lat), "lon_deg": float(lon), "alt_m": float(alt),
+                                           "local_ned_m": [0.0, 0.0, 0.0]})
+    t = 10.0
+    for vp in plan.viewpoints:
+        seq = ms.viewpoint_seqs[vp.name]
+        log.record("reached", t, seq=seq - 1)  # the item before: the viewpoint's waypoint is current from now
+        for dt, off_m in ((0.0, 0.2), (0.25, 0.2), (0.5, 0.6), (1.0, 0.9), (2.0, 0.9)):
+            p = vp.position_enu_m + np.array([off_m, 0.0, 0.0])
+            la, lo, _ = enu_to_geodetic(p, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)
+            log.record("gpos", t + dt, lla=[float(la), float(lo), 0.0], rel=float(p[2] - home[2]))
+        log.record("cur", t + late_current_s, seq=seq)
+        log.record("cur", t + 3.0, seq=seq + 1)
+        t += 10.0
+    log.record("pos", t, p=[0.0, 0.0, 0.0], v=[0.0, 0.0, 0.0])
+    return log
+
+
+def test_an_auto_viewpoint_is_judged_from_the_moment_its_waypoint_became_current(plan):
+    """The reach window opens at the item before reported reached, when that comes before MISSION_CURRENT: with
+    MISSION_CURRENT 0.7 s late the pass within 0.2 m still counts; with nothing within 0.3 m in the window, it is
+    missed."""
+    from mission.flight.tracking import mission_report
+
+    rep = mission_report(_auto_log(plan, late_current_s=0.7), plan)
+    assert [(v.name, v.reached) for v in rep.viewpoints] == [("L9", True), ("L8", True)]
+    assert all(abs(v.min_distance_m - 0.2) < 0.01 for v in rep.viewpoints)
+    far = _auto_log(plan, late_current_s=0.7)
+    for r in far.records:
+        if r["k"] == "reached":
+            r["t"] += 0.6  # reported after the pass: the window opens at 0.6 s, beyond the 0.2 m samples
+    assert [v.reached for v in mission_report(far, plan).viewpoints] == [False, False]

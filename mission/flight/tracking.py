@@ -11,7 +11,7 @@ Definitions (docs/flight.md):
   measure of the planned trajectories applied to the flown one.
 - *Flown length*: sum of the distances between consecutive position samples of the inspection.
 - *Per viewpoint*: reached = the flown track came within the acceptance radius of the viewpoint while hovering
-  there (offboard: the planned hover window; AUTO: while MISSION_CURRENT was its waypoint); working distance =
+  there (offboard: the planned hover window; AUTO: while its waypoint was the current item); working distance =
   |camera position at CAMERA_IMAGE_CAPTURED (or, from an autopilot that reports its triggers so, CAMERA_FEEDBACK)
   - vulnerable point| (offboard flights without a camera answer: the telemetry position at the capture request,
   ``capture_source`` says which), against ``d_work``.
@@ -324,11 +324,22 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     cur = [(r["t"], r["seq"]) for r in log.of("cur") if r["t"] is not None]
     t_end = float(t_pos[-1]) if len(t_pos) else 0.0
 
+    done_at: dict[int, float] = {}  # seq -> its first MISSION_ITEM_REACHED
+    for r in log.of("reached"):
+        if r["t"] is not None:
+            done_at.setdefault(int(r["seq"]), float(r["t"]))
+
     def windows(seq: int) -> list[tuple[float, float]]:
+        """When ``seq`` was the current item: from MISSION_CURRENT naming it, or from the item before it reported
+        reached if that came first (PX4 sends MISSION_ITEM_REACHED as it moves on, MISSION_CURRENT up to 0.7 s of
+        its time later: a viewpoint's arrival would be missed), to the next MISSION_CURRENT."""
         out = []
         for i, (t, s) in enumerate(cur):
             if s == seq:
-                out.append((t, cur[i + 1][0] if i + 1 < len(cur) else t_end))
+                before = done_at.get(seq - 1)
+                earliest = cur[i - 1][0] if i > 0 else -np.inf
+                start = before if before is not None and earliest <= before < t else t
+                out.append((start, cur[i + 1][0] if i + 1 < len(cur) else t_end))
         return out
 
     def seq_at(t: float) -> int | None:
