@@ -2,7 +2,7 @@
 
     python bench/real_autopilots.py [--autopilots px4,ardupilot] [--modes offboard,auto] [--speed 5]
                                     [--config configs/portal_crane.yaml] [--no-camera]
-                                    [--feedback default,0,3:0:2,0:0.8:2] [--repeats 1]
+                                    [--feedback default,0,3:0:2,0:0.8:2] [--send-ahead default,0.03] [--repeats 1]
 
 Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (sitl/real.py), default
 parameters, the product as its first client, and the simulated MAVLink camera (`sitl camera`) on the vehicle's camera
@@ -13,6 +13,8 @@ offboard run once per gain triple listed, K:G:Y (`mission fly --position-feedbac
 --yaw-feedback Y`: velocity form K 1/s, position form G, heading Y 1/s; missing ones 0, so `0` is no feedback) or
 ``default`` (the product's own gains, the default of this option); the gains flown are read back from the flight
 log,
+``--send-ahead`` flies each of those once per value listed (`mission fly --send-ahead S`, seconds; ``default``: the
+product's own, the default of this option), read back from the log too;
 ``--repeats`` that many fresh boots of each; a run with position feedback also reports how many of its inspection
 setpoints went out without any.
 """
@@ -96,7 +98,7 @@ def _feedback_gaps(log: Path) -> dict:
 
 
 def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: Path,
-        gains: tuple[float, float, float] | None = None, tag: str = "") -> dict:
+        gains: tuple[float, float, float] | None = None, tag: str = "", send_ahead_s: float | None = None) -> dict:
     t0 = time.perf_counter()
     res: dict = {"autopilot": flavour, "mode": mode, "speed": speed}
     params = CAMERA_PARAMS.get(flavour, {}) if camera else {}
@@ -117,6 +119,8 @@ def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: P
             if mode == "offboard" and gains is not None:
                 for flag, g in zip(("--position-feedback", "--position-offset", "--yaw-feedback"), gains):
                     argv += [flag, f"{g:g}"]
+            if mode == "offboard" and send_ahead_s is not None:
+                argv += ["--send-ahead", f"{send_ahead_s:g}"]
             code, out, err = _mission(ap, *argv)
             res["exit"] = code
             if code != 0:
@@ -126,7 +130,7 @@ def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: P
                 from mission.flight.flightlog import FlightLog
 
                 meta = next((r for r in FlightLog.load(log).of("meta") if "position_feedback_per_s" in r), {})
-                for name in ("position_feedback_per_s", "position_offset_gain", "yaw_feedback_per_s"):
+                for name in ("position_feedback_per_s", "position_offset_gain", "yaw_feedback_per_s", "send_ahead_s"):
                     res[name] = meta.get(name)
                 if res["position_feedback_per_s"] or res["position_offset_gain"]:
                     res["feedback"] = _feedback_gaps(log)
@@ -147,6 +151,8 @@ def main() -> int:
     ap.add_argument("--no-camera", action="store_true")
     ap.add_argument("--feedback", default="default", help="offboard gains to fly, comma-separated K:G:Y (velocity "
                                                     "form 1/s, position form, heading 1/s) or default")
+    ap.add_argument("--send-ahead", default="default", help="offboard send-ahead values to fly (s), comma-separated, "
+                                                        "or default")
     ap.add_argument("--repeats", type=int, default=1, help="fresh boots per (autopilot, mode, gain)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-real-"))
@@ -165,11 +171,14 @@ def main() -> int:
                 continue
             gains = [None if g == "default" else tuple(float(x) for x in (g + ":0:0").split(":")[:3])
                      for g in args.feedback.split(",")]
+            aheads = [None if a == "default" else float(a) for a in args.send_ahead.split(",")]
             for rep in range(args.repeats):
                 for gain in (gains if mode == "offboard" else [None]):
-                    tag = ("-default" if gain is None else "-k{:g}-g{:g}-y{:g}".format(*gain)) + f"-r{rep}"
-                    runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag))
-                    print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
+                    for ahead in (aheads if mode == "offboard" else [None]):
+                        tag = ("-default" if gain is None else "-k{:g}-g{:g}-y{:g}".format(*gain))
+                        tag += ("" if ahead is None else f"-a{ahead:g}") + f"-r{rep}"
+                        runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, ahead))
+                        print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
     print(json.dumps({"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs},
                      indent=1))
     return 0
