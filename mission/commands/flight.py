@@ -19,7 +19,7 @@ from mission.commands.options import add_signing_args, flavour_arg, load_plan_ar
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
 from mission.flight.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
 from mission.flight.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
-from mission.flight.setpoint_stream import MAX_SEND_AHEAD_S
+from mission.flight.setpoint_stream import MAX_SEND_AHEAD_S, SEND_AHEAD_S
 
 DEMO_SPEEDUP = 6.0
 #: ``mission fly`` flew the whole flight but outside the plan's promises (``violations`` in the report and JSON)
@@ -375,8 +375,8 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
                         f"{DEFAULT_GAINS['px4'][1]:g} on PX4)")
     f.add_argument("--send-ahead", type=float, default=None, metavar="S",
                    help=f"offboard: send each setpoint S seconds before the moment it is for, 0..{MAX_SEND_AHEAD_S:g} "
-                        "(default 0; 0.03 on ArduPilot: real ArduCopter 0.16 -> 0.12 m, docs/flight.md 'Sent ahead of "
-                        "their moment')")
+                        f"(default {SEND_AHEAD_S['px4']:g} on PX4: real PX4 median 0.61 -> 0.40 m; 0 on ArduPilot, "
+                        "where 0.03 gives real ArduCopter 0.16 -> 0.12 m; docs/flight.md 'Sent ahead of their moment')")
     f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
                    help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
                         "(default 2)")
