@@ -283,12 +283,13 @@ def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavou
 def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
     position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream. Each
-    setpoint reaches the vehicle ahead of the moment it is for by ``send_ahead_s`` (ArduPilot here 30 ms, as
-    `mission fly --send-ahead 0.03`; PX4 the default, none), as the SITL's receive times show."""
+    setpoint reaches the vehicle ahead of the moment it is for by the autopilot's default ``send_ahead_s`` (30 ms,
+    setpoint_stream.SEND_AHEAD_S), as the SITL's receive times show."""
     from mission.flight.setpoint_stream import SEND_AHEAD_S
 
-    ahead = 0.03 if flavour == "ardupilot" else SEND_AHEAD_S.get(flavour, 0.0)
-    opts = FlightOptions(speedup_hint=SPEEDUP, quiet_streams=SITL_QUIET_STREAMS, send_ahead_s=ahead)
+    ahead = SEND_AHEAD_S[flavour]
+    assert ahead > 0.0
+    opts = FlightOptions(speedup_hint=SPEEDUP, quiet_streams=SITL_QUIET_STREAMS)  # send_ahead_s: the default
     # 12 s: past the vehicle-limit read (5 s here: the SITL lacks three of the parameters), so arming waits
     gen = _flight(short_plan, flavour, tmp_path, opts, ekf_ready_delay_s=12.0 if flavour == "ardupilot" else 2.0)
     srv, link, log, texts, opts = next(gen)

@@ -375,8 +375,9 @@ def add_fly(sub: "argparse._SubParsersAction") -> None:
                         f"{DEFAULT_GAINS['px4'][1]:g} on PX4)")
     f.add_argument("--send-ahead", type=float, default=None, metavar="S",
                    help=f"offboard: send each setpoint S seconds before the moment it is for, 0..{MAX_SEND_AHEAD_S:g} "
-                        f"(default {SEND_AHEAD_S['px4']:g} on PX4: real PX4 median 0.61 -> 0.40 m; 0 on ArduPilot, "
-                        "where 0.03 gives real ArduCopter 0.16 -> 0.12 m; docs/flight.md 'Sent ahead of their moment')")
+                        f"(default {SEND_AHEAD_S['px4']:g} on PX4, real PX4 median 0.61 -> 0.40 m; "
+                        f"{SEND_AHEAD_S['ardupilot']:g} on ArduPilot, real ArduCopter 0.166 -> 0.121 m; 0 = on time; "
+                        "docs/flight.md 'Sent ahead of their moment')")
     f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
                    help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
                         "(default 2)")

@@ -27,7 +27,7 @@ from mission.frames import wrap_pi
 #: PX4 (docs/flight.md, "Position and heading feedback"): whole default crane on real PX4 SIH 0.96-1.10 m max without,
 #: 0.32-0.60 m with K = 3, K_yaw = 2. ArduPilot, the position form only (module docstring): real ArduCopter 0.22 m
 #: without, 0.16 m with G = 0.8 (0.18 m with 0.5), heading 0.021 -> 0.017 rad; 0.12 m with the setpoints also sent
-#: 30 ms ahead (mission fly --send-ahead 0.03, setpoint_stream.SEND_AHEAD_S).
+#: 30 ms ahead (setpoint_stream.SEND_AHEAD_S, the default since 2026-12-23).
 DEFAULT_GAINS = {"px4": (3.0, 0.0, 2.0), "ardupilot": (0.0, 0.8, 2.0)}
 #: the largest position-form gain accepted: the small-gain bound is 1 (module docstring)
 MAX_OFFSET_GAIN = 0.9

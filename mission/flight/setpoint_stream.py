@@ -23,13 +23,14 @@ from mission.flight.setpoint_sources import ChainSource, Setpoint
 #: --send-ahead S`). Both autopilots fly a setpoint from the moment it arrives (PX4 stamps an offboard setpoint on
 #: receipt; ArduCopter's set_destination_posvelaccel ignores time_boot_ms and moves the target on at its own
 #: velocity), so a setpoint for t that arrives at t + d leaves the vehicle d behind the plan, and the feedback loop
-#: on the estimate runs with d more delay. PX4: sent 30 ms early, the real PX4 SIH's whole crane went from
-#: 0.33-0.71 m max (median 0.61, 2 of 5 within 0.5 m) to 0.38-0.75 m (median 0.40, 4 of 5), RMS median 0.148 ->
-#: 0.138 m, yaw 0.022 -> 0.020 rad (five fresh boots each, interleaved, 2026-12-23), and the built-in PX4 flavour
-#: predicts it (seeds 0-2: median 0.57 -> 0.38 m). ArduCopter: 0.162 -> 0.122 m on the real vehicle, but opt-in:
-#: the built-in flavour gains more from it than the real one (short plan 0.093 m against 0.141 m, a ratio of 0.66,
-#: outside the fidelity bounds the built-in is held to, #10)
-SEND_AHEAD_S: dict[str, float] = {"px4": 0.03}
+#: on the estimate runs with d more delay. Sent 30 ms early, on the whole crane (real vehicles, fresh boots, the
+#: default feedback, interleaved with on-time runs, 2026-12-23): real PX4 SIH 0.33-0.71 m max (median 0.61, 2 of
+#: 5 within 0.5 m) -> 0.38-0.75 m (median 0.40, 4 of 5), RMS median 0.148 -> 0.138 m, yaw 0.022 -> 0.020 rad;
+#: real ArduCopter 0.168, 0.165 m -> 0.121, 0.121 m, RMS 0.049 -> 0.044 m, yaw 0.017 rad either way. The built-in
+#: flavours predict it: PX4 crane seeds 0-2 median 0.57 -> 0.38 m; short plan with 30 ms on both sides, built-in /
+#: real max, RMS, yaw: PX4 0.95, 0.97, 0.79; ArduCopter 0.985, 0.909, 0.815 (session 8's one-off 0.66 on that plan
+#: was not seen again in three flights a side)
+SEND_AHEAD_S: dict[str, float] = {"px4": 0.03, "ardupilot": 0.03}
 #: the most --send-ahead takes (s): more than a few setpoint periods is no latency
 MAX_SEND_AHEAD_S = 0.1
 #: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
