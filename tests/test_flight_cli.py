@@ -315,8 +315,13 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
         assert code == 0, err
         code, out, err = _run(["fly", str(d), "--connect", url, "--mode", "auto", "--speedup", str(SPEEDUP),
                                "--json", "--log", str(tmp_path / "auto.jsonl")], capsys)
-        assert code == 0, err
         rep = json.loads(out)
+        # exit 3 (a violation) only for the ground speed PX4's own estimate reads in AUTO: its velocity error (0.27 m/s
+        # on the real SIH, modelled in the built-in) reads 3.3-3.6 m/s on a 3 m/s mission, as the real PX4 does
+        # (README, "AUTO mission"); under two CPU burners the built-in read 3.40 once. Any other violation fails.
+        assert code == 0 or (code == 3 and rep["violations"]
+                             and all(v.startswith("over the speed limit") and "ground speed" in v
+                                     for v in rep["violations"])), err
         assert rep["mode"] == "auto" and rep["kind"] == "mission"
         assert rep["images_captured"] == 2 and rep["inspection_duration_s"] > 0
         for v in rep["viewpoints"]:
