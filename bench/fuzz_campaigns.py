@@ -203,9 +203,32 @@ def _vehicle_time_s(link: Any, timeout_s: float) -> tuple[float, float] | None:
     return None if m is None else (m.time_boot_ms / 1000.0, time.monotonic())
 
 
+#: A fuzz frame may leave the vehicle busy by design, which the health check waits out rather than calls a hang:
+#: a mission transfer opened by a fuzz sender (ArduPilot denies other GCSs until its 8 s upload timeout, PX4 answers
+#: "Busy" until its 5 s protocol timeout; sitl/mission_server.py), and a fuzz setpoint stamped on the vehicle's
+#: clock, which the built-in SITL holds its clock for once (sitl.server.CLIENT_WAIT_WALL_S, 3 s of wall time).
+BUSY_VEHICLE_S = 12.0  # vehicle seconds: past either transfer timeout
+CLOCK_HOLD_WALL_S = 4.0  # wall seconds: past the SITL's one hold for a late setpoint
+
+
+def _clock_rate(link: Any, timeout_s: float, window_s: float = 1.0) -> float | None:
+    """The vehicle clock's rate against wall time over ``window_s``, from two SYSTEM_TIME answers; None if it did not
+    answer."""
+    a = _vehicle_time_s(link, timeout_s)
+    if a is None:
+        return None
+    deadline = time.monotonic() + window_s
+    while time.monotonic() < deadline:
+        link.conn.recv_match(blocking=True, timeout=max(0.0, deadline - time.monotonic()))
+    b = _vehicle_time_s(link, timeout_s)
+    return None if b is None else (b[0] - a[0]) / (b[1] - a[1])
+
+
 def health_check(link: Any, flavour: str, speedup: float, timeout_s: float = 10.0) -> list[str]:
     """What the vehicle no longer does after a fuzz run: [] when it answers a HEARTBEAT, a PARAM_REQUEST_READ, a
-    three-item mission upload (read back and compared) and its clock runs at >= 30 % of its speed-up."""
+    three-item mission upload (read back and compared) and its clock runs at >= 30 % of its speed-up. The waits a
+    fuzz frame starts by design (BUSY_VEHICLE_S, CLOCK_HOLD_WALL_S) are waited out: a vehicle still busy or still
+    held after them is a problem (CI, 2026-12-23: the ArduPilot flavour under load, before these waits)."""
     problems = []
     link.drain()
     if link.recv_match("HEARTBEAT", timeout_s) is None:
@@ -217,26 +240,32 @@ def health_check(link: Any, flavour: str, speedup: float, timeout_s: float = 10.
                        condition=lambda m: m.get_srcSystem() == link.target_system
                        and str(m.param_id).rstrip("\x00") == name) is None:
         problems.append(f"no PARAM_VALUE {name}")
-    a = _vehicle_time_s(link, timeout_s)
-    if a is not None:
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
-            link.conn.recv_match(blocking=True, timeout=max(0.0, deadline - time.monotonic()))
-    b = _vehicle_time_s(link, timeout_s)
-    if a is None or b is None:
+    hold_ends = time.monotonic() + CLOCK_HOLD_WALL_S
+    rate = _clock_rate(link, timeout_s)
+    while rate is not None and rate < 0.3 * speedup and time.monotonic() < hold_ends:
+        rate = _clock_rate(link, timeout_s)
+    if rate is None:
         problems.append("no SYSTEM_TIME")
-    else:
-        rate = (b[0] - a[0]) / (b[1] - a[1])
-        if rate < 0.3 * speedup:
-            problems.append(f"clock at {rate:.2f}x, speed-up {speedup:g}")
+    elif rate < 0.3 * speedup:
+        problems.append(f"clock at {rate:.2f}x, speed-up {speedup:g}")
     items = [MissionItem(seq=i, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, current=0,
                          autocontinue=1, param1=0.0, param2=0.5, param3=0.0, param4=math.nan,
                          x=312304000 + 100 * i, y=1214737000, z=10.0 + i) for i in range(3)]
-    try:
-        link.drain()
-        upload_verified(link, items, flavour=flavour)
-    except MissionError as exc:
-        problems.append(f"mission upload: {str(exc).splitlines()[0]}")
+    start = _vehicle_time_s(link, timeout_s)
+    wall_end = time.monotonic() + BUSY_VEHICLE_S / max(0.3 * speedup, 1e-3) + timeout_s
+    while True:
+        try:
+            link.drain()
+            upload_verified(link, items, flavour=flavour)
+            break
+        except MissionError as exc:
+            now = _vehicle_time_s(link, timeout_s)
+            busy = "MAV_MISSION_DENIED" in str(exc) or "MAV_MISSION_ERROR" in str(exc)
+            waited_s = None if start is None or now is None else now[0] - start[0]
+            if not busy or waited_s is None or waited_s > BUSY_VEHICLE_S or time.monotonic() > wall_end:
+                problems.append(f"mission upload: {str(exc).splitlines()[0]}")
+                break
+            time.sleep(0.2)
     return problems
 
 

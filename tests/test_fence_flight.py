@@ -47,7 +47,8 @@ def _texts(run: dict) -> list[str]:
 def _first_answer(run: dict, prefix: str) -> dict:
     """The vehicle's first answer to the breach near the fence: its text or its mode change, whichever it sent
     first. Real PX4 sends the STATUSTEXT after the mode change at times: seen 1.03-1.05 m out at 3 m/s with the
-    mode changed at 0.51-0.53 m (2 of 7 flights, old and new code alike), 0.11-0.34 m out otherwise."""
+    mode changed at 0.51-0.53 m (2 of 7 flights, old and new code alike), 0.11-0.34 m out otherwise, and once not
+    at all (PX4 rate-limits that report to one per 2 s: test_px4_holds_just_inside_where_it_left_the_fence)."""
     return next(e for e in run["events"]
                 if e["margin_m"] < 1.0 and (e.get("text", "").startswith(prefix) or "mode" in e))
 
@@ -62,7 +63,13 @@ def test_px4_holds_just_inside_where_it_left_the_fence(target, tmp_path):
     run = fly_across_fence("px4", target, tmp_path, past_m=PAST_M, watch_s=15.0)
     assert run["params"]["GF_ACTION"] == 2 and run["params"]["GF_PREDICT"] == 0, run["params"]
     texts = _texts(run)
-    assert "Geofence: approaching or outside geofence" in texts and "Failsafe activated" in texts, run["events"]
+    assert "Failsafe activated" in texts, run["events"]
+    # "Geofence: approaching or outside geofence" is PX4's legacy text of its health report, which it sends at most
+    # every 2 s (Report::report, min_reporting_interval) and only while the check still fails then: the real SIH
+    # left it out once (CI, 2026-12-23: Hold at -0.51 m, "Failsafe activated" at -0.68 m, no geofence text). The
+    # built-in always sends it; when it comes, it comes near the boundary.
+    assert target == "real" or "Geofence: approaching or outside geofence" in texts, run["events"]
+    assert all(e["margin_m"] > -2.5 for e in run["events"] if e.get("text", "").startswith("Geofence")), run["events"]
     assert -1.0 < _first_answer(run, "Geofence")["margin_m"] <= 0.05, run["events"]
     assert run["left_offboard"] and run["final_mode"] == "AUTO.LOITER", run
     assert -3.0 < run["deepest_margin_m"] < -0.5, run

@@ -52,7 +52,7 @@ def test_sitl_serve_survives_fuzz_while_flying(flavour, transport):
     upload, its clock runs at its speed-up, and no message made a handler raise."""
     run = fuzz_sitl(flavour, transport, FRAMES, seed=3, speedup=5.0)
     assert not run.setup, run.setup
-    assert not run.crashed and not run.hung, run.as_dict()
+    assert not run.crashed and not run.hung, (run.problems, run.max_gap_s, run.as_dict())
     assert run.problems == [] and run.handler_errors == {}, run.as_dict()
     assert run.frames == FRAMES and run.packets_in > 0 and run.bad_packets > 0
 
