@@ -795,6 +795,21 @@ def test_upload_and_download_over_a_lossy_link(make_vehicle):
     assert time.monotonic() - t0 < 20.0
 
 
+def test_a_lost_request_is_answered_ahead_without_waiting_for_the_vehicle(make_vehicle):
+    """Every request for seq 3 is lost (for 30 s, past the whole upload): on our timeout we re-send item 2 *and*
+    send item 3, which an ArduPilot-like vehicle stores as the one it expects (MissionItemProtocol::handle_mission_item
+    takes any item of seq request_i); the upload ends long before the stall does. Before, it waited for a request
+    that never came, and ArduPilot's re-request only comes on its 1 s timer (docs/flight.md "Lossy links")."""
+    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, seq_nack=True,
+                           rerequest_s=1.0, max_rerequests=40, stall_request=(3, 30.0))
+    items = waypoints(6)
+    t0 = time.monotonic()
+    report = upload(link, items)
+    assert time.monotonic() - t0 < 15.0 and v.acks_sent[-1] == mavlink.MAV_MISSION_ACCEPTED
+    assert ("MISSION_REQUEST", 3) not in v.requests_sent and report.timeouts >= 1, v.requests_sent
+    assert compare(items, v.storage[0], "ardupilot") == []
+
+
 def test_ardupilot_invalid_sequence_after_our_re_send_is_recovered(make_vehicle):
     """Requests for seq 3 are lost for 1.7 s: at 1.5 s we re-send item 2, the ArduPilot-like vehicle NACKs it with
     INVALID_SEQUENCE (spec: recoverable) and re-requests 3 on its 1 s timer; the upload must go on."""

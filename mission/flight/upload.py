@@ -28,7 +28,9 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
     Sends MISSION_COUNT and answers every MISSION_REQUEST_INT *and* deprecated MISSION_REQUEST with the
     requested MISSION_ITEM_INT, in whatever order and as often as the vehicle asks (a repeated request
     means our item was lost; a duplicated or late one is answered too, harmlessly). If no request comes, re-sends
-    the last message (MISSION_COUNT, or the item of the highest seq requested) after the measured round trip
+    the last message (MISSION_COUNT, or the item of the highest seq requested and the one after it, which the
+    vehicle stores if it was its request that was lost: ArduPilot's MissionItemProtocol::handle_mission_item and
+    PX4's handle_mission_item_both take any item of the seq they expect) after the measured round trip
     (`LinkQuality`, backing off x1.5), as often as the measured loss needs; fails when nothing came for
     `timeout_s` x (`retries` + 1). Finishes on MISSION_ACK ACCEPTED once the last item was sent; a MISSION_ACK
     error raises MissionTransferError naming the result and the item it came after — except
@@ -112,6 +114,14 @@ def _upload_once(link: Link, items: list[MissionItem], mission_type: int, timeou
             else:
                 link.send(last_sent.to_msg(link.mav, link.target_system, link.target_component))
                 c.item_sends += 1
+                if last_sent.seq + 1 < n:
+                    # ... and the next one: if it was the vehicle's request for it that was lost, the vehicle
+                    # takes it (both store any item whose seq is the one they expect; ArduPilot would otherwise
+                    # re-request only on its 1 s timer), and if it was our item, it takes both in order
+                    ahead = items[last_sent.seq + 1]
+                    link.send(ahead.to_msg(link.mav, link.target_system, link.target_component))
+                    c.item_sends += 1
+                    last_seq_sent = last_seq_sent or ahead.seq == n - 1
             sends += 1
             sent_s = now
             wait_s = min(wait_s * BACKOFF, max(timeout_s, q.timeout_s(timeout_s)))
