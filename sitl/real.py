@@ -61,11 +61,18 @@ def _real_nice() -> int | None:
 
 
 @contextlib.contextmanager
-def client_priority():
+def client_priority(realtime: bool = False):
     """The calling thread, and the threads it starts (a link's heartbeat), at ``$CRANE_REAL_NICE``'s priority while
     in the body: what ``nice_prefix`` gives the processes in a vehicle's network, for a client of a real vehicle
     that runs in this process (a test's link). Under two CPU burners the real ArduCopter's 200-item upload took
-    10.4-13.9 s of its clock with our client at the default priority (2.7-4.7 s unloaded)."""
+    10.4-13.9 s of its clock with our client at the default priority (2.7-4.7 s unloaded).
+
+    ``realtime``: also SCHED_RR (priority 1) where allowed, for a client whose every reply the vehicle waits for
+    (a mission transfer): a woken nice -10 thread can still wait milliseconds for a CPU that the vehicles and the
+    suite's other workers hold, and each wall millisecond is five of a vehicle's at speed-up 5 (the 200-item
+    upload read 11.1-11.4 s of ArduCopter's clock in two of five burner runs). A ground station on its own
+    computer has none of that wait. The thread blocks in ``select`` between messages, and Linux caps real-time
+    threads at 95 % of a CPU (sched_rt_runtime_us), so it cannot lock the machine."""
     nice = _real_nice()
     if nice is None:
         yield
@@ -73,9 +80,18 @@ def client_priority():
     tid = threading.get_native_id()
     before = os.getpriority(os.PRIO_PROCESS, tid)
     os.setpriority(os.PRIO_PROCESS, tid, nice)
+    rt = False
+    if realtime:
+        try:
+            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(1))
+            rt = True
+        except (PermissionError, OSError, AttributeError):
+            pass  # not allowed here (not root, a container without CAP_SYS_NICE): the nice value alone
     try:
         yield
     finally:
+        if rt:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
         os.setpriority(os.PRIO_PROCESS, tid, before)
 
 

@@ -69,13 +69,15 @@ def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tm
     feedback (2026-12-22, `bench/sitl_fidelity.py --plans short --repeats 3`): real max 0.345-0.355 m, RMS
     0.135-0.143 m, yaw 0.019-0.024 rad; built-in 0.27-0.33 m, 0.122-0.146 m, 0.019-0.022 rad (ratios 0.92, 1.04,
     0.90). Without it the real max spread 0.66-1.08 m over six flights and six built-in seeds were needed (CI once
-    drew a real median of 0.64 m against a built-in 1.01 m). ArduCopter (no random estimate): one flight."""
+    drew a real median of 0.64 m against a built-in 1.01 m). ArduCopter (no random estimate): one real flight and
+    the median of three built-in ones: on a loaded machine each is also a draw of the CPU it got (under two CPU
+    burners one built-in flight read 0.154 m against the real 0.097 m, 2026-12-24; 0.094 m unloaded)."""
     plan, real = _real_flight(flavour, tmp_path_factory)
     reals = [{"report": real}]
     if flavour == "px4":
         reals += [{"report": _fly_real(flavour, plan, tmp_path / f"again-{k}.jsonl")} for k in range(2)]
     flights = [fly_builtin(plan, flavour, REAL_SPEED, fidelity="autopilot", log=tmp_path / f"builtin-{seed}.jsonl",
-                           timeout_s=400, seed=seed) for seed in range(3 if flavour == "px4" else 1)]
+                           timeout_s=400, seed=seed) for seed in range(3)]
     for built in flights:
         assert built["exit"] in (0, 3), built["error"]  # 3: flown, with violations (PX4 misses viewpoints, as real)
     built, real = median_tracking(flights), median_tracking(reals)
