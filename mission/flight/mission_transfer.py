@@ -160,13 +160,21 @@ SHORT_NAMES = {MISSION_TYPE_MISSION: "mission", MISSION_TYPE_FENCE: "fence", MIS
 class GaveUp(Exception):
     """The vehicle gave up the transfer (or went idle) while still talking to us: start it again."""
 
-    def __init__(self, error: MissionTransferError, wait_for_text: str | None = None):
+    def __init__(self, error: MissionTransferError, wait_for_text: str | None = None, settle_s: float = 0.0):
         super().__init__(str(error))
         self.error = error
         self.wait_for_text = wait_for_text
+        self.settle_s = settle_s
 
     def wait(self, link: Link, timeout_s: float = 2.0) -> None:
-        """Before the restart: wait (at most `timeout_s`) for the vehicle's STATUSTEXT saying it went idle."""
+        """Before the restart: wait (at most `timeout_s`) for the vehicle's STATUSTEXT saying it went idle; with
+        `settle_s`, first let the answers to our other messages of the old transfer arrive and drop them (an idle
+        PX4 answers every item with MAV_MISSION_ERROR: the one to the item we sent ahead would otherwise meet the
+        new MISSION_COUNT and read as "busy")."""
+        if self.settle_s > 0.0:
+            for _ in range(8):
+                if link.recv_match("MISSION_ACK", self.settle_s) is None:
+                    break
         if self.wait_for_text:
             link.recv_match("STATUSTEXT", timeout_s, condition=lambda m: self.wait_for_text in m.text)
 

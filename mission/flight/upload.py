@@ -20,6 +20,11 @@ from mission.flight.mission_transfer import (BACKOFF, DEFAULT_TIMEOUT_S, MAV_MIS
                                              check_mission_type, of_type, refused, timed_out, transfer_report)
 
 
+#: the least time a restart waits for the answers to the old transfer's last messages (the item sent ahead, which an
+#: idle vehicle also answers; under two CPU burners they came after the restart's MISSION_COUNT)
+SETTLE_MIN_S = 0.25
+
+
 def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION_TYPE_MISSION, *,
            timeout_s: float = DEFAULT_TIMEOUT_S, retries: int = MAX_RETRIES, restarts: int = MAX_RESTARTS,
            progress: Progress | None = None) -> TransferReport:
@@ -148,7 +153,7 @@ def _upload_once(link: Link, items: list[MissionItem], mission_type: int, timeou
             if last_sent is not None and not last_seq_sent and (
                     msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
                     or (msg.type == mavlink.MAV_MISSION_ERROR and sends > 1)):
-                raise GaveUp(err)
+                raise GaveUp(err, settle_s=max(q.timeout_s(timeout_s), SETTLE_MIN_S))
             if last_sent is None and msg.type == mavlink.MAV_MISSION_ERROR:
                 # busy: PX4 is still in a download whose final ACK it did not get ("IGN MISSION_COUNT: Busy"),
                 # until its 5 s protocol timeout ("Operation timeout"): wait for that, or 2 s, and start again
