@@ -70,7 +70,7 @@ def client_priority(realtime: bool = False):
     ``realtime``: also SCHED_RR (priority 1) where allowed, for a client whose every reply the vehicle waits for
     (a mission transfer): a woken nice -10 thread can still wait milliseconds for a CPU that the vehicles and the
     suite's other workers hold, and each wall millisecond is five of a vehicle's at speed-up 5 (the 200-item
-    upload read 11.1-11.4 s of ArduCopter's clock in two of five burner runs). A ground station on its own
+    upload read 11.1-11.6 s of ArduCopter's clock in three of nine burner runs, 2026-12-23/24). A ground station on its own
     computer has none of that wait. The thread blocks in ``select`` between messages, and Linux caps real-time
     threads at 95 % of a CPU (sched_rt_runtime_us), so it cannot lock the machine."""
     nice = _real_nice()
