@@ -25,7 +25,7 @@ sys.path.insert(0, str(REPO))
 
 from mavshared.errors import MissionError  # noqa: E402
 from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem  # noqa: E402
-from mission.flight.link import connect  # noqa: E402
+from mission.flight.link import connect, mavlink  # noqa: E402
 from mission.flight.sitl_process import free_port  # noqa: E402
 from mission.flight.download import download  # noqa: E402
 from mission.flight.verified_upload import upload_verified  # noqa: E402
@@ -260,12 +260,12 @@ def health_check(link: Any, flavour: str, speedup: float, timeout_s: float = 10.
             break
         except MissionError as exc:
             now = _vehicle_time_s(link, timeout_s)
-            busy = "MAV_MISSION_DENIED" in str(exc) or "MAV_MISSION_ERROR" in str(exc)
+            busy = getattr(exc, "result", None) in (mavlink.MAV_MISSION_DENIED, mavlink.MAV_MISSION_ERROR)
             waited_s = None if start is None or now is None else now[0] - start[0]
             if not busy or waited_s is None or waited_s > BUSY_VEHICLE_S or time.monotonic() > wall_end:
                 problems.append(f"mission upload: {str(exc).splitlines()[0]}")
                 break
-            time.sleep(0.2)
+            link.recv_match("HEARTBEAT", timeout_s)  # paced on the vehicle (1 Hz), as upload_verified's own retry
     return problems
 
 
