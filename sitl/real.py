@@ -320,7 +320,10 @@ def wait_heartbeat(ap: RealAutopilot, timeout_wall_s: float = 60.0) -> None:
         conn = None
         while conn is None:
             try:
-                conn = mavutil.mavlink_connection(ap.url, source_system=254, source_component=190, autoreconnect=False)
+                # retries=0: one quiet attempt per round, as sitl/mavlink_camera.py's connect (pymavlink's own TCP
+                # retries print "[Errno 111] Connection refused sleeping" on stdout, into a bench's JSON)
+                conn = mavutil.mavlink_connection(ap.url, source_system=254, source_component=190, autoreconnect=False,
+                                                  retries=0)
             except OSError:
                 if time.monotonic() > deadline or not ap.alive():
                     raise RuntimeError(f"{ap.flavour}: MAVLink port never opened:\n{ap.console()[-2000:]}") from None
