@@ -206,9 +206,12 @@ def _vehicle_time_s(link: Any, timeout_s: float) -> tuple[float, float] | None:
 #: A fuzz frame may leave the vehicle busy by design, which the health check waits out rather than calls a hang:
 #: a mission transfer opened by a fuzz sender (ArduPilot denies other GCSs until its 8 s upload timeout, PX4 answers
 #: "Busy" until its 5 s protocol timeout; sitl/mission_server.py), and a fuzz setpoint stamped on the vehicle's
-#: clock, which the built-in SITL holds its clock for once (sitl.server.CLIENT_WAIT_WALL_S, 3 s of wall time).
+#: clock, which the built-in SITL holds its clock for once (sitl.server.CLIENT_WAIT_WALL_S, 3 s of wall time). That
+#: hold starts one stream period after the setpoint's stamp, and a fuzz "period" (the gap between two stamped fuzz
+#: setpoints) can be most of the run's 20 vehicle seconds: so the clock is given 10 s of wall time to show its rate
+#: in one window (CI, 2026-12-24: one read of 1.32x of 5x inside a 4 s allowance, on a machine also flying PX4).
 BUSY_VEHICLE_S = 12.0  # vehicle seconds: past either transfer timeout
-CLOCK_HOLD_WALL_S = 4.0  # wall seconds: past the SITL's one hold for a late setpoint
+CLOCK_HOLD_WALL_S = 10.0  # wall seconds: past a late start of the SITL's one hold for a late setpoint, and the hold
 
 
 def _clock_rate(link: Any, timeout_s: float, window_s: float = 1.0) -> float | None:
@@ -241,13 +244,14 @@ def health_check(link: Any, flavour: str, speedup: float, timeout_s: float = 10.
                        and str(m.param_id).rstrip("\x00") == name) is None:
         problems.append(f"no PARAM_VALUE {name}")
     hold_ends = time.monotonic() + CLOCK_HOLD_WALL_S
-    rate = _clock_rate(link, timeout_s)
-    while rate is not None and rate < 0.3 * speedup and time.monotonic() < hold_ends:
-        rate = _clock_rate(link, timeout_s)
-    if rate is None:
+    rates = [_clock_rate(link, timeout_s)]
+    while rates[-1] is not None and rates[-1] < 0.3 * speedup and time.monotonic() < hold_ends:
+        rates.append(_clock_rate(link, timeout_s))
+    if rates[-1] is None:
         problems.append("no SYSTEM_TIME")
-    elif rate < 0.3 * speedup:
-        problems.append(f"clock at {rate:.2f}x, speed-up {speedup:g}")
+    elif rates[-1] < 0.3 * speedup:
+        problems.append(f"clock at {', '.join(f'{r:.2f}' for r in rates)}x in {len(rates)} 1 s windows, "
+                        f"speed-up {speedup:g}")
     items = [MissionItem(seq=i, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, current=0,
                          autocontinue=1, param1=0.0, param2=0.5, param3=0.0, param4=math.nan,
                          x=312304000 + 100 * i, y=1214737000, z=10.0 + i) for i in range(3)]

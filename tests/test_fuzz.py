@@ -27,7 +27,7 @@ from sitl.fuzz import KINDS, SITL_INPUT, Fuzzer  # noqa: E402
 from sitl.server import LoopHistogram, SitlServer  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, run_client  # noqa: E402
+from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, health_check, run_client  # noqa: E402
 
 FRAMES = 2000
 
@@ -143,6 +143,34 @@ def px4():
     yield srv, gcs
     gcs.conn.close()
     srv.stop()
+
+
+@pytest.mark.timeout(90)
+def test_health_check_calls_a_clock_held_past_its_allowance_a_hang(monkeypatch):
+    """The fuzz campaigns' health check waits out the built-in SITL's designed hold for a late client (up to
+    CLOCK_HOLD_WALL_S), but a clock that stays stopped is a hang: here the SITL's own hold path is kept held (its
+    late client never comes, its allowance raised to 60 s) and the check must say so."""
+    import sitl.server
+
+    from mission.flight.link import connect
+
+    monkeypatch.setattr(sitl.server, "CLIENT_WAIT_WALL_S", 60.0)
+    port = free_udp_port()
+    srv = SitlServer(autopilot="px4", speedup=5.0, out=f"udp:127.0.0.1:{port}")
+    srv.start()
+    srv.wait_ready()
+    link = connect(f"udpin:127.0.0.1:{port}", flavour="px4", timeout_s=10.0)
+    try:
+        assert health_check(link, "px4", 5.0, timeout_s=2.0) == []  # a running clock passes
+        late = object()
+        srv.autopilot.late_client_setpoint = lambda: late  # the client it waits for never sends
+        t0 = time.monotonic()
+        problems = health_check(link, "px4", 5.0, timeout_s=2.0)
+        assert any(p.startswith("clock at 0.00") for p in problems), problems
+        assert srv.client_waits == 1 and time.monotonic() - t0 < 60.0
+    finally:
+        link.close()
+        srv.stop()
 
 
 @pytest.mark.timeout(60)
