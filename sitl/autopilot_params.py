@@ -17,7 +17,7 @@ PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "COM_DISARM_LAND": (2.0, False),    # s, auto-disarm after landing
     "COM_DISARM_PRFLT": (10.0, False),  # s, auto-disarm if no takeoff after arming
     "MIS_TAKEOFF_ALT": (2.5, False),    # m above home
-    "MIS_YAWMODE": (0, True),           # 0: heading towards the next waypoint
+    "MPC_YAW_MODE": (0, True),          # 0: heading towards the next waypoint (v1.16's name for MIS_YAWMODE)
     "MPC_XY_CRUISE": (5.0, False),      # m/s
     "MPC_Z_V_AUTO_UP": (3.0, False),    # m/s
     "MPC_Z_V_AUTO_DN": (1.5, False),    # m/s
@@ -26,9 +26,9 @@ PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "MPC_ACC_HOR": (3.0, False),        # m/s^2
     "MPC_ACC_UP_MAX": (4.0, False),     # m/s^2
     "MPC_ACC_DOWN_MAX": (3.0, False),   # m/s^2
-    "MPC_YAWRAUTO_MAX": (45.0, False),  # deg/s, yaw rate in missions
-    "RTL_RETURN_ALT": (60.0, False),    # m above home
-    "NAV_ACC_RAD": (10.0, False),       # m, PX4 default (multicopter missions accept early)
+    "MPC_YAWRAUTO_MAX": (60.0, False),  # deg/s, yaw rate in missions
+    "RTL_RETURN_ALT": (30.0, False),    # m above home (rc.mc_defaults; the parameter's own default is 60)
+    "NAV_ACC_RAD": (2.0, False),        # m, horizontal acceptance radius (rc.mc_defaults; the parameter's own: 10)
     "NAV_MC_ALT_RAD": (0.8, False),     # m, vertical acceptance radius
     # geofence (navigator/geofence_params.yaml), the real SIH binary's values (bench/fence_breach.py)
     "GF_ACTION": (2, True),             # breach: 0 none, 1 warning, 2 Hold, 3 Return, 4 Terminate, 5 Land
@@ -266,6 +266,7 @@ PX4_PARAM_RANGES: dict[str, tuple[float, float]] = {
     "MPC_XY_VEL_MAX": (0.0, 20.0),
     "MPC_XY_VEL_P_ACC": (1.2, 5.0),
     "MPC_YAWRAUTO_MAX": (5.0, 360.0),
+    "MPC_YAW_MODE": (0.0, 4.0),
     "MPC_Z_P": (0.1, 1.5),
     "MPC_Z_VEL_D_ACC": (0.0, 2.0),
     "MPC_Z_VEL_I_ACC": (0.2, 3.0),

@@ -16,15 +16,19 @@ accel vertical   MPC_ACC_UP_MAX 4 / MPC_ACC_DOWN_MAX 3     WPNAV_ACCEL_Z 100
 climb / descent  MPC_Z_V_AUTO_UP 3 / MPC_Z_V_AUTO_DN 1.5    WPNAV_SPEED_UP 250 / WPNAV_SPEED_DN 150
 takeoff speed    MPC_TKO_SPEED 1.5                         WPNAV_SPEED_UP
 land speed       MPC_LAND_SPEED 0.7                        LAND_SPEED 50
-acceptance       item param2, else NAV_ACC_RAD 10 (horiz.)  WPNAV_RADIUS 200 (item param2 ignored on Copter)
+acceptance       item param2, else NAV_ACC_RAD 2 (horiz.)   WPNAV_RADIUS 200 (item param2 ignored on Copter)
                  + NAV_MC_ALT_RAD 0.8 (vertical)
-yaw rate         MPC_YAWRAUTO_MAX 45                        ATC_SLEW_YAW 6000 (cdeg/s)
-yaw default      MIS_YAWMODE 0: face the waypoint          WP_YAW_BEHAVIOR 2: face the next waypoint
+yaw rate         MPC_YAWRAUTO_MAX 60                        ATC_SLEW_YAW 6000 (cdeg/s)
+yaw default      MPC_YAW_MODE 0: face the waypoint         WP_YAW_BEHAVIOR 2: face the next waypoint
 =============== ========================================= ============================================================
 
 Reached rule: PX4 -- within the horizontal acceptance radius and the vertical NAV_MC_ALT_RAD (so a large
 NAV_ACC_RAD lets the vehicle turn early, as on PX4); ArduPilot -- the line setpoint has arrived at the waypoint and
 the vehicle is within WPNAV_RADIUS (3D).  Geodesy with pymap3d about the origin (sitl/geodesy.py).
+Take-off: both climb where they are; PX4 then flies to the item's own position and reports it reached there (its
+climb is a work item, the item then a waypoint: navigator mission_base.cpp), ArduCopter's take-off is vertical only
+(ModeAuto::takeoff_start) and it goes on to the next item. Already at or above the take-off altitude, the item is
+reached where the vehicle is (PX4 would fly it as a waypoint at its altitude: not modelled).
 """
 from __future__ import annotations
 
@@ -206,7 +210,7 @@ class MissionExecutor:
             self.acc_rad_m = float(p["NAV_ACC_RAD"])
             self.alt_rad_m = float(p["NAV_MC_ALT_RAD"])
             self.yaw_rate_rad_s = math.radians(float(p["MPC_YAWRAUTO_MAX"]))
-            self.face_travel = int(p["MIS_YAWMODE"]) == 0
+            self.face_travel = int(p["MPC_YAW_MODE"]) == 0
         else:
             self.default_cruise_m_s = float(p["WPNAV_SPEED"]) / 100.0
             self.accel_m_s2 = float(p["WPNAV_ACCEL"]) / 100.0
@@ -245,6 +249,7 @@ class MissionExecutor:
         self._reached_t_s: float | None = None
         self._hold_s = 0.0
         self._land_phase = 0  # 0 = fly over the point, 1 = descend
+        self._takeoff_climbed = False  # PX4: the take-off's climb is done, it flies to the item's position
         self._sp_pos: np.ndarray | None = None
         self._sp_vel = np.zeros(3)
         self._yaw_sp: float | None = None
@@ -347,6 +352,7 @@ class MissionExecutor:
             if pos[2] > z_tgt - self.alt_rad_m:  # climb, unless already at or above the takeoff altitude (then the
                 tgt[2] = z_tgt                   # item is reached where we are, as PX4 and ArduCopter do)
             self._start_leg(tgt, t_s, speed_m_s=self.takeoff_m_s)
+            self._takeoff_climbed = False
         elif c in (mi.CMD_NAV_WAYPOINT, mi.CMD_NAV_SPLINE_WAYPOINT, mi.CMD_NAV_LOITER_TIME):
             self._hold_s = max(float(item.param1), 0.0) if math.isfinite(item.param1) else 0.0
             if self.flavour == "ardupilot":  # Copter stores the hold in the uint16 cmd.p1: whole seconds
@@ -443,8 +449,18 @@ class MissionExecutor:
             return False
         if self._reached_t_s is None:
             if c == mi.CMD_NAV_TAKEOFF:
-                reached = abs(leg.target_ned_m[2] - pos[2]) <= self.alt_rad_m and (
+                reached = self._takeoff_climbed or abs(leg.target_ned_m[2] - pos[2]) <= self.alt_rad_m and (
                     self.flavour == "px4" or leg_done)
+                if reached and self.flavour == "px4":
+                    if not self._takeoff_climbed:
+                        # PX4's climb is a work item (WORK_ITEM_TYPE_CLIMB, not reported); then the take-off item
+                        # is flown as a waypoint to its own position (navigator mission_base.cpp), reached there
+                        # within NAV_ACC_RAD (the item has no acceptance radius of its own)
+                        self._takeoff_climbed = True
+                        to_item = self.item_ned_m(item, pos)
+                        to_item[2] = leg.target_ned_m[2]
+                        self._start_leg(to_item, t_s)
+                    reached = self._within(self._leg.target_ned_m, pos, self.acc_rad_m)
             else:
                 radius = self._acceptance_radius(item)
                 reached = self._within(leg.target_ned_m, pos, radius) and (self.flavour == "px4" or leg_done)

@@ -208,6 +208,30 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
     assert back.rally[0].frame == FRAME_GLOBAL_RELATIVE_ALT  # kept for PX4's RTL, not turned into its INT twin
 
 
+def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
+    """Both autopilots take off vertically where they armed; PX4 then flies to the take-off item's position, ArduCopter
+    goes straight on to the next navigation item (ModeAuto::takeoff_start). So the plan's start is a waypoint of its
+    own, on both: without it the real ArduCopter flew from the top of its climb straight to the first viewpoint,
+    1.05 m into the portal crane (bench/real_autopilots.py, 2026-12-24) -- the line this test measures."""
+    from mission.planning.scene import CraneScene, segment_clearance_lower_bound
+
+    plan, _, _ = planned
+    home = np.zeros(3)  # where both real SITLs arm: the site's origin, 16.8 m from the portal crane's start
+    s = plan.config.site
+    nav_cmds = (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_WAYPOINT)
+    for flavour in ("px4", "ardupilot"):
+        ms = build_mission(plan, home_enu_m=home, flavour=flavour)
+        nav = [it for it in ms.mission if it.command in nav_cmds]
+        assert [it.command for it in nav[:2]] == list(nav_cmds), flavour
+        start = site_enu(plan, nav[1].lat_deg, nav[1].lon_deg, s.ground_altitude_amsl_m + home[2] + nav[1].z)
+        assert np.linalg.norm(start - plan.start_enu_m) < 0.02, flavour
+    top_of_climb = np.array([home[0], home[1], plan.start_enu_m[2]])
+    first_after_start = plan.corrected_legs[0][1]
+    skipped = segment_clearance_lower_bound(CraneScene.from_config(plan.config), top_of_climb[None],
+                                            first_after_start[None], step_m=0.05)
+    assert skipped[0] < 0.0  # the line the start waypoint keeps ArduCopter off goes through the crane
+
+
 def test_waypoints_load_with_pymavlink(planned):
     from pymavlink import mavwp
 

@@ -314,7 +314,7 @@ def test_param_set_out_of_range_is_refused(px4):
 
     assert param_set(b"MPC_TKO_SPEED", 0.0) == pytest.approx(1.5)
     assert param_set(b"MPC_THR_HOVER", 0.0) == pytest.approx(0.5)
-    assert param_set(b"MIS_YAWMODE", -3.4e38) == 0.0
+    assert param_set(b"MPC_YAW_MODE", -3.4e38) == 0.0
     assert param_set(b"MPC_TKO_SPEED", 2.0) == pytest.approx(2.0)
     assert gcs.cmd(22, 0, 0, 0, math.nan, math.nan, math.nan, math.nan).result == 0
     assert gcs.cmd(400, 1).result == 0

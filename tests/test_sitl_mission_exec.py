@@ -218,6 +218,31 @@ def test_heading_from_waypoint_yaw_or_condition_yaw(flavour):
         assert yaw_deg_near(45.0) == pytest.approx(90.0, abs=3.0)
 
 
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_takeoff_climbs_where_it_is_then_px4_flies_to_the_item(flavour):
+    """As the real binaries (2026-12-24, the crane mission from home 16.8 m from the take-off item): both climb where
+    they armed; PX4 then flies to the take-off item's position and reports it reached there (navigator: its climb is
+    a work item, then the item is a waypoint), ArduCopter's take-off is vertical only and it goes on to the next
+    item from the top of its climb (the line that cut the crane before the start became a waypoint of its own)."""
+    k = 0 if flavour == "px4" else 1  # ArduPilot: seq 0 is home
+    items = [nav(k, 22, n=12.0, e=9.0, alt=6.0), nav(k + 1, 16, n=0.0, e=20.0, alt=6.0, p2=1.0, p4=0.0)]
+    if k:
+        items.insert(0, MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, int(HOME[0] * 1e7), int(HOME[1] * 1e7), HOME[2], 0))
+    cap = Capture()
+    exe = MissionExecutor(items, *HOME, flavour, cap, cap.mav, params={})
+    trace = fly(exe, 60.0)
+    assert exe.reached_seqs == [k, k + 1]
+    t_reached, _, at_takeoff = exe.reached_log[0]
+    climb = [p for t, p, _, _, s in trace if s == k and -p[2] < 4.0]
+    assert max(math.hypot(p[0], p[1]) for p in climb) < 0.3  # below 4 m: straight up over home
+    if flavour == "px4":
+        assert math.hypot(at_takeoff[0] - 12.0, at_takeoff[1] - 9.0) <= 2.0 + 0.05  # NAV_ACC_RAD
+    else:
+        assert math.hypot(at_takeoff[0], at_takeoff[1]) < 0.3
+        leg = [p for t, p, _, _, s in trace if s == k + 1]
+        assert max(p[0] for p in leg) < 0.5  # never went north towards the item
+
+
 def test_takeoff_item_when_already_above_is_reached_without_descending():
     items = [nav(0, 22, alt=5.0), nav(1, 16, n=10.0, alt=12.0, p2=1.0)]
     cap = Capture()
@@ -234,8 +259,8 @@ def test_takeoff_item_when_already_above_is_reached_without_descending():
 
 
 def test_px4_loiters_at_the_last_waypoint_not_where_it_was_accepted():
-    """With the default acceptance radius (param2 0 -> NAV_ACC_RAD 10 m) the last waypoint counts as reached 10 m
-    early; PX4 then loiters at the waypoint itself, so the vehicle must settle there."""
+    """With a large acceptance radius (param2 0 -> NAV_ACC_RAD, here 10 m: the parameter's own default) the last
+    waypoint counts as reached 10 m early; PX4 then loiters at the waypoint itself, so the vehicle must settle there."""
     items = [nav(0, 22, alt=10.0), nav(1, 16, n=40.0, e=0.0, alt=10.0, p2=0.0)]
     cap = Capture()
     exe = MissionExecutor(items, *HOME, "px4", cap, cap.mav, params={"NAV_ACC_RAD": 10.0})

@@ -133,12 +133,12 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
             wait_until(lambda: tel.flight_mode() == FlightMode.MISSION, 10, "MISSION mode again")
             # finished = the last item reported reached (MAVSDK: current == total after MISSION_ITEM_REACHED)
             wait_until(lambda: any(c == t == 2 for c, t in progress), 60, "mission finished")
-            # reached within NAV_ACC_RAD (10 m, PX4 default), then the vehicle holds (mission executor's choice of
+            # reached within NAV_ACC_RAD (2 m, PX4's multicopter default), then the vehicle holds (mission executor's choice of
             # hold point: where the last item was accepted)
             def holding_near_last_wp():
                 pv = tel.position_velocity_ned()
                 p, v = pv.position, pv.velocity
-                return (math.hypot(p.north_m - 15.0, p.east_m - 15.0) < 10.5
+                return (math.hypot(p.north_m - 15.0, p.east_m - 15.0) < 2.5
                         and math.hypot(v.north_m_s, v.east_m_s) < 0.3)
             wait_until(holding_near_last_wp, 30, "holding near the last waypoint")
             assert tel.flight_mode() == FlightMode.MISSION

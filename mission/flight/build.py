@@ -1,7 +1,8 @@
 """Plan -> MAVLink mission, geofence and rally point (MISSION_ITEM_INT lists) for PX4 or ArduPilot.
 
 Mission (mavlink.io mission protocol, MAV_CMD semantics as PX4 and ArduPilot execute them):
-  NAV_TAKEOFF above the take-off point; DO_CHANGE_SPEED to the planned cruise speed; then per viewpoint
+  NAV_TAKEOFF above the take-off point; DO_CHANGE_SPEED to the planned cruise speed; NAV_WAYPOINT at the
+  plan's start (ArduCopter's take-off ignores its position, PX4's flies to it); then per viewpoint
   DO_SET_ROI_LOCATION at its vulnerable point (the nose, and a gimbal that supports ROI, turn to it),
   NAV_WAYPOINTs at the interior vertices of the leg's corrected path (points the trajectory passes through, whose
   straight lines are the corridor axes: inside the corridor and collision-free, which is checked again here),
@@ -14,7 +15,7 @@ What each autopilot does with it, and so what we send (``flavour``; docs/mission
 - heading at a viewpoint: the DO_SET_ROI_LOCATION before the leg on both. ArduCopter ignores NAV_WAYPOINT param4
   and does not even store it; with no gimbal that pans, its ROI yaws the vehicle to face the ROI (Copter
   ModeAuto::do_roi -> AutoYaw::set_roi, kept across waypoints, AutoYaw::Mode::ROI). PX4 also gets the heading
-  in NAV_WAYPOINT param4 (it flies the waypoint's yaw, MIS_YAWMODE 0); ArduPilot gets 0 there, what it stores.
+  in NAV_WAYPOINT param4 (it flies the waypoint's yaw, MPC_YAW_MODE 0); ArduPilot gets 0 there, what it stores.
 - hold: NAV_WAYPOINT param1. ArduCopter keeps whole seconds (cmd.p1, uint16): it gets ceil(hold_s), so it never
   holds shorter than planned; PX4 keeps the float.
 - acceptance radius: NAV_WAYPOINT param2 on PX4 (0.3 m at viewpoints, 0.5 m when passing); ArduCopter ignores it
@@ -156,7 +157,12 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     m = _Items(plan, home, MISSION_TYPE_MISSION)
     m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), start)
     m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
-    # the autopilot climbs where it armed (home, up to max_home_offset_m from the take-off point), then flies on
+    # both climb where they armed (home, up to max_home_offset_m from the take-off point). Then PX4 flies to the
+    # take-off item's position (its climb is a work item, after which the item is flown as a waypoint: navigator
+    # mission_base.cpp), but ArduCopter goes on to the next navigation item (its take-off is vertical only,
+    # ModeAuto::takeoff_start): so the start is a waypoint of its own, and both fly the line checked below (the
+    # real ArduCopter cut from its take-off straight to L1, through the crane, without it; 2026-12-24)
+    m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), start)
     flown = [home, np.array([home[0], home[1], start[2]]), start]
     viewpoint_seqs, capture_seqs = {}, {}
     for k, corrected in enumerate(plan.corrected_legs):
