@@ -288,7 +288,7 @@ def cmd_demo(args) -> int:
     timings = {"plan_s": round(time.perf_counter() - t0, 2)}
     try:
         # NAV_LAND at the take-off point (where the trajectory ends) rather than RTL: the same place, without the
-        # SITL's climb to RTL_RETURN_ALT (60 m) and back down, which would add ~80 s of simulated time
+        # SITL's climb to RTL_RETURN_ALT (30 m) and back down (up at 3 m/s, down at 1.5 then 0.7 m/s: ~40 s simulated)
         mission_set = build_mission(plan, end="land", flavour=flavour)  # #9: items per autopilot
         link = connect(url, flavour=flavour, timeout_s=15.0)
         try:
