@@ -110,3 +110,19 @@ def test_an_auto_viewpoint_is_judged_from_the_moment_its_waypoint_became_current
         if r["k"] == "reached":
             r["t"] += 0.6  # reported after the pass: the window opens at 0.6 s, beyond the 0.2 m samples
     assert [v.reached for v in mission_report(far, plan).viewpoints] == [False, False]
+
+
+def test_a_viewpoint_touched_between_two_telemetry_samples_is_reached():
+    """The autopilot judges its reached rule every control cycle, the report by 10 Hz telemetry joined by lines: a
+    chord that dips to 0.28 m between two samples at 0.32 m has reached a 0.3 m radius; one that stays at 0.32 m,
+    or passes inside it 1 m too high, has not (CI under load, 2026-12-24: the built-in PX4 flavour held at L9 after
+    its own reached check, the report's closest sample 0.308 m)."""
+    from mission.flight.tracking import passes_within
+
+    vp = np.array([10.0, 5.0, 20.0])
+    chord = vp + np.array([[-0.12, 0.28, 0.0], [0.12, 0.28, 0.0]])  # ends 0.304 m off, middle 0.28 m
+    assert np.linalg.norm(chord - vp, axis=1).min() > 0.3
+    assert passes_within(chord, vp, 0.3, 0.8)
+    assert not passes_within(vp + np.array([[-0.12, 0.32, 0.0], [0.12, 0.32, 0.0]]), vp, 0.3, 0.8)
+    assert not passes_within(chord + np.array([0.0, 0.0, 1.0]), vp, 0.3, 0.8)
+    assert passes_within(vp[None] + np.array([[0.1, 0.0, 0.5]]), vp, 0.3, 0.8)  # one sample inside

@@ -149,6 +149,24 @@ def best_time_shift(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarr
     return float(res.x)
 
 
+def passes_within(track_enu_m: np.ndarray, point_enu_m: np.ndarray, radius_h_m: float, band_v_m: float) -> bool:
+    """Whether ``track`` comes within ``radius_h_m`` of ``point`` horizontally while within ``band_v_m`` of it
+    vertically (PX4's reached rule: acceptance radius and NAV_MC_ALT_RAD), the track taken as the lines between its
+    samples: the autopilot judges every control cycle, the telemetry we judge by comes at 10 Hz, and a vehicle
+    that touches the radius between two samples has reached it (each line is judged at its closest horizontal
+    approach)."""
+    p = np.asarray(track_enu_m, dtype=float)
+    if len(p) == 0:
+        return False
+    a, b = (p[:-1], p[1:]) if len(p) > 1 else (p, p)
+    u = b - a
+    uu = np.einsum("ij,ij->i", u[:, :2], u[:, :2])
+    s = np.where(uu > 1e-12, np.einsum("ij,ij->i", point_enu_m[:2] - a[:, :2], u[:, :2]) / np.maximum(uu, 1e-12), 0.0)
+    q = a + np.clip(s, 0.0, 1.0)[:, None] * u
+    h = np.linalg.norm(q[:, :2] - point_enu_m[:2], axis=1)
+    return bool(np.any((h <= radius_h_m) & (np.abs(q[:, 2] - point_enu_m[2]) <= band_v_m)))
+
+
 def path_deviation(track_enu_m: np.ndarray, polyline_enu_m: np.ndarray) -> tuple[float, float]:
     """(mean, max) distance of the flown samples to a polyline (the A* path)."""
     if len(track_enu_m) == 0:
@@ -291,7 +309,11 @@ def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray) -> tup
     """The vehicle's track in the frame of its mission items (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT): ENU from
     GLOBAL_POSITION_INT's latitude/longitude, height = home + relative_alt. An autopilot flies its waypoints by its
     global estimate; on PX4 SIH that drifts from the local frame by up to 1.5 m over a flight (its origin altitude
-    follows GPS), so the local track would misjudge where it flew its mission."""
+    follows GPS), so the local track would misjudge where it flew its mission. Not the message's altitude AMSL
+    either, though SIH's truth is nearer it (full crane, 2026-12-24: altitude - truth median -0.04 m, std 0.43;
+    home + relative_alt - truth +0.61, 0.49): PX4 reaches its items by relative_alt (closest 0.04-0.36 m to the
+    viewpoints, by the altitude 0.16-0.79 m); ArduCopter's two agree to 0.01 m. Where the images really were is
+    their working distance, from the camera's geotag (the altitude)."""
     recs = [r for r in log.of("gpos") if r["t"] is not None]
     if not recs:
         return np.zeros(0), np.zeros((0, 3))
@@ -373,10 +395,10 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         for a, b in windows(vseq[vp.name]):
             w = (t_mis >= a) & (t_mis <= b + 1.0)
             if w.any():
-                d = pos_mis[w] - vp.position_enu_m
-                dmin = min(dmin, float(np.min(np.linalg.norm(d, axis=1))))
-                reached |= bool(np.any((np.linalg.norm(d[:, :2], axis=1) <= VIEWPOINT_ACCEPTANCE_M)
-                                       & (np.abs(d[:, 2]) <= VIEWPOINT_ALT_ACCEPTANCE_M)))
+                track = pos_mis[w]
+                dmin = min(dmin, float(point_to_polyline_distance(vp.position_enu_m[None], track)[0])
+                           if len(track) > 1 else float(np.linalg.norm(track[0] - vp.position_enu_m)))
+                reached |= passes_within(track, vp.position_enu_m, VIEWPOINT_ACCEPTANCE_M, VIEWPOINT_ALT_ACCEPTANCE_M)
         c = by_vp.get(vp.name)
         wd = None if c is None else float(np.linalg.norm(_capture_enu(c, site) - vp.target_enu_m))
         vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, _source(c) if c is not None else "none"))
