@@ -232,6 +232,33 @@ def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
     assert skipped[0] < 0.0  # the line the start waypoint keeps ArduCopter off goes through the crane
 
 
+def test_px4_items_in_amsl_anchored_at_the_vehicles_home_altitude(planned):
+    """With the vehicle's home altitude, PX4's positional mission items are AMSL (MAV_FRAME_GLOBAL_INT): that altitude
+    + their height above home, because PX4 converts relative items with the home it republishes in flight (1.8-3.2
+    m apart on the real SIH). Fence and rally, ArduCopter and exports stay relative; the anchor is read back off the
+    items (``amsl_anchor_of``) for the check before an AUTO flight."""
+    from mavshared.mission_item import FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT
+    from mission.flight.build import amsl_anchor_of
+
+    plan, rel, _ = planned
+    home = np.zeros(3)
+    rel = build_mission(plan, home_enu_m=home)
+    amsl = build_mission(plan, home_enu_m=home, home_alt_amsl_m=12.345)
+    assert amsl.altitude_anchor_amsl_m == 12.345 and rel.altitude_anchor_amsl_m is None
+    positional = [i for i, it in enumerate(rel.mission) if it.frame == FRAME_GLOBAL_RELATIVE_ALT_INT]
+    assert len(positional) > len(plan.viewpoints)
+    for i, (r, a) in enumerate(zip(rel.mission, amsl.mission)):
+        if i in positional:
+            assert (a.frame, a.x, a.y) == (FRAME_GLOBAL_INT, r.x, r.y) and a.z == pytest.approx(r.z + 12.345, abs=1e-9)
+        else:
+            assert a == r
+    assert amsl.fence == rel.fence and amsl.rally == rel.rally
+    assert amsl_anchor_of(amsl.mission, plan, home, "px4") == pytest.approx(12.345, abs=1e-6)
+    assert amsl_anchor_of(rel.mission, plan, home, "px4") is None
+    ap = build_mission(plan, home_enu_m=home, flavour="ardupilot", home_alt_amsl_m=12.345)
+    assert ap.altitude_anchor_amsl_m is None and {it.frame for it in ap.mission} == {it.frame for it in rel.mission}
+
+
 def test_waypoints_load_with_pymavlink(planned):
     from pymavlink import mavwp
 

@@ -336,6 +336,23 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
         code, out, err = _run(["fly", str(other_dir), "--connect", url, "--mode", "auto"], capsys)
         assert code == 1 and "not this plan's" in err and err.count("\n") == 1, err
         assert not srv.autopilot.armed
+        # PX4 gets its mission in AMSL, anchored at its home altitude (build_mission): flown and reported so
+        meta = FlightLog.load(tmp_path / "auto.jsonl").meta
+        assert meta["altitude_anchor_amsl_m"] == pytest.approx(meta["mission_home"]["alt_m"], abs=0.01)
+        # one anchored 5 m off the vehicle's home altitude: refused before arming, with one line
+        from mission.commands.upload import read_home_for_upload
+        from mission.flight.setpoints import home_enu_of
+
+        link = connect(url, flavour="px4")
+        try:
+            home = read_home_for_upload(link)
+            upload_mission_set(link, build_mission(plan, home_enu_m=home_enu_of(home, plan), end="land",
+                                                   home_alt_amsl_m=home["alt_m"] + 5.0), "px4")
+        finally:
+            link.close()
+        code, out, err = _run(["fly", str(d), "--connect", url, "--mode", "auto"], capsys)
+        assert code == 1 and "home altitude +5.0 m from its home now" in err and err.count("\n") == 1, err
+        assert not srv.autopilot.armed
 
 
 # ---------------------------------------------------------------------------------------------- bad input

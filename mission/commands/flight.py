@@ -142,6 +142,7 @@ def _vehicle_mission_of(link, plan, flavour: str):
     from mavshared.mission_item import MISSION_TYPE_MISSION
     from mission.flight.setpoints import home_enu_of
     from mission.flight.download import download
+    from mission.flight.build import AMSL_ANCHOR_DRIFT_MAX_M, amsl_anchor_of
     from mission.flight.readback import compare
     from mission.flight.verified_upload import without_home_slot
 
@@ -153,7 +154,14 @@ def _vehicle_mission_of(link, plan, flavour: str):
     home_enu = None if home is None else home_enu_of(home, plan)
     diffs = []
     for end in ("rtl", "land"):
-        mission_set = build_mission(plan, home_enu_m=home_enu, end=end, flavour=flavour)  # #9
+        # a PX4 mission in AMSL was anchored at the vehicle's home altitude when it was uploaded (build_mission)
+        anchor = amsl_anchor_of(back, plan, home_enu, flavour, end)
+        if anchor is not None and home is not None and abs(anchor - home["alt_m"]) > AMSL_ANCHOR_DRIFT_MAX_M:
+            raise MissionError(f"{link.connection_string}: the mission on the vehicle was uploaded against a home "
+                               f"altitude {anchor - home['alt_m']:+.1f} m from its home now: upload it again "
+                               "(mission upload PLAN --connect URL)")
+        mission_set = build_mission(plan, home_enu_m=home_enu, end=end, flavour=flavour,  # #9
+                                    home_alt_amsl_m=anchor)
         diffs = compare(mission_set.mission, back, flavour)
         if not diffs:
             return mission_set
@@ -179,7 +187,9 @@ def _fly_auto(plan, url: str, flavour: str | None, log_path: Path, opts, upload_
         raise
     try:
         if upload_first:
-            mission_set = build_mission(plan, end=opts.end, flavour=link.flavour)  # #9
+            home = read_home_for_upload(link)
+            mission_set = build_mission(plan, end=opts.end, flavour=link.flavour,  # #9
+                                        home_alt_amsl_m=None if home is None else home["alt_m"])
             upload_mission_set(link, mission_set, link.flavour)
         else:
             mission_set = _vehicle_mission_of(link, plan, link.flavour)
@@ -289,9 +299,11 @@ def cmd_demo(args) -> int:
     try:
         # NAV_LAND at the take-off point (where the trajectory ends) rather than RTL: the same place, without the
         # SITL's climb to RTL_RETURN_ALT (30 m) and back down (up at 3 m/s, down at 1.5 then 0.7 m/s: ~40 s simulated)
-        mission_set = build_mission(plan, end="land", flavour=flavour)  # #9: items per autopilot
         link = connect(url, flavour=flavour, timeout_s=15.0)
         try:
+            home = read_home_for_upload(link)
+            mission_set = build_mission(plan, end="land", flavour=flavour,  # #9: items per autopilot
+                                        home_alt_amsl_m=None if home is None else home["alt_m"])
             t = time.perf_counter()
             sim_t = vehicle_time_s(link)
             summary = upload_mission_set(link, mission_set, flavour)

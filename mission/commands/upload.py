@@ -99,7 +99,8 @@ def cmd_upload(args) -> int:
             else:
                 home_enu = None
                 note = "relative to the plan's take-off point (the vehicle reported no home yet)"
-            mission_set = build_mission(plan, home_enu_m=home_enu, end=args.end, flavour=link.flavour)  # #9
+            mission_set = build_mission(plan, home_enu_m=home_enu, end=args.end, flavour=link.flavour,  # #9
+                                        home_alt_amsl_m=None if home is None else home["alt_m"])
         t = time.perf_counter()
         bar = TransferProgress()
         try:

@@ -41,7 +41,8 @@ def _fly_mission(s: VehicleSession, link: Link, mission_set: Any, log: FlightLog
         # arm in a mode that holds on the ground (PX4 Hold; ArduCopter GUIDED: AUTO is not armable), then start
         s.arm_in("AUTO.LOITER" if px4 else "GUIDED", opts.arm_timeout_s)
         home = s.read_home()
-        log.record("meta", s.now(), mission_home=home)
+        log.record("meta", s.now(), mission_home=home,
+                   altitude_anchor_amsl_m=getattr(mission_set, "altitude_anchor_amsl_m", None))
         result = s.command(mavlink.MAV_CMD_MISSION_START, 0, 0)
         if result != MAV_RESULT_ACCEPTED:
             raise MissionError(f"MISSION_START refused ({RESULT_NAMES.get(result, result)}): {s.state.last_text}")

@@ -25,8 +25,9 @@ What each autopilot does with it, and so what we send (``flavour``; docs/mission
   ArduPilot's AP_Rally keeps relative altitude as a flag and returns frame 3.
 - fence vertices and the rally point carry autocontinue 0: neither autopilot stores it for them (they are not
   mission steps), so what we send is what the read-back returns.
-Frames: mission items with a position in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (x, y = deg * 1e7, z = m above home),
-items without one in MAV_FRAME_MISSION (PX4 rejects the whole mission otherwise). Positions are converted from the
+Frames: mission items with a position in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (x, y = deg * 1e7, z = m above home), or
+for PX4 with a known home altitude in MAV_FRAME_GLOBAL_INT (z = that altitude + m above home: ``build_mission``'s
+``home_alt_amsl_m``); items without one in MAV_FRAME_MISSION (PX4 rejects the whole mission otherwise). Positions are converted from the
 plan's ENU (about the crane site) to WGS84 with pymap3d, through ``mission.frames``.
 Geofence: an inclusion polygon (the convex hull of the flight, grown by ``fence_margin_m``); rally: the take-off
 point.
@@ -44,7 +45,7 @@ from mavshared.errors import MissionError
 from mavshared.mission_item import (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT,
                                     FRAME_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY,
                                     MissionItem)
-from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOURS, mavlink
+from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, mavlink
 from mission.flight.setpoints import takeoff_ground_enu_m
 from mission.frames import enu_to_geodetic, yaw_enu_to_ned
 from mission.planning.pipeline import Plan
@@ -55,6 +56,10 @@ VIEWPOINT_ACCEPTANCE_M = 0.3
 PASS_ACCEPTANCE_M = 0.5
 #: rally points: PX4 RTL takes safe points in frames 0 and 3 only; ArduPilot returns 3 for 3 and 6
 RALLY_FRAME = FRAME_GLOBAL_RELATIVE_ALT
+#: an AMSL mission (build_mission's home_alt_amsl_m) is flown only while the vehicle's home altitude is within this
+#: of the one it was built on: PX4 re-sets its home on the ground when its estimate moves past twice its vertical
+#: accuracy (HomePosition::hasMovedFromCurrentHomeLocation); farther, the mission would be flown that much off
+AMSL_ANCHOR_DRIFT_MAX_M = 3.0
 
 
 @dataclass(frozen=True)
@@ -94,15 +99,19 @@ class MissionSet:
     viewpoint_seqs: dict[str, int]  # viewpoint name -> seq of its NAV_WAYPOINT
     capture_seqs: dict[str, int]  # viewpoint name -> seq of its IMAGE_START_CAPTURE
     cruise_speed_m_s: float
+    #: mission items in AMSL (MAV_FRAME_GLOBAL_INT): their altitude is this + the height above home (PX4, the
+    #: vehicle's HOME_POSITION altitude when it was built); None: relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
+    altitude_anchor_amsl_m: float | None = None
 
 
 class _Items:
     """Builder that numbers items and converts ENU positions to global ones relative to home."""
 
-    def __init__(self, plan: Plan, home_enu_m: np.ndarray, mission_type: int):
+    def __init__(self, plan: Plan, home_enu_m: np.ndarray, mission_type: int, anchor_amsl_m: float | None = None):
         self.site = plan.config.site
         self.home_enu = home_enu_m
         self.mission_type = mission_type
+        self.anchor_amsl_m = anchor_amsl_m  # positional items in AMSL, anchored here (MissionSet.altitude_anchor_amsl_m)
         self.items: list[MissionItem] = []
 
     def lla(self, p_enu: np.ndarray) -> tuple[float, float, float]:
@@ -117,6 +126,8 @@ class _Items:
         else:
             lat, lon, rel = self.lla(np.asarray(p_enu, dtype=float))
             x, y, z = round(lat * 1e7), round(lon * 1e7), rel
+            if self.anchor_amsl_m is not None and frame == FRAME_GLOBAL_RELATIVE_ALT_INT:
+                frame, z = FRAME_GLOBAL_INT, rel + self.anchor_amsl_m
         seq = len(self.items)
         self.items.append(MissionItem(seq=seq, frame=frame, command=command, current=int(seq == 0), autocontinue=1,
                                       param1=float(params[0]), param2=float(params[1]), param3=float(params[2]),
@@ -142,10 +153,19 @@ def check_straight_lines(plan: Plan, points_enu_m: np.ndarray, what: str) -> flo
 
 
 def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "rtl",
-                  fence_margin_m: float = 10.0, flavour: str = "px4") -> MissionSet:
+                  fence_margin_m: float = 10.0, flavour: str = "px4",
+                  home_alt_amsl_m: float | None = None) -> MissionSet:
     """The mission, fence and rally lists of ``plan`` for ``flavour`` ("px4", "ardupilot" = ArduCopter, or
     "generic", encoded as PX4). ``home_enu_m``: where the vehicle armed (its HOME_POSITION), default the take-off
-    point on the ground. Relative altitudes are above that home."""
+    point on the ground. Relative altitudes are above that home.
+
+    ``home_alt_amsl_m`` (PX4 only, the vehicle's HOME_POSITION altitude): the mission's positions in AMSL
+    (MAV_FRAME_GLOBAL_INT), that altitude + their height above home. PX4 converts a relative item with the home
+    it has *now*, and it republishes its home in flight, about 300 times on the short plan, with altitudes up to
+    1.8-3.2 m apart: each viewpoint's target altitude jumped with it and the vehicle chased it (real PX4 SIH
+    2026-12-24, its log's position_setpoint_triplet; up to 4.3 m above L9 during a hold on SIH's truth). With AMSL
+    items the targets held to 0.00 m in two flights. Exports and a vehicle without a home stay relative: the
+    anchor must be the vehicle's own altitude reference, not the plan's ground."""
     if end not in ("rtl", "land"):
         raise MissionError(f"end must be 'rtl' or 'land', got {end!r}")
     if flavour not in FLAVOURS:
@@ -154,7 +174,8 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     start = plan.start_enu_m
     home = takeoff_ground_enu_m(plan) if home_enu_m is None else np.asarray(home_enu_m, dtype=float)
     speed = plan.config.vehicle.max_speed_m_s
-    m = _Items(plan, home, MISSION_TYPE_MISSION)
+    anchor = float(home_alt_amsl_m) if home_alt_amsl_m is not None and flavour == FLAVOUR_PX4 else None
+    m = _Items(plan, home, MISSION_TYPE_MISSION, anchor_amsl_m=anchor)
     m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), start)
     m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
     # both climb where they armed (home, up to max_home_offset_m from the take-off point). Then PX4 flies to the
@@ -192,7 +213,21 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     home_lla = (lat, lon, plan.config.site.ground_altitude_amsl_m + float(home[2]))
     return MissionSet(mission=m.items, fence=build_fence(plan, home, fence_margin_m), rally=build_rally(plan, home),
                       home_lla=home_lla, viewpoint_seqs=viewpoint_seqs, capture_seqs=capture_seqs,
-                      cruise_speed_m_s=speed)
+                      cruise_speed_m_s=speed, altitude_anchor_amsl_m=anchor)
+
+
+def amsl_anchor_of(items: list[MissionItem], plan: Plan, home_enu_m: np.ndarray | None, flavour: str,
+                   end: str = "rtl") -> float | None:
+    """The AMSL anchor a vehicle's mission was built with (``build_mission``'s ``home_alt_amsl_m``), read off its
+    items: the median of (item altitude - its height above home) over the AMSL positional items that the relative
+    build of ``plan`` puts at the same seq; None if it has none (a relative mission). The full comparison then
+    checks every item against the mission rebuilt on this anchor."""
+    if flavour != FLAVOUR_PX4:
+        return None
+    rel = build_mission(plan, home_enu_m=home_enu_m, end=end, flavour=flavour).mission
+    offsets = [b.z - r.z for b, r in zip(items, rel)
+               if b.frame == FRAME_GLOBAL_INT and r.frame == FRAME_GLOBAL_RELATIVE_ALT_INT and b.command == r.command]
+    return float(np.median(offsets)) if offsets else None
 
 
 def fence_polygon_enu_m(plan: Plan, margin_m: float, home_enu_m: np.ndarray | None = None) -> np.ndarray:

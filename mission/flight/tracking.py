@@ -305,15 +305,17 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
                         violations(plan, t_pos, pos_enu, raw, vps, airborne))
 
 
-def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The vehicle's track in the frame of its mission items (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT): ENU from
-    GLOBAL_POSITION_INT's latitude/longitude, height = home + relative_alt. An autopilot flies its waypoints by its
-    global estimate; on PX4 SIH that drifts from the local frame by up to 1.5 m over a flight (its origin altitude
-    follows GPS), so the local track would misjudge where it flew its mission. Not the message's altitude AMSL
-    either, though SIH's truth is nearer it (full crane, 2026-12-24: altitude - truth median -0.04 m, std 0.43;
-    home + relative_alt - truth +0.61, 0.49): PX4 reaches its items by relative_alt (closest 0.04-0.36 m to the
-    viewpoints, by the altitude 0.16-0.79 m); ArduCopter's two agree to 0.01 m. Where the images really were is
-    their working distance, from the camera's geotag (the altitude)."""
+def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray,
+                            anchor_amsl_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The vehicle's track in the frame of its mission items: ENU from GLOBAL_POSITION_INT's latitude/longitude, and
+    the height the autopilot flies the items by: relative items (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT), home +
+    relative_alt; AMSL items (MAV_FRAME_GLOBAL_INT, ``anchor_amsl_m`` = MissionSet.altitude_anchor_amsl_m), home +
+    (altitude AMSL - anchor). Not the local track: PX4 SIH's local frame drifts from the global one by up to 1.5 m
+    over a flight (its origin altitude follows GPS). For a relative mission not the altitude AMSL either, though
+    SIH's truth is nearer it (full crane, 2026-12-24: altitude - truth median -0.04 m, std 0.43; home +
+    relative_alt - truth +0.61, 0.49): PX4 converts relative items with the home it republishes in flight, and
+    reaches them by relative_alt (closest 0.04-0.36 m to the viewpoints, by the altitude 0.16-0.79 m); ArduCopter's
+    two agree to 0.01 m. Where the images really were is their working distance, from the camera's geotag."""
     recs = [r for r in log.of("gpos") if r["t"] is not None]
     if not recs:
         return np.zeros(0), np.zeros((0, 3))
@@ -321,7 +323,10 @@ def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray) -> tup
     site = plan.config.site
     enu = geodetic_to_enu(np.array([r["lla"] for r in recs], dtype=float), site.latitude_deg, site.longitude_deg,
                           site.ground_altitude_amsl_m)
-    enu[:, 2] = float(home_enu_m[2]) + np.array([r["rel"] for r in recs], dtype=float)
+    if anchor_amsl_m is None:
+        enu[:, 2] = float(home_enu_m[2]) + np.array([r["rel"] for r in recs], dtype=float)
+    else:
+        enu[:, 2] = float(home_enu_m[2]) + np.array([r["lla"][2] for r in recs], dtype=float) - float(anchor_amsl_m)
     return t, enu
 
 
@@ -337,7 +342,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         raise MissionError(f"flight log {log.path}: no home recorded for the mission flight")
     home_enu = home_enu_of(home, plan)
     pos_enu = ned_local_to_enu(pos_ned, home_enu, np.array(home["local_ned_m"])) if len(t_pos) else np.zeros((0, 3))
-    t_mis, pos_mis = mission_frame_positions(log, plan, home_enu)
+    t_mis, pos_mis = mission_frame_positions(log, plan, home_enu, meta.get("altitude_anchor_amsl_m"))
     if not len(t_mis):  # no GLOBAL_POSITION_INT: the local track is the best there is
         t_mis, pos_mis = t_pos, pos_enu
     off = int(meta.get("seq_offset", 0))
