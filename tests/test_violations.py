@@ -126,3 +126,30 @@ def test_a_viewpoint_touched_between_two_telemetry_samples_is_reached():
     assert not passes_within(vp + np.array([[-0.12, 0.32, 0.0], [0.12, 0.32, 0.0]]), vp, 0.3, 0.8)
     assert not passes_within(chord + np.array([0.0, 0.0, 1.0]), vp, 0.3, 0.8)
     assert passes_within(vp[None] + np.array([[0.1, 0.0, 0.5]]), vp, 0.3, 0.8)  # one sample inside
+
+
+def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
+    """The real PX4 once gave two images 1.0 s apart at R2 (2026-12-24), the second after R1's waypoint had become
+    current: it was R1's image in the report (17.3 m from R1's target) and R1's own was dropped. An image within the
+    hold time of a viewpoint's waypoint becoming current is never that viewpoint's: a second one of the viewpoint
+    before it is counted, and given to neither."""
+    from mission.flight.tracking import mission_report
+    from mission.frames import enu_to_geodetic
+
+    log = _auto_log(plan, late_current_s=0.0)
+    site = plan.config.site
+    t_vp = sorted(r["t"] for r in log.records if r["k"] == "reached")  # each viewpoint's window opens here
+
+    def image(t, vp):
+        la, lo, al = enu_to_geodetic(vp.position_enu_m, site.latitude_deg, site.longitude_deg,
+                                     site.ground_altitude_amsl_m)
+        log.record("cam", t, lla=[float(la), float(lo), float(al)], rel=0.0, idx=len(log.captures()), ok=1)
+
+    l9, l8 = plan.viewpoints
+    image(t_vp[0] + 3.05, l9)
+    image(t_vp[1] + 0.5, l9)  # the second image of L9, L8's waypoint already current
+    image(t_vp[1] + 3.05, l8)
+    log.records.sort(key=lambda r: (r["t"] is not None, r["t"] or 0.0))
+    rep = mission_report(log, plan)
+    assert rep.images_captured == 3
+    assert [round(v.working_distance_m, 3) for v in rep.viewpoints] == [round(plan.d_work_m, 3)] * 2

@@ -391,7 +391,9 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         # hold time of that waypoint becoming current cannot be of it (its own capture follows a hold there)
         k = order.index(name)
         started = [a for a, _ in windows(vseq[name])]
-        if k > 0 and order[k - 1] not in by_vp and started and c["t"] - min(started) < hold:
+        if k > 0 and started and c["t"] - min(started) < hold:
+            if order[k - 1] in by_vp:
+                continue  # a second image of the one before (real PX4, 2026-12-24: two, 1.0 s apart, at R2)
             name = order[k - 1]
         by_vp.setdefault(name, c)
     vps = []
