@@ -156,14 +156,14 @@ def _vehicle_mission_of(link, plan, flavour: str):
     for end in ("rtl", "land"):
         # a PX4 mission in AMSL was anchored at the vehicle's home altitude when it was uploaded (build_mission)
         anchor = amsl_anchor_of(back, plan, home_enu, flavour, end)
-        if anchor is not None and home is not None and abs(anchor - home["alt_m"]) > AMSL_ANCHOR_DRIFT_MAX_M:
-            raise MissionError(f"{link.connection_string}: the mission on the vehicle was uploaded against a home "
-                               f"altitude {anchor - home['alt_m']:+.1f} m from its home now: upload it again "
-                               "(mission upload PLAN --connect URL)")
         mission_set = build_mission(plan, home_enu_m=home_enu, end=end, flavour=flavour,  # #9
                                     home_alt_amsl_m=anchor)
         diffs = compare(mission_set.mission, back, flavour)
         if not diffs:
+            if anchor is not None and home is not None and abs(anchor - home["alt_m"]) > AMSL_ANCHOR_DRIFT_MAX_M:
+                raise MissionError(f"{link.connection_string}: the mission on the vehicle was uploaded against a "
+                                   f"home altitude {anchor - home['alt_m']:+.1f} m from its home now: upload it "
+                                   "again (mission upload PLAN --connect URL)")
             return mission_set
     raise MissionError(f"{link.connection_string}: the mission on the vehicle is not this plan's ({len(diffs)} "
                        f"difference(s), first: {diffs[0]}): upload it first (mission upload PLAN --connect URL)")
