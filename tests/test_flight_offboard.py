@@ -325,8 +325,9 @@ def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):
     the inspection (3 s of the vehicle's at 5x), reading and sending nothing. The SITL holds its clock for the
     client's next setpoint (sitl.server CLIENT_WAIT_WALL_S): the stream has no gap on the vehicle's clock beyond
     the period + sitl.external_control.CLIENT_LATE_S (+ a control period, + the 50 ms the client's clock may run
-    past its newest telemetry), the vehicle stays in OFFBOARD and the flight tracks as unstarved (without the
+    past its newest telemetry, + the 30 ms its setpoints are sent ahead), the vehicle stays in OFFBOARD and the flight tracks as unstarved (without the
     wait: a 1.7 s gap in the stream on the vehicle's clock)."""
+    from mission.flight.setpoint_stream import SEND_AHEAD_S
     from sitl.external_control import CLIENT_LATE_S
 
     gen = _flight(short_plan, "px4", tmp_path)
@@ -346,7 +347,10 @@ def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):
     back = FlightLog.load(tmp_path / "px4.jsonl")
     t = back.setpoints("inspection")["t_s"]
     gap_s = np.diff(t).max()
-    assert gap_s < 1.0 / opts.rate_hz + CLIENT_LATE_S + srv.control_period_s + 0.05 + 1e-3, gap_s
+    # + the send-ahead: the first setpoint after the wait is stamped that far past the client's clock (CI,
+    # 2026-12-24: 0.16 s = 0.02 + 0.05 + 0.01 + 0.05 + 0.03, with the client's clock at its 50 ms cap)
+    ahead_s = SEND_AHEAD_S["px4"] if opts.send_ahead_s is None else opts.send_ahead_s
+    assert gap_s < 1.0 / opts.rate_hz + CLIENT_LATE_S + srv.control_period_s + 0.05 + ahead_s + 1e-3, gap_s
     t_flown = back.event_time("inspection flown")
     assert [r["name"] for r in back.of("mode") if t[0] < r["t"] < t_flown] == [], "left OFFBOARD"
     rep = offboard_report(back, short_plan)
