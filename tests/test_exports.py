@@ -253,8 +253,8 @@ def test_px4_items_in_amsl_anchored_at_the_vehicles_home_altitude(planned):
         else:
             assert a == r
     assert amsl.fence == rel.fence and amsl.rally == rel.rally
-    assert amsl_anchor_of(amsl.mission, plan, home, "px4") == pytest.approx(12.345, abs=1e-6)
-    assert amsl_anchor_of(rel.mission, plan, home, "px4") is None
+    assert amsl_anchor_of(amsl.mission, rel.mission) == pytest.approx(12.345, abs=1e-6)
+    assert amsl_anchor_of(rel.mission, rel.mission) is None
     ap = build_mission(plan, home_enu_m=home, flavour="ardupilot", home_alt_amsl_m=12.345)
     assert ap.altitude_anchor_amsl_m is None and {it.frame for it in ap.mission} == {it.frame for it in rel.mission}
 

@@ -154,10 +154,11 @@ def _vehicle_mission_of(link, plan, flavour: str):
     home_enu = None if home is None else home_enu_of(home, plan)
     diffs = []
     for end in ("rtl", "land"):
+        mission_set = build_mission(plan, home_enu_m=home_enu, end=end, flavour=flavour)  # #9
         # a PX4 mission in AMSL was anchored at the vehicle's home altitude when it was uploaded (build_mission)
-        anchor = amsl_anchor_of(back, plan, home_enu, flavour, end)
-        mission_set = build_mission(plan, home_enu_m=home_enu, end=end, flavour=flavour,  # #9
-                                    home_alt_amsl_m=anchor)
+        anchor = amsl_anchor_of(back, mission_set.mission)
+        if anchor is not None:
+            mission_set = build_mission(plan, home_enu_m=home_enu, end=end, flavour=flavour, home_alt_amsl_m=anchor)
         diffs = compare(mission_set.mission, back, flavour)
         if not diffs:
             if anchor is not None and home is not None and abs(anchor - home["alt_m"]) > AMSL_ANCHOR_DRIFT_MAX_M:

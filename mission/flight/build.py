@@ -216,16 +216,12 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
                       cruise_speed_m_s=speed, altitude_anchor_amsl_m=anchor)
 
 
-def amsl_anchor_of(items: list[MissionItem], plan: Plan, home_enu_m: np.ndarray | None, flavour: str,
-                   end: str = "rtl") -> float | None:
-    """The AMSL anchor a vehicle's mission was built with (``build_mission``'s ``home_alt_amsl_m``), read off its
-    items: the median of (item altitude - its height above home) over the AMSL positional items that the relative
-    build of ``plan`` puts at the same seq; None if it has none (a relative mission). The full comparison then
-    checks every item against the mission rebuilt on this anchor."""
-    if flavour != FLAVOUR_PX4:
-        return None
-    rel = build_mission(plan, home_enu_m=home_enu_m, end=end, flavour=flavour).mission
-    offsets = [b.z - r.z for b, r in zip(items, rel)
+def amsl_anchor_of(items: list[MissionItem], relative: list[MissionItem]) -> float | None:
+    """The AMSL anchor a vehicle's mission ``items`` was built with (``build_mission``'s ``home_alt_amsl_m``), read
+    off them against the same plan's ``relative`` build: the median of (item altitude - its height above home) over
+    the AMSL items that the relative build has at the same seq; None if there are none (a relative mission). The
+    full comparison then checks every item against the mission rebuilt on this anchor."""
+    offsets = [b.z - r.z for b, r in zip(items, relative)
                if b.frame == FRAME_GLOBAL_INT and r.frame == FRAME_GLOBAL_RELATIVE_ALT_INT and b.command == r.command]
     return float(np.median(offsets)) if offsets else None
 
