@@ -47,11 +47,12 @@ def plan_short(tmp_path: Path, names: tuple[str, ...] = ("L9", "L8")) -> Path:
     return out
 
 
-def mission_cli(ap: RealAutopilot, *argv: str, timeout_s: float = 300.0) -> subprocess.CompletedProcess:
-    """``mission ARGV --connect URL`` run inside the vehicle's network namespace."""
+def mission_cli(ap: RealAutopilot, *argv: str, timeout_s: float = 300.0,
+                url: str | None = None) -> subprocess.CompletedProcess:
+    """``mission ARGV --connect URL`` run inside the vehicle's network namespace (URL: the vehicle's, or ``url``)."""
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    return ap.ns.run([sys.executable, "-m", "mission", *argv, "--connect", ap.url], capture_output=True, text=True,
-                     timeout=timeout_s, cwd=REPO, env=env)
+    return ap.ns.run([sys.executable, "-m", "mission", *argv, "--connect", url or ap.url], capture_output=True,
+                     text=True, timeout=timeout_s, cwd=REPO, env=env)
 
 
 def json_out(r: subprocess.CompletedProcess) -> dict:

@@ -43,6 +43,8 @@ def _fly_mission(s: VehicleSession, link: Link, mission_set: Any, log: FlightLog
         home = s.read_home()
         log.record("meta", s.now(), mission_home=home,
                    altitude_anchor_amsl_m=getattr(mission_set, "altitude_anchor_amsl_m", None))
+        if mission_set.capture_seqs:
+            s.note_first_image()
         result = s.command(mavlink.MAV_CMD_MISSION_START, 0, 0)
         if result != MAV_RESULT_ACCEPTED:
             raise MissionError(f"MISSION_START refused ({RESULT_NAMES.get(result, result)}): {s.state.last_text}")
@@ -64,6 +66,9 @@ def _fly_mission(s: VehicleSession, link: Link, mission_set: Any, log: FlightLog
         s.wait(done, timeout_s, "the mission to end with the vehicle landed and disarmed")
         log.record("event", s.now(), text="mission flown")
         duration = (s.now() or t_started) - t_started  # MISSION_START to landed and disarmed
+        # a CAMERA_IMAGE_CAPTURED lost on the way (real PX4 under load, 2026-12-24: 2 of 18 forwarded images never
+        # came, the camera had taken all 18): asked for again by index, as the camera protocol provides
+        s.recover_images(len(mission_set.capture_seqs))
         return FlightResult(log, s.flavour, None, np.array(home["local_ned_m"]), t_started, duration, True,
                             s.state.images, 0)
     except KeyboardInterrupt:

@@ -7,8 +7,9 @@ the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since 
 - ``meta``: flavour, connection, plan summary, home (lat/lon/alt and local NED), home ENU about the site;
 - ``pos``: LOCAL_POSITION_NED (``p`` NED m, ``v`` NED m/s); ``att``: ATTITUDE (``rpy`` rad, NED yaw);
 - ``gpos``: GLOBAL_POSITION_INT (``lla`` deg, deg, m AMSL; ``rel`` m above home);
-- ``cam``: CAMERA_IMAGE_CAPTURED (``lla``, ``rel``, ``idx`` image index, ``ok``); ``camfb``: CAMERA_FEEDBACK (same
-  fields, timed at receipt);
+- ``cam``: CAMERA_IMAGE_CAPTURED (``lla``, ``rel``, ``idx`` image index, ``ok``; ``recovered`` 1 for one asked for
+  again after its record was lost, timed when it was taken); ``camfb``: CAMERA_FEEDBACK (same fields, timed at
+  receipt);
 - ``cur``: MISSION_CURRENT seq; ``reached``: MISSION_ITEM_REACHED seq; ``mode``: a mode change from HEARTBEAT
   (``name``, ``armed``); ``text``: STATUSTEXT; ``ack``: COMMAND_ACK; ``event``: our own actions;
 - ``sp``: a setpoint sent (``tau`` trajectory time s, ``seg`` segment name, ``p``/``v``/``a`` NED, ``yaw`` NED rad,
@@ -20,6 +21,7 @@ Telemetry lines are flushed at least every 0.1 s, events at once. ``FlightLog.lo
 from __future__ import annotations
 
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -169,8 +171,9 @@ class FlightLog:
     def captures(self) -> list[dict]:
         """The confirmed images (t, lla, rel, idx, ok; ``k`` says which kind): the camera's CAMERA_IMAGE_CAPTURED
         (``cam``) if any came, else the autopilot's CAMERA_FEEDBACK (``camfb``, ArduPilot's AP_Camera triggering a
-        servo/relay camera). Not both: with a MAVLink camera ArduPilot reports each trigger once more by feedback."""
-        return self.of("cam") or self.of("camfb")
+        servo/relay camera). Not both: with a MAVLink camera ArduPilot reports each trigger once more by feedback.
+        In time order: an image asked for again after the flight (``recovered``) is timed when it was taken."""
+        return sorted(self.of("cam") or self.of("camfb"), key=lambda r: math.inf if r["t"] is None else r["t"])
 
     def events(self, kind: str = "event") -> list[tuple[float | None, str]]:
         return [(r["t"], r.get("text", "")) for r in self.of(kind)]

@@ -135,6 +135,8 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         end = traj.setpoint_at(traj.duration_s)
         chain = ChainSource([HoldSource("settle", start.pos_ned_m, start.yaw_ned_rad, opts.settle_s), inner,
                              HoldSource("end", end.pos_ned_m, end.yaw_ned_rad)])
+        if opts.capture:
+            s.note_first_image()
         t0 = s.switch_stream(chain)
         t_insp = t0 + chain.start_of("inspection")
         log.record("event", s.now(), text="inspection scheduled", t_inspection_s=t_insp)

@@ -52,6 +52,10 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         self._n_text = 0  # STATUSTEXTs received (to tell a fresh reason from an old one)
         self._n_heartbeats = 0  # the autopilot's HEARTBEATs received (a fresh mode after the link came back)
         self._images_seen: set[tuple[int, int]] = set()  # (component, image_index) of CAMERA_IMAGE_CAPTURED
+        self._images_asked: set[tuple[int, int]] = set()  # the ones recover_images asked for again
+        self._first_image_index: int | None = None  # the camera's image count before the flight's first capture
+        #: component -> [receipt time - camera time_boot_ms] (s) of its images as they came: its clock on ours
+        self._camera_clock_offsets_s: dict[int, list[float]] = {}
         self.fence_guard: Any = None  # mission/flight/fence.FenceGuard: a setpoint it does not allow is never sent
         self.fence_refused: str | None = None  # why the stream was stopped at the fence
         #: client-side position feedback (position_feedback.py), velocity form: K 1/s, 0 = off; its velocity cap m/s

@@ -50,6 +50,8 @@ class VehicleState:
     images: int = 0  # confirmed images: CAMERA_IMAGE_CAPTURED if any came, else CAMERA_FEEDBACK (FlightLog.captures)
     image_captured: int = 0  # camera #9: CAMERA_IMAGE_CAPTURED received
     camera_feedback: int = 0  # camera #9: CAMERA_FEEDBACK received (ArduPilot's AP_Camera)
+    camera_image_count: int | None = None  # the MAVLink camera's CAMERA_CAPTURE_STATUS.image_count (images taken)
+    camera_status_received: int = 0  # CAMERA_CAPTURE_STATUS messages from it (to tell a fresh answer)
     last_text: str = ""
 
 
@@ -59,6 +61,24 @@ class TelemetryReceiver:
 
     def _from_target(self, msg: Any) -> bool:
         return msg.get_srcSystem() == self.link.target_system and msg.get_srcComponent() == self.link.target_component
+
+    def _image_time(self, msg: Any, own: bool, key: tuple[int, int]) -> tuple[float | None, dict]:
+        """When a CAMERA_IMAGE_CAPTURED is on the autopilot's clock, and the log record's extra keys. The autopilot's
+        own image: its time_boot_ms. A camera's: its time_boot_ms is its own clock, so an image that came as it was
+        taken is timed at receipt; one that came again when asked (recover_images, perhaps minutes later) is timed
+        at its stamp plus the median (receipt - stamp) of that camera's images that came at once (``recovered``:
+        1), so the report still finds the mission item it was taken at; with none to go by, at receipt."""
+        if own:
+            return msg.time_boot_ms / 1000.0, {}
+        now = self._t()
+        offsets = self._camera_clock_offsets_s.setdefault(key[0], [])
+        if key not in self._images_asked:
+            if now is not None:
+                offsets.append(now - msg.time_boot_ms / 1000.0)
+            return now, {}
+        if not offsets:
+            return now, {"recovered": 1}
+        return msg.time_boot_ms / 1000.0 + float(np.median(offsets)), {"recovered": 1}
 
     def add_listener(self, listener: Callable[[Any], None]) -> None:
         """``listener(msg)`` for every message received from now on, before the session reads it."""
@@ -83,6 +103,9 @@ class TelemetryReceiver:
         if not own:
             if typ == "HEARTBEAT" and int(msg.type) == mavlink.MAV_TYPE_CAMERA:
                 self.camera_component = msg.get_srcComponent()
+            if typ == "CAMERA_CAPTURE_STATUS" and msg.get_srcComponent() == self.camera_component:
+                self.state.camera_image_count = int(msg.image_count)
+                self.state.camera_status_received += 1
             if typ != "CAMERA_IMAGE_CAPTURED":
                 return
         tb = getattr(msg, "time_boot_ms", None)
@@ -133,10 +156,9 @@ class TelemetryReceiver:
             self._images_seen.add(key)
             st.image_captured += 1
             st.images = st.image_captured
-            # a camera's time_boot_ms is its own clock: its images are timed on the autopilot's at receipt
-            t_cam = msg.time_boot_ms / 1000.0 if own else self._t()
+            t_cam, extra = self._image_time(msg, own, key)
             log.record("cam", t_cam, lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
-                       rel=msg.relative_alt / 1000.0, idx=int(msg.image_index), ok=int(msg.capture_result))
+                       rel=msg.relative_alt / 1000.0, idx=int(msg.image_index), ok=int(msg.capture_result), **extra)
         elif typ == "CAMERA_FEEDBACK":
             # ArduPilot's AP_Camera reports every picture it triggers (servo, relay, MAVLink camera...) with the
             # vehicle's position and attitude (AP_Camera_Backend::prep_mavlink_msg_camera_feedback); time_usec is

@@ -129,18 +129,50 @@ class VehicleCommands:
                 shown = reason
             self.wait_for_s(1.0)
 
+    def camera_image_count(self, timeout_s: float = 1.0) -> int | None:
+        """How many images the vehicle's MAVLink camera has taken (CAMERA_CAPTURE_STATUS.image_count, asked for
+        with MAV_CMD_REQUEST_MESSAGE 262); None without a camera component or without its answer in ``timeout_s``
+        of autopilot time."""
+        if self.camera_component is None:
+            return None
+        n0 = self.state.camera_status_received
+        self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, 262.0, target_component=self.camera_component)
+        try:
+            self.wait(lambda: self.state.camera_status_received > n0, timeout_s, "CAMERA_CAPTURE_STATUS")
+        except (StreamStalled, LinkLost):
+            raise
+        except MissionError:
+            return None
+        return self.state.camera_image_count
+
+    def note_first_image(self) -> None:
+        """Before a flight's first capture: the index its first image will have (the camera's image count now),
+        so that recover_images knows the flight's images even when the first one's record is lost."""
+        self._first_image_index = self.camera_image_count()
+        self.log.record("meta", self._t(), camera_component=self.camera_component,
+                        first_image_index=self._first_image_index)
+
     def recover_images(self, expected: int, timeout_s: float = 1.0) -> int:
         """Ask a MAVLink camera again for the images it took that never reached us (a datagram lost on a radio or a
-        busy host): the camera protocol numbers images (image_index from 0) and answers MAV_CMD_REQUEST_MESSAGE
-        (CAMERA_IMAGE_CAPTURED, param2 = index) with the image's record. The gaps are the indices missing below
-        the highest seen and, when fewer than ``expected`` came, the ones after it. Returns how many came back."""
+        busy host): the camera protocol numbers images (image_index from 0, the next one is image_count) and answers
+        MAV_CMD_REQUEST_MESSAGE (CAMERA_IMAGE_CAPTURED, param2 = index) with the image's record. The flight's images
+        are the indices from the camera's count before its first capture (note_first_image) to its count now; where
+        the camera does not say, from the lowest index seen up to ``expected`` of them. Returns how many came back
+        (their records are timed when they were taken: TelemetryReceiver._image_time)."""
         if self.camera_component is None or self.state.image_captured >= expected:
             return 0
+        if self.state.camera_feedback and not self.state.image_captured:
+            return 0  # the autopilot's own camera driver took them (CAMERA_FEEDBACK), not the MAVLink camera
         seen = sorted(i for c, i in self._images_seen if c == self.camera_component)
-        first = seen[0] if seen else 0
-        missing = [i for i in range(first, first + expected) if i not in seen]
+        first = self._first_image_index
+        end = self.camera_image_count()
+        if first is None or end is None:
+            first = seen[0] if seen else 0
+            end = first + expected
+        missing = [i for i in range(first, end) if i not in seen]
         before = self.state.image_captured
         for index in missing:
+            self._images_asked.add((self.camera_component, index))
             self.log.record("event", self._t(), text="image re-requested", index=index)
             self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, 263.0, float(index),
                               target_component=self.camera_component)
