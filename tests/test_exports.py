@@ -209,10 +209,12 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
 
 
 def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
-    """Both autopilots take off vertically where they armed; PX4 then flies to the take-off item's position, ArduCopter
-    goes straight on to the next navigation item (ModeAuto::takeoff_start). So the plan's start is a waypoint of its
-    own, on both: without it the real ArduCopter flew from the top of its climb straight to the first viewpoint,
-    1.05 m into the portal crane (bench/real_autopilots.py, 2026-12-24) -- the line this test measures."""
+    """Both autopilots take off vertically where they armed; PX4 then flies to the take-off item's position (at its own
+    cruise speed: the real one flew 3.9 m/s there on a 3 m/s mission), ArduCopter goes straight on to the next
+    navigation item (ModeAuto::takeoff_start). So the take-off item is above home and the plan's start a waypoint of
+    its own after DO_CHANGE_SPEED, on both: without it the real ArduCopter flew from the top of its climb straight to
+    the first viewpoint, 1.05 m into the portal crane (bench/real_autopilots.py, 2026-12-24) -- the line this test
+    measures."""
     from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
     plan, _, _ = planned
@@ -221,9 +223,12 @@ def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
     nav_cmds = (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_WAYPOINT)
     for flavour in ("px4", "ardupilot"):
         ms = build_mission(plan, home_enu_m=home, flavour=flavour)
-        nav = [it for it in ms.mission if it.command in nav_cmds]
-        assert [it.command for it in nav[:2]] == list(nav_cmds), flavour
-        start = site_enu(plan, nav[1].lat_deg, nav[1].lon_deg, s.ground_altitude_amsl_m + home[2] + nav[1].z)
+        cmds = [it.command for it in ms.mission]
+        assert cmds[:3] == [mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_CHANGE_SPEED,
+                            mavlink.MAV_CMD_NAV_WAYPOINT], flavour
+        takeoff, start = (site_enu(plan, it.lat_deg, it.lon_deg, s.ground_altitude_amsl_m + home[2] + it.z)
+                          for it in ms.mission[:3:2])
+        assert np.linalg.norm(takeoff - [home[0], home[1], plan.start_enu_m[2]]) < 0.02, flavour
         assert np.linalg.norm(start - plan.start_enu_m) < 0.02, flavour
     top_of_climb = np.array([home[0], home[1], plan.start_enu_m[2]])
     first_after_start = plan.corrected_legs[0][1]

@@ -176,15 +176,18 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     speed = plan.config.vehicle.max_speed_m_s
     anchor = float(home_alt_amsl_m) if home_alt_amsl_m is not None and flavour == FLAVOUR_PX4 else None
     m = _Items(plan, home, MISSION_TYPE_MISSION, anchor_amsl_m=anchor)
-    m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), start)
-    m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
-    # both climb where they armed (home, up to max_home_offset_m from the take-off point). Then PX4 flies to the
+    # both climb where they armed (home, up to max_home_offset_m from the take-off point). PX4 then flies to the
     # take-off item's position (its climb is a work item, after which the item is flown as a waypoint: navigator
-    # mission_base.cpp), but ArduCopter goes on to the next navigation item (its take-off is vertical only,
-    # ModeAuto::takeoff_start): so the start is a waypoint of its own, and both fly the line checked below (the
-    # real ArduCopter cut from its take-off straight to L1, through the crane, without it; 2026-12-24)
+    # mission_base.cpp) at its own cruise speed, before any DO_CHANGE_SPEED (the real PX4 flew the 16.8 m from its
+    # home to the start at up to 3.9 m/s on a 3 m/s mission, 2026-12-24); ArduCopter goes on to the next navigation
+    # item (its take-off is vertical only, ModeAuto::takeoff_start: the real one cut from its take-off straight to
+    # L1, through the crane, 2026-12-24). So the take-off item is above home, and the start a waypoint of its own
+    # after the speed: both fly the same lines, checked below, at the mission's speed
+    top_of_climb = np.array([home[0], home[1], start[2]])
+    m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), top_of_climb)
+    m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
     m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), start)
-    flown = [home, np.array([home[0], home[1], start[2]]), start]
+    flown = [home, top_of_climb, start]
     viewpoint_seqs, capture_seqs = {}, {}
     for k, corrected in enumerate(plan.corrected_legs):
         vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None
