@@ -184,8 +184,10 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
 
     plan, px4, _ = planned
     ap = build_mission(plan, flavour="ardupilot")
-    assert [it.command for it in ap.mission] == [it.command for it in px4.mission]
-    assert [(it.x, it.y, it.z) for it in ap.mission] == [(it.x, it.y, it.z) for it in px4.mission]
+    # the same items, but PX4's DO_CHANGE_SPEED before its take-off (test_the_start_is_a_waypoint_after_the_...)
+    ap_in_px4_order = ap.mission[1::-1] + ap.mission[2:]
+    assert [it.command for it in ap_in_px4_order] == [it.command for it in px4.mission]
+    assert [(it.x, it.y, it.z) for it in ap_in_px4_order] == [(it.x, it.y, it.z) for it in px4.mission]
     hold = plan.config.planning.hold_s
     for name, seq in px4.viewpoint_seqs.items():
         vp = next(v for v in plan.viewpoints if v.name == name)
@@ -209,27 +211,30 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
 
 
 def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
-    """Both autopilots take off vertically where they armed; PX4 then flies to the take-off item's position (at its own
-    cruise speed: the real one flew 3.9 m/s there on a 3 m/s mission), ArduCopter goes straight on to the next
-    navigation item (ModeAuto::takeoff_start). So the take-off item is above home and the plan's start a waypoint of
-    its own after DO_CHANGE_SPEED, on both: without it the real ArduCopter flew from the top of its climb straight to
-    the first viewpoint, 1.05 m into the portal crane (bench/real_autopilots.py, 2026-12-24) -- the line this test
-    measures."""
+    """Both autopilots take off vertically where they armed; PX4 then flies to the take-off item's position at the
+    cruise speed it has then (the real one flew 3.9 m/s there on a 3 m/s mission when the speed came after the
+    take-off), ArduCopter goes straight on to the next navigation item (ModeAuto::takeoff_start). So PX4 gets its
+    DO_CHANGE_SPEED before the take-off, and the plan's start is a waypoint of its own on both: without it the real
+    ArduCopter flew from the top of its climb straight to the first viewpoint, 1.05 m into the portal crane
+    (bench/real_autopilots.py, 2026-12-24) -- the line this test measures. The items do not depend on where home is
+    horizontally (a mission uploaded before the vehicle knew its home is still the one flown)."""
     from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
     plan, _, _ = planned
     home = np.zeros(3)  # where both real SITLs arm: the site's origin, 16.8 m from the portal crane's start
     s = plan.config.site
-    nav_cmds = (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_WAYPOINT)
-    for flavour in ("px4", "ardupilot"):
+    takeoff, speed, waypoint = (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_CHANGE_SPEED,
+                                mavlink.MAV_CMD_NAV_WAYPOINT)
+    for flavour, first in (("px4", [speed, takeoff, waypoint]), ("ardupilot", [takeoff, speed, waypoint])):
         ms = build_mission(plan, home_enu_m=home, flavour=flavour)
-        cmds = [it.command for it in ms.mission]
-        assert cmds[:3] == [mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_CHANGE_SPEED,
-                            mavlink.MAV_CMD_NAV_WAYPOINT], flavour
-        takeoff, start = (site_enu(plan, it.lat_deg, it.lon_deg, s.ground_altitude_amsl_m + home[2] + it.z)
-                          for it in ms.mission[:3:2])
-        assert np.linalg.norm(takeoff - [home[0], home[1], plan.start_enu_m[2]]) < 0.02, flavour
-        assert np.linalg.norm(start - plan.start_enu_m) < 0.02, flavour
+        assert [it.command for it in ms.mission[:3]] == first, flavour
+        assert ms.mission[first.index(speed)].param2 == plan.config.vehicle.max_speed_m_s
+        for it in (ms.mission[first.index(takeoff)], ms.mission[2]):
+            at = site_enu(plan, it.lat_deg, it.lon_deg, s.ground_altitude_amsl_m + home[2] + it.z)
+            assert np.linalg.norm(at - plan.start_enu_m) < 0.02, flavour
+        elsewhere = build_mission(plan, home_enu_m=home + [3.0, -2.0, 0.0], flavour=flavour)
+        assert [(it.command, it.x, it.y) for it in elsewhere.mission] == [(it.command, it.x, it.y)
+                                                                           for it in ms.mission]
     top_of_climb = np.array([home[0], home[1], plan.start_enu_m[2]])
     first_after_start = plan.corrected_legs[0][1]
     skipped = segment_clearance_lower_bound(CraneScene.from_config(plan.config), top_of_climb[None],

@@ -119,7 +119,7 @@ def test_an_image_lost_in_auto_is_recovered_and_judged_at_its_viewpoint(tmp_path
         relay.stop()
     assert relay.lost == 1
     log = FlightLog.load(tmp_path / "mission.jsonl")
-    assert [r["index"] for r in log.of("event") if r.get("text") == "image re-requested"] == [0]
+    assert {r["index"] for r in log.of("event") if r.get("text") == "image re-requested"} == {0}
     rep = mission_report(log, plan)
     assert rep.images_captured == 2
     for v in rep.viewpoints:

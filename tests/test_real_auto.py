@@ -55,9 +55,9 @@ def test_an_image_lost_on_the_way_is_recovered_through_the_real_px4(tmp_path):
         finally:
             relay.stop()
     assert relay.lost == 1
-    asked = [r["index"] for r in FlightLog.load(tmp_path / "auto.jsonl").of("event")
-             if r.get("text") == "image re-requested"]
-    assert asked == [0]
+    asked = {r["index"] for r in FlightLog.load(tmp_path / "auto.jsonl").of("event")
+             if r.get("text") == "image re-requested"}
+    assert asked == {0}
     assert rep["images_captured"] == 2
     for v in rep["viewpoints"]:
         assert v["reached"] and v["capture_source"] == "image", v

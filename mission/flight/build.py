@@ -178,16 +178,22 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     m = _Items(plan, home, MISSION_TYPE_MISSION, anchor_amsl_m=anchor)
     # both climb where they armed (home, up to max_home_offset_m from the take-off point). PX4 then flies to the
     # take-off item's position (its climb is a work item, after which the item is flown as a waypoint: navigator
-    # mission_base.cpp) at its own cruise speed, before any DO_CHANGE_SPEED (the real PX4 flew the 16.8 m from its
-    # home to the start at up to 3.9 m/s on a 3 m/s mission, 2026-12-24); ArduCopter goes on to the next navigation
-    # item (its take-off is vertical only, ModeAuto::takeoff_start: the real one cut from its take-off straight to
-    # L1, through the crane, 2026-12-24). So the take-off item is above home, and the start a waypoint of its own
-    # after the speed: both fly the same lines, checked below, at the mission's speed
-    top_of_climb = np.array([home[0], home[1], start[2]])
-    m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), top_of_climb)
-    m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle unchanged
+    # mission_base.cpp) at the cruise speed it has then: so its DO_CHANGE_SPEED comes first (PX4's feasibility
+    # check allows it before the take-off; after it, the real PX4 flew the 16.8 m from its home to the start at
+    # up to 3.9 m/s on a 3 m/s mission, 2026-12-24). ArduCopter's take-off is vertical only (ModeAuto::takeoff_start)
+    # and it goes on to the next navigation item, so the start is a waypoint of its own (the real one cut from its
+    # take-off straight to L1, through the crane, without it; 2026-12-24), flown after its DO_CHANGE_SPEED (it runs
+    # a DO item once the navigation item before it is done). Both fly the lines checked below; the items do not
+    # depend on where home is horizontally (a mission uploaded before the vehicle had its home stays valid)
+    change_speed = (CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, speed, -1.0, 0.0))  # 1 = ground speed, -1 = throttle as is
+    if flavour == FLAVOUR_ARDUPILOT:
+        m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), start)
+        m.add(*change_speed)
+    else:
+        m.add(*change_speed)
+        m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), start)
     m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), start)
-    flown = [home, top_of_climb, start]
+    flown = [home, np.array([home[0], home[1], start[2]]), start]
     viewpoint_seqs, capture_seqs = {}, {}
     for k, corrected in enumerate(plan.corrected_legs):
         vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None

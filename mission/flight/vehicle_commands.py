@@ -152,13 +152,15 @@ class VehicleCommands:
         self.log.record("meta", self._t(), camera_component=self.camera_component,
                         first_image_index=self._first_image_index)
 
-    def recover_images(self, expected: int, timeout_s: float = 1.0) -> int:
+    def recover_images(self, expected: int, timeout_s: float = 2.0, attempts: int = 3) -> int:
         """Ask a MAVLink camera again for the images it took that never reached us (a datagram lost on a radio or a
         busy host): the camera protocol numbers images (image_index from 0, the next one is image_count) and answers
         MAV_CMD_REQUEST_MESSAGE (CAMERA_IMAGE_CAPTURED, param2 = index) with the image's record. The flight's images
         are the indices from the camera's count before its first capture (note_first_image) to its count now; where
-        the camera does not say, from the lowest index seen up to ``expected`` of them. Returns how many came back
-        (their records are timed when they were taken: TelemetryReceiver._image_time)."""
+        the camera does not say, from the lowest index seen up to ``expected`` of them. Each is asked for up to
+        ``attempts`` times, ``timeout_s`` of autopilot time apart (the request or its answer can be lost as the
+        record was; one try of 1 s lost the answer on a loaded machine, real PX4 at speed 5). Returns how many came
+        back (their records are timed when they were taken: TelemetryReceiver._image_time)."""
         if self.camera_component is None or self.state.image_captured >= expected:
             return 0
         if self.state.camera_feedback and not self.state.image_captured:
@@ -173,16 +175,18 @@ class VehicleCommands:
         before = self.state.image_captured
         for index in missing:
             self._images_asked.add((self.camera_component, index))
-            self.log.record("event", self._t(), text="image re-requested", index=index)
-            self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, 263.0, float(index),
-                              target_component=self.camera_component)
-            try:
-                self.wait(lambda: (self.camera_component, index) in self._images_seen, timeout_s,
-                          f"image {index} again")
-            except (StreamStalled, LinkLost):
-                raise
-            except MissionError:  # the camera does not have it either: the report says which viewpoint lacks one
-                pass
+            for attempt in range(attempts):
+                self.log.record("event", self._t(), text="image re-requested", index=index, attempt=attempt + 1)
+                self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, 263.0, float(index),
+                                  target_component=self.camera_component)
+                try:
+                    self.wait(lambda: (self.camera_component, index) in self._images_seen, timeout_s,
+                              f"image {index} again")
+                    break
+                except (StreamStalled, LinkLost):
+                    raise
+                except MissionError:  # not (yet): ask again; in the end the report says which viewpoint lacks one
+                    pass
         return self.state.image_captured - before
 
     def require_mode(self, mode: str, before: str) -> None:
