@@ -32,8 +32,8 @@ from mission.flight.autopilot_modes import mode_command_params, mode_name  # noq
 from mission.flight.flight_options import FlightOptions  # noqa: E402
 from mission.flight.offboard import fly_offboard  # noqa: E402
 from mission.flight.session import VehicleSession  # noqa: E402
-from mission.flight.setpoint_sources import (ChainSource, HoldSource, ProducerSource, Setpoint, TableSource,  # noqa: E402
-                                             quintic_transfer)
+from mission.flight.setpoint_sources import (ChainSource, HeadingLeadSource, HoldSource, ProducerSource,  # noqa: E402
+                                             Setpoint, TableSource, quintic_transfer)
 from mission.flight.tracking import best_time_shift, flown_length, offboard_report, tracking_errors  # noqa: E402
 from mission.planning.pipeline import plan_mission  # noqa: E402
 
@@ -95,6 +95,30 @@ def test_sources_table_chain_and_producer_watchdog():
     prod.push(0.0, sp)
     prod.push(0.02, sp)
     assert prod.setpoint_at(0.02) is sp and prod.setpoint_at(0.021) is None  # stalled: nothing, not the last one
+
+
+def test_heading_sent_ahead_by_its_lag_and_its_yaw_acceleration():
+    """HeadingLeadSource: the heading at tau + lead plus c x its yaw acceleration (the yaw rate plus c x the jerk),
+    position and velocity the plan's at tau, the planned heading kept as the reference (what the log and the
+    heading feedback judge against). A quintic turn of 2 rad over 10 s, c = 0.17 s^2 (PX4's)."""
+    t = np.linspace(0.0, 10.0, 501)
+    u = t / 10.0
+    yaw = 2.0 * (10 * u**3 - 15 * u**4 + 6 * u**5)
+    rate = 2.0 * 30 * u**2 * (1 - u) ** 2 / 10.0
+    acc = 2.0 * 60 * u * (1 - u) * (1 - 2 * u) / 100.0
+    jerk = 2.0 * 60 * (1 - 6 * u + 6 * u**2) / 1000.0
+    pos = np.stack([t, 0 * t, 0 * t], axis=1)
+    table = TableSource("turn", t, pos, np.ones((501, 3)), np.zeros((501, 3)), yaw, rate)
+    led = HeadingLeadSource(table, lead_s=0.03, accel_s2=0.17)
+    for k in (100, 150, 250, 380):
+        sp, at = led.setpoint_at(t[k]), np.interp(t[k] + 0.03, t, t)
+        want_yaw = np.interp(at, t, yaw) + 0.17 * np.interp(at, t, acc)
+        want_rate = np.interp(at, t, rate) + 0.17 * np.interp(at, t, jerk)
+        assert sp.yaw_ned_rad == pytest.approx(want_yaw, abs=2e-4)
+        assert sp.yaw_rate_ned_rad_s == pytest.approx(want_rate, abs=2e-4)
+        assert sp.yaw_ref_ned_rad == pytest.approx(yaw[k]) and sp.pos_ned_m == pytest.approx(pos[k])
+    assert abs(led.setpoint_at(2.5).yaw_ned_rad - yaw[125]) > 0.01  # the lead is there where the turn accelerates
+    assert led.setpoint_at(10.0).yaw_ned_rad == pytest.approx(2.0, abs=1e-3)  # at rest at the end: ~nothing added
 
 
 def test_tracking_errors_and_time_shift():

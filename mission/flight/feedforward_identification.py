@@ -32,6 +32,13 @@ MIN_LEAD_S = 0.02
 #: magnitude is not taken from that turn: it gave 0.13-0.32 s, the yaw acceleration dominating, and a lead that
 #: large doubles the error.)
 HEADING_LAG_S = {FLAVOUR_PX4: 0.03, FLAVOUR_ARDUPILOT: 0.07}
+#: how far each autopilot's heading falls behind per unit of yaw acceleration (s^2), which neither takes as an
+#: input: sent ahead by that much x the planned yaw acceleration (HeadingLeadSource), under the same condition as
+#: the heading lead. The yaw error's yaw-acceleration term, least squares on real flights without our heading
+#: feedback (PX4 SIH: 0.156-0.163 on the L9 -> R9 turn, 0.18 on the full crane), or with it (K_yaw = 2: PX4 0.104-0.110
+#: x (MC_YAW_P 2.8 + 2) / 2.8 = 0.18-0.19; ArduCopter 0.141-0.143 x (ATC_ANG_YAW_P 4.5 + 2) / 4.5 = 0.20): the
+#: feedback works on the error from the plan, so the lead is sized for the autopilot's own heading loop
+HEADING_ACCEL_LAG_S2 = {FLAVOUR_PX4: 0.17, FLAVOUR_ARDUPILOT: 0.20}
 #: the acceleration is never sent earlier than this (a lag fit beyond it is not the attitude loop)
 FEEDFORWARD_MAX_LEAD_S = 0.3
 
@@ -47,7 +54,7 @@ def identify_feedforward(s: VehicleSession, plan: Any, first: Any, start: Setpoi
     feedforward's parameters and the fits. Without a clear direction or too few samples: no feedforward, said so."""
     vlim = plan.config.vehicle
     want = "OFFBOARD" if s.flavour == FLAVOUR_PX4 else "GUIDED"
-    none = {"c_per_s": 0.0, "lead_s": 0.0, "heading_lead_s": 0.0, "identified": False}
+    none = {"c_per_s": 0.0, "lead_s": 0.0, "heading_lead_s": 0.0, "heading_accel_lead_s2": 0.0, "identified": False}
 
     def run(chain: ChainSource, until: str, extra_s: float) -> tuple[float, dict]:
         t0 = s.switch_stream(chain) if s.streaming else s.start_stream(chain)
@@ -100,11 +107,14 @@ def identify_feedforward(s: VehicleSession, plan: Any, first: Any, start: Setpoi
         return none
     lead = float(np.clip(lag.lag_s, 0.0, FEEDFORWARD_MAX_LEAD_S)) if lag.lag_s > MIN_LEAD_S else 0.0
     heading_lags = [x for x in yaw_lags if x is not None]
-    yaw_lead = HEADING_LAG_S.get(s.flavour, 0.0) if heading_lags and min(heading_lags) > MIN_LEAD_S else 0.0
+    heading_lags_at_all = bool(heading_lags) and min(heading_lags) > MIN_LEAD_S
+    yaw_lead = HEADING_LAG_S.get(s.flavour, 0.0) if heading_lags_at_all else 0.0
+    yaw_accel_lead = HEADING_ACCEL_LAG_S2.get(s.flavour, 0.0) if heading_lags_at_all else 0.0
     status(f"feedforward: drag {drag.c_per_s:.3f} 1/s (rms {drag.rms_residual_m_s2:.2f} m/s^2, {drag.samples} samples "
            f"up to {drag.speed_max_m_s:.1f} m/s), {share:g} of it fed forward; acceleration lead {lead * 1000:.0f} ms, "
-           f"heading lead {yaw_lead * 1000:.0f} ms")
-    return {"c_per_s": round(c_ff, 4), "lead_s": round(lead, 3), "heading_lead_s": yaw_lead, "identified": True,
+           f"heading lead {yaw_lead * 1000:.0f} ms + {yaw_accel_lead:g} s^2 x yaw acceleration")
+    return {"c_per_s": round(c_ff, 4), "lead_s": round(lead, 3), "heading_lead_s": yaw_lead,
+            "heading_accel_lead_s2": yaw_accel_lead, "identified": True,
             "drag_share": share, "heading_lag_fits_s": [None if x is None else round(x, 4) for x in yaw_lags],
             "drag_fit": drag.as_dict(), "lag_fit_without_drag_term": lag_out.as_dict(), "lag_fit": lag.as_dict(),
             "direction_enu": [round(float(x), 3) for x in d_enu], "length_m": IDENT_LENGTH_M,

@@ -127,9 +127,10 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         local_ff = dict(local, acc_ned_m_s2=feedforward_acceleration(
             table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]))
         traj = TableSource.from_local("inspection", table.t_s, local_ff)
-        heading_lead_s = ff["heading_lead_s"] - s.send_ahead_s  # the whole setpoint already goes out that early
-        if heading_lead_s > 0:
-            traj = HeadingLeadSource(traj, heading_lead_s)
+        heading_lead_s = max(ff["heading_lead_s"] - s.send_ahead_s, 0.0)  # the whole setpoint goes out that early
+        heading_accel_s2 = ff.get("heading_accel_lead_s2", 0.0)
+        if heading_lead_s > 0 or heading_accel_s2 > 0:
+            traj = HeadingLeadSource(traj, heading_lead_s, heading_accel_s2)
         log.record("meta", s.now(), feedforward=ff)
         inner = traj if opts.stall_after_tau_s is None else StallingSource(traj, opts.stall_after_tau_s)
         end = traj.setpoint_at(traj.duration_s)

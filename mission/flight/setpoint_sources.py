@@ -92,22 +92,38 @@ class TableSource:
 
 
 class HeadingLeadSource:
-    """``inner`` with its heading (yaw and yaw rate) sent ``lead_s`` early: the setpoint for tau has inner's position,
-    velocity and acceleration at tau and its heading at tau + lead (held at its end), carrying the heading at tau as
-    the reference. Both autopilots follow a heading setpoint late (their attitude loops: measured in
-    ``HEADING_LAG_S``), the position setpoint with a lag that the acceleration feedforward already covers."""
+    """``inner`` with its heading sent ahead of the autopilot's heading loop: the setpoint for tau has inner's
+    position, velocity and acceleration at tau, and its heading at tau + ``lead_s`` (held at its end) plus
+    ``accel_s2`` x its yaw acceleration there (the yaw rate likewise plus ``accel_s2`` x the yaw jerk), carrying the
+    heading at tau as the reference. Both autopilots follow a heading setpoint late (``HEADING_LAG_S``) and fall
+    behind it in proportion to its yaw acceleration, which neither takes as an input (``HEADING_ACCEL_LAG_S2``,
+    mission/flight/feedforward_identification.py); the position setpoint's lag the acceleration feedforward covers.
+    The derivatives are central differences of inner's yaw rate ``DIFF_STEP_S`` apart (the plan's heading turns are
+    quintics over seconds)."""
 
-    def __init__(self, inner: Any, lead_s: float):
-        self.inner, self.lead_s = inner, float(lead_s)
+    DIFF_STEP_S = 0.1
+
+    def __init__(self, inner: Any, lead_s: float = 0.0, accel_s2: float = 0.0):
+        self.inner, self.lead_s, self.accel_s2 = inner, float(lead_s), float(accel_s2)
         self.name, self.duration_s = inner.name, inner.duration_s
 
     def setpoint_at(self, tau_s: float) -> Setpoint | None:
         sp = self.inner.setpoint_at(tau_s)
-        early = self.inner.setpoint_at(min(tau_s + self.lead_s, self.duration_s))
+        t = min(tau_s + self.lead_s, self.duration_s)
+        early = self.inner.setpoint_at(t)
         if sp is None or early is None:
             return None
-        return dataclasses.replace(sp, yaw_ned_rad=early.yaw_ned_rad, yaw_rate_ned_rad_s=early.yaw_rate_ned_rad_s,
-                                   yaw_ref_ned_rad=sp.yaw_ned_rad)
+        yaw, rate = early.yaw_ned_rad, early.yaw_rate_ned_rad_s
+        if self.accel_s2:
+            h = self.DIFF_STEP_S
+            before = self.inner.setpoint_at(max(t - h, 0.0))
+            after = self.inner.setpoint_at(min(t + h, self.duration_s))
+            if before is None or after is None:
+                return None
+            r0, r2 = before.yaw_rate_ned_rad_s, after.yaw_rate_ned_rad_s
+            yaw = float(wrap_pi(yaw + self.accel_s2 * (r2 - r0) / (2.0 * h)))
+            rate += self.accel_s2 * (r2 - 2.0 * rate + r0) / h**2
+        return dataclasses.replace(sp, yaw_ned_rad=yaw, yaw_rate_ned_rad_s=rate, yaw_ref_ned_rad=sp.yaw_ned_rad)
 
 
 class HoldSource:
