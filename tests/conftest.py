@@ -30,6 +30,10 @@ SLOW_FIRST = (
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
 )
 REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilot"}
+#: tests that fly the built-in SITL as a prediction and must not share the machine with a real PX4 SIH: its threads
+#: are SCHED_FIFO and preempt everything else (in a CI run the built-in ArduCopter beside one ran at 2.0-2.9x in its
+#: worst second instead of 5x). In PX4's group they run when no real PX4 does (and fly their own real vehicle)
+AWAY_FROM_REAL_PX4 = ("test_real_tracking.py::test_built_in_sitl_predicts_the_real_autopilot[ardupilot]",)
 
 
 def _real_autopilot(item) -> str | None:
@@ -57,6 +61,8 @@ def _slow_rank(nodeid: str) -> int:
 def pytest_collection_modifyitems(config, items):
     for item in items:
         flavour = _real_autopilot(item)
+        if any(item.nodeid == "tests/" + nodeid for nodeid in AWAY_FROM_REAL_PX4):
+            flavour = "px4"
         if flavour is not None:
             item.add_marker(pytest.mark.xdist_group(f"real-{flavour}"))
     items.sort(key=lambda item: _slow_rank(item.nodeid))  # stable: the same order on every worker

@@ -6,9 +6,11 @@ bench/real_autopilots.py, bench/sitl_fidelity.py, docs/flight.md."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from mission.flight.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_tracking, tracking_of
+from mission.flight.flightlog import FlightLog
 from mission.flight.limits import limit_params
 from realutil import REAL_SHORT_PLAN_MAX_ERROR_M, REAL_SPEED, json_out, mission_cli, plan_short, require
 from sitl.real import RealAutopilot, wait_heartbeat
@@ -20,6 +22,29 @@ MAX_ERROR_M = REAL_SHORT_PLAN_MAX_ERROR_M
 
 
 _FLIGHTS: dict[str, tuple] = {}
+
+#: a built-in flight predicts the real vehicle only if the SITL ran at its speed-up: its clock (the setpoints'
+#: autopilot time against their wall send time) at least this share of it in every 1 s of the inspection. In a CI
+#: run beside a real PX4 SIH (its threads SCHED_FIFO) three built-in ArduCopter flights ran at 2.2-3.1x in their
+#: worst second and led the heading 63 ms (yaw 0.013-0.034 rad against 0.0133 in all three unloaded, 4.98-5.00x)
+STEADY_CLOCK_SHARE = 0.8
+#: flights flown again at most when the SITL did not keep its speed-up
+MAX_STARVED_FLIGHTS = 3
+
+
+def worst_clock_rate(log: FlightLog) -> float:
+    """The slowest rate (autopilot s per wall s) of the vehicle's clock over any 1 s of wall time of the inspection,
+    from the setpoints' autopilot times and wall send times."""
+    sp = log.setpoints("inspection")
+    t, w = sp["t_s"], sp["wall_s"]
+    ok = np.isfinite(w)
+    t, w = t[ok], w[ok]
+    j = np.searchsorted(w, w + 1.0)
+    i = np.flatnonzero(j < len(w))
+    if not len(i):
+        return float("nan")
+    j = j[i]
+    return float(np.min((t[j] - t[i]) / (w[j] - w[i])))
 
 
 def _real_flight(flavour: str, tmp_path_factory) -> tuple:
@@ -76,10 +101,17 @@ def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tm
     reals = [{"report": real}]
     if flavour == "px4":
         reals += [{"report": _fly_real(flavour, plan, tmp_path / f"again-{k}.jsonl")} for k in range(2)]
-    flights = [fly_builtin(plan, flavour, REAL_SPEED, fidelity="autopilot", log=tmp_path / f"builtin-{seed}.jsonl",
-                           timeout_s=400, seed=seed) for seed in range(3)]
-    for built in flights:
+    flights, starved = [], []
+    for seed in range(3 + MAX_STARVED_FLIGHTS):  # three built-in flights that had their CPU
+        log = tmp_path / f"builtin-{seed}.jsonl"
+        built = fly_builtin(plan, flavour, REAL_SPEED, fidelity="autopilot", log=log, timeout_s=400, seed=seed)
         assert built["exit"] in (0, 3), built["error"]  # 3: flown, with violations (PX4 misses viewpoints, as real)
+        rate = worst_clock_rate(FlightLog.load(log))
+        (flights if rate >= STEADY_CLOCK_SHARE * REAL_SPEED else starved).append(built | {"worst_clock_rate": rate})
+        if len(flights) == 3:
+            break
+    assert len(flights) == 3, (f"the built-in SITL did not keep its speed-up {REAL_SPEED:g} in "
+                               f"{len(starved)} flights: {[f['worst_clock_rate'] for f in starved]}")
     built, real = median_tracking(flights), median_tracking(reals)
     result = compare(built, real)
     print(flavour, "built-in", built, "real", real, result)

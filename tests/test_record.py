@@ -415,7 +415,7 @@ def test_review_web_on_loopback_prints_url_and_stops_on_sigterm(plan, tmp_path):
         listening = []
         while time.monotonic() < deadline:
             listening = listeners({web, grpc})
-            if len(listening) >= 2:
+            if {p for _, p in listening} == {web, grpc}:  # both ports (one may have two sockets before the other)
                 break
             time.sleep(0.2)
         assert {p for _, p in listening} == {web, grpc} and all(a == "127.0.0.1" for a, _ in listening), listening
@@ -427,8 +427,12 @@ def test_review_web_on_loopback_prints_url_and_stops_on_sigterm(plan, tmp_path):
             time.sleep(0.1)
         assert not group_alive(group) and not listeners({web, grpc})
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
+        if proc.poll() is None:  # a failed assertion: let it stop its viewer as it does on SIGTERM, then kill
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
 
 
 def listeners(ports: set[int]) -> list[tuple[str, int]]:

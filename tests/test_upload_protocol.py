@@ -136,7 +136,8 @@ class Vehicle:
                  store=None, corrupt_commits: int = 0, decoy_heartbeats: bool = False, stored=None,
                  port: int | None = None, reack_last: bool = True, drop_ack_once: bool = False,
                  loss: float = 0.0, seed: int = 0, seq_nack: bool = False, rerequest_s: float = 0.25,
-                 max_rerequests: int = 5, stall_request: tuple[int, float] | None = None):
+                 max_rerequests: int = 5, stall_request: tuple[int, float] | None = None,
+                 late_seq_nack_on_request: bool = False):
         self.port = port or free_udp_port()
         self.autopilot, self.sysid, self.compid = autopilot, sysid, compid
         self.legacy_requests, self.drop_first_count, self.drop_item_once = legacy_requests, drop_first_count, drop_item_once
@@ -154,6 +155,9 @@ class Vehicle:
         # ArduPilot-like: NACK an out-of-sequence item with INVALID_SEQUENCE and carry on; re-request every 1 s.
         self.seq_nack, self.rerequest_s, self.max_rerequests = seq_nack, rerequest_s, max_rerequests
         self.stall_request = stall_request  # (seq, s): requests for seq are lost for s after the first one
+        # ArduCopter answering a late duplicate of the upload's last item (INVALID_SEQUENCE) just as the read-back's
+        # first MISSION_REQUEST_INT arrives: that NACK comes before the item (the real one, in a suite run)
+        self.late_seq_nack_on_request = late_seq_nack_on_request
         self._stall_until: float | None = None
         self.acks_sent: list[int] = []
         self.decoy_heartbeats = decoy_heartbeats
@@ -322,6 +326,9 @@ class Vehicle:
                 return
             self._send(self.conn.mav.mission_count_encode(255, 190, len(self.storage[mission_type]), mission_type))
         elif kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            if self.late_seq_nack_on_request:
+                self.late_seq_nack_on_request = False
+                self._ack(mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)
             if self.drop_first_request_for == msg.seq:
                 self.drop_first_request_for = None
                 return
@@ -567,6 +574,15 @@ def test_invalid_param_error_shows_the_offending_value(make_vehicle):
     _v, link = make_vehicle(nack=(mavlink.MAV_MISSION_INVALID_PARAM1, 3))
     with pytest.raises(MissionTransferError, match=r"seq 3 MAV_CMD_NAV_WAYPOINT .*param1=0.5"):
         upload(link, mission())
+
+
+def test_download_ignores_a_nack_for_an_item_it_never_sent(make_vehicle):
+    """MAV_MISSION_INVALID_SEQUENCE answers an item received out of sequence (ArduPilot's
+    MissionItemProtocol::handle_mission_item): a download sends no items, so it is a late answer to the upload
+    before (real ArduCopter, the rally read-back in a suite run), not a refusal of the request."""
+    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, late_seq_nack_on_request=True,
+                           stored={MISSION_TYPE_MISSION: waypoints(3)})
+    assert len(download(link)) == 3 and mavlink.MAV_MISSION_INVALID_SEQUENCE in v.acks_sent
 
 
 def test_download_refused(make_vehicle):

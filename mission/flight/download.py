@@ -103,7 +103,7 @@ def _download_once(link: Link, mission_type: int, timeout_s: float, item_timeout
     cond = of_type(mission_type)
 
     def list_ack(m) -> bool:
-        if not cond(m):
+        if not cond(m) or m.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:  # about an item: see item_ack
             return False
         if m.type != MAV_MISSION_ACCEPTED:
             raise refused(link, "download", mission_type, m.type, where="in reply to MISSION_REQUEST_LIST")
@@ -119,7 +119,10 @@ def _download_once(link: Link, mission_type: int, timeout_s: float, item_timeout
     items: list[MissionItem] = []
     for seq in range(count):
         def item_ack(m, seq=seq) -> bool:
-            if not cond(m):
+            # INVALID_SEQUENCE answers an item received out of sequence (ArduPilot
+            # MissionItemProtocol::handle_mission_item); a download sends none, so it is a late answer to the
+            # upload before it (real ArduCopter, a rally read-back in a suite run), not about this request
+            if not cond(m) or m.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
                 return False
             if m.type != MAV_MISSION_ACCEPTED:
                 err = refused(link, "download", mission_type, m.type,
