@@ -22,14 +22,31 @@ MAX_ERROR_M = REAL_SHORT_PLAN_MAX_ERROR_M
 
 
 _FLIGHTS: dict[str, tuple] = {}
+_FLIGHT_LOGS: dict[str, object] = {}  # the flight log of each _FLIGHTS entry
 
-#: a built-in flight predicts the real vehicle only if the SITL ran at its speed-up: its clock (the setpoints'
-#: autopilot time against their wall send time) at least this share of it in every 1 s of the inspection. In a CI
-#: run beside a real PX4 SIH (its threads SCHED_FIFO) three built-in ArduCopter flights ran at 2.2-3.1x in their
-#: worst second and led the heading 63 ms (yaw 0.013-0.034 rad against 0.0133 in all three unloaded, 4.98-5.00x)
-STEADY_CLOCK_SHARE = 0.8
-#: flights flown again at most when the SITL did not keep its speed-up
-MAX_STARVED_FLIGHTS = 3
+#: a flight measures the vehicle only if its clock ran at the speed-up as the client saw it (the setpoints'
+#: autopilot time against their wall send time): at least this share of it in every 1 s of the inspection. A
+#: starved built-in SITL falls behind (in a CI run beside a real PX4 SIH, whose threads are SCHED_FIFO, three built-in
+#: ArduCopter flights ran at 2.0-2.9x in their worst second and led the heading 63 ms: yaw 0.013-0.034 rad against
+#: 0.0133 rad in all three unloaded, 4.96-4.97x); a starved client sends late (real PX4 flights at 4.2x in a loaded
+#: CI run: 0.535 and 0.723 m against 0.312 m at 4.76x). Unloaded, every flight measured kept 4.96-4.99x
+STEADY_CLOCK_SHARE = 0.9
+#: flights flown again at most, on each side, when one did not keep its speed-up
+MAX_UNSTEADY_FLIGHTS = 3
+
+
+def steady_flights(fly, n: int) -> list[dict]:
+    """``n`` flights that kept their speed-up (``STEADY_CLOCK_SHARE``): ``fly(k)`` -> (flight dict, log path) for
+    k = 0, 1, ...; up to ``MAX_UNSTEADY_FLIGHTS`` more are flown for those that did not."""
+    kept, left = [], []
+    for k in range(n + MAX_UNSTEADY_FLIGHTS):
+        flight, log = fly(k)
+        rate = worst_clock_rate(FlightLog.load(log))
+        (kept if rate >= STEADY_CLOCK_SHARE * REAL_SPEED else left).append(flight | {"worst_clock_rate": rate})
+        if len(kept) == n:
+            return kept
+    raise AssertionError(f"only {len(kept)} of {n} flights kept the speed-up {REAL_SPEED:g} (the machine starved "
+                         f"them): worst 1 s clock rates {[f['worst_clock_rate'] for f in left]}")
 
 
 def worst_clock_rate(log: FlightLog) -> float:
@@ -55,6 +72,7 @@ def _real_flight(flavour: str, tmp_path_factory) -> tuple:
         tmp = tmp_path_factory.mktemp(f"real-{flavour}")
         plan = plan_short(tmp, ("L9", "R9"))
         _FLIGHTS[flavour] = (plan, _fly_real(flavour, plan, tmp / "f.jsonl"))
+        _FLIGHT_LOGS[flavour] = tmp / "f.jsonl"
     return _FLIGHTS[flavour]
 
 
@@ -96,22 +114,25 @@ def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tm
     0.90). Without it the real max spread 0.66-1.08 m over six flights and six built-in seeds were needed (CI once
     drew a real median of 0.64 m against a built-in 1.01 m). ArduCopter (no random estimate): one real flight and
     the median of three built-in ones: on a loaded machine each is also a draw of the CPU it got (under two CPU
-    burners one built-in flight read 0.154 m against the real 0.097 m, 2026-12-24; 0.094 m unloaded)."""
+    burners one built-in flight read 0.154 m against the real 0.097 m, 2026-12-24; 0.094 m unloaded). Only flights
+    whose clock kept the speed-up count, on either side (``steady_flights``): a starved SITL or client measures the
+    machine."""
     plan, real = _real_flight(flavour, tmp_path_factory)
-    reals = [{"report": real}]
-    if flavour == "px4":
-        reals += [{"report": _fly_real(flavour, plan, tmp_path / f"again-{k}.jsonl")} for k in range(2)]
-    flights, starved = [], []
-    for seed in range(3 + MAX_STARVED_FLIGHTS):  # three built-in flights that had their CPU
+
+    def fly_real(k: int) -> tuple[dict, object]:
+        if k == 0:
+            return {"report": real}, _FLIGHT_LOGS[flavour]
+        log = tmp_path / f"again-{k}.jsonl"
+        return {"report": _fly_real(flavour, plan, log)}, log
+
+    def fly_built(seed: int) -> tuple[dict, object]:
         log = tmp_path / f"builtin-{seed}.jsonl"
         built = fly_builtin(plan, flavour, REAL_SPEED, fidelity="autopilot", log=log, timeout_s=400, seed=seed)
         assert built["exit"] in (0, 3), built["error"]  # 3: flown, with violations (PX4 misses viewpoints, as real)
-        rate = worst_clock_rate(FlightLog.load(log))
-        (flights if rate >= STEADY_CLOCK_SHARE * REAL_SPEED else starved).append(built | {"worst_clock_rate": rate})
-        if len(flights) == 3:
-            break
-    assert len(flights) == 3, (f"the built-in SITL did not keep its speed-up {REAL_SPEED:g} in "
-                               f"{len(starved)} flights: {[f['worst_clock_rate'] for f in starved]}")
+        return built, log
+
+    reals = steady_flights(fly_real, 3 if flavour == "px4" else 1)
+    flights = steady_flights(fly_built, 3)
     built, real = median_tracking(flights), median_tracking(reals)
     result = compare(built, real)
     print(flavour, "built-in", built, "real", real, result)

@@ -37,8 +37,11 @@ HEADING_LAG_S = {FLAVOUR_PX4: 0.03, FLAVOUR_ARDUPILOT: 0.07}
 #: the heading lead. The yaw error's yaw-acceleration term, least squares on real flights without our heading
 #: feedback (PX4 SIH: 0.156-0.163 on the L9 -> R9 turn, 0.18 on the full crane), or with it (K_yaw = 2: PX4 0.104-0.110
 #: x (MC_YAW_P 2.8 + 2) / 2.8 = 0.18-0.19; ArduCopter 0.141-0.143 x (ATC_ANG_YAW_P 4.5 + 2) / 4.5 = 0.20): the
-#: feedback works on the error from the plan, so the lead is sized for the autopilot's own heading loop
-HEADING_ACCEL_LAG_S2 = {FLAVOUR_PX4: 0.17, FLAVOUR_ARDUPILOT: 0.20}
+#: feedback works on the error from the plan, so the lead is sized for the autopilot's own heading loop. Not sent to
+#: ArduPilot yet: 0.20 s^2 took the real ArduCopter's crane yaw from 0.0168 to 0.0110 rad, but the built-in ArduPilot
+#: flavour does not lag so (its turn's fits sit at the gate, 0.016-0.029 s; with the lead its yaw read 0.022 rad
+#: against 0.013 without): on until that flavour models ArduCopter's heading response, it would mispredict the real
+HEADING_ACCEL_LAG_S2 = {FLAVOUR_PX4: 0.17}
 #: the acceleration is never sent earlier than this (a lag fit beyond it is not the attitude loop)
 FEEDFORWARD_MAX_LEAD_S = 0.3
 
