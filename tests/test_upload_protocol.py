@@ -576,10 +576,11 @@ def test_invalid_param_error_shows_the_offending_value(make_vehicle):
         upload(link, mission())
 
 
-def test_download_ignores_a_nack_for_an_item_it_never_sent(make_vehicle):
-    """MAV_MISSION_INVALID_SEQUENCE answers an item received out of sequence (ArduPilot's
-    MissionItemProtocol::handle_mission_item): a download sends no items, so it is a late answer to the upload
-    before (real ArduCopter, the rally read-back in a suite run), not a refusal of the request."""
+def test_download_starts_again_after_an_invalid_sequence(make_vehicle):
+    """ArduPilot answers MAV_MISSION_INVALID_SEQUENCE to a request beyond the list it holds (with a MISSION_COUNT of
+    its real size: MissionItemProtocol get_item) and to an item received out of sequence (a late duplicate of the
+    upload's): the list is not the one counted, so the download starts again from MISSION_REQUEST_LIST instead of
+    failing (real ArduCopter, a rally read-back right after its upload, in a suite run)."""
     v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, late_seq_nack_on_request=True,
                            stored={MISSION_TYPE_MISSION: waypoints(3)})
     assert len(download(link)) == 3 and mavlink.MAV_MISSION_INVALID_SEQUENCE in v.acks_sent

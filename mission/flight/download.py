@@ -103,8 +103,8 @@ def _download_once(link: Link, mission_type: int, timeout_s: float, item_timeout
     cond = of_type(mission_type)
 
     def list_ack(m) -> bool:
-        if not cond(m) or m.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:  # about an item: see item_ack
-            return False
+        if not cond(m) or m.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:  # not an answer to a list request: see
+            return False                                                 # item_ack
         if m.type != MAV_MISSION_ACCEPTED:
             raise refused(link, "download", mission_type, m.type, where="in reply to MISSION_REQUEST_LIST")
         return False  # stale
@@ -119,16 +119,19 @@ def _download_once(link: Link, mission_type: int, timeout_s: float, item_timeout
     items: list[MissionItem] = []
     for seq in range(count):
         def item_ack(m, seq=seq) -> bool:
-            # INVALID_SEQUENCE answers an item received out of sequence (ArduPilot
-            # MissionItemProtocol::handle_mission_item); a download sends none, so it is a late answer to the
-            # upload before it (real ArduCopter, a rally read-back in a suite run), not about this request
-            if not cond(m) or m.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+            if not cond(m):
                 return False
             if m.type != MAV_MISSION_ACCEPTED:
                 err = refused(link, "download", mission_type, m.type,
                                where=f"in reply to MISSION_REQUEST_INT seq {seq} of {count}")
-                if m.type in (mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_OPERATION_CANCELLED):
-                    raise GaveUp(err)  # PX4: a late duplicate request made it abort ("Req. WP was unexpected")
+                # PX4: a late duplicate request made it abort ("Req. WP was unexpected"). ArduPilot answers a
+                # request beyond what it holds with INVALID_SEQUENCE and a MISSION_COUNT of its real size
+                # (MissionItemProtocol get_item): its list is not the one counted (a rally read-back right after
+                # the upload, real ArduCopter in a suite run); it also NACKs so a late duplicate of an uploaded item.
+                # Either way: start again from MISSION_REQUEST_LIST
+                if m.type in (mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                              mavlink.MAV_MISSION_INVALID_SEQUENCE):
+                    raise GaveUp(err)
                 raise err
             return False
 

@@ -11,7 +11,7 @@ acceleration at both ends), along the shorter way round. The turn also uses the 
 the point through the middle of every hover, where the image is taken, and a longer turn halves the peak yaw
 acceleration on short legs, which both autopilots follow late (the yaw error measured on real PX4 and ArduCopter
 was 0.16-0.20 s^2 x yaw acceleration + 0.03-0.07 s x yaw rate; the offboard flight sends the heading ahead by
-both on PX4, by the first on ArduPilot: HeadingLeadSource, docs/flight.md).
+both on PX4, by the yaw-rate term only on ArduPilot: HeadingLeadSource, docs/flight.md).
 """
 
 from __future__ import annotations
