@@ -173,7 +173,8 @@ def test_storage_rules_are_what_the_binaries_return(vehicle, short_plan):
     px4 = link.flavour == "px4"
     try:
         ms = build_mission(plan, end="land", flavour="px4")
-        lat, lon = ms.mission[0].x, ms.mission[0].y
+        takeoff = next(it for it in ms.mission if it.command == CMD_NAV_TAKEOFF)  # the plan's start (1e-7 deg)
+        lat, lon = takeoff.x, takeoff.y
         sent = numbered([
             item(CMD_NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT_INT, (5.0, 0.0, 0.0, 45.0), lat, lon, 5.0),
             item(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, (2.5, 0.3, 0.7, -90.0), lat + 100, lon + 100, 14.25),
