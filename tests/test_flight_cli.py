@@ -38,6 +38,7 @@ from mission.planning.pipeline import plan_mission  # noqa: E402
 from mission.planning.plan_io import save_plan  # noqa: E402
 from netutil import free_port, free_udp_port  # noqa: E402
 from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
+from steadyclock import steady_flights  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SPEEDUP = 5.0
@@ -251,8 +252,12 @@ def test_tracking_targets_over_the_whole_inspection(tmp_path):
     d = tmp_path / "plan"
     save_plan(plan_mission(parse_config(yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text()),
                                         "portal_crane.yaml")), d)
-    flight = fly_builtin(d, "px4", 6.0, fidelity="ideal", log=tmp_path / "f.jsonl", timeout_s=280,
-                         fly_args=PAPER_CONTROLLER_ONLY)
+    def fly(k: int):
+        log = tmp_path / f"f-{k}.jsonl"
+        return fly_builtin(d, "px4", 6.0, fidelity="ideal", log=log, timeout_s=280, fly_args=PAPER_CONTROLLER_ONLY), log
+
+    # a flight whose SITL was starved (a CI run: 3.7x of 6x in its worst second, beside a real PX4) read 5.1e-4 rad
+    (flight,) = steady_flights(fly, 1, 6.0)
     assert flight["exit"] == 0, flight["error"]
     rep = flight["report"]
     assert len(rep["viewpoints"]) == 18 and all(v["reached"] for v in rep["viewpoints"])

@@ -6,14 +6,13 @@ bench/real_autopilots.py, bench/sitl_fidelity.py, docs/flight.md."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from mission.flight.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_tracking, tracking_of
-from mission.flight.flightlog import FlightLog
 from mission.flight.limits import limit_params
 from realutil import REAL_SHORT_PLAN_MAX_ERROR_M, REAL_SPEED, json_out, mission_cli, plan_short, require
 from sitl.real import RealAutopilot, wait_heartbeat
+from steadyclock import steady_flights
 
 #: drag coefficient (1/s) the identification must find: PX4 SIH's is SIH_KDV / SIH_MASS = 1 N s/m / 1 kg
 #: (sih_params.yaml defaults); ArduCopter's SITL frame gave 0.32 1/s in every flight measured (docs/flight.md)
@@ -23,45 +22,6 @@ MAX_ERROR_M = REAL_SHORT_PLAN_MAX_ERROR_M
 
 _FLIGHTS: dict[str, tuple] = {}
 _FLIGHT_LOGS: dict[str, object] = {}  # the flight log of each _FLIGHTS entry
-
-#: a flight measures the vehicle only if its clock ran at the speed-up as the client saw it (the setpoints'
-#: autopilot time against their wall send time): at least this share of it in every 1 s of the inspection. A
-#: starved built-in SITL falls behind (in a CI run beside a real PX4 SIH, whose threads are SCHED_FIFO, three built-in
-#: ArduCopter flights ran at 2.0-2.9x in their worst second and led the heading 63 ms: yaw 0.013-0.034 rad against
-#: 0.0133 rad in all three unloaded, 4.96-4.97x); a starved client sends late (real PX4 flights at 4.2x in a loaded
-#: CI run: 0.535 and 0.723 m against 0.312 m at 4.76x). Unloaded, every flight measured kept 4.96-4.99x
-STEADY_CLOCK_SHARE = 0.9
-#: flights flown again at most, on each side, when one did not keep its speed-up
-MAX_UNSTEADY_FLIGHTS = 3
-
-
-def steady_flights(fly, n: int) -> list[dict]:
-    """``n`` flights that kept their speed-up (``STEADY_CLOCK_SHARE``): ``fly(k)`` -> (flight dict, log path) for
-    k = 0, 1, ...; up to ``MAX_UNSTEADY_FLIGHTS`` more are flown for those that did not."""
-    kept, left = [], []
-    for k in range(n + MAX_UNSTEADY_FLIGHTS):
-        flight, log = fly(k)
-        rate = worst_clock_rate(FlightLog.load(log))
-        (kept if rate >= STEADY_CLOCK_SHARE * REAL_SPEED else left).append(flight | {"worst_clock_rate": rate})
-        if len(kept) == n:
-            return kept
-    raise AssertionError(f"only {len(kept)} of {n} flights kept the speed-up {REAL_SPEED:g} (the machine starved "
-                         f"them): worst 1 s clock rates {[f['worst_clock_rate'] for f in left]}")
-
-
-def worst_clock_rate(log: FlightLog) -> float:
-    """The slowest rate (autopilot s per wall s) of the vehicle's clock over any 1 s of wall time of the inspection,
-    from the setpoints' autopilot times and wall send times."""
-    sp = log.setpoints("inspection")
-    t, w = sp["t_s"], sp["wall_s"]
-    ok = np.isfinite(w)
-    t, w = t[ok], w[ok]
-    j = np.searchsorted(w, w + 1.0)
-    i = np.flatnonzero(j < len(w))
-    if not len(i):
-        return float("nan")
-    j = j[i]
-    return float(np.min((t[j] - t[i]) / (w[j] - w[i])))
 
 
 def _real_flight(flavour: str, tmp_path_factory) -> tuple:
@@ -131,8 +91,8 @@ def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tm
         assert built["exit"] in (0, 3), built["error"]  # 3: flown, with violations (PX4 misses viewpoints, as real)
         return built, log
 
-    reals = steady_flights(fly_real, 3 if flavour == "px4" else 1)
-    flights = steady_flights(fly_built, 3)
+    reals = steady_flights(fly_real, 3 if flavour == "px4" else 1, REAL_SPEED)
+    flights = steady_flights(fly_built, 3, REAL_SPEED)
     built, real = median_tracking(flights), median_tracking(reals)
     result = compare(built, real)
     print(flavour, "built-in", built, "real", real, result)
