@@ -14,8 +14,10 @@ import pytest
 
 from mission.flight.flightlog import FlightLog
 from mission.flight.position_feedback import (DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, MAX_ESTIMATE_AGE_S,
+                                              VELOCITY_BIAS_LIMIT_M_S,
                                               feedback_offset_ned, feedback_velocity_ned, feedback_yaw_rate_ned,
-                                              within_speed)
+                                              velocity_estimate_bias_ned, within_speed)
+from mission.planning.plan_io import load_plan
 from realutil import REPO, plan_short
 
 
@@ -52,12 +54,41 @@ def test_offset_is_the_gain_times_the_error_capped_and_only_from_a_fresh_estimat
 
 
 def test_feedback_never_takes_the_sent_velocity_past_the_vehicle_speed():
-    v, fb = np.array([2.9, 0.0, 0.0]), np.array([0.5, 1.0, 0.0])
+    v, fb = np.array([2.9, 0.0, 0.0]), np.array([0.5, 0.5, 0.0])
     out = within_speed(v, fb, 3.0)
-    assert np.isclose(np.linalg.norm(v + out), 3.0) and np.allclose(np.cross(out, fb), 0.0) and 0 < out[1] < 1.0
+    # the part across the plan is kept, the part along it shortened to what is left of the limit
+    assert np.isclose(np.linalg.norm(v + out), 3.0) and out[1] == 0.5 and 0.0 < out[0] < 0.1
     assert np.allclose(within_speed(v, -fb, 3.0), -fb)  # slowing down is always allowed
     assert np.allclose(within_speed(np.zeros(3), fb, 3.0), fb)  # well inside: untouched
     assert np.all(within_speed(np.array([3.0, 0, 0]), np.array([0.5, 0, 0]), 3.0) == 0.0)  # at the limit, adding
+    # at the limit a vertical correction still goes out (it costs 0.015 m/s, second order), the speeding-up doesn't
+    at_limit, up_and_on = np.array([2.97, 0.0, 0.0]), np.array([0.3, 0.0, -0.3])
+    out = within_speed(at_limit, up_and_on, 3.0)
+    assert out[2] == -0.3 and np.isclose(np.linalg.norm(at_limit + out), 3.0) and out[0] < 0.03
+    # sideways more than the limit leaves: shortened too, never past the limit
+    out = within_speed(np.array([2.9, 0.0, 0.0]), np.array([0.0, 2.0, 0.0]), 3.0)
+    assert np.isclose(np.linalg.norm(np.array([2.9, 0.0, 0.0]) + out), 3.0) and out[0] == 0.0
+    # a plan already over the limit: nothing that adds speed or sideways, slowing down kept
+    out = within_speed(np.array([3.2, 0.0, 0.0]), np.array([-0.5, 0.4, 0.0]), 3.0)
+    assert out[0] == -0.5 and np.linalg.norm(np.array([3.2, 0, 0]) + out) <= 3.0 + 1e-9
+    rng = np.random.default_rng(7)
+    for _ in range(500):  # whatever the directions: never past the limit unless the plan alone is
+        v, fb = rng.normal(size=3) * 2.0, rng.normal(size=3)
+        assert np.linalg.norm(v + within_speed(v, fb, 3.0)) <= max(3.0, np.linalg.norm(v) + 1e-9) + 1e-9
+
+
+def test_velocity_estimate_bias_is_its_lead_over_its_own_position():
+    t = np.arange(0.0, 2.0, 0.02)
+    a = np.array([1.5, -0.5, 0.2])
+    pos = 0.5 * t[:, None] ** 2 * a  # accelerating: a lag-free comparison reads no bias
+    assert np.allclose(velocity_estimate_bias_ned(t, pos, t[:, None] * a), 0.0, atol=1e-9)
+    ahead = np.array([0.4, 0.0, -0.1])  # the estimate's velocity 0.4 m/s north ahead of its position's rate
+    assert np.allclose(velocity_estimate_bias_ned(t, pos, t[:, None] * a + ahead), ahead)
+    jump = pos.copy()
+    jump[-3:] += np.array([0.0, 3.0, 0.0])  # a position reset: capped, never a dash
+    assert np.isclose(np.linalg.norm(velocity_estimate_bias_ned(t, jump, t[:, None] * a)), VELOCITY_BIAS_LIMIT_M_S)
+    assert np.all(velocity_estimate_bias_ned(t[:10], pos[:10], t[:10, None] * a + ahead) == 0.0)  # 0.18 s: too short
+    assert np.all(velocity_estimate_bias_ned(t[:2], pos[:2], t[:2, None] * a + ahead) == 0.0)
 
 
 def test_yaw_feedback_is_the_gain_times_the_wrapped_error_capped():
@@ -89,6 +120,13 @@ def test_px4_flavour_tracks_closer_with_position_feedback(tmp_path):
     assert sp_on and all("fb" in r for r in sp_on[10:])
     assert max(float(np.linalg.norm(r["fb"])) for r in sp_on if "fb" in r) <= DEFAULT_LIMIT_M_S + 1e-4  # the log keeps 5 decimals
     assert not any("fb" in r for r in log_off.of("sp"))
+    # the speed bound is on the position's speed: planned + feedback - the estimate's velocity bias (vb), logged
+    limit = load_plan(plan).config.vehicle.max_speed_m_s
+    biased = [r for r in sp_on if "vb" in r]
+    assert len(biased) > 0.9 * len(sp_on) and max(np.linalg.norm(r["vb"]) for r in biased) > 0.01
+    for r in biased:
+        v, fb, vb = (np.array(r[k], dtype=float) for k in ("v", "fb", "vb"))
+        assert np.linalg.norm(v + fb - vb) <= max(limit, np.linalg.norm(v - vb)) + 1e-4, r
 
 
 @pytest.mark.parametrize("flag,value", [("--position-feedback", "-1"), ("--position-offset", "1"), ("--send-ahead", "0.5")])

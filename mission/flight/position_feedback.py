@@ -98,18 +98,64 @@ def feedback_offset_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.n
 
 
 def within_speed(planned_vel_ned_m_s: np.ndarray, feedback_ned_m_s: np.ndarray, speed_limit_m_s: float) -> np.ndarray:
-    """The feedback shortened (same direction) so that planned + feedback is at most ``speed_limit_m_s`` fast: the
-    plan keeps the vehicle's configured speed (vehicle.max_speed_m_s) and the feedback must not raise it. On real
-    PX4 the crane flown with K = 3 and no such bound went 3.48 m/s on a 3 m/s vehicle. Solves
-    |v + s fb| = limit for the largest s in [0, 1]; 0 when the plan alone is already at the limit and fb adds."""
+    """The feedback shortened so that planned + feedback is at most ``speed_limit_m_s`` fast: the plan keeps the
+    vehicle's configured speed (vehicle.max_speed_m_s) and the feedback must not raise it. On real PX4 the crane
+    flown with K = 3 and no such bound went 3.48 m/s on a 3 m/s vehicle.
+
+    Across the planned velocity a correction costs speed only to second order (0.3 m/s sideways at 2.97 m/s adds
+    0.015 m/s), along it to first order: so the part across (sideways, vertical) is kept and only the part along the
+    planned velocity that speeds the vehicle up is shortened, to what is left of the limit. Scaling the whole vector
+    instead cut the vertical correction with the along-track one on every leg flown at the limit (real PX4: 0.28 m
+    vertical at 2.97 m/s, R7 -> R6). Slowing down is never shortened; without a planned velocity the norm is capped.
+    The setpoint stream passes the planned velocity minus the estimate's bias (``velocity_estimate_bias_ned``):
+    what the vehicle's position will do with it."""
     v, fb = np.asarray(planned_vel_ned_m_s, dtype=float), np.asarray(feedback_ned_m_s, dtype=float)
     if float(np.dot(v + fb, v + fb)) <= speed_limit_m_s ** 2:
         return fb
-    a, b, c = float(np.dot(fb, fb)), float(np.dot(v, fb)), float(np.dot(v, v)) - speed_limit_m_s ** 2
-    disc = b * b - a * c
-    if a <= 0.0 or disc < 0.0:
+    speed = float(np.linalg.norm(v))
+    if speed < 1e-6:
+        return _capped(fb, speed_limit_m_s)
+    u = v / speed
+    along = float(np.dot(fb, u))
+    across = fb - along * u
+    slower = speed + min(along, 0.0)  # the speed along the plan before any speeding up
+    q = float(np.linalg.norm(across))
+    room_across = float(np.sqrt(max(speed_limit_m_s ** 2 - slower ** 2, 0.0)))
+    if q > room_across:
+        across, q = across * (room_across / q), room_across
+    if along > 0.0:
+        along = float(np.clip(np.sqrt(max(speed_limit_m_s ** 2 - q * q, 0.0)) - speed, 0.0, along))
+    return along * u + across
+
+
+#: the window (s of vehicle time) over which the velocity estimate is compared with its own position's rate
+VELOCITY_BIAS_WINDOW_S = 0.5
+#: the velocity estimate's bias is taken as at most this (m/s): more is a position reset, not a drift
+VELOCITY_BIAS_LIMIT_M_S = 0.5
+
+
+def velocity_estimate_bias_ned(t_s: np.ndarray, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
+                               window_s: float = VELOCITY_BIAS_WINDOW_S) -> np.ndarray:
+    """How far the autopilot's velocity estimate runs ahead of its own position estimate (m/s, local NED): the
+    mean estimated velocity over the last ``window_s`` minus the position's displacement over it / its span (both
+    means over the same window, so a lag cancels), its norm capped at ``VELOCITY_BIAS_LIMIT_M_S``; zero with less
+    than 80 % of the window.
+
+    Why: the autopilot's loop regulates its velocity estimate to what we send, so the vehicle's position moves at
+    the sent velocity minus this bias. On real PX4 SIH the EKF's velocity is 0.24-0.31 m/s RMS off its simulator's
+    truth on the crane's fast legs (0.5-0.7 m/s ahead through L1 -> L2 in the flights over 0.5 m of error); this bias
+    follows that error (correlation 0.88-0.92 against the SIH ground truth, HIL_STATE_QUATERNION, 0.5 s window), the
+    residual 0.10-0.14 m/s RMS (docs/flight.md, "The speed bound")."""
+    t, p, v = np.asarray(t_s, dtype=float), np.asarray(pos_ned_m, dtype=float), np.asarray(vel_ned_m_s, dtype=float)
+    if len(t) < 3:
         return np.zeros(3)
-    return fb * float(np.clip((-b + np.sqrt(disc)) / a, 0.0, 1.0))
+    m = t >= t[-1] - window_s
+    t, p, v = t[m], p[m], v[m]
+    span = float(t[-1] - t[0])
+    if len(t) < 3 or span < 0.8 * window_s or not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+        return np.zeros(3)
+    mean_vel = np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t)[:, None], axis=0) / span
+    return _capped(mean_vel - (p[-1] - p[0]) / span, VELOCITY_BIAS_LIMIT_M_S)
 
 
 def feedback_yaw_rate_ned(yaw_ref_ned_rad: float, yaw_estimate_ned_rad: float | None, estimate_age_s: float,

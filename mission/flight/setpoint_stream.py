@@ -13,10 +13,12 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from mavshared.errors import MissionError
 from mission.flight.link import mavlink
 from mission.flight.position_feedback import (feedback_offset_ned, feedback_velocity_ned, feedback_yaw_rate_ned,
-                                              within_speed)
+                                              velocity_estimate_bias_ned, within_speed)
 from mission.flight.setpoint_sources import ChainSource, Setpoint
 
 #: how early each autopilot's setpoint is sent by default (vehicle s; SetpointStreaming.send_ahead_s, `mission fly
@@ -141,14 +143,17 @@ class SetpointStreaming:
                                   "is outside the vehicle's fence: not sent, stream stopped")
             self.log.record("event", now, text="setpoint outside the fence", tau=local, seg=seg, p=sent_pos)
             return
-        fb = None
+        fb = bias = None
         if self.position_feedback_gain_per_s > 0.0:  # the velocity form (PX4): K e added to the velocity
             fb = feedback_velocity_ned(sp.pos_ned_m, st.pos_ned_m, pos_age, self.position_feedback_gain_per_s,
                                        self.position_feedback_limit_m_s, st.vel_ned_m_s)
-            if self.position_feedback_speed_limit_m_s is not None:
-                fb = within_speed(sp.vel_ned_m_s, fb, self.position_feedback_speed_limit_m_s)
+            if self.position_feedback_speed_limit_m_s is not None:  # the position's speed: sent - the estimate's bias
+                bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
+                fb = within_speed(sp.vel_ned_m_s - bias, fb, self.position_feedback_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
         extra = {} if fb is None else {"fb": fb}  # the feedback velocity added to v (v is the planned one)
+        if bias is not None:
+            extra["vb"] = bias  # the velocity estimate's lead over its position's rate, taken off for the speed bound
         if fbp is not None:
             sent = dataclasses.replace(sent, pos_ned_m=sent_pos)
             extra["fbp"] = fbp  # the feedback offset added to p (p is the planned one)
@@ -187,6 +192,14 @@ class SetpointStreaming:
             return 0.005
         due = s.t0_s + s.k * s.period_s - self.send_ahead_s
         return max(0.0, (due - now) / max(self.clock.rate, 1e-3))
+
+
+def _columns(recent) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t_s (N,), pos_ned_m (N, 3), vel_ned_m_s (N, 3)) of VehicleState.recent_pos."""
+    if not recent:
+        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    return (np.fromiter((r[0] for r in recent), float, len(recent)), np.array([r[1] for r in recent]),
+            np.array([r[2] for r in recent]))
 
 
 @contextlib.contextmanager

@@ -4,9 +4,10 @@ A mixin of VehicleSession (mission/flight/session.py)."""
 
 from __future__ import annotations
 
+import collections
 import select
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
@@ -31,6 +32,10 @@ class LinkLost(MissionError):
     """No message from the autopilot for ``link_timeout_s`` of wall time."""
 
 
+#: estimates kept in VehicleState.recent_pos: over a second at PX4's and ArduPilot's 50 Hz LOCAL_POSITION_NED
+RECENT_POSITIONS = 64
+
+
 @dataclass
 class VehicleState:
     """What the autopilot last told us."""
@@ -40,6 +45,8 @@ class VehicleState:
     pos_ned_m: np.ndarray | None = None
     pos_t_s: float | None = None  # vehicle time of pos_ned_m (LOCAL_POSITION_NED time_boot_ms)
     vel_ned_m_s: np.ndarray | None = None
+    #: the last LOCAL_POSITION_NED estimates (t_s, pos, vel), for the velocity estimate's bias (position_feedback)
+    recent_pos: collections.deque = field(default_factory=lambda: collections.deque(maxlen=RECENT_POSITIONS))
     yaw_ned_rad: float | None = None
     yaw_t_s: float | None = None  # vehicle time of yaw_ned_rad (ATTITUDE time_boot_ms)
     yaw_rate_rad_s: float = 0.0  # ATTITUDE yawspeed (body z; the heading's rate at small tilt)
@@ -117,6 +124,7 @@ class TelemetryReceiver:
             st.pos_ned_m = np.array([msg.x, msg.y, msg.z])
             st.pos_t_s = tb / 1000.0
             st.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz])
+            st.recent_pos.append((st.pos_t_s, st.pos_ned_m, st.vel_ned_m_s))
             log.record("pos", tb / 1000.0, p=st.pos_ned_m, v=st.vel_ned_m_s)
             if self.capture is not None:  # telemetry kept for the feedforward's identification (feedforward.py)
                 self.capture["pos"].append((tb / 1000.0, msg.vx, msg.vy, msg.vz))
