@@ -3,6 +3,7 @@
     python bench/real_autopilots.py [--autopilots px4,ardupilot] [--modes offboard,auto] [--speed 5]
                                     [--config configs/portal_crane.yaml] [--no-camera]
                                     [--feedback default,0,3:0:2,0:0.8:2] [--send-ahead default,0.03] [--repeats 1]
+                                    [--truth]
 
 Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (sitl/real.py), default
 parameters, the product as its first client, and the simulated MAVLink camera (`sitl camera`) on the vehicle's camera
@@ -16,7 +17,9 @@ log,
 ``--send-ahead`` flies each of those once per value listed (`mission fly --send-ahead S`, seconds; ``default``: the
 product's own, the default of this option), read back from the log too;
 ``--repeats`` that many fresh boots of each; a run with position feedback also reports how many of its inspection
-setpoints went out without any.
+setpoints went out without any. ``--truth``: beside each PX4 flight, SIH's ground truth is recorded
+(bench/px4_truth.py) and an offboard run reports ``truth``: the true vehicle's distance from the setpoint, the
+estimate's error and the speeds by the truth and by the estimate.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from sitl.real import RealAutopilot, unavailable_reason, wait_heartbeat  # noqa: E402
+
+from px4_truth import analyse as analyse_truth, start_recorder  # noqa: E402
 
 
 def _mission(ap: RealAutopilot, *argv: str, timeout_s: float = 1800.0) -> tuple[int, dict | None, str]:
@@ -98,16 +103,19 @@ def _feedback_gaps(log: Path) -> dict:
 
 
 def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: Path,
-        gains: tuple[float, float, float] | None = None, tag: str = "", send_ahead_s: float | None = None) -> dict:
+        gains: tuple[float, float, float] | None = None, tag: str = "", send_ahead_s: float | None = None,
+        truth: bool = False) -> dict:
     t0 = time.perf_counter()
     res: dict = {"autopilot": flavour, "mode": mode, "speed": speed}
     params = CAMERA_PARAMS.get(flavour, {}) if camera else {}
+    truth_path = work / f"truth-{flavour}-{mode}{tag}.jsonl"
     with RealAutopilot(flavour, speed=speed, params=params) as ap:
-        cam = None
+        cam = recorder = None
         try:
             if flavour == "px4" or camera:
                 wait_heartbeat(ap)  # ArduCopter boots (and opens SERIAL1 for the camera) once a client is on 5760
             cam = _camera(ap, work) if camera else None
+            recorder = start_recorder(ap, truth_path) if truth and flavour == "px4" else None
             res["camera"] = ("sitl camera" if cam is not None else "none") + (f", {params}" if params else "")
             if mode == "auto":
                 code, up, err = _mission(ap, "upload", str(plan), "--json")
@@ -135,9 +143,12 @@ def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: P
                 if res["position_feedback_per_s"] or res["position_offset_gain"]:
                     res["feedback"] = _feedback_gaps(log)
         finally:
-            if cam is not None:
-                cam.terminate()
-                cam.wait(5)
+            for proc in (cam, recorder):
+                if proc is not None:
+                    proc.terminate()
+                    proc.wait(5)
+    if recorder is not None and mode == "offboard" and log.exists() and truth_path.exists():
+        res["truth"] = analyse_truth(log, truth_path)
     res["wall_s"] = round(time.perf_counter() - t0, 1)
     return res
 
@@ -154,6 +165,8 @@ def main() -> int:
     ap.add_argument("--send-ahead", default="default", help="offboard send-ahead values to fly (s), comma-separated, "
                                                         "or default")
     ap.add_argument("--repeats", type=int, default=1, help="fresh boots per (autopilot, mode, gain)")
+    ap.add_argument("--truth", action="store_true", help="PX4 offboard: record SIH's ground truth beside each flight "
+                                                        "and report it (bench/px4_truth.py)")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-real-"))
     plan = work / "plan"
@@ -177,7 +190,8 @@ def main() -> int:
                     for ahead in (aheads if mode == "offboard" else [None]):
                         tag = ("-default" if gain is None else "-k{:g}-g{:g}-y{:g}".format(*gain))
                         tag += ("" if ahead is None else f"-a{ahead:g}") + f"-r{rep}"
-                        runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, ahead))
+                        runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, ahead,
+                                            args.truth))
                         print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
     print(json.dumps({"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs},
                      indent=1))
