@@ -175,27 +175,6 @@ def test_plan_file_ardupilot_firmware(planned, tmp_path):
     assert plan_document(ms, "px4")["mission"]["firmwareType"] == 12
 
 
-def test_px4_holds_each_viewpoint_with_a_level_next_target(planned):
-    """PX4 v1.16 plans its vertical speed from the altitude step to the *next* waypoint (PositionSmoothing,
-    PX4-Autopilot issue 28507): after each viewpoint's capture comes the viewpoint again, no hold, same heading and
-    acceptance, so the next target PX4 sees while it approaches and holds a viewpoint is level with it. ArduCopter's
-    list has no such item."""
-    plan, px4, _ = planned
-    ap = build_mission(plan, flavour="ardupilot")
-    for name, seq in px4.viewpoint_seqs.items():
-        view, capture, settle = px4.mission[seq], px4.mission[seq + 1], px4.mission[seq + 2]
-        assert px4.capture_seqs[name] == seq + 1 and capture.command == mavlink.MAV_CMD_IMAGE_START_CAPTURE
-        assert settle.command == mavlink.MAV_CMD_NAV_WAYPOINT and (settle.x, settle.y, settle.z, settle.frame) == (
-            view.x, view.y, view.z, view.frame)
-        assert settle.params == (0.0, view.param2, 0.0, view.param4)
-        nxt = next(it for it in px4.mission[seq + 1:] if it.command in (mavlink.MAV_CMD_NAV_WAYPOINT,
-                                                                        mavlink.MAV_CMD_NAV_LAND))
-        assert nxt.seq == settle.seq and nxt.z == view.z  # the next navigation target: level with the viewpoint
-    for name, seq in ap.viewpoint_seqs.items():
-        following = ap.mission[seq + 2] if seq + 2 < len(ap.mission) else None
-        assert following is None or (following.x, following.y) != (ap.mission[seq].x, ap.mission[seq].y)
-
-
 def test_items_per_autopilot_and_their_exports(planned, tmp_path):
     """build_mission(flavour=...) sends each autopilot what it keeps and honours (docs/mission_protocol.md, "Items per
     autopilot"), and the exported files carry exactly that list: ArduCopter gets whole-second holds and 0 where it
@@ -206,17 +185,13 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
     plan, px4, _ = planned
     ap = build_mission(plan, flavour="ardupilot")
     # the same items, but PX4's DO_CHANGE_SPEED before its take-off (test_the_start_is_a_waypoint_after_the_...)
-    # and, after each capture, the viewpoint again without a hold (test_px4_holds_each_viewpoint_with_a_level_...)
-    settles = {seq + 1 for seq in px4.capture_seqs.values()}
-    px4_shared = [it for it in px4.mission if it.seq not in settles]
     ap_in_px4_order = ap.mission[1::-1] + ap.mission[2:]
-    assert [it.command for it in ap_in_px4_order] == [it.command for it in px4_shared]
-    assert [(it.x, it.y, it.z) for it in ap_in_px4_order] == [(it.x, it.y, it.z) for it in px4_shared]
+    assert [it.command for it in ap_in_px4_order] == [it.command for it in px4.mission]
+    assert [(it.x, it.y, it.z) for it in ap_in_px4_order] == [(it.x, it.y, it.z) for it in px4.mission]
     hold = plan.config.planning.hold_s
     for name, seq in px4.viewpoint_seqs.items():
         vp = next(v for v in plan.viewpoints if v.name == name)
         assert px4.mission[seq].params == (hold, 0.3, 0.0, heading_deg(vp.yaw_enu_rad))
-        seq = ap.viewpoint_seqs[name]
         assert ap.mission[seq].params == (float(math.ceil(hold)), 0.0, 0.0, 0.0)
         roi = next(it for it in reversed(ap.mission[:seq]) if it.command == mavlink.MAV_CMD_DO_SET_ROI_LOCATION)
         assert np.linalg.norm(site_enu(plan, roi.lat_deg, roi.lon_deg, ap.home_lla[2] + roi.z) - vp.target_enu_m) < 0.02

@@ -159,14 +159,6 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     "generic", encoded as PX4). ``home_enu_m``: where the vehicle armed (its HOME_POSITION), default the take-off
     point on the ground. Relative altitudes are above that home.
 
-    PX4: each viewpoint's waypoint is followed (after its capture) by the same position again without a hold, so
-    that while PX4 approaches and holds a viewpoint the next target it plans with is at the same altitude. PX4
-    v1.16's PositionSmoothing takes a vertical speed from the altitude step to the *next* waypoint and points it by
-    the sign of the near-zero altitude left to the current one (PX4-Autopilot issue 28507; fix proposed in PR 28623,
-    open): at every viewpoint whose successor is higher or lower the real PX4 SIH cycled +-1 m vertically at up to
-    1.5 m/s (8-15 % of its slow flight with |v_z| > 1 m/s, in all ten AUTO flights of 2026-12-24) and took 351-434 s
-    for the crane (offboard: 276 s).
-
     ``home_alt_amsl_m`` (PX4 only, the vehicle's HOME_POSITION altitude): the mission's positions in AMSL
     (MAV_FRAME_GLOBAL_INT), that altitude + their height above home. PX4 converts a relative item with the home
     it has *now*, and it republishes its home in flight, about 300 times on the short plan, with altitudes up to
@@ -218,8 +210,6 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
                 vp.position_enu_m)
             # param1 target camera id (0 = all), param2 interval 0, param3 one image, param4 sequence number
             capture_seqs[vp.name] = m.add(CMD.MAV_CMD_IMAGE_START_CAPTURE, (0.0, 0.0, 1.0, float(k + 1)))
-            if flavour == FLAVOUR_PX4:  # the viewpoint again, no hold: PX4's next target at the same altitude
-                m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.viewpoint(0.0, heading_deg(vp.yaw_enu_rad)), vp.position_enu_m)
         else:
             m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), corrected[-1])
         flown.append(corrected[-1])
