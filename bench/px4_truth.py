@@ -101,6 +101,8 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     t, pos, vel = log.positions_ned()
     local_from_global = np.median(_interp3(t, t_g, enu_to_ned(geodetic_to_enu(lla_g, lat0, lon0, alt0))) - pos, axis=0)
     seen = (t >= t_truth[0]) & (t <= t_truth[-1])
+    if not seen.any():
+        return {}
     p_true_all = _interp3(t, t_truth, truth_ned) - local_from_global
     at_rest = seen & (t < sp["t_s"][0]) & (np.abs(p_true_all[:, 2] - p_true_all[seen][0, 2]) < 0.05)
     m = seen & (t >= sp["t_s"][0]) & (t <= sp["t_s"][-1])
