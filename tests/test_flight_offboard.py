@@ -75,6 +75,35 @@ def test_clock_follows_the_autopilot_rate_and_stops_with_its_telemetry():
     assert clock.now(5.0) <= 9.99 + 0.05 + 1e-9
 
 
+def test_clock_is_read_from_a_producer_thread_while_telemetry_arrives():
+    """A ProducerSource's thread reads the vehicle's clock (session.now) while the receive loop feeds it: the read
+    must not iterate the clock's samples as they change ("deque mutated during iteration" killed a producer in a
+    loaded CI run, 2026-12-24)."""
+    clock = AutopilotClock(rate_hint=5.0)
+    clock.observe(0.0, 0.0)
+    errors, stop = [], threading.Event()
+
+    def read():
+        try:
+            while not stop.is_set():
+                clock.now()
+        except Exception as exc:  # noqa: BLE001 - the test is that there is none
+            errors.append(exc)
+
+    readers = [threading.Thread(target=read) for _ in range(2)]
+    for th in readers:
+        th.start()
+    w0 = time.perf_counter()
+    k = 0
+    while time.perf_counter() - w0 < 0.5:
+        k += 1
+        clock.observe(k * 0.01, w0 + k * 0.002)
+    stop.set()
+    for th in readers:
+        th.join()
+    assert not errors and k > 1000
+
+
 def test_sources_table_chain_and_producer_watchdog():
     t = np.linspace(0, 1, 51)
     pos = np.stack([t, 0 * t, -t], axis=1)

@@ -55,7 +55,8 @@ class AutopilotClock:
         if self.last_ap_s is None:
             return None
         w = time.perf_counter() if wall_s is None else wall_s
-        t = max(a + self.rate * (w - wa) for wa, a in self._recent)
+        recent = tuple(self._recent)  # one step under the GIL: a producer thread reads the clock while telemetry adds
+        t = max(a + self.rate * (w - wa) for wa, a in recent)
         t = min(t, self.last_ap_s + MAX_EXTRAPOLATION_S)
         t = max(t, self._last_out)
         self._last_out = t

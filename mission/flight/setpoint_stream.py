@@ -196,6 +196,7 @@ class SetpointStreaming:
 
 def _columns(recent) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t_s (N,), pos_ned_m (N, 3), vel_ned_m_s (N, 3)) of VehicleState.recent_pos."""
+    recent = tuple(recent)  # a snapshot in one step: iterating the deque itself fails if telemetry appends meanwhile
     if not recent:
         return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
     return (np.fromiter((r[0] for r in recent), float, len(recent)), np.array([r[1] for r in recent]),
