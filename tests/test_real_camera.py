@@ -320,15 +320,24 @@ class Gcs:
                                      f"(t={self.t_ms / 1000:.1f} s)")
             self.pump()
 
-    def command(self, cmd: int, *params: float, component: int = 1) -> int:
+    def command(self, cmd: int, *params: float, component: int = 1, attempts: int = 5) -> int:
+        """COMMAND_LONG as the command protocol has a ground station send it: re-sent with confirmation + 1 when
+        no COMMAND_ACK came within 2 s of vehicle time (a datagram lost through PX4's forwarding in a CI run: "no
+        COMMAND_ACK to 2000 within 10 s"; the camera answers a re-transmission without taking another image)."""
         n0 = len(self.got.get("COMMAND_ACK", []))
         p = list(params) + [0.0] * (7 - len(params))
-        self.conn.mav.command_long_send(1, component, cmd, 0, *p)
 
         def acked():
             return [a for a in self.got.get("COMMAND_ACK", [])[n0:] if a.command == cmd]
-        self.wait(acked, 10.0, f"COMMAND_ACK to {cmd}")
-        return acked()[0].result
+        for confirmation in range(attempts):
+            self.conn.mav.command_long_send(1, component, cmd, confirmation, *p)
+            try:
+                self.wait(acked, 2.0, f"COMMAND_ACK to {cmd}")
+                return acked()[0].result
+            except AssertionError:
+                if confirmation == attempts - 1:
+                    raise
+        raise AssertionError("unreachable")
 
     def command_until_accepted(self, cmd: int, *params: float, component: int = 1, vehicle_s: float = 60.0) -> None:
         """Repeat while the vehicle answers TEMPORARILY_REJECTED / FAILED (not ready yet: EKF, GPS, camera fix)."""
