@@ -68,10 +68,6 @@ def start_recorder(ap: RealAutopilot, out_path: Path) -> subprocess.Popen:
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
 
 
-def _interp3(t: np.ndarray, tq: np.ndarray, x: np.ndarray) -> np.ndarray:
-    return np.stack([np.interp(t, tq, x[:, k]) for k in range(3)], axis=1)
-
-
 def _rms(a: np.ndarray):
     r = np.sqrt(np.mean(np.square(a), axis=0))
     return r.round(3).tolist() if np.ndim(r) else round(float(r), 3)
@@ -81,7 +77,7 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     """The figures of a flight log and the truth recorded beside it (module docstring); empty without enough of
     either."""
     from mission.flight.flightlog import FlightLog
-    from mission.flight.tracking import flown_speeds_m_s
+    from mission.flight.tracking import flown_speeds_m_s, interp_rows
     from mission.frames import enu_to_ned, geodetic_to_enu
 
     log = FlightLog.load(log_path)
@@ -99,19 +95,20 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     lat0, lon0, alt0 = lla_g[0]
     truth_ned = enu_to_ned(geodetic_to_enu(np.array([[r["lat"], r["lon"], r["alt"]] for r in rows]), lat0, lon0, alt0))
     t, pos, vel = log.positions_ned()
-    local_from_global = np.median(_interp3(t, t_g, enu_to_ned(geodetic_to_enu(lla_g, lat0, lon0, alt0))) - pos, axis=0)
+    est_global_ned = enu_to_ned(geodetic_to_enu(lla_g, lat0, lon0, alt0))
+    local_from_global = np.median(interp_rows(t, t_g, est_global_ned) - pos, axis=0)
     seen = (t >= t_truth[0]) & (t <= t_truth[-1])
     if not seen.any():
         return {}
-    p_true_all = _interp3(t, t_truth, truth_ned) - local_from_global
+    p_true_all = interp_rows(t, t_truth, truth_ned) - local_from_global
     at_rest = seen & (t < sp["t_s"][0]) & (np.abs(p_true_all[:, 2] - p_true_all[seen][0, 2]) < 0.05)
     m = seen & (t >= sp["t_s"][0]) & (t <= sp["t_s"][-1])
     if m.sum() < 100:
         return {}
     offset = np.median((pos - p_true_all)[at_rest if at_rest.sum() > 20 else m], axis=0)
     t, pos, vel, p_true = t[m], pos[m], vel[m], p_true_all[m] + offset  # the truth in the estimate's frame
-    v_true = _interp3(t, t_truth, np.array([r["v"] for r in rows], dtype=float))
-    p_sp, v_sp = _interp3(t, sp["t_s"], sp["pos_ned_m"]), _interp3(t, sp["t_s"], sp["vel_ned_m_s"])
+    v_true = interp_rows(t, t_truth, np.array([r["v"] for r in rows], dtype=float))
+    p_sp, v_sp = interp_rows(t, sp["t_s"], sp["pos_ned_m"]), interp_rows(t, sp["t_s"], sp["vel_ned_m_s"])
     e_sp, tr_sp, e_tr = pos - p_sp, p_true - p_sp, pos - p_true
     horiz = np.linalg.norm(e_tr[:, :2], axis=1)
     speed_sp = np.linalg.norm(v_sp, axis=1)

@@ -96,7 +96,8 @@ def ned_local_to_enu(pos_ned_m: np.ndarray, home_enu_m: np.ndarray, home_local_n
                                                            - np.asarray(home_local_ned_m, dtype=float))
 
 
-def _interp_rows(t: np.ndarray, tp: np.ndarray, rows: np.ndarray) -> np.ndarray:
+def interp_rows(t: np.ndarray, tp: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Each column of ``rows`` (sampled at ``tp``) interpolated linearly at ``t``: (len(t), columns)."""
     return np.stack([np.interp(t, tp, rows[:, i]) for i in range(rows.shape[1])], axis=1)
 
 
@@ -106,7 +107,7 @@ def setpoint_error_series(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np
     setpoints' span: the tracking error as the flight report defines it (setpoints interpolated linearly)."""
     tq = np.asarray(t_pos_s, dtype=float) - shift_s
     m = (tq >= float(sp_t_s[0])) & (tq <= float(sp_t_s[-1]))
-    return np.asarray(t_pos_s, dtype=float)[m], np.asarray(pos_enu_m)[m] - _interp_rows(tq[m], sp_t_s, sp_pos_enu_m)
+    return np.asarray(t_pos_s, dtype=float)[m], np.asarray(pos_enu_m)[m] - interp_rows(tq[m], sp_t_s, sp_pos_enu_m)
 
 
 def tracking_errors(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, t_yaw_s: np.ndarray, yaw_enu_rad: np.ndarray,
@@ -138,7 +139,7 @@ def best_time_shift(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarr
         return 0.0
 
     def rms(shift: float) -> float:
-        planned = _interp_rows(tq - shift, sp_t_s, sp_pos_enu_m)
+        planned = interp_rows(tq - shift, sp_t_s, sp_pos_enu_m)
         return float(np.mean(np.sum((pq - planned) ** 2, axis=1)))
 
     # coarse grid (the RMS need not be unimodal over a second), then a bounded refinement around the best node
