@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from mission.config import parse_config
-from mission.flight.tracking import TrackingErrors, ViewpointResult, flown_speeds_m_s, violations
+from mission.flight.tracking import TrackingErrors, ViewpointResult, closest_approach, flown_speeds_m_s, violations
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 
@@ -39,14 +39,7 @@ def test_the_planned_trajectory_flown_exactly_has_no_violations(plan):
 
 
 def test_each_violation_is_named(plan):
-    t = np.arange(0.0, plan.after.duration_s, 0.02)
-    pos = plan.after.evaluate(t).copy()
-    scene = CraneScene.from_config(plan.config)
-    # push the track to 1 m from the crane where it passes closest, and fly 5 m/s somewhere
-    d = scene.signed_distance(pos)
-    k = int(np.argmin(d))
-    grad = scene.signed_distance(pos[k][None] + np.eye(3) * 1e-3) - d[k]
-    pos[k - 5:k + 5] -= (d[k] - 1.0) * grad / np.linalg.norm(grad)
+    t, pos = _pushed_to(plan, 1.0)  # 1 m from the crane where it passes closest, and 5 m/s somewhere
     fast = slice(len(t) // 3, len(t) // 3 + 100)
     pos[fast] = pos[fast.start] + np.outer(np.arange(100) * 0.02, [5.0, 0.0, 0.0])  # 5 m/s east for 2 s
     out = violations(plan, t, pos, _tracking(1.0), _vps(plan, reached=False, source="none"), np.ones(len(t), bool))
@@ -55,6 +48,30 @@ def test_each_violation_is_named(plan):
     assert "left the corridor: tracking error up to 1.00 m (corridor half-width 0.5 m)" in text
     assert "over the speed limit" in text
     assert "viewpoint(s) missed: L9, L8" in text and "no confirmed image at: L9, L8" in text
+
+
+def _pushed_to(plan, distance_m: float):
+    """The planned track with its closest point to the crane pushed to ``distance_m`` from the steel."""
+    t = np.arange(0.0, plan.after.duration_s, 0.02)
+    pos = plan.after.evaluate(t).copy()
+    scene = CraneScene.from_config(plan.config)
+    d = scene.signed_distance(pos)
+    k = int(np.argmin(d))
+    grad = scene.signed_distance(pos[k][None] + np.eye(3) * 1e-3) - d[k]
+    pos[k - 5:k + 5] -= (d[k] - distance_m) * grad / np.linalg.norm(grad)
+    return t, pos
+
+
+def test_the_tracking_allowance_near_the_crane_is_reported_not_a_violation(plan):
+    """Margin 2 m, corridor half-width 0.5 m: 1.7 m from the steel is the allowance in use, 1.45 m breaks it."""
+    assert (plan.config.planning.safety_margin_m, plan.config.planning.corridor_half_width_m) == (2.0, 0.5)
+    for dist, broken in ((1.7, False), (1.45, True)):
+        t, pos = _pushed_to(plan, dist)
+        airborne = np.ones(len(t), bool)
+        out = violations(plan, t, pos, _tracking(0.3), _vps(plan), airborne)
+        assert any(v.startswith(f"came within {dist:.2f} m of the crane") for v in out) == broken, out
+        assert closest_approach(plan, t, pos, airborne)[0] == pytest.approx(dist, abs=0.01)
+    assert closest_approach(plan, t, pos, np.zeros(len(t), bool)) is None
 
 
 def test_flown_speed_is_measured_over_windows_not_samples():

@@ -99,7 +99,9 @@ def format_tracking(report) -> str:
         lines.append(f"{'A* path deviation mean/max/m':32}{report.astar_deviation_mean_m:>12.3f}"
                      f"{report.astar_deviation_max_m:>15.3f}")
     planned = f" (planned {report.planned_length_m:.1f} m)" if report.planned_length_m is not None else ""
-    lines.append(f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}")
+    closest = "" if report.closest_to_crane_m is None else f", closest to the crane {report.closest_to_crane_m:.2f} m"
+    lines.append(f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}"
+                 f"{closest}")
     lines.append(f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source")
     for v in report.viewpoints:
         wd = "-" if v.working_distance_m is None else f"{v.working_distance_m:.3f}"

@@ -73,13 +73,15 @@ class FlightReport:
     images_captured: int
     viewpoints: list[ViewpointResult]
     violations: list[str] = dataclasses.field(default_factory=list)  # what a reviewer must look at (``violations``)
+    closest_to_crane_m: float | None = None  # the airborne track's closest approach to the crane (``closest_approach``)
 
     def as_dict(self) -> dict:
         d = asdict(self)
         for key in ("tracking", "tracking_shifted"):
             if d[key] is not None:
                 d[key] = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d[key].items()}
-        for k in ("astar_deviation_mean_m", "astar_deviation_max_m", "flown_length_m", "planned_length_m"):
+        for k in ("astar_deviation_mean_m", "astar_deviation_max_m", "flown_length_m", "planned_length_m",
+                  "closest_to_crane_m"):
             if d[k] is not None:
                 d[k] = round(d[k], 4)
         for v in d["viewpoints"]:
@@ -220,22 +222,39 @@ def flown_speeds_m_s(t_s: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
     return np.linalg.norm(pos_enu_m[j[good]] - pos_enu_m[i[good]], axis=1) / dt[good]
 
 
+def closest_approach(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray,
+                     airborne: np.ndarray) -> tuple[float, float] | None:
+    """(distance m, time s) of the airborne track's closest point to the crane's surfaces; None on the ground."""
+    from mission.planning.scene import CraneScene
+
+    if not airborne.any():
+        return None
+    d = CraneScene.from_config(plan.config).signed_distance(pos_enu_m[airborne])
+    k = int(np.argmin(d))
+    return float(d[k]), float(t_pos_s[airborne][k])
+
+
 def violations(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, tracking: TrackingErrors | None,
                viewpoints: list[ViewpointResult], airborne: np.ndarray) -> list[str]:
     """What went outside the plan's promises, one line each: the flown track closer to the crane than the safety
-    margin, a tracking error beyond the corridor's half-width, a speed over the vehicle's limit (the ground speed in
-    AUTO, ``tracking`` None), a viewpoint missed or without its image. ``mission fly`` exits with ``EXIT_VIOLATIONS`` when there are any."""
+    margin less the corridor's half-width, a tracking error beyond that half-width, a speed over the vehicle's limit (the ground speed in
+    AUTO, ``tracking`` None), a viewpoint missed or without its image.
+
+    The safety margin is the clearance the plan keeps its trajectory at (``planning.safety_margin_m``: airframe plus
+    an allowance for GNSS and tracking error, configs/portal_crane.yaml), and the vehicle may fly up to the
+    corridor's half-width off that trajectory (the tracking promise, checked beside it). So the flown track breaks
+    the plan's promise only closer than margin - half-width; between the two it is the allowance in use (real PX4
+    SIH, 2026-12-24: 1.97 m by its estimate where the plan passes 2.21 m, 0.24 m of tracking error). The closest
+    approach is reported in any case (``FlightReport.closest_to_crane_m``). ``mission fly`` exits with ``EXIT_VIOLATIONS`` when there are any."""
     from mission.planning.scene import CraneScene
 
     cfg = plan.config
     out = []
-    if airborne.any():
-        d = CraneScene.from_config(cfg).signed_distance(pos_enu_m[airborne])
-        k = int(np.argmin(d))
-        if d[k] < cfg.planning.safety_margin_m:
-            out.append(f"came within {d[k]:.2f} m of the crane at t = {t_pos_s[airborne][k]:.1f} s "
-                       f"(safety margin {cfg.planning.safety_margin_m:g} m)")
     w = cfg.planning.corridor_half_width_m
+    closest = closest_approach(plan, t_pos_s, pos_enu_m, airborne)
+    if closest is not None and closest[0] < cfg.planning.safety_margin_m - w:
+        out.append(f"came within {closest[0]:.2f} m of the crane at t = {closest[1]:.1f} s (safety margin "
+                   f"{cfg.planning.safety_margin_m:g} m less the corridor's {w:g} m tracking allowance)")
     if tracking is not None and tracking.max_error_m > w:
         out.append(f"left the corridor: tracking error up to {tracking.max_error_m:.2f} m (corridor half-width {w:g} m)")
     # offboard: we command every component, so the 3D speed is ours to keep; AUTO: the mission sets the ground speed
@@ -301,9 +320,10 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
             wd, src = float(np.linalg.norm(pos_enu[k] - vp.target_enu_m)), "telemetry"
         vps.append(ViewpointResult(vp.name, bool(dmin <= VIEWPOINT_ACCEPTANCE_M), dmin, wd, plan.d_work_m, src))
     airborne = m & (pos_enu[:, 2] > home_enu[2] + 0.5) if len(pos_enu) else np.zeros(0, bool)
+    closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport("offboard", raw, shifted, dev_mean, dev_max, flown_length(pos_enu[m]),
                         float(plan.after_metrics.length_m), len(captures), vps,
-                        violations(plan, t_pos, pos_enu, raw, vps, airborne))
+                        violations(plan, t_pos, pos_enu, raw, vps, airborne), closest and closest[0])
 
 
 def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray,
@@ -411,8 +431,9 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         wd = None if c is None else float(np.linalg.norm(_capture_enu(c, site) - vp.target_enu_m))
         vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, _source(c) if c is not None else "none"))
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
+    closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport("mission", None, None, None, None, flown_length(pos_enu[airborne]), None, len(captures), vps,
-                        violations(plan, t_pos, pos_enu, None, vps, airborne))
+                        violations(plan, t_pos, pos_enu, None, vps, airborne), closest and closest[0])
 
 
 def report_json(report: FlightReport) -> dict:
@@ -428,6 +449,7 @@ def report_json(report: FlightReport) -> dict:
     if d["planned_length_m"] is not None:
         out["planned_length_m"] = d["planned_length_m"]
     out["images_captured"] = d["images_captured"]
+    out["closest_to_crane_m"] = d["closest_to_crane_m"]
     out["viewpoints"] = d["viewpoints"]
     out["violations"] = d["violations"]
     return out

@@ -503,6 +503,8 @@ def flight_table(flight: FlightData) -> str:
     if r is None:
         return "<p>No flight report (mission.flight.tracking could not read this log).</p>"
     rows = [["Kind", r.kind], ["Images captured", r.images_captured], ["Flown length (m)", f"{r.flown_length_m:.2f}"]]
+    if r.closest_to_crane_m is not None:
+        rows.append(["Closest to the crane (m)", f"{r.closest_to_crane_m:.2f}"])
     for label, tr in (("raw", r.tracking), ("lag removed", r.tracking_shifted)):
         if tr is not None:
             rows += [[f"Tracking error {label}: max x / y / z",
