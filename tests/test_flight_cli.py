@@ -205,6 +205,26 @@ def test_mission_fly_sitl_json_in_wind(plan_dir, capsys, tmp_path):
     assert rep["tracking"]["max_error_m"] <= 0.28, rep["tracking"]
 
 
+def test_drag_and_wind_identified_in_wind_on_the_autopilot_true_sitl(plan_dir, capsys, tmp_path):
+    """The built-in PX4 flavour (SIH's linear drag, 1 1/s) in configs/wind_5ms.yaml (5 m/s from the north-east,
+    blowing to (-3.54, -3.54) m/s NED, plus gusts of 1 m/s std per axis correlated over 4 s, so over the 3 s the
+    manoeuvre moves the wind it meets is the steady one +-1-2 m/s): the identification reads the drag and the wind
+    beside it, roughly: over 3 s of gusts c to +-40 % and the wind's speed (k / c) worse, its direction well. Fitted on
+    the ground velocity alone the drag read 3.43 1/s here (4.09 on the whole crane, flown 2.18 m off; with the wind
+    term 0.97 1/s, 0.61 m); with it this short plan's manoeuvre reads 0.60-0.70 1/s, wind 7.3-9.0 m/s from 53 deg
+    (five runs)."""
+    d, plan = plan_dir
+    code, out, err = _run(["fly", str(d), "--sitl", "--wind", "--speedup", str(SPEEDUP), "--json",
+                           "--log", str(tmp_path / "wind.jsonl")], capsys)
+    rep = json.loads(out)
+    fit = rep["limits"]["feedforward"]["drag_fit"]
+    assert 0.5 <= fit["c_per_s"] <= 1.5, fit
+    north, east = fit["air_velocity_ned_m_s"]
+    assert 2.5 <= math.hypot(north, east) <= 12.0, fit
+    assert abs(math.degrees(math.atan2(east, north)) - (-135.0)) <= 30.0, fit  # blowing to the south-west
+    assert all(v["reached"] for v in rep["viewpoints"]), (code, err)
+
+
 def test_upload_and_fly_over_tcp_as_to_an_ardupilot_sitl(plan_dir, capsys, tmp_path):
     """ArduPilot SITL's own link is TCP (SERIAL0 on 5760): the SITL listens (tcpin), we connect with tcp:HOST:PORT,
     upload (verified), then fly offboard in GUIDED."""

@@ -125,15 +125,16 @@ def test_ardupilot_limits_from_params_in_si():
 
 
 # --- feedforward --------------------------------------------------------------------------------------------
-def _simulated_flight(c=0.8, lag_s=0.12, dt=0.02, seconds=12.0):
-    """A point mass with linear drag c whose thrust acceleration follows a commanded one ``lag_s`` late: telemetry
-    (velocity NED, roll/pitch/yaw) as the identification sees it."""
+def _simulated_flight(c=0.8, lag_s=0.12, dt=0.02, seconds=12.0, wind_ned_m_s=(0.0, 0.0, 0.0)):
+    """A point mass with linear drag c on its velocity through the air (ground velocity - wind) whose thrust
+    acceleration follows a commanded one ``lag_s`` late: telemetry (velocity NED, roll/pitch/yaw) as the
+    identification sees it."""
     t = np.arange(0, seconds, dt)
     cmd = np.stack([2.0 * np.sin(1.1 * t), 1.5 * np.sin(0.7 * t + 1), 0.3 * np.sin(0.5 * t)], 1)
     thrust_acc = np.stack([np.interp(t - lag_s, t, cmd[:, i]) for i in range(3)], 1)
     v = np.zeros_like(cmd)
     for k in range(1, len(t)):
-        v[k] = v[k - 1] + (thrust_acc[k - 1] - c * v[k - 1]) * dt
+        v[k] = v[k - 1] + (thrust_acc[k - 1] - c * (v[k - 1] - np.asarray(wind_ned_m_s))) * dt
     g = 9.80665
     f = np.column_stack([thrust_acc[:, :2], thrust_acc[:, 2] - g])  # -T b
     b = -f / np.linalg.norm(f, axis=1)[:, None]
@@ -156,6 +157,18 @@ def test_drag_and_lag_identified_from_telemetry():
     lag, corr = fit_acceleration_lag(t, cmd, real)
     assert lag == pytest.approx(0.12, abs=0.015) and corr > 0.95
     assert fit_linear_drag(t[:10], v[:10], t, rpy) is None  # too little to say
+
+
+def test_drag_is_identified_through_a_steady_wind():
+    """Drag acts on the velocity through the air: in a 3.6 m/s wind the fit still reads c, and the wind beside it
+    (a drag fitted on the ground velocity alone read 4.09 1/s for 1.0 in the built-in SITL's 5 m/s wind)."""
+    t, v, rpy, _ = _simulated_flight(c=0.8, wind_ned_m_s=(-3.0, 2.0, 0.0))
+    fit = fit_linear_drag(t, v, t, rpy)
+    assert fit.c_per_s == pytest.approx(0.8, abs=0.03)
+    assert fit.air_velocity_ned_m_s == pytest.approx((-3.0, 2.0), abs=0.1)
+    t, v, rpy, _ = _simulated_flight(c=0.8)
+    calm = fit_linear_drag(t, v, t, rpy)
+    assert calm.air_velocity_ned_m_s == pytest.approx((0.0, 0.0), abs=0.05)
 
 
 def test_feedforward_acceleration_leads_and_adds_drag():

@@ -8,9 +8,14 @@ is linear (``Sih::generate_force_and_torques``: ``_Fa_E = -_KDV * _v_E``, 1 N s/
 acceleration we send: a_sent(t) = a(t + lead) + c v(t + lead).
 
 Identification (``fit_linear_drag``): with the body z axis b (from ATTITUDE: roll, pitch, yaw) and the specific
-thrust T along -b, NED: a = -T b + g e_z - c v. The vertical row gives T = (g - a_z - c v_z) / b_z; put into the
-horizontal rows: a_xy + (g - a_z) r = c (v_z r - v_xy) with r = b_xy / b_z, linear in c: least squares over the
-samples that move (|v_xy| above a threshold). a is the derivative of LOCAL_POSITION_NED's velocity.
+thrust T along -b, NED: a = -T b + g e_z - c (v - w), w the steady air velocity (wind). The vertical row gives
+T = (g - a_z - c v_z) / b_z (no vertical wind); put into the horizontal rows: a_xy + (g - a_z) r = c (v_z r - v_xy)
++ c w_xy with r = b_xy / b_z, linear in c and in the intercept k = c w_xy: least squares over the samples that move
+(|v_xy| above a threshold). a is the derivative of LOCAL_POSITION_NED's velocity. The intercept is what the wind
+does: without it, in the built-in SITL's 5 m/s wind (configs/wind_5ms.yaml) c came out 4.09 1/s for a true 1.0 and
+the crane was flown 2.18 m off (2026-12-24); with it 0.93 1/s and w = (-3.6, -4.6) m/s NED against the configured
+(-3.5, -3.5) plus gusts. A velocity estimate off by a steady amount over the manoeuvre (EKF2's) lands there too.
+Only c v is fed forward: at rest the autopilot's integrator already holds what the steady wind needs (c w).
 
 ``lead``: the acceleration is sent early by the time the autopilot needs to realise it (its attitude loop and
 input shaping): measured as the delay that best aligns the acceleration the attitude shows (T b, horizontal) with
@@ -31,17 +36,23 @@ GRAVITY_M_S2 = 9.80665
 
 @dataclass(frozen=True)
 class DragFit:
-    """c (1/s): drag acceleration = -c v; ``samples`` used; ``rms_residual_m_s2`` of the fit; ``speed_max_m_s``
-    the fastest sample (an identification at low speed says little about high speed)."""
+    """c (1/s): drag acceleration = -c (v - w); ``samples`` used; ``rms_residual_m_s2`` of the fit;
+    ``speed_max_m_s`` the fastest sample (an identification at low speed says little about high speed);
+    ``air_velocity_ned_m_s`` w, horizontal (north, east), the wind plus any steady velocity-estimate error; None
+    without a drag to read it through. The fit pins c w well and c less (it comes from the speed's change over the
+    manoeuvre): in gusts of 1 m/s a 3 s manoeuvre read c 0.6-0.97 for 1.0, so w = (c w) / c is rough."""
 
     c_per_s: float
     samples: int
     rms_residual_m_s2: float
     speed_max_m_s: float
+    air_velocity_ned_m_s: tuple[float, float] | None = None
 
     def as_dict(self) -> dict:
+        w = None if self.air_velocity_ned_m_s is None else [round(x, 3) for x in self.air_velocity_ned_m_s]
         return {"c_per_s": round(self.c_per_s, 4), "samples": self.samples,
-                "rms_residual_m_s2": round(self.rms_residual_m_s2, 4), "speed_max_m_s": round(self.speed_max_m_s, 3)}
+                "rms_residual_m_s2": round(self.rms_residual_m_s2, 4), "speed_max_m_s": round(self.speed_max_m_s, 3),
+                "air_velocity_ned_m_s": w}
 
 
 def body_z_ned(roll_rad, pitch_rad, yaw_rad) -> np.ndarray:
@@ -96,11 +107,16 @@ def fit_linear_drag(t_s, vel_ned_m_s, t_att_s, rpy_rad, min_speed_m_s: float = 0
     m = (np.linalg.norm(v[:, :2], axis=1) > min_speed_m_s) & np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(x), 1)
     if m.sum() < 20:
         return None
-    xs, ys = x[m].ravel(), y[m].ravel()
-    c = float(xs @ ys / (xs @ xs))
-    res = ys - c * xs
-    return DragFit(max(c, 0.0), int(m.sum()), float(np.sqrt(np.mean(res**2))),
-                   float(np.linalg.norm(v[m], axis=1).max()))
+    n = int(m.sum())
+    design = np.zeros((2 * n, 3))  # rows: north then east; columns: c, k_north, k_east
+    design[:n, 0], design[n:, 0] = x[m, 0], x[m, 1]
+    design[:n, 1] = design[n:, 2] = 1.0
+    ys = np.concatenate([y[m, 0], y[m, 1]])
+    coef, *_ = np.linalg.lstsq(design, ys, rcond=None)
+    c = float(coef[0])
+    res = ys - design @ coef
+    w = (float(coef[1] / c), float(coef[2] / c)) if c > 1e-3 else None
+    return DragFit(max(c, 0.0), n, float(np.sqrt(np.mean(res**2))), float(np.linalg.norm(v[m], axis=1).max()), w)
 
 
 def fit_acceleration_lag(t_s, acc_cmd_ned_m_s2, acc_real_ned_m_s2, max_lag_s: float = 0.4,
