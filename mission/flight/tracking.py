@@ -237,17 +237,16 @@ def closest_approach(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray,
 def violations(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, tracking: TrackingErrors | None,
                viewpoints: list[ViewpointResult], airborne: np.ndarray) -> list[str]:
     """What went outside the plan's promises, one line each: the flown track closer to the crane than the safety
-    margin less the corridor's half-width, a tracking error beyond that half-width, a speed over the vehicle's limit (the ground speed in
-    AUTO, ``tracking`` None), a viewpoint missed or without its image.
+    margin less the corridor's half-width, a tracking error beyond that half-width, a speed over the vehicle's limit
+    (the ground speed in AUTO, ``tracking`` None), a viewpoint missed or without its image.
 
     The safety margin is the clearance the plan keeps its trajectory at (``planning.safety_margin_m``: airframe plus
     an allowance for GNSS and tracking error, configs/portal_crane.yaml), and the vehicle may fly up to the
     corridor's half-width off that trajectory (the tracking promise, checked beside it). So the flown track breaks
     the plan's promise only closer than margin - half-width; between the two it is the allowance in use (real PX4
     SIH, 2026-12-24: 1.97 m by its estimate where the plan passes 2.21 m, 0.24 m of tracking error). The closest
-    approach is reported in any case (``FlightReport.closest_to_crane_m``). ``mission fly`` exits with ``EXIT_VIOLATIONS`` when there are any."""
-    from mission.planning.scene import CraneScene
-
+    approach is reported in any case (``FlightReport.closest_to_crane_m``). ``mission fly`` exits with
+    ``EXIT_VIOLATIONS`` when there are any."""
     cfg = plan.config
     out = []
     w = cfg.planning.corridor_half_width_m
@@ -323,7 +322,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport("offboard", raw, shifted, dev_mean, dev_max, flown_length(pos_enu[m]),
                         float(plan.after_metrics.length_m), len(captures), vps,
-                        violations(plan, t_pos, pos_enu, raw, vps, airborne), closest and closest[0])
+                        violations(plan, t_pos, pos_enu, raw, vps, airborne), None if closest is None else closest[0])
 
 
 def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray,
@@ -433,7 +432,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport("mission", None, None, None, None, flown_length(pos_enu[airborne]), None, len(captures), vps,
-                        violations(plan, t_pos, pos_enu, None, vps, airborne), closest and closest[0])
+                        violations(plan, t_pos, pos_enu, None, vps, airborne), None if closest is None else closest[0])
 
 
 def report_json(report: FlightReport) -> dict:
