@@ -61,6 +61,7 @@ def test_a_part_of_the_sts_crane_is_flown(tmp_path):
     assert flight["exit"] in (0, 3), flight["error"]
     rep = flight["report"]
     assert not [v for v in rep["violations"] if "of the crane" in v], rep["violations"]
+    assert rep["closest_to_crane_m"] >= plan.config.planning.safety_margin_m, rep["closest_to_crane_m"]
     assert [v["name"] for v in rep["viewpoints"]] == list(keep)
     assert all(v["reached"] for v in rep["viewpoints"]), rep["viewpoints"]
     assert rep["images_captured"] == 3

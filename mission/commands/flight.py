@@ -360,7 +360,8 @@ def cmd_demo(args) -> int:
 def add_fly(sub: "argparse._SubParsersAction") -> None:
     f = sub.add_parser("fly", help="fly a plan's trajectory in offboard (PX4) / guided (ArduPilot) with our streamer",
                        epilog="exit status: 0 flown within the plan's promises, 1 failed, 2 bad input, 3 flown with "
-                              "violations (closer to the crane than the margin, out of the corridor, over the speed "
+                              "violations (closer to the crane than the margin less the corridor's half-width, out of "
+                              "the corridor, over the speed "
                               "limit, a viewpoint missed or without its image; listed in the report and JSON)")
     f.add_argument("plan", help="plan directory (or plan.json)")
     f.add_argument("--connect", metavar="URL", help="MAVLink connection of the vehicle (see 'mission upload')")
