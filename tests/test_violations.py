@@ -35,14 +35,18 @@ def _vps(plan, reached=True, source="image"):
 def test_the_planned_trajectory_flown_exactly_has_no_violations(plan):
     t = np.arange(0.0, plan.after.duration_s, 0.02)
     pos = plan.after.evaluate(t)
-    assert violations(plan, t, pos, _tracking(0.05), _vps(plan), np.ones(len(t), bool)) == []
+    everywhere = np.ones(len(t), bool)
+    assert violations(plan, t, pos, _tracking(0.05), _vps(plan), everywhere,
+                      closest_approach(plan, t, pos, everywhere)) == []
 
 
 def test_each_violation_is_named(plan):
     t, pos = _pushed_to(plan, 1.0)  # 1 m from the crane where it passes closest, and 5 m/s somewhere
     fast = slice(len(t) // 3, len(t) // 3 + 100)
     pos[fast] = pos[fast.start] + np.outer(np.arange(100) * 0.02, [5.0, 0.0, 0.0])  # 5 m/s east for 2 s
-    out = violations(plan, t, pos, _tracking(1.0), _vps(plan, reached=False, source="none"), np.ones(len(t), bool))
+    everywhere = np.ones(len(t), bool)
+    out = violations(plan, t, pos, _tracking(1.0), _vps(plan, reached=False, source="none"), everywhere,
+                     closest_approach(plan, t, pos, everywhere))
     text = " | ".join(out)
     assert "came within 1.00 m of the crane" in text
     assert "left the corridor: tracking error up to 1.00 m (corridor half-width 0.5 m)" in text
@@ -68,7 +72,7 @@ def test_the_tracking_allowance_near_the_crane_is_reported_not_a_violation(plan)
     for dist, broken in ((1.7, False), (1.45, True)):
         t, pos = _pushed_to(plan, dist)
         airborne = np.ones(len(t), bool)
-        out = violations(plan, t, pos, _tracking(0.3), _vps(plan), airborne)
+        out = violations(plan, t, pos, _tracking(0.3), _vps(plan), airborne, closest_approach(plan, t, pos, airborne))
         assert any(v.startswith(f"came within {dist:.2f} m of the crane") for v in out) == broken, out
         assert closest_approach(plan, t, pos, airborne)[0] == pytest.approx(dist, abs=0.01)
     assert closest_approach(plan, t, pos, np.zeros(len(t), bool)) is None

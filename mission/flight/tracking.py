@@ -235,7 +235,8 @@ def closest_approach(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray,
 
 
 def violations(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, tracking: TrackingErrors | None,
-               viewpoints: list[ViewpointResult], airborne: np.ndarray) -> list[str]:
+               viewpoints: list[ViewpointResult], airborne: np.ndarray,
+               closest: tuple[float, float] | None) -> list[str]:
     """What went outside the plan's promises, one line each: the flown track closer to the crane than the safety
     margin less the corridor's half-width, a tracking error beyond that half-width, a speed over the vehicle's limit
     (the ground speed in AUTO, ``tracking`` None), a viewpoint missed or without its image.
@@ -245,12 +246,12 @@ def violations(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, tracking: Track
     corridor's half-width off that trajectory (the tracking promise, checked beside it). So the flown track breaks
     the plan's promise only closer than margin - half-width; between the two it is the allowance in use (real PX4
     SIH, 2026-12-24: 1.97 m by its estimate where the plan passes 2.21 m, 0.24 m of tracking error). The closest
-    approach is reported in any case (``FlightReport.closest_to_crane_m``). ``mission fly`` exits with
+    approach is reported in any case (``FlightReport.closest_to_crane_m``); ``closest`` is that approach,
+    ``closest_approach`` of the same track, computed once by the report. ``mission fly`` exits with
     ``EXIT_VIOLATIONS`` when there are any."""
     cfg = plan.config
     out = []
     w = cfg.planning.corridor_half_width_m
-    closest = closest_approach(plan, t_pos_s, pos_enu_m, airborne)
     if closest is not None and closest[0] < cfg.planning.safety_margin_m - w:
         out.append(f"came within {closest[0]:.2f} m of the crane at t = {closest[1]:.1f} s (safety margin "
                    f"{cfg.planning.safety_margin_m:g} m less the corridor's {w:g} m tracking allowance)")
@@ -322,7 +323,8 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport("offboard", raw, shifted, dev_mean, dev_max, flown_length(pos_enu[m]),
                         float(plan.after_metrics.length_m), len(captures), vps,
-                        violations(plan, t_pos, pos_enu, raw, vps, airborne), None if closest is None else closest[0])
+                        violations(plan, t_pos, pos_enu, raw, vps, airborne, closest),
+                        None if closest is None else closest[0])
 
 
 def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray,
@@ -432,7 +434,8 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport("mission", None, None, None, None, flown_length(pos_enu[airborne]), None, len(captures), vps,
-                        violations(plan, t_pos, pos_enu, None, vps, airborne), None if closest is None else closest[0])
+                        violations(plan, t_pos, pos_enu, None, vps, airborne, closest),
+                        None if closest is None else closest[0])
 
 
 def report_json(report: FlightReport) -> dict:
