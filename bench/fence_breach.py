@@ -36,8 +36,12 @@ def main() -> int:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--past-m", type=float, default=25.0)
     ap.add_argument("--speed-m-s", type=float, default=3.0)
-    ap.add_argument("--watch-s", type=float, default=15.0, help="how long the vehicle is followed after it left "
-                    "OFFBOARD/GUIDED (s of vehicle time)")
+    ap.add_argument(
+        "--watch-s",
+        type=float,
+        default=15.0,
+        help="how long the vehicle is followed after it left OFFBOARD/GUIDED (s of vehicle time)",
+    )
     args = ap.parse_args()
     params = {}
     for p in args.param:
@@ -48,8 +52,16 @@ def main() -> int:
     for flavour in args.autopilots.split(","):
         mine = {k: v for k, v in params.items() if k in FENCE_PARAMS[flavour] or not k.startswith(("GF_", "FENCE_"))}
         t = time.perf_counter()
-        run = fly_across_fence(flavour, args.target, work, speed=args.speed, params=mine, past_m=args.past_m,
-                               speed_m_s=args.speed_m_s, watch_s=args.watch_s)
+        run = fly_across_fence(
+            flavour,
+            args.target,
+            work,
+            speed=args.speed,
+            params=mine,
+            past_m=args.past_m,
+            speed_m_s=args.speed_m_s,
+            watch_s=args.watch_s,
+        )
         run["wall_s"] = round(time.perf_counter() - t, 1)
         runs.append(run)
         print(json.dumps(run), file=sys.stderr, flush=True)

@@ -29,6 +29,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, run_client  # noqa: E402
+
 from mission.flight.sitl_process import free_port  # noqa: E402
 
 COMBOS = (("px4", "udp"), ("px4", "tcp"), ("ardupilot", "udp"), ("ardupilot", "tcp"))
@@ -60,8 +61,16 @@ def client_side(frames: int, rate_hz: float, speedup: float, seed: int, plan: Pa
         elif kind == "upload_beside_sitl":
             sitl = SitlUnderTest("px4", "udp", speedup, client_port=port).start()
             try:
-                r = run_client(["upload", str(plan), "--connect", url], port, s, spoof=False, rate_hz=rate_hz,
-                               vehicle=sitl, max_frames=left, expect_ok=True)
+                r = run_client(
+                    ["upload", str(plan), "--connect", url],
+                    port,
+                    s,
+                    spoof=False,
+                    rate_hz=rate_hz,
+                    vehicle=sitl,
+                    max_frames=left,
+                    expect_ok=True,
+                )
             finally:
                 sitl.stop()
             r.command = kind
@@ -77,12 +86,16 @@ def client_side(frames: int, rate_hz: float, speedup: float, seed: int, plan: Pa
 
 def _summary(runs: list[dict], wall_s: float) -> dict:
     sent = sum(r["frames"] for r in runs)
-    return {"frames_sent": sent, "crashes": sum(bool(r["crashed"]) for r in runs),
-            "hangs": sum(bool(r["hung"]) for r in runs),
-            "failed_checks": sum(bool(r.get("problems")) or r.get("ok") is False for r in runs),
-            "handler_errors": sum(sum(r.get("handler_errors", {}).values()) for r in runs),
-            "wall_s": round(wall_s, 1), "frames_per_s": round(sent / wall_s, 1) if wall_s > 0 else None,
-            "runs": runs}
+    return {
+        "frames_sent": sent,
+        "crashes": sum(bool(r["crashed"]) for r in runs),
+        "hangs": sum(bool(r["hung"]) for r in runs),
+        "failed_checks": sum(bool(r.get("problems")) or r.get("ok") is False for r in runs),
+        "handler_errors": sum(sum(r.get("handler_errors", {}).values()) for r in runs),
+        "wall_s": round(wall_s, 1),
+        "frames_per_s": round(sent / wall_s, 1) if wall_s > 0 else None,
+        "runs": runs,
+    }
 
 
 def main() -> int:
@@ -93,9 +106,12 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=2000.0, help="frames per second sent (default 2000)")
     ap.add_argument("--speedup", type=float, default=5.0, help="the SITL's speed-up (default 5)")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--ardupilot-param-names", action="store_true",
-                    help="PARAM_SET with the ArduPilot flavour's own parameter names too (default: PX4's only; "
-                         "known to stop the ArduPilot flavour's loop)")
+    ap.add_argument(
+        "--ardupilot-param-names",
+        action="store_true",
+        help="PARAM_SET with the ArduPilot flavour's own parameter names too (default: PX4's only; "
+        "known to stop the ArduPilot flavour's loop)",
+    )
     ap.add_argument("--plan", help="plan directory for the client runs (default: the default crane, planned now)")
     args = ap.parse_args()
     if args.plan:
@@ -108,11 +124,16 @@ def main() -> int:
         plan = Path(tempfile.mkdtemp(prefix="bench-fuzz-")) / "plan"
         save_plan(plan_mission(load_config(REPO / "configs" / "portal_crane.yaml")), plan)
     load0 = os.getloadavg()
-    out = {"seed": args.seed, "rate_hz": args.rate, "speedup": args.speedup,
-           "ardupilot_param_names": args.ardupilot_param_names}
+    out = {
+        "seed": args.seed,
+        "rate_hz": args.rate,
+        "speedup": args.speedup,
+        "ardupilot_param_names": args.ardupilot_param_names,
+    }
     if args.frames > 0:
-        out["sitl"] = sitl_side(args.frames, args.rate, args.speedup, args.seed, args.per_run,
-                                True if args.ardupilot_param_names else None)
+        out["sitl"] = sitl_side(
+            args.frames, args.rate, args.speedup, args.seed, args.per_run, True if args.ardupilot_param_names else None
+        )
     if args.client_frames > 0:
         out["client"] = client_side(args.client_frames, args.rate, args.speedup, args.seed, plan)
     out["load_before"], out["load_after"] = [round(v, 2) for v in load0], [round(v, 2) for v in os.getloadavg()]

@@ -16,18 +16,19 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from mavshared.errors import MissionError  # noqa: E402
 from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem  # noqa: E402
+from mission.flight.download import download  # noqa: E402
 from mission.flight.link import connect, mavlink  # noqa: E402
 from mission.flight.sitl_process import free_port  # noqa: E402
-from mission.flight.download import download  # noqa: E402
 from mission.flight.verified_upload import upload_verified  # noqa: E402
 from sitl.endpoint import DIALECTS  # noqa: E402
 from sitl.fuzz import CLIENT_INPUT, SITL_INPUT, Fuzzer  # noqa: E402
@@ -44,8 +45,14 @@ class SitlUnderTest:
     """``sitl serve`` in its own process on ``transport`` "udp" (PX4 style: it sends to our port, we find its own
     port in its first line) or "tcp" (``tcpin:``, ArduPilot SERIAL0 style), with ``--stats`` for its loop's health."""
 
-    def __init__(self, flavour: str, transport: str = "udp", speedup: float = 5.0, extra: Sequence[str] = (),
-                 client_port: int | None = None):
+    def __init__(
+        self,
+        flavour: str,
+        transport: str = "udp",
+        speedup: float = 5.0,
+        extra: Sequence[str] = (),
+        client_port: int | None = None,
+    ):
         if transport not in ("udp", "tcp"):
             raise ValueError(f"transport: '{transport}' is not udp or tcp")
         self.flavour, self.transport, self.speedup = flavour, transport, speedup
@@ -59,15 +66,31 @@ class SitlUnderTest:
             self.client_port = free_port(socket.SOCK_STREAM)
             out = f"tcpin:127.0.0.1:{self.client_port}"
             self.client_url = f"tcp:127.0.0.1:{self.client_port}"
-        self.argv = [sys.executable, "-m", "sitl.cli", "serve", "--autopilot", flavour, "--speedup", f"{speedup:g}",
-                     "--out", out, "--stats", str(self.stats_path), "--ekf-delay", "0", *extra]
+        self.argv = [
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "serve",
+            "--autopilot",
+            flavour,
+            "--speedup",
+            f"{speedup:g}",
+            "--out",
+            out,
+            "--stats",
+            str(self.stats_path),
+            "--ekf-delay",
+            "0",
+            *extra,
+        ]
         self.proc: subprocess.Popen | None = None
         self.port = 0  # where the fuzzer sends (the SITL's own UDP port, or the TCP listener)
         self._stderr = tempfile.TemporaryFile(mode="w+")
 
-    def start(self, timeout_s: float = 30.0) -> "SitlUnderTest":
-        self.proc = subprocess.Popen(self.argv, stdout=subprocess.PIPE, stderr=self._stderr, text=True, cwd=REPO,
-                                     env=_env())
+    def start(self, timeout_s: float = 30.0) -> SitlUnderTest:
+        self.proc = subprocess.Popen(
+            self.argv, stdout=subprocess.PIPE, stderr=self._stderr, text=True, cwd=REPO, env=_env()
+        )
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             r, _, _ = select.select([self.proc.stdout], [], [], 0.2)
@@ -150,8 +173,9 @@ class _Sender:
         self.sock.close()
 
 
-def send_paced(sender: _Sender, fuzzer: Fuzzer, n: int, rate_hz: float, stop: threading.Event | None = None,
-               between: Any = None) -> int:
+def send_paced(
+    sender: _Sender, fuzzer: Fuzzer, n: int, rate_hz: float, stop: threading.Event | None = None, between: Any = None
+) -> int:
     """Send ``n`` frames at about ``rate_hz`` (in 10 ms batches); ``between()`` runs after each batch. Returns the
     number sent."""
     sent, t0 = 0, time.monotonic()
@@ -198,8 +222,9 @@ def _vehicle_time_s(link: Any, timeout_s: float) -> tuple[float, float] | None:
     every stream off, so nothing is taken for granted), or None."""
     link.drain()
     link.send(link.mav.command_long_encode(link.target_system, link.target_component, 512, 0, 2, 0, 0, 0, 0, 0, 0))
-    m = link.recv_match("SYSTEM_TIME", timeout_s, from_target=False,
-                        condition=lambda m: m.get_srcSystem() == link.target_system)
+    m = link.recv_match(
+        "SYSTEM_TIME", timeout_s, from_target=False, condition=lambda m: m.get_srcSystem() == link.target_system
+    )
     return None if m is None else (m.time_boot_ms / 1000.0, time.monotonic())
 
 
@@ -239,9 +264,15 @@ def health_check(link: Any, flavour: str, speedup: float, timeout_s: float = 10.
     name = PROBE_PARAM[flavour]
     link.drain()
     link.send(link.mav.param_request_read_encode(link.target_system, link.target_component, name.encode(), -1))
-    if link.recv_match("PARAM_VALUE", timeout_s, from_target=False,
-                       condition=lambda m: m.get_srcSystem() == link.target_system
-                       and str(m.param_id).rstrip("\x00") == name) is None:
+    if (
+        link.recv_match(
+            "PARAM_VALUE",
+            timeout_s,
+            from_target=False,
+            condition=lambda m: m.get_srcSystem() == link.target_system and str(m.param_id).rstrip("\x00") == name,
+        )
+        is None
+    ):
         problems.append(f"no PARAM_VALUE {name}")
     hold_ends = time.monotonic() + CLOCK_HOLD_WALL_S
     rates = [_clock_rate(link, timeout_s)]
@@ -250,11 +281,26 @@ def health_check(link: Any, flavour: str, speedup: float, timeout_s: float = 10.
     if rates[-1] is None:
         problems.append("no SYSTEM_TIME")
     elif rates[-1] < 0.3 * speedup:
-        problems.append(f"clock at {', '.join(f'{r:.2f}' for r in rates)}x in {len(rates)} 1 s windows, "
-                        f"speed-up {speedup:g}")
-    items = [MissionItem(seq=i, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, current=0,
-                         autocontinue=1, param1=0.0, param2=0.5, param3=0.0, param4=math.nan,
-                         x=312304000 + 100 * i, y=1214737000, z=10.0 + i) for i in range(3)]
+        problems.append(
+            f"clock at {', '.join(f'{r:.2f}' for r in rates)}x in {len(rates)} 1 s windows, speed-up {speedup:g}"
+        )
+    items = [
+        MissionItem(
+            seq=i,
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_NAV_WAYPOINT,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.5,
+            param3=0.0,
+            param4=math.nan,
+            x=312304000 + 100 * i,
+            y=1214737000,
+            z=10.0 + i,
+        )
+        for i in range(3)
+    ]
     start = _vehicle_time_s(link, timeout_s)
     wall_end = time.monotonic() + BUSY_VEHICLE_S / max(0.3 * speedup, 1e-3) + timeout_s
     while True:
@@ -299,6 +345,7 @@ class SitlRun:
 def takeoff(link: Any, flavour: str, alt_m: float = 5.0, timeout_s: float = 30.0) -> bool:
     """Arm and climb to ``alt_m`` (PX4: NAV_TAKEOFF then arm; ArduCopter: GUIDED, arm, NAV_TAKEOFF), so the fuzz meets
     a flying vehicle (setpoints, modes and commands then act). True once above half of ``alt_m``."""
+
     def cmd(command: int, *p: float) -> None:
         p = list(p) + [0.0] * (7 - len(p))
         link.send(link.mav.command_long_encode(link.target_system, link.target_component, command, 0, *p))
@@ -316,15 +363,29 @@ def takeoff(link: Any, flavour: str, alt_m: float = 5.0, timeout_s: float = 30.0
             cmd(22, 0, 0, 0, 0, 0, 0, alt_m)
         t_end = min(deadline, time.monotonic() + 10.0)
         while time.monotonic() < t_end:
-            m = link.recv_match("GLOBAL_POSITION_INT", 1.0, from_target=False,
-                                condition=lambda m: m.get_srcSystem() == link.target_system)
+            m = link.recv_match(
+                "GLOBAL_POSITION_INT",
+                1.0,
+                from_target=False,
+                condition=lambda m: m.get_srcSystem() == link.target_system,
+            )
             if m is not None and m.relative_alt > 500 * alt_m:
                 return True
     return False
 
 
-def fuzz_sitl(flavour: str, transport: str, frames: int, seed: int, *, speedup: float = 5.0, rate_hz: float = 2000.0,
-              fly: bool = True, gap_limit_s: float = 5.0, real_param_names: bool | None = None) -> SitlRun:
+def fuzz_sitl(
+    flavour: str,
+    transport: str,
+    frames: int,
+    seed: int,
+    *,
+    speedup: float = 5.0,
+    rate_hz: float = 2000.0,
+    fly: bool = True,
+    gap_limit_s: float = 5.0,
+    real_param_names: bool | None = None,
+) -> SitlRun:
     """``frames`` fuzz frames at ``sitl serve`` (its own process) while our client's link (1 Hz GCS heartbeat) stays
     up; then the health check. A crash: the process exited or its loop stopped; a hang: no message from the vehicle
     for ``gap_limit_s`` of wall time, or a failed health check. ``real_param_names``: PARAM_SET names the flavour's
@@ -346,8 +407,9 @@ def fuzz_sitl(flavour: str, transport: str, frames: int, seed: int, *, speedup: 
             from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
 
             names = tuple(PX4_PARAMS if flavour == "px4" else AP_PARAMS)
-        fuzzer = Fuzzer(DIALECTS[flavour], seed, SITL_INPUT, target=(link.target_system, link.target_component),
-                        param_names=names)
+        fuzzer = Fuzzer(
+            DIALECTS[flavour], seed, SITL_INPUT, target=(link.target_system, link.target_component), param_names=names
+        )
         watch = _Watch(link)
         watch.start()
         t0 = time.monotonic()
@@ -384,14 +446,23 @@ def fuzz_sitl(flavour: str, transport: str, frames: int, seed: int, *, speedup: 
 
 # ---------------------------------------------------------------------------------------------- at the client
 
+
 class FakeVehicle(threading.Thread):
     """A "vehicle" on the client's UDP port: a valid PX4 HEARTBEAT (system 1, component 1) every ``heartbeat_s``,
     and between them the fuzz stream at ``rate_hz``; it answers nothing. ``spoof``: the frames claim to be system 1
     (what an unsigned link lets anyone do); else they come from other systems and never as a HEARTBEAT, as noise
     beside a real vehicle (then ``heartbeat_s`` None: the real vehicle beats)."""
 
-    def __init__(self, client_port: int, seed: int, *, rate_hz: float = 1000.0, spoof: bool = True,
-                 heartbeat_s: float | None = 1.0, max_frames: int | None = None):
+    def __init__(
+        self,
+        client_port: int,
+        seed: int,
+        *,
+        rate_hz: float = 1000.0,
+        spoof: bool = True,
+        heartbeat_s: float | None = 1.0,
+        max_frames: int | None = None,
+    ):
         super().__init__(daemon=True, name="fake-vehicle")
         dialect = DIALECTS["ardupilot"]  # a superset of common: the client parses either
         if spoof:
@@ -450,19 +521,40 @@ class ClientRun:
         return dict(self.__dict__)
 
 
-def run_client(argv: Sequence[str], client_port: int, seed: int, *, spoof: bool = True, rate_hz: float = 1000.0,
-               limit_s: float = 120.0, vehicle: SitlUnderTest | None = None, max_frames: int | None = None,
-               expect_ok: bool = False) -> ClientRun:
+def run_client(
+    argv: Sequence[str],
+    client_port: int,
+    seed: int,
+    *,
+    spoof: bool = True,
+    rate_hz: float = 1000.0,
+    limit_s: float = 120.0,
+    vehicle: SitlUnderTest | None = None,
+    max_frames: int | None = None,
+    expect_ok: bool = False,
+) -> ClientRun:
     """``python -m mission ARGV`` (which must listen on udp ``client_port``) while a FakeVehicle fuzzes it.
 
     Without a ``vehicle`` it must fail with one ``mission: error:`` line within ``limit_s``; with one (``sitl
     serve`` sending to the same port) and ``expect_ok`` it must succeed (exit 0)."""
     run = ClientRun(argv[0], seed, spoof)
-    fake = FakeVehicle(client_port, seed, rate_hz=rate_hz, spoof=spoof,
-                       heartbeat_s=None if vehicle is not None else 1.0, max_frames=max_frames)
+    fake = FakeVehicle(
+        client_port,
+        seed,
+        rate_hz=rate_hz,
+        spoof=spoof,
+        heartbeat_s=None if vehicle is not None else 1.0,
+        max_frames=max_frames,
+    )
     t0 = time.monotonic()
-    proc = subprocess.Popen([sys.executable, "-m", "mission", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=REPO, env=_env())
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mission", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        env=_env(),
+    )
     fake.start()
     try:
         _, err = proc.communicate(timeout=limit_s)
@@ -477,15 +569,19 @@ def run_client(argv: Sequence[str], client_port: int, seed: int, *, spoof: bool 
     run.stderr_lines = [ln for ln in err.splitlines() if ln.strip()]
     # one error line, last; before it only the command's own notices ("mission: ...", e.g. a fence it could not read)
     errors = [ln for ln in run.stderr_lines if ln.startswith("mission: error:")]
-    one_error_line = (len(errors) == 1 and run.stderr_lines[-1] == errors[0]
-                      and all(ln.startswith("mission: ") for ln in run.stderr_lines))
+    one_error_line = (
+        len(errors) == 1
+        and run.stderr_lines[-1] == errors[0]
+        and all(ln.startswith("mission: ") for ln in run.stderr_lines)
+    )
     run.crashed = not run.hung and ("Traceback" in err or (proc.returncode != 0 and not one_error_line))
     run.ok = not run.hung and not run.crashed and (proc.returncode == 0 if expect_ok else one_error_line)
     return run
 
 
-def client_download(seed: int, *, rate_hz: float = 1000.0, max_frames: int | None = None,
-                    limit_s: float = 60.0) -> ClientRun:
+def client_download(
+    seed: int, *, rate_hz: float = 1000.0, max_frames: int | None = None, limit_s: float = 60.0
+) -> ClientRun:
     """``mission.flight.upload.download`` (what ``mission upload`` reads back with, and ``mission fly --mode auto``
     checks the vehicle's mission with) in this process against a spoofing FakeVehicle: it must end within
     ``limit_s`` with a MissionError (one line) and nothing else."""

@@ -35,10 +35,24 @@ HOME = (31.2304, 121.4737, 10.0)
 
 
 def waypoints(n: int) -> list[MissionItem]:
-    return [MissionItem(seq=k, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                        current=int(k == 0), autocontinue=1, param1=0.0, param2=0.5, param3=0.0, param4=math.nan,
-                        x=int(round((HOME[0] + 1e-5 * k) * 1e7)), y=int(round(HOME[1] * 1e7)), z=10.0 + 0.1 * k,
-                        mission_type=MISSION_TYPE_MISSION) for k in range(n)]
+    return [
+        MissionItem(
+            seq=k,
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=mavlink.MAV_CMD_NAV_WAYPOINT,
+            current=int(k == 0),
+            autocontinue=1,
+            param1=0.0,
+            param2=0.5,
+            param3=0.0,
+            param4=math.nan,
+            x=int(round((HOME[0] + 1e-5 * k) * 1e7)),
+            y=int(round(HOME[1] * 1e7)),
+            z=10.0 + 0.1 * k,
+            mission_type=MISSION_TYPE_MISSION,
+        )
+        for k in range(n)
+    ]
 
 
 def transfer(client_url: str, flavour: str, n: int) -> dict:
@@ -58,9 +72,18 @@ def transfer(client_url: str, flavour: str, n: int) -> dict:
         out.update(ok=False, error=str(exc), transfer_wall_s=round(time.monotonic() - t1, 2))
     finally:
         link.close()
-    out["reports"] = [{"what": r.operation, "wall_s": round(r.duration_s, 2), "sends": r.count_sends + r.item_sends,
-                       "resends": r.timeouts, "restarts": r.restarts, "srtt_ms": round(r.srtt_s * 1e3, 1),
-                       "loss_measured": round(r.loss, 3)} for r in reports]
+    out["reports"] = [
+        {
+            "what": r.operation,
+            "wall_s": round(r.duration_s, 2),
+            "sends": r.count_sends + r.item_sends,
+            "resends": r.timeouts,
+            "restarts": r.restarts,
+            "srtt_ms": round(r.srtt_s * 1e3, 1),
+            "loss_measured": round(r.loss, 3),
+        }
+        for r in reports
+    ]
     out["resends"] = sum(r.timeouts for r in reports)
     out["restarts"] = sum(r.restarts for r in reports)
     return out
@@ -123,21 +146,44 @@ def main() -> int:
     args = ap.parse_args()
     runs = []
     for loss in (float(x) for x in args.loss.split(",")):
-        imp = LinkImpairment(loss=loss, dup=args.dup, reorder=args.reorder, delay_ms=args.delay_ms,
-                             jitter_ms=args.jitter_ms)
+        imp = LinkImpairment(
+            loss=loss, dup=args.dup, reorder=args.reorder, delay_ms=args.delay_ms, jitter_ms=args.jitter_ms
+        )
         targets = [("builtin", f) for f in args.autopilots.split(",")]
         targets += [("real", f) for f in args.autopilots.split(",")] if args.real else []
         for kind, flavour in targets:
             for seed in range(1, args.seeds + 1):
                 t = time.monotonic()
-                res = run_builtin(flavour, imp, seed, args.items, args.speedup) if kind == "builtin" \
+                res = (
+                    run_builtin(flavour, imp, seed, args.items, args.speedup)
+                    if kind == "builtin"
                     else run_real(flavour, imp, seed, args.items)
-                runs.append({"vehicle": f"{kind}-{flavour}", "loss_each_way": loss, "seed": seed,
-                             "wall_s": round(time.monotonic() - t, 2), **res, "load": os.getloadavg()[0]})
-                print(json.dumps({k: v for k, v in runs[-1].items() if k not in ("reports", "relay")}),
-                      file=sys.stderr)
-    print(json.dumps({"items": args.items, "dup": args.dup, "reorder": args.reorder, "delay_ms": args.delay_ms,
-                      "jitter_ms": args.jitter_ms, "speedup": args.speedup, "runs": runs}, indent=1))
+                )
+                runs.append(
+                    {
+                        "vehicle": f"{kind}-{flavour}",
+                        "loss_each_way": loss,
+                        "seed": seed,
+                        "wall_s": round(time.monotonic() - t, 2),
+                        **res,
+                        "load": os.getloadavg()[0],
+                    }
+                )
+                print(json.dumps({k: v for k, v in runs[-1].items() if k not in ("reports", "relay")}), file=sys.stderr)
+    print(
+        json.dumps(
+            {
+                "items": args.items,
+                "dup": args.dup,
+                "reorder": args.reorder,
+                "delay_ms": args.delay_ms,
+                "jitter_ms": args.jitter_ms,
+                "speedup": args.speedup,
+                "runs": runs,
+            },
+            indent=1,
+        )
+    )
     return 0
 
 

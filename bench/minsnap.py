@@ -143,8 +143,7 @@ def bench_mst(notes: list[str]) -> tuple[dict, dict]:
         t_ref = np.concatenate(([0.0], np.cumsum(dur)))
         zero = np.zeros(3)
         refs = [
-            mst.Waypoint(time=float(t_ref[i]), position=w[i], jerk=zero if i in (0, n) else None)
-            for i in range(n + 1)
+            mst.Waypoint(time=float(t_ref[i]), position=w[i], jerk=zero if i in (0, n) else None) for i in range(n + 1)
         ]
         holder = {}
 

@@ -26,8 +26,11 @@ def command_wall_s(repeats: int) -> list[float]:
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "mission", "plan", str(CONFIG), "--out", tmp, "--json"],
-                           check=True, capture_output=True)
+            subprocess.run(
+                [sys.executable, "-m", "mission", "plan", str(CONFIG), "--out", tmp, "--json"],
+                check=True,
+                capture_output=True,
+            )
             times.append(time.perf_counter() - t0)
     return times
 
@@ -51,12 +54,19 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     wall = command_wall_s(args.repeats)
-    print(json.dumps({
-        "command_wall_s": {"best": round(min(wall), 3), "median": round(sorted(wall)[len(wall) // 2], 3),
-                           "target": 3.0},
-        "stages_best_ms": stage_ms(args.repeats),
-        "load_average": os.getloadavg(),
-    }))
+    print(
+        json.dumps(
+            {
+                "command_wall_s": {
+                    "best": round(min(wall), 3),
+                    "median": round(sorted(wall)[len(wall) // 2], 3),
+                    "target": 3.0,
+                },
+                "stages_best_ms": stage_ms(args.repeats),
+                "load_average": os.getloadavg(),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -53,8 +53,9 @@ def hover(gains: list[float], segment_s: float, speed: float) -> list[dict]:
         def stream() -> None:  # 50 Hz of vehicle time, as mission fly streams
             while not stop.is_set():
                 v = feedback_velocity_ned(SETPOINT_NED_M, state["p"], 0.0, state["K"], DEFAULT_LIMIT_M_S)
-                conn.mav.set_position_target_local_ned_send(0, 1, 1, 1, TYPE_MASK_POS_VEL, *SETPOINT_NED_M, *v,
-                                                            0, 0, 0, 0, 0)
+                conn.mav.set_position_target_local_ned_send(
+                    0, 1, 1, 1, TYPE_MASK_POS_VEL, *SETPOINT_NED_M, *v, 0, 0, 0, 0, 0
+                )
                 time.sleep(1.0 / (50.0 * speed))
 
         def wait_vehicle_s(dt: float) -> None:
@@ -90,8 +91,14 @@ def hover(gains: list[float], segment_s: float, speed: float) -> list[dict]:
     for k, a, b in segments:
         m = (r[:, 0] >= a) & (r[:, 0] <= b) & (r[:, 1] == k)
         e = np.linalg.norm(r[m, 2:5] - SETPOINT_NED_M, axis=1)
-        out.append({"gain_per_s": k, "samples": int(m.sum()), "max_error_m": round(float(e.max()), 3),
-                    "rms_error_m": round(float(np.sqrt(np.mean(e ** 2))), 3)})
+        out.append(
+            {
+                "gain_per_s": k,
+                "samples": int(m.sum()),
+                "max_error_m": round(float(e.max()), 3),
+                "rms_error_m": round(float(np.sqrt(np.mean(e**2))), 3),
+            }
+        )
     return out
 
 
@@ -106,8 +113,18 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"position_feedback: {why}")
     gains = [float(g) for g in args.gains.split(",")]
     segments = hover(gains, args.segment_s, args.speed)
-    print(json.dumps({"speed": args.speed, "load_average": os.getloadavg(), "segment_s": args.segment_s,
-                      "feedback_cap_m_s": DEFAULT_LIMIT_M_S, "segments": segments}, indent=1))
+    print(
+        json.dumps(
+            {
+                "speed": args.speed,
+                "load_average": os.getloadavg(),
+                "segment_s": args.segment_s,
+                "feedback_cap_m_s": DEFAULT_LIMIT_M_S,
+                "segments": segments,
+            },
+            indent=1,
+        )
+    )
     return 0
 
 

@@ -47,8 +47,15 @@ def replay(sps: list[dict], *, seed: int = 0, estimate: bool = True, est_kw: dic
     m = px4_model.autopilot_model(seed=seed)
     est = (px4_model.Ekf2Estimate(seed=seed, **est_kw) if est_kw else m.estimator) if estimate else None
     st = VehicleState(pos_ned_m=np.array(sps[0]["p"], float), motor_thrust_n=np.full(4, m.params.weight_n / 4))
-    sim = Simulator(m.params, rate_hz=m.rate_hz, controller_rate_hz=m.controller_rate_hz, controller=m.controller,
-                    estimator=est, initial_state=st, seed=seed)
+    sim = Simulator(
+        m.params,
+        rate_hz=m.rate_hz,
+        controller_rate_hz=m.controller_rate_hz,
+        controller=m.controller,
+        estimator=est,
+        initial_state=st,
+        seed=seed,
+    )
     sim.arm()
     sim.step(Setpoint(pos_ned_m=np.array(sps[0]["p"], float), yaw_rad=sps[0].get("yaw")), int(5 * sim.rate_hz))
     t_sp = np.array([d["t"] for d in sps])
@@ -56,9 +63,13 @@ def replay(sps: list[dict], *, seed: int = 0, estimate: bool = True, est_kw: dic
     yaw_rate = np.gradient(yaw_tx, t_sp)
     t_end, est_p, tru_p, yaw = [], [], [], []  # estimate and truth at the end of each setpoint's hold
     for i, d in enumerate(sps):
-        sp = Setpoint(pos_ned_m=np.array(d["p"], float), vel_ned_m_s=np.array(d["v"], float) if "v" in d else None,
-                      acc_ned_m_s2=np.array(d["a"], float) if "a" in d else None,
-                      yaw_rad=float(yaw_tx[i]), yaw_rate_rad_s=float(yaw_rate[i]))
+        sp = Setpoint(
+            pos_ned_m=np.array(d["p"], float),
+            vel_ned_m_s=np.array(d["v"], float) if "v" in d else None,
+            acc_ned_m_s2=np.array(d["a"], float) if "a" in d else None,
+            yaw_rad=float(yaw_tx[i]),
+            yaw_rate_rad_s=float(yaw_rate[i]),
+        )
         t_next = t_sp[i + 1] if i + 1 < len(sps) else d["t"] + 0.02
         sim.step(sp, max(1, int(round((t_next - d["t"]) * sim.rate_hz))))
         e = sim.estimate()
@@ -78,13 +89,18 @@ def replay(sps: list[dict], *, seed: int = 0, estimate: bool = True, est_kw: dic
     rate = np.diff(err, axis=0) / np.diff(t_end[insp])[:, None]
     d = err - err_t  # estimate - truth
     corr = [round(float(np.corrcoef(err[:, k], d[:, k])[0, 1]), 2) if d[:, k].std() > 0 else 0.0 for k in range(3)]
-    return {"max_error_m": round(float(n.max()), 3), "rms_error_m": round(float(np.sqrt((n ** 2).mean())), 3),
-            "rms_axes_m": np.sqrt((err ** 2).mean(0)).round(3).tolist(), "error_rate_std_m_s": rate.std(0).round(3).tolist(),
-            "max_yaw_error_rad": round(float(yaw_err.max()), 4), "truth_max_error_m": round(float(nt.max()), 3),
-            "truth_rms_error_m": round(float(np.sqrt((nt ** 2).mean())), 3),
-            "truth_rms_axes_m": np.sqrt((err_t ** 2).mean(0)).round(3).tolist(),
-            "estimate_minus_truth_rms_axes_m": np.sqrt((d ** 2).mean(0)).round(3).tolist(),
-            "corr_error_vs_estimate_error": corr}
+    return {
+        "max_error_m": round(float(n.max()), 3),
+        "rms_error_m": round(float(np.sqrt((n**2).mean())), 3),
+        "rms_axes_m": np.sqrt((err**2).mean(0)).round(3).tolist(),
+        "error_rate_std_m_s": rate.std(0).round(3).tolist(),
+        "max_yaw_error_rad": round(float(yaw_err.max()), 4),
+        "truth_max_error_m": round(float(nt.max()), 3),
+        "truth_rms_error_m": round(float(np.sqrt((nt**2).mean())), 3),
+        "truth_rms_axes_m": np.sqrt((err_t**2).mean(0)).round(3).tolist(),
+        "estimate_minus_truth_rms_axes_m": np.sqrt((d**2).mean(0)).round(3).tolist(),
+        "corr_error_vs_estimate_error": corr,
+    }
 
 
 def _triple(text: str | None, what: str):
@@ -117,11 +133,18 @@ def main() -> None:
         seeds = [int(s) for s in a.seeds.split(",")]
     except ValueError:
         raise SystemExit(f"--seeds: want integers like 0,1,2, got {a.seeds!r}") from None
-    kw = {k: v for k, v in (("pos_std_m", _triple(a.pos_std, "pos-std")), ("tau_s", _triple(a.tau, "tau")),
-                            ("smooth_s", _triple(a.smooth, "smooth")),
-                            ("vel_bias_std_m_s", _triple(a.vel_bias_std, "vel-bias-std")),
-                            ("vel_bias_tau_s", _triple(a.vel_bias_tau, "vel-bias-tau")),
-                            ("gps_tau_s", _triple(a.gps_tau, "gps-tau"))) if v is not None}
+    kw = {
+        k: v
+        for k, v in (
+            ("pos_std_m", _triple(a.pos_std, "pos-std")),
+            ("tau_s", _triple(a.tau, "tau")),
+            ("smooth_s", _triple(a.smooth, "smooth")),
+            ("vel_bias_std_m_s", _triple(a.vel_bias_std, "vel-bias-std")),
+            ("vel_bias_tau_s", _triple(a.vel_bias_tau, "vel-bias-tau")),
+            ("gps_tau_s", _triple(a.gps_tau, "gps-tau")),
+        )
+        if v is not None
+    }
     sps = load_setpoints(a.log)
     out = {str(s): replay(sps, seed=s, estimate=not a.no_estimate, est_kw=kw or None) for s in seeds}
     print(json.dumps(out, indent=1))

@@ -55,8 +55,18 @@ def record(out_path: Path, idle_timeout_s: float = 30.0) -> int:
             msg = conn.recv_match(type="HIL_STATE_QUATERNION", blocking=True, timeout=idle_timeout_s)
             if msg is None:
                 return n
-            out.write(json.dumps({"w": time.perf_counter(), "lat": msg.lat * 1e-7, "lon": msg.lon * 1e-7,
-                                  "alt": msg.alt * 1e-3, "v": [msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01]}) + "\n")
+            out.write(
+                json.dumps(
+                    {
+                        "w": time.perf_counter(),
+                        "lat": msg.lat * 1e-7,
+                        "lon": msg.lon * 1e-7,
+                        "alt": msg.alt * 1e-3,
+                        "v": [msg.vx * 0.01, msg.vy * 0.01, msg.vz * 0.01],
+                    }
+                )
+                + "\n"
+            )
             out.flush()
             n += 1
 
@@ -64,8 +74,14 @@ def record(out_path: Path, idle_timeout_s: float = 30.0) -> int:
 def start_recorder(ap: RealAutopilot, out_path: Path) -> subprocess.Popen:
     """``record`` as a process in the vehicle's namespace (terminate it after the flight)."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    return ap.ns.popen([sys.executable, str(Path(__file__).resolve()), "--record", str(out_path)], env=env, cwd=REPO,
-                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    return ap.ns.popen(
+        [sys.executable, str(Path(__file__).resolve()), "--record", str(out_path)],
+        env=env,
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
 
 
 def _rms(a: np.ndarray):
@@ -119,10 +135,12 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
         "samples": int(m.sum()),
         "clock_fit_residual_ms": round(float(np.std(t_sent - np.polyval(fit, w))) * 1000.0, 1),
         "vehicle_speedup": round(float(fit[0]), 2),  # vehicle seconds per wall second
-        "estimate_minus_setpoint_rms_axes_m": _rms(e_sp), "truth_minus_setpoint_rms_axes_m": _rms(tr_sp),
+        "estimate_minus_setpoint_rms_axes_m": _rms(e_sp),
+        "truth_minus_setpoint_rms_axes_m": _rms(tr_sp),
         "estimate_minus_truth_rms_axes_m": _rms(e_tr),
-        "corr_setpoint_error_vs_estimate_error": [round(float(np.corrcoef(e_sp[:, i], e_tr[:, i])[0, 1]), 2)
-                                                  for i in range(3)],
+        "corr_setpoint_error_vs_estimate_error": [
+            round(float(np.corrcoef(e_sp[:, i], e_tr[:, i])[0, 1]), 2) for i in range(3)
+        ],
         "ekf_offset_at_rest_m": offset.round(3).tolist() if at_rest.sum() > 20 else None,
         "truth_from_setpoint_max_m": round(float(truth_from_sp.max()), 3),
         "truth_from_setpoint_rms_m": _rms(truth_from_sp),
@@ -142,8 +160,25 @@ def fly(plan: Path, out: Path, speed: float) -> dict:
         recorder = start_recorder(ap, out / "truth.jsonl")
         try:
             env = {**os.environ, "PYTHONPATH": str(REPO)}
-            r = ap.ns.run([sys.executable, "-m", "mission", "fly", str(plan), "--connect", ap.url, "--json", "--log",
-                           str(out / "real.jsonl")], capture_output=True, text=True, timeout=1800, cwd=REPO, env=env)
+            r = ap.ns.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "mission",
+                    "fly",
+                    str(plan),
+                    "--connect",
+                    ap.url,
+                    "--json",
+                    "--log",
+                    str(out / "real.jsonl"),
+                ],
+                capture_output=True,
+                text=True,
+                timeout=1800,
+                cwd=REPO,
+                env=env,
+            )
         finally:
             recorder.terminate()
             recorder.wait(5)
@@ -151,8 +186,11 @@ def fly(plan: Path, out: Path, speed: float) -> dict:
     if r.returncode not in (0, 3):
         raise SystemExit(f"mission fly failed ({r.returncode}): {r.stderr.strip().splitlines()[-1:]}")
     flight = json.loads(r.stdout)
-    return {"tracking": {k: flight["tracking"][k] for k in ("max_error_m", "rms_error_m", "max_yaw_error_rad")},
-            "exit": r.returncode, **analyse(out / "real.jsonl", out / "truth.jsonl")}
+    return {
+        "tracking": {k: flight["tracking"][k] for k in ("max_error_m", "rms_error_m", "max_yaw_error_rad")},
+        "exit": r.returncode,
+        **analyse(out / "real.jsonl", out / "truth.jsonl"),
+    }
 
 
 def main() -> int:

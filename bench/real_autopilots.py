@@ -36,15 +36,22 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from sitl.real import RealAutopilot, unavailable_reason, wait_heartbeat  # noqa: E402
+from px4_truth import analyse as analyse_truth  # noqa: E402
+from px4_truth import start_recorder
 
-from px4_truth import analyse as analyse_truth, start_recorder  # noqa: E402
+from sitl.real import RealAutopilot, unavailable_reason, wait_heartbeat  # noqa: E402
 
 
 def _mission(ap: RealAutopilot, *argv: str, timeout_s: float = 1800.0) -> tuple[int, dict | None, str]:
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    r = ap.ns.run([sys.executable, "-m", "mission", *argv, "--connect", ap.url], capture_output=True, text=True,
-                  timeout=timeout_s, cwd=REPO, env=env)
+    r = ap.ns.run(
+        [sys.executable, "-m", "mission", *argv, "--connect", ap.url],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        cwd=REPO,
+        env=env,
+    )
     try:
         out = json.loads(r.stdout) if r.stdout.strip() else None
     except json.JSONDecodeError:
@@ -55,13 +62,20 @@ def _mission(ap: RealAutopilot, *argv: str, timeout_s: float = 1800.0) -> tuple[
 def _camera(ap: RealAutopilot, log_dir: Path) -> subprocess.Popen | None:
     """`sitl camera` in the vehicle's namespace, if this checkout has it."""
     env = {**os.environ, "PYTHONPATH": str(REPO)}
-    probe = subprocess.run([sys.executable, "-m", "sitl.cli", "camera", "--help"], capture_output=True, env=env,
-                           cwd=REPO)
+    probe = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "camera", "--help"], capture_output=True, env=env, cwd=REPO
+    )
     if probe.returncode != 0:
         return None
     err = open(log_dir / f"camera-{ap.flavour}.log", "wb")
-    return ap.ns.popen([sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour], env=env, cwd=REPO,
-                       stdout=err, stderr=subprocess.STDOUT, start_new_session=True)
+    return ap.ns.popen(
+        [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour],
+        env=env,
+        cwd=REPO,
+        stdout=err,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
 
 
 def _summary(out: dict | None) -> dict:
@@ -80,8 +94,10 @@ def _summary(out: dict | None) -> dict:
         "inspection_duration_s": out.get("inspection_duration_s"),
     }
     if out.get("tracking"):
-        s["tracking"] = {k: out["tracking"][k] for k in ("max_x_m", "max_y_m", "max_z_m", "max_error_m",
-                                                          "rms_error_m", "max_yaw_error_rad")}
+        s["tracking"] = {
+            k: out["tracking"][k]
+            for k in ("max_x_m", "max_y_m", "max_z_m", "max_error_m", "rms_error_m", "max_yaw_error_rad")
+        }
     for k in ("limits", "flown_length_m", "planned_length_m", "closest_to_crane_m"):
         if k in out:
             s[k] = out[k]
@@ -97,14 +113,26 @@ def _feedback_gaps(log: Path) -> dict:
     """Inspection setpoints sent with and without position feedback (a zero ``fb`` or ``fbp``: no fresh estimate)."""
     from mission.flight.flightlog import FlightLog
 
-    fbs = [r.get("fb", r.get("fbp")) for r in FlightLog.load(log).of("sp")
-           if r.get("seg") == "inspection" and ("fb" in r or "fbp" in r)]
+    fbs = [
+        r.get("fb", r.get("fbp"))
+        for r in FlightLog.load(log).of("sp")
+        if r.get("seg") == "inspection" and ("fb" in r or "fbp" in r)
+    ]
     return {"setpoints": len(fbs), "without_feedback": sum(1 for f in fbs if not any(f))}
 
 
-def run(flavour: str, mode: str, plan: Path, speed: float, camera: bool, work: Path,
-        gains: tuple[float, float, float] | None = None, tag: str = "", send_ahead_s: float | None = None,
-        truth: bool = False) -> dict:
+def run(
+    flavour: str,
+    mode: str,
+    plan: Path,
+    speed: float,
+    camera: bool,
+    work: Path,
+    gains: tuple[float, float, float] | None = None,
+    tag: str = "",
+    send_ahead_s: float | None = None,
+    truth: bool = False,
+) -> dict:
     t0 = time.perf_counter()
     res: dict = {"autopilot": flavour, "mode": mode, "speed": speed}
     params = CAMERA_PARAMS.get(flavour, {}) if camera else {}
@@ -160,18 +188,30 @@ def main() -> int:
     ap.add_argument("--speed", type=float, default=5.0)
     ap.add_argument("--config", default=str(REPO / "configs" / "portal_crane.yaml"))
     ap.add_argument("--no-camera", action="store_true")
-    ap.add_argument("--feedback", default="default", help="offboard gains to fly, comma-separated K:G:Y (velocity "
-                                                    "form 1/s, position form, heading 1/s) or default")
-    ap.add_argument("--send-ahead", default="default", help="offboard send-ahead values to fly (s), comma-separated, "
-                                                        "or default")
+    ap.add_argument(
+        "--feedback",
+        default="default",
+        help="offboard gains to fly, comma-separated K:G:Y (velocity form 1/s, position form, heading 1/s) or default",
+    )
+    ap.add_argument(
+        "--send-ahead", default="default", help="offboard send-ahead values to fly (s), comma-separated, or default"
+    )
     ap.add_argument("--repeats", type=int, default=1, help="fresh boots per (autopilot, mode, gain)")
-    ap.add_argument("--truth", action="store_true", help="PX4 offboard: record SIH's ground truth beside each flight "
-                                                        "and report it (bench/px4_truth.py)")
+    ap.add_argument(
+        "--truth",
+        action="store_true",
+        help="PX4 offboard: record SIH's ground truth beside each flight and report it (bench/px4_truth.py)",
+    )
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="bench-real-"))
     plan = work / "plan"
-    r = subprocess.run([sys.executable, "-m", "mission", "plan", args.config, "--out", str(plan)], cwd=REPO,
-                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "plan", args.config, "--out", str(plan)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
     if r.returncode != 0:
         print(r.stderr, file=sys.stderr)
         return 1
@@ -182,19 +222,23 @@ def main() -> int:
             if why:
                 runs.append({"autopilot": flavour, "mode": mode, "skipped": why})
                 continue
-            gains = [None if g == "default" else tuple(float(x) for x in (g + ":0:0").split(":")[:3])
-                     for g in args.feedback.split(",")]
+            gains = [
+                None if g == "default" else tuple(float(x) for x in (g + ":0:0").split(":")[:3])
+                for g in args.feedback.split(",")
+            ]
             aheads = [None if a == "default" else float(a) for a in args.send_ahead.split(",")]
             for rep in range(args.repeats):
-                for gain in (gains if mode == "offboard" else [None]):
-                    for ahead in (aheads if mode == "offboard" else [None]):
-                        tag = ("-default" if gain is None else "-k{:g}-g{:g}-y{:g}".format(*gain))
+                for gain in gains if mode == "offboard" else [None]:
+                    for ahead in aheads if mode == "offboard" else [None]:
+                        tag = "-default" if gain is None else "-k{:g}-g{:g}-y{:g}".format(*gain)
                         tag += ("" if ahead is None else f"-a{ahead:g}") + f"-r{rep}"
-                        runs.append(run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, ahead,
-                                            args.truth))
+                        runs.append(
+                            run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, ahead, args.truth)
+                        )
                         print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
-    print(json.dumps({"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs},
-                     indent=1))
+    print(
+        json.dumps({"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs}, indent=1)
+    )
     return 0
 
 

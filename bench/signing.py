@@ -34,8 +34,7 @@ def _rtf(flavour: str, key: bytes | None, seconds: float) -> tuple[float, float]
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.setblocking(False)
-    srv = SitlServer(autopilot=flavour, speedup=math.inf, out=f"udp:127.0.0.1:{rx.getsockname()[1]}",
-                     signing_key=key)
+    srv = SitlServer(autopilot=flavour, speedup=math.inf, out=f"udp:127.0.0.1:{rx.getsockname()[1]}", signing_key=key)
     srv.start()
     srv.wait_ready()
     frames, t0, s0 = 0, time.perf_counter(), srv.sim_time_s
@@ -68,8 +67,10 @@ def _codec_us(n: int = 20000) -> dict:
     it = iter(frames)
     check = timeit.timeit(lambda: parser.parse_buffer(next(it)), number=n) / n
     assert parser.signing.goodsig_count == n
-    return {"pack_us": {"unsigned": round(plain * 1e6, 2), "signed": round(signed * 1e6, 2)},
-            "check_us": round(check * 1e6, 2)}
+    return {
+        "pack_us": {"unsigned": round(plain * 1e6, 2), "signed": round(signed * 1e6, 2)},
+        "check_us": round(check * 1e6, 2),
+    }
 
 
 def main() -> None:
@@ -84,8 +85,17 @@ def main() -> None:
             r, fps = _rtf(args.autopilot, key, args.seconds)
             rtf[name].append(round(r, 1))
             rtf["frames_per_sim_s"].append(round(fps))
-    print(json.dumps({"autopilot": args.autopilot, "rtf": rtf, **_codec_us(),
-                      "load_avg": [round(x, 2) for x in os.getloadavg()]}, indent=1))
+    print(
+        json.dumps(
+            {
+                "autopilot": args.autopilot,
+                "rtf": rtf,
+                **_codec_us(),
+                "load_avg": [round(x, 2) for x in os.getloadavg()],
+            },
+            indent=1,
+        )
+    )
 
 
 if __name__ == "__main__":

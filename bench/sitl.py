@@ -30,8 +30,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np  # noqa: E402
 
-from sitl.dynamics import QuadrotorParams  # noqa: E402
 from sitl.controller import ControllerGains  # noqa: E402
+from sitl.dynamics import QuadrotorParams  # noqa: E402
 from sitl.reference import HORIZON_S as REFERENCE_HORIZON_S  # noqa: E402
 from sitl.reference import FeedforwardEstimator  # noqa: E402
 from sitl.simulator import (  # noqa: E402
@@ -78,8 +78,17 @@ def _stream_setpoints(n_samples: int, stream_hz: float, propagate: bool) -> list
         t_k = k / stream_hz
         r = figure_eight_reference(t_k)
         jerk, snap, yaw_acc = est.push(t_k, r.acc_ned_m_s2, r.yaw_rate_rad_s)
-        extra = dict(jerk_ned_m_s3=jerk, snap_ned_m_s4=snap, yaw_acc_rad_s2=yaw_acc, t_ref_s=t_k,
-                     horizon_s=REFERENCE_HORIZON_S) if propagate else {}
+        extra = (
+            dict(
+                jerk_ned_m_s3=jerk,
+                snap_ned_m_s4=snap,
+                yaw_acc_rad_s2=yaw_acc,
+                t_ref_s=t_k,
+                horizon_s=REFERENCE_HORIZON_S,
+            )
+            if propagate
+            else {}
+        )
         out.append(Setpoint(**{f: getattr(r, f) for f in PVA_YAW}, **extra))
     return out
 
@@ -104,8 +113,12 @@ def _run_stream(seconds: float, propagate: bool, stream_hz: float = 50.0, chunk_
 
 def _fig8_error(rate_hz: float, controller_rate_hz: float, seconds: float = 15.0) -> dict:
     p = QuadrotorParams()
-    sim = Simulator(p, rate_hz=rate_hz, controller_rate_hz=controller_rate_hz,
-                    initial_state=state_on_reference(p, figure_eight_reference(0.0)))
+    sim = Simulator(
+        p,
+        rate_hz=rate_hz,
+        controller_rate_hz=controller_rate_hz,
+        initial_state=state_on_reference(p, figure_eight_reference(0.0)),
+    )
     sim.arm()
     e_pos = e_yaw = 0.0
     for _ in range(int(seconds * rate_hz)):
@@ -138,9 +151,15 @@ def physics(seconds: float = 60.0) -> dict:
     }
 
 
-def _fig8_lap(wind=None, laps: float = 1.0, params: QuadrotorParams | None = None, zoh_hz: float | None = None,
-              fields: tuple[str, ...] | None = None, stream_hz: float | None = None,
-              **kw) -> tuple[float, float, float]:
+def _fig8_lap(
+    wind=None,
+    laps: float = 1.0,
+    params: QuadrotorParams | None = None,
+    zoh_hz: float | None = None,
+    fields: tuple[str, ...] | None = None,
+    stream_hz: float | None = None,
+    **kw,
+) -> tuple[float, float, float]:
     """(max position error m, rms m, max yaw error rad) over `laps` of the figure-eight.
 
     Default: the full reference every step. `zoh_hz` / `fields`: like MAVLink setpoints, only
@@ -174,7 +193,9 @@ def _fig8_lap(wind=None, laps: float = 1.0, params: QuadrotorParams | None = Non
 def _wind5():
     from sitl.params import load_wind
 
-    return load_wind(os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "wind_5ms.yaml"))
+    return load_wind(
+        os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "wind_5ms.yaml")
+    )
 
 
 def tracking() -> dict:
@@ -220,9 +241,14 @@ def tracking() -> dict:
         "fig8_wind5_gusts": {"wind": wind5},
         "fig8_wind5_gusts_2laps": {"wind": wind5, "laps": 2.0},
         "fig8_no_wind_model_mismatch": {
-            "params": QuadrotorParams(mass_kg=2.6, inertia_kg_m2=(0.033, 0.033, 0.06),
-                                      drag_coeff_frd_n_per_m_s=(0.325, 0.325, 0.39), motor_time_constant_s=0.04),
-            "controller_params": p},
+            "params": QuadrotorParams(
+                mass_kg=2.6,
+                inertia_kg_m2=(0.033, 0.033, 0.06),
+                drag_coeff_frd_n_per_m_s=(0.325, 0.325, 0.39),
+                motor_time_constant_s=0.04,
+            ),
+            "controller_params": p,
+        },
         "fig8_no_wind_zoh50_pos_vel_acc_yaw_rate": {"zoh_hz": 50.0, "fields": PVA_YAW},
         "fig8_no_wind_zoh20_pos_vel_acc_yaw_rate": {"zoh_hz": 20.0, "fields": PVA_YAW},
         "fig8_no_wind_zoh50_pos_vel_yaw": {"zoh_hz": 50.0, "fields": ("pos_ned_m", "vel_ned_m_s", "yaw_rad")},
@@ -230,8 +256,10 @@ def tracking() -> dict:
         "fig8_no_wind_stream20_propagated": {"stream_hz": 20.0, "controller_rate_hz": 250.0},
         "fig8_no_wind_no_drag_comp": {"gains": ControllerGains(drag_compensation=False)},
         "fig8_no_wind_estimate_noise": {"estimate_noise": NOISE},
-        "fig8_no_wind_estimate_noise_lag_lead": {"estimate_noise": NOISE,
-                                                 "gains": ControllerGains(motor_lag_compensation=True)},
+        "fig8_no_wind_estimate_noise_lag_lead": {
+            "estimate_noise": NOISE,
+            "gains": ControllerGains(motor_lag_compensation=True),
+        },
     }
     for name, kw in cases.items():
         e_max, e_rms, y_max = _fig8_lap(**kw)
@@ -287,10 +315,14 @@ def sitl_rtf(seconds: float = 60.0) -> dict:
     done.set()
     th.join(1.0)
     rx.close()
-    return {"sitl_rtf": round(sim / wall, 2), "sitl_rtf_sim_s": round(sim, 1),
-            "sitl_rtf_msgs_sent_per_sim_s": round(sent / sim, 1),
-            "sitl_rtf_msgs_received_per_sim_s": round(n / sim, 1), "sitl_rtf_airborne": airborne,
-            "sitl_rtf_scenario": "px4 flavour, default telemetry rates, arm + takeoff to 10 m then hover, speedup max"}
+    return {
+        "sitl_rtf": round(sim / wall, 2),
+        "sitl_rtf_sim_s": round(sim, 1),
+        "sitl_rtf_msgs_sent_per_sim_s": round(sent / sim, 1),
+        "sitl_rtf_msgs_received_per_sim_s": round(n / sim, 1),
+        "sitl_rtf_airborne": airborne,
+        "sitl_rtf_scenario": "px4 flavour, default telemetry rates, arm + takeoff to 10 m then hover, speedup max",
+    }
 
 
 SECTIONS = {"physics": physics, "tracking": tracking, "sitl_rtf": sitl_rtf}

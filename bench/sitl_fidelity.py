@@ -29,8 +29,15 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from mission.config import load_config  # noqa: E402
-from mission.flight.fidelity import (compare, figure_eight_plan, fly_builtin, fly_real, median_tracking,  # noqa: E402
-                                     short_crane_config, tracking_of)
+from mission.flight.fidelity import (
+    compare,
+    figure_eight_plan,
+    fly_builtin,
+    fly_real,
+    median_tracking,  # noqa: E402
+    short_crane_config,
+    tracking_of,
+)
 from mission.planning.pipeline import plan_mission  # noqa: E402
 from mission.planning.plan_io import save_plan  # noqa: E402
 from sitl.real import unavailable_reason  # noqa: E402
@@ -59,10 +66,20 @@ def _fly_side(repeats: int, fly) -> dict:
     for i in range(repeats):
         t0 = time.perf_counter()
         flights.append(fly(i))
-        each.append({"tracking": tracking_of(flights[-1]), "exit": flights[-1]["exit"],
-                     "error": flights[-1]["error"], "wall_s": round(time.perf_counter() - t0, 1)})
-    side = {"tracking": median_tracking(flights), "exit": max(f["exit"] for f in flights),
-            "error": next((f["error"] for f in flights if f["error"]), None), "wall_s": sum(e["wall_s"] for e in each)}
+        each.append(
+            {
+                "tracking": tracking_of(flights[-1]),
+                "exit": flights[-1]["exit"],
+                "error": flights[-1]["error"],
+                "wall_s": round(time.perf_counter() - t0, 1),
+            }
+        )
+    side = {
+        "tracking": median_tracking(flights),
+        "exit": max(f["exit"] for f in flights),
+        "error": next((f["error"] for f in flights if f["error"]), None),
+        "wall_s": sum(e["wall_s"] for e in each),
+    }
     if repeats > 1:
         side["flights"] = each
     return side
@@ -84,20 +101,29 @@ def main() -> int:
         why = None if args.no_real else unavailable_reason(flavour)
         for name, plan_dir in plans.items():
             run: dict = {"autopilot": flavour, "plan": name}
-            run["builtin"] = _fly_side(args.repeats, lambda i: fly_builtin(
-                plan_dir, flavour, args.speed, fidelity=args.fidelity, seed=i,
-                log=work / f"{flavour}-{name}-builtin-{i}.jsonl"))
+            run["builtin"] = _fly_side(
+                args.repeats,
+                lambda i: fly_builtin(
+                    plan_dir,
+                    flavour,
+                    args.speed,
+                    fidelity=args.fidelity,
+                    seed=i,
+                    log=work / f"{flavour}-{name}-builtin-{i}.jsonl",
+                ),
+            )
             run["builtin"]["fidelity"] = args.fidelity
             if args.no_real or why:
                 run["real"] = {"skipped": "--no-real" if args.no_real else why}
             else:
-                run["real"] = _fly_side(args.repeats, lambda i: fly_real(
-                    plan_dir, flavour, args.speed, log=work / f"{flavour}-{name}-real-{i}.jsonl"))
+                run["real"] = _fly_side(
+                    args.repeats,
+                    lambda i: fly_real(plan_dir, flavour, args.speed, log=work / f"{flavour}-{name}-real-{i}.jsonl"),
+                )
                 run.update(compare(run["builtin"]["tracking"], run["real"]["tracking"]))
             runs.append(run)
             print(json.dumps(run), file=sys.stderr, flush=True)
-    print(json.dumps({"speed": args.speed, "load_average": os.getloadavg(), "work": str(work), "runs": runs},
-                     indent=1))
+    print(json.dumps({"speed": args.speed, "load_average": os.getloadavg(), "work": str(work), "runs": runs}, indent=1))
     return 0
 
 

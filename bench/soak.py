@@ -58,11 +58,16 @@ def windows(samples: list[dict], minutes: float) -> list[dict]:
         if s["sim_time_s"] // w > start["sim_time_s"] // w or s is samples[-1]:
             diff = [b - a for a, b in zip(start["loop_hist"], s["loop_hist"])]
             top = max((i for i, c in enumerate(diff) if c), default=-1)
-            out.append({"sim_min": [round(start["sim_time_s"] / 60, 1), round(s["sim_time_s"] / 60, 1)],
-                        "loops": sum(diff), "p50_ms": LoopHistogram.percentile_ms(diff, 0.5),
-                        "p99_ms": LoopHistogram.percentile_ms(diff, 0.99),
-                        "max_bin_ms": (top + 1) * s["loop_bin_ms"] if top >= 0 else None,
-                        "rss_mb": round(s["rss_kb"] / 1024, 1)})
+            out.append(
+                {
+                    "sim_min": [round(start["sim_time_s"] / 60, 1), round(s["sim_time_s"] / 60, 1)],
+                    "loops": sum(diff),
+                    "p50_ms": LoopHistogram.percentile_ms(diff, 0.5),
+                    "p99_ms": LoopHistogram.percentile_ms(diff, 0.99),
+                    "max_bin_ms": (top + 1) * s["loop_bin_ms"] if top >= 0 else None,
+                    "rss_mb": round(s["rss_kb"] / 1024, 1),
+                }
+            )
             start = s
     return out
 
@@ -92,14 +97,27 @@ def main() -> int:
         sampler = Sampler(stats)
         sampler.start()
         while not sampler.samples or sampler.samples[-1]["sim_time_s"] < args.sim_minutes * 60.0:
-            argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", sitl.url, "--speedup",
-                    f"{args.speedup:g}", "--json", "--log", str(work / f"flight{len(flights)}.jsonl")]
+            argv = [
+                sys.executable,
+                "-m",
+                "mission",
+                "fly",
+                str(plan_dir),
+                "--connect",
+                sitl.url,
+                "--speedup",
+                f"{args.speedup:g}",
+                "--json",
+                "--log",
+                str(work / f"flight{len(flights)}.jsonl"),
+            ]
             r = subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=3600)
             f = {"exit": r.returncode, "wall_s": None, "max_error_m": None}
             if r.returncode in (0, 3):
                 out = json.loads(r.stdout)
-                f.update(wall_s=out["wall_s"], max_error_m=out["tracking"]["max_error_m"],
-                         images=out.get("images_captured"))
+                f.update(
+                    wall_s=out["wall_s"], max_error_m=out["tracking"]["max_error_m"], images=out.get("images_captured")
+                )
             else:
                 f["error"] = (r.stderr.strip().splitlines() or ["?"])[-1]
             flights.append(f)
@@ -111,17 +129,25 @@ def main() -> int:
     first, last = samples[0], samples[-1]
     after_first = next((s for s in samples if s["sim_time_s"] >= 600.0), first)
     out = {
-        "autopilot": args.autopilot, "speedup": args.speedup, "sim_minutes": round(last["sim_time_s"] / 60, 1),
-        "wall_s": round(time.monotonic() - t0, 1), "samples": len(samples), "flights": len(flights),
-        "rss_mb": {"first": round(first["rss_kb"] / 1024, 1), "at_10_min": round(after_first["rss_kb"] / 1024, 1),
-                   "last": round(last["rss_kb"] / 1024, 1),
-                   "growth_pct": round(100 * (last["rss_kb"] - first["rss_kb"]) / first["rss_kb"], 2),
-                   "growth_after_10_min_pct": round(100 * (last["rss_kb"] - after_first["rss_kb"])
-                                                    / after_first["rss_kb"], 2)},
+        "autopilot": args.autopilot,
+        "speedup": args.speedup,
+        "sim_minutes": round(last["sim_time_s"] / 60, 1),
+        "wall_s": round(time.monotonic() - t0, 1),
+        "samples": len(samples),
+        "flights": len(flights),
+        "rss_mb": {
+            "first": round(first["rss_kb"] / 1024, 1),
+            "at_10_min": round(after_first["rss_kb"] / 1024, 1),
+            "last": round(last["rss_kb"] / 1024, 1),
+            "growth_pct": round(100 * (last["rss_kb"] - first["rss_kb"]) / first["rss_kb"], 2),
+            "growth_after_10_min_pct": round(100 * (last["rss_kb"] - after_first["rss_kb"]) / after_first["rss_kb"], 2),
+        },
         "loop_ms": windows(samples, args.window_minutes),
-        "lag_resets": last["lag_resets"], "handler_errors": last["handler_errors"],
+        "lag_resets": last["lag_resets"],
+        "handler_errors": last["handler_errors"],
         "flight_runs": flights,
-        "load_before": [round(v, 2) for v in load0], "load_after": [round(v, 2) for v in os.getloadavg()],
+        "load_before": [round(v, 2) for v in load0],
+        "load_after": [round(v, 2) for v in os.getloadavg()],
     }
     print(json.dumps(out, indent=1))
     return 0

@@ -39,19 +39,23 @@ def _stats(intervals_s: np.ndarray, period_s: float) -> dict:
         return {}
     ms = intervals_s * 1000
     jit = np.abs(intervals_s - period_s) * 1000
-    return {"p50": round(float(np.percentile(ms, 50)), 3), "p99": round(float(np.percentile(ms, 99)), 3),
-            "max": round(float(ms.max()), 3), "jitter_p50": round(float(np.percentile(jit, 50)), 3),
-            "jitter_p99": round(float(np.percentile(jit, 99)), 3)}
+    return {
+        "p50": round(float(np.percentile(ms, 50)), 3),
+        "p99": round(float(np.percentile(ms, 99)), 3),
+        "max": round(float(ms.max()), 3),
+        "jitter_p50": round(float(np.percentile(jit, 50)), 3),
+        "jitter_p99": round(float(np.percentile(jit, 99)), 3),
+    }
 
 
 def stream_bench(rate_hz: float, seconds: float, speedup: float, sitl_mode: str) -> dict:
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
-    from mission.flight.sitl_process import free_udp_port
     from mission.flight.flightlog import FlightLog
     from mission.flight.link import connect, mavlink
     from mission.flight.session import VehicleSession
     from mission.flight.setpoint_sources import HoldSource
     from mission.flight.setpoint_stream import no_gc_pauses
+    from mission.flight.sitl_process import free_udp_port
 
     srv = proc = None
     port = free_udp_port()
@@ -63,8 +67,11 @@ def stream_bench(rate_hz: float, seconds: float, speedup: float, sitl_mode: str)
         srv = SitlServer(autopilot="px4", speedup=speedup, out=url, truth_log=False).start()
         srv.wait_ready()
     else:
-        proc = subprocess.Popen([sys.executable, "-m", "sitl.cli", "serve", "--autopilot", "px4", "--speedup",
-                                 str(speedup), "--out", url], cwd=REPO, stdout=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "sitl.cli", "serve", "--autopilot", "px4", "--speedup", str(speedup), "--out", url],
+            cwd=REPO,
+            stdout=subprocess.DEVNULL,
+        )
     link = connect(url, flavour="px4", timeout_s=20.0)
     log = FlightLog.create(None)
     try:
@@ -89,12 +96,21 @@ def stream_bench(rate_hz: float, seconds: float, speedup: float, sitl_mode: str)
     wall = np.diff(sp["wall_s"])
     ap = np.diff(sp["t_s"])
     span = float(sp["t_s"][-1] - sp["t_s"][0]) if len(sp["t_s"]) > 1 else 0.0
-    return {"bench": "setpoint stream", "sitl": sitl_mode, "autopilot": "px4", "rate_hz": rate_hz, "speedup": speedup,
-            "autopilot_seconds": round(span, 2), "setpoints": int(len(sp["t_s"])),
-            "achieved_rate_hz": round((len(sp["t_s"]) - 1) / span, 3) if span > 0 else 0.0,
-            "interval_wall_ms": _stats(wall, period / speedup),  # wall clock; nominal period / speed-up
-            "interval_autopilot_ms": _stats(ap, period), "late_skipped": s.late_skipped,
-            "load_avg_1min": round(os.getloadavg()[0], 2), "t0": round(t0, 3)}
+    return {
+        "bench": "setpoint stream",
+        "sitl": sitl_mode,
+        "autopilot": "px4",
+        "rate_hz": rate_hz,
+        "speedup": speedup,
+        "autopilot_seconds": round(span, 2),
+        "setpoints": int(len(sp["t_s"])),
+        "achieved_rate_hz": round((len(sp["t_s"]) - 1) / span, 3) if span > 0 else 0.0,
+        "interval_wall_ms": _stats(wall, period / speedup),  # wall clock; nominal period / speed-up
+        "interval_autopilot_ms": _stats(ap, period),
+        "late_skipped": s.late_skipped,
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+        "t0": round(t0, 3),
+    }
 
 
 def full_bench(speedup: float, wind: bool, autopilot: str) -> dict:
@@ -106,8 +122,19 @@ def full_bench(speedup: float, wind: bool, autopilot: str) -> dict:
 
     with tempfile.TemporaryDirectory() as d:
         save_plan(plan_mission(load_config(REPO / "configs" / "portal_crane.yaml")), d)
-        cmd = [sys.executable, "-m", "mission", "fly", d, "--sitl", "--json", "--autopilot", autopilot,
-               "--speedup", str(speedup)] + (["--wind"] if wind else [])
+        cmd = [
+            sys.executable,
+            "-m",
+            "mission",
+            "fly",
+            d,
+            "--sitl",
+            "--json",
+            "--autopilot",
+            autopilot,
+            "--speedup",
+            str(speedup),
+        ] + (["--wind"] if wind else [])
         t = time.perf_counter()
         res = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True)
         if res.returncode != 0:
@@ -115,14 +142,25 @@ def full_bench(speedup: float, wind: bool, autopilot: str) -> dict:
         rep = json.loads(res.stdout)
         wall = time.perf_counter() - t
     vp = rep["viewpoints"]
-    return {"bench": "full inspection, offboard", "autopilot": autopilot, "speedup": speedup, "wind": wind,
-            "tracking": rep["tracking"], "tracking_time_shifted": rep["tracking_time_shifted"],
-            "astar_deviation_m": rep["astar_deviation_m"], "flown_length_m": rep["flown_length_m"],
-            "planned_length_m": rep.get("planned_length_m"), "late_setpoints_skipped": rep["late_setpoints_skipped"],
-            "viewpoints_reached": sum(v["reached"] for v in vp), "viewpoints": len(vp),
-            "max_working_distance_error_pct": round(max(abs(v["working_distance_m"] / v["d_work_m"] - 1) for v in vp)
-                                                    * 100, 3),
-            "wall_s": round(wall, 1), "load_avg_1min": round(os.getloadavg()[0], 2)}
+    return {
+        "bench": "full inspection, offboard",
+        "autopilot": autopilot,
+        "speedup": speedup,
+        "wind": wind,
+        "tracking": rep["tracking"],
+        "tracking_time_shifted": rep["tracking_time_shifted"],
+        "astar_deviation_m": rep["astar_deviation_m"],
+        "flown_length_m": rep["flown_length_m"],
+        "planned_length_m": rep.get("planned_length_m"),
+        "late_setpoints_skipped": rep["late_setpoints_skipped"],
+        "viewpoints_reached": sum(v["reached"] for v in vp),
+        "viewpoints": len(vp),
+        "max_working_distance_error_pct": round(
+            max(abs(v["working_distance_m"] / v["d_work_m"] - 1) for v in vp) * 100, 3
+        ),
+        "wall_s": round(wall, 1),
+        "load_avg_1min": round(os.getloadavg()[0], 2),
+    }
 
 
 def main() -> None:

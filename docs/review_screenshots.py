@@ -34,7 +34,8 @@ def _shrink(png: Path, width: int = 1600) -> None:
     if im.width > width:
         im = im.resize((width, round(im.height * width / im.width)), Image.LANCZOS)
     im.convert("RGB").quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(
-        png, optimize=True)
+        png, optimize=True
+    )
 
 
 def _xvfb() -> tuple[subprocess.Popen | None, str]:
@@ -46,16 +47,31 @@ def _xvfb() -> tuple[subprocess.Popen | None, str]:
     display = ":97"
     # a screen twice the window: the pointer starts at the screen's centre, outside the 1600x1000 window at its
     # corner, so no hover tooltip lands in the picture
-    proc = subprocess.Popen([exe, display, "-screen", "0", "3400x2200x24"], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [exe, display, "-screen", "0", "3400x2200x24"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     return proc, display
 
 
 def viewer_shot(rrd: Path, png: Path, display: str, blueprint: Path | None = None) -> None:
-    cmd = [shutil.which("rerun") or "rerun", "--renderer", "vulkan", "--window-size", "1600x1000",
-           "--screenshot-to", str(png), str(rrd)] + ([str(blueprint)] if blueprint else [])
-    subprocess.run(cmd, env={**os.environ, "DISPLAY": display}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   timeout=300, check=True)
+    cmd = [
+        shutil.which("rerun") or "rerun",
+        "--renderer",
+        "vulkan",
+        "--window-size",
+        "1600x1000",
+        "--screenshot-to",
+        str(png),
+        str(rrd),
+    ] + ([str(blueprint)] if blueprint else [])
+    subprocess.run(
+        cmd,
+        env={**os.environ, "DISPLAY": display},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        timeout=300,
+        check=True,
+    )
     _shrink(png)
 
 
@@ -64,9 +80,22 @@ def page_shot(html: Path, png: Path, height: int, clip: tuple[int, int] | None =
     if exe is None:
         print("review_screenshots: no chromium: HTML screenshots skipped", file=sys.stderr)
         return
-    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                    f"--window-size=1100,{height}", f"--screenshot={png}", html.resolve().as_uri()],
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=120, check=True)
+    subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            f"--window-size=1100,{height}",
+            f"--screenshot={png}",
+            html.resolve().as_uri(),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        timeout=120,
+        check=True,
+    )
     if clip is not None:
         from PIL import Image
 
@@ -95,8 +124,10 @@ def web_viewer_shot(rrd: Path, png: Path) -> None:
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        print("review_screenshots: no playwright (pip install -e '.[review]'): web viewer screenshot skipped",
-              file=sys.stderr)
+        print(
+            "review_screenshots: no playwright (pip install -e '.[review]'): web viewer screenshot skipped",
+            file=sys.stderr,
+        )
         return
     exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
     if exe is None:
@@ -106,8 +137,18 @@ def web_viewer_shot(rrd: Path, png: Path) -> None:
 
     from mission.flight.sitl_process import free_port
 
-    cmd = [sys.executable, "-m", "mission", "review", "--web", str(rrd), "--web-port",
-           str(free_port(socket.SOCK_STREAM)), "--grpc-port", str(free_port(socket.SOCK_STREAM))]
+    cmd = [
+        sys.executable,
+        "-m",
+        "mission",
+        "review",
+        "--web",
+        str(rrd),
+        "--web-port",
+        str(free_port(socket.SOCK_STREAM)),
+        "--grpc-port",
+        str(free_port(socket.SOCK_STREAM)),
+    ]
     review = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=ROOT)
     try:
         line = review.stdout.readline()
@@ -115,9 +156,18 @@ def web_viewer_shot(rrd: Path, png: Path) -> None:
             raise SystemExit(f"review_screenshots: mission review --web printed {line!r}")
         url = line.split()[1] + "&theme=light"
         with sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path=exe, args=[
-                "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync"])
+            browser = pw.chromium.launch(
+                executable_path=exe,
+                args=[
+                    "--no-sandbox",
+                    "--use-angle=swiftshader",
+                    "--enable-unsafe-swiftshader",
+                    "--no-first-run",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                ],
+            )
             page = browser.new_page(viewport={"width": 1600, "height": 1000})
             page.goto(url)
             if not _stable_screenshot(page, png):
@@ -167,14 +217,24 @@ def main(argv: list[str] | None = None) -> int:
             from mission.outputs.flight_series import inspection_start_s
 
             t_mid = inspection_start_s(truncated(logs["offboard"], 1e9)) + 40.0
-            mid = record_demo(plan, tmp / "mid.rrd", {"offboard": truncated(logs["offboard"], t_mid)},
-                              {k: v[truth["t_s"] <= t_mid] for k, v in truth.items()}, play_state="following", until_s=t_mid)
+            mid = record_demo(
+                plan,
+                tmp / "mid.rrd",
+                {"offboard": truncated(logs["offboard"], t_mid)},
+                {k: v[truth["t_s"] <= t_mid] for k, v in truth.items()},
+                play_state="following",
+                until_s=t_mid,
+            )
             viewer_shot(mid, out / "recording_midflight.png", display)
             # 3. the web viewer as `mission review --web` serves the default recording, in the light theme
             web_viewer_shot(rrd, out / "recording_web_light.png")
         for kind in ("offboard", "mission"):
-            html = write_report(demo / "plan", Path(tempfile.gettempdir()) / f"review_report_{kind}.html",
-                                flight_log=logs[kind], truth=demo / "demo.rrd")
+            html = write_report(
+                demo / "plan",
+                Path(tempfile.gettempdir()) / f"review_report_{kind}.html",
+                flight_log=logs[kind],
+                truth=demo / "demo.rrd",
+            )
             page_shot(html, out / f"report_{kind}_views.png", 1300, (150, 1300))
             page_shot(html, out / f"report_{kind}_figures.png", 3300, (1290, 3300))
     finally:

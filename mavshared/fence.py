@@ -16,16 +16,22 @@ plane at the origin (pymap3d), the frame of MAVLink's local NED.
 from __future__ import annotations
 
 import dataclasses
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 import pymap3d
 
 from mavshared.geometry import point_to_polyline_distance
+
 # a fence position may be given in any global frame (GLOBAL_FRAMES: 0, 3, 5, 6, 10, 11): fences are horizontal
-from mavshared.mission_item import (CMD_NAV_FENCE_CIRCLE_EXCLUSION, CMD_NAV_FENCE_CIRCLE_INCLUSION,
-                                    CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                                    CMD_NAV_FENCE_RETURN_POINT, GLOBAL_FRAMES)
+from mavshared.mission_item import (
+    CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    CMD_NAV_FENCE_CIRCLE_INCLUSION,
+    CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+    CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    CMD_NAV_FENCE_RETURN_POINT,
+    GLOBAL_FRAMES,
+)
 
 
 class FenceError(ValueError):
@@ -35,8 +41,9 @@ class FenceError(ValueError):
 def lat_lon_to_ne_m(lat_deg, lon_deg, lat0_deg: float, lon0_deg: float) -> np.ndarray:
     """(..., 2) north, east metres of WGS84 positions (on the ellipsoid) from the origin (lat0, lon0), in its local
     tangent plane (pymap3d.geodetic2ned)."""
-    n, e, _ = pymap3d.geodetic2ned(np.asarray(lat_deg, dtype=float), np.asarray(lon_deg, dtype=float), 0.0,
-                                   lat0_deg, lon0_deg, 0.0)
+    n, e, _ = pymap3d.geodetic2ned(
+        np.asarray(lat_deg, dtype=float), np.asarray(lon_deg, dtype=float), 0.0, lat0_deg, lon0_deg, 0.0
+    )
     return np.stack([np.asarray(n, dtype=float), np.asarray(e, dtype=float)], axis=-1)
 
 
@@ -49,7 +56,9 @@ def points_in_polygon(points_ne_m: np.ndarray, vertices_ne_m: np.ndarray) -> np.
     pn, pe = p[:, None, 0], p[:, None, 1]
     straddles = (a[None, :, 0] > pn) != (b[None, :, 0] > pn)
     with np.errstate(divide="ignore", invalid="ignore"):
-        e_cross = a[None, :, 1] + (pn - a[None, :, 0]) * (b[None, :, 1] - a[None, :, 1]) / (b[None, :, 0] - a[None, :, 0])
+        e_cross = a[None, :, 1] + (pn - a[None, :, 0]) * (b[None, :, 1] - a[None, :, 1]) / (
+            b[None, :, 0] - a[None, :, 0]
+        )
     return (np.count_nonzero(straddles & (pe < e_cross), axis=1) % 2) == 1
 
 
@@ -77,8 +86,9 @@ class Zone:
 
     @property
     def kind(self) -> str:
-        return ("inclusion " if self.inclusion else "exclusion ") + ("polygon" if self.vertices_ne_m is not None
-                                                                    else "circle")
+        return ("inclusion " if self.inclusion else "exclusion ") + (
+            "polygon" if self.vertices_ne_m is not None else "circle"
+        )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -123,24 +133,34 @@ def fence_from_items(items: Iterable, origin_lat_lon_deg: tuple[float, float]) -
         if it.command == CMD_NAV_FENCE_RETURN_POINT:
             i += 1
             continue
-        if it.command not in (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, CMD_NAV_FENCE_CIRCLE_INCLUSION,
-                              CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+        if it.command not in (
+            CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+            CMD_NAV_FENCE_CIRCLE_INCLUSION,
+            CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+        ):
             raise FenceError(f"{where}: command {it.command} is not a fence command")
         if it.frame not in GLOBAL_FRAMES:
             raise FenceError(f"{where}: frame {it.frame} is not a global frame")
         if it.command in (CMD_NAV_FENCE_CIRCLE_INCLUSION, CMD_NAV_FENCE_CIRCLE_EXCLUSION):
             if not it.param1 > 0:
                 raise FenceError(f"{where}: circle radius {it.param1:g} m is not > 0")
-            zones.append(Zone(it.command == CMD_NAV_FENCE_CIRCLE_INCLUSION,
-                              centre_ne_m=lat_lon_to_ne_m(it.x * 1e-7, it.y * 1e-7, lat0, lon0),
-                              radius_m=float(it.param1)))
+            zones.append(
+                Zone(
+                    it.command == CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                    centre_ne_m=lat_lon_to_ne_m(it.x * 1e-7, it.y * 1e-7, lat0, lon0),
+                    radius_m=float(it.param1),
+                )
+            )
             i += 1
             continue
         count = int(it.param1)
-        group = items[i:i + count]
+        group = items[i : i + count]
         if count < 3 or len(group) < count or any(g.command != it.command or int(g.param1) != count for g in group):
-            raise FenceError(f"{where}: a polygon of {it.param1:g} vertices needs at least 3, each of them a "
-                             "consecutive item of the same command with that count")
+            raise FenceError(
+                f"{where}: a polygon of {it.param1:g} vertices needs at least 3, each of them a "
+                "consecutive item of the same command with that count"
+            )
         vertices = lat_lon_to_ne_m([g.x * 1e-7 for g in group], [g.y * 1e-7 for g in group], lat0, lon0)
         zones.append(Zone(it.command == CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, vertices_ne_m=vertices))
         i += count

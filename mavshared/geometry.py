@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def point_to_polyline_distance(points_m: np.ndarray, polyline_m: np.ndarray, pairs_per_chunk: int = 1 << 20
-                               ) -> np.ndarray:
+def point_to_polyline_distance(
+    points_m: np.ndarray, polyline_m: np.ndarray, pairs_per_chunk: int = 1 << 20
+) -> np.ndarray:
     """Distance (M,) from each point to the nearest point of the polyline (K+1 vertices). Vectorised over blocks of
     points sized so that a block holds about ``pairs_per_chunk`` point-segment pairs (~25 MB per temporary array):
     a 12,000-sample flight against a 4,000-vertex trajectory would otherwise take gigabytes."""

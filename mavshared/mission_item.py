@@ -30,13 +30,24 @@ FRAME_GLOBAL_TERRAIN_ALT = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT  # 10
 FRAME_GLOBAL_TERRAIN_ALT_INT = mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT  # 11
 
 #: Frames whose x/y are latitude/longitude.
-GLOBAL_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-                           FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT})
+GLOBAL_FRAMES = frozenset(
+    {
+        FRAME_GLOBAL,
+        FRAME_GLOBAL_RELATIVE_ALT,
+        FRAME_GLOBAL_INT,
+        FRAME_GLOBAL_RELATIVE_ALT_INT,
+        FRAME_GLOBAL_TERRAIN_ALT,
+        FRAME_GLOBAL_TERRAIN_ALT_INT,
+    }
+)
 #: Frames whose altitude is above home.
 RELATIVE_ALT_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT)
 #: Non-INT global frame -> its INT twin (same datum; only the float/int encoding in the message differs).
-INT_FRAME_OF = {FRAME_GLOBAL: FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT: FRAME_GLOBAL_RELATIVE_ALT_INT,
-                FRAME_GLOBAL_TERRAIN_ALT: FRAME_GLOBAL_TERRAIN_ALT_INT}
+INT_FRAME_OF = {
+    FRAME_GLOBAL: FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT: FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_GLOBAL_TERRAIN_ALT: FRAME_GLOBAL_TERRAIN_ALT_INT,
+}
 
 # Mission types (MAV_MISSION_TYPE): stored and transferred independently on the vehicle.
 MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION  # 0
@@ -103,9 +114,15 @@ CMD_NAV_FENCE_CIRCLE_INCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION  # 5
 CMD_NAV_FENCE_CIRCLE_EXCLUSION = mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION  # 5004
 CMD_NAV_RALLY_POINT = mavlink.MAV_CMD_NAV_RALLY_POINT  # 5100
 CMD_DO_WINCH = mavlink.MAV_CMD_DO_WINCH  # 42600
-FENCE_COMMANDS = frozenset({CMD_NAV_FENCE_RETURN_POINT, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                            CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, CMD_NAV_FENCE_CIRCLE_INCLUSION,
-                            CMD_NAV_FENCE_CIRCLE_EXCLUSION})
+FENCE_COMMANDS = frozenset(
+    {
+        CMD_NAV_FENCE_RETURN_POINT,
+        CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+        CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    }
+)
 RALLY_COMMANDS = frozenset({CMD_NAV_RALLY_POINT})
 
 _INT32 = (-(2**31), 2**31 - 1)
@@ -159,8 +176,16 @@ class MissionItem:
 
     def __post_init__(self) -> None:
         where = f"mission item seq {self.seq!r}"
-        for name, lo, hi in (("seq", 0, 65535), ("frame", 0, 255), ("command", 0, 65535), ("current", 0, 255),
-                             ("autocontinue", 0, 255), ("x", *_INT32), ("y", *_INT32), ("mission_type", 0, 255)):
+        for name, lo, hi in (
+            ("seq", 0, 65535),
+            ("frame", 0, 255),
+            ("command", 0, 65535),
+            ("current", 0, 255),
+            ("autocontinue", 0, 255),
+            ("x", *_INT32),
+            ("y", *_INT32),
+            ("mission_type", 0, 255),
+        ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int):
                 raise MissionError(f"{where}: {name} must be an integer, got {value!r}")
@@ -173,7 +198,7 @@ class MissionItem:
         if self.mission_type not in MISSION_TYPES:
             raise MissionError(f"{where}: mission_type={self.mission_type} is not MISSION (0), FENCE (1) or RALLY (2)")
 
-    def require_finite(self) -> "MissionItem":
+    def require_finite(self) -> MissionItem:
         """This item, if its params and z are finite or NaN; a one-line MissionError for an infinite one."""
         for name in ("param1", "param2", "param3", "param4", "z"):
             if math.isinf(getattr(self, name)):
@@ -210,13 +235,25 @@ class MissionItem:
     def to_msg(self, mav: Any, target_system: int, target_component: int) -> Any:
         """Encode as MISSION_ITEM_INT with pymavlink encoder `mav` (e.g. `link.mav`), ready for `link.send`."""
         return mav.mission_item_int_encode(
-            target_system, target_component, self.seq, self.frame, self.command, self.current, self.autocontinue,
-            float(self.param1), float(self.param2), float(self.param3), float(self.param4),
-            self.x, self.y, float(self.z), self.mission_type,
+            target_system,
+            target_component,
+            self.seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            float(self.param1),
+            float(self.param2),
+            float(self.param3),
+            float(self.param4),
+            self.x,
+            self.y,
+            float(self.z),
+            self.mission_type,
         )
 
     @classmethod
-    def from_msg(cls, msg: Any) -> "MissionItem":
+    def from_msg(cls, msg: Any) -> MissionItem:
         """The client's decode of a MISSION_ITEM_INT, or a legacy MISSION_ITEM (float x/y converted to the INT
         encoding); strict: a value that does not fit, or an infinite one, is a MissionError (the vehicle's own decode,
         which clamps as the autopilots do, is sitl/mission_items.py ``received_item``).
@@ -228,9 +265,19 @@ class MissionItem:
         """
         kind = msg.get_type()
         mission_type = getattr(msg, "mission_type", 0)  # MAVLink 1 peers leave the extension out
-        common = dict(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
-                      autocontinue=msg.autocontinue, param1=float(msg.param1), param2=float(msg.param2),
-                      param3=float(msg.param3), param4=float(msg.param4), z=float(msg.z), mission_type=mission_type)
+        common = dict(
+            seq=msg.seq,
+            frame=msg.frame,
+            command=msg.command,
+            current=msg.current,
+            autocontinue=msg.autocontinue,
+            param1=float(msg.param1),
+            param2=float(msg.param2),
+            param3=float(msg.param3),
+            param4=float(msg.param4),
+            z=float(msg.z),
+            mission_type=mission_type,
+        )
         if kind == "MISSION_ITEM_INT":
             return cls(x=int(msg.x), y=int(msg.y), **common).require_finite()
         if kind == "MISSION_ITEM":
@@ -240,8 +287,9 @@ class MissionItem:
                 scale = 1.0
             else:
                 scale = LOCAL_E4
-            return cls(x=_float_to_int32(msg.x, scale, "x", msg.seq), y=_float_to_int32(msg.y, scale, "y", msg.seq),
-                       **common).require_finite()
+            return cls(
+                x=_float_to_int32(msg.x, scale, "x", msg.seq), y=_float_to_int32(msg.y, scale, "y", msg.seq), **common
+            ).require_finite()
         raise MissionError(f"expected MISSION_ITEM_INT or MISSION_ITEM, got {kind}")
 
 
@@ -254,5 +302,9 @@ def _float_to_int32(value: float, scale: float, name: str, seq: int) -> int:
     return out
 
 
-__all__ = [name for name in dir() if (name.isupper() and not name.startswith("_")) or name in (
-    "MissionItem", "enum_name", "frame_name", "command_name", "mission_type_name")]
+__all__ = [
+    name
+    for name in dir()
+    if (name.isupper() and not name.startswith("_"))
+    or name in ("MissionItem", "enum_name", "frame_name", "command_name", "mission_type_name")
+]

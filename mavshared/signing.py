@@ -29,8 +29,9 @@ import struct
 import time
 import types
 from collections import Counter
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 from mavshared.errors import MissionError
 
@@ -48,8 +49,10 @@ MSG_ID_COLLISION = 247
 #: what a signing vehicle still takes unsigned: ArduPilot GCS_Signing.cpp ``accept_list`` (RADIO_STATUS, RADIO:
 #: a SiK radio's own reports, it cannot sign); PX4 mavlink_sign_control.h ``unsigned_messages`` (RADIO_STATUS,
 #: ADSB_VEHICLE, COLLISION). Neither takes HEARTBEAT, commands, mission, parameter or setpoint messages unsigned.
-ACCEPT_UNSIGNED = {"ardupilot": frozenset({MSG_ID_RADIO_STATUS, MSG_ID_RADIO}),
-                   "px4": frozenset({MSG_ID_RADIO_STATUS, MSG_ID_ADSB_VEHICLE, MSG_ID_COLLISION})}
+ACCEPT_UNSIGNED = {
+    "ardupilot": frozenset({MSG_ID_RADIO_STATUS, MSG_ID_RADIO}),
+    "px4": frozenset({MSG_ID_RADIO_STATUS, MSG_ID_ADSB_VEHICLE, MSG_ID_COLLISION}),
+}
 #: what our ground client takes unsigned from a signing link: the radios' RADIO_STATUS / RADIO only
 CLIENT_ACCEPT_UNSIGNED = frozenset({MSG_ID_RADIO_STATUS, MSG_ID_RADIO})
 
@@ -94,8 +97,13 @@ def read_key_file(path: str | Path, source: str = "--signing-key-file") -> bytes
     return parse_key_hex(text, f"{source} {p}")
 
 
-def key_from_options(key_hex: str | None, key_file: str | None, env: dict | None = None,
-                     env_name: str | None = KEY_ENV, flag: str = "--signing-key") -> bytes | None:
+def key_from_options(
+    key_hex: str | None,
+    key_file: str | None,
+    env: dict | None = None,
+    env_name: str | None = KEY_ENV,
+    flag: str = "--signing-key",
+) -> bytes | None:
     """The key of a command: ``--signing-key HEX``, ``--signing-key-file PATH`` or ``$MISSION_SIGNING_KEY``; None
     when none is given. Both options at once is an error (which one was meant?)."""
     if key_hex is not None and key_file is not None:
@@ -115,8 +123,9 @@ class ClockedSigning:
     """The signing state of one system (pymavlink's ``MAVLinkSigning`` fields), with a clock-driven timestamp and
     counters of what was refused. Shared by all of that system's encoders and parsers."""
 
-    def __init__(self, secret_key: bytes, *, link_id: int = 0, sign_outgoing: bool = True,
-                 accept_unsigned: Iterable[int] = ()):
+    def __init__(
+        self, secret_key: bytes, *, link_id: int = 0, sign_outgoing: bool = True, accept_unsigned: Iterable[int] = ()
+    ):
         if len(secret_key) != KEY_LEN:
             raise SigningKeyError(f"signing key: {len(secret_key)} bytes, expected {KEY_LEN}")
         self.secret_key = bytes(secret_key)
@@ -192,14 +201,26 @@ def install(mav: Any, signing: ClockedSigning) -> ClockedSigning:
     return signing
 
 
-def setup_signing_message(mav: Any, target_system: int, target_component: int, key: bytes,
-                          initial_timestamp: int | None = None) -> Any:
+def setup_signing_message(
+    mav: Any, target_system: int, target_component: int, key: bytes, initial_timestamp: int | None = None
+) -> Any:
     """SETUP_SIGNING (msg 256) giving a vehicle ``key``, as MAVProxy's ``signing setup`` sends it (its timestamp:
     now). Send it only over a link you trust (USB, ArduPilot's SERIAL0): the key is in clear in it."""
     ts = timestamp_now() if initial_timestamp is None else int(initial_timestamp)
     return mav.setup_signing_encode(target_system, target_component, list(key), ts)
 
 
-__all__ = ["ACCEPT_UNSIGNED", "CLIENT_ACCEPT_UNSIGNED", "ClockedSigning", "KEY_ENV", "SigningKeyError",
-           "check_signature", "install", "key_from_options", "parse_key_hex", "read_key_file",
-           "setup_signing_message", "timestamp_now"]
+__all__ = [
+    "ACCEPT_UNSIGNED",
+    "CLIENT_ACCEPT_UNSIGNED",
+    "ClockedSigning",
+    "KEY_ENV",
+    "SigningKeyError",
+    "check_signature",
+    "install",
+    "key_from_options",
+    "parse_key_hex",
+    "read_key_file",
+    "setup_signing_message",
+    "timestamp_now",
+]

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -53,13 +53,13 @@ class CylinderSolid(_Strict):
     radius_m: Length
 
     @model_validator(mode="after")
-    def _distinct_ends(self) -> "CylinderSolid":
+    def _distinct_ends(self) -> CylinderSolid:
         if math.dist(self.start_m, self.end_m) < 1e-6:
             raise ValueError("start_m and end_m coincide")
         return self
 
 
-Solid = Annotated[Union[BoxSolid, CylinderSolid], Field(discriminator="kind")]
+Solid = Annotated[BoxSolid | CylinderSolid, Field(discriminator="kind")]
 
 
 class VulnerablePoint(_Strict):
@@ -84,9 +84,16 @@ class Site(_Strict):
     latitude_deg: Annotated[float, Field(ge=-90, le=90)]
     longitude_deg: Annotated[float, Field(ge=-180, le=180)]
     ground_altitude_amsl_m: Annotated[float, Field(ge=-500, le=9000)]
-    heading_deg: Annotated[float, Field(ge=-360, le=720, description="compass heading of the crane's +x axis "
-                                                                     "(boom), clockwise from north; outside "
-                                                                     "[0, 360) a warning")]
+    heading_deg: Annotated[
+        float,
+        Field(
+            ge=-360,
+            le=720,
+            description="compass heading of the crane's +x axis "
+            "(boom), clockwise from north; outside "
+            "[0, 360) a warning",
+        ),
+    ]
 
 
 class Camera(_Strict):
@@ -95,8 +102,9 @@ class Camera(_Strict):
     chip_width_mm: Annotated[float, Field(gt=0, le=100)]
     chip_height_mm: Annotated[float, Field(gt=0, le=100)]
     focal_length_mm: Annotated[float, Field(gt=0, le=2000)]
-    required_fov_width_m: Annotated[float, Field(gt=0, le=100, description="object width one image must cover "
-                                                                          "(Fov_H of eq. 1)")]
+    required_fov_width_m: Annotated[
+        float, Field(gt=0, le=100, description="object width one image must cover (Fov_H of eq. 1)")
+    ]
 
 
 #: vertical speed limits when a config gives none: ArduCopter's WPNAV_SPEED_UP / WPNAV_SPEED_DN defaults (250 / 150
@@ -120,15 +128,16 @@ class Vehicle(_Strict):
     max_vertical_acceleration_m_s2: Annotated[float, Field(gt=0, le=30)] | None = None
 
     @model_validator(mode="after")
-    def _vertical_within_total(self) -> "Vehicle":
+    def _vertical_within_total(self) -> Vehicle:
         for name in ("max_climb_m_s", "max_descent_m_s"):
             v = getattr(self, name)
             if v is not None and v > self.max_speed_m_s:
                 raise ValueError(f"{name} ({v:g}) exceeds max_speed_m_s ({self.max_speed_m_s:g})")
         a = self.max_vertical_acceleration_m_s2
         if a is not None and a > self.max_acceleration_m_s2:
-            raise ValueError(f"max_vertical_acceleration_m_s2 ({a:g}) exceeds max_acceleration_m_s2 "
-                             f"({self.max_acceleration_m_s2:g})")
+            raise ValueError(
+                f"max_vertical_acceleration_m_s2 ({a:g}) exceeds max_acceleration_m_s2 ({self.max_acceleration_m_s2:g})"
+            )
         return self
 
     @property
@@ -150,8 +159,9 @@ class Vehicle(_Strict):
 
 
 class Planning(_Strict):
-    safety_margin_m: Annotated[float, Field(gt=0, le=50, description="minimum distance from the UAV centre to any "
-                                                                     "crane surface")]
+    safety_margin_m: Annotated[
+        float, Field(gt=0, le=50, description="minimum distance from the UAV centre to any crane surface")
+    ]
     voxel_m: Annotated[float, Field(ge=0.05, le=10)]
     corridor_half_width_m: Annotated[float, Field(gt=0, le=50)]
     min_altitude_m: Annotated[float, Field(ge=0, le=500)] = 2.0
@@ -159,9 +169,16 @@ class Planning(_Strict):
     hold_s: Annotated[float, Field(ge=0, le=600)] = 3.0
     standoff_cone_deg: Annotated[float, Field(gt=0, le=90)] = 45.0
     max_corner_cut_m: Annotated[float, Field(gt=0, le=50)] = 3.0
-    max_altitude_agl_m: Annotated[float, Field(gt=0, le=2000, description="viewpoints above this height over the "
-                                                                         "ground get a warning (default 120 m, the "
-                                                                         "usual legal ceiling)")] = 120.0
+    max_altitude_agl_m: Annotated[
+        float,
+        Field(
+            gt=0,
+            le=2000,
+            description="viewpoints above this height over the "
+            "ground get a warning (default 120 m, the "
+            "usual legal ceiling)",
+        ),
+    ] = 120.0
 
 
 class Route(_Strict):
@@ -182,7 +199,7 @@ class CraneConfig(_Strict):
     route: Route
 
     @model_validator(mode="after")
-    def _consistent(self) -> "CraneConfig":
+    def _consistent(self) -> CraneConfig:
         names = [p.name for p in self.vulnerable_points]
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:

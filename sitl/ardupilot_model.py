@@ -133,9 +133,20 @@ def sqrt_controller_accel(error: float, rate_cmd: float, rate_state: float, p: f
     return -p * rate_state
 
 
-def shape_pos_vel_accel(pos_in: float, vel_in: float, acc_in: float, pos: float, vel: float, acc: float,
-                        vel_min: float, vel_max: float, acc_min: float, acc_max: float, jerk_max: float,
-                        dt: float) -> float:
+def shape_pos_vel_accel(
+    pos_in: float,
+    vel_in: float,
+    acc_in: float,
+    pos: float,
+    vel: float,
+    acc: float,
+    vel_min: float,
+    vel_max: float,
+    acc_min: float,
+    acc_max: float,
+    jerk_max: float,
+    dt: float,
+) -> float:
     """AP_Math/control.cpp ``shape_pos_vel_accel`` (limit_total false, as GUIDED calls it): the jerk-limited
     acceleration that brings (pos, vel) onto the input trajectory; returns the new acceleration."""
     err = pos_in - pos
@@ -157,9 +168,24 @@ def shape_pos_vel_accel(pos_in: float, vel_in: float, acc_in: float, pos: float,
     return acc + min(max(a - acc, -step), step)
 
 
-def shape_pos_vel_accel_xy(pn_in: float, pe_in: float, vn_in: float, ve_in: float, an_in: float, ae_in: float,
-                           pn: float, pe: float, vn: float, ve: float, an: float, ae: float,
-                           vel_max: float, acc_max: float, jerk_max: float, dt: float) -> tuple[float, float]:
+def shape_pos_vel_accel_xy(
+    pn_in: float,
+    pe_in: float,
+    vn_in: float,
+    ve_in: float,
+    an_in: float,
+    ae_in: float,
+    pn: float,
+    pe: float,
+    vn: float,
+    ve: float,
+    an: float,
+    ae: float,
+    vel_max: float,
+    acc_max: float,
+    jerk_max: float,
+    dt: float,
+) -> tuple[float, float]:
     """AP_Math/control.cpp ``shape_pos_vel_accel_xy`` (limit_total false): the 2-D version along the position error,
     acceleration limited with ``limit_accel_corner_xy`` (a plain length limit here) and jerk-limited as a vector."""
     k_v = jerk_max / acc_max
@@ -337,8 +363,10 @@ class ArduCopterController:
         rd, w, thrust = self._target
         return AttitudeTarget(
             quat_wxyz=rot_to_quat(((rd[0], rd[1], rd[2]), (rd[3], rd[4], rd[5]), (rd[6], rd[7], rd[8]))),
-            body_rate_frd_rad_s=np.array(w), thrust_n=thrust,
-            thrust_normalized=min(1.0, thrust / (4.0 * self._fmax)))
+            body_rate_frd_rad_s=np.array(w),
+            thrust_n=thrust,
+            thrust_normalized=min(1.0, thrust / (4.0 * self._fmax)),
+        )
 
     # -- the loop --------------------------------------------------------------------------------
     def _take_setpoint(self, s: list[float], sp) -> None:
@@ -404,13 +432,39 @@ class ArduCopterController:
             des[i] += des[3 + i] * dt + 0.5 * des[6 + i] * dt * dt
             des[3 + i] += des[6 + i] * dt
         des[6], des[7] = shape_pos_vel_accel_xy(
-            tgt[0], tgt[1], tgt[3], tgt[4], tgt[6], tgt[7], des[0], des[1], des[3], des[4], des[6], des[7],
-            p["WPNAV_SPEED"] * 0.01, p["WPNAV_ACCEL"] * 0.01, self._jerk_xy(), dt)
+            tgt[0],
+            tgt[1],
+            tgt[3],
+            tgt[4],
+            tgt[6],
+            tgt[7],
+            des[0],
+            des[1],
+            des[3],
+            des[4],
+            des[6],
+            des[7],
+            p["WPNAV_SPEED"] * 0.01,
+            p["WPNAV_ACCEL"] * 0.01,
+            self._jerk_xy(),
+            dt,
+        )
         # z in ArduCopter's up-positive frame
         acc_z = p["WPNAV_ACCEL_Z"] * 0.01
-        des[8] = -shape_pos_vel_accel(-tgt[2], -tgt[5], -tgt[8], -des[2], -des[5], -des[8],
-                                      -p["WPNAV_SPEED_DN"] * 0.01, p["WPNAV_SPEED_UP"] * 0.01, -acc_z, acc_z,
-                                      p["PSC_JERK_Z"], dt)
+        des[8] = -shape_pos_vel_accel(
+            -tgt[2],
+            -tgt[5],
+            -tgt[8],
+            -des[2],
+            -des[5],
+            -des[8],
+            -p["WPNAV_SPEED_DN"] * 0.01,
+            p["WPNAV_SPEED_UP"] * 0.01,
+            -acc_z,
+            acc_z,
+            p["PSC_JERK_Z"],
+            dt,
+        )
         # 3a. horizontal position and velocity controllers (update_xy_controller)
         kp = p["PSC_POSXY_P"]
         en, ee = des[0] - pn, des[1] - pe
@@ -466,8 +520,10 @@ class ArduCopterController:
             self._velz_err = e_vz
         else:
             self._velz_err += (e_vz - self._velz_err) * _alpha(p["PSC_VELZ_FLTE"], dt)
-        self._velz_i = min(max(self._velz_i + self._velz_err * p["PSC_VELZ_I"] * dt, -p["PSC_VELZ_IMAX"] * 0.01),
-                           p["PSC_VELZ_IMAX"] * 0.01)
+        self._velz_i = min(
+            max(self._velz_i + self._velz_err * p["PSC_VELZ_I"] * dt, -p["PSC_VELZ_IMAX"] * 0.01),
+            p["PSC_VELZ_IMAX"] * 0.01,
+        )
         atz = p["PSC_VELZ_P"] * self._velz_err + self._velz_i - des[8]
         # measured vertical acceleration (up): the IMU's earth-frame z, filtered at INS_ACCEL_FILTER
         a_up = -(vd - self._vd_prev) / dt
@@ -490,8 +546,9 @@ class ArduCopterController:
             att_rate[i] = self._input_shaping_angle(_wrap_pi(cmd - att[i]), tc, acc_rp[i], att_rate[i], 0.0, 0.0, dt)
         slew_y = math.radians(p["ATC_SLEW_YAW"] * 0.01)
         yr_ff = min(max(self._yaw_rate_tgt, -slew_y), slew_y)
-        att_rate[2] = self._input_shaping_angle(_wrap_pi(self._yaw_tgt - att[2]), tc, acc_y, att_rate[2], yr_ff,
-                                                0.0, dt)
+        att_rate[2] = self._input_shaping_angle(
+            _wrap_pi(self._yaw_tgt - att[2]), tc, acc_y, att_rate[2], yr_ff, 0.0, dt
+        )
         for i in range(3):
             att[i] += att_rate[i] * dt
         att[2] = _wrap_pi(att[2])
@@ -582,8 +639,9 @@ class ArduCopterController:
         return jerk
 
     @staticmethod
-    def _input_shaping_angle(err: float, tc: float, acc_max: float, rate_tgt: float, rate_ff: float,
-                             rate_max: float, dt: float) -> float:
+    def _input_shaping_angle(
+        err: float, tc: float, acc_max: float, rate_tgt: float, rate_ff: float, rate_max: float, dt: float
+    ) -> float:
         """AC_AttitudeControl::input_shaping_angle: first-order approach with time constant tc, decelerating at
         acc_max; the target rate then changes by at most acc_max dt (input_shaping_ang_vel)."""
         want = rate_ff + sqrt_controller(err, 1.0 / tc, acc_max, dt)
@@ -598,6 +656,10 @@ class ArduCopterController:
 def autopilot_model(vehicle: QuadrotorParams | None = None, *, seed: int = 0) -> AutopilotModel:
     """The model flying ``vehicle`` (None: the SITL + frame, ``plus_frame_params``) at ArduCopter's 400 Hz loop."""
     params = vehicle or plus_frame_params()
-    return AutopilotModel(params=params, controller=ArduCopterController(params, dt_s=1.0 / LOOP_RATE_HZ),
-                          rate_hz=LOOP_RATE_HZ, controller_rate_hz=LOOP_RATE_HZ,
-                          param_defaults={"SIM_SP_PROPAGATE": 0})
+    return AutopilotModel(
+        params=params,
+        controller=ArduCopterController(params, dt_s=1.0 / LOOP_RATE_HZ),
+        rate_hz=LOOP_RATE_HZ,
+        controller_rate_hz=LOOP_RATE_HZ,
+        param_defaults={"SIM_SP_PROPAGATE": 0},
+    )

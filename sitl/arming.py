@@ -5,7 +5,7 @@ COM_DISARM_PRFLT, DISARM_DELAY)."""
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 from sitl.commands import CommandArgs, finite_or
 from sitl.flight_modes import BEHAVIOUR
@@ -57,8 +57,10 @@ class Arming:
                 self._ack(cmd, MAV_RESULT_TEMPORARILY_REJECTED if self.px4 else MAV_RESULT_FAILED)
                 return
             # state first, then the ACK (whoever sees the ACK sees the vehicle disarmed), then the text
-            self._disarm("Disarmed by external command" if self.px4 else "Disarming motors",
-                         before_text=lambda: self._ack(cmd, MAV_RESULT_ACCEPTED))
+            self._disarm(
+                "Disarmed by external command" if self.px4 else "Disarming motors",
+                before_text=lambda: self._ack(cmd, MAV_RESULT_ACCEPTED),
+            )
 
     def _arming_refusal(self) -> str | None:
         if not self.origin_set:

@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import time
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -66,8 +67,19 @@ class AutopilotConfig:
     params: dict[str, float] | None = None  # overrides of parameter defaults
 
 
-class Autopilot(Commands, FlightModes, Arming, Telemetry, ParamProtocol, ExternalControl, PositionReference,
-                ReturnAndLand, MissionMode, AutopilotCamera, ArduCopterBoot):
+class Autopilot(
+    Commands,
+    FlightModes,
+    Arming,
+    Telemetry,
+    ParamProtocol,
+    ExternalControl,
+    PositionReference,
+    ReturnAndLand,
+    MissionMode,
+    AutopilotCamera,
+    ArduCopterBoot,
+):
     """PX4 / ArduCopter-like autopilot on top of a `Simulator`.
 
     ``send(msg)`` transmits a pymavlink message built with ``mav`` (the endpoint's MAVLink encoder).
@@ -213,16 +225,22 @@ class Autopilot(Commands, FlightModes, Arming, Telemetry, ParamProtocol, Externa
         t = msg.get_type()
         if t == "MISSION_COUNT" and self.booting and self._addressed_to_us(msg):
             # AP_Mission::init has not sized the store yet: "Only 0 items are supported" (real, MISSION_COUNT 3)
-            self.send(self.mav.mission_ack_encode(msg.get_srcSystem(), msg.get_srcComponent(), 4,
-                                                  int(getattr(msg, "mission_type", 0))))  # MAV_MISSION_NO_SPACE
+            self.send(
+                self.mav.mission_ack_encode(
+                    msg.get_srcSystem(), msg.get_srcComponent(), 4, int(getattr(msg, "mission_type", 0))
+                )
+            )  # MAV_MISSION_NO_SPACE
             self._statustext("Only 0 items are supported", SEV_CRITICAL)
             return
         if self._mission_server is not None and t.startswith("MISSION_"):
             if self._mission_server.handle(msg):
                 return
-        if t in ("COMMAND_LONG", "COMMAND_INT") and self.onboard_camera is not None \
-                and getattr(msg, "target_system", 0) in (0, self.cfg.system_id) \
-                and getattr(msg, "target_component", 0) in (0, CAMERA_COMPONENT_ID):
+        if (
+            t in ("COMMAND_LONG", "COMMAND_INT")
+            and self.onboard_camera is not None
+            and getattr(msg, "target_system", 0) in (0, self.cfg.system_id)
+            and getattr(msg, "target_component", 0) in (0, CAMERA_COMPONENT_ID)
+        ):
             # PX4 forwards commands for its camera (and broadcasts) to the camera's link
             self.to_camera(msg)
             if msg.target_component == CAMERA_COMPONENT_ID:
@@ -293,8 +311,9 @@ class Autopilot(Commands, FlightModes, Arming, Telemetry, ParamProtocol, Externa
         if beh == "hold":
             sp = None if self.landed else self._cruise_step(dt_s)
         elif beh == "takeoff":
-            sp = self._ref_step(dt_s, self._xy_cruise_m_s(), self.p("MPC_TKO_SPEED") if self.px4 else self._v_up_m_s(),
-                                self._v_dn_m_s())
+            sp = self._ref_step(
+                dt_s, self._xy_cruise_m_s(), self.p("MPC_TKO_SPEED") if self.px4 else self._v_up_m_s(), self._v_dn_m_s()
+            )
             if self._ref_reached():
                 goal = self._goal.copy()
                 self._set_mode("AUTO.LOITER")

@@ -38,9 +38,14 @@ class AutopilotCamera:
             self.camera = _Px4CameraCommands(self)
         else:
             self.ap_camera_type = int(self.params.get("CAM1_TYPE", 0))
-            self.camera = CameraTrigger(self.send, self.mav, self.tangent_plane.ned_to_geodetic_exact,
-                                        lambda: self.home_alt_m, report="feedback" if self.ap_camera_type else None,
-                                        utc_offset_s=self._unix_epoch_offset_s)
+            self.camera = CameraTrigger(
+                self.send,
+                self.mav,
+                self.tangent_plane.ned_to_geodetic_exact,
+                lambda: self.home_alt_m,
+                report="feedback" if self.ap_camera_type else None,
+                utc_offset_s=self._unix_epoch_offset_s,
+            )
 
     def _camera_quat_wxyz(self, s: Any) -> list[float]:
         """The camera's attitude: the mission's gimbal/ROI while a mission executor has one, else the vehicle's

@@ -11,54 +11,54 @@ from __future__ import annotations
 import math
 
 PX4_PARAMS: dict[str, tuple[float, bool]] = {
-    "COM_OF_LOSS_T": (1.0, False),      # s, offboard setpoint stream timeout
-    "COM_OBL_RC_ACT": (0, True),        # offboard loss: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
-    "COM_FAIL_ACT_T": (5.0, False),     # s in Hold before a Return/Land offboard-loss action (not measured)
-    "COM_DISARM_LAND": (2.0, False),    # s, auto-disarm after landing
+    "COM_OF_LOSS_T": (1.0, False),  # s, offboard setpoint stream timeout
+    "COM_OBL_RC_ACT": (0, True),  # offboard loss: 0 Position, 1 Altitude, 2 Manual, 3 Return, 4 Land, 5 Hold
+    "COM_FAIL_ACT_T": (5.0, False),  # s in Hold before a Return/Land offboard-loss action (not measured)
+    "COM_DISARM_LAND": (2.0, False),  # s, auto-disarm after landing
     "COM_DISARM_PRFLT": (10.0, False),  # s, auto-disarm if no takeoff after arming
-    "MIS_TAKEOFF_ALT": (2.5, False),    # m above home
-    "MPC_YAW_MODE": (0, True),          # 0: heading towards the next waypoint (v1.16's name for MIS_YAWMODE)
-    "MPC_XY_CRUISE": (5.0, False),      # m/s
-    "MPC_Z_V_AUTO_UP": (3.0, False),    # m/s
-    "MPC_Z_V_AUTO_DN": (1.5, False),    # m/s
-    "MPC_TKO_SPEED": (1.5, False),      # m/s
-    "MPC_LAND_SPEED": (0.7, False),     # m/s
-    "MPC_ACC_HOR": (3.0, False),        # m/s^2
-    "MPC_ACC_UP_MAX": (4.0, False),     # m/s^2
-    "MPC_ACC_DOWN_MAX": (3.0, False),   # m/s^2
+    "MIS_TAKEOFF_ALT": (2.5, False),  # m above home
+    "MPC_YAW_MODE": (0, True),  # 0: heading towards the next waypoint (v1.16's name for MIS_YAWMODE)
+    "MPC_XY_CRUISE": (5.0, False),  # m/s
+    "MPC_Z_V_AUTO_UP": (3.0, False),  # m/s
+    "MPC_Z_V_AUTO_DN": (1.5, False),  # m/s
+    "MPC_TKO_SPEED": (1.5, False),  # m/s
+    "MPC_LAND_SPEED": (0.7, False),  # m/s
+    "MPC_ACC_HOR": (3.0, False),  # m/s^2
+    "MPC_ACC_UP_MAX": (4.0, False),  # m/s^2
+    "MPC_ACC_DOWN_MAX": (3.0, False),  # m/s^2
     "MPC_YAWRAUTO_MAX": (60.0, False),  # deg/s, yaw rate in missions
-    "RTL_RETURN_ALT": (30.0, False),    # m above home (rc.mc_defaults; the parameter's own default is 60)
-    "NAV_ACC_RAD": (2.0, False),        # m, horizontal acceptance radius (rc.mc_defaults; the parameter's own: 10)
-    "NAV_MC_ALT_RAD": (0.8, False),     # m, vertical acceptance radius
+    "RTL_RETURN_ALT": (30.0, False),  # m above home (rc.mc_defaults; the parameter's own default is 60)
+    "NAV_ACC_RAD": (2.0, False),  # m, horizontal acceptance radius (rc.mc_defaults; the parameter's own: 10)
+    "NAV_MC_ALT_RAD": (0.8, False),  # m, vertical acceptance radius
     # geofence (navigator/geofence_params.yaml), the real SIH binary's values (bench/fence_breach.py)
-    "GF_ACTION": (2, True),             # breach: 0 none, 1 warning, 2 Hold, 3 Return, 4 Terminate, 5 Land
-    "GF_PREDICT": (0, True),            # 1: predict the breach from the velocity (not modelled)
-    "GF_SOURCE": (0, True),             # 0: the position estimate (1 GPS: not modelled)
-    "GF_MAX_HOR_DIST": (0.0, False),    # m from home, 0: off
-    "GF_MAX_VER_DIST": (0.0, False),    # m above home, 0: off
+    "GF_ACTION": (2, True),  # breach: 0 none, 1 warning, 2 Hold, 3 Return, 4 Terminate, 5 Land
+    "GF_PREDICT": (0, True),  # 1: predict the breach from the velocity (not modelled)
+    "GF_SOURCE": (0, True),  # 0: the position estimate (1 GPS: not modelled)
+    "GF_MAX_HOR_DIST": (0.0, False),  # m from home, 0: off
+    "GF_MAX_VER_DIST": (0.0, False),  # m above home, 0: off
     # the offboard position-control path (sitl/px4_model.py), defaults as the real PX4 SIH binary (v1.16,
     # airframe 10040) lists them over PARAM_REQUEST_LIST; mc_pos_control/module.yaml, mc_att_control,
     # mc_rate_control params
-    "MPC_XY_P": (0.95, False),          # 1/s, horizontal position gain
-    "MPC_Z_P": (1.0, False),            # 1/s
-    "MPC_XY_VEL_P_ACC": (1.8, False),   # (m/s^2)/(m/s)
-    "MPC_XY_VEL_I_ACC": (0.4, False),   # (m/s^2)/m
-    "MPC_XY_VEL_D_ACC": (0.2, False),   # (m/s^2)/(m/s^2)
+    "MPC_XY_P": (0.95, False),  # 1/s, horizontal position gain
+    "MPC_Z_P": (1.0, False),  # 1/s
+    "MPC_XY_VEL_P_ACC": (1.8, False),  # (m/s^2)/(m/s)
+    "MPC_XY_VEL_I_ACC": (0.4, False),  # (m/s^2)/m
+    "MPC_XY_VEL_D_ACC": (0.2, False),  # (m/s^2)/(m/s^2)
     "MPC_Z_VEL_P_ACC": (4.0, False),
     "MPC_Z_VEL_I_ACC": (2.0, False),
     "MPC_Z_VEL_D_ACC": (0.0, False),
-    "MPC_XY_VEL_MAX": (12.0, False),    # m/s, limit on the velocity setpoint (offboard too)
-    "MPC_Z_VEL_MAX_UP": (3.0, False),   # m/s
-    "MPC_Z_VEL_MAX_DN": (1.5, False),   # m/s
-    "MPC_ACC_HOR_MAX": (5.0, False),    # m/s^2 (smoothed modes; read by our client as a plan limit)
-    "MPC_TILTMAX_AIR": (45.0, False),   # deg
-    "MPC_THR_HOVER": (0.5, False),      # normalised; with MPC_USE_HTE the estimator's value is used
-    "MPC_USE_HTE": (1, True),           # hover thrust estimator on
-    "MPC_THR_MIN": (0.12, False),       # normalised collective thrust limits
+    "MPC_XY_VEL_MAX": (12.0, False),  # m/s, limit on the velocity setpoint (offboard too)
+    "MPC_Z_VEL_MAX_UP": (3.0, False),  # m/s
+    "MPC_Z_VEL_MAX_DN": (1.5, False),  # m/s
+    "MPC_ACC_HOR_MAX": (5.0, False),  # m/s^2 (smoothed modes; read by our client as a plan limit)
+    "MPC_TILTMAX_AIR": (45.0, False),  # deg
+    "MPC_THR_HOVER": (0.5, False),  # normalised; with MPC_USE_HTE the estimator's value is used
+    "MPC_USE_HTE": (1, True),  # hover thrust estimator on
+    "MPC_THR_MIN": (0.12, False),  # normalised collective thrust limits
     "MPC_THR_MAX": (1.0, False),
-    "MPC_THR_XY_MARG": (0.3, False),    # horizontal thrust margin kept at full collective
-    "MPC_VELD_LP": (5.0, False),        # Hz, velocity-derivative low-pass (the velocity D term)
-    "MC_ROLL_P": (4.0, False),          # 1/s (the SIH airframe's value; rc.mc_defaults)
+    "MPC_THR_XY_MARG": (0.3, False),  # horizontal thrust margin kept at full collective
+    "MPC_VELD_LP": (5.0, False),  # Hz, velocity-derivative low-pass (the velocity D term)
+    "MC_ROLL_P": (4.0, False),  # 1/s (the SIH airframe's value; rc.mc_defaults)
     "MC_PITCH_P": (4.0, False),
     "MC_YAW_P": (2.8, False),
     "MC_YAW_WEIGHT": (0.4, False),
@@ -83,36 +83,36 @@ PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "MC_ROLLRATE_MAX": (220.0, False),  # deg/s
     "MC_PITCHRATE_MAX": (220.0, False),
     "MC_YAWRATE_MAX": (200.0, False),
-    "IMU_GYRO_CUTOFF": (40.0, False),   # Hz
+    "IMU_GYRO_CUTOFF": (40.0, False),  # Hz
     "IMU_DGYRO_CUTOFF": (20.0, False),  # Hz, the rate D term's derivative
     # SIH's vehicle (read-only here: the built-in's vehicle comes from the flavour's model or --config)
-    "SIH_MASS": (1.0, False),           # kg
-    "SIH_T_MAX": (5.0, False),          # N per rotor
-    "SIH_KDV": (1.0, False),            # N s/m, linear drag
+    "SIH_MASS": (1.0, False),  # kg
+    "SIH_T_MAX": (5.0, False),  # N per rotor
+    "SIH_KDV": (1.0, False),  # N s/m, linear drag
 }
 AP_PARAMS: dict[str, tuple[float, bool]] = {
-    "GUID_TIMEOUT": (3.0, False),       # s, velocity/accel target timeout in GUIDED
-    "WPNAV_SPEED": (1000.0, False),     # cm/s
-    "WPNAV_SPEED_UP": (250.0, False),   # cm/s
-    "WPNAV_SPEED_DN": (150.0, False),   # cm/s
-    "WPNAV_ACCEL": (250.0, False),      # cm/s^2
-    "WPNAV_ACCEL_Z": (100.0, False),    # cm/s^2
-    "WPNAV_RADIUS": (200.0, False),     # cm
-    "WP_YAW_BEHAVIOR": (2, True),       # 2: face the next waypoint except on RTL
-    "ATC_SLEW_YAW": (6000.0, False),    # centideg/s, yaw rate in missions
-    "LAND_SPEED": (50.0, False),        # cm/s
-    "RTL_ALT": (1500.0, False),         # cm
-    "DISARM_DELAY": (10, True),         # s, auto-disarm when landed and idle
-    "CAM1_TYPE": (0, True),             # camera driver, read at boot: 0 none (SITL default), 1 servo, 5 MAVLink v2
+    "GUID_TIMEOUT": (3.0, False),  # s, velocity/accel target timeout in GUIDED
+    "WPNAV_SPEED": (1000.0, False),  # cm/s
+    "WPNAV_SPEED_UP": (250.0, False),  # cm/s
+    "WPNAV_SPEED_DN": (150.0, False),  # cm/s
+    "WPNAV_ACCEL": (250.0, False),  # cm/s^2
+    "WPNAV_ACCEL_Z": (100.0, False),  # cm/s^2
+    "WPNAV_RADIUS": (200.0, False),  # cm
+    "WP_YAW_BEHAVIOR": (2, True),  # 2: face the next waypoint except on RTL
+    "ATC_SLEW_YAW": (6000.0, False),  # centideg/s, yaw rate in missions
+    "LAND_SPEED": (50.0, False),  # cm/s
+    "RTL_ALT": (1500.0, False),  # cm
+    "DISARM_DELAY": (10, True),  # s, auto-disarm when landed and idle
+    "CAM1_TYPE": (0, True),  # camera driver, read at boot: 0 none (SITL default), 1 servo, 5 MAVLink v2
     # geofence (AC_Fence), the real SITL's values (bench/fence_breach.py; copter.parm sets FENCE_RADIUS 150)
-    "FENCE_ENABLE": (0, True),          # 0: no fence enforced (the default: an uploaded fence does nothing)
-    "FENCE_TYPE": (7, True),            # bits: 1 max altitude, 2 circle about home, 4 polygons/circles, 8 min alt
-    "FENCE_ACTION": (1, True),          # 0 report, 1 RTL or Land, 2 Land, 3 SmartRTL/RTL, 4 Brake/Land, 5 SmartRTL/Land
-    "FENCE_MARGIN": (2.0, False),       # m (avoidance; a breach is the boundary itself)
-    "FENCE_RADIUS": (150.0, False),     # m about home
-    "FENCE_ALT_MAX": (100.0, False),    # m above home
-    "FENCE_AUTOENABLE": (0, True),      # 0: off (not modelled otherwise)
-    "FENCE_OPTIONS": (0, True),         # bit 1: union of inclusion areas (not modelled)
+    "FENCE_ENABLE": (0, True),  # 0: no fence enforced (the default: an uploaded fence does nothing)
+    "FENCE_TYPE": (7, True),  # bits: 1 max altitude, 2 circle about home, 4 polygons/circles, 8 min alt
+    "FENCE_ACTION": (1, True),  # 0 report, 1 RTL or Land, 2 Land, 3 SmartRTL/RTL, 4 Brake/Land, 5 SmartRTL/Land
+    "FENCE_MARGIN": (2.0, False),  # m (avoidance; a breach is the boundary itself)
+    "FENCE_RADIUS": (150.0, False),  # m about home
+    "FENCE_ALT_MAX": (100.0, False),  # m above home
+    "FENCE_AUTOENABLE": (0, True),  # 0: off (not modelled otherwise)
+    "FENCE_OPTIONS": (0, True),  # bit 1: union of inclusion areas (not modelled)
     # ArduCopter's position controller (AC_PosControl, PSC_*: gains in its cm units, which cancel; IMAX cm/s^2 or
     # throttle per mille; FLT* Hz), the real binary's values (PARAM_REQUEST_LIST, 4.7-dev 90700977c5)
     "PSC_POSXY_P": (1.0, False),

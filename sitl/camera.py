@@ -19,22 +19,43 @@ The PX4 flavour has no camera of its own: it sends commands to a MAVLink camera 
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from sitl.dynamics import euler_from_quat
 
 
-def image_captured_msg(mav: Any, time_boot_ms: int, lat_deg: float, lon_deg: float, alt_amsl_m: float,
-                       rel_alt_m: float, quat_wxyz, image_index: int, capture_result: int = 1, file_url: bytes = b"",
-                       time_utc_us: int = 0, camera_id: int = 0) -> Any:
+def image_captured_msg(
+    mav: Any,
+    time_boot_ms: int,
+    lat_deg: float,
+    lon_deg: float,
+    alt_amsl_m: float,
+    rel_alt_m: float,
+    quat_wxyz,
+    image_index: int,
+    capture_result: int = 1,
+    file_url: bytes = b"",
+    time_utc_us: int = 0,
+    camera_id: int = 0,
+) -> Any:
     """CAMERA_IMAGE_CAPTURED (common.xml, camera protocol v2): position in 1e-7 deg and mm, ``q`` w, x, y, z (NED).
     One encoder for the built-in SITL's trigger and the MAVLink camera component (``sitl/mavlink_camera.py``)."""
     return mav.camera_image_captured_encode(
-        int(time_boot_ms) & 0xFFFFFFFF, int(time_utc_us), int(camera_id), int(round(lat_deg * 1e7)),
-        int(round(lon_deg * 1e7)), int(round(alt_amsl_m * 1000.0)), int(round(rel_alt_m * 1000.0)),
-        [float(c) for c in quat_wxyz], int(image_index), int(capture_result), file_url)
+        int(time_boot_ms) & 0xFFFFFFFF,
+        int(time_utc_us),
+        int(camera_id),
+        int(round(lat_deg * 1e7)),
+        int(round(lon_deg * 1e7)),
+        int(round(alt_amsl_m * 1000.0)),
+        int(round(rel_alt_m * 1000.0)),
+        [float(c) for c in quat_wxyz],
+        int(image_index),
+        int(capture_result),
+        file_url,
+    )
 
 
 class CaptureSchedule:
@@ -82,8 +103,15 @@ class CameraTrigger:
     relative altitude is measured from (a callable: home moves when the vehicle re-arms elsewhere); ``report``: how
     an image is reported (module docstring); ``utc_offset_s``: Unix time at time_boot_ms 0 (CAMERA_FEEDBACK)."""
 
-    def __init__(self, send: Callable[[Any], None], mav: Any, ned_to_geodetic: Callable[[np.ndarray], tuple],
-                 home_alt_m: Callable[[], float], report: str | None = "image", utc_offset_s: float = 0.0):
+    def __init__(
+        self,
+        send: Callable[[Any], None],
+        mav: Any,
+        ned_to_geodetic: Callable[[np.ndarray], tuple],
+        home_alt_m: Callable[[], float],
+        report: str | None = "image",
+        utc_offset_s: float = 0.0,
+    ):
         if report not in REPORTS:
             raise ValueError(f"report: {report!r} is not one of {REPORTS}")
         self._send = send
@@ -103,15 +131,28 @@ class CameraTrigger:
         lat, lon, alt = self._ned_to_geodetic(np.asarray(pos_ned_m, dtype=float))
         rel_alt = alt - float(self._home_alt_m())
         if self.report == "image":
-            msg = image_captured_msg(self._mav, int(round(t_s * 1000.0)), lat, lon, alt, rel_alt, quat_wxyz,
-                                     len(self.images_captured))
+            msg = image_captured_msg(
+                self._mav, int(round(t_s * 1000.0)), lat, lon, alt, rel_alt, quat_wxyz, len(self.images_captured)
+            )
         else:
             roll, pitch, yaw = euler_from_quat(np.asarray(quat_wxyz, dtype=float))
             k = len(self.images_captured) + 1
             msg = self._mav.camera_feedback_encode(
-                int((self._utc_offset_s + t_s) * 1e6), 0, 0, k, int(round(lat * 1e7)), int(round(lon * 1e7)),
-                float(alt), float(rel_alt), math.degrees(roll), math.degrees(pitch), math.degrees(yaw) % 360.0,
-                0.0, 0, k)
+                int((self._utc_offset_s + t_s) * 1e6),
+                0,
+                0,
+                k,
+                int(round(lat * 1e7)),
+                int(round(lon * 1e7)),
+                float(alt),
+                float(rel_alt),
+                math.degrees(roll),
+                math.degrees(pitch),
+                math.degrees(yaw) % 360.0,
+                0.0,
+                0,
+                k,
+            )
         self.images_captured.append((t_s, seq, lat, lon, alt))
         self._send(msg)
 

@@ -68,39 +68,74 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--config", help="vehicle config YAML (default configs/quadrotor.yaml)")
     s.add_argument("--autopilot", default="px4", help="px4 (default) or ardupilot")
     s.add_argument("--speedup", default="1", help="simulated seconds per wall second, or 'max' (default 1)")
-    s.add_argument("--out", default="udp:127.0.0.1:14540",
-                   help="link: udp:HOST:PORT (PX4 style, default udp:127.0.0.1:14540), udpin:HOST:PORT, "
-                        "tcpin:HOST:PORT")
+    s.add_argument(
+        "--out",
+        default="udp:127.0.0.1:14540",
+        help="link: udp:HOST:PORT (PX4 style, default udp:127.0.0.1:14540), udpin:HOST:PORT, tcpin:HOST:PORT",
+    )
     s.add_argument("--home", help="home LAT,LON,ALT (deg, deg, m AMSL; default 31.2304,121.4737,10)")
     s.add_argument("--ekf-delay", default="2", help="ArduPilot flavour: seconds of sim time before arming is allowed")
     s.add_argument("--seed", default="0", help="random seed (wind gusts, the PX4 flavour's estimate error)")
-    s.add_argument("--fidelity", default="autopilot", choices=("autopilot", "ideal"),
-                   help="autopilot: the flavour's own controller, estimator and vehicle as measured on the real "
-                        "autopilot; ideal: the paper's geometric controller on configs/quadrotor.yaml (experiments)")
-    s.add_argument("--truth-log", metavar="FILE.npz", help="on stop, write the true state flown (every 5th physics "
-                   "step: t_s, pos_ned_m, vel_ned_m_s, quat_wxyz, thrusts) to this .npz, for the recording")
+    s.add_argument(
+        "--fidelity",
+        default="autopilot",
+        choices=("autopilot", "ideal"),
+        help="autopilot: the flavour's own controller, estimator and vehicle as measured on the real "
+        "autopilot; ideal: the paper's geometric controller on configs/quadrotor.yaml (experiments)",
+    )
+    s.add_argument(
+        "--truth-log",
+        metavar="FILE.npz",
+        help="on stop, write the true state flown (every 5th physics "
+        "step: t_s, pos_ned_m, vel_ned_m_s, quat_wxyz, thrusts) to this .npz, for the recording",
+    )
     s.add_argument("--wind", help="wind YAML replacing the vehicle config's, e.g. configs/wind_5ms.yaml")
-    s.add_argument("--no-camera", action="store_true",
-                   help="px4: no MAVLink camera component (100) on the link (a bare PX4: captures are not answered)")
-    s.add_argument("--stats", metavar="FILE.json", help="write the loop's health to this JSON every simulated minute "
-                   "and at stop: loop-time histogram (0.1 ms bins), RSS, packets in/out/bad, handler errors")
-    s.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="autopilot parameter at boot, e.g. CAM1_TYPE=1 (ArduPilot's own camera); repeatable")
-    s.add_argument("--signing-key", metavar="HEX",
-                   help="MAVLink 2 signing: 32-byte key as 64 hex digits; the SITL signs what it sends and takes "
-                        "commands, missions, parameters and setpoints only signed with it (prefer --signing-key-file: "
-                        "argv is visible in ps)")
-    s.add_argument("--signing-key-file", metavar="PATH",
-                   help="the signing key from a file: 64 hex digits, or exactly 32 raw bytes")
+    s.add_argument(
+        "--no-camera",
+        action="store_true",
+        help="px4: no MAVLink camera component (100) on the link (a bare PX4: captures are not answered)",
+    )
+    s.add_argument(
+        "--stats",
+        metavar="FILE.json",
+        help="write the loop's health to this JSON every simulated minute "
+        "and at stop: loop-time histogram (0.1 ms bins), RSS, packets in/out/bad, handler errors",
+    )
+    s.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="autopilot parameter at boot, e.g. CAM1_TYPE=1 (ArduPilot's own camera); repeatable",
+    )
+    s.add_argument(
+        "--signing-key",
+        metavar="HEX",
+        help="MAVLink 2 signing: 32-byte key as 64 hex digits; the SITL signs what it sends and takes "
+        "commands, missions, parameters and setpoints only signed with it (prefer --signing-key-file: "
+        "argv is visible in ps)",
+    )
+    s.add_argument(
+        "--signing-key-file", metavar="PATH", help="the signing key from a file: 64 hex digits, or exactly 32 raw bytes"
+    )
     c = sub.add_parser("camera", help="a simulated MAVLink camera component on a vehicle's link until Ctrl-C")
     c.add_argument("--autopilot", required=True, help="px4 or ardupilot (chooses the default link)")
-    c.add_argument("--connect", help="link URL (default px4 udpin:127.0.0.1:14030, ardupilot tcp:127.0.0.1:5762): "
-                                     "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial DEVICE[:BAUD]")
-    c.add_argument("--rate", default="10", help="Hz of GLOBAL_POSITION_INT / ATTITUDE_QUATERNION asked of the "
-                                                "autopilot for the geotags (default 10)")
+    c.add_argument(
+        "--connect",
+        help="link URL (default px4 udpin:127.0.0.1:14030, ardupilot tcp:127.0.0.1:5762): "
+        "udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a serial DEVICE[:BAUD]",
+    )
+    c.add_argument(
+        "--rate",
+        default="10",
+        help="Hz of GLOBAL_POSITION_INT / ATTITUDE_QUATERNION asked of the autopilot for the geotags (default 10)",
+    )
     c.add_argument("--system-id", help="the vehicle's MAVLink system id (default: from its HEARTBEAT)")
-    c.add_argument("--signing-key-file", metavar="PATH",
-                   help="MAVLink 2 signing with the vehicle's key (64 hex digits or 32 raw bytes in the file)")
+    c.add_argument(
+        "--signing-key-file",
+        metavar="PATH",
+        help="MAVLink 2 signing with the vehicle's key (64 hex digits or 32 raw bytes in the file)",
+    )
     r = sub.add_parser("relay", help="a lossy UDP relay between a vehicle and its client (sitl/relay.py)")
     r.add_argument("--listen", required=True, help="udp:HOST:PORT the vehicle sends to (e.g. its --out)")
     r.add_argument("--to", required=True, help="udp:HOST:PORT the client listens on")
@@ -121,8 +156,9 @@ def _parse_camera_url(text: str) -> str:
         return text
     scheme, sep, rest = text.partition(":")
     if not sep or scheme not in ("udpin", "udpout", "udp", "tcp", "tcpin"):
-        raise ValueError(f"--connect: '{text}' is not udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a /dev "
-                         "serial device")
+        raise ValueError(
+            f"--connect: '{text}' is not udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or a /dev serial device"
+        )
     host, sep, port = rest.rpartition(":")
     if not sep or not host:
         raise ValueError(f"--connect: '{text}': expected {scheme}:HOST:PORT")
@@ -163,8 +199,11 @@ def camera(kw: dict) -> int:
 
     def told(image) -> None:
         f = image.fix
-        print(f"sitl camera: image {image.index} at t={f.time_boot_ms / 1000.0:.3f} s (vehicle) lat {f.lat_deg:.7f} "
-              f"lon {f.lon_deg:.7f} alt {f.alt_amsl_m:.2f} m AMSL ({f.rel_alt_m:.2f} m above home)", flush=True)
+        print(
+            f"sitl camera: image {image.index} at t={f.time_boot_ms / 1000.0:.3f} s (vehicle) lat {f.lat_deg:.7f} "
+            f"lon {f.lon_deg:.7f} alt {f.alt_amsl_m:.2f} m AMSL ({f.rel_alt_m:.2f} m above home)",
+            flush=True,
+        )
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -262,11 +301,20 @@ def write_stats(srv, path: Path) -> None:
     import json
 
     ep, ap = srv.endpoint, srv.autopilot
-    data = {"sim_time_s": srv.sim_time_s, "wall_s": srv.wall_elapsed_s, "rss_kb": _rss_kb(),
-            "loop_bin_ms": 0.1, "loop_hist": srv.loop_hist.snapshot(), "lag_resets": srv.lag_resets,
-            "client_waits": srv.client_waits,
-            "packets_in": ep.packets_in, "packets_out": ep.packets_out, "bad_packets": ep.bad_packets,
-            "handler_errors": dict(ap.handler_errors), "running": srv.running}
+    data = {
+        "sim_time_s": srv.sim_time_s,
+        "wall_s": srv.wall_elapsed_s,
+        "rss_kb": _rss_kb(),
+        "loop_bin_ms": 0.1,
+        "loop_hist": srv.loop_hist.snapshot(),
+        "lag_resets": srv.lag_resets,
+        "client_waits": srv.client_waits,
+        "packets_in": ep.packets_in,
+        "packets_out": ep.packets_out,
+        "bad_packets": ep.bad_packets,
+        "handler_errors": dict(ap.handler_errors),
+        "running": srv.running,
+    }
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(data))
     os.replace(tmp, path)
@@ -284,8 +332,11 @@ def serve(kw: dict) -> int:
     srv.wait_ready()
     host, port = srv.local_address
     signing = ", MAVLink 2 signing on" if kw.get("signing_key") is not None else ""
-    print(f"sitl: {kw['autopilot']} vehicle on {kw['out']} (local udp/tcp port {port}), speed-up {kw['speedup']:g}"
-          f"{signing}; Ctrl-C to stop", flush=True)
+    print(
+        f"sitl: {kw['autopilot']} vehicle on {kw['out']} (local udp/tcp port {port}), speed-up {kw['speedup']:g}"
+        f"{signing}; Ctrl-C to stop",
+        flush=True,
+    )
     next_stats_s = 0.0
     try:
         while not stop.wait(0.5 if stats_path is None else 0.1):

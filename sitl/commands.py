@@ -67,11 +67,21 @@ class Commands:
         if msg.get_type() == "COMMAND_INT":
             x = msg.x / 1e7 if msg.frame in (0, 3, 5, 6, 10, 11) else float(msg.x)
             y = msg.y / 1e7 if msg.frame in (0, 3, 5, 6, 10, 11) else float(msg.y)
-            cmd = CommandArgs(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z), msg.frame,
-                              msg.get_srcSystem(), msg.get_srcComponent())
+            cmd = CommandArgs(
+                msg.command,
+                (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z),
+                msg.frame,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+            )
         else:
-            cmd = CommandArgs(msg.command, (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6,
-                                            msg.param7), None, msg.get_srcSystem(), msg.get_srcComponent())
+            cmd = CommandArgs(
+                msg.command,
+                (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7),
+                None,
+                msg.get_srcSystem(),
+                msg.get_srcComponent(),
+            )
         handler = {
             CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             CMD_NAV_TAKEOFF: self._cmd_takeoff,

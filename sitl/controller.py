@@ -173,9 +173,7 @@ class GeometricController:
         bx = -dx * (r[0] * vn + r[3] * ve + r[6] * vd)
         by = -dy * (r[1] * vn + r[4] * ve + r[7] * vd)
         bz = -dz * (r[2] * vn + r[5] * ve + r[8] * vd)
-        return (r[0] * bx + r[1] * by + r[2] * bz,
-                r[3] * bx + r[4] * by + r[5] * bz,
-                r[6] * bx + r[7] * by + r[8] * bz)
+        return (r[0] * bx + r[1] * by + r[2] * bz, r[3] * bx + r[4] * by + r[5] * bz, r[6] * bx + r[7] * by + r[8] * bz)
 
     def _limit_force(self, fn, fe, fd):
         """Tilt limit on the thrust vector: keep its vertical part, shrink the horizontal one."""
@@ -200,9 +198,17 @@ class GeometricController:
         xx, yy, zz = qx * qx, qy * qy, qz * qz
         xy, xz, yz = qx * qy, qx * qz, qy * qz
         wxq, wyq, wzq = qw * qx, qw * qy, qw * qz
-        r = (1.0 - 2.0 * (yy + zz), 2.0 * (xy - wzq), 2.0 * (xz + wyq),
-             2.0 * (xy + wzq), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wxq),
-             2.0 * (xz - wyq), 2.0 * (yz + wxq), 1.0 - 2.0 * (xx + yy))
+        r = (
+            1.0 - 2.0 * (yy + zz),
+            2.0 * (xy - wzq),
+            2.0 * (xz + wyq),
+            2.0 * (xy + wzq),
+            1.0 - 2.0 * (xx + zz),
+            2.0 * (yz - wxq),
+            2.0 * (xz - wyq),
+            2.0 * (yz + wxq),
+            1.0 - 2.0 * (xx + yy),
+        )
         g = self.gains
 
         pos = as_list(sp.pos_ned_m)
@@ -300,8 +306,9 @@ class GeometricController:
                 a0 = ar[0] + jr[0] * tau + sr[0] * t2
                 a1 = ar[1] + jr[1] * tau + sr[1] * t2
                 a2 = ar[2] + jr[2] * tau + sr[2] * t2
-                f0, f1, f2 = self._limit_force(m * a0 - dn - tau * da0, m * a1 - de - tau * da1,
-                                               m * (a2 - gr) - dd - tau * da2)
+                f0, f1, f2 = self._limit_force(
+                    m * a0 - dn - tau * da0, m * a1 - de - tau * da1, m * (a2 - gr) - dd - tau * da2
+                )
                 rots.append(desired_rotation(f0, f1, f2, yaw_d + yaw_rate * tau + yaw_acc * t2))
             rm, r0, rp = rots
             i2h, ih2 = 0.5 / h, 1.0 / (h * h)

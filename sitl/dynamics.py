@@ -96,7 +96,7 @@ class VehicleState:
         ]
 
     @classmethod
-    def from_list(cls, t_s: float, s: list[float]) -> "VehicleState":
+    def from_list(cls, t_s: float, s: list[float]) -> VehicleState:
         return cls(
             t_s=t_s,
             pos_ned_m=np.array(s[0:3]),
@@ -170,8 +170,12 @@ def quat_from_euler(yaw_rad: float, pitch_rad: float, roll_rad: float = 0.0) -> 
     cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
     cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
     cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
 
 
 def quat_from_yaw(yaw_rad: float) -> np.ndarray:
@@ -182,8 +186,26 @@ class DynamicsConstants:
     """Per-vehicle constants unpacked to floats once (the hot loop must not touch dataclasses)."""
 
     __slots__ = (
-        "inv_mass", "g", "jx", "jy", "jz", "inv_jx", "inv_jy", "inv_jz", "dx", "dy", "dz",
-        "inv_tau_m", "mix", "mix1", "mix2", "mix3", "f_max", "mass", "weight", "kdw",
+        "inv_mass",
+        "g",
+        "jx",
+        "jy",
+        "jz",
+        "inv_jx",
+        "inv_jy",
+        "inv_jz",
+        "dx",
+        "dy",
+        "dz",
+        "inv_tau_m",
+        "mix",
+        "mix1",
+        "mix2",
+        "mix3",
+        "f_max",
+        "mass",
+        "weight",
+        "kdw",
     )
 
     def __init__(self, p: QuadrotorParams):
@@ -201,8 +223,9 @@ class DynamicsConstants:
         self.kdw = float(p.angular_drag_n_m_s_per_rad)
 
 
-def derivative(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, float],
-               c: DynamicsConstants) -> list[float]:
+def derivative(
+    s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, float], c: DynamicsConstants
+) -> list[float]:
     """Time derivative of the 17-float state (paper eqs. 3-4 in NED/FRD, plus drag and rotor lag).
 
     `f_cmd` (4 rotor thrust commands, N) and `wind_ned` (m/s) are held constant over the step
@@ -213,17 +236,33 @@ def derivative(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float,
 
 def _derivative_at(s: list[float], k: list[float], h: float, f_cmd, wind_ned, c: DynamicsConstants) -> list[float]:
     """`derivative` evaluated at the RK4 stage state s + h k (without building that list)."""
-    vn = s[3] + h * k[3]; ve = s[4] + h * k[4]; vd = s[5] + h * k[5]
-    qw = s[6] + h * k[6]; qx = s[7] + h * k[7]; qy = s[8] + h * k[8]; qz = s[9] + h * k[9]
-    wx = s[10] + h * k[10]; wy = s[11] + h * k[11]; wz = s[12] + h * k[12]
-    f1 = s[13] + h * k[13]; f2 = s[14] + h * k[14]; f3 = s[15] + h * k[15]; f4 = s[16] + h * k[16]
+    vn = s[3] + h * k[3]
+    ve = s[4] + h * k[4]
+    vd = s[5] + h * k[5]
+    qw = s[6] + h * k[6]
+    qx = s[7] + h * k[7]
+    qy = s[8] + h * k[8]
+    qz = s[9] + h * k[9]
+    wx = s[10] + h * k[10]
+    wy = s[11] + h * k[11]
+    wz = s[12] + h * k[12]
+    f1 = s[13] + h * k[13]
+    f2 = s[14] + h * k[14]
+    f3 = s[15] + h * k[15]
+    f4 = s[16] + h * k[16]
     # rotation FRD -> NED
     xx, yy, zz = qx * qx, qy * qy, qz * qz
     xy, xz, yz = qx * qy, qx * qz, qy * qz
     wxq, wyq, wzq = qw * qx, qw * qy, qw * qz
-    r00 = 1.0 - 2.0 * (yy + zz); r01 = 2.0 * (xy - wzq); r02 = 2.0 * (xz + wyq)
-    r10 = 2.0 * (xy + wzq); r11 = 1.0 - 2.0 * (xx + zz); r12 = 2.0 * (yz - wxq)
-    r20 = 2.0 * (xz - wyq); r21 = 2.0 * (yz + wxq); r22 = 1.0 - 2.0 * (xx + yy)
+    r00 = 1.0 - 2.0 * (yy + zz)
+    r01 = 2.0 * (xy - wzq)
+    r02 = 2.0 * (xz + wyq)
+    r10 = 2.0 * (xy + wzq)
+    r11 = 1.0 - 2.0 * (xx + zz)
+    r12 = 2.0 * (yz - wxq)
+    r20 = 2.0 * (xz - wyq)
+    r21 = 2.0 * (yz + wxq)
+    r22 = 1.0 - 2.0 * (xx + yy)
     # drag on the airspeed, body frame: F_b = -D R^T (v - w)
     an, ae, ad = vn - wind_ned[0], ve - wind_ned[1], vd - wind_ned[2]
     fbx = -c.dx * (r00 * an + r10 * ae + r20 * ad)
@@ -237,11 +276,15 @@ def _derivative_at(s: list[float], k: list[float], h: float, f_cmd, wind_ned, c:
     tz = m3[0] * f1 + m3[1] * f2 + m3[2] * f3 + m3[3] * f4
     kdw = c.kdw
     if kdw:
-        tx -= kdw * wx; ty -= kdw * wy; tz -= kdw * wz
+        tx -= kdw * wx
+        ty -= kdw * wy
+        tz -= kdw * wz
     jx, jy, jz = c.jx, c.jy, c.jz
     kt = c.inv_tau_m
     return [
-        vn, ve, vd,
+        vn,
+        ve,
+        vd,
         (r00 * fbx + r01 * fby + r02 * fbz) * im,
         (r10 * fbx + r11 * fby + r12 * fbz) * im,
         (r20 * fbx + r21 * fby + r22 * fbz) * im + c.g,
@@ -254,12 +297,16 @@ def _derivative_at(s: list[float], k: list[float], h: float, f_cmd, wind_ned, c:
         (tx - (jz - jy) * wy * wz) * c.inv_jx,
         (ty - (jx - jz) * wz * wx) * c.inv_jy,
         (tz - (jy - jx) * wx * wy) * c.inv_jz,
-        (f_cmd[0] - f1) * kt, (f_cmd[1] - f2) * kt, (f_cmd[2] - f3) * kt, (f_cmd[3] - f4) * kt,
+        (f_cmd[0] - f1) * kt,
+        (f_cmd[1] - f2) * kt,
+        (f_cmd[2] - f3) * kt,
+        (f_cmd[3] - f4) * kt,
     ]
 
 
-def rk4_step(s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, float],
-             dt_s: float, c: DynamicsConstants) -> list[float]:
+def rk4_step(
+    s: list[float], f_cmd: list[float], wind_ned: tuple[float, float, float], dt_s: float, c: DynamicsConstants
+) -> list[float]:
     """One classical fixed-step RK4 step with zero-order-hold inputs; quaternion renormalised."""
     h2 = 0.5 * dt_s
     k1 = _derivative_at(s, s, 0.0, f_cmd, wind_ned, c)

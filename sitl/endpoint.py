@@ -129,8 +129,13 @@ class MavlinkEndpoint:
         if signing_key is not None:
             from mavshared.signing import ACCEPT_UNSIGNED, ClockedSigning, install
 
-            self.signing = install(self.mav, ClockedSigning(signing_key, accept_unsigned=ACCEPT_UNSIGNED[
-                "ardupilot" if self.dialect is _ardupilotmega else "px4"]))
+            self.signing = install(
+                self.mav,
+                ClockedSigning(
+                    signing_key,
+                    accept_unsigned=ACCEPT_UNSIGNED["ardupilot" if self.dialect is _ardupilotmega else "px4"],
+                ),
+            )
         self._lock = threading.Lock()
         self._peers: dict[Any, _Peer] = {}
         self._target: tuple[str, int] | None = None

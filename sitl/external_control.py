@@ -65,8 +65,12 @@ class ExternalControl:
 
     def _on_position_target_local(self, msg: Any) -> None:
         frame = int(msg.coordinate_frame)
-        if frame not in (MAV_FRAME_LOCAL_NED, MAV_FRAME_LOCAL_OFFSET_NED, MAV_FRAME_BODY_NED,
-                         MAV_FRAME_BODY_OFFSET_NED):
+        if frame not in (
+            MAV_FRAME_LOCAL_NED,
+            MAV_FRAME_LOCAL_OFFSET_NED,
+            MAV_FRAME_BODY_NED,
+            MAV_FRAME_BODY_OFFSET_NED,
+        ):
             return
         pos = np.array([msg.x, msg.y, msg.z], dtype=float)
         vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
@@ -79,13 +83,19 @@ class ExternalControl:
                 rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
                 pos, vel, acc = rot @ pos, rot @ vel, rot @ acc
             pos = pos + s.pos_ned_m
-        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate),
-                              int(msg.time_boot_ms))
+        self._accept_external(
+            int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate), int(msg.time_boot_ms)
+        )
 
     def _on_position_target_global(self, msg: Any) -> None:
         frame = int(msg.coordinate_frame)
-        if frame not in (MAV_FRAME_GLOBAL_INT, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
-                         MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT):
+        if frame not in (
+            MAV_FRAME_GLOBAL_INT,
+            MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+            MAV_FRAME_GLOBAL,
+            MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        ):
             return
         alt = float(msg.alt)
         if frame != MAV_FRAME_GLOBAL_INT and frame != MAV_FRAME_GLOBAL:
@@ -93,14 +103,16 @@ class ExternalControl:
         pos = self.tangent_plane.geodetic_to_ned(msg.lat_int / 1e7, msg.lon_int / 1e7, alt)
         vel = np.array([msg.vx, msg.vy, msg.vz], dtype=float)
         acc = np.array([msg.afx, msg.afy, msg.afz], dtype=float)
-        self._accept_external(int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate),
-                              int(msg.time_boot_ms))
+        self._accept_external(
+            int(msg.type_mask), pos, vel, acc, float(msg.yaw), float(msg.yaw_rate), int(msg.time_boot_ms)
+        )
 
     def _accept_external(self, mask: int, pos, vel, acc, yaw: float, yaw_rate: float, stamp_ms: int) -> None:
         """Store an OFFBOARD/GUIDED setpoint honouring type_mask (ignored component -> NaN, whole vector -> None).
 
         A non-finite field (inf) is as unset as NaN: PX4 tests every trajectory_setpoint field with PX4_ISFINITE
         (PositionControl::_inputValid); an inf reaching the controller would turn the physics into NaN."""
+
         def masked(vec, bits):
             out = np.array(vec, dtype=float)
             out[~np.isfinite(out)] = math.nan
@@ -168,8 +180,13 @@ class ExternalControl:
                 return self.update_after_failsafe(dt_s)
             if self.p("SIM_SP_PROPAGATE"):
                 return self._propagated(ext, None)
-            return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
-                            yaw_rate_rad_s=ext.yaw_rate)
+            return Setpoint(
+                pos_ned_m=ext.pos,
+                vel_ned_m_s=ext.vel,
+                acc_ned_m_s2=ext.acc,
+                yaw_rad=ext.yaw,
+                yaw_rate_rad_s=ext.yaw_rate,
+            )
         # ArduCopter GUIDED
         if self._ap_guided_takeoff:
             sp = self._cruise_step(dt_s)
@@ -210,11 +227,24 @@ class ExternalControl:
         (PX4) or coasting at constant acceleration until ``coast_until_rx_plus_s`` after it arrived (ArduCopter,
         GUID_TIMEOUT)."""
         horizon = max(ext.t_rx_s - ext.t_ref_s, 0.0) + HORIZON_S
-        coast = 0.0 if coast_until_rx_plus_s is None else max(
-            ext.t_rx_s + coast_until_rx_plus_s - (ext.t_ref_s + horizon), 0.0)
-        return Setpoint(pos_ned_m=ext.pos, vel_ned_m_s=ext.vel, acc_ned_m_s2=ext.acc, yaw_rad=ext.yaw,
-                        yaw_rate_rad_s=ext.yaw_rate, jerk_ned_m_s3=ext.jerk, snap_ned_m_s4=ext.snap,
-                        yaw_acc_rad_s2=ext.yaw_acc, t_ref_s=ext.t_ref_s, horizon_s=horizon, coast_s=coast)
+        coast = (
+            0.0
+            if coast_until_rx_plus_s is None
+            else max(ext.t_rx_s + coast_until_rx_plus_s - (ext.t_ref_s + horizon), 0.0)
+        )
+        return Setpoint(
+            pos_ned_m=ext.pos,
+            vel_ned_m_s=ext.vel,
+            acc_ned_m_s2=ext.acc,
+            yaw_rad=ext.yaw,
+            yaw_rate_rad_s=ext.yaw_rate,
+            jerk_ned_m_s3=ext.jerk,
+            snap_ned_m_s4=ext.snap,
+            yaw_acc_rad_s2=ext.yaw_acc,
+            t_ref_s=ext.t_ref_s,
+            horizon_s=horizon,
+            coast_s=coast,
+        )
 
     def _offboard_lost(self) -> None:
         """PX4 offboard loss failsafe, as measured on the real SIH (docs/sitl.md "Offboard loss"): until then the

@@ -33,8 +33,10 @@ from sitl.mavlink_enums import (
 from sitl.statustext import SEV_CRITICAL, SEV_WARNING
 
 #: the PX4 modes this vehicle flies (custom_mode numbers: mavshared/flight_modes.py); another is refused
-PX4_MODES: dict[str, tuple[int, int]] = {name: PX4_CUSTOM_MODES[name] for name in (
-    "MANUAL", "POSCTL", "AUTO.TAKEOFF", "AUTO.LOITER", "AUTO.MISSION", "AUTO.RTL", "AUTO.LAND", "OFFBOARD")}
+PX4_MODES: dict[str, tuple[int, int]] = {
+    name: PX4_CUSTOM_MODES[name]
+    for name in ("MANUAL", "POSCTL", "AUTO.TAKEOFF", "AUTO.LOITER", "AUTO.MISSION", "AUTO.RTL", "AUTO.LAND", "OFFBOARD")
+}
 PX4_BY_MAIN_SUB = {v: k for k, v in PX4_MODES.items()}
 # base_mode flags per mode as PX4 reports them (recording: 29 disarmed AUTO, 157 armed AUTO, 145 armed OFFBOARD)
 _PX4_BASE_FLAGS = {
@@ -45,16 +47,27 @@ _PX4_BASE_FLAGS = {
 _PX4_AUTO_FLAGS = MAV_MODE_FLAG_AUTO_ENABLED | MAV_MODE_FLAG_GUIDED_ENABLED | MAV_MODE_FLAG_STABILIZE_ENABLED
 
 #: the ArduCopter modes this vehicle flies (numbers: mavshared/flight_modes.py); another is refused
-AP_MODES: dict[str, int] = {name: AP_CUSTOM_MODES[name] for name in ("STABILIZE", "AUTO", "GUIDED", "LOITER", "RTL",
-                                                                      "LAND")}
+AP_MODES: dict[str, int] = {
+    name: AP_CUSTOM_MODES[name] for name in ("STABILIZE", "AUTO", "GUIDED", "LOITER", "RTL", "LAND")
+}
 AP_BY_NUMBER = {v: k for k, v in AP_MODES.items()}
 
 # What each mode does (one behaviour per concept; both flavours share them).
 BEHAVIOUR = {
-    "MANUAL": "hold", "POSCTL": "hold", "AUTO.LOITER": "hold", "LOITER": "hold", "STABILIZE": "hold",
-    "AUTO.TAKEOFF": "takeoff", "AUTO.MISSION": "mission", "AUTO": "mission",
-    "AUTO.RTL": "rtl", "RTL": "rtl", "AUTO.LAND": "land", "LAND": "land",
-    "OFFBOARD": "external", "GUIDED": "external",
+    "MANUAL": "hold",
+    "POSCTL": "hold",
+    "AUTO.LOITER": "hold",
+    "LOITER": "hold",
+    "STABILIZE": "hold",
+    "AUTO.TAKEOFF": "takeoff",
+    "AUTO.MISSION": "mission",
+    "AUTO": "mission",
+    "AUTO.RTL": "rtl",
+    "RTL": "rtl",
+    "AUTO.LAND": "land",
+    "LAND": "land",
+    "OFFBOARD": "external",
+    "GUIDED": "external",
 }
 
 

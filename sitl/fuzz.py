@@ -32,42 +32,121 @@ os.environ.setdefault("MAVLINK20", "1")
 import math  # noqa: E402
 import random  # noqa: E402
 import struct  # noqa: E402
-from typing import Any, Iterator, Sequence  # noqa: E402
+from collections.abc import Iterator, Sequence  # noqa: E402
+from typing import Any
 
 from pymavlink.generator.mavcrc import x25crc  # noqa: E402
 
 #: What the built-in SITL acts on (sitl/autopilot.py Autopilot._handle, sitl/mission_server.py handle).
 SITL_INPUT = (
-    "HEARTBEAT", "COMMAND_LONG", "COMMAND_INT", "SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT",
-    "SET_MODE", "PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET", "REQUEST_DATA_STREAM", "TIMESYNC",
-    "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST", "MISSION_REQUEST_INT",
-    "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST",
-    "MISSION_REQUEST_PARTIAL_LIST", "CAMERA_IMAGE_CAPTURED",
+    "HEARTBEAT",
+    "COMMAND_LONG",
+    "COMMAND_INT",
+    "SET_POSITION_TARGET_LOCAL_NED",
+    "SET_POSITION_TARGET_GLOBAL_INT",
+    "SET_MODE",
+    "PARAM_REQUEST_LIST",
+    "PARAM_REQUEST_READ",
+    "PARAM_SET",
+    "REQUEST_DATA_STREAM",
+    "TIMESYNC",
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_REQUEST_LIST",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "MISSION_ACK",
+    "MISSION_CLEAR_ALL",
+    "MISSION_SET_CURRENT",
+    "MISSION_WRITE_PARTIAL_LIST",
+    "MISSION_REQUEST_PARTIAL_LIST",
+    "CAMERA_IMAGE_CAPTURED",
 )
 #: What ``mission`` reads from a vehicle (mission/flight: link, upload, limits, offboard, tracking, commands).
 CLIENT_INPUT = (
-    "HEARTBEAT", "COMMAND_ACK", "COMMAND_LONG", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM",
-    "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CURRENT", "MISSION_ITEM_REACHED",
-    "PARAM_VALUE", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT", "ATTITUDE",
-    "ATTITUDE_QUATERNION", "EXTENDED_SYS_STATE", "SYS_STATUS", "STATUSTEXT", "SYSTEM_TIME", "TIMESYNC",
-    "CAMERA_IMAGE_CAPTURED", "CAMERA_FEEDBACK", "AUTOPILOT_VERSION", "POSITION_TARGET_LOCAL_NED", "GPS_RAW_INT",
-    "VFR_HUD", "MESSAGE_INTERVAL", "CAMERA_INFORMATION", "ESTIMATOR_STATUS", "EKF_STATUS_REPORT",
+    "HEARTBEAT",
+    "COMMAND_ACK",
+    "COMMAND_LONG",
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "MISSION_ACK",
+    "MISSION_CURRENT",
+    "MISSION_ITEM_REACHED",
+    "PARAM_VALUE",
+    "HOME_POSITION",
+    "GPS_GLOBAL_ORIGIN",
+    "LOCAL_POSITION_NED",
+    "GLOBAL_POSITION_INT",
+    "ATTITUDE",
+    "ATTITUDE_QUATERNION",
+    "EXTENDED_SYS_STATE",
+    "SYS_STATUS",
+    "STATUSTEXT",
+    "SYSTEM_TIME",
+    "TIMESYNC",
+    "CAMERA_IMAGE_CAPTURED",
+    "CAMERA_FEEDBACK",
+    "AUTOPILOT_VERSION",
+    "POSITION_TARGET_LOCAL_NED",
+    "GPS_RAW_INT",
+    "VFR_HUD",
+    "MESSAGE_INTERVAL",
+    "CAMERA_INFORMATION",
+    "ESTIMATOR_STATUS",
+    "EKF_STATUS_REPORT",
 )
 #: Commands the SITL executes (sitl/commands.py Commands._on_command), so random COMMAND_* reach the handlers.
 SITL_COMMANDS = (16, 20, 21, 22, 176, 178, 179, 192, 193, 224, 300, 400, 510, 511, 512, 520, 2000, 2001)
 
-KINDS = ("random", "valid", "raw_payload", "mavlink1", "bad_crc", "bad_length", "truncated", "bitflip", "unknown_id",
-         "signed", "burst")
+KINDS = (
+    "random",
+    "valid",
+    "raw_payload",
+    "mavlink1",
+    "bad_crc",
+    "bad_length",
+    "truncated",
+    "bitflip",
+    "unknown_id",
+    "signed",
+    "burst",
+)
 _WEIGHTS = (8, 30, 14, 5, 6, 5, 8, 6, 5, 3, 4)
 
 _FLOAT_EDGES = (math.nan, math.inf, -math.inf, 0.0, -0.0, 1.0, -1.0, 3.4e38, -3.4e38, 1e-45, 1e7, -1e7, 1e9)
 #: custom_mode values that select a mode (PX4: main << 16 | sub << 24, docs/sitl.md "Modes"; ArduCopter: the number),
 #: so random DO_SET_MODE / SET_MODE reach offboard, AUTO, RTL and LAND with the rest of their fields random
-_MODES = (1 << 16, 3 << 16, 6 << 16, 4 << 16 | 2 << 24, 4 << 16 | 3 << 24, 4 << 16 | 4 << 24, 4 << 16 | 5 << 24,
-          4 << 16 | 6 << 24, 0, 3, 4, 5, 6, 9)
-_INT_RANGES = {"uint8_t": (0, 255), "int8_t": (-128, 127), "uint16_t": (0, 65535), "int16_t": (-32768, 32767),
-               "uint32_t": (0, 2**32 - 1), "int32_t": (-2**31, 2**31 - 1), "uint64_t": (0, 2**64 - 1),
-               "int64_t": (-2**63, 2**63 - 1), "uint8_t_mavlink_version": (0, 255)}
+_MODES = (
+    1 << 16,
+    3 << 16,
+    6 << 16,
+    4 << 16 | 2 << 24,
+    4 << 16 | 3 << 24,
+    4 << 16 | 4 << 24,
+    4 << 16 | 5 << 24,
+    4 << 16 | 6 << 24,
+    0,
+    3,
+    4,
+    5,
+    6,
+    9,
+)
+_INT_RANGES = {
+    "uint8_t": (0, 255),
+    "int8_t": (-128, 127),
+    "uint16_t": (0, 65535),
+    "int16_t": (-32768, 32767),
+    "uint32_t": (0, 2**32 - 1),
+    "int32_t": (-(2**31), 2**31 - 1),
+    "uint64_t": (0, 2**64 - 1),
+    "int64_t": (-(2**63), 2**63 - 1),
+    "uint8_t_mavlink_version": (0, 255),
+}
 
 
 def _crc(header_after_magic: bytes, payload: bytes, crc_extra: int) -> bytes:
@@ -76,11 +155,29 @@ def _crc(header_after_magic: bytes, payload: bytes, crc_extra: int) -> bytes:
     return struct.pack("<H", crc.crc)
 
 
-def frame_v2(msgid: int, payload: bytes, crc_extra: int, *, seq: int = 0, src_system: int = 255,
-             src_component: int = 190, incompat_flags: int = 0) -> bytes:
+def frame_v2(
+    msgid: int,
+    payload: bytes,
+    crc_extra: int,
+    *,
+    seq: int = 0,
+    src_system: int = 255,
+    src_component: int = 190,
+    incompat_flags: int = 0,
+) -> bytes:
     """A MAVLink 2 frame around ``payload`` (any bytes, at most 255) with the right CRC."""
-    header = struct.pack("<BBBBBBBHB", 0xFD, len(payload), incompat_flags, 0, seq & 0xFF, src_system & 0xFF,
-                         src_component & 0xFF, msgid & 0xFFFF, (msgid >> 16) & 0xFF)
+    header = struct.pack(
+        "<BBBBBBBHB",
+        0xFD,
+        len(payload),
+        incompat_flags,
+        0,
+        seq & 0xFF,
+        src_system & 0xFF,
+        src_component & 0xFF,
+        msgid & 0xFFFF,
+        (msgid >> 16) & 0xFF,
+    )
     return header + payload + _crc(header[1:], payload, crc_extra)
 
 
@@ -91,10 +188,18 @@ class Fuzzer:
     ``target``: the receiver's (system, component); ``source``: the (system, component) the frames claim.
     """
 
-    def __init__(self, dialect: Any, seed: int, messages: Sequence[str] = SITL_INPUT, *,
-                 target: tuple[int, int] = (1, 1), source: tuple[int, int] = (255, 190),
-                 commands: Sequence[int] = SITL_COMMANDS, avoid_system: int | None = None,
-                 param_names: Sequence[str] = ()):
+    def __init__(
+        self,
+        dialect: Any,
+        seed: int,
+        messages: Sequence[str] = SITL_INPUT,
+        *,
+        target: tuple[int, int] = (1, 1),
+        source: tuple[int, int] = (255, 190),
+        commands: Sequence[int] = SITL_COMMANDS,
+        avoid_system: int | None = None,
+        param_names: Sequence[str] = (),
+    ):
         self.dialect = dialect
         self.rng = random.Random(seed)
         self.target = target
@@ -198,7 +303,9 @@ class Fuzzer:
 
     def raw_payload(self) -> bytes:
         r = self.rng
-        cls = r.choice(self.classes) if r.random() < 0.8 or self.avoid_system is not None else r.choice(self.all_classes)
+        cls = (
+            r.choice(self.classes) if r.random() < 0.8 or self.avoid_system is not None else r.choice(self.all_classes)
+        )
         n = r.randint(0, 255)
         payload = bytes(r.randrange(256) for _ in range(n))
         s, c = self._src()
@@ -223,7 +330,7 @@ class Fuzzer:
         elif kind == "bad_length":
             buf[1] = (buf[1] + r.randint(1, 255)) & 0xFF
         elif kind == "truncated":
-            buf = buf[:r.randrange(1, len(buf))]
+            buf = buf[: r.randrange(1, len(buf))]
         else:  # bitflip
             for _ in range(r.randint(1, 4)):
                 buf[r.randrange(len(buf))] ^= 1 << r.randrange(8)

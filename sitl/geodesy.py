@@ -29,7 +29,7 @@ class LocalTangentPlane:
         self._deg_per_m_n = float(la_n - la_s) / (2 * step)
         self._deg_per_m_e = float(lo_e - lo_w) / (2 * step)
         _, _, h_n = pymap3d.ned2geodetic(1000.0, 0.0, 0.0, lat0, lon0, h0)
-        self._inv_2r_m = float(h_n - h0) / 1000.0 ** 2  # negative: the surface falls away
+        self._inv_2r_m = float(h_n - h0) / 1000.0**2  # negative: the surface falls away
         self._cos_lat0 = math.cos(math.radians(lat0))
         self._tan_lat0_2r = math.tan(math.radians(lat0)) / (2.0 * 6.371e6)
 
@@ -43,8 +43,9 @@ class LocalTangentPlane:
         return lat, lon, self.alt0_m - d + (n * n + e * e) * self._inv_2r_m
 
     def ned_to_geodetic_exact(self, ned) -> tuple[float, float, float]:
-        lat, lon, alt = pymap3d.ned2geodetic(float(ned[0]), float(ned[1]), float(ned[2]),
-                                             self.lat0_deg, self.lon0_deg, self.alt0_m)
+        lat, lon, alt = pymap3d.ned2geodetic(
+            float(ned[0]), float(ned[1]), float(ned[2]), self.lat0_deg, self.lon0_deg, self.alt0_m
+        )
         return float(lat), float(lon), float(alt)
 
     def geodetic_to_ned(self, lat_deg: float, lon_deg: float, alt_amsl_m: float) -> np.ndarray:

@@ -45,8 +45,9 @@ import math
 import os
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -122,8 +123,12 @@ def euler_to_quat_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tup
     cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
     cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
     cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return (cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 #: the longest a geotag is carried forward on the vehicle's velocity (older: the last position as it is)
@@ -142,8 +147,14 @@ def propagate_fix(fix: VehicleFix, vel_ned_m_s: tuple[float, float, float], t_ms
     vn, ve, vd = vel_ned_m_s
     dlat = math.degrees(vn * dt / EARTH_RADIUS_M)
     dlon = math.degrees(ve * dt / (EARTH_RADIUS_M * math.cos(math.radians(fix.lat_deg))))
-    return VehicleFix(int(t_ms), fix.lat_deg + dlat, fix.lon_deg + dlon, fix.alt_amsl_m - vd * dt,
-                      fix.rel_alt_m - vd * dt, fix.quat_wxyz)
+    return VehicleFix(
+        int(t_ms),
+        fix.lat_deg + dlat,
+        fix.lon_deg + dlon,
+        fix.alt_amsl_m - vd * dt,
+        fix.rel_alt_m - vd * dt,
+        fix.quat_wxyz,
+    )
 
 
 def _int(v: float, default: int = -1) -> int:
@@ -166,19 +177,30 @@ class _Cmd:
     src_component: int
     confirmation: int = 0
 
-    def same_as(self, other: "_Cmd | None") -> bool:
-        return other is not None and (self.command, self.src_system, self.src_component) == (
-            other.command, other.src_system, other.src_component) and all(
-            a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(self.params, other.params))
+    def same_as(self, other: _Cmd | None) -> bool:
+        return (
+            other is not None
+            and (self.command, self.src_system, self.src_component)
+            == (other.command, other.src_system, other.src_component)
+            and all(a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(self.params, other.params))
+        )
 
 
 class MavlinkCamera:
     """The camera component on one link. ``start()`` runs it on a thread (``stop()`` ends it); ``run(stop_event)``
     runs it on the calling thread. ``on_image(image)`` is called for every image taken."""
 
-    def __init__(self, url: str, *, system_id: int | None = None, spec: CameraSpec | None = None,
-                 stream_rate_hz: float = 10.0, connect_timeout_s: float = 60.0,
-                 on_image: Callable[[Image], None] | None = None, signing_key: bytes | None = None):
+    def __init__(
+        self,
+        url: str,
+        *,
+        system_id: int | None = None,
+        spec: CameraSpec | None = None,
+        stream_rate_hz: float = 10.0,
+        connect_timeout_s: float = 60.0,
+        on_image: Callable[[Image], None] | None = None,
+        signing_key: bytes | None = None,
+    ):
         if not (0.5 <= stream_rate_hz <= 50.0):
             raise ValueError(f"stream_rate_hz: {stream_rate_hz:g} Hz is outside 0.5..50 Hz")
         self.url = url
@@ -216,8 +238,13 @@ class MavlinkCamera:
         while stop is None or not stop.is_set():
             try:
                 # retries=0: one quiet attempt per round (pymavlink's own retries print a line each)
-                self.conn = mavutil.mavlink_connection(self.url, source_system=self.system_id or 1,
-                                                       source_component=COMPONENT_ID, autoreconnect=True, retries=0)
+                self.conn = mavutil.mavlink_connection(
+                    self.url,
+                    source_system=self.system_id or 1,
+                    source_component=COMPONENT_ID,
+                    autoreconnect=True,
+                    retries=0,
+                )
                 if self._signing_key is not None:
                     from mavshared.signing import CLIENT_ACCEPT_UNSIGNED, ClockedSigning, install
 
@@ -229,7 +256,7 @@ class MavlinkCamera:
                 time.sleep(0.2)
         return False
 
-    def start(self) -> "MavlinkCamera":
+    def start(self) -> MavlinkCamera:
         if self.conn is None:
             self.connect()
         self._thread = threading.Thread(target=self._run_guarded, name="mavlink-camera", daemon=True)
@@ -252,7 +279,7 @@ class MavlinkCamera:
             except OSError:
                 pass
 
-    def __enter__(self) -> "MavlinkCamera":
+    def __enter__(self) -> MavlinkCamera:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
@@ -281,19 +308,41 @@ class MavlinkCamera:
         wall = time.monotonic()
         vt = self._vehicle_ms
         # 1 Hz of the vehicle's clock once it is known (a sped-up SITL times components out on its own clock)
-        due = (wall - self._hb_wall >= HEARTBEAT_PERIOD_S if vt is None or self._hb_vehicle_ms is None
-               else vt - self._hb_vehicle_ms >= HEARTBEAT_PERIOD_S * 1000 or wall - self._hb_wall >= HEARTBEAT_PERIOD_S)
+        due = (
+            wall - self._hb_wall >= HEARTBEAT_PERIOD_S
+            if vt is None or self._hb_vehicle_ms is None
+            else vt - self._hb_vehicle_ms >= HEARTBEAT_PERIOD_S * 1000 or wall - self._hb_wall >= HEARTBEAT_PERIOD_S
+        )
         if due:
-            self._send(self.conn.mav.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                                      mavlink.MAV_STATE_ACTIVE))
+            self._send(
+                self.conn.mav.heartbeat_encode(
+                    mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+                )
+            )
             self._hb_wall, self._hb_vehicle_ms = wall, vt
-        if self.system_id is not None and self.autopilot_component is not None and not self._streams_acked \
-                and wall - self._streams_asked_wall >= 1.0:
+        if (
+            self.system_id is not None
+            and self.autopilot_component is not None
+            and not self._streams_acked
+            and wall - self._streams_asked_wall >= 1.0
+        ):
             self._streams_asked_wall = wall
             for msg_id in WANTED_STREAMS:
-                self._send(self.conn.mav.command_long_encode(
-                    self.system_id, self.autopilot_component, CMD_SET_MESSAGE_INTERVAL, 0, float(msg_id),
-                    1e6 / self.stream_rate_hz, 0, 0, 0, 0, 0))
+                self._send(
+                    self.conn.mav.command_long_encode(
+                        self.system_id,
+                        self.autopilot_component,
+                        CMD_SET_MESSAGE_INTERVAL,
+                        0,
+                        float(msg_id),
+                        1e6 / self.stream_rate_hz,
+                        0,
+                        0,
+                        0,
+                        0,
+                        0,
+                    )
+                )
         if vt is not None and self._schedule.capturing:
             seq = self._schedule.due(vt / 1000.0)
             if seq is not None:
@@ -331,8 +380,11 @@ class MavlinkCamera:
                 self._quat_from_quaternion = True
             elif typ == "ATTITUDE" and not self._quat_from_quaternion:
                 self._quat = euler_to_quat_wxyz(msg.roll, msg.pitch, msg.yaw)
-            elif typ == "COMMAND_ACK" and int(msg.command) == CMD_SET_MESSAGE_INTERVAL \
-                    and int(msg.result) == mavlink.MAV_RESULT_ACCEPTED:
+            elif (
+                typ == "COMMAND_ACK"
+                and int(msg.command) == CMD_SET_MESSAGE_INTERVAL
+                and int(msg.result) == mavlink.MAV_RESULT_ACCEPTED
+            ):
                 self._streams_acked = True
         if typ in ("COMMAND_LONG", "COMMAND_INT"):
             if int(msg.target_component) not in (0, COMPONENT_ID):
@@ -367,9 +419,14 @@ class MavlinkCamera:
             msg_id = _int(p[0]) if c == CMD_REQUEST_MESSAGE else LEGACY_REQUESTS[c]
             index = p[1] if c == CMD_REQUEST_MESSAGE else p[0]
             reply = self._message(msg_id, index)
-            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED if reply is not None else
-                      (mavlink.MAV_RESULT_DENIED if msg_id == MSG_CAMERA_IMAGE_CAPTURED else
-                       mavlink.MAV_RESULT_UNSUPPORTED))
+            self._ack(
+                cmd,
+                mavlink.MAV_RESULT_ACCEPTED
+                if reply is not None
+                else (
+                    mavlink.MAV_RESULT_DENIED if msg_id == MSG_CAMERA_IMAGE_CAPTURED else mavlink.MAV_RESULT_UNSUPPORTED
+                ),
+            )
             if reply is not None:
                 self._send(reply)
         elif c == CMD_IMAGE_START:
@@ -398,8 +455,10 @@ class MavlinkCamera:
                 self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
                 self._capture()
         elif c == CMD_SET_CAMERA_MODE:
-            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED if _int(p[1]) == mavlink.CAMERA_MODE_IMAGE
-                      else mavlink.MAV_RESULT_DENIED)
+            self._ack(
+                cmd,
+                mavlink.MAV_RESULT_ACCEPTED if _int(p[1]) == mavlink.CAMERA_MODE_IMAGE else mavlink.MAV_RESULT_DENIED,
+            )
         elif c == CMD_RESET_CAMERA_SETTINGS:
             self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
         else:
@@ -418,18 +477,38 @@ class MavlinkCamera:
         mav, spec, t = self.conn.mav, self.spec, self._time_ms()
         if msg_id == MSG_CAMERA_INFORMATION:
             return mav.camera_information_encode(
-                t, _text(spec.vendor, 32), _text(spec.model, 32), spec.firmware_version, spec.focal_length_mm,
-                spec.sensor_size_h_mm, spec.sensor_size_v_mm, spec.resolution_h_px, spec.resolution_v_px, 0,
-                mavlink.CAMERA_CAP_FLAGS_CAPTURE_IMAGE, 0, b"")
+                t,
+                _text(spec.vendor, 32),
+                _text(spec.model, 32),
+                spec.firmware_version,
+                spec.focal_length_mm,
+                spec.sensor_size_h_mm,
+                spec.sensor_size_v_mm,
+                spec.resolution_h_px,
+                spec.resolution_v_px,
+                0,
+                mavlink.CAMERA_CAP_FLAGS_CAPTURE_IMAGE,
+                0,
+                b"",
+            )
         if msg_id == MSG_CAMERA_SETTINGS:
             return mav.camera_settings_encode(t, mavlink.CAMERA_MODE_IMAGE, math.nan, math.nan)
         if msg_id == MSG_STORAGE_INFORMATION:
             used = len(self.images) * spec.image_size_mib
-            return mav.storage_information_encode(t, 1, 1, mavlink.STORAGE_STATUS_READY, spec.storage_total_mib, used,
-                                                  spec.storage_total_mib - used, 90.0, 90.0)
+            return mav.storage_information_encode(
+                t,
+                1,
+                1,
+                mavlink.STORAGE_STATUS_READY,
+                spec.storage_total_mib,
+                used,
+                spec.storage_total_mib - used,
+                90.0,
+                90.0,
+            )
         if msg_id == MSG_CAMERA_CAPTURE_STATUS:
             status = 3 if self._schedule.capturing else 0  # interval set and capturing / idle
-            left = (self.spec.storage_total_mib - len(self.images) * spec.image_size_mib)
+            left = self.spec.storage_total_mib - len(self.images) * spec.image_size_mib
             return mav.camera_capture_status_encode(t, status, 0, self._schedule.interval_s, 0, left, len(self.images))
         if msg_id == MSG_CAMERA_IMAGE_CAPTURED:
             k = int(index) if math.isfinite(index) else -1
@@ -437,16 +516,23 @@ class MavlinkCamera:
                 k = len(self.images) - 1
             return self._image_msg(self.images[k]) if 0 <= k < len(self.images) else None
         if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            return mav.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                        mavlink.MAV_STATE_ACTIVE)
+            return mav.heartbeat_encode(
+                mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+            )
         return None
 
     # ------------------------------------------------------------------------------------------ images
     def _current_fix(self) -> VehicleFix:
         p = self._pos
         q = self._quat or (1.0, 0.0, 0.0, 0.0)
-        fix = VehicleFix(int(p.time_boot_ms), p.lat / 1e7, p.lon / 1e7, p.alt / 1000.0, p.relative_alt / 1000.0,
-                         tuple(float(c) for c in q))
+        fix = VehicleFix(
+            int(p.time_boot_ms),
+            p.lat / 1e7,
+            p.lon / 1e7,
+            p.alt / 1000.0,
+            p.relative_alt / 1000.0,
+            tuple(float(c) for c in q),
+        )
         return propagate_fix(fix, (p.vx / 100.0, p.vy / 100.0, p.vz / 100.0), int(self._vehicle_ms or p.time_boot_ms))
 
     def _capture(self) -> Image:
@@ -460,8 +546,18 @@ class MavlinkCamera:
 
     def _image_msg(self, image: Image) -> Any:
         f = image.fix
-        return image_captured_msg(self.conn.mav, f.time_boot_ms, f.lat_deg, f.lon_deg, f.alt_amsl_m, f.rel_alt_m,
-                                  f.quat_wxyz, image.index, 1, image.file_url.encode())
+        return image_captured_msg(
+            self.conn.mav,
+            f.time_boot_ms,
+            f.lat_deg,
+            f.lon_deg,
+            f.alt_amsl_m,
+            f.rel_alt_m,
+            f.quat_wxyz,
+            image.index,
+            1,
+            image.file_url.encode(),
+        )
 
 
 class _BytesOut:
@@ -491,8 +587,7 @@ class OnboardCamera(MavlinkCamera):
 
     def __init__(self, dialect: Any, send_bytes: Callable[[bytes], None], system_id: int = 1, **kw: Any):
         super().__init__("onboard", system_id=system_id, **kw)
-        self.conn = _SharedLink(dialect.MAVLink(_BytesOut(send_bytes), srcSystem=system_id,
-                                                srcComponent=COMPONENT_ID))
+        self.conn = _SharedLink(dialect.MAVLink(_BytesOut(send_bytes), srcSystem=system_id, srcComponent=COMPONENT_ID))
         self.autopilot_component = 1
         self._streams_acked = True  # the autopilot's estimate comes to it directly
 

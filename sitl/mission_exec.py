@@ -30,11 +30,13 @@ climb is a work item, the item then a waypoint: navigator mission_base.cpp), Ard
 (ModeAuto::takeoff_start) and it goes on to the next item. Already at or above the take-off altitude, the item is
 reached where the vehicle is (PX4 would fly it as a waypoint at its altitude: not modelled).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -50,6 +52,7 @@ from sitl.statustext import SEV_INFO, StatusTextSender
 try:  # the vehicle engineer's Setpoint (sitl/simulator.py)
     from sitl.simulator import Setpoint
 except ImportError:  # pragma: no cover - only while sitl/simulator.py does not exist yet
+
     @dataclass
     class Setpoint:  # type: ignore[no-redef]
         pos_ned_m: np.ndarray | None = None
@@ -58,6 +61,7 @@ except ImportError:  # pragma: no cover - only while sitl/simulator.py does not 
         yaw_rad: float | None = None
         yaw_rate_rad_s: float | None = None
 
+
 AP_ALT_REACHED_M = 0.5  # model choice: takeoff altitude tolerance for the ArduPilot flavour
 LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
 LANDED_ALT_M = 0.3  # below this height above home with |v_z| < LANDED_VZ_M_S the land item is complete
@@ -65,12 +69,27 @@ LANDED_VZ_M_S = 0.25
 REACHED_REPEAT_PERIOD_S = 1.0  # PX4 re-sends MISSION_ITEM_REACHED ~1/s (recording), at most 10 times
 REACHED_REPEAT_COUNT = 10
 GIMBAL_MANAGER_FLAGS_YAW_LOCK = 16
-AP_NAV_NAMES = {mi.CMD_NAV_TAKEOFF: "Takeoff", mi.CMD_NAV_WAYPOINT: "WP", mi.CMD_NAV_LAND: "Land",
-                mi.CMD_NAV_RETURN_TO_LAUNCH: "RTL", mi.CMD_NAV_LOITER_TIME: "LoitTime",
-                mi.CMD_NAV_LOITER_UNLIM: "LoitUnlim"}
-NAV_COMMANDS = frozenset({mi.CMD_NAV_WAYPOINT, mi.CMD_NAV_TAKEOFF, mi.CMD_NAV_LAND, mi.CMD_NAV_RETURN_TO_LAUNCH,
-                          mi.CMD_NAV_LOITER_TIME, mi.CMD_NAV_LOITER_UNLIM, mi.CMD_NAV_SPLINE_WAYPOINT,
-                          mi.CMD_NAV_DELAY, mi.CMD_CONDITION_DELAY})
+AP_NAV_NAMES = {
+    mi.CMD_NAV_TAKEOFF: "Takeoff",
+    mi.CMD_NAV_WAYPOINT: "WP",
+    mi.CMD_NAV_LAND: "Land",
+    mi.CMD_NAV_RETURN_TO_LAUNCH: "RTL",
+    mi.CMD_NAV_LOITER_TIME: "LoitTime",
+    mi.CMD_NAV_LOITER_UNLIM: "LoitUnlim",
+}
+NAV_COMMANDS = frozenset(
+    {
+        mi.CMD_NAV_WAYPOINT,
+        mi.CMD_NAV_TAKEOFF,
+        mi.CMD_NAV_LAND,
+        mi.CMD_NAV_RETURN_TO_LAUNCH,
+        mi.CMD_NAV_LOITER_TIME,
+        mi.CMD_NAV_LOITER_UNLIM,
+        mi.CMD_NAV_SPLINE_WAYPOINT,
+        mi.CMD_NAV_DELAY,
+        mi.CMD_CONDITION_DELAY,
+    }
+)
 
 
 # --- speed profile (pure) ------------------------------------------------------------------------------------------
@@ -78,6 +97,7 @@ NAV_COMMANDS = frozenset({mi.CMD_NAV_WAYPOINT, mi.CMD_NAV_TAKEOFF, mi.CMD_NAV_LA
 class TrapezoidProfile:
     """Acceleration-limited speed profile along a segment of length ``length_m``: accelerate (or decelerate) from
     ``v0`` to the peak speed, cruise, decelerate to ``v1``.  ``sample(t)`` gives (s_m, v_m_s, a_m_s2)."""
+
     length_m: float
     v0_m_s: float
     v_peak_m_s: float
@@ -104,13 +124,17 @@ class TrapezoidProfile:
         s2 = s1 + self.v_peak_m_s * self.t2_s
         t -= self.t2_s
         if t < self.t3_s:
-            return s2 + self.v_peak_m_s * t + 0.5 * self.a3_m_s2 * t**2, self.v_peak_m_s + self.a3_m_s2 * t, \
-                self.a3_m_s2
+            return (
+                s2 + self.v_peak_m_s * t + 0.5 * self.a3_m_s2 * t**2,
+                self.v_peak_m_s + self.a3_m_s2 * t,
+                self.a3_m_s2,
+            )
         return self.length_m, self.v1_m_s, 0.0
 
 
-def trapezoid_profile(length_m: float, v0_m_s: float, v1_m_s: float, v_max_m_s: float,
-                      a_max_m_s2: float) -> TrapezoidProfile:
+def trapezoid_profile(
+    length_m: float, v0_m_s: float, v1_m_s: float, v_max_m_s: float, a_max_m_s2: float
+) -> TrapezoidProfile:
     """Time-optimal accel-limited profile over ``length_m`` from speed v0 to v1 with |v| <= v_max (v0 may exceed
     v_max: it then decelerates first); v1 is lowered/raised to what the length allows."""
     L = max(float(length_m), 0.0)
@@ -149,6 +173,7 @@ def wrap_pi(a_rad: float) -> float:
 @dataclass
 class _Leg:
     """A straight line from start to target flown with a trapezoid profile, started at t0."""
+
     start_ned_m: np.ndarray
     target_ned_m: np.ndarray
     profile: TrapezoidProfile
@@ -172,6 +197,7 @@ class _Leg:
 @dataclass
 class GimbalState:
     """Last commanded gimbal attitude (degrees). yaw_is_earth: yaw relative to north instead of the vehicle."""
+
     pitch_deg: float = 0.0
     roll_deg: float = 0.0
     yaw_deg: float = 0.0
@@ -182,10 +208,21 @@ class GimbalState:
 class MissionExecutor:
     """Flies ``items`` (as stored by MissionServer) and reports progress. See the module docstring."""
 
-    def __init__(self, items: list[MissionItem], home_lat_deg: float, home_lon_deg: float, home_alt_amsl_m: float,
-                 flavour: str, send: Callable[[Any], None], mav: Any, params: dict | None = None,
-                 start_seq: int | None = None, origin: tuple[float, float, float] | None = None,
-                 camera: CameraTrigger | None = None, statustext: Callable[[str, int], None] | None = None):
+    def __init__(
+        self,
+        items: list[MissionItem],
+        home_lat_deg: float,
+        home_lon_deg: float,
+        home_alt_amsl_m: float,
+        flavour: str,
+        send: Callable[[Any], None],
+        mav: Any,
+        params: dict | None = None,
+        start_seq: int | None = None,
+        origin: tuple[float, float, float] | None = None,
+        camera: CameraTrigger | None = None,
+        statustext: Callable[[str, int], None] | None = None,
+    ):
         f = flavour.lower()
         self.flavour = "px4" if f == "px4" else "ardupilot"
         self.items = list(items)
@@ -270,8 +307,12 @@ class MissionExecutor:
         feasibility check instead -- not modelled)."""
         h0 = self.home[2]
         h_o = self.origin[2]
-        rel = item.frame in (mi.FRAME_GLOBAL_RELATIVE_ALT, mi.FRAME_GLOBAL_RELATIVE_ALT_INT,
-                             mi.FRAME_GLOBAL_TERRAIN_ALT, mi.FRAME_GLOBAL_TERRAIN_ALT_INT)
+        rel = item.frame in (
+            mi.FRAME_GLOBAL_RELATIVE_ALT,
+            mi.FRAME_GLOBAL_RELATIVE_ALT_INT,
+            mi.FRAME_GLOBAL_TERRAIN_ALT,
+            mi.FRAME_GLOBAL_TERRAIN_ALT_INT,
+        )
         z = item.z if math.isfinite(item.z) else (0.0 if rel else h0)  # NaN altitude (NAV_LAND): home level
         h = h0 + z if rel else z
         if item.x == 0 and item.y == 0 and est_pos_ned_m is not None:
@@ -350,7 +391,7 @@ class MissionExecutor:
             tgt = self._sp_pos.copy()
             z_tgt = self.item_ned_m(item, pos)[2]
             if pos[2] > z_tgt - self.alt_rad_m:  # climb, unless already at or above the takeoff altitude (then the
-                tgt[2] = z_tgt                   # item is reached where we are, as PX4 and ArduCopter do)
+                tgt[2] = z_tgt  # item is reached where we are, as PX4 and ArduCopter do)
             self._start_leg(tgt, t_s, speed_m_s=self.takeoff_m_s)
             self._takeoff_climbed = False
         elif c in (mi.CMD_NAV_WAYPOINT, mi.CMD_NAV_SPLINE_WAYPOINT, mi.CMD_NAV_LOITER_TIME):
@@ -382,7 +423,7 @@ class MissionExecutor:
         cruise * cos^2(turn angle) (straight on: full speed; 90 deg turn or more: stop)."""
         if math.isfinite(item.param1) and item.param1 > 0:
             return 0.0
-        nxt = next((i for i in self.items[item.seq + 1:] if i.command in NAV_COMMANDS), None)
+        nxt = next((i for i in self.items[item.seq + 1 :] if i.command in NAV_COMMANDS), None)
         if nxt is None or nxt.command != mi.CMD_NAV_WAYPOINT:
             return 0.0
         here = self.item_ned_m(item, pos)
@@ -394,8 +435,9 @@ class MissionExecutor:
         c = float(np.dot(d1, d2) / (n1 * n2))
         return self.cruise_m_s * max(c, 0.0) ** 2
 
-    def _start_leg(self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None,
-                   end_speed_m_s: float = 0.0) -> None:
+    def _start_leg(
+        self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None, end_speed_m_s: float = 0.0
+    ) -> None:
         start = self._sp_pos.copy()
         d = target_ned_m - start
         length = float(np.linalg.norm(d))
@@ -449,8 +491,11 @@ class MissionExecutor:
             return False
         if self._reached_t_s is None:
             if c == mi.CMD_NAV_TAKEOFF:
-                reached = self._takeoff_climbed or abs(leg.target_ned_m[2] - pos[2]) <= self.alt_rad_m and (
-                    self.flavour == "px4" or leg_done)
+                reached = (
+                    self._takeoff_climbed
+                    or abs(leg.target_ned_m[2] - pos[2]) <= self.alt_rad_m
+                    and (self.flavour == "px4" or leg_done)
+                )
                 if reached and self.flavour == "px4":
                     if not self._takeoff_climbed:
                         # PX4's climb is a work item (WORK_ITEM_TYPE_CLIMB, not reported); then the take-off item
@@ -479,8 +524,11 @@ class MissionExecutor:
 
     def _land_tick(self, item: MissionItem, t_s: float, pos: np.ndarray, leg_done: bool) -> bool:
         if self._land_phase == 0:
-            if leg_done and math.hypot(*(self._leg.target_ned_m[:2] - pos[:2])) <= max(self.acc_rad_m, 1.0) \
-                    or (self._leg.profile.length_m < 0.5):
+            if (
+                leg_done
+                and math.hypot(*(self._leg.target_ned_m[:2] - pos[:2])) <= max(self.acc_rad_m, 1.0)
+                or (self._leg.profile.length_m < 0.5)
+            ):
                 self._land_phase = 1
                 self.wants_land = True
             return False
@@ -522,14 +570,18 @@ class MissionExecutor:
                 self.cruise_m_s = float(item.param2)
             elif item.param2 == -1 or item.param2 == -2:
                 self.cruise_m_s = self.default_cruise_m_s
-        elif c == mi.CMD_DO_SET_ROI_LOCATION or (c in (mi.CMD_DO_SET_ROI, mi.CMD_NAV_ROI)
-                                                  and math.isfinite(item.param1) and int(item.param1) == MAV_ROI_LOCATION):
+        elif c == mi.CMD_DO_SET_ROI_LOCATION or (
+            c in (mi.CMD_DO_SET_ROI, mi.CMD_NAV_ROI)
+            and math.isfinite(item.param1)
+            and int(item.param1) == MAV_ROI_LOCATION
+        ):
             # ArduPilot treats a location in MAV_FRAME_MISSION as absolute altitude; PX4 rejects it on upload
             located = item.has_position or (self.flavour == "ardupilot" and item.frame == mi.FRAME_MISSION)
             self.roi_ned_m = self.item_ned_m(item) if located else None
             self.gimbal.follows_roi = self.roi_ned_m is not None
-        elif c == mi.CMD_DO_SET_ROI_NONE or (c in (mi.CMD_DO_SET_ROI, mi.CMD_NAV_ROI)
-                                              and math.isfinite(item.param1) and int(item.param1) == MAV_ROI_NONE):
+        elif c == mi.CMD_DO_SET_ROI_NONE or (
+            c in (mi.CMD_DO_SET_ROI, mi.CMD_NAV_ROI) and math.isfinite(item.param1) and int(item.param1) == MAV_ROI_NONE
+        ):
             self.roi_ned_m = None
             self.gimbal.follows_roi = False
         elif c == mi.CMD_CONDITION_YAW and self.flavour == "ardupilot":
@@ -541,15 +593,30 @@ class MissionExecutor:
             self._pending_condition_yaw = wrap_pi(ang)
             self._leg_yaw = self._pending_condition_yaw  # also turn now (e.g. while holding at a waypoint)
         elif c == mi.CMD_DO_MOUNT_CONTROL:
-            self.gimbal = GimbalState(pitch_deg=_finite(item.param1), roll_deg=_finite(item.param2),
-                                      yaw_deg=_finite(item.param3), yaw_is_earth=False, follows_roi=False)
+            self.gimbal = GimbalState(
+                pitch_deg=_finite(item.param1),
+                roll_deg=_finite(item.param2),
+                yaw_deg=_finite(item.param3),
+                yaw_is_earth=False,
+                follows_roi=False,
+            )
         elif c == mi.CMD_DO_GIMBAL_MANAGER_PITCHYAW:
             flags = int(item.x)
-            self.gimbal = GimbalState(pitch_deg=_finite(item.param1), yaw_deg=_finite(item.param2),
-                                      yaw_is_earth=bool(flags & GIMBAL_MANAGER_FLAGS_YAW_LOCK), follows_roi=False)
+            self.gimbal = GimbalState(
+                pitch_deg=_finite(item.param1),
+                yaw_deg=_finite(item.param2),
+                yaw_is_earth=bool(flags & GIMBAL_MANAGER_FLAGS_YAW_LOCK),
+                follows_roi=False,
+            )
         elif c == mi.CMD_IMAGE_START_CAPTURE:
-            self.camera.start(t_s, item.seq, float(_finite(item.param2)), int(_finite(item.param3)),
-                              est.pos_ned_m, self.camera_quat_wxyz(est))
+            self.camera.start(
+                t_s,
+                item.seq,
+                float(_finite(item.param2)),
+                int(_finite(item.param3)),
+                est.pos_ned_m,
+                self.camera_quat_wxyz(est),
+            )
         elif c == mi.CMD_IMAGE_STOP_CAPTURE:
             self.camera.stop()
         elif c == mi.CMD_DO_DIGICAM_CONTROL:
@@ -608,8 +675,12 @@ class MissionExecutor:
             self._sp_vel = np.array([0.0, 0.0, self._land_descent_m_s(-pos[2])])
             yaw = self._yaw_target(pos, None)
             self._slew_yaw(yaw, dt)
-            return Setpoint(pos_ned_m=np.array([self._sp_pos[0], self._sp_pos[1], math.nan]),
-                            vel_ned_m_s=self._sp_vel.copy(), acc_ned_m_s2=None, yaw_rad=self._yaw_sp)
+            return Setpoint(
+                pos_ned_m=np.array([self._sp_pos[0], self._sp_pos[1], math.nan]),
+                vel_ned_m_s=self._sp_vel.copy(),
+                acc_ned_m_s2=None,
+                yaw_rad=self._yaw_sp,
+            )
         if self._leg is not None and not self.finished:
             p, v, acc, _ = self._leg.sample(t_s)
             self._sp_pos, self._sp_vel = p, v
@@ -620,8 +691,12 @@ class MissionExecutor:
             self._sp_vel = np.zeros(3)
         yaw = self._yaw_target(pos, self._leg)
         self._slew_yaw(yaw, dt)
-        return Setpoint(pos_ned_m=self._sp_pos.copy(), vel_ned_m_s=self._sp_vel.copy(), acc_ned_m_s2=acc.copy(),
-                        yaw_rad=self._yaw_sp)
+        return Setpoint(
+            pos_ned_m=self._sp_pos.copy(),
+            vel_ned_m_s=self._sp_vel.copy(),
+            acc_ned_m_s2=acc.copy(),
+            yaw_rad=self._yaw_sp,
+        )
 
     def _yaw_target(self, pos: np.ndarray, leg: _Leg | None) -> float | None:
         if self.roi_ned_m is not None:
@@ -630,8 +705,7 @@ class MissionExecutor:
                 return math.atan2(d[1], d[0])
             return None
         item = self.items[self.current_seq] if self.current_seq < len(self.items) else None
-        if item is not None and item.command == mi.CMD_NAV_WAYPOINT and self._nav_started \
-                and self._leg_yaw is not None:
+        if item is not None and item.command == mi.CMD_NAV_WAYPOINT and self._nav_started and self._leg_yaw is not None:
             return self._leg_yaw
         if self.face_travel and leg is not None and not self.finished:
             d = leg.target_ned_m - leg.start_ned_m

@@ -4,6 +4,7 @@ PX4: ``MavlinkMissionManager::parse_mavlink_mission_item()`` / ``format_mavlink_
 (src/modules/mavlink/mavlink_mission.cpp); ArduPilot: ``AP_Mission::mavlink_int_to_mission_cmd()`` /
 ``mission_cmd_to_mavlink_int()``. Pure functions on MissionItem; the transfer itself is sitl/mission_server.py.
 """
+
 from __future__ import annotations
 
 import math
@@ -18,58 +19,221 @@ os.environ.setdefault("MAVLINK20", "1")  # mission_type fields are MAVLink 2 ext
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (MAV_MISSION_RESULT values)
 
 from mavshared.mission_item import (  # noqa: E402
-    CMD_CONDITION_DELAY, CMD_CONDITION_DISTANCE, CMD_CONDITION_GATE, CMD_CONDITION_YAW, CMD_DO_CHANGE_SPEED,
-    CMD_DO_CONTROL_VIDEO, CMD_DO_DIGICAM_CONFIGURE, CMD_DO_DIGICAM_CONTROL, CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-    CMD_DO_GIMBAL_MANAGER_PITCHYAW, CMD_DO_GRIPPER, CMD_DO_JUMP, CMD_DO_LAND_START, CMD_DO_MOUNT_CONFIGURE,
-    CMD_DO_MOUNT_CONTROL, CMD_DO_SET_ACTUATOR, CMD_DO_SET_CAM_TRIGG_DIST, CMD_DO_SET_CAM_TRIGG_INTERVAL,
-    CMD_DO_SET_HOME, CMD_DO_SET_MODE, CMD_DO_SET_RELAY, CMD_DO_SET_ROI, CMD_DO_SET_ROI_LOCATION, CMD_DO_SET_ROI_NONE,
-    CMD_DO_SET_ROI_WPNEXT_OFFSET, CMD_DO_SET_SERVO, CMD_DO_TRIGGER_CONTROL, CMD_DO_VTOL_TRANSITION, CMD_DO_WINCH,
-    CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE, CMD_NAV_DELAY, CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-    CMD_NAV_FENCE_CIRCLE_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-    CMD_NAV_LAND, CMD_NAV_LOITER_TIME, CMD_NAV_LOITER_TO_ALT, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_UNLIM,
-    CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_ROI, CMD_NAV_SPLINE_WAYPOINT, CMD_NAV_TAKEOFF, CMD_NAV_VTOL_LAND,
-    CMD_NAV_VTOL_TAKEOFF, CMD_NAV_WAYPOINT, CMD_OBLIQUE_SURVEY, CMD_SET_CAMERA_FOCUS, CMD_SET_CAMERA_MODE,
-    CMD_SET_CAMERA_SOURCE, CMD_SET_CAMERA_ZOOM, CMD_VIDEO_START_CAPTURE, CMD_VIDEO_STOP_CAPTURE, FENCE_COMMANDS,
-    FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-    FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT, FRAME_MISSION, GLOBAL_FRAMES, MISSION_TYPE_FENCE,
-    MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem, RALLY_COMMANDS, RELATIVE_ALT_FRAMES)
+    CMD_CONDITION_DELAY,
+    CMD_CONDITION_DISTANCE,
+    CMD_CONDITION_GATE,
+    CMD_CONDITION_YAW,
+    CMD_DO_CHANGE_SPEED,
+    CMD_DO_CONTROL_VIDEO,
+    CMD_DO_DIGICAM_CONFIGURE,
+    CMD_DO_DIGICAM_CONTROL,
+    CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+    CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+    CMD_DO_GRIPPER,
+    CMD_DO_JUMP,
+    CMD_DO_LAND_START,
+    CMD_DO_MOUNT_CONFIGURE,
+    CMD_DO_MOUNT_CONTROL,
+    CMD_DO_SET_ACTUATOR,
+    CMD_DO_SET_CAM_TRIGG_DIST,
+    CMD_DO_SET_CAM_TRIGG_INTERVAL,
+    CMD_DO_SET_HOME,
+    CMD_DO_SET_MODE,
+    CMD_DO_SET_RELAY,
+    CMD_DO_SET_ROI,
+    CMD_DO_SET_ROI_LOCATION,
+    CMD_DO_SET_ROI_NONE,
+    CMD_DO_SET_ROI_WPNEXT_OFFSET,
+    CMD_DO_SET_SERVO,
+    CMD_DO_TRIGGER_CONTROL,
+    CMD_DO_VTOL_TRANSITION,
+    CMD_DO_WINCH,
+    CMD_IMAGE_START_CAPTURE,
+    CMD_IMAGE_STOP_CAPTURE,
+    CMD_NAV_DELAY,
+    CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    CMD_NAV_FENCE_CIRCLE_INCLUSION,
+    CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+    CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    CMD_NAV_LAND,
+    CMD_NAV_LOITER_TIME,
+    CMD_NAV_LOITER_TO_ALT,
+    CMD_NAV_LOITER_TURNS,
+    CMD_NAV_LOITER_UNLIM,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_ROI,
+    CMD_NAV_SPLINE_WAYPOINT,
+    CMD_NAV_TAKEOFF,
+    CMD_NAV_VTOL_LAND,
+    CMD_NAV_VTOL_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+    CMD_OBLIQUE_SURVEY,
+    CMD_SET_CAMERA_FOCUS,
+    CMD_SET_CAMERA_MODE,
+    CMD_SET_CAMERA_SOURCE,
+    CMD_SET_CAMERA_ZOOM,
+    CMD_VIDEO_START_CAPTURE,
+    CMD_VIDEO_STOP_CAPTURE,
+    FENCE_COMMANDS,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_GLOBAL_TERRAIN_ALT,
+    FRAME_GLOBAL_TERRAIN_ALT_INT,
+    FRAME_MISSION,
+    GLOBAL_FRAMES,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    RALLY_COMMANDS,
+    RELATIVE_ALT_FRAMES,
+    MissionItem,
+)
 
 GLOBAL_FRAMES_FLOAT = (FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT)
 GLOBAL_FRAMES_INT = (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT)
 
 # PX4 parse_mavlink_mission_item(): commands accepted with a global frame ...
-PX4_GLOBAL_FRAME_COMMANDS = frozenset({
-    CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TIME, CMD_NAV_LAND, CMD_NAV_TAKEOFF,
-    CMD_NAV_LOITER_TO_ALT, CMD_NAV_ROI, CMD_DO_SET_ROI, CMD_DO_SET_ROI_LOCATION, CMD_NAV_VTOL_TAKEOFF,
-    CMD_NAV_VTOL_LAND, CMD_CONDITION_GATE}) | FENCE_COMMANDS | RALLY_COMMANDS
+PX4_GLOBAL_FRAME_COMMANDS = (
+    frozenset(
+        {
+            CMD_NAV_WAYPOINT,
+            CMD_NAV_LOITER_UNLIM,
+            CMD_NAV_LOITER_TIME,
+            CMD_NAV_LAND,
+            CMD_NAV_TAKEOFF,
+            CMD_NAV_LOITER_TO_ALT,
+            CMD_NAV_ROI,
+            CMD_DO_SET_ROI,
+            CMD_DO_SET_ROI_LOCATION,
+            CMD_NAV_VTOL_TAKEOFF,
+            CMD_NAV_VTOL_LAND,
+            CMD_CONDITION_GATE,
+        }
+    )
+    | FENCE_COMMANDS
+    | RALLY_COMMANDS
+)
 # ... and with MAV_FRAME_MISSION (no position).
-PX4_MISSION_FRAME_COMMANDS = frozenset({
-    CMD_DO_JUMP, CMD_NAV_ROI, CMD_DO_SET_ROI, CMD_DO_WINCH, CMD_DO_GRIPPER, CMD_DO_CHANGE_SPEED, CMD_DO_SET_HOME,
-    CMD_DO_LAND_START, CMD_DO_TRIGGER_CONTROL, CMD_DO_DIGICAM_CONTROL, CMD_DO_MOUNT_CONFIGURE,
-    CMD_DO_MOUNT_CONTROL, CMD_DO_GIMBAL_MANAGER_PITCHYAW, CMD_SET_CAMERA_FOCUS, CMD_DO_GIMBAL_MANAGER_CONFIGURE,
-    CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE, CMD_VIDEO_START_CAPTURE, CMD_VIDEO_STOP_CAPTURE,
-    CMD_DO_CONTROL_VIDEO, CMD_DO_SET_CAM_TRIGG_DIST, CMD_OBLIQUE_SURVEY, CMD_DO_SET_CAM_TRIGG_INTERVAL,
-    CMD_SET_CAMERA_MODE, CMD_SET_CAMERA_SOURCE, CMD_DO_VTOL_TRANSITION, CMD_NAV_DELAY, CMD_NAV_RETURN_TO_LAUNCH,
-    CMD_DO_SET_ROI_WPNEXT_OFFSET, CMD_DO_SET_ROI_NONE, CMD_CONDITION_DELAY, CMD_CONDITION_DISTANCE,
-    CMD_DO_SET_ACTUATOR})
+PX4_MISSION_FRAME_COMMANDS = frozenset(
+    {
+        CMD_DO_JUMP,
+        CMD_NAV_ROI,
+        CMD_DO_SET_ROI,
+        CMD_DO_WINCH,
+        CMD_DO_GRIPPER,
+        CMD_DO_CHANGE_SPEED,
+        CMD_DO_SET_HOME,
+        CMD_DO_LAND_START,
+        CMD_DO_TRIGGER_CONTROL,
+        CMD_DO_DIGICAM_CONTROL,
+        CMD_DO_MOUNT_CONFIGURE,
+        CMD_DO_MOUNT_CONTROL,
+        CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        CMD_SET_CAMERA_FOCUS,
+        CMD_DO_GIMBAL_MANAGER_CONFIGURE,
+        CMD_IMAGE_START_CAPTURE,
+        CMD_IMAGE_STOP_CAPTURE,
+        CMD_VIDEO_START_CAPTURE,
+        CMD_VIDEO_STOP_CAPTURE,
+        CMD_DO_CONTROL_VIDEO,
+        CMD_DO_SET_CAM_TRIGG_DIST,
+        CMD_OBLIQUE_SURVEY,
+        CMD_DO_SET_CAM_TRIGG_INTERVAL,
+        CMD_SET_CAMERA_MODE,
+        CMD_SET_CAMERA_SOURCE,
+        CMD_DO_VTOL_TRANSITION,
+        CMD_NAV_DELAY,
+        CMD_NAV_RETURN_TO_LAUNCH,
+        CMD_DO_SET_ROI_WPNEXT_OFFSET,
+        CMD_DO_SET_ROI_NONE,
+        CMD_CONDITION_DELAY,
+        CMD_CONDITION_DISTANCE,
+        CMD_DO_SET_ACTUATOR,
+    }
+)
 
 # ArduPilot AP_Mission::stored_in_location(): commands whose x/y/z are a location (frame checked, range checked).
-AP_LOCATION_COMMANDS = frozenset({
-    CMD_NAV_WAYPOINT, CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_TIME, CMD_NAV_LAND,
-    CMD_NAV_TAKEOFF, CMD_NAV_LOITER_TO_ALT, CMD_NAV_SPLINE_WAYPOINT, CMD_NAV_VTOL_TAKEOFF, CMD_NAV_VTOL_LAND,
-    CMD_DO_SET_HOME, CMD_DO_SET_ROI, CMD_DO_SET_ROI_LOCATION, CMD_DO_LAND_START, 30, 83, 94}) | FENCE_COMMANDS \
+AP_LOCATION_COMMANDS = (
+    frozenset(
+        {
+            CMD_NAV_WAYPOINT,
+            CMD_NAV_LOITER_UNLIM,
+            CMD_NAV_LOITER_TURNS,
+            CMD_NAV_LOITER_TIME,
+            CMD_NAV_LAND,
+            CMD_NAV_TAKEOFF,
+            CMD_NAV_LOITER_TO_ALT,
+            CMD_NAV_SPLINE_WAYPOINT,
+            CMD_NAV_VTOL_TAKEOFF,
+            CMD_NAV_VTOL_LAND,
+            CMD_DO_SET_HOME,
+            CMD_DO_SET_ROI,
+            CMD_DO_SET_ROI_LOCATION,
+            CMD_DO_LAND_START,
+            30,
+            83,
+            94,
+        }
+    )
+    | FENCE_COMMANDS
     | RALLY_COMMANDS
+)
 # ArduPilot mavlink_int_to_mission_cmd(): the (sub)set of recognised mission commands modelled here.
-AP_MISSION_COMMANDS = AP_LOCATION_COMMANDS | frozenset({
-    CMD_NAV_RETURN_TO_LAUNCH, 92, CMD_NAV_DELAY, CMD_CONDITION_DELAY, CMD_CONDITION_DISTANCE, CMD_CONDITION_YAW,
-    CMD_DO_SET_MODE, CMD_DO_JUMP, CMD_DO_CHANGE_SPEED, CMD_DO_SET_RELAY, 182, CMD_DO_SET_SERVO, 184, 191,
-    CMD_DO_SET_ROI_NONE, CMD_DO_DIGICAM_CONFIGURE, CMD_DO_DIGICAM_CONTROL, CMD_DO_MOUNT_CONTROL,
-    CMD_DO_SET_CAM_TRIGG_DIST, 207, 208, 210, CMD_DO_GRIPPER, 212, 194, 222, 223, 213, 215, CMD_DO_VTOL_TRANSITION,
-    CMD_DO_WINCH, CMD_DO_GIMBAL_MANAGER_PITCHYAW, CMD_IMAGE_START_CAPTURE, CMD_IMAGE_STOP_CAPTURE,
-    CMD_VIDEO_START_CAPTURE, CMD_VIDEO_STOP_CAPTURE, CMD_SET_CAMERA_ZOOM, CMD_SET_CAMERA_FOCUS,
-    CMD_DO_SET_CAM_TRIGG_INTERVAL, CMD_DO_SET_ROI_WPNEXT_OFFSET})
-AP_FRAMES = (FRAME_GLOBAL, FRAME_MISSION, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-             FRAME_GLOBAL_TERRAIN_ALT, FRAME_GLOBAL_TERRAIN_ALT_INT)
+AP_MISSION_COMMANDS = AP_LOCATION_COMMANDS | frozenset(
+    {
+        CMD_NAV_RETURN_TO_LAUNCH,
+        92,
+        CMD_NAV_DELAY,
+        CMD_CONDITION_DELAY,
+        CMD_CONDITION_DISTANCE,
+        CMD_CONDITION_YAW,
+        CMD_DO_SET_MODE,
+        CMD_DO_JUMP,
+        CMD_DO_CHANGE_SPEED,
+        CMD_DO_SET_RELAY,
+        182,
+        CMD_DO_SET_SERVO,
+        184,
+        191,
+        CMD_DO_SET_ROI_NONE,
+        CMD_DO_DIGICAM_CONFIGURE,
+        CMD_DO_DIGICAM_CONTROL,
+        CMD_DO_MOUNT_CONTROL,
+        CMD_DO_SET_CAM_TRIGG_DIST,
+        207,
+        208,
+        210,
+        CMD_DO_GRIPPER,
+        212,
+        194,
+        222,
+        223,
+        213,
+        215,
+        CMD_DO_VTOL_TRANSITION,
+        CMD_DO_WINCH,
+        CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+        CMD_IMAGE_START_CAPTURE,
+        CMD_IMAGE_STOP_CAPTURE,
+        CMD_VIDEO_START_CAPTURE,
+        CMD_VIDEO_STOP_CAPTURE,
+        CMD_SET_CAMERA_ZOOM,
+        CMD_SET_CAMERA_FOCUS,
+        CMD_DO_SET_CAM_TRIGG_INTERVAL,
+        CMD_DO_SET_ROI_WPNEXT_OFFSET,
+    }
+)
+AP_FRAMES = (
+    FRAME_GLOBAL,
+    FRAME_MISSION,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_GLOBAL_TERRAIN_ALT,
+    FRAME_GLOBAL_TERRAIN_ALT_INT,
+)
 AP_LOCATION_ALT_MAX_M = 83000.0  # AP_Common/Location.h LOCATION_ALT_MAX_M
 
 MAV_ROI_NONE, MAV_ROI_WPNEXT, MAV_ROI_WPINDEX, MAV_ROI_LOCATION = 0, 1, 2, 3
@@ -87,10 +251,21 @@ def received_item(msg: Any) -> MissionItem:
             x, y = deg_to_e7(x), deg_to_e7(y)
         else:
             x, y = _round_int(x), _round_int(y)
-    return MissionItem(seq=msg.seq, frame=msg.frame, command=msg.command, current=msg.current,
-                       autocontinue=msg.autocontinue, param1=msg.param1, param2=msg.param2, param3=msg.param3,
-                       param4=msg.param4, x=int(x), y=int(y), z=msg.z,
-                       mission_type=getattr(msg, "mission_type", 0))
+    return MissionItem(
+        seq=msg.seq,
+        frame=msg.frame,
+        command=msg.command,
+        current=msg.current,
+        autocontinue=msg.autocontinue,
+        param1=msg.param1,
+        param2=msg.param2,
+        param3=msg.param3,
+        param4=msg.param4,
+        x=int(x),
+        y=int(y),
+        z=msg.z,
+        mission_type=getattr(msg, "mission_type", 0),
+    )
 
 
 def deg_to_e7(v: float) -> int:
@@ -174,14 +349,20 @@ def validate_item_px4(item: MissionItem, int_mode: bool, mission_type: int) -> i
         result = _check_position(item, check_alt=False)
         # stricter than PX4's upload (its feasibility check comes later): a NaN altitude is a generator bug,
         # except for NAV_LAND (lands on the ground whatever the altitude)
-        if result == mavlink.MAV_MISSION_ACCEPTED and not math.isfinite(item.z) and cmd not in (
-                CMD_NAV_LAND, CMD_NAV_VTOL_LAND):
+        if (
+            result == mavlink.MAV_MISSION_ACCEPTED
+            and not math.isfinite(item.z)
+            and cmd not in (CMD_NAV_LAND, CMD_NAV_VTOL_LAND)
+        ):
             result = mavlink.MAV_MISSION_INVALID_PARAM7
     elif frame == FRAME_MISSION:
         if cmd not in PX4_MISSION_FRAME_COMMANDS:
             return mavlink.MAV_MISSION_UNSUPPORTED
-        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and _roi_mode(item) not in (MAV_ROI_NONE, MAV_ROI_WPNEXT,
-                                                                               MAV_ROI_WPINDEX):
+        if cmd in (CMD_NAV_ROI, CMD_DO_SET_ROI) and _roi_mode(item) not in (
+            MAV_ROI_NONE,
+            MAV_ROI_WPNEXT,
+            MAV_ROI_WPINDEX,
+        ):
             return mavlink.MAV_MISSION_INVALID_PARAM1
         result = mavlink.MAV_MISSION_ACCEPTED
     else:
@@ -227,8 +408,11 @@ def px4_readback(item: MissionItem, int_mode: bool) -> MissionItem:
     if item.mission_type == MISSION_TYPE_FENCE:
         out.autocontinue = 0
     rel = item.alt_is_relative
-    out.frame = (FRAME_GLOBAL_RELATIVE_ALT_INT if rel else FRAME_GLOBAL_INT) if int_mode else \
-        (FRAME_GLOBAL_RELATIVE_ALT if rel else FRAME_GLOBAL)
+    out.frame = (
+        (FRAME_GLOBAL_RELATIVE_ALT_INT if rel else FRAME_GLOBAL_INT)
+        if int_mode
+        else (FRAME_GLOBAL_RELATIVE_ALT if rel else FRAME_GLOBAL)
+    )
     c = item.command
     if c == CMD_NAV_WAYPOINT:
         out.param1, out.param2, out.param4 = item.param1, item.param2, _px4_wrap_yaw_deg(item.param4)

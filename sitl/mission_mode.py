@@ -28,8 +28,13 @@ class MissionMode:
 
     def _init_mission_server(self) -> None:
         self._mission_server = MissionServer(
-            self.flavour, self.send, lambda: self.t_s, self.mav,
-            home_lat_lon_alt=(self.home_lat_deg, self.home_lon_deg, self.home_alt_m), statustext=self._statustext)
+            self.flavour,
+            self.send,
+            lambda: self.t_s,
+            self.mav,
+            home_lat_lon_alt=(self.home_lat_deg, self.home_lon_deg, self.home_alt_m),
+            statustext=self._statustext,
+        )
         if hasattr(self._mission_server, "on_current_changed"):
             self._mission_server.on_current_changed = self._on_mission_current_changed
 
@@ -58,11 +63,22 @@ class MissionMode:
         shared = {k: v for k, v in self.params.items()}
         if self.xy_speed_override_m_s is not None:
             shared["MPC_XY_CRUISE" if self.px4 else "WPNAV_SPEED"] = (
-                self.xy_speed_override_m_s if self.px4 else 100.0 * self.xy_speed_override_m_s)
-        return MissionExecutor(self.mission_items, self.home_lat_deg, self.home_lon_deg, self.home_alt_m,
-                               self.flavour, self.send, self.mav, params=shared, start_seq=start,
-                               origin=(self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m),
-                               camera=self.camera, statustext=self._statustext)
+                self.xy_speed_override_m_s if self.px4 else 100.0 * self.xy_speed_override_m_s
+            )
+        return MissionExecutor(
+            self.mission_items,
+            self.home_lat_deg,
+            self.home_lon_deg,
+            self.home_alt_m,
+            self.flavour,
+            self.send,
+            self.mav,
+            params=shared,
+            start_seq=start,
+            origin=(self.cfg.home_lat_deg, self.cfg.home_lon_deg, self.cfg.home_alt_m),
+            camera=self.camera,
+            statustext=self._statustext,
+        )
 
     def _enter_mission(self) -> None:
         """AUTO.MISSION / AUTO entered: resume the executor's current item (or drop the RTL stand-in)."""
@@ -123,8 +139,9 @@ class MissionMode:
         self._mission_land = False
         self._rtl_phase = "climb"
         self._start_ref(s)
-        self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1],
-                               min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())])
+        self._goal = np.array(
+            [s.pos_ned_m[0], s.pos_ned_m[1], min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())]
+        )
         self._executor = _RtlInAuto(self, self._executor)
 
     def _cmd_mission_start(self, cmd: CommandArgs) -> None:

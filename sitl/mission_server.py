@@ -22,21 +22,35 @@ Both flavours replace a stored list atomically, only when the final item has bee
 must be robust" rule; real ArduPilot is not atomic, see the spec's ArduPilot notes).  All times come from ``now_s()``
 (simulated time).
 """
+
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")  # mission_type fields are MAVLink 2 extensions
 
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402  (constants only; messages come from `mav`)
 
 from mavshared.mission_item import (  # noqa: E402
-    CMD_NAV_WAYPOINT, FRAME_GLOBAL, MISSION_TYPE_ALL, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY,
-    MissionItem)
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    MISSION_TYPE_ALL,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+)
 from sitl.mission_items import (  # noqa: E402
-    ardupilot_readback, deg_to_e7, px4_readback, received_item, validate_item_ardupilot, validate_item_px4)
+    ardupilot_readback,
+    deg_to_e7,
+    px4_readback,
+    received_item,
+    validate_item_ardupilot,
+    validate_item_px4,
+)
 from sitl.statustext import StatusTextSender  # noqa: E402
 
 # --- timeouts (seconds) -------------------------------------------------------------------------------------------
@@ -82,9 +96,15 @@ class MissionServer:
     ``send(msg)`` is called with pymavlink message objects built with ``mav`` (the vehicle's own MAVLink instance).
     ``home_lat_lon_alt`` (deg, deg, m AMSL) is used by the ArduPilot flavour for seq 0; set it with ``set_home``."""
 
-    def __init__(self, flavour: str, send: Callable[[Any], None], now_s: Callable[[], float], mav: Any,
-                 home_lat_lon_alt: tuple[float, float, float] | None = None,
-                 statustext: Callable[[str, int], None] | None = None):
+    def __init__(
+        self,
+        flavour: str,
+        send: Callable[[Any], None],
+        now_s: Callable[[], float],
+        mav: Any,
+        home_lat_lon_alt: tuple[float, float, float] | None = None,
+        statustext: Callable[[str, int], None] | None = None,
+    ):
         f = flavour.lower()
         if f in ("px4",):
             self.flavour = "px4"
@@ -95,8 +115,11 @@ class MissionServer:
         self._send = send
         self._now_s = now_s
         self._mav = mav
-        self._lists: dict[int, list[MissionItem]] = {MISSION_TYPE_MISSION: [], MISSION_TYPE_FENCE: [],
-                                                     MISSION_TYPE_RALLY: []}
+        self._lists: dict[int, list[MissionItem]] = {
+            MISSION_TYPE_MISSION: [],
+            MISSION_TYPE_FENCE: [],
+            MISSION_TYPE_RALLY: [],
+        }
         self.current_seq: int = 0
         self.on_mission_changed: Callable[[], None] | None = None
         self.on_current_changed: Callable[[int], None] | None = None
@@ -203,8 +226,9 @@ class MissionServer:
             else:
                 if now - up.last_recv_s > AP_UPLOAD_TIMEOUT_S:
                     self._upload = None
-                    self._ack(up.partner_sysid, up.partner_compid, mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                              up.mission_type)
+                    self._ack(
+                        up.partner_sysid, up.partner_compid, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type
+                    )
                 elif now - up.last_request_s > AP_RETRY_TIMEOUT_S:
                     self._request_item(up)
         dl = self._download
@@ -236,9 +260,21 @@ class MissionServer:
 
     def _home_item(self) -> MissionItem:
         lat, lon, alt = self.home_lat_lon_alt if self.home_lat_lon_alt is not None else (0.0, 0.0, 0.0)
-        return MissionItem(seq=0, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, current=0, autocontinue=1,
-                           param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=deg_to_e7(lat), y=deg_to_e7(lon),
-                           z=float(alt), mission_type=MISSION_TYPE_MISSION)
+        return MissionItem(
+            seq=0,
+            frame=FRAME_GLOBAL,
+            command=CMD_NAV_WAYPOINT,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            x=deg_to_e7(lat),
+            y=deg_to_e7(lon),
+            z=float(alt),
+            mission_type=MISSION_TYPE_MISSION,
+        )
 
     def _request_item(self, up: _Upload) -> None:
         """Send the request for up.next_seq: PX4 uses MISSION_REQUEST_INT in int mode, MISSION_REQUEST otherwise;
@@ -303,8 +339,13 @@ class MissionServer:
         up = self._upload
         if up is None:
             done = self._last_upload_done
-            if self.flavour == "px4" and done is not None and done[:2] == (sysid, compid) \
-                    and done[2] == mtype and msg.seq == done[3] - 1:
+            if (
+                self.flavour == "px4"
+                and done is not None
+                and done[:2] == (sysid, compid)
+                and done[2] == mtype
+                and msg.seq == done[3] - 1
+            ):
                 # duplicate of the last item: the GCS did not get our final ACK (PX4 behaviour)
                 self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
             elif self.flavour == "px4":
@@ -384,8 +425,11 @@ class MissionServer:
         count = len(self._download_list(mtype))
         if self.flavour == "px4":
             dl = self._download
-            if dl is not None and dl.next_seq < dl.count and (sysid, compid, mtype) != (
-                    dl.partner_sysid, dl.partner_compid, dl.mission_type):
+            if (
+                dl is not None
+                and dl.next_seq < dl.count
+                and (sysid, compid, mtype) != (dl.partner_sysid, dl.partner_compid, dl.mission_type)
+            ):
                 self._statustext("Mission download request ignored, already active", MAV_SEVERITY_INFO)
                 return
             self._download = _Download(sysid, compid, mtype, count, last_recv_s=self._now_s())
@@ -436,20 +480,51 @@ class MissionServer:
         self._send_item(sysid, compid, ardupilot_readback(items[msg.seq]), as_int=is_int)
 
     def _send_item(self, sysid: int, compid: int, item: MissionItem, as_int: bool) -> None:
-        current = 1 if (item.mission_type == MISSION_TYPE_MISSION and item.seq == self.current_seq
-                        and self.flavour == "px4") else 0
+        current = (
+            1
+            if (item.mission_type == MISSION_TYPE_MISSION and item.seq == self.current_seq and self.flavour == "px4")
+            else 0
+        )
         if as_int:
-            m = self._mav.mission_item_int_encode(sysid, compid, item.seq, item.frame, item.command, current,
-                                                  item.autocontinue, item.param1, item.param2, item.param3,
-                                                  item.param4, int(item.x), int(item.y), item.z, item.mission_type)
+            m = self._mav.mission_item_int_encode(
+                sysid,
+                compid,
+                item.seq,
+                item.frame,
+                item.command,
+                current,
+                item.autocontinue,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                int(item.x),
+                int(item.y),
+                item.z,
+                item.mission_type,
+            )
         else:
             if item.has_position:
                 x, y = item.x * 1e-7, item.y * 1e-7
             else:
                 x, y = float(item.x), float(item.y)
-            m = self._mav.mission_item_encode(sysid, compid, item.seq, item.frame, item.command, current,
-                                              item.autocontinue, item.param1, item.param2, item.param3, item.param4,
-                                              x, y, item.z, item.mission_type)
+            m = self._mav.mission_item_encode(
+                sysid,
+                compid,
+                item.seq,
+                item.frame,
+                item.command,
+                current,
+                item.autocontinue,
+                item.param1,
+                item.param2,
+                item.param3,
+                item.param4,
+                x,
+                y,
+                item.z,
+                item.mission_type,
+            )
         self._send(m)
 
     def _on_ack(self, msg: Any) -> None:

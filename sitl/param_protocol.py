@@ -58,10 +58,15 @@ class ParamProtocol:
         if name not in self.params:
             return  # PX4 and ArduPilot stay silent for unknown parameters
         value = self._decode_param(name, float(msg.param_value), int(msg.param_type))
-        lo, hi = PX4_PARAM_RANGES.get(name, (-math.inf, math.inf)) if self.px4 else AP_PARAM_RANGES.get(
-            name, (0.0 if self.params[name] >= 0 and name not in AP_SIGNED_PARAMS else -math.inf, math.inf))
+        lo, hi = (
+            PX4_PARAM_RANGES.get(name, (-math.inf, math.inf))
+            if self.px4
+            else AP_PARAM_RANGES.get(
+                name, (0.0 if self.params[name] >= 0 and name not in AP_SIGNED_PARAMS else -math.inf, math.inf)
+            )
+        )
         if self.param_table[name][1]:  # an integer parameter is an int32 on both autopilots
-            lo, hi = max(lo, -2.0**31), min(hi, 2.0**31 - 1)
+            lo, hi = max(lo, -(2.0**31)), min(hi, 2.0**31 - 1)
         if math.isfinite(value) and lo <= value <= hi:  # else refused: the current value goes back
             self.params[name] = value
         self._send_param(name)

@@ -101,44 +101,63 @@ class VehicleConfig:
         """A `Simulator` with this config (keyword arguments override, e.g. seed=, wind=)."""
         from sitl.simulator import Simulator
 
-        args: dict[str, Any] = dict(wind=self.wind, rate_hz=self.rate_hz, gains=self.gains,
-                                    controller_rate_hz=self.controller_rate_hz)
+        args: dict[str, Any] = dict(
+            wind=self.wind, rate_hz=self.rate_hz, gains=self.gains, controller_rate_hz=self.controller_rate_hz
+        )
         args.update(kw)
         return Simulator(self.params, **args)
 
 
 def _wind_params(w: _Wind) -> WindParams:
-    return WindParams(steady_ned_m_s=tuple(w.steady_ned_m_s), gust_std_ned_m_s=tuple(w.gust_std_ned_m_s),
-                      gust_length_scale_m=w.gust_length_scale_m, seed=w.seed)
+    return WindParams(
+        steady_ned_m_s=tuple(w.steady_ned_m_s),
+        gust_std_ned_m_s=tuple(w.gust_std_ned_m_s),
+        gust_length_scale_m=w.gust_length_scale_m,
+        seed=w.seed,
+    )
 
 
 def parse_vehicle_config(data: Any, source: str = "<config>") -> VehicleConfig:
     cfg = validate(_File, data, source, VehicleConfigError)
     v, c = cfg.vehicle, cfg.controller
     params = QuadrotorParams(
-        mass_kg=v.mass_kg, inertia_kg_m2=tuple(v.inertia_kg_m2), arm_length_m=v.arm_length_m,
-        max_thrust_per_rotor_n=v.max_thrust_per_rotor_n, yaw_torque_coeff_m=v.yaw_torque_coeff_m,
-        motor_time_constant_s=v.motor_time_constant_s, drag_coeff_frd_n_per_m_s=tuple(v.drag_coeff_frd_n_per_m_s),
-        max_tilt_rad=math.radians(v.max_tilt_deg), idle_thrust_fraction=v.idle_thrust_fraction,
+        mass_kg=v.mass_kg,
+        inertia_kg_m2=tuple(v.inertia_kg_m2),
+        arm_length_m=v.arm_length_m,
+        max_thrust_per_rotor_n=v.max_thrust_per_rotor_n,
+        yaw_torque_coeff_m=v.yaw_torque_coeff_m,
+        motor_time_constant_s=v.motor_time_constant_s,
+        drag_coeff_frd_n_per_m_s=tuple(v.drag_coeff_frd_n_per_m_s),
+        max_tilt_rad=math.radians(v.max_tilt_deg),
+        idle_thrust_fraction=v.idle_thrust_fraction,
     )
     if 4 * params.max_thrust_per_rotor_n <= params.weight_n * 1.1:
-        raise VehicleConfigError(f"{source}: vehicle.max_thrust_per_rotor_n: thrust/weight "
-                                 f"{4 * params.max_thrust_per_rotor_n / params.weight_n:.2f} must exceed 1.1")
-    gains = ControllerGains(**{k: getattr(c, k) for k in ControllerGains.__dataclass_fields__ if k in type(c).model_fields})
+        raise VehicleConfigError(
+            f"{source}: vehicle.max_thrust_per_rotor_n: thrust/weight "
+            f"{4 * params.max_thrust_per_rotor_n / params.weight_n:.2f} must exceed 1.1"
+        )
+    gains = ControllerGains(
+        **{k: getattr(c, k) for k in ControllerGains.__dataclass_fields__ if k in type(c).model_fields}
+    )
     if c.controller_rate_hz is not None:
         ratio = c.rate_hz / c.controller_rate_hz
         if c.controller_rate_hz > c.rate_hz or abs(ratio - round(ratio)) > 1e-9:
-            raise VehicleConfigError(f"{source}: controller.controller_rate_hz: {c.controller_rate_hz} must divide "
-                                     f"rate_hz {c.rate_hz}")
-    return VehicleConfig(params=params, gains=gains, wind=_wind_params(cfg.wind), rate_hz=c.rate_hz,
-                         controller_rate_hz=c.controller_rate_hz)
+            raise VehicleConfigError(
+                f"{source}: controller.controller_rate_hz: {c.controller_rate_hz} must divide rate_hz {c.rate_hz}"
+            )
+    return VehicleConfig(
+        params=params,
+        gains=gains,
+        wind=_wind_params(cfg.wind),
+        rate_hz=c.rate_hz,
+        controller_rate_hz=c.controller_rate_hz,
+    )
 
 
 def load_wind(path: str | Path) -> WindParams:
     """Read a wind file (top-level `wind:` block)."""
     path = Path(path)
-    return _wind_params(validate(_WindFile, read_yaml(path, VehicleConfigError), str(path),
-                                 VehicleConfigError).wind)
+    return _wind_params(validate(_WindFile, read_yaml(path, VehicleConfigError), str(path), VehicleConfigError).wind)
 
 
 def load_vehicle_config(path: str | Path = DEFAULT_CONFIG_PATH, wind_path: str | Path | None = None) -> VehicleConfig:

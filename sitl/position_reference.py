@@ -77,5 +77,4 @@ class PositionReference:
 
     def _ref_reached(self, tol_m: float = 0.3) -> bool:
         s = self._estimate()
-        return (float(np.linalg.norm(self._goal - s.pos_ned_m)) < tol_m
-                and float(np.linalg.norm(s.vel_ned_m_s)) < 0.5)
+        return float(np.linalg.norm(self._goal - s.pos_ned_m)) < tol_m and float(np.linalg.norm(s.vel_ned_m_s)) < 0.5

@@ -54,10 +54,17 @@ def sih_quadrotor() -> QuadrotorParams:
     an X arm of 0.2 sqrt(2) m), SIH_T_TAU 0.05 s, SIH_KDV 1 N s/m (world frame, isotropic, so any body
     diagonal (1, 1, 1) is the same), SIH_KDW 0.025 N m s/rad; tilt limit MPC_TILTMAX_AIR 45 deg."""
     return QuadrotorParams(
-        mass_kg=1.0, inertia_kg_m2=(0.025, 0.025, 0.03), arm_length_m=0.2 / _SQRT_HALF,
-        max_thrust_per_rotor_n=5.0, yaw_torque_coeff_m=0.1 / 5.0, motor_time_constant_s=0.05,
-        drag_coeff_frd_n_per_m_s=(1.0, 1.0, 1.0), max_tilt_rad=math.radians(45.0), idle_thrust_fraction=0.05,
-        angular_drag_n_m_s_per_rad=0.025)
+        mass_kg=1.0,
+        inertia_kg_m2=(0.025, 0.025, 0.03),
+        arm_length_m=0.2 / _SQRT_HALF,
+        max_thrust_per_rotor_n=5.0,
+        yaw_torque_coeff_m=0.1 / 5.0,
+        motor_time_constant_s=0.05,
+        drag_coeff_frd_n_per_m_s=(1.0, 1.0, 1.0),
+        max_tilt_rad=math.radians(45.0),
+        idle_thrust_fraction=0.05,
+        angular_drag_n_m_s_per_rad=0.025,
+    )
 
 
 def _constrain_xy(v0n: float, v0e: float, v1n: float, v1e: float, vmax: float) -> tuple[float, float]:
@@ -79,8 +86,12 @@ def _constrain_xy(v0n: float, v0e: float, v1n: float, v1e: float, vmax: float) -
 def _qmul(a, b):
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 class Px4Controller:
@@ -95,8 +106,10 @@ class Px4Controller:
         # hover thrust (normalised): what PX4's hover thrust estimator (MPC_USE_HTE 1) converges to
         self._hover_true = vehicle.weight_n / (4.0 * self._fmax)
         # normalised allocation (ControlAllocationPseudoInverse, normalised): roll/pitch -+1/sqrt(2), yaw +-1
-        self._mix = tuple((-math.copysign(_SQRT_HALF, MOTOR_DIR_Y[i]), math.copysign(_SQRT_HALF, MOTOR_DIR_X[i]),
-                           MOTOR_SPIN[i]) for i in range(4))
+        self._mix = tuple(
+            (-math.copysign(_SQRT_HALF, MOTOR_DIR_Y[i]), math.copysign(_SQRT_HALF, MOTOR_DIR_X[i]), MOTOR_SPIN[i])
+            for i in range(4)
+        )
         self._params: dict[str, float] = {k: float(v[0]) for k, v in PX4_PARAMS.items()}
         self._gyro_alpha = self._gyro_beta = 1.0
         self.reset()
@@ -132,13 +145,19 @@ class Px4Controller:
         """The attitude setpoint (vehicle_attitude_setpoint), body-rate setpoint and collective thrust."""
         if self._passive is not None:
             return self._passive
-        return AttitudeTarget(quat_wxyz=np.array(self._q_sp), body_rate_frd_rad_s=np.array(self._rate_sp),
-                              thrust_n=self._thrust_norm * 4.0 * self._fmax, thrust_normalized=self._thrust_norm)
+        return AttitudeTarget(
+            quat_wxyz=np.array(self._q_sp),
+            body_rate_frd_rad_s=np.array(self._rate_sp),
+            thrust_n=self._thrust_norm * 4.0 * self._fmax,
+            thrust_normalized=self._thrust_norm,
+        )
 
     def set_passive_target(self, yaw_rad: float, thrust_n: float) -> None:
         self._passive = AttitudeTarget(
             quat_wxyz=np.array([math.cos(0.5 * yaw_rad), 0.0, 0.0, math.sin(0.5 * yaw_rad)]),
-            thrust_n=thrust_n, thrust_normalized=thrust_n / (4.0 * self._fmax))
+            thrust_n=thrust_n,
+            thrust_normalized=thrust_n / (4.0 * self._fmax),
+        )
 
     # ------------------------------------------------------------------------------------------ loops
     def update(self, s: list[float], sp) -> list[float]:
@@ -220,8 +239,9 @@ class Px4Controller:
         for i in range(3):
             vi[i] += err[i] * ki[i] * dt
         # yaw: as received, else held (integrating the yaw rate)
-        yaw_rate = sp.yaw_rate_rad_s if sp.yaw_rate_rad_s is not None and sp.yaw_rate_rad_s == sp.yaw_rate_rad_s \
-            else 0.0
+        yaw_rate = (
+            sp.yaw_rate_rad_s if sp.yaw_rate_rad_s is not None and sp.yaw_rate_rad_s == sp.yaw_rate_rad_s else 0.0
+        )
         if sp.yaw_rad is not None and sp.yaw_rad == sp.yaw_rad:
             yaw_sp = float(sp.yaw_rad)
             self._yaw_hold = None
@@ -243,12 +263,24 @@ class Px4Controller:
         """mc_att_control / mc_rate_control gains, snapshot at each position step (a PARAM_SET applies within
         10 ms; the 250 Hz loops then need no dictionary look-ups)."""
         yw = min(max(p["MC_YAW_WEIGHT"], 0.0), 1.0)
-        rate_pid = tuple((p[pre + "K"], p[pre + "P"], p[pre + "I"], p[pre + "D"], p[pre + "FF"], p[lim])
-                         for pre, lim in (("MC_ROLLRATE_", "MC_RR_INT_LIM"), ("MC_PITCHRATE_", "MC_PR_INT_LIM"),
-                                          ("MC_YAWRATE_", "MC_YR_INT_LIM")))
-        return (yw, p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"] / yw if yw > 1e-4 else p["MC_YAW_P"],
-                (p["MC_ROLLRATE_MAX"] * _DEG, p["MC_PITCHRATE_MAX"] * _DEG, p["MC_YAWRATE_MAX"] * _DEG), rate_pid,
-                p.get("IMU_GYRO_CUTOFF", 40.0), p.get("IMU_DGYRO_CUTOFF", 20.0))
+        rate_pid = tuple(
+            (p[pre + "K"], p[pre + "P"], p[pre + "I"], p[pre + "D"], p[pre + "FF"], p[lim])
+            for pre, lim in (
+                ("MC_ROLLRATE_", "MC_RR_INT_LIM"),
+                ("MC_PITCHRATE_", "MC_PR_INT_LIM"),
+                ("MC_YAWRATE_", "MC_YR_INT_LIM"),
+            )
+        )
+        return (
+            yw,
+            p["MC_ROLL_P"],
+            p["MC_PITCH_P"],
+            p["MC_YAW_P"] / yw if yw > 1e-4 else p["MC_YAW_P"],
+            (p["MC_ROLLRATE_MAX"] * _DEG, p["MC_PITCHRATE_MAX"] * _DEG, p["MC_YAWRATE_MAX"] * _DEG),
+            rate_pid,
+            p.get("IMU_GYRO_CUTOFF", 40.0),
+            p.get("IMU_DGYRO_CUTOFF", 20.0),
+        )
 
     def _attitude_rate_step(self, s: list[float]) -> tuple[float, float, float]:
         """AttitudeControl::update then RateControl::update; returns the normalised torque setpoint."""
@@ -282,9 +314,11 @@ class Px4Controller:
         # the yaw-rate feedforward, in body axes: q^-1 dcm_z
         wff = self._yawspeed_sp
         zb = (2.0 * (qx * qz - qw * qy), 2.0 * (qy * qz + qw * qx), 1.0 - 2.0 * (qx * qx + qy * qy))
-        rate_sp = (min(max(ex * roll_p + zb[0] * wff, -rmax[0]), rmax[0]),
-                   min(max(ey * pitch_p + zb[1] * wff, -rmax[1]), rmax[1]),
-                   min(max(ez_ * yaw_p + zb[2] * wff, -rmax[2]), rmax[2]))
+        rate_sp = (
+            min(max(ex * roll_p + zb[0] * wff, -rmax[0]), rmax[0]),
+            min(max(ey * pitch_p + zb[1] * wff, -rmax[1]), rmax[1]),
+            min(max(ez_ * yaw_p + zb[2] * wff, -rmax[2]), rmax[2]),
+        )
         self._rate_sp = rate_sp
         # gyro low-pass (IMU_GYRO_CUTOFF) and its derivative low-passed (IMU_DGYRO_CUTOFF), first order
         rate = s[10:13]
@@ -357,9 +391,18 @@ class Ekf2Estimate:
     velocity on the ground is within centimetres per second of zero (zero-velocity and GPS fusion at rest).
     Fitted to real PX4 SIH flights (docs/sitl.md, "PX4 flavour: what it reproduces")."""
 
-    def __init__(self, vel_bias_std_m_s=(0.15, 0.27, 0.12), vel_bias_tau_s=(5.0, 5.0, 5.0),
-                 gps_tau_s=(1.0, 1.0, 3.0), pos_std_m=(0.05, 0.05, 0.25), tau_s=(4.0, 4.0, 3.0),
-                 smooth_s=(2.5, 2.5, 2.0), *, seed: int = 0, dt_s: float = 1.0 / RATE_LOOP_HZ):
+    def __init__(
+        self,
+        vel_bias_std_m_s=(0.15, 0.27, 0.12),
+        vel_bias_tau_s=(5.0, 5.0, 5.0),
+        gps_tau_s=(1.0, 1.0, 3.0),
+        pos_std_m=(0.05, 0.05, 0.25),
+        tau_s=(4.0, 4.0, 3.0),
+        smooth_s=(2.5, 2.5, 2.0),
+        *,
+        seed: int = 0,
+        dt_s: float = 1.0 / RATE_LOOP_HZ,
+    ):
         def e(t):
             return math.exp(-self.dt_s / t) if t > 0 else 0.0
 
@@ -373,8 +416,10 @@ class Ekf2Estimate:
         self._a = tuple(e(t) for t in self.tau_s)
         self._c = tuple(1.0 - e(t) for t in self.smooth_s)
         # std of the Gauss-Markov stage so that the smoothed offset has pos_std_m: var_out = var_gm tau/(tau+smooth)
-        self._gm_std = tuple(sd * math.sqrt((t + sm) / t) if t > 0 else sd
-                             for sd, t, sm in zip(self.pos_std_m, self.tau_s, self.smooth_s))
+        self._gm_std = tuple(
+            sd * math.sqrt((t + sm) / t) if t > 0 else sd
+            for sd, t, sm in zip(self.pos_std_m, self.tau_s, self.smooth_s)
+        )
         self._b = tuple(sd * math.sqrt(1.0 - a * a) for sd, a in zip(self._gm_std, self._a))
         self._va = tuple(e(t) for t in self.vel_bias_tau_s)
         self._vb = tuple(sd * math.sqrt(1.0 - a * a) for sd, a in zip(self.vel_bias_std_m_s, self._va))
@@ -437,6 +482,11 @@ class Ekf2Estimate:
 def autopilot_model(vehicle: QuadrotorParams | None = None, *, seed: int = 0) -> AutopilotModel:
     """PX4 v1.16's offboard path flying ``vehicle`` (None: SIH's default quadrotor, ``sih_quadrotor``)."""
     params = vehicle or sih_quadrotor()
-    return AutopilotModel(params=params, controller=Px4Controller(params, dt_s=1.0 / RATE_LOOP_HZ),
-                          estimator=Ekf2Estimate(seed=seed), rate_hz=500.0, controller_rate_hz=RATE_LOOP_HZ,
-                          param_defaults={"SIM_SP_PROPAGATE": 0})
+    return AutopilotModel(
+        params=params,
+        controller=Px4Controller(params, dt_s=1.0 / RATE_LOOP_HZ),
+        estimator=Ekf2Estimate(seed=seed),
+        rate_hz=500.0,
+        controller_rate_hz=RATE_LOOP_HZ,
+        param_defaults={"SIM_SP_PROPAGATE": 0},
+    )

@@ -171,7 +171,10 @@ class Namespace:
     def __init__(self) -> None:
         self._holder = subprocess.Popen(
             ["unshare", "-n", "sh", "-c", "ip link set lo up && echo ready && exec sleep 1000000"],
-            stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, start_new_session=True)
+            stdout=subprocess.PIPE,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
         line = self._holder.stdout.readline()
         if line.strip() != b"ready":
             self._holder.kill()
@@ -211,7 +214,7 @@ class Namespace:
             self._holder.kill()
             self._holder.wait()
 
-    def __enter__(self) -> "Namespace":
+    def __enter__(self) -> Namespace:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -239,7 +242,7 @@ class RealAutopilot:
     def url(self) -> str:
         return CONNECT_URL[self.flavour]
 
-    def start(self) -> "RealAutopilot":
+    def start(self) -> RealAutopilot:
         """Boot the vehicle (once: a started one is returned as it is, never a second vehicle in its namespace)."""
         if self.alive():
             return self
@@ -265,14 +268,23 @@ class RealAutopilot:
         if self.flavour == PX4:
             # PX4 takes its instance lock and command socket at fixed paths (/tmp/px4_lock-N, /tmp/px4-sock-N): a
             # private /tmp of its own lets several PX4s run side by side, each in its own network, as instance 0
-            argv = ["unshare", "-m", "--propagation", "private", "sh", "-c",
-                    'mount -t tmpfs -o size=16m tmpfs /tmp && exec "$0" "$@"', *argv]
+            argv = [
+                "unshare",
+                "-m",
+                "--propagation",
+                "private",
+                "sh",
+                "-c",
+                'mount -t tmpfs -o size=16m tmpfs /tmp && exec "$0" "$@"',
+                *argv,
+            ]
         self.ns = self.ns or Namespace()
         self.console_path = self.workdir / "console.log"
         console = open(self.console_path, "wb")
         try:
-            self.proc = self.ns.popen(argv, stdout=console, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                      start_new_session=True)
+            self.proc = self.ns.popen(
+                argv, stdout=console, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+            )
         finally:
             console.close()
         return self
@@ -301,7 +313,7 @@ class RealAutopilot:
         if getattr(self, "_made_workdir", False) and not self.keep and self.workdir is not None:
             shutil.rmtree(self.workdir, ignore_errors=True)
 
-    def __enter__(self) -> "RealAutopilot":
+    def __enter__(self) -> RealAutopilot:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
@@ -322,8 +334,9 @@ def wait_heartbeat(ap: RealAutopilot, timeout_wall_s: float = 60.0) -> None:
             try:
                 # retries=0: one quiet attempt per round, as sitl/mavlink_camera.py's connect (pymavlink's own TCP
                 # retries print "[Errno 111] Connection refused sleeping" on stdout, into a bench's JSON)
-                conn = mavutil.mavlink_connection(ap.url, source_system=254, source_component=190, autoreconnect=False,
-                                                  retries=0)
+                conn = mavutil.mavlink_connection(
+                    ap.url, source_system=254, source_component=190, autoreconnect=False, retries=0
+                )
             except OSError:
                 if time.monotonic() > deadline or not ap.alive():
                     raise RuntimeError(f"{ap.flavour}: MAVLink port never opened:\n{ap.console()[-2000:]}") from None

@@ -85,8 +85,9 @@ class FeedforwardEstimator:
 
     def _is_step(self, acc, yaw_rate) -> bool:
         a1, r1 = self._acc[-1], self._rate[-1]
-        return ((acc is not None and a1 is not None and float(np.max(np.abs(acc - a1))) > MAX_ACC_STEP_M_S2)
-                or (yaw_rate is not None and r1 is not None and abs(yaw_rate - r1) > MAX_YAW_RATE_STEP_RAD_S))
+        return (acc is not None and a1 is not None and float(np.max(np.abs(acc - a1))) > MAX_ACC_STEP_M_S2) or (
+            yaw_rate is not None and r1 is not None and abs(yaw_rate - r1) > MAX_YAW_RATE_STEP_RAD_S
+        )
 
     def push(self, t_s: float, acc, yaw_rate: float | None):
         """Add a sample; returns (jerk (3,) | None, snap (3,) | None, yaw_acc | None) at ``t_s``."""
@@ -158,8 +159,11 @@ class PropagatedReference:
         pos = vel = acc = None
         p = self._p
         if p is not None:
-            pos = [p[0] + v0 * tau + a0 * t2 + j0 * t3, p[1] + v1 * tau + a1 * t2 + j1 * t3,
-                   p[2] + v2 * tau + a2 * t2 + j2 * t3]
+            pos = [
+                p[0] + v0 * tau + a0 * t2 + j0 * t3,
+                p[1] + v1 * tau + a1 * t2 + j1 * t3,
+                p[2] + v2 * tau + a2 * t2 + j2 * t3,
+            ]
             if d > 0.0:  # ... then constant acceleration
                 dd = d * d / 2.0
                 pos = [pos[0] + w0 * d + b0 * dd, pos[1] + w1 * d + b1 * dd, pos[2] + w2 * d + b2 * dd]
@@ -181,6 +185,13 @@ class PropagatedReference:
         rate = None if sp.yaw_rate_rad_s is None else rt
         if stale:  # the reference no longer moves along the polynomial: no higher-order feedforward
             return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate)
-        return type(sp)(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=yaw, yaw_rate_rad_s=rate,
-                        jerk_ned_m_s3=sp.jerk_ned_m_s3, snap_ned_m_s4=sp.snap_ned_m_s4,
-                        yaw_acc_rad_s2=sp.yaw_acc_rad_s2)
+        return type(sp)(
+            pos_ned_m=pos,
+            vel_ned_m_s=vel,
+            acc_ned_m_s2=acc,
+            yaw_rad=yaw,
+            yaw_rate_rad_s=rate,
+            jerk_ned_m_s3=sp.jerk_ned_m_s3,
+            snap_ned_m_s4=sp.snap_ned_m_s4,
+            yaw_acc_rad_s2=sp.yaw_acc_rad_s2,
+        )

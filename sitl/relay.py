@@ -85,8 +85,16 @@ class LossyRelay:
     `down` is given.
     """
 
-    def __init__(self, listen: str, to: str, *, both: LinkImpairment | None = None,
-                 up: LinkImpairment | None = None, down: LinkImpairment | None = None, seed: int = 0):
+    def __init__(
+        self,
+        listen: str,
+        to: str,
+        *,
+        both: LinkImpairment | None = None,
+        up: LinkImpairment | None = None,
+        down: LinkImpairment | None = None,
+        seed: int = 0,
+    ):
         both = both or LinkImpairment()
         self.up_impairment = up or both
         self.down_impairment = down or both
@@ -133,7 +141,7 @@ class LossyRelay:
         """Where the client listens (``udp:`` = pymavlink's udpin), e.g. for ``mission upload --connect``."""
         return f"udp:{self._to[0]}:{self._to[1]}"
 
-    def start(self) -> "LossyRelay":
+    def start(self) -> LossyRelay:
         self._thread.start()
         return self
 
@@ -148,8 +156,13 @@ class LossyRelay:
     def paused(self) -> bool:
         return self._paused.is_set()
 
-    def set_impairment(self, both: LinkImpairment | None = None, *, up: LinkImpairment | None = None,
-                       down: LinkImpairment | None = None) -> None:
+    def set_impairment(
+        self,
+        both: LinkImpairment | None = None,
+        *,
+        up: LinkImpairment | None = None,
+        down: LinkImpairment | None = None,
+    ) -> None:
         """Change the link's quality while it runs (a vehicle flying out of range)."""
         with self._lock:
             self.up_impairment = up or both or self.up_impairment
@@ -170,7 +183,7 @@ class LossyRelay:
             except OSError:
                 pass
 
-    def __enter__(self) -> "LossyRelay":
+    def __enter__(self) -> LossyRelay:
         return self.start()
 
     def __exit__(self, *exc: object) -> None:
@@ -270,7 +283,7 @@ def mavlink_frames(buf: bytes) -> tuple[list[bytes], bytes]:
         size = (12 + n + (13 if buf[i + 2] & 1 else 0)) if buf[i] == 0xFD else 8 + n
         if len(buf) - i < size:
             return frames, buf[i:]
-        frames.append(buf[i:i + size])
+        frames.append(buf[i : i + size])
         i += size
 
 
@@ -279,11 +292,15 @@ def main_relay(args) -> int:
     import json
     import sys
 
-    imp = LinkImpairment(loss=args.loss, dup=args.dup, reorder=args.reorder, delay_ms=args.delay_ms,
-                         jitter_ms=args.jitter_ms)
+    imp = LinkImpairment(
+        loss=args.loss, dup=args.dup, reorder=args.reorder, delay_ms=args.delay_ms, jitter_ms=args.jitter_ms
+    )
     relay = LossyRelay(args.listen, args.to, both=imp, seed=args.seed).start()
-    print(f"sitl relay: {relay.listen_url} <-> {args.to} (loss {imp.loss:g}, dup {imp.dup:g}, reorder "
-          f"{imp.reorder:g}, delay {imp.delay_ms:g} ms each way, seed {args.seed})", file=sys.stderr)
+    print(
+        f"sitl relay: {relay.listen_url} <-> {args.to} (loss {imp.loss:g}, dup {imp.dup:g}, reorder "
+        f"{imp.reorder:g}, delay {imp.delay_ms:g} ms each way, seed {args.seed})",
+        file=sys.stderr,
+    )
     try:
         while True:
             time.sleep(3600)

@@ -61,7 +61,7 @@ class ReturnAndLand:
         "RTL: unsupported MAV_FRAME" (``complain``) and the point is not used."""
         server = self._mission_server
         out = []
-        for item in (server.rally if server is not None else []):
+        for item in server.rally if server is not None else []:
             if item.frame == MAV_FRAME_GLOBAL:
                 alt_amsl = item.z
             elif item.frame == MAV_FRAME_GLOBAL_RELATIVE_ALT:

@@ -109,8 +109,15 @@ def _autopilot_model(flavour: str, vehicle, seed: int):
     return autopilot_model(vehicle, seed=seed)
 
 
-def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_hz: float | None, truth_log: bool,
-                    wind_path: str | Path | None = None, flavour: str = "px4", fidelity: str = "autopilot"):
+def _make_simulator(
+    config_path: str | Path | None,
+    seed: int,
+    controller_rate_hz: float | None,
+    truth_log: bool,
+    wind_path: str | Path | None = None,
+    flavour: str = "px4",
+    fidelity: str = "autopilot",
+):
     """(Simulator, home or None, AutopilotModel or None).
 
     ``fidelity="autopilot"``: the flavour's autopilot-true model; its vehicle is the flavour's default unless
@@ -147,7 +154,11 @@ def _make_simulator(config_path: str | Path | None, seed: int, controller_rate_h
     from sitl.params import load_wind
 
     wind = None if wind_path is None else load_wind(wind_path)
-    return Simulator(QuadrotorParams(), wind, seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log), None, None
+    return (
+        Simulator(QuadrotorParams(), wind, seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log),
+        None,
+        None,
+    )
 
 
 def _make_autopilot_simulator(config_path, seed: int, truth_log: bool, wind_path, flavour: str):
@@ -161,9 +172,16 @@ def _make_autopilot_simulator(config_path, seed: int, truth_log: bool, wind_path
     if wind_path is not None:
         wind = load_wind(wind_path)
     model = _autopilot_model(flavour, vehicle, seed)
-    sim = Simulator(model.params, wind, rate_hz=model.rate_hz, seed=seed, controller_rate_hz=model.controller_rate_hz,
-                    truth_log=TruthLog(every_n_steps=5) if truth_log else None, controller=model.controller,
-                    estimator=model.estimator)
+    sim = Simulator(
+        model.params,
+        wind,
+        rate_hz=model.rate_hz,
+        seed=seed,
+        controller_rate_hz=model.controller_rate_hz,
+        truth_log=TruthLog(every_n_steps=5) if truth_log else None,
+        controller=model.controller,
+        estimator=model.estimator,
+    )
     return sim, home, model
 
 
@@ -216,8 +234,9 @@ class SitlServer:
             raise ValueError(f"control_period_s: {control_period_s} must be within 0.001..0.1 s")
         self.fidelity = fidelity
         self.camera = bool(camera)
-        self.sim, config_home, self.model = _make_simulator(config_path, seed, controller_rate_hz, truth_log,
-                                                            wind_path, autopilot, fidelity)
+        self.sim, config_home, self.model = _make_simulator(
+            config_path, seed, controller_rate_hz, truth_log, wind_path, autopilot, fidelity
+        )
         if self.model is not None:  # the parameters the model implies, under the caller's overrides
             params = {**self.model.param_defaults, **(params or {})}
         if home is None:  # argument > config file's home: block > the recordings' home
@@ -232,9 +251,15 @@ class SitlServer:
         self.bind_port = bind_port
         self._signing_key = signing_key
         self.ap_config = AutopilotConfig(
-            flavour=autopilot, home_lat_deg=home[0], home_lon_deg=home[1], home_alt_m=home[2],
-            ekf_ready_delay_s=ekf_ready_delay_s, offboard_min_stream_s=offboard_min_stream_s,
-            rates_hz=rates_hz, params=params)
+            flavour=autopilot,
+            home_lat_deg=home[0],
+            home_lon_deg=home[1],
+            home_alt_m=home[2],
+            ekf_ready_delay_s=ekf_ready_delay_s,
+            offboard_min_stream_s=offboard_min_stream_s,
+            rates_hz=rates_hz,
+            params=params,
+        )
         self._steps_per_chunk = max(1, int(round(control_period_s / self.sim.dt_s)))
         self.control_period_s = self._steps_per_chunk * self.sim.dt_s
         self.endpoint: MavlinkEndpoint | None = None
@@ -252,11 +277,10 @@ class SitlServer:
         self.loop_hist = LoopHistogram()
 
     # ------------------------------------------------------------------------------------------ lifecycle
-    def start(self) -> "SitlServer":
+    def start(self) -> SitlServer:
         if self._thread is not None:
             return self
-        self.endpoint = MavlinkEndpoint(self.out, self.flavour, bind_port=self.bind_port,
-                                        signing_key=self._signing_key)
+        self.endpoint = MavlinkEndpoint(self.out, self.flavour, bind_port=self.bind_port, signing_key=self._signing_key)
         self.autopilot = Autopilot(self.sim, self.ap_config, self.endpoint.send, self.endpoint.mav)
         if self.camera and self.flavour == "px4":
             from sitl.mavlink_camera import OnboardCamera
@@ -290,7 +314,7 @@ class SitlServer:
         if self.endpoint is not None:
             self.endpoint.close()
 
-    def __enter__(self) -> "SitlServer":
+    def __enter__(self) -> SitlServer:
         self.start()
         self.wait_ready()
         return self

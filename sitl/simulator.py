@@ -160,8 +160,8 @@ class Simulator:
         initial_state: VehicleState | None = None,
         truth_log: TruthLog | bool | None = None,
         controller_params: QuadrotorParams | None = None,
-        controller: "VehicleController | None" = None,
-        estimator: "StateEstimator | None" = None,
+        controller: VehicleController | None = None,
+        estimator: StateEstimator | None = None,
     ):
         """`controller_params`: the controller's model of the vehicle (default: the true `params`;
         give a perturbed copy to test robustness to model error). `controller`: the flight controller flying the
@@ -180,14 +180,23 @@ class Simulator:
         self._ctrl_div = int(round(div))
         self.controller_rate_hz = ctrl_hz
         self._c = DynamicsConstants(params)
-        self.controller = controller if controller is not None else GeometricController(
-            controller_params or params, gains, dt_s=self._ctrl_div * self.dt_s)
+        self.controller = (
+            controller
+            if controller is not None
+            else GeometricController(controller_params or params, gains, dt_s=self._ctrl_div * self.dt_s)
+        )
         self.estimator = estimator
         self.wind = WindModel(wind, self.dt_s, seed=seed)
         self.estimate_noise = estimate_noise or EstimateNoise()
         self._noisy = any(
-            v > 0.0 for v in (self.estimate_noise.pos_std_m, self.estimate_noise.vel_std_m_s,
-                              self.estimate_noise.att_std_rad, self.estimate_noise.gyro_std_rad_s))
+            v > 0.0
+            for v in (
+                self.estimate_noise.pos_std_m,
+                self.estimate_noise.vel_std_m_s,
+                self.estimate_noise.att_std_rad,
+                self.estimate_noise.gyro_std_rad_s,
+            )
+        )
         self._rng = np.random.default_rng(seed + 1_000_003)
         self._s: list[float] = (initial_state or VehicleState()).to_list()
         self._t0_s = 0.0 if initial_state is None else float(initial_state.t_s)
@@ -278,8 +287,12 @@ class Simulator:
             ax, ay, az = (0.5 * n.att_std_rad * z[6 + i] for i in range(3))
             qw, qx, qy, qz = s[6:10]
             # q (x) (1, a)
-            q = (qw - qx * ax - qy * ay - qz * az, qx + qw * ax + qy * az - qz * ay,
-                 qy + qw * ay + qz * ax - qx * az, qz + qw * az + qx * ay - qy * ax)
+            q = (
+                qw - qx * ax - qy * ay - qz * az,
+                qx + qw * ax + qy * az - qz * ay,
+                qy + qw * ay + qz * ax - qx * az,
+                qz + qw * az + qx * ay - qy * ax,
+            )
             norm = math.sqrt(sum(v * v for v in q))
             s[6:10] = [v / norm for v in q]
         return s
@@ -330,9 +343,15 @@ class Simulator:
         self._snapshot = (t, s)
 
 
-def figure_eight_reference(t_s: float, *, amplitude_m: float = 6.0, peak_speed_m_s: float = 3.5,
-                           altitude_m: float = 10.0, yaw_amplitude_rad: float = 0.5,
-                           center_ned_m=(0.0, 0.0)) -> Setpoint:
+def figure_eight_reference(
+    t_s: float,
+    *,
+    amplitude_m: float = 6.0,
+    peak_speed_m_s: float = 3.5,
+    altitude_m: float = 10.0,
+    yaw_amplitude_rad: float = 0.5,
+    center_ned_m=(0.0, 0.0),
+) -> Setpoint:
     """Lemniscate-of-Gerono figure-eight with analytic derivatives (for tests and the bench).
 
     n = A sin(w t), e = (A/2) sin(2 w t), d = -altitude; peak speed |v(0)| = A w sqrt(2).
@@ -347,8 +366,8 @@ def figure_eight_reference(t_s: float, *, amplitude_m: float = 6.0, peak_speed_m
         pos_ned_m=np.array([center_ned_m[0] + a * st, center_ned_m[1] + b * s2, -altitude_m]),
         vel_ned_m_s=np.array([a * w * ct, 2 * b * w * c2, 0.0]),
         acc_ned_m_s2=np.array([-a * w * w * st, -4 * b * w * w * s2, 0.0]),
-        jerk_ned_m_s3=np.array([-a * w ** 3 * ct, -8 * b * w ** 3 * c2, 0.0]),
-        snap_ned_m_s4=np.array([a * w ** 4 * st, 16 * b * w ** 4 * s2, 0.0]),
+        jerk_ned_m_s3=np.array([-a * w**3 * ct, -8 * b * w**3 * c2, 0.0]),
+        snap_ned_m_s4=np.array([a * w**4 * st, 16 * b * w**4 * s2, 0.0]),
         yaw_rad=yaw_amplitude_rad * st,
         yaw_rate_rad_s=yaw_amplitude_rad * w * ct,
         yaw_acc_rad_s2=-yaw_amplitude_rad * w * w * st,
@@ -359,14 +378,18 @@ def figure_eight_period_s(amplitude_m: float = 6.0, peak_speed_m_s: float = 3.5)
     return 2.0 * math.pi * amplitude_m * math.sqrt(2.0) / peak_speed_m_s
 
 
-def state_on_reference(params: QuadrotorParams, setpoint: Setpoint, gains: ControllerGains | None = None,
-                       t_s: float = 0.0) -> VehicleState:
+def state_on_reference(
+    params: QuadrotorParams, setpoint: Setpoint, gains: ControllerGains | None = None, t_s: float = 0.0
+) -> VehicleState:
     """A state sitting exactly on a (full) reference: position, velocity, the controller's R_d,
     feedforward body rate and the matching rotor thrusts -- to start tracking tests without a
     take-off transient."""
     ctrl = GeometricController(params, dataclasses.replace(gains or ControllerGains(), motor_lag_compensation=False))
-    st = VehicleState(t_s=t_s, pos_ned_m=np.array(setpoint.pos_ned_m, float),
-                      vel_ned_m_s=np.array(setpoint.vel_ned_m_s if setpoint.vel_ned_m_s is not None else np.zeros(3), float))
+    st = VehicleState(
+        t_s=t_s,
+        pos_ned_m=np.array(setpoint.pos_ned_m, float),
+        vel_ned_m_s=np.array(setpoint.vel_ned_m_s if setpoint.vel_ned_m_s is not None else np.zeros(3), float),
+    )
     f = [params.weight_n / 4.0] * 4
     for _ in range(4):
         s = st.to_list()

@@ -7,7 +7,8 @@ ArduPilot sends id 0 and no tab (ardupilot_copter_pymavlink_session). Texts are 
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 SEV_CRITICAL = 2
 SEV_WARNING = 4

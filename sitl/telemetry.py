@@ -29,20 +29,47 @@ from sitl.mavlink_enums import (
 
 # Rates in Hz of SIMULATED time. PX4 flavour: close to the PX4 SITL recording (onboard link, 14540).
 PX4_DEFAULT_RATES_HZ: dict[str, float] = {
-    "HEARTBEAT": 1.0, "SYS_STATUS": 5.0, "EXTENDED_SYS_STATE": 1.0, "ATTITUDE": 100.0,
-    "ATTITUDE_QUATERNION": 50.0, "LOCAL_POSITION_NED": 30.0, "GLOBAL_POSITION_INT": 50.0,
-    "ATTITUDE_TARGET": 10.0, "POSITION_TARGET_LOCAL_NED": 10.0, "VFR_HUD": 10.0, "GPS_RAW_INT": 8.0,
-    "SYSTEM_TIME": 1.0, "BATTERY_STATUS": 0.5, "HOME_POSITION": 0.5, "MISSION_CURRENT": 1.0, "ALTITUDE": 10.0,
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 5.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "ATTITUDE": 100.0,
+    "ATTITUDE_QUATERNION": 50.0,
+    "LOCAL_POSITION_NED": 30.0,
+    "GLOBAL_POSITION_INT": 50.0,
+    "ATTITUDE_TARGET": 10.0,
+    "POSITION_TARGET_LOCAL_NED": 10.0,
+    "VFR_HUD": 10.0,
+    "GPS_RAW_INT": 8.0,
+    "SYSTEM_TIME": 1.0,
+    "BATTERY_STATUS": 0.5,
+    "HOME_POSITION": 0.5,
+    "MISSION_CURRENT": 1.0,
+    "ALTITUDE": 10.0,
 }
 # ArduCopter sends only HEARTBEAT (and STATUSTEXT) until streams are requested (AP recording).
 AP_DEFAULT_RATES_HZ: dict[str, float] = {"HEARTBEAT": 1.0}
 
 MSG_IDS: dict[str, int] = {
-    "HEARTBEAT": 0, "SYS_STATUS": 1, "SYSTEM_TIME": 2, "GPS_RAW_INT": 24, "ATTITUDE": 30,
-    "ATTITUDE_QUATERNION": 31, "LOCAL_POSITION_NED": 32, "GLOBAL_POSITION_INT": 33, "MISSION_CURRENT": 42,
-    "NAV_CONTROLLER_OUTPUT": 62, "VFR_HUD": 74, "ATTITUDE_TARGET": 83, "POSITION_TARGET_LOCAL_NED": 85,
-    "BATTERY_STATUS": 147, "AUTOPILOT_VERSION": 148, "EKF_STATUS_REPORT": 193, "HOME_POSITION": 242,
-    "EXTENDED_SYS_STATE": 245, "GPS_GLOBAL_ORIGIN": 49, "ALTITUDE": 141,
+    "HEARTBEAT": 0,
+    "SYS_STATUS": 1,
+    "SYSTEM_TIME": 2,
+    "GPS_RAW_INT": 24,
+    "ATTITUDE": 30,
+    "ATTITUDE_QUATERNION": 31,
+    "LOCAL_POSITION_NED": 32,
+    "GLOBAL_POSITION_INT": 33,
+    "MISSION_CURRENT": 42,
+    "NAV_CONTROLLER_OUTPUT": 62,
+    "VFR_HUD": 74,
+    "ATTITUDE_TARGET": 83,
+    "POSITION_TARGET_LOCAL_NED": 85,
+    "BATTERY_STATUS": 147,
+    "AUTOPILOT_VERSION": 148,
+    "EKF_STATUS_REPORT": 193,
+    "HOME_POSITION": 242,
+    "EXTENDED_SYS_STATE": 245,
+    "GPS_GLOBAL_ORIGIN": 49,
+    "ALTITUDE": 141,
 }
 MSG_NAMES = {v: k for k, v in MSG_IDS.items()}
 
@@ -57,10 +84,17 @@ _AP_STREAM_GROUPS = {
 
 # PX4 recording: AUTOPILOT_VERSION (PX4 main, July 2025, SIH)
 PX4_AUTOPILOT_VERSION = dict(
-    capabilities=59647, flight_sw_version=255, middleware_sw_version=255, os_sw_version=101854463,
-    board_version=1, flight_custom_version=[0, 0, 0, 27, 61, 205, 46, 117],
-    middleware_custom_version=[0, 0, 0, 27, 61, 205, 46, 117], os_custom_version=[0] * 8,
-    vendor_id=0, product_id=0, uid=5283920058631409231,
+    capabilities=59647,
+    flight_sw_version=255,
+    middleware_sw_version=255,
+    os_sw_version=101854463,
+    board_version=1,
+    flight_custom_version=[0, 0, 0, 27, 61, 205, 46, 117],
+    middleware_custom_version=[0, 0, 0, 27, 61, 205, 46, 117],
+    os_custom_version=[0] * 8,
+    vendor_id=0,
+    product_id=0,
+    uid=5283920058631409231,
 )
 # PX4 recording SYS_STATUS sensor bitmasks (health includes MAV_SYS_STATUS_PREARM_CHECK and GPS: MAVSDK's
 # health flags are derived from these bits).
@@ -115,8 +149,9 @@ class Telemetry:
 
     def _msg_heartbeat(self):
         autopilot = MAV_AUTOPILOT_PX4 if self.px4 else MAV_AUTOPILOT_ARDUPILOTMEGA
-        return self.mav.heartbeat_encode(MAV_TYPE_QUADROTOR, autopilot, self.base_mode(), self.custom_mode(),
-                                         self.system_status())
+        return self.mav.heartbeat_encode(
+            MAV_TYPE_QUADROTOR, autopilot, self.base_mode(), self.custom_mode(), self.system_status()
+        )
 
     def _msg_sys_status(self):
         if self.px4:
@@ -125,8 +160,9 @@ class Telemetry:
         else:
             present, enabled, health = AP_SENSORS_READY if self.ekf_ready else AP_SENSORS_NOT_READY
             volt, cur = 12600, 0
-        return self.mav.sys_status_encode(present, enabled, health, 100 if self.px4 else 0, volt, cur, 100,
-                                          0, 0, 0, 0, 0, 0)
+        return self.mav.sys_status_encode(
+            present, enabled, health, 100 if self.px4 else 0, volt, cur, 100, 0, 0, 0, 0, 0, 0
+        )
 
     def _msg_extended_sys_state(self):
         return self.mav.extended_sys_state_encode(0, self.landed_state())
@@ -141,16 +177,18 @@ class Telemetry:
         s = self._estimate()
         q = [float(c) for c in s.quat_wxyz]
         w = s.omega_frd_rad_s
-        return self.mav.attitude_quaternion_encode(self.time_boot_ms, q[0], q[1], q[2], q[3],
-                                                   float(w[0]), float(w[1]), float(w[2]), [0.0] * 4)
+        return self.mav.attitude_quaternion_encode(
+            self.time_boot_ms, q[0], q[1], q[2], q[3], float(w[0]), float(w[1]), float(w[2]), [0.0] * 4
+        )
 
     def _msg_local_position_ned(self):
         if not self.ekf_ready:
             return None  # ArduCopter has no local position before the EKF origin is set
         s = self._estimate()
         p, v = s.pos_ned_m, s.vel_ned_m_s
-        return self.mav.local_position_ned_encode(self.time_boot_ms, float(p[0]), float(p[1]), float(p[2]),
-                                                  float(v[0]), float(v[1]), float(v[2]))
+        return self.mav.local_position_ned_encode(
+            self.time_boot_ms, float(p[0]), float(p[1]), float(p[2]), float(v[0]), float(v[1]), float(v[2])
+        )
 
     def _msg_global_position_int(self):
         s = self._estimate()
@@ -162,8 +200,16 @@ class Telemetry:
         hdg = int(round(math.degrees(yaw) % 360.0 * 100)) % 36000
         rel_mm = int(round((-(float(p[2]) - self.home_ned_m[2])) * 1000))
         return self.mav.global_position_int_encode(
-            self.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), rel_mm,
-            int(round(v[0] * 100)), int(round(v[1] * 100)), int(round(v[2] * 100)), hdg)
+            self.time_boot_ms,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000)),
+            rel_mm,
+            int(round(v[0] * 100)),
+            int(round(v[1] * 100)),
+            int(round(v[2] * 100)),
+            hdg,
+        )
 
     def _msg_gps_raw_int(self):
         if not self.ekf_ready:
@@ -174,8 +220,24 @@ class Telemetry:
         gs = math.hypot(float(v[0]), float(v[1]))
         cog = int(round(math.degrees(math.atan2(float(v[1]), float(v[0]))) % 360.0 * 100)) % 36000
         alt_mm = int(round(alt * 1000))
-        return self.mav.gps_raw_int_encode(self.time_usec, 3, int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm,
-                                           70, 110, int(round(gs * 100)), cog, 10, alt_mm, 900, 1780, 400, 0, 0)
+        return self.mav.gps_raw_int_encode(
+            self.time_usec,
+            3,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            alt_mm,
+            70,
+            110,
+            int(round(gs * 100)),
+            cog,
+            10,
+            alt_mm,
+            900,
+            1780,
+            400,
+            0,
+            0,
+        )
 
     def _msg_vfr_hud(self):
         s = self._estimate()
@@ -184,8 +246,9 @@ class Telemetry:
         _, _, yaw = euler_from_quat(s.quat_wxyz)
         _, _, alt = self.tangent_plane.ned_to_geodetic(s.pos_ned_m)
         thrust = float(np.sum(self.sim.last_thrusts_n)) / max(1e-6, 4 * self.sim.params.max_thrust_per_rotor_n)
-        return self.mav.vfr_hud_encode(gs, gs, int(math.degrees(yaw) % 360.0), int(round(100 * thrust)),
-                                       float(alt), float(-v[2]))
+        return self.mav.vfr_hud_encode(
+            gs, gs, int(math.degrees(yaw) % 360.0), int(round(100 * thrust)), float(alt), float(-v[2])
+        )
 
     def _msg_altitude(self):
         """ALTITUDE (MAVSDK telemetry.altitude); no terrain model: flat ground at the home altitude."""
@@ -198,28 +261,42 @@ class Telemetry:
     def _msg_home_position(self):
         h = self.home_ned_m
         return self.mav.home_position_encode(
-            int(round(self.home_lat_deg * 1e7)), int(round(self.home_lon_deg * 1e7)),
+            int(round(self.home_lat_deg * 1e7)),
+            int(round(self.home_lon_deg * 1e7)),
             int(round(self.home_alt_m * 1000)),
-            float(h[0]), float(h[1]), float(h[2]), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.time_usec)
+            float(h[0]),
+            float(h[1]),
+            float(h[2]),
+            [1.0, 0.0, 0.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+            self.time_usec,
+        )
 
     def _msg_gps_global_origin(self):
         return self.mav.gps_global_origin_encode(
-            int(round(self.cfg.home_lat_deg * 1e7)), int(round(self.cfg.home_lon_deg * 1e7)),
-            int(round(self.cfg.home_alt_m * 1000)), self.time_usec)
+            int(round(self.cfg.home_lat_deg * 1e7)),
+            int(round(self.cfg.home_lon_deg * 1e7)),
+            int(round(self.cfg.home_alt_m * 1000)),
+            self.time_usec,
+        )
 
     def _msg_system_time(self):
         return self.mav.system_time_encode(int((self._unix_epoch_offset_s + self.t_s) * 1e6), self.time_boot_ms)
 
     def _msg_battery_status(self):
-        return self.mav.battery_status_encode(0, 1, 1, 32767, [16200 if self.px4 else 12600] + [65535] * 9,
-                                              -100, 0, -1, 100, 0, 1)
+        return self.mav.battery_status_encode(
+            0, 1, 1, 32767, [16200 if self.px4 else 12600] + [65535] * 9, -100, 0, -1, 100, 0, 1
+        )
 
     def _msg_attitude_target(self):
         at = self.sim.last_attitude_target
         q = [float(c) for c in at.quat_wxyz]
         w = at.body_rate_frd_rad_s
-        return self.mav.attitude_target_encode(self.time_boot_ms, 0, q, float(w[0]), float(w[1]), float(w[2]),
-                                               float(at.thrust_normalized))
+        return self.mav.attitude_target_encode(
+            self.time_boot_ms, 0, q, float(w[0]), float(w[1]), float(w[2]), float(at.thrust_normalized)
+        )
 
     def _msg_position_target_local_ned(self):
         sp = self._setpoint
@@ -242,8 +319,9 @@ class Telemetry:
             mask |= IGNORE_YAW
         if math.isnan(yaw_rate):
             mask |= IGNORE_YAW_RATE
-        return self.mav.position_target_local_ned_encode(self.time_boot_ms, MAV_FRAME_LOCAL_NED, mask, *vals,
-                                                         yaw, yaw_rate)
+        return self.mav.position_target_local_ned_encode(
+            self.time_boot_ms, MAV_FRAME_LOCAL_NED, mask, *vals, yaw, yaw_rate
+        )
 
     def _msg_mission_current(self):
         items = self.mission_items
@@ -274,8 +352,9 @@ class Telemetry:
         s = self._estimate()
         d = self._goal - s.pos_ned_m
         bearing = int(math.degrees(math.atan2(d[1], d[0]))) % 360
-        return self.mav.nav_controller_output_encode(0.0, 0.0, bearing, bearing, int(min(65535, np.hypot(d[0], d[1]))),
-                                                     float(-d[2]), 0.0, 0.0)
+        return self.mav.nav_controller_output_encode(
+            0.0, 0.0, bearing, bearing, int(min(65535, np.hypot(d[0], d[1]))), float(-d[2]), 0.0, 0.0
+        )
 
     def _msg_autopilot_version(self):
         if self.px4:

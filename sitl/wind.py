@@ -34,8 +34,9 @@ class WindParams:
         return self.gust_length_scale_m / max(speed, 1.0)
 
     @classmethod
-    def steady_with_gusts(cls, speed_m_s: float, from_dir_deg: float = 0.0, gust_std_m_s: float = 1.0,
-                          **kw) -> "WindParams":
+    def steady_with_gusts(
+        cls, speed_m_s: float, from_dir_deg: float = 0.0, gust_std_m_s: float = 1.0, **kw
+    ) -> WindParams:
         """Wind of `speed_m_s` blowing FROM `from_dir_deg` (0 = from north, 90 = from east)."""
         a = math.radians(from_dir_deg)
         steady = (-speed_m_s * math.cos(a), -speed_m_s * math.sin(a), 0.0)

@@ -35,9 +35,11 @@ REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilo
 #: worst second instead of 5x; the ideal-mode crane flight 3.9-5.3x of 6x in four tries; the SITL's own pacing
 #: check 0.80-0.85x of 4x in all three of its seconds, 2026-12-24). In PX4's group they run
 #: when no real PX4 does (the fidelity test then flies its own real ArduCopter)
-AWAY_FROM_REAL_PX4 = ("test_real_tracking.py::test_built_in_sitl_predicts_the_real_autopilot[ardupilot]",
-                      "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
-                      "test_sitl_endpoint.py::test_speedup_paces_sim_time")
+AWAY_FROM_REAL_PX4 = (
+    "test_real_tracking.py::test_built_in_sitl_predicts_the_real_autopilot[ardupilot]",
+    "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
+    "test_sitl_endpoint.py::test_speedup_paces_sim_time",
+)
 
 
 def _real_autopilot(item) -> str | None:

@@ -37,8 +37,9 @@ def kick_flight(url: str, gains: tuple[float, float, float] | None = None) -> di
     try:
         log = FlightLog.create(Path(tempfile.mkdtemp(prefix="kick-")) / "kick.jsonl")
         k, g, ky = gains if gains is not None else (None, None, None)
-        opts = FlightOptions(speedup_hint=5.0, position_feedback_gain_per_s=k, position_offset_gain=g,
-                             yaw_feedback_gain_per_s=ky)
+        opts = FlightOptions(
+            speedup_hint=5.0, position_feedback_gain_per_s=k, position_offset_gain=g, yaw_feedback_gain_per_s=ky
+        )
         s = start_session(link, log, opts, lambda text: None, "kick")
         s.wait(lambda: s.state.pos_ned_m is not None, 60.0, "LOCAL_POSITION_NED")
         if s.flavour == "ardupilot":
@@ -53,14 +54,18 @@ def kick_flight(url: str, gains: tuple[float, float, float] | None = None) -> di
             s.arm_in("OFFBOARD", opts.arm_timeout_s)
             s.switch_stream(HoldSource("climb", np.asarray(p_ground) + [0.0, 0.0, -ALTITUDE_M], 0.0))
         z_up = float(p_ground[2]) - ALTITUDE_M + 0.3
-        s.wait(lambda: s.state.pos_ned_m[2] < z_up and float(np.linalg.norm(s.state.vel_ned_m_s)) < 0.3, 90.0,
-               "the hover altitude")
+        s.wait(
+            lambda: s.state.pos_ned_m[2] < z_up and float(np.linalg.norm(s.state.vel_ned_m_s)) < 0.3,
+            90.0,
+            "the hover altitude",
+        )
         p0, yaw = s.state.pos_ned_m.copy(), float(s.state.yaw_ned_rad or 0.0)
         targets = [p0]
         for _, step in KICKS_NED_M:
             targets.append(targets[-1] + step)
         holds = [HoldSource("before", p0, yaw, BEFORE_S)] + [
-            HoldSource(name, p, yaw, HOLD_S) for (name, _), p in zip(KICKS_NED_M, targets[1:])]
+            HoldSource(name, p, yaw, HOLD_S) for (name, _), p in zip(KICKS_NED_M, targets[1:])
+        ]
         chain = ChainSource(holds + [HoldSource("end", targets[-1], yaw)])
         t0 = s.switch_stream(chain)
         track: list[tuple[float, np.ndarray]] = []
@@ -80,11 +85,20 @@ def kick_flight(url: str, gains: tuple[float, float, float] | None = None) -> di
             m = (t >= start) & (t < start + HOLD_S)
             err = (p[m, a] - targets[i + 1][a]) * np.sign(step[a])  # > 0: past the new setpoint
             late = err[t[m] >= start + HOLD_S - SETTLED_S]
-            kicks.append({"axis": axis, "step_m": float(step[a]), "overshoot_m": round(float(max(err.max(), 0.0)), 3),
-                          "settled_max_m": round(float(np.abs(late).max()), 3),
-                          "settled_peak_to_peak_m": round(float(late.max() - late.min()), 3)})
-        return {"flavour": s.flavour, "gains": [s.position_feedback_gain_per_s, s.position_offset_gain,
-                                                 s.yaw_feedback_gain_per_s], "kicks": kicks}
+            kicks.append(
+                {
+                    "axis": axis,
+                    "step_m": float(step[a]),
+                    "overshoot_m": round(float(max(err.max(), 0.0)), 3),
+                    "settled_max_m": round(float(np.abs(late).max()), 3),
+                    "settled_peak_to_peak_m": round(float(late.max() - late.min()), 3),
+                }
+            )
+        return {
+            "flavour": s.flavour,
+            "gains": [s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s],
+            "kicks": kicks,
+        }
     finally:
         link.close()
 

@@ -41,18 +41,29 @@ def short_config(tmp_path: Path, names: tuple[str, ...]) -> Path:
 def plan_short(tmp_path: Path, names: tuple[str, ...] = ("L9", "L8")) -> Path:
     """``mission plan`` of a short config; returns the plan directory."""
     out = tmp_path / "plan"
-    r = subprocess.run([sys.executable, "-m", "mission", "plan", str(short_config(tmp_path, names)), "--out", str(out)],
-                       capture_output=True, text=True, cwd=REPO)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "plan", str(short_config(tmp_path, names)), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert r.returncode == 0, r.stderr
     return out
 
 
-def mission_cli(ap: RealAutopilot, *argv: str, timeout_s: float = 300.0,
-                url: str | None = None) -> subprocess.CompletedProcess:
+def mission_cli(
+    ap: RealAutopilot, *argv: str, timeout_s: float = 300.0, url: str | None = None
+) -> subprocess.CompletedProcess:
     """``mission ARGV --connect URL`` run inside the vehicle's network namespace (URL: the vehicle's, or ``url``)."""
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    return ap.ns.run([sys.executable, "-m", "mission", *argv, "--connect", url or ap.url], capture_output=True,
-                     text=True, timeout=timeout_s, cwd=REPO, env=env)
+    return ap.ns.run(
+        [sys.executable, "-m", "mission", *argv, "--connect", url or ap.url],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        cwd=REPO,
+        env=env,
+    )
 
 
 def json_out(r: subprocess.CompletedProcess) -> dict:
@@ -82,9 +93,14 @@ def start_camera(ap: RealAutopilot):
 def start_camera_process(ap: RealAutopilot) -> subprocess.Popen:
     """``sitl camera --autopilot F`` in the vehicle's namespace, on its default link; returns once it is on the link
     (its start-up is wall time, a loaded machine's, not the vehicle's)."""
-    proc = ap.ns.popen([sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour],
-                       env={**os.environ, "PYTHONPATH": str(REPO)}, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                       text=True, start_new_session=True)
+    proc = ap.ns.popen(
+        [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour],
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
     lines: list[str] = []
     ready = threading.Event()
 
@@ -94,6 +110,7 @@ def start_camera_process(ap: RealAutopilot) -> subprocess.Popen:
             if "Ctrl-C to stop" in line:
                 ready.set()
         ready.set()
+
     proc.lines = lines
     proc.reader = threading.Thread(target=read, daemon=True)
     proc.reader.start()

@@ -29,8 +29,10 @@ def steady_flights(fly, n: int, speedup: float) -> list[dict]:
         (kept if rate >= STEADY_CLOCK_SHARE * speedup else left).append(flight | {"worst_clock_rate": rate})
         if len(kept) == n:
             return kept
-    raise AssertionError(f"only {len(kept)} of {n} flights kept the speed-up {speedup:g} (the machine starved "
-                         f"them): worst 1 s clock rates {[f['worst_clock_rate'] for f in left]}")
+    raise AssertionError(
+        f"only {len(kept)} of {n} flights kept the speed-up {speedup:g} (the machine starved "
+        f"them): worst 1 s clock rates {[f['worst_clock_rate'] for f in left]}"
+    )
 
 
 def worst_clock_rate(log: FlightLog) -> float:

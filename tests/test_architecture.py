@@ -40,8 +40,12 @@ def _resolve(name: str) -> str | None:
 
 def _imports(path: Path) -> set[str]:
     tree = ast.parse(path.read_text(), str(path))
-    type_only = {id(n) for node in ast.walk(tree)
-                 if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test) for n in ast.walk(node)}
+    type_only = {
+        id(n)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+        for n in ast.walk(node)
+    }
     out: set[str] = set()
     for node in ast.walk(tree):
         if id(node) in type_only:
@@ -61,8 +65,13 @@ def _under(module: str, package: str) -> bool:
 
 
 def _offences(importer: str, forbidden: tuple[str, ...]) -> list[str]:
-    return [f"{m} imports {t}" for m, targets in sorted(IMPORTS.items()) if _under(m, importer)
-            for t in sorted(targets) if any(_under(t, f) for f in forbidden)]
+    return [
+        f"{m} imports {t}"
+        for m, targets in sorted(IMPORTS.items())
+        if _under(m, importer)
+        for t in sorted(targets)
+        if any(_under(t, f) for f in forbidden)
+    ]
 
 
 def test_sitl_never_imports_mission():
@@ -74,12 +83,15 @@ def test_shared_package_imports_neither_side():
     assert _offences("mavshared", ("mission", "sitl")) == []
 
 
-@pytest.mark.parametrize("stage, above", [
-    ("mission.planning", ("mission.flight", "mission.outputs", "mission.commands", "mission.cli")),
-    ("mission.flight", ("mission.outputs", "mission.commands", "mission.cli")),
-    ("mission.outputs", ("mission.commands", "mission.cli")),
-    ("mission.commands", ("mission.cli",)),
-])
+@pytest.mark.parametrize(
+    "stage, above",
+    [
+        ("mission.planning", ("mission.flight", "mission.outputs", "mission.commands", "mission.cli")),
+        ("mission.flight", ("mission.outputs", "mission.commands", "mission.cli")),
+        ("mission.outputs", ("mission.commands", "mission.cli")),
+        ("mission.commands", ("mission.cli",)),
+    ],
+)
 def test_imports_point_down(stage, above):
     """CLI -> commands -> stages (planning -> flight -> outputs): nothing imports a layer above it."""
     assert _offences(stage, above) == []
@@ -123,6 +135,10 @@ def test_no_module_over_700_lines():
 
 
 def test_one_mission_item():
-    where = [str(p.relative_to(ROOT)) for p in MODULES.values() for node in ast.walk(ast.parse(p.read_text()))
-             if isinstance(node, ast.ClassDef) and node.name == "MissionItem"]
+    where = [
+        str(p.relative_to(ROOT))
+        for p in MODULES.values()
+        for node in ast.walk(ast.parse(p.read_text()))
+        if isinstance(node, ast.ClassDef) and node.name == "MissionItem"
+    ]
     assert len(where) == 1, where

@@ -16,9 +16,9 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_udp_port  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
-from netutil import free_udp_port  # noqa: E402
 from sitl.ardupilot_model import ArduCopterController, autopilot_model, plus_frame_params  # noqa: E402
 from sitl.autopilot_params import AP_PARAMS  # noqa: E402
 from sitl.dynamics import VehicleState  # noqa: E402
@@ -29,10 +29,17 @@ REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def _hovering(model, alt_m: float = 5.0) -> Simulator:
-    st = VehicleState(pos_ned_m=np.array([0.0, 0.0, -alt_m]),
-                      motor_thrust_n=np.array([model.params.weight_n / 4.0] * 4))
-    sim = Simulator(model.params, rate_hz=model.rate_hz, controller_rate_hz=model.controller_rate_hz,
-                    controller=model.controller, initial_state=st, truth_log=False)
+    st = VehicleState(
+        pos_ned_m=np.array([0.0, 0.0, -alt_m]), motor_thrust_n=np.array([model.params.weight_n / 4.0] * 4)
+    )
+    sim = Simulator(
+        model.params,
+        rate_hz=model.rate_hz,
+        controller_rate_hz=model.controller_rate_hz,
+        controller=model.controller,
+        initial_state=st,
+        truth_log=False,
+    )
     sim.arm()
     return sim
 
@@ -99,8 +106,12 @@ def test_plus_frame_hovers_at_its_hover_throttle():
 
 def test_config_vehicle_flown_by_arducopter_controller():
     """--config keeps our 2.5 kg inspection quad one config away, flown by ArduCopter's controller."""
-    srv = SitlServer(os.path.join(REPO, "configs", "quadrotor.yaml"), autopilot="ardupilot", fidelity="autopilot",
-                     out=f"udp:127.0.0.1:{free_udp_port()}")
+    srv = SitlServer(
+        os.path.join(REPO, "configs", "quadrotor.yaml"),
+        autopilot="ardupilot",
+        fidelity="autopilot",
+        out=f"udp:127.0.0.1:{free_udp_port()}",
+    )
     assert isinstance(srv.sim.controller, ArduCopterController)
     assert srv.sim.params.mass_kg == 2.5
     default = SitlServer(autopilot="ardupilot", fidelity="autopilot", out=f"udp:127.0.0.1:{free_udp_port()}")
@@ -119,12 +130,25 @@ def _param(conn, name: str, timeout_s: float = 5.0):
     raise AssertionError(f"no PARAM_VALUE for {name}")
 
 
-@pytest.mark.parametrize("name, value", [
-    ("WPNAV_SPEED", 1000.0), ("WPNAV_ACCEL", 250.0), ("WPNAV_SPEED_UP", 250.0), ("WPNAV_SPEED_DN", 150.0),
-    ("PSC_JERK_XY", 5.0), ("PSC_POSXY_P", 1.0), ("PSC_VELXY_P", 2.0), ("PSC_VELXY_I", 1.0), ("PSC_VELXY_D", 0.25),
-    ("PSC_ACCZ_P", 0.5), ("ATC_INPUT_TC", 0.15), ("ATC_RAT_RLL_P", 0.135), ("ATC_RAT_YAW_P", 0.3),
-    ("ANGLE_MAX", 3000.0),
-])
+@pytest.mark.parametrize(
+    "name, value",
+    [
+        ("WPNAV_SPEED", 1000.0),
+        ("WPNAV_ACCEL", 250.0),
+        ("WPNAV_SPEED_UP", 250.0),
+        ("WPNAV_SPEED_DN", 150.0),
+        ("PSC_JERK_XY", 5.0),
+        ("PSC_POSXY_P", 1.0),
+        ("PSC_VELXY_P", 2.0),
+        ("PSC_VELXY_I", 1.0),
+        ("PSC_VELXY_D", 0.25),
+        ("PSC_ACCZ_P", 0.5),
+        ("ATC_INPUT_TC", 0.15),
+        ("ATC_RAT_RLL_P", 0.135),
+        ("ATC_RAT_YAW_P", 0.3),
+        ("ANGLE_MAX", 3000.0),
+    ],
+)
 def test_arducopter_params_served_with_real_defaults(ardu_server, name, value):
     _srv, conn = ardu_server
     assert math.isclose(_param(conn, name), value, rel_tol=1e-6)
@@ -152,8 +176,9 @@ def ardu_server():
     srv = SitlServer(autopilot="ardupilot", fidelity="autopilot", speedup=4.0, out=f"udp:127.0.0.1:{port}")
     srv.start()
     srv.wait_ready()
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190,
-                                      dialect="ardupilotmega")
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="ardupilotmega"
+    )
     yield srv, conn
     srv.stop()
     conn.close()

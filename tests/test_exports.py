@@ -23,20 +23,29 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from netutil import free_udp_port  # noqa: E402
 
 from mavshared.errors import MissionError
-from mavshared.mission_item import (CMD_IMAGE_START_CAPTURE, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION,
-                                    MISSION_TYPE_RALLY, MissionItem)
+from mavshared.mission_item import (
+    CMD_IMAGE_START_CAPTURE,
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    GLOBAL_FRAMES,
+    INT_FRAME_OF,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+)
 from mission.config import load_config
 from mission.flight.build import build_mission, heading_deg
 from mission.flight.link import mavlink
-from mission.flight.setpoints import sample_setpoints
 from mission.flight.readback import compare
+from mission.flight.setpoints import sample_setpoints
 from mission.frames import enu_to_ned, geodetic_to_enu
-from mission.outputs.export import (CSV_COLUMNS, home_enu_m, load_mission_file, parse_plan_document, write_exports)
+from mission.outputs.export import CSV_COLUMNS, home_enu_m, load_mission_file, parse_plan_document, write_exports
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
-from netutil import free_udp_port  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "portal_crane.yaml"
@@ -53,8 +62,15 @@ PLAN_SCHEMA = {
         "groundStation": {"const": "QGroundControl"},
         "mission": {
             "type": "object",
-            "required": ["version", "firmwareType", "vehicleType", "cruiseSpeed", "hoverSpeed",
-                         "plannedHomePosition", "items"],
+            "required": [
+                "version",
+                "firmwareType",
+                "vehicleType",
+                "cruiseSpeed",
+                "hoverSpeed",
+                "plannedHomePosition",
+                "items",
+            ],
             "properties": {
                 "version": {"const": 2},
                 "firmwareType": {"enum": [12, 3]},
@@ -64,7 +80,8 @@ PLAN_SCHEMA = {
                 "globalPlanAltitudeMode": {"type": "integer"},
                 "plannedHomePosition": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
                 "items": {
-                    "type": "array", "minItems": 1,
+                    "type": "array",
+                    "minItems": 1,
                     "items": {
                         "type": "object",
                         "required": ["type", "command", "frame", "params", "autoContinue", "doJumpId"],
@@ -86,21 +103,35 @@ PLAN_SCHEMA = {
             },
         },
         "geoFence": {
-            "type": "object", "required": ["version", "polygons", "circles"],
+            "type": "object",
+            "required": ["version", "polygons", "circles"],
             "properties": {
                 "version": {"const": 2},
-                "polygons": {"type": "array", "items": {
-                    "type": "object", "required": ["inclusion", "polygon", "version"],
-                    "properties": {"inclusion": {"type": "boolean"}, "version": {"const": 1},
-                                   "polygon": {"type": "array", "items": LATLON, "minItems": 3}}}},
+                "polygons": {
+                    "type": "array",
+                    "items": {
+                        "type": "object",
+                        "required": ["inclusion", "polygon", "version"],
+                        "properties": {
+                            "inclusion": {"type": "boolean"},
+                            "version": {"const": 1},
+                            "polygon": {"type": "array", "items": LATLON, "minItems": 3},
+                        },
+                    },
+                },
                 "circles": {"type": "array"},
             },
         },
         "rallyPoints": {
-            "type": "object", "required": ["version", "points"],
-            "properties": {"version": {"const": 2},
-                           "points": {"type": "array", "items": {"type": "array", "items": {"type": "number"},
-                                                                  "minItems": 3, "maxItems": 3}}},
+            "type": "object",
+            "required": ["version", "points"],
+            "properties": {
+                "version": {"const": 2},
+                "points": {
+                    "type": "array",
+                    "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3},
+                },
+            },
         },
     },
 }
@@ -119,8 +150,9 @@ def planned(tmp_path_factory, request):
 def site_enu(plan, lat, lon, alt_amsl):
     """Back to ENU with the mission's altitude convention (up = AMSL - ground)."""
     s = plan.config.site
-    e, n, _ = geodetic_to_enu(np.array([lat, lon, s.ground_altitude_amsl_m]), s.latitude_deg, s.longitude_deg,
-                              s.ground_altitude_amsl_m)
+    e, n, _ = geodetic_to_enu(
+        np.array([lat, lon, s.ground_altitude_amsl_m]), s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m
+    )
     return np.array([e, n, alt_amsl - s.ground_altitude_amsl_m])
 
 
@@ -195,15 +227,22 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
         assert ap.mission[seq].params == (float(math.ceil(hold)), 0.0, 0.0, 0.0)
         roi = next(it for it in reversed(ap.mission[:seq]) if it.command == mavlink.MAV_CMD_DO_SET_ROI_LOCATION)
         assert np.linalg.norm(site_enu(plan, roi.lat_deg, roi.lon_deg, ap.home_lla[2] + roi.z) - vp.target_enu_m) < 0.02
-    holds = build_mission(replace(plan, config=plan.config.model_copy(update={"planning": plan.config.planning.model_copy(
-        update={"hold_s": 2.5})})), flavour="ardupilot")
+    holds = build_mission(
+        replace(
+            plan,
+            config=plan.config.model_copy(update={"planning": plan.config.planning.model_copy(update={"hold_s": 2.5})}),
+        ),
+        flavour="ardupilot",
+    )
     assert {holds.mission[s].param1 for s in holds.viewpoint_seqs.values()} == {3.0}  # Copter truncates: round up
     for ms in (px4, ap):
         assert [(it.frame, it.autocontinue) for it in ms.rally] == [(FRAME_GLOBAL_RELATIVE_ALT, 0)]
         assert {it.autocontinue for it in ms.fence} == {0}
     doc = plan_document(ap, "ardupilot")
     items = doc["mission"]["items"]
-    assert [it["params"][:4] for it in items] == [[None if math.isnan(p) else p for p in it.params] for it in ap.mission]
+    assert [it["params"][:4] for it in items] == [
+        [None if math.isnan(p) else p for p in it.params] for it in ap.mission
+    ]
     (tmp_path / "ap.plan").write_text(json.dumps(doc))
     back = load_mission_file(tmp_path / "ap.plan")
     assert compare(ap.mission, back.mission, "generic") == [] and compare(ap.rally, back.rally, "generic") == []
@@ -223,8 +262,11 @@ def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
     plan, _, _ = planned
     home = np.zeros(3)  # where both real SITLs arm: the site's origin, 16.8 m from the portal crane's start
     s = plan.config.site
-    takeoff, speed, waypoint = (mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_DO_CHANGE_SPEED,
-                                mavlink.MAV_CMD_NAV_WAYPOINT)
+    takeoff, speed, waypoint = (
+        mavlink.MAV_CMD_NAV_TAKEOFF,
+        mavlink.MAV_CMD_DO_CHANGE_SPEED,
+        mavlink.MAV_CMD_NAV_WAYPOINT,
+    )
     for flavour, first in (("px4", [speed, takeoff, waypoint]), ("ardupilot", [takeoff, speed, waypoint])):
         ms = build_mission(plan, home_enu_m=home, flavour=flavour)
         assert [it.command for it in ms.mission[:3]] == first, flavour
@@ -233,12 +275,12 @@ def test_the_start_is_a_waypoint_after_the_vertical_take_off(planned):
             at = site_enu(plan, it.lat_deg, it.lon_deg, s.ground_altitude_amsl_m + home[2] + it.z)
             assert np.linalg.norm(at - plan.start_enu_m) < 0.02, flavour
         elsewhere = build_mission(plan, home_enu_m=home + [3.0, -2.0, 0.0], flavour=flavour)
-        assert [(it.command, it.x, it.y) for it in elsewhere.mission] == [(it.command, it.x, it.y)
-                                                                           for it in ms.mission]
+        assert [(it.command, it.x, it.y) for it in elsewhere.mission] == [(it.command, it.x, it.y) for it in ms.mission]
     top_of_climb = np.array([home[0], home[1], plan.start_enu_m[2]])
     first_after_start = plan.corrected_legs[0][1]
-    skipped = segment_clearance_lower_bound(CraneScene.from_config(plan.config), top_of_climb[None],
-                                            first_after_start[None], step_m=0.05)
+    skipped = segment_clearance_lower_bound(
+        CraneScene.from_config(plan.config), top_of_climb[None], first_after_start[None], step_m=0.05
+    )
     assert skipped[0] < 0.0  # the line the start waypoint keeps ArduCopter off goes through the crane
 
 
@@ -313,8 +355,12 @@ def test_kml_parses_and_matches_the_plan(planned):
     by_name = {m.findtext("k:name", namespaces=ns): m for m in marks}
     line = by_name["trajectory (corridor-constrained minimum snap)"]
     assert line.findtext(".//k:LineString/k:altitudeMode", namespaces=ns) == "absolute"
-    coords = np.array([[float(v) for v in c.split(",")]
-                       for c in line.findtext(".//k:LineString/k:coordinates", namespaces=ns).split()])
+    coords = np.array(
+        [
+            [float(v) for v in c.split(",")]
+            for c in line.findtext(".//k:LineString/k:coordinates", namespaces=ns).split()
+        ]
+    )
     t = np.linspace(0.0, plan.after.duration_s, len(coords))
     back = np.array([site_enu(plan, lat, lon, alt) for lon, lat, alt in coords])
     assert np.abs(back - plan.after.evaluate(t)).max() < 0.01
@@ -330,7 +376,9 @@ def test_kml_parses_and_matches_the_plan(planned):
     assert len(fence) == len(ms.fence) + 1  # closed ring
     lon, lat, _ = (float(v) for v in fence[0].split(","))
     assert abs(lat - ms.fence[0].x / 1e7) < 1e-7 and abs(lon - ms.fence[0].y / 1e7) < 1e-7
-    lon, lat, alt = (float(v) for v in by_name["take-off (home)"].findtext(".//k:coordinates", namespaces=ns).split(","))
+    lon, lat, alt = (
+        float(v) for v in by_name["take-off (home)"].findtext(".//k:coordinates", namespaces=ns).split(",")
+    )
     assert abs(lat - ms.home_lla[0]) < 1e-6 and abs(lon - ms.home_lla[1]) < 1e-6 and abs(alt - ms.home_lla[2]) < 0.01
     crane = by_name["crane footprint"].findtext(".//k:outerBoundaryIs//k:coordinates", namespaces=ns).split()
     assert len(crane) >= 4
@@ -359,13 +407,21 @@ def test_bad_input_one_line_and_nothing_written(tmp_path, planned):
     bad.write_text(json.dumps({"format": "crane-mission-plan", "version": 1}))
     out = tmp_path / "out.plan"
     out.write_text("previous")
-    r = subprocess.run([sys.executable, "-m", "mission", "export", str(bad), "--out", str(out)],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "export", str(bad), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode != 0 and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1 and "malformed plan" in r.stderr
     assert out.read_text() == "previous" and sorted(p.name for p in tmp_path.iterdir()) == ["out.plan", "plan.json"]
-    r = subprocess.run([sys.executable, "-m", "mission", "export", str(bad), "--out", str(tmp_path / "x.xyz")],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "export", str(bad), "--out", str(tmp_path / "x.xyz")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode != 0 and "--format" in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
@@ -403,9 +459,21 @@ def sitl_port(request):
 
 
 def from_mavsdk(it) -> MissionItem:
-    return MissionItem(seq=it.seq, frame=it.frame, command=it.command, current=it.current,
-                       autocontinue=it.autocontinue, param1=it.param1, param2=it.param2, param3=it.param3,
-                       param4=it.param4, x=it.x, y=it.y, z=it.z, mission_type=it.mission_type)
+    return MissionItem(
+        seq=it.seq,
+        frame=it.frame,
+        command=it.command,
+        current=it.current,
+        autocontinue=it.autocontinue,
+        param1=it.param1,
+        param2=it.param2,
+        param3=it.param3,
+        param4=it.param4,
+        x=it.x,
+        y=it.y,
+        z=it.z,
+        mission_type=it.mission_type,
+    )
 
 
 @pytest.mark.timeout(60)
@@ -433,8 +501,12 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port):
         got = [from_mavsdk(i) for i in qgc.mission_items]
         if ardupilot:
             home, got = got[0], [replace(i, seq=i.seq - 1) for i in got[1:]]
-            assert (home.frame, home.command, home.x, home.y) == (FRAME_GLOBAL_INT, 16, round(ms.home_lla[0] * 1e7),
-                                                                  round(ms.home_lla[1] * 1e7))
+            assert (home.frame, home.command, home.x, home.y) == (
+                FRAME_GLOBAL_INT,
+                16,
+                round(ms.home_lla[0] * 1e7),
+                round(ms.home_lla[1] * 1e7),
+            )
             assert home.z == pytest.approx(ms.home_lla[2], abs=1e-3)  # AMSL
         assert compare(normalised(ms.mission), normalised(got), "generic") == []
         fence = [from_mavsdk(i) for i in qgc.geofence_items]
@@ -448,8 +520,12 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port):
             assert (got[0].x, got[0].y, got[0].z) == (got[1].x, got[1].y, got[1].z)  # home twice
             got = [replace(i, seq=i.seq - 1) for i in got[1:]]
         home, rest = got[0], [replace(i, seq=i.seq - 1) for i in got[1:]]
-        assert (home.frame, home.command, home.x, home.y) == (0, 16, round(ms.home_lla[0] * 1e7),
-                                                              round(ms.home_lla[1] * 1e7))
+        assert (home.frame, home.command, home.x, home.y) == (
+            0,
+            16,
+            round(ms.home_lla[0] * 1e7),
+            round(ms.home_lla[1] * 1e7),
+        )
         assert compare(normalised(ms.mission), normalised(rest), "generic") == []
         assert [i.x for i in rest] == [i.x for i in ms.mission]
         assert sum(i.command == CMD_IMAGE_START_CAPTURE for i in rest) == len(ms.capture_seqs)
@@ -461,8 +537,8 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port):
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_round_trip_export_load_upload_download(planned, flavour):
     """What `mission upload FILE` does: load the exported file, upload_verified to the SITL, read back."""
-    from mission.flight.link import connect
     from mission.flight.download import download
+    from mission.flight.link import connect
     from sitl.server import SitlServer
 
     _, ms, files = planned
@@ -474,12 +550,16 @@ def test_round_trip_export_load_upload_download(planned, flavour):
                 loaded = load_mission_file(files[name])
                 lists = [(loaded.mission, ms.mission, MISSION_TYPE_MISSION)]
                 if name == "mission.plan":
-                    lists += [(loaded.fence, ms.fence, MISSION_TYPE_FENCE), (loaded.rally, ms.rally, MISSION_TYPE_RALLY)]
+                    lists += [
+                        (loaded.fence, ms.fence, MISSION_TYPE_FENCE),
+                        (loaded.rally, ms.rally, MISSION_TYPE_RALLY),
+                    ]
                 for items, built, mission_type in lists:
                     back = upload_verified_items(link, items, mission_type)
                     assert compare(built, back, flavour) == [], (name, mission_type)
                     assert len(download(link, mission_type)) == len(built) + (
-                        flavour == "ardupilot" and mission_type == MISSION_TYPE_MISSION)
+                        flavour == "ardupilot" and mission_type == MISSION_TYPE_MISSION
+                    )
         finally:
             link.close()
 

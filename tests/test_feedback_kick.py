@@ -10,9 +10,9 @@ import subprocess
 import sys
 
 import pytest
+from realutil import REPO
 
 from mission.flight.sitl_process import SitlProcess
-from realutil import REPO
 from sitl.server import DEFAULT_HOME
 
 KICK = [sys.executable, str(REPO / "tests" / "kickflight.py")]

@@ -8,17 +8,16 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pymap3d
 import pytest
 
+from mavshared.fence import FenceError, fence_from_items, lat_lon_to_ne_m, points_in_polygon
 from mission.config import load_config
 from mission.flight.build import build_mission, fence_polygon_enu_m
 from mission.flight.fence import FenceRefused, check_setpoints_inside, guard_from_items
 from mission.flight.setpoints import sample_setpoints
 from mission.frames import enu_to_geodetic
 from mission.planning.pipeline import plan_mission
-import pymap3d
-
-from mavshared.fence import FenceError, fence_from_items, lat_lon_to_ne_m, points_in_polygon
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -60,7 +59,9 @@ def test_built_fence_parses_to_its_polygon_and_holds_the_trajectory(plan):
     assert margin.min() >= 10.0 - 0.05, margin.min()
     # 1 m beyond a vertex, straight out from the polygon's centre: outside
     v = fence.zones[0].vertices_ne_m[0]
-    out = v + (v - fence.zones[0].vertices_ne_m.mean(axis=0)) / np.linalg.norm(v - fence.zones[0].vertices_ne_m.mean(axis=0))
+    out = v + (v - fence.zones[0].vertices_ne_m.mean(axis=0)) / np.linalg.norm(
+        v - fence.zones[0].vertices_ne_m.mean(axis=0)
+    )
     assert not fence.allowed(out[None])[0] and fence.margin_m(out[None])[0] < 0
 
 
@@ -75,10 +76,15 @@ def test_guard_refuses_a_trajectory_that_leaves_the_fence(plan):
     guard = guard_from_items(ms.fence, home)
     assert check_setpoints_inside(guard, table.t_s, pos_ned, "the trajectory") >= 9.9
     assert guard.allows(pos_ned[0]) and not guard.allows(pos_ned[0] + [0.0, 500.0, 0.0])
-    shifted = [replace(it, y=int(round(pymap3d.enu2geodetic(30.0, 0.0, 0.0, it.x * 1e-7, it.y * 1e-7, 0.0)[1] * 1e7)))
-               for it in ms.fence]
-    with pytest.raises(FenceRefused, match=r"the trajectory leaves the vehicle's fence \(1 inclusion polygon\): "
-                                            r"at t = [0-9.]+ s it is [0-9.]+ m outside"):
+    shifted = [
+        replace(it, y=int(round(pymap3d.enu2geodetic(30.0, 0.0, 0.0, it.x * 1e-7, it.y * 1e-7, 0.0)[1] * 1e7)))
+        for it in ms.fence
+    ]
+    with pytest.raises(
+        FenceRefused,
+        match=r"the trajectory leaves the vehicle's fence \(1 inclusion polygon\): "
+        r"at t = [0-9.]+ s it is [0-9.]+ m outside",
+    ):
         check_setpoints_inside(guard_from_items(shifted, home), table.t_s, pos_ned, "the trajectory")
     assert guard_from_items([], home) is None
 

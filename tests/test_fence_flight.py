@@ -18,6 +18,7 @@ from dataclasses import replace
 import numpy as np
 import pymap3d
 import pytest
+from realutil import require
 
 from mavshared.mission_item import MISSION_TYPE_FENCE
 from mission.config import load_config
@@ -26,13 +27,11 @@ from mission.flight.fence import guard_from_items
 from mission.flight.fidelity import fly_across_fence, short_crane_config
 from mission.flight.flightlog import FlightLog
 from mission.flight.link import connect
-from mission.flight.setpoints import takeoff_ground_lla
-from mission.flight.setpoints import takeoff_ground_enu_m
+from mission.flight.setpoints import takeoff_ground_enu_m, takeoff_ground_lla
 from mission.flight.sitl_process import REPO, SitlProcess, project_env
 from mission.flight.verified_upload import upload_verified
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
-from realutil import require
 from sitl.real import RealAutopilot, wait_heartbeat
 
 TARGETS = ["builtin", "real"]
@@ -49,8 +48,9 @@ def _first_answer(run: dict, prefix: str) -> dict:
     first. Real PX4 sends the STATUSTEXT after the mode change at times: seen 1.03-1.05 m out at 3 m/s with the
     mode changed at 0.51-0.53 m (2 of 7 flights, old and new code alike), 0.11-0.34 m out otherwise, and once not
     at all (PX4 rate-limits that report to one per 2 s: test_px4_holds_just_inside_where_it_left_the_fence)."""
-    return next(e for e in run["events"]
-                if e["margin_m"] < 1.0 and (e.get("text", "").startswith(prefix) or "mode" in e))
+    return next(
+        e for e in run["events"] if e["margin_m"] < 1.0 and (e.get("text", "").startswith(prefix) or "mode" in e)
+    )
 
 
 @pytest.mark.parametrize("target", TARGETS)
@@ -129,8 +129,11 @@ def _vehicle_with_fence(flavour: str, target: str, plan, fence_items_of):
                 upload_verified(link, items, MISSION_TYPE_FENCE, flavour=flavour)
             finally:
                 link.close()
-            yield ap.url, lambda argv: ap.ns.run(argv, capture_output=True, text=True, cwd=REPO, env=env,
-                                                 timeout=400), items
+            yield (
+                ap.url,
+                lambda argv: ap.ns.run(argv, capture_output=True, text=True, cwd=REPO, env=env, timeout=400),
+                items,
+            )
     else:
         with SitlProcess(flavour, 5.0, home_lla) as sitl:
             link = connect(sitl.url, flavour=flavour, timeout_s=30.0)
@@ -138,15 +141,20 @@ def _vehicle_with_fence(flavour: str, target: str, plan, fence_items_of):
                 upload_verified(link, items, MISSION_TYPE_FENCE, flavour=flavour)
             finally:
                 link.close()
-            yield sitl.url, lambda argv: subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=env,
-                                                        timeout=400), items
+            yield (
+                sitl.url,
+                lambda argv: subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=env, timeout=400),
+                items,
+            )
 
 
 def _shifted_fence(plan, home_enu, east_m: float = 30.0):
     """The plan's own fence (5 m margin) moved ``east_m`` east: the trajectory's west part is outside it."""
     fence = build_fence(plan, home_enu, 5.0)
-    return [replace(it, y=int(round(pymap3d.enu2geodetic(east_m, 0.0, 0.0, it.x * 1e-7, it.y * 1e-7, 0.0)[1] * 1e7)))
-            for it in fence]
+    return [
+        replace(it, y=int(round(pymap3d.enu2geodetic(east_m, 0.0, 0.0, it.x * 1e-7, it.y * 1e-7, 0.0)[1] * 1e7)))
+        for it in fence
+    ]
 
 
 @pytest.mark.parametrize("flavour,target", [("px4", "builtin"), ("ardupilot", "builtin"), ("px4", "real")])

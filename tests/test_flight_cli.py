@@ -7,9 +7,9 @@ inspection, and bad input. The issue's targets are asserted as stated, not loose
 from __future__ import annotations
 
 import json
-import signal
 import math
 import os
+import signal
 from dataclasses import replace
 from pathlib import Path
 
@@ -19,26 +19,27 @@ import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_port, free_udp_port  # noqa: E402
+from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
+from steadyclock import steady_flights  # noqa: E402
+
 from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem  # noqa: E402
 from mission import cli  # noqa: E402
 from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, start_sitl  # noqa: E402
 from mission.config import parse_config  # noqa: E402
+from mission.flight.auto_mission import fly_mission  # noqa: E402
 from mission.flight.build import build_mission  # noqa: E402
 from mission.flight.fidelity import fly_builtin  # noqa: E402
-from mission.flight.flightlog import FlightLog  # noqa: E402
-from mission.flight.position_feedback import DEFAULT_GAINS  # noqa: E402
-from mission.flight.link import connect, mavlink  # noqa: E402
-from mission.flight.auto_mission import fly_mission  # noqa: E402
 from mission.flight.flight_options import FlightOptions  # noqa: E402
-from mission.flight.tracking import mission_report  # noqa: E402
-from mission.flight.verified_upload import upload_verified  # noqa: E402
+from mission.flight.flightlog import FlightLog  # noqa: E402
+from mission.flight.link import connect, mavlink  # noqa: E402
+from mission.flight.position_feedback import DEFAULT_GAINS  # noqa: E402
 from mission.flight.sitl_process import SITL_CAMERA_PARAMS  # noqa: E402
+from mission.flight.tracking import mission_report  # noqa: E402
 from mission.flight.upload_set import upload_mission_set  # noqa: E402
+from mission.flight.verified_upload import upload_verified  # noqa: E402
 from mission.planning.pipeline import plan_mission  # noqa: E402
 from mission.planning.plan_io import save_plan  # noqa: E402
-from netutil import free_port, free_udp_port  # noqa: E402
-from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
-from steadyclock import steady_flights  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SPEEDUP = 5.0
@@ -116,10 +117,24 @@ def test_200_item_mission_round_trip_under_5_s_of_link_time(plan_dir, flavour):
     srv, url = start_sitl(plan, flavour, 1.0)  # real time: the link time is what it would be on a vehicle
     link = connect(url, flavour=flavour)
     try:
-        items = [MissionItem(seq=k, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=mavlink.MAV_CMD_NAV_WAYPOINT,
-                             current=int(k == 0), autocontinue=1, param1=0.0, param2=0.5, param3=0.0, param4=math.nan,
-                             x=int(round((31.2304 + 1e-5 * k) * 1e7)), y=int(round(121.4737 * 1e7)), z=10.0 + 0.1 * k,
-                             mission_type=MISSION_TYPE_MISSION) for k in range(200)]
+        items = [
+            MissionItem(
+                seq=k,
+                frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+                command=mavlink.MAV_CMD_NAV_WAYPOINT,
+                current=int(k == 0),
+                autocontinue=1,
+                param1=0.0,
+                param2=0.5,
+                param3=0.0,
+                param4=math.nan,
+                x=int(round((31.2304 + 1e-5 * k) * 1e7)),
+                y=int(round(121.4737 * 1e7)),
+                z=10.0 + 0.1 * k,
+                mission_type=MISSION_TYPE_MISSION,
+            )
+            for k in range(200)
+        ]
         sim0 = srv.sim_time_s
         back = upload_verified(link, items, MISSION_TYPE_MISSION, flavour=flavour)
         link_time_s = srv.sim_time_s - sim0
@@ -151,8 +166,10 @@ def test_mission_upload_of_an_exported_plan_file(plan_dir, capsys, tmp_path):
 def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
     d, plan = plan_dir
     log = tmp_path / "flight.jsonl"
-    code, out, err = _run(["fly", str(d), "--sitl", "--autopilot", flavour, "--speedup", str(SPEEDUP), "--json",
-                           "--log", str(log)], capsys)
+    code, out, err = _run(
+        ["fly", str(d), "--sitl", "--autopilot", flavour, "--speedup", str(SPEEDUP), "--json", "--log", str(log)],
+        capsys,
+    )
     rep = _autopilot_true(code, out, err, flavour)
     for key in ("max_x_m", "max_y_m", "max_z_m", "max_error_m", "max_yaw_error_rad"):
         assert key in rep["tracking"]
@@ -196,8 +213,22 @@ def test_mission_fly_sitl_json_in_wind(plan_dir, capsys, tmp_path):
     """Ideal mode (the paper's controller; SIH's 1 kg quad with PX4's gains is not the paper's vehicle):
     configs/wind_5ms.yaml, 5 m/s steady from the north-east plus gusts; the paper's target is 0.28 m."""
     d, plan = plan_dir
-    code, out, err = _run(["fly", str(d), "--sitl", "--sitl-fidelity", "ideal", "--wind", "--speedup", str(SPEEDUP),
-                           "--json", "--log", str(tmp_path / "wind.jsonl")], capsys)
+    code, out, err = _run(
+        [
+            "fly",
+            str(d),
+            "--sitl",
+            "--sitl-fidelity",
+            "ideal",
+            "--wind",
+            "--speedup",
+            str(SPEEDUP),
+            "--json",
+            "--log",
+            str(tmp_path / "wind.jsonl"),
+        ],
+        capsys,
+    )
     assert code == 0, err
     rep = json.loads(out)
     assert rep["wind"] is True
@@ -214,8 +245,10 @@ def test_drag_and_wind_identified_in_wind_on_the_autopilot_true_sitl(plan_dir, c
     term 0.97 1/s, 0.61 m); with it this short plan's manoeuvre reads 0.60-0.70 1/s, wind 7.3-9.0 m/s from 53 deg
     (five runs)."""
     d, plan = plan_dir
-    code, out, err = _run(["fly", str(d), "--sitl", "--wind", "--speedup", str(SPEEDUP), "--json",
-                           "--log", str(tmp_path / "wind.jsonl")], capsys)
+    code, out, err = _run(
+        ["fly", str(d), "--sitl", "--wind", "--speedup", str(SPEEDUP), "--json", "--log", str(tmp_path / "wind.jsonl")],
+        capsys,
+    )
     rep = json.loads(out)
     fit = rep["limits"]["feedforward"]["drag_fit"]
     assert 0.5 <= fit["c_per_s"] <= 1.5, fit
@@ -235,15 +268,32 @@ def test_upload_and_fly_over_tcp_as_to_an_ardupilot_sitl(plan_dir, capsys, tmp_p
 
     d, plan = plan_dir
     port = free_port(socket.SOCK_STREAM)
-    with SitlServer(autopilot="ardupilot", speedup=SPEEDUP, out=f"tcpin:127.0.0.1:{port}",
-                    home=takeoff_ground_lla(plan), params=SITL_CAMERA_PARAMS["ardupilot"]) as srv:  # a camera
+    with SitlServer(
+        autopilot="ardupilot",
+        speedup=SPEEDUP,
+        out=f"tcpin:127.0.0.1:{port}",
+        home=takeoff_ground_lla(plan),
+        params=SITL_CAMERA_PARAMS["ardupilot"],
+    ) as srv:  # a camera
         url = f"tcp:127.0.0.1:{port}"
         code, out, err = _run(["upload", str(d), "--connect", url, "--json"], capsys)
         assert code == 0, err
         assert json.loads(out)["mission"]["verified"]
         assert len(srv.autopilot.mission_server.mission) == len(build_mission(plan).mission) + 1  # + home at seq 0
-        code, out, err = _run(["fly", str(d), "--connect", url, "--speedup", str(SPEEDUP), "--json", "--log",
-                               str(tmp_path / "tcp.jsonl")], capsys)
+        code, out, err = _run(
+            [
+                "fly",
+                str(d),
+                "--connect",
+                url,
+                "--speedup",
+                str(SPEEDUP),
+                "--json",
+                "--log",
+                str(tmp_path / "tcp.jsonl"),
+            ],
+            capsys,
+        )
         rep = _autopilot_true(code, out, err, "ardupilot")
         assert rep["autopilot"] == "ardupilot"
 
@@ -270,8 +320,13 @@ def test_tracking_targets_over_the_whole_inspection(tmp_path):
     own, as a crew runs them (`sitl serve`, `mission fly --connect`): a timing target must not hang on what earlier
     tests left in the test process (threads, heap)."""
     d = tmp_path / "plan"
-    save_plan(plan_mission(parse_config(yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text()),
-                                        "portal_crane.yaml")), d)
+    save_plan(
+        plan_mission(
+            parse_config(yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text()), "portal_crane.yaml")
+        ),
+        d,
+    )
+
     def fly(k: int):
         log = tmp_path / f"f-{k}.jsonl"
         return fly_builtin(d, "px4", 6.0, fidelity="ideal", log=log, timeout_s=280, fly_args=PAPER_CONTROLLER_ONLY), log
@@ -289,8 +344,15 @@ def test_yaw_through_the_180_deg_turn_on_ardupilot(turn_plan_dir, tmp_path):
     """Ideal mode: the same yaw target through the camera's 180 deg turn (peak 0.41 rad/s) on the ArduPilot flavour
     (GUIDED), `sitl serve` and `mission fly --connect` each in its own process (in one process a CI run saw
     0.047 rad: the SITL thread starved by the streamer). Measured: 1.05e-4 rad, 0.7 mm."""
-    flight = fly_builtin(turn_plan_dir, "ardupilot", SPEEDUP, fidelity="ideal", log=tmp_path / "f.jsonl",
-                         timeout_s=200, fly_args=PAPER_CONTROLLER_ONLY)
+    flight = fly_builtin(
+        turn_plan_dir,
+        "ardupilot",
+        SPEEDUP,
+        fidelity="ideal",
+        log=tmp_path / "f.jsonl",
+        timeout_s=200,
+        fly_args=PAPER_CONTROLLER_ONLY,
+    )
     assert flight["exit"] == 0, flight["error"]
     rep = flight["report"]
     assert rep["tracking"]["max_error_m"] <= 0.10, rep["tracking"]
@@ -331,22 +393,40 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
     from mission.flight.setpoints import takeoff_ground_lla
 
     port = free_udp_port()
-    with SitlServer(autopilot="px4", speedup=SPEEDUP, out=f"udp:127.0.0.1:{port}", home=takeoff_ground_lla(plan)) as srv:
+    with SitlServer(
+        autopilot="px4", speedup=SPEEDUP, out=f"udp:127.0.0.1:{port}", home=takeoff_ground_lla(plan)
+    ) as srv:
         url = f"udp:127.0.0.1:{port}"
         code, out, err = _run(["fly", str(d), "--connect", url, "--mode", "auto", "--json"], capsys)
         assert code == 1 and "no mission" in err and err.count("\n") == 1, err
         assert not srv.autopilot.armed
         code, out, err = _run(["upload", str(d), "--connect", url, "--end", "land"], capsys)
         assert code == 0, err
-        code, out, err = _run(["fly", str(d), "--connect", url, "--mode", "auto", "--speedup", str(SPEEDUP),
-                               "--json", "--log", str(tmp_path / "auto.jsonl")], capsys)
+        code, out, err = _run(
+            [
+                "fly",
+                str(d),
+                "--connect",
+                url,
+                "--mode",
+                "auto",
+                "--speedup",
+                str(SPEEDUP),
+                "--json",
+                "--log",
+                str(tmp_path / "auto.jsonl"),
+            ],
+            capsys,
+        )
         rep = json.loads(out)
         # exit 3 (a violation) only for the ground speed PX4's own estimate reads in AUTO: its velocity error (0.27 m/s
         # on the real SIH, modelled in the built-in) reads 3.3-3.6 m/s on a 3 m/s mission, as the real PX4 does
         # (README, "AUTO mission"); under two CPU burners the built-in read 3.40 once. Any other violation fails.
-        assert code == 0 or (code == 3 and rep["violations"]
-                             and all(v.startswith("over the speed limit") and "ground speed" in v
-                                     for v in rep["violations"])), err
+        assert code == 0 or (
+            code == 3
+            and rep["violations"]
+            and all(v.startswith("over the speed limit") and "ground speed" in v for v in rep["violations"])
+        ), err
         assert rep["mode"] == "auto" and rep["kind"] == "mission"
         assert rep["images_captured"] == 2 and rep["inspection_duration_s"] > 0
         for v in rep["viewpoints"]:
@@ -371,8 +451,13 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
         link = connect(url, flavour="px4")
         try:
             home = read_home_for_upload(link)
-            upload_mission_set(link, build_mission(plan, home_enu_m=home_enu_of(home, plan), end="land",
-                                                   home_alt_amsl_m=home["alt_m"] + 5.0), "px4")
+            upload_mission_set(
+                link,
+                build_mission(
+                    plan, home_enu_m=home_enu_of(home, plan), end="land", home_alt_amsl_m=home["alt_m"] + 5.0
+                ),
+                "px4",
+            )
         finally:
             link.close()
         code, out, err = _run(["fly", str(d), "--connect", url, "--mode", "auto"], capsys)
@@ -445,8 +530,24 @@ def test_sigterm_stops_mission_fly_with_the_vehicle_holding(plan_dir, tmp_path):
 
     d, _ = plan_dir
     log = tmp_path / "term.jsonl"
-    proc = subprocess.Popen([sys.executable, "-m", "mission.cli", "fly", str(d), "--sitl", "--speedup", str(SPEEDUP),
-                             "--log", str(log), "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mission.cli",
+            "fly",
+            str(d),
+            "--sitl",
+            "--speedup",
+            str(SPEEDUP),
+            "--log",
+            str(log),
+            "--json",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120.0
         while time.monotonic() < deadline and proc.poll() is None:  # wait on the flight's own state: the log

@@ -21,19 +21,27 @@ import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
+
 from mavshared.errors import MissionError  # noqa: E402
 from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, start_sitl  # noqa: E402
 from mission.config import parse_config  # noqa: E402
-from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
-from mission.flight.flightlog import FlightLog  # noqa: E402
-from mission.flight.link import connect  # noqa: E402
 from mission.flight.autopilot_clock import AutopilotClock  # noqa: E402
 from mission.flight.autopilot_modes import mode_command_params, mode_name  # noqa: E402
 from mission.flight.flight_options import FlightOptions  # noqa: E402
+from mission.flight.flightlog import FlightLog  # noqa: E402
+from mission.flight.link import connect  # noqa: E402
 from mission.flight.offboard import fly_offboard  # noqa: E402
 from mission.flight.session import VehicleSession  # noqa: E402
-from mission.flight.setpoint_sources import (ChainSource, HeadingLeadSource, HoldSource, ProducerSource,  # noqa: E402
-                                             Setpoint, TableSource, quintic_transfer)
+from mission.flight.setpoint_sources import (
+    ChainSource,
+    HeadingLeadSource,
+    HoldSource,
+    ProducerSource,  # noqa: E402
+    Setpoint,
+    TableSource,
+    quintic_transfer,
+)
 from mission.flight.tracking import best_time_shift, flown_length, offboard_report, tracking_errors  # noqa: E402
 from mission.planning.pipeline import plan_mission  # noqa: E402
 
@@ -277,6 +285,7 @@ def test_lost_link_stops_the_flight_and_keeps_the_log(short_plan, tmp_path):
     gen = _flight(short_plan, "px4", tmp_path)
     srv, link, log, texts, opts = next(gen)
     try:
+
         def kill_at_20_s():  # the vehicle side: watches its own clock, then stops (no fixed sleep)
             # 40 s: in the inspection, after the limits read (5 s, the SITL lacks some), the climb and the
             # feedforward's identification manoeuvre (8 s)
@@ -311,6 +320,7 @@ def test_ctrl_c_holds_the_vehicle_and_keeps_the_log(short_plan, tmp_path, flavou
     gen = _flight(short_plan, flavour, tmp_path)
     srv, link, log, texts, opts = next(gen)
     try:
+
         def interrupt_in_flight():  # watches the vehicle's clock, no fixed sleep
             while not (srv.autopilot.mode in ("OFFBOARD", "GUIDED") and srv.sim_time_s > 25.0):
                 time.sleep(0.01)
@@ -423,8 +433,9 @@ def test_home_anchor_ignores_gps_altitude_error():
     plan = plan_mission(load_config(REPO / "configs" / "portal_crane.yaml"))
     site = plan.config.site
     ground = takeoff_ground_enu_m(plan)
-    lat, lon, alt = enu_to_geodetic(ground + [3.0, -4.0, 7.0], site.latitude_deg, site.longitude_deg,
-                                    site.ground_altitude_amsl_m)
+    lat, lon, alt = enu_to_geodetic(
+        ground + [3.0, -4.0, 7.0], site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m
+    )
     home = {"lat_deg": float(lat), "lon_deg": float(lon), "alt_m": float(alt)}
     anchor = home_enu_of(home, plan)
     np.testing.assert_allclose(anchor, ground + [3.0, -4.0, 0.0], atol=1e-6)
@@ -432,7 +443,6 @@ def test_home_anchor_ignores_gps_altitude_error():
     exact = build_mission(plan)
     moved = build_mission(plan, home_enu_m=anchor)
     assert [round(a.z, 6) for a in exact.mission] == [round(b.z, 6) for b in moved.mission]
-
 
 
 def test_fence_contains_a_displaced_home():

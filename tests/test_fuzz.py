@@ -18,10 +18,10 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink import mavutil  # noqa: E402
-
 from netutil import free_udp_port  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
 from realutil import plan_short  # noqa: E402
+
 from sitl.endpoint import DIALECTS  # noqa: E402
 from sitl.fuzz import KINDS, SITL_INPUT, Fuzzer  # noqa: E402
 from sitl.server import LoopHistogram, SitlServer  # noqa: E402
@@ -87,8 +87,17 @@ def test_upload_succeeds_beside_a_noise_source(plan):
     port = free_udp_port()
     sitl = SitlUnderTest("px4", "udp", 5.0, client_port=port).start()
     try:
-        run = run_client(["upload", str(plan), "--connect", f"udp:127.0.0.1:{port}"], port, seed=8, spoof=False,
-                         rate_hz=1000.0, limit_s=60.0, vehicle=sitl, max_frames=FRAMES, expect_ok=True)
+        run = run_client(
+            ["upload", str(plan), "--connect", f"udp:127.0.0.1:{port}"],
+            port,
+            seed=8,
+            spoof=False,
+            rate_hz=1000.0,
+            limit_s=60.0,
+            vehicle=sitl,
+            max_frames=FRAMES,
+            expect_ok=True,
+        )
     finally:
         sitl.stop()
     assert run.ok and run.returncode == 0, run.as_dict()
@@ -96,12 +105,14 @@ def test_upload_succeeds_beside_a_noise_source(plan):
 
 # ---------------------------------------------------------------------------------------------- regressions
 
+
 class _Gcs:
     """pymavlink on the SITL's link; ``ack(cmd)`` waits for that command's COMMAND_ACK (from ``component``)."""
 
     def __init__(self, port: int):
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190,
-                                               dialect="common")
+        self.conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
+        )
         self.mav = self.conn.mav
         assert self.conn.wait_heartbeat(timeout=10) is not None  # udpin answers only whom it heard
 
@@ -151,7 +162,6 @@ def test_health_check_calls_a_clock_held_past_its_allowance_a_hang(monkeypatch):
     CLOCK_HOLD_WALL_S), but a clock that stays stopped is a hang: here the SITL's own hold path is kept held (its
     late client never comes, its allowance raised to 60 s) and the check must say so."""
     import sitl.server
-
     from mission.flight.link import connect
 
     monkeypatch.setattr(sitl.server, "CLIENT_WAIT_WALL_S", 60.0)
@@ -189,8 +199,9 @@ def test_non_finite_offboard_setpoints_are_unset_not_flown(px4):
 
     def stream() -> None:  # 50 Hz, as a client streams, the whole time
         while not stop.is_set():
-            gcs.mav.set_position_target_local_ned_send(0, 1, 1, 1, 0, sp["x"], hold[1], hold[2], sp["vx"], 0, 0, 0,
-                                                       0, 0, sp["yaw"], 0)
+            gcs.mav.set_position_target_local_ned_send(
+                0, 1, 1, 1, 0, sp["x"], hold[1], hold[2], sp["vx"], 0, 0, 0, 0, 0, sp["yaw"], 0
+            )
             stop.wait(0.02)
 
     th = threading.Thread(target=stream, daemon=True)

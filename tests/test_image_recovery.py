@@ -7,13 +7,13 @@ from __future__ import annotations
 import threading
 import time
 
+from netutil import ImageLosingRelay, free_udp_port
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from mission.flight.flightlog import FlightLog
 from mission.flight.link import connect
 from mission.flight.session import VehicleSession
-from netutil import ImageLosingRelay, free_udp_port
 
 
 class VehicleWithCamera(threading.Thread):
@@ -32,8 +32,11 @@ class VehicleWithCamera(threading.Thread):
     def image(self, index: int) -> None:
         """Image ``index``'s record, stamped (camera time_boot_ms) when it was first taken, as a camera keeps it."""
         t_ms = self.stamps.setdefault(index, self.t_ms)
-        self.cam.send(self.cam.camera_image_captured_encode(t_ms, 0, 0, 312304000, 1214737000, 20000, 10000,
-                                                            [1, 0, 0, 0], index, 1, b""))
+        self.cam.send(
+            self.cam.camera_image_captured_encode(
+                t_ms, 0, 0, 312304000, 1214737000, 20000, 10000, [1, 0, 0, 0], index, 1, b""
+            )
+        )
 
     def run(self) -> None:
         sent = False
@@ -48,8 +51,12 @@ class VehicleWithCamera(threading.Thread):
                     self.image(i)
                 sent = True
             while (m := self.conn.recv_match(blocking=False)) is not None:
-                if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE \
-                        and int(m.param1) == 263 and m.target_component == 100:
+                if (
+                    m.get_type() == "COMMAND_LONG"
+                    and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+                    and int(m.param1) == 263
+                    and m.target_component == 100
+                ):
                     self.requests.append(int(m.param2))
                     self.image(int(m.param2))
             time.sleep(0.02)
@@ -85,6 +92,8 @@ def test_an_image_lost_in_auto_is_recovered_and_judged_at_its_viewpoint(tmp_path
     """AUTO on the built-in PX4 (its MAVLink camera, component 100), through a relay that loses the first image's
     CAMERA_IMAGE_CAPTURED: after landing the client asks for it by index, and the report gives it to the viewpoint
     it was taken at, at its working distance (before: that viewpoint had "no confirmed image")."""
+    from test_flight_cli import _config
+
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
     from mission.flight.auto_mission import fly_mission
     from mission.flight.build import build_mission
@@ -95,14 +104,14 @@ def test_an_image_lost_in_auto_is_recovered_and_judged_at_its_viewpoint(tmp_path
     from mission.flight.upload_set import upload_mission_set
     from mission.planning.pipeline import plan_mission
     from sitl.server import SitlServer
-    from test_flight_cli import _config
 
     speedup = 8.0
     plan = plan_mission(_config(("L9", "L8")))
     relay = ImageLosingRelay(0).start()
     home = takeoff_ground_lla(plan)
-    srv = SitlServer(autopilot="px4", speedup=speedup, out=relay.listen_url, home=home,
-                     params=SITL_CAMERA_PARAMS.get("px4")).start()
+    srv = SitlServer(
+        autopilot="px4", speedup=speedup, out=relay.listen_url, home=home, params=SITL_CAMERA_PARAMS.get("px4")
+    ).start()
     link = None
     try:
         assert srv.wait_ready(10.0)

@@ -19,8 +19,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from mavshared.errors import MissionError  # noqa: E402
 from mavshared.mission_item import MISSION_TYPE_MISSION  # noqa: E402
-from mission.flight.link import connect  # noqa: E402
 from mission.flight.download import download_with_report  # noqa: E402
+from mission.flight.link import connect  # noqa: E402
 from mission.flight.readback import compare  # noqa: E402
 from mission.flight.upload import upload  # noqa: E402
 from mission.flight.verified_upload import upload_verified  # noqa: E402
@@ -136,8 +136,9 @@ def test_dead_link_fails_with_one_line_in_bounded_time(relayed):
 # ---------------------------------------------------------------------------------------------- link loss in flight
 @pytest.fixture(scope="module")
 def short_plan():
-    from mission.planning.pipeline import plan_mission
     from test_flight_offboard import short_config
+
+    from mission.planning.pipeline import plan_mission
 
     return plan_mission(short_config())
 
@@ -148,8 +149,8 @@ def test_link_back_after_loss_leaves_the_vehicle_in_its_failsafe(short_plan, tmp
     link comes back while it descends: the product says what it sees in one line and logs it, and sends nothing
     that would take the vehicle out of its failsafe (no AUTO.LOITER)."""
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, start_sitl
-    from mission.flight.flightlog import FlightLog
     from mission.flight.flight_options import FlightOptions
+    from mission.flight.flightlog import FlightLog
     from mission.flight.offboard import fly_offboard
 
     srv, url = start_sitl(short_plan, "px4", 5.0)
@@ -158,6 +159,7 @@ def test_link_back_after_loss_leaves_the_vehicle_in_its_failsafe(short_plan, tmp
     log = FlightLog.create(tmp_path / "px4.jsonl")
     modes_after_resume: list[str] = []
     try:
+
         def lost_declared() -> bool:  # the product's own "link lost" event, flushed to the log at once
             return any(r.get("text") == "link lost" for r in FlightLog.load(log.path).of("event"))
 
@@ -215,6 +217,6 @@ def test_tcp_stream_is_cut_into_whole_frames():
     stream = b"\x00\x13" + b"".join(frames)
     got, rest = [], b""
     for k in range(0, len(stream), 7):  # arriving 7 bytes at a time
-        out, rest = mavlink_frames(rest + stream[k:k + 7])
+        out, rest = mavlink_frames(rest + stream[k : k + 7])
         got += out
     assert got == frames and rest == b""

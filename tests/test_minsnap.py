@@ -35,14 +35,18 @@ def reference_qp(w, durations):
     for i, t in enumerate(durations):
         for k in range(4, 8):
             for l in range(4, 8):
-                q[8 * i + k, 8 * i + l] = (factorial(k) / factorial(k - 4)) * (factorial(l) / factorial(l - 4)) * \
-                    t ** (k + l - 7) / (k + l - 7)
+                q[8 * i + k, 8 * i + l] = (
+                    (factorial(k) / factorial(k - 4))
+                    * (factorial(l) / factorial(l - 4))
+                    * t ** (k + l - 7)
+                    / (k + l - 7)
+                )
     rows, rhs = [], []
 
     def add(entries, value):
         r = np.zeros(n)
         for col0, vec in entries:
-            r[col0:col0 + 8] += vec
+            r[col0 : col0 + 8] += vec
         rows.append(r)
         rhs.append(value)
 
@@ -93,7 +97,7 @@ def test_perturbed_feasible_solutions_cost_more():
     _, a = reference_qp(w, dur)
     # null space of the equality constraints: every feasible trajectory is ours + null-space combination
     _, s, vt = np.linalg.svd(a)
-    null = vt[np.sum(s > 1e-9 * s[0]):]
+    null = vt[np.sum(s > 1e-9 * s[0]) :]
     assert null.shape[0] > 0
     j0 = snap_cost(traj)
     rng = np.random.default_rng(0)

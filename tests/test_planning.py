@@ -14,8 +14,16 @@ from scipy.sparse.csgraph import dijkstra
 from mavshared.errors import ConfigError, MissionError
 from mavshared.geometry import point_to_polyline_distance
 from mission.config import load_config, parse_config
-from mission.frames import (crane_to_enu, enu_to_geodetic, enu_to_ned, geodetic_to_enu, ned_to_enu, wrap_pi,
-                            yaw_enu_to_ned, yaw_ned_to_enu)
+from mission.frames import (
+    crane_to_enu,
+    enu_to_geodetic,
+    enu_to_ned,
+    geodetic_to_enu,
+    ned_to_enu,
+    wrap_pi,
+    yaw_enu_to_ned,
+    yaw_ned_to_enu,
+)
 from mission.planning.camera import camera_model, place_viewpoints
 from mission.planning.correction import correct_corners
 from mission.planning.pipeline import plan_mission
@@ -77,14 +85,16 @@ def test_bad_config_cli_one_line_exit_2_nothing_written(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(CONFIG.read_text().replace("voxel_m: 0.5", "voxel_m: -0.5"))
     out = tmp_path / "plan"
-    res = subprocess.run([sys.executable, "-m", "mission", "plan", str(bad), "--out", str(out)],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "mission", "plan", str(bad), "--out", str(out)], capture_output=True, text=True
+    )
     assert res.returncode == 2
     assert res.stderr.strip().count("\n") == 0 and "planning.voxel_m" in res.stderr
     assert "Traceback" not in res.stderr
     assert not out.exists()
-    res = subprocess.run([sys.executable, "-m", "mission", "plan", str(tmp_path / "missing.yaml")],
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "mission", "plan", str(tmp_path / "missing.yaml")], capture_output=True, text=True
+    )
     assert res.returncode == 2 and "cannot read config" in res.stderr
 
 
@@ -126,10 +136,13 @@ def test_geodetic_round_trip_and_scale():
 
 
 def test_signed_distance_box_and_cylinder():
-    data = {**_raw(), "solids": [
-        {"kind": "box", "name": "b", "center_m": [0, 0, 5], "size_m": [2, 4, 6]},
-        {"kind": "cylinder", "name": "c", "start_m": [10, 0, 0], "end_m": [10, 0, 10], "radius_m": 1.0},
-    ]}
+    data = {
+        **_raw(),
+        "solids": [
+            {"kind": "box", "name": "b", "center_m": [0, 0, 5], "size_m": [2, 4, 6]},
+            {"kind": "cylinder", "name": "c", "start_m": [10, 0, 0], "end_m": [10, 0, 10], "radius_m": 1.0},
+        ],
+    }
     cfg = parse_config(data)
     s = CraneScene.from_config(cfg)  # heading 90: crane x = east
     pts = np.array([[3, 0, 5], [0, 0, 5], [1, 2, 8], [2, 3, 9], [12, 0, 5], [10, 0, 12]])
@@ -155,7 +168,9 @@ def test_viewpoints_at_working_distance_and_safe(config, scene):
 
 def test_viewpoint_cone_search_and_failure(config, scene):
     # point L9 straight down into the machine house: the search must tilt away, or fail naming the point
-    pts = [p.model_copy(update={"outward": (0.0, 0.3, -1.0)}) if p.name == "L9" else p for p in config.vulnerable_points]
+    pts = [
+        p.model_copy(update={"outward": (0.0, 0.3, -1.0)}) if p.name == "L9" else p for p in config.vulnerable_points
+    ]
     cfg = config.model_copy(update={"vulnerable_points": pts})
     vps = {v.name: v for v in place_viewpoints(cfg, scene, 2.5)}
     assert vps["L9"].adjusted_deg > 0
@@ -192,10 +207,20 @@ def _dijkstra_cost(free: np.ndarray, start, goal) -> float:
                 n = abs(dx) + abs(dy) + abs(dz)
                 if n == 0:
                     continue
-                src = ids[max(0, -dx):shape[0] - max(0, dx), max(0, -dy):shape[1] - max(0, dy), max(0, -dz):shape[2] - max(0, dz)]
-                dst = ids[max(0, dx):shape[0] - max(0, -dx) or None, max(0, dy):shape[1] - max(0, -dy) or None, max(0, dz):shape[2] - max(0, -dz) or None]
+                src = ids[
+                    max(0, -dx) : shape[0] - max(0, dx),
+                    max(0, -dy) : shape[1] - max(0, dy),
+                    max(0, -dz) : shape[2] - max(0, dz),
+                ]
+                dst = ids[
+                    max(0, dx) : shape[0] - max(0, -dx) or None,
+                    max(0, dy) : shape[1] - max(0, -dy) or None,
+                    max(0, dz) : shape[2] - max(0, -dz) or None,
+                ]
                 ok = free.ravel()[src.ravel()] & free.ravel()[dst.ravel()]
-                rows.append(src.ravel()[ok]); cols.append(dst.ravel()[ok]); w.append(np.full(ok.sum(), STEP_COST[n]))
+                rows.append(src.ravel()[ok])
+                cols.append(dst.ravel()[ok])
+                w.append(np.full(ok.sum(), STEP_COST[n]))
     g = sp.csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), shape=(free.size, free.size))
     return dijkstra(g, indices=ids[start])[ids[goal]]
 
@@ -313,7 +338,7 @@ def test_trajectory_stops_at_viewpoints_and_is_continuous(plan):
     for d in range(4):  # position through jerk (eq. 14)
         left = traj.evaluate(joints - 1e-9, d)
         right = traj.evaluate(joints + 1e-9, d)
-        assert np.abs(left - right).max() < 1e-4 * (10 ** d)
+        assert np.abs(left - right).max() < 1e-4 * (10**d)
     np.testing.assert_allclose(traj.evaluate(np.array([0.0]))[0], plan.start_enu_m, atol=1e-9)
     np.testing.assert_allclose(traj.evaluate(np.array([traj.duration_s]))[0], plan.start_enu_m, atol=1e-6)
 
@@ -324,7 +349,7 @@ def test_after_trajectory_inside_corridor_everywhere(plan):
     pieces = iter(zip(plan.corrected_legs, plan.corridors))
     segs = list(zip(plan.after.durations_s, range(plan.after.num_segments)))
     k = 0
-    for path, boxes in pieces:
+    for _path, boxes in pieces:
         for box in boxes:
             dur = plan.after.durations_s[k]
             t = np.linspace(t0, t0 + dur, 200)
@@ -352,11 +377,32 @@ def test_plan_round_trip(plan, tmp_path):
 
 def test_cli_plan_json(tmp_path):
     rrd = tmp_path / "plan.rrd"
-    res = subprocess.run([sys.executable, "-m", "mission", "plan", str(CONFIG), "--out", str(tmp_path / "o"), "--json",
-                          "--record", str(rrd)], capture_output=True, text=True, check=True)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "plan",
+            str(CONFIG),
+            "--out",
+            str(tmp_path / "o"),
+            "--json",
+            "--record",
+            str(rrd),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     data = json.loads(res.stdout)
     for side in ("before", "after"):
-        assert set(data[side]) >= {"avg_deviation_m", "max_deviation_m", "length_m", "min_clearance_m", "collision_free"}
+        assert set(data[side]) >= {
+            "avg_deviation_m",
+            "max_deviation_m",
+            "length_m",
+            "min_clearance_m",
+            "collision_free",
+        }
     assert (tmp_path / "o" / "plan.json").exists()
     import rerun as rr
 

@@ -23,8 +23,15 @@ from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 
 REPO = Path(__file__).resolve().parents[1]
-VARIANTS = {"nan": math.nan, "inf": math.inf, "big": 1e12, "-big": -1e12, "negative": -1.0, "word": "abc",
-            "removed": None}
+VARIANTS = {
+    "nan": math.nan,
+    "inf": math.inf,
+    "big": 1e12,
+    "-big": -1e12,
+    "negative": -1.0,
+    "word": "abc",
+    "removed": None,
+}
 
 
 def _small() -> dict:
@@ -105,8 +112,9 @@ def _girder_config(gap_m: float, outward=(0.0, 1.0, 0.0)) -> dict:
         {"kind": "box", "name": "beam", "center_m": [0.0, 0.0, 20.0], "size_m": [20.0, 1.0, 1.0]},
         {"kind": "box", "name": "cross girder", "center_m": [0.0, 0.5 + gap_m + 0.1, 20.0], "size_m": [0.6, 0.2, 6.0]},
     ]
-    data["vulnerable_points"] = [{"name": "P1", "part": "beam face", "position_m": [0.0, 0.5, 20.0],
-                                  "outward": list(outward)}]
+    data["vulnerable_points"] = [
+        {"name": "P1", "part": "beam face", "position_m": [0.0, 0.5, 20.0], "outward": list(outward)}
+    ]
     data["route"]["order"] = ["P1"]
     return data
 
@@ -187,8 +195,12 @@ def test_implausible_altitude_and_heading_are_warned(tmp_path):
     data["site"]["heading_deg"] = 400.0
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(data))
-    r = subprocess.run([sys.executable, "-m", "mission", "plan", str(path), "--out", str(tmp_path / "p"), "--json"],
-                       capture_output=True, text=True, cwd=REPO)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "plan", str(path), "--out", str(tmp_path / "p"), "--json"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert any("above planning.max_altitude_agl_m = 20 m" in w for w in out["warnings"])
@@ -201,8 +213,23 @@ def test_experiments_start_from_the_config_and_write_one_plan_each(tmp_path):
     data = _small()
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump(data))
-    r = subprocess.run([sys.executable, "-m", "mission", "plan", str(path), "--experiments", "3", "--out",
-                        str(tmp_path / "ex"), "--json"], capture_output=True, text=True, cwd=REPO)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "plan",
+            str(path),
+            "--experiments",
+            "3",
+            "--out",
+            str(tmp_path / "ex"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     start = data["route"]["start_m"]
@@ -210,7 +237,8 @@ def test_experiments_start_from_the_config_and_write_one_plan_each(tmp_path):
     for k in range(3):
         plan = json.loads((tmp_path / "ex" / f"experiment_{k + 1}" / "plan.json").read_text())
         assert plan["config"]["route"]["start_m"][:2] == pytest.approx(
-            [float(v) for v in out["experiments"][k]["title"].split("start ")[1].rstrip(")").split(", ")])
+            [float(v) for v in out["experiments"][k]["title"].split("start ")[1].rstrip(")").split(", ")]
+        )
     # every take-off point keeps the margin from the crane (the old fixed 20 m ring could land in a wide crane's legs)
     config = parse_config(data, "c.yaml")
     scene = CraneScene.from_config(config)

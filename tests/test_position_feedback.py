@@ -11,14 +11,21 @@ import sys
 
 import numpy as np
 import pytest
+from realutil import REPO, plan_short
 
 from mission.flight.flightlog import FlightLog
-from mission.flight.position_feedback import (DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, MAX_ESTIMATE_AGE_S,
-                                              VELOCITY_BIAS_LIMIT_M_S,
-                                              feedback_offset_ned, feedback_velocity_ned, feedback_yaw_rate_ned,
-                                              velocity_estimate_bias_ned, within_speed)
+from mission.flight.position_feedback import (
+    DEFAULT_LIMIT_M_S,
+    DEFAULT_OFFSET_LIMIT_M,
+    MAX_ESTIMATE_AGE_S,
+    VELOCITY_BIAS_LIMIT_M_S,
+    feedback_offset_ned,
+    feedback_velocity_ned,
+    feedback_yaw_rate_ned,
+    velocity_estimate_bias_ned,
+    within_speed,
+)
 from mission.planning.plan_io import load_plan
-from realutil import REPO, plan_short
 
 
 def test_feedback_is_the_gain_times_the_error_capped_and_only_from_a_fresh_estimate():
@@ -31,10 +38,12 @@ def test_feedback_is_the_gain_times_the_error_capped_and_only_from_a_fresh_estim
     assert np.allclose(feedback_velocity_ned(sp, est, -0.01, 3.0), [0.3, -0.6, 0.0])
     assert np.all(feedback_velocity_ned(sp, est, -MAX_ESTIMATE_AGE_S - 0.01, 3.0) == 0.0)
     # the estimate is carried to the setpoint's moment with its velocity: 0.05 s old at 2 m/s north is 0.1 m on
-    assert np.allclose(feedback_velocity_ned(sp, est, 0.05, 3.0, estimate_vel_ned_m_s=np.array([2.0, 0, 0])),
-                       [0.0, -0.6, 0.0])
-    assert np.allclose(feedback_velocity_ned(sp, est, -0.05, 3.0, estimate_vel_ned_m_s=np.array([2.0, 0, 0])),
-                       [0.6, -0.6, 0.0])
+    assert np.allclose(
+        feedback_velocity_ned(sp, est, 0.05, 3.0, estimate_vel_ned_m_s=np.array([2.0, 0, 0])), [0.0, -0.6, 0.0]
+    )
+    assert np.allclose(
+        feedback_velocity_ned(sp, est, -0.05, 3.0, estimate_vel_ned_m_s=np.array([2.0, 0, 0])), [0.6, -0.6, 0.0]
+    )
     far = feedback_velocity_ned(sp, est + np.array([10.0, 0.0, 0.0]), 0.02, 3.0)
     assert np.isclose(np.linalg.norm(far), DEFAULT_LIMIT_M_S) and far[0] < 0  # capped, same direction
     assert np.all(feedback_velocity_ned(sp, np.array([np.nan, 0, 0]), 0.02, 3.0) == 0.0)
@@ -101,8 +110,25 @@ def test_yaw_feedback_is_the_gain_times_the_wrapped_error_capped():
 
 def _fly(plan, tmp_path, gain: float) -> tuple[dict, FlightLog]:
     log = tmp_path / f"k{gain:g}.jsonl"
-    r = subprocess.run([sys.executable, "-m", "mission", "fly", str(plan), "--sitl", "--json", "--log", str(log),
-                        "--position-feedback", f"{gain:g}"], capture_output=True, text=True, cwd=REPO, timeout=300)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "fly",
+            str(plan),
+            "--sitl",
+            "--json",
+            "--log",
+            str(log),
+            "--position-feedback",
+            f"{gain:g}",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=300,
+    )
     assert r.returncode in (0, 3), r.stderr[-2000:]
     return json.loads(r.stdout)["tracking"], FlightLog.load(log)
 
@@ -118,7 +144,9 @@ def test_px4_flavour_tracks_closer_with_position_feedback(tmp_path):
     # the log keeps the planned velocity as v and the feedback apart as fb, only when it is on
     sp_on = [r for r in log_on.of("sp") if r.get("seg") == "inspection"]
     assert sp_on and all("fb" in r for r in sp_on[10:])
-    assert max(float(np.linalg.norm(r["fb"])) for r in sp_on if "fb" in r) <= DEFAULT_LIMIT_M_S + 1e-4  # the log keeps 5 decimals
+    assert (
+        max(float(np.linalg.norm(r["fb"])) for r in sp_on if "fb" in r) <= DEFAULT_LIMIT_M_S + 1e-4
+    )  # the log keeps 5 decimals
     assert not any("fb" in r for r in log_off.of("sp"))
     # the speed bound is on the position's speed: planned + feedback - the estimate's velocity bias (vb), logged
     limit = load_plan(plan).config.vehicle.max_speed_m_s
@@ -129,10 +157,17 @@ def test_px4_flavour_tracks_closer_with_position_feedback(tmp_path):
         assert np.linalg.norm(v + fb - vb) <= max(limit, np.linalg.norm(v - vb)) + 1e-4, r
 
 
-@pytest.mark.parametrize("flag,value", [("--position-feedback", "-1"), ("--position-offset", "1"), ("--send-ahead", "0.5")])
+@pytest.mark.parametrize(
+    "flag,value", [("--position-feedback", "-1"), ("--position-offset", "1"), ("--send-ahead", "0.5")]
+)
 def test_feedback_out_of_range_is_one_line(tmp_path, flag, value):
-    r = subprocess.run([sys.executable, "-m", "mission", "fly", str(tmp_path), "--sitl", flag, value],
-                       capture_output=True, text=True, cwd=REPO, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "fly", str(tmp_path), "--sitl", flag, value],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+    )
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and flag in r.stderr, r.stderr
 
 
@@ -141,9 +176,26 @@ def test_velocity_form_is_refused_on_ardupilot_before_anything_is_sent(tmp_path)
     (test_feedback_kick.py), so the flight stops at the start, in one line, nothing armed or streamed."""
     plan = plan_short(tmp_path, ("L9", "L8"))
     log = tmp_path / "refused.jsonl"
-    r = subprocess.run([sys.executable, "-m", "mission", "fly", str(plan), "--sitl", "--autopilot", "ardupilot",
-                        "--position-feedback", "3", "--log", str(log)], capture_output=True, text=True, cwd=REPO,
-                       timeout=120)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "fly",
+            str(plan),
+            "--sitl",
+            "--autopilot",
+            "ardupilot",
+            "--position-feedback",
+            "3",
+            "--log",
+            str(log),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=120,
+    )
     assert r.returncode == 1 and r.stderr.strip().count("\n") == 0, r.stderr
     assert "--position-feedback" in r.stderr and "--position-offset" in r.stderr, r.stderr
     if log.exists():

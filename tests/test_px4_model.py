@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 import pytest
+from netutil import free_udp_port
 from pymavlink import mavutil
 
-from netutil import free_udp_port
 from sitl.autopilot_params import PX4_PARAMS, default_values
 from sitl.dynamics import VehicleState
 from sitl.px4_model import Ekf2Estimate, Px4Controller, autopilot_model, sih_quadrotor
@@ -28,8 +28,9 @@ def _hovering_sim(params: dict[str, float] | None = None, altitude_m: float = 20
     ctrl: Px4Controller = m.controller
     ctrl.bind_params(params if params is not None else default_values("px4"))
     st = VehicleState(pos_ned_m=np.array([0.0, 0.0, -altitude_m]), motor_thrust_n=np.full(4, m.params.weight_n / 4))
-    sim = Simulator(m.params, rate_hz=m.rate_hz, controller_rate_hz=m.controller_rate_hz, controller=ctrl,
-                    initial_state=st)
+    sim = Simulator(
+        m.params, rate_hz=m.rate_hz, controller_rate_hz=m.controller_rate_hz, controller=ctrl, initial_state=st
+    )
     sim.arm()
     sim.step(Setpoint(pos_ned_m=np.array([0.0, 0.0, -altitude_m]), yaw_rad=0.0), int(3 * sim.rate_hz))
     return sim
@@ -44,8 +45,7 @@ def _fly_ramp(sim: Simulator, vel_ned_m_s, duration_s: float, *, acc_ff: bool = 
     t0 = sim.t_s
     for k in range(int(duration_s * 50)):
         t = k / 50.0
-        sp = Setpoint(pos_ned_m=p0 + v * t, vel_ned_m_s=v, acc_ned_m_s2=np.zeros(3) if acc_ff else None,
-                      yaw_rad=0.0)
+        sp = Setpoint(pos_ned_m=p0 + v * t, vel_ned_m_s=v, acc_ned_m_s2=np.zeros(3) if acc_ff else None, yaw_rad=0.0)
         sim.step(sp, int(sim.rate_hz / 50))
         s = sim.state
         out.append((sim.t_s - t0, p0 + v * (t + 0.02), s.pos_ned_m.copy(), s.vel_ned_m_s.copy()))
@@ -102,8 +102,12 @@ def test_sih_drag_lag_without_feedforward():
     worst = 0.0
     for k in range(300):
         t = k / 50.0
-        sp = Setpoint(pos_ned_m=p0 + np.array([3.0 * t, 0, 0]), vel_ned_m_s=np.array([3.0, 0, 0]),
-                      acc_ned_m_s2=np.array([3.0, 0, 0]), yaw_rad=0.0)
+        sp = Setpoint(
+            pos_ned_m=p0 + np.array([3.0 * t, 0, 0]),
+            vel_ned_m_s=np.array([3.0, 0, 0]),
+            acc_ned_m_s2=np.array([3.0, 0, 0]),
+            yaw_rad=0.0,
+        )
         sim.step(sp, 10)
         if t > 2.0:
             worst = max(worst, abs(p0[0] + 3.0 * (t + 0.02) - sim.state.pos_ned_m[0]))
@@ -136,7 +140,7 @@ def test_ekf2_estimate_statistics_ground_and_seed():
     rate = np.diff(xs[::5, 0:3], axis=0).std(0) / 0.02  # at the 50 Hz of LOCAL_POSITION_NED
     assert (rate < 0.5).all(), rate
     s[2] = 0.0  # landed: the velocity error decays
-    for k in range(500):
+    for _ in range(500):
         est.step(0.0, s)
     assert max(abs(est.latest[3 + i]) for i in range(3)) < 0.02, est.latest[3:6]
     runs = []
@@ -149,8 +153,9 @@ def test_ekf2_estimate_statistics_ground_and_seed():
 
 
 def _gcs(port: int):
-    return mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, source_component=190,
-                                      dialect="common")
+    return mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}", source_system=245, source_component=190, dialect="common"
+    )
 
 
 def _param(gcs, name: str, wall_timeout_s: float = 5.0):
@@ -176,12 +181,19 @@ def test_mpc_params_over_param_protocol_and_param_set_binds():
     try:
         srv.start()
         assert srv.wait_ready(10.0)
-        for name, want in (("MPC_Z_VEL_MAX_DN", 1.5), ("MPC_XY_VEL_MAX", 12.0), ("MPC_XY_P", 0.95),
-                           ("MC_ROLL_P", 4.0), ("MPC_TILTMAX_AIR", 45.0), ("SIM_SP_PROPAGATE", 0.0)):
+        for name, want in (
+            ("MPC_Z_VEL_MAX_DN", 1.5),
+            ("MPC_XY_VEL_MAX", 12.0),
+            ("MPC_XY_P", 0.95),
+            ("MC_ROLL_P", 4.0),
+            ("MPC_TILTMAX_AIR", 45.0),
+            ("SIM_SP_PROPAGATE", 0.0),
+        ):
             m = _param(gcs, name)
             value = m.param_value
             if PX4_PARAMS[name][1]:  # PX4 encodes ints bytewise
                 import struct
+
                 value = struct.unpack("<i", struct.pack("<f", value))[0]
             assert abs(value - want) < 1e-6, (name, value)
         gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 0.5, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
@@ -209,8 +221,14 @@ def test_hover_estimate_wanders_from_the_setpoint_as_on_the_real_one():
     error); the ideal SITL hovers on the millimetre."""
     m = autopilot_model(seed=1)
     st = VehicleState(pos_ned_m=np.array([0.0, 0.0, -10.0]), motor_thrust_n=np.full(4, m.params.weight_n / 4))
-    sim = Simulator(m.params, rate_hz=m.rate_hz, controller_rate_hz=m.controller_rate_hz, controller=m.controller,
-                    estimator=m.estimator, initial_state=st)
+    sim = Simulator(
+        m.params,
+        rate_hz=m.rate_hz,
+        controller_rate_hz=m.controller_rate_hz,
+        controller=m.controller,
+        estimator=m.estimator,
+        initial_state=st,
+    )
     sim.arm()
     sp = Setpoint(pos_ned_m=np.array([0.0, 0.0, -10.0]), yaw_rad=0.0)
     sim.step(sp, int(5 * sim.rate_hz))

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-
-from mission.flight.flightlog import FlightLog
 from netutil import ImageLosingRelay
 from realutil import CAMERA_PARAMS, REAL_SPEED, json_out, mission_cli, plan_short, require, start_camera
+
+from mission.flight.flightlog import FlightLog
 from sitl.real import RealAutopilot, wait_heartbeat
 
 
@@ -22,15 +22,25 @@ def test_uploaded_mission_flown_in_auto_on_the_real_autopilot(flavour, tmp_path)
         with start_camera(ap):
             up = json_out(mission_cli(ap, "upload", str(plan), "--json", "--end", "land", timeout_s=200))
             assert up["mission"]["verified"] and up["fence"]["verified"] and up["rally"]["verified"]
-            rep = json_out(mission_cli(ap, "fly", str(plan), "--mode", "auto", "--json", "--log",
-                                       str(tmp_path / "auto.jsonl"), timeout_s=500))
+            rep = json_out(
+                mission_cli(
+                    ap,
+                    "fly",
+                    str(plan),
+                    "--mode",
+                    "auto",
+                    "--json",
+                    "--log",
+                    str(tmp_path / "auto.jsonl"),
+                    timeout_s=500,
+                )
+            )
     assert rep["mode"] == "auto" and len(rep["viewpoints"]) == 2
     for v in rep["viewpoints"]:
         assert v["reached"], v
         assert v["capture_source"] in ("image", "feedback"), v
         assert abs(v["working_distance_m"] - v["d_work_m"]) <= 0.10 * v["d_work_m"], v
     assert rep["images_captured"] == 2
-
 
 
 @pytest.mark.timeout(600)
@@ -47,16 +57,30 @@ def test_an_image_lost_on_the_way_is_recovered_through_the_real_px4(tmp_path):
             relay = ImageLosingRelay(0, listen=ap.url).start()
         try:
             with start_camera(ap):
-                up = json_out(mission_cli(ap, "upload", str(plan), "--json", "--end", "land", timeout_s=200,
-                                          url=relay.client_url))
+                up = json_out(
+                    mission_cli(ap, "upload", str(plan), "--json", "--end", "land", timeout_s=200, url=relay.client_url)
+                )
                 assert up["mission"]["verified"]
-                rep = json_out(mission_cli(ap, "fly", str(plan), "--mode", "auto", "--json", "--log",
-                                           str(tmp_path / "auto.jsonl"), timeout_s=500, url=relay.client_url))
+                rep = json_out(
+                    mission_cli(
+                        ap,
+                        "fly",
+                        str(plan),
+                        "--mode",
+                        "auto",
+                        "--json",
+                        "--log",
+                        str(tmp_path / "auto.jsonl"),
+                        timeout_s=500,
+                        url=relay.client_url,
+                    )
+                )
         finally:
             relay.stop()
     assert relay.lost == 1
-    asked = {r["index"] for r in FlightLog.load(tmp_path / "auto.jsonl").of("event")
-             if r.get("text") == "image re-requested"}
+    asked = {
+        r["index"] for r in FlightLog.load(tmp_path / "auto.jsonl").of("event") if r.get("text") == "image re-requested"
+    }
     assert asked == {0}
     assert rep["images_captured"] == 2
     for v in rep["viewpoints"]:

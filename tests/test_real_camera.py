@@ -8,12 +8,10 @@ time_boot_ms; wall-clock timeouts are only safety nets.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -21,12 +19,13 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_udp_port  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from netutil import free_udp_port  # noqa: E402
 from realutil import CAMERA_PARAMS, json_out  # noqa: E402
-from realutil import start_camera_process as _start_camera, stop_camera_process as _stop_camera  # noqa: E402
+from realutil import start_camera_process as _start_camera  # noqa: E402
+from realutil import stop_camera_process as _stop_camera
+
 from sitl import real  # noqa: E402
 from sitl.mavlink_camera import COMPONENT_ID, MavlinkCamera  # noqa: E402
 
@@ -79,19 +78,22 @@ class FakeAutopilot:
     def _on(self, m) -> None:
         self.got.setdefault(m.get_type(), []).append(m)
         if m.get_type() == "COMMAND_LONG" and m.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:  # as an autopilot
-            self.conn.mav.command_ack_send(m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, m.get_srcSystem(),
-                                           m.get_srcComponent())
+            self.conn.mav.command_ack_send(
+                m.command, mavlink.MAV_RESULT_ACCEPTED, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+            )
 
     def advance(self, dt_ms: int = 100) -> None:
         self.t_ms += dt_ms
         mav = self.conn.mav
         mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, 0, 0, mavlink.MAV_STATE_STANDBY)
-        mav.global_position_int_send(self.t_ms, int(self.lat * 1e7), int(self.lon * 1e7), int(self.alt * 1000),
-                                     int(self.rel * 1000), 0, 0, 0, 0)
+        mav.global_position_int_send(
+            self.t_ms, int(self.lat * 1e7), int(self.lon * 1e7), int(self.alt * 1000), int(self.rel * 1000), 0, 0, 0, 0
+        )
         mav.attitude_quaternion_send(self.t_ms, *self.q, 0, 0, 0)
 
-    def command(self, cmd: int, *params: float, expect: int | None = mavlink.MAV_RESULT_ACCEPTED,
-                confirmation: int = 0) -> int:
+    def command(
+        self, cmd: int, *params: float, expect: int | None = mavlink.MAV_RESULT_ACCEPTED, confirmation: int = 0
+    ) -> int:
         n0 = len(self.got.get("COMMAND_ACK", []))
         p = list(params) + [0.0] * (7 - len(params))
         self.conn.mav.command_long_send(1, COMPONENT_ID, cmd, confirmation, *p)
@@ -123,8 +125,11 @@ def peer():
 def test_camera_component_protocol_answers(peer):
     ap, cam = peer
     hb = ap.got["HEARTBEAT"][0]
-    assert (hb.type, hb.autopilot, hb.get_srcComponent()) == (mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID,
-                                                             100)
+    assert (hb.type, hb.autopilot, hb.get_srcComponent()) == (
+        mavlink.MAV_TYPE_CAMERA,
+        mavlink.MAV_AUTOPILOT_INVALID,
+        100,
+    )
     # before the vehicle's position: no geotag, no image
     ap.command(START, 0, 0, 1, 1, expect=mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
     # ArduCopter's GLOBAL_POSITION_INT before its EKF has an origin: 0, 0 -- not a position (a loaded suite run saw
@@ -135,8 +140,12 @@ def test_camera_component_protocol_answers(peer):
     ap.command(START, 0, 0, 1, 1, expect=mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
     ap.lat, ap.lon = lat, lon
     # the camera asks the autopilot for the geotag streams (MAV_CMD_SET_MESSAGE_INTERVAL, 10 Hz), to its system now
-    wait_for(lambda: {int(c.param1) for c in ap.got.get("COMMAND_LONG", []) if c.command == 511} >= {33, 31}, 5.0,
-             "SET_MESSAGE_INTERVAL requests", ap.pump)
+    wait_for(
+        lambda: {int(c.param1) for c in ap.got.get("COMMAND_LONG", []) if c.command == 511} >= {33, 31},
+        5.0,
+        "SET_MESSAGE_INTERVAL requests",
+        ap.pump,
+    )
     req = [c for c in ap.got["COMMAND_LONG"] if c.command == 511]
     assert all(c.target_system == 1 and c.target_component == 1 and c.param2 == 1e5 for c in req)
     ap.advance()
@@ -217,8 +226,9 @@ def test_camera_component_protocol_answers(peer):
 
     # the newest position is carried to the newest vehicle time on its velocity (here 2 m/s north, 0.2 s later)
     n_img = len(ap.got["CAMERA_IMAGE_CAPTURED"])
-    ap.conn.mav.global_position_int_send(ap.t_ms + 100, int(ap.lat * 1e7), int(ap.lon * 1e7), 25000, 15000, 200, 0,
-                                         -100, 0)
+    ap.conn.mav.global_position_int_send(
+        ap.t_ms + 100, int(ap.lat * 1e7), int(ap.lon * 1e7), 25000, 15000, 200, 0, -100, 0
+    )
     ap.conn.mav.attitude_quaternion_send(ap.t_ms + 300, *ap.q, 0, 0, 0)
     wait_for(lambda: cam.vehicle_time_ms == ap.t_ms + 300, 5.0, "the newer telemetry", ap.pump)
     ap.command(START, 0, 0, 1, 6)
@@ -232,8 +242,7 @@ def test_camera_component_protocol_answers(peer):
     ap.advance(6000)
     wait_for(lambda: cam.vehicle_time_ms == ap.t_ms, 5.0, "6 s of vehicle time", ap.pump)
     ap.command(START, 0, 0, 1, 6)
-    wait_for(lambda: len(ap.got["CAMERA_IMAGE_CAPTURED"]) == n_img + 2, 5.0, "a new image with an old number",
-             ap.pump)
+    wait_for(lambda: len(ap.got["CAMERA_IMAGE_CAPTURED"]) == n_img + 2, 5.0, "a new image with an old number", ap.pump)
 
     # a rebooted vehicle (its clock back to 0) is a fresh start: the camera asks for its streams again
     n_req = len([c for c in ap.got["COMMAND_LONG"] if c.command == 511])
@@ -241,23 +250,34 @@ def test_camera_component_protocol_answers(peer):
     assert len([c for c in ap.got["COMMAND_LONG"] if c.command == 511]) == n_req  # asked and answered: quiet
     ap.t_ms = 500
     ap.advance()
-    wait_for(lambda: len([c for c in ap.got["COMMAND_LONG"] if c.command == 511]) > n_req, 5.0,
-             "the stream requests again", ap.pump)
+    wait_for(
+        lambda: len([c for c in ap.got["COMMAND_LONG"] if c.command == 511]) > n_req,
+        5.0,
+        "the stream requests again",
+        ap.pump,
+    )
     assert cam.vehicle_time_ms == ap.t_ms
 
 
-
-@pytest.mark.parametrize("argv, field", [
-    (["--autopilot", "px5"], "--autopilot"),
-    (["--autopilot", "px4", "--connect", "udp:127.0.0.1:99999"], "--connect"),
-    (["--autopilot", "px4", "--connect", "ftp:host:1"], "--connect"),
-    (["--autopilot", "ardupilot", "--rate", "0"], "--rate"),
-    (["--autopilot", "px4", "--system-id", "300"], "--system-id"),
-    ([], "--autopilot"),
-])
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["--autopilot", "px5"], "--autopilot"),
+        (["--autopilot", "px4", "--connect", "udp:127.0.0.1:99999"], "--connect"),
+        (["--autopilot", "px4", "--connect", "ftp:host:1"], "--connect"),
+        (["--autopilot", "ardupilot", "--rate", "0"], "--rate"),
+        (["--autopilot", "px4", "--system-id", "300"], "--system-id"),
+        ([], "--autopilot"),
+    ],
+)
 def test_camera_cli_bad_input_is_one_line_exit_2(argv, field):
-    r = subprocess.run([sys.executable, "-m", "sitl.cli", "camera", *argv], capture_output=True, text=True,
-                       env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=30)
+    r = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "camera", *argv],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        timeout=30,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0] and "Traceback" not in r.stderr, r.stderr
@@ -277,8 +297,9 @@ class Gcs:
     def __init__(self, ap: real.RealAutopilot):
         self.ap = ap
         with ap.ns.entered():
-            self.conn = mavutil.mavlink_connection(ap.url, source_system=255, source_component=190,
-                                                   dialect="ardupilotmega")  # CAMERA_FEEDBACK; not the last link's
+            self.conn = mavutil.mavlink_connection(
+                ap.url, source_system=255, source_component=190, dialect="ardupilotmega"
+            )  # CAMERA_FEEDBACK; not the last link's
         self.t_ms = 0
         self.armed = False
         self.custom_mode: int | None = None
@@ -316,8 +337,9 @@ class Gcs:
         t0 = self.t_ms
         while not pred():
             if self.t_ms - t0 > vehicle_s * 1000 or time.monotonic() > w_end:
-                raise AssertionError(f"{self.ap.flavour}: no {what} within {vehicle_s:g} s of vehicle time "
-                                     f"(t={self.t_ms / 1000:.1f} s)")
+                raise AssertionError(
+                    f"{self.ap.flavour}: no {what} within {vehicle_s:g} s of vehicle time (t={self.t_ms / 1000:.1f} s)"
+                )
             self.pump()
 
     def command(self, cmd: int, *params: float, component: int = 1, attempts: int = 5) -> int:
@@ -329,6 +351,7 @@ class Gcs:
 
         def acked():
             return [a for a in self.got.get("COMMAND_ACK", [])[n0:] if a.command == cmd]
+
         for confirmation in range(attempts):
             self.conn.mav.command_long_send(1, component, cmd, confirmation, *p)
             try:
@@ -343,8 +366,11 @@ class Gcs:
         """Repeat while the vehicle answers TEMPORARILY_REJECTED / FAILED (not ready yet: EKF, GPS, camera fix)."""
         t0 = self.t_ms
         while (r := self.command(cmd, *params, component=component)) != mavlink.MAV_RESULT_ACCEPTED:
-            assert r in (mavlink.MAV_RESULT_TEMPORARILY_REJECTED, mavlink.MAV_RESULT_FAILED,
-                         mavlink.MAV_RESULT_DENIED), r
+            assert r in (
+                mavlink.MAV_RESULT_TEMPORARILY_REJECTED,
+                mavlink.MAV_RESULT_FAILED,
+                mavlink.MAV_RESULT_DENIED,
+            ), r
             assert self.t_ms - t0 < vehicle_s * 1000, f"command {cmd} never accepted (last result {r})"
             self.wait(lambda t=self.t_ms: self.t_ms >= t + 1000, 5.0, "a second of vehicle time")
 
@@ -419,11 +445,17 @@ def _upload(gcs: Gcs, items: list[tuple]) -> None:
                 continue
             sent.add((r.seq, id(r)))
             f, c, p1, p2, p3, p4, lat, lon, alt = items[r.seq]
-            gcs.conn.mav.mission_item_int_send(1, 1, r.seq, f, c, 0, 1, p1, p2, p3, p4, int(round(lat * 1e7)),
-                                               int(round(lon * 1e7)), alt, 0)
-        gcs.wait(lambda: len(gcs.got.get("MISSION_ACK", [])) > n0 or
-                 len(gcs.got.get("MISSION_REQUEST_INT", []) + gcs.got.get("MISSION_REQUEST", [])) > len(reqs),
-                 10.0, "a MISSION_REQUEST or MISSION_ACK")
+            gcs.conn.mav.mission_item_int_send(
+                1, 1, r.seq, f, c, 0, 1, p1, p2, p3, p4, int(round(lat * 1e7)), int(round(lon * 1e7)), alt, 0
+            )
+        gcs.wait(
+            lambda: (
+                len(gcs.got.get("MISSION_ACK", [])) > n0
+                or len(gcs.got.get("MISSION_REQUEST_INT", []) + gcs.got.get("MISSION_REQUEST", [])) > len(reqs)
+            ),
+            10.0,
+            "a MISSION_REQUEST or MISSION_ACK",
+        )
     assert gcs.got["MISSION_ACK"][n0].type == mavlink.MAV_MISSION_ACCEPTED
 
 
@@ -439,12 +471,18 @@ def _ardupilot_mavlink_camera(ap: real.RealAutopilot) -> None:
     try:
         gcs.wait(lambda: gcs.t_ms > 0, 20.0, "telemetry")
         gcs.conn.mav.param_set_send(1, 1, b"CAM1_TYPE", 5, mavlink.MAV_PARAM_TYPE_INT8)
-        gcs.wait(lambda: [m for m in gcs.got.get("PARAM_VALUE", []) if m.param_id == "CAM1_TYPE"
-                          and m.param_value == 5], 10.0, "CAM1_TYPE = 5")
+        gcs.wait(
+            lambda: [m for m in gcs.got.get("PARAM_VALUE", []) if m.param_id == "CAM1_TYPE" and m.param_value == 5],
+            10.0,
+            "CAM1_TYPE = 5",
+        )
         gcs.conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 0, 1, 0, 0, 0, 0, 0, 0)
         try:  # the ACK, or the SITL closing the link as it restarts (often before the ACK is read)
-            gcs.wait(lambda: [a for a in gcs.got.get("COMMAND_ACK", []) if a.command == 246 and a.result == 0],
-                     10.0, "the reboot's ACK")
+            gcs.wait(
+                lambda: [a for a in gcs.got.get("COMMAND_ACK", []) if a.command == 246 and a.result == 0],
+                10.0,
+                "the reboot's ACK",
+            )
         except (ConnectionError, OSError):
             pass
     finally:
@@ -503,8 +541,9 @@ def test_auto_mission_gives_one_image_per_capture_item(setup, tmp_path):
     flavour = setup.split("-")[0]
     _needs(flavour)
     px4, mavlink_camera = flavour == "px4", setup != "ardupilot-servo"
-    with real.RealAutopilot(flavour, speed=5, params=ARDUPILOT_SERVO_CAMERA if setup == "ardupilot-servo" else {}) \
-            as ap:
+    with real.RealAutopilot(
+        flavour, speed=5, params=ARDUPILOT_SERVO_CAMERA if setup == "ardupilot-servo" else {}
+    ) as ap:
         real.wait_heartbeat(ap)
         if setup == "ardupilot-mavlink":
             _ardupilot_mavlink_camera(ap)
@@ -602,9 +641,26 @@ def test_offboard_flight_gives_one_image_per_viewpoint(flavour, short_plan, tmp_
                     gcs.wait(lambda: gcs.t_ms >= ARDUPILOT_SETTLED_MS, 80.0, "the first minute after boot")
                 finally:
                     gcs.close()
-            r = ap.ns.run([sys.executable, "-m", "mission", "fly", str(short_plan), "--connect", ap.url, "--json",
-                           "--speedup", "5", "--log", str(tmp_path / "flight.jsonl")], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=240)
+            r = ap.ns.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "mission",
+                    "fly",
+                    str(short_plan),
+                    "--connect",
+                    ap.url,
+                    "--json",
+                    "--speedup",
+                    "5",
+                    "--log",
+                    str(tmp_path / "flight.jsonl"),
+                ],
+                capture_output=True,
+                text=True,
+                env={**os.environ, "PYTHONPATH": str(ROOT)},
+                timeout=240,
+            )
         finally:
             out = _stop_camera(cam)
     rep = json_out(r)  # exit 0, or 3 with its violations (PX4 SIH's tracking leaves the 0.5 m corridor, as it does)
@@ -612,9 +668,15 @@ def test_offboard_flight_gives_one_image_per_viewpoint(flavour, short_plan, tmp_
     assert rep["images_captured"] == 2, (rep["images_captured"], out)
     assert [v["capture_source"] for v in rep["viewpoints"]] == ["image", "image"]
     assert out.count("sitl camera: image ") == 2  # the camera took exactly two
-    print(flavour, "images", rep["images_captured"], "working distances",
-          [(v["name"], v["working_distance_m"], v["d_work_m"]) for v in rep["viewpoints"]],
-          "tracking max", rep["tracking"]["max_error_m"])
+    print(
+        flavour,
+        "images",
+        rep["images_captured"],
+        "working distances",
+        [(v["name"], v["working_distance_m"], v["d_work_m"]) for v in rep["viewpoints"]],
+        "tracking max",
+        rep["tracking"]["max_error_m"],
+    )
     for v in rep["viewpoints"]:  # the image is where the vehicle was: near d_work from its vulnerable point (a
         # loose bound: how well the vehicle holds the viewpoint is the tracking's figure, not the camera's)
         assert abs(v["working_distance_m"] - v["d_work_m"]) < 0.25 * v["d_work_m"], v

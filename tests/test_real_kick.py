@@ -6,10 +6,10 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from realutil import require
-from sitl.real import RealAutopilot
 from test_feedback_kick import KICK, check_kicks
+
+from sitl.real import RealAutopilot
 
 
 @pytest.mark.timeout(400)

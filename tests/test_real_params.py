@@ -15,12 +15,12 @@ from __future__ import annotations
 import math
 
 import pytest
+from realutil import REAL_SPEED, require
 
+from mission.flight.flight_options import FlightOptions
 from mission.flight.flightlog import FlightLog
 from mission.flight.link import connect
-from mission.flight.flight_options import FlightOptions
 from mission.flight.session import start_session
-from realutil import REAL_SPEED, require
 from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
 from sitl.real import RealAutopilot, wait_heartbeat
 
@@ -43,8 +43,9 @@ def test_the_built_in_flavour_serves_the_real_defaults(flavour):
         with ap.ns.entered():
             link = connect(ap.url, flavour=flavour, timeout_s=60.0)
         try:
-            session = start_session(link, FlightLog.create(None), FlightOptions(speedup_hint=REAL_SPEED),
-                                    lambda text: None, "parameters")
+            session = start_session(
+                link, FlightLog.create(None), FlightOptions(speedup_hint=REAL_SPEED), lambda text: None, "parameters"
+            )
             real = session.read_params(names, timeout_s=60.0)  # of the vehicle's clock
         finally:
             link.close()

@@ -18,9 +18,9 @@ import subprocess
 import sys
 
 import pytest
+from realutil import REAL_SPEED, REPO, json_out, plan_short, require
 
 from mission.flight.link import connect
-from realutil import REAL_SPEED, REPO, json_out, plan_short, require
 from sitl.real import RealAutopilot, wait_heartbeat
 
 SERIAL1 = "tcp:127.0.0.1:5762"
@@ -31,8 +31,14 @@ def _cli(ap: RealAutopilot, url: str, *argv: str, timeout_s: float = 240.0) -> s
     """``mission ARGV --connect URL`` inside the vehicle's network namespace."""
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
     env.pop("MISSION_SIGNING_KEY", None)
-    return ap.ns.run([sys.executable, "-m", "mission", *argv, "--connect", url], capture_output=True, text=True,
-                     timeout=timeout_s, cwd=REPO, env=env)
+    return ap.ns.run(
+        [sys.executable, "-m", "mission", *argv, "--connect", url],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        cwd=REPO,
+        env=env,
+    )
 
 
 def _one_line(r: subprocess.CompletedProcess, *words: str) -> str:
@@ -91,13 +97,25 @@ def test_arducopter_signed_on_serial1_refuses_unsigned_senders(tmp_path):
             unsigned.close()
         other = tmp_path / "other.key"
         other.write_bytes(secrets.token_bytes(32))
-        _one_line(_cli(ap, SERIAL1, "upload", str(plan), "--signing-key-file", str(other), "--timeout", "30"),
-                  "another key")
+        _one_line(
+            _cli(ap, SERIAL1, "upload", str(plan), "--signing-key-file", str(other), "--timeout", "30"), "another key"
+        )
         # signed: upload verified and a short flight, over SERIAL1
         r = _cli(ap, SERIAL1, "upload", str(plan), "--signing-key-file", str(key_file), "--json")
         assert r.returncode == 0, (r.stderr[-2000:], ap.console()[-2000:])
-        r = _cli(ap, SERIAL1, "fly", str(plan), "--signing-key-file", str(key_file), "--json", "--speedup",
-                 f"{REAL_SPEED:g}", "--log", str(tmp_path / "flight.jsonl"))
+        r = _cli(
+            ap,
+            SERIAL1,
+            "fly",
+            str(plan),
+            "--signing-key-file",
+            str(key_file),
+            "--json",
+            "--speedup",
+            f"{REAL_SPEED:g}",
+            "--log",
+            str(tmp_path / "flight.jsonl"),
+        )
         rep = json_out(r)
         assert rep["autopilot"] == "ardupilot" and rep["tracking"]["samples"] > 100
         for text in (r.stdout, r.stderr, (tmp_path / "flight.jsonl").read_text()):

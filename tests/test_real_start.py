@@ -6,9 +6,9 @@ import os
 import threading
 
 import pytest
+from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 
 from mission.flight.flightlog import FlightLog
-from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 from sitl.real import RealAutopilot, wait_heartbeat
 
 FLYING_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}

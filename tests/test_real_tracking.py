@@ -7,12 +7,12 @@ bench/real_autopilots.py, bench/sitl_fidelity.py, docs/flight.md."""
 from __future__ import annotations
 
 import pytest
+from realutil import REAL_SHORT_PLAN_MAX_ERROR_M, REAL_SPEED, json_out, mission_cli, plan_short, require
+from steadyclock import steady_flights
 
 from mission.flight.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_tracking, tracking_of
 from mission.flight.limits import limit_params
-from realutil import REAL_SHORT_PLAN_MAX_ERROR_M, REAL_SPEED, json_out, mission_cli, plan_short, require
 from sitl.real import RealAutopilot, wait_heartbeat
-from steadyclock import steady_flights
 
 #: drag coefficient (1/s) the identification must find: PX4 SIH's is SIH_KDV / SIH_MASS = 1 N s/m / 1 kg
 #: (sih_params.yaml defaults); ArduCopter's SITL frame gave 0.32 1/s in every flight measured (docs/flight.md)
@@ -41,8 +41,9 @@ def _fly_real(flavour: str, plan, log) -> dict:
     with RealAutopilot(flavour, speed=REAL_SPEED) as ap:
         if flavour == "px4":  # ArduCopter boots only once its first TCP client (us) connects
             wait_heartbeat(ap)
-        return json_out(mission_cli(ap, "fly", str(plan), "--json", "--log", str(log), "--speedup", str(REAL_SPEED),
-                                    timeout_s=400))
+        return json_out(
+            mission_cli(ap, "fly", str(plan), "--json", "--log", str(log), "--speedup", str(REAL_SPEED), timeout_s=400)
+        )
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])

@@ -18,21 +18,32 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 
-from mavshared.mission_item import (CMD_DO_SET_ROI_LOCATION, CMD_NAV_RALLY_POINT, CMD_NAV_TAKEOFF,
-                                    CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_INT,
-                                    FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_MISSION,
-                                    MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem)
+from mavshared.mission_item import (
+    CMD_DO_SET_ROI_LOCATION,
+    CMD_NAV_RALLY_POINT,
+    CMD_NAV_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_MISSION,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+)
 from mission.flight.build import build_mission
+from mission.flight.download import download
 from mission.flight.flightlog import FlightLog
 from mission.flight.link import connect, mavlink
-from mission.flight.setpoints import home_enu_of
-from mission.flight.download import download
 from mission.flight.readback import compare
+from mission.flight.setpoints import home_enu_of
 from mission.flight.verified_upload import upload_verified
 from mission.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
 from mission.planning.plan_io import load_plan
-from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 from sitl.real import RealAutopilot, client_priority, wait_heartbeat
 
 FLAVOURS = ("px4", "ardupilot")
@@ -65,9 +76,21 @@ def vehicle_time_s(link) -> float:
     """The vehicle's clock: SYSTEM_TIME.time_boot_ms, asked for with MAV_CMD_REQUEST_MESSAGE (both autopilots answer
     it; ArduCopter may miss the first request while it boots, hence the retries)."""
     for _ in range(10):
-        link.send(link.mav.command_long_encode(link.target_system, link.target_component,
-                                               mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
-                                               0, 0, 0, 0, 0, 0))
+        link.send(
+            link.mav.command_long_encode(
+                link.target_system,
+                link.target_component,
+                mavlink.MAV_CMD_REQUEST_MESSAGE,
+                0,
+                mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
+        )
         msg = link.recv_match("SYSTEM_TIME", 1.0)
         if msg is not None:
             return msg.time_boot_ms / 1000.0
@@ -79,16 +102,39 @@ def cli_json(ap: RealAutopilot, *argv: str, timeout_s: float) -> dict:
     (flown, with violations: e.g. no camera here, so no confirmed image) gives the JSON with its ``violations``."""
     r = mission_cli(ap, *argv, timeout_s=timeout_s)
     if r.returncode not in (0, 3):
-        pytest.fail(f"mission {argv[0]}: exit {r.returncode}: {r.stderr[-2000:]}\n--- {ap.flavour} console:\n"
-                    f"{ap.console()[-3000:]}")
+        pytest.fail(
+            f"mission {argv[0]}: exit {r.returncode}: {r.stderr[-2000:]}\n--- {ap.flavour} console:\n"
+            f"{ap.console()[-3000:]}"
+        )
     return json_out(r)
 
 
-def item(command: int, frame: int, params=(0.0, 0.0, 0.0, 0.0), x: int = 0, y: int = 0, z: float = 0.0,
-         autocontinue: int = 1, mission_type: int = MISSION_TYPE_MISSION, seq: int = 0) -> MissionItem:
-    return MissionItem(seq=seq, frame=frame, command=command, current=0, autocontinue=autocontinue,
-                       param1=float(params[0]), param2=float(params[1]), param3=float(params[2]),
-                       param4=float(params[3]), x=x, y=y, z=float(z), mission_type=mission_type)
+def item(
+    command: int,
+    frame: int,
+    params=(0.0, 0.0, 0.0, 0.0),
+    x: int = 0,
+    y: int = 0,
+    z: float = 0.0,
+    autocontinue: int = 1,
+    mission_type: int = MISSION_TYPE_MISSION,
+    seq: int = 0,
+) -> MissionItem:
+    return MissionItem(
+        seq=seq,
+        frame=frame,
+        command=command,
+        current=0,
+        autocontinue=autocontinue,
+        param1=float(params[0]),
+        param2=float(params[1]),
+        param3=float(params[2]),
+        param4=float(params[3]),
+        x=x,
+        y=y,
+        z=float(z),
+        mission_type=mission_type,
+    )
 
 
 def numbered(items: list[MissionItem]) -> list[MissionItem]:
@@ -115,8 +161,11 @@ def test_mission_upload_verified_as_the_first_client(vehicle, short_plan):
         assert out[name]["verified"] and out[name]["items"] == out[name]["read_back"] == len(items), out
     link = link_to(vehicle)
     try:  # what is stored is this plan's: commands and positions (altitudes depend on the home the CLI found)
-        for items, mtype in ((ms.mission, MISSION_TYPE_MISSION), (ms.fence, MISSION_TYPE_FENCE),
-                             (ms.rally, MISSION_TYPE_RALLY)):
+        for items, mtype in (
+            (ms.mission, MISSION_TYPE_MISSION),
+            (ms.fence, MISSION_TYPE_FENCE),
+            (ms.rally, MISSION_TYPE_RALLY),
+        ):
             back = read_back(link, mtype)
             assert [(b.command, b.x, b.y) for b in back] == [(a.command, a.x, a.y) for a in items]
     finally:
@@ -140,7 +189,7 @@ def test_real_differences_still_fail(vehicle, short_plan):
             "param1": lambda b: replace(b, param1=b.param1 - 1.0),  # one second less hold
         }
         for field, change in changed.items():
-            corrupt = back[:vp] + [change(back[vp])] + back[vp + 1:]
+            corrupt = back[:vp] + [change(back[vp])] + back[vp + 1 :]
             diffs = compare(ms.mission, corrupt, link.flavour)
             assert len(diffs) == 1 and diffs[0].startswith(f"seq {vp} ") and field in diffs[0], (field, diffs)
         assert compare(ms.mission, back[:-1], link.flavour)[0].startswith("item count")
@@ -175,25 +224,37 @@ def test_storage_rules_are_what_the_binaries_return(vehicle, short_plan):
         ms = build_mission(plan, end="land", flavour="px4")
         takeoff = next(it for it in ms.mission if it.command == CMD_NAV_TAKEOFF)  # the plan's start (1e-7 deg)
         lat, lon = takeoff.x, takeoff.y
-        sent = numbered([
-            item(CMD_NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT_INT, (5.0, 0.0, 0.0, 45.0), lat, lon, 5.0),
-            item(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, (2.5, 0.3, 0.7, -90.0), lat + 100, lon + 100, 14.25),
-            item(CMD_DO_SET_ROI_LOCATION, FRAME_GLOBAL_RELATIVE_ALT_INT, (1.0, 2.0, 3.0, 4.0), lat + 200, lon, 14.3),
-            item(mavlink.MAV_CMD_IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, 0.0, 1.0, 3.0)),
-            item(mavlink.MAV_CMD_DO_CHANGE_SPEED, FRAME_MISSION, (1.0, 3.5, -1.0, 0.0)),
-        ])
+        sent = numbered(
+            [
+                item(CMD_NAV_TAKEOFF, FRAME_GLOBAL_RELATIVE_ALT_INT, (5.0, 0.0, 0.0, 45.0), lat, lon, 5.0),
+                item(
+                    CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, (2.5, 0.3, 0.7, -90.0), lat + 100, lon + 100, 14.25
+                ),
+                item(
+                    CMD_DO_SET_ROI_LOCATION, FRAME_GLOBAL_RELATIVE_ALT_INT, (1.0, 2.0, 3.0, 4.0), lat + 200, lon, 14.3
+                ),
+                item(mavlink.MAV_CMD_IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, 0.0, 1.0, 3.0)),
+                item(mavlink.MAV_CMD_DO_CHANGE_SPEED, FRAME_MISSION, (1.0, 3.5, -1.0, 0.0)),
+            ]
+        )
         back = upload_verified(link, sent, MISSION_TYPE_MISSION)
         got = [(b.frame, b.params) for b in back]
         if px4:
-            assert got == [(FRAME_GLOBAL_RELATIVE_ALT_INT, (0.0, 0.0, 0.0, pytest.approx(45.0))),  # pitch dropped
-                           (FRAME_GLOBAL_RELATIVE_ALT_INT, (2.5, pytest.approx(0.3), 0.0, 270.0)),  # pass radius dropped
-                           (FRAME_GLOBAL_RELATIVE_ALT_INT, (0.0, 0.0, 0.0, 0.0)),  # ROI params dropped
-                           (FRAME_MISSION, (0.0, 0.0, 1.0, 3.0)), (FRAME_MISSION, (1.0, 3.5, -1.0, 0.0))]
+            assert got == [
+                (FRAME_GLOBAL_RELATIVE_ALT_INT, (0.0, 0.0, 0.0, pytest.approx(45.0))),  # pitch dropped
+                (FRAME_GLOBAL_RELATIVE_ALT_INT, (2.5, pytest.approx(0.3), 0.0, 270.0)),  # pass radius dropped
+                (FRAME_GLOBAL_RELATIVE_ALT_INT, (0.0, 0.0, 0.0, 0.0)),  # ROI params dropped
+                (FRAME_MISSION, (0.0, 0.0, 1.0, 3.0)),
+                (FRAME_MISSION, (1.0, 3.5, -1.0, 0.0)),
+            ]
         else:
-            assert got == [(FRAME_GLOBAL_RELATIVE_ALT, (5.0, 0.0, 0.0, 0.0)),  # yaw dropped
-                           (FRAME_GLOBAL_RELATIVE_ALT, (2.0, 0.0, 0.0, 0.0)),  # whole seconds, nothing else
-                           (FRAME_GLOBAL_RELATIVE_ALT, (1.0, 0.0, 0.0, 0.0)),
-                           (FRAME_GLOBAL, (0.0, 0.0, 1.0, 3.0)), (FRAME_GLOBAL, (1.0, 3.5, -1.0, 0.0))]
+            assert got == [
+                (FRAME_GLOBAL_RELATIVE_ALT, (5.0, 0.0, 0.0, 0.0)),  # yaw dropped
+                (FRAME_GLOBAL_RELATIVE_ALT, (2.0, 0.0, 0.0, 0.0)),  # whole seconds, nothing else
+                (FRAME_GLOBAL_RELATIVE_ALT, (1.0, 0.0, 0.0, 0.0)),
+                (FRAME_GLOBAL, (0.0, 0.0, 1.0, 3.0)),
+                (FRAME_GLOBAL, (1.0, 3.5, -1.0, 0.0)),
+            ]
         assert back[1].z == pytest.approx(14.25, abs=0.01)
         assert compare(sent, back, "generic") != []  # the exact rules would call this a different mission
 
@@ -203,12 +264,17 @@ def test_storage_rules_are_what_the_binaries_return(vehicle, short_plan):
         assert {b.frame for b in back} == {FRAME_GLOBAL_INT if px4 else FRAME_GLOBAL}
         assert [b.param1 for b in back] == [float(len(fence))] * len(fence)
 
-        rally = [item(CMD_NAV_RALLY_POINT, frame, (0, 0, 0, 0), lat, lon, 5.0, autocontinue=1,
-                      mission_type=MISSION_TYPE_RALLY) for frame in (FRAME_GLOBAL_RELATIVE_ALT,)]
+        rally = [
+            item(
+                CMD_NAV_RALLY_POINT, frame, (0, 0, 0, 0), lat, lon, 5.0, autocontinue=1, mission_type=MISSION_TYPE_RALLY
+            )
+            for frame in (FRAME_GLOBAL_RELATIVE_ALT,)
+        ]
         back = upload_verified(link, rally, MISSION_TYPE_RALLY)
         # PX4 keeps frame 3 for its RTL but answers with the INT twin; ArduPilot returns 3 and drops autocontinue
-        assert (back[0].frame, back[0].autocontinue) == ((FRAME_GLOBAL_RELATIVE_ALT_INT, 1) if px4
-                                                         else (FRAME_GLOBAL_RELATIVE_ALT, 0))
+        assert (back[0].frame, back[0].autocontinue) == (
+            (FRAME_GLOBAL_RELATIVE_ALT_INT, 1) if px4 else (FRAME_GLOBAL_RELATIVE_ALT, 0)
+        )
     finally:
         link.close()
 
@@ -263,8 +329,18 @@ def _upload_200_items(vehicle) -> None:
     link = link_to(vehicle)
     try:
         lat, lon = 312304000, 1214737000
-        items = [item(CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, (float(k % 3), 0.0, 0.0, 0.0), lat + 50 * k,
-                      lon + 30 * k, 10.0 + 0.1 * k, seq=k) for k in range(200)]
+        items = [
+            item(
+                CMD_NAV_WAYPOINT,
+                FRAME_GLOBAL_RELATIVE_ALT_INT,
+                (float(k % 3), 0.0, 0.0, 0.0),
+                lat + 50 * k,
+                lon + 30 * k,
+                10.0 + 0.1 * k,
+                seq=k,
+            )
+            for k in range(200)
+        ]
         t0 = vehicle_time_s(link)
         back = upload_verified(link, items, MISSION_TYPE_MISSION)
         took = vehicle_time_s(link) - t0
@@ -285,7 +361,7 @@ def viewpoint_holds(log: FlightLog, plan, arrive_m: float = 0.5) -> list[dict]:
     meta = log.meta
     off, vseqs = int(meta.get("seq_offset", 0)), meta["viewpoint_seqs"]
     site = plan.config.site
-    home_enu = home_enu_of(meta["mission_home"], plan)
+    home_enu_of(meta["mission_home"], plan)
     att = [(r["t"], r["rpy"][2]) for r in log.of("att") if r["t"] is not None]
     ta, yaw = np.array([a[0] for a in att]), np.unwrap([a[1] for a in att])
     g = [r for r in log.of("gpos") if r["t"] is not None]
@@ -318,9 +394,11 @@ def viewpoint_holds(log: FlightLog, plan, arrive_m: float = 0.5) -> list[dict]:
         to_target = vp.target_enu_m[:2] - en[last]
         bearing = yaw_enu_to_ned(np.arctan2(to_target[:, 1], to_target[:, 0]))
         heading = float(yaw_enu_to_ned(vp.yaw_enu_rad))
-        row.update(hold_s=round(float(b - tg[w][inside[0]]), 2),
-                   heading_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - heading)))), 4),
-                   aim_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - bearing)))), 4))
+        row.update(
+            hold_s=round(float(b - tg[w][inside[0]]), 2),
+            heading_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - heading)))), 4),
+            aim_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - bearing)))), 4),
+        )
     return out
 
 

@@ -107,8 +107,9 @@ def synthetic_flight(plan):
     s = plan.config.site
     for vp, tv in zip(plan.viewpoints, plan.viewpoint_times_s):
         lla = enu_to_geodetic(vp.position_enu_m, s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m)
-        log.record("cam", T_INSPECTION_S + tv + 1.0, lla=lla, rel=float(vp.position_enu_m[2] - home_enu[2]), idx=0,
-                   ok=1)
+        log.record(
+            "cam", T_INSPECTION_S + tv + 1.0, lla=lla, rel=float(vp.position_enu_m[2] - home_enu[2]), idx=0, ok=1
+        )
     return log, len(tau)
 
 
@@ -172,16 +173,23 @@ def test_plan_recording_entities(plan, tmp_path):
     assert len(speed) == n - 1 and all(len(s) == 2 for s in speed)
     (colors,) = column(ents, "/world/trajectory/after_speed", "LineStrips3D:colors")
     assert len(colors) == n - 1 and len(set(colors)) > 5  # coloured by speed
-    targets = column(ents, "/world/targets/L", "Points3D:positions")[0] + \
-        column(ents, "/world/targets/R", "Points3D:positions")[0]
+    targets = (
+        column(ents, "/world/targets/L", "Points3D:positions")[0]
+        + column(ents, "/world/targets/R", "Points3D:positions")[0]
+    )
     assert len(targets) == len(plan.viewpoints)
     for vp in plan.viewpoints:
         (d,) = column(ents, f"/world/cameras/{vp.name}", "Pinhole:image_plane_distance")
         assert d == pytest.approx([vp.working_distance_m], rel=1e-6)
         (t,) = column(ents, f"/world/cameras/{vp.name}", "Transform3D:translation")
         assert np.allclose(t, vp.position_enu_m, atol=1e-4)
-    for path in ("/plots/deviation/after", "/plots/deviation/before", "/plots/working_distance/planned",
-                 "/world/trajectory/vehicle", "/world/trajectory/vehicle/camera"):
+    for path in (
+        "/plots/deviation/after",
+        "/plots/deviation/before",
+        "/plots/working_distance/planned",
+        "/world/trajectory/vehicle",
+        "/world/trajectory/vehicle/camera",
+    ):
         assert any("sim_time" in names for names, _ in ents[path]), path
     assert len(column(ents, "/plots/deviation/after", "Scalars:scalars")) == n
     dev = np.array(column(ents, "/plots/deviation/after", "Scalars:scalars")).ravel()
@@ -249,8 +257,9 @@ def test_review_without_display_is_one_line_error(tmp_path, plan, monkeypatch):
     with pytest.raises(MissionError, match="no such recording"):
         open_viewer(tmp_path / "missing.rrd")
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    r = subprocess.run([sys.executable, "-m", "mission", "review", str(rrd)], capture_output=True, text=True,
-                       timeout=60, env=env)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "review", str(rrd)], capture_output=True, text=True, timeout=60, env=env
+    )
     assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1 and "no display" in r.stderr
 
 
@@ -266,7 +275,7 @@ def svg_blocks(text: str) -> list[str]:
         else:
             depth -= 1
             if depth == 0:
-                out.append(text[start:m.end()])
+                out.append(text[start : m.end()])
     return out
 
 
@@ -275,8 +284,8 @@ def test_report_html_self_contained(plan, tmp_path):
     import xml.etree.ElementTree as ET
 
     from mission.flight.flightlog import FlightLog
-    from mission.planning.plan_io import save_plan
     from mission.outputs.report import write_report
+    from mission.planning.plan_io import save_plan
 
     save_plan(plan, tmp_path / "plan")
     synthetic, _ = synthetic_flight(plan)
@@ -296,8 +305,12 @@ def test_report_html_self_contained(plan, tmp_path):
             assert len(svgs) == 4 and "Tracking error" in text
         else:
             assert len(svgs) == 3
-    r = subprocess.run([sys.executable, "-m", "mission", "report", str(tmp_path / "flight.jsonl"), "--out",
-                        str(tmp_path / "c.html")], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "mission", "report", str(tmp_path / "flight.jsonl"), "--out", str(tmp_path / "c.html")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode != 0 and "--plan" in r.stderr and not (tmp_path / "c.html").exists()
 
 
@@ -320,13 +333,16 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
         sock.bind(("127.0.0.1", 0))
         port = sock.getsockname()[1]
     speedup = 5.0  # the SITL shares this process (its GIL) with the streamer: 10x starved it on a busy suite run
-    with SitlServer(autopilot="px4", speedup=speedup, out=f"udpin:127.0.0.1:{port}",
-                    home=(float(lat), float(lon), s.ground_altitude_amsl_m)) as srv:
+    with SitlServer(
+        autopilot="px4",
+        speedup=speedup,
+        out=f"udpin:127.0.0.1:{port}",
+        home=(float(lat), float(lon), s.ground_altitude_amsl_m),
+    ) as srv:
         link = connect(f"udpout:127.0.0.1:{port}", timeout_s=5.0)
         try:
             with FlightLog.create(tmp_path / "flight.jsonl") as log:
-                result = offboard.fly_offboard(link, plan, log,
-                                               FlightOptions(speedup_hint=speedup, wait_landed=False))
+                result = offboard.fly_offboard(link, plan, log, FlightOptions(speedup_hint=speedup, wait_landed=False))
         finally:
             link.close()
         truth = srv.truth_log.as_arrays()
@@ -397,17 +413,31 @@ def test_review_web_on_loopback_prints_url_and_stops_on_sigterm(plan, tmp_path):
     """`mission review --web`: the URL printed, every listener on 127.0.0.1, nothing left 3 s after SIGTERM."""
     import re
     import signal
-    import time
-
     import socket
+    import time
 
     from netutil import free_port
 
     rrd = record_plan(plan, tmp_path / "p.rrd")
     web, grpc = free_port(socket.SOCK_STREAM), free_port(socket.SOCK_STREAM)
-    proc = subprocess.Popen([sys.executable, "-m", "mission", "review", "--web", str(rrd), "--web-port", str(web),
-                             "--grpc-port", str(grpc)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "mission",
+            "review",
+            "--web",
+            str(rrd),
+            "--web-port",
+            str(web),
+            "--grpc-port",
+            str(grpc),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        start_new_session=True,
+    )
     try:
         line = proc.stdout.readline()
         assert re.search(rf"http://127\.0\.0\.1:{web}/\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A{grpc}", line), line
@@ -443,7 +473,7 @@ def listeners(ports: set[int]) -> list[tuple[str, int]]:
             local, state = row.split()[1], row.split()[3]
             addr, port = local.split(":")
             if state == "0A" and int(port, 16) in ports:
-                out.append((".".join(str(int(addr[i:i + 2], 16)) for i in (6, 4, 2, 0)), int(port, 16)))
+                out.append((".".join(str(int(addr[i : i + 2], 16)) for i in (6, 4, 2, 0)), int(port, 16)))
     return out
 
 
@@ -467,8 +497,13 @@ def test_report_axes_scale_with_their_data():
     assert "error (mm)" in svg and "max |e| 3.0 mm" in svg and ">-0<" not in svg and ">0.00<" not in svg
     assert tick_labels(nice_ticks(-0.0035, 0.0035)) == ["-0.002", "0.000", "0.002"]  # not 0.00 / 0 / -0.00
     assert fmt_length(-0.00001) == "0.0 mm" and fmt_length(0.0551) == "55.1 mm" and fmt_length(0.29) == "0.290 m"
-    pts = [(100.0, 100.0, "L4", "#000"), (101.0, 100.5, "R4", "#000"), (112.0, 100.0, "L5", "#000"),
-           (120.0, 101.0, "L6", "#000"), (100.0, 108.0, "L7", "#000")]
+    pts = [
+        (100.0, 100.0, "L4", "#000"),
+        (101.0, 100.5, "R4", "#000"),
+        (112.0, 100.0, "L5", "#000"),
+        (120.0, 101.0, "L6", "#000"),
+        (100.0, 108.0, "L7", "#000"),
+    ]
     placed = place_labels(pts)
     assert [p[3] for p in placed] == ["L4/R4", "L5", "L6", "L7"]
     boxes = []
@@ -477,5 +512,5 @@ def test_report_axes_scale_with_their_data():
         x0 = x if anchor == "start" else x - w
         boxes.append((x0, y - 8, x0 + w, y + 2))
     for i, a in enumerate(boxes):
-        for b in boxes[i + 1:]:
+        for b in boxes[i + 1 :]:
             assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)

@@ -11,8 +11,13 @@ import yaml
 
 from mavshared.errors import ConfigError
 from mission.config import DEFAULT_MAX_DESCENT_M_S, parse_config
-from mission.flight.feedforward import (body_z_ned, feedforward_acceleration, fit_acceleration_lag, fit_linear_drag,
-                                        identification_direction_enu)
+from mission.flight.feedforward import (
+    body_z_ned,
+    feedforward_acceleration,
+    fit_acceleration_lag,
+    fit_linear_drag,
+    identification_direction_enu,
+)
 from mission.flight.limits import BINDING, effective_limits
 from mission.planning.minsnap import KinematicLimits, peak_kinematics, stretch, stretch_needed
 from mission.planning.pipeline import plan_mission
@@ -89,11 +94,13 @@ def test_retime_only_the_legs_over_the_limit(plan):
             assert leg.factor == pytest.approx(pk / lim.descent_m_s, rel=2e-3) and leg.bound_by == "descent_m_s"
     assert peak_kinematics(new.after)["descent_m_s"] <= lim.descent_m_s * 1.001
     # same geometry, hovers unchanged, viewpoint times moved with the legs before them
-    np.testing.assert_allclose(new.after.evaluate(new.viewpoint_times_s), plan.after.evaluate(plan.viewpoint_times_s),
-                               atol=1e-6)
+    np.testing.assert_allclose(
+        new.after.evaluate(new.viewpoint_times_s), plan.after.evaluate(plan.viewpoint_times_s), atol=1e-6
+    )
     assert rep.duration_after_s == pytest.approx(new.after.duration_s)
     assert rep.duration_after_s - rep.duration_before_s == pytest.approx(
-        sum(leg.duration_after_s - leg.duration_before_s for leg in rep.legs))
+        sum(leg.duration_after_s - leg.duration_before_s for leg in rep.legs)
+    )
     hold = plan.config.planning.hold_s
     vt = new.viewpoint_times_s
     for t in vt:  # at rest through each hover
@@ -107,8 +114,9 @@ def test_retime_within_limits_is_the_same_plan(plan):
 
 # --- vehicle limits -----------------------------------------------------------------------------------------
 def test_px4_limits_from_params():
-    vl = effective_limits("px4", {"MPC_XY_VEL_MAX": 12.0, "MPC_Z_VEL_MAX_DN": 1.5, "MPC_ACC_HOR_MAX": 5.0,
-                                  "MPC_TILTMAX_AIR": 45.0})
+    vl = effective_limits(
+        "px4", {"MPC_XY_VEL_MAX": 12.0, "MPC_Z_VEL_MAX_DN": 1.5, "MPC_ACC_HOR_MAX": 5.0, "MPC_TILTMAX_AIR": 45.0}
+    )
     assert vl.limits.descent_m_s == pytest.approx(1.5 * 0.85)  # binds in offboard: 15 % margin
     assert vl.limits.accel_xy_m_s2 == pytest.approx(5.0 * 0.98)  # g tan 45 = 9.8 is looser than MPC_ACC_HOR_MAX
     assert vl.source["accel_xy_m_s2"] == "MPC_ACC_HOR_MAX"
@@ -116,8 +124,9 @@ def test_px4_limits_from_params():
 
 
 def test_ardupilot_limits_from_params_in_si():
-    vl = effective_limits("ardupilot", {"WPNAV_SPEED_DN": 150.0, "WPNAV_ACCEL_Z": 100.0, "PSC_JERK_XY": 5.0,
-                                        "ANGLE_MAX": 3000.0})
+    vl = effective_limits(
+        "ardupilot", {"WPNAV_SPEED_DN": 150.0, "WPNAV_ACCEL_Z": 100.0, "PSC_JERK_XY": 5.0, "ANGLE_MAX": 3000.0}
+    )
     assert vl.limits.descent_m_s == pytest.approx(1.5 * 0.98)
     assert vl.limits.accel_up_m_s2 == vl.limits.accel_down_m_s2 == pytest.approx(0.98)
     assert vl.limits.jerk_xy_m_s3 == pytest.approx(5.0 * 0.85) and "PSC_JERK_XY" in BINDING

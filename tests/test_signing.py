@@ -24,13 +24,13 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_udp_port  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
+from realutil import plan_short  # noqa: E402
 
 from mavshared.signing import ClockedSigning, install, timestamp_now  # noqa: E402
 from mission.flight.link import open_connection  # noqa: E402
 from mission.flight.sitl_process import SitlProcess, project_env  # noqa: E402
-from netutil import free_udp_port  # noqa: E402
-from realutil import plan_short  # noqa: E402
 from sitl.server import SitlServer  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -75,8 +75,9 @@ class _Vehicle:
 
     def __init__(self, key: bytes):
         self.gcs_port = free_udp_port()
-        self.srv = SitlServer(autopilot="px4", speedup=10.0, out=f"udp:127.0.0.1:{self.gcs_port}", home=HOME,
-                              signing_key=key)
+        self.srv = SitlServer(
+            autopilot="px4", speedup=10.0, out=f"udp:127.0.0.1:{self.gcs_port}", home=HOME, signing_key=key
+        )
         self.srv.start()
         assert self.srv.wait_ready()
         self.gcs = open_connection(f"udp:127.0.0.1:{self.gcs_port}", flavour="px4", signing_key=key)
@@ -216,8 +217,14 @@ def _mission(*argv: str, env: dict | None = None, process: bool = False, timeout
     """``mission ARGV``: in this process (``mission.cli.main``, its stdout/stderr captured), or with ``process`` as
     a child (what a crew runs: exit status, one line on stderr, no traceback)."""
     if process:
-        return subprocess.run([sys.executable, "-m", "mission", *argv], capture_output=True, text=True, cwd=REPO,
-                              env=env or project_env(), timeout=timeout_s)
+        return subprocess.run(
+            [sys.executable, "-m", "mission", *argv],
+            capture_output=True,
+            text=True,
+            cwd=REPO,
+            env=env or project_env(),
+            timeout=timeout_s,
+        )
     from mission import cli
 
     out, err = io.StringIO(), io.StringIO()
@@ -282,8 +289,19 @@ def test_mission_upload_and_fly_signed_and_refused_without_the_key(tmp_path, key
     srv._stderr.seek(0)
     texts.append(srv._stderr.read())
     # a signed flight: `mission fly --sitl` hands the key to its SITL in a private file and flies signed
-    r = _mission("fly", str(plan), "--sitl", "--speedup", "10", "--json", "--signing-key-file", str(raw_file),
-                 "--log", str(tmp_path / "flight.jsonl"), timeout_s=240)
+    r = _mission(
+        "fly",
+        str(plan),
+        "--sitl",
+        "--speedup",
+        "10",
+        "--json",
+        "--signing-key-file",
+        str(raw_file),
+        "--log",
+        str(tmp_path / "flight.jsonl"),
+        timeout_s=240,
+    )
     assert r.returncode in (0, 3), r.stderr[-2000:]
     assert '"tracking"' in r.stdout
     texts += [r.stdout, r.stderr]
@@ -292,8 +310,14 @@ def test_mission_upload_and_fly_signed_and_refused_without_the_key(tmp_path, key
 
 def test_bad_keys_are_one_line_and_never_repeated(tmp_path):
     bad = "ab" * 31 + "zz"
-    r = subprocess.run([sys.executable, "-m", "sitl.cli", "serve", "--signing-key", bad], capture_output=True,
-                       text=True, cwd=REPO, env=project_env(), timeout=60)
+    r = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "serve", "--signing-key", bad],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=project_env(),
+        timeout=60,
+    )
     _one_line_error(r, 2, "--signing-key", "64 hex digits")
     assert bad not in r.stderr and "abab" not in r.stderr
     short = "cd" * 20
@@ -307,8 +331,16 @@ def test_bad_keys_are_one_line_and_never_repeated(tmp_path):
     r = _mission("upload", str(tmp_path), "--connect", "udp:127.0.0.1:1", env={"MISSION_SIGNING_KEY": "12" * 16})
     _one_line_error(r, 2, "MISSION_SIGNING_KEY")
     assert "1212" not in r.stderr
-    r = _mission("upload", str(tmp_path), "--connect", "udp:127.0.0.1:1", "--signing-key", "ef" * 32,
-                 "--signing-key-file", str(f))
+    r = _mission(
+        "upload",
+        str(tmp_path),
+        "--connect",
+        "udp:127.0.0.1:1",
+        "--signing-key",
+        "ef" * 32,
+        "--signing-key-file",
+        str(f),
+    )
     _one_line_error(r, 2, "give one of them")
     assert "efef" not in r.stderr
 
@@ -319,6 +351,7 @@ def test_a_signed_client_drops_unsigned_and_wrongly_signed_frames_of_a_fake_vehi
     link = open_connection(f"udp:127.0.0.1:{port}", signing_key=key)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
+
         def hb(enc, custom_mode: int) -> bytes:
             return _frame(enc, enc.heartbeat_encode(2, 12, 1, custom_mode, 3))
 
@@ -359,13 +392,16 @@ def test_ardupilot_flavour_over_tcp_refuses_unsigned_clients(key):
         for enc in (_encoder(None), _encoder(secrets.token_bytes(32))):
             c = socket.create_connection(("127.0.0.1", port))
             conns.append(c)
-            for m in (enc.param_set_encode(1, 1, b"WPNAV_SPEED", 321.0, 9),
-                      enc.command_long_encode(1, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0),
-                      enc.set_mode_encode(1, 1, 4),  # GUIDED
-                      enc.mission_count_encode(1, 1, 1, 0)):
+            for m in (
+                enc.param_set_encode(1, 1, b"WPNAV_SPEED", 321.0, 9),
+                enc.command_long_encode(1, 1, 400, 0, 1, 21196, 0, 0, 0, 0, 0),
+                enc.set_mode_encode(1, 1, 4),  # GUIDED
+                enc.mission_count_encode(1, 1, 1, 0),
+            ):
                 c.sendall(_frame(enc, m))
-        assert _wait(lambda: sum(sg.refused_unsigned.values()) >= 4 and sum(sg.refused_bad_signature.values()) >= 4,
-                     srv), (sg.refused_unsigned, sg.refused_bad_signature)
+        assert _wait(
+            lambda: sum(sg.refused_unsigned.values()) >= 4 and sum(sg.refused_bad_signature.values()) >= 4, srv
+        ), (sg.refused_unsigned, sg.refused_bad_signature)
         ap = srv.autopilot
         assert not ap.armed and ap.mode == "STABILIZE" and ap.params["WPNAV_SPEED"] == before
         assert ap.mission_items == []

@@ -16,10 +16,10 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_udp_port  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from sitl.server import SitlServer  # noqa: E402
-from netutil import free_udp_port  # noqa: E402
 
 SPEEDUP = 8.0
 EKF_DELAY_S = 6.0
@@ -30,8 +30,9 @@ class Gcs:
     """pymavlink client that keeps reading (so its UDP buffer never overflows) and remembers the latest messages."""
 
     def __init__(self, port: int):
-        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190,
-                                               dialect="ardupilotmega")
+        self.conn = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="ardupilotmega"
+        )
         self.last: dict[str, object] = {}
         self.seen: list[tuple[float, object]] = []
 
@@ -75,15 +76,17 @@ class Gcs:
 
     def heartbeat(self):
         n0 = len(self.seen)
-        return self.wait(lambda: next((m for _, m in self.seen[n0:] if m.get_type() == "HEARTBEAT"), None), 5,
-                         "HEARTBEAT")
+        return self.wait(
+            lambda: next((m for _, m in self.seen[n0:] if m.get_type() == "HEARTBEAT"), None), 5, "HEARTBEAT"
+        )
 
 
 @pytest.fixture
 def ap_sitl():
     port = free_udp_port()
-    srv = SitlServer(autopilot="ardupilot", speedup=SPEEDUP, out=f"udp:127.0.0.1:{port}", home=HOME,
-                     ekf_ready_delay_s=EKF_DELAY_S)
+    srv = SitlServer(
+        autopilot="ardupilot", speedup=SPEEDUP, out=f"udp:127.0.0.1:{port}", home=HOME, ekf_ready_delay_s=EKF_DELAY_S
+    )
     srv.start()
     srv.wait_ready()
     gcs = Gcs(port)
@@ -190,8 +193,11 @@ def test_ardupilot_guided_streams_timeout_land(ap_sitl):
     # the first HEARTBEAT read after the disarm can be one sent before it (a loaded machine reads late): the one
     # that says disarmed must say LAND and standby
     n0 = len(gcs.seen)
-    hb = gcs.wait(lambda: next((m for _, m in gcs.seen[n0:] if m.get_type() == "HEARTBEAT" and not m.base_mode & 128),
-                               None), 5, "a disarmed HEARTBEAT")
+    hb = gcs.wait(
+        lambda: next((m for _, m in gcs.seen[n0:] if m.get_type() == "HEARTBEAT" and not m.base_mode & 128), None),
+        5,
+        "a disarmed HEARTBEAT",
+    )
     assert (hb.base_mode, hb.custom_mode, hb.system_status) == (89, 9, 3)
 
 
@@ -210,8 +216,12 @@ def test_ardupilot_mission_start_from_ground(ap_sitl, last_cmd):
     gcs.wait(lambda: srv.sim_time_s > EKF_DELAY_S, 5, "EKF ready")
     lat0, lon0 = HOME[0], HOME[1]
     lat1 = int(round((lat0 + 12.0 / 111_320.0) * 1e7))
-    items = [(0, 0, 16, 0, 0, 0.0), (1, 6, 22, 0, 0, 6.0), (2, 6, 16, lat1, int(lon0 * 1e7), 6.0),
-             (3, 6, 21, lat1, int(lon0 * 1e7), 0.0) if last_cmd == 21 else (3, 3, 20, 0, 0, 0.0)]
+    items = [
+        (0, 0, 16, 0, 0, 0.0),
+        (1, 6, 22, 0, 0, 6.0),
+        (2, 6, 16, lat1, int(lon0 * 1e7), 6.0),
+        (3, 6, 21, lat1, int(lon0 * 1e7), 0.0) if last_cmd == 21 else (3, 3, 20, 0, 0, 0.0),
+    ]
     gcs.conn.mav.mission_count_send(1, 1, len(items), 0)
     sent = set()
 

@@ -13,11 +13,12 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_udp_port  # noqa: E402
+
 from mission.flight.flightlog import FlightLog  # noqa: E402
 from mission.flight.link import connect, mavlink  # noqa: E402
 from mission.flight.session import VehicleSession  # noqa: E402
 from sitl.server import SitlServer  # noqa: E402
-from netutil import free_udp_port  # noqa: E402
 
 HOME = (31.2304, 121.4737, 10.0)
 START, STOP = mavlink.MAV_CMD_IMAGE_START_CAPTURE, mavlink.MAV_CMD_IMAGE_STOP_CAPTURE
@@ -120,8 +121,10 @@ def test_ardupilot_capture_follows_cam1_type(tmp_path):
         srv.stop()
     srv, link, log, s = _session("ardupilot", tmp_path, params={"CAM1_TYPE": 1})
     try:
+
         def send(*a):
             assert s.command(*a) == mavlink.MAV_RESULT_ACCEPTED
+
         assert s.command(START, 0, 0, 5, 9) == mavlink.MAV_RESULT_DENIED  # a sequence needs an interval
         _single_interval_stop(s, log, 1, send)
         assert s.state.image_captured == 0 and s.state.camera_feedback == s.state.images
@@ -146,9 +149,10 @@ def test_a_mavlink_camera_component_gets_the_capture_commands_and_its_images_the
         s.wait(lambda: s.clock.started, 10.0, "telemetry")
         assert s.camera_component is None  # camera=False: a bare PX4
         camera = mavlink.MAVLink(None, srcSystem=link.target_system, srcComponent=mavlink.MAV_COMP_ID_CAMERA)
-        for msg in (camera.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
-                    camera.camera_image_captured_encode(123, 0, 0, 312304000, 1214737000, 10000, 0, [1, 0, 0, 0], 0,
-                                                        1, b"")):
+        for msg in (
+            camera.heartbeat_encode(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0),
+            camera.camera_image_captured_encode(123, 0, 0, 312304000, 1214737000, 10000, 0, [1, 0, 0, 0], 0, 1, b""),
+        ):
             msg.pack(camera)  # fills the header with the camera's ids, as received from the wire
             s._handle(msg, time.perf_counter())
         assert s.camera_component == mavlink.MAV_COMP_ID_CAMERA

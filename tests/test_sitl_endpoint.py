@@ -15,12 +15,12 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
+from netutil import free_port  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
 
 from sitl.endpoint import EndpointError, MavlinkEndpoint, parse_url  # noqa: E402
 from sitl.server import SitlServer  # noqa: E402
-from netutil import free_port  # noqa: E402
 
 
 def _recv_until(ep: MavlinkEndpoint, pred, wall_timeout_s=3.0):
@@ -181,18 +181,21 @@ def test_local_geodesy_matches_pymap3d():
         assert math.dist((n, e, d), ned) < 0.01
 
 
-@pytest.mark.parametrize("args, needle", [
-    (["serve", "--autopilot", "inav"], "--autopilot"),
-    (["serve", "--speedup", "0"], "--speedup"),
-    (["serve", "--home", "95,0,0"], "--home"),
-    (["serve", "--out", "serial:/dev/ttyS0"], "unsupported scheme"),
-    (["serve", "--config", "/nonexistent.yaml"], "--config"),
-    (["serve", "--wind", "/nonexistent.yaml"], "--wind"),
-    (["serve", "--wind", "pyproject.toml"], "pyproject.toml"),
-    (["serve", "--param", "CAM1_TYPE"], "--param"),
-    (["serve", "--param", "CAM1_TYPE=x"], "--param"),
-    (["serve", "--speedup", "max", "--param", "CAM9_TYPE=1"], "CAM9_TYPE"),
-])
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["serve", "--autopilot", "inav"], "--autopilot"),
+        (["serve", "--speedup", "0"], "--speedup"),
+        (["serve", "--home", "95,0,0"], "--home"),
+        (["serve", "--out", "serial:/dev/ttyS0"], "unsupported scheme"),
+        (["serve", "--config", "/nonexistent.yaml"], "--config"),
+        (["serve", "--wind", "/nonexistent.yaml"], "--wind"),
+        (["serve", "--wind", "pyproject.toml"], "pyproject.toml"),
+        (["serve", "--param", "CAM1_TYPE"], "--param"),
+        (["serve", "--param", "CAM1_TYPE=x"], "--param"),
+        (["serve", "--speedup", "max", "--param", "CAM9_TYPE=1"], "CAM9_TYPE"),
+    ],
+)
 def test_cli_bad_input_one_line_exit_2(args, needle):
     r = subprocess.run([sys.executable, "-m", "sitl.cli", *args], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
@@ -215,8 +218,9 @@ def test_home_from_config_block_and_override(tmp_path):
     assert SitlServer(config_path=cfg, home=(1.0, 2.0, 3.0)).home == (1.0, 2.0, 3.0)
     data["home"] = {"lat_deg": 122.3}
     cfg.write_text(yaml.safe_dump(data))
-    r = subprocess.run([sys.executable, "-m", "sitl.cli", "serve", "--config", str(cfg)], capture_output=True,
-                       text=True, timeout=30)
+    r = subprocess.run(
+        [sys.executable, "-m", "sitl.cli", "serve", "--config", str(cfg)], capture_output=True, text=True, timeout=30
+    )
     assert r.returncode == 2 and r.stderr.strip() == f"sitl: {cfg}: home.lat_deg: 122.3 outside -90..90"
 
 
@@ -225,8 +229,9 @@ def test_ardupilot_over_tcpin_like_serial0():
     """The ArduPilot recording's link: TCP (SERIAL0, 5760 style) with a pymavlink tcp: client."""
     port = free_port(socket.SOCK_STREAM)
     with SitlServer(autopilot="ardupilot", speedup=5.0, out=f"tcpin:127.0.0.1:{port}") as srv:
-        gcs = mavutil.mavlink_connection(f"tcp:127.0.0.1:{port}", source_system=255, source_component=190,
-                                         dialect="ardupilotmega")
+        gcs = mavutil.mavlink_connection(
+            f"tcp:127.0.0.1:{port}", source_system=255, source_component=190, dialect="ardupilotmega"
+        )
         hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
         assert hb is not None and (hb.autopilot, hb.custom_mode) == (3, 0)
         gcs.mav.command_long_send(1, 1, 176, 0, 1, 4, 0, 0, 0, 0, 0)
@@ -243,8 +248,9 @@ def test_wind_file_replaces_the_vehicle_configs_wind():
     from sitl.server import SitlServer
 
     calm = SitlServer(out=f"udp:127.0.0.1:{free_port()}")
-    windy = SitlServer(out=f"udp:127.0.0.1:{free_port()}",
-                       wind_path=Path(__file__).resolve().parents[1] / "configs" / "wind_5ms.yaml")
+    windy = SitlServer(
+        out=f"udp:127.0.0.1:{free_port()}", wind_path=Path(__file__).resolve().parents[1] / "configs" / "wind_5ms.yaml"
+    )
     for srv in (calm, windy):
         srv.sim.step(None, 500)  # 1 s on the ground, disarmed: the wind model runs
     assert np.linalg.norm(calm.sim.wind_ned_m_s) == 0.0

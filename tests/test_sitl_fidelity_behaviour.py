@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import math
 import os
-import time
 
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 
 from netutil import free_udp_port  # noqa: E402
+from test_sitl_ardupilot_pymavlink import Gcs  # noqa: E402
+
 from sitl.ardupilot_boot import AP_BOOT_REAL_S  # noqa: E402
 from sitl.server import SitlServer  # noqa: E402
-from test_sitl_ardupilot_pymavlink import Gcs  # noqa: E402
 
 HOME = (31.2304, 121.4737, 10.0)
 GUIDED, STABILIZE = 4, 0
@@ -50,14 +50,21 @@ def test_ardupilot_boot_heartbeat_no_space_and_a_guided_set_while_booting_is_los
         assert hb.system_status == MAV_STATE_BOOT and srv.sim_time_s < _phase_s("boot_end", delay)
         n0 = len(gcs.seen)
         gcs.conn.mav.mission_count_send(1, 1, 3, 0)
-        ack = gcs.wait(lambda: next((m for _, m in gcs.seen[n0:] if m.get_type() == "MISSION_ACK"), None), 5,
-                       "MISSION_ACK")
+        ack = gcs.wait(
+            lambda: next((m for _, m in gcs.seen[n0:] if m.get_type() == "MISSION_ACK"), None), 5, "MISSION_ACK"
+        )
         assert ack.type == 4  # MAV_MISSION_NO_SPACE
         gcs.wait(lambda: "Only 0 items are supported" in gcs.texts_since(n0), 5, "the STATUSTEXT")
         assert gcs.command(176, 1, GUIDED).result == 0 and srv.autopilot.mode == "GUIDED"
         assert srv.sim_time_s < _phase_s("boot_end", delay)
-        booted = gcs.wait(lambda: next((m for _, m in gcs.seen[n0:] if m.get_type() == "HEARTBEAT"
-                                        and m.system_status == MAV_STATE_STANDBY), None), 5, "booted HEARTBEAT")
+        booted = gcs.wait(
+            lambda: next(
+                (m for _, m in gcs.seen[n0:] if m.get_type() == "HEARTBEAT" and m.system_status == MAV_STATE_STANDBY),
+                None,
+            ),
+            5,
+            "booted HEARTBEAT",
+        )
         assert booted.custom_mode == STABILIZE and "ArduPilot Ready" in gcs.texts_since(n0)
         gcs.wait(lambda: srv.sim_time_s > _phase_s("rc_switch", delay) + 0.05, 5, "the RC switch's reading")
         assert gcs.command(176, 1, GUIDED).result == 0
@@ -67,8 +74,11 @@ def test_ardupilot_boot_heartbeat_no_space_and_a_guided_set_while_booting_is_los
         # MISSION_COUNT is taken once booted
         n2 = len(gcs.seen)
         gcs.conn.mav.mission_count_send(1, 1, 2, 0)
-        req = gcs.wait(lambda: next((m for _, m in gcs.seen[n2:] if m.get_type() in ("MISSION_REQUEST",
-                                                                                     "MISSION_ACK")), None), 5, "req")
+        req = gcs.wait(
+            lambda: next((m for _, m in gcs.seen[n2:] if m.get_type() in ("MISSION_REQUEST", "MISSION_ACK")), None),
+            5,
+            "req",
+        )
         assert req.get_type() == "MISSION_REQUEST"
     finally:
         srv.stop()
@@ -137,8 +147,9 @@ def _upload_rally(gcs: Gcs, frame: int, lat: float, lon: float, alt_m: float) ->
             assert [m.type for m in msgs if m.get_type() == "MISSION_ACK"] == [0]
             return
         if not sent and any(m.get_type() in ("MISSION_REQUEST", "MISSION_REQUEST_INT") for m in msgs):
-            gcs.conn.mav.mission_item_int_send(1, 1, 0, frame, 5100, 0, 1, 0, 0, 0, 0, int(round(lat * 1e7)),
-                                               int(round(lon * 1e7)), alt_m, 2)
+            gcs.conn.mav.mission_item_int_send(
+                1, 1, 0, frame, 5100, 0, 1, 0, 0, 0, 0, int(round(lat * 1e7)), int(round(lon * 1e7)), alt_m, 2
+            )
             sent = True
 
 
@@ -158,8 +169,11 @@ def _rtl_from(srv: SitlServer, gcs: Gcs, north: float) -> tuple[float, float]:
 
 
 def _frame_texts(srv: SitlServer, t_from: float, t_to: float) -> list[tuple[float, int]]:
-    return [(t, sev) for t, sev, text in srv.autopilot.statustexts if text == "RTL: unsupported MAV_FRAME"
-            and t_from <= t < t_to]
+    return [
+        (t, sev)
+        for t, sev, text in srv.autopilot.statustexts
+        if text == "RTL: unsupported MAV_FRAME" and t_from <= t < t_to
+    ]
 
 
 def test_px4_rtl_safe_point_frames():

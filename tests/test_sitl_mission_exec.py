@@ -3,6 +3,7 @@
 Checks: waypoints reached in order within the acceptance radius, captures emitted with positions, hold times in
 simulated time, speed ~ cruise / DO_CHANGE_SPEED, ROI yaw, RTL / LAND hand-over flags, ArduPilot seq-0 home skip.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,8 +18,10 @@ import pytest  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from mavshared.mission_item import MissionItem  # noqa: E402
-from sitl.dynamics import QuadrotorParams  # noqa: E402
-from sitl.dynamics import yaw_from_quat  # noqa: E402
+from sitl.dynamics import (
+    QuadrotorParams,  # noqa: E402
+    yaw_from_quat,  # noqa: E402
+)
 from sitl.mission_exec import MissionExecutor, trapezoid_profile  # noqa: E402
 from sitl.simulator import Simulator  # noqa: E402
 
@@ -47,8 +50,9 @@ def fly(exe: MissionExecutor, t_max_s: float, stop=lambda e: e.finished):
     while sim.t_s < t_max_s:
         est = sim.estimate()
         sp = exe.update(sim.t_s, est)
-        trace.append((sim.t_s, est.pos_ned_m.copy(), est.vel_ned_m_s.copy(), yaw_from_quat(est.quat_wxyz),
-                      exe.current_seq))
+        trace.append(
+            (sim.t_s, est.pos_ned_m.copy(), est.vel_ned_m_s.copy(), yaw_from_quat(est.quat_wxyz), exe.current_seq)
+        )
         if stop(exe):
             break
         sim.step(sp, EXEC_DIV)
@@ -94,15 +98,15 @@ def test_px4_small_mission_on_simulator():
     roi_n, roi_e = 15.0, 60.0
     roi_x, roi_y = ll(roi_n, roi_e)
     items = [
-        nav(0, 22, alt=10.0),                                     # takeoff 10 m
-        nav(1, 16, n=30.0, e=0.0, alt=10.0, p2=1.0),              # WP1, acceptance 1 m
-        do(2, 2000, p3=1.0),                                      # single capture
-        nav(3, 16, n=30.0, e=40.0, alt=15.0, p1=3.0, p2=1.0),     # WP2, hold 3 s
-        do(4, 178, p1=1.0, p2=2.0),                               # DO_CHANGE_SPEED 2 m/s
+        nav(0, 22, alt=10.0),  # takeoff 10 m
+        nav(1, 16, n=30.0, e=0.0, alt=10.0, p2=1.0),  # WP1, acceptance 1 m
+        do(2, 2000, p3=1.0),  # single capture
+        nav(3, 16, n=30.0, e=40.0, alt=15.0, p1=3.0, p2=1.0),  # WP2, hold 3 s
+        do(4, 178, p1=1.0, p2=2.0),  # DO_CHANGE_SPEED 2 m/s
         MissionItem(5, 6, 195, 0, 1, 0, 0, 0, 0, roi_x, roi_y, 0.0, 0),  # ROI on the ground
-        nav(6, 16, n=0.0, e=40.0, alt=10.0, p2=1.0),              # WP3
-        do(7, 203, x=1),                                          # DIGICAM shoot
-        do(8, 20),                                                # RTL (frame 2, as PX4 requires)
+        nav(6, 16, n=0.0, e=40.0, alt=10.0, p2=1.0),  # WP3
+        do(7, 203, x=1),  # DIGICAM shoot
+        do(8, 20),  # RTL (frame 2, as PX4 requires)
     ]
     cap = Capture()
     exe = MissionExecutor(items, *HOME, "px4", cap, cap.mav, params={})
@@ -110,7 +114,7 @@ def test_px4_small_mission_on_simulator():
     assert exe.finished and exe.wants_rtl and not exe.wants_land and exe.current_seq == 8
     assert exe.reached_seqs == [0, 1, 3, 6]
     targets = {0: (0.0, 0.0, -10.0), 1: (30.0, 0.0, -10.0), 3: (30.0, 40.0, -15.0), 6: (0.0, 40.0, -10.0)}
-    for t_s, seq, pos in exe.reached_log:
+    for _t_s, seq, pos in exe.reached_log:
         tgt = np.array(targets[seq])
         if seq != 0:
             assert math.hypot(*(pos[:2] - tgt[:2])) <= 1.0 + 0.02, seq  # + degE7 rounding of the target
@@ -152,9 +156,14 @@ def test_px4_small_mission_on_simulator():
 
 
 def test_ardupilot_recorded_mission_skips_home_and_lands():
-    items = [MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, int(HOME[0] * 1e7), int(HOME[1] * 1e7), HOME[2], 0),
-             nav(1, 22, alt=10.0), nav(2, 16, n=40.0, alt=10.0, p4=0.0), nav(3, 16, n=40.0, e=40.0, alt=15.0, p4=0.0),
-             nav(4, 16, n=0.0, e=40.0, alt=10.0, p4=0.0), nav(5, 21, n=0.0, e=0.0, alt=0.0, p4=0.0)]
+    items = [
+        MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, int(HOME[0] * 1e7), int(HOME[1] * 1e7), HOME[2], 0),
+        nav(1, 22, alt=10.0),
+        nav(2, 16, n=40.0, alt=10.0, p4=0.0),
+        nav(3, 16, n=40.0, e=40.0, alt=15.0, p4=0.0),
+        nav(4, 16, n=0.0, e=40.0, alt=10.0, p4=0.0),
+        nav(5, 21, n=0.0, e=0.0, alt=0.0, p4=0.0),
+    ]
     # p4 = 0: a finite yaw of 0 (north) as pymavlink sent it -- ArduPilot Copter ignores WP yaw; we honour NaN only
     items[2:5] = [replace(it, param4=math.nan) for it in items[2:5]]
     cap = Capture()
@@ -177,10 +186,12 @@ def test_ardupilot_recorded_mission_skips_home_and_lands():
 
 
 def test_interval_capture_and_gimbal_quaternion():
-    items = [nav(0, 22, alt=5.0),
-             do(1, 1000, p1=-90.0, p2=0.0),                 # gimbal straight down
-             do(2, 2000, p2=1.0, p3=3.0),                   # 3 images, 1 s apart
-             nav(3, 16, n=20.0, alt=5.0, p2=1.0)]
+    items = [
+        nav(0, 22, alt=5.0),
+        do(1, 1000, p1=-90.0, p2=0.0),  # gimbal straight down
+        do(2, 2000, p2=1.0, p3=3.0),  # 3 images, 1 s apart
+        nav(3, 16, n=20.0, alt=5.0, p2=1.0),
+    ]
     cap = Capture()
     exe = MissionExecutor(items, *HOME, "px4", cap, cap.mav, params={"MPC_XY_CRUISE": 4.0})
     fly(exe, 40.0)
@@ -200,10 +211,13 @@ def test_heading_from_waypoint_yaw_or_condition_yaw(flavour):
     if flavour == "px4":
         items = [nav(0, 22, alt=8.0), nav(1, 16, n=25.0, alt=8.0, p2=1.0, p4=90.0)]
     else:
-        items = [MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0, 0), nav(1, 22, alt=8.0),
-                 nav(2, 16, n=25.0, alt=8.0, p4=90.0),                 # p4 ignored: faces north (travel)
-                 do(3, 115, p1=90.0, p2=0.0, p3=1.0, p4=0.0),          # CONDITION_YAW 90 deg absolute
-                 nav(4, 16, n=50.0, alt=8.0, p4=math.nan)]
+        items = [
+            MissionItem(0, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0.0, 0),
+            nav(1, 22, alt=8.0),
+            nav(2, 16, n=25.0, alt=8.0, p4=90.0),  # p4 ignored: faces north (travel)
+            do(3, 115, p1=90.0, p2=0.0, p3=1.0, p4=0.0),  # CONDITION_YAW 90 deg absolute
+            nav(4, 16, n=50.0, alt=8.0, p4=math.nan),
+        ]
     cap = Capture()
     exe = MissionExecutor(items, *HOME, flavour, cap, cap.mav)
     trace = fly(exe, 60.0)
@@ -211,6 +225,7 @@ def test_heading_from_waypoint_yaw_or_condition_yaw(flavour):
 
     def yaw_deg_near(n_m):
         return min((abs(p[0] - n_m), math.degrees(y)) for _, p, _, y, _ in trace)[1]
+
     if flavour == "px4":
         assert yaw_deg_near(20.0) == pytest.approx(90.0, abs=3.0)
     else:
@@ -253,6 +268,7 @@ def test_takeoff_item_when_already_above_is_reached_without_descending():
         pos_ned_m = np.array([0.0, 0.0, -12.0])
         vel_ned_m_s = np.zeros(3)
         quat_wxyz = np.array([1.0, 0.0, 0.0, 0.0])
+
     sp = exe.update(0.0, Est())
     assert exe.reached_seqs == [0] and exe.current_seq == 1
     assert sp.pos_ned_m[2] == pytest.approx(-12.0)
@@ -281,7 +297,7 @@ def test_waypoints_are_flown_about_the_fixed_origin_when_home_has_moved():
     exe = MissionExecutor(items, home_lat, home_lon, HOME[2], "px4", cap, cap.mav, params={}, origin=HOME)
     np.testing.assert_allclose(exe.item_ned_m(items[1]), [0.0, 20.0, -10.0], atol=0.01)
     fly(exe, 40.0)
-    (t_s, seq, pos), = [r for r in exe.reached_log if r[1] == 1]
+    ((t_s, seq, pos),) = [r for r in exe.reached_log if r[1] == 1]
     assert math.hypot(pos[0] - 0.0, pos[1] - 20.0) <= 0.5 + 0.02
     lat, lon, _ = exe.ned_to_geodetic(np.array([0.0, 20.0, -10.0]))
     x, y = ll(0.0, 20.0)

@@ -4,6 +4,7 @@ Every message goes through pack() -> parse so headers (srcSystem/srcComponent), 
 are real.  Behaviour references: mavlink.io mission protocol, PX4 mavlink_mission.cpp, ArduPilot MissionItemProtocol,
 and the recordings in /work/shared/reference/.
 """
+
 from __future__ import annotations
 
 import math
@@ -39,8 +40,7 @@ class Link:
         self._veh_parser = mavlink.MAVLink(None)
         self._gcs_parser = mavlink.MAVLink(None)
         self.rx: list = []  # messages the vehicle sent, as decoded by the GCS
-        self.server = MissionServer(flavour, self._vehicle_send, self.clock, self.vehicle_mav,
-                                    home_lat_lon_alt=HOME)
+        self.server = MissionServer(flavour, self._vehicle_send, self.clock, self.vehicle_mav, home_lat_lon_alt=HOME)
 
     def _vehicle_send(self, msg) -> None:
         buf = msg.pack(self.vehicle_mav)
@@ -63,8 +63,9 @@ class Link:
         return self.gcs_mav.mission_count_encode(1, 1, n, mtype)
 
     def item(self, seq, frame, cmd, p1=0.0, p2=0.0, p3=0.0, p4=0.0, lat=0.0, lon=0.0, z=0.0, mtype=0, current=0):
-        return self.gcs_mav.mission_item_int_encode(1, 1, seq, frame, cmd, current, 1, p1, p2, p3, p4,
-                                                    int(round(lat * 1e7)), int(round(lon * 1e7)), z, mtype)
+        return self.gcs_mav.mission_item_int_encode(
+            1, 1, seq, frame, cmd, current, 1, p1, p2, p3, p4, int(round(lat * 1e7)), int(round(lon * 1e7)), z, mtype
+        )
 
     def upload(self, items: list, mtype: int = 0, answer_legacy_with_unsupported: bool = True) -> list:
         """Upload like MAVSDK: answer each request with the item; a legacy MISSION_REQUEST is answered with
@@ -106,19 +107,23 @@ def acks(msgs) -> list[tuple[int, int]]:
 
 def recorded_px4_mission(link: Link) -> list:
     """The 3-item mission MAVSDK uploaded in px4_sih_mavsdk_session (takeoff, waypoint, RTL in frame 2)."""
-    return [link.item(0, 6, 22, p4=math.nan, lat=31.2304, lon=121.4737, z=10.0, current=1),
-            link.item(1, 6, 16, p1=1.0, p4=math.nan, lat=31.2305, lon=121.4737, z=12.0),
-            link.item(2, 2, 20)]
+    return [
+        link.item(0, 6, 22, p4=math.nan, lat=31.2304, lon=121.4737, z=10.0, current=1),
+        link.item(1, 6, 16, p1=1.0, p4=math.nan, lat=31.2305, lon=121.4737, z=12.0),
+        link.item(2, 2, 20),
+    ]
 
 
 def recorded_ap_mission(link: Link) -> list:
     """The 6-item mission pymavlink uploaded in ardupilot_copter_pymavlink_session (seq 0 home placeholder)."""
-    return [link.item(0, 0, 16),
-            link.item(1, 6, 22, z=10.0),
-            link.item(2, 6, 16, lat=31.2307593, lon=121.4737, z=10.0),
-            link.item(3, 6, 16, lat=31.2307593, lon=121.4741202, z=15.0),
-            link.item(4, 6, 16, lat=31.2304, lon=121.4741202, z=10.0),
-            link.item(5, 6, 21, lat=31.2304, lon=121.4737, z=0.0)]
+    return [
+        link.item(0, 0, 16),
+        link.item(1, 6, 22, z=10.0),
+        link.item(2, 6, 16, lat=31.2307593, lon=121.4737, z=10.0),
+        link.item(3, 6, 16, lat=31.2307593, lon=121.4741202, z=15.0),
+        link.item(4, 6, 16, lat=31.2304, lon=121.4741202, z=10.0),
+        link.item(5, 6, 21, lat=31.2304, lon=121.4737, z=0.0),
+    ]
 
 
 # --- PX4 ----------------------------------------------------------------------------------------------------------
@@ -129,8 +134,13 @@ def test_px4_upload_matches_recording_legacy_request_first_then_int():
     seen = link.upload(recorded_px4_mission(link))
     kinds = [(m.get_type(), getattr(m, "seq", None)) for m in seen if m.get_type().startswith("MISSION")]
     # recording: REQUEST(0), [client ACK 3], REQUEST_INT(0), REQUEST_INT(1), REQUEST_INT(2), ACK(0)
-    assert kinds == [("MISSION_REQUEST", 0), ("MISSION_REQUEST_INT", 0), ("MISSION_REQUEST_INT", 1),
-                     ("MISSION_REQUEST_INT", 2), ("MISSION_ACK", None)]
+    assert kinds == [
+        ("MISSION_REQUEST", 0),
+        ("MISSION_REQUEST_INT", 0),
+        ("MISSION_REQUEST_INT", 1),
+        ("MISSION_REQUEST_INT", 2),
+        ("MISSION_ACK", None),
+    ]
     assert all(m.target_system == GCS_SYS and m.target_component == GCS_COMP for m in seen)
     assert all(m.mission_type == 0 for m in seen)
     assert acks(seen) == [(mavlink.MAV_MISSION_ACCEPTED, 0)]
@@ -148,8 +158,19 @@ def test_px4_download_round_trip_equal_to_recording():
     assert [m.get_type() for m in got] == ["MISSION_ITEM_INT"] * 3
     sent = recorded_px4_mission(link)
     for g, s in zip(got, sent):
-        for f in ("seq", "frame", "command", "autocontinue", "param1", "param2", "param3", "x", "y", "z",
-                  "mission_type"):
+        for f in (
+            "seq",
+            "frame",
+            "command",
+            "autocontinue",
+            "param1",
+            "param2",
+            "param3",
+            "x",
+            "y",
+            "z",
+            "mission_type",
+        ):
             assert getattr(g, f) == getattr(s, f), f
         assert (math.isnan(g.param4) and math.isnan(s.param4)) or g.param4 == s.param4
     assert [g.current for g in got] == [1, 0, 0]  # as recorded: the current item is flagged
@@ -159,10 +180,12 @@ def test_px4_readback_normalises_like_px4():
     """PX4 keeps only the params it stores: waypoint yaw comes back wrapped to [0, 360), takeoff param1 and
     waypoint param3 are dropped (format_mavlink_mission_item); MAV_FRAME_MISSION items come back unchanged."""
     link = Link("px4")
-    items = [link.item(0, 6, 22, p1=15.0, p4=-90.0, lat=31.2304, lon=121.4737, z=10.0),
-             link.item(1, 6, 16, p1=2.0, p2=0.5, p3=3.0, p4=-45.0, lat=31.2305, lon=121.4737, z=12.0),
-             link.item(2, 2, 178, p1=1.0, p2=3.0, p3=-1.0, p4=0.0, z=math.nan),
-             link.item(3, 3, 16, p4=math.nan, lat=31.2306, lon=121.4737, z=12.0)]  # frame 3 in MISSION_ITEM_INT
+    items = [
+        link.item(0, 6, 22, p1=15.0, p4=-90.0, lat=31.2304, lon=121.4737, z=10.0),
+        link.item(1, 6, 16, p1=2.0, p2=0.5, p3=3.0, p4=-45.0, lat=31.2305, lon=121.4737, z=12.0),
+        link.item(2, 2, 178, p1=1.0, p2=3.0, p3=-1.0, p4=0.0, z=math.nan),
+        link.item(3, 3, 16, p4=math.nan, lat=31.2306, lon=121.4737, z=12.0),
+    ]  # frame 3 in MISSION_ITEM_INT
     assert acks(link.upload(items)) == [(0, 0)]
     got = link.download()
     assert (got[0].param1, got[0].param4) == (0.0, 270.0)
@@ -230,8 +253,7 @@ def test_px4_legacy_mission_item_float_latlon_accepted():
     assert abs(link.server.mission[0].x - 312305000) < 100 and abs(link.server.mission[0].y - 1214737000) < 100
     # in float mode PX4 does not accept the _INT frames
     m6 = link.gcs_mav.mission_item_encode(1, 1, 0, 6, 16, 0, 1, 0, 0, 0, 0, 31.2305, 121.4737, 12.0, 0)
-    assert acks(link.upload([m6], answer_legacy_with_unsupported=False)) == [
-        (mavlink.MAV_MISSION_UNSUPPORTED_FRAME, 0)]
+    assert acks(link.upload([m6], answer_legacy_with_unsupported=False)) == [(mavlink.MAV_MISSION_UNSUPPORTED_FRAME, 0)]
 
 
 def test_px4_partial_upload_times_out_and_keeps_previous():
@@ -271,8 +293,18 @@ def test_px4_out_of_sequence_item_dropped_and_rerequested():
 def test_fence_and_rally_stored_separately_px4():
     link = Link("px4")
     link.upload(recorded_px4_mission(link))
-    fence = [link.item(i, 6, 5001, p1=4.0, lat=31.2300 + 0.001 * (i in (1, 2)), lon=121.4730 + 0.001 * (i in (2, 3)),
-                       mtype=MISSION_TYPE_FENCE) for i in range(4)]
+    fence = [
+        link.item(
+            i,
+            6,
+            5001,
+            p1=4.0,
+            lat=31.2300 + 0.001 * (i in (1, 2)),
+            lon=121.4730 + 0.001 * (i in (2, 3)),
+            mtype=MISSION_TYPE_FENCE,
+        )
+        for i in range(4)
+    ]
     fence.append(link.item(4, 6, 5004, p1=15.0, lat=31.2305, lon=121.4735, mtype=MISSION_TYPE_FENCE))
     seen = link.upload(fence, MISSION_TYPE_FENCE)
     assert acks(seen) == [(mavlink.MAV_MISSION_ACCEPTED, MISSION_TYPE_FENCE)]
@@ -285,8 +317,10 @@ def test_fence_and_rally_stored_separately_px4():
     got = link.download(MISSION_TYPE_FENCE)
     assert [g.param1 for g in got] == [4.0] * 4 + [15.0] and all(g.mission_type == 1 for g in got)
     # polygon with fewer than 3 vertices is rejected (PX4 "Fence: too few vertices")
-    bad = [link.item(0, 6, 5001, p1=2.0, lat=31.23, lon=121.47, mtype=1),
-           link.item(1, 6, 5001, p1=2.0, lat=31.24, lon=121.47, mtype=1)]
+    bad = [
+        link.item(0, 6, 5001, p1=2.0, lat=31.23, lon=121.47, mtype=1),
+        link.item(1, 6, 5001, p1=2.0, lat=31.24, lon=121.47, mtype=1),
+    ]
     assert acks(link.upload(bad, MISSION_TYPE_FENCE)) == [(mavlink.MAV_MISSION_ERROR, 1)]
     assert len(link.server.fence) == 5
 
@@ -331,8 +365,9 @@ def test_ardupilot_upload_matches_recording_and_home_is_seq0():
     link = Link("ardupilot")
     seen = link.upload(recorded_ap_mission(link), answer_legacy_with_unsupported=False)
     mission_msgs = [m for m in seen if m.get_type().startswith("MISSION")]
-    assert [(m.get_type(), getattr(m, "seq", None)) for m in mission_msgs] == \
-        [("MISSION_REQUEST", s) for s in range(6)] + [("MISSION_ACK", None)]
+    assert [(m.get_type(), getattr(m, "seq", None)) for m in mission_msgs] == [
+        ("MISSION_REQUEST", s) for s in range(6)
+    ] + [("MISSION_ACK", None)]
     assert acks(seen) == [(mavlink.MAV_MISSION_ACCEPTED, 0)]
     assert "Flight plan received" in link.server.statustexts
     home = link.server.mission[0]
@@ -364,10 +399,12 @@ def test_ardupilot_accepts_rtl_any_frame_but_rejects_local_frame_and_bad_latlon(
     ok = recorded_ap_mission(link)[:5] + [link.item(5, 6, 20)]
     assert acks(link.upload(ok, answer_legacy_with_unsupported=False)) == [(mavlink.MAV_MISSION_ACCEPTED, 0)]
     before = list(link.server.mission)
-    for bad_item, code in [(link.item(1, 1, 16, lat=1.0, lon=1.0, z=5.0), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
-                           (link.item(1, 6, 16, lat=95.0, lon=1.0, z=5.0), mavlink.MAV_MISSION_INVALID_PARAM5_X),
-                           (link.item(1, 6, 16, lat=5.0, lon=190.0, z=5.0), mavlink.MAV_MISSION_INVALID_PARAM6_Y),
-                           (link.item(1, 6, 31337), mavlink.MAV_MISSION_UNSUPPORTED)]:
+    for bad_item, code in [
+        (link.item(1, 1, 16, lat=1.0, lon=1.0, z=5.0), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+        (link.item(1, 6, 16, lat=95.0, lon=1.0, z=5.0), mavlink.MAV_MISSION_INVALID_PARAM5_X),
+        (link.item(1, 6, 16, lat=5.0, lon=190.0, z=5.0), mavlink.MAV_MISSION_INVALID_PARAM6_Y),
+        (link.item(1, 6, 31337), mavlink.MAV_MISSION_UNSUPPORTED),
+    ]:
         items = [link.item(0, 0, 16), bad_item]
         assert acks(link.upload(items, answer_legacy_with_unsupported=False)) == [(code, 0)]
         assert link.server.mission == before
@@ -423,15 +460,17 @@ def test_ardupilot_readback_keeps_what_copter_stores():
     items without a location come back in frame 0 with x = y = z = 0; fence vertices frame 0, autocontinue 0; rally
     autocontinue 0."""
     link = Link("ardupilot")
-    sent = [link.item(0, 0, 16),
-            link.item(1, 6, 22, p1=5.0, p4=45.0, lat=31.2304, lon=121.4737, z=10.0),
-            link.item(2, 6, 16, p1=2.5, p2=0.3, p3=0.7, p4=123.4, lat=31.2305, lon=121.4737, z=10.0),
-            link.item(3, 6, 16, p1=0.4, lat=31.2306, lon=121.4737, z=10.0),
-            link.item(4, 3, 195, p1=1.0, p2=2.0, p3=3.0, p4=4.0, lat=31.2306, lon=121.4738, z=5.0),
-            link.item(5, 6, 19, p1=3.9, p2=5.0, p3=0.0, lat=31.2306, lon=121.4737, z=10.0),
-            link.item(6, 2, 178, p1=1.0, p2=2.5, p3=-1.0),
-            link.item(7, 2, 2000, p2=0.0, p3=1.0, p4=3.0),
-            link.item(8, 6, 21, lat=31.2304, lon=121.4737, z=0.0)]
+    sent = [
+        link.item(0, 0, 16),
+        link.item(1, 6, 22, p1=5.0, p4=45.0, lat=31.2304, lon=121.4737, z=10.0),
+        link.item(2, 6, 16, p1=2.5, p2=0.3, p3=0.7, p4=123.4, lat=31.2305, lon=121.4737, z=10.0),
+        link.item(3, 6, 16, p1=0.4, lat=31.2306, lon=121.4737, z=10.0),
+        link.item(4, 3, 195, p1=1.0, p2=2.0, p3=3.0, p4=4.0, lat=31.2306, lon=121.4738, z=5.0),
+        link.item(5, 6, 19, p1=3.9, p2=5.0, p3=0.0, lat=31.2306, lon=121.4737, z=10.0),
+        link.item(6, 2, 178, p1=1.0, p2=2.5, p3=-1.0),
+        link.item(7, 2, 2000, p2=0.0, p3=1.0, p4=3.0),
+        link.item(8, 6, 21, lat=31.2304, lon=121.4737, z=0.0),
+    ]
     assert acks(link.upload(sent, answer_legacy_with_unsupported=False)) == [(0, 0)]
     got = link.download()
     wp, wp2, roi, loiter = got[2], got[3], got[4], got[5]
@@ -443,8 +482,9 @@ def test_ardupilot_readback_keeps_what_copter_stores():
     for g, s in ((got[6], sent[6]), (got[7], sent[7])):  # no location: frame 0, x = y = z = 0, params as sent
         assert (g.frame, g.x, g.y, g.z) == (0, 0, 0, 0.0)
         assert (g.param1, g.param2, g.param3, g.param4) == pytest.approx((s.param1, s.param2, s.param3, s.param4))
-    fence = [link.item(k, 5, 5001, p1=3.0, lat=31.2304 + 1e-4 * k, lon=121.4737 + 1e-4 * (k == 1), mtype=1)
-             for k in range(3)]
+    fence = [
+        link.item(k, 5, 5001, p1=3.0, lat=31.2304 + 1e-4 * k, lon=121.4737 + 1e-4 * (k == 1), mtype=1) for k in range(3)
+    ]
     assert acks(link.upload(fence, 1, answer_legacy_with_unsupported=False)) == [(0, 1)]
     assert {(g.frame, g.autocontinue, g.param1) for g in link.download(1)} == {(0, 0, 3.0)}
     rally = [link.item(0, 6, 5100, lat=31.2306, lon=121.4738, z=20.0, mtype=2)]
@@ -457,8 +497,9 @@ def test_px4_readback_fence_autocontinue_0_rally_relabelled_and_condition_yaw_re
     """PX4 752ecd3d1b as measured: fence items come back with autocontinue 0, rally points keep it and come back in
     frame 5/6 for 0/3/5/6 (int mode); CONDITION_YAW is refused with MAV_MISSION_UNSUPPORTED."""
     link = Link("px4")
-    fence = [link.item(k, 5, 5001, p1=3.0, lat=31.2304 + 1e-4 * k, lon=121.4737 + 1e-4 * (k == 1), mtype=1)
-             for k in range(3)]
+    fence = [
+        link.item(k, 5, 5001, p1=3.0, lat=31.2304 + 1e-4 * k, lon=121.4737 + 1e-4 * (k == 1), mtype=1) for k in range(3)
+    ]
     link.upload(fence, 1)
     assert {(g.frame, g.autocontinue) for g in link.download(1)} == {(5, 0)}
     for frame, back in ((0, 5), (3, 6), (5, 5), (6, 6)):

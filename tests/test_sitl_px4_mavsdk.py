@@ -111,8 +111,9 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
             dlon = 15.0 / (111_320.0 * math.cos(math.radians(lat0)))
             items = [
                 MissionItem(0, 6, 16, 1, 1, 0.0, 0.0, 0.0, math.nan, int((lat0 + dlat) * 1e7), int(lon0 * 1e7), 6.0, 0),
-                MissionItem(1, 6, 16, 0, 1, 0.0, 0.0, 0.0, math.nan, int((lat0 + dlat) * 1e7),
-                            int((lon0 + dlon) * 1e7), 6.0, 0),
+                MissionItem(
+                    1, 6, 16, 0, 1, 0.0, 0.0, 0.0, math.nan, int((lat0 + dlat) * 1e7), int((lon0 + dlon) * 1e7), 6.0, 0
+                ),
             ]
             mis.upload_mission(items)
             downloaded = mis.download_mission()
@@ -133,13 +134,14 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
             wait_until(lambda: tel.flight_mode() == FlightMode.MISSION, 10, "MISSION mode again")
             # finished = the last item reported reached (MAVSDK: current == total after MISSION_ITEM_REACHED)
             wait_until(lambda: any(c == t == 2 for c, t in progress), 60, "mission finished")
+
             # reached within NAV_ACC_RAD (2 m, PX4's multicopter default), then the vehicle holds (mission executor's choice of
             # hold point: where the last item was accepted)
             def holding_near_last_wp():
                 pv = tel.position_velocity_ned()
                 p, v = pv.position, pv.velocity
-                return (math.hypot(p.north_m - 15.0, p.east_m - 15.0) < 2.5
-                        and math.hypot(v.north_m_s, v.east_m_s) < 0.3)
+                return math.hypot(p.north_m - 15.0, p.east_m - 15.0) < 2.5 and math.hypot(v.north_m_s, v.east_m_s) < 0.3
+
             wait_until(holding_near_last_wp, 30, "holding near the last waypoint")
             assert tel.flight_mode() == FlightMode.MISSION
         else:
@@ -153,8 +155,10 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
 
         def circle_sp(t):
             a = omega * t
-            return (PositionNedYaw(c_n + radius * math.cos(a), c_e + radius * math.sin(a), alt_d, 0.0),
-                    VelocityNedYaw(-speed * math.sin(a), speed * math.cos(a), 0.0, 0.0))
+            return (
+                PositionNedYaw(c_n + radius * math.cos(a), c_e + radius * math.sin(a), alt_d, 0.0),
+                VelocityNedYaw(-speed * math.sin(a), speed * math.cos(a), 0.0, 0.0),
+            )
 
         off.set_position_velocity_ned(*circle_sp(0.0))
         off.start()
@@ -183,8 +187,9 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
 
 # ---------------------------------------------------------------------------------------------- pymavlink checks
 def _gcs(port: int):
-    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245, source_component=190,
-                                      dialect="common")
+    conn = mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}", source_system=245, source_component=190, dialect="common"
+    )
     # A test that waits on the sim clock does not read the socket meanwhile; at 5x the SITL sends ~1400
     # datagrams/s, so drain before every command (_cmd) or the ACK can be dropped by a full receive buffer.
     return conn
@@ -249,6 +254,7 @@ def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
 
     # failsafe action Land after a 2 s hold delay (INT32 param bytewise-encoded, as MAVSDK/QGC send it to PX4)
     import struct
+
     gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", struct.unpack("<f", struct.pack("<i", 4))[0], 6)
     gcs.mav.param_set_send(1, 1, b"COM_FAIL_ACT_T", 2.0, 9)
     wait_until(lambda: ap.p("COM_OBL_RC_ACT") == 4 and ap.p("COM_FAIL_ACT_T") == 2.0, 5, "failsafe params")
@@ -279,8 +285,11 @@ def test_px4_offboard_refused_without_stream_then_loss_failsafe(px4_sitl):
     assert 4.95 <= delay <= 5.15, f"failsafe {delay:.3f} s after the last setpoint"
     assert "Failsafe activated" in [t for _, _, t in ap.statustexts]
     assert ap.mode == "AUTO.LOITER"  # Hold first (PX4 failsafe hold delay COM_FAIL_ACT_T)
-    hb = wait_until(lambda: (lambda m: m if m.custom_mode == 50593792 else None)(_heartbeat_mode(gcs)), 10,
-                    "HEARTBEAT with AUTO.LOITER")
+    hb = wait_until(
+        lambda: (lambda m: m if m.custom_mode == 50593792 else None)(_heartbeat_mode(gcs)),
+        10,
+        "HEARTBEAT with AUTO.LOITER",
+    )
     assert hb.base_mode == 157
     wait_until(lambda: ap.mode == "AUTO.LAND", 10, "failsafe action Land")
     t_land = next(t for t, e in reversed(ap.events) if e == "mode AUTO.LOITER -> AUTO.LAND")
@@ -314,8 +323,9 @@ def test_px4_offboard_loss_position_action_without_rc_descends_and_lands(px4_sit
     texts = [t for _, _, t in ap.statustexts]
     assert texts.index("Failsafe activated") < texts.index("Landing detected") < texts.index("Disarmed by landing")
     assert ap.mode == "OFFBOARD"
-    hb = wait_until(lambda: (lambda m: m if not m.base_mode & 128 else None)(_heartbeat_mode(gcs)), 10,
-                    "a disarmed HEARTBEAT")
+    hb = wait_until(
+        lambda: (lambda m: m if not m.base_mode & 128 else None)(_heartbeat_mode(gcs)), 10, "a disarmed HEARTBEAT"
+    )
     assert hb.custom_mode == 6 << 16
 
 
@@ -366,10 +376,17 @@ def test_px4_protocol_basics(px4_sitl):
         m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
         if m is not None:
             names[m.param_id] = m
-    assert {"COM_OF_LOSS_T", "COM_OBL_RC_ACT", "MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "RTL_RETURN_ALT",
-            "NAV_ACC_RAD"} <= set(names)
+    assert {
+        "COM_OF_LOSS_T",
+        "COM_OBL_RC_ACT",
+        "MIS_TAKEOFF_ALT",
+        "MPC_XY_CRUISE",
+        "RTL_RETURN_ALT",
+        "NAV_ACC_RAD",
+    } <= set(names)
     assert names["COM_OBL_RC_ACT"].param_type == 6  # INT32, bytewise-encoded like PX4
     import struct
+
     as_float = struct.unpack("<f", struct.pack("<i", 4))[0]  # what MAVSDK sends for set_param_int(.., 4) on PX4
     gcs.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", as_float, 6)
     wait_until(lambda: srv.autopilot.p("COM_OBL_RC_ACT") == 4, 5, "int param set bytewise")
@@ -456,8 +473,11 @@ def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
         wait_until(tel.armed, 10, "armed")
         modes = set()
         mis.start_mission()
-        wait_until(lambda: modes.add(tel.flight_mode()) or tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH, 60,
-                   "RTL after the mission")
+        wait_until(
+            lambda: modes.add(tel.flight_mode()) or tel.flight_mode() == FlightMode.RETURN_TO_LAUNCH,
+            60,
+            "RTL after the mission",
+        )
         assert FlightMode.MISSION in modes
         wait_until(lambda: not tel.armed(), 90, "landed at home and disarmed")
         p = tel.position_velocity_ned().position
@@ -505,9 +525,21 @@ def test_px4_command_results_as_commander_gives_them(px4_sitl):
     gcs.close()
     link = connect(f"udpin:127.0.0.1:{port}", flavour="px4", timeout_s=10.0)
     try:
-        wp = OurItem(seq=0, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=16, current=1, autocontinue=1, param1=0.0,
-                     param2=0.5, param3=0.0, param4=math.nan, x=int(round(HOME[0] * 1e7)),
-                     y=int(round(HOME[1] * 1e7)), z=3.0, mission_type=MISSION_TYPE_MISSION)
+        wp = OurItem(
+            seq=0,
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=16,
+            current=1,
+            autocontinue=1,
+            param1=0.0,
+            param2=0.5,
+            param3=0.0,
+            param4=math.nan,
+            x=int(round(HOME[0] * 1e7)),
+            y=int(round(HOME[1] * 1e7)),
+            z=3.0,
+            mission_type=MISSION_TYPE_MISSION,
+        )
         upload(link, [wp], MISSION_TYPE_MISSION)
         link.mav.command_long_send(1, 1, 300, 0, 0, 0, 0, 0, 0, 0, 0)
         ack = link.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=5)

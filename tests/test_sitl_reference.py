@@ -70,10 +70,18 @@ def test_setpoint_time_is_its_stamp_only_on_the_autopilot_clock():
 
 
 def _cubic_setpoint(t_ref: float, coast_s: float) -> Setpoint:
-    return Setpoint(pos_ned_m=np.array([1.0, 2.0, -5.0]), vel_ned_m_s=np.array([0.5, -1.0, 0.0]),
-                    acc_ned_m_s2=np.array([0.2, 0.0, 0.1]), yaw_rad=0.3, yaw_rate_rad_s=0.4,
-                    jerk_ned_m_s3=np.array([-0.6, 0.3, 0.0]), yaw_acc_rad_s2=-0.5,
-                    t_ref_s=t_ref, horizon_s=HORIZON_S, coast_s=coast_s)
+    return Setpoint(
+        pos_ned_m=np.array([1.0, 2.0, -5.0]),
+        vel_ned_m_s=np.array([0.5, -1.0, 0.0]),
+        acc_ned_m_s2=np.array([0.2, 0.0, 0.1]),
+        yaw_rad=0.3,
+        yaw_rate_rad_s=0.4,
+        jerk_ned_m_s3=np.array([-0.6, 0.3, 0.0]),
+        yaw_acc_rad_s2=-0.5,
+        t_ref_s=t_ref,
+        horizon_s=HORIZON_S,
+        coast_s=coast_s,
+    )
 
 
 def _taylor(sp: Setpoint, tau: float):
@@ -105,15 +113,21 @@ def test_coasting_continues_at_constant_acceleration_for_coast_s_then_holds():
     ref = PropagatedReference(sp)
     h = ref.at(HORIZON_S)
     r = ref.at(HORIZON_S + 2.0)
-    np.testing.assert_allclose(r.pos_ned_m, h.pos_ned_m + np.array(h.vel_ned_m_s) * 2.0
-                               + np.array(h.acc_ned_m_s2) * 2.0, atol=1e-12)  # a d^2/2 with d = 2
+    np.testing.assert_allclose(
+        r.pos_ned_m, h.pos_ned_m + np.array(h.vel_ned_m_s) * 2.0 + np.array(h.acc_ned_m_s2) * 2.0, atol=1e-12
+    )  # a d^2/2 with d = 2
     assert r.jerk_ned_m_s3 is None and r.yaw_acc_rad_s2 is None  # constant acceleration: no higher feedforward
     np.testing.assert_allclose(ref.at(HORIZON_S + 30.0).pos_ned_m, ref.at(HORIZON_S + 3.0).pos_ned_m, atol=1e-12)
 
 
 def test_propagation_keeps_masked_fields_masked():
-    sp = Setpoint(pos_ned_m=np.array([0.0, math.nan, -3.0]), vel_ned_m_s=np.array([1.0, math.nan, 0.0]),
-                  yaw_rate_rad_s=0.2, t_ref_s=0.0, horizon_s=HORIZON_S)
+    sp = Setpoint(
+        pos_ned_m=np.array([0.0, math.nan, -3.0]),
+        vel_ned_m_s=np.array([1.0, math.nan, 0.0]),
+        yaw_rate_rad_s=0.2,
+        t_ref_s=0.0,
+        horizon_s=HORIZON_S,
+    )
     r = PropagatedReference(sp).at(0.05)
     assert r.pos_ned_m[0] == pytest.approx(0.05) and math.isnan(r.pos_ned_m[1]) and r.pos_ned_m[2] == -3.0
     assert math.isnan(r.vel_ned_m_s[1]) and r.acc_ned_m_s2 is None and r.yaw_rad is None
@@ -136,12 +150,26 @@ def _fly_sampled_figure_eight(propagate: bool, rate_hz: float = 50.0):
         t_k = k * period
         full = figure_eight_reference(t_k)
         jerk, snap, yaw_acc = est.push(t_k, full.acc_ned_m_s2, full.yaw_rate_rad_s)
-        sp = Setpoint(pos_ned_m=full.pos_ned_m, vel_ned_m_s=full.vel_ned_m_s, acc_ned_m_s2=full.acc_ned_m_s2,
-                      yaw_rad=full.yaw_rad, yaw_rate_rad_s=full.yaw_rate_rad_s)
+        sp = Setpoint(
+            pos_ned_m=full.pos_ned_m,
+            vel_ned_m_s=full.vel_ned_m_s,
+            acc_ned_m_s2=full.acc_ned_m_s2,
+            yaw_rad=full.yaw_rad,
+            yaw_rate_rad_s=full.yaw_rate_rad_s,
+        )
         if propagate:
-            sp = Setpoint(pos_ned_m=sp.pos_ned_m, vel_ned_m_s=sp.vel_ned_m_s, acc_ned_m_s2=sp.acc_ned_m_s2,
-                          yaw_rad=sp.yaw_rad, yaw_rate_rad_s=sp.yaw_rate_rad_s, jerk_ned_m_s3=jerk, snap_ned_m_s4=snap,
-                          yaw_acc_rad_s2=yaw_acc, t_ref_s=t_k, horizon_s=HORIZON_S)
+            sp = Setpoint(
+                pos_ned_m=sp.pos_ned_m,
+                vel_ned_m_s=sp.vel_ned_m_s,
+                acc_ned_m_s2=sp.acc_ned_m_s2,
+                yaw_rad=sp.yaw_rad,
+                yaw_rate_rad_s=sp.yaw_rate_rad_s,
+                jerk_ned_m_s3=jerk,
+                snap_ned_m_s4=snap,
+                yaw_acc_rad_s2=yaw_acc,
+                t_ref_s=t_k,
+                horizon_s=HORIZON_S,
+            )
         for _ in range(steps):
             sim.step(sp, 1)
             ref = figure_eight_reference(sim.t_s)
@@ -170,15 +198,20 @@ def test_autopilot_times_each_setpoint_and_estimates_feedforward_only_from_on_cl
 
     from sitl.autopilot import Autopilot, AutopilotConfig
 
-    ap = Autopilot(Simulator(QuadrotorParams()), AutopilotConfig(flavour=flavour), lambda m: None,
-                   mavlink.MAVLink(None, srcSystem=1, srcComponent=1))
+    ap = Autopilot(
+        Simulator(QuadrotorParams()),
+        AutopilotConfig(flavour=flavour),
+        lambda m: None,
+        mavlink.MAVLink(None, srcSystem=1, srcComponent=1),
+    )
     if not ap.px4:
         ap.mode = "GUIDED"  # ArduCopter takes targets only in GUIDED
     ap.sim.step(None, 500)  # t = 1.0 s
     for k in range(3):  # a smooth stream on the autopilot's clock (arrival quantised as in the SITL's loop)
         t_stamp = 0.91 + 0.02 * k
-        ap._accept_external(0, [0.0, 0.0, -5.0], [1.0, 0.0, 0.0], [0.1 * k, 0.0, 0.0], 0.0, 0.05 * k,
-                            int(round(t_stamp * 1000)))
+        ap._accept_external(
+            0, [0.0, 0.0, -5.0], [1.0, 0.0, 0.0], [0.1 * k, 0.0, 0.0], 0.0, 0.05 * k, int(round(t_stamp * 1000))
+        )
     ext = ap._ext
     assert ext.t_ref_s == pytest.approx(0.95) and ext.t_rx_s == pytest.approx(1.0)
     np.testing.assert_allclose(ext.jerk, [5.0, 0.0, 0.0], atol=1e-9)  # 0.1 m/s^2 per 20 ms

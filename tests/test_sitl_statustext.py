@@ -42,6 +42,8 @@ def test_the_mission_server_speaks_through_the_autopilots_sender():
     ap._mission_server._statustext("Operation timeout", SEV_CRITICAL)
     ap._statustext("Takeoff detected")
     texts = [m for m in out if m.get_type() == "STATUSTEXT"]
-    assert [(m.text, m.id) for m in texts][-2:] == [("Operation timeout\t", texts[-2].id), ("Takeoff detected\t",
-                                                                                          texts[-2].id + 1)]
+    assert [(m.text, m.id) for m in texts][-2:] == [
+        ("Operation timeout\t", texts[-2].id),
+        ("Takeoff detected\t", texts[-2].id + 1),
+    ]
     assert [t for _, _, t in ap.statustexts][-2:] == ["Operation timeout", "Takeoff detected"]

@@ -33,9 +33,11 @@ P = QuadrotorParams()
 
 
 def hover_state(pos_ned_m, yaw_rad: float = 0.0) -> VehicleState:
-    return VehicleState(pos_ned_m=np.array(pos_ned_m, float),
-                        quat_wxyz=np.array([math.cos(yaw_rad / 2), 0, 0, math.sin(yaw_rad / 2)]),
-                        motor_thrust_n=np.full(4, P.weight_n / 4))
+    return VehicleState(
+        pos_ned_m=np.array(pos_ned_m, float),
+        quat_wxyz=np.array([math.cos(yaw_rad / 2), 0, 0, math.sin(yaw_rad / 2)]),
+        motor_thrust_n=np.full(4, P.weight_n / 4),
+    )
 
 
 def wrap(a: float) -> float:
@@ -43,6 +45,7 @@ def wrap(a: float) -> float:
 
 
 # -- dynamics ------------------------------------------------------------------------------------
+
 
 def test_free_fall_matches_half_g_t_squared():
     p = dataclasses.replace(P, drag_coeff_frd_n_per_m_s=(0.0, 0.0, 0.0))
@@ -115,6 +118,7 @@ def test_mixer_signs_match_frd_conventions():
 
 # -- ground --------------------------------------------------------------------------------------
 
+
 def test_disarmed_stays_on_ground_even_with_a_climb_setpoint():
     sim = Simulator(P)
     sim.step(Setpoint(pos_ned_m=np.array([0.0, 0.0, -10.0])), 1000)
@@ -151,6 +155,7 @@ def test_takeoff_land_and_stay_without_bounce():
 
 
 # -- controller ----------------------------------------------------------------------------------
+
 
 def test_hover_holds_position_within_5cm():
     sim = Simulator(P)
@@ -266,12 +271,12 @@ def test_figure_eight_in_5_m_s_wind_with_gusts_within_paper_028m():
 
 def test_drag_compensation_matters():
     e_on, _, _ = _track_figure_eight(None, controller_rate_hz=250.0)
-    e_off, _, _ = _track_figure_eight(
-        None, gains=ControllerGains(drag_compensation=False), controller_rate_hz=250.0)
+    e_off, _, _ = _track_figure_eight(None, gains=ControllerGains(drag_compensation=False), controller_rate_hz=250.0)
     assert e_off.max() > 5 * e_on.max()
 
 
 # -- wind / config -------------------------------------------------------------------------------
+
 
 def test_gusts_have_configured_std_and_are_seeded():
     wp = WindParams(steady_ned_m_s=(3.0, 4.0, 0.0), gust_std_ned_m_s=(1.0, 0.5, 0.0), gust_length_scale_m=5.0)
@@ -301,9 +306,12 @@ def test_config_loads_and_bad_field_is_one_line_value_error():
 def test_estimate_noise_is_configurable_and_controller_still_holds():
     from sitl.simulator import EstimateNoise
 
-    sim = Simulator(P, initial_state=hover_state([0.0, 0.0, -5.0]),
-                    estimate_noise=EstimateNoise(pos_std_m=0.01, vel_std_m_s=0.02, att_std_rad=0.002,
-                                                 gyro_std_rad_s=0.005), seed=4)
+    sim = Simulator(
+        P,
+        initial_state=hover_state([0.0, 0.0, -5.0]),
+        estimate_noise=EstimateNoise(pos_std_m=0.01, vel_std_m_s=0.02, att_std_rad=0.002, gyro_std_rad_s=0.005),
+        seed=4,
+    )
     assert np.array_equal(Simulator(P).estimate().pos_ned_m, np.zeros(3))  # default: no noise
     sim.arm()
     sim.step(Setpoint(pos_ned_m=np.array([0.0, 0.0, -5.0]), yaw_rad=0.0), 1000)

@@ -20,8 +20,12 @@ def naive_eval(traj, t, d):
     for ti in np.clip(t, 0, bounds[-1]):
         i = min(max(np.searchsorted(bounds, ti, side="right") - 1, 0), traj.num_segments - 1)
         tau = ti - bounds[i]
-        out.append([np.polyval(np.polyder(traj.coeffs[i, ::-1, a], d) if d else traj.coeffs[i, ::-1, a], tau)
-                    for a in range(3)])
+        out.append(
+            [
+                np.polyval(np.polyder(traj.coeffs[i, ::-1, a], d) if d else traj.coeffs[i, ::-1, a], tau)
+                for a in range(3)
+            ]
+        )
     return np.array(out)
 
 

@@ -17,6 +17,14 @@ import queue
 import time
 
 import pytest
+from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402  (MAVSDK 4 native binding)
+from mavsdk.plugins.mission_raw.mission_raw import MissionItem as MavsdkClientItem  # noqa: E402
+from mavsdk.plugins.mission_raw.mission_raw import MissionRaw  # noqa: E402
+from mavsdk.plugins.mission_raw_server.mission_raw_server import (  # noqa: E402
+    MissionRawServer,
+    MissionRawServerResult,
+)
+from netutil import free_udp_port  # noqa: E402
 
 from mavshared.mission_item import (
     CMD_DO_SET_ROI_LOCATION,
@@ -34,20 +42,10 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.link import connect, mavlink
 from mission.flight.download import download, download_with_report
+from mission.flight.link import connect, mavlink
 from mission.flight.readback import compare
 from mission.flight.upload import clear, upload
-
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402  (MAVSDK 4 native binding)
-from mavsdk.plugins.mission_raw.mission_raw import MissionItem as MavsdkClientItem  # noqa: E402
-from mavsdk.plugins.mission_raw.mission_raw import MissionRaw  # noqa: E402
-from mavsdk.plugins.mission_raw_server.mission_raw_server import (  # noqa: E402
-    MissionRawServer,
-    MissionRawServerResult,
-)
-
-from netutil import free_udp_port  # noqa: E402
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -62,33 +60,94 @@ STALL_RESENDS = 2
 def crane_mission(n_waypoints: int = 15, mission_type: int = MISSION_TYPE_MISSION) -> list[MissionItem]:
     """~20 items as the generator will emit them: takeoff, ROI, photo capture, waypoints around a crane, RTL."""
     items: list[dict] = [
-        dict(frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_TAKEOFF, current=1, p=(0.0, 0.0, 0.0, NAN),
-             x=LAT0_E7, y=LON0_E7, z=12.5),
-        dict(frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_DO_SET_ROI_LOCATION, p=(0.0, 0.0, 0.0, 0.0),
-             x=LAT0_E7 + 1234, y=LON0_E7 + 4321, z=35.0),
+        dict(
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_NAV_TAKEOFF,
+            current=1,
+            p=(0.0, 0.0, 0.0, NAN),
+            x=LAT0_E7,
+            y=LON0_E7,
+            z=12.5,
+        ),
+        dict(
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_DO_SET_ROI_LOCATION,
+            p=(0.0, 0.0, 0.0, 0.0),
+            x=LAT0_E7 + 1234,
+            y=LON0_E7 + 4321,
+            z=35.0,
+        ),
         dict(frame=FRAME_MISSION, command=CMD_IMAGE_START_CAPTURE, p=(0.0, 2.0, 0.0, 0.0), x=0, y=0, z=NAN),
     ]
     for i in range(n_waypoints):
-        items.append(dict(frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, p=(0.5, 0.3, 0.0, NAN),
-                          x=LAT0_E7 + 97 * i, y=LON0_E7 - 61 * i, z=20.0 + 0.25 * i))
-    items.append(dict(frame=FRAME_MISSION, command=mavlink.MAV_CMD_IMAGE_STOP_CAPTURE, p=(0.0, 0.0, 0.0, 0.0), x=0, y=0, z=NAN))
+        items.append(
+            dict(
+                frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+                command=CMD_NAV_WAYPOINT,
+                p=(0.5, 0.3, 0.0, NAN),
+                x=LAT0_E7 + 97 * i,
+                y=LON0_E7 - 61 * i,
+                z=20.0 + 0.25 * i,
+            )
+        )
+    items.append(
+        dict(frame=FRAME_MISSION, command=mavlink.MAV_CMD_IMAGE_STOP_CAPTURE, p=(0.0, 0.0, 0.0, 0.0), x=0, y=0, z=NAN)
+    )
     items.append(dict(frame=FRAME_MISSION, command=CMD_NAV_RETURN_TO_LAUNCH, p=(0.0, 0.0, 0.0, 0.0), x=0, y=0, z=0.0))
-    return [MissionItem(seq=i, frame=d["frame"], command=d["command"], current=d.get("current", 0), autocontinue=1,
-                        param1=d["p"][0], param2=d["p"][1], param3=d["p"][2], param4=d["p"][3],
-                        x=d["x"], y=d["y"], z=d["z"], mission_type=mission_type) for i, d in enumerate(items)]
+    return [
+        MissionItem(
+            seq=i,
+            frame=d["frame"],
+            command=d["command"],
+            current=d.get("current", 0),
+            autocontinue=1,
+            param1=d["p"][0],
+            param2=d["p"][1],
+            param3=d["p"][2],
+            param4=d["p"][3],
+            x=d["x"],
+            y=d["y"],
+            z=d["z"],
+            mission_type=mission_type,
+        )
+        for i, d in enumerate(items)
+    ]
 
 
 def from_mavsdk(item) -> MissionItem:
-    return MissionItem(seq=item.seq, frame=item.frame, command=item.command, current=item.current,
-                       autocontinue=item.autocontinue, param1=item.param1, param2=item.param2, param3=item.param3,
-                       param4=item.param4, x=item.x, y=item.y, z=item.z, mission_type=item.mission_type)
+    return MissionItem(
+        seq=item.seq,
+        frame=item.frame,
+        command=item.command,
+        current=item.current,
+        autocontinue=item.autocontinue,
+        param1=item.param1,
+        param2=item.param2,
+        param3=item.param3,
+        param4=item.param4,
+        x=item.x,
+        y=item.y,
+        z=item.z,
+        mission_type=item.mission_type,
+    )
 
 
 def to_mavsdk_client(item: MissionItem) -> MavsdkClientItem:
-    return MavsdkClientItem(seq=item.seq, frame=item.frame, command=item.command, current=item.current,
-                            autocontinue=item.autocontinue, param1=item.param1, param2=item.param2,
-                            param3=item.param3, param4=item.param4, x=item.x, y=item.y, z=item.z,
-                            mission_type=item.mission_type)
+    return MavsdkClientItem(
+        seq=item.seq,
+        frame=item.frame,
+        command=item.command,
+        current=item.current,
+        autocontinue=item.autocontinue,
+        param1=item.param1,
+        param2=item.param2,
+        param3=item.param3,
+        param4=item.param4,
+        x=item.x,
+        y=item.y,
+        z=item.z,
+        mission_type=item.mission_type,
+    )
 
 
 def same_bits(a: float, b: float) -> bool:
@@ -105,7 +164,9 @@ def assert_identical(sent: list[MissionItem], got: list[MissionItem]) -> None:
     assert len(got) == len(sent)
     for a, b in zip(sent, got):
         for name in ("seq", "frame", "command", "current", "autocontinue", "x", "y", "mission_type"):
-            assert getattr(a, name) == getattr(b, name), f"seq {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}"
+            assert getattr(a, name) == getattr(b, name), (
+                f"seq {a.seq} {name}: sent {getattr(a, name)}, got {getattr(b, name)}"
+            )
         for name in ("param1", "param2", "param3", "param4", "z"):
             assert same_bits(f32(getattr(a, name)), getattr(b, name)), f"seq {a.seq} {name}"
     assert compare(sent, got, "generic") == []
@@ -170,19 +231,36 @@ def test_download_from_mission_raw_server(vehicle):
     assert_identical(items, download(link))
 
 
-@pytest.mark.parametrize("mission_type, command, frame", [
-    (MISSION_TYPE_FENCE, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, FRAME_GLOBAL_INT),
-    (MISSION_TYPE_RALLY, CMD_NAV_RALLY_POINT, FRAME_GLOBAL_RELATIVE_ALT_INT),
-])
+@pytest.mark.parametrize(
+    "mission_type, command, frame",
+    [
+        (MISSION_TYPE_FENCE, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, FRAME_GLOBAL_INT),
+        (MISSION_TYPE_RALLY, CMD_NAV_RALLY_POINT, FRAME_GLOBAL_RELATIVE_ALT_INT),
+    ],
+)
 def test_fence_and_rally_are_kept_apart_from_the_mission(vehicle, mission_type, command, frame):
     ap, link = vehicle
     mission = crane_mission()
     upload(link, mission)
     ap.next_incoming()
-    other = [MissionItem(seq=i, frame=frame, command=command, current=0, autocontinue=1,
-                         param1=4.0 if mission_type == MISSION_TYPE_FENCE else 0.0, param2=0.0, param3=0.0, param4=0.0,
-                         x=LAT0_E7 + 1000 * (i % 2), y=LON0_E7 + 1000 * (i // 2), z=0.0 if mission_type == 1 else 30.0,
-                         mission_type=mission_type) for i in range(4)]
+    other = [
+        MissionItem(
+            seq=i,
+            frame=frame,
+            command=command,
+            current=0,
+            autocontinue=1,
+            param1=4.0 if mission_type == MISSION_TYPE_FENCE else 0.0,
+            param2=0.0,
+            param3=0.0,
+            param4=0.0,
+            x=LAT0_E7 + 1000 * (i % 2),
+            y=LON0_E7 + 1000 * (i // 2),
+            z=0.0 if mission_type == 1 else 30.0,
+            mission_type=mission_type,
+        )
+        for i in range(4)
+    ]
     upload(link, other, mission_type)
     assert_identical(other, ap.next_incoming())  # MAVSDK reports fence/rally uploads through the same callback
     assert_identical(other, download(link, mission_type))
@@ -200,9 +278,23 @@ def test_clear_reaches_mission_raw_server(vehicle):
 
 def test_200_items_upload_and_download_under_5_s(vehicle):
     ap, link = vehicle
-    items = [MissionItem(seq=i, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, current=int(i == 0),
-                         autocontinue=1, param1=0.0, param2=1.0, param3=0.0, param4=NAN, x=LAT0_E7 + 50 * i,
-                         y=LON0_E7 + 30 * i, z=15.0 + i * 0.1) for i in range(200)]
+    items = [
+        MissionItem(
+            seq=i,
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_NAV_WAYPOINT,
+            current=int(i == 0),
+            autocontinue=1,
+            param1=0.0,
+            param2=1.0,
+            param3=0.0,
+            param4=NAN,
+            x=LAT0_E7 + 50 * i,
+            y=LON0_E7 + 30 * i,
+            z=15.0 + i * 0.1,
+        )
+        for i in range(200)
+    ]
     up = upload(link, items)
     back, down = download_with_report(link)
     assert_identical(items, back)

@@ -20,6 +20,7 @@ import time
 from dataclasses import replace
 
 import pytest
+from netutil import free_udp_port  # noqa: E402
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import (
@@ -42,14 +43,13 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.link import connect, mavlink, mavutil, open_connection, pymavlink_device
 from mission.flight.download import download, download_with_report
+from mission.flight.link import connect, mavlink, mavutil, open_connection, pymavlink_device
 from mission.flight.link_quality import quality_of
 from mission.flight.mission_transfer import RESULT_MEANING, MissionTransferError
 from mission.flight.readback import compare
 from mission.flight.upload import clear, upload
 from mission.flight.verified_upload import upload_verified
-from netutil import free_udp_port  # noqa: E402
 
 pytestmark = pytest.mark.timeout(60)
 
@@ -70,28 +70,77 @@ def wait_until(predicate, timeout_s: float = 5.0) -> bool:
 
 
 def mission(n_waypoints: int = 15, mission_type: int = MISSION_TYPE_MISSION, land: bool = False) -> list[MissionItem]:
-    rows = [(FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, NAN), LAT0_E7, LON0_E7, 12.5),
-            (FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_DO_SET_ROI_LOCATION, (0.0, 0.0, 0.0, 0.0), LAT0_E7 + 1234, LON0_E7 + 4321, 35.0),
-            (FRAME_MISSION, CMD_IMAGE_START_CAPTURE, (0.0, 2.0, 0.0, 0.0), 0, 0, 0.0)]
-    rows += [(FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_WAYPOINT, (0.5, 0.3, 0.0, NAN), LAT0_E7 + 97 * i, LON0_E7 - 61 * i,
-              20.0 + 0.25 * i) for i in range(n_waypoints)]
+    rows = [
+        (FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, NAN), LAT0_E7, LON0_E7, 12.5),
+        (
+            FRAME_GLOBAL_RELATIVE_ALT_INT,
+            CMD_DO_SET_ROI_LOCATION,
+            (0.0, 0.0, 0.0, 0.0),
+            LAT0_E7 + 1234,
+            LON0_E7 + 4321,
+            35.0,
+        ),
+        (FRAME_MISSION, CMD_IMAGE_START_CAPTURE, (0.0, 2.0, 0.0, 0.0), 0, 0, 0.0),
+    ]
+    rows += [
+        (
+            FRAME_GLOBAL_RELATIVE_ALT_INT,
+            CMD_NAV_WAYPOINT,
+            (0.5, 0.3, 0.0, NAN),
+            LAT0_E7 + 97 * i,
+            LON0_E7 - 61 * i,
+            20.0 + 0.25 * i,
+        )
+        for i in range(n_waypoints)
+    ]
     if land:
         rows.append((FRAME_GLOBAL_RELATIVE_ALT_INT, CMD_NAV_LAND, (0.0, 0.0, 0.0, 0.0), LAT0_E7, LON0_E7, 0.0))
     rows.append((FRAME_MISSION, CMD_NAV_RETURN_TO_LAUNCH, (0.0, 0.0, 0.0, 0.0), 0, 0, 0.0))
-    return [MissionItem(seq=i, frame=f, command=c, current=int(i == 0), autocontinue=1, param1=p[0], param2=p[1],
-                        param3=p[2], param4=p[3], x=x, y=y, z=z, mission_type=mission_type)
-            for i, (f, c, p, x, y, z) in enumerate(rows)]
+    return [
+        MissionItem(
+            seq=i,
+            frame=f,
+            command=c,
+            current=int(i == 0),
+            autocontinue=1,
+            param1=p[0],
+            param2=p[1],
+            param3=p[2],
+            param4=p[3],
+            x=x,
+            y=y,
+            z=z,
+            mission_type=mission_type,
+        )
+        for i, (f, c, p, x, y, z) in enumerate(rows)
+    ]
 
 
 def waypoints(n: int, mission_type: int = MISSION_TYPE_MISSION) -> list[MissionItem]:
-    return [MissionItem(seq=i, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, command=CMD_NAV_WAYPOINT, current=0, autocontinue=1,
-                        param1=0.0, param2=1.0, param3=0.0, param4=NAN, x=LAT0_E7 + 10 * i, y=LON0_E7 + 7 * i,
-                        z=10.0 + 0.5 * i, mission_type=mission_type) for i in range(n)]
+    return [
+        MissionItem(
+            seq=i,
+            frame=FRAME_GLOBAL_RELATIVE_ALT_INT,
+            command=CMD_NAV_WAYPOINT,
+            current=0,
+            autocontinue=1,
+            param1=0.0,
+            param2=1.0,
+            param3=0.0,
+            param4=NAN,
+            x=LAT0_E7 + 10 * i,
+            y=LON0_E7 + 7 * i,
+            z=10.0 + 0.5 * i,
+            mission_type=mission_type,
+        )
+        for i in range(n)
+    ]
 
 
 # ---------------------------------------------------------------------------------------------------------
 # The vehicle side
 # ---------------------------------------------------------------------------------------------------------
+
 
 def ardupilot_store(items: list[MissionItem], mission_type: int) -> list[MissionItem]:
     """What ArduPilot gives back for what it was sent (AP_Mission packs items into 15 bytes)."""
@@ -99,8 +148,21 @@ def ardupilot_store(items: list[MissionItem], mission_type: int) -> list[Mission
     for it in items:
         if mission_type == MISSION_TYPE_MISSION and it.seq == 0:
             lat, lon, alt = HOME_E7
-            out.append(replace(it, frame=FRAME_GLOBAL, command=CMD_NAV_WAYPOINT, x=lat, y=lon, z=alt,
-                               param1=0.0, param2=0.0, param3=0.0, param4=0.0, current=0))
+            out.append(
+                replace(
+                    it,
+                    frame=FRAME_GLOBAL,
+                    command=CMD_NAV_WAYPOINT,
+                    x=lat,
+                    y=lon,
+                    z=alt,
+                    param1=0.0,
+                    param2=0.0,
+                    param3=0.0,
+                    param4=0.0,
+                    current=0,
+                )
+            )
             continue
         params = [0.0 if math.isnan(p) else round(p, 2) for p in it.params]
         if it.command == CMD_NAV_LAND and params[3] == 0.0:
@@ -116,8 +178,21 @@ def ardupilot_store(items: list[MissionItem], mission_type: int) -> list[Mission
         if it.command == CMD_NAV_RETURN_TO_LAUNCH:
             x, y, z = 0, 0, 0.0
         autocontinue = 0 if mission_type != MISSION_TYPE_MISSION else it.autocontinue
-        out.append(replace(it, frame=frame, param1=params[0], param2=params[1], param3=params[2], param4=params[3],
-                           x=x, y=y, z=z, current=0, autocontinue=autocontinue))
+        out.append(
+            replace(
+                it,
+                frame=frame,
+                param1=params[0],
+                param2=params[1],
+                param3=params[2],
+                param4=params[3],
+                x=x,
+                y=y,
+                z=z,
+                current=0,
+                autocontinue=autocontinue,
+            )
+        )
     return out
 
 
@@ -128,20 +203,50 @@ class Vehicle:
     on `udp:` (as PX4 SITL does towards QGC/MAVSDK).
     """
 
-    def __init__(self, *, autopilot: int = mavlink.MAV_AUTOPILOT_PX4, sysid: int = 1, compid: int = 1,
-                 listen: bool = True, legacy_requests: bool = False, drop_first_count: bool = False,
-                 drop_item_once: int | None = None, drop_first_request_for: int | None = None,
-                 silent: bool = False, nack: tuple[int, int | str] | None = None, nack_download: int | None = None,
-                 nack_once: bool = False, booting_counts: int = 0,
-                 store=None, corrupt_commits: int = 0, decoy_heartbeats: bool = False, stored=None,
-                 port: int | None = None, reack_last: bool = True, drop_ack_once: bool = False,
-                 loss: float = 0.0, seed: int = 0, seq_nack: bool = False, rerequest_s: float = 0.25,
-                 max_rerequests: int = 5, stall_request: tuple[int, float] | None = None,
-                 late_seq_nack_on_request: bool = False):
+    def __init__(
+        self,
+        *,
+        autopilot: int = mavlink.MAV_AUTOPILOT_PX4,
+        sysid: int = 1,
+        compid: int = 1,
+        listen: bool = True,
+        legacy_requests: bool = False,
+        drop_first_count: bool = False,
+        drop_item_once: int | None = None,
+        drop_first_request_for: int | None = None,
+        silent: bool = False,
+        nack: tuple[int, int | str] | None = None,
+        nack_download: int | None = None,
+        nack_once: bool = False,
+        booting_counts: int = 0,
+        store=None,
+        corrupt_commits: int = 0,
+        decoy_heartbeats: bool = False,
+        stored=None,
+        port: int | None = None,
+        reack_last: bool = True,
+        drop_ack_once: bool = False,
+        loss: float = 0.0,
+        seed: int = 0,
+        seq_nack: bool = False,
+        rerequest_s: float = 0.25,
+        max_rerequests: int = 5,
+        stall_request: tuple[int, float] | None = None,
+        late_seq_nack_on_request: bool = False,
+    ):
         self.port = port or free_udp_port()
         self.autopilot, self.sysid, self.compid = autopilot, sysid, compid
-        self.legacy_requests, self.drop_first_count, self.drop_item_once = legacy_requests, drop_first_count, drop_item_once
-        self.drop_first_request_for, self.silent, self.nack, self.nack_download = drop_first_request_for, silent, nack, nack_download
+        self.legacy_requests, self.drop_first_count, self.drop_item_once = (
+            legacy_requests,
+            drop_first_count,
+            drop_item_once,
+        )
+        self.drop_first_request_for, self.silent, self.nack, self.nack_download = (
+            drop_first_request_for,
+            silent,
+            nack,
+            nack_download,
+        )
         self.nack_once = nack_once
         # ArduCopter while Copter::init_ardupilot() runs: HEARTBEAT MAV_STATE_BOOT, MISSION_COUNT -> NO_SPACE
         self.booting_counts = booting_counts
@@ -185,8 +290,13 @@ class Vehicle:
             mav.srcSystem, mav.srcComponent = self.sysid, 100
             mav.heartbeat_send(mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             mav.srcSystem, mav.srcComponent = self.sysid, self.compid
-        mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, self.autopilot, 0, 0,
-                           mavlink.MAV_STATE_BOOT if self.booting_counts > 0 else mavlink.MAV_STATE_STANDBY)
+        mav.heartbeat_send(
+            mavlink.MAV_TYPE_QUADROTOR,
+            self.autopilot,
+            0,
+            0,
+            mavlink.MAV_STATE_BOOT if self.booting_counts > 0 else mavlink.MAV_STATE_STANDBY,
+        )
 
     def _send(self, msg) -> None:
         if self.loss and self._rng.random() < self.loss:
@@ -280,8 +390,15 @@ class Vehicle:
                 self._commit([], mission_type)
                 self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
                 return
-            self._upload = dict(type=mission_type, count=msg.count, expected=0, items=[], tries=0, dropped=False,
-                                asked_at=time.monotonic())
+            self._upload = dict(
+                type=mission_type,
+                count=msg.count,
+                expected=0,
+                items=[],
+                tries=0,
+                dropped=False,
+                asked_at=time.monotonic(),
+            )
             self._request(0, mission_type)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             up = self._upload
@@ -337,7 +454,7 @@ class Vehicle:
                 item = items[msg.seq]
                 self._send(item.to_msg(self.conn.mav, 255, 190))
         elif kind == "MISSION_CLEAR_ALL":
-            for t in ((0, 1, 2) if mission_type == mavlink.MAV_MISSION_TYPE_ALL else (mission_type,)):
+            for t in (0, 1, 2) if mission_type == mavlink.MAV_MISSION_TYPE_ALL else (mission_type,):
                 self.storage[t] = []
             self._ack(mavlink.MAV_MISSION_ACCEPTED, mission_type)
 
@@ -370,9 +487,15 @@ def make_vehicle():
 # Link
 # ---------------------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("autopilot, flavour", [(mavlink.MAV_AUTOPILOT_PX4, "px4"),
-                                                (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "ardupilot"),
-                                                (mavlink.MAV_AUTOPILOT_GENERIC, "generic")])
+
+@pytest.mark.parametrize(
+    "autopilot, flavour",
+    [
+        (mavlink.MAV_AUTOPILOT_PX4, "px4"),
+        (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, "ardupilot"),
+        (mavlink.MAV_AUTOPILOT_GENERIC, "generic"),
+    ],
+)
 def test_link_detects_flavour_and_targets(make_vehicle, autopilot, flavour):
     _v, link = make_vehicle(autopilot=autopilot, sysid=42, compid=1)
     assert (link.target_system, link.target_component, link.flavour) == (42, 1, flavour)
@@ -434,15 +557,18 @@ def test_gcs_heartbeat_is_sent_at_1_hz(make_vehicle):
     assert all(0.6 < g < 1.6 for g in gaps) and 0.85 < sum(gaps) / len(gaps) < 1.25, gaps  # 1 Hz, scheduling slack
 
 
-@pytest.mark.parametrize("text, device, baud", [
-    ("udp:127.0.0.1:14540", "udpin:127.0.0.1:14540", None),
-    ("udpin://0.0.0.0:14550", "udpin:0.0.0.0:14550", None),
-    ("udpout:10.0.0.2:14555", "udpout:10.0.0.2:14555", None),
-    ("tcp:127.0.0.1:5760", "tcp:127.0.0.1:5760", None),
-    ("/dev/ttyACM0", "/dev/ttyACM0", 57600),
-    ("/dev/ttyUSB0:921600", "/dev/ttyUSB0", 921600),
-    ("serial:///dev/ttyUSB1,115200", "/dev/ttyUSB1", 115200),
-])
+@pytest.mark.parametrize(
+    "text, device, baud",
+    [
+        ("udp:127.0.0.1:14540", "udpin:127.0.0.1:14540", None),
+        ("udpin://0.0.0.0:14550", "udpin:0.0.0.0:14550", None),
+        ("udpout:10.0.0.2:14555", "udpout:10.0.0.2:14555", None),
+        ("tcp:127.0.0.1:5760", "tcp:127.0.0.1:5760", None),
+        ("/dev/ttyACM0", "/dev/ttyACM0", 57600),
+        ("/dev/ttyUSB0:921600", "/dev/ttyUSB0", 921600),
+        ("serial:///dev/ttyUSB1,115200", "/dev/ttyUSB1", 115200),
+    ],
+)
 def test_connection_strings(text, device, baud):
     assert pymavlink_device(text) == (device, baud)
 
@@ -458,6 +584,7 @@ def test_bad_connection_strings_are_one_line_errors(text):
 # MissionItem
 # ---------------------------------------------------------------------------------------------------------
 
+
 def test_item_round_trips_through_mission_item_int():
     item = mission()[3]
     mav = mavlink.MAVLink(None, 255, 190)
@@ -469,22 +596,31 @@ def test_item_round_trips_through_mission_item_int():
 
 def test_legacy_mission_item_is_converted_to_int_encoding():
     mav = mavlink.MAVLink(None, 1, 1)
-    msg = mav.mission_item_encode(255, 190, 4, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, 0, 1, 0, 1, 0, NAN,
-                                  53.54, 9.98, 20.0, 0)
+    msg = mav.mission_item_encode(
+        255, 190, 4, FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_WAYPOINT, 0, 1, 0, 1, 0, NAN, 53.54, 9.98, 20.0, 0
+    )
     item = MissionItem.from_msg(mav.decode(bytearray(msg.pack(mav))))
     # float32 carries ~7 digits: 53.54 deg comes back within 1e-5 deg (about 1 m) - why MISSION_ITEM is deprecated
     assert abs(item.x - 535_400_000) <= 100 and abs(item.y - 99_800_000) <= 100
     assert (item.seq, item.frame, item.z) == (4, FRAME_GLOBAL_RELATIVE_ALT, 20.0) and math.isnan(item.param4)
-    local = mav.mission_item_encode(255, 190, 0, mavlink.MAV_FRAME_LOCAL_NED, CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-                                    5.0, -2.5, -10.0, 0)
+    local = mav.mission_item_encode(
+        255, 190, 0, mavlink.MAV_FRAME_LOCAL_NED, CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, 5.0, -2.5, -10.0, 0
+    )
     local_item = MissionItem.from_msg(mav.decode(bytearray(local.pack(mav))))
     assert (local_item.x, local_item.y, local_item.z) == (50000, -25000, -10.0)  # local frames: metres * 1e4
 
 
-@pytest.mark.parametrize("field, value, needle", [
-    ("x", 2**31, "x=2147483648 is outside"), ("seq", -1, "seq=-1"), ("param1", "1", "param1 must be a number"),
-    ("mission_type", 3, "mission_type=3"), ("z", float("inf"), "z is infinite"), ("frame", 1.0, "frame must be an integer"),
-])
+@pytest.mark.parametrize(
+    "field, value, needle",
+    [
+        ("x", 2**31, "x=2147483648 is outside"),
+        ("seq", -1, "seq=-1"),
+        ("param1", "1", "param1 must be a number"),
+        ("mission_type", 3, "mission_type=3"),
+        ("z", float("inf"), "z is infinite"),
+        ("frame", 1.0, "frame must be an integer"),
+    ],
+)
 def test_bad_items_are_one_line_errors(field, value, needle):
     with pytest.raises(MissionError, match=needle):
         replace(waypoints(1)[0], **{field: value}).require_finite()  # infinite: fits the message, not our items
@@ -493,6 +629,7 @@ def test_bad_items_are_one_line_errors(field, value, needle):
 # ---------------------------------------------------------------------------------------------------------
 # Upload / download / clear
 # ---------------------------------------------------------------------------------------------------------
+
 
 def test_upload_and_download_200_items_fast(make_vehicle):
     v, link = make_vehicle()
@@ -581,8 +718,11 @@ def test_download_starts_again_after_an_invalid_sequence(make_vehicle):
     its real size: MissionItemProtocol get_item) and to an item received out of sequence (a late duplicate of the
     upload's): the list is not the one counted, so the download starts again from MISSION_REQUEST_LIST instead of
     failing (real ArduCopter, a rally read-back right after its upload, in a suite run)."""
-    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, late_seq_nack_on_request=True,
-                           stored={MISSION_TYPE_MISSION: waypoints(3)})
+    v, link = make_vehicle(
+        autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        late_seq_nack_on_request=True,
+        stored={MISSION_TYPE_MISSION: waypoints(3)},
+    )
     assert len(download(link)) == 3 and mavlink.MAV_MISSION_INVALID_SEQUENCE in v.acks_sent
 
 
@@ -592,13 +732,19 @@ def test_download_refused(make_vehicle):
         download(link)
 
 
-@pytest.mark.parametrize("mission_type, command", [(MISSION_TYPE_FENCE, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION),
-                                                   (MISSION_TYPE_RALLY, CMD_NAV_RALLY_POINT)])
+@pytest.mark.parametrize(
+    "mission_type, command",
+    [(MISSION_TYPE_FENCE, CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION), (MISSION_TYPE_RALLY, CMD_NAV_RALLY_POINT)],
+)
 def test_fence_and_rally_use_their_own_storage(make_vehicle, mission_type, command):
     v, link = make_vehicle()
     upload(link, mission())
-    other = [replace(it, command=command, frame=FRAME_GLOBAL_INT, param1=4.0 if mission_type == 1 else 0.0,
-                     param4=0.0, current=0) for it in waypoints(4, mission_type)]
+    other = [
+        replace(
+            it, command=command, frame=FRAME_GLOBAL_INT, param1=4.0 if mission_type == 1 else 0.0, param4=0.0, current=0
+        )
+        for it in waypoints(4, mission_type)
+    ]
     upload(link, other, mission_type)
     assert compare(other, download(link, mission_type), "px4") == []
     assert compare(mission(), download(link, MISSION_TYPE_MISSION), "px4") == []
@@ -622,6 +768,7 @@ def test_bad_upload_input_is_refused_before_sending(make_vehicle):
 # ---------------------------------------------------------------------------------------------------------
 # Compare and verified upload
 # ---------------------------------------------------------------------------------------------------------
+
 
 def test_compare_reports_a_different_mission_on_board(make_vehicle):
     ours = mission()
@@ -660,20 +807,50 @@ def test_compare_rules_per_flavour():
     assert compare([replace(wp, param1=0.5)], [replace(wp, param1=0.0)], "ardupilot") == []
     assert compare([replace(held, param4=123.0)], [replace(held, param4=0.0)], "ardupilot") == []
     assert compare([replace(held, param4=123.0)], [replace(held, param4=0.0)], "px4") != []  # PX4 keeps yaw
-    speed = MissionItem(seq=0, frame=FRAME_MISSION, command=mavlink.MAV_CMD_DO_CHANGE_SPEED, current=0, autocontinue=1,
-                        param1=1.0, param2=3.5, param3=-1.0, param4=0.0, x=0, y=0, z=0.0)
+    speed = MissionItem(
+        seq=0,
+        frame=FRAME_MISSION,
+        command=mavlink.MAV_CMD_DO_CHANGE_SPEED,
+        current=0,
+        autocontinue=1,
+        param1=1.0,
+        param2=3.5,
+        param3=-1.0,
+        param4=0.0,
+        x=0,
+        y=0,
+        z=0.0,
+    )
     assert compare([speed], [replace(speed, param2=3.509, frame=FRAME_GLOBAL)], "ardupilot") == []  # float param
     assert compare([speed], [replace(speed, param2=3.52, frame=FRAME_GLOBAL)], "ardupilot") != []
     # PX4 answers a frame-3 / frame-0 item (rally points: RTL needs 0 or 3) with its INT twin, 6 / 5
-    rally = MissionItem(seq=0, frame=FRAME_GLOBAL_RELATIVE_ALT, command=mavlink.MAV_CMD_NAV_RALLY_POINT, current=0,
-                        autocontinue=0, param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=wp.x, y=wp.y, z=20.0,
-                        mission_type=MISSION_TYPE_RALLY)
+    rally = MissionItem(
+        seq=0,
+        frame=FRAME_GLOBAL_RELATIVE_ALT,
+        command=mavlink.MAV_CMD_NAV_RALLY_POINT,
+        current=0,
+        autocontinue=0,
+        param1=0.0,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        x=wp.x,
+        y=wp.y,
+        z=20.0,
+        mission_type=MISSION_TYPE_RALLY,
+    )
     assert compare([rally], [replace(rally, frame=FRAME_GLOBAL_RELATIVE_ALT_INT)], "px4") == []
     assert compare([rally], [replace(rally, frame=FRAME_GLOBAL_INT)], "px4") != []  # AMSL is not relative
     assert compare([rally], [replace(rally, frame=FRAME_GLOBAL_RELATIVE_ALT_INT, z=21.0)], "px4") != []
     # autocontinue: not stored for fence points (PX4, ArduPilot) and rally points (ArduPilot), kept elsewhere
-    fence = replace(rally, command=CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, frame=FRAME_GLOBAL_INT, param1=4.0,
-                    autocontinue=1, mission_type=MISSION_TYPE_FENCE)
+    fence = replace(
+        rally,
+        command=CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+        frame=FRAME_GLOBAL_INT,
+        param1=4.0,
+        autocontinue=1,
+        mission_type=MISSION_TYPE_FENCE,
+    )
     assert compare([fence], [replace(fence, autocontinue=0)], "px4") == []
     assert compare([fence], [replace(fence, autocontinue=0, frame=FRAME_GLOBAL)], "ardupilot") == []
     assert compare([fence], [replace(fence, autocontinue=0, x=fence.x + 5)], "px4") != []  # position still counts
@@ -716,15 +893,25 @@ def test_upload_verified_ardupilot_like(make_vehicle):
 
 def test_upload_verified_ardupilot_fence_has_no_home_slot(make_vehicle):
     v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store)
-    fence = [replace(it, command=CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, frame=FRAME_GLOBAL_INT, param1=4.0,
-                     param4=0.0, current=0) for it in waypoints(4, MISSION_TYPE_FENCE)]
+    fence = [
+        replace(
+            it,
+            command=CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            frame=FRAME_GLOBAL_INT,
+            param1=4.0,
+            param4=0.0,
+            current=0,
+        )
+        for it in waypoints(4, MISSION_TYPE_FENCE)
+    ]
     back = upload_verified(link, fence, MISSION_TYPE_FENCE)
     assert v.counts == [4] and len(back) == 4
 
 
 def test_upload_verified_re_uploads_after_a_non_atomic_store(make_vehicle):
-    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store,
-                           corrupt_commits=1)
+    v, link = make_vehicle(
+        autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store, corrupt_commits=1
+    )
     items = mission()
     upload_verified(link, items, MISSION_TYPE_MISSION, "ardupilot", attempts=3)
     assert v.commits == 2 and v.counts == [len(items) + 1] * 2
@@ -743,6 +930,7 @@ def test_upload_verified_raises_naming_the_differences(make_vehicle):
 # ---------------------------------------------------------------------------------------------------------
 # Lost final ACK and lossy links
 # ---------------------------------------------------------------------------------------------------------
+
 
 def test_lost_final_ack_is_recovered_by_re_sending_the_last_item(make_vehicle):
     v, link = make_vehicle(drop_ack_once=True)  # PX4-like: re-ACKs a repeated last item
@@ -781,8 +969,9 @@ def test_a_transient_mission_error_is_retried_by_upload_verified(make_vehicle):
 def test_a_vehicle_still_booting_is_waited_for(make_vehicle):
     """ArduCopter as the first client after boot (measured on the real SITL): MISSION_COUNT answered NO_SPACE while
     its HEARTBEAT says MAV_STATE_BOOT; upload_verified waits for a HEARTBEAT that does not, and uploads."""
-    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store,
-                           booting_counts=1)
+    v, link = make_vehicle(
+        autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, store=ardupilot_store, booting_counts=1
+    )
     items = mission()
     back = upload_verified(link, items, MISSION_TYPE_MISSION, "ardupilot")
     assert compare(items, back, "ardupilot") == [] and v.commits == 1 and len(v.counts) == 2
@@ -817,8 +1006,14 @@ def test_a_lost_request_is_answered_ahead_without_waiting_for_the_vehicle(make_v
     send item 3, which an ArduPilot-like vehicle stores as the one it expects (MissionItemProtocol::handle_mission_item
     takes any item of seq request_i); the upload ends long before the stall does. Before, it waited for a request
     that never came, and ArduPilot's re-request only comes on its 1 s timer (docs/flight.md "Lossy links")."""
-    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, seq_nack=True,
-                           rerequest_s=1.0, max_rerequests=40, stall_request=(3, 30.0))
+    v, link = make_vehicle(
+        autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        legacy_requests=True,
+        seq_nack=True,
+        rerequest_s=1.0,
+        max_rerequests=40,
+        stall_request=(3, 30.0),
+    )
     items = waypoints(6)
     t0 = time.monotonic()
     report = upload(link, items)
@@ -830,8 +1025,14 @@ def test_a_lost_request_is_answered_ahead_without_waiting_for_the_vehicle(make_v
 def test_ardupilot_invalid_sequence_after_our_re_send_is_recovered(make_vehicle):
     """Requests for seq 3 are lost for 1.7 s: at 1.5 s we re-send item 2, the ArduPilot-like vehicle NACKs it with
     INVALID_SEQUENCE (spec: recoverable) and re-requests 3 on its 1 s timer; the upload must go on."""
-    v, link = make_vehicle(autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, legacy_requests=True, seq_nack=True,
-                           rerequest_s=1.0, max_rerequests=8, stall_request=(3, 1.7))
+    v, link = make_vehicle(
+        autopilot=mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        legacy_requests=True,
+        seq_nack=True,
+        rerequest_s=1.0,
+        max_rerequests=8,
+        stall_request=(3, 1.7),
+    )
     items = waypoints(6)
     report = upload(link, items)
     assert mavlink.MAV_MISSION_INVALID_SEQUENCE in v.acks_sent and v.acks_sent[-1] == mavlink.MAV_MISSION_ACCEPTED

@@ -36,8 +36,10 @@ def test_the_planned_trajectory_flown_exactly_has_no_violations(plan):
     t = np.arange(0.0, plan.after.duration_s, 0.02)
     pos = plan.after.evaluate(t)
     everywhere = np.ones(len(t), bool)
-    assert violations(plan, t, pos, _tracking(0.05), _vps(plan), everywhere,
-                      closest_approach(plan, t, pos, everywhere)) == []
+    assert (
+        violations(plan, t, pos, _tracking(0.05), _vps(plan), everywhere, closest_approach(plan, t, pos, everywhere))
+        == []
+    )
 
 
 def test_each_violation_is_named(plan):
@@ -45,8 +47,15 @@ def test_each_violation_is_named(plan):
     fast = slice(len(t) // 3, len(t) // 3 + 100)
     pos[fast] = pos[fast.start] + np.outer(np.arange(100) * 0.02, [5.0, 0.0, 0.0])  # 5 m/s east for 2 s
     everywhere = np.ones(len(t), bool)
-    out = violations(plan, t, pos, _tracking(1.0), _vps(plan, reached=False, source="none"), everywhere,
-                     closest_approach(plan, t, pos, everywhere))
+    out = violations(
+        plan,
+        t,
+        pos,
+        _tracking(1.0),
+        _vps(plan, reached=False, source="none"),
+        everywhere,
+        closest_approach(plan, t, pos, everywhere),
+    )
     text = " | ".join(out)
     assert "came within 1.00 m of the crane" in text
     assert "left the corridor: tracking error up to 1.00 m (corridor half-width 0.5 m)" in text
@@ -62,7 +71,7 @@ def _pushed_to(plan, distance_m: float):
     d = scene.signed_distance(pos)
     k = int(np.argmin(d))
     grad = scene.signed_distance(pos[k][None] + np.eye(3) * 1e-3) - d[k]
-    pos[k - 5:k + 5] -= (d[k] - distance_m) * grad / np.linalg.norm(grad)
+    pos[k - 5 : k + 5] -= (d[k] - distance_m) * grad / np.linalg.norm(grad)
     return t, pos
 
 
@@ -92,16 +101,24 @@ def _auto_log(plan, late_current_s: float):
     ``late_current_s`` after that (PX4 sends it up to 0.7 s of its time later)."""
     from mission.flight.build import build_mission
     from mission.flight.flightlog import FlightLog
-    from mission.frames import enu_to_geodetic
     from mission.flight.setpoints import takeoff_ground_enu_m
+    from mission.frames import enu_to_geodetic
 
     ms = build_mission(plan, end="land", flavour="px4")
     site, home = plan.config.site, takeoff_ground_enu_m(plan)
     lat, lon, alt = enu_to_geodetic(home, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)
     log = FlightLog.create(None)
     log.record("meta", None, seq_offset=0, viewpoint_seqs=ms.viewpoint_seqs, capture_seqs=ms.capture_seqs)
-    log.record("meta", None, mission_home={"lat_deg": float(lat), "lon_deg": float(lon), "alt_m": float(alt),
-                                           "local_ned_m": [0.0, 0.0, 0.0]})
+    log.record(
+        "meta",
+        None,
+        mission_home={
+            "lat_deg": float(lat),
+            "lon_deg": float(lon),
+            "alt_m": float(alt),
+            "local_ned_m": [0.0, 0.0, 0.0],
+        },
+    )
     t = 10.0
     for vp in plan.viewpoints:
         seq = ms.viewpoint_seqs[vp.name]
@@ -162,8 +179,9 @@ def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
     t_vp = sorted(r["t"] for r in log.records if r["k"] == "reached")  # each viewpoint's window opens here
 
     def image(t, vp):
-        la, lo, al = enu_to_geodetic(vp.position_enu_m, site.latitude_deg, site.longitude_deg,
-                                     site.ground_altitude_amsl_m)
+        la, lo, al = enu_to_geodetic(
+            vp.position_enu_m, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m
+        )
         log.record("cam", t, lla=[float(la), float(lo), float(al)], rel=0.0, idx=len(log.captures()), ok=1)
 
     l9, l8 = plan.viewpoints

@@ -27,21 +27,44 @@ def config_path(name: str) -> Path:
     raise MissionError(f"config: {name}: no such file", exit_code=2)
 
 
-def sitl_process(plan, flavour: str, speedup: float, *, wind: bool = False, fidelity: str = "autopilot",
-                 truth_log: Path | None = None, signing_key: bytes | None = None):
+def sitl_process(
+    plan,
+    flavour: str,
+    speedup: float,
+    *,
+    wind: bool = False,
+    fidelity: str = "autopilot",
+    truth_log: Path | None = None,
+    signing_key: bytes | None = None,
+):
     """The built-in SITL as ``sitl serve`` in a process of its own, home at the plan's take-off point (not started:
     ``.start()``, or use it as a context manager). Wind: ``configs/wind_5ms.yaml``. ``signing_key``: it signs."""
     from mission.flight.setpoints import takeoff_ground_lla
     from mission.flight.sitl_process import SITL_CAMERA_PARAMS, SitlProcess
 
-    return SitlProcess(flavour, speedup, takeoff_ground_lla(plan), fidelity=fidelity, truth_log=truth_log,
-                       wind_path=config_path("configs/wind_5ms.yaml") if wind else None,
-                       params=SITL_CAMERA_PARAMS.get(flavour),  # the vehicle's camera, as a crew sets it up
-                       signing_key=signing_key)
+    return SitlProcess(
+        flavour,
+        speedup,
+        takeoff_ground_lla(plan),
+        fidelity=fidelity,
+        truth_log=truth_log,
+        wind_path=config_path("configs/wind_5ms.yaml") if wind else None,
+        params=SITL_CAMERA_PARAMS.get(flavour),  # the vehicle's camera, as a crew sets it up
+        signing_key=signing_key,
+    )
 
 
-def start_sitl(plan, flavour: str, speedup: float, *, wind: bool = False, seed: int = 0,
-               ekf_ready_delay_s: float = 2.0, truth_log: bool = False, fidelity: str = "autopilot"):
+def start_sitl(
+    plan,
+    flavour: str,
+    speedup: float,
+    *,
+    wind: bool = False,
+    seed: int = 0,
+    ekf_ready_delay_s: float = 2.0,
+    truth_log: bool = False,
+    fidelity: str = "autopilot",
+):
     """The built-in SITL in this process, home at the plan's take-off point; returns (server, connection string).
     For tests that look inside the vehicle (its mission store, its true state); flights use ``sitl_process``.
 
@@ -57,9 +80,18 @@ def start_sitl(plan, flavour: str, speedup: float, *, wind: bool = False, seed: 
 
     port = free_udp_port()
     url = f"udp:127.0.0.1:{port}"
-    srv = SitlServer(autopilot=flavour, speedup=speedup, out=url, home=takeoff_ground_lla(plan), seed=seed,
-                     ekf_ready_delay_s=ekf_ready_delay_s, truth_log=truth_log, params=SITL_CAMERA_PARAMS.get(flavour),
-                     wind_path=config_path("configs/wind_5ms.yaml") if wind else None, fidelity=fidelity)
+    srv = SitlServer(
+        autopilot=flavour,
+        speedup=speedup,
+        out=url,
+        home=takeoff_ground_lla(plan),
+        seed=seed,
+        ekf_ready_delay_s=ekf_ready_delay_s,
+        truth_log=truth_log,
+        params=SITL_CAMERA_PARAMS.get(flavour),
+        wind_path=config_path("configs/wind_5ms.yaml") if wind else None,
+        fidelity=fidelity,
+    )
     # the SITL thread and ours share the interpreter lock: hand it over every 1 ms (default 5 ms), or a setpoint
     # due while the physics runs waits up to 5 ms of wall time, i.e. 5 * speedup ms of simulated time
     sys.setswitchinterval(0.001)

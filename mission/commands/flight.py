@@ -17,8 +17,8 @@ from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, config_path, sitl_process
 from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
-from mission.flight.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
 from mission.flight.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
+from mission.flight.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
 from mission.flight.setpoint_stream import MAX_SEND_AHEAD_S, SEND_AHEAD_S
 
 DEMO_SPEEDUP = 6.0
@@ -47,8 +47,14 @@ class _Progress:
         if enabled:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=round(plan.after.duration_s, 1), unit="s", file=sys.stderr, leave=False, disable=None,
-                            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}")
+            self.bar = tqdm(
+                total=round(plan.after.duration_s, 1),
+                unit="s",
+                file=sys.stderr,
+                leave=False,
+                disable=None,
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}",
+            )
         self.t_wall0 = time.perf_counter()
         self.tau0 = None
 
@@ -91,29 +97,49 @@ def format_tracking(report) -> str:
     tr, ts = report.tracking, report.tracking_shifted
     if tr is not None:
         lines.append(f"{'Tracking error (ENU)':32}{'raw':>12}{'shift removed':>15}")
-        for key, label, fmt in (("max_x_m", "max |x| (east)/m", "{:.3f}"), ("max_y_m", "max |y| (north)/m", "{:.3f}"),
-                                ("max_z_m", "max |z| (up)/m", "{:.3f}"), ("max_error_m", "max Euclidean/m", "{:.3f}"),
-                                ("rms_error_m", "RMS Euclidean/m", "{:.3f}"),
-                                ("max_yaw_error_rad", "max |yaw|/rad", "{:.2e}"), ("time_shift_s", "time shift/s", "{:+.3f}")):
+        for key, label, fmt in (
+            ("max_x_m", "max |x| (east)/m", "{:.3f}"),
+            ("max_y_m", "max |y| (north)/m", "{:.3f}"),
+            ("max_z_m", "max |z| (up)/m", "{:.3f}"),
+            ("max_error_m", "max Euclidean/m", "{:.3f}"),
+            ("rms_error_m", "RMS Euclidean/m", "{:.3f}"),
+            ("max_yaw_error_rad", "max |yaw|/rad", "{:.2e}"),
+            ("time_shift_s", "time shift/s", "{:+.3f}"),
+        ):
             lines.append(f"{label:32}{fmt.format(getattr(tr, key)):>12}{fmt.format(getattr(ts, key)):>15}")
-        lines.append(f"{'A* path deviation mean/max/m':32}{report.astar_deviation_mean_m:>12.3f}"
-                     f"{report.astar_deviation_max_m:>15.3f}")
+        lines.append(
+            f"{'A* path deviation mean/max/m':32}{report.astar_deviation_mean_m:>12.3f}"
+            f"{report.astar_deviation_max_m:>15.3f}"
+        )
     planned = f" (planned {report.planned_length_m:.1f} m)" if report.planned_length_m is not None else ""
     closest = "" if report.closest_to_crane_m is None else f", closest to the crane {report.closest_to_crane_m:.2f} m"
-    lines.append(f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}"
-                 f"{closest}")
-    lines.append(f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source")
+    lines.append(
+        f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}{closest}"
+    )
+    lines.append(
+        f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source"
+    )
     for v in report.viewpoints:
         wd = "-" if v.working_distance_m is None else f"{v.working_distance_m:.3f}"
         err = "-" if v.working_distance_m is None else f"{100 * (v.working_distance_m / v.d_work_m - 1):+.1f}%"
-        lines.append(f"{v.name:10}{'yes' if v.reached else 'NO':>9}{v.min_distance_m:>11.3f}{wd:>16}"
-                     f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}")
+        lines.append(
+            f"{v.name:10}{'yes' if v.reached else 'NO':>9}{v.min_distance_m:>11.3f}{wd:>16}"
+            f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}"
+        )
     lines += [f"VIOLATION: {v}" for v in report.violations] or ["violations: none"]
     return "\n".join(lines)
 
 
-def _fly(plan, url: str, flavour: str | None, log_path: Path, opts, progress_enabled: bool, wind_note: str = "",
-         signing_key: bytes | None = None):
+def _fly(
+    plan,
+    url: str,
+    flavour: str | None,
+    log_path: Path,
+    opts,
+    progress_enabled: bool,
+    wind_note: str = "",
+    signing_key: bytes | None = None,
+):
     from mission.flight.flightlog import FlightLog
     from mission.flight.link import connect
     from mission.flight.offboard import fly_offboard
@@ -140,18 +166,18 @@ def _vehicle_mission_of(link, plan, flavour: str):
     """The MissionSet of ``plan`` that is on the vehicle now: its mission downloaded and compared (the upload's
     read-back rules) with the plan's, built with the vehicle's home and either last item (RTL or LAND). Raises if
     it is not this plan's mission: AUTO must not fly a mission we cannot report on."""
-    from mission.flight.build import build_mission
     from mavshared.mission_item import MISSION_TYPE_MISSION
-    from mission.flight.setpoints import home_enu_of
+    from mission.flight.build import AMSL_ANCHOR_DRIFT_MAX_M, amsl_anchor_of, build_mission
     from mission.flight.download import download
-    from mission.flight.build import AMSL_ANCHOR_DRIFT_MAX_M, amsl_anchor_of
     from mission.flight.readback import compare
+    from mission.flight.setpoints import home_enu_of
     from mission.flight.verified_upload import without_home_slot
 
     back = without_home_slot(download(link, MISSION_TYPE_MISSION), flavour, MISSION_TYPE_MISSION)
     if not back:
-        raise MissionError(f"{link.connection_string}: the vehicle has no mission: upload it first "
-                           "(mission upload PLAN --connect URL)")
+        raise MissionError(
+            f"{link.connection_string}: the vehicle has no mission: upload it first (mission upload PLAN --connect URL)"
+        )
     home = read_home_for_upload(link)
     home_enu = None if home is None else home_enu_of(home, plan)
     diffs = []
@@ -164,23 +190,28 @@ def _vehicle_mission_of(link, plan, flavour: str):
         diffs = compare(mission_set.mission, back, flavour)
         if not diffs:
             if anchor is not None and home is not None and abs(anchor - home["alt_m"]) > AMSL_ANCHOR_DRIFT_MAX_M:
-                raise MissionError(f"{link.connection_string}: the mission on the vehicle was uploaded against a "
-                                   f"home altitude {anchor - home['alt_m']:+.1f} m from its home now: upload it "
-                                   "again (mission upload PLAN --connect URL)")
+                raise MissionError(
+                    f"{link.connection_string}: the mission on the vehicle was uploaded against a "
+                    f"home altitude {anchor - home['alt_m']:+.1f} m from its home now: upload it "
+                    "again (mission upload PLAN --connect URL)"
+                )
             return mission_set
-    raise MissionError(f"{link.connection_string}: the mission on the vehicle is not this plan's ({len(diffs)} "
-                       f"difference(s), first: {diffs[0]}): upload it first (mission upload PLAN --connect URL)")
+    raise MissionError(
+        f"{link.connection_string}: the mission on the vehicle is not this plan's ({len(diffs)} "
+        f"difference(s), first: {diffs[0]}): upload it first (mission upload PLAN --connect URL)"
+    )
 
 
-def _fly_auto(plan, url: str, flavour: str | None, log_path: Path, opts, upload_first: bool,
-              signing_key: bytes | None = None):
+def _fly_auto(
+    plan, url: str, flavour: str | None, log_path: Path, opts, upload_first: bool, signing_key: bytes | None = None
+):
     """The plan's mission flown in AUTO: uploaded first (``upload_first``, the built-in SITL) or found on the vehicle."""
-    from mission.flight.upload_set import upload_mission_set
+    from mission.flight.auto_mission import fly_mission
     from mission.flight.build import build_mission
     from mission.flight.flightlog import FlightLog
     from mission.flight.link import connect
-    from mission.flight.auto_mission import fly_mission
     from mission.flight.tracking import mission_report
+    from mission.flight.upload_set import upload_mission_set
 
     log = FlightLog.create(log_path)
     try:
@@ -191,13 +222,19 @@ def _fly_auto(plan, url: str, flavour: str | None, log_path: Path, opts, upload_
     try:
         if upload_first:
             home = read_home_for_upload(link)
-            mission_set = build_mission(plan, end=opts.end, flavour=link.flavour,  # #9
-                                        home_alt_amsl_m=None if home is None else home["alt_m"])
+            mission_set = build_mission(
+                plan,
+                end=opts.end,
+                flavour=link.flavour,  # #9
+                home_alt_amsl_m=None if home is None else home["alt_m"],
+            )
             upload_mission_set(link, mission_set, link.flavour)
         else:
             mission_set = _vehicle_mission_of(link, plan, link.flavour)
-        status_line(f"flying the uploaded mission in AUTO: {len(mission_set.mission)} items, "
-                f"{len(mission_set.viewpoint_seqs)} viewpoints")
+        status_line(
+            f"flying the uploaded mission in AUTO: {len(mission_set.mission)} items, "
+            f"{len(mission_set.viewpoint_seqs)} viewpoints"
+        )
         result = fly_mission(link, mission_set, log, opts, status=status_line)
     finally:
         log.close()
@@ -222,8 +259,11 @@ def cmd_fly(args) -> int:
     if args.send_ahead is not None and not (0.0 <= args.send_ahead <= MAX_SEND_AHEAD_S):
         raise MissionError(f"--send-ahead: {args.send_ahead:g} s is outside 0..{MAX_SEND_AHEAD_S:g} s", exit_code=2)
     if args.position_offset is not None and not (0.0 <= args.position_offset <= MAX_OFFSET_GAIN):
-        raise MissionError(f"--position-offset: {args.position_offset:g} is outside 0..{MAX_OFFSET_GAIN:g} (the loop "
-                           "is stable below 1)", exit_code=2)
+        raise MissionError(
+            f"--position-offset: {args.position_offset:g} is outside 0..{MAX_OFFSET_GAIN:g} (the loop "
+            "is stable below 1)",
+            exit_code=2,
+        )
     key = signing_key_arg(args)
     plan = load_plan_arg(args.plan)
     plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
@@ -231,17 +271,24 @@ def cmd_fly(args) -> int:
     log_path = Path(args.log) if args.log else new_log_path(plan_dir, "flight_mission" if auto else "flight_offboard")
     srv = None
     speedup = args.speedup if args.speedup is not None else (DEFAULT_SITL_SPEEDUP if args.sitl else 1.0)
-    opts = FlightOptions(rate_hz=args.rate, end=args.end, speedup_hint=speedup, capture=True,
-                         max_home_offset_m=args.max_home_offset,
-                         quiet_streams=SITL_QUIET_STREAMS if args.sitl else (),
-                         position_feedback_gain_per_s=args.position_feedback,
-                         position_offset_gain=args.position_offset, send_ahead_s=args.send_ahead,
-                         yaw_feedback_gain_per_s=args.yaw_feedback)
+    opts = FlightOptions(
+        rate_hz=args.rate,
+        end=args.end,
+        speedup_hint=speedup,
+        capture=True,
+        max_home_offset_m=args.max_home_offset,
+        quiet_streams=SITL_QUIET_STREAMS if args.sitl else (),
+        position_feedback_gain_per_s=args.position_feedback,
+        position_offset_gain=args.position_offset,
+        send_ahead_s=args.send_ahead,
+        yaw_feedback_gain_per_s=args.yaw_feedback,
+    )
     t0 = time.perf_counter()
     try:
         if args.sitl:
-            srv = sitl_process(plan, flavour or "px4", speedup, wind=args.wind, fidelity=args.sitl_fidelity,
-                               signing_key=key).start()
+            srv = sitl_process(
+                plan, flavour or "px4", speedup, wind=args.wind, fidelity=args.sitl_fidelity, signing_key=key
+            ).start()
             url = srv.url
         else:
             url = args.connect
@@ -255,17 +302,29 @@ def cmd_fly(args) -> int:
     wall = time.perf_counter() - t0
     if args.json:
         out = report_json(report)
-        out.update({"mode": args.mode, "inspection_duration_s": round(result.duration_s, 1),
-                    "autopilot": result.flavour, "wind": bool(args.wind), "speedup": speedup, "rate_hz": args.rate,
-                    "late_setpoints_skipped": result.late_skipped, "wall_s": round(wall, 2), "log": str(log_path)})
+        out.update(
+            {
+                "mode": args.mode,
+                "inspection_duration_s": round(result.duration_s, 1),
+                "autopilot": result.flavour,
+                "wind": bool(args.wind),
+                "speedup": speedup,
+                "rate_hz": args.rate,
+                "late_setpoints_skipped": result.late_skipped,
+                "wall_s": round(wall, 2),
+                "log": str(log_path),
+            }
+        )
         if args.sitl:  # which built-in: an ideal-mode figure is not a prediction of a real autopilot's
             out["sitl_fidelity"] = args.sitl_fidelity
         if result.limits is not None:  # the vehicle's limits and the re-timing (mission/flight/limits.py)
             out["limits"] = result.limits
         print(json.dumps(out, indent=1))
     else:
-        print(f"flew {len(plan.viewpoints)} viewpoints {'in AUTO' if auto else 'offboard'} on {result.flavour} ({f'SITL x{speedup:g}, {args.sitl_fidelity}' if args.sitl else url}"
-              f"{', wind 5 m/s + gusts' if args.wind else ''}) in {wall:.1f} s wall; log {log_path}")
+        print(
+            f"flew {len(plan.viewpoints)} viewpoints {'in AUTO' if auto else 'offboard'} on {result.flavour} ({f'SITL x{speedup:g}, {args.sitl_fidelity}' if args.sitl else url}"
+            f"{', wind 5 m/s + gusts' if args.wind else ''}) in {wall:.1f} s wall; log {log_path}"
+        )
         print(format_tracking(report))
     if args.json:  # (the text table lists them already)
         for v in report.violations:
@@ -274,15 +333,15 @@ def cmd_fly(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from mission.flight.upload_set import upload_mission_set
     from mission.commands.plan import comparison, format_table
     from mission.config import load_config
+    from mission.flight.auto_mission import fly_mission
     from mission.flight.build import build_mission
+    from mission.flight.flight_options import FlightOptions
     from mission.flight.flightlog import FlightLog
     from mission.flight.link import connect
-    from mission.flight.auto_mission import fly_mission
-    from mission.flight.flight_options import FlightOptions
     from mission.flight.tracking import mission_report, report_json
+    from mission.flight.upload_set import upload_mission_set
     from mission.planning.pipeline import plan_mission
     from mission.planning.plan_io import save_plan
 
@@ -293,8 +352,13 @@ def cmd_demo(args) -> int:
     config = load_config(config_path(args.config))
     plan = plan_mission(config)
     save_plan(plan, out / "plan")
-    print(format_table(comparison(plan), f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work "
-                                          f"{plan.d_work_m:.2f} m, trajectory {plan.after.duration_s:.0f} s"))
+    print(
+        format_table(
+            comparison(plan),
+            f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work "
+            f"{plan.d_work_m:.2f} m, trajectory {plan.after.duration_s:.0f} s",
+        )
+    )
     truth_path = out / "sitl_truth.npz"
     srv = sitl_process(plan, flavour, speedup, truth_log=truth_path).start()
     url = srv.url
@@ -305,8 +369,12 @@ def cmd_demo(args) -> int:
         link = connect(url, flavour=flavour, timeout_s=15.0)
         try:
             home = read_home_for_upload(link)
-            mission_set = build_mission(plan, end="land", flavour=flavour,  # #9: items per autopilot
-                                        home_alt_amsl_m=None if home is None else home["alt_m"])
+            mission_set = build_mission(
+                plan,
+                end="land",
+                flavour=flavour,  # #9: items per autopilot
+                home_alt_amsl_m=None if home is None else home["alt_m"],
+            )
             t = time.perf_counter()
             sim_t = vehicle_time_s(link)
             summary = upload_mission_set(link, mission_set, flavour)
@@ -314,9 +382,11 @@ def cmd_demo(args) -> int:
             timings["upload_sim_s"] = round(vehicle_time_s(link) - sim_t, 2)
         finally:
             link.close()
-        print(f"uploaded and verified on the built-in {flavour} SITL (autopilot-true, x{speedup:g}): " +
-              ", ".join(f"{k} {v['items']} items" for k, v in summary.items()) +
-              f" in {timings['upload_sim_s']:.2f} s of simulated link time")
+        print(
+            f"uploaded and verified on the built-in {flavour} SITL (autopilot-true, x{speedup:g}): "
+            + ", ".join(f"{k} {v['items']} items" for k, v in summary.items())
+            + f" in {timings['upload_sim_s']:.2f} s of simulated link time"
+        )
         opts = FlightOptions(rate_hz=50.0, end="land", speedup_hint=speedup, quiet_streams=SITL_QUIET_STREAMS)
         t = time.perf_counter()
         _result, off_report = _fly(plan, url, flavour, out / "flight_offboard.jsonl", opts, True)
@@ -344,67 +414,128 @@ def cmd_demo(args) -> int:
     written = [out / "plan" / "plan.json", out / "flight_offboard.jsonl", out / "flight_mission.jsonl"]
     written += write_exports(plan, mission_set, out, flavour)
     try:
-        written.append(record_demo(plan, out / "demo.rrd", {"offboard": out / "flight_offboard.jsonl",
-                                                           "mission": out / "flight_mission.jsonl"}, truth))
+        written.append(
+            record_demo(
+                plan,
+                out / "demo.rrd",
+                {"offboard": out / "flight_offboard.jsonl", "mission": out / "flight_mission.jsonl"},
+                truth,
+            )
+        )
     except MissionError as exc:
         status_line(f"recording skipped: {exc}")
     timings["total_wall_s"] = round(time.perf_counter() - t0, 2)
-    report = {"offboard": report_json(off_report), "mission": report_json(auto_report), "upload": summary,
-              "timings": timings, "autopilot": flavour, "speedup": speedup, "sitl_fidelity": "autopilot"}
+    report = {
+        "offboard": report_json(off_report),
+        "mission": report_json(auto_report),
+        "upload": summary,
+        "timings": timings,
+        "autopilot": flavour,
+        "speedup": speedup,
+        "sitl_fidelity": "autopilot",
+    }
     write_text_atomic(out / "report.json", json.dumps(report, indent=1))
     written.append(out / "report.json")
     print(f"\ndemo finished in {timings['total_wall_s']:.0f} s wall; wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
-def add_fly(sub: "argparse._SubParsersAction") -> None:
-    f = sub.add_parser("fly", help="fly a plan's trajectory in offboard (PX4) / guided (ArduPilot) with our streamer",
-                       epilog="exit status: 0 flown within the plan's promises, 1 failed, 2 bad input, 3 flown with "
-                              "violations (closer to the crane than the margin less the corridor's half-width, out of "
-                              "the corridor, over the speed "
-                              "limit, a viewpoint missed or without its image; listed in the report and JSON)")
+def add_fly(sub: argparse._SubParsersAction) -> None:
+    f = sub.add_parser(
+        "fly",
+        help="fly a plan's trajectory in offboard (PX4) / guided (ArduPilot) with our streamer",
+        epilog="exit status: 0 flown within the plan's promises, 1 failed, 2 bad input, 3 flown with "
+        "violations (closer to the crane than the margin less the corridor's half-width, out of "
+        "the corridor, over the speed "
+        "limit, a viewpoint missed or without its image; listed in the report and JSON)",
+    )
     f.add_argument("plan", help="plan directory (or plan.json)")
     f.add_argument("--connect", metavar="URL", help="MAVLink connection of the vehicle (see 'mission upload')")
-    f.add_argument("--sitl", action="store_true", help="start the built-in SITL in this process, home at the take-off point")
+    f.add_argument(
+        "--sitl", action="store_true", help="start the built-in SITL in this process, home at the take-off point"
+    )
     f.add_argument("--autopilot", help="px4 or ardupilot (default: from the heartbeat; px4 with --sitl)")
-    f.add_argument("--speedup", type=float, help=f"SITL speed-up (default {DEFAULT_SITL_SPEEDUP:g}); with --connect "
-                                                  "only a hint for the clock estimate")
+    f.add_argument(
+        "--speedup",
+        type=float,
+        help=f"SITL speed-up (default {DEFAULT_SITL_SPEEDUP:g}); with --connect only a hint for the clock estimate",
+    )
     f.add_argument("--rate", type=float, default=50.0, metavar="HZ", help="setpoint rate (default 50 Hz)")
     f.add_argument("--wind", action="store_true", help="with --sitl: configs/wind_5ms.yaml (5 m/s + gusts)")
-    f.add_argument("--sitl-fidelity", default="autopilot", choices=("autopilot", "ideal"),
-                   help="with --sitl: autopilot = the flavour's own controller and vehicle as measured on the real "
-                        "autopilot; ideal = the paper's geometric controller (experiments; figures labelled ideal)")
-    f.add_argument("--end", default="land", choices=("land", "rtl"),
-                   help="after the trajectory, which ends above the take-off point: land there (default) or RTL")
-    f.add_argument("--max-home-offset", type=float, default=20.0, metavar="M",
-                   help="refuse to fly if home is farther than this from the take-off point (default 20 m)")
-    f.add_argument("--mode", default="offboard", choices=("offboard", "auto"),
-                   help="offboard (default): stream the trajectory in OFFBOARD/GUIDED; auto: fly the mission uploaded "
-                        "with 'mission upload' in AUTO (checked against this plan first; with --sitl it is uploaded)")
-    f.add_argument("--position-feedback", type=float, default=None, metavar="K",
-                   help="offboard on PX4: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
-                        "(default 3: 2x closer to the trajectory; refused on ArduPilot, where it cycles; "
-                        "docs/flight.md, 'Position and heading feedback')")
-    f.add_argument("--position-offset", type=float, default=None, metavar="G",
-                   help=f"offboard: add G (setpoint - estimate) to the position sent, G dimensionless, "
-                        f"0..{MAX_OFFSET_GAIN:g}, 0 = off (default {DEFAULT_GAINS['ardupilot'][1]:g} on ArduPilot, "
-                        f"{DEFAULT_GAINS['px4'][1]:g} on PX4)")
-    f.add_argument("--send-ahead", type=float, default=None, metavar="S",
-                   help=f"offboard: send each setpoint S seconds before the moment it is for, 0..{MAX_SEND_AHEAD_S:g} "
-                        f"(default {SEND_AHEAD_S['px4']:g} on PX4, real PX4 median 0.61 -> 0.40 m; "
-                        f"{SEND_AHEAD_S['ardupilot']:g} on ArduPilot, real ArduCopter 0.166 -> 0.121 m; 0 = on time; "
-                        "docs/flight.md 'Sent ahead of their moment')")
-    f.add_argument("--yaw-feedback", type=float, default=None, metavar="K",
-                   help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
-                        "(default 2)")
+    f.add_argument(
+        "--sitl-fidelity",
+        default="autopilot",
+        choices=("autopilot", "ideal"),
+        help="with --sitl: autopilot = the flavour's own controller and vehicle as measured on the real "
+        "autopilot; ideal = the paper's geometric controller (experiments; figures labelled ideal)",
+    )
+    f.add_argument(
+        "--end",
+        default="land",
+        choices=("land", "rtl"),
+        help="after the trajectory, which ends above the take-off point: land there (default) or RTL",
+    )
+    f.add_argument(
+        "--max-home-offset",
+        type=float,
+        default=20.0,
+        metavar="M",
+        help="refuse to fly if home is farther than this from the take-off point (default 20 m)",
+    )
+    f.add_argument(
+        "--mode",
+        default="offboard",
+        choices=("offboard", "auto"),
+        help="offboard (default): stream the trajectory in OFFBOARD/GUIDED; auto: fly the mission uploaded "
+        "with 'mission upload' in AUTO (checked against this plan first; with --sitl it is uploaded)",
+    )
+    f.add_argument(
+        "--position-feedback",
+        type=float,
+        default=None,
+        metavar="K",
+        help="offboard on PX4: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
+        "(default 3: 2x closer to the trajectory; refused on ArduPilot, where it cycles; "
+        "docs/flight.md, 'Position and heading feedback')",
+    )
+    f.add_argument(
+        "--position-offset",
+        type=float,
+        default=None,
+        metavar="G",
+        help=f"offboard: add G (setpoint - estimate) to the position sent, G dimensionless, "
+        f"0..{MAX_OFFSET_GAIN:g}, 0 = off (default {DEFAULT_GAINS['ardupilot'][1]:g} on ArduPilot, "
+        f"{DEFAULT_GAINS['px4'][1]:g} on PX4)",
+    )
+    f.add_argument(
+        "--send-ahead",
+        type=float,
+        default=None,
+        metavar="S",
+        help=f"offboard: send each setpoint S seconds before the moment it is for, 0..{MAX_SEND_AHEAD_S:g} "
+        f"(default {SEND_AHEAD_S['px4']:g} on PX4, real PX4 median 0.61 -> 0.40 m; "
+        f"{SEND_AHEAD_S['ardupilot']:g} on ArduPilot, real ArduCopter 0.166 -> 0.121 m; 0 = on time; "
+        "docs/flight.md 'Sent ahead of their moment')",
+    )
+    f.add_argument(
+        "--yaw-feedback",
+        type=float,
+        default=None,
+        metavar="K",
+        help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off (default 2)",
+    )
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
-    f.add_argument("--log", metavar="FILE", help="flight log (JSONL; default a new PLAN/flight_offboard-<UTC time>.jsonl, "
-                                                 "flight_mission-<UTC time>.jsonl with --mode auto)")
+    f.add_argument(
+        "--log",
+        metavar="FILE",
+        help="flight log (JSONL; default a new PLAN/flight_offboard-<UTC time>.jsonl, "
+        "flight_mission-<UTC time>.jsonl with --mode auto)",
+    )
     add_signing_args(f)
     f.set_defaults(func=cmd_fly)
 
 
-def add_demo(sub: "argparse._SubParsersAction") -> None:
+def add_demo(sub: argparse._SubParsersAction) -> None:
     d = sub.add_parser("demo", help="plan the default crane, upload, fly offboard and in AUTO on the built-in SITL")
     d.add_argument("--out", default="out", help="output directory (default out/)")
     d.add_argument("--speedup", type=float, default=DEMO_SPEEDUP, help=f"SITL speed-up (default {DEMO_SPEEDUP:g})")

@@ -36,11 +36,17 @@ def signing_key_arg(args) -> bytes | None:
 def add_signing_args(p: argparse.ArgumentParser) -> None:
     from mavshared.signing import KEY_ENV
 
-    p.add_argument("--signing-key", metavar="HEX",
-                   help="MAVLink 2 signing: the vehicle's 32-byte key as 64 hex digits: sign what we send, take only "
-                        f"what is signed with it (argv shows in ps: prefer --signing-key-file or ${KEY_ENV})")
-    p.add_argument("--signing-key-file", metavar="PATH",
-                   help="the signing key from a file (64 hex digits, or exactly 32 raw bytes)")
+    p.add_argument(
+        "--signing-key",
+        metavar="HEX",
+        help="MAVLink 2 signing: the vehicle's 32-byte key as 64 hex digits: sign what we send, take only "
+        f"what is signed with it (argv shows in ps: prefer --signing-key-file or ${KEY_ENV})",
+    )
+    p.add_argument(
+        "--signing-key-file",
+        metavar="PATH",
+        help="the signing key from a file (64 hex digits, or exactly 32 raw bytes)",
+    )
 
 
 def status_line(text: str) -> None:

@@ -20,11 +20,15 @@ def cmd_export(args) -> int:
     mission_set = build_mission(plan, end=args.end, flavour=args.autopilot)  # #9: items per autopilot
     path = export(plan, mission_set, fmt, args.out, autopilot=args.autopilot, rate_hz=args.rate_hz)
     if fmt == "plan":
-        print(f"{fmt}: {path} ({len(mission_set.mission)} mission items, {len(mission_set.fence)} fence vertices, "
-              f"{len(mission_set.rally)} rally point(s))")
+        print(
+            f"{fmt}: {path} ({len(mission_set.mission)} mission items, {len(mission_set.fence)} fence vertices, "
+            f"{len(mission_set.rally)} rally point(s))"
+        )
     elif fmt == "waypoints":  # QGC WPL 110 holds a mission only: say what it leaves out
-        print(f"{fmt}: {path} ({len(mission_set.mission)} mission items; the format holds no fence or rally point: "
-              f"export --format plan for those, or use mission upload)")
+        print(
+            f"{fmt}: {path} ({len(mission_set.mission)} mission items; the format holds no fence or rally point: "
+            f"export --format plan for those, or use mission upload)"
+        )
     else:
         print(f"{fmt}: {path}")
     return 0
@@ -45,16 +49,23 @@ def cmd_report(args) -> int:
     return 0
 
 
-def register(sub: "argparse._SubParsersAction") -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add this stage's subcommands to ``mission``'s parser."""
     p = sub.add_parser("export", help="export a plan for QGroundControl, Mission Planner, Google Earth or as CSV")
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")
-    p.add_argument("--format", choices=("plan", "waypoints", "kml", "csv"),
-                   help="plan = QGC .plan, waypoints = QGC WPL 110 (Mission Planner), kml = Google Earth, "
-                        "csv = sampled setpoints (default: from the --out suffix)")
+    p.add_argument(
+        "--format",
+        choices=("plan", "waypoints", "kml", "csv"),
+        help="plan = QGC .plan, waypoints = QGC WPL 110 (Mission Planner), kml = Google Earth, "
+        "csv = sampled setpoints (default: from the --out suffix)",
+    )
     p.add_argument("--out", required=True, help="file to write (written atomically)")
-    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
-                   help="firmware the .plan is for (QGC firmwareType; default px4)")
+    p.add_argument(
+        "--autopilot",
+        choices=("px4", "ardupilot"),
+        default="px4",
+        help="firmware the .plan is for (QGC firmwareType; default px4)",
+    )
     p.add_argument("--end", choices=("rtl", "land"), default="rtl", help="last mission item (default rtl)")
     p.add_argument("--rate-hz", type=float, default=20.0, help="CSV sample rate (default 20 Hz)")
     p.set_defaults(func=cmd_export)
@@ -62,8 +73,11 @@ def register(sub: "argparse._SubParsersAction") -> None:
     p = sub.add_parser("review", help="open the Rerun viewer on a recording (.rrd)")
     p.add_argument("recording", type=Path, help="a .rrd written by 'mission plan --record' or the demo")
     p.add_argument("--web", action="store_true", help="serve the web viewer instead of the native one (prints its URL)")
-    p.add_argument("--bind", default="127.0.0.1",
-                   help="address the web viewer listens on (default 127.0.0.1, this machine only; 0.0.0.0 for all)")
+    p.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        help="address the web viewer listens on (default 127.0.0.1, this machine only; 0.0.0.0 for all)",
+    )
     p.add_argument("--web-port", type=int, default=9090, help="web viewer HTTP port (default 9090)")
     p.add_argument("--grpc-port", type=int, default=9876, help="port the recording is served on (default 9876)")
     p.set_defaults(func=cmd_review)
@@ -71,7 +85,11 @@ def register(sub: "argparse._SubParsersAction") -> None:
     p = sub.add_parser("report", help="static HTML report (plan/side views, deviation, tracking error, tables)")
     p.add_argument("input", help="plan directory or plan.json, or a flight log (.jsonl) together with --plan")
     p.add_argument("--out", required=True, help="HTML file to write (written atomically)")
-    p.add_argument("--flight-log", help="flight log (JSONL from 'mission fly'/'mission demo') to add to a plan's report")
+    p.add_argument(
+        "--flight-log", help="flight log (JSONL from 'mission fly'/'mission demo') to add to a plan's report"
+    )
     p.add_argument("--plan", help="the plan a flight log given as INPUT flew")
-    p.add_argument("--truth", help="motor thrusts for Fig. 10: the SITL's truth log (.npz) or the demo's recording (.rrd)")
+    p.add_argument(
+        "--truth", help="motor thrusts for Fig. 10: the SITL's truth log (.npz) or the demo's recording (.rrd)"
+    )
     p.set_defaults(func=cmd_report)

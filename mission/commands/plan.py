@@ -53,8 +53,9 @@ def _experiment_routes(config, n: int) -> list[tuple[str, list[str] | None, tupl
     centre = rot.T @ np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])  # crane frame
     start = np.array(config.route.start_m, dtype=float)
     rel = start[:2] - centre[:2]
-    radius = max(float(np.hypot(*rel)), float(np.hypot(hi[0] - lo[0], hi[1] - lo[1])) / 2
-                 + config.planning.safety_margin_m + 5.0)
+    radius = max(
+        float(np.hypot(*rel)), float(np.hypot(hi[0] - lo[0], hi[1] - lo[1])) / 2 + config.planning.safety_margin_m + 5.0
+    )
     ang0 = float(np.arctan2(rel[1], rel[0])) if np.hypot(*rel) > 1e-9 else 0.0
     routes = []
     for k in range(n):
@@ -122,8 +123,10 @@ def cmd_plan(args) -> int:
         print(json.dumps(comp, indent=1))
     else:
         print(format_table(comp, f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work {plan.d_work_m:.2f} m"))
-        print(f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
-              f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json")
+        print(
+            f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
+            f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json"
+        )
     return 0
 
 

@@ -32,8 +32,11 @@ def vehicle_time_s(link, timeout_s: float = 5.0) -> float:
     from mission.flight.link import mavlink
 
     link.drain()  # what is queued is older than now
-    link.send(link.mav.command_long_encode(link.target_system, link.target_component,
-                                           mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 2, 0, 0, 0, 0, 0, 0))  # SYSTEM_TIME
+    link.send(
+        link.mav.command_long_encode(
+            link.target_system, link.target_component, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 2, 0, 0, 0, 0, 0, 0
+        )
+    )  # SYSTEM_TIME
     msg = link.recv_match(("SYSTEM_TIME", "ATTITUDE"), timeout_s)
     return msg.time_boot_ms / 1000.0 if msg is not None else math.nan
 
@@ -66,8 +69,11 @@ def read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
     """HOME_POSITION if the vehicle has one (ArduPilot before its position estimate has none): None otherwise."""
     from mission.flight.link import mavlink
 
-    link.send(link.mav.command_long_encode(link.target_system, link.target_component,
-                                           mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0))
+    link.send(
+        link.mav.command_long_encode(
+            link.target_system, link.target_component, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 242, 0, 0, 0, 0, 0, 0
+        )
+    )
     msg = link.recv_match("HOME_POSITION", timeout_s)
     if msg is None:
         return None
@@ -75,11 +81,11 @@ def read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
 
 
 def cmd_upload(args) -> int:
-    from mission.flight.upload_set import upload_mission_set
     from mission.flight.build import build_mission
     from mission.flight.link import connect
     from mission.flight.offboard import check_home
     from mission.flight.setpoints import home_enu_of
+    from mission.flight.upload_set import upload_mission_set
 
     flavour = flavour_arg(args.autopilot)
     path = Path(args.plan)
@@ -99,8 +105,13 @@ def cmd_upload(args) -> int:
             else:
                 home_enu = None
                 note = "relative to the plan's take-off point (the vehicle reported no home yet)"
-            mission_set = build_mission(plan, home_enu_m=home_enu, end=args.end, flavour=link.flavour,  # #9
-                                        home_alt_amsl_m=None if home is None else home["alt_m"])
+            mission_set = build_mission(
+                plan,
+                home_enu_m=home_enu,
+                end=args.end,
+                flavour=link.flavour,  # #9
+                home_alt_amsl_m=None if home is None else home["alt_m"],
+            )
         t = time.perf_counter()
         bar = TransferProgress()
         try:
@@ -111,12 +122,17 @@ def cmd_upload(args) -> int:
     finally:
         link.close()
     if args.json:
-        print(json.dumps({"autopilot": link.flavour, "connection": args.connect, **summary,
-                          "wall_s": round(wall, 3)}, indent=1))
+        print(
+            json.dumps(
+                {"autopilot": link.flavour, "connection": args.connect, **summary, "wall_s": round(wall, 3)}, indent=1
+            )
+        )
     else:
         parts = ", ".join(f"{k} {v['items']} items" for k, v in summary.items())
-        print(f"uploaded to {link.flavour} system {link.target_system} on {args.connect}: {parts}; "
-              f"each read back and identical (per-field rules) in {wall:.2f} s" + (f"; altitudes {note}" if note else ""))
+        print(
+            f"uploaded to {link.flavour} system {link.target_system} on {args.connect}: {parts}; "
+            f"each read back and identical (per-field rules) in {wall:.2f} s" + (f"; altitudes {note}" if note else "")
+        )
     return 0
 
 
@@ -124,13 +140,15 @@ def cmd_signing_setup(args) -> int:
     """``mission signing-setup --connect URL --signing-key-file F``: give the vehicle its MAVLink 2 signing key with
     SETUP_SIGNING, as MAVProxy's ``signing setup`` does (ArduPilot GCS_Signing.cpp handle_setup_signing: stored,
     active at once on every link), then check that its heartbeats come signed with it."""
-    from mission.flight.link import SigningRequired, connect, mavlink
     from mavshared.signing import setup_signing_message
+    from mission.flight.link import SigningRequired, connect, mavlink
 
     key = signing_key_arg(args)
     if key is None:
-        raise MissionError("signing-setup: give the key (--signing-key-file FILE, --signing-key HEX or "
-                           "MISSION_SIGNING_KEY)", exit_code=2)
+        raise MissionError(
+            "signing-setup: give the key (--signing-key-file FILE, --signing-key HEX or MISSION_SIGNING_KEY)",
+            exit_code=2,
+        )
     try:
         link = connect(args.connect, timeout_s=args.timeout)
     except SigningRequired:  # it signs already and takes only signed frames here: with this key, or refused
@@ -148,35 +166,58 @@ def cmd_signing_setup(args) -> int:
     finally:
         link.close()
     if signed is None:
-        why = ("this PX4 build has no MAVLink signing (no MAV_SIGN_CFG, SETUP_SIGNING ignored)"
-               if link.flavour == "px4" else "it did not take the key (ArduPilot refuses while armed)")
+        why = (
+            "this PX4 build has no MAVLink signing (no MAV_SIGN_CFG, SETUP_SIGNING ignored)"
+            if link.flavour == "px4"
+            else "it did not take the key (ArduPilot refuses while armed)"
+        )
         raise MissionError(f"{args.connect}: the vehicle's heartbeats are still unsigned: {why}")
-    print(f"signing key set on {link.flavour} system {link.target_system} via {args.connect}: its heartbeats now "
-          "come signed with it; connect with the same key from now on")
+    print(
+        f"signing key set on {link.flavour} system {link.target_system} via {args.connect}: its heartbeats now "
+        "come signed with it; connect with the same key from now on"
+    )
     return 0
 
 
-def add_upload(sub: "argparse._SubParsersAction") -> None:
+def add_upload(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("upload", help="upload a plan's mission, geofence and rally point and verify them by read-back")
-    p.add_argument("plan", metavar="PLAN_OR_FILE", help="plan directory (or plan.json), or an exported .plan/.waypoints")
-    p.add_argument("--connect", required=True, metavar="URL",
-                   help="MAVLink connection: udp:HOST:PORT (listen, PX4 SITL 14540), tcp:HOST:PORT (ArduPilot SITL 5760), "
-                        "udpout:HOST:PORT, serial /dev/ttyACM0:57600")
+    p.add_argument(
+        "plan", metavar="PLAN_OR_FILE", help="plan directory (or plan.json), or an exported .plan/.waypoints"
+    )
+    p.add_argument(
+        "--connect",
+        required=True,
+        metavar="URL",
+        help="MAVLink connection: udp:HOST:PORT (listen, PX4 SITL 14540), tcp:HOST:PORT (ArduPilot SITL 5760), "
+        "udpout:HOST:PORT, serial /dev/ttyACM0:57600",
+    )
     p.add_argument("--autopilot", choices=None, help="px4 or ardupilot (default: from the heartbeat)")
     p.add_argument("--end", default="rtl", choices=("rtl", "land"), help="last mission item (default rtl)")
-    p.add_argument("--max-home-offset", type=float, default=20.0, metavar="M",
-                   help="refuse if the vehicle's home is farther than this from the take-off point (default 20 m)")
+    p.add_argument(
+        "--max-home-offset",
+        type=float,
+        default=20.0,
+        metavar="M",
+        help="refuse if the vehicle's home is farther than this from the take-off point (default 20 m)",
+    )
     p.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the autopilot's heartbeat")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     add_signing_args(p)
     p.set_defaults(func=cmd_upload)
 
 
-def add_signing_setup(sub: "argparse._SubParsersAction") -> None:
-    g = sub.add_parser("signing-setup", help="give a vehicle its MAVLink 2 signing key (SETUP_SIGNING) over a "
-                                             "trusted link, and check that it signs with it")
-    g.add_argument("--connect", required=True, metavar="URL", help="MAVLink connection (USB, or ArduPilot's SERIAL0: "
-                                                                    "the key goes in clear)")
+def add_signing_setup(sub: argparse._SubParsersAction) -> None:
+    g = sub.add_parser(
+        "signing-setup",
+        help="give a vehicle its MAVLink 2 signing key (SETUP_SIGNING) over a "
+        "trusted link, and check that it signs with it",
+    )
+    g.add_argument(
+        "--connect",
+        required=True,
+        metavar="URL",
+        help="MAVLink connection (USB, or ArduPilot's SERIAL0: the key goes in clear)",
+    )
     g.add_argument("--timeout", type=float, default=10.0, help="seconds to wait for the heartbeats")
     add_signing_args(g)
     g.set_defaults(func=cmd_signing_setup)

@@ -4,7 +4,8 @@ the images logged."""
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -18,9 +19,16 @@ from mission.flight.setpoint_stream import no_gc_pauses
 from mission.flight.telemetry import LinkLost
 
 
-def fly_mission(link: Link, mission_set: Any, log: FlightLog, opts: FlightOptions | None = None, *,
-                status: Callable[[str], None] | None = None,
-                progress: Callable[[dict], None] | None = None, timeout_s: float = 1500.0) -> FlightResult:
+def fly_mission(
+    link: Link,
+    mission_set: Any,
+    log: FlightLog,
+    opts: FlightOptions | None = None,
+    *,
+    status: Callable[[str], None] | None = None,
+    progress: Callable[[dict], None] | None = None,
+    timeout_s: float = 1500.0,
+) -> FlightResult:
     """Fly the uploaded mission in AUTO from the ground: PX4 arm + MISSION_START (AUTO.MISSION); ArduPilot GUIDED,
     arm, MISSION_START (AUTO). Waits until it has landed and disarmed (the mission ends in RTL or LAND), logging
     MISSION_CURRENT / ITEM_REACHED and CAMERA_IMAGE_CAPTURED."""
@@ -31,18 +39,36 @@ def fly_mission(link: Link, mission_set: Any, log: FlightLog, opts: FlightOption
         return _fly_mission(s, link, mission_set, log, opts, status, progress, timeout_s)
 
 
-def _fly_mission(s: VehicleSession, link: Link, mission_set: Any, log: FlightLog, opts: FlightOptions, status,
-                 progress, timeout_s: float) -> FlightResult:
+def _fly_mission(
+    s: VehicleSession,
+    link: Link,
+    mission_set: Any,
+    log: FlightLog,
+    opts: FlightOptions,
+    status,
+    progress,
+    timeout_s: float,
+) -> FlightResult:
     px4 = s.flavour == FLAVOUR_PX4
     seq_offset = 0 if px4 else 1  # ArduPilot's seq 0 is home
-    log.record("meta", s.now(), seq_offset=seq_offset, viewpoint_seqs=mission_set.viewpoint_seqs,
-               capture_seqs=mission_set.capture_seqs, n_items=len(mission_set.mission))
+    log.record(
+        "meta",
+        s.now(),
+        seq_offset=seq_offset,
+        viewpoint_seqs=mission_set.viewpoint_seqs,
+        capture_seqs=mission_set.capture_seqs,
+        n_items=len(mission_set.mission),
+    )
     try:
         # arm in a mode that holds on the ground (PX4 Hold; ArduCopter GUIDED: AUTO is not armable), then start
         s.arm_in("AUTO.LOITER" if px4 else "GUIDED", opts.arm_timeout_s)
         home = s.read_home()
-        log.record("meta", s.now(), mission_home=home,
-                   altitude_anchor_amsl_m=getattr(mission_set, "altitude_anchor_amsl_m", None))
+        log.record(
+            "meta",
+            s.now(),
+            mission_home=home,
+            altitude_anchor_amsl_m=getattr(mission_set, "altitude_anchor_amsl_m", None),
+        )
         if mission_set.capture_seqs:
             s.note_first_image()
         result = s.command(mavlink.MAV_CMD_MISSION_START, 0, 0)
@@ -69,8 +95,9 @@ def _fly_mission(s: VehicleSession, link: Link, mission_set: Any, log: FlightLog
         # a CAMERA_IMAGE_CAPTURED lost on the way (real PX4 under load, 2026-12-24: 2 of 18 forwarded images never
         # came, the camera had taken all 18): asked for again by index, as the camera protocol provides
         s.recover_images(len(mission_set.capture_seqs))
-        return FlightResult(log, s.flavour, None, np.array(home["local_ned_m"]), t_started, duration, True,
-                            s.state.images, 0)
+        return FlightResult(
+            log, s.flavour, None, np.array(home["local_ned_m"]), t_started, duration, True, s.state.images, 0
+        )
     except KeyboardInterrupt:
         s.hold("interrupted (Ctrl-C or SIGTERM)")
         raise

@@ -42,9 +42,16 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from mavshared.errors import MissionError
-from mavshared.mission_item import (FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                    FRAME_MISSION, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY,
-                                    MissionItem)
+from mavshared.mission_item import (
+    FRAME_GLOBAL_INT,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_MISSION,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+)
 from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, mavlink
 from mission.flight.setpoints import takeoff_ground_enu_m
 from mission.frames import enu_to_geodetic, yaw_enu_to_ned
@@ -111,16 +118,24 @@ class _Items:
         self.site = plan.config.site
         self.home_enu = home_enu_m
         self.mission_type = mission_type
-        self.anchor_amsl_m = anchor_amsl_m  # positional items in AMSL, anchored here (MissionSet.altitude_anchor_amsl_m)
+        self.anchor_amsl_m = (
+            anchor_amsl_m  # positional items in AMSL, anchored here (MissionSet.altitude_anchor_amsl_m)
+        )
         self.items: list[MissionItem] = []
 
     def lla(self, p_enu: np.ndarray) -> tuple[float, float, float]:
-        lat, lon, _ = enu_to_geodetic(p_enu, self.site.latitude_deg, self.site.longitude_deg,
-                                      self.site.ground_altitude_amsl_m)
+        lat, lon, _ = enu_to_geodetic(
+            p_enu, self.site.latitude_deg, self.site.longitude_deg, self.site.ground_altitude_amsl_m
+        )
         return float(lat), float(lon), float(p_enu[2] - self.home_enu[2])
 
-    def add(self, command: int, params=(0.0, 0.0, 0.0, 0.0), p_enu: np.ndarray | None = None,
-            frame: int = FRAME_GLOBAL_RELATIVE_ALT_INT) -> int:
+    def add(
+        self,
+        command: int,
+        params=(0.0, 0.0, 0.0, 0.0),
+        p_enu: np.ndarray | None = None,
+        frame: int = FRAME_GLOBAL_RELATIVE_ALT_INT,
+    ) -> int:
         if p_enu is None:
             frame, x, y, z = FRAME_MISSION, 0, 0, 0.0
         else:
@@ -129,10 +144,23 @@ class _Items:
             if self.anchor_amsl_m is not None and frame == FRAME_GLOBAL_RELATIVE_ALT_INT:
                 frame, z = FRAME_GLOBAL_INT, rel + self.anchor_amsl_m
         seq = len(self.items)
-        self.items.append(MissionItem(seq=seq, frame=frame, command=command, current=int(seq == 0), autocontinue=1,
-                                      param1=float(params[0]), param2=float(params[1]), param3=float(params[2]),
-                                      param4=float(params[3]), x=x, y=y, z=float(z),
-                                      mission_type=self.mission_type).require_finite())
+        self.items.append(
+            MissionItem(
+                seq=seq,
+                frame=frame,
+                command=command,
+                current=int(seq == 0),
+                autocontinue=1,
+                param1=float(params[0]),
+                param2=float(params[1]),
+                param3=float(params[2]),
+                param4=float(params[3]),
+                x=x,
+                y=y,
+                z=float(z),
+                mission_type=self.mission_type,
+            ).require_finite()
+        )
         return seq
 
 
@@ -147,14 +175,21 @@ def check_straight_lines(plan: Plan, points_enu_m: np.ndarray, what: str) -> flo
     clear = segment_clearance_lower_bound(scene, points_enu_m[:-1], points_enu_m[1:], step_m=0.05)
     worst = int(np.argmin(clear))
     if clear[worst] < plan.config.planning.safety_margin_m - 1e-6:
-        raise MissionError(f"{what}: the straight line {worst}->{worst + 1} passes {clear[worst]:.2f} m from the "
-                           f"crane (margin {plan.config.planning.safety_margin_m} m)")
+        raise MissionError(
+            f"{what}: the straight line {worst}->{worst + 1} passes {clear[worst]:.2f} m from the "
+            f"crane (margin {plan.config.planning.safety_margin_m} m)"
+        )
     return float(clear.min())
 
 
-def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "rtl",
-                  fence_margin_m: float = 10.0, flavour: str = "px4",
-                  home_alt_amsl_m: float | None = None) -> MissionSet:
+def build_mission(
+    plan: Plan,
+    home_enu_m: np.ndarray | None = None,
+    end: str = "rtl",
+    fence_margin_m: float = 10.0,
+    flavour: str = "px4",
+    home_alt_amsl_m: float | None = None,
+) -> MissionSet:
     """The mission, fence and rally lists of ``plan`` for ``flavour`` ("px4", "ardupilot" = ArduCopter, or
     "generic", encoded as PX4). ``home_enu_m``: where the vehicle armed (its HOME_POSITION), default the take-off
     point on the ground. Relative altitudes are above that home.
@@ -206,8 +241,10 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
             flown.append(p)
         if vp is not None:
             viewpoint_seqs[vp.name] = m.add(
-                CMD.MAV_CMD_NAV_WAYPOINT, wp.viewpoint(plan.config.planning.hold_s, heading_deg(vp.yaw_enu_rad)),
-                vp.position_enu_m)
+                CMD.MAV_CMD_NAV_WAYPOINT,
+                wp.viewpoint(plan.config.planning.hold_s, heading_deg(vp.yaw_enu_rad)),
+                vp.position_enu_m,
+            )
             # param1 target camera id (0 = all), param2 interval 0, param3 one image, param4 sequence number
             capture_seqs[vp.name] = m.add(CMD.MAV_CMD_IMAGE_START_CAPTURE, (0.0, 0.0, 1.0, float(k + 1)))
         else:
@@ -220,9 +257,16 @@ def build_mission(plan: Plan, home_enu_m: np.ndarray | None = None, end: str = "
     check_straight_lines(plan, np.array(flown), "mission")
     lat, lon, _ = m.lla(home)
     home_lla = (lat, lon, plan.config.site.ground_altitude_amsl_m + float(home[2]))
-    return MissionSet(mission=m.items, fence=build_fence(plan, home, fence_margin_m), rally=build_rally(plan, home),
-                      home_lla=home_lla, viewpoint_seqs=viewpoint_seqs, capture_seqs=capture_seqs,
-                      cruise_speed_m_s=speed, altitude_anchor_amsl_m=anchor)
+    return MissionSet(
+        mission=m.items,
+        fence=build_fence(plan, home, fence_margin_m),
+        rally=build_rally(plan, home),
+        home_lla=home_lla,
+        viewpoint_seqs=viewpoint_seqs,
+        capture_seqs=capture_seqs,
+        cruise_speed_m_s=speed,
+        altitude_anchor_amsl_m=anchor,
+    )
 
 
 def amsl_anchor_of(items: list[MissionItem], relative: list[MissionItem]) -> float | None:
@@ -230,8 +274,11 @@ def amsl_anchor_of(items: list[MissionItem], relative: list[MissionItem]) -> flo
     off them against the same plan's ``relative`` build: the median of (item altitude - its height above home) over
     the AMSL items that the relative build has at the same seq; None if there are none (a relative mission). The
     full comparison then checks every item against the mission rebuilt on this anchor."""
-    offsets = [b.z - r.z for b, r in zip(items, relative)
-               if b.frame == FRAME_GLOBAL_INT and r.frame == FRAME_GLOBAL_RELATIVE_ALT_INT and b.command == r.command]
+    offsets = [
+        b.z - r.z
+        for b, r in zip(items, relative)
+        if b.frame == FRAME_GLOBAL_INT and r.frame == FRAME_GLOBAL_RELATIVE_ALT_INT and b.command == r.command
+    ]
     return float(np.median(offsets)) if offsets else None
 
 
@@ -262,8 +309,12 @@ def build_fence(plan: Plan, home_enu_m: np.ndarray, margin_m: float) -> list[Mis
     poly = fence_polygon_enu_m(plan, margin_m, home_enu_m)  # the vehicle must arm inside its own fence
     f = _Items(plan, home_enu_m, MISSION_TYPE_FENCE)
     for e, n in poly:
-        f.add(CMD.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, (float(len(poly)), 0.0, 0.0, 0.0),
-              np.array([e, n, home_enu_m[2]]), frame=FRAME_GLOBAL_INT)
+        f.add(
+            CMD.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            (float(len(poly)), 0.0, 0.0, 0.0),
+            np.array([e, n, home_enu_m[2]]),
+            frame=FRAME_GLOBAL_INT,
+        )
     return [replace(it, z=0.0, current=0, autocontinue=0) for it in f.items]
 
 

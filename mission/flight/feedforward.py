@@ -50,9 +50,13 @@ class DragFit:
 
     def as_dict(self) -> dict:
         w = None if self.air_velocity_ned_m_s is None else [round(x, 3) for x in self.air_velocity_ned_m_s]
-        return {"c_per_s": round(self.c_per_s, 4), "samples": self.samples,
-                "rms_residual_m_s2": round(self.rms_residual_m_s2, 4), "speed_max_m_s": round(self.speed_max_m_s, 3),
-                "air_velocity_ned_m_s": w}
+        return {
+            "c_per_s": round(self.c_per_s, 4),
+            "samples": self.samples,
+            "rms_residual_m_s2": round(self.rms_residual_m_s2, 4),
+            "speed_max_m_s": round(self.speed_max_m_s, 3),
+            "air_velocity_ned_m_s": w,
+        }
 
 
 def body_z_ned(roll_rad, pitch_rad, yaw_rad) -> np.ndarray:
@@ -119,8 +123,9 @@ def fit_linear_drag(t_s, vel_ned_m_s, t_att_s, rpy_rad, min_speed_m_s: float = 0
     return DragFit(max(c, 0.0), n, float(np.sqrt(np.mean(res**2))), float(np.linalg.norm(v[m], axis=1).max()), w)
 
 
-def fit_acceleration_lag(t_s, acc_cmd_ned_m_s2, acc_real_ned_m_s2, max_lag_s: float = 0.4,
-                         step_s: float = 0.005) -> tuple[float, float]:
+def fit_acceleration_lag(
+    t_s, acc_cmd_ned_m_s2, acc_real_ned_m_s2, max_lag_s: float = 0.4, step_s: float = 0.005
+) -> tuple[float, float]:
     """(lag_s, correlation): the delay d in [0, max_lag_s] for which the realised horizontal acceleration at t best
     matches the commanded one at t - d (least squares over the common span)."""
     t = np.asarray(t_s, dtype=float)
@@ -150,8 +155,12 @@ class LagFit:
     rms_residual_m_s: float
 
     def as_dict(self) -> dict:
-        return {"lag_s": round(self.lag_s, 4), "deficit": round(self.deficit, 4), "samples": self.samples,
-                "rms_residual_m_s": round(self.rms_residual_m_s, 4)}
+        return {
+            "lag_s": round(self.lag_s, 4),
+            "deficit": round(self.deficit, 4),
+            "samples": self.samples,
+            "rms_residual_m_s": round(self.rms_residual_m_s, 4),
+        }
 
 
 def fit_velocity_lag(t_s, vel_ned_m_s, ref_t_s, ref_vel_ned_m_s, ref_acc_ned_m_s2) -> LagFit | None:
@@ -176,8 +185,9 @@ def fit_velocity_lag(t_s, vel_ned_m_s, ref_t_s, ref_vel_ned_m_s, ref_acc_ned_m_s
     return LagFit(float(coef[0]), float(coef[1]), int(m.sum()), float(np.sqrt(np.mean(res**2))))
 
 
-def feedforward_acceleration(t_s: np.ndarray, vel_ned_m_s: np.ndarray, acc_ned_m_s2: np.ndarray,
-                             c_per_s: float, lead_s: float) -> np.ndarray:
+def feedforward_acceleration(
+    t_s: np.ndarray, vel_ned_m_s: np.ndarray, acc_ned_m_s2: np.ndarray, c_per_s: float, lead_s: float
+) -> np.ndarray:
     """a(t + lead) + c v(t + lead) on the table's times (held at the ends: the trajectory is at rest there)."""
     t = np.asarray(t_s, dtype=float)
     tq = np.clip(t + lead_s, t[0], t[-1])

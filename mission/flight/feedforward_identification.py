@@ -9,14 +9,19 @@ from typing import Any
 import numpy as np
 
 from mavshared.errors import MissionError
-from mission.flight.feedforward import (IDENT_LENGTH_M, IDENT_YAW_TURN_RAD, fit_linear_drag, fit_velocity_lag,
-                                        fit_yaw_lag, identification_direction_enu)
+from mission.flight.feedforward import (
+    IDENT_LENGTH_M,
+    IDENT_YAW_TURN_RAD,
+    fit_linear_drag,
+    fit_velocity_lag,
+    fit_yaw_lag,
+    identification_direction_enu,
+)
 from mission.flight.flight_options import FlightOptions
 from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4
 from mission.flight.session import VehicleSession
 from mission.flight.setpoint_sources import ChainSource, HoldSource, Setpoint, TableSource, quintic_transfer
 from mission.frames import enu_to_ned, wrap_pi
-
 
 #: the drag is fed forward when the vehicle, flown without it, falls short of our velocity by more than this share
 #: of it (velocity error = -deficit x v - lag x a): its loop leaves the drag to a velocity integrator that lags (real
@@ -46,8 +51,16 @@ HEADING_ACCEL_LAG_S2 = {FLAVOUR_PX4: 0.17}
 FEEDFORWARD_MAX_LEAD_S = 0.3
 
 
-def identify_feedforward(s: VehicleSession, plan: Any, first: Any, start: Setpoint, home_enu: np.ndarray,
-                         home_local: np.ndarray, opts: FlightOptions, status) -> dict:
+def identify_feedforward(
+    s: VehicleSession,
+    plan: Any,
+    first: Any,
+    start: Setpoint,
+    home_enu: np.ndarray,
+    home_local: np.ndarray,
+    opts: FlightOptions,
+    status,
+) -> dict:
     """Stream ``first`` (the climb / transfer to the trajectory's start), a settle and a horizontal out-and-back of
     ``feedforward.IDENT_LENGTH_M`` at the plan's speed and acceleration limits in the clearest direction, then hold
     there. The way out is flown without feedforward: the vehicle's linear drag is fitted on it (attitude vs
@@ -66,8 +79,10 @@ def identify_feedforward(s: VehicleSession, plan: Any, first: Any, start: Setpoi
 
         def done() -> bool:
             if s.state.mode != want:
-                raise MissionError(f"the autopilot left {want} for {s.state.mode} before the inspection"
-                                   + (f": {s.state.last_text}" if s.state.last_text else ""))
+                raise MissionError(
+                    f"the autopilot left {want} for {s.state.mode} before the inspection"
+                    + (f": {s.state.last_text}" if s.state.last_text else "")
+                )
             return (s.now() or 0.0) >= t_end
 
         try:
@@ -98,8 +113,9 @@ def identify_feedforward(s: VehicleSession, plan: Any, first: Any, start: Setpoi
     share = 1.0 if lag_out is not None and lag_out.deficit > DRAG_DEFICIT else 0.0
     c_ff = share * drag.c_per_s if drag is not None else 0.0
     back0 = quintic_transfer("identify-back", p_out, yaw1, start.pos_ned_m, yaw0, **kw)
-    back = TableSource("identify-back", back0.t_s, back0.pos, back0.vel, back0.acc + c_ff * back0.vel, back0.yaw,
-                       back0.yaw_rate)
+    back = TableSource(
+        "identify-back", back0.t_s, back0.pos, back0.vel, back0.acc + c_ff * back0.vel, back0.yaw, back0.yaw_rate
+    )
     t1, cap = run(ChainSource([back, HoldSource("hold", start.pos_ned_m, yaw0)]), "hold", 0.5)
     pos = np.array(cap["pos"], dtype=float).reshape(-1, 4)
     att = np.array(cap["att"], dtype=float).reshape(-1, 4)
@@ -113,12 +129,23 @@ def identify_feedforward(s: VehicleSession, plan: Any, first: Any, start: Setpoi
     heading_lags_at_all = bool(heading_lags) and min(heading_lags) > MIN_LEAD_S
     yaw_lead = HEADING_LAG_S.get(s.flavour, 0.0) if heading_lags_at_all else 0.0
     yaw_accel_lead = HEADING_ACCEL_LAG_S2.get(s.flavour, 0.0) if heading_lags_at_all else 0.0
-    status(f"feedforward: drag {drag.c_per_s:.3f} 1/s (rms {drag.rms_residual_m_s2:.2f} m/s^2, {drag.samples} samples "
-           f"up to {drag.speed_max_m_s:.1f} m/s), {share:g} of it fed forward; acceleration lead {lead * 1000:.0f} ms, "
-           f"heading lead {yaw_lead * 1000:.0f} ms + {yaw_accel_lead:g} s^2 x yaw acceleration")
-    return {"c_per_s": round(c_ff, 4), "lead_s": round(lead, 3), "heading_lead_s": yaw_lead,
-            "heading_accel_lead_s2": yaw_accel_lead, "identified": True,
-            "drag_share": share, "heading_lag_fits_s": [None if x is None else round(x, 4) for x in yaw_lags],
-            "drag_fit": drag.as_dict(), "lag_fit_without_drag_term": lag_out.as_dict(), "lag_fit": lag.as_dict(),
-            "direction_enu": [round(float(x), 3) for x in d_enu], "length_m": IDENT_LENGTH_M,
-            "duration_s": round(out.duration_s + back.duration_s, 3)}
+    status(
+        f"feedforward: drag {drag.c_per_s:.3f} 1/s (rms {drag.rms_residual_m_s2:.2f} m/s^2, {drag.samples} samples "
+        f"up to {drag.speed_max_m_s:.1f} m/s), {share:g} of it fed forward; acceleration lead {lead * 1000:.0f} ms, "
+        f"heading lead {yaw_lead * 1000:.0f} ms + {yaw_accel_lead:g} s^2 x yaw acceleration"
+    )
+    return {
+        "c_per_s": round(c_ff, 4),
+        "lead_s": round(lead, 3),
+        "heading_lead_s": yaw_lead,
+        "heading_accel_lead_s2": yaw_accel_lead,
+        "identified": True,
+        "drag_share": share,
+        "heading_lag_fits_s": [None if x is None else round(x, 4) for x in yaw_lags],
+        "drag_fit": drag.as_dict(),
+        "lag_fit_without_drag_term": lag_out.as_dict(),
+        "lag_fit": lag.as_dict(),
+        "direction_enu": [round(float(x), 3) for x in d_enu],
+        "length_m": IDENT_LENGTH_M,
+        "duration_s": round(out.duration_s + back.duration_s, 3),
+    }

@@ -75,9 +75,11 @@ def check_setpoints_inside(guard: FenceGuard, t_s: np.ndarray, pos_ned_m: np.nda
     margins = guard.margins_m(pos_ned_m)
     if margins.size and margins.min() < 0.0:
         k = int(np.flatnonzero(margins < 0.0)[0])
-        raise FenceRefused(f"{what} leaves the vehicle's fence ({guard.describe()}): at t = {t_s[k]:.1f} s it is "
-                           f"{-margins[k]:.1f} m outside (worst {-margins.min():.1f} m); not flown. Upload this "
-                           "plan's fence first (mission upload PLAN --connect URL)")
+        raise FenceRefused(
+            f"{what} leaves the vehicle's fence ({guard.describe()}): at t = {t_s[k]:.1f} s it is "
+            f"{-margins[k]:.1f} m outside (worst {-margins.min():.1f} m); not flown. Upload this "
+            "plan's fence first (mission upload PLAN --connect URL)"
+        )
     return float(margins.min()) if margins.size else float("inf")
 
 
@@ -91,8 +93,9 @@ def vehicle_fence_items(link: Any, status) -> list | None:
         return None
 
 
-def arm_fence_guard(s: Any, fence_items: list | None, home: dict, t_s: np.ndarray,
-                    local: dict, status, log: FlightLog) -> dict:
+def arm_fence_guard(
+    s: Any, fence_items: list | None, home: dict, t_s: np.ndarray, local: dict, status, log: FlightLog
+) -> dict:
     """The guard of the vehicle's fence on the session ``s`` (every setpoint sent is checked) after the whole planned
     inspection is checked inside it (FenceRefused: not flown). Returns the flight JSON's ``fence`` entry."""
     if fence_items is None:
@@ -103,9 +106,15 @@ def arm_fence_guard(s: Any, fence_items: list | None, home: dict, t_s: np.ndarra
         return {"read": True, "zones": 0}
     margin = check_setpoints_inside(guard, t_s, local["pos_ned_m"], "the trajectory")
     s.fence_guard = guard
-    status(f"the vehicle's fence ({guard.describe()}): the trajectory stays {margin:.1f} m inside it; every setpoint "
-           "is checked before it is sent")
-    info = {"read": True, "zones": len(guard.fence.zones), "kinds": guard.describe(),
-            "trajectory_min_margin_m": round(margin, 2)}
+    status(
+        f"the vehicle's fence ({guard.describe()}): the trajectory stays {margin:.1f} m inside it; every setpoint "
+        "is checked before it is sent"
+    )
+    info = {
+        "read": True,
+        "zones": len(guard.fence.zones),
+        "kinds": guard.describe(),
+        "trajectory_min_margin_m": round(margin, 2),
+    }
     log.record("meta", s.now(), fence=info)
     return info

@@ -46,8 +46,9 @@ def short_crane_config(path: Path, names: tuple[str, ...] = SHORT_PLAN_POINTS) -
     return path
 
 
-def figure_eight_plan(base: Plan, peak_speed_m_s: float, *, amplitude_m: float = 6.0, loops: int = 2,
-                      climb_m: float = 0.0) -> Plan:
+def figure_eight_plan(
+    base: Plan, peak_speed_m_s: float, *, amplitude_m: float = 6.0, loops: int = 2, climb_m: float = 0.0
+) -> Plan:
     """``base`` with its trajectory replaced by ``loops`` laps of a lemniscate of Gerono (east = A sin u,
     north = A/2 sin 2u, ENU) centred ``climb_m`` above the take-off point, at rest at both ends, its peak speed
     ``peak_speed_m_s``; then the hover of one viewpoint at the centre and a 1 s rest (a plan is legs between
@@ -57,8 +58,7 @@ def figure_eight_plan(base: Plan, peak_speed_m_s: float, *, amplitude_m: float =
     centre = np.asarray(base.start_enu_m, dtype=float) + np.array([0.0, 0.0, climb_m])
     per_loop = 16
     u = np.linspace(0.0, 2.0 * math.pi * loops, per_loop * loops + 1)
-    waypoints = centre + np.column_stack([amplitude_m * np.sin(u), 0.5 * amplitude_m * np.sin(2 * u),
-                                          np.zeros_like(u)])
+    waypoints = centre + np.column_stack([amplitude_m * np.sin(u), 0.5 * amplitude_m * np.sin(2 * u), np.zeros_like(u)])
     if climb_m:
         waypoints = np.vstack([base.start_enu_m, waypoints, base.start_enu_m])
     traj = min_snap(waypoints, np.ones(len(waypoints) - 1))
@@ -67,10 +67,11 @@ def figure_eight_plan(base: Plan, peak_speed_m_s: float, *, amplitude_m: float =
     end = waypoints[-1]
     rest = np.zeros((2,) + traj.coeffs.shape[1:])
     rest[:, 0, :] = end
-    whole = PiecewisePolynomial(np.concatenate([traj.coeffs, rest]),
-                                np.concatenate([traj.durations_s, [hold, 1.0]]))
+    whole = PiecewisePolynomial(np.concatenate([traj.coeffs, rest]), np.concatenate([traj.durations_s, [hold, 1.0]]))
     vp = base.viewpoints[0]
-    end_vp = dataclasses.replace(vp, position_enu_m=end.copy(), target_enu_m=end + (vp.target_enu_m - vp.position_enu_m))
+    end_vp = dataclasses.replace(
+        vp, position_enu_m=end.copy(), target_enu_m=end + (vp.target_enu_m - vp.position_enu_m)
+    )
     return dataclasses.replace(base, after=whole, viewpoints=[end_vp], viewpoint_times_s=np.array([traj.duration_s]))
 
 
@@ -83,9 +84,17 @@ def _report(r: subprocess.CompletedProcess) -> dict:
     return {"exit": r.returncode, "report": out, "error": err[-1] if err and r.returncode else None}
 
 
-def fly_builtin(plan_dir: Path, flavour: str, speed: float, *, fidelity: str = "autopilot",
-                log: Path | None = None, timeout_s: float = 1800.0, seed: int = 0,
-                fly_args: tuple[str, ...] = ()) -> dict:
+def fly_builtin(
+    plan_dir: Path,
+    flavour: str,
+    speed: float,
+    *,
+    fidelity: str = "autopilot",
+    log: Path | None = None,
+    timeout_s: float = 1800.0,
+    seed: int = 0,
+    fly_args: tuple[str, ...] = (),
+) -> dict:
     """``sitl serve`` (home at the plan's take-off point) and ``mission fly --connect``, each in its own process.
     ``seed``: the vehicle's random processes (PX4's estimate error, gusts); ``fly_args``: more for ``mission fly``.
     Both run at the real vehicles' priority (``sitl.real.nice_prefix``, ``$CRANE_REAL_NICE``; none unless set), so a
@@ -98,15 +107,35 @@ def fly_builtin(plan_dir: Path, flavour: str, speed: float, *, fidelity: str = "
 
     prefix = tuple(nice_prefix())
     # the vehicle's camera set up as a crew would (SITL_CAMERA_PARAMS: ArduCopter CAM1_TYPE)
-    with SitlProcess(flavour, speed, takeoff_ground_lla(load_plan(plan_dir)), fidelity=fidelity, seed=seed,
-                     params=SITL_CAMERA_PARAMS.get(flavour), argv_prefix=prefix) as sitl:
-        argv = [*prefix, sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", sitl.url, "--speedup",
-                f"{speed:g}", "--json", *fly_args] + (["--log", str(log)] if log else [])
-        return _report(subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=timeout_s))
+    with SitlProcess(
+        flavour,
+        speed,
+        takeoff_ground_lla(load_plan(plan_dir)),
+        fidelity=fidelity,
+        seed=seed,
+        params=SITL_CAMERA_PARAMS.get(flavour),
+        argv_prefix=prefix,
+    ) as sitl:
+        argv = [
+            *prefix,
+            sys.executable,
+            "-m",
+            "mission",
+            "fly",
+            str(plan_dir),
+            "--connect",
+            sitl.url,
+            "--speedup",
+            f"{speed:g}",
+            "--json",
+            *fly_args,
+        ] + (["--log", str(log)] if log else [])
+        return _report(
+            subprocess.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=timeout_s)
+        )
 
 
-def fly_real(plan_dir: Path, flavour: str, speed: float, *, log: Path | None = None,
-             timeout_s: float = 1800.0) -> dict:
+def fly_real(plan_dir: Path, flavour: str, speed: float, *, log: Path | None = None, timeout_s: float = 1800.0) -> dict:
     """A freshly booted real autopilot (sitl/real.py, its own network namespace), home at the plan's take-off
     point, default parameters, flown with ``mission fly --connect``."""
     from mission.flight.setpoints import takeoff_ground_lla
@@ -116,7 +145,8 @@ def fly_real(plan_dir: Path, flavour: str, speed: float, *, log: Path | None = N
     home = takeoff_ground_lla(load_plan(plan_dir))
     with RealAutopilot(flavour, speed=speed, home=home) as ap:
         argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", ap.url, "--json"] + (
-            ["--log", str(log)] if log else [])
+            ["--log", str(log)] if log else []
+        )
         return _report(ap.ns.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=timeout_s))
 
 
@@ -145,9 +175,19 @@ def compare(builtin: dict | None, real: dict | None) -> dict:
 
 # ---------------------------------------------------------------------------------------------- geofence
 #: the fence parameters each autopilot reports (PARAM_REQUEST_READ)
-FENCE_PARAMS = {"px4": ("GF_ACTION", "GF_PREDICT", "GF_SOURCE", "GF_MAX_HOR_DIST", "GF_MAX_VER_DIST", "GF_ALTMODE"),
-                "ardupilot": ("FENCE_ENABLE", "FENCE_TYPE", "FENCE_ACTION", "FENCE_MARGIN", "FENCE_RADIUS",
-                              "FENCE_ALT_MAX", "FENCE_AUTOENABLE", "FENCE_OPTIONS")}
+FENCE_PARAMS = {
+    "px4": ("GF_ACTION", "GF_PREDICT", "GF_SOURCE", "GF_MAX_HOR_DIST", "GF_MAX_VER_DIST", "GF_ALTMODE"),
+    "ardupilot": (
+        "FENCE_ENABLE",
+        "FENCE_TYPE",
+        "FENCE_ACTION",
+        "FENCE_MARGIN",
+        "FENCE_RADIUS",
+        "FENCE_ALT_MAX",
+        "FENCE_AUTOENABLE",
+        "FENCE_OPTIONS",
+    ),
+}
 
 
 @contextlib.contextmanager
@@ -167,8 +207,17 @@ def _vehicle(flavour: str, target: str, speed: float, home, params: dict[str, fl
             yield sitl.url, contextlib.nullcontext
 
 
-def fly_across_fence(flavour: str, target: str, work: Path, *, speed: float = 5.0, params: dict[str, float] | None = None,
-                     past_m: float = 25.0, speed_m_s: float = 3.0, watch_s: float = 15.0) -> dict:
+def fly_across_fence(
+    flavour: str,
+    target: str,
+    work: Path,
+    *,
+    speed: float = 5.0,
+    params: dict[str, float] | None = None,
+    past_m: float = 25.0,
+    speed_m_s: float = 3.0,
+    watch_s: float = 15.0,
+) -> dict:
     """A fresh ``target`` ("real" or "builtin") vehicle, the short plan's mission, fence and rally uploaded and
     verified, flown by a raw setpoint stream (no fence guard) from 10 m above home due east at ``speed_m_s`` to
     ``past_m`` beyond the fence, and followed for ``watch_s`` (vehicle time) after it left OFFBOARD/GUIDED: the
@@ -179,9 +228,9 @@ def fly_across_fence(flavour: str, target: str, work: Path, *, speed: float = 5.
     from mission.config import load_config
     from mission.flight.build import build_mission
     from mission.flight.fence import guard_from_items
+    from mission.flight.flight_options import FlightOptions
     from mission.flight.flightlog import FlightLog
     from mission.flight.link import connect, mavlink
-    from mission.flight.flight_options import FlightOptions
     from mission.flight.session import start_session
     from mission.flight.setpoint_sources import ChainSource, HoldSource, quintic_transfer
     from mission.flight.setpoints import home_enu_of, takeoff_ground_lla
@@ -198,8 +247,12 @@ def fly_across_fence(flavour: str, target: str, work: Path, *, speed: float = 5.
             link = connect(url, flavour=flavour, timeout_s=60.0)
         try:
             log = FlightLog.create(work / f"{flavour}-{target}.jsonl", keep=True)
-            opts = FlightOptions(speedup_hint=speed, position_feedback_gain_per_s=0.0, position_offset_gain=0.0,
-                                 yaw_feedback_gain_per_s=0.0)
+            opts = FlightOptions(
+                speedup_hint=speed,
+                position_feedback_gain_per_s=0.0,
+                position_offset_gain=0.0,
+                yaw_feedback_gain_per_s=0.0,
+            )
             s = start_session(link, log, opts, lambda t: None, "fence breach")
             out["params"] = s.read_params(FENCE_PARAMS[flavour])
             home = s.read_home()
@@ -225,8 +278,11 @@ def fly_across_fence(flavour: str, target: str, work: Path, *, speed: float = 5.
             else:
                 s.arm_in("GUIDED", 120.0)
                 s.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, math.nan, 0, 0, 10.0)
-                s.wait(lambda: s.state.pos_ned_m is not None and s.state.pos_ned_m[2] < home_local[2] - 9.5, 60.0,
-                       "the take-off")
+                s.wait(
+                    lambda: s.state.pos_ned_m is not None and s.state.pos_ned_m[2] < home_local[2] - 9.5,
+                    60.0,
+                    "the take-off",
+                )
                 p0 = s.state.pos_ned_m.copy()
             climb = quintic_transfer("climb", p0, yaw0, start_ned, yaw0, v_max_m_s=1.5, a_max_m_s2=1.0)
             settle = HoldSource("settle", start_ned, yaw0, 2.0)

@@ -66,7 +66,7 @@ class FlightLog:
     keep: bool = True  # keep the records in memory too (always without a path)
 
     @classmethod
-    def create(cls, path: str | Path | None, keep: bool = False) -> "FlightLog":
+    def create(cls, path: str | Path | None, keep: bool = False) -> FlightLog:
         """A new log; with ``path`` every record is appended to that file (parent directories created) and flushed,
         and by default NOT kept in memory (``FlightLog.load`` reads it back): a list of tens of thousands of dicts
         makes every full garbage collection a pause of tens of milliseconds, which the stream cannot afford."""
@@ -101,7 +101,7 @@ class FlightLog:
             self._fh.close()
             self._fh = None
 
-    def __enter__(self) -> "FlightLog":
+    def __enter__(self) -> FlightLog:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -109,7 +109,7 @@ class FlightLog:
 
     # ------------------------------------------------------------------------------------------ reading
     @classmethod
-    def load(cls, path: str | Path) -> "FlightLog":
+    def load(cls, path: str | Path) -> FlightLog:
         from mavshared.errors import MissionError
 
         p = Path(path)
@@ -117,7 +117,7 @@ class FlightLog:
             raise MissionError(f"flight log {p}: no such file")
         records = []
         with open(p, encoding="utf-8") as fh:
-            for n, line in enumerate(fh, 1):
+            for _n, line in enumerate(fh, 1):
                 line = line.strip()
                 if not line:
                     continue
@@ -142,8 +142,11 @@ class FlightLog:
         rs = self.of("pos")
         if not rs:
             return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-        return (np.array([r["t"] for r in rs]), np.array([r["p"] for r in rs], dtype=float),
-                np.array([r["v"] for r in rs], dtype=float))
+        return (
+            np.array([r["t"] for r in rs]),
+            np.array([r["p"] for r in rs], dtype=float),
+            np.array([r["v"] for r in rs], dtype=float),
+        )
 
     def yaw_ned(self) -> tuple[np.ndarray, np.ndarray]:
         """(t_s, yaw_ned_rad) from ATTITUDE."""
@@ -157,10 +160,18 @@ class FlightLog:
         rs = [r for r in self.of("sp") if segment is None or r.get("seg") == segment]
         if not rs:
             z = np.zeros(0)
-            return {"t_s": z, "tau_s": z, "wall_s": z, "pos_ned_m": np.zeros((0, 3)), "vel_ned_m_s": np.zeros((0, 3)),
-                    "acc_ned_m_s2": np.zeros((0, 3)), "yaw_ned_rad": z}
+            return {
+                "t_s": z,
+                "tau_s": z,
+                "wall_s": z,
+                "pos_ned_m": np.zeros((0, 3)),
+                "vel_ned_m_s": np.zeros((0, 3)),
+                "acc_ned_m_s2": np.zeros((0, 3)),
+                "yaw_ned_rad": z,
+            }
         return {
-            "t_s": np.array([r["t"] for r in rs]), "tau_s": np.array([r["tau"] for r in rs]),
+            "t_s": np.array([r["t"] for r in rs]),
+            "tau_s": np.array([r["tau"] for r in rs]),
             "wall_s": np.array([r.get("w", np.nan) for r in rs], dtype=float),
             "pos_ned_m": np.array([r["p"] for r in rs], dtype=float),
             "vel_ned_m_s": np.array([r["v"] for r in rs], dtype=float),

@@ -84,14 +84,26 @@ class Holding:
             verdict = f"left in {hold_mode} (its failsafe or our hold)"
         else:
             verdict = f"left in {mode} (its failsafe)"
-        where = ("position unknown" if st.pos_ned_m is None else
-                 f"at N {st.pos_ned_m[0]:.1f} E {st.pos_ned_m[1]:.1f} m, {-st.pos_ned_m[2]:.1f} m up (local NED)")
-        self.log.record("event", self._t(), text="link back", after_s=round(back_after_s, 2), mode=mode,
-                        armed=armed, pos_ned_m=None if st.pos_ned_m is None else st.pos_ned_m.tolist())
+        where = (
+            "position unknown"
+            if st.pos_ned_m is None
+            else f"at N {st.pos_ned_m[0]:.1f} E {st.pos_ned_m[1]:.1f} m, {-st.pos_ned_m[2]:.1f} m up (local NED)"
+        )
+        self.log.record(
+            "event",
+            self._t(),
+            text="link back",
+            after_s=round(back_after_s, 2),
+            mode=mode,
+            armed=armed,
+            pos_ned_m=None if st.pos_ned_m is None else st.pos_ned_m.tolist(),
+        )
         if armed and mode == flying_mode:
             self.hold("link lost, back")
-        return (f"back after {back_after_s:.1f} s: the vehicle is in {mode}, {'armed' if armed else 'disarmed'}, "
-                f"{where}; {verdict}")
+        return (
+            f"back after {back_after_s:.1f} s: the vehicle is in {mode}, {'armed' if armed else 'disarmed'}, "
+            f"{where}; {verdict}"
+        )
 
     def _hold_mode(self) -> None:
         """The hold itself: PX4 AUTO.LOITER; ArduPilot a zero-velocity setpoint here, then LOITER."""

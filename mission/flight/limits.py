@@ -63,8 +63,15 @@ ARDUPILOT_LIMIT_PARAMS: dict[str, tuple[str | None, object]] = {
     "ANGLE_MAX": ("accel_xy_m_s2", lambda cdeg: GRAVITY_M_S2 * math.tan(math.radians(min(float(cdeg) / 100.0, 89.0)))),
 }
 #: which parameters bind our setpoint stream in the controller's code (the others are honoured as the envelope)
-BINDING = {"MPC_XY_VEL_MAX", "MPC_Z_VEL_MAX_UP", "MPC_Z_VEL_MAX_DN", "MPC_TILTMAX_AIR", "PSC_JERK_XY", "PSC_JERK_Z",
-           "ANGLE_MAX"}
+BINDING = {
+    "MPC_XY_VEL_MAX",
+    "MPC_Z_VEL_MAX_UP",
+    "MPC_Z_VEL_MAX_DN",
+    "MPC_TILTMAX_AIR",
+    "PSC_JERK_XY",
+    "PSC_JERK_Z",
+    "ANGLE_MAX",
+}
 
 
 def limit_params(flavour: str) -> dict[str, tuple[str | None, object]]:
@@ -85,15 +92,20 @@ class VehicleLimits:
     source: dict[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {"read": {k: round(v, 6) for k, v in self.read.items()}, "missing": self.missing,
-                "margin": self.margin, "envelope_margin": self.envelope_margin,
-                "effective": {k: round(v, 4) for k, v in self.limits.items()},
-                "source": self.source,
-                "binding_in_controller": sorted(n for n in self.read if n in BINDING)}
+        return {
+            "read": {k: round(v, 6) for k, v in self.read.items()},
+            "missing": self.missing,
+            "margin": self.margin,
+            "envelope_margin": self.envelope_margin,
+            "effective": {k: round(v, 4) for k, v in self.limits.items()},
+            "source": self.source,
+            "binding_in_controller": sorted(n for n in self.read if n in BINDING),
+        }
 
 
-def effective_limits(flavour: str, values: dict[str, float], margin: float = DEFAULT_MARGIN,
-                     envelope_margin: float = ENVELOPE_MARGIN) -> VehicleLimits:
+def effective_limits(
+    flavour: str, values: dict[str, float], margin: float = DEFAULT_MARGIN, envelope_margin: float = ENVELOPE_MARGIN
+) -> VehicleLimits:
     """The limits implied by the parameter ``values`` (as read), each lowered by ``margin`` (the ones in ``BINDING``)
     or ``envelope_margin`` (the others); with two sources for one field (PX4 MPC_ACC_HOR_MAX and MPC_TILTMAX_AIR)
     the tighter wins. Non-positive values mean "no limit"."""
@@ -141,8 +153,10 @@ def fit_plan_to_vehicle(session, plan, status=None, margin: float = DEFAULT_MARG
     if timing.changed:
         bound = ", ".join(f"{vl.source.get(n, n)} ({n} {getattr(vl.limits, n):.2f})" for n in timing.binding)
         n_slow = sum(leg.factor > 1.0 for leg in timing.legs)
-        status(f"re-timed {n_slow} of {len(timing.legs)} legs to the vehicle's own limits (with margin) bound by "
-               f"{bound}: inspection {timing.duration_before_s:.1f} s -> {timing.duration_after_s:.1f} s")
+        status(
+            f"re-timed {n_slow} of {len(timing.legs)} legs to the vehicle's own limits (with margin) bound by "
+            f"{bound}: inspection {timing.duration_before_s:.1f} s -> {timing.duration_after_s:.1f} s"
+        )
     else:
         status(f"the plan is within the vehicle's own limits (with margin): inspection {timing.duration_after_s:.1f} s")
     return new_plan, info

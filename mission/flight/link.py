@@ -30,18 +30,19 @@ os.environ.setdefault("MAVLINK20", "1")
 import sys  # noqa: E402
 import threading  # noqa: E402
 import time  # noqa: E402
+from collections.abc import Callable, Iterable  # noqa: E402
 from dataclasses import dataclass, field  # noqa: E402
-from typing import Any, Callable, Iterable  # noqa: E402
+from typing import Any
 
 from pymavlink import mavutil  # noqa: E402
-
-from mavshared.errors import MissionError  # noqa: E402
 
 #: pymavlink's MAVLink 2 `ardupilotmega` dialect module (a superset of `common`), pinned here for
 #: constants and enum names (MAV_FRAME_*, MAV_CMD_*, MAV_MISSION_*). Not `mavutil.mavlink`: that global
 #: is swapped by every `mavlink_connection(dialect=...)` call (and is `all` by default in pymavlink
 #: 2.4.50). Encode messages with the connection's own `link.mav`.
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+from mavshared.errors import MissionError  # noqa: E402
 
 FLAVOUR_PX4 = "px4"
 FLAVOUR_ARDUPILOT = "ardupilot"
@@ -101,10 +102,15 @@ def pymavlink_device(connection_string: str) -> tuple[str, int | None]:
     s = connection_string.strip()
     if not s:
         raise MissionError("empty MAVLink connection string (expected e.g. udp:127.0.0.1:14540)")
-    for scheme, prefix in (("udpin://", "udpin:"), ("udp://", "udpin:"), ("udpout://", "udpout:"),
-                           ("tcp://", "tcp:"), ("serial://", "serial:")):
+    for scheme, prefix in (
+        ("udpin://", "udpin:"),
+        ("udp://", "udpin:"),
+        ("udpout://", "udpout:"),
+        ("tcp://", "tcp:"),
+        ("serial://", "serial:"),
+    ):
         if s.startswith(scheme):
-            s = prefix + s[len(scheme):]
+            s = prefix + s[len(scheme) :]
             break
     if s.startswith("udp:"):
         s = "udpin:" + s[4:]
@@ -112,10 +118,12 @@ def pymavlink_device(connection_string: str) -> tuple[str, int | None]:
         host_port = s.split(":", 1)[1]
         host, _, port = host_port.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
-            raise MissionError(f"bad MAVLink connection string {connection_string!r}: expected HOST:PORT after the scheme")
+            raise MissionError(
+                f"bad MAVLink connection string {connection_string!r}: expected HOST:PORT after the scheme"
+            )
         return s, None
     if s.startswith("serial:"):
-        s = s[len("serial:"):]
+        s = s[len("serial:") :]
     if s.startswith("/dev/") or s.upper().startswith("COM"):
         for sep in (",", ":"):
             dev, _, baud = s.rpartition(sep)
@@ -162,8 +170,11 @@ class Link:
 
     def send_heartbeat(self) -> None:
         """Our GCS heartbeat: MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, state ACTIVE."""
-        self.send(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
-                                            0, 0, mavlink.MAV_STATE_ACTIVE))
+        self.send(
+            self.mav.heartbeat_encode(
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+            )
+        )
 
     def start_heartbeat(self, period_s: float = HEARTBEAT_PERIOD_S) -> None:
         """Send our heartbeat now and then every `period_s` from a daemon thread until `close()`."""
@@ -244,8 +255,9 @@ class Link:
                     "check the connection string, that the vehicle/SITL is running and the port is not used by another program)"
                 )
             # short waits with signing: refused heartbeats are told after three (3 s), not after the whole timeout
-            msg = self.conn.recv_match(type="HEARTBEAT", blocking=True,
-                                       timeout=min(remaining, 0.5) if self.signing is not None else remaining)
+            msg = self.conn.recv_match(
+                type="HEARTBEAT", blocking=True, timeout=min(remaining, 0.5) if self.signing is not None else remaining
+            )
             if msg is None or not is_autopilot_heartbeat(msg):
                 continue
             if msg.get_srcSystem() == self.source_system and msg.get_srcComponent() == self.source_component:
@@ -262,8 +274,9 @@ class Link:
         from mavshared.signing import CLIENT_ACCEPT_UNSIGNED, ClockedSigning, install
 
         with self._send_lock:
-            self.signing = install(self.conn.mav, ClockedSigning(key, link_id=link_id,
-                                                                 accept_unsigned=CLIENT_ACCEPT_UNSIGNED))
+            self.signing = install(
+                self.conn.mav, ClockedSigning(key, link_id=link_id, accept_unsigned=CLIENT_ACCEPT_UNSIGNED)
+            )
 
     def _check_signing_refusals(self, heartbeats: int = 3) -> None:
         """With signing: raise once ``heartbeats`` HEARTBEATs were refused, unsigned or wrongly signed, and no frame
@@ -274,10 +287,13 @@ class Link:
         if sg.refused_unsigned[0] >= heartbeats:
             raise MissionError(
                 f"{self.connection_string}: the vehicle answers unsigned: it has no signing key set (set it over a "
-                "trusted link with mission signing-setup; PX4 752ecd3d1b has no MAVLink signing), or drop the key")
+                "trusted link with mission signing-setup; PX4 752ecd3d1b has no MAVLink signing), or drop the key"
+            )
         if sg.refused_bad_signature[0] >= heartbeats:
-            raise MissionError(f"{self.connection_string}: the vehicle signs with another key (or replays old "
-                               "frames): check the signing key")
+            raise MissionError(
+                f"{self.connection_string}: the vehicle signs with another key (or replays old "
+                "frames): check the signing key"
+            )
 
     def probe_unsigned(self, attempts: int = 3, timeout_s: float = 1.0) -> bool:
         """True if the vehicle answers an unsigned request (MAV_CMD_REQUEST_MESSAGE for AUTOPILOT_VERSION: any
@@ -285,8 +301,21 @@ class Link:
         signs; elsewhere a signing vehicle drops them."""
         cmd = mavlink.MAV_CMD_REQUEST_MESSAGE
         for _ in range(attempts):
-            self.send(self.mav.command_long_encode(self.target_system, self.target_component, cmd, 0,
-                                                   mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+            self.send(
+                self.mav.command_long_encode(
+                    self.target_system,
+                    self.target_component,
+                    cmd,
+                    0,
+                    mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                    0,
+                )
+            )
             if self.recv_match("COMMAND_ACK", timeout_s, lambda m: m.command == cmd) is not None:
                 return True
         return False
@@ -302,7 +331,7 @@ class Link:
             except OSError:
                 pass
 
-    def __enter__(self) -> "Link":
+    def __enter__(self) -> Link:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -340,8 +369,13 @@ def open_connection(
             conn = mavutil.mavlink_connection(device, **kwargs)
     except (OSError, ValueError) as exc:
         raise MissionError(f"cannot open MAVLink connection {connection_string}: {exc}") from None
-    link = Link(conn=conn, connection_string=connection_string, flavour=flavour or FLAVOUR_GENERIC,
-                source_system=source_system, source_component=source_component)
+    link = Link(
+        conn=conn,
+        connection_string=connection_string,
+        flavour=flavour or FLAVOUR_GENERIC,
+        source_system=source_system,
+        source_component=source_component,
+    )
     if signing_key is not None:
         link.enable_signing(signing_key, link_id)
     return link
@@ -365,15 +399,22 @@ def connect(
     `signing_key`: MAVLink 2 signing (module docstring). Without one, a vehicle that signs its heartbeat and
     does not answer an unsigned request is refused here, in one line.
     """
-    link = open_connection(connection_string, flavour=flavour, source_system=source_system,
-                           source_component=source_component, signing_key=signing_key)
+    link = open_connection(
+        connection_string,
+        flavour=flavour,
+        source_system=source_system,
+        source_component=source_component,
+        signing_key=signing_key,
+    )
     try:
         link.start_heartbeat(heartbeat_period_s)
         hb = link.wait_heartbeat(timeout_s, target_system=target_system)
         if signing_key is None and is_signed_frame(hb) and not link.probe_unsigned():
-            raise SigningRequired(f"{connection_string}: vehicle did not answer: it signs its messages and ignores "
-                               "unsigned ones (MAVLink 2 signing): give its key (--signing-key-file FILE or "
-                               "MISSION_SIGNING_KEY)")
+            raise SigningRequired(
+                f"{connection_string}: vehicle did not answer: it signs its messages and ignores "
+                "unsigned ones (MAVLink 2 signing): give its key (--signing-key-file FILE or "
+                "MISSION_SIGNING_KEY)"
+            )
         if flavour is not None and link.flavour != flavour:
             detected = link.flavour
             raise MissionError(
@@ -387,7 +428,18 @@ def connect(
 
 
 __all__ = [
-    "FLAVOURS", "FLAVOUR_ARDUPILOT", "FLAVOUR_GENERIC", "FLAVOUR_PX4", "Link", "SigningRequired", "connect",
-    "flavour_of_autopilot", "is_autopilot_heartbeat", "is_signed_frame", "mavlink", "mavutil", "open_connection",
+    "FLAVOURS",
+    "FLAVOUR_ARDUPILOT",
+    "FLAVOUR_GENERIC",
+    "FLAVOUR_PX4",
+    "Link",
+    "SigningRequired",
+    "connect",
+    "flavour_of_autopilot",
+    "is_autopilot_heartbeat",
+    "is_signed_frame",
+    "mavlink",
+    "mavutil",
+    "open_connection",
     "pymavlink_device",
 ]

@@ -77,5 +77,5 @@ def quality_of(link: Link) -> LinkQuality:
     q = getattr(link, "_mission_quality", None)
     if q is None:
         q = LinkQuality()
-        setattr(link, "_mission_quality", q)
+        link._mission_quality = q
     return q

@@ -7,12 +7,21 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 from mavshared.errors import MissionError
-from mavshared.mission_item import (MISSION_TYPE_ALL, MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY,
-                                  MISSION_TYPES, MissionItem, enum_name, frame_name, mission_type_name)
+from mavshared.mission_item import (
+    MISSION_TYPE_ALL,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MISSION_TYPES,
+    MissionItem,
+    enum_name,
+    frame_name,
+    mission_type_name,
+)
 from mission.flight.link import Link, mavlink
 from mission.flight.link_quality import LinkQuality
 
@@ -44,10 +53,14 @@ RESULT_MEANING: dict[int, str] = {
 
 # Which field an INVALID_PARAMn result points at (to print the offending value).
 _RESULT_FIELD = {
-    mavlink.MAV_MISSION_INVALID_PARAM1: "param1", mavlink.MAV_MISSION_INVALID_PARAM2: "param2",
-    mavlink.MAV_MISSION_INVALID_PARAM3: "param3", mavlink.MAV_MISSION_INVALID_PARAM4: "param4",
-    mavlink.MAV_MISSION_INVALID_PARAM5_X: "x", mavlink.MAV_MISSION_INVALID_PARAM6_Y: "y",
-    mavlink.MAV_MISSION_INVALID_PARAM7: "z", mavlink.MAV_MISSION_UNSUPPORTED_FRAME: "frame",
+    mavlink.MAV_MISSION_INVALID_PARAM1: "param1",
+    mavlink.MAV_MISSION_INVALID_PARAM2: "param2",
+    mavlink.MAV_MISSION_INVALID_PARAM3: "param3",
+    mavlink.MAV_MISSION_INVALID_PARAM4: "param4",
+    mavlink.MAV_MISSION_INVALID_PARAM5_X: "x",
+    mavlink.MAV_MISSION_INVALID_PARAM6_Y: "y",
+    mavlink.MAV_MISSION_INVALID_PARAM7: "z",
+    mavlink.MAV_MISSION_UNSUPPORTED_FRAME: "frame",
     mavlink.MAV_MISSION_UNSUPPORTED: "command",
 }
 
@@ -93,8 +106,9 @@ def _result_text(result: int) -> str:
     return f"{name} ({meaning})"
 
 
-def refused(link: Link, operation: str, mission_type: int, result: int, *, item: MissionItem | None = None,
-             where: str = "") -> MissionTransferError:
+def refused(
+    link: Link, operation: str, mission_type: int, result: int, *, item: MissionItem | None = None, where: str = ""
+) -> MissionTransferError:
     msg = f"{link.connection_string}: vehicle refused the {mission_type_name(mission_type)} {operation}: {_result_text(result)}"
     if item is not None:
         msg += f" at {item.describe()} ({frame_name(item.frame)})"
@@ -106,18 +120,24 @@ def refused(link: Link, operation: str, mission_type: int, result: int, *, item:
     return MissionTransferError(msg, result=result, seq=item.seq if item is not None else None)
 
 
-def timed_out(link: Link, what: str, timeout_s: float, retries: int, waited_s: float | None = None) -> MissionTransferError:
-    waited = (f"{timeout_s:g} s x {retries + 1} tries" if waited_s is None
-              else f"{waited_s:.1f} s, {retries + 1} tries")
-    return MissionTransferError(f"{link.connection_string}: mission protocol timeout: {what} (waited {waited}, "
-                                "per mavlink.io mission protocol, re-sent as the link's measured loss needs)")
+def timed_out(
+    link: Link, what: str, timeout_s: float, retries: int, waited_s: float | None = None
+) -> MissionTransferError:
+    waited = f"{timeout_s:g} s x {retries + 1} tries" if waited_s is None else f"{waited_s:.1f} s, {retries + 1} tries"
+    return MissionTransferError(
+        f"{link.connection_string}: mission protocol timeout: {what} (waited {waited}, "
+        "per mavlink.io mission protocol, re-sent as the link's measured loss needs)"
+    )
 
 
 def cancel_transfer(link: Link, mission_type: int) -> None:
     """Best effort MISSION_ACK OPERATION_CANCELLED so the vehicle returns to idle [spec §Canceling Operations]."""
     try:
-        link.send(link.mav.mission_ack_encode(link.target_system, link.target_component,
-                                              mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type))
+        link.send(
+            link.mav.mission_ack_encode(
+                link.target_system, link.target_component, mavlink.MAV_MISSION_OPERATION_CANCELLED, mission_type
+            )
+        )
     except OSError:
         pass
 
@@ -125,8 +145,10 @@ def cancel_transfer(link: Link, mission_type: int) -> None:
 def check_mission_type(mission_type: int, *, allow_all: bool = False) -> None:
     ok = MISSION_TYPES + ((MISSION_TYPE_ALL,) if allow_all else ())
     if isinstance(mission_type, bool) or mission_type not in ok:
-        raise MissionError(f"mission_type={mission_type!r} is not MISSION (0), FENCE (1) or RALLY (2)"
-                           + (" or ALL (255)" if allow_all else ""))
+        raise MissionError(
+            f"mission_type={mission_type!r} is not MISSION (0), FENCE (1) or RALLY (2)"
+            + (" or ALL (255)" if allow_all else "")
+        )
 
 
 def check_items(items: Sequence[MissionItem], mission_type: int) -> list[MissionItem]:
@@ -139,8 +161,10 @@ def check_items(items: Sequence[MissionItem], mission_type: int) -> list[Mission
         if item.seq != i:
             raise MissionError(f"mission item at position {i} has seq {item.seq}: seq must be 0..N-1 in order")
         if item.mission_type != mission_type:
-            raise MissionError(f"mission item seq {i} has mission_type {item.mission_type} but the upload is "
-                               f"{mission_type_name(mission_type)} ({mission_type})")
+            raise MissionError(
+                f"mission item seq {i} has mission_type {item.mission_type} but the upload is "
+                f"{mission_type_name(mission_type)} ({mission_type})"
+            )
     return items
 
 
@@ -186,5 +210,15 @@ class TransferCounters:
 
 
 def transfer_report(mission_type: int, n: int, t0: float, c: TransferCounters, q: LinkQuality) -> TransferReport:
-    return TransferReport(mission_type, n, time.monotonic() - t0, c.count_sends, c.item_sends, c.legacy, c.timeouts,
-                          c.restarts, q.srtt_s if q.srtt_s is not None else math.nan, q.loss)
+    return TransferReport(
+        mission_type,
+        n,
+        time.monotonic() - t0,
+        c.count_sends,
+        c.item_sends,
+        c.legacy,
+        c.timeouts,
+        c.restarts,
+        q.srtt_s if q.srtt_s is not None else math.nan,
+        q.loss,
+    )

@@ -20,7 +20,8 @@ after COM_OF_LOSS_T.
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -36,8 +37,7 @@ from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, Link, mavlink
 from mission.flight.session import VehicleSession, start_session
 from mission.flight.setpoint_sources import ChainSource, HeadingLeadSource, HoldSource, StallingSource, TableSource
 from mission.flight.setpoint_stream import StreamStalled, no_gc_pauses
-from mission.flight.setpoints import (home_altitude_discrepancy_m, home_enu_of, sample_setpoints,
-                                      takeoff_ground_enu_m)
+from mission.flight.setpoints import home_altitude_discrepancy_m, home_enu_of, sample_setpoints, takeoff_ground_enu_m
 from mission.flight.takeoff import ardupilot_home, ardupilot_takeoff, px4_home, px4_takeoff
 from mission.flight.telemetry import LinkLost
 
@@ -46,14 +46,22 @@ def check_home(plan: Any, home_enu_m: np.ndarray, max_offset_m: float) -> float:
     """Horizontal distance from the vehicle's home to the plan's take-off point; raises if beyond the limit."""
     off = float(np.linalg.norm(np.asarray(home_enu_m)[:2] - takeoff_ground_enu_m(plan)[:2]))
     if off > max_offset_m:
-        raise MissionError(f"vehicle home is {off:.1f} m from the plan's take-off point (limit {max_offset_m:g} m): "
-                           "move the vehicle to the take-off point or re-plan from where it is")
+        raise MissionError(
+            f"vehicle home is {off:.1f} m from the plan's take-off point (limit {max_offset_m:g} m): "
+            "move the vehicle to the take-off point or re-plan from where it is"
+        )
     return off
 
 
-def fly_offboard(link: Link, plan: Any, log: FlightLog, opts: FlightOptions | None = None, *,
-                 status: Callable[[str], None] | None = None,
-                 progress: Callable[[dict], None] | None = None) -> FlightResult:
+def fly_offboard(
+    link: Link,
+    plan: Any,
+    log: FlightLog,
+    opts: FlightOptions | None = None,
+    *,
+    status: Callable[[str], None] | None = None,
+    progress: Callable[[dict], None] | None = None,
+) -> FlightResult:
     """Fly ``plan.after`` in OFFBOARD (PX4) / GUIDED (ArduPilot) with our streamer; see the module docstring."""
     opts = opts or FlightOptions()
     if opts.end not in ("land", "rtl"):
@@ -65,14 +73,24 @@ def fly_offboard(link: Link, plan: Any, log: FlightLog, opts: FlightOptions | No
         return _fly_offboard(s, link, plan, log, opts, status, progress, fence_items)
 
 
-def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts: FlightOptions, status,
-                  progress, fence_items: list | None = None) -> FlightResult:
+def _fly_offboard(
+    s: VehicleSession,
+    link: Link,
+    plan: Any,
+    log: FlightLog,
+    opts: FlightOptions,
+    status,
+    progress,
+    fence_items: list | None = None,
+) -> FlightResult:
 
     px4 = s.flavour == FLAVOUR_PX4
     flying_mode = "OFFBOARD" if px4 else "GUIDED"
     if s.flavour not in (FLAVOUR_PX4, FLAVOUR_ARDUPILOT):
-        raise MissionError(f"{link.connection_string}: offboard flight needs a PX4 or ArduPilot autopilot, "
-                           f"the heartbeat says {s.flavour}")
+        raise MissionError(
+            f"{link.connection_string}: offboard flight needs a PX4 or ArduPilot autopilot, "
+            f"the heartbeat says {s.flavour}"
+        )
 
     plan, limits_info = fit_plan_to_vehicle(s, plan, status)  # the vehicle's own limits: re-timed legs, said so
     log.record("meta", s.now(), limits=limits_info)
@@ -86,8 +104,10 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         home_enu = home_enu_of(home, plan)
         dz = home_altitude_discrepancy_m(home, plan)
         if abs(dz) > 5.0:
-            status(f"home altitude {dz:+.1f} m from the plan's ground (GPS or site altitude): altitudes stay "
-                   "relative to where the vehicle sits")
+            status(
+                f"home altitude {dz:+.1f} m from the plan's ground (GPS or site altitude): altitudes stay "
+                "relative to where the vehicle sits"
+            )
         home_local = np.array(home["local_ned_m"], dtype=float)
         try:
             off = check_home(plan, home_enu, opts.max_home_offset_m)
@@ -103,10 +123,18 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
                 s.disarm()
             raise
         traj = TableSource.from_local("inspection", table.t_s, local)
-        log.record("meta", s.now(), home_enu_m=home_enu, home_local_ned_m=home_local, home_offset_m=off,
-                   duration_s=traj.duration_s, plan_start_enu_m=plan.start_enu_m,
-                   viewpoints=[v.name for v in plan.viewpoints],
-                   viewpoint_times_s=list(map(float, plan.viewpoint_times_s)), hold_s=plan.config.planning.hold_s)
+        log.record(
+            "meta",
+            s.now(),
+            home_enu_m=home_enu,
+            home_local_ned_m=home_local,
+            home_offset_m=off,
+            duration_s=traj.duration_s,
+            plan_start_enu_m=plan.start_enu_m,
+            viewpoints=[v.name for v in plan.viewpoints],
+            viewpoint_times_s=list(map(float, plan.viewpoint_times_s)),
+            hold_s=plan.config.planning.hold_s,
+        )
         start = traj.setpoint_at(0.0)
         if px4:
             first = px4_takeoff(s, opts, start, vlim)
@@ -124,8 +152,12 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         finally:
             s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s = gains
         limits_info["feedforward"] = ff
-        local_ff = dict(local, acc_ned_m_s2=feedforward_acceleration(
-            table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]))
+        local_ff = dict(
+            local,
+            acc_ned_m_s2=feedforward_acceleration(
+                table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]
+            ),
+        )
         traj = TableSource.from_local("inspection", table.t_s, local_ff)
         heading_lead_s = max(ff["heading_lead_s"] - s.send_ahead_s, 0.0)  # the whole setpoint goes out that early
         heading_accel_s2 = ff.get("heading_accel_lead_s2", 0.0)
@@ -134,29 +166,40 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         log.record("meta", s.now(), feedforward=ff)
         inner = traj if opts.stall_after_tau_s is None else StallingSource(traj, opts.stall_after_tau_s)
         end = traj.setpoint_at(traj.duration_s)
-        chain = ChainSource([HoldSource("settle", start.pos_ned_m, start.yaw_ned_rad, opts.settle_s), inner,
-                             HoldSource("end", end.pos_ned_m, end.yaw_ned_rad)])
+        chain = ChainSource(
+            [
+                HoldSource("settle", start.pos_ned_m, start.yaw_ned_rad, opts.settle_s),
+                inner,
+                HoldSource("end", end.pos_ned_m, end.yaw_ned_rad),
+            ]
+        )
         if opts.capture:
             s.note_first_image()
         t0 = s.switch_stream(chain)
         t_insp = t0 + chain.start_of("inspection")
         log.record("event", s.now(), text="inspection scheduled", t_inspection_s=t_insp)
-        captures = [] if not opts.capture else [
-            (t_insp + float(t) + plan.config.planning.hold_s / 2, k, vp.name)
-            for k, (t, vp) in enumerate(zip(plan.viewpoint_times_s, plan.viewpoints))]
+        captures = (
+            []
+            if not opts.capture
+            else [
+                (t_insp + float(t) + plan.config.planning.hold_s / 2, k, vp.name)
+                for k, (t, vp) in enumerate(zip(plan.viewpoint_times_s, plan.viewpoints))
+            ]
+        )
         t_done = t_insp + traj.duration_s + opts.settle_s
         last_progress = [-1.0]
 
         def flown() -> bool:
             now = s.now() or 0.0
             if s.state.mode != flying_mode:
-                raise MissionError(f"the autopilot left {flying_mode} for {s.state.mode} during the flight"
-                                   + (f": {s.state.last_text}" if s.state.last_text else ""))
+                raise MissionError(
+                    f"the autopilot left {flying_mode} for {s.state.mode} during the flight"
+                    + (f": {s.state.last_text}" if s.state.last_text else "")
+                )
             while captures and now >= captures[0][0]:
                 _, k, name = captures.pop(0)
                 # camera protocol: one image (param3 = 1), sequence number param4; no ACK wait (streaming goes on)
-                s.send_command(mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1, k + 1,
-                               target_component=s.camera_component)
+                s.send_command(mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1, k + 1, target_component=s.camera_component)
                 log.record("event", now, text="capture request", viewpoint=name)
             if progress is not None and now - last_progress[0] >= 0.5:
                 last_progress[0] = now
@@ -181,8 +224,19 @@ def _fly_offboard(s: VehicleSession, link: Link, plan: Any, log: FlightLog, opts
         if opts.wait_landed:
             s.wait(lambda: not s.state.armed, 400.0, "landing and disarm")
             log.record("event", s.now(), text="landed and disarmed")
-        return FlightResult(log, s.flavour, home_enu, home_local, t_insp, traj.duration_s, completed, s.state.images,
-                            s.late_skipped, limits=limits_info, flown_plan=plan)
+        return FlightResult(
+            log,
+            s.flavour,
+            home_enu,
+            home_local,
+            t_insp,
+            traj.duration_s,
+            completed,
+            s.state.images,
+            s.late_skipped,
+            limits=limits_info,
+            flown_plan=plan,
+        )
     except KeyboardInterrupt:
         s.hold("interrupted (Ctrl-C or SIGTERM)")
         raise

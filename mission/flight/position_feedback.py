@@ -51,8 +51,12 @@ def default_gains(flavour: str | None) -> tuple[float, float, float]:
     return DEFAULT_GAINS.get(flavour or "", (0.0, 0.0, 0.0))
 
 
-def carried_error_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None, estimate_age_s: float,
-                      estimate_vel_ned_m_s: np.ndarray | None = None) -> np.ndarray | None:
+def carried_error_ned(
+    setpoint_pos_ned_m: np.ndarray,
+    estimate_pos_ned_m: np.ndarray | None,
+    estimate_age_s: float,
+    estimate_vel_ned_m_s: np.ndarray | None = None,
+) -> np.ndarray | None:
     """p_setpoint - p_estimate in local NED (m), the estimate carried to the setpoint's moment with its velocity.
 
     ``estimate_age_s`` is the setpoint's time minus the estimate's (vehicle clock). It is negative when the newest
@@ -74,10 +78,14 @@ def _capped(v: np.ndarray, limit: float) -> np.ndarray:
     return v * (limit / norm) if norm > limit else v
 
 
-def feedback_velocity_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None,
-                          estimate_age_s: float, gain_per_s: float,
-                          limit_m_s: float = DEFAULT_LIMIT_M_S,
-                          estimate_vel_ned_m_s: np.ndarray | None = None) -> np.ndarray:
+def feedback_velocity_ned(
+    setpoint_pos_ned_m: np.ndarray,
+    estimate_pos_ned_m: np.ndarray | None,
+    estimate_age_s: float,
+    gain_per_s: float,
+    limit_m_s: float = DEFAULT_LIMIT_M_S,
+    estimate_vel_ned_m_s: np.ndarray | None = None,
+) -> np.ndarray:
     """The velocity form (PX4): K (p_setpoint - p_estimate) in local NED (m/s), its norm capped at ``limit_m_s``;
     zero when the gain is 0 or there is no usable estimate (``carried_error_ned``)."""
     err = carried_error_ned(setpoint_pos_ned_m, estimate_pos_ned_m, estimate_age_s, estimate_vel_ned_m_s)
@@ -86,9 +94,14 @@ def feedback_velocity_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np
     return _capped(gain_per_s * err, limit_m_s)
 
 
-def feedback_offset_ned(setpoint_pos_ned_m: np.ndarray, estimate_pos_ned_m: np.ndarray | None,
-                        estimate_age_s: float, gain: float, limit_m: float = DEFAULT_OFFSET_LIMIT_M,
-                        estimate_vel_ned_m_s: np.ndarray | None = None) -> np.ndarray:
+def feedback_offset_ned(
+    setpoint_pos_ned_m: np.ndarray,
+    estimate_pos_ned_m: np.ndarray | None,
+    estimate_age_s: float,
+    gain: float,
+    limit_m: float = DEFAULT_OFFSET_LIMIT_M,
+    estimate_vel_ned_m_s: np.ndarray | None = None,
+) -> np.ndarray:
     """The position form (ArduPilot): G (p_setpoint - p_estimate) in local NED (m), added to the position sent, its
     norm capped at ``limit_m``; zero when G is 0 or there is no usable estimate (``carried_error_ned``)."""
     err = carried_error_ned(setpoint_pos_ned_m, estimate_pos_ned_m, estimate_age_s, estimate_vel_ned_m_s)
@@ -110,7 +123,7 @@ def within_speed(planned_vel_ned_m_s: np.ndarray, feedback_ned_m_s: np.ndarray, 
     The setpoint stream passes the planned velocity minus the estimate's bias (``velocity_estimate_bias_ned``):
     what the vehicle's position will do with it."""
     v, fb = np.asarray(planned_vel_ned_m_s, dtype=float), np.asarray(feedback_ned_m_s, dtype=float)
-    if float(np.dot(v + fb, v + fb)) <= speed_limit_m_s ** 2:
+    if float(np.dot(v + fb, v + fb)) <= speed_limit_m_s**2:
         return fb
     speed = float(np.linalg.norm(v))
     if speed < 1e-6:
@@ -120,11 +133,11 @@ def within_speed(planned_vel_ned_m_s: np.ndarray, feedback_ned_m_s: np.ndarray, 
     across = fb - along * u
     slower = speed + min(along, 0.0)  # the speed along the plan before any speeding up
     q = float(np.linalg.norm(across))
-    room_across = float(np.sqrt(max(speed_limit_m_s ** 2 - slower ** 2, 0.0)))
+    room_across = float(np.sqrt(max(speed_limit_m_s**2 - slower**2, 0.0)))
     if q > room_across:
         across, q = across * (room_across / q), room_across
     if along > 0.0:
-        along = float(np.clip(np.sqrt(max(speed_limit_m_s ** 2 - q * q, 0.0)) - speed, 0.0, along))
+        along = float(np.clip(np.sqrt(max(speed_limit_m_s**2 - q * q, 0.0)) - speed, 0.0, along))
     return along * u + across
 
 
@@ -134,8 +147,9 @@ VELOCITY_BIAS_WINDOW_S = 0.5
 VELOCITY_BIAS_LIMIT_M_S = 0.5
 
 
-def velocity_estimate_bias_ned(t_s: np.ndarray, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray,
-                               window_s: float = VELOCITY_BIAS_WINDOW_S) -> np.ndarray:
+def velocity_estimate_bias_ned(
+    t_s: np.ndarray, pos_ned_m: np.ndarray, vel_ned_m_s: np.ndarray, window_s: float = VELOCITY_BIAS_WINDOW_S
+) -> np.ndarray:
     """How far the autopilot's velocity estimate runs ahead of its own position estimate (m/s, local NED): the
     mean estimated velocity over the last ``window_s`` minus the position's displacement over it / its span (both
     means over the same window, so a lag cancels), its norm capped at ``VELOCITY_BIAS_LIMIT_M_S``; zero with less
@@ -158,9 +172,14 @@ def velocity_estimate_bias_ned(t_s: np.ndarray, pos_ned_m: np.ndarray, vel_ned_m
     return _capped(mean_vel - (p[-1] - p[0]) / span, VELOCITY_BIAS_LIMIT_M_S)
 
 
-def feedback_yaw_rate_ned(yaw_ref_ned_rad: float, yaw_estimate_ned_rad: float | None, estimate_age_s: float,
-                          gain_per_s: float, yaw_rate_estimate_rad_s: float = 0.0,
-                          limit_rad_s: float = DEFAULT_YAW_LIMIT_RAD_S) -> float:
+def feedback_yaw_rate_ned(
+    yaw_ref_ned_rad: float,
+    yaw_estimate_ned_rad: float | None,
+    estimate_age_s: float,
+    gain_per_s: float,
+    yaw_rate_estimate_rad_s: float = 0.0,
+    limit_rad_s: float = DEFAULT_YAW_LIMIT_RAD_S,
+) -> float:
     """K wrap(yaw_ref - yaw_estimate) (rad/s), added to the yaw rate feedforward: the heading's own client-side loop.
 
     Both autopilots add the setpoint's yaw rate to their attitude loop's rate command (PX4 AttitudeControl's

@@ -6,13 +6,25 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 from mavshared.errors import MissionError
-from mavshared.mission_item import (CMD_DO_SET_ROI_LOCATION, CMD_NAV_LAND, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_TAKEOFF,
-                                  CMD_NAV_WAYPOINT, FRAME_MISSION, GLOBAL_FRAMES, INT_FRAME_OF, MISSION_TYPE_FENCE,
-                                  MISSION_TYPE_RALLY, MissionItem, command_name, frame_name)
+from mavshared.mission_item import (
+    CMD_DO_SET_ROI_LOCATION,
+    CMD_NAV_LAND,
+    CMD_NAV_RETURN_TO_LAUNCH,
+    CMD_NAV_TAKEOFF,
+    CMD_NAV_WAYPOINT,
+    FRAME_MISSION,
+    GLOBAL_FRAMES,
+    INT_FRAME_OF,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+    command_name,
+    frame_name,
+)
 from mission.flight.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, mavlink
 
 
@@ -107,8 +119,16 @@ AUTOCONTINUE_NOT_STORED: dict[str, frozenset[int]] = {
 }
 
 #: Commands whose param4 is a yaw/heading in degrees: compared modulo 360 (PX4 returns -90 as 270).
-YAW_PARAM4_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_TAKEOFF, CMD_NAV_LAND, mavlink.MAV_CMD_NAV_LOITER_UNLIM,
-                                 mavlink.MAV_CMD_NAV_VTOL_TAKEOFF, mavlink.MAV_CMD_NAV_VTOL_LAND})
+YAW_PARAM4_COMMANDS = frozenset(
+    {
+        CMD_NAV_WAYPOINT,
+        CMD_NAV_TAKEOFF,
+        CMD_NAV_LAND,
+        mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+        mavlink.MAV_CMD_NAV_VTOL_TAKEOFF,
+        mavlink.MAV_CMD_NAV_VTOL_LAND,
+    }
+)
 _PARAMS = frozenset({"param1", "param2", "param3", "param4"})
 
 
@@ -126,8 +146,7 @@ def stored_value(item: MissionItem, name: str, flavour: str) -> float:
     """What `flavour` keeps of `item`'s param `name` (before float32 rounding): the value itself, or ArduCopter's
     whole seconds (ARDUPILOT_WHOLE_SECONDS: truncated towards 0, clamped to uint16)."""
     value = getattr(item, name)
-    if (flavour == FLAVOUR_ARDUPILOT and name in ARDUPILOT_WHOLE_SECONDS.get(item.command, ())
-            and not math.isnan(value)):
+    if flavour == FLAVOUR_ARDUPILOT and name in ARDUPILOT_WHOLE_SECONDS.get(item.command, ()) and not math.isnan(value):
         return float(min(max(math.trunc(value), 0), 65535))
     return value
 
@@ -218,10 +237,12 @@ def compare(sent: Sequence[MissionItem], received: Sequence[MissionItem], flavou
                 continue
             pa, pb = stored_value(a, name, flavour), getattr(b, name)
             if not _param_matches(pa, pb, tol, angle_deg=(i == 4 and a.command in YAW_PARAM4_COMMANDS)):
-                diffs.append(f"{label}: {name} sent {_fmt(pa)}, vehicle has {_fmt(pb)}, "
-                             f"tolerance {tol.param_abs:g}+{tol.param_rel:g}*|v|")
-    for b in received[len(sent):]:
+                diffs.append(
+                    f"{label}: {name} sent {_fmt(pa)}, vehicle has {_fmt(pb)}, "
+                    f"tolerance {tol.param_abs:g}+{tol.param_rel:g}*|v|"
+                )
+    for b in received[len(sent) :]:
         diffs.append(f"extra item on vehicle: {b.describe()}")
-    for a in sent[len(received):]:
+    for a in sent[len(received) :]:
         diffs.append(f"missing on vehicle: {a.describe()}")
     return diffs

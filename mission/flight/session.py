@@ -5,7 +5,8 @@
 from __future__ import annotations
 
 import time
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from mavshared.errors import MissionError
 from mission.flight.autopilot_clock import AutopilotClock
@@ -26,8 +27,16 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
     ``poll`` does everything, every wait goes through it, so the stream never pauses while we command. Its parts are
     mixins, one module each: TelemetryReceiver, SetpointStreaming, VehicleCommands, Holding."""
 
-    def __init__(self, link: Link, log: FlightLog, *, rate_hz: float = 50.0, speedup_hint: float = 1.0,
-                 link_timeout_s: float = 3.0, status: Callable[[str], None] | None = None):
+    def __init__(
+        self,
+        link: Link,
+        log: FlightLog,
+        *,
+        rate_hz: float = 50.0,
+        speedup_hint: float = 1.0,
+        link_timeout_s: float = 3.0,
+        status: Callable[[str], None] | None = None,
+    ):
         if not (1.0 <= rate_hz <= 200.0):
             raise MissionError(f"--rate: {rate_hz:g} Hz is outside 1..200 Hz")
         self.link = link
@@ -77,7 +86,6 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
     def _t(self) -> float | None:
         return self.clock.now()
 
-
     # ------------------------------------------------------------------------------------------ the loop
     def poll(self, max_wall_s: float = 0.02) -> None:
         """Receive for up to ``max_wall_s``, sending every setpoint when it is due; raise LinkLost if silent."""
@@ -86,8 +94,10 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
             self._send_due()
             wall = time.perf_counter()
             if wall - self._last_rx_wall > self.link_timeout_s:
-                raise LinkLost(f"{self.link.connection_string}: no message from the autopilot for "
-                               f"{self.link_timeout_s:g} s: link lost")
+                raise LinkLost(
+                    f"{self.link.connection_string}: no message from the autopilot for "
+                    f"{self.link_timeout_s:g} s: link lost"
+                )
             remaining = end - wall
             if remaining <= 0:
                 return
@@ -105,8 +115,9 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
             if self.fence_refused is not None:
                 raise FenceRefused(self.fence_refused)
             if raise_on_stall and self.stalled_at_s is not None:
-                raise StreamStalled(f"the setpoint source stalled at autopilot time {self.stalled_at_s:.2f} s: "
-                                    "stream stopped")
+                raise StreamStalled(
+                    f"the setpoint source stalled at autopilot time {self.stalled_at_s:.2f} s: stream stopped"
+                )
             now = self.clock.now()
             wall = time.perf_counter() - wall0
             if t0 is None and now is not None:
@@ -136,21 +147,38 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
 def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what: str) -> VehicleSession:
     """A session on ``link`` for a flight (``what``: offboard, mission...): the telemetry streams requested (and
     ``opts.quiet_streams`` switched off), returned once timestamped telemetry and a HEARTBEAT came."""
-    s = VehicleSession(link, log, rate_hz=opts.rate_hz, speedup_hint=opts.speedup_hint,
-                       link_timeout_s=opts.link_timeout_s, status=status)
+    s = VehicleSession(
+        link,
+        log,
+        rate_hz=opts.rate_hz,
+        speedup_hint=opts.speedup_hint,
+        link_timeout_s=opts.link_timeout_s,
+        status=status,
+    )
     if link.flavour == FLAVOUR_ARDUPILOT and (opts.position_feedback_gain_per_s or 0.0) > 0.0:
-        raise MissionError("--position-feedback: ArduPilot's GUIDED shapes the target it is sent and the velocity "
-                           "form cycles there (1.8 m peak to peak after a 0.3 m kick on the real ArduCopter); use "
-                           "--position-offset G")
+        raise MissionError(
+            "--position-feedback: ArduPilot's GUIDED shapes the target it is sent and the velocity "
+            "form cycles there (1.8 m peak to peak after a 0.3 m kick on the real ArduCopter); use "
+            "--position-offset G"
+        )
     defaults = default_gains(link.flavour)  # what the flight does not choose: the autopilot's defaults
     asked = opts.position_feedback_gain_per_s, opts.position_offset_gain, opts.yaw_feedback_gain_per_s
     k_pos, g_pos, k_yaw = (d if a is None else a for d, a in zip(defaults, asked))
     s.position_feedback_gain_per_s, s.position_offset_gain, s.yaw_feedback_gain_per_s = k_pos, g_pos, k_yaw
     if opts.send_ahead_s is not None:
         s.send_ahead_s = opts.send_ahead_s
-    log.record("meta", None, flavour=link.flavour, connection=link.connection_string, what=what, rate_hz=opts.rate_hz,
-               position_feedback_per_s=k_pos, position_offset_gain=g_pos, yaw_feedback_per_s=k_yaw,
-               send_ahead_s=s.send_ahead_s)
+    log.record(
+        "meta",
+        None,
+        flavour=link.flavour,
+        connection=link.connection_string,
+        what=what,
+        rate_hz=opts.rate_hz,
+        position_feedback_per_s=k_pos,
+        position_offset_gain=g_pos,
+        yaw_feedback_per_s=k_yaw,
+        send_ahead_s=s.send_ahead_s,
+    )
     s.request_streams()
     for msg_id in opts.quiet_streams:
         s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)

@@ -58,10 +58,17 @@ class TableSource:
         self._dt = float(d[0]) if len(d) and d[0] > 0 and np.allclose(d, d[0], rtol=0, atol=1e-9) else None
 
     @classmethod
-    def from_local(cls, name: str, t_s: np.ndarray, local: dict[str, np.ndarray]) -> "TableSource":
+    def from_local(cls, name: str, t_s: np.ndarray, local: dict[str, np.ndarray]) -> TableSource:
         """From ``SetpointTable.t_s`` and ``SetpointTable.local_ned(...)``."""
-        return cls(name, t_s, local["pos_ned_m"], local["vel_ned_m_s"], local["acc_ned_m_s2"], local["yaw_ned_rad"],
-                   local["yaw_rate_ned_rad_s"])
+        return cls(
+            name,
+            t_s,
+            local["pos_ned_m"],
+            local["vel_ned_m_s"],
+            local["acc_ned_m_s2"],
+            local["yaw_ned_rad"],
+            local["yaw_rate_ned_rad_s"],
+        )
 
     def _index(self, tau_s: float) -> int:
         t = self.t_s
@@ -84,8 +91,9 @@ class TableSource:
             i = self._index(tau_s)
             f = (tau_s - t[i]) / (t[i + 1] - t[i])
         if f == 0.0:
-            return Setpoint(self.pos[i].copy(), self.vel[i].copy(), self.acc[i].copy(), float(self.yaw[i]),
-                            float(self.yaw_rate[i]))
+            return Setpoint(
+                self.pos[i].copy(), self.vel[i].copy(), self.acc[i].copy(), float(self.yaw[i]), float(self.yaw_rate[i])
+            )
         lerp = lambda a: a[i] + (a[i + 1] - a[i]) * f  # noqa: E731
         yaw = float(wrap_pi(self.yaw[i] + wrap_pi(self.yaw[i + 1] - self.yaw[i]) * f))
         return Setpoint(lerp(self.pos), lerp(self.vel), lerp(self.acc), yaw, float(lerp(self.yaw_rate)))
@@ -139,17 +147,27 @@ class HoldSource:
         return Setpoint(self.pos.copy(), np.zeros(3), np.zeros(3), self.yaw, 0.0)
 
 
-def quintic_transfer(name: str, p0_ned_m, yaw0_ned_rad: float, p1_ned_m, yaw1_ned_rad: float, *,
-                     v_max_m_s: float, a_max_m_s2: float, yaw_rate_max_rad_s: float = 0.5,
-                     rate_hz: float = 50.0) -> TableSource:
+def quintic_transfer(
+    name: str,
+    p0_ned_m,
+    yaw0_ned_rad: float,
+    p1_ned_m,
+    yaw1_ned_rad: float,
+    *,
+    v_max_m_s: float,
+    a_max_m_s2: float,
+    yaw_rate_max_rad_s: float = 0.5,
+    rate_hz: float = 50.0,
+) -> TableSource:
     """Rest-to-rest straight line p0 -> p1 (and yaw0 -> yaw1) with the quintic smoothstep: peak speed 1.875 d/T,
     peak acceleration 5.77 d/T^2, so T is the smallest duration within the limits (at least 1 s)."""
     p0, p1 = np.asarray(p0_ned_m, dtype=float), np.asarray(p1_ned_m, dtype=float)
     d = p1 - p0
     dist = float(np.linalg.norm(d))
     dyaw = float(wrap_pi(yaw1_ned_rad - yaw0_ned_rad))
-    dur = max(1.0, 1.875 * dist / v_max_m_s, math.sqrt(5.7735 * dist / a_max_m_s2),
-              1.875 * abs(dyaw) / yaw_rate_max_rad_s)
+    dur = max(
+        1.0, 1.875 * dist / v_max_m_s, math.sqrt(5.7735 * dist / a_max_m_s2), 1.875 * abs(dyaw) / yaw_rate_max_rad_s
+    )
     n = int(math.ceil(dur * rate_hz))
     t = np.linspace(0.0, dur, n + 1)
     u = t / dur

@@ -17,8 +17,13 @@ import numpy as np
 
 from mavshared.errors import MissionError
 from mission.flight.link import mavlink
-from mission.flight.position_feedback import (feedback_offset_ned, feedback_velocity_ned, feedback_yaw_rate_ned,
-                                              velocity_estimate_bias_ned, within_speed)
+from mission.flight.position_feedback import (
+    feedback_offset_ned,
+    feedback_velocity_ned,
+    feedback_yaw_rate_ned,
+    velocity_estimate_bias_ned,
+    within_speed,
+)
 from mission.flight.setpoint_sources import ChainSource, Setpoint
 
 #: how early each autopilot's setpoint is sent by default (vehicle s; SetpointStreaming.send_ahead_s, `mission fly
@@ -133,20 +138,34 @@ class SetpointStreaming:
         pos_age = stamp_s - st.pos_t_s if st.pos_t_s is not None else math.inf
         fbp = None
         if self.position_offset_gain > 0.0:  # the position form (ArduPilot): the target moved by G e
-            fbp = feedback_offset_ned(sp.pos_ned_m, st.pos_ned_m, pos_age, self.position_offset_gain,
-                                      self.position_offset_limit_m, st.vel_ned_m_s)
+            fbp = feedback_offset_ned(
+                sp.pos_ned_m,
+                st.pos_ned_m,
+                pos_age,
+                self.position_offset_gain,
+                self.position_offset_limit_m,
+                st.vel_ned_m_s,
+            )
         sent_pos = sp.pos_ned_m if fbp is None else sp.pos_ned_m + fbp
         if self.fence_guard is not None and not self.fence_guard.allows(sent_pos):
             self._stream = None
             n, e, d = (float(x) for x in sent_pos)
-            self.fence_refused = (f"the setpoint of '{seg}' at {local:.2f} s (local NED {n:.1f}, {e:.1f}, {d:.1f} m) "
-                                  "is outside the vehicle's fence: not sent, stream stopped")
+            self.fence_refused = (
+                f"the setpoint of '{seg}' at {local:.2f} s (local NED {n:.1f}, {e:.1f}, {d:.1f} m) "
+                "is outside the vehicle's fence: not sent, stream stopped"
+            )
             self.log.record("event", now, text="setpoint outside the fence", tau=local, seg=seg, p=sent_pos)
             return
         fb = bias = None
         if self.position_feedback_gain_per_s > 0.0:  # the velocity form (PX4): K e added to the velocity
-            fb = feedback_velocity_ned(sp.pos_ned_m, st.pos_ned_m, pos_age, self.position_feedback_gain_per_s,
-                                       self.position_feedback_limit_m_s, st.vel_ned_m_s)
+            fb = feedback_velocity_ned(
+                sp.pos_ned_m,
+                st.pos_ned_m,
+                pos_age,
+                self.position_feedback_gain_per_s,
+                self.position_feedback_limit_m_s,
+                st.vel_ned_m_s,
+            )
             if self.position_feedback_speed_limit_m_s is not None:  # the position's speed: sent - the estimate's bias
                 bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
                 fb = within_speed(sp.vel_ned_m_s - bias, fb, self.position_feedback_speed_limit_m_s)
@@ -159,27 +178,65 @@ class SetpointStreaming:
             extra["fbp"] = fbp  # the feedback offset added to p (p is the planned one)
         if self.yaw_feedback_gain_per_s > 0.0:
             yaw_ref = sp.yaw_ned_rad if sp.yaw_ref_ned_rad is None else sp.yaw_ref_ned_rad
-            fbw = feedback_yaw_rate_ned(yaw_ref, st.yaw_ned_rad,
-                                        stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
-                                        self.yaw_feedback_gain_per_s, st.yaw_rate_rad_s)
+            fbw = feedback_yaw_rate_ned(
+                yaw_ref,
+                st.yaw_ned_rad,
+                stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
+                self.yaw_feedback_gain_per_s,
+                st.yaw_rate_rad_s,
+            )
             sent = dataclasses.replace(sent, yaw_rate_ned_rad_s=sent.yaw_rate_ned_rad_s + fbw)
             extra["fbw"] = fbw  # the feedback yaw rate added to the one sent
         self._send_setpoint(stamp_s, sent, TYPE_MASK_FULL)
         if sp.yaw_ref_ned_rad is None:
-            self.log.record("sp", stamp_s, tau=local, seg=seg, p=sp.pos_ned_m, v=sp.vel_ned_m_s, a=sp.acc_ned_m_s2,
-                            yaw=sp.yaw_ned_rad, w=time.perf_counter(), **extra)
+            self.log.record(
+                "sp",
+                stamp_s,
+                tau=local,
+                seg=seg,
+                p=sp.pos_ned_m,
+                v=sp.vel_ned_m_s,
+                a=sp.acc_ned_m_s2,
+                yaw=sp.yaw_ned_rad,
+                w=time.perf_counter(),
+                **extra,
+            )
         else:  # heading sent early (HeadingLeadSource): yaw is the planned one for this moment, yaw_tx what went out
-            self.log.record("sp", stamp_s, tau=local, seg=seg, p=sp.pos_ned_m, v=sp.vel_ned_m_s, a=sp.acc_ned_m_s2,
-                            yaw=sp.yaw_ref_ned_rad, yaw_tx=sp.yaw_ned_rad, w=time.perf_counter(), **extra)
+            self.log.record(
+                "sp",
+                stamp_s,
+                tau=local,
+                seg=seg,
+                p=sp.pos_ned_m,
+                v=sp.vel_ned_m_s,
+                a=sp.acc_ned_m_s2,
+                yaw=sp.yaw_ref_ned_rad,
+                yaw_tx=sp.yaw_ned_rad,
+                w=time.perf_counter(),
+                **extra,
+            )
         s.k += 1
 
     def _send_setpoint(self, t_s: float, sp: Setpoint, type_mask: int) -> None:
         p, v, a = sp.pos_ned_m, sp.vel_ned_m_s, sp.acc_ned_m_s2
         msg = self.link.mav.set_position_target_local_ned_encode(
-            int(round(t_s * 1000)) & 0xFFFFFFFF, self.link.target_system, self.link.target_component,
-            mavlink.MAV_FRAME_LOCAL_NED, type_mask, float(p[0]), float(p[1]), float(p[2]),
-            float(v[0]), float(v[1]), float(v[2]), float(a[0]), float(a[1]), float(a[2]),
-            float(sp.yaw_ned_rad), float(sp.yaw_rate_ned_rad_s))
+            int(round(t_s * 1000)) & 0xFFFFFFFF,
+            self.link.target_system,
+            self.link.target_component,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            type_mask,
+            float(p[0]),
+            float(p[1]),
+            float(p[2]),
+            float(v[0]),
+            float(v[1]),
+            float(v[2]),
+            float(a[0]),
+            float(a[1]),
+            float(a[2]),
+            float(sp.yaw_ned_rad),
+            float(sp.yaw_rate_ned_rad_s),
+        )
         self.link.send(msg)
         self.sent += 1
 
@@ -199,8 +256,11 @@ def _columns(recent) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     recent = tuple(recent)  # a snapshot in one step: iterating the deque itself fails if telemetry appends meanwhile
     if not recent:
         return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
-    return (np.fromiter((r[0] for r in recent), float, len(recent)), np.array([r[1] for r in recent]),
-            np.array([r[2] for r in recent]))
+    return (
+        np.fromiter((r[0] for r in recent), float, len(recent)),
+        np.array([r[1] for r in recent]),
+        np.array([r[2] for r in recent]),
+    )
 
 
 @contextlib.contextmanager

@@ -100,8 +100,9 @@ def takeoff_ground_enu_m(plan: Plan) -> np.ndarray:
 def takeoff_ground_lla(plan) -> tuple[float, float, float]:
     """WGS84 (lat deg, lon deg, alt m AMSL) of the plan's take-off point on the ground."""
     site = plan.config.site
-    lat, lon, alt = enu_to_geodetic(takeoff_ground_enu_m(plan), site.latitude_deg, site.longitude_deg,
-                                    site.ground_altitude_amsl_m)
+    lat, lon, alt = enu_to_geodetic(
+        takeoff_ground_enu_m(plan), site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m
+    )
     return float(lat), float(lon), float(alt)
 
 
@@ -113,8 +114,12 @@ def home_enu_of(home: dict, plan: Plan) -> np.ndarray:
     are measured from where the vehicle sits (baro), and a GPS altitude metres off must not shift every altitude
     of the inspection. ``home_altitude_discrepancy_m`` reports that GPS offset."""
     site = plan.config.site
-    e, n, _ = geodetic_to_enu(np.array([home["lat_deg"], home["lon_deg"], home["alt_m"]]), site.latitude_deg,
-                              site.longitude_deg, site.ground_altitude_amsl_m)
+    e, n, _ = geodetic_to_enu(
+        np.array([home["lat_deg"], home["lon_deg"], home["alt_m"]]),
+        site.latitude_deg,
+        site.longitude_deg,
+        site.ground_altitude_amsl_m,
+    )
     return np.array([e, n, takeoff_ground_enu_m(plan)[2]])
 
 

@@ -46,20 +46,47 @@ class SitlProcess:
     stops its loop and, with ``truth_log``, writes the true state it flew to that .npz). ``url`` is the connection
     string for ``mission``: the SITL sends to that UDP port on loopback and answers whoever talks to it."""
 
-    def __init__(self, flavour: str, speedup: float, home_lla: tuple[float, float, float], *,
-                 fidelity: str = "autopilot", wind_path: Path | None = None, truth_log: Path | None = None,
-                 params: dict[str, float] | None = None, seed: int = 0, start_timeout_s: float = 30.0,
-                 stats: Path | None = None, signing_key: bytes | None = None, argv_prefix: tuple[str, ...] = ()):
+    def __init__(
+        self,
+        flavour: str,
+        speedup: float,
+        home_lla: tuple[float, float, float],
+        *,
+        fidelity: str = "autopilot",
+        wind_path: Path | None = None,
+        truth_log: Path | None = None,
+        params: dict[str, float] | None = None,
+        seed: int = 0,
+        start_timeout_s: float = 30.0,
+        stats: Path | None = None,
+        signing_key: bytes | None = None,
+        argv_prefix: tuple[str, ...] = (),
+    ):
         """``argv_prefix``: run the SITL under it (e.g. ``nice -n -10``)."""
         if not (speedup > 0) or not math.isfinite(speedup):
             raise MissionError(f"--speedup: {speedup} must be a finite number > 0", exit_code=2)
         self.port = free_udp_port()
         self.url = f"udp:127.0.0.1:{self.port}"
         lat, lon, alt = home_lla
-        self.argv = [*argv_prefix, sys.executable, "-m", "sitl.cli", "serve", "--autopilot", flavour,
-                     "--fidelity", fidelity,
-                     "--speedup", f"{speedup:g}", "--out", self.url, "--home", f"{lat!r},{lon!r},{alt!r}",
-                     "--seed", str(int(seed))]
+        self.argv = [
+            *argv_prefix,
+            sys.executable,
+            "-m",
+            "sitl.cli",
+            "serve",
+            "--autopilot",
+            flavour,
+            "--fidelity",
+            fidelity,
+            "--speedup",
+            f"{speedup:g}",
+            "--out",
+            self.url,
+            "--home",
+            f"{lat!r},{lon!r},{alt!r}",
+            "--seed",
+            str(int(seed)),
+        ]
         # absolute: sitl serve runs in the project's folder, not in the caller's
         if wind_path is not None:
             self.argv += ["--wind", str(Path(wind_path).resolve())]
@@ -76,7 +103,7 @@ class SitlProcess:
         self.start_timeout_s = start_timeout_s
         self.proc: subprocess.Popen | None = None
 
-    def start(self) -> "SitlProcess":
+    def start(self) -> SitlProcess:
         env = project_env()
         argv = list(self.argv)
         if self._signing_key is not None:
@@ -88,8 +115,7 @@ class SitlProcess:
             argv += ["--signing-key-file", str(key_path)]
         # stderr to a file, not a pipe: a pipe nobody reads would block the SITL once 64 KiB of warnings filled it
         self._stderr = tempfile.TemporaryFile(mode="w+")
-        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self._stderr, text=True, cwd=REPO,
-                                     env=env)
+        self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self._stderr, text=True, cwd=REPO, env=env)
         sel = selectors.DefaultSelector()
         sel.register(self.proc.stdout, selectors.EVENT_READ)
         deadline = time.monotonic() + self.start_timeout_s
@@ -128,7 +154,7 @@ class SitlProcess:
             self.proc.wait(5)
         self.proc.stdout.close()
 
-    def __enter__(self) -> "SitlProcess":
+    def __enter__(self) -> SitlProcess:
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -39,12 +39,21 @@ def px4_takeoff(s: VehicleSession, opts: FlightOptions, start: Setpoint, vlim: A
     s.start_stream(HoldSource("ground", p0, yaw0))  # first setpoint = where the vehicle is
     s.wait(lambda: s.stream_age_s() >= opts.pre_stream_s, opts.pre_stream_s + 5.0, "the setpoint pre-stream")
     s.arm_in("OFFBOARD", opts.arm_timeout_s)  # OFFBOARD first (the stream runs), then arm in it
-    return quintic_transfer("climb", p0, yaw0, start.pos_ned_m, start.yaw_ned_rad, v_max_m_s=opts.climb_speed_m_s,
-                            a_max_m_s2=min(1.0, vlim.max_acceleration_m_s2), rate_hz=opts.rate_hz)
+    return quintic_transfer(
+        "climb",
+        p0,
+        yaw0,
+        start.pos_ned_m,
+        start.yaw_ned_rad,
+        v_max_m_s=opts.climb_speed_m_s,
+        a_max_m_s2=min(1.0, vlim.max_acceleration_m_s2),
+        rate_hz=opts.rate_hz,
+    )
 
 
-def ardupilot_takeoff(s: VehicleSession, opts: FlightOptions, start: Setpoint, home_local: np.ndarray,
-                      status) -> TableSource:
+def ardupilot_takeoff(
+    s: VehicleSession, opts: FlightOptions, start: Setpoint, home_local: np.ndarray, status
+) -> TableSource:
     """NAV_TAKEOFF to ``start``'s altitude (armed in GUIDED), waited for at rest; returns the transfer to ``start``."""
     alt_rel = float(home_local[2] - start.pos_ned_m[2])
     if alt_rel < 1.0:
@@ -55,8 +64,23 @@ def ardupilot_takeoff(s: VehicleSession, opts: FlightOptions, start: Setpoint, h
         raise MissionError(f"NAV_TAKEOFF refused ({RESULT_NAMES.get(result, result)}): {s.state.last_text}")
     status(f"taking off to {alt_rel:.1f} m")
     target_z = float(start.pos_ned_m[2])
-    s.wait(lambda: s.state.pos_ned_m is not None and abs(s.state.pos_ned_m[2] - target_z) < 0.3
-           and np.linalg.norm(s.state.vel_ned_m_s) < 0.3, 60.0, "the take-off altitude")
+    s.wait(
+        lambda: (
+            s.state.pos_ned_m is not None
+            and abs(s.state.pos_ned_m[2] - target_z) < 0.3
+            and np.linalg.norm(s.state.vel_ned_m_s) < 0.3
+        ),
+        60.0,
+        "the take-off altitude",
+    )
     p0, yaw0 = s.state.pos_ned_m.copy(), float(s.state.yaw_ned_rad or 0.0)
-    return quintic_transfer("transfer", p0, yaw0, start.pos_ned_m, start.yaw_ned_rad,
-                            v_max_m_s=opts.climb_speed_m_s, a_max_m_s2=1.0, rate_hz=opts.rate_hz)
+    return quintic_transfer(
+        "transfer",
+        p0,
+        yaw0,
+        start.pos_ned_m,
+        start.yaw_ned_rad,
+        v_max_m_s=opts.climb_speed_m_s,
+        a_max_m_s2=1.0,
+        rate_hz=opts.rate_hz,
+    )

@@ -7,14 +7,16 @@ from __future__ import annotations
 import collections
 import select
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
 from mavshared.errors import MissionError
 from mission.flight.autopilot_modes import mode_name
 from mission.flight.link import FLAVOUR_PX4, mavlink
+
 
 def _param_float(flavour: str, value: float, param_type: int) -> float:
     """PARAM_VALUE.param_value as a number: PX4 encodes integer parameters bytewise in the float
@@ -116,8 +118,13 @@ class TelemetryReceiver:
             if typ != "CAMERA_IMAGE_CAPTURED":
                 return
         tb = getattr(msg, "time_boot_ms", None)
-        if tb is not None and typ in ("LOCAL_POSITION_NED", "ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME",
-                                      "ATTITUDE_QUATERNION"):
+        if tb is not None and typ in (
+            "LOCAL_POSITION_NED",
+            "ATTITUDE",
+            "GLOBAL_POSITION_INT",
+            "SYSTEM_TIME",
+            "ATTITUDE_QUATERNION",
+        ):
             self.clock.observe(tb / 1000.0, wall_s)
         st, log = self.state, self.log
         if typ == "LOCAL_POSITION_NED":
@@ -136,8 +143,12 @@ class TelemetryReceiver:
         elif typ == "GLOBAL_POSITION_INT":
             if msg.lat or msg.lon:
                 st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
-                log.record("gpos", tb / 1000.0, lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
-                           rel=msg.relative_alt / 1000.0)
+                log.record(
+                    "gpos",
+                    tb / 1000.0,
+                    lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
+                    rel=msg.relative_alt / 1000.0,
+                )
         elif typ == "HEARTBEAT":
             self._n_heartbeats += 1
             name = mode_name(self.flavour, int(msg.custom_mode))
@@ -146,8 +157,12 @@ class TelemetryReceiver:
                 st.mode, st.armed = name, armed
                 log.record("mode", self._t(), name=name, armed=armed)
         elif typ == "HOME_POSITION":
-            st.home = {"lat_deg": msg.latitude / 1e7, "lon_deg": msg.longitude / 1e7, "alt_m": msg.altitude / 1000.0,
-                       "local_ned_m": [float(msg.x), float(msg.y), float(msg.z)]}
+            st.home = {
+                "lat_deg": msg.latitude / 1e7,
+                "lon_deg": msg.longitude / 1e7,
+                "alt_m": msg.altitude / 1000.0,
+                "local_ned_m": [float(msg.x), float(msg.y), float(msg.z)],
+            }
         elif typ == "EXTENDED_SYS_STATE":
             st.landed_state = int(msg.landed_state)
         elif typ == "MISSION_CURRENT":
@@ -165,8 +180,15 @@ class TelemetryReceiver:
             st.image_captured += 1
             st.images = st.image_captured
             t_cam, extra = self._image_time(msg, own, key)
-            log.record("cam", t_cam, lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
-                       rel=msg.relative_alt / 1000.0, idx=int(msg.image_index), ok=int(msg.capture_result), **extra)
+            log.record(
+                "cam",
+                t_cam,
+                lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
+                rel=msg.relative_alt / 1000.0,
+                idx=int(msg.image_index),
+                ok=int(msg.capture_result),
+                **extra,
+            )
         elif typ == "CAMERA_FEEDBACK":
             # ArduPilot's AP_Camera reports every picture it triggers (servo, relay, MAVLink camera...) with the
             # vehicle's position and attitude (AP_Camera_Backend::prep_mavlink_msg_camera_feedback); time_usec is
@@ -174,8 +196,14 @@ class TelemetryReceiver:
             # camera's own images are the count and these stay trigger records (FlightLog.captures)
             st.camera_feedback += 1
             st.images = st.image_captured or st.camera_feedback
-            log.record("camfb", self._t(), lla=[msg.lat / 1e7, msg.lng / 1e7, float(msg.alt_msl)],
-                       rel=float(msg.alt_rel), idx=int(msg.img_idx), ok=1)
+            log.record(
+                "camfb",
+                self._t(),
+                lla=[msg.lat / 1e7, msg.lng / 1e7, float(msg.alt_msl)],
+                rel=float(msg.alt_rel),
+                idx=int(msg.img_idx),
+                ok=1,
+            )
         # --- camera confirmations (camera engineer, #9): end ---
         elif typ == "STATUSTEXT":
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")

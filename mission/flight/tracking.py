@@ -25,16 +25,16 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.optimize import minimize_scalar
 
+from mavshared.geometry import point_to_polyline_distance
 from mission.flight.build import VIEWPOINT_ACCEPTANCE_M  # NAV_WAYPOINT param2 at the viewpoints
+from mission.flight.flightlog import FlightLog
+from mission.flight.setpoints import home_enu_of
+from mission.frames import geodetic_to_enu, ned_to_enu, wrap_pi, yaw_ned_to_enu
 
 #: vertical acceptance of a viewpoint waypoint in AUTO: PX4 judges the acceptance radius horizontally and the altitude
 #: within NAV_MC_ALT_RAD (default 0.8 m; navigator MissionBlock::is_mission_item_reached_or_completed); ArduCopter
 #: judges WPNAV_RADIUS in 3D. A mission is judged as the autopilot flies it (docs/flight.md).
 VIEWPOINT_ALT_ACCEPTANCE_M = 0.8
-from mavshared.geometry import point_to_polyline_distance
-from mission.flight.flightlog import FlightLog
-from mission.flight.setpoints import home_enu_of
-from mission.frames import geodetic_to_enu, ned_to_enu, wrap_pi, yaw_ned_to_enu
 
 MAX_SHIFT_S = 1.0
 
@@ -80,8 +80,13 @@ class FlightReport:
         for key in ("tracking", "tracking_shifted"):
             if d[key] is not None:
                 d[key] = {k: (round(v, 6) if isinstance(v, float) else v) for k, v in d[key].items()}
-        for k in ("astar_deviation_mean_m", "astar_deviation_max_m", "flown_length_m", "planned_length_m",
-                  "closest_to_crane_m"):
+        for k in (
+            "astar_deviation_mean_m",
+            "astar_deviation_max_m",
+            "flown_length_m",
+            "planned_length_m",
+            "closest_to_crane_m",
+        ):
             if d[k] is not None:
                 d[k] = round(d[k], 4)
         for v in d["viewpoints"]:
@@ -94,8 +99,9 @@ class FlightReport:
 # ---------------------------------------------------------------------------------------------- pure math
 def ned_local_to_enu(pos_ned_m: np.ndarray, home_enu_m: np.ndarray, home_local_ned_m: np.ndarray) -> np.ndarray:
     """Local NED positions of a vehicle whose local point ``home_local_ned_m`` is at ENU ``home_enu_m`` -> site ENU."""
-    return np.asarray(home_enu_m, dtype=float) + ned_to_enu(np.asarray(pos_ned_m, dtype=float)
-                                                           - np.asarray(home_local_ned_m, dtype=float))
+    return np.asarray(home_enu_m, dtype=float) + ned_to_enu(
+        np.asarray(pos_ned_m, dtype=float) - np.asarray(home_local_ned_m, dtype=float)
+    )
 
 
 def interp_rows(t: np.ndarray, tp: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -103,8 +109,9 @@ def interp_rows(t: np.ndarray, tp: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(t, tp, rows[:, i]) for i in range(rows.shape[1])], axis=1)
 
 
-def setpoint_error_series(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray,
-                          shift_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def setpoint_error_series(
+    t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray, shift_s: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """(times, flown - setpoint (K, 3) ENU) for the flown samples whose (time - ``shift_s``) is within the
     setpoints' span: the tracking error as the flight report defines it (setpoints interpolated linearly)."""
     tq = np.asarray(t_pos_s, dtype=float) - shift_s
@@ -112,9 +119,16 @@ def setpoint_error_series(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np
     return np.asarray(t_pos_s, dtype=float)[m], np.asarray(pos_enu_m)[m] - interp_rows(tq[m], sp_t_s, sp_pos_enu_m)
 
 
-def tracking_errors(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, t_yaw_s: np.ndarray, yaw_enu_rad: np.ndarray,
-                    sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray, sp_yaw_enu_rad: np.ndarray,
-                    shift_s: float = 0.0) -> TrackingErrors:
+def tracking_errors(
+    t_pos_s: np.ndarray,
+    pos_enu_m: np.ndarray,
+    t_yaw_s: np.ndarray,
+    yaw_enu_rad: np.ndarray,
+    sp_t_s: np.ndarray,
+    sp_pos_enu_m: np.ndarray,
+    sp_yaw_enu_rad: np.ndarray,
+    shift_s: float = 0.0,
+) -> TrackingErrors:
     """Errors of the flown samples against the setpoints at (telemetry time - ``shift_s``), over the setpoints' span."""
     t_lo, t_hi = float(sp_t_s[0]), float(sp_t_s[-1])
     t_err, err = setpoint_error_series(t_pos_s, pos_enu_m, sp_t_s, sp_pos_enu_m, shift_s)
@@ -127,12 +141,25 @@ def tracking_errors(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, t_yaw_s: np.ndar
         return TrackingErrors(nan, nan, nan, nan, nan, nan, shift_s, 0)
     e = np.linalg.norm(err, axis=1)
     ax = np.max(np.abs(err), axis=0)
-    return TrackingErrors(float(ax[0]), float(ax[1]), float(ax[2]), float(e.max()), float(np.sqrt(np.mean(e**2))),
-                          float(yaw_err.max()) if yaw_err.size else float("nan"), float(shift_s), len(t_err))
+    return TrackingErrors(
+        float(ax[0]),
+        float(ax[1]),
+        float(ax[2]),
+        float(e.max()),
+        float(np.sqrt(np.mean(e**2))),
+        float(yaw_err.max()) if yaw_err.size else float("nan"),
+        float(shift_s),
+        len(t_err),
+    )
 
 
-def best_time_shift(t_pos_s: np.ndarray, pos_enu_m: np.ndarray, sp_t_s: np.ndarray, sp_pos_enu_m: np.ndarray,
-                    max_shift_s: float = MAX_SHIFT_S) -> float:
+def best_time_shift(
+    t_pos_s: np.ndarray,
+    pos_enu_m: np.ndarray,
+    sp_t_s: np.ndarray,
+    sp_pos_enu_m: np.ndarray,
+    max_shift_s: float = MAX_SHIFT_S,
+) -> float:
     """The constant delay (s, positive = the vehicle lags) minimising the RMS Euclidean tracking error."""
     t_pos_s, pos_enu_m = np.asarray(t_pos_s), np.asarray(pos_enu_m)
     inner = (t_pos_s >= sp_t_s[0] + max_shift_s) & (t_pos_s <= sp_t_s[-1] - max_shift_s)  # same samples for all shifts
@@ -194,8 +221,9 @@ def _frames(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _capture_enu(rec: dict, site) -> np.ndarray:
-    return geodetic_to_enu(np.array(rec["lla"], dtype=float), site.latitude_deg, site.longitude_deg,
-                           site.ground_altitude_amsl_m)
+    return geodetic_to_enu(
+        np.array(rec["lla"], dtype=float), site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m
+    )
 
 
 def _source(capture: dict) -> str:
@@ -222,8 +250,9 @@ def flown_speeds_m_s(t_s: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
     return np.linalg.norm(pos_enu_m[j[good]] - pos_enu_m[i[good]], axis=1) / dt[good]
 
 
-def closest_approach(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray,
-                     airborne: np.ndarray) -> tuple[float, float] | None:
+def closest_approach(
+    plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, airborne: np.ndarray
+) -> tuple[float, float] | None:
     """(distance m, time s) of the airborne track's closest point to the crane's surfaces; None on the ground."""
     from mission.planning.scene import CraneScene
 
@@ -234,9 +263,15 @@ def closest_approach(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray,
     return float(d[k]), float(t_pos_s[airborne][k])
 
 
-def violations(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, tracking: TrackingErrors | None,
-               viewpoints: list[ViewpointResult], airborne: np.ndarray,
-               closest: tuple[float, float] | None) -> list[str]:
+def violations(
+    plan,
+    t_pos_s: np.ndarray,
+    pos_enu_m: np.ndarray,
+    tracking: TrackingErrors | None,
+    viewpoints: list[ViewpointResult],
+    airborne: np.ndarray,
+    closest: tuple[float, float] | None,
+) -> list[str]:
     """What went outside the plan's promises, one line each: the flown track closer to the crane than the safety
     margin less the corridor's half-width, a tracking error beyond that half-width, a speed over the vehicle's limit
     (the ground speed in AUTO, ``tracking`` None), a viewpoint missed or without its image.
@@ -253,18 +288,24 @@ def violations(plan, t_pos_s: np.ndarray, pos_enu_m: np.ndarray, tracking: Track
     out = []
     w = cfg.planning.corridor_half_width_m
     if closest is not None and closest[0] < cfg.planning.safety_margin_m - w:
-        out.append(f"came within {closest[0]:.2f} m of the crane at t = {closest[1]:.1f} s (safety margin "
-                   f"{cfg.planning.safety_margin_m:g} m less the corridor's {w:g} m tracking allowance)")
+        out.append(
+            f"came within {closest[0]:.2f} m of the crane at t = {closest[1]:.1f} s (safety margin "
+            f"{cfg.planning.safety_margin_m:g} m less the corridor's {w:g} m tracking allowance)"
+        )
     if tracking is not None and tracking.max_error_m > w:
-        out.append(f"left the corridor: tracking error up to {tracking.max_error_m:.2f} m (corridor half-width {w:g} m)")
+        out.append(
+            f"left the corridor: tracking error up to {tracking.max_error_m:.2f} m (corridor half-width {w:g} m)"
+        )
     # offboard: we command every component, so the 3D speed is ours to keep; AUTO: the mission sets the ground speed
     # (DO_CHANGE_SPEED) and the autopilot climbs and descends at its own limits (MPC_Z_V_AUTO_*, WPNAV_SPEED_UP/DN)
     ground_only = tracking is None
     track = pos_enu_m[airborne][:, :2] if ground_only else pos_enu_m[airborne]
     v = flown_speeds_m_s(t_pos_s[airborne], track)
     if len(v) and v.max() > SPEED_TOLERANCE * cfg.vehicle.max_speed_m_s:
-        out.append(f"over the speed limit: {v.max():.2f} m/s {'ground speed ' if ground_only else ''}flown "
-                   f"(vehicle.max_speed_m_s {cfg.vehicle.max_speed_m_s:g})")
+        out.append(
+            f"over the speed limit: {v.max():.2f} m/s {'ground speed ' if ground_only else ''}flown "
+            f"(vehicle.max_speed_m_s {cfg.vehicle.max_speed_m_s:g})"
+        )
     missed = [vp.name for vp in viewpoints if not vp.reached]
     if missed:
         out.append(f"viewpoint(s) missed: {', '.join(missed)}")
@@ -297,8 +338,10 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     hold = plan.config.planning.hold_s
     requests = {r.get("viewpoint"): r["t"] for r in log.of("event") if r.get("text") == "capture request"}
     captures = log.captures()
-    in_hover = [[c for c in captures if t_insp0 + t_vp - 0.5 <= c["t"] <= t_insp0 + t_vp + hold + 0.5]
-                for t_vp in plan.viewpoint_times_s]
+    in_hover = [
+        [c for c in captures if t_insp0 + t_vp - 0.5 <= c["t"] <= t_insp0 + t_vp + hold + 0.5]
+        for t_vp in plan.viewpoint_times_s
+    ]
     # an image that came late (asked for again after a lost datagram: VehicleSession.recover_images) belongs to
     # the viewpoint it was taken at: the nearest one, within a metre
     late = [c for c in captures if not any(c in cams for cams in in_hover)]
@@ -321,14 +364,24 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
         vps.append(ViewpointResult(vp.name, bool(dmin <= VIEWPOINT_ACCEPTANCE_M), dmin, wd, plan.d_work_m, src))
     airborne = m & (pos_enu[:, 2] > home_enu[2] + 0.5) if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
-    return FlightReport("offboard", raw, shifted, dev_mean, dev_max, flown_length(pos_enu[m]),
-                        float(plan.after_metrics.length_m), len(captures), vps,
-                        violations(plan, t_pos, pos_enu, raw, vps, airborne, closest),
-                        None if closest is None else closest[0])
+    return FlightReport(
+        "offboard",
+        raw,
+        shifted,
+        dev_mean,
+        dev_max,
+        flown_length(pos_enu[m]),
+        float(plan.after_metrics.length_m),
+        len(captures),
+        vps,
+        violations(plan, t_pos, pos_enu, raw, vps, airborne, closest),
+        None if closest is None else closest[0],
+    )
 
 
-def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray,
-                            anchor_amsl_m: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+def mission_frame_positions(
+    log: FlightLog, plan, home_enu_m: np.ndarray, anchor_amsl_m: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The vehicle's track in the frame of its mission items: ENU from GLOBAL_POSITION_INT's latitude/longitude, and
     the height the autopilot flies the items by: relative items (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT), home +
     relative_alt; AMSL items (MAV_FRAME_GLOBAL_INT, ``anchor_amsl_m`` = MissionSet.altitude_anchor_amsl_m), home +
@@ -343,8 +396,12 @@ def mission_frame_positions(log: FlightLog, plan, home_enu_m: np.ndarray,
         return np.zeros(0), np.zeros((0, 3))
     t = np.array([r["t"] for r in recs], dtype=float)
     site = plan.config.site
-    enu = geodetic_to_enu(np.array([r["lla"] for r in recs], dtype=float), site.latitude_deg, site.longitude_deg,
-                          site.ground_altitude_amsl_m)
+    enu = geodetic_to_enu(
+        np.array([r["lla"] for r in recs], dtype=float),
+        site.latitude_deg,
+        site.longitude_deg,
+        site.ground_altitude_amsl_m,
+    )
     if anchor_amsl_m is None:
         enu[:, 2] = float(home_enu_m[2]) + np.array([r["rel"] for r in recs], dtype=float)
     else:
@@ -425,17 +482,31 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
             w = (t_mis >= a) & (t_mis <= b + 1.0)
             if w.any():
                 track = pos_mis[w]
-                dmin = min(dmin, float(point_to_polyline_distance(vp.position_enu_m[None], track)[0])
-                           if len(track) > 1 else float(np.linalg.norm(track[0] - vp.position_enu_m)))
+                dmin = min(
+                    dmin,
+                    float(point_to_polyline_distance(vp.position_enu_m[None], track)[0])
+                    if len(track) > 1
+                    else float(np.linalg.norm(track[0] - vp.position_enu_m)),
+                )
                 reached |= passes_within(track, vp.position_enu_m, VIEWPOINT_ACCEPTANCE_M, VIEWPOINT_ALT_ACCEPTANCE_M)
         c = by_vp.get(vp.name)
         wd = None if c is None else float(np.linalg.norm(_capture_enu(c, site) - vp.target_enu_m))
         vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, _source(c) if c is not None else "none"))
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
-    return FlightReport("mission", None, None, None, None, flown_length(pos_enu[airborne]), None, len(captures), vps,
-                        violations(plan, t_pos, pos_enu, None, vps, airborne, closest),
-                        None if closest is None else closest[0])
+    return FlightReport(
+        "mission",
+        None,
+        None,
+        None,
+        None,
+        flown_length(pos_enu[airborne]),
+        None,
+        len(captures),
+        vps,
+        violations(plan, t_pos, pos_enu, None, vps, airborne, closest),
+        None if closest is None else closest[0],
+    )
 
 
 def report_json(report: FlightReport) -> dict:

@@ -9,25 +9,47 @@
 from __future__ import annotations
 
 import time
-from typing import Sequence
+from collections.abc import Sequence
 
 from mavshared.mission_item import MISSION_TYPE_ALL, MISSION_TYPE_MISSION, MissionItem, mission_type_name
 from mission.flight.link import Link, mavlink
 from mission.flight.link_quality import LinkQuality, quality_of
-from mission.flight.mission_transfer import (BACKOFF, DEFAULT_TIMEOUT_S, MAV_MISSION_ACCEPTED, MAX_RESTARTS,
-                                             MAX_RETRIES, SHORT_NAMES, GaveUp, MissionTransferError, Progress,
-                                             TransferCounters, TransferReport, cancel_transfer, check_items,
-                                             check_mission_type, of_type, refused, timed_out, transfer_report)
-
+from mission.flight.mission_transfer import (
+    BACKOFF,
+    DEFAULT_TIMEOUT_S,
+    MAV_MISSION_ACCEPTED,
+    MAX_RESTARTS,
+    MAX_RETRIES,
+    SHORT_NAMES,
+    GaveUp,
+    MissionTransferError,
+    Progress,
+    TransferCounters,
+    TransferReport,
+    cancel_transfer,
+    check_items,
+    check_mission_type,
+    of_type,
+    refused,
+    timed_out,
+    transfer_report,
+)
 
 #: the least time a restart waits for the answers to the old transfer's last messages (the item sent ahead, which an
 #: idle vehicle also answers; under two CPU burners they came after the restart's MISSION_COUNT)
 SETTLE_MIN_S = 0.25
 
 
-def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION_TYPE_MISSION, *,
-           timeout_s: float = DEFAULT_TIMEOUT_S, retries: int = MAX_RETRIES, restarts: int = MAX_RESTARTS,
-           progress: Progress | None = None) -> TransferReport:
+def upload(
+    link: Link,
+    items: Sequence[MissionItem],
+    mission_type: int = MISSION_TYPE_MISSION,
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    retries: int = MAX_RETRIES,
+    restarts: int = MAX_RESTARTS,
+    progress: Progress | None = None,
+) -> TransferReport:
     """Upload `items` (seq 0..N-1, all of `mission_type`) to the vehicle [spec §Upload a Mission to the Vehicle].
 
     Sends MISSION_COUNT and answers every MISSION_REQUEST_INT *and* deprecated MISSION_REQUEST with the
@@ -60,12 +82,24 @@ def upload(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION
             c.restarts += 1
             gave_up.wait(link)
             if progress is not None:
-                progress(f"{SHORT_NAMES[mission_type]} upload restarted ({gave_up.error.args[0].split(': ', 1)[-1]})", 0, len(items))
+                progress(
+                    f"{SHORT_NAMES[mission_type]} upload restarted ({gave_up.error.args[0].split(': ', 1)[-1]})",
+                    0,
+                    len(items),
+                )
     raise AssertionError("unreachable")
 
 
-def _upload_once(link: Link, items: list[MissionItem], mission_type: int, timeout_s: float, retries: int,
-                 c: TransferCounters, q: LinkQuality, progress: Progress | None) -> None:
+def _upload_once(
+    link: Link,
+    items: list[MissionItem],
+    mission_type: int,
+    timeout_s: float,
+    retries: int,
+    c: TransferCounters,
+    q: LinkQuality,
+    progress: Progress | None,
+) -> None:
     n = len(items)
     link.drain()
     count_msg = link.mav.mission_count_encode(link.target_system, link.target_component, n, mission_type)
@@ -89,22 +123,28 @@ def _upload_once(link: Link, items: list[MissionItem], mission_type: int, timeou
     cond = of_type(mission_type)
     while True:
         now = time.monotonic()
-        msg = link.recv_match(wanted, max(0.0, sent_s + wait_s - now),
-                              condition=lambda m: m.get_type() == "HEARTBEAT" or cond(m))
+        msg = link.recv_match(
+            wanted, max(0.0, sent_s + wait_s - now), condition=lambda m: m.get_type() == "HEARTBEAT" or cond(m)
+        )
         now = time.monotonic()
         if msg is not None and msg.get_type() == "HEARTBEAT":
             heartbeat_s = now
             continue
         if msg is None:
-            if seq_nack is not None and now - nack_s >= min(silence_s, 2 * timeout_s * (1 + q.retries_for(n - done, 0))):
+            if seq_nack is not None and now - nack_s >= min(
+                silence_s, 2 * timeout_s * (1 + q.retries_for(n - done, 0))
+            ):
                 # the vehicle did not go on after its INVALID_SEQUENCE within two of our timeouts (ArduPilot
                 # re-requests on a 1 s timer), more on a lossy link: it gave up
                 err = refused(link, "upload", mission_type, seq_nack, item=last_sent)
                 err.uncertain = resent_after_last
                 raise err
             if now - heard_s >= silence_s:
-                what = (f"no MISSION_REQUEST for MISSION_COUNT={n}" if last_sent is None
-                        else f"no request or MISSION_ACK after {last_sent.describe()}")
+                what = (
+                    f"no MISSION_REQUEST for MISSION_COUNT={n}"
+                    if last_sent is None
+                    else f"no request or MISSION_ACK after {last_sent.describe()}"
+                )
                 err = timed_out(link, what, timeout_s, sends - 1, now - heard_s)
                 err.uncertain = last_seq_sent
                 if last_sent is not None and not last_seq_sent and now - heartbeat_s < silence_s:
@@ -150,9 +190,14 @@ def _upload_once(link: Link, items: list[MissionItem], mission_type: int, timeou
             where = f"in reply to MISSION_COUNT={n}" if last_sent is None else ""
             err = refused(link, "upload", mission_type, msg.type, item=last_sent, where=where)
             err.uncertain = resent_after_last
-            if last_sent is not None and not last_seq_sent and (
+            if (
+                last_sent is not None
+                and not last_seq_sent
+                and (
                     msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
-                    or (msg.type == mavlink.MAV_MISSION_ERROR and sends > 1)):
+                    or (msg.type == mavlink.MAV_MISSION_ERROR and sends > 1)
+                )
+            ):
                 raise GaveUp(err, settle_s=max(q.timeout_s(timeout_s), SETTLE_MIN_S))
             if last_sent is None and msg.type == mavlink.MAV_MISSION_ERROR:
                 # busy: PX4 is still in a download whose final ACK it did not get ("IGN MISSION_COUNT: Busy"),
@@ -188,11 +233,17 @@ def _upload_once(link: Link, items: list[MissionItem], mission_type: int, timeou
             cancel_transfer(link, mission_type)
             raise MissionTransferError(
                 f"{link.connection_string}: vehicle keeps re-requesting {mission_type_name(mission_type)} items "
-                f"({answers} answers for {n} items): link too lossy or vehicle stuck")
+                f"({answers} answers for {n} items): link too lossy or vehicle stuck"
+            )
 
 
-def clear(link: Link, mission_type: int = MISSION_TYPE_MISSION, *, timeout_s: float = DEFAULT_TIMEOUT_S,
-          retries: int = MAX_RETRIES) -> None:
+def clear(
+    link: Link,
+    mission_type: int = MISSION_TYPE_MISSION,
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    retries: int = MAX_RETRIES,
+) -> None:
     """Delete the vehicle's `mission_type` items (MAV_MISSION_TYPE_ALL = 255 for all) [spec §Clear Missions].
 
     MISSION_CLEAR_ALL, re-sent after `timeout_s` up to `retries`, until MISSION_ACK; an error ACK raises.
@@ -209,5 +260,6 @@ def clear(link: Link, mission_type: int = MISSION_TYPE_MISSION, *, timeout_s: fl
         if ack.type == MAV_MISSION_ACCEPTED:
             return
         raise refused(link, "clear", mission_type, ack.type, where="in reply to MISSION_CLEAR_ALL")
-    raise timed_out(link, f"no MISSION_ACK for MISSION_CLEAR_ALL ({mission_type_name(mission_type)})",
-                     timeout_s, retries)
+    raise timed_out(
+        link, f"no MISSION_ACK for MISSION_CLEAR_ALL ({mission_type_name(mission_type)})", timeout_s, retries
+    )

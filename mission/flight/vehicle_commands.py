@@ -5,8 +5,13 @@ images asked for again. A mixin of VehicleSession (mission/flight/session.py): e
 from __future__ import annotations
 
 from mavshared.errors import MissionError
-from mission.flight.autopilot_modes import (MAV_RESULT_ACCEPTED, MAV_RESULT_FAILED, MAV_RESULT_TEMPORARILY_REJECTED,
-                                            RESULT_NAMES, mode_command_params)
+from mission.flight.autopilot_modes import (
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_FAILED,
+    MAV_RESULT_TEMPORARILY_REJECTED,
+    RESULT_NAMES,
+    mode_command_params,
+)
 from mission.flight.link import mavlink
 from mission.flight.setpoint_stream import StreamStalled
 from mission.flight.telemetry import LinkLost
@@ -27,8 +32,9 @@ class ModeRefused(MissionError):
 class VehicleCommands:
     """VehicleSession's commands to the autopilot (uses the session's link, log, state, clock and wait)."""
 
-    def send_command(self, command: int, *params: float, confirmation: int = 0,
-                     target_component: int | None = None) -> None:
+    def send_command(
+        self, command: int, *params: float, confirmation: int = 0, target_component: int | None = None
+    ) -> None:
         p = [float(x) for x in params] + [0.0] * (7 - len(params))
         tc = self.link.target_component if target_component is None else target_component
         self.link.send(self.link.mav.command_long_encode(self.link.target_system, tc, command, confirmation, *p))
@@ -59,8 +65,10 @@ class VehicleCommands:
             result = self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / hz)
             if result != MAV_RESULT_ACCEPTED:
                 if msg_id in _REQUIRED_STREAMS:
-                    raise MissionError(f"the autopilot refused to stream message {msg_id} at {hz:g} Hz "
-                                       f"(SET_MESSAGE_INTERVAL {RESULT_NAMES.get(result, result)})")
+                    raise MissionError(
+                        f"the autopilot refused to stream message {msg_id} at {hz:g} Hz "
+                        f"(SET_MESSAGE_INTERVAL {RESULT_NAMES.get(result, result)})"
+                    )
                 self.log.record("event", self._t(), text=f"stream {msg_id} refused ({result})")
 
     def set_mode(self, name: str, timeout_s: float = 4.0, attempts: int = 3) -> None:
@@ -72,8 +80,11 @@ class VehicleCommands:
             if result != MAV_RESULT_ACCEPTED:
                 self.wait_for_s(0.05)  # the reason (STATUSTEXT) may follow the ACK
                 why = self.state.last_text if self._n_text > n_text else ""
-                raise ModeRefused(f"mode {name} refused by the autopilot ({RESULT_NAMES.get(result, result)})"
-                                  + (f": {why}" if why else ""), result)
+                raise ModeRefused(
+                    f"mode {name} refused by the autopilot ({RESULT_NAMES.get(result, result)})"
+                    + (f": {why}" if why else ""),
+                    result,
+                )
             try:
                 self.wait(lambda: self.state.mode == name, timeout_s, f"HEARTBEAT in mode {name}")
                 self.log.record("event", self._t(), text=f"mode {name} confirmed")
@@ -95,8 +106,10 @@ class VehicleCommands:
         while True:
             now = self.clock.now()
             if t_start is not None and now is not None and now - t_start > timeout_s:
-                raise MissionError(f"not armed in {mode} after {timeout_s:g} s of autopilot time: "
-                                   f"{shown or self.state.last_text or 'no reason given'}")
+                raise MissionError(
+                    f"not armed in {mode} after {timeout_s:g} s of autopilot time: "
+                    f"{shown or self.state.last_text or 'no reason given'}"
+                )
             reason = None
             if self.state.mode != mode:
                 try:
@@ -121,8 +134,10 @@ class VehicleCommands:
                         self.disarm_on_ground()
                     continue
                 if result not in (MAV_RESULT_TEMPORARILY_REJECTED, MAV_RESULT_FAILED):
-                    raise MissionError(f"arming refused ({RESULT_NAMES.get(result, result)}): "
-                                       f"{self.state.last_text or 'no reason given'}")
+                    raise MissionError(
+                        f"arming refused ({RESULT_NAMES.get(result, result)}): "
+                        f"{self.state.last_text or 'no reason given'}"
+                    )
                 reason = self.state.last_text or RESULT_NAMES.get(result, str(result))
             if reason != shown:
                 self.status(f"waiting for the autopilot to be ready to arm in {mode}: {reason}")
@@ -149,8 +164,9 @@ class VehicleCommands:
         """Before a flight's first capture: the index its first image will have (the camera's image count now),
         so that recover_images knows the flight's images even when the first one's record is lost."""
         self._first_image_index = self.camera_image_count()
-        self.log.record("meta", self._t(), camera_component=self.camera_component,
-                        first_image_index=self._first_image_index)
+        self.log.record(
+            "meta", self._t(), camera_component=self.camera_component, first_image_index=self._first_image_index
+        )
 
     def recover_images(self, expected: int, timeout_s: float = 2.0, attempts: int = 3) -> int:
         """Ask a MAVLink camera again for the images it took that never reached us (a datagram lost on a radio or a
@@ -177,11 +193,13 @@ class VehicleCommands:
             self._images_asked.add((self.camera_component, index))
             for attempt in range(attempts):
                 self.log.record("event", self._t(), text="image re-requested", index=index, attempt=attempt + 1)
-                self.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, 263.0, float(index),
-                                  target_component=self.camera_component)
+                self.send_command(
+                    mavlink.MAV_CMD_REQUEST_MESSAGE, 263.0, float(index), target_component=self.camera_component
+                )
                 try:
-                    self.wait(lambda: (self.camera_component, index) in self._images_seen, timeout_s,
-                              f"image {index} again")
+                    self.wait(
+                        lambda: (self.camera_component, index) in self._images_seen, timeout_s, f"image {index} again"
+                    )
                     break
                 except (StreamStalled, LinkLost):
                     raise
@@ -193,8 +211,10 @@ class VehicleCommands:
         """Raise (after disarming, if armed on the ground) unless the HEARTBEAT shows ``mode`` and armed."""
         if self.state.mode == mode and self.state.armed:
             return
-        what = (f"before {before}: the autopilot is in {self.state.mode} "
-                f"({'armed' if self.state.armed else 'disarmed'}), not armed in {mode}")
+        what = (
+            f"before {before}: the autopilot is in {self.state.mode} "
+            f"({'armed' if self.state.armed else 'disarmed'}), not armed in {mode}"
+        )
         if self.state.armed:
             self.disarm_on_ground()
         raise MissionError(what + (f": {self.state.last_text}" if self.state.last_text else ""))
@@ -222,8 +242,11 @@ class VehicleCommands:
                 return True
             if t_next[0] is None or now >= t_next[0]:
                 for n in missing:
-                    self.link.send(self.link.mav.param_request_read_encode(
-                        self.link.target_system, self.link.target_component, n.encode(), -1))
+                    self.link.send(
+                        self.link.mav.param_request_read_encode(
+                            self.link.target_system, self.link.target_component, n.encode(), -1
+                        )
+                    )
                 t_next[0] = now + 1.0
             return False
 
@@ -262,7 +285,9 @@ class VehicleCommands:
                     if t_start is None:
                         t_start = now
                     continue
-                raise MissionError(f"no HOME_POSITION after {timeout_s:g} s of autopilot time (no position estimate "
-                                   f"yet?){': ' + self.state.last_text if self.state.last_text else ''}") from None
+                raise MissionError(
+                    f"no HOME_POSITION after {timeout_s:g} s of autopilot time (no position estimate "
+                    f"yet?){': ' + self.state.last_text if self.state.last_text else ''}"
+                ) from None
             self.log.record("meta", self._t(), home=home)
             return home

@@ -4,18 +4,31 @@ added and stripped; a vehicle still booting (ArduCopter as the first client) wai
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import replace
-from typing import Sequence
 
 from mavshared.errors import MissionError
+from mavshared.mission_item import (
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL_INT,
+    MISSION_TYPE_MISSION,
+    MissionItem,
+    mission_type_name,
+)
 from mission.flight.download import download_with_report
-from mavshared.mission_item import FRAME_GLOBAL_INT, CMD_NAV_WAYPOINT, MISSION_TYPE_MISSION, MissionItem, mission_type_name
 from mission.flight.link import FLAVOUR_ARDUPILOT, Link, mavlink
-from mission.flight.mission_transfer import (DEFAULT_TIMEOUT_S, ITEM_TIMEOUT_S, MAX_RESTARTS, MAX_RETRIES,
-                                             MissionTransferError, Progress, check_items, check_mission_type)
+from mission.flight.mission_transfer import (
+    DEFAULT_TIMEOUT_S,
+    ITEM_TIMEOUT_S,
+    MAX_RESTARTS,
+    MAX_RETRIES,
+    MissionTransferError,
+    Progress,
+    check_items,
+    check_mission_type,
+)
 from mission.flight.readback import compare, tolerances_for
 from mission.flight.upload import upload
-
 
 #: How long (wall) `wait_booted` waits for an autopilot HEARTBEAT that no longer says MAV_STATE_BOOT.
 BOOT_TIMEOUT_S = 30.0
@@ -45,8 +58,21 @@ def wait_booted(link: Link, timeout_s: float = BOOT_TIMEOUT_S) -> bool:
 
 def ardupilot_home_placeholder(mission_type: int = MISSION_TYPE_MISSION) -> MissionItem:
     """Seq 0 of an ArduPilot MISSION: home. The vehicle overwrites it with its real home, so any value does."""
-    return MissionItem(seq=0, frame=FRAME_GLOBAL_INT, command=CMD_NAV_WAYPOINT, current=0, autocontinue=1,
-                       param1=0.0, param2=0.0, param3=0.0, param4=0.0, x=0, y=0, z=0.0, mission_type=mission_type)
+    return MissionItem(
+        seq=0,
+        frame=FRAME_GLOBAL_INT,
+        command=CMD_NAV_WAYPOINT,
+        current=0,
+        autocontinue=1,
+        param1=0.0,
+        param2=0.0,
+        param3=0.0,
+        param4=0.0,
+        x=0,
+        y=0,
+        z=0.0,
+        mission_type=mission_type,
+    )
 
 
 def _has_home_slot(flavour: str, mission_type: int) -> bool:
@@ -62,11 +88,21 @@ def without_home_slot(items: Sequence[MissionItem], flavour: str, mission_type: 
     return [replace(it, seq=it.seq - 1) for it in items[1:]]
 
 
-def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int = MISSION_TYPE_MISSION,
-                    flavour: str | None = None, attempts: int = 3, *, timeout_s: float = DEFAULT_TIMEOUT_S,
-                    item_timeout_s: float = ITEM_TIMEOUT_S, retries: int = MAX_RETRIES,
-                    boot_timeout_s: float = BOOT_TIMEOUT_S, restarts: int = MAX_RESTARTS,
-                    progress: Progress | None = None, reports: list | None = None) -> list[MissionItem]:
+def upload_verified(
+    link: Link,
+    items: Sequence[MissionItem],
+    mission_type: int = MISSION_TYPE_MISSION,
+    flavour: str | None = None,
+    attempts: int = 3,
+    *,
+    timeout_s: float = DEFAULT_TIMEOUT_S,
+    item_timeout_s: float = ITEM_TIMEOUT_S,
+    retries: int = MAX_RETRIES,
+    boot_timeout_s: float = BOOT_TIMEOUT_S,
+    restarts: int = MAX_RESTARTS,
+    progress: Progress | None = None,
+    reports: list | None = None,
+) -> list[MissionItem]:
     """Upload, download, `compare`; re-upload on a difference, up to `attempts` times; return the read-back.
 
     Worth it because an ACCEPTED upload is not proof: ArduPilot writes items one by one as they arrive
@@ -88,15 +124,18 @@ def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int 
     if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
         raise MissionError(f"attempts={attempts!r}: must be an integer >= 1")
     home = _has_home_slot(flavour, mission_type)
-    wire = ([ardupilot_home_placeholder(mission_type)] + [replace(it, seq=it.seq + 1) for it in items]) if home else items
+    wire = (
+        ([ardupilot_home_placeholder(mission_type)] + [replace(it, seq=it.seq + 1) for it in items]) if home else items
+    )
     diffs: list[str] = []
     waited_for_boot = False
     last_error: MissionTransferError | None = None
     for _attempt in range(attempts):
         last_error = None
         try:
-            rep = upload(link, wire, mission_type, timeout_s=timeout_s, retries=retries, restarts=restarts,
-                         progress=progress)
+            rep = upload(
+                link, wire, mission_type, timeout_s=timeout_s, retries=retries, restarts=restarts, progress=progress
+            )
             if reports is not None:
                 reports.append(rep)
         except MissionTransferError as exc:
@@ -118,8 +157,15 @@ def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int 
             if not exc.uncertain:
                 raise
             # Every item went out and only the final ACK is missing: the read-back decides.
-        back, rep = download_with_report(link, mission_type, timeout_s=timeout_s, item_timeout_s=item_timeout_s,
-                                         retries=retries, restarts=restarts, progress=progress)
+        back, rep = download_with_report(
+            link,
+            mission_type,
+            timeout_s=timeout_s,
+            item_timeout_s=item_timeout_s,
+            retries=retries,
+            restarts=restarts,
+            progress=progress,
+        )
         if reports is not None:
             reports.append(rep)
         if home:
@@ -133,5 +179,7 @@ def upload_verified(link: Link, items: Sequence[MissionItem], mission_type: int 
     if last_error is not None:
         raise last_error
     shown = "; ".join(diffs[:5]) + (f"; and {len(diffs) - 5} more" if len(diffs) > 5 else "")
-    raise MissionError(f"{link.connection_string}: {mission_type_name(mission_type)} read back from the vehicle differs "
-                       f"from the upload after {attempts} attempt(s): {shown}")
+    raise MissionError(
+        f"{link.connection_string}: {mission_type_name(mission_type)} read back from the vehicle differs "
+        f"from the upload after {attempts} attempt(s): {shown}"
+    )

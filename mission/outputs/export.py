@@ -29,12 +29,26 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from mavshared.errors import MissionError
-from mavshared.mission_item import (CMD_DO_CHANGE_SPEED, CMD_NAV_FENCE_CIRCLE_EXCLUSION,
-                                    CMD_NAV_FENCE_CIRCLE_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-                                    CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_RALLY_POINT, CMD_NAV_WAYPOINT,
-                                    FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                    FRAME_GLOBAL_TERRAIN_ALT, FRAME_MISSION, GLOBAL_FRAMES, INT_FRAME_OF,
-                                    MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem)
+from mavshared.mission_item import (
+    CMD_DO_CHANGE_SPEED,
+    CMD_NAV_FENCE_CIRCLE_EXCLUSION,
+    CMD_NAV_FENCE_CIRCLE_INCLUSION,
+    CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
+    CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+    CMD_NAV_RALLY_POINT,
+    CMD_NAV_WAYPOINT,
+    FRAME_GLOBAL,
+    FRAME_GLOBAL_RELATIVE_ALT,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    FRAME_GLOBAL_TERRAIN_ALT,
+    FRAME_MISSION,
+    GLOBAL_FRAMES,
+    INT_FRAME_OF,
+    MISSION_TYPE_FENCE,
+    MISSION_TYPE_MISSION,
+    MISSION_TYPE_RALLY,
+    MissionItem,
+)
 from mission.flight.build import MissionSet, fence_polygon_enu_m, heading_deg
 from mission.flight.link import mavlink
 from mission.flight.setpoints import takeoff_ground_enu_m
@@ -59,6 +73,7 @@ CSV_RATE_HZ = 20.0
 # ---------------------------------------------------------------------------------------------------------
 # Atomic writes
 # ---------------------------------------------------------------------------------------------------------
+
 
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file in the same directory and ``os.replace``."""
@@ -87,6 +102,7 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
 # QGroundControl .plan
 # ---------------------------------------------------------------------------------------------------------
 
+
 def _json_num(v: float) -> float | None:
     """QGC writes NaN params as null."""
     return None if isinstance(v, float) and math.isnan(v) else float(v)
@@ -110,14 +126,16 @@ def qgc_simple_item(item: MissionItem) -> dict:
     out: dict = {}
     if frame in ALTITUDE_MODE:  # QGC writes the altitude block for items that carry a coordinate
         out.update({"AMSLAltAboveTerrain": None, "Altitude": float(item.z), "AltitudeMode": ALTITUDE_MODE[frame]})
-    out.update({
-        "autoContinue": bool(item.autocontinue),
-        "command": int(item.command),
-        "doJumpId": item.seq + 1,
-        "frame": frame,
-        "params": [_json_num(p) for p in item.params] + [lat, lon, _json_num(float(item.z))],
-        "type": "SimpleItem",
-    })
+    out.update(
+        {
+            "autoContinue": bool(item.autocontinue),
+            "command": int(item.command),
+            "doJumpId": item.seq + 1,
+            "frame": frame,
+            "params": [_json_num(p) for p in item.params] + [lat, lon, _json_num(float(item.z))],
+            "type": "SimpleItem",
+        }
+    )
     return out
 
 
@@ -128,15 +146,25 @@ def _fence_document(fence: list[MissionItem]) -> dict:
         it = fence[k]
         if it.command in (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
             n = int(round(it.param1))
-            group = fence[k:k + n]
+            group = fence[k : k + n]
             if n < 3 or len(group) != n or any(g.command != it.command for g in group):
                 raise MissionError(f"fence item seq {it.seq}: polygon of {n} vertices is incomplete")
-            polygons.append({"inclusion": it.command == CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                             "polygon": [[g.x / 1e7, g.y / 1e7] for g in group], "version": 1})
+            polygons.append(
+                {
+                    "inclusion": it.command == CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                    "polygon": [[g.x / 1e7, g.y / 1e7] for g in group],
+                    "version": 1,
+                }
+            )
             k += n
         elif it.command in (CMD_NAV_FENCE_CIRCLE_INCLUSION, CMD_NAV_FENCE_CIRCLE_EXCLUSION):
-            circles.append({"circle": {"center": [it.x / 1e7, it.y / 1e7], "radius": float(it.param1)},
-                            "inclusion": it.command == CMD_NAV_FENCE_CIRCLE_INCLUSION, "version": 1})
+            circles.append(
+                {
+                    "circle": {"center": [it.x / 1e7, it.y / 1e7], "radius": float(it.param1)},
+                    "inclusion": it.command == CMD_NAV_FENCE_CIRCLE_INCLUSION,
+                    "version": 1,
+                }
+            )
             k += 1
         else:
             raise MissionError(f"fence item seq {it.seq}: command {it.command} is not a fence vertex or circle")
@@ -153,8 +181,10 @@ def plan_document(mission_set: MissionSet, autopilot: str = "px4") -> dict:
     lat, lon, alt = mission_set.home_lla
     for it in mission_set.rally:
         if it.frame not in (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT):
-            raise MissionError(f"rally item seq {it.seq}: frame {it.frame} is not relative altitude, "
-                               f"which is what .plan rally points mean")
+            raise MissionError(
+                f"rally item seq {it.seq}: frame {it.frame} is not relative altitude, "
+                f"which is what .plan rally points mean"
+            )
     return {
         "fileType": "Plan",
         "geoFence": _fence_document(mission_set.fence),
@@ -182,6 +212,7 @@ def plan_text(mission_set: MissionSet, autopilot: str = "px4") -> str:
 # QGC WPL 110 .waypoints
 # ---------------------------------------------------------------------------------------------------------
 
+
 def _wpl_num(v: float, fmt: str) -> str:
     return "nan" if math.isnan(v) else fmt % v  # MAVProxy writes NaN as "nan"; pymavlink and MAVSDK parse it
 
@@ -207,6 +238,7 @@ def waypoints_text(mission_set: MissionSet) -> str:
 # Reading .plan / .waypoints back
 # ---------------------------------------------------------------------------------------------------------
 
+
 def _num(value, where: str, allow_null: bool = True) -> float:
     if value is None and allow_null:
         return math.nan
@@ -215,8 +247,20 @@ def _num(value, where: str, allow_null: bool = True) -> float:
     return float(value)
 
 
-def _item_from_file(seq: int, frame: int, command: int, current: int, autocontinue: int, params, x: float, y: float,
-                    z: float, mission_type: int, where: str, keep_frame: bool = False) -> MissionItem:
+def _item_from_file(
+    seq: int,
+    frame: int,
+    command: int,
+    current: int,
+    autocontinue: int,
+    params,
+    x: float,
+    y: float,
+    z: float,
+    mission_type: int,
+    where: str,
+    keep_frame: bool = False,
+) -> MissionItem:
     """File values (non-INT frames, degrees) -> a MISSION_ITEM_INT item (INT frames, deg * 1e7; ``keep_frame``:
     the file's frame as it is, for rally points, which PX4's RTL takes only in frames 0 and 3)."""
     int_frame = frame if keep_frame else INT_FRAME_OF.get(frame, frame)
@@ -228,10 +272,21 @@ def _item_from_file(seq: int, frame: int, command: int, current: int, autocontin
         xi, yi = round(x * 1e7), round(y * 1e7)
     else:
         xi, yi = (0 if math.isnan(x) else round(x)), (0 if math.isnan(y) else round(y))
-    return MissionItem(seq=seq, frame=int_frame, command=command, current=current, autocontinue=autocontinue,
-                       param1=params[0], param2=params[1], param3=params[2], param4=params[3], x=xi, y=yi,
-                       z=0.0 if math.isnan(z) and int_frame == FRAME_MISSION else z,
-                       mission_type=mission_type).require_finite()
+    return MissionItem(
+        seq=seq,
+        frame=int_frame,
+        command=command,
+        current=current,
+        autocontinue=autocontinue,
+        param1=params[0],
+        param2=params[1],
+        param3=params[2],
+        param4=params[3],
+        x=xi,
+        y=yi,
+        z=0.0 if math.isnan(z) and int_frame == FRAME_MISSION else z,
+        mission_type=mission_type,
+    ).require_finite()
 
 
 def _speed_of(mission: list[MissionItem], default: float) -> float:
@@ -244,7 +299,7 @@ def _speed_of(mission: list[MissionItem], default: float) -> float:
 def parse_plan_document(data: object, source: str = "plan") -> MissionSet:
     """A QGC .plan object -> MissionSet (mission, fence, rally); raises MissionError naming the bad field."""
     if not isinstance(data, dict) or data.get("fileType") != "Plan":
-        raise MissionError(f"{source}: fileType is not \"Plan\"")
+        raise MissionError(f'{source}: fileType is not "Plan"')
     if data.get("version") != 1:
         raise MissionError(f"{source}: version {data.get('version')!r} (expected 1)")
     mission = data.get("mission")
@@ -271,24 +326,56 @@ def parse_plan_document(data: object, source: str = "plan") -> MissionSet:
         p = [_num(v, f"{where}.params[{i}]") for i, v in enumerate(params)]
         if not isinstance(it["command"], int) or not isinstance(it["frame"], int):
             raise MissionError(f"{where}: command and frame must be integers")
-        out.append(_item_from_file(len(out), it["frame"], it["command"], int(not out), int(bool(it["autoContinue"])),
-                                   p[:4], p[4], p[5], p[6], MISSION_TYPE_MISSION, where))
+        out.append(
+            _item_from_file(
+                len(out),
+                it["frame"],
+                it["command"],
+                int(not out),
+                int(bool(it["autoContinue"])),
+                p[:4],
+                p[4],
+                p[5],
+                p[6],
+                MISSION_TYPE_MISSION,
+                where,
+            )
+        )
     fence: list[MissionItem] = []
     geofence = data.get("geoFence", {"version": 2, "polygons": [], "circles": []})
     if not isinstance(geofence, dict) or geofence.get("version") != 2:
-        raise MissionError(f"{source}: geoFence.version {geofence.get('version') if isinstance(geofence, dict) else geofence!r} (expected 2)")
+        raise MissionError(
+            f"{source}: geoFence.version {geofence.get('version') if isinstance(geofence, dict) else geofence!r} (expected 2)"
+        )
     for k, poly in enumerate(geofence.get("polygons", [])):
         where = f"{source}: geoFence.polygons[{k}]"
         pts = poly.get("polygon") if isinstance(poly, dict) else None
         if not isinstance(pts, list) or len(pts) < 3:
             raise MissionError(f"{where}.polygon: expected at least 3 [lat, lon] vertices")
-        cmd = CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION if poly.get("inclusion", True) else CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        cmd = (
+            CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+            if poly.get("inclusion", True)
+            else CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+        )
         for j, pt in enumerate(pts):
             if not isinstance(pt, list) or len(pt) < 2:
                 raise MissionError(f"{where}.polygon[{j}]: expected [lat, lon]")
             lat, lon = _num(pt[0], f"{where}.polygon[{j}]", False), _num(pt[1], f"{where}.polygon[{j}]", False)
-            fence.append(_item_from_file(len(fence), FRAME_GLOBAL, cmd, 0, 0, [float(len(pts)), 0.0, 0.0, 0.0],
-                                         lat, lon, 0.0, MISSION_TYPE_FENCE, f"{where}.polygon[{j}]"))
+            fence.append(
+                _item_from_file(
+                    len(fence),
+                    FRAME_GLOBAL,
+                    cmd,
+                    0,
+                    0,
+                    [float(len(pts)), 0.0, 0.0, 0.0],
+                    lat,
+                    lon,
+                    0.0,
+                    MISSION_TYPE_FENCE,
+                    f"{where}.polygon[{j}]",
+                )
+            )
     for k, circ in enumerate(geofence.get("circles", [])):
         where = f"{source}: geoFence.circles[{k}]"
         try:
@@ -297,26 +384,52 @@ def parse_plan_document(data: object, source: str = "plan") -> MissionSet:
         except (KeyError, TypeError, IndexError):
             raise MissionError(f"{where}.circle: expected {{center: [lat, lon], radius}}") from None
         cmd = CMD_NAV_FENCE_CIRCLE_INCLUSION if circ.get("inclusion", True) else CMD_NAV_FENCE_CIRCLE_EXCLUSION
-        fence.append(_item_from_file(len(fence), FRAME_GLOBAL, cmd, 0, 0, [radius, 0.0, 0.0, 0.0], lat, lon, 0.0,
-                                     MISSION_TYPE_FENCE, where))
+        fence.append(
+            _item_from_file(
+                len(fence), FRAME_GLOBAL, cmd, 0, 0, [radius, 0.0, 0.0, 0.0], lat, lon, 0.0, MISSION_TYPE_FENCE, where
+            )
+        )
     rally: list[MissionItem] = []
     rp = data.get("rallyPoints", {"version": 2, "points": []})
     if not isinstance(rp, dict) or rp.get("version") != 2:
-        raise MissionError(f"{source}: rallyPoints.version {rp.get('version') if isinstance(rp, dict) else rp!r} (expected 2)")
+        raise MissionError(
+            f"{source}: rallyPoints.version {rp.get('version') if isinstance(rp, dict) else rp!r} (expected 2)"
+        )
     for k, pt in enumerate(rp.get("points", [])):
         where = f"{source}: rallyPoints.points[{k}]"
         if not isinstance(pt, list) or len(pt) != 3:
             raise MissionError(f"{where}: expected [lat, lon, alt]")
         lat, lon, alt = (_num(v, where, False) for v in pt)
-        rally.append(_item_from_file(len(rally), FRAME_GLOBAL_RELATIVE_ALT, CMD_NAV_RALLY_POINT, 0, 0,
-                                     [0.0, 0.0, 0.0, 0.0], lat, lon, alt, MISSION_TYPE_RALLY, where, keep_frame=True))
+        rally.append(
+            _item_from_file(
+                len(rally),
+                FRAME_GLOBAL_RELATIVE_ALT,
+                CMD_NAV_RALLY_POINT,
+                0,
+                0,
+                [0.0, 0.0, 0.0, 0.0],
+                lat,
+                lon,
+                alt,
+                MISSION_TYPE_RALLY,
+                where,
+                keep_frame=True,
+            )
+        )
     home = mission.get("plannedHomePosition")
     if not (isinstance(home, list) and len(home) == 3):
         raise MissionError(f"{source}: mission.plannedHomePosition: expected [lat, lon, alt]")
     home_lla = tuple(_num(v, f"{source}: mission.plannedHomePosition", False) for v in home)
     speed = _speed_of(out, float(mission.get("hoverSpeed") or math.nan))
-    return MissionSet(mission=out, fence=fence, rally=rally, home_lla=home_lla, viewpoint_seqs={}, capture_seqs={},
-                      cruise_speed_m_s=speed)
+    return MissionSet(
+        mission=out,
+        fence=fence,
+        rally=rally,
+        home_lla=home_lla,
+        viewpoint_seqs={},
+        capture_seqs={},
+        cruise_speed_m_s=speed,
+    )
 
 
 def parse_waypoints_text(text: str, source: str = "waypoints") -> MissionSet:
@@ -344,13 +457,33 @@ def parse_waypoints_text(text: str, source: str = "waypoints") -> MissionSet:
         raise MissionError(f"{source}: line {n0}: the first item must be home at seq 0")
     home_lla = (nums0[4], nums0[5], nums0[6])
     mission = []
-    for n, (seq, current, frame, command, auto), nums in rows[1:]:
+    for n, (seq, _current, frame, command, auto), nums in rows[1:]:
         if seq != len(mission) + 1:
             raise MissionError(f"{source}: line {n}: seq {seq} out of order (expected {len(mission) + 1})")
-        mission.append(_item_from_file(seq - 1, frame, command, int(not mission), auto, nums[:4], nums[4], nums[5],
-                                       nums[6], MISSION_TYPE_MISSION, f"{source}: line {n}"))
-    return MissionSet(mission=mission, fence=[], rally=[], home_lla=home_lla, viewpoint_seqs={}, capture_seqs={},
-                      cruise_speed_m_s=_speed_of(mission, math.nan))
+        mission.append(
+            _item_from_file(
+                seq - 1,
+                frame,
+                command,
+                int(not mission),
+                auto,
+                nums[:4],
+                nums[4],
+                nums[5],
+                nums[6],
+                MISSION_TYPE_MISSION,
+                f"{source}: line {n}",
+            )
+        )
+    return MissionSet(
+        mission=mission,
+        fence=[],
+        rally=[],
+        home_lla=home_lla,
+        viewpoint_seqs={},
+        capture_seqs={},
+        cruise_speed_m_s=_speed_of(mission, math.nan),
+    )
 
 
 def load_mission_file(path: str | Path) -> MissionSet:
@@ -373,6 +506,7 @@ def load_mission_file(path: str | Path) -> MissionSet:
 # ---------------------------------------------------------------------------------------------------------
 # Geometry shared by KML and the report
 # ---------------------------------------------------------------------------------------------------------
+
 
 def solid_point_sets_enu_m(scene: CraneScene, ring: int = 16) -> list[np.ndarray]:
     """Per solid (boxes first), (K, 3) points whose convex hull is the solid: box corners, points on each
@@ -409,14 +543,19 @@ def home_enu_m(plan: Plan, mission_set: MissionSet | None) -> np.ndarray:
     if mission_set is None:
         return takeoff_ground_enu_m(plan)
     lat, lon, alt = mission_set.home_lla
-    e, n, _ = geodetic_to_enu(np.array([lat, lon, site.ground_altitude_amsl_m]), site.latitude_deg,
-                              site.longitude_deg, site.ground_altitude_amsl_m)
+    e, n, _ = geodetic_to_enu(
+        np.array([lat, lon, site.ground_altitude_amsl_m]),
+        site.latitude_deg,
+        site.longitude_deg,
+        site.ground_altitude_amsl_m,
+    )
     return np.array([e, n, alt - site.ground_altitude_amsl_m])  # altitudes as the mission items count them
 
 
 # ---------------------------------------------------------------------------------------------------------
 # KML
 # ---------------------------------------------------------------------------------------------------------
+
 
 def plan_lla(plan: Plan, p_enu: np.ndarray) -> np.ndarray:
     """(..., 3) ENU -> latitude, longitude (pymap3d) and altitude AMSL = ground + up, the convention of the mission
@@ -434,8 +573,9 @@ def _kml_coords(lla: np.ndarray) -> list[tuple[float, float, float]]:
     return [(float(lon), float(lat), float(alt)) for lat, lon, alt in np.atleast_2d(lla)]
 
 
-def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: float = 2.0,
-             fence_margin_m: float = 10.0) -> str:
+def kml_text(
+    plan: Plan, mission_set: MissionSet | None = None, samples_per_s: float = 2.0, fence_margin_m: float = 10.0
+) -> str:
     """KML document: trajectory (absolute altitudes), viewpoints L1..R9 and their lines of sight, the take-off
     point, the crane footprint and the geofence."""
     import simplekml
@@ -443,22 +583,27 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
     kml = simplekml.Kml(name=f"{plan.config.name}: crane inspection")
     ground = plan.config.site.ground_altitude_amsl_m
     t = np.linspace(0.0, plan.after.duration_s, max(2, int(plan.after.duration_s * samples_per_s) + 1))
-    line = kml.newlinestring(name="trajectory (corridor-constrained minimum snap)",
-                             coords=_kml_coords(plan_lla(plan, plan.after.evaluate(t))))
+    line = kml.newlinestring(
+        name="trajectory (corridor-constrained minimum snap)",
+        coords=_kml_coords(plan_lla(plan, plan.after.evaluate(t))),
+    )
     line.altitudemode = simplekml.AltitudeMode.absolute
     line.extrude = 0
     line.style.linestyle.color = simplekml.Color.cyan
     line.style.linestyle.width = 3
-    line.description = (f"{plan.after.duration_s:.1f} s, {plan.after_metrics.length_m:.1f} m; altitudes AMSL "
-                        f"(ground {ground:g} m)")
+    line.description = (
+        f"{plan.after.duration_s:.1f} s, {plan.after_metrics.length_m:.1f} m; altitudes AMSL (ground {ground:g} m)"
+    )
     folder = kml.newfolder(name="viewpoints")
     for k, vp in enumerate(plan.viewpoints):
         pm = folder.newpoint(name=vp.name, coords=_kml_coords(plan_lla(plan, vp.position_enu_m)))
         pm.altitudemode = simplekml.AltitudeMode.absolute
         tgt = plan_lla(plan, vp.target_enu_m)
-        pm.description = (f"stop {k + 1}: {vp.part}. Vulnerable point at lat {tgt[0]:.8f}, lon {tgt[1]:.8f}, "
-                          f"alt {tgt[2]:.2f} m AMSL; working distance {vp.working_distance_m:.2f} m; "
-                          f"heading {heading_deg(vp.yaw_enu_rad):.1f} deg")
+        pm.description = (
+            f"stop {k + 1}: {vp.part}. Vulnerable point at lat {tgt[0]:.8f}, lon {tgt[1]:.8f}, "
+            f"alt {tgt[2]:.2f} m AMSL; working distance {vp.working_distance_m:.2f} m; "
+            f"heading {heading_deg(vp.yaw_enu_rad):.1f} deg"
+        )
     sight = kml.newfolder(name="lines of sight (viewpoint to vulnerable point)")
     for vp in plan.viewpoints:
         ends = plan_lla(plan, np.vstack([vp.position_enu_m, vp.target_enu_m]))
@@ -469,19 +614,26 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
     home = plan_lla(plan, home_enu)
     takeoff = kml.newpoint(name="take-off (home)", coords=_kml_coords(home))
     takeoff.altitudemode = simplekml.AltitudeMode.absolute
-    takeoff.description = (f"home at {home[2]:.2f} m AMSL; the trajectory starts and ends "
-                           f"{plan.start_enu_m[2] - home_enu[2]:.1f} m above it")
+    takeoff.description = (
+        f"home at {home[2]:.2f} m AMSL; the trajectory starts and ends "
+        f"{plan.start_enu_m[2] - home_enu[2]:.1f} m above it"
+    )
     scene = CraneScene.from_config(plan.config)
     lo, hi = scene.bounds_enu_m()
     fp = crane_footprint_enu_m(scene)
     ring = np.column_stack([fp, np.zeros(len(fp))])
-    crane = kml.newpolygon(name="crane footprint", outerboundaryis=_kml_coords(plan_lla(plan, np.vstack([ring, ring[:1]]))))
+    crane = kml.newpolygon(
+        name="crane footprint", outerboundaryis=_kml_coords(plan_lla(plan, np.vstack([ring, ring[:1]])))
+    )
     crane.altitudemode = simplekml.AltitudeMode.clamptoground
     crane.description = f"convex hull of the crane's solids seen from above; top at {ground + hi[2]:.1f} m AMSL"
     crane.style.polystyle.color = simplekml.Color.changealphaint(120, simplekml.Color.orange)
     if mission_set is not None and mission_set.fence:
-        fence_ll = [(it.y / 1e7, it.x / 1e7, 0.0) for it in mission_set.fence
-                    if it.command == CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION]
+        fence_ll = [
+            (it.y / 1e7, it.x / 1e7, 0.0)
+            for it in mission_set.fence
+            if it.command == CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
+        ]
     else:
         poly = fence_polygon_enu_m(plan, fence_margin_m)
         fence_ll = _kml_coords(plan_lla(plan, np.column_stack([poly, np.zeros(len(poly))])))
@@ -497,9 +649,31 @@ def kml_text(plan: Plan, mission_set: MissionSet | None = None, samples_per_s: f
 # CSV of setpoints
 # ---------------------------------------------------------------------------------------------------------
 
-CSV_COLUMNS = ("t_s", "e_m", "n_m", "u_m", "ve_m_s", "vn_m_s", "vu_m_s", "ae_m_s2", "an_m_s2", "au_m_s2",
-               "yaw_enu_rad", "yaw_rate_enu_rad_s", "north_m", "east_m", "down_m", "v_north_m_s", "v_east_m_s",
-               "v_down_m_s", "a_north_m_s2", "a_east_m_s2", "a_down_m_s2", "yaw_ned_rad", "yaw_rate_ned_rad_s")
+CSV_COLUMNS = (
+    "t_s",
+    "e_m",
+    "n_m",
+    "u_m",
+    "ve_m_s",
+    "vn_m_s",
+    "vu_m_s",
+    "ae_m_s2",
+    "an_m_s2",
+    "au_m_s2",
+    "yaw_enu_rad",
+    "yaw_rate_enu_rad_s",
+    "north_m",
+    "east_m",
+    "down_m",
+    "v_north_m_s",
+    "v_east_m_s",
+    "v_down_m_s",
+    "a_north_m_s2",
+    "a_east_m_s2",
+    "a_down_m_s2",
+    "yaw_ned_rad",
+    "yaw_rate_ned_rad_s",
+)
 
 
 def setpoints_csv(plan: Plan, mission_set: MissionSet | None = None, rate_hz: float = CSV_RATE_HZ) -> str:
@@ -510,9 +684,21 @@ def setpoints_csv(plan: Plan, mission_set: MissionSet | None = None, rate_hz: fl
         raise MissionError(f"--rate-hz: {rate_hz} must be > 0")
     sp = sample_setpoints(plan, rate_hz)
     ned = sp.local_ned(home_enu_m(plan, mission_set))
-    table = np.column_stack([sp.t_s, sp.pos_enu_m, sp.vel_enu_m_s, sp.acc_enu_m_s2, sp.yaw_enu_rad,
-                             sp.yaw_rate_enu_rad_s, ned["pos_ned_m"], ned["vel_ned_m_s"], ned["acc_ned_m_s2"],
-                             ned["yaw_ned_rad"], ned["yaw_rate_ned_rad_s"]])
+    table = np.column_stack(
+        [
+            sp.t_s,
+            sp.pos_enu_m,
+            sp.vel_enu_m_s,
+            sp.acc_enu_m_s2,
+            sp.yaw_enu_rad,
+            sp.yaw_rate_enu_rad_s,
+            ned["pos_ned_m"],
+            ned["vel_ned_m_s"],
+            ned["acc_ned_m_s2"],
+            ned["yaw_ned_rad"],
+            ned["yaw_rate_ned_rad_s"],
+        ]
+    )
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(CSV_COLUMNS)
@@ -525,6 +711,7 @@ def setpoints_csv(plan: Plan, mission_set: MissionSet | None = None, rate_hz: fl
 # Entry points
 # ---------------------------------------------------------------------------------------------------------
 
+
 def format_of(out: str | Path, fmt: str | None) -> str:
     """The export format: ``fmt`` if given, else from the file suffix."""
     if fmt is not None:
@@ -533,13 +720,13 @@ def format_of(out: str | Path, fmt: str | None) -> str:
         return fmt
     suffix = Path(out).suffix.lower()
     if suffix not in SUFFIX_FORMAT:
-        raise MissionError(f"--out {out}: cannot tell the format from '{suffix}'; give --format "
-                           f"({'|'.join(FORMATS)})")
+        raise MissionError(f"--out {out}: cannot tell the format from '{suffix}'; give --format ({'|'.join(FORMATS)})")
     return SUFFIX_FORMAT[suffix]
 
 
-def export_text(plan: Plan, mission_set: MissionSet, fmt: str, autopilot: str = "px4",
-                rate_hz: float = CSV_RATE_HZ) -> str:
+def export_text(
+    plan: Plan, mission_set: MissionSet, fmt: str, autopilot: str = "px4", rate_hz: float = CSV_RATE_HZ
+) -> str:
     """The file content of one export format (pure: no I/O)."""
     if fmt == "plan":
         return plan_text(mission_set, autopilot)
@@ -552,8 +739,9 @@ def export_text(plan: Plan, mission_set: MissionSet, fmt: str, autopilot: str = 
     raise MissionError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
 
 
-def export(plan: Plan, mission_set: MissionSet, fmt: str, out: str | Path, autopilot: str = "px4",
-           rate_hz: float = CSV_RATE_HZ) -> Path:
+def export(
+    plan: Plan, mission_set: MissionSet, fmt: str, out: str | Path, autopilot: str = "px4", rate_hz: float = CSV_RATE_HZ
+) -> Path:
     """Write one export atomically; returns its path."""
     return write_text_atomic(out, export_text(plan, mission_set, fmt, autopilot, rate_hz))
 
@@ -565,6 +753,24 @@ def write_exports(plan: Plan, mission_set: MissionSet, out_dir: str | Path, auto
     return [write_text_atomic(Path(out_dir) / EXPORT_FILES[fmt], texts[fmt]) for fmt in FORMATS]
 
 
-__all__ = ["CSV_COLUMNS", "EXPORT_FILES", "FORMATS", "crane_footprint_enu_m", "export", "export_text", "format_of",
-           "home_enu_m", "kml_text", "plan_lla", "load_mission_file", "parse_plan_document", "parse_waypoints_text",
-           "plan_document", "plan_text", "setpoints_csv", "waypoints_text", "write_exports", "write_text_atomic"]
+__all__ = [
+    "CSV_COLUMNS",
+    "EXPORT_FILES",
+    "FORMATS",
+    "crane_footprint_enu_m",
+    "export",
+    "export_text",
+    "format_of",
+    "home_enu_m",
+    "kml_text",
+    "plan_lla",
+    "load_mission_file",
+    "parse_plan_document",
+    "parse_waypoints_text",
+    "plan_document",
+    "plan_text",
+    "setpoints_csv",
+    "waypoints_text",
+    "write_exports",
+    "write_text_atomic",
+]

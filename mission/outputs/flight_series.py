@@ -91,7 +91,7 @@ def inspection_window(plan: Plan, log: Any, t_s: np.ndarray, pos_enu_m: np.ndarr
     if len(near) < 2:
         return np.ones(len(t_s), dtype=bool)
     mask = np.zeros(len(t_s), dtype=bool)
-    mask[near[0]:near[-1] + 1] = True
+    mask[near[0] : near[-1] + 1] = True
     return mask
 
 
@@ -119,9 +119,14 @@ def thrusts_from_recording(path: str | Path) -> dict:
     keys = sorted(series)
     t = np.asarray(series[keys[0]][0], dtype=float)
     order = np.argsort(t, kind="stable")
-    cols = [np.interp(t[order], *(np.asarray(a, dtype=float)[np.argsort(a, kind="stable")] for a in
-                                  (series[k][0], series[k][1]))) if len(series[k][0]) != len(t)
-            else np.asarray(series[k][1], dtype=float)[np.argsort(series[k][0], kind="stable")] for k in keys]
+    cols = [
+        np.interp(
+            t[order], *(np.asarray(a, dtype=float)[np.argsort(a, kind="stable")] for a in (series[k][0], series[k][1]))
+        )
+        if len(series[k][0]) != len(t)
+        else np.asarray(series[k][1], dtype=float)[np.argsort(series[k][0], kind="stable")]
+        for k in keys
+    ]
     return {"t_s": t[order], "motor_thrust_n": np.column_stack(cols)}
 
 
@@ -143,8 +148,9 @@ def truth_arrays(truth_log: Any) -> dict | None:
     raise MissionError(f"truth_log: expected a sitl TruthLog or its as_arrays() dict, got {type(truth_log).__name__}")
 
 
-def auto_time_map(plan: Plan, t_s: np.ndarray, pos_enu_m: np.ndarray,
-                  window: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+def auto_time_map(
+    plan: Plan, t_s: np.ndarray, pos_enu_m: np.ndarray, window: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Knots (flight time s, trajectory time s) mapping an AUTO flight onto the plan's trajectory time: the
     autopilot flies the waypoints on its own timing, so the plan's timed reference is re-timed to it. Each
     viewpoint's hover centre (``viewpoint_times_s + hold_s/2``) is put where the flight, in order, was nearest that
@@ -163,7 +169,7 @@ def auto_time_map(plan: Plan, t_s: np.ndarray, pos_enu_m: np.ndarray,
             break
         near = np.flatnonzero(d <= d.min() + 0.1)
         first = near[0]
-        run = near[:np.searchsorted(np.diff(near) > 1, True) + 1] if len(near) > 1 else near
+        run = near[: np.searchsorted(np.diff(near) > 1, True) + 1] if len(near) > 1 else near
         k = lo + int(run[(len(run) - 1) // 2]) if run[0] == first else lo + int(first)
         tk = t_s[idx[k]]
         if tk > knots_t[-1]:

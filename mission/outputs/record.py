@@ -29,24 +29,47 @@ from typing import Any
 import numpy as np
 
 from mavshared.errors import MissionError
+from mavshared.geometry import point_to_polyline_distance
 from mission.flight.tracking import ned_local_to_enu, setpoint_error_series
 from mission.frames import geodetic_to_enu, ned_to_enu
-from mission.outputs.flight_series import (as_flight_logs, auto_time_map, flight_track_enu, home_of,
-                                           inspection_start_s, trajectory_time, truth_arrays)
-from mission.outputs.recording_layout import (APPLICATION_ID, COLORS_RGB, CORRIDOR_COLOR, CRANE_COLOR,
-                                              FRUSTUM_LENGTH_M, LABEL_COLOR, MOTOR_COLORS, SAMPLE_HZ, TIMELINE,
-                                              VEHICLE_HZ, blueprint, camera_rotation, current_target_index, face_of,
-                                              part_label_points, quaternion_xyzw, speed_colors, z_to_axis_quaternion)
+from mission.outputs.flight_series import (
+    as_flight_logs,
+    auto_time_map,
+    flight_track_enu,
+    home_of,
+    inspection_start_s,
+    trajectory_time,
+    truth_arrays,
+)
+from mission.outputs.recording_layout import (
+    APPLICATION_ID,
+    COLORS_RGB,
+    CORRIDOR_COLOR,
+    CRANE_COLOR,
+    FRUSTUM_LENGTH_M,
+    LABEL_COLOR,
+    MOTOR_COLORS,
+    SAMPLE_HZ,
+    TIMELINE,
+    VEHICLE_HZ,
+    blueprint,
+    camera_rotation,
+    current_target_index,
+    face_of,
+    part_label_points,
+    quaternion_xyzw,
+    speed_colors,
+    z_to_axis_quaternion,
+)
 from mission.outputs.recording_viewer import spawn_viewer
 from mission.outputs.units import length_unit
-from mavshared.geometry import point_to_polyline_distance
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
-
 
 # ---------------------------------------------------------------------------------------------------------
 # Logging
 # ---------------------------------------------------------------------------------------------------------
+
 
 def _times(t_s: np.ndarray):
     import rerun as rr
@@ -63,8 +86,16 @@ def _tracking_error_scale(seen: dict, err_m: np.ndarray) -> float:
     return seen["tracking_error_unit"][1]
 
 
-def _scalars(rec, path: str, t_s: np.ndarray, values: np.ndarray, name: str | None = None, points: bool = False,
-             color=None, marker: str | None = None) -> None:
+def _scalars(
+    rec,
+    path: str,
+    t_s: np.ndarray,
+    values: np.ndarray,
+    name: str | None = None,
+    points: bool = False,
+    color=None,
+    marker: str | None = None,
+) -> None:
     import rerun as rr
 
     if len(t_s) == 0:
@@ -85,19 +116,41 @@ def _log_scene(rec, plan: Plan, voxels: bool) -> None:
     nb = scene.num_boxes
     # part names on hover/selection only (show_labels=False); one label per L/R group in world/labels/crane
     if nb:
-        rec.log("world/crane/boxes", rr.Boxes3D(
-            centers=scene.box_center_enu_m, half_sizes=scene.box_half_m,
-            quaternions=[rr.Quaternion(xyzw=q) for q in quaternion_xyzw(scene.box_axes_enu)],
-            labels=list(scene.names[:nb]), show_labels=False, colors=CRANE_COLOR, fill_mode="solid"), static=True)
+        rec.log(
+            "world/crane/boxes",
+            rr.Boxes3D(
+                centers=scene.box_center_enu_m,
+                half_sizes=scene.box_half_m,
+                quaternions=[rr.Quaternion(xyzw=q) for q in quaternion_xyzw(scene.box_axes_enu)],
+                labels=list(scene.names[:nb]),
+                show_labels=False,
+                colors=CRANE_COLOR,
+                fill_mode="solid",
+            ),
+            static=True,
+        )
     if len(scene.cyl_radius_m):
         centers = scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None] / 2
-        rec.log("world/crane/cylinders", rr.Cylinders3D(
-            lengths=scene.cyl_length_m, radii=scene.cyl_radius_m, centers=centers,
-            quaternions=[rr.Quaternion(xyzw=q) for q in z_to_axis_quaternion(scene.cyl_axis_enu)],
-            labels=list(scene.names[nb:]), show_labels=False, colors=CRANE_COLOR, fill_mode="solid"), static=True)
+        rec.log(
+            "world/crane/cylinders",
+            rr.Cylinders3D(
+                lengths=scene.cyl_length_m,
+                radii=scene.cyl_radius_m,
+                centers=centers,
+                quaternions=[rr.Quaternion(xyzw=q) for q in z_to_axis_quaternion(scene.cyl_axis_enu)],
+                labels=list(scene.names[nb:]),
+                show_labels=False,
+                colors=CRANE_COLOR,
+                fill_mode="solid",
+            ),
+            static=True,
+        )
     pts, names = part_label_points(scene)
-    rec.log("world/labels/crane", rr.Points3D(pts + [0.0, 0.0, 1.5], labels=names, show_labels=True,
-                                              colors=LABEL_COLOR, radii=0.05), static=True)
+    rec.log(
+        "world/labels/crane",
+        rr.Points3D(pts + [0.0, 0.0, 1.5], labels=names, show_labels=True, colors=LABEL_COLOR, radii=0.05),
+        static=True,
+    )
     if voxels:
         from mission.planning.voxel import build_voxel_map
 
@@ -107,39 +160,82 @@ def _log_scene(rec, plan: Plan, voxels: bool) -> None:
         centers = _occupied_centers(vmap)
         if len(centers):
             rec.log("world/voxels", rr.Points3D(centers, radii=p.voxel_m / 2, colors=(200, 80, 80, 80)), static=True)
-    rec.log("world/path/astar", rr.LineStrips3D([plan.astar_path_enu_m], colors=COLORS_RGB["astar"], radii=0.03),
-            static=True)
-    rec.log("world/path/corrected", rr.LineStrips3D([plan.corrected_path_enu_m], colors=COLORS_RGB["corrected"],
-                                                    radii=0.03), static=True)
+    rec.log(
+        "world/path/astar",
+        rr.LineStrips3D([plan.astar_path_enu_m], colors=COLORS_RGB["astar"], radii=0.03),
+        static=True,
+    )
+    rec.log(
+        "world/path/corrected",
+        rr.LineStrips3D([plan.corrected_path_enu_m], colors=COLORS_RGB["corrected"], radii=0.03),
+        static=True,
+    )
     boxes = [b for leg in plan.corridors for b in leg]
     if boxes:
-        rec.log("world/corridors", rr.Boxes3D(
-            centers=[b.center_enu_m for b in boxes], half_sizes=[b.half_extent_m for b in boxes],
-            quaternions=[rr.Quaternion(xyzw=quaternion_xyzw(np.asarray(b.axes_enu).T)) for b in boxes],
-            colors=CORRIDOR_COLOR, fill_mode="majorwireframe"), static=True)
+        rec.log(
+            "world/corridors",
+            rr.Boxes3D(
+                centers=[b.center_enu_m for b in boxes],
+                half_sizes=[b.half_extent_m for b in boxes],
+                quaternions=[rr.Quaternion(xyzw=quaternion_xyzw(np.asarray(b.axes_enu).T)) for b in boxes],
+                colors=CORRIDOR_COLOR,
+                fill_mode="majorwireframe",
+            ),
+            static=True,
+        )
     home = plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])
-    rec.log("world/takeoff", rr.Points3D([home], labels=["take-off / home"], colors=COLORS_RGB["home"], radii=0.4),
-            static=True)
+    rec.log(
+        "world/takeoff",
+        rr.Points3D([home], labels=["take-off / home"], colors=COLORS_RGB["home"], radii=0.4),
+        static=True,
+    )
     by_face: dict[str, list] = {}
     for vp in plan.viewpoints:
         by_face.setdefault(face_of(vp.name), []).append(vp)
     for face, vps in by_face.items():  # one entity per face: toggled per group; labels on hover/selection
-        rec.log(f"world/targets/{face}", rr.Points3D([v.target_enu_m for v in vps], labels=[v.name for v in vps],
-                                                     show_labels=False, colors=COLORS_RGB["target"], radii=0.25),
-                static=True)
-        rec.log(f"world/viewpoints/{face}", rr.Points3D(
-            [v.position_enu_m for v in vps], labels=[f"{v.name}: {v.part}" for v in vps], show_labels=False,
-            colors=COLORS_RGB["viewpoint"], radii=0.2), static=True)
+        rec.log(
+            f"world/targets/{face}",
+            rr.Points3D(
+                [v.target_enu_m for v in vps],
+                labels=[v.name for v in vps],
+                show_labels=False,
+                colors=COLORS_RGB["target"],
+                radii=0.25,
+            ),
+            static=True,
+        )
+        rec.log(
+            f"world/viewpoints/{face}",
+            rr.Points3D(
+                [v.position_enu_m for v in vps],
+                labels=[f"{v.name}: {v.part}" for v in vps],
+                show_labels=False,
+                colors=COLORS_RGB["viewpoint"],
+                radii=0.2,
+            ),
+            static=True,
+        )
     cam = plan.camera
     aspect = math.tan(cam.hfov_rad / 2) / math.tan(cam.vfov_rad / 2)
     for vp in plan.viewpoints:
         path = f"world/cameras/{vp.name}"
-        rec.log(path, rr.Transform3D(translation=vp.position_enu_m,
-                                     mat3x3=camera_rotation(vp.position_enu_m, vp.target_enu_m)),
-                rr.TransformAxes3D(0.0), static=True)  # no axis arrows: the frustum says where it looks
-        rec.log(path, rr.Pinhole(fov_y=cam.vfov_rad, aspect_ratio=aspect, camera_xyz=rr.ViewCoordinates.RDF,
-                                 image_plane_distance=vp.working_distance_m, line_width=1.0),
-                static=True)
+        rec.log(
+            path,
+            rr.Transform3D(translation=vp.position_enu_m, mat3x3=camera_rotation(vp.position_enu_m, vp.target_enu_m)),
+            rr.TransformAxes3D(0.0),
+            static=True,
+        )  # no axis arrows: the frustum says where it looks
+        rec.log(
+            path,
+            rr.Pinhole(
+                fov_y=cam.vfov_rad,
+                aspect_ratio=aspect,
+                camera_xyz=rr.ViewCoordinates.RDF,
+                image_plane_distance=vp.working_distance_m,
+                line_width=1.0,
+            ),
+            static=True,
+        )
 
 
 def _occupied_centers(vmap: Any) -> np.ndarray:
@@ -152,8 +248,7 @@ def _occupied_centers(vmap: Any) -> np.ndarray:
     return vmap.center(np.argwhere(surface))
 
 
-def _log_vehicle(rec, plan: Plan, path: str, t_s: np.ndarray, pos_enu_m: np.ndarray, tau_s: np.ndarray,
-                 color) -> None:
+def _log_vehicle(rec, plan: Plan, path: str, t_s: np.ndarray, pos_enu_m: np.ndarray, tau_s: np.ndarray, color) -> None:
     """A vehicle that moves with the time cursor: ``path`` (Transform3D over time, VEHICLE_HZ) with a body marker
     (a box and two arms) and ``path/camera`` (its frustum, aimed at the vulnerable point of the viewpoint being
     approached or photographed at trajectory time ``tau_s``)."""
@@ -167,21 +262,28 @@ def _log_vehicle(rec, plan: Plan, path: str, t_s: np.ndarray, pos_enu_m: np.ndar
         t, pos, tau = np.r_[0.0, t], np.vstack([pos[:1], pos]), np.r_[tau[0], tau]
     rec.send_columns(path, indexes=_times(t), columns=rr.Transform3D.columns(translation=pos))
     arm = 0.8  # drawn larger than the vehicle, to be seen at the default zoom
-    rec.log(f"{path}/body", rr.Boxes3D(half_sizes=[[0.3, 0.3, 0.15]], colors=color, fill_mode="solid"),
-            rr.LineStrips3D([[[-arm, -arm, 0], [arm, arm, 0]], [[-arm, arm, 0], [arm, -arm, 0]]], colors=color,
-                            radii=0.08), static=True)
+    rec.log(
+        f"{path}/body",
+        rr.Boxes3D(half_sizes=[[0.3, 0.3, 0.15]], colors=color, fill_mode="solid"),
+        rr.LineStrips3D([[[-arm, -arm, 0], [arm, arm, 0]], [[-arm, arm, 0], [arm, -arm, 0]]], colors=color, radii=0.08),
+        static=True,
+    )
     targets = np.array([v.target_enu_m for v in plan.viewpoints])[current_target_index(plan, tau)]
     rot = camera_rotation(pos, targets)
     rec.send_columns(f"{path}/camera", indexes=_times(t), columns=rr.Transform3D.columns(mat3x3=rot))
     cam = plan.camera
-    aspect = math.tan(cam.hfov_rad / 2) / math.tan(cam.vfov_rad / 2)
+    math.tan(cam.hfov_rad / 2) / math.tan(cam.vfov_rad / 2)
     # the frustum as lines in the camera's RDF frame (rerun 0.41 draws a Pinhole's image plane as a filled disc
     # that hides the vehicle)
     d = FRUSTUM_LENGTH_M
     tx, ty = math.tan(cam.hfov_rad / 2) * d, math.tan(cam.vfov_rad / 2) * d
     c = [[-tx, -ty, d], [tx, -ty, d], [tx, ty, d], [-tx, ty, d]]
-    rec.log(f"{path}/camera", rr.LineStrips3D([[[0, 0, 0], q] for q in c] + [c + c[:1]], colors=color, radii=0.03),
-            rr.TransformAxes3D(0.0), static=True)
+    rec.log(
+        f"{path}/camera",
+        rr.LineStrips3D([[[0, 0, 0], q] for q in c] + [c + c[:1]], colors=color, radii=0.03),
+        rr.TransformAxes3D(0.0),
+        static=True,
+    )
 
 
 def _log_trajectories(rec, plan: Plan, t_offset_s: float, seen: dict, until_s: float = math.inf) -> None:
@@ -196,20 +298,32 @@ def _log_trajectories(rec, plan: Plan, t_offset_s: float, seen: dict, until_s: f
         color = COLORS_RGB["before" if label == "before" else "planned"]
         now = t + t_offset_s <= until_s  # the timed series up to ``until_s``; the whole path stays drawn
         # thick and under the flown tracks (radius 0.09 vs 0.035), so both show where they coincide
-        rec.log(f"world/trajectory/{label}", rr.LineStrips3D([pos], colors=color, radii=0.09 if label == "after"
-                                                             else 0.04), static=True)
+        rec.log(
+            f"world/trajectory/{label}",
+            rr.LineStrips3D([pos], colors=color, radii=0.09 if label == "after" else 0.04),
+            static=True,
+        )
         if label == "after":  # speed colouring, off by default (the blueprint hides it)
             strips = np.stack([pos[:-1], pos[1:]], axis=1)
-            rec.log("world/trajectory/after_speed", rr.LineStrips3D(
-                strips, colors=speed_colors((speed[:-1] + speed[1:]) / 2, v_max), radii=0.1), static=True)
-            _log_vehicle(rec, plan, "world/trajectory/vehicle", t[now] + t_offset_s, pos[now], t[now],
-                         COLORS_RGB["planned"])
+            rec.log(
+                "world/trajectory/after_speed",
+                rr.LineStrips3D(strips, colors=speed_colors((speed[:-1] + speed[1:]) / 2, v_max), radii=0.1),
+                static=True,
+            )
+            _log_vehicle(
+                rec, plan, "world/trajectory/vehicle", t[now] + t_offset_s, pos[now], t[now], COLORS_RGB["planned"]
+            )
             hover = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.config.planning.hold_s / 2
             wd = [v.working_distance_m for v in plan.viewpoints]
             hover_now = hover + t_offset_s <= until_s
-            _scalars(rec, "plots/working_distance/planned", hover[hover_now] + t_offset_s,
-                     np.asarray(wd)[hover_now], "planned (per viewpoint)",
-                     color=COLORS_RGB["planned"])  # a line under the flights' points, not hidden by them
+            _scalars(
+                rec,
+                "plots/working_distance/planned",
+                hover[hover_now] + t_offset_s,
+                np.asarray(wd)[hover_now],
+                "planned (per viewpoint)",
+                color=COLORS_RGB["planned"],
+            )  # a line under the flights' points, not hidden by them
             seen.setdefault("working_distance", []).extend(wd)
         dev = point_to_polyline_distance(pos, plan.astar_path_enu_m)
         _scalars(rec, f"plots/deviation/{label}", t[now] + t_offset_s, dev[now], f"{label} (planned)", color=color)
@@ -222,8 +336,9 @@ def _flight_color(name: str, kind: str):
     return COLORS_RGB["offboard" if kind == "offboard" else "auto"]
 
 
-def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray, seen: dict
-                ) -> tuple[np.ndarray, np.ndarray] | None:
+def _log_flight(
+    rec, plan: Plan, name: str, log: Any, samples: np.ndarray, seen: dict
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Flown track, moving vehicle, deviation, tracking error (offboard) or distance to the planned path (AUTO),
     working distance at capture and captures of one flight log."""
     import rerun as rr
@@ -240,29 +355,58 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray, seen:
     rec.log(f"world/flights/{name}/track", rr.LineStrips3D([pos], colors=color, radii=0.035), static=True)
     _log_vehicle(rec, plan, f"world/flights/{name}/vehicle", t, pos, tau, color)
     # the deviation over the inspection proper only: take-off, landing and the ground are not the plan's
-    _scalars(rec, f"plots/deviation/{name}", t[on], point_to_polyline_distance(pos[on], plan.astar_path_enu_m),
-             label, color=color)
+    _scalars(
+        rec,
+        f"plots/deviation/{name}",
+        t[on],
+        point_to_polyline_distance(pos[on], plan.astar_path_enu_m),
+        label,
+        color=color,
+    )
     sp = log.setpoints("inspection") if hasattr(log, "setpoints") else {"t_s": np.zeros(0)}
     if len(sp["t_s"]) >= 2:  # offboard, as mission.flight.tracking defines it: flown - setpoint sent for that time
         sp_enu = ned_local_to_enu(sp["pos_ned_m"], *home_of(plan, log.meta))
         t_err, err = setpoint_error_series(t, pos, sp["t_s"], sp_enu)
         err_m = np.linalg.norm(err, axis=1)
-        _scalars(rec, f"plots/tracking_error/{name}", t_err, _tracking_error_scale(seen, err_m) * err_m,
-                 f"{label} |flown - setpoint|", color=color)
+        _scalars(
+            rec,
+            f"plots/tracking_error/{name}",
+            t_err,
+            _tracking_error_scale(seen, err_m) * err_m,
+            f"{label} |flown - setpoint|",
+            color=color,
+        )
     elif kind == "offboard":  # offboard without setpoint records: the planned trajectory at the same time
         err_m = np.linalg.norm(pos[on] - plan.after.evaluate(tau[on]), axis=1)
-        _scalars(rec, f"plots/tracking_error/{name}", t[on], _tracking_error_scale(seen, err_m) * err_m,
-                 f"{name} |flown - planned|", color=color)
+        _scalars(
+            rec,
+            f"plots/tracking_error/{name}",
+            t[on],
+            _tracking_error_scale(seen, err_m) * err_m,
+            f"{name} |flown - planned|",
+            color=color,
+        )
     else:  # AUTO: against its own reference, the planned trajectory re-timed to this flight (auto_time_map)
         ref = plan.after.evaluate(np.clip(tau[on], 0.0, plan.after.duration_s))
         _log_vehicle(rec, plan, f"world/flights/{name}/reference", t[on], ref, tau[on], COLORS_RGB["planned"])
         hover = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.config.planning.hold_s / 2
         kt, ktau = auto_time_map(plan, t, pos, on)
-        _scalars(rec, f"plots/working_distance/planned_{name}", np.interp(hover, ktau, kt),
-                 [v.working_distance_m for v in plan.viewpoints], f"planned, re-timed to {label}",
-                 color=COLORS_RGB["planned"])
-        _scalars(rec, f"plots/auto_path/{name}", t[on], point_to_polyline_distance(pos[on], samples),
-                 f"{label}: distance to the planned path", color=color)
+        _scalars(
+            rec,
+            f"plots/working_distance/planned_{name}",
+            np.interp(hover, ktau, kt),
+            [v.working_distance_m for v in plan.viewpoints],
+            f"planned, re-timed to {label}",
+            color=COLORS_RGB["planned"],
+        )
+        _scalars(
+            rec,
+            f"plots/auto_path/{name}",
+            t[on],
+            point_to_polyline_distance(pos[on], samples),
+            f"{label}: distance to the planned path",
+            color=color,
+        )
         seen["auto_path"] = True
     caps = [c for c in (log.captures() if hasattr(log, "captures") else []) if c.get("lla") and c.get("t") is not None]
     by_name = {v.name: k for k, v in enumerate(plan.viewpoints)}
@@ -271,16 +415,23 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray, seen:
         # (CAMERA_IMAGE_CAPTURED's lat/lon/alt only for a capture outside the track)
         t_cap = np.array([c["t"] for c in caps], dtype=float)
         s = plan.config.site
-        cap_enu = geodetic_to_enu(np.array([c["lla"] for c in caps], dtype=float), s.latitude_deg, s.longitude_deg,
-                                  s.ground_altitude_amsl_m)
+        cap_enu = geodetic_to_enu(
+            np.array([c["lla"] for c in caps], dtype=float), s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m
+        )
         inside = (t_cap >= t[0]) & (t_cap <= t[-1])
         cap_enu[inside] = np.column_stack([np.interp(t_cap[inside], t, pos[:, i]) for i in range(3)])
         vps = np.array([v.position_enu_m for v in plan.viewpoints])
         index = np.argmin(np.linalg.norm(cap_enu[:, None] - vps[None], axis=2), axis=1)
         source = "image"
     else:  # no camera answered (offboard without a camera): where the vehicle was when we asked for the image
-        reqs = [r for r in log.of("event") if r.get("text") == "capture request" and r.get("viewpoint") in by_name
-                and r.get("t") is not None and t[0] <= r["t"] <= t[-1]]
+        reqs = [
+            r
+            for r in log.of("event")
+            if r.get("text") == "capture request"
+            and r.get("viewpoint") in by_name
+            and r.get("t") is not None
+            and t[0] <= r["t"] <= t[-1]
+        ]
         t_cap = np.array([r["t"] for r in reqs], dtype=float)
         cap_enu = np.column_stack([np.interp(t_cap, t, pos[:, i]) for i in range(3)]) if reqs else np.zeros((0, 3))
         index = np.array([by_name[r["viewpoint"]] for r in reqs], dtype=int)
@@ -288,12 +439,27 @@ def _log_flight(rec, plan: Plan, name: str, log: Any, samples: np.ndarray, seen:
     if len(t_cap):
         targets = np.array([v.target_enu_m for v in plan.viewpoints])
         d = np.linalg.norm(cap_enu - targets[index], axis=1)
-        rec.log(f"world/flights/{name}/captures", rr.Points3D(
-            cap_enu, labels=[f"{label} {plan.viewpoints[k].name} {dk:.3f} m" for k, dk in zip(index, d)],
-            show_labels=False, colors=color, radii=0.3), static=True)
-        _scalars(rec, f"plots/working_distance/{name}_at_capture", t_cap, d,
-                 f"{label} at {'image' if source == 'image' else 'capture request'}", points=True, color=color,
-                 marker="diamond" if kind == "offboard" else "square")
+        rec.log(
+            f"world/flights/{name}/captures",
+            rr.Points3D(
+                cap_enu,
+                labels=[f"{label} {plan.viewpoints[k].name} {dk:.3f} m" for k, dk in zip(index, d)],
+                show_labels=False,
+                colors=color,
+                radii=0.3,
+            ),
+            static=True,
+        )
+        _scalars(
+            rec,
+            f"plots/working_distance/{name}_at_capture",
+            t_cap,
+            d,
+            f"{label} at {'image' if source == 'image' else 'capture request'}",
+            points=True,
+            color=color,
+            marker="diamond" if kind == "offboard" else "square",
+        )
         seen.setdefault("working_distance", []).extend(d.tolist())
     return t, pos
 
@@ -304,16 +470,20 @@ def _log_truth(rec, plan: Plan, truth: dict, homes: tuple[np.ndarray, np.ndarray
     t = np.asarray(truth["t_s"], dtype=float)
     thrust = np.asarray(truth["motor_thrust_n"], dtype=float)
     for k in range(thrust.shape[1]):
-        _scalars(rec, f"plots/thrust/m{k + 1}", t, thrust[:, k], f"motor {k + 1}",
-                 color=MOTOR_COLORS[k % len(MOTOR_COLORS)])
+        _scalars(
+            rec, f"plots/thrust/m{k + 1}", t, thrust[:, k], f"motor {k + 1}", color=MOTOR_COLORS[k % len(MOTOR_COLORS)]
+        )
     seen["thrust"] = True
     if len(t):
         _extend_time(seen, t[0], t[-1])
     if homes is not None and "pos_ned_m" in truth:
         home_enu, home_local = homes
         pos = home_enu + ned_to_enu(np.asarray(truth["pos_ned_m"], dtype=float) - home_local)
-        rec.log("world/flights/truth/track", rr.LineStrips3D([pos[::5]], colors=COLORS_RGB["truth"], radii=0.015),
-                static=True)
+        rec.log(
+            "world/flights/truth/track",
+            rr.LineStrips3D([pos[::5]], colors=COLORS_RGB["truth"], radii=0.015),
+            static=True,
+        )
 
 
 def _extend_time(seen: dict, t0_s: float, t1_s: float) -> None:
@@ -321,8 +491,16 @@ def _extend_time(seen: dict, t0_s: float, t1_s: float) -> None:
     seen["t_range"] = (min(lo, float(t0_s)), max(hi, float(t1_s)))
 
 
-def _record(plan: Plan, out_path: str | Path, flight_logs: Any, truth_log: Any, spawn: bool, voxels: bool,
-            play_state: str = "paused", until_s: float = math.inf) -> Path:
+def _record(
+    plan: Plan,
+    out_path: str | Path,
+    flight_logs: Any,
+    truth_log: Any,
+    spawn: bool,
+    voxels: bool,
+    play_state: str = "paused",
+    until_s: float = math.inf,
+) -> Path:
     import rerun as rr
 
     out = Path(out_path)
@@ -350,8 +528,9 @@ def _record(plan: Plan, out_path: str | Path, flight_logs: Any, truth_log: Any, 
                 homes = home_of(plan, log.meta)
         if truth is not None:
             _log_truth(rec, plan, truth, homes, seen)
-        rec.send_blueprint(blueprint(bool(logs), truth is not None, plan, seen, play_state), make_active=True,
-                           make_default=True)
+        rec.send_blueprint(
+            blueprint(bool(logs), truth is not None, plan, seen, play_state), make_active=True, make_default=True
+        )
         rec.flush()
         rec.disconnect()
         os.chmod(tmp, 0o644)  # mkstemp makes it private; a recording is for sharing
@@ -370,9 +549,17 @@ def record_plan(plan: Plan, path: str | Path, *, voxels: bool = False, spawn: bo
     return _record(plan, path, None, None, spawn, voxels)
 
 
-def record_demo(plan: Plan, out_path: str | Path, flight_logs: Any = None, truth_log: Any = None,
-                spawn: bool = False, *, voxels: bool = False, play_state: str = "paused",
-                until_s: float = math.inf) -> Path:
+def record_demo(
+    plan: Plan,
+    out_path: str | Path,
+    flight_logs: Any = None,
+    truth_log: Any = None,
+    spawn: bool = False,
+    *,
+    voxels: bool = False,
+    play_state: str = "paused",
+    until_s: float = math.inf,
+) -> Path:
     """The plan plus its flights: ``flight_logs`` a FlightLog, a path to one, or a list/dict of them (dict keys
     name the flights); ``truth_log`` the SITL's TruthLog (or its ``as_arrays()``) for the motor thrusts and the
     true track (or a path to an .npz of it). Written atomically to ``out_path`` (.rrd); ``spawn`` then opens the

@@ -23,14 +23,24 @@ CORRIDOR_COLOR = (80, 200, 120, 60)
 #: a mid-luminance orange reads on both (white and grey vanish on the light one)
 LABEL_COLOR = (230, 100, 20)
 #: one colour per thing, the same in the recording and the HTML report (mission.outputs.report.COLORS)
-COLORS_RGB = {"planned": (31, 119, 180), "before": (127, 127, 127), "offboard": (255, 127, 14),
-              "auto": (44, 160, 44), "astar": (188, 150, 0), "corrected": (148, 103, 189), "target": (214, 39, 40),
-              "viewpoint": (23, 190, 207), "home": (140, 86, 75), "truth": (90, 90, 90)}
+COLORS_RGB = {
+    "planned": (31, 119, 180),
+    "before": (127, 127, 127),
+    "offboard": (255, 127, 14),
+    "auto": (44, 160, 44),
+    "astar": (188, 150, 0),
+    "corrected": (148, 103, 189),
+    "target": (214, 39, 40),
+    "viewpoint": (23, 190, 207),
+    "home": (140, 86, 75),
+    "truth": (90, 90, 90),
+}
 MOTOR_COLORS = ((214, 39, 40), (31, 119, 180), (44, 160, 44), (148, 103, 189))  # motors 1-4
 
 
 # Geometry helpers (pure)
 # ---------------------------------------------------------------------------------------------------------
+
 
 def quaternion_xyzw(rotation_matrix: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation matrices (columns = the body axes in ENU) to (..., 4) quaternions x, y, z, w."""
@@ -101,9 +111,10 @@ def part_label_points(scene: CraneScene) -> tuple[np.ndarray, list[str]]:
     """One label point per part group (see ``part_group``): above the group's highest member centre."""
     nb = scene.num_boxes
     centers = list(scene.box_center_enu_m) + list(
-        scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None] / 2)
+        scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None] / 2
+    )
     groups: dict[str, list[np.ndarray]] = {}
-    for name, c in zip(scene.names[:nb + len(scene.cyl_radius_m)], centers):
+    for name, c in zip(scene.names[: nb + len(scene.cyl_radius_m)], centers):
         groups.setdefault(part_group(name), []).append(np.asarray(c, dtype=float))
     pts = []
     for members in groups.values():
@@ -116,9 +127,15 @@ def default_eye(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
     """(eye position, look target) in ENU m: the whole crane and the flight area in view, from above one corner
     (40 deg off the boom, 30 deg up), far enough for the legs to be in the picture."""
     scene = CraneScene.from_config(plan.config)
-    pts = np.vstack([scene.box_center_enu_m, scene.cyl_start_enu_m,
-                     scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None],
-                     [v.position_enu_m for v in plan.viewpoints], [plan.start_enu_m]])
+    pts = np.vstack(
+        [
+            scene.box_center_enu_m,
+            scene.cyl_start_enu_m,
+            scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None],
+            [v.position_enu_m for v in plan.viewpoints],
+            [plan.start_enu_m],
+        ]
+    )
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     lo[2] = 0.0  # the feet on the ground
     center = (lo + hi) / 2
@@ -142,8 +159,13 @@ def working_distance_range(values: list[float]) -> tuple[float, float]:
     return lo - pad, hi + pad
 
 
-def blueprint(with_flights: bool, with_thrust: bool, plan: Plan | None = None, seen: dict | None = None,
-              play_state: str = "paused"):
+def blueprint(
+    with_flights: bool,
+    with_thrust: bool,
+    plan: Plan | None = None,
+    seen: dict | None = None,
+    play_state: str = "paused",
+):
     """3D view (the whole crane, from above a corner) on the left, one quantity per plot on the right, every plot
     over the whole timeline; side panels collapsed; speed colouring and the SITL's true track hidden (switch them
     on in the blueprint panel). ``play_state`` "paused" opens at the start of the timeline (the flight's start);
@@ -152,47 +174,70 @@ def blueprint(with_flights: bool, with_thrust: bool, plan: Plan | None = None, s
     import rerun.blueprint as rrb
 
     seen = seen if seen is not None else {"deviation": True, "tracking_error": with_flights, "thrust": with_thrust}
-    whole = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(),
-                                 end=rrb.TimeRangeBoundary.infinite())
+    whole = rrb.VisibleTimeRange(TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite())
     legend = rrb.PlotLegend(corner="LeftTop", visible=True)
     axis_x = None
     if "t_range" in seen:  # the x axis over the whole timeline, not a window about the cursor
         lo, hi = seen["t_range"]
-        axis_x = rrb.TimeAxis(view_range=rr.encodings.TimeRange(rrb.TimeRangeBoundary.absolute(seconds=lo),
-                                                                 rrb.TimeRangeBoundary.absolute(seconds=hi)))
+        axis_x = rrb.TimeAxis(
+            view_range=rr.encodings.TimeRange(
+                rrb.TimeRangeBoundary.absolute(seconds=lo), rrb.TimeRangeBoundary.absolute(seconds=hi)
+            )
+        )
 
     no_legend = rrb.PlotLegend(visible=False)
 
     def series(origin: str, name: str, axis_y=None, one_series: bool = False):
         """``one_series``: the title names it; no legend over the y axis's ticks."""
-        return rrb.TimeSeriesView(origin=origin, name=name, time_ranges=whole, axis_y=axis_y, axis_x=axis_x,
-                                  plot_legend=no_legend if one_series else legend)
+        return rrb.TimeSeriesView(
+            origin=origin,
+            name=name,
+            time_ranges=whole,
+            axis_y=axis_y,
+            axis_x=axis_x,
+            plot_legend=no_legend if one_series else legend,
+        )
 
     plots = [series("plots/deviation", "Deviation from the A* path (m)")]
     if seen.get("tracking_error"):
         unit = seen.get("tracking_error_unit", ("m", 1.0))[0]
-        plots.append(series("plots/tracking_error", f"Offboard tracking error |flown - setpoint| ({unit})",
-                            one_series=True))
+        plots.append(
+            series("plots/tracking_error", f"Offboard tracking error |flown - setpoint| ({unit})", one_series=True)
+        )
     if seen.get("auto_path"):
         plots.append(series("plots/auto_path", "AUTO: distance to the planned path (m)", one_series=True))
     if seen.get("working_distance"):
         lo, hi = working_distance_range(seen["working_distance"])
-        plots.append(series("plots/working_distance", "Working distance at the viewpoints (m)",
-                            rrb.ScalarAxis(range=(lo, hi), zoom_lock=False)))
-    plots.append(series("plots/thrust", "Motor thrusts (N)") if seen.get("thrust")
-                 else series("plots/speed", "Speed (m/s)"))
+        plots.append(
+            series(
+                "plots/working_distance",
+                "Working distance at the viewpoints (m)",
+                rrb.ScalarAxis(range=(lo, hi), zoom_lock=False),
+            )
+        )
+    plots.append(
+        series("plots/thrust", "Motor thrusts (N)") if seen.get("thrust") else series("plots/speed", "Speed (m/s)")
+    )
     eye = {}
     if plan is not None:
         position, target = default_eye(plan)
         eye["eye_controls"] = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0.0, 0.0, 1.0))
     view3d = rrb.Spatial3DView(
-        origin="world", name="Crane, plan and flights", background=(235, 238, 242), **eye,
-        overrides={"world/trajectory/after_speed": rrb.EntityBehavior(visible=False),
-                   "world/flights/truth": rrb.EntityBehavior(visible=False),
-                   "world/path": rrb.EntityBehavior(visible=False),
-                   # 18 frusta reaching the crane hide it: the moving vehicle's own frustum shows where it looks
-                   "world/cameras": rrb.EntityBehavior(visible=False)})
+        origin="world",
+        name="Crane, plan and flights",
+        background=(235, 238, 242),
+        **eye,
+        overrides={
+            "world/trajectory/after_speed": rrb.EntityBehavior(visible=False),
+            "world/flights/truth": rrb.EntityBehavior(visible=False),
+            "world/path": rrb.EntityBehavior(visible=False),
+            # 18 frusta reaching the crane hide it: the moving vehicle's own frustum shows where it looks
+            "world/cameras": rrb.EntityBehavior(visible=False),
+        },
+    )
     return rrb.Blueprint(
         rrb.Horizontal(view3d, rrb.Vertical(*plots), column_shares=[3, 2]),
-        rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state=play_state))
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state=play_state),
+    )

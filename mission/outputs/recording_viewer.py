@@ -27,8 +27,13 @@ def spawn_viewer(path: Path) -> bool:
         why = "no 'rerun' viewer on PATH" if exe is None else "no display"
         print(f"mission: {why}: recording written to {path} (open it with 'mission review')", file=sys.stderr)
         return False
-    subprocess.Popen([exe, str(path)], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                     start_new_session=True)
+    subprocess.Popen(
+        [exe, str(path)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     return True
 
 
@@ -40,8 +45,17 @@ def viewer_command(path: Path, web: bool, bind: str, web_port: int, grpc_port: i
         raise MissionError("the Rerun viewer ('rerun', from rerun-sdk) is not on PATH: pip install rerun-sdk")
     if not web:
         return [exe, str(path)]
-    return [exe, str(path), "--web-viewer", "--bind", bind, "--web-viewer-port", str(web_port), "--port",
-            str(grpc_port)]
+    return [
+        exe,
+        str(path),
+        "--web-viewer",
+        "--bind",
+        bind,
+        "--web-viewer-port",
+        str(web_port),
+        "--port",
+        str(grpc_port),
+    ]
 
 
 def web_viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
@@ -68,8 +82,15 @@ def _stop_group(proc: subprocess.Popen, grace_s: float = 2.0) -> None:
             continue
 
 
-def open_viewer(path: str | Path, web: bool = False, *, bind: str = "127.0.0.1", web_port: int = 9090,
-                grpc_port: int = 9876, out=None) -> None:
+def open_viewer(
+    path: str | Path,
+    web: bool = False,
+    *,
+    bind: str = "127.0.0.1",
+    web_port: int = 9090,
+    grpc_port: int = 9876,
+    out=None,
+) -> None:
     """``mission review``: ``rerun FILE.rrd`` (``web``: serve the web viewer on ``bind``, loopback unless told
     otherwise, and print its URL). The viewer runs in a process group of its own, stopped whole when this process
     gets Ctrl-C or SIGTERM (rerun's web server otherwise outlives its parent). The recording's blueprint opens it
@@ -83,8 +104,10 @@ def open_viewer(path: str | Path, web: bool = False, *, bind: str = "127.0.0.1",
     if path.suffix != ".rrd":
         raise MissionError(f"{path}: not a Rerun recording (.rrd)")
     if not web and not has_display():
-        raise MissionError(f"no display for the Rerun viewer (DISPLAY/WAYLAND_DISPLAY unset): copy {path} to a machine "
-                           f"with a screen and run 'mission review {path.name}', or use --web")
+        raise MissionError(
+            f"no display for the Rerun viewer (DISPLAY/WAYLAND_DISPLAY unset): copy {path} to a machine "
+            f"with a screen and run 'mission review {path.name}', or use --web"
+        )
     cmd = viewer_command(path, web, bind, web_port, grpc_port)
     out = out or sys.stdout
 
@@ -98,13 +121,20 @@ def open_viewer(path: str | Path, web: bool = False, *, bind: str = "127.0.0.1",
     proc = None
     try:
         try:
-            proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True,
-                                    env={**os.environ, "RERUN_NO_BROWSER": "1"} if web else None)
+            proc = subprocess.Popen(
+                cmd,
+                stdin=subprocess.DEVNULL,
+                start_new_session=True,
+                env={**os.environ, "RERUN_NO_BROWSER": "1"} if web else None,
+            )
         except OSError as exc:
             raise MissionError(f"cannot start the Rerun viewer: {exc.strerror or exc}") from None
         if web:
-            print(f"review: {web_viewer_url(bind, web_port, grpc_port)} (serving {path} on {bind}; Ctrl-C stops it)",
-                  file=out, flush=True)
+            print(
+                f"review: {web_viewer_url(bind, web_port, grpc_port)} (serving {path} on {bind}; Ctrl-C stops it)",
+                file=out,
+                flush=True,
+            )
         code = proc.wait()
     except (_Stop, KeyboardInterrupt):
         code = 0

@@ -26,8 +26,9 @@ from mission.outputs.units import fmt_length, length_unit
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
 
+
 def _hex(rgb: tuple[int, int, int]) -> str:
-    return "#%02x%02x%02x" % tuple(rgb)
+    return "#{:02x}{:02x}{:02x}".format(*tuple(rgb))
 
 
 def _colors() -> dict[str, str]:
@@ -35,9 +36,20 @@ def _colors() -> dict[str, str]:
     from mission.outputs.recording_layout import COLORS_RGB, MOTOR_COLORS
 
     c = {k: _hex(v) for k, v in COLORS_RGB.items()}
-    c.update({"crane": "#8c8c99", "after": c["planned"], "flown": c["offboard"], "fence": "#d62728",
-              "corridor": "#3aa45a", "frustum": "#5a7fc8", "x": "#d62728", "y": "#2ca02c", "z": "#1f77b4",
-              "norm": "#000000"})
+    c.update(
+        {
+            "crane": "#8c8c99",
+            "after": c["planned"],
+            "flown": c["offboard"],
+            "fence": "#d62728",
+            "corridor": "#3aa45a",
+            "frustum": "#5a7fc8",
+            "x": "#d62728",
+            "y": "#2ca02c",
+            "z": "#1f77b4",
+            "norm": "#000000",
+        }
+    )
     c.update({f"m{k + 1}": _hex(v) for k, v in enumerate(MOTOR_COLORS)})
     return c
 
@@ -48,6 +60,7 @@ COLORS = _colors()
 # ---------------------------------------------------------------------------------------------------------
 # A minimal SVG plotter
 # ---------------------------------------------------------------------------------------------------------
+
 
 def nice_ticks(lo: float, hi: float, n: int = 6) -> np.ndarray:
     """Round tick values (1, 2, 5 x 10^k steps) covering [lo, hi]."""
@@ -68,9 +81,11 @@ def tick_labels(ticks: np.ndarray) -> list[str]:
     return [f"{v + 0.0:.{decimals}f}" for v in np.round(ticks, decimals)]
 
 
-def place_labels(points_px: list[tuple[float, float, str, str]], font_px: float = 9.0,
-                 avoid: list[tuple[float, float, float, float]] | None = None
-                 ) -> list[tuple[float, float, str, str, str]]:
+def place_labels(
+    points_px: list[tuple[float, float, str, str]],
+    font_px: float = 9.0,
+    avoid: list[tuple[float, float, float, float]] | None = None,
+) -> list[tuple[float, float, str, str, str]]:
     """Labels that do not overlap: labels of points within 4 px of each other are merged ("L4/R4", a pair seen
     edge-on), then each is put at the first of 12 positions around its point (near ones first) whose box
     overlaps no label already placed. Returns (x, y, anchor, text, colour) for SVG <text>."""
@@ -91,8 +106,12 @@ def place_labels(points_px: list[tuple[float, float, str, str]], font_px: float 
         cands = []
         for r in (1.0, 2.2, 3.6):
             d = 5 * r
-            cands += [(x + d, y - d, "start"), (x + d, y + d + h - 2, "start"), (x - d, y - d, "end"),
-                      (x - d, y + d + h - 2, "end")]
+            cands += [
+                (x + d, y - d, "start"),
+                (x + d, y + d + h - 2, "start"),
+                (x - d, y - d, "end"),
+                (x - d, y + d + h - 2, "end"),
+            ]
         best = None
         for tx, ty, anchor in cands:
             x0 = tx if anchor == "start" else tx - w
@@ -156,40 +175,71 @@ class SvgPlot:
         X, Y = self.px(x, y)
         return " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(X, Y) if np.isfinite(a) and np.isfinite(b))
 
-    def line(self, x, y, color: str, width: float = 1.5, label: str | None = None, dash: str | None = None,
-             opacity: float = 1.0) -> None:
+    def line(
+        self,
+        x,
+        y,
+        color: str,
+        width: float = 1.5,
+        label: str | None = None,
+        dash: str | None = None,
+        opacity: float = 1.0,
+    ) -> None:
         d = f' stroke-dasharray="{dash}"' if dash else ""
-        self.parts.append(f'<polyline fill="none" stroke="{color}" stroke-width="{width}" stroke-opacity="{opacity}"'
-                          f'{d} points="{self._points(x, y)}"/>')
+        self.parts.append(
+            f'<polyline fill="none" stroke="{color}" stroke-width="{width}" stroke-opacity="{opacity}"'
+            f'{d} points="{self._points(x, y)}"/>'
+        )
         if label:
             self.legend.append((label, color, "dash" if dash else "line"))
 
-    def segments(self, p0: np.ndarray, p1: np.ndarray, color: str, width: float = 1.0, label: str | None = None,
-                 dash: str | None = None, opacity: float = 1.0) -> None:
+    def segments(
+        self,
+        p0: np.ndarray,
+        p1: np.ndarray,
+        color: str,
+        width: float = 1.0,
+        label: str | None = None,
+        dash: str | None = None,
+        opacity: float = 1.0,
+    ) -> None:
         """Separate segments p0[k] -> p1[k] ((N, 2) each), as one SVG path."""
         X0, Y0 = self.px(p0[:, 0], p0[:, 1])
         X1, Y1 = self.px(p1[:, 0], p1[:, 1])
         d = " ".join(f"M{a:.1f},{b:.1f}L{c:.1f},{e:.1f}" for a, b, c, e in zip(X0, Y0, X1, Y1))
         ds = f' stroke-dasharray="{dash}"' if dash else ""
-        self.parts.append(f'<path fill="none" stroke="{color}" stroke-width="{width}" stroke-opacity="{opacity}"'
-                          f'{ds} d="{d}"/>')
+        self.parts.append(
+            f'<path fill="none" stroke="{color}" stroke-width="{width}" stroke-opacity="{opacity}"{ds} d="{d}"/>'
+        )
         if label:
             self.legend.append((label, color, "dash" if dash else "line"))
 
-    def polygon(self, x, y, fill: str, stroke: str = "none", opacity: float = 0.5, label: str | None = None,
-                width: float = 1.0) -> None:
-        self.parts.append(f'<polygon fill="{fill}" fill-opacity="{opacity}" stroke="{stroke}" stroke-width="{width}" '
-                          f'points="{self._points(x, y)}"/>')
+    def polygon(
+        self, x, y, fill: str, stroke: str = "none", opacity: float = 0.5, label: str | None = None, width: float = 1.0
+    ) -> None:
+        self.parts.append(
+            f'<polygon fill="{fill}" fill-opacity="{opacity}" stroke="{stroke}" stroke-width="{width}" '
+            f'points="{self._points(x, y)}"/>'
+        )
         if label:
             self.legend.append((label, stroke if fill == "none" else fill, "box"))
 
-    def points(self, x, y, color: str, r: float = 3.0, labels: list[str] | None = None,
-               label: str | None = None, shape: str = "circle") -> None:
+    def points(
+        self,
+        x,
+        y,
+        color: str,
+        r: float = 3.0,
+        labels: list[str] | None = None,
+        label: str | None = None,
+        shape: str = "circle",
+    ) -> None:
         X, Y = self.px(x, y)
         for k, (a, b) in enumerate(zip(np.atleast_1d(X), np.atleast_1d(Y))):
             if shape == "square":
-                self.parts.append(f'<rect x="{a - r:.1f}" y="{b - r:.1f}" width="{2 * r}" height="{2 * r}" '
-                                  f'fill="{color}"/>')
+                self.parts.append(
+                    f'<rect x="{a - r:.1f}" y="{b - r:.1f}" width="{2 * r}" height="{2 * r}" fill="{color}"/>'
+                )
             else:
                 self.parts.append(f'<circle cx="{a:.1f}" cy="{b:.1f}" r="{r}" fill="{color}"/>')
             if labels:
@@ -199,36 +249,50 @@ class SvgPlot:
 
     def svg(self) -> str:
         t, r, b, l = self.margin
-        out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{self.width}" height="{self.height}" '
-               f'viewBox="0 0 {self.width} {self.height}" font-family="sans-serif" font-size="11">',
-               f'<rect x="{l}" y="{t}" width="{self.pw}" height="{self.ph}" fill="#fff" stroke="#444"/>']
+        out = [
+            f'<svg xmlns="http://www.w3.org/2000/svg" width="{self.width}" height="{self.height}" '
+            f'viewBox="0 0 {self.width} {self.height}" font-family="sans-serif" font-size="11">',
+            f'<rect x="{l}" y="{t}" width="{self.pw}" height="{self.ph}" fill="#fff" stroke="#444"/>',
+        ]
         xt = nice_ticks(*self.xlim)
         for v, txt in zip(xt, tick_labels(xt)):
             X, _ = self.px(v, self.ylim[0])
-            out.append(f'<line x1="{X:.1f}" y1="{t}" x2="{X:.1f}" y2="{t + self.ph}" stroke="#eee"/>'
-                       f'<text x="{X:.1f}" y="{t + self.ph + 14}" text-anchor="middle">{txt}</text>')
+            out.append(
+                f'<line x1="{X:.1f}" y1="{t}" x2="{X:.1f}" y2="{t + self.ph}" stroke="#eee"/>'
+                f'<text x="{X:.1f}" y="{t + self.ph + 14}" text-anchor="middle">{txt}</text>'
+            )
         yt = nice_ticks(*self.ylim)
         for v, txt in zip(yt, tick_labels(yt)):
             _, Y = self.px(self.xlim[0], v)
-            out.append(f'<line x1="{l}" y1="{Y:.1f}" x2="{l + self.pw}" y2="{Y:.1f}" stroke="#eee"/>'
-                       f'<text x="{l - 5}" y="{Y + 4:.1f}" text-anchor="end">{txt}</text>')
+            out.append(
+                f'<line x1="{l}" y1="{Y:.1f}" x2="{l + self.pw}" y2="{Y:.1f}" stroke="#eee"/>'
+                f'<text x="{l - 5}" y="{Y + 4:.1f}" text-anchor="end">{txt}</text>'
+            )
         out.append(f'<svg x="{l}" y="{t}" width="{self.pw}" height="{self.ph}" viewBox="{l} {t} {self.pw} {self.ph}">')
         out += self.parts
         for x, y, anchor, text, color in place_labels(self.labels):
-            out.append(f'<text x="{x:.1f}" y="{y:.1f}" font-size="9" fill="{color}" text-anchor="{anchor}" '
-                       f'stroke="#fff" stroke-width="2.5" paint-order="stroke">{html.escape(text)}</text>')
+            out.append(
+                f'<text x="{x:.1f}" y="{y:.1f}" font-size="9" fill="{color}" text-anchor="{anchor}" '
+                f'stroke="#fff" stroke-width="2.5" paint-order="stroke">{html.escape(text)}</text>'
+            )
         out.append("</svg>")
-        out.append(f'<text x="{l + self.pw / 2}" y="{self.height - 8}" text-anchor="middle">{html.escape(self.xlabel)}</text>')
-        out.append(f'<text transform="translate(14 {t + self.ph / 2}) rotate(-90)" text-anchor="middle">'
-                   f'{html.escape(self.ylabel)}</text>')
+        out.append(
+            f'<text x="{l + self.pw / 2}" y="{self.height - 8}" text-anchor="middle">{html.escape(self.xlabel)}</text>'
+        )
+        out.append(
+            f'<text transform="translate(14 {t + self.ph / 2}) rotate(-90)" text-anchor="middle">'
+            f"{html.escape(self.ylabel)}</text>"
+        )
         out.append(f'<text x="{l}" y="{t - 12}" font-size="13" font-weight="bold">{html.escape(self.title)}</text>')
         for k, (name, color, kind) in enumerate(self.legend):
             y = t + 10 + 15 * k
             x, tx = l + self.pw + 32, l + self.pw + 36
             if kind in ("line", "dash"):
                 dash = ' stroke-dasharray="5 3"' if kind == "dash" else ""
-                mark = (f'<line x1="{x - 22}" y1="{y - 4}" x2="{x - 4}" y2="{y - 4}" stroke="{color}" '
-                        f'stroke-width="2.5"{dash}/>')
+                mark = (
+                    f'<line x1="{x - 22}" y1="{y - 4}" x2="{x - 4}" y2="{y - 4}" stroke="{color}" '
+                    f'stroke-width="2.5"{dash}/>'
+                )
             else:
                 mark = f'<rect x="{x - 18}" y="{y - 9}" width="10" height="9" fill="{color}"/>'
             out.append(mark + f'<text x="{tx}" y="{y}" text-anchor="start" font-size="10">{html.escape(name)}</text>')
@@ -239,6 +303,7 @@ class SvgPlot:
 # ---------------------------------------------------------------------------------------------------------
 # Figures
 # ---------------------------------------------------------------------------------------------------------
+
 
 def _solid_outlines(scene: CraneScene, axes: np.ndarray) -> list[np.ndarray]:
     """Each solid projected onto the 2 rows of ``axes`` (2, 3) as a convex outline (K, 2)."""
@@ -271,12 +336,21 @@ def frustum_corners_enu_m(plan: Plan, vp) -> np.ndarray:
     r = camera_rotation(vp.position_enu_m, vp.target_enu_m)  # columns right, down, forward
     d = vp.working_distance_m
     tx, ty = math.tan(plan.camera.hfov_rad / 2) * d, math.tan(plan.camera.vfov_rad / 2) * d
-    corners = [vp.position_enu_m + r @ np.array([sx * tx, sy * ty, d]) for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    corners = [
+        vp.position_enu_m + r @ np.array([sx * tx, sy * ty, d]) for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    ]
     return np.vstack([vp.position_enu_m, corners])
 
 
-def _view(plan: Plan, axes: np.ndarray, title: str, xlabel: str, ylabel: str, flights: list,
-          fence_enu: np.ndarray | None = None) -> str:
+def _view(
+    plan: Plan,
+    axes: np.ndarray,
+    title: str,
+    xlabel: str,
+    ylabel: str,
+    flights: list,
+    fence_enu: np.ndarray | None = None,
+) -> str:
     scene = CraneScene.from_config(plan.config)
     t = np.linspace(0.0, plan.after.duration_s, 3000)
     after = plan.after.evaluate(t) @ axes.T
@@ -287,11 +361,16 @@ def _view(plan: Plan, axes: np.ndarray, title: str, xlabel: str, ylabel: str, fl
         f3 = np.column_stack([fence_enu[:, :2], np.zeros(len(fence_enu))])
         fence = np.vstack([f3, f3[:1]]) @ axes.T
     home = (plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])) @ axes.T
-    allpts = np.vstack(outlines + [after, before, home[None]] + [f.pos_enu_m @ axes.T for f in flights]
-                       + ([fence] if fence is not None else []))
+    allpts = np.vstack(
+        outlines
+        + [after, before, home[None]]
+        + [f.pos_enu_m @ axes.T for f in flights]
+        + ([fence] if fence is not None else [])
+    )
     lo, hi = allpts.min(axis=0) - 3, allpts.max(axis=0) + 3
-    plot = SvgPlot((lo[0], hi[0]), (lo[1], hi[1]), width=1000, height=560, equal=True, title=title, xlabel=xlabel,
-                   ylabel=ylabel)
+    plot = SvgPlot(
+        (lo[0], hi[0]), (lo[1], hi[1]), width=1000, height=560, equal=True, title=title, xlabel=xlabel, ylabel=ylabel
+    )
     if fence is not None:
         plot.line(fence[:, 0], fence[:, 1], COLORS["fence"], 1.0, "geofence", dash="4 3")
     boxes = [b for leg in plan.corridors for b in leg]
@@ -316,8 +395,13 @@ def _view(plan: Plan, axes: np.ndarray, title: str, xlabel: str, ylabel: str, fl
     plot.line(corrected[:, 0], corrected[:, 1], COLORS["corrected"], 1.2, "corrected path", dash="2 2")
     for f in flights:
         fl = f.pos_enu_m[f.inspection if f.inspection is not None else slice(None)] @ axes.T
-        plot.line(fl[:, 0], fl[:, 1], COLORS["offboard" if f.kind == "offboard" else "auto"], 1.0,
-                  f"flown ({'offboard' if f.kind == 'offboard' else 'AUTO'})")
+        plot.line(
+            fl[:, 0],
+            fl[:, 1],
+            COLORS["offboard" if f.kind == "offboard" else "auto"],
+            1.0,
+            f"flown ({'offboard' if f.kind == 'offboard' else 'AUTO'})",
+        )
     plot.points(tg[:, 0], tg[:, 1], COLORS["target"], 2.5, label="vulnerable point")
     plot.points(vp[:, 0], vp[:, 1], COLORS["viewpoint"], 3.0, [v.name for v in plan.viewpoints], "viewpoint")
     plot.points([home[0]], [home[1]], COLORS["home"], 4.0, ["take-off / home"], "take-off / home", shape="square")
@@ -331,12 +415,26 @@ def _flights(flight) -> list:
 def plan_and_side_views(plan: Plan, flown=None, fence_enu: np.ndarray | None = None) -> str:
     """Fig. 8: plan view (east/north) and side view (along the boom / up), with corridors, camera frusta and viewing
     directions, take-off point and the flown tracks (``flown``: FlightData, a list of them, or an (N, 3) track)."""
-    flights = [FlightData("offboard", np.zeros(len(flown)), np.asarray(flown), None, None, None, None)
-               if isinstance(flown, np.ndarray) else f for f in _flights(flown)] if flown is not None else []
+    flights = (
+        [
+            FlightData("offboard", np.zeros(len(flown)), np.asarray(flown), None, None, None, None)
+            if isinstance(flown, np.ndarray)
+            else f
+            for f in _flights(flown)
+        ]
+        if flown is not None
+        else []
+    )
     top = _view(plan, np.array([[1.0, 0, 0], [0, 1.0, 0]]), "Plan view", "east (m)", "north (m)", flights, fence_enu)
     boom = crane_to_enu_rotation(plan.config.site.heading_deg)[:, 0]
-    side = _view(plan, np.vstack([boom, [0.0, 0.0, 1.0]]), "Side view (along the boom)",
-                 f"along the boom, heading {plan.config.site.heading_deg:g} deg (m)", "up (m)", flights)
+    side = _view(
+        plan,
+        np.vstack([boom, [0.0, 0.0, 1.0]]),
+        "Side view (along the boom)",
+        f"along the boom, heading {plan.config.site.heading_deg:g} deg (m)",
+        "up (m)",
+        flights,
+    )
     return top + "\n" + side
 
 
@@ -364,14 +462,27 @@ def deviation_figure(plan: Plan, flights=None) -> str:
         m = f.inspection if f.inspection is not None else np.ones(len(f.t_s), dtype=bool)
         if m.any():
             auto = f.kind != "offboard"
-            series.append(("AUTO (re-timed)" if auto else "offboard", f.tau_s[m], f.pos_enu_m[m],
-                           point_to_polyline_distance(f.pos_enu_m[m], plan.astar_path_enu_m),
-                           COLORS["auto" if auto else "offboard"]))
+            series.append(
+                (
+                    "AUTO (re-timed)" if auto else "offboard",
+                    f.tau_s[m],
+                    f.pos_enu_m[m],
+                    point_to_polyline_distance(f.pos_enu_m[m], plan.astar_path_enu_m),
+                    COLORS["auto" if auto else "offboard"],
+                )
+            )
     tmax = max(s[1][-1] for s in series)
     ymax = max(float(np.max(s[3])) for s in series) * 1.1 + 1e-3
     unit, k = length_unit(ymax)
-    plot = SvgPlot((0.0, tmax), (0.0, ymax * k), width=1000, height=320, title="Deviation from the A* path (Fig. 9)",
-                   xlabel="trajectory time (s)", ylabel=f"deviation ({unit})")
+    plot = SvgPlot(
+        (0.0, tmax),
+        (0.0, ymax * k),
+        width=1000,
+        height=320,
+        title="Deviation from the A* path (Fig. 9)",
+        xlabel="trajectory time (s)",
+        ylabel=f"deviation ({unit})",
+    )
     for label, t, pos, d, color in series:
         plot.line(t, d * k, color, 1.3, f"{label}: mean {fmt_length(length_mean(pos, d))}, max {fmt_length(d.max())}")
     return plot.svg()
@@ -383,13 +494,30 @@ def tracking_figure(t_s: np.ndarray, err_enu_m: np.ndarray, title: str) -> str:
     norm = np.linalg.norm(err_enu_m, axis=1)
     lim = max(float(np.max(np.abs(err_enu_m))), float(norm.max())) * 1.1 + 1e-6
     unit, k = length_unit(lim)
-    plot = SvgPlot((0.0, float(t[-1]) if len(t) > 1 else 1.0), (-lim * k, lim * k), width=1000, height=320,
-                   title=title, xlabel="time since the inspection start (s)", ylabel=f"error ({unit})")
+    plot = SvgPlot(
+        (0.0, float(t[-1]) if len(t) > 1 else 1.0),
+        (-lim * k, lim * k),
+        width=1000,
+        height=320,
+        title=title,
+        xlabel="time since the inspection start (s)",
+        ylabel=f"error ({unit})",
+    )
     for i, axis in enumerate("xyz"):
-        plot.line(t, err_enu_m[:, i] * k, COLORS[axis], 1.0, f"{axis} ({'east north up'.split()[i]}): max |e| "
-                                                            f"{fmt_length(np.max(np.abs(err_enu_m[:, i])))}")
-    plot.line(t, norm * k, COLORS["norm"], 1.0, f"|e|: max {fmt_length(norm.max())}, "
-                                                f"RMS {fmt_length(np.sqrt(np.mean(norm**2)))}")
+        plot.line(
+            t,
+            err_enu_m[:, i] * k,
+            COLORS[axis],
+            1.0,
+            f"{axis} ({'east north up'.split()[i]}): max |e| {fmt_length(np.max(np.abs(err_enu_m[:, i])))}",
+        )
+    plot.line(
+        t,
+        norm * k,
+        COLORS["norm"],
+        1.0,
+        f"|e|: max {fmt_length(norm.max())}, RMS {fmt_length(np.sqrt(np.mean(norm**2)))}",
+    )
     return plot.svg()
 
 
@@ -397,17 +525,30 @@ def thrust_figure(truth: dict) -> str:
     """Fig. 10: the four motor thrusts (N) of the SITL's true state over the flight's clock."""
     t = np.asarray(truth["t_s"], dtype=float)
     f = np.asarray(truth["motor_thrust_n"], dtype=float)
-    plot = SvgPlot((float(t[0]), float(t[-1])), (0.0, float(f.max()) * 1.1 + 1e-3), width=1000, height=320,
-                   title="Motor thrusts (Fig. 10)", xlabel="autopilot time (s)", ylabel="thrust (N)")
+    plot = SvgPlot(
+        (float(t[0]), float(t[-1])),
+        (0.0, float(f.max()) * 1.1 + 1e-3),
+        width=1000,
+        height=320,
+        title="Motor thrusts (Fig. 10)",
+        xlabel="autopilot time (s)",
+        ylabel="thrust (N)",
+    )
     for k in range(f.shape[1]):
-        plot.line(t, f[:, k], COLORS[f"m{k % 4 + 1}"], 0.8, f"motor {k + 1}: mean {f[:, k].mean():.2f} N, "
-                                                            f"max {f[:, k].max():.2f} N")
+        plot.line(
+            t,
+            f[:, k],
+            COLORS[f"m{k % 4 + 1}"],
+            0.8,
+            f"motor {k + 1}: mean {f[:, k].mean():.2f} N, max {f[:, k].max():.2f} N",
+        )
     return plot.svg()
 
 
 # ---------------------------------------------------------------------------------------------------------
 # Flight log (mission.flight.flightlog / tracking), guarded: the flight stage owns that format
 # ---------------------------------------------------------------------------------------------------------
+
 
 @dataclass
 class FlightData:
@@ -451,15 +592,17 @@ def flight_data(plan: Plan, log: Any) -> FlightData:
 # Tables and the page
 # ---------------------------------------------------------------------------------------------------------
 
-TABLE3 = (("avg_deviation_m", "Average deviation distance, over path length", fmt_length),
-          ("max_deviation_m", "Maximum deviation distance", fmt_length),
-          ("length_m", "Track length (m)", "{:.2f}"),
-          ("min_clearance_m", "Minimum clearance", fmt_length),
-          ("collision_free", "Collision-free", "{}"),
-          ("margin_respected", "Safety margin respected", "{}"),
-          ("peak_speed_m_s", "Peak speed (m/s)", "{:.2f}"),
-          ("peak_acceleration_m_s2", "Peak acceleration (m/s²)", "{:.2f}"),
-          ("duration_s", "Duration (s)", "{:.1f}"))
+TABLE3 = (
+    ("avg_deviation_m", "Average deviation distance, over path length", fmt_length),
+    ("max_deviation_m", "Maximum deviation distance", fmt_length),
+    ("length_m", "Track length (m)", "{:.2f}"),
+    ("min_clearance_m", "Minimum clearance", fmt_length),
+    ("collision_free", "Collision-free", "{}"),
+    ("margin_respected", "Safety margin respected", "{}"),
+    ("peak_speed_m_s", "Peak speed (m/s)", "{:.2f}"),
+    ("peak_acceleration_m_s2", "Peak acceleration (m/s²)", "{:.2f}"),
+    ("duration_s", "Duration (s)", "{:.1f}"),
+)
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
@@ -470,6 +613,7 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 
 def comparison_table(plan: Plan) -> str:
     b, a = plan.before_metrics.as_dict(), plan.after_metrics.as_dict()
+
     def cell(fmt, v):
         return fmt(v) if callable(fmt) else fmt.format(v)
 
@@ -482,18 +626,39 @@ def viewpoint_table(plan: Plan, flight: FlightData | None) -> str:
     flown = {}
     if flight is not None and flight.report is not None:
         flown = {v.name: v for v in flight.report.viewpoints}
-    header = ["#", "Viewpoint", "Part", "Working distance planned (m)", "Standoff adjusted (deg)",
-              "Clearance (m)", "Hover starts (s)"]
+    header = [
+        "#",
+        "Viewpoint",
+        "Part",
+        "Working distance planned (m)",
+        "Standoff adjusted (deg)",
+        "Clearance (m)",
+        "Hover starts (s)",
+    ]
     if flown:
         header += ["Reached", "Working distance at capture (m)", "Source"]
     rows = []
     for k, (vp, t) in enumerate(zip(plan.viewpoints, plan.viewpoint_times_s)):
-        row = [k + 1, vp.name, vp.part, f"{vp.working_distance_m:.4f}", f"{vp.adjusted_deg:.0f}",
-               f"{vp.clearance_m:.2f}", f"{t:.1f}"]
+        row = [
+            k + 1,
+            vp.name,
+            vp.part,
+            f"{vp.working_distance_m:.4f}",
+            f"{vp.adjusted_deg:.0f}",
+            f"{vp.clearance_m:.2f}",
+            f"{t:.1f}",
+        ]
         if flown:
             f = flown.get(vp.name)
-            row += (["yes" if f.reached else "NO", "-" if f.working_distance_m is None else f"{f.working_distance_m:.4f}",
-                     f.capture_source] if f is not None else ["-", "-", "-"])
+            row += (
+                [
+                    "yes" if f.reached else "NO",
+                    "-" if f.working_distance_m is None else f"{f.working_distance_m:.4f}",
+                    f.capture_source,
+                ]
+                if f is not None
+                else ["-", "-", "-"]
+            )
         rows.append(row)
     return _table(header, rows)
 
@@ -507,14 +672,22 @@ def flight_table(flight: FlightData) -> str:
         rows.append(["Closest to the crane (m)", f"{r.closest_to_crane_m:.2f}"])
     for label, tr in (("raw", r.tracking), ("lag removed", r.tracking_shifted)):
         if tr is not None:
-            rows += [[f"Tracking error {label}: max x / y / z",
-                      " / ".join(fmt_length(v) for v in (tr.max_x_m, tr.max_y_m, tr.max_z_m))],
-                     [f"Tracking error {label}: max / RMS", f"{fmt_length(tr.max_error_m)} / {fmt_length(tr.rms_error_m)}"],
-                     [f"Tracking error {label}: max yaw (deg)", f"{math.degrees(tr.max_yaw_error_rad):.2f}"],
-                     ["Time shift (s)", f"{tr.time_shift_s:.3f}"]]
+            rows += [
+                [
+                    f"Tracking error {label}: max x / y / z",
+                    " / ".join(fmt_length(v) for v in (tr.max_x_m, tr.max_y_m, tr.max_z_m)),
+                ],
+                [f"Tracking error {label}: max / RMS", f"{fmt_length(tr.max_error_m)} / {fmt_length(tr.rms_error_m)}"],
+                [f"Tracking error {label}: max yaw (deg)", f"{math.degrees(tr.max_yaw_error_rad):.2f}"],
+                ["Time shift (s)", f"{tr.time_shift_s:.3f}"],
+            ]
     if r.astar_deviation_mean_m is not None:
-        rows.append(["Flown deviation from the A* path: mean / max",
-                     f"{fmt_length(r.astar_deviation_mean_m)} / {fmt_length(r.astar_deviation_max_m)}"])
+        rows.append(
+            [
+                "Flown deviation from the A* path: mean / max",
+                f"{fmt_length(r.astar_deviation_mean_m)} / {fmt_length(r.astar_deviation_max_m)}",
+            ]
+        )
     rows += [["VIOLATION", v] for v in r.violations] or [["Violations", "none"]]
     return _table(["Flight", ""], rows)
 
@@ -525,36 +698,54 @@ table{border-collapse:collapse;font-size:13px;margin:8px 0}td,th{border:1px soli
 td:nth-child(-n+3),th{text-align:left}.figs svg{margin:4px}.note{color:#555;font-size:12px}"""
 
 
-def render_report(plan: Plan, flight: FlightData | None = None, fence_enu: np.ndarray | None = None,
-                  source: str = "", truth: dict | None = None) -> str:
+def render_report(
+    plan: Plan,
+    flight: FlightData | None = None,
+    fence_enu: np.ndarray | None = None,
+    source: str = "",
+    truth: dict | None = None,
+) -> str:
     """The whole HTML page (pure: no I/O). ``truth``: the SITL's true state ({"t_s", "motor_thrust_n"}) for the
     thrust figure."""
     cfg = plan.config
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(cfg.name)}: inspection report"
-             f"</title><style>{CSS}</style></head><body>",
-             f"<h1>{html.escape(cfg.name)}: UAV inspection report</h1>",
-             f"<p class='note'>{html.escape(source)} · site {cfg.site.latitude_deg:.6f}, {cfg.site.longitude_deg:.6f}, "
-             f"ground {cfg.site.ground_altitude_amsl_m:g} m AMSL, crane heading {cfg.site.heading_deg:g} deg · "
-             f"{len(plan.viewpoints)} viewpoints, d_work {plan.d_work_m:.3f} m · generated "
-             f"{_dt.datetime.now(_dt.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}. ENU metres about the site.</p>",
-             "<h2>Paths and trajectories (Fig. 8)</h2><div class='figs'>",
-             plan_and_side_views(plan, flight, fence_enu), "</div>",
-             "<h2>Before / after (Table 3)</h2>", comparison_table(plan),
-             "<p class='note'>Averages are over path length (hovering counts for nothing), here and in Fig. 9's "
-             "legend; maxima over all samples.</p>",
-             "<h2>Deviation (Fig. 9)</h2><div class='figs'>", deviation_figure(plan, flight), "</div>"]
+    parts = [
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(cfg.name)}: inspection report"
+        f"</title><style>{CSS}</style></head><body>",
+        f"<h1>{html.escape(cfg.name)}: UAV inspection report</h1>",
+        f"<p class='note'>{html.escape(source)} · site {cfg.site.latitude_deg:.6f}, {cfg.site.longitude_deg:.6f}, "
+        f"ground {cfg.site.ground_altitude_amsl_m:g} m AMSL, crane heading {cfg.site.heading_deg:g} deg · "
+        f"{len(plan.viewpoints)} viewpoints, d_work {plan.d_work_m:.3f} m · generated "
+        f"{_dt.datetime.now(_dt.UTC).strftime('%Y-%m-%d %H:%M UTC')}. ENU metres about the site.</p>",
+        "<h2>Paths and trajectories (Fig. 8)</h2><div class='figs'>",
+        plan_and_side_views(plan, flight, fence_enu),
+        "</div>",
+        "<h2>Before / after (Table 3)</h2>",
+        comparison_table(plan),
+        "<p class='note'>Averages are over path length (hovering counts for nothing), here and in Fig. 9's "
+        "legend; maxima over all samples.</p>",
+        "<h2>Deviation (Fig. 9)</h2><div class='figs'>",
+        deviation_figure(plan, flight),
+        "</div>",
+    ]
     if flight is not None and flight.kind != "offboard":
-        parts.append("<p class='note'>The AUTO flight follows the waypoints on the autopilot's own timing: its "
-                     "samples are put on the plan's trajectory time by the viewpoints (each hover's middle where the "
-                     "flight was nearest that viewpoint, linear in between).</p>")
+        parts.append(
+            "<p class='note'>The AUTO flight follows the waypoints on the autopilot's own timing: its "
+            "samples are put on the plan's trajectory time by the viewpoints (each hover's middle where the "
+            "flight was nearest that viewpoint, linear in between).</p>"
+        )
     if flight is not None:
         parts.append("<h2>Flight</h2>")
         if flight.error_enu_m is not None and len(flight.error_enu_m) > 1:
-            parts += ["<div class='figs'>", tracking_figure(flight.error_t_s, flight.error_enu_m,
-                                                            "Tracking error: flown - setpoint (Fig. 12)"), "</div>"]
+            parts += [
+                "<div class='figs'>",
+                tracking_figure(flight.error_t_s, flight.error_enu_m, "Tracking error: flown - setpoint (Fig. 12)"),
+                "</div>",
+            ]
         else:
-            parts.append("<p>No offboard setpoints in this log (a mission flown in AUTO has no time reference for "
-                         "a tracking error; Fig. 9 shows its distance to the A* path).</p>")
+            parts.append(
+                "<p>No offboard setpoints in this log (a mission flown in AUTO has no time reference for "
+                "a tracking error; Fig. 9 shows its distance to the A* path).</p>"
+            )
         parts.append(flight_table(flight))
     if truth is not None and len(truth.get("t_s", [])) > 1:
         parts += ["<h2>Motor thrusts (Fig. 10)</h2><div class='figs'>", thrust_figure(truth), "</div>"]
@@ -573,8 +764,13 @@ def _is_flight_log(path: Path) -> bool:
         return False
 
 
-def write_report(input_path: str | Path, out: str | Path, flight_log: str | Path | None = None,
-                 plan_path: str | Path | None = None, truth: str | Path | None = None) -> Path:
+def write_report(
+    input_path: str | Path,
+    out: str | Path,
+    flight_log: str | Path | None = None,
+    plan_path: str | Path | None = None,
+    truth: str | Path | None = None,
+) -> Path:
     """``mission report``: ``input_path`` is a plan (dir or plan.json) or a flight log (then ``plan_path`` is the
     plan it flew); ``flight_log`` adds a flight to a plan's report; ``truth`` (the SITL's truth log as .npz, or the
     demo's .rrd, which holds its thrusts) adds the motor thrusts. Written atomically."""
@@ -609,6 +805,17 @@ def write_report(input_path: str | Path, out: str | Path, flight_log: str | Path
     return write_text_atomic(out, render_report(plan, flight, fence, source, truth_data))
 
 
-__all__ = ["SvgPlot", "deviation_figure", "flight_data", "length_mean", "nice_ticks",
-           "place_labels", "plan_and_side_views", "render_report", "thrust_figure", "tick_labels", "tracking_figure",
-           "write_report"]
+__all__ = [
+    "SvgPlot",
+    "deviation_figure",
+    "flight_data",
+    "length_mean",
+    "nice_ticks",
+    "place_labels",
+    "plan_and_side_views",
+    "render_report",
+    "thrust_figure",
+    "tick_labels",
+    "tracking_figure",
+    "write_report",
+]

@@ -147,8 +147,9 @@ def own_solids(scene: CraneScene, target_enu_m: np.ndarray) -> np.ndarray:
     return np.flatnonzero(d <= max(float(d.min()), 0.0) + POINT_ON_SURFACE_TOL_M)
 
 
-def sight_is_clear(scene: CraneScene, cameras_enu_m: np.ndarray, target_enu_m: np.ndarray,
-                   own: np.ndarray) -> np.ndarray:
+def sight_is_clear(
+    scene: CraneScene, cameras_enu_m: np.ndarray, target_enu_m: np.ndarray, own: np.ndarray
+) -> np.ndarray:
     """(K,) whether each camera position sees the target along a straight line touching no steel: no other solid
     anywhere on the whole line, and the point's own solid(s) only at the point (the last ``_SIGHT_END_M``): a line
     that enters its own member first (an outward vector pointing into the structure) is blocked."""
@@ -158,8 +159,9 @@ def sight_is_clear(scene: CraneScene, cameras_enu_m: np.ndarray, target_enu_m: n
     ends = np.broadcast_to(target_enu_m, cams.shape)
     others = np.setdiff1d(np.arange(len(scene.names)), own)
     other_clear = segment_clearance_lower_bound(scene, cams, ends, 0.05, solids=others) > 0.0
-    own_clear = segment_clearance_lower_bound(scene, cams, ends + _SIGHT_END_M * direction, _SIGHT_STEP_M,
-                                              solids=own) > 0.0
+    own_clear = (
+        segment_clearance_lower_bound(scene, cams, ends + _SIGHT_END_M * direction, _SIGHT_STEP_M, solids=own) > 0.0
+    )
     return other_clear & own_clear
 
 
@@ -171,11 +173,15 @@ def check_points_on_surfaces(config: CraneConfig, scene: CraneScene) -> list[str
         target = crane_to_enu(np.array(p.position_m), config.site.heading_deg)
         name, d = scene.nearest_solid(target)
         if d < -POINT_ON_SURFACE_TOL_M:
-            raise ConfigError(f"vulnerable_points[{p.name}].position_m: {-d:.2f} m inside solid '{name}' (a point "
-                              f"must be on the surface, within {POINT_ON_SURFACE_TOL_M:g} m)")
+            raise ConfigError(
+                f"vulnerable_points[{p.name}].position_m: {-d:.2f} m inside solid '{name}' (a point "
+                f"must be on the surface, within {POINT_ON_SURFACE_TOL_M:g} m)"
+            )
         if d > POINT_FAR_FROM_SURFACE_M:
-            warnings.append(f"vulnerable point {p.name} is {d:.2f} m from the nearest surface (solid '{name}'): is "
-                            "its position right?")
+            warnings.append(
+                f"vulnerable point {p.name} is {d:.2f} m from the nearest surface (solid '{name}'): is "
+                "its position right?"
+            )
     return warnings
 
 

@@ -53,8 +53,9 @@ def build_corridor(
     return [segment_box(p, q, w) for p, q, w in zip(a, b, widths)]
 
 
-def segment_box(p0_m: np.ndarray, p1_m: np.ndarray, half_width_m: float, end_margin_m: float | None = None
-                ) -> CorridorBox:
+def segment_box(
+    p0_m: np.ndarray, p1_m: np.ndarray, half_width_m: float, end_margin_m: float | None = None
+) -> CorridorBox:
     """The box aligned with p0 -> p1: ``half_width_m`` to each side, ``end_margin_m`` (default the half-width)
     beyond both ends."""
     p0, p1 = np.asarray(p0_m, dtype=float), np.asarray(p1_m, dtype=float)

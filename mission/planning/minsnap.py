@@ -64,9 +64,7 @@ def _check_waypoints_durations(waypoints_m, durations_s) -> tuple[np.ndarray, np
     durations_s = np.asarray(durations_s, dtype=float)
     n_seg = waypoints_m.shape[0] - 1
     if durations_s.ndim != 1 or durations_s.shape[0] != n_seg:
-        raise ValueError(
-            f"durations_s must have shape ({n_seg},) for {n_seg + 1} waypoints, got {durations_s.shape}"
-        )
+        raise ValueError(f"durations_s must have shape ({n_seg},) for {n_seg + 1} waypoints, got {durations_s.shape}")
     if np.any(np.isnan(durations_s)):
         bad = int(np.flatnonzero(np.isnan(durations_s))[0])
         raise ValueError(f"durations_s contains NaN (first at segment {bad})")
@@ -144,9 +142,7 @@ def min_snap(waypoints_m, durations_s) -> PiecewisePolynomial:
     waypoints_m, durations_s = _check_waypoints_durations(waypoints_m, durations_s)
     ab = _minco_banded(durations_s)
     b = _minco_rhs(waypoints_m)
-    x = scipy.linalg.solve_banded(
-        (_LOWER, _UPPER), ab, b, overwrite_ab=True, overwrite_b=True, check_finite=False
-    )
+    x = scipy.linalg.solve_banded((_LOWER, _UPPER), ab, b, overwrite_ab=True, overwrite_b=True, check_finite=False)
     if not np.all(np.isfinite(x)):
         raise ValueError("min_snap: the linear system is singular for these durations (check for extreme ratios)")
     coeffs = _normalised_to_local(x.reshape(-1, NCOEF, 3), durations_s)
@@ -199,11 +195,11 @@ class KinematicLimits:
         """The limits that are set, (name, value)."""
         return [(k, float(v)) for k, v in self.__dict__.items() if v is not None]
 
-    def scaled(self, factor: float) -> "KinematicLimits":
+    def scaled(self, factor: float) -> KinematicLimits:
         """Every limit times ``factor`` (a margin: 0.9 keeps 10 % below each)."""
         return KinematicLimits(**{k: v * factor for k, v in self.items()})
 
-    def tightest(self, other: "KinematicLimits") -> "KinematicLimits":
+    def tightest(self, other: KinematicLimits) -> KinematicLimits:
         """The smaller of both, limit by limit."""
         out = {}
         for k in self.__dict__:
@@ -213,8 +209,18 @@ class KinematicLimits:
 
 
 #: how each limit scales with a uniform time stretch k: speed 1/k, acceleration 1/k^2, jerk 1/k^3
-_LIMIT_ORDER = {"speed_m_s": 1, "speed_xy_m_s": 1, "climb_m_s": 1, "descent_m_s": 1, "accel_m_s2": 2,
-                "accel_xy_m_s2": 2, "accel_up_m_s2": 2, "accel_down_m_s2": 2, "jerk_xy_m_s3": 3, "jerk_z_m_s3": 3}
+_LIMIT_ORDER = {
+    "speed_m_s": 1,
+    "speed_xy_m_s": 1,
+    "climb_m_s": 1,
+    "descent_m_s": 1,
+    "accel_m_s2": 2,
+    "accel_xy_m_s2": 2,
+    "accel_up_m_s2": 2,
+    "accel_down_m_s2": 2,
+    "jerk_xy_m_s3": 3,
+    "jerk_z_m_s3": 3,
+}
 
 
 def peak_kinematics(traj: PiecewisePolynomial, samples_per_segment: int = 64) -> dict[str, float]:
@@ -276,7 +282,10 @@ def _peak_speed_accel(traj: PiecewisePolynomial, samples_per_segment: int = 64) 
 
 
 def scale_to_limits(
-    traj: PiecewisePolynomial, v_max_m_s: float, a_max_m_s2: float, margin: float = 0.01,
+    traj: PiecewisePolynomial,
+    v_max_m_s: float,
+    a_max_m_s2: float,
+    margin: float = 0.01,
     vertical: KinematicLimits | None = None,
 ) -> PiecewisePolynomial:
     """Uniformly time-scale traj so its peak speed and acceleration just meet the limits (with margin).
@@ -295,12 +304,16 @@ def scale_to_limits(
 
 def vertical_limits(climb_m_s: float, descent_m_s: float, accel_z_m_s2: float) -> KinematicLimits:
     """The vertical part of a ``KinematicLimits`` (config.vehicle's climb, descent and vertical acceleration)."""
-    return KinematicLimits(climb_m_s=climb_m_s, descent_m_s=descent_m_s, accel_up_m_s2=accel_z_m_s2,
-                           accel_down_m_s2=accel_z_m_s2)
+    return KinematicLimits(
+        climb_m_s=climb_m_s, descent_m_s=descent_m_s, accel_up_m_s2=accel_z_m_s2, accel_down_m_s2=accel_z_m_s2
+    )
 
 
 def allocate_durations(
-    waypoints_m, v_max_m_s: float, a_max_m_s2: float, min_distance_m: float = 1e-3,
+    waypoints_m,
+    v_max_m_s: float,
+    a_max_m_s2: float,
+    min_distance_m: float = 1e-3,
     vertical: KinematicLimits | None = None,
 ) -> np.ndarray:
     """Segment durations (N,) s so that min_snap(waypoints_m, durations) respects v_max and a_max (and the
@@ -322,8 +335,10 @@ def allocate_durations(
     if vertical is not None:
         share = np.abs(delta[:, 2]) / d  # vertical share of the direction
         up = delta[:, 2] > 0
-        for lim_v, lim_a, mask in ((vertical.climb_m_s, vertical.accel_up_m_s2, up),
-                                   (vertical.descent_m_s, vertical.accel_down_m_s2, ~up)):
+        for lim_v, lim_a, mask in (
+            (vertical.climb_m_s, vertical.accel_up_m_s2, up),
+            (vertical.descent_m_s, vertical.accel_down_m_s2, ~up),
+        ):
             with np.errstate(divide="ignore"):
                 if lim_v is not None:
                     v_seg = np.where(mask & (share > 0), np.minimum(v_seg, lim_v / np.maximum(share, 1e-9)), v_seg)
@@ -557,7 +572,7 @@ def corridor_min_snap(
             raise CorridorInfeasibleError(
                 f"corridor QP not solved: OSQP status '{status}' after {iterations} iterations "
                 f"({n_seg} segments, continuity_order={continuity_order}); widen the corridor (give the boxes some "
-            "room past the joints at sharp corners), lower continuity_order to 3, or change the durations"
+                "room past the joints at sharp corners), lower continuity_order to 3, or change the durations"
             )
         slack = np.max(a_red @ res.x - upper_b) if a_red.shape[0] else 0.0
         if res.info.status_polish == 1 or slack <= 0.1 * tolerance_m or attempt == 1:
@@ -575,11 +590,7 @@ def corridor_min_snap(
     viol = np.einsum("hc,hkc->hk", a_all, cp_out[seg_of_row]) - b_all[:, None]
     max_violation = float(viol.max())
     x_out = cp_out.reshape(-1)
-    cont_res = (
-        float(np.max(np.abs(a_cont @ x_out)))
-        if n_cont
-        else 0.0
-    )
+    cont_res = float(np.max(np.abs(a_cont @ x_out))) if n_cont else 0.0
     report = CorridorReport(
         contained=bool(max_violation <= tolerance_m),
         max_violation_m=max_violation,

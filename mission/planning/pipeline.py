@@ -23,8 +23,15 @@ from mission.planning.camera import CameraModel, Viewpoint, camera_model, check_
 from mission.planning.correction import correct_corners
 from mission.planning.corridor import CorridorBox, build_corridor
 from mission.planning.metrics import TrajectoryMetrics, trajectory_metrics
-from mission.planning.minsnap import (CorridorInfeasibleError, KinematicLimits, allocate_durations,
-                                      corridor_min_snap, min_snap, scale_to_limits, vertical_limits)
+from mission.planning.minsnap import (
+    CorridorInfeasibleError,
+    KinematicLimits,
+    allocate_durations,
+    corridor_min_snap,
+    min_snap,
+    scale_to_limits,
+    vertical_limits,
+)
 from mission.planning.route import Leg, optimise_order, plan_route
 from mission.planning.scene import CraneScene
 from mission.planning.trajectory import PiecewisePolynomial
@@ -83,8 +90,9 @@ def hover(position_m: np.ndarray, duration_s: float, order: int = 8) -> Piecewis
     return PiecewisePolynomial(coeffs, np.array([duration_s]))
 
 
-def _leg_trajectory(waypoints: np.ndarray, v_max: float, a_max: float,
-                    vertical: KinematicLimits | None = None) -> PiecewisePolynomial:
+def _leg_trajectory(
+    waypoints: np.ndarray, v_max: float, a_max: float, vertical: KinematicLimits | None = None
+) -> PiecewisePolynomial:
     return min_snap(waypoints, allocate_durations(waypoints, v_max, a_max, vertical=vertical))
 
 
@@ -124,8 +132,11 @@ def plausibility_warnings(config: CraneConfig, viewpoints: list[Viewpoint]) -> l
     ceiling = config.planning.max_altitude_agl_m
     high = [f"{v.name} ({v.position_enu_m[2]:.1f} m)" for v in viewpoints if v.position_enu_m[2] > ceiling]
     if high:
-        out.append(f"{len(high)} viewpoint(s) above planning.max_altitude_agl_m = {ceiling:g} m over the ground: "
-                   + ", ".join(high[:5]) + (" ..." if len(high) > 5 else ""))
+        out.append(
+            f"{len(high)} viewpoint(s) above planning.max_altitude_agl_m = {ceiling:g} m over the ground: "
+            + ", ".join(high[:5])
+            + (" ..." if len(high) > 5 else "")
+        )
     h = config.site.heading_deg
     if not 0.0 <= h < 360.0:
         out.append(f"site.heading_deg: {h:g} is outside [0, 360); read as {h % 360.0:g}")
@@ -144,8 +155,10 @@ def check_takeoff_point(config: CraneConfig, scene: CraneScene, start_m, what: s
     if d[k] < margin:
         name, _ = scene.nearest_solid(crane_to_enu(column[k], config.site.heading_deg))
         where = "inside" if d[k] < 0 else f"{d[k]:.2f} m from"
-        raise ConfigError(f"{what}: take-off point ({start_m[0]:g}, {start_m[1]:g}, {start_m[2]:g}) m is {where} "
-                          f"solid '{name}' at {z[k]:.1f} m up (planning.safety_margin_m {margin:g} m): move it")
+        raise ConfigError(
+            f"{what}: take-off point ({start_m[0]:g}, {start_m[1]:g}, {start_m[2]:g}) m is {where} "
+            f"solid '{name}' at {z[k]:.1f} m up (planning.safety_margin_m {margin:g} m): move it"
+        )
 
 
 def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: tuple | None = None) -> Plan:
@@ -195,7 +208,9 @@ def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: t
 
     corrected, corridors, after_legs, contained = [], [], [], True
     for leg in legs:
-        path = correct_corners(scene, leg.pruned_enu_m, p.safety_margin_m, p.max_corner_cut_m, p.corridor_half_width_m / 2)
+        path = correct_corners(
+            scene, leg.pruned_enu_m, p.safety_margin_m, p.max_corner_cut_m, p.corridor_half_width_m / 2
+        )
         boxes = build_corridor(scene, path, p.corridor_half_width_m, p.safety_margin_m)
         durations = allocate_durations(path, v_max, a_max, vertical=vertical)
         if len(path) > 2:

@@ -51,13 +51,24 @@ def plan_to_dict(plan: Plan) -> dict:
         ],
         "viewpoint_times_s": arr(plan.viewpoint_times_s),
         "legs": [
-            {"from": leg.start_name, "to": leg.end_name, "grid_path_enu_m": arr(leg.grid_path_enu_m),
-             "pruned_enu_m": arr(leg.pruned_enu_m), "corrected_enu_m": arr(corr)}
+            {
+                "from": leg.start_name,
+                "to": leg.end_name,
+                "grid_path_enu_m": arr(leg.grid_path_enu_m),
+                "pruned_enu_m": arr(leg.pruned_enu_m),
+                "corrected_enu_m": arr(corr),
+            }
             for leg, corr in zip(plan.legs, plan.corrected_legs)
         ],
         "corridors": [
-            [{"center_enu_m": arr(b.center_enu_m), "axes_enu": arr(b.axes_enu), "half_extent_m": arr(b.half_extent_m)}
-             for b in boxes]
+            [
+                {
+                    "center_enu_m": arr(b.center_enu_m),
+                    "axes_enu": arr(b.axes_enu),
+                    "half_extent_m": arr(b.half_extent_m),
+                }
+                for b in boxes
+            ]
             for boxes in plan.corridors
         ],
         "trajectory_before": plan.before.to_dict(),
@@ -81,15 +92,25 @@ def plan_from_dict(data: dict, source: str = "plan") -> Plan:
         config=parse_config(data["config"], source + ":config"),
         camera=CameraModel(**data["camera"]),
         viewpoints=[
-            Viewpoint(v["name"], v["part"], a(v["target_enu_m"]), a(v["position_enu_m"]), a(v["outward_enu"]),
-                      v["working_distance_m"], v["adjusted_deg"], v["clearance_m"])
+            Viewpoint(
+                v["name"],
+                v["part"],
+                a(v["target_enu_m"]),
+                a(v["position_enu_m"]),
+                a(v["outward_enu"]),
+                v["working_distance_m"],
+                v["adjusted_deg"],
+                v["clearance_m"],
+            )
             for v in data["viewpoints"]
         ],
         start_enu_m=a(data["start_enu_m"]),
         legs=legs,
         corrected_legs=[a(d["corrected_enu_m"]) for d in data["legs"]],
-        corridors=[[CorridorBox(a(b["center_enu_m"]), a(b["axes_enu"]), a(b["half_extent_m"])) for b in boxes]
-                   for boxes in data["corridors"]],
+        corridors=[
+            [CorridorBox(a(b["center_enu_m"]), a(b["axes_enu"]), a(b["half_extent_m"])) for b in boxes]
+            for boxes in data["corridors"]
+        ],
         before=PiecewisePolynomial.from_dict(data["trajectory_before"]),
         after=PiecewisePolynomial.from_dict(data["trajectory_after"]),
         before_metrics=TrajectoryMetrics(**data["metrics_before"]),

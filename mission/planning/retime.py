@@ -54,9 +54,16 @@ class Retiming:
         return {
             "duration_before_s": round(self.duration_before_s, 3),
             "duration_after_s": round(self.duration_after_s, 3),
-            "legs": [{"name": leg.name, "factor": round(leg.factor, 4), "bound_by": leg.bound_by,
-                      "duration_before_s": round(leg.duration_before_s, 3),
-                      "duration_after_s": round(leg.duration_after_s, 3)} for leg in self.legs],
+            "legs": [
+                {
+                    "name": leg.name,
+                    "factor": round(leg.factor, 4),
+                    "bound_by": leg.bound_by,
+                    "duration_before_s": round(leg.duration_before_s, 3),
+                    "duration_after_s": round(leg.duration_after_s, 3),
+                }
+                for leg in self.legs
+            ],
         }
 
 
@@ -103,8 +110,9 @@ def retime_plan(plan: Plan, limits: KinematicLimits) -> tuple[Plan, Retiming]:
         t_new += leg.duration_s
         if k < len(plan.viewpoints):
             new_vt.append(t_new)
-        legs.append(LegTiming(f"{names[k]}->{names[k + 1]}", factor, which if factor > 1.0 else None, t1 - t0,
-                              leg.duration_s))
+        legs.append(
+            LegTiming(f"{names[k]}->{names[k + 1]}", factor, which if factor > 1.0 else None, t1 - t0, leg.duration_s)
+        )
         prev_end = i1
     if prev_end < traj.num_segments:  # nothing should follow the last leg, but keep whatever does
         pieces.append(PiecewisePolynomial(traj.coeffs[prev_end:], traj.durations_s[prev_end:]))

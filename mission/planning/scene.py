@@ -39,7 +39,7 @@ class CraneScene:
     cyl_radius_m: np.ndarray  # (C,)
 
     @classmethod
-    def from_config(cls, config: CraneConfig) -> "CraneScene":
+    def from_config(cls, config: CraneConfig) -> CraneScene:
         rot = crane_to_enu_rotation(config.site.heading_deg)
         boxes = [s for s in config.solids if isinstance(s, BoxSolid)]
         cyls = [s for s in config.solids if isinstance(s, CylinderSolid)]
@@ -115,7 +115,10 @@ class CraneScene:
 
 
 def segment_clearance_lower_bound(
-    scene: CraneScene, a_enu_m: np.ndarray, b_enu_m: np.ndarray, step_m: float = 0.1,
+    scene: CraneScene,
+    a_enu_m: np.ndarray,
+    b_enu_m: np.ndarray,
+    step_m: float = 0.1,
     solids: np.ndarray | None = None,
 ) -> np.ndarray:
     """Certified lower bound of the clearance of straight segments a->b (K, 3 each): min SDF over samples minus h/2.

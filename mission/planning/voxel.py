@@ -63,16 +63,20 @@ def build_voxel_map(
     shape = np.ceil((hi - lo) / voxel_m).astype(int) + 1
     cells = float(np.prod(shape.astype(float)))
     if cells > MAX_VOXELS:
-        raise ConfigError(f"planning.voxel_m: the voxel map would have {cells:.3g} cells ({shape[0]} x {shape[1]} x "
-                          f"{shape[2]} at {voxel_m:g} m, limit {MAX_VOXELS:.0e}): use a larger planning.voxel_m, "
-                          "a smaller planning.map_padding_m, or check the solids' coordinates")
+        raise ConfigError(
+            f"planning.voxel_m: the voxel map would have {cells:.3g} cells ({shape[0]} x {shape[1]} x "
+            f"{shape[2]} at {voxel_m:g} m, limit {MAX_VOXELS:.0e}): use a larger planning.voxel_m, "
+            "a smaller planning.map_padding_m, or check the solids' coordinates"
+        )
     axes = [lo[i] + voxel_m * np.arange(shape[i]) for i in range(3)]
     inflation = safety_margin_m + voxel_m * np.sqrt(3) / 2
     # distance only matters near each solid: evaluate each one in its own inflated bounding box
     free = np.ones(tuple(shape), dtype=bool)
     s_lo, s_hi = scene.solid_bounds_enu_m()
     for k in range(len(s_lo)):
-        sel = [np.flatnonzero((a >= s_lo[k, i] - inflation) & (a <= s_hi[k, i] + inflation)) for i, a in enumerate(axes)]
+        sel = [
+            np.flatnonzero((a >= s_lo[k, i] - inflation) & (a <= s_hi[k, i] + inflation)) for i, a in enumerate(axes)
+        ]
         if not all(len(s) for s in sel):
             continue
         gx, gy, gz = np.meshgrid(axes[0][sel[0]], axes[1][sel[1]], axes[2][sel[2]], indexing="ij")
