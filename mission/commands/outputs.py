@@ -9,15 +9,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from mavshared.errors import MissionError
+
 
 def cmd_export(args) -> int:
     from mission.flight.build import build_mission
     from mission.outputs.export import export, format_of
     from mission.planning.plan_io import load_plan
 
+    if args.format == "kmz" or (args.format is None and Path(args.out).suffix.lower() == ".kmz"):
+        return _export_kmz(args)
     fmt = format_of(args.out, args.format)  # before the (slower) plan load: a bad option fails at once
     plan = load_plan(args.plan)
-    mission_set = build_mission(plan, end=args.end, flavour=args.autopilot)  # #9: items per autopilot
+    mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot)  # #9: items per autopilot
     path = export(plan, mission_set, fmt, args.out, autopilot=args.autopilot, rate_hz=args.rate_hz)
     if fmt == "plan":
         print(
@@ -31,6 +35,24 @@ def cmd_export(args) -> int:
         )
     else:
         print(f"{fmt}: {path}")
+    return 0
+
+
+def _export_kmz(args) -> int:
+    from mission.outputs.dji_wpml.kmz import write_kmz
+    from mission.outputs.dji_wpml.products import drone_and_payload
+    from mission.planning.plan_io import load_plan
+
+    if args.drone is None:
+        raise MissionError("--drone: required with --format kmz (m30, m30t, m300 or m350)", exit_code=2)
+    drone, payload = drone_and_payload(args.drone, args.payload)  # before the plan load: a bad option fails at once
+    path, w = write_kmz(load_plan(args.plan), args.out, drone.name, payload.name, args.height_mode, args.end or "land")
+    shots = sum(p.shot is not None for p in w.points)
+    print(
+        f"kmz: {path} ({drone.label}, {payload.label}; {len(w.points)} waypoints, {shots} photos; heights "
+        f"{'relative to the take-off point' if w.height_mode == 'relative' else 'WGS84 ellipsoidal'}; "
+        f"finish {w.finish_action}; straight lines {w.clearance_m:.2f} m from the crane)"
+    )
     return 0
 
 
@@ -51,13 +73,13 @@ def cmd_report(args) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this stage's subcommands to ``mission``'s parser."""
-    p = sub.add_parser("export", help="export a plan for QGroundControl, Mission Planner, Google Earth or as CSV")
+    p = sub.add_parser("export", help="export a plan for QGroundControl, Mission Planner, DJI Pilot 2 / FlightHub 2, Google Earth or as CSV")
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")
     p.add_argument(
         "--format",
-        choices=("plan", "waypoints", "kml", "csv"),
+        choices=("plan", "waypoints", "kml", "csv", "kmz"),
         help="plan = QGC .plan, waypoints = QGC WPL 110 (Mission Planner), kml = Google Earth, "
-        "csv = sampled setpoints (default: from the --out suffix)",
+        "csv = sampled setpoints, kmz = DJI WPML for DJI Pilot 2 / FlightHub 2 (default: from the --out suffix)",
     )
     p.add_argument("--out", required=True, help="file to write (written atomically)")
     p.add_argument(
@@ -66,7 +88,23 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="px4",
         help="firmware the .plan is for (QGC firmwareType; default px4)",
     )
-    p.add_argument("--end", choices=("rtl", "land"), default="rtl", help="last mission item (default rtl)")
+    p.add_argument(
+        "--end",
+        choices=("rtl", "land"),
+        help="last mission item (default rtl); kmz: the finish action, land = autoLand below the last waypoint "
+        "(the default), rtl = goHome",
+    )
+    p.add_argument("--drone", help="kmz: the DJI aircraft, m30, m30t, m300 or m350 (required)")
+    p.add_argument(
+        "--payload",
+        help="kmz: the camera, one the drone carries (m30/m30t: their own; m300: h20t (default), h20, h20n, h30t, "
+        "h30; m350: h30t (default), h30, h20t, h20, h20n)",
+    )
+    p.add_argument(
+        "--height-mode",
+        default="relative",
+        help="kmz: heights relative to the take-off point (default) or WGS84 ellipsoidal (AMSL through EGM96)",
+    )
     p.add_argument("--rate-hz", type=float, default=20.0, help="CSV sample rate (default 20 Hz)")
     p.set_defaults(func=cmd_export)
 
