@@ -73,7 +73,10 @@ def cmd_report(args) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this stage's subcommands to ``mission``'s parser."""
-    p = sub.add_parser("export", help="export a plan for QGroundControl, Mission Planner, DJI Pilot 2 / FlightHub 2, Google Earth or as CSV")
+    p = sub.add_parser(
+        "export",
+        help="export a plan for QGroundControl, Mission Planner, DJI Pilot 2 / FlightHub 2, Google Earth or as CSV",
+    )
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")
     p.add_argument(
         "--format",
