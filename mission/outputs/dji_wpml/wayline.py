@@ -47,8 +47,7 @@ class Shot:
 
 @dataclass(frozen=True)
 class WaylinePoint:
-    """One placemark. Heights: ``height_m`` in the wayline's mode (relative to the take-off point, or AMSL for
-    the template's EGM96 mode), ``ellipsoid_height_m`` the same place as WGS84 ellipsoidal height."""
+    """One placemark: its place (ENU and WGS84) and its height in each reference WPML uses."""
 
     position_enu_m: np.ndarray
     lat_deg: float
