@@ -29,6 +29,9 @@ SLOW_FIRST = (
     "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
 )
+#: tests of 20 s or more of wall time left out of the fast loop (``-m "not real and not slow"``), measured with
+#: ``--durations=0`` on 2 cores; the real-autopilot tests are marked ``real`` by their modules' ``pytestmark``
+SLOW = ()
 REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilot"}
 #: tests that fly the built-in SITL as a prediction and must not share the machine with a real PX4 SIH: its threads
 #: are SCHED_FIFO and preempt everything else (in a CI run the built-in ArduCopter beside one ran at 2.0-2.9x in its
@@ -64,9 +67,14 @@ def _slow_rank(nodeid: str) -> int:
     return len(SLOW_FIRST)
 
 
+@pytest.hookimpl(tryfirst=True)  # before pytest's -m selection
 def pytest_collection_modifyitems(config, items):
     for item in items:
         flavour = _real_autopilot(item)
+        if flavour is not None:  # test_fence_flight's real target: its module also flies the built-in
+            item.add_marker(pytest.mark.real)
+        if any(item.nodeid.startswith("tests/" + prefix) for prefix in SLOW):
+            item.add_marker(pytest.mark.slow)
         if any(item.nodeid == "tests/" + nodeid for nodeid in AWAY_FROM_REAL_PX4):
             flavour = "px4"
         if flavour is not None:

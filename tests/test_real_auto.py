@@ -9,6 +9,8 @@ from realutil import CAMERA_PARAMS, REAL_SPEED, json_out, mission_cli, plan_shor
 from mission.flight.flightlog import FlightLog
 from sitl.real import RealAutopilot, wait_heartbeat
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 
 @pytest.mark.timeout(600)
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])

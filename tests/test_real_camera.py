@@ -29,6 +29,8 @@ from realutil import stop_camera_process as _stop_camera
 from sitl import real  # noqa: E402
 from sitl.mavlink_camera import COMPONENT_ID, MavlinkCamera  # noqa: E402
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (31.2304, 121.4737, 10.0)
 START, STOP = mavlink.MAV_CMD_IMAGE_START_CAPTURE, mavlink.MAV_CMD_IMAGE_STOP_CAPTURE

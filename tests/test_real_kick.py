@@ -11,6 +11,8 @@ from test_feedback_kick import KICK, check_kicks
 
 from sitl.real import RealAutopilot
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 
 @pytest.mark.timeout(400)
 def test_the_default_feedback_settles_after_a_kick_on_the_real_arducopter():

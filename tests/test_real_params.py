@@ -24,6 +24,8 @@ from mission.flight.session import start_session
 from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
 from sitl.real import RealAutopilot, wait_heartbeat
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 TABLES = {"px4": PX4_PARAMS, "ardupilot": AP_PARAMS}
 BUILT_IN_ONLY = {"SIM_SP_PROPAGATE"}  # the built-in SITL's setpoint propagation switch (docs/sitl.md)
 #: what the real SITL's start script sets instead of the default: ../shared/autopilots/px4-sih/etc/init.d-posix/rcS

@@ -23,6 +23,8 @@ from realutil import REAL_SPEED, REPO, json_out, plan_short, require
 from mission.flight.link import connect
 from sitl.real import RealAutopilot, wait_heartbeat
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 SERIAL1 = "tcp:127.0.0.1:5762"
 PARAM = "WPNAV_SPEED"
 

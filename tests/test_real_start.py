@@ -11,6 +11,8 @@ from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 from mission.flight.flightlog import FlightLog
 from sitl.real import RealAutopilot, wait_heartbeat
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 FLYING_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}
 
 

@@ -14,6 +14,8 @@ from mission.flight.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_t
 from mission.flight.limits import limit_params
 from sitl.real import RealAutopilot, wait_heartbeat
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 #: drag coefficient (1/s) the identification must find: PX4 SIH's is SIH_KDV / SIH_MASS = 1 N s/m / 1 kg
 #: (sih_params.yaml defaults); ArduCopter's SITL frame gave 0.32 1/s in every flight measured (docs/flight.md)
 DRAG_RANGE = {"px4": (0.7, 1.3), "ardupilot": (0.15, 0.5)}

@@ -46,6 +46,8 @@ from mission.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
 from mission.planning.plan_io import load_plan
 from sitl.real import RealAutopilot, client_priority, wait_heartbeat
 
+pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
+
 FLAVOURS = ("px4", "ardupilot")
 
 

@@ -1,0 +1,151 @@
+"""The figures bench/results.py puts on docs/results.md: one extractor per bench, from the JSON that bench prints.
+
+A bench without an extractor gets every numeric leaf of its JSON (``flatten``); an extractor that meets another
+layout than it expects falls back to that too, so a bench's change of output shows on the page instead of failing it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+Rows = list[tuple[str, str]]
+
+
+def flatten(d: object, prefix: str = "") -> Rows:
+    """Every number and boolean of a JSON value, as dotted paths (lists by index)."""
+    if isinstance(d, dict):
+        return [row for k, v in d.items() for row in flatten(v, f"{prefix}.{k}" if prefix else str(k))]
+    if isinstance(d, list):
+        if all(isinstance(v, int | float) and not isinstance(v, bool) for v in d) and d:
+            return [(prefix, ", ".join(_num(v) for v in d))]
+        return [row for i, v in enumerate(d) for row in flatten(v, f"{prefix}[{i}]")]
+    if isinstance(d, bool | int | float):
+        return [(prefix, _num(d))]
+    return []
+
+
+def _num(v: object) -> str:
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def _side(name: str, s: dict) -> Rows:
+    rows = [
+        (
+            f"{name}: avg / max deviation from the pruned A* path",
+            f"{s['avg_deviation_m']:.3f} / {s['max_deviation_m']:.3f} m",
+        ),
+        (f"{name}: length", f"{s['length_m']:.2f} m"),
+        (f"{name}: min clearance (continuous)", f"{s['min_clearance_m']:.3f} m"),
+        (f"{name}: collision free, margin respected", f"{_num(s['collision_free'])}, {_num(s['margin_respected'])}"),
+    ]
+    if "corridor_contained" in s:
+        rows.append((f"{name}: inside its corridor", _num(s["corridor_contained"])))
+    return rows
+
+
+def plan(r: dict) -> Rows:
+    return _side("before", r["before"]) + _side("after", r["after"]) + [("warnings", str(len(r.get("warnings", []))))]
+
+
+def experiments(r: dict) -> Rows:
+    rows = _side(f"mean of {len(r['experiments'])}, before", r["mean"]["before"])
+    rows += _side(f"mean of {len(r['experiments'])}, after", r["mean"]["after"])
+    clear = [(e["before"]["min_clearance_m"], e["after"]["min_clearance_m"]) for e in r["experiments"]]
+    rows.append(("min clearance per experiment, before", ", ".join(f"{b:.3f}" for b, _ in clear) + " m"))
+    rows.append(("min clearance per experiment, after", ", ".join(f"{a:.3f}" for _, a in clear) + " m"))
+    return rows
+
+
+def plan_speed(r: dict) -> Rows:
+    w = r["command_wall_s"]
+    rows = [
+        ("`mission plan` wall time, best / median", f"{w['best']:.2f} / {w['median']:.2f} s (target {w['target']} s)")
+    ]
+    rows += [(f"stage {k}, best", f"{v:.1f} ms") for k, v in r["stages_best_ms"].items()]
+    return rows
+
+
+def minsnap(r: dict) -> Rows:
+    rows = [(f"ours, {n} segments", f"{ms:.3g} ms") for n, ms in r["ours_ms"].items()]
+    for peer in ("rotorpy_ms", "minsnap_trajectories_ms"):
+        rows += [(f"{peer[:-3]}, {n} segments", f"{ms:.3g} ms") for n, ms in r[peer].items()]
+    corridor = r["corridor_qp_ms"]
+    rows += [("corridor QP", f"{corridor:.3g} ms" if isinstance(corridor, int | float) else str(corridor))]
+    if not r["rotorpy_ms"]:
+        rows.append(("peers", 'not run (pip install -e ".[bench]")'))
+    return rows
+
+
+def _tracking(name: str, f: dict) -> Rows:
+    rows = []
+    t = f.get("tracking")
+    if t:
+        rows.append((f"{name}: tracking max / RMS", f"{t['max_error_m']:.3f} / {t['rms_error_m']:.3f} m"))
+        rows.append((f"{name}: yaw error max", f"{t['max_yaw_error_rad']:.4f} rad"))
+    vps = f["viewpoints"]
+    rows.append(
+        (f"{name}: viewpoints reached, images", f"{sum(v['reached'] for v in vps)}/{len(vps)}, {f['images_captured']}")
+    )
+    wd = [v["working_distance_m"] for v in vps if v["working_distance_m"] is not None]
+    if wd:
+        rows.append((f"{name}: working distance", f"{min(wd):.2f}-{max(wd):.2f} m (d_work {vps[0]['d_work_m']:.3f} m)"))
+    if f.get("closest_to_crane_m") is not None:
+        rows.append((f"{name}: closest to the crane", f"{f['closest_to_crane_m']:.2f} m"))
+    rows.append((f"{name}: violations", "; ".join(f["violations"]) or "none"))
+    if "inspection_duration_s" in f:
+        rows.append((f"{name}: inspection", f"{f['inspection_duration_s']:.1f} s"))
+    return rows
+
+
+def demo(r: dict) -> Rows:
+    rows = _tracking("offboard", r["offboard"]) + _tracking("AUTO", r["mission"])
+    rows += [(f"upload: {k}", f"{v['items']} items") for k, v in r["upload"].items()]
+    rows += [(f"time: {k}", f"{v} s") for k, v in r["timings"].items()]
+    return rows
+
+
+def fly(r: dict) -> Rows:
+    return _tracking(r.get("autopilot", "flight"), r) + [("wall", f"{r['wall_s']} s")]
+
+
+def signing(r: dict) -> Rows:
+    rtf = r["rtf"]
+    rows = [("SITL real-time factor, unsigned", ", ".join(map(str, rtf["unsigned"]))),
+            ("SITL real-time factor, signed", ", ".join(map(str, rtf["signed"])))]  # fmt: skip
+    return rows + flatten({k: v for k, v in r.items() if k not in ("rtf", "load_avg", "autopilot")})
+
+
+def sitl(r: dict) -> Rows:
+    keys = ("physics_rtf", "physics_us_per_step", "physics_rtf_controller_250hz", "sitl_rtf", "fig8_max_pos_err_m")
+    rows = [(k, _num(r[k])) for k in keys if k in r]
+    return rows + [row for row in flatten(r) if row[0] not in keys and row[0] != "cpu_count"]
+
+
+def stream(r: dict) -> Rows:
+    return flatten({k: v for k, v in r.items() if not k.startswith("load")})
+
+
+def tests(r: dict) -> Rows:
+    rows = [("result", r["summary"]), ("wall (pytest's own)", f"{r['seconds']} s")]
+    return rows + [(f"slowest {i + 1}", line) for i, line in enumerate(r.get("slowest", []))]
+
+
+EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
+    "plan-portal": plan,
+    "plan-sts": plan,
+    "plan-experiments": experiments,
+    "plan-speed": plan_speed,
+    "minsnap": minsnap,
+    "demo": demo,
+    "fly-ardupilot": fly,
+    "fly-wind": fly,
+    "fly-ideal": fly,
+    "signing": signing,
+    "sitl": sitl,
+    "stream": stream,
+    "tests-fast": tests,
+}
