@@ -72,9 +72,14 @@ def plan_speed(r: dict) -> Rows:
 def minsnap(r: dict) -> Rows:
     rows = [(f"ours, {n} segments", f"{ms:.3g} ms") for n, ms in r["ours_ms"].items()]
     for peer in ("rotorpy_ms", "minsnap_trajectories_ms"):
-        rows += [(f"{peer[:-3]}, {n} segments", f"{ms:.3g} ms") for n, ms in r[peer].items()]
+        rows += [
+            (f"{peer[:-3]}, {n} segments", "not run" if ms is None else f"{ms:.3g} ms") for n, ms in r[peer].items()
+        ]
     corridor = r["corridor_qp_ms"]
-    rows += [("corridor QP", f"{corridor:.3g} ms" if isinstance(corridor, int | float) else str(corridor))]
+    if isinstance(corridor, dict):
+        rows += [(f"corridor QP, {n} segments", f"{ms:.3g} ms") for n, ms in corridor.items()]
+    else:
+        rows.append(("corridor QP", str(corridor)))
     if not r["rotorpy_ms"]:
         rows.append(("peers", 'not run (pip install -e ".[bench]")'))
     return rows
