@@ -29,9 +29,10 @@ SLOW_FIRST = (
     "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
 )
-#: tests of 20 s or more of wall time left out of the fast loop (``-m "not real and not slow"``), measured with
-#: ``--durations=0`` on 2 cores; the real-autopilot tests are marked ``real`` by their modules' ``pytestmark``
-SLOW = ()
+#: node id prefixes of the tests marked ``slow`` and so left out of the fast loop (``-m "not real and not slow"``):
+#: those of 20 s or more of wall time on their own (``--durations``); none listed yet. The real-autopilot tests are
+#: marked ``real`` by their modules' ``pytestmark``
+SLOW: tuple[str, ...] = ()
 REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilot"}
 #: tests that fly the built-in SITL as a prediction and must not share the machine with a real PX4 SIH: its threads
 #: are SCHED_FIFO and preempt everything else (in a CI run the built-in ArduCopter beside one ran at 2.0-2.9x in its
