@@ -126,6 +126,7 @@ def run(bench: Bench, plan_dir: Path) -> dict:
         argv = [a.replace("{tmp}", tmp).replace("{plan}", str(plan_dir)) for a in bench.argv]
         shown = " ".join(a.replace("{tmp}", "OUT").replace("{plan}", "PLAN") for a in bench.argv)
         exe = [sys.executable if a == PY else a for a in argv]
+        measured_commit = commit()  # the code the run measures, not whatever is checked out when it ends
         load0, t0 = os.getloadavg(), time.perf_counter()
         started = datetime.datetime.now(datetime.UTC)
         proc = subprocess.run(exe, cwd=REPO, capture_output=True, text=True)
@@ -142,7 +143,7 @@ def run(bench: Bench, plan_dir: Path) -> dict:
     meta = {
         "date": started.strftime("%Y-%m-%d %H:%M UTC"),
         "machine": machine(),
-        "commit": commit(),
+        "commit": measured_commit,
         "command": shown,
         "exit": proc.returncode,
         "wall_s": round(wall, 1),
