@@ -154,7 +154,7 @@ def run(bench: Bench, plan_dir: Path) -> dict:
 
 def figures(bench: Bench, result: dict) -> list[tuple[str, str]]:
     """(figure, value) rows: the bench's own extractor, else every numeric leaf of its JSON."""
-    if "error" in result:
+    if isinstance(result.get("error"), str):  # the run gave no JSON (a pytest run's count is "error": N)
         return [("error", result["error"])]
     extract: Callable[[dict], list[tuple[str, str]]] | None = EXTRACTORS.get(bench.name)
     if extract is not None:
