@@ -12,6 +12,8 @@ Mission (mavlink.io mission protocol, MAV_CMD semantics as PX4 and ArduPilot exe
   DO_SET_ROI_NONE, the way back and NAV_RETURN_TO_LAUNCH (or NAV_LAND).
 
 What each autopilot does with it, and so what we send (``flavour``; docs/mission_protocol.md has the tables):
+- no NaN in any param (Mission Planner drops a .waypoints line with one): where PX4 reads NaN as "as it is", the
+  finite value it flies the same way (``WaypointParams.yaw_unchanged``, ``passing_heading_deg``).
 - heading at a viewpoint: the DO_SET_ROI_LOCATION before the leg on both. ArduCopter ignores NAV_WAYPOINT param4
   and does not even store it; with no gimbal that pans, its ROI yaws the vehicle to face the ROI (Copter
   ModeAuto::do_roi -> AutoYaw::set_roi, kept across waypoints, AutoYaw::Mode::ROI). PX4 also gets the heading
@@ -86,13 +88,31 @@ class WaypointParams:
             return (float(math.ceil(hold_s - 1e-9)), 0.0, 0.0, 0.0)
         return (hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg_)
 
-    def passing(self) -> tuple[float, float, float, float]:
-        """A waypoint flown through: no hold, 0.5 m acceptance on PX4, yaw NaN = PX4's yaw mode (here: the ROI)."""
-        return (0.0, 0.0, 0.0, 0.0) if self.ardupilot else (0.0, PASS_ACCEPTANCE_M, 0.0, math.nan)
+    def passing(self, heading_deg_: float) -> tuple[float, float, float, float]:
+        """A waypoint flown through: no hold, 0.5 m acceptance and ``heading_deg_`` (``passing_heading_deg``) on PX4;
+        ArduCopter stores 0 there. Never NaN: Mission Planner drops a line with one (mission/outputs/files/wpl.py)."""
+        return (0.0, 0.0, 0.0, 0.0) if self.ardupilot else (0.0, PASS_ACCEPTANCE_M, 0.0, heading_deg_)
 
     def yaw_unchanged(self) -> tuple[float, float, float, float]:
-        """NAV_TAKEOFF / NAV_LAND: param4 NaN = keep the heading (PX4); ArduCopter stores 0 there."""
-        return (0.0, 0.0, 0.0, 0.0) if self.ardupilot else (0.0, 0.0, 0.0, math.nan)
+        """NAV_TAKEOFF / NAV_LAND: 0 on both. A multicopter PX4 never flies their yaw (navigator mission.cpp
+        set_mission_items: the climb holds the current heading, "ignore yaw" sets NAN after it and for landing items),
+        so 0 flies the same as NaN; ArduCopter stores 0 there."""
+        return (0.0, 0.0, 0.0, 0.0)
+
+
+def passing_heading_deg(at_enu_m: np.ndarray, from_enu_m: np.ndarray, to_enu_m: np.ndarray, roi_enu_m) -> float:
+    """PX4's param4 for a waypoint flown through, finite and flown as NaN would be. Under a DO_SET_ROI_LOCATION PX4
+    replaces the yaw with the bearing to the ROI (navigator mission_base.cpp MissionBase::heading_sp_update), so: the
+    bearing from the waypoint to it. Without one NaN means the yaw mode (MPC_YAW_MODE 0, the default: face the
+    waypoint flown to), so: the bearing of the leg arriving (``from`` -> ``at``), or of the leg leaving (``at`` ->
+    ``to``) when the arriving one is under half a metre long."""
+    if roi_enu_m is not None:
+        d = np.asarray(roi_enu_m, dtype=float)[:2] - at_enu_m[:2]
+    else:
+        d = at_enu_m[:2] - from_enu_m[:2]
+        if np.hypot(*d) < PASS_ACCEPTANCE_M:
+            d = to_enu_m[:2] - at_enu_m[:2]
+    return heading_deg(float(np.arctan2(d[1], d[0])))
 
 
 @dataclass(frozen=True)
@@ -227,17 +247,20 @@ def build_mission(
     else:
         m.add(*change_speed)
         m.add(CMD.MAV_CMD_NAV_TAKEOFF, wp.yaw_unchanged(), start)
-    m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), start)
+    first_leg = plan.corrected_legs[0] if plan.corrected_legs else [start, start]
+    m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(start, start, first_leg[1], None)), start)
     flown = [home, np.array([home[0], home[1], start[2]]), start]
     viewpoint_seqs, capture_seqs = {}, {}
     for k, corrected in enumerate(plan.corrected_legs):
         vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None
+        roi = vp.target_enu_m if vp is not None else None
         if vp is not None:
             m.add(CMD.MAV_CMD_DO_SET_ROI_LOCATION, (0.0, 0.0, 0.0, 0.0), vp.target_enu_m)
         else:
             m.add(CMD.MAV_CMD_DO_SET_ROI_NONE)
-        for p in corrected[1:-1]:
-            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), p)
+        for j in range(1, len(corrected) - 1):
+            p = corrected[j]
+            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(p, flown[-1], corrected[j + 1], roi)), p)
             flown.append(p)
         if vp is not None:
             viewpoint_seqs[vp.name] = m.add(
@@ -248,7 +271,8 @@ def build_mission(
             # param1 target camera id (0 = all), param2 interval 0, param3 one image, param4 sequence number
             capture_seqs[vp.name] = m.add(CMD.MAV_CMD_IMAGE_START_CAPTURE, (0.0, 0.0, 1.0, float(k + 1)))
         else:
-            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(), corrected[-1])
+            end_heading = passing_heading_deg(corrected[-1], flown[-1], corrected[-1], None)
+            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(end_heading), corrected[-1])
         flown.append(corrected[-1])
     if end == "rtl":
         m.add(CMD.MAV_CMD_NAV_RETURN_TO_LAUNCH)

@@ -1,0 +1,1 @@
+"""One module per file format the crews' tools read; ``mission.outputs.export`` is their registry."""
