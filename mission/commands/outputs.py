@@ -12,7 +12,7 @@ from pathlib import Path
 
 def cmd_export(args) -> int:
     from mission.flight.build import build_mission
-    from mission.outputs.export import export, format_of
+    from mission.outputs.export import QGC_TAKEOFF_NOTE, export, format_of
     from mission.planning.plan_io import load_plan
 
     fmt = format_of(args.out, args.format)  # before the (slower) plan load: a bad option fails at once
@@ -29,6 +29,7 @@ def cmd_export(args) -> int:
             f"{fmt}: {path} ({len(mission_set.mission)} mission items; the format holds no fence or rally point: "
             f"export --format plan for those, or use mission upload)"
         )
+        print(f"note: {QGC_TAKEOFF_NOTE}")
     else:
         print(f"{fmt}: {path}")
     return 0
@@ -51,20 +52,25 @@ def cmd_report(args) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this stage's subcommands to ``mission``'s parser."""
+    from mission.outputs.export import FORMATS
+
     p = sub.add_parser("export", help="export a plan for QGroundControl, Mission Planner, Google Earth or as CSV")
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")
     p.add_argument(
         "--format",
-        choices=("plan", "waypoints", "kml", "csv"),
-        help="plan = QGC .plan, waypoints = QGC WPL 110 (Mission Planner), kml = Google Earth, "
-        "csv = sampled setpoints (default: from the --out suffix)",
+        choices=tuple(FORMATS),
+        help=", ".join(f"{f.name} = {f.tool} ({'/'.join(f.suffixes)})" for f in FORMATS.values())
+        + " (default: from the --out suffix)",
     )
     p.add_argument("--out", required=True, help="file to write (written atomically)")
     p.add_argument(
         "--autopilot",
         choices=("px4", "ardupilot"),
         default="px4",
-        help="firmware the .plan is for (QGC firmwareType; default px4)",
+        help="firmware the mission is built for, in every format (default px4): the items' order (PX4: speed, then "
+        "take-off; ArduPilot: take-off, then speed), the viewpoint hold (ArduPilot: whole seconds, rounded up), the "
+        "acceptance radius and headings (ArduPilot: 0, where it stores nothing), the .plan's firmwareType "
+        "(12 / 3); the KML and the CSV do not depend on it",
     )
     p.add_argument("--end", choices=("rtl", "land"), default="rtl", help="last mission item (default rtl)")
     p.add_argument("--rate-hz", type=float, default=20.0, help="CSV sample rate (default 20 Hz)")
