@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 def main() -> int:
     from loaders.readers import measure
+
     from mission.config import load_config
     from mission.flight.build import build_mission
     from mission.planning.pipeline import plan_mission

@@ -16,6 +16,7 @@ import pytest
 from loaders import dotnet, mission_planner, qgc
 from loaders.check import kept_path_clearance_m
 from loaders.readers import READERS, measure, mission_planner_waypoints
+from test_exports import CONFIG
 
 from mavshared.errors import MissionError
 from mission.config import load_config
@@ -23,8 +24,6 @@ from mission.flight.build import build_mission
 from mission.outputs.export import export_text
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
-
-from test_exports import CONFIG
 
 CRANES = ("portal_crane.yaml", "sts_crane.yaml")
 
