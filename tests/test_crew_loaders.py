@@ -148,3 +148,24 @@ def test_export_cli_says_the_qgc_take_off_line(plans, tmp_path):
     )
     assert r.returncode == 0, r.stderr
     assert "13167" in r.stdout and "open the .plan in QGroundControl" in r.stdout
+
+
+@pytest.mark.parametrize("firmware", ["px4", "ardupilot"])
+@pytest.mark.parametrize("crane", CRANES)
+def test_a_qgc_resave_keeps_our_items_but_the_capture_sequence_numbers(measured, crane, firmware):
+    """QGC folds our first DO_CHANGE_SPEED (PX4 only: ArduPilot's comes after its take-off) into Mission Start and
+    each IMAGE_START_CAPTURE into its viewpoint's camera section, and writes them back as its sections make them: the
+    same items in the same places, except each capture's param4 (our sequence number 1..N, which a MAVLink camera
+    uses to tell a re-sent command from a new one) becomes 0, "no sequence number"."""
+    from loaders.check import differences
+    from loaders.readers import qgc_plan_resaved
+
+    plan, ms, _ = measured[(crane, firmware)]
+    kept = qgc_plan_resaved(export_text(plan, ms, "plan", firmware), firmware)
+    assert [(it.command, it.frame, it.x, it.y) for it in kept.items] == [
+        (it.command, it.frame, it.x, it.y) for it in ms.mission
+    ]
+    diffs = differences(ms, kept, firmware)
+    captures = [it for it in ms.mission if it.command == 2000]
+    assert len(diffs) == len(captures) and all("param4" in d and "vehicle has 0" in d for d in diffs), diffs[:3]
+    assert kept_path_clearance_m(plan, kept) >= plan.config.planning.safety_margin_m

@@ -39,6 +39,8 @@ def item(seq: int, command: int, frame: int, params, lat: float, lon: float, alt
     """A loader's row as the MISSION_ITEM_INT its tool sends (INT frame, deg * 1e7)."""
     int_frame = INT_FRAME_OF.get(frame, frame)
     glob = int_frame in GLOBAL_FRAMES
+    if not glob:  # QGC writes NaN for the unused params 5-7 of a position-less item; MISSION_ITEM_INT sends 0
+        lat, lon, alt = (0.0 if v != v else v for v in (lat, lon, alt))
     return MissionItem(
         seq=seq,
         frame=int_frame,

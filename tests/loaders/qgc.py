@@ -114,3 +114,52 @@ def load_waypoints(text: str) -> tuple[tuple[float, float, float], list[QgcItem]
             items.append(item)
             after_takeoff = item.command == CMD_NAV_TAKEOFF
     return home, items, dropped
+
+
+CMD_NAV_WAYPOINT, CMD_DO_CHANGE_SPEED, CMD_IMAGE_START_CAPTURE = 16, 178, 2000
+FRAME_MISSION = 2
+NAN = math.nan
+
+
+def _is_speed_setting(it: QgcItem) -> bool:
+    """SpeedSection::scanForSection on a multi-rotor: DO_CHANGE_SPEED, param1 1 (ground speed), param3 -1, param4 0,
+    params 5-7 0."""
+    p = it.params
+    return it.command == CMD_DO_CHANGE_SPEED and p[0] == 1 and p[2] == -1 and p[3] == 0 and p[4:] == (0, 0, 0)
+
+
+def _is_take_photo(it: QgcItem) -> bool:
+    """CameraSection::_scanTakePhoto: IMAGE_START_CAPTURE with param1 0, param2 0, param3 1 (param4 not looked at)."""
+    return it.command == CMD_IMAGE_START_CAPTURE and it.params[:3] == (0, 0, 1)
+
+
+def _has_sections(it: QgcItem, firmware: str) -> bool:
+    """SimpleMissionItem's camera and speed sections exist for items that specify a coordinate: waypoints, and the
+    take-off on PX4 (QGC's ArduPilot take-off has no coordinate, MavCmdInfoMR.json)."""
+    return it.command == CMD_NAV_WAYPOINT or (it.command == CMD_NAV_TAKEOFF and firmware == "px4")
+
+
+def resave(items: list[QgcItem], firmware: str) -> list[QgcItem]:
+    """What *File* -> *Save* writes after opening ``items``: MissionController::_scanForAdditionalSettings folds the
+    first DO_CHANGE_SPEED (MissionSettingsItem's SpeedSection, scanned at the first item) and, after each item with
+    sections, a take-photo IMAGE_START_CAPTURE (CameraSection) then a speed setting (SpeedSection); save then writes
+    each item followed by its sections' items as CameraSection/SpeedSection::appendSectionItems make them:
+    IMAGE_START_CAPTURE (0, 0, 1, 0 "no sequence number", NaN x3) and DO_CHANGE_SPEED (1, speed, -1, 0, 0 x3), in
+    frame 2."""
+    rest = list(items)
+    out: list[QgcItem] = []
+    if rest and _is_speed_setting(rest[0]):
+        speed = rest.pop(0).params[1]
+        out.append(QgcItem(CMD_DO_CHANGE_SPEED, FRAME_MISSION, (1.0, speed, -1.0, 0.0, 0.0, 0.0, 0.0), True))
+    while rest:
+        it = rest.pop(0)
+        out.append(it)
+        if not _has_sections(it, firmware):
+            continue
+        if rest and _is_take_photo(rest[0]):
+            rest.pop(0)
+            out.append(QgcItem(CMD_IMAGE_START_CAPTURE, FRAME_MISSION, (0.0, 0.0, 1.0, 0.0, NAN, NAN, NAN), True))
+        if rest and _is_speed_setting(rest[0]):
+            speed = rest.pop(0).params[1]
+            out.append(QgcItem(CMD_DO_CHANGE_SPEED, FRAME_MISSION, (1.0, speed, -1.0, 0.0, 0.0, 0.0, 0.0), True))
+    return out

@@ -35,6 +35,12 @@ def qgc_plan(text: str) -> Kept:
     return Kept(_qgc_items(items), home, 0)
 
 
+def qgc_plan_resaved(text: str, firmware: str) -> Kept:
+    """The .plan opened in QGC and saved again (qgc.resave), then opened again."""
+    home, items = qgc.load_plan(json.loads(text))
+    return Kept(_qgc_items(qgc.resave(items, firmware)), home, 0)
+
+
 def qgc_waypoints(text: str) -> Kept:
     home, items, dropped = qgc.load_waypoints(text)
     return Kept(_qgc_items(items), home, len(dropped))
