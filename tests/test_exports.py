@@ -477,22 +477,28 @@ def from_mavsdk(it) -> MissionItem:
 
 
 @pytest.mark.timeout(60)
-def test_mavsdk_importers_parse_our_files(planned, sitl_port):
+def test_mavsdk_importers_parse_our_files(planned, sitl_port, tmp_path):
     """MAVSDK 4.1's importers need a MissionRaw plugin, i.e. a discovered System: a ground-station Mavsdk is
     connected to the built-in SITL first (PX4 and ArduPilot flavours: MAVSDK imports differently for each).
     What MAVSDK does differently from us, by design: it keeps the file's non-INT frame (3, 0), sets `current` on
     the first item of each list, leaves fence and rally autocontinue 0 (as we now build them: neither autopilot
     stores it there), and its Mission Planner importer keeps line 0
     (home) as a mission item. For ArduPilot it prepends a home item at seq 0: from plannedHomePosition (.plan), or
-    a copy of the first line (.waypoints, whose first line already is home: home twice)."""
+    a copy of the first line (.waypoints, whose first line already is home: home twice). The files are the ones
+    exported for that firmware (``--autopilot``), and the path through the items MAVSDK kept clears the crane by the
+    margin. MAVSDK's importers: cpp/src/mavsdk/plugins/mission_raw/mission_import.cpp (MAVSDK repository)."""
     mavsdk = pytest.importorskip("mavsdk")
     from mavsdk.plugins.mission_raw import MissionRaw
 
-    _, ms, files = planned
+    from loaders.check import Kept, kept_path_clearance_m
+
+    plan, _, _ = planned
+    flavour, port = sitl_port
+    ardupilot = flavour == "ardupilot"
+    ms = build_mission(plan, flavour=flavour)  # the files for the firmware MAVSDK talks to
+    files = {p.name: p for p in write_exports(plan, ms, tmp_path, autopilot=flavour)}
     mav = mavsdk.Mavsdk(mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION))
     try:
-        flavour, port = sitl_port
-        ardupilot = flavour == "ardupilot"
         assert mav.add_any_connection(f"udpin://0.0.0.0:{port}").name == "SUCCESS"
         system = mav.first_autopilot(10.0)
         assert system is not None
@@ -509,6 +515,8 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port):
             )
             assert home.z == pytest.approx(ms.home_lla[2], abs=1e-3)  # AMSL
         assert compare(normalised(ms.mission), normalised(got), "generic") == []
+        clearance = kept_path_clearance_m(plan, Kept(normalised(got), ms.home_lla, 0))
+        assert clearance >= plan.config.planning.safety_margin_m  # the straight path through what MAVSDK kept
         fence = [from_mavsdk(i) for i in qgc.geofence_items]
         assert compare(normalised(ms.fence), normalised(fence), "generic") == []
         assert all(i.frame == 0 for i in qgc.geofence_items)  # MAV_FRAME_GLOBAL, the twin of our GLOBAL_INT
@@ -581,6 +589,8 @@ def test_saved_plan_exports_via_cli(tmp_path, planned, capsys):
     assert main(["export", str(tmp_path / "plan"), "--out", str(tmp_path / "a.plan"), "--autopilot", "ardupilot"]) == 0
     assert json.loads((tmp_path / "a.plan").read_text())["mission"]["firmwareType"] == 3
     out = capsys.readouterr().out.splitlines()
-    assert len(out) == 5 and out[0].startswith("plan: ") and "69 mission items" not in out[2]
+    # one line per file, and after the .waypoints the one line on QGC's take-off line (issue 13167)
+    assert len(out) == 6 and out[0].startswith("plan: ") and "69 mission items" not in out[2]
+    assert out[1].startswith("waypoints: ") and out[2].startswith("note: ") and "13167" in out[2]
     assert compare(ms.mission, load_mission_file(tmp_path / "m.plan").mission, "generic") == []
     assert compare(ms.mission, load_mission_file(tmp_path / "m.waypoints").mission, "generic") == []
