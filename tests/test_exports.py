@@ -488,9 +488,8 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port, tmp_path):
     exported for that firmware (``--autopilot``), and the path through the items MAVSDK kept clears the crane by the
     margin. MAVSDK's importers: cpp/src/mavsdk/plugins/mission_raw/mission_import.cpp (MAVSDK repository)."""
     mavsdk = pytest.importorskip("mavsdk")
-    from mavsdk.plugins.mission_raw import MissionRaw
-
     from loaders.check import Kept, kept_path_clearance_m
+    from mavsdk.plugins.mission_raw import MissionRaw
 
     plan, _, _ = planned
     flavour, port = sitl_port
