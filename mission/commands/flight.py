@@ -408,7 +408,7 @@ def cmd_demo(args) -> int:
     finally:
         srv.stop()
     truth = truth_path if truth_path.exists() else None
-    from mission.outputs.export import write_exports, write_text_atomic
+    from mission.outputs.export import QGC_TAKEOFF_NOTE, write_exports, write_text_atomic
     from mission.outputs.record import record_demo
 
     written = [out / "plan" / "plan.json", out / "flight_offboard.jsonl", out / "flight_mission.jsonl"]
@@ -437,6 +437,7 @@ def cmd_demo(args) -> int:
     write_text_atomic(out / "report.json", json.dumps(report, indent=1))
     written.append(out / "report.json")
     print(f"\ndemo finished in {timings['total_wall_s']:.0f} s wall; wrote " + ", ".join(str(p) for p in written))
+    print(f"note: mission.waypoints: {QGC_TAKEOFF_NOTE}")
     return 0
 
 
