@@ -76,13 +76,15 @@ READERS = {
 
 
 def measure(plan, mission_set, firmware: str) -> dict[str, dict]:
-    """Per loader: items written, kept, lines dropped, lines changed, the kept path's clearance and the margin."""
+    """Per loader (and QGC's open-then-save, ``qgc_plan_resaved``): items written, kept, lines dropped, lines changed,
+    the kept path's clearance and the margin."""
     from loaders.check import differences, kept_path_clearance_m
     from mission.outputs.export import export_text
 
     texts = {fmt: export_text(plan, mission_set, fmt, firmware) for fmt in ("plan", "waypoints")}
     out = {}
-    for name, (fmt, reader) in READERS.items():
+    readers = dict(READERS, qgc_plan_resaved=("plan", lambda text: qgc_plan_resaved(text, firmware)))
+    for name, (fmt, reader) in readers.items():
         try:
             kept = reader(texts[fmt])
         except ValueError as exc:  # the tool refuses the whole file
@@ -95,6 +97,8 @@ def measure(plan, mission_set, firmware: str) -> dict[str, dict]:
             "dropped_lines": kept.dropped_lines,
             "differences": len(diffs),
             "first_difference": diffs[0] if diffs else None,
+            # with a line dropped, items are compared by position: everything after it counts as changed
+            "differences_by_position_after_a_drop": len(kept.items) != len(mission_set.mission),
             "kept_path_clearance_m": round(kept_path_clearance_m(plan, kept), 3),
             "safety_margin_m": plan.config.planning.safety_margin_m,
         }
