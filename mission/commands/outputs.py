@@ -52,7 +52,7 @@ def cmd_report(args) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add this stage's subcommands to ``mission``'s parser."""
-    from mission.outputs.export import FORMATS
+    from mission.outputs.formats import FORMAT_INFO as FORMATS
 
     p = sub.add_parser("export", help="export a plan for QGroundControl, Mission Planner, Google Earth or as CSV")
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")

@@ -1,9 +1,10 @@
 """The export formats the crews' tools read, one registry entry per format, and the way back in.
 
 Each format is one module under ``mission/outputs/files/`` (``qgc_plan``, ``wpl``, ``kml``, ``setpoints_csv``); this
-module names them, picks one by ``--format`` or the file suffix, and writes it atomically
-(``files/atomic.py``), so a failure leaves nothing half-written. A new format is one ``ExportFormat`` added to
-``FORMATS`` (a DJI WPML ``kmz`` goes in its own module, e.g. ``mission/outputs/dji_wpml.py``, and returns bytes).
+module names them, picks one by ``--format`` or the file suffix, and writes it atomically (``files/atomic.py``), so a
+failure leaves nothing half-written. A new format is one entry in ``FORMAT_INFO`` (``formats.py``) and one in
+``WRITERS``; a DJI WPML ``kmz`` (its own module, e.g. ``mission/outputs/dji_wpml.py``) is a zip, so it needs a bytes
+writer beside ``write_text_atomic``.
 ``load_mission_file`` parses ``.plan`` / ``.waypoints`` back into ``MissionItem`` lists so a crew can re-upload what it
 exported (and what QGC or Mission Planner saved).
 """
@@ -12,7 +13,6 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 from mavshared.errors import MissionError
@@ -28,35 +28,18 @@ from mission.outputs.files.kml import kml_text, plan_lla
 from mission.outputs.files.qgc_plan import parse_plan_document, plan_document, plan_text
 from mission.outputs.files.setpoints_csv import CSV_COLUMNS, CSV_RATE_HZ, setpoints_csv
 from mission.outputs.files.wpl import QGC_TAKEOFF_NOTE, parse_waypoints_text, waypoints_text
+from mission.outputs.formats import FORMAT_INFO
 from mission.planning.pipeline import Plan
 
-
-@dataclass(frozen=True)
-class ExportFormat:
-    """One export: its ``--format`` name, the suffixes that imply it, the demo's file name, and its content."""
-
-    name: str
-    suffixes: tuple[str, ...]
-    default_file: str
-    tool: str
-    text: Callable[[Plan, MissionSet, str, float], str]
-
-
-FORMATS: dict[str, ExportFormat] = {
-    f.name: f
-    for f in (
-        ExportFormat("plan", (".plan",), "mission.plan", "QGroundControl", lambda p, ms, ap, r: plan_text(ms, ap)),
-        ExportFormat(
-            "waypoints",
-            (".waypoints", ".txt"),
-            "mission.waypoints",
-            "Mission Planner / MAVProxy",
-            lambda p, ms, ap, r: waypoints_text(ms),
-        ),
-        ExportFormat("kml", (".kml",), "mission.kml", "Google Earth", lambda p, ms, ap, r: kml_text(p, ms)),
-        ExportFormat("csv", (".csv",), "setpoints.csv", "setpoints", lambda p, ms, ap, r: setpoints_csv(p, ms, r)),
-    )
+#: format name -> its content from (plan, mission set, autopilot, CSV rate); the names, suffixes and file names are
+#: FORMAT_INFO's (mission/outputs/formats.py)
+WRITERS: dict[str, Callable[[Plan, MissionSet, str, float], str]] = {
+    "plan": lambda p, ms, ap, r: plan_text(ms, ap),
+    "waypoints": lambda p, ms, ap, r: waypoints_text(ms),
+    "kml": lambda p, ms, ap, r: kml_text(p, ms),
+    "csv": lambda p, ms, ap, r: setpoints_csv(p, ms, r),
 }
+FORMATS = FORMAT_INFO
 SUFFIX_FORMAT = {s: f.name for f in FORMATS.values() for s in f.suffixes}
 EXPORT_FILES = {f.name: f.default_file for f in FORMATS.values()}
 
@@ -79,7 +62,7 @@ def export_text(
     """The file content of one export format (pure: no I/O)."""
     if fmt not in FORMATS:
         raise MissionError(f"--format: {fmt!r} is not one of {', '.join(FORMATS)}")
-    return FORMATS[fmt].text(plan, mission_set, autopilot, rate_hz)
+    return WRITERS[fmt](plan, mission_set, autopilot, rate_hz)
 
 
 def export(
@@ -118,7 +101,7 @@ __all__ = [
     "EXPORT_FILES",
     "FORMATS",
     "QGC_TAKEOFF_NOTE",
-    "ExportFormat",
+    "WRITERS",
     "crane_footprint_enu_m",
     "export",
     "export_text",
