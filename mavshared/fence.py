@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Iterable
+from typing import Protocol
 
 import numpy as np
 import pymap3d
+from numpy.typing import ArrayLike, NDArray
 
 from mavshared.geometry import point_to_polyline_distance
 
@@ -38,7 +40,22 @@ class FenceError(ValueError):
     """A fence list that does not describe zones (a broken polygon, a local frame, a radius <= 0)."""
 
 
-def lat_lon_to_ne_m(lat_deg, lon_deg, lat0_deg: float, lon0_deg: float) -> np.ndarray:
+class FenceItem(Protocol):
+    """What a fence item needs to be read as a zone: the MISSION_ITEM_INT fields (``MissionItem`` has them)."""
+
+    @property
+    def command(self) -> int: ...
+    @property
+    def frame(self) -> int: ...
+    @property
+    def param1(self) -> float: ...
+    @property
+    def x(self) -> int: ...
+    @property
+    def y(self) -> int: ...
+
+
+def lat_lon_to_ne_m(lat_deg: ArrayLike, lon_deg: ArrayLike, lat0_deg: float, lon0_deg: float) -> NDArray[np.float64]:
     """(..., 2) north, east metres of WGS84 positions (on the ellipsoid) from the origin (lat0, lon0), in its local
     tangent plane (pymap3d.geodetic2ned)."""
     n, e, _ = pymap3d.geodetic2ned(
@@ -47,7 +64,7 @@ def lat_lon_to_ne_m(lat_deg, lon_deg, lat0_deg: float, lon0_deg: float) -> np.nd
     return np.stack([np.asarray(n, dtype=float), np.asarray(e, dtype=float)], axis=-1)
 
 
-def points_in_polygon(points_ne_m: np.ndarray, vertices_ne_m: np.ndarray) -> np.ndarray:
+def points_in_polygon(points_ne_m: ArrayLike, vertices_ne_m: ArrayLike) -> NDArray[np.bool_]:
     """(N,) bool: each point strictly inside the simple polygon (K, 2), by the crossing number (a ray to +east),
     vectorised over points x edges."""
     p = np.atleast_2d(np.asarray(points_ne_m, dtype=float))
@@ -59,7 +76,8 @@ def points_in_polygon(points_ne_m: np.ndarray, vertices_ne_m: np.ndarray) -> np.
         e_cross = a[None, :, 1] + (pn - a[None, :, 0]) * (b[None, :, 1] - a[None, :, 1]) / (
             b[None, :, 0] - a[None, :, 0]
         )
-    return (np.count_nonzero(straddles & (pe < e_cross), axis=1) % 2) == 1
+    inside: NDArray[np.bool_] = (np.count_nonzero(straddles & (pe < e_cross), axis=1) % 2) == 1
+    return inside
 
 
 @dataclasses.dataclass(frozen=True)
@@ -67,22 +85,29 @@ class Zone:
     """One fence zone: a polygon (``vertices_ne_m`` (K, 2)) or a circle (``centre_ne_m``, ``radius_m``)."""
 
     inclusion: bool
-    vertices_ne_m: np.ndarray | None = None
-    centre_ne_m: np.ndarray | None = None
+    vertices_ne_m: NDArray[np.float64] | None = None
+    centre_ne_m: NDArray[np.float64] | None = None
     radius_m: float = 0.0
 
-    def inside(self, points_ne_m: np.ndarray) -> np.ndarray:
+    def inside(self, points_ne_m: ArrayLike) -> NDArray[np.bool_]:
         p = np.atleast_2d(np.asarray(points_ne_m, dtype=float))
         if self.vertices_ne_m is not None:
             return points_in_polygon(p, self.vertices_ne_m)
-        return np.linalg.norm(p - self.centre_ne_m, axis=1) < self.radius_m
+        inside: NDArray[np.bool_] = np.linalg.norm(p - self._centre(), axis=1) < self.radius_m
+        return inside
 
-    def distance_to_edge_m(self, points_ne_m: np.ndarray) -> np.ndarray:
+    def distance_to_edge_m(self, points_ne_m: ArrayLike) -> NDArray[np.float64]:
         p = np.atleast_2d(np.asarray(points_ne_m, dtype=float))
         if self.vertices_ne_m is not None:
             closed = np.vstack([self.vertices_ne_m, self.vertices_ne_m[:1]])  # the polygon's edges as a polyline
             return point_to_polyline_distance(p, closed)
-        return np.abs(np.linalg.norm(p - self.centre_ne_m, axis=1) - self.radius_m)
+        distance: NDArray[np.float64] = np.abs(np.linalg.norm(p - self._centre(), axis=1) - self.radius_m)
+        return distance
+
+    def _centre(self) -> NDArray[np.float64]:
+        if self.centre_ne_m is None:
+            raise FenceError(f"a {self.kind} needs its centre")
+        return self.centre_ne_m
 
     @property
     def kind(self) -> str:
@@ -102,7 +127,7 @@ class Fence:
     def empty(self) -> bool:
         return not self.zones
 
-    def allowed(self, points_ne_m: np.ndarray) -> np.ndarray:
+    def allowed(self, points_ne_m: ArrayLike) -> NDArray[np.bool_]:
         """(N,) bool: inside every inclusion zone and outside every exclusion zone (no zones: all allowed)."""
         p = np.atleast_2d(np.asarray(points_ne_m, dtype=float))
         ok = np.ones(len(p), dtype=bool)
@@ -111,24 +136,25 @@ class Fence:
             ok &= inside if z.inclusion else ~inside
         return ok
 
-    def margin_m(self, points_ne_m: np.ndarray) -> np.ndarray:
+    def margin_m(self, points_ne_m: ArrayLike) -> NDArray[np.float64]:
         """(N,) signed distance to the nearest zone boundary: positive when allowed, negative when not."""
         p = np.atleast_2d(np.asarray(points_ne_m, dtype=float))
         if not self.zones:
             return np.full(len(p), np.inf)
         d = np.min([z.distance_to_edge_m(p) for z in self.zones], axis=0)
-        return np.where(self.allowed(p), d, -d)
+        signed: NDArray[np.float64] = np.where(self.allowed(p), d, -d)
+        return signed
 
 
-def fence_from_items(items: Iterable, origin_lat_lon_deg: tuple[float, float]) -> Fence:
+def fence_from_items(items: Iterable[FenceItem], origin_lat_lon_deg: tuple[float, float]) -> Fence:
     """The zones of fence items in seq order (objects with command, frame, param1, x, y as in MISSION_ITEM_INT).
     Return points (5000) are not zones and are skipped. Raises FenceError naming the item."""
-    items = list(items)
+    item_list = list(items)
     lat0, lon0 = origin_lat_lon_deg
     zones: list[Zone] = []
     i = 0
-    while i < len(items):
-        it = items[i]
+    while i < len(item_list):
+        it = item_list[i]
         where = f"fence item {i}"
         if it.command == CMD_NAV_FENCE_RETURN_POINT:
             i += 1
@@ -155,7 +181,7 @@ def fence_from_items(items: Iterable, origin_lat_lon_deg: tuple[float, float]) -
             i += 1
             continue
         count = int(it.param1)
-        group = items[i : i + count]
+        group = item_list[i : i + count]
         if count < 3 or len(group) < count or any(g.command != it.command or int(g.param1) != count for g in group):
             raise FenceError(
                 f"{where}: a polygon of {it.param1:g} vertices needs at least 3, each of them a "

@@ -4,11 +4,12 @@ polygon's edge (mavshared/fence.py) are both this."""
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 
 def point_to_polyline_distance(
-    points_m: np.ndarray, polyline_m: np.ndarray, pairs_per_chunk: int = 1 << 20
-) -> np.ndarray:
+    points_m: ArrayLike, polyline_m: NDArray[np.float64], pairs_per_chunk: int = 1 << 20
+) -> NDArray[np.float64]:
     """Distance (M,) from each point to the nearest point of the polyline (K+1 vertices). Vectorised over blocks of
     points sized so that a block holds about ``pairs_per_chunk`` point-segment pairs (~25 MB per temporary array):
     a 12,000-sample flight against a 4,000-vertex trajectory would otherwise take gigabytes."""

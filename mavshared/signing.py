@@ -29,7 +29,7 @@ import struct
 import time
 import types
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -100,7 +100,7 @@ def read_key_file(path: str | Path, source: str = "--signing-key-file") -> bytes
 def key_from_options(
     key_hex: str | None,
     key_file: str | None,
-    env: dict | None = None,
+    env: Mapping[str, str] | None = None,
     env_name: str | None = KEY_ENV,
     flag: str = "--signing-key",
 ) -> bytes | None:
@@ -138,8 +138,8 @@ class ClockedSigning:
         # pymavlink's counters (its decode() increments them) and ours
         self.sig_count = self.badsig_count = self.goodsig_count = self.unsigned_count = self.reject_count = 0
         self.replayed = 0
-        self.refused_unsigned: Counter = Counter()  # msg id -> unsigned frames refused
-        self.refused_bad_signature: Counter = Counter()  # msg id -> wrongly signed or replayed frames refused
+        self.refused_unsigned: Counter[int] = Counter()  # msg id -> unsigned frames refused
+        self.refused_bad_signature: Counter[int] = Counter()  # msg id -> wrongly signed or replayed frames refused
         self._last_check_failed = False
 
     def __repr__(self) -> str:  # never the key

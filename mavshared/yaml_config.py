@@ -6,15 +6,17 @@ Both the crane config (mission/config.py) and the vehicle config (sitl/params.py
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 from pydantic import BaseModel, ValidationError
 
 from mavshared.errors import ConfigError
 
+Model = TypeVar("Model", bound=BaseModel)
 
-def field_path(loc: tuple, data: object) -> str:
+
+def field_path(loc: tuple[int | str, ...], data: object) -> str:
     """Turn pydantic's location tuple into ``solids[3].radius_m`` (named list entries where possible)."""
     parts: list[str] = []
     node = data
@@ -47,7 +49,7 @@ def read_yaml(path: Path, error: type[ConfigError] = ConfigError) -> Any:
         raise error(f"{path}: not valid YAML{where}") from None
 
 
-def validate(model: type[BaseModel], data: object, source: str, error: type[ConfigError] = ConfigError) -> Any:
+def validate(model: type[Model], data: object, source: str, error: type[ConfigError] = ConfigError) -> Model:
     """``model`` validated from ``data``; ``error`` naming the first bad field (and how many more there are)."""
     if not isinstance(data, dict):
         raise error(f"{source}: expected a mapping at the top level")

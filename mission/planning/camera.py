@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mavshared.errors import ConfigError, MissionError
 from mission.config import Camera, CraneConfig, VulnerablePoint
@@ -53,9 +54,9 @@ class Viewpoint:
 
     name: str
     part: str
-    target_enu_m: np.ndarray
-    position_enu_m: np.ndarray
-    outward_enu: np.ndarray  # unit, the configured direction
+    target_enu_m: NDArray[np.float64]
+    position_enu_m: NDArray[np.float64]
+    outward_enu: NDArray[np.float64]  # unit, the configured direction
     working_distance_m: float
     adjusted_deg: float  # angle between the configured outward direction and the one used
     clearance_m: float  # certified lower bound of the viewpoint's distance to the crane
@@ -73,7 +74,9 @@ class Viewpoint:
         return float(np.arctan2(d[2], np.hypot(d[0], d[1])))
 
 
-def _cone_directions(axis: np.ndarray, max_deg: float, step_deg: float = 5.0) -> tuple[np.ndarray, np.ndarray]:
+def _cone_directions(
+    axis: NDArray[np.float64], max_deg: float, step_deg: float = 5.0
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Unit directions on rings around ``axis`` out to ``max_deg``, sorted by angle from the axis."""
     helper = np.array([0.0, 0.0, 1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = np.cross(axis, helper)
@@ -141,15 +144,15 @@ _SIGHT_END_M = 0.02
 _SIGHT_STEP_M = 0.01
 
 
-def own_solids(scene: CraneScene, target_enu_m: np.ndarray) -> np.ndarray:
+def own_solids(scene: CraneScene, target_enu_m: NDArray[np.float64]) -> NDArray[np.intp]:
     """Indices of the solids the point is on (those whose surface is within ``POINT_ON_SURFACE_TOL_M`` of it)."""
     d = scene.per_solid_distance(np.asarray(target_enu_m)[None])[0]
     return np.flatnonzero(d <= max(float(d.min()), 0.0) + POINT_ON_SURFACE_TOL_M)
 
 
 def sight_is_clear(
-    scene: CraneScene, cameras_enu_m: np.ndarray, target_enu_m: np.ndarray, own: np.ndarray
-) -> np.ndarray:
+    scene: CraneScene, cameras_enu_m: NDArray[np.float64], target_enu_m: NDArray[np.float64], own: NDArray[np.intp]
+) -> NDArray[np.bool_]:
     """(K,) whether each camera position sees the target along a straight line touching no steel: no other solid
     anywhere on the whole line, and the point's own solid(s) only at the point (the last ``_SIGHT_END_M``): a line
     that enters its own member first (an outward vector pointing into the structure) is blocked."""

@@ -12,6 +12,7 @@ The stops (viewpoints) at the ends of each leg are never cut: the UAV must reach
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
@@ -19,8 +20,8 @@ _MIN_CUT_M = 0.05
 
 
 def correct_corners(
-    scene: CraneScene, path_enu_m: np.ndarray, margin_m: float, max_cut_m: float, max_offset_m: float
-) -> np.ndarray:
+    scene: CraneScene, path_enu_m: NDArray[np.float64], margin_m: float, max_cut_m: float, max_offset_m: float
+) -> NDArray[np.float64]:
     """The corrected polyline (P', 3) of one leg: interior corners replaced by E, F pairs."""
     pts = np.asarray(path_enu_m, dtype=float)
     if len(pts) < 3:

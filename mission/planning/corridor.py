@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
@@ -19,22 +20,23 @@ _MIN_HALF_WIDTH_M = 0.02
 
 @dataclass(frozen=True)
 class CorridorBox:
-    center_enu_m: np.ndarray  # (3,)
-    axes_enu: np.ndarray  # (3, 3) rows: along the segment, and two perpendiculars
-    half_extent_m: np.ndarray  # (3,)
+    center_enu_m: NDArray[np.float64]  # (3,)
+    axes_enu: NDArray[np.float64]  # (3, 3) rows: along the segment, and two perpendiculars
+    half_extent_m: NDArray[np.float64]  # (3,)
 
-    def halfspaces(self) -> tuple[np.ndarray, np.ndarray]:
+    def halfspaces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(A (6, 3), b (6,)) with A p <= b exactly inside the box."""
         a = np.vstack([self.axes_enu, -self.axes_enu])
         b = np.concatenate([self.axes_enu @ self.center_enu_m, -(self.axes_enu @ self.center_enu_m)])
         return a, b + np.concatenate([self.half_extent_m, self.half_extent_m])
 
-    def corners_enu_m(self) -> np.ndarray:
+    def corners_enu_m(self) -> NDArray[np.float64]:
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
-        return self.center_enu_m + (signs * self.half_extent_m) @ self.axes_enu
+        corners: NDArray[np.float64] = self.center_enu_m + (signs * self.half_extent_m) @ self.axes_enu
+        return corners
 
 
-def _frame(direction: np.ndarray) -> np.ndarray:
+def _frame(direction: NDArray[np.float64]) -> NDArray[np.float64]:
     u = direction / np.linalg.norm(direction)
     helper = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
     v = np.cross(helper, u)
@@ -43,7 +45,7 @@ def _frame(direction: np.ndarray) -> np.ndarray:
 
 
 def build_corridor(
-    scene: CraneScene, path_enu_m: np.ndarray, half_width_m: float, margin_m: float
+    scene: CraneScene, path_enu_m: NDArray[np.float64], half_width_m: float, margin_m: float
 ) -> list[CorridorBox]:
     """One collision-free box per segment of the polyline ``path_enu_m`` (P, 3)."""
     pts = np.asarray(path_enu_m, dtype=float)
@@ -54,7 +56,7 @@ def build_corridor(
 
 
 def segment_box(
-    p0_m: np.ndarray, p1_m: np.ndarray, half_width_m: float, end_margin_m: float | None = None
+    p0_m: NDArray[np.float64], p1_m: NDArray[np.float64], half_width_m: float, end_margin_m: float | None = None
 ) -> CorridorBox:
     """The box aligned with p0 -> p1: ``half_width_m`` to each side, ``end_margin_m`` (default the half-width)
     beyond both ends."""

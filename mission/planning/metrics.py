@@ -9,8 +9,10 @@ refined with a bounded scalar search to give the actual minimum.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
 from mavshared.geometry import point_to_polyline_distance
@@ -33,18 +35,22 @@ class TrajectoryMetrics:
     acceleration_limit_m_s2: float
     duration_s: float
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
 
-def sample_times(traj: PiecewisePolynomial, spacing_m: float, max_speed_m_s: float) -> np.ndarray:
+def sample_times(traj: PiecewisePolynomial, spacing_m: float, max_speed_m_s: float) -> NDArray[np.float64]:
     dt = spacing_m / max(max_speed_m_s, 1e-6)
     n = max(2, int(np.ceil(traj.duration_s / dt)) + 1)
     return np.linspace(0.0, traj.duration_s, n)
 
 
 def continuous_min_clearance(
-    scene: CraneScene, traj: PiecewisePolynomial, t_s: np.ndarray, positions_m: np.ndarray, refine: int = 8
+    scene: CraneScene,
+    traj: PiecewisePolynomial,
+    t_s: NDArray[np.float64],
+    positions_m: NDArray[np.float64],
+    refine: int = 8,
 ) -> tuple[float, float]:
     """(refined minimum clearance, certified lower bound) of the trajectory against the crane."""
     d = scene.signed_distance(positions_m)
@@ -71,7 +77,7 @@ def continuous_min_clearance(
 
 def trajectory_metrics(
     traj: PiecewisePolynomial,
-    astar_path_m: np.ndarray,
+    astar_path_m: NDArray[np.float64],
     scene: CraneScene,
     margin_m: float,
     speed_limit_m_s: float,

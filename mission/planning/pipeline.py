@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from mavshared.errors import ConfigError, MissionError
 from mission.config import CraneConfig
@@ -25,6 +26,7 @@ from mission.planning.corridor import CorridorBox, build_corridor
 from mission.planning.metrics import TrajectoryMetrics, trajectory_metrics
 from mission.planning.minsnap import (
     CorridorInfeasibleError,
+    CorridorReport,
     KinematicLimits,
     allocate_durations,
     corridor_min_snap,
@@ -45,26 +47,26 @@ class Plan:
     config: CraneConfig
     camera: CameraModel
     viewpoints: list[Viewpoint]  # in visit order
-    start_enu_m: np.ndarray  # the take-off point at take-off altitude: where the trajectory starts and ends
+    start_enu_m: NDArray[np.float64]  # the take-off point at take-off altitude: where the trajectory starts and ends
     legs: list[Leg]
-    corrected_legs: list[np.ndarray]
+    corrected_legs: list[NDArray[np.float64]]
     corridors: list[list[CorridorBox]]
     before: PiecewisePolynomial
     after: PiecewisePolynomial
     before_metrics: TrajectoryMetrics
     after_metrics: TrajectoryMetrics
     corridor_contained: bool
-    viewpoint_times_s: np.ndarray  # (V,) start of the hover at each viewpoint on ``after``
+    viewpoint_times_s: NDArray[np.float64]  # (V,) start of the hover at each viewpoint on ``after``
     timings_ms: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)  # plausibility: the plan is made, but a person should look
 
     @property
-    def astar_path_enu_m(self) -> np.ndarray:
+    def astar_path_enu_m(self) -> NDArray[np.float64]:
         """The whole pruned A* path as one polyline."""
         return _join([leg.pruned_enu_m for leg in self.legs])
 
     @property
-    def corrected_path_enu_m(self) -> np.ndarray:
+    def corrected_path_enu_m(self) -> NDArray[np.float64]:
         return _join(self.corrected_legs)
 
     @property
@@ -72,7 +74,7 @@ class Plan:
         return self.camera.working_distance_m
 
 
-def _join(polylines: list[np.ndarray]) -> np.ndarray:
+def _join(polylines: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     return np.vstack([polylines[0]] + [p[1:] for p in polylines[1:]])
 
 
@@ -83,7 +85,7 @@ def concatenate(pieces: list[PiecewisePolynomial]) -> PiecewisePolynomial:
     )
 
 
-def hover(position_m: np.ndarray, duration_s: float, order: int = 8) -> PiecewisePolynomial:
+def hover(position_m: NDArray[np.float64], duration_s: float, order: int = 8) -> PiecewisePolynomial:
     """A constant-position segment (all derivatives zero) of ``duration_s``."""
     coeffs = np.zeros((1, order, 3))
     coeffs[0, 0] = position_m
@@ -91,14 +93,14 @@ def hover(position_m: np.ndarray, duration_s: float, order: int = 8) -> Piecewis
 
 
 def _leg_trajectory(
-    waypoints: np.ndarray, v_max: float, a_max: float, vertical: KinematicLimits | None = None
+    waypoints: NDArray[np.float64], v_max: float, a_max: float, vertical: KinematicLimits | None = None
 ) -> PiecewisePolynomial:
     return min_snap(waypoints, allocate_durations(waypoints, v_max, a_max, vertical=vertical))
 
 
 def _assemble(
-    legs: list[PiecewisePolynomial], stops: np.ndarray, hold_s: float
-) -> tuple[PiecewisePolynomial, np.ndarray]:
+    legs: list[PiecewisePolynomial], stops: NDArray[np.float64], hold_s: float
+) -> tuple[PiecewisePolynomial, NDArray[np.float64]]:
     """Legs with a hover at every intermediate stop (the viewpoints); returns the hover start times."""
     pieces, hover_t, t = [], [], 0.0
     for k, leg in enumerate(legs):
@@ -112,7 +114,9 @@ def _assemble(
     return concatenate(pieces), np.array(hover_t)
 
 
-def _corridor_leg(path: np.ndarray, durations: np.ndarray, boxes: list[CorridorBox], name: str):
+def _corridor_leg(
+    path: NDArray[np.float64], durations: NDArray[np.float64], boxes: list[CorridorBox], name: str
+) -> tuple[PiecewisePolynomial, CorridorReport]:
     """Corridor QP continuous through snap; where thin boxes at sharp corners leave no such curve, through jerk
     (eq. 14's requirement). Fails naming the leg if neither exists."""
     halfspaces = [b.halfspaces() for b in boxes]
@@ -143,12 +147,14 @@ def plausibility_warnings(config: CraneConfig, viewpoints: list[Viewpoint]) -> l
     return out
 
 
-def check_takeoff_point(config: CraneConfig, scene: CraneScene, start_m, what: str = "route.start_m") -> None:
+def check_takeoff_point(
+    config: CraneConfig, scene: CraneScene, start_m: ArrayLike, what: str = "route.start_m"
+) -> None:
     """The take-off column (the ground point ``start_m``, crane frame, up to the take-off altitude) must keep the
     safety margin from the structure: a ``ConfigError`` naming ``what`` and its coordinates otherwise."""
-    start_m = np.asarray(start_m, dtype=float)
+    start = np.asarray(start_m, dtype=float)
     z = np.linspace(0.0, config.route.takeoff_altitude_m, 16)
-    column = np.column_stack([np.full_like(z, start_m[0]), np.full_like(z, start_m[1]), start_m[2] + z])
+    column = np.column_stack([np.full_like(z, start[0]), np.full_like(z, start[1]), start[2] + z])
     d = scene.signed_distance(crane_to_enu(column, config.site.heading_deg))
     k = int(np.argmin(d))
     margin = config.planning.safety_margin_m
@@ -156,12 +162,14 @@ def check_takeoff_point(config: CraneConfig, scene: CraneScene, start_m, what: s
         name, _ = scene.nearest_solid(crane_to_enu(column[k], config.site.heading_deg))
         where = "inside" if d[k] < 0 else f"{d[k]:.2f} m from"
         raise ConfigError(
-            f"{what}: take-off point ({start_m[0]:g}, {start_m[1]:g}, {start_m[2]:g}) m is {where} "
+            f"{what}: take-off point ({start[0]:g}, {start[1]:g}, {start[2]:g}) m is {where} "
             f"solid '{name}' at {z[k]:.1f} m up (planning.safety_margin_m {margin:g} m): move it"
         )
 
 
-def plan_mission(config: CraneConfig, order: list[str] | None = None, start_m: tuple | None = None) -> Plan:
+def plan_mission(
+    config: CraneConfig, order: list[str] | None = None, start_m: tuple[float, float, float] | None = None
+) -> Plan:
     """Plan the inspection of ``config``. ``order``/``start_m`` override the route (for the experiments)."""
     timings: dict[str, float] = {}
     clock = time.perf_counter()

@@ -11,8 +11,10 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mavshared.errors import MissionError
 from mission.config import parse_config
@@ -27,8 +29,13 @@ PLAN_FILE = "plan.json"
 FORMAT_VERSION = 1
 
 
-def plan_to_dict(plan: Plan) -> dict:
-    arr = lambda a: np.asarray(a).tolist()  # noqa: E731
+def _listed(a: ArrayLike) -> Any:
+    """An array as nested JSON lists."""
+    return np.asarray(a).tolist()
+
+
+def plan_to_dict(plan: Plan) -> dict[str, Any]:
+    arr = _listed
     return {
         "format": "crane-mission-plan",
         "version": FORMAT_VERSION,
@@ -81,7 +88,7 @@ def plan_to_dict(plan: Plan) -> dict:
     }
 
 
-def plan_from_dict(data: dict, source: str = "plan") -> Plan:
+def plan_from_dict(data: dict[str, Any], source: str = "plan") -> Plan:
     if data.get("format") != "crane-mission-plan":
         raise MissionError(f"{source}: not a crane-mission plan file")
     if data.get("version") != FORMAT_VERSION:

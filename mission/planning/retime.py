@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +51,7 @@ class Retiming:
         names = [leg.bound_by for leg in self.legs if leg.factor > 1.0 and leg.bound_by]
         return sorted(set(names), key=lambda n: (-names.count(n), n))
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {
             "duration_before_s": round(self.duration_before_s, 3),
             "duration_after_s": round(self.duration_after_s, 3),

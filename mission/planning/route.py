@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import tcod.path
+from numpy.typing import NDArray
 
 from mavshared.errors import MissionError
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
@@ -35,11 +36,13 @@ class Leg:
 
     start_name: str
     end_name: str
-    grid_path_enu_m: np.ndarray  # (K, 3): stop, free cell centres found by A*, stop
-    pruned_enu_m: np.ndarray  # (P, 3): the same after line-of-sight pruning
+    grid_path_enu_m: NDArray[np.float64]  # (K, 3): stop, free cell centres found by A*, stop
+    pruned_enu_m: NDArray[np.float64]  # (P, 3): the same after line-of-sight pruning
 
 
-def astar_cells(free: np.ndarray, start: tuple[int, int, int], goal: tuple[int, int, int]) -> np.ndarray | None:
+def astar_cells(
+    free: NDArray[np.bool_], start: tuple[int, int, int], goal: tuple[int, int, int]
+) -> NDArray[np.intp] | None:
     """Shortest 26-connected path of cell indices (K, 3) from start to goal over ``free`` cells, or None."""
     order = np.array(_AXIS_ORDER)
     grid = np.ascontiguousarray(free.transpose(order), dtype=np.int8)
@@ -52,16 +55,18 @@ def astar_cells(free: np.ndarray, start: tuple[int, int, int], goal: tuple[int, 
     # an unreachable goal comes back as the goal alone
     if len(path) == 0 or tuple(path[0]) != tuple(int(start[i]) for i in order):
         return None
-    return path[:, np.argsort(order)]
+    return path[:, np.argsort(order)].astype(np.intp)
 
 
-def path_cost(cells: np.ndarray) -> int:
+def path_cost(cells: NDArray[np.intp]) -> int:
     """Integer cost of a cell path with the A* step costs (for optimality checks)."""
     steps = np.abs(np.diff(cells, axis=0)).sum(axis=1)
     return int(np.sum(np.take(STEP_COST, steps)))
 
 
-def _entry_cell(vmap: VoxelMap, scene: CraneScene, point: np.ndarray, margin_m: float, name: str) -> np.ndarray:
+def _entry_cell(
+    vmap: VoxelMap, scene: CraneScene, point: NDArray[np.float64], margin_m: float, name: str
+) -> NDArray[np.intp]:
     """The nearest free cell that can be reached from ``point`` in a straight, safe line."""
     if not vmap.contains(point):
         raise MissionError(f"route: {name} at {np.round(point, 2).tolist()} is outside the voxel map")
@@ -78,26 +83,34 @@ def _entry_cell(vmap: VoxelMap, scene: CraneScene, point: np.ndarray, margin_m: 
         clear = segment_clearance_lower_bound(scene, np.repeat(point[None], len(order), 0), centres[order], 0.1)
         ok = np.flatnonzero(clear >= margin_m)
         if len(ok):
-            return cells[order[ok[0]]]
+            cell: NDArray[np.intp] = cells[order[ok[0]]]
+            return cell
     raise MissionError(f"route: {name} has no free voxel nearby (too close to the structure or the ground)")
 
 
-def plan_leg_cells(vmap: VoxelMap, start_cell: np.ndarray, goal_cell: np.ndarray) -> np.ndarray | None:
+def plan_leg_cells(
+    vmap: VoxelMap, start_cell: NDArray[np.intp], goal_cell: NDArray[np.intp]
+) -> NDArray[np.intp] | None:
     """A* in a window around both ends, widened to the whole map if the window has no path."""
     lo = np.maximum(np.minimum(start_cell, goal_cell) - _WINDOW_PAD_CELLS, 0)
     hi = np.minimum(np.maximum(start_cell, goal_cell) + _WINDOW_PAD_CELLS + 1, np.array(vmap.shape))
     window = vmap.free[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]]
     cells = astar_cells(window, tuple(start_cell - lo), tuple(goal_cell - lo))
     if cells is not None:
-        return cells + lo
+        shifted: NDArray[np.intp] = cells + lo
+        return shifted
     if np.all(lo == 0) and np.all(hi == np.array(vmap.shape)):
         return None
     return astar_cells(vmap.free, tuple(start_cell), tuple(goal_cell))
 
 
 def prune_line_of_sight(
-    scene: CraneScene, points_enu_m: np.ndarray, margin_m: float, shortcut_margin_m: float, step_m: float = 0.25
-) -> np.ndarray:
+    scene: CraneScene,
+    points_enu_m: NDArray[np.float64],
+    margin_m: float,
+    shortcut_margin_m: float,
+    step_m: float = 0.25,
+) -> NDArray[np.float64]:
     """Greedy string pulling: from each kept point jump to the furthest point visible with ``shortcut_margin_m``.
 
     The next point is always reachable (consecutive points of an A* path keep ``margin_m`` by construction of
@@ -122,7 +135,7 @@ def prune_line_of_sight(
     return pts[kept]
 
 
-def optimise_order(start_enu_m: np.ndarray, stops_enu_m: np.ndarray) -> np.ndarray:
+def optimise_order(start_enu_m: NDArray[np.float64], stops_enu_m: NDArray[np.float64]) -> NDArray[np.intp]:
     """A short closed tour start -> all stops -> start: nearest neighbour, then 2-opt (Euclidean lengths)."""
     pts = np.vstack([start_enu_m[None], stops_enu_m])
     dist = np.linalg.norm(pts[:, None] - pts[None], axis=2)
@@ -144,13 +157,13 @@ def optimise_order(start_enu_m: np.ndarray, stops_enu_m: np.ndarray) -> np.ndarr
                 if delta < -1e-9:
                     tour[a : b + 1] = tour[a : b + 1][::-1]
                     improved = True
-    return np.array(tour[1:-1]) - 1
+    return np.array(tour[1:-1], dtype=np.intp) - 1
 
 
 def plan_route(
     vmap: VoxelMap,
     scene: CraneScene,
-    stops_enu_m: np.ndarray,
+    stops_enu_m: NDArray[np.float64],
     stop_names: list[str],
     margin_m: float,
     shortcut_margin_m: float,

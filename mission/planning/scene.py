@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mission.config import BoxSolid, CraneConfig, CylinderSolid
 from mission.frames import crane_to_enu_rotation
@@ -17,7 +18,7 @@ from mission.frames import crane_to_enu_rotation
 _CHUNK = 65536
 
 
-def _box_axes(yaw_deg: float, pitch_deg: float) -> np.ndarray:
+def _box_axes(yaw_deg: float, pitch_deg: float) -> NDArray[np.float64]:
     """Columns are the box's own x, y, z axes in the crane frame: x elevated by pitch after yaw about z."""
     y, p = np.radians(yaw_deg), np.radians(pitch_deg)
     x_axis = np.array([np.cos(p) * np.cos(y), np.cos(p) * np.sin(y), np.sin(p)])
@@ -30,13 +31,13 @@ class CraneScene:
     """Boxes and cylinders of the crane in ENU metres, as arrays for vectorised distance queries."""
 
     names: tuple[str, ...]
-    box_center_enu_m: np.ndarray  # (B, 3)
-    box_axes_enu: np.ndarray  # (B, 3, 3), columns are the box axes
-    box_half_m: np.ndarray  # (B, 3)
-    cyl_start_enu_m: np.ndarray  # (C, 3)
-    cyl_axis_enu: np.ndarray  # (C, 3) unit
-    cyl_length_m: np.ndarray  # (C,)
-    cyl_radius_m: np.ndarray  # (C,)
+    box_center_enu_m: NDArray[np.float64]  # (B, 3)
+    box_axes_enu: NDArray[np.float64]  # (B, 3, 3), columns are the box axes
+    box_half_m: NDArray[np.float64]  # (B, 3)
+    cyl_start_enu_m: NDArray[np.float64]  # (C, 3)
+    cyl_axis_enu: NDArray[np.float64]  # (C, 3) unit
+    cyl_length_m: NDArray[np.float64]  # (C,)
+    cyl_radius_m: NDArray[np.float64]  # (C,)
 
     @classmethod
     def from_config(cls, config: CraneConfig) -> CraneScene:
@@ -60,7 +61,7 @@ class CraneScene:
             cyl_radius_m=np.array([c.radius_m for c in cyls]),
         )
 
-    def bounds_enu_m(self) -> tuple[np.ndarray, np.ndarray]:
+    def bounds_enu_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Axis-aligned bounding box (lower, upper) of all solids."""
         lo, hi = self.solid_bounds_enu_m()
         return lo.min(axis=0), hi.max(axis=0)
@@ -69,7 +70,7 @@ class CraneScene:
     def num_boxes(self) -> int:
         return len(self.box_half_m)
 
-    def solid_bounds_enu_m(self) -> tuple[np.ndarray, np.ndarray]:
+    def solid_bounds_enu_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Axis-aligned bounds (lower (S, 3), upper (S, 3)) of each solid, boxes first."""
         box_extent = np.einsum("bij,bj->bi", np.abs(self.box_axes_enu), self.box_half_m)
         ends = np.stack([self.cyl_start_enu_m, self.cyl_start_enu_m + self.cyl_axis_enu * self.cyl_length_m[:, None]])
@@ -79,7 +80,9 @@ class CraneScene:
         hi = np.concatenate([self.box_center_enu_m + box_extent, ends.max(axis=0) + cyl_extent])
         return lo, hi
 
-    def per_solid_distance(self, points_enu_m: np.ndarray, solids: slice | np.ndarray = slice(None)) -> np.ndarray:
+    def per_solid_distance(
+        self, points_enu_m: NDArray[np.float64], solids: slice | NDArray[np.intp] = slice(None)
+    ) -> NDArray[np.float64]:
         """Signed distance (M, S) from each point to each selected solid (indices over boxes first, then cylinders)."""
         p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
         sel = np.arange(self.num_boxes + len(self.cyl_radius_m))[solids]
@@ -99,7 +102,7 @@ class CraneScene:
         cyl = np.linalg.norm(np.maximum(d, 0.0), axis=2) + np.minimum(d.max(axis=2), 0.0)
         return np.concatenate([box, cyl], axis=1)
 
-    def signed_distance(self, points_enu_m: np.ndarray) -> np.ndarray:
+    def signed_distance(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Signed distance (M,) from each point to the crane (min over solids), positive outside."""
         p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
         out = np.empty(len(p))
@@ -107,7 +110,7 @@ class CraneScene:
             out[i : i + _CHUNK] = self.per_solid_distance(p[i : i + _CHUNK]).min(axis=1)
         return out
 
-    def nearest_solid(self, point_enu_m: np.ndarray) -> tuple[str, float]:
+    def nearest_solid(self, point_enu_m: NDArray[np.float64]) -> tuple[str, float]:
         """Name of the solid nearest to one point, and its signed distance."""
         d = self.per_solid_distance(np.asarray(point_enu_m)[None])[0]
         i = int(np.argmin(d))
@@ -116,11 +119,11 @@ class CraneScene:
 
 def segment_clearance_lower_bound(
     scene: CraneScene,
-    a_enu_m: np.ndarray,
-    b_enu_m: np.ndarray,
+    a_enu_m: NDArray[np.float64],
+    b_enu_m: NDArray[np.float64],
     step_m: float = 0.1,
-    solids: np.ndarray | None = None,
-) -> np.ndarray:
+    solids: NDArray[np.intp] | None = None,
+) -> NDArray[np.float64]:
     """Certified lower bound of the clearance of straight segments a->b (K, 3 each): min SDF over samples minus h/2.
 
     Uses the 1-Lipschitz property of the distance field; ``step_m`` bounds the sample spacing h. ``solids``: only
@@ -142,4 +145,5 @@ def segment_clearance_lower_bound(
         d = scene.per_solid_distance(pts, np.asarray(solids)).min(axis=1)
     mins = np.full(len(a), np.inf)
     np.minimum.at(mins, seg, d)
-    return mins - (length / n) / 2
+    bound: NDArray[np.float64] = mins - (length / n) / 2
+    return bound

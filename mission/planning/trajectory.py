@@ -7,10 +7,13 @@ in: the planner works in local ENU metres, so positions are ENU m, velocities m/
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from math import factorial
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 MAX_DERIVATIVE = 4  # position .. snap, the orders the minimum-snap objective (eq. 9-10) talks about
 
@@ -23,8 +26,8 @@ class PiecewisePolynomial:
     durations_s: (N,) segment durations, all > 0.
     """
 
-    coeffs: np.ndarray
-    durations_s: np.ndarray
+    coeffs: NDArray[np.float64]
+    durations_s: NDArray[np.float64]
 
     def __post_init__(self) -> None:
         coeffs = np.asarray(self.coeffs, dtype=float)
@@ -56,12 +59,12 @@ class PiecewisePolynomial:
         return float(self.durations_s.sum())
 
     @property
-    def segment_times_s(self) -> np.ndarray:
+    def segment_times_s(self) -> NDArray[np.float64]:
         """(N+1,) cumulative segment boundaries, starting at 0."""
         return np.concatenate(([0.0], np.cumsum(self.durations_s)))
 
     @property
-    def waypoints_m(self) -> np.ndarray:
+    def waypoints_m(self) -> NDArray[np.float64]:
         """(N+1, 3) positions at the segment boundaries (the start of each segment, then the end of the last)."""
         starts = self.coeffs[:, 0, :]
         end = self.evaluate(self.duration_s)
@@ -73,7 +76,7 @@ class PiecewisePolynomial:
             raise IndexError(f"segment index {i} out of range for {self.num_segments} segments")
         return PiecewisePolynomial(self.coeffs[i : i + 1].copy(), self.durations_s[i : i + 1].copy())
 
-    def evaluate(self, t_s: float | np.ndarray, derivative: int = 0) -> np.ndarray:
+    def evaluate(self, t_s: float | NDArray[np.float64], derivative: int = 0) -> NDArray[np.float64]:
         """(len(t), 3) value of the given derivative (0 position .. 4 snap) at global times t_s.
 
         t_s is clamped to [0, duration_s]; a time exactly on a joint belongs to the later segment (both agree for
@@ -97,12 +100,12 @@ class PiecewisePolynomial:
         falling = np.array([factorial(k) // factorial(k - d) for k in powers], dtype=float)
         dcoeffs = self.coeffs[:, d:, :] * falling[None, :, None]  # (N, n-d+1, 3)
         sel = dcoeffs[idx]  # (M, n-d+1, 3)
-        out = sel[:, -1, :].copy()
+        out: NDArray[np.float64] = sel[:, -1, :].copy()
         for k in range(sel.shape[1] - 2, -1, -1):
             out = out * tau + sel[:, k, :]
         return out
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict (plain lists); from_dict(to_dict()) round-trips exactly."""
         return {
             "type": "PiecewisePolynomial",
@@ -112,7 +115,7 @@ class PiecewisePolynomial:
         }
 
     @classmethod
-    def from_dict(cls, data: dict) -> PiecewisePolynomial:
+    def from_dict(cls, data: Mapping[str, Any]) -> PiecewisePolynomial:
         try:
             coeffs = np.asarray(data["coeffs"], dtype=float)
             durations_s = np.asarray(data["durations_s"], dtype=float)

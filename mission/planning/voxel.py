@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from mavshared.errors import ConfigError
 from mission.planning.scene import CraneScene
@@ -18,25 +19,27 @@ from mission.planning.scene import CraneScene
 
 @dataclass(frozen=True)
 class VoxelMap:
-    origin_enu_m: np.ndarray  # centre of cell (0, 0, 0)
+    origin_enu_m: NDArray[np.float64]  # centre of cell (0, 0, 0)
     voxel_m: float
-    free: np.ndarray  # (nx, ny, nz) bool, True where the UAV centre may be
+    free: NDArray[np.bool_]  # (nx, ny, nz) bool, True where the UAV centre may be
     inflation_m: float
 
     @property
     def shape(self) -> tuple[int, int, int]:
         return self.free.shape
 
-    def center(self, index: np.ndarray) -> np.ndarray:
+    def center(self, index: ArrayLike) -> NDArray[np.float64]:
         """ENU centre (..., 3) of cell indices (..., 3)."""
-        return self.origin_enu_m + np.asarray(index) * self.voxel_m
+        centre: NDArray[np.float64] = self.origin_enu_m + np.asarray(index) * self.voxel_m
+        return centre
 
-    def index(self, point_enu_m: np.ndarray) -> np.ndarray:
+    def index(self, point_enu_m: ArrayLike) -> NDArray[np.intp]:
         """Nearest cell index (..., 3) of ENU points, clipped to the grid."""
-        idx = np.rint((np.asarray(point_enu_m) - self.origin_enu_m) / self.voxel_m).astype(int)
-        return np.clip(idx, 0, np.array(self.shape) - 1)
+        idx = np.rint((np.asarray(point_enu_m) - self.origin_enu_m) / self.voxel_m).astype(np.intp)
+        clipped: NDArray[np.intp] = np.clip(idx, 0, np.array(self.shape) - 1)
+        return clipped
 
-    def contains(self, point_enu_m: np.ndarray) -> bool:
+    def contains(self, point_enu_m: ArrayLike) -> bool:
         idx = np.rint((np.asarray(point_enu_m) - self.origin_enu_m) / self.voxel_m)
         return bool(np.all(idx >= 0) and np.all(idx < np.array(self.shape)))
 
@@ -51,7 +54,7 @@ def build_voxel_map(
     voxel_m: float,
     safety_margin_m: float,
     min_altitude_m: float,
-    include_points_enu_m: np.ndarray,
+    include_points_enu_m: NDArray[np.float64],
     padding_m: float,
 ) -> VoxelMap:
     """Rasterise the scene over its bounds and the given points, padded; the ground (z=0) bounds the grid."""
