@@ -19,4 +19,5 @@ repos:
         entry: mypy
         language: system
         types_or: [python, pyi]
+        pass_filenames: false  # mypy checks the files [tool.mypy] names, not only the changed ones
         require_serial: true
