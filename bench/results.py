@@ -56,6 +56,8 @@ BENCHES: tuple[Bench, ...] = (
     Bench("plan-speed", "Planning", "`mission plan` wall time and stage timings", (PY, "bench/plan.py")),
     Bench("minsnap", "Planning", "Minimum snap and corridor QP solve times (peers when the bench extra is installed)",
           (PY, "bench/minsnap.py")),
+    Bench("crew-files", "Field outputs", "What each crew tool's loader keeps of our .plan / .waypoints, both cranes "
+          "x PX4 / ArduPilot, and the clearance of the kept path", (PY, "bench/crew_files.py")),
     Bench("demo", "Flight on the built-in SITL", "`mission demo`: PX4 flavour, autopilot-true, offboard then AUTO",
           (*MISSION, "demo", "--out", "{tmp}"), json_file="report.json"),
     Bench("fly-ardupilot", "Flight on the built-in SITL", "ArduPilot flavour, autopilot-true, offboard (GUIDED)",
