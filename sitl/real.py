@@ -39,6 +39,8 @@ CONNECT_URL = {PX4: "udp:127.0.0.1:14540", ARDUPILOT: "tcp:127.0.0.1:5760"}
 PX4_ONBOARD_CAMERA_PORTS = (14030, 14280)
 #: ArduCopter's SERIAL1 (a second MAVLink port: a companion or MAVLink camera connects there)
 ARDUPILOT_SERIAL1_URL = "tcp:127.0.0.1:5762"
+#: vehicle state and the staged PX4 tree (``$CRANE_REAL_STATE`` overrides): outside /tmp, which PX4 runs without
+STATE_DIR_DEFAULT = "/var/tmp/crane-real"
 
 
 def nice_prefix() -> list[str]:
@@ -124,31 +126,44 @@ def unavailable_reason(flavour: str) -> str | None:
             return f"{tool} is not installed (util-linux / iproute2): needed for a private network namespace"
     if os.geteuid() != 0:
         return "a private network namespace needs root (unshare -n)"
+    state = Path(os.environ.get("CRANE_REAL_STATE", STATE_DIR_DEFAULT))
+    if flavour == PX4 and (state == Path("/tmp") or _under_tmp(state)):
+        return (
+            f"CRANE_REAL_STATE={state} is under /tmp, which PX4 runs without (a private /tmp): use a folder outside it"
+        )
     return None
 
 
 def stage_px4(root: Path | None = None, cache: Path | None = None) -> Path:
     """A runnable PX4 SIH tree: ``run``, ``etc`` and ``bin/px4`` linked to the originals, ``bin/px4-*`` as symlinks
-    to ``px4`` (what PX4's build makes them). Returns the folder holding ``run``."""
+    to ``px4`` (what PX4's build makes them). Returns the folder holding ``run``.
+
+    PX4 runs with a private ``/tmp`` (``RealAutopilot.start``), where nothing of the real ``/tmp`` is seen: the
+    links go to the originals with every link on the way resolved (a checkout under ``/tmp`` reaches
+    ``../shared`` through ``/tmp``), and originals that are themselves under ``/tmp`` are copied (4 MB)."""
     root = root or autopilots_dir()
     if root is None:
         raise RealAutopilotUnavailable(unavailable_reason(PX4) or "no PX4")
-    src = root / "px4-sih"
+    src = (root / "px4-sih").resolve()
     cache = cache or _state_dir() / "px4-sih"
     stamp = cache / ".source"
-    if stamp.exists() and stamp.read_text() == str(src.resolve()) and (cache / "bin" / "px4").exists():
+    if stamp.exists() and stamp.read_text() == str(src) and _runnable_without_tmp(cache):
         return cache
+    place = shutil.copy2 if _under_tmp(src) else os.symlink
     tmp = Path(tempfile.mkdtemp(prefix=".px4stage-", dir=cache.parent))
     (tmp / "bin").mkdir()
-    (tmp / "etc").symlink_to(src / "etc")
-    (tmp / "run").symlink_to(src / "run")
+    if _under_tmp(src):
+        shutil.copytree(src / "etc", tmp / "etc", symlinks=False)
+    else:
+        (tmp / "etc").symlink_to(src / "etc")
+    place(src / "run", tmp / "run")
     for f in (src / "bin").iterdir():
         link = tmp / "bin" / f.name
         if f.name.startswith("px4-") and f.stat().st_size < 64 and f.read_text(errors="replace").strip() == "px4":
             link.symlink_to("px4")
         else:
-            link.symlink_to(f)
-    (tmp / ".source").write_text(str(src.resolve()))
+            place(f, link)
+    (tmp / ".source").write_text(str(src))
     shutil.rmtree(cache, ignore_errors=True)
     try:
         tmp.rename(cache)
@@ -157,9 +172,20 @@ def stage_px4(root: Path | None = None, cache: Path | None = None) -> Path:
     return cache
 
 
+def _under_tmp(path: Path) -> bool:
+    """Whether ``path`` (links resolved) is inside ``/tmp``, which PX4's private ``/tmp`` hides."""
+    return Path("/tmp") in path.resolve().parents
+
+
+def _runnable_without_tmp(stage: Path) -> bool:
+    """Whether a staged tree reaches nothing through ``/tmp`` (a stage made from a checkout under ``/tmp`` by a
+    version that linked without resolving cannot run)."""
+    return (stage / "bin" / "px4").exists() and not any(_under_tmp(stage / name) for name in ("run", "etc", "bin/px4"))
+
+
 def _state_dir() -> Path:
     """Where vehicles keep their state and the staged PX4 tree: outside /tmp (PX4 gets a private /tmp)."""
-    d = Path(os.environ.get("CRANE_REAL_STATE", "/var/tmp/crane-real"))
+    d = Path(os.environ.get("CRANE_REAL_STATE", STATE_DIR_DEFAULT))
     d.mkdir(parents=True, exist_ok=True)
     return d
 

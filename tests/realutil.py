@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -128,3 +129,64 @@ def stop_camera_process(proc: subprocess.Popen) -> str:
         proc.wait()
     proc.reader.join(5)
     return "".join(proc.lines)
+
+
+# ---------------------------------------------------------------------------------------------- a ground station
+#: MAV_MISSION_ACCEPTED
+MISSION_ACCEPTED = 0
+
+
+def gcs_connect(ap: RealAutopilot):
+    """A plain pymavlink link to the vehicle where a ground station sits: PX4's GCS port (it sends to udp 14550,
+    px4-rc.mavlink), ArduCopter's SERIAL2 (tcp 5763); as QGroundControl, system 255 component 190. Opened inside
+    the vehicle's namespace; the product's own links (14540, 5760) stay free for ``mission fly``."""
+    from pymavlink import mavutil
+
+    url = "udpin:127.0.0.1:14550" if ap.flavour == "px4" else "tcp:127.0.0.1:5763"
+    with ap.ns.entered():
+        conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, autoreconnect=False, retries=3)
+    if conn.wait_heartbeat(timeout=60) is None:
+        raise AssertionError(f"no HEARTBEAT on {url}:\n{ap.console()[-1500:]}")
+    return conn
+
+
+def gcs_wait_standby(conn, timeout_wall_s: float = 120.0) -> None:
+    """Until the autopilot's HEARTBEAT says MAV_STATE_STANDBY (booted, ready to take a mission and arm): a crew
+    uploads to a vehicle that is up, and ArduCopter ignores a MISSION_COUNT while it still boots."""
+    deadline = time.monotonic() + timeout_wall_s
+    while time.monotonic() < deadline:
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
+        if hb is not None and hb.autopilot != 8 and hb.system_status == 3:  # not a GCS; MAV_STATE_STANDBY
+            return
+    raise AssertionError("the vehicle never reported MAV_STATE_STANDBY")
+
+
+def gcs_upload(conn, items: list, mission_type: int, timeout_s: float = 1.5, retries: int = 5) -> None:
+    """Upload ``items`` (MISSION_ITEM_INT messages, seq 0..N-1) with the mission protocol as a ground station
+    writes it (mavlink.io mission protocol, QGC PlanManager: MISSION_COUNT, then each MISSION_REQUEST_INT or
+    MISSION_REQUEST answered with its MISSION_ITEM_INT, done at MISSION_ACK); what it sends again when the
+    vehicle is silent ``timeout_s`` (wall time, QGC's 1.5 s ack timeout) is the last message, up to ``retries``
+    times (QGC's 5). Raises on a MISSION_ACK that is not ACCEPTED."""
+    target = (conn.target_system, conn.target_component or 1)
+    last = conn.mav.mission_count_encode(*target, len(items), mission_type)
+    conn.mav.send(last)
+    silent = 0
+    while True:
+        msg = conn.recv_match(
+            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=timeout_s
+        )
+        if msg is None:
+            silent += 1
+            if silent > retries:
+                raise AssertionError(f"mission type {mission_type}: the vehicle went silent during the upload")
+            conn.mav.send(last)
+            continue
+        if getattr(msg, "mission_type", 0) != mission_type or msg.target_system != 255:
+            continue
+        silent = 0
+        if msg.get_type() == "MISSION_ACK":
+            assert msg.type == MISSION_ACCEPTED, f"mission type {mission_type}: MISSION_ACK {msg.type}"
+            return
+        assert 0 <= msg.seq < len(items), f"request for seq {msg.seq} of {len(items)}"
+        last = items[msg.seq]
+        conn.mav.send(last)

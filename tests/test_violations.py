@@ -192,3 +192,32 @@ def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
     rep = mission_report(log, plan)
     assert rep.images_captured == 3
     assert [round(v.working_distance_m, 3) for v in rep.viewpoints] == [round(plan.d_work_m, 3)] * 2
+
+
+def test_an_image_taken_at_its_viewpoint_soon_after_its_waypoint_became_current_is_its_own(plan):
+    """Under load PX4's MISSION_CURRENT came seconds late (real PX4 SIH beside two CPU burners): R5's image, taken
+    at R5 2.4 s after R5's waypoint was reported current, was read as a second image of R6 and R5 had none. Taken
+    where its own viewpoint is, it is that viewpoint's; taken at the one before, the one before's."""
+    from mission.flight.tracking import mission_report
+    from mission.frames import enu_to_geodetic
+
+    site = plan.config.site
+    l9, l8 = plan.viewpoints
+    for taken_at, expect in ((l8, [True, True]), (l9, [True, False])):
+        log = _auto_log(plan, late_current_s=0.0)
+        t_vp = sorted(r["t"] for r in log.records if r["k"] == "reached")
+        for t, vp in ((t_vp[0] + 3.05, l9), (t_vp[1] + 1.0, taken_at)):
+            la, lo, al = enu_to_geodetic(
+                vp.position_enu_m, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m
+            )
+            rel = float(vp.position_enu_m[2] - takeoff_ground_up_m(plan))
+            log.record("cam", t, lla=[float(la), float(lo), float(al)], rel=rel, idx=len(log.captures()), ok=1)
+        log.records.sort(key=lambda r: (r["t"] is not None, r["t"] or 0.0))
+        rep = mission_report(log, plan)
+        assert [v.capture_source == "image" for v in rep.viewpoints] == expect, taken_at.name
+
+
+def takeoff_ground_up_m(plan) -> float:
+    from mission.flight.setpoints import takeoff_ground_enu_m
+
+    return float(takeoff_ground_enu_m(plan)[2])

@@ -226,6 +226,15 @@ def _capture_enu(rec: dict, site) -> np.ndarray:
     )
 
 
+def _nearer_to(capture: dict, a, b, site, up_m: float | None) -> bool:
+    """Whether ``capture`` was taken nearer to viewpoint ``a`` than to viewpoint ``b``; ``up_m``: its height in the
+    mission's frame (``mission_frame_positions``), else the geotag's altitude is used."""
+    p = _capture_enu(capture, site)
+    if up_m is not None:
+        p[2] = up_m
+    return bool(np.linalg.norm(a.position_enu_m - p) < np.linalg.norm(b.position_enu_m - p))
+
+
 def _source(capture: dict) -> str:
     """``capture_source`` of a confirmed image: ``image`` (CAMERA_IMAGE_CAPTURED) or ``feedback`` (CAMERA_FEEDBACK)."""
     return "feedback" if capture.get("k") == "camfb" else "image"
@@ -459,20 +468,31 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     by_vp: dict[str, dict] = {}
     order = [v.name for v in plan.viewpoints]
     hold = plan.config.planning.hold_s
+    anchor = meta.get("altitude_anchor_amsl_m")
+
+    def capture_up_m(c: dict) -> float | None:
+        """The capture's height as the mission's items count it (mission_frame_positions)."""
+        if anchor is not None:
+            return float(home_enu[2]) + float(c["lla"][2]) - float(anchor)
+        return float(home_enu[2]) + float(c["rel"]) if c.get("rel") is not None else None
+
     for c in captures:
         s = seq_at(c["t"])
         name = next((n for n in cseq if s in (cseq[n], vseq[n])), None)
         if name is None:  # no MISSION_CURRENT to go by: the nearest viewpoint
             p = _capture_enu(c, site)
             name = min(plan.viewpoints, key=lambda v: float(np.linalg.norm(v.position_enu_m - p))).name
-        # a camera's image is timed at receipt, and PX4 runs a capture item at once and moves on: MISSION_CURRENT
-        # may already name the next viewpoint's waypoint when the image of this one arrives. An image within the
-        # hold time of that waypoint becoming current cannot be of it (its own capture follows a hold there)
+        # a camera's image is timed when taken, and PX4 runs a capture item at once and moves on: MISSION_CURRENT
+        # may already name the next viewpoint's waypoint when the image of this one is taken. An image within the
+        # hold time of that waypoint becoming current, and taken nearer to the viewpoint before, is of that one
+        # (its own capture follows a hold there). Both: under load MISSION_CURRENT came seconds late (real PX4 SIH,
+        # R5's own image then read as R6's), and a geotag can be 0.9 m off a viewpoint 1.2 m from the one before
         k = order.index(name)
         started = [a for a, _ in windows(vseq[name])]
-        if k > 0 and started and c["t"] - min(started) < hold:
+        early = bool(started) and c["t"] - min(started) < hold
+        if k > 0 and early and _nearer_to(c, plan.viewpoints[k - 1], plan.viewpoints[k], site, capture_up_m(c)):
             if order[k - 1] in by_vp:
-                continue  # a second image of the one before (real PX4, 2026-12-24: two, 1.0 s apart, at R2)
+                continue  # a second image of the one before (real PX4: two 0.4-1.0 s apart at one viewpoint)
             name = order[k - 1]
         by_vp.setdefault(name, c)
     vps = []
