@@ -145,20 +145,20 @@ def gcs_connect(ap: RealAutopilot):
     url = "udpin:127.0.0.1:14550" if ap.flavour == "px4" else "tcp:127.0.0.1:5763"
     with ap.ns.entered():
         conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, autoreconnect=False, retries=3)
-    if conn.wait_heartbeat(timeout=60) is None:
-        raise AssertionError(f"no HEARTBEAT on {url}:\n{ap.console()[-1500:]}")
     return conn
 
 
 def gcs_wait_standby(conn, timeout_wall_s: float = 120.0) -> None:
-    """Until the autopilot's HEARTBEAT says MAV_STATE_STANDBY (booted, ready to take a mission and arm): a crew
-    uploads to a vehicle that is up, and ArduCopter ignores a MISSION_COUNT while it still boots."""
+    """Until the autopilot's HEARTBEAT says MAV_STATE_STANDBY (booted, ready to take a mission and arm), then
+    address it: a crew uploads to a vehicle that is up (ArduCopter ignores a MISSION_COUNT while it still boots),
+    and the first HEARTBEAT on the link may be another component's (the camera's, which PX4 forwards)."""
     deadline = time.monotonic() + timeout_wall_s
     while time.monotonic() < deadline:
         hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
         if hb is not None and hb.autopilot != 8 and hb.system_status == 3:  # not a GCS; MAV_STATE_STANDBY
+            conn.target_system, conn.target_component = hb.get_srcSystem(), hb.get_srcComponent()
             return
-    raise AssertionError("the vehicle never reported MAV_STATE_STANDBY")
+    raise AssertionError("the autopilot never reported MAV_STATE_STANDBY")
 
 
 def gcs_upload(conn, items: list, mission_type: int, timeout_s: float = 1.5, retries: int = 5) -> None:
@@ -167,7 +167,7 @@ def gcs_upload(conn, items: list, mission_type: int, timeout_s: float = 1.5, ret
     MISSION_REQUEST answered with its MISSION_ITEM_INT, done at MISSION_ACK); what it sends again when the
     vehicle is silent ``timeout_s`` (wall time, QGC's 1.5 s ack timeout) is the last message, up to ``retries``
     times (QGC's 5). Raises on a MISSION_ACK that is not ACCEPTED."""
-    target = (conn.target_system, conn.target_component or 1)
+    target = (conn.target_system, conn.target_component)
     last = conn.mav.mission_count_encode(*target, len(items), mission_type)
     conn.mav.send(last)
     silent = 0

@@ -7,7 +7,7 @@ from netutil import ImageLosingRelay
 from realutil import CAMERA_PARAMS, REAL_SPEED, json_out, mission_cli, plan_short, require, start_camera
 
 from mission.flight.flightlog import FlightLog
-from sitl.real import RealAutopilot, wait_heartbeat
+from sitl.real import RealAutopilot, client_priority, wait_heartbeat
 
 
 @pytest.mark.timeout(600)
@@ -53,7 +53,11 @@ def test_an_image_lost_on_the_way_is_recovered_through_the_real_px4(tmp_path):
     plan = plan_short(tmp_path)
     with RealAutopilot("px4", speed=REAL_SPEED) as ap:
         wait_heartbeat(ap)
-        with ap.ns.entered():  # PX4 sends its GCS stream to 14540 of its namespace: the relay takes that port
+        # PX4 sends its GCS stream to 14540 of its namespace: the relay takes that port. It is the client's link, so
+        # its thread runs at the client's priority (sitl.real.client_priority): at the default one, beside two CPU
+        # burners, it fell behind PX4's stream and the kernel dropped datagrams it never read, the image's record
+        # among them (relay.lost read 0: the loss this test makes was not the one that happened)
+        with ap.ns.entered(), client_priority(realtime=True):
             relay = ImageLosingRelay(0, listen=ap.url).start()
         try:
             with start_camera(ap):

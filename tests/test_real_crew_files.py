@@ -162,7 +162,7 @@ def plan_messages(path, flavour: str) -> dict[int, list]:
 def addressed(msgs: list, conn) -> list:
     """The messages with the vehicle as their target."""
     for m in msgs:
-        m.target_system, m.target_component = conn.target_system, conn.target_component or 1
+        m.target_system, m.target_component = conn.target_system, conn.target_component
     return msgs
 
 
