@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
 import subprocess
 import sys
 import threading
@@ -14,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from mission.flight.fidelity import short_crane_config
-from sitl.real import RealAutopilot, unavailable_reason
+from sitl.real import RealAutopilot, client_priority, unavailable_reason
 
 REPO = Path(__file__).resolve().parents[1]
 #: the issue's speed-up for the real vehicles
@@ -145,6 +146,8 @@ def gcs_connect(ap: RealAutopilot):
     url = "udpin:127.0.0.1:14550" if ap.flavour == "px4" else "tcp:127.0.0.1:5763"
     with ap.ns.entered():
         conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, autoreconnect=False, retries=3)
+    if ap.flavour == "px4":  # PX4 streams to it all the time: room for what comes while the test does something else
+        conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
     return conn
 
 
@@ -164,29 +167,37 @@ def gcs_wait_standby(conn, timeout_wall_s: float = 120.0) -> None:
 def gcs_upload(conn, items: list, mission_type: int, timeout_s: float = 1.5, retries: int = 5) -> None:
     """Upload ``items`` (MISSION_ITEM_INT messages, seq 0..N-1) with the mission protocol as a ground station
     writes it (mavlink.io mission protocol, QGC PlanManager: MISSION_COUNT, then each MISSION_REQUEST_INT or
-    MISSION_REQUEST answered with its MISSION_ITEM_INT, done at MISSION_ACK); what it sends again when the
-    vehicle is silent ``timeout_s`` (wall time, QGC's 1.5 s ack timeout) is the last message, up to ``retries``
-    times (QGC's 5). Raises on a MISSION_ACK that is not ACCEPTED."""
+    MISSION_REQUEST answered with its MISSION_ITEM_INT, done at MISSION_ACK); when the vehicle is silent for
+    ``timeout_s`` of its own clock (QGC's 1.5 s ack timeout; time_boot_ms of what it streams: a ground station's
+    wall-clock retries against a vehicle at a speed-up come after PX4's own protocol timeout) it sends the last
+    message again, up to ``retries`` times (QGC's 5). Raises on a MISSION_ACK that is not ACCEPTED. Run at the
+    client's priority (``client_priority``): a starved reader loses the vehicle's requests in a full socket buffer,
+    which a ground station on its own computer does not."""
     target = (conn.target_system, conn.target_component)
     last = conn.mav.mission_count_encode(*target, len(items), mission_type)
-    conn.mav.send(last)
-    silent = 0
-    while True:
-        msg = conn.recv_match(
-            type=["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], blocking=True, timeout=timeout_s
-        )
-        if msg is None:
-            silent += 1
-            if silent > retries:
-                raise AssertionError(f"mission type {mission_type}: the vehicle went silent during the upload")
-            conn.mav.send(last)
-            continue
-        if getattr(msg, "mission_type", 0) != mission_type or msg.target_system != 255:
-            continue
-        silent = 0
-        if msg.get_type() == "MISSION_ACK":
-            assert msg.type == MISSION_ACCEPTED, f"mission type {mission_type}: MISSION_ACK {msg.type}"
-            return
-        assert 0 <= msg.seq < len(items), f"request for seq {msg.seq} of {len(items)}"
-        last = items[msg.seq]
+    replies = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+    with client_priority(realtime=True):
         conn.mav.send(last)
+        silent, sent_ms, now_ms = 0, None, None
+        while True:
+            msg = conn.recv_match(blocking=True, timeout=30.0)
+            assert msg is not None, f"mission type {mission_type}: nothing from the vehicle for 30 s"
+            if msg.get_srcSystem() == target[0] and hasattr(msg, "time_boot_ms"):
+                now_ms = msg.time_boot_ms
+                sent_ms = now_ms if sent_ms is None else sent_ms
+            if msg.get_type() not in replies:
+                if now_ms is not None and now_ms - sent_ms > 1000.0 * timeout_s:
+                    silent += 1
+                    assert silent <= retries, f"mission type {mission_type}: the vehicle went silent in the upload"
+                    conn.mav.send(last)
+                    sent_ms = now_ms
+                continue
+            if getattr(msg, "mission_type", 0) != mission_type or msg.target_system != 255:
+                continue
+            silent, sent_ms = 0, now_ms
+            if msg.get_type() == "MISSION_ACK":
+                assert msg.type == MISSION_ACCEPTED, f"mission type {mission_type}: MISSION_ACK {msg.type}"
+                return
+            assert 0 <= msg.seq < len(items), f"request for seq {msg.seq} of {len(items)}"
+            last = items[msg.seq]
+            conn.mav.send(last)

@@ -27,6 +27,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -43,11 +44,14 @@ from realutil import (
     start_camera,
 )
 
+from mavshared.geometry import point_to_polyline_distance
 from mavshared.mission_item import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
 from mission.flight.download import download
+from mission.flight.flightlog import FlightLog
 from mission.flight.link import connect
 from mission.flight.readback import compare
-from mission.flight.setpoints import takeoff_ground_lla
+from mission.flight.setpoints import home_enu_of, takeoff_ground_lla
+from mission.flight.tracking import mission_frame_positions
 from mission.flight.verified_upload import without_home_slot
 from mission.planning.plan_io import load_plan
 from sitl.real import RealAutopilot, wait_heartbeat
@@ -171,6 +175,21 @@ def as_items(msgs: list, flavour: str) -> list[MissionItem]:
     return without_home_slot([MissionItem.from_msg(m) for m in msgs], flavour, MISSION_TYPE_MISSION)
 
 
+def off_checked_lines_m(log_path, plan) -> float:
+    """The airborne track's farthest distance (m) from the straight lines build_mission checks (home, the climb,
+    the start, every corrected leg), in the frame the mission's items are flown in: what the firmware made of
+    the lines between our waypoints (measured, not asserted: PX4 v1.16 leaves them, issue #23)."""
+    log = FlightLog.load(log_path)
+    meta = log.meta
+    home = home_enu_of(meta["mission_home"], plan)
+    _, track = mission_frame_positions(log, plan, home, meta.get("altitude_anchor_amsl_m"))
+    start = plan.start_enu_m
+    lines = [home, np.array([home[0], home[1], start[2]]), start]
+    lines += [p for leg in plan.corrected_legs for p in leg[1:]]
+    airborne = track[track[:, 2] > home[2] + 0.5]
+    return float(point_to_polyline_distance(airborne, np.array(lines)).max())
+
+
 def export(plan_dir, out, fmt: str, flavour: str) -> None:
     """`mission export PLAN --out FILE --format FMT --autopilot F`, the field guide's command."""
     r = subprocess.run(
@@ -262,6 +281,7 @@ def test_exported_file_flies_on_the_real_autopilot(flavour, crane, flown, crane_
         "closest_to_crane_m": rep["closest_to_crane_m"],
         "margin_m": cfg.safety_margin_m,
         "allowance_m": cfg.corridor_half_width_m,
+        "off_checked_lines_m": round(off_checked_lines_m(log, plan), 2),
         "inspection_duration_s": rep["inspection_duration_s"],
         "wall_s": rep["wall_s"],
         "violations": rep["violations"],

@@ -486,8 +486,9 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         "--mode",
         default="offboard",
         choices=("offboard", "auto"),
-        help="offboard (default): stream the trajectory in OFFBOARD/GUIDED; auto: fly the mission uploaded "
-        "with 'mission upload' in AUTO (checked against this plan first; with --sitl it is uploaded)",
+        help="offboard (default): stream the trajectory in OFFBOARD/GUIDED; auto: fly in AUTO the mission already "
+        "on the vehicle, uploaded by 'mission upload' or by a ground station from an exported .plan/.waypoints "
+        "(read back and checked against this plan first; nothing is uploaded, except with --sitl)",
     )
     f.add_argument(
         "--position-feedback",

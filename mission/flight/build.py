@@ -17,7 +17,8 @@ What each autopilot does with it, and so what we send (``flavour``; docs/mission
   ModeAuto::do_roi -> AutoYaw::set_roi, kept across waypoints, AutoYaw::Mode::ROI). PX4 also gets the heading
   in NAV_WAYPOINT param4 (it flies the waypoint's yaw, MPC_YAW_MODE 0); ArduPilot gets 0 there, what it stores.
 - hold: NAV_WAYPOINT param1. ArduCopter keeps whole seconds (cmd.p1, uint16): it gets ceil(hold_s), so it never
-  holds shorter than planned; PX4 keeps the float.
+  holds shorter than planned; PX4 keeps the float. PX4 also holds VERTEX_HOLD_S_PX4 at each waypoint between
+  viewpoints, so that it flies the checked lines from vertex to vertex (``vertex_hold_s``).
 - acceptance radius: NAV_WAYPOINT param2 on PX4 (0.3 m at viewpoints, 0.5 m when passing); ArduCopter ignores it
   (WPNAV_RADIUS) and gets 0, what it stores.
 - rally point: MAV_FRAME_GLOBAL_RELATIVE_ALT (3) on both: PX4's RTL takes a safe point only in frames 0 and 3
@@ -61,6 +62,9 @@ from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 CMD = mavlink  # MAV_CMD_* constants from pymavlink
 VIEWPOINT_ACCEPTANCE_M = 0.3
 PASS_ACCEPTANCE_M = 0.5
+#: PX4: the hold (s) at every waypoint between viewpoints (``vertex_hold_s``): the vehicle settles on the vertex of
+#: the checked lines before it flies the next line
+VERTEX_HOLD_S_PX4 = 0.5
 #: rally points: PX4 RTL takes safe points in frames 0 and 3 only; ArduPilot returns 3 for 3 and 6
 RALLY_FRAME = FRAME_GLOBAL_RELATIVE_ALT
 #: an AMSL mission (build_mission's home_alt_amsl_m) is flown only while the vehicle's home altitude is within this
@@ -87,12 +91,31 @@ class WaypointParams:
         return (hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg_)
 
     def passing(self) -> tuple[float, float, float, float]:
-        """A waypoint flown through: no hold, 0.5 m acceptance on PX4, yaw NaN = PX4's yaw mode (here: the ROI)."""
-        return (0.0, 0.0, 0.0, 0.0) if self.ardupilot else (0.0, PASS_ACCEPTANCE_M, 0.0, math.nan)
+        """A waypoint between viewpoints: 0.5 m acceptance on PX4 and a short stop there (``vertex_hold_s``), yaw
+        NaN = PX4's yaw mode (here: the ROI); ArduCopter flies through it (0 for what it does not store)."""
+        if self.ardupilot:
+            return (0.0, 0.0, 0.0, 0.0)
+        return (vertex_hold_s(self.flavour), PASS_ACCEPTANCE_M, 0.0, math.nan)
 
     def yaw_unchanged(self) -> tuple[float, float, float, float]:
         """NAV_TAKEOFF / NAV_LAND: param4 NaN = keep the heading (PX4); ArduCopter stores 0 there."""
         return (0.0, 0.0, 0.0, 0.0) if self.ardupilot else (0.0, 0.0, 0.0, math.nan)
+
+
+def vertex_hold_s(flavour: str) -> float:
+    """NAV_WAYPOINT param1 at a waypoint between viewpoints: VERTEX_HOLD_S_PX4 on PX4, 0 on ArduCopter (its S-curves
+    fly the lines between waypoints within WPNAV_RADIUS: real ArduCopter 2.10-2.17 m from the steel, both cranes).
+
+    PX4 passes a waypoint without a hold at the speed it plans for the turn, takes it as reached within the
+    acceptance radius and NAV_MC_ALT_RAD (0.8 m) of it, and heads for the next from wherever it is. On the real
+    PX4 SIH (752ecd3d1b, files exported without holds) that left the checked lines: at 3 m/s up the 28 m climb to
+    S2 of the STS crane it reached the last waypoint 0.8 m below S2 and overshot to 0.32 m from the portal beam;
+    on the default crane it missed a transit waypoint by more than its 0.5 m radius, and its look-ahead point ran
+    along the extended line (PositionSmoothing::_getL1Point at 752ecd3d1b; later PX4 aims back at the waypoint):
+    5.6 m off the lines. With a hold PX4 sets no next setpoint (navigator mission_base.cpp: "vehicle will be
+    paused on current waypoint, don't set next item"): its trajectory arrives at the waypoint at rest and then
+    flies the next line from there."""
+    return 0.0 if flavour == FLAVOUR_ARDUPILOT else VERTEX_HOLD_S_PX4
 
 
 @dataclass(frozen=True)
