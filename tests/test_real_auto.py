@@ -82,10 +82,12 @@ def test_an_image_lost_on_the_way_is_recovered_through_the_real_px4(tmp_path):
         finally:
             relay.stop()
     assert relay.lost == 1
-    asked = {
-        r["index"] for r in FlightLog.load(tmp_path / "auto.jsonl").of("event") if r.get("text") == "image re-requested"
-    }
-    assert asked == {0}
+    log = FlightLog.load(tmp_path / "auto.jsonl")
+    asked = {r["index"] for r in log.of("event") if r.get("text") == "image re-requested"}
+    # image 0 is the relay's; on a loaded machine another record can be lost on the way too (two CPU burners: image
+    # 1's as well, both asked for and recovered). What was asked for is exactly what had not come, and came then
+    recovered = {c["idx"] for c in log.captures() if c.get("recovered")}
+    assert 0 in asked and asked == recovered, (asked, recovered)
     assert rep["images_captured"] == 2
     for v in rep["viewpoints"]:
         assert v["reached"] and v["capture_source"] == "image", v
