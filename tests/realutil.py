@@ -5,15 +5,17 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import socket
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
 
 from mission.flight.fidelity import short_crane_config
-from sitl.real import RealAutopilot, unavailable_reason
+from sitl.real import RealAutopilot, client_priority, unavailable_reason
 
 REPO = Path(__file__).resolve().parents[1]
 #: the issue's speed-up for the real vehicles
@@ -128,3 +130,74 @@ def stop_camera_process(proc: subprocess.Popen) -> str:
         proc.wait()
     proc.reader.join(5)
     return "".join(proc.lines)
+
+
+# ---------------------------------------------------------------------------------------------- a ground station
+#: MAV_MISSION_ACCEPTED
+MISSION_ACCEPTED = 0
+
+
+def gcs_connect(ap: RealAutopilot):
+    """A plain pymavlink link to the vehicle where a ground station sits: PX4's GCS port (it sends to udp 14550,
+    px4-rc.mavlink), ArduCopter's SERIAL2 (tcp 5763); as QGroundControl, system 255 component 190. Opened inside
+    the vehicle's namespace; the product's own links (14540, 5760) stay free for ``mission fly``."""
+    from pymavlink import mavutil
+
+    url = "udpin:127.0.0.1:14550" if ap.flavour == "px4" else "tcp:127.0.0.1:5763"
+    with ap.ns.entered():
+        conn = mavutil.mavlink_connection(url, source_system=255, source_component=190, autoreconnect=False, retries=3)
+    if ap.flavour == "px4":  # PX4 streams to it all the time: room for what comes while the test does something else
+        conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+    return conn
+
+
+def gcs_wait_standby(conn, timeout_wall_s: float = 120.0) -> None:
+    """Until the autopilot's HEARTBEAT says MAV_STATE_STANDBY (booted, ready to take a mission and arm), then
+    address it: a crew uploads to a vehicle that is up (ArduCopter ignores a MISSION_COUNT while it still boots),
+    and the first HEARTBEAT on the link may be another component's (the camera's, which PX4 forwards)."""
+    deadline = time.monotonic() + timeout_wall_s
+    while time.monotonic() < deadline:
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=1.0)
+        if hb is not None and hb.autopilot != 8 and hb.system_status == 3:  # not a GCS; MAV_STATE_STANDBY
+            conn.target_system, conn.target_component = hb.get_srcSystem(), hb.get_srcComponent()
+            return
+    raise AssertionError("the autopilot never reported MAV_STATE_STANDBY")
+
+
+def gcs_upload(conn, items: list, mission_type: int, timeout_s: float = 1.5, retries: int = 5) -> None:
+    """Upload ``items`` (MISSION_ITEM_INT messages, seq 0..N-1) with the mission protocol as a ground station
+    writes it (mavlink.io mission protocol, QGC PlanManager: MISSION_COUNT, then each MISSION_REQUEST_INT or
+    MISSION_REQUEST answered with its MISSION_ITEM_INT, done at MISSION_ACK); when the vehicle is silent for
+    ``timeout_s`` of its own clock (QGC's 1.5 s ack timeout; time_boot_ms of what it streams: a ground station's
+    wall-clock retries against a vehicle at a speed-up come after PX4's own protocol timeout) it sends the last
+    message again, up to ``retries`` times (QGC's 5). Raises on a MISSION_ACK that is not ACCEPTED. Run at the
+    client's priority (``client_priority``): a starved reader loses the vehicle's requests in a full socket buffer,
+    which a ground station on its own computer does not."""
+    target = (conn.target_system, conn.target_component)
+    last = conn.mav.mission_count_encode(*target, len(items), mission_type)
+    replies = ("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK")
+    with client_priority(realtime=True):
+        conn.mav.send(last)
+        silent, sent_ms, now_ms = 0, None, None
+        while True:
+            msg = conn.recv_match(blocking=True, timeout=30.0)
+            assert msg is not None, f"mission type {mission_type}: nothing from the vehicle for 30 s"
+            if msg.get_srcSystem() == target[0] and hasattr(msg, "time_boot_ms"):
+                now_ms = msg.time_boot_ms
+                sent_ms = now_ms if sent_ms is None else sent_ms
+            if msg.get_type() not in replies:
+                if now_ms is not None and now_ms - sent_ms > 1000.0 * timeout_s:
+                    silent += 1
+                    assert silent <= retries, f"mission type {mission_type}: the vehicle went silent in the upload"
+                    conn.mav.send(last)
+                    sent_ms = now_ms
+                continue
+            if getattr(msg, "mission_type", 0) != mission_type or msg.target_system != 255:
+                continue
+            silent, sent_ms = 0, now_ms
+            if msg.get_type() == "MISSION_ACK":
+                assert msg.type == MISSION_ACCEPTED, f"mission type {mission_type}: MISSION_ACK {msg.type}"
+                return
+            assert 0 <= msg.seq < len(items), f"request for seq {msg.seq} of {len(items)}"
+            last = items[msg.seq]
+            conn.mav.send(last)

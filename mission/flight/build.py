@@ -19,7 +19,8 @@ What each autopilot does with it, and so what we send (``flavour``; docs/mission
   ModeAuto::do_roi -> AutoYaw::set_roi, kept across waypoints, AutoYaw::Mode::ROI). PX4 also gets the heading
   in NAV_WAYPOINT param4 (it flies the waypoint's yaw, MPC_YAW_MODE 0); ArduPilot gets 0 there, what it stores.
 - hold: NAV_WAYPOINT param1. ArduCopter keeps whole seconds (cmd.p1, uint16): it gets ceil(hold_s), so it never
-  holds shorter than planned; PX4 keeps the float.
+  holds shorter than planned; PX4 keeps the float. PX4 also holds VERTEX_HOLD_S_PX4 at each waypoint between
+  viewpoints, so that it flies the checked lines from vertex to vertex (``vertex_hold_s``).
 - acceptance radius: NAV_WAYPOINT param2 on PX4 (0.3 m at viewpoints, 0.5 m when passing); ArduCopter ignores it
   (WPNAV_RADIUS) and gets 0, what it stores.
 - rally point: MAV_FRAME_GLOBAL_RELATIVE_ALT (3) on both: PX4's RTL takes a safe point only in frames 0 and 3
@@ -63,6 +64,9 @@ from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 CMD = mavlink  # MAV_CMD_* constants from pymavlink
 VIEWPOINT_ACCEPTANCE_M = 0.3
 PASS_ACCEPTANCE_M = 0.5
+#: PX4: the hold (s) at every waypoint between viewpoints (``vertex_hold_s``): the vehicle settles on the vertex of
+#: the checked lines before it flies the next line
+VERTEX_HOLD_S_PX4 = 0.5
 #: rally points: PX4 RTL takes safe points in frames 0 and 3 only; ArduPilot returns 3 for 3 and 6
 RALLY_FRAME = FRAME_GLOBAL_RELATIVE_ALT
 #: an AMSL mission (build_mission's home_alt_amsl_m) is flown only while the vehicle's home altitude is within this
@@ -89,9 +93,12 @@ class WaypointParams:
         return (hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg_)
 
     def passing(self, heading_deg_: float) -> tuple[float, float, float, float]:
-        """A waypoint flown through: no hold, 0.5 m acceptance and ``heading_deg_`` (``passing_heading_deg``) on PX4;
-        ArduCopter stores 0 there. Never NaN: Mission Planner drops a line with one (mission/outputs/files/wpl.py)."""
-        return (0.0, 0.0, 0.0, 0.0) if self.ardupilot else (0.0, PASS_ACCEPTANCE_M, 0.0, heading_deg_)
+        """A waypoint between viewpoints: a short stop there (``vertex_hold_s``), 0.5 m acceptance and
+        ``heading_deg_`` (``passing_heading_deg``) on PX4; ArduCopter flies through it and stores 0 there. Never
+        NaN: Mission Planner drops a line with one (mission/outputs/files/wpl.py)."""
+        if self.ardupilot:
+            return (0.0, 0.0, 0.0, 0.0)
+        return (vertex_hold_s(self.flavour), PASS_ACCEPTANCE_M, 0.0, heading_deg_)
 
     def yaw_unchanged(self) -> tuple[float, float, float, float]:
         """NAV_TAKEOFF / NAV_LAND: 0 on both. A multicopter PX4 never flies their yaw (navigator mission.cpp
@@ -113,6 +120,22 @@ def passing_heading_deg(at_enu_m: np.ndarray, from_enu_m: np.ndarray, to_enu_m: 
         if np.hypot(*d) < PASS_ACCEPTANCE_M:
             d = to_enu_m[:2] - at_enu_m[:2]
     return heading_deg(float(np.arctan2(d[1], d[0])))
+
+
+def vertex_hold_s(flavour: str) -> float:
+    """NAV_WAYPOINT param1 at a waypoint between viewpoints: VERTEX_HOLD_S_PX4 on PX4, 0 on ArduCopter (its S-curves
+    fly the lines between waypoints within WPNAV_RADIUS: real ArduCopter 2.10-2.17 m from the steel, both cranes).
+
+    PX4 passes a waypoint without a hold at the speed it plans for the turn, takes it as reached within the
+    acceptance radius and NAV_MC_ALT_RAD (0.8 m) of it, and heads for the next from wherever it is. On the real
+    PX4 SIH (752ecd3d1b, files exported without holds) that left the checked lines: at 3 m/s up the 28 m climb to
+    S2 of the STS crane it reached the last waypoint 0.8 m below S2 and overshot to 0.32 m from the portal beam;
+    on the default crane it missed a transit waypoint by more than its 0.5 m radius, and its look-ahead point ran
+    along the extended line (PositionSmoothing::_getL1Point at 752ecd3d1b; later PX4 aims back at the waypoint):
+    5.6 m off the lines. With a hold PX4 sets no next setpoint (navigator mission_base.cpp: "vehicle will be
+    paused on current waypoint, don't set next item"): its trajectory arrives at the waypoint at rest and then
+    flies the next line from there."""
+    return 0.0 if flavour == FLAVOUR_ARDUPILOT else VERTEX_HOLD_S_PX4
 
 
 @dataclass(frozen=True)
