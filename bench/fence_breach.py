@@ -1,5 +1,5 @@
 """What an autopilot does when a vehicle is commanded across the geofence it holds: the reference for the built-in
-SITL's fence failsafe (sitl/fence_failsafe.py) and for docs/flight.md.
+SITL's fence failsafe (sitl/autopilot/fence_failsafe.py) and for docs/flight.md.
 
     python bench/fence_breach.py [--autopilots px4,ardupilot] [--target real|builtin] [--speed 5]
                                  [--param NAME=VALUE ...] [--past-m 25] [--speed-m-s 3]
@@ -25,7 +25,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from mission.flight.fidelity import FENCE_PARAMS, fly_across_fence  # noqa: E402
+from harness.fidelity import FENCE_PARAMS, fly_across_fence
 
 
 def main() -> int:

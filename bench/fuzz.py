@@ -2,7 +2,7 @@
 
     python bench/fuzz.py [--frames 100000] [--client-frames 100000] [--rate 2000] [--speedup 5] [--seed 1]
 
-SITL side: ``--frames`` frames (sitl/fuzz.py: random bytes, corrupted and truncated MAVLink 1/2 frames, valid frames
+SITL side: ``--frames`` frames (sitl/tools/fuzz.py: random bytes, corrupted and truncated MAVLink 1/2 frames, valid frames
 of every message the SITL acts on with random and edge field values, PARAM_SET of its own parameters (PX4
 flavour), unknown ids), split over the PX4 and ArduPilot
 flavours on UDP and TCP, at ``sitl serve`` in its own process, flying (taken off first) while our client's link
@@ -28,9 +28,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, run_client  # noqa: E402
+from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, run_client
 
-from mission.flight.sitl_process import free_port  # noqa: E402
+from mission.flight.session.sitl_process import free_port
 
 COMBOS = (("px4", "udp"), ("px4", "tcp"), ("ardupilot", "udp"), ("ardupilot", "tcp"))
 

@@ -1,4 +1,4 @@
-"""The fuzz campaigns (issue #12): sitl/fuzz.py's frames at a flying ``sitl serve`` and at ``mission``'s client.
+"""The fuzz campaigns (issue #12): sitl/tools/fuzz.py's frames at a flying ``sitl serve`` and at ``mission``'s client.
 
 Used by bench/fuzz.py and tests/test_fuzz.py. Every wait is bounded by a wall deadline: a receiver that stops
 answering is a hang, reported as such, never a test that waits forever.
@@ -24,16 +24,16 @@ from typing import Any
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from mavshared.errors import MissionError  # noqa: E402
-from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem  # noqa: E402
-from mission.flight.download import download  # noqa: E402
-from mission.flight.link import connect, mavlink  # noqa: E402
-from mission.flight.sitl_process import free_port  # noqa: E402
-from mission.flight.verified_upload import upload_verified  # noqa: E402
-from sitl.endpoint import DIALECTS  # noqa: E402
-from sitl.fuzz import CLIENT_INPUT, SITL_INPUT, Fuzzer  # noqa: E402
+from mavshared.errors import MissionError
+from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem
+from mission.flight.session.link import connect, mavlink
+from mission.flight.session.sitl_process import free_port
+from mission.flight.transfer.download import download
+from mission.flight.transfer.verified_upload import upload_verified
+from sitl.link.endpoint import DIALECTS
+from sitl.tools.fuzz import CLIENT_INPUT, SITL_INPUT, Fuzzer
 
-#: A parameter of each flavour the health check reads by name (sitl/autopilot_params.py).
+#: A parameter of each flavour the health check reads by name (sitl/autopilot/param_table.py).
 PROBE_PARAM = {"px4": "MIS_TAKEOFF_ALT", "ardupilot": "WPNAV_SPEED"}
 
 
@@ -230,7 +230,7 @@ def _vehicle_time_s(link: Any, timeout_s: float) -> tuple[float, float] | None:
 
 #: A fuzz frame may leave the vehicle busy by design, which the health check waits out rather than calls a hang:
 #: a mission transfer opened by a fuzz sender (ArduPilot denies other GCSs until its 8 s upload timeout, PX4 answers
-#: "Busy" until its 5 s protocol timeout; sitl/mission_server.py), and a fuzz setpoint stamped on the vehicle's
+#: "Busy" until its 5 s protocol timeout; sitl/mission/server.py), and a fuzz setpoint stamped on the vehicle's
 #: clock, which the built-in SITL holds its clock for once (sitl.server.CLIENT_WAIT_WALL_S, 3 s of wall time). That
 #: hold starts one stream period after the setpoint's stamp, and a fuzz "period" (the gap between two stamped fuzz
 #: setpoints) can be most of the run's 20 vehicle seconds: so the clock is given 10 s of wall time to show its rate
@@ -389,7 +389,7 @@ def fuzz_sitl(
     """``frames`` fuzz frames at ``sitl serve`` (its own process) while our client's link (1 Hz GCS heartbeat) stays
     up; then the health check. A crash: the process exited or its loop stopped; a hang: no message from the vehicle
     for ``gap_limit_s`` of wall time, or a failed health check. ``real_param_names``: PARAM_SET names the flavour's
-    own parameters (sitl/autopilot_params.py) most of the time, with random values; None: PX4 only (the ArduPilot
+    own parameters (sitl/autopilot/param_table.py) most of the time, with random values; None: PX4 only (the ArduPilot
     flavour's ranges are not all known: random values of its parameters still stop its loop, docs/sitl.md)."""
     run = SitlRun(flavour, transport, seed)
     sitl = SitlUnderTest(flavour, transport, speedup).start()
@@ -404,7 +404,7 @@ def fuzz_sitl(
         if real_param_names is None:
             real_param_names = flavour == "px4"
         if real_param_names:
-            from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
+            from sitl.autopilot.param_table import AP_PARAMS, PX4_PARAMS
 
             names = tuple(PX4_PARAMS if flavour == "px4" else AP_PARAMS)
         fuzzer = Fuzzer(
@@ -582,7 +582,7 @@ def run_client(
 def client_download(
     seed: int, *, rate_hz: float = 1000.0, max_frames: int | None = None, limit_s: float = 60.0
 ) -> ClientRun:
-    """``mission.flight.upload.download`` (what ``mission upload`` reads back with, and ``mission fly --mode auto``
+    """``mission.flight.transfer.upload.download`` (what ``mission upload`` reads back with, and ``mission fly --mode auto``
     checks the vehicle's mission with) in this process against a spoofing FakeVehicle: it must end within
     ``limit_s`` with a MissionError (one line) and nothing else."""
     run = ClientRun("download", seed, True)

@@ -1,4 +1,4 @@
-"""Mission transfers over a lossy link: 200 items uploaded and read back (upload_verified) through sitl/relay.py.
+"""Mission transfers over a lossy link: 200 items uploaded and read back (upload_verified) through sitl/link/relay.py.
 
     python bench/lossy_link.py [--autopilots px4,ardupilot] [--loss 0,0.1,0.3] [--items 200] [--dup 0.05]
                                [--reorder 0.05] [--delay-ms 20] [--speedup 1] [--seeds 1] [--real]
@@ -25,11 +25,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from mavshared.errors import MissionError  # noqa: E402
-from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem  # noqa: E402
-from mission.flight.link import connect, mavlink  # noqa: E402
-from mission.flight.verified_upload import upload_verified  # noqa: E402
-from sitl.relay import LinkImpairment, LossyRelay  # noqa: E402
+from mavshared.errors import MissionError
+from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem
+from mission.flight.session.link import connect, mavlink
+from mission.flight.transfer.verified_upload import upload_verified
+from sitl.link.relay import LinkImpairment, LossyRelay
 
 HOME = (31.2304, 121.4737, 10.0)
 
@@ -109,7 +109,7 @@ def run_builtin(flavour: str, imp: LinkImpairment, seed: int, n: int, speedup: f
 def run_real(flavour: str, imp: LinkImpairment, seed: int, n: int) -> dict:
     """The real PX4 SIH (it sends to 14540 in its namespace: the relay takes 14540 there) or ArduCopter (the relay
     connects to its TCP 5760 and cuts the stream into frames); the client listens on a free UDP port behind it."""
-    from sitl.real import RealAutopilot, wait_heartbeat
+    from harness.real_sitl import RealAutopilot, wait_heartbeat
 
     with RealAutopilot(flavour, speed=1) as ap:
         wait_heartbeat(ap)
@@ -119,7 +119,7 @@ def run_real(flavour: str, imp: LinkImpairment, seed: int, n: int) -> dict:
         try:
             with ap.ns.entered():
                 if flavour == "ardupilot":  # armable / mission store ready only after its boot (~40 s)
-                    from mission.flight.verified_upload import wait_booted
+                    from mission.flight.transfer.verified_upload import wait_booted
 
                     link = connect(relay.client_url, flavour=flavour, timeout_s=60.0)
                     wait_booted(link, 120.0)

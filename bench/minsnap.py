@@ -29,9 +29,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from mission.planning.corridor import segment_box  # noqa: E402
-from mission.planning.minsnap import allocate_durations, corridor_min_snap, min_snap, snap_cost  # noqa: E402
-from mission.planning.trajectory import PiecewisePolynomial  # noqa: E402
+from mission.planning.corridor import segment_box
+from mission.planning.minsnap import allocate_durations, corridor_min_snap, min_snap, snap_cost
+from mission.planning.trajectory import PiecewisePolynomial
 
 OURS_SIZES = (10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000)
 ROTORPY_SIZES = (10, 20, 50, 200)

@@ -1,11 +1,11 @@
 """Client-side position feedback on a real PX4 SIH hover: one fresh vehicle, a fixed offboard setpoint, segments of
 ``--segment-s`` vehicle seconds with the velocity feedforward v = K (setpoint - estimate) for each K of ``--gains``
-in turn (mission/flight/position_feedback.py does the same in flight); per segment the estimate's distance to the
+in turn (mission/flight/stream/position_feedback.py does the same in flight); per segment the estimate's distance to the
 setpoint (LOCAL_POSITION_NED vs setpoint), its first 5 s left out (the switch's transient).
 
     python bench/position_feedback.py [--gains 0,2,3,4,0,2,3,4] [--segment-s 40] [--speed 5]
 
-Prints one JSON object. Needs ../shared/autopilots (sitl/real.py). Alternating the gains in one flight compares
+Prints one JSON object. Needs ../shared/autopilots (harness/real_sitl.py). Alternating the gains in one flight compares
 them on the same estimate's wander: two flights differ by more than the gains do.
 """
 
@@ -22,11 +22,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-import numpy as np  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
+import numpy as np
 
-from mission.flight.position_feedback import DEFAULT_LIMIT_M_S, feedback_velocity_ned  # noqa: E402
-from sitl.real import RealAutopilot, unavailable_reason, wait_heartbeat  # noqa: E402
+from harness.real_sitl import RealAutopilot, unavailable_reason, wait_heartbeat
+from mavshared.mavlink import mavutil
+from mission.flight.stream.position_feedback import DEFAULT_LIMIT_M_S, feedback_velocity_ned
 
 SETPOINT_NED_M = np.array([0.0, 0.0, -6.0])
 TYPE_MASK_POS_VEL = 0b110111000000  # position and velocity; acceleration, yaw and yaw rate ignored

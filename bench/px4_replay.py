@@ -23,9 +23,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sitl import px4_model  # noqa: E402
-from sitl.dynamics import VehicleState  # noqa: E402
-from sitl.simulator import Setpoint, Simulator  # noqa: E402
+from sitl.autopilot.px4 import model as px4_model
+from sitl.vehicle.dynamics import VehicleState
+from sitl.vehicle.simulator import Setpoint, Simulator
 
 
 def load_setpoints(path: Path) -> list[dict]:

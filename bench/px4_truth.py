@@ -14,7 +14,7 @@ geodetic position relative to the estimate's own (GLOBAL_POSITION_INT), less the
 it rested before take-off (the EKF origin and baro against AMSL; the median over the inspection without a rest).
 
 Figures over the inspection: RMS per axis (N, E, D) of estimate - setpoint, truth - setpoint and estimate - truth and
-their correlation (how sitl/px4_model.py's EKF2 estimate was measured), the true vehicle's distance from the setpoint,
+their correlation (how sitl/autopilot/px4/model.py's EKF2 estimate was measured), the true vehicle's distance from the setpoint,
 the estimate's horizontal error, its velocity error along the fast legs, and the speeds by the truth and by the
 estimate (docs/flight.md, "The speed bound, against the simulator's truth"). ``bench/real_autopilots.py --truth``
 records and reports the same beside each PX4 offboard flight.
@@ -35,7 +35,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from sitl.real import RealAutopilot, unavailable_reason, wait_heartbeat  # noqa: E402
+from harness.real_sitl import RealAutopilot, unavailable_reason, wait_heartbeat
 
 #: where PX4 SIH sends its ground truth (px4-rc.mavlink in the SIH build)
 TRUTH_URL = "udpin:127.0.0.1:19410"
@@ -46,7 +46,7 @@ FAST_M_S = 2.0
 def record(out_path: Path, idle_timeout_s: float = 30.0) -> int:
     """Write every HIL_STATE_QUATERNION as one JSON line: w (monotonic s), lat, lon (deg), alt (m AMSL), v (NED m/s);
     returns after ``idle_timeout_s`` without one. Returns how many."""
-    from pymavlink import mavutil
+    from mavshared.mavlink import mavutil
 
     conn = mavutil.mavlink_connection(TRUTH_URL, dialect="common")
     n = 0
@@ -92,9 +92,9 @@ def _rms(a: np.ndarray):
 def analyse(log_path: Path, truth_path: Path) -> dict:
     """The figures of a flight log and the truth recorded beside it (module docstring); empty without enough of
     either."""
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.tracking import flown_speeds_m_s, interp_rows
-    from mission.frames import enu_to_ned, geodetic_to_enu
+    from mavshared.frames import enu_to_ned, geodetic_to_enu
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.tracking import flown_speeds_m_s, interp_rows
 
     log = FlightLog.load(log_path)
     rows = [json.loads(line) for line in open(truth_path) if line.strip()]

@@ -5,7 +5,7 @@
                                     [--feedback default,0,3:0:2,0:0.8:2] [--send-ahead default,0.03] [--repeats 1]
                                     [--truth]
 
-Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (sitl/real.py), default
+Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (harness/real_sitl.py), default
 parameters, the product as its first client, and the simulated MAVLink camera (`sitl camera`) on the vehicle's camera
 link unless --no-camera. Offboard: `mission fly PLAN --connect URL --json`. AUTO: `mission upload` then
 `mission fly PLAN --connect URL --mode auto --json`. Prints one JSON object: per run the tracking figures, viewpoints
@@ -36,10 +36,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from px4_truth import analyse as analyse_truth  # noqa: E402
+from px4_truth import analyse as analyse_truth
 from px4_truth import start_recorder
 
-from sitl.real import RealAutopilot, unavailable_reason, wait_heartbeat  # noqa: E402
+from harness.real_sitl import RealAutopilot, unavailable_reason, wait_heartbeat
 
 
 def _mission(ap: RealAutopilot, *argv: str, timeout_s: float = 1800.0) -> tuple[int, dict | None, str]:
@@ -111,7 +111,7 @@ CAMERA_PARAMS = {"ardupilot": {"SERVO9_FUNCTION": 10}}
 
 def _feedback_gaps(log: Path) -> dict:
     """Inspection setpoints sent with and without position feedback (a zero ``fb`` or ``fbp``: no fresh estimate)."""
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
 
     fbs = [
         r.get("fb", r.get("fbp"))
@@ -163,7 +163,7 @@ def run(
                 res["error"] = err
             res.update(_summary(out))
             if mode == "offboard" and log.exists():
-                from mission.flight.flightlog import FlightLog
+                from mission.flight.report.flightlog import FlightLog
 
                 meta = next((r for r in FlightLog.load(log).of("meta") if "position_feedback_per_s" in r), {})
                 for name in ("position_feedback_per_s", "position_offset_gain", "yaw_feedback_per_s", "send_ahead_s"):

@@ -22,12 +22,10 @@ import time
 import timeit
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-os.environ.setdefault("MAVLINK20", "1")
 
-from pymavlink.dialects.v20 import common  # noqa: E402
-
-from mavshared.signing import ClockedSigning, install  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
+from mavshared.mavlink import common
+from mavshared.signing import ClockedSigning, install
+from sitl.server import SitlServer
 
 
 def _rtf(flavour: str, key: bytes | None, seconds: float) -> tuple[float, float]:

@@ -28,13 +28,13 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from sitl.controller import ControllerGains  # noqa: E402
-from sitl.dynamics import QuadrotorParams  # noqa: E402
-from sitl.reference import HORIZON_S as REFERENCE_HORIZON_S  # noqa: E402
-from sitl.reference import FeedforwardEstimator  # noqa: E402
-from sitl.simulator import (  # noqa: E402
+from sitl.vehicle.controller import ControllerGains
+from sitl.vehicle.dynamics import QuadrotorParams
+from sitl.vehicle.reference import HORIZON_S as REFERENCE_HORIZON_S
+from sitl.vehicle.reference import FeedforwardEstimator
+from sitl.vehicle.simulator import (
     EstimateNoise,
     Setpoint,
     Simulator,
@@ -71,7 +71,7 @@ def _run_physics(seconds: float, rate_hz: float, controller_rate_hz: float) -> d
 
 def _stream_setpoints(n_samples: int, stream_hz: float, propagate: bool) -> list[Setpoint]:
     """The figure-eight as a MAVLink stream carries it (pos, vel, acc, yaw, yaw rate at ``stream_hz``); propagated:
-    with the time and the feedforward the SITL's autopilot adds (sitl/reference.py), else held as received."""
+    with the time and the feedforward the SITL's autopilot adds (sitl/vehicle/reference.py), else held as received."""
     est = FeedforwardEstimator()
     out = []
     for k in range(n_samples):
@@ -191,7 +191,7 @@ def _fig8_lap(
 
 
 def _wind5():
-    from sitl.params import load_wind
+    from sitl.vehicle.config import load_wind
 
     return load_wind(
         os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "configs", "wind_5ms.yaml")
@@ -276,8 +276,7 @@ def sitl_rtf(seconds: float = 60.0) -> dict:
     import socket
     import threading
 
-    from pymavlink.dialects.v20 import common as mavlink2
-
+    from mavshared.mavlink import common as mavlink2
     from sitl.server import SitlServer
 
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -5,7 +5,7 @@
 
 Plans: ``crane`` (configs/portal_crane.yaml, the whole inspection), ``short`` (its viewpoints L9 and R9 only: the
 CI test's plan), ``fig8_V`` (two laps of a 12 x 6 m figure-eight
-about the take-off point at V m/s peak, mission/flight/fidelity.py). Each flight: a fresh vehicle, home at the plan's
+about the take-off point at V m/s peak, harness/fidelity.py). Each flight: a fresh vehicle, home at the plan's
 take-off point, default parameters, ``mission fly PLAN --connect URL --json``; the built-in as ``sitl serve
 --fidelity F`` in its own process, the real one from ../shared/autopilots in its own network namespace. Prints one
 JSON object: per (autopilot, plan) the two tracking figures (max, RMS, yaw), their built-in / real ratios and whether
@@ -28,19 +28,19 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from mission.config import load_config  # noqa: E402
-from mission.flight.fidelity import (
+from harness.fidelity import (
     compare,
     figure_eight_plan,
     fly_builtin,
     fly_real,
-    median_tracking,  # noqa: E402
+    median_tracking,
     short_crane_config,
     tracking_of,
 )
-from mission.planning.pipeline import plan_mission  # noqa: E402
-from mission.planning.plan_io import save_plan  # noqa: E402
-from sitl.real import unavailable_reason  # noqa: E402
+from harness.real_sitl import unavailable_reason
+from mission.config import load_config
+from mission.planning.pipeline import plan_mission
+from mission.planning.plan_io import save_plan
 
 
 def make_plans(names: list[str], work: Path) -> dict[str, Path]:

@@ -26,10 +26,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from mission.flight.setpoints import takeoff_ground_lla  # noqa: E402
-from mission.flight.sitl_process import SitlProcess, project_env  # noqa: E402
-from mission.planning.plan_io import load_plan  # noqa: E402
-from sitl.server import LoopHistogram  # noqa: E402
+from mission.flight.session.sitl_process import SitlProcess, project_env
+from mission.flight.stream.setpoints import takeoff_ground_lla
+from mission.planning.plan_io import load_plan
+from sitl.server import LoopHistogram
 
 
 class Sampler(threading.Thread):

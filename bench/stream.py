@@ -29,7 +29,6 @@ from pathlib import Path
 
 import numpy as np
 
-os.environ.setdefault("MAVLINK20", "1")
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
@@ -50,12 +49,12 @@ def _stats(intervals_s: np.ndarray, period_s: float) -> dict:
 
 def stream_bench(rate_hz: float, seconds: float, speedup: float, sitl_mode: str) -> dict:
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect, mavlink
-    from mission.flight.session import VehicleSession
-    from mission.flight.setpoint_sources import HoldSource
-    from mission.flight.setpoint_stream import no_gc_pauses
-    from mission.flight.sitl_process import free_udp_port
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.link import connect, mavlink
+    from mission.flight.session.session import VehicleSession
+    from mission.flight.session.sitl_process import free_udp_port
+    from mission.flight.stream.setpoint_sources import HoldSource
+    from mission.flight.stream.setpoint_stream import no_gc_pauses
 
     srv = proc = None
     port = free_udp_port()

@@ -135,7 +135,7 @@ def web_viewer_shot(rrd: Path, png: Path) -> None:
         return
     import socket
 
-    from mission.flight.sitl_process import free_port
+    from mission.flight.session.sitl_process import free_port
 
     cmd = [
         sys.executable,
@@ -182,7 +182,7 @@ def web_viewer_shot(rrd: Path, png: Path) -> None:
 def truncated(log_path: Path, t_end_s: float):
     """The flight log up to autopilot time ``t_end_s``: a recording of it ends there, and the viewer, following,
     puts its time cursor there (the blueprint cannot place the cursor)."""
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
 
     log = FlightLog.load(log_path)
     log.records = [r for r in log.records if r.get("t") is None or r["t"] <= t_end_s]

@@ -8,8 +8,8 @@ positions as lat/lon x 1e7. A point is allowed when it is inside every inclusion
 zone: ArduPilot's AC_PolyFence_loader::breached() (inside all inclusions); PX4's Geofence::checkPolygons() accepts
 inside any inclusion, a superset, so "inside all" is never looser than either autopilot.
 
-Both sides use this module: the built-in SITL's fence failsafe (sitl/fence_failsafe.py) and the product's refusal to
-stream a setpoint outside the fence it uploaded (mission/flight/fence.py). Zones are drawn in the local tangent
+Both sides use this module: the built-in SITL's fence failsafe (sitl/autopilot/fence_failsafe.py) and the product's refusal to
+stream a setpoint outside the fence it uploaded (mission/flight/items/fence.py). Zones are drawn in the local tangent
 plane at the origin (pymap3d), the frame of MAVLink's local NED.
 """
 

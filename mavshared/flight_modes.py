@@ -1,6 +1,6 @@
 """The autopilots' flight modes as MAVLink carries them in HEARTBEAT ``custom_mode`` and MAV_CMD_DO_SET_MODE: PX4's
 main/sub mode numbers (px4_custom_mode.h) and ArduCopter's mode numbers (ArduCopter/mode.h), by the names QGC
-shows. One table for the client (mission/flight/autopilot_modes.py) and the built-in vehicle (sitl/flight_modes.py,
+shows. One table for the client (mission/flight/session/autopilot_modes.py) and the built-in vehicle (sitl/autopilot/flight_modes.py,
 which flies a subset of them)."""
 
 from __future__ import annotations

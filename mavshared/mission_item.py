@@ -2,7 +2,7 @@
 
 The one type both the mission client (``mission``) and the built-in vehicle's mission store (``sitl``) hold items in,
 with its wire encoding and the MAV_FRAME / MAV_MISSION_TYPE / MAV_CMD numbers under short names (pymavlink's, never
-re-numbered). Turning a plan into items is the generator's job, accepting them each autopilot's (sitl/mission_items.py).
+re-numbered). Turning a plan into items is the generator's job, accepting them each autopilot's (sitl/mission/items.py).
 
 Encoding of x/y (https://mavlink.io/en/services/mission.html "Frames & Positional Information"):
 - global frames (MAV_FRAME_GLOBAL*_INT): x = latitude deg * 1e7, y = longitude deg * 1e7, z = altitude m,
@@ -16,9 +16,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
 from mavshared.errors import MissionError
+from mavshared.mavlink import ardupilotmega as mavlink
 
 # Frames (MAV_FRAME)
 FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL  # 0, float lat/lon, AMSL alt
@@ -256,7 +255,7 @@ class MissionItem:
     def from_msg(cls, msg: Any) -> MissionItem:
         """The client's decode of a MISSION_ITEM_INT, or a legacy MISSION_ITEM (float x/y converted to the INT
         encoding); strict: a value that does not fit, or an infinite one, is a MissionError (the vehicle's own decode,
-        which clamps as the autopilots do, is sitl/mission_items.py ``received_item``).
+        which clamps as the autopilots do, is sitl/mission/items.py ``received_item``).
 
         Legacy MISSION_ITEM carries x/y as float32: degrees in global frames (-> round(deg * 1e7)),
         metres in local frames (-> round(m * 1e4)), raw param5/6 in MAV_FRAME_MISSION (-> round()).

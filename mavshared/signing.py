@@ -10,7 +10,7 @@ timestamp also only moves by one tick per frame sent, not with a clock. So:
 - ``check_signature``: signature first (constant-time compare), then replay: a known stream's timestamp must
   increase; a new stream's may be at most one minute (6,000,000 x 10 us) behind our own timestamp; only a frame
   that passes both updates the stream and our timestamp (spec "Accepting signed packets").
-- ``ClockedSigning``: our timestamp is max(last used + 1, the clock), in 10 us since 2015-01-01 UTC (spec
+- ``ClockedSigning``: our timestamp is max(last used + 1, the clock), in 10 us since the signing epoch, 1 January 2015 UTC (spec
   "Timestamp"): monotonic, and near what other systems expect of a new stream.
 - One state (key, timestamp, stream table) per system, shared by every parser of that system's links, so a frame
   replayed on another link or from another address is refused too (spec: "signing_streams ... common to all
@@ -38,7 +38,7 @@ from mavshared.errors import MissionError
 KEY_LEN = 32
 #: environment variable holding the key as 64 hex digits (keeps it out of ``ps``; docs/flight.md "Signing")
 KEY_ENV = "MISSION_SIGNING_KEY"
-_EPOCH_2015_S = 1420070400  # 2015-01-01T00:00:00Z, the signing timestamp's epoch
+_EPOCH_2015_S = 1420070400  # 1 January 2015 00:00 UTC, the signing timestamp's epoch
 #: a new stream may start this far (10 us units) behind our own timestamp: one minute (spec; mavlink_helpers.h)
 NEW_STREAM_WINDOW = 6000 * 1000
 MSG_ID_HEARTBEAT = 0
@@ -64,7 +64,7 @@ class SigningKeyError(MissionError):
 
 
 def timestamp_now() -> int:
-    """The signing clock: 10 us units since 2015-01-01 UTC (spec "Timestamp")."""
+    """The signing clock: 10 us units since 1 January 2015 UTC (spec "Timestamp")."""
     return max(0, int((time.time() - _EPOCH_2015_S) * 100_000))
 
 

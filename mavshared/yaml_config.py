@@ -1,6 +1,6 @@
 """A YAML config file read and validated with pydantic, every failure one line naming the file and the field.
 
-Both the crane config (mission/config.py) and the vehicle config (sitl/params.py) load this way.
+Both the crane config (mission/config.py) and the vehicle config (sitl/vehicle/config.py) load this way.
 """
 
 from __future__ import annotations

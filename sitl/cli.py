@@ -5,7 +5,7 @@
     sitl camera --autopilot px4|ardupilot [--connect URL] [--rate HZ] [--system-id N]
     sitl relay --listen udp:HOST:P --to udp:HOST:Q [--loss F] [--dup F] [--reorder F] [--delay-ms MS] [--seed N]
 
-``camera`` is a simulated MAVLink camera (camera protocol v2, ``sitl/mavlink_camera.py``) for a vehicle without one:
+``camera`` is a simulated MAVLink camera (camera protocol v2, ``sitl/tools/mavlink_camera.py``) for a vehicle without one:
 by default it joins PX4's onboard camera link (udpin:127.0.0.1:14030) or ArduPilot's SERIAL1 (tcp:127.0.0.1:5762).
 
 Bad input prints one line naming the field and exits with status 2 (no traceback).
@@ -136,7 +136,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATH",
         help="MAVLink 2 signing with the vehicle's key (64 hex digits or 32 raw bytes in the file)",
     )
-    r = sub.add_parser("relay", help="a lossy UDP relay between a vehicle and its client (sitl/relay.py)")
+    r = sub.add_parser("relay", help="a lossy UDP relay between a vehicle and its client (sitl/link/relay.py)")
     r.add_argument("--listen", required=True, help="udp:HOST:PORT the vehicle sends to (e.g. its --out)")
     r.add_argument("--to", required=True, help="udp:HOST:PORT the client listens on")
     for name, what in (("loss", "drop"), ("dup", "duplicate"), ("reorder", "hold back (overtaken by later ones)")):
@@ -179,7 +179,7 @@ def _bounded(name: str, text: str, kind: type, lo: float, hi: float):
 
 
 def _validate_camera(args) -> dict:
-    from sitl.mavlink_camera import DEFAULT_URL
+    from sitl.tools.mavlink_camera import DEFAULT_URL
 
     if args.autopilot not in DEFAULT_URL:
         raise ValueError(f"--autopilot: '{args.autopilot}' is not px4 or ardupilot")
@@ -195,7 +195,7 @@ def _validate_camera(args) -> dict:
 
 
 def camera(kw: dict) -> int:
-    from sitl.mavlink_camera import MavlinkCamera
+    from sitl.tools.mavlink_camera import MavlinkCamera
 
     def told(image) -> None:
         f = image.fix
@@ -224,7 +224,7 @@ def camera(kw: dict) -> int:
 
 
 def _validate(args) -> dict:
-    from sitl.endpoint import parse_url
+    from sitl.link.endpoint import parse_url
 
     if args.autopilot not in ("px4", "ardupilot"):
         raise ValueError(f"--autopilot: '{args.autopilot}' is not px4 or ardupilot")
@@ -368,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "camera":
             return camera(_validate_camera(args))
         if args.command == "relay":
-            from sitl.relay import main_relay
+            from sitl.link.relay import main_relay
 
             return main_relay(args)
         kw = _validate(args)

@@ -20,16 +20,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sitl.autopilot import Autopilot, AutopilotConfig
-from sitl.endpoint import MavlinkEndpoint
+from sitl.autopilot.core import Autopilot, AutopilotConfig
+from sitl.link.endpoint import MavlinkEndpoint
 
 DEFAULT_HOME = (31.2304, 121.4737, 10.0)  # as both reference recordings
 
 LOOP_BIN_PER_S = 10000.0  # loop-time histogram: 0.1 ms bins ...
 LOOP_BINS = 1000  # ... up to 100 ms (the last bin holds everything slower)
-#: the longest the clock holds for a late client's next setpoint (wall s; Autopilot.late_client_setpoint). 1 s was
-#: too short under two CPU burners and the suite's four workers: a client starved longer lost OFFBOARD to the
-#: failsafe ("Failsafe activated" before the inspection, test_fence_flight, 2026-12-23)
+#: the longest the clock holds for a late client's next setpoint (wall s; Autopilot.late_client_setpoint): long
+#: enough for a client starved by a loaded machine (two CPU burners beside four test workers) to keep OFFBOARD,
+#: short enough that a stream that stopped still meets the vehicle's failsafe
 CLIENT_WAIT_WALL_S = 3.0
 
 
@@ -84,7 +84,7 @@ def _read_vehicle_yaml(path: Path):
     """(VehicleConfig, home or None) of a vehicle YAML; its optional ``home:`` block is taken out first."""
     import yaml
 
-    from sitl.params import parse_vehicle_config
+    from sitl.vehicle.config import parse_vehicle_config
 
     try:
         data = yaml.safe_load(path.read_text())
@@ -100,12 +100,12 @@ def _read_vehicle_yaml(path: Path):
 
 
 def _autopilot_model(flavour: str, vehicle, seed: int):
-    """The flavour's autopilot-true model (sitl/px4_model.py, sitl/ardupilot_model.py) for ``vehicle``
+    """The flavour's autopilot-true model (sitl/autopilot/px4/model.py, sitl/autopilot/ardupilot/model.py) for ``vehicle``
     (QuadrotorParams, None = the flavour's own default vehicle)."""
     if flavour == "px4":
-        from sitl.px4_model import autopilot_model
+        from sitl.autopilot.px4.model import autopilot_model
     else:
-        from sitl.ardupilot_model import autopilot_model
+        from sitl.autopilot.ardupilot.model import autopilot_model
     return autopilot_model(vehicle, seed=seed)
 
 
@@ -125,7 +125,7 @@ def _make_simulator(
     the autopilot's controller. ``"ideal"``: configs/quadrotor.yaml (or ``config_path``) with the paper's geometric
     controller. An optional top-level ``home:`` block in the YAML sets the home position; ``wind_path`` (a wind
     YAML such as configs/wind_5ms.yaml) replaces its wind."""
-    from sitl.simulator import Simulator, TruthLog
+    from sitl.vehicle.simulator import Simulator, TruthLog
 
     if fidelity not in FIDELITIES:
         raise ValueError(f"fidelity: '{fidelity}' is not one of {', '.join(FIDELITIES)}")
@@ -134,14 +134,14 @@ def _make_simulator(
 
     log = TruthLog(every_n_steps=5) if truth_log else None
     try:
-        from sitl.params import DEFAULT_CONFIG_PATH, parse_vehicle_config
+        from sitl.vehicle.config import DEFAULT_CONFIG_PATH, parse_vehicle_config
     except ImportError:  # pragma: no cover - loader missing
         parse_vehicle_config, DEFAULT_CONFIG_PATH = None, None
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG_PATH
     if parse_vehicle_config is not None and path is not None and (config_path is not None or path.exists()):
         cfg, home = _read_vehicle_yaml(path)
         if wind_path is not None:
-            from sitl.params import load_wind
+            from sitl.vehicle.config import load_wind
 
             cfg.wind = load_wind(wind_path)
         kw: dict[str, Any] = dict(seed=seed, truth_log=log)
@@ -150,8 +150,8 @@ def _make_simulator(
         return cfg.make_simulator(**kw), home, None
     if config_path is not None:
         raise FileNotFoundError(f"config: {config_path} not found")
-    from sitl.dynamics import QuadrotorParams
-    from sitl.params import load_wind
+    from sitl.vehicle.config import load_wind
+    from sitl.vehicle.dynamics import QuadrotorParams
 
     wind = None if wind_path is None else load_wind(wind_path)
     return (
@@ -162,8 +162,8 @@ def _make_simulator(
 
 
 def _make_autopilot_simulator(config_path, seed: int, truth_log: bool, wind_path, flavour: str):
-    from sitl.params import load_wind
-    from sitl.simulator import Simulator, TruthLog
+    from sitl.vehicle.config import load_wind
+    from sitl.vehicle.simulator import Simulator, TruthLog
 
     vehicle, wind, home = None, None, None
     if config_path is not None:
@@ -200,7 +200,7 @@ class SitlServer:
     ``camera``: the PX4 flavour runs a MAVLink camera component (100, camera protocol v2) on its link, as real PX4
     with ``sitl camera`` on its onboard link (False: bare PX4, no camera). The ArduPilot flavour's camera is its own
     driver, chosen by the ``CAM1_TYPE`` parameter (0, the SITL default: none; pass ``params={"CAM1_TYPE": 1}``).
-    ``signing_key``: 32 bytes: MAVLink 2 signing on the link (sitl/endpoint.py): everything sent is signed, only
+    ``signing_key``: 32 bytes: MAVLink 2 signing on the link (sitl/link/endpoint.py): everything sent is signed, only
     frames signed with this key (and the flavour's few unsigned exceptions, radio status) reach the autopilot.
     """
 
@@ -283,7 +283,7 @@ class SitlServer:
         self.endpoint = MavlinkEndpoint(self.out, self.flavour, bind_port=self.bind_port, signing_key=self._signing_key)
         self.autopilot = Autopilot(self.sim, self.ap_config, self.endpoint.send, self.endpoint.mav)
         if self.camera and self.flavour == "px4":
-            from sitl.mavlink_camera import OnboardCamera
+            from sitl.tools.mavlink_camera import OnboardCamera
 
             camera = OnboardCamera(self.endpoint.dialect, self.endpoint.send_bytes, system_id=self.ap_config.system_id)
             if self.endpoint.signing is not None:  # the camera component signs as the autopilot does

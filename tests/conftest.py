@@ -16,8 +16,7 @@ import os
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")  # pymavlink reads it at import: MAVLink 2 with mission_type fields
-# the real vehicles and the clients run in their networks at a higher priority (sitl.real.nice_prefix): under two
+# the real vehicles and the clients run in their networks at a higher priority (harness.real_sitl.nice_prefix): under two
 # CPU burners (#12) real PX4 flights gave 1.5-3.4 m and 0.37-0.53 rad of yaw error (0.7-1.1 m, 0.02 rad unloaded)
 os.environ.setdefault("CRANE_REAL_NICE", "-10")
 

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.flight.flight_options import FlightOptions
-from mission.flight.flightlog import FlightLog
-from mission.flight.link import connect, mavlink
-from mission.flight.session import start_session
-from mission.flight.setpoint_sources import ChainSource, HoldSource
-from mission.flight.takeoff import ardupilot_home, px4_home
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.flight_options import FlightOptions
+from mission.flight.session.link import connect, mavlink
+from mission.flight.session.session import start_session
+from mission.flight.session.takeoff import ardupilot_home, px4_home
+from mission.flight.stream.setpoint_sources import ChainSource, HoldSource
 
 KICKS_NED_M = (("z", np.array([0.0, 0.0, 0.3])), ("x", np.array([1.0, 0.0, 0.0])))
 BEFORE_S = 5.0

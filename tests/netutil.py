@@ -1,10 +1,9 @@
-"""Shared test helpers for real sockets on loopback: the free ports of mission/flight/sitl_process.py, and a relay
+"""Shared test helpers for real sockets on loopback: the free ports of mission/flight/session/sitl_process.py, and a relay
 that loses one image's record."""
 
-from pymavlink.dialects.v20 import common as mavlink
-
-from mission.flight.sitl_process import free_port, free_udp_port
-from sitl.relay import LossyRelay
+from mavshared.mavlink import common as mavlink
+from mission.flight.session.sitl_process import free_port, free_udp_port
+from sitl.link.relay import LossyRelay
 
 __all__ = ["ImageLosingRelay", "free_port", "free_udp_port"]
 

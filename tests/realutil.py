@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from mission.flight.fidelity import short_crane_config
-from sitl.real import RealAutopilot, unavailable_reason
+from harness.fidelity import short_crane_config
+from harness.real_sitl import RealAutopilot, unavailable_reason
 
 REPO = Path(__file__).resolve().parents[1]
 #: the issue's speed-up for the real vehicles

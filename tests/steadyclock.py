@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mission.flight.flightlog import FlightLog
+from mission.flight.report.flightlog import FlightLog
 
 #: a flight measures the vehicle only if its clock ran at the speed-up as the client saw it (the setpoints'
 #: autopilot time against their wall send time): at least this share of it in every 1 s of the inspection. A

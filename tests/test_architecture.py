@@ -1,5 +1,5 @@
-"""The house rules of the code (issue #14), read from the source with ``ast``: which package may import which, no
-import cycle, no module too big to read, one MissionItem.
+"""The house rules of docs/architecture.md, read from the source with ``ast``: which package may import which, no
+import cycle, no module or folder too big to read, the harness out of the product, one copy of each shared helper.
 
 Imports are every ``import`` / ``from ... import`` in a module, inside functions too (a lazy import that dodges a
 cycle is still a cycle), except under ``if TYPE_CHECKING:``.
@@ -8,15 +8,22 @@ cycle is still a cycle), except under ``if TYPE_CHECKING:``.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("mavshared", "mission", "sitl")
-MAX_LINES = 700
-#: modules allowed over MAX_LINES for now (#14 split the last one, sitl/autopilot.py)
-TOO_BIG_FOR_NOW: set[str] = set()
+PRODUCT = ("mavshared", "mission", "sitl")
+PACKAGES = (*PRODUCT, "harness")
+MAX_LINES = 400
+MAX_MODULES_PER_FOLDER = 15
+#: modules over MAX_LINES that are being split where they are owned; each must still exist and still be too big
+TOO_BIG_FOR_NOW = {"mission/outputs/export.py", "mission/planning/minsnap.py"}
+#: the one module that may import pymavlink directly: it sets MAVLINK20 before the import
+PYMAVLINK_GATE = "mavshared.mavlink"
+#: work-log talk and dates, never in the product's code or help text (docs/architecture.md "No history")
+HISTORY = re.compile(r"session [0-9]|this session|20[0-9]{2}-[0-9]{2}-[0-9]{2}", re.IGNORECASE)
 
 
 def _modules() -> dict[str, Path]:
@@ -29,35 +36,40 @@ def _modules() -> dict[str, Path]:
 
 
 MODULES = _modules()
+TREES = {name: ast.parse(path.read_text(), str(path)) for name, path in MODULES.items()}
 
 
 def _resolve(name: str) -> str | None:
-    """The module of ours an imported name lives in (``sitl.relay.x`` -> ``sitl.relay``), None if not ours."""
+    """The module of ours an imported name lives in (``sitl.link.relay.x`` -> ``sitl.link.relay``), None if not ours."""
     while name and name not in MODULES:
         name = name.rpartition(".")[0]
     return name or None
 
 
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text(), str(path))
-    type_only = {
+def _type_only(tree: ast.AST) -> set[int]:
+    return {
         id(n)
         for node in ast.walk(tree)
         if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
         for n in ast.walk(node)
     }
-    out: set[str] = set()
+
+
+def _imported_names(tree: ast.AST) -> list[str]:
+    """Every dotted name a module imports (``from a.b import c`` gives ``a.b.c``), type-only imports left out."""
+    skip = _type_only(tree)
+    out: list[str] = []
     for node in ast.walk(tree):
-        if id(node) in type_only:
+        if id(node) in skip:
             continue
         if isinstance(node, ast.Import):
-            out.update(r for a in node.names if (r := _resolve(a.name)))
+            out += [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            out.update(r for a in node.names if (r := _resolve(f"{node.module}.{a.name}")))
+            out += [f"{node.module}.{a.name}" for a in node.names]
     return out
 
 
-IMPORTS = {name: _imports(path) - {name} for name, path in MODULES.items()}
+IMPORTS = {name: {r for n in _imported_names(tree) if (r := _resolve(n))} - {name} for name, tree in TREES.items()}
 
 
 def _under(module: str, package: str) -> bool:
@@ -75,12 +87,17 @@ def _offences(importer: str, forbidden: tuple[str, ...]) -> list[str]:
 
 
 def test_sitl_never_imports_mission():
-    """The vehicle stands alone; ``mission`` may start it (mission/flight/sitl_process.py), never the other way."""
+    """The vehicle stands alone; ``mission`` may start it as a process (mission/flight/session/sitl_process.py)."""
     assert _offences("sitl", ("mission",)) == []
 
 
 def test_shared_package_imports_neither_side():
     assert _offences("mavshared", ("mission", "sitl")) == []
+
+
+@pytest.mark.parametrize("package", PRODUCT)
+def test_the_product_never_imports_the_harness(package):
+    assert _offences(package, ("harness",)) == []
 
 
 @pytest.mark.parametrize(
@@ -128,17 +145,91 @@ def test_no_import_cycle():
     assert cycles == []
 
 
-def test_no_module_over_700_lines():
+def test_no_module_over_400_lines():
     sizes = {str(p.relative_to(ROOT)): len(p.read_text().splitlines()) for p in MODULES.values()}
     assert {p: n for p, n in sizes.items() if n > MAX_LINES and p not in TOO_BIG_FOR_NOW} == {}
-    assert TOO_BIG_FOR_NOW <= set(sizes), "an allowed module is gone: take it off TOO_BIG_FOR_NOW"
+    assert {p for p in TOO_BIG_FOR_NOW if sizes.get(p, 0) <= MAX_LINES} == set(), "split: take it off TOO_BIG_FOR_NOW"
+
+
+def test_no_folder_over_15_modules():
+    folders: dict[str, int] = {}
+    for path in MODULES.values():
+        if path.name != "__init__.py":
+            key = str(path.parent.relative_to(ROOT))
+            folders[key] = folders.get(key, 0) + 1
+    assert {f: n for f, n in folders.items() if n > MAX_MODULES_PER_FOLDER} == {}
+
+
+def _definitions(names: set[str]) -> dict[str, list[str]]:
+    """Where each of ``names`` is defined (a function, class or module-level assignment), over the whole product."""
+    where: dict[str, list[str]] = {n: [] for n in names}
+    for module, tree in TREES.items():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef | ast.ClassDef) and node.name in names:
+                where[node.name].append(module)
+            elif isinstance(node, ast.Assign):
+                for target in node.targets:
+                    if isinstance(target, ast.Name) and target.id in names:
+                        where[target.id].append(module)
+    return where
 
 
 def test_one_mission_item():
-    where = [
-        str(p.relative_to(ROOT))
-        for p in MODULES.values()
-        for node in ast.walk(ast.parse(p.read_text()))
-        if isinstance(node, ast.ClassDef) and node.name == "MissionItem"
+    assert _definitions({"MissionItem"}) == {"MissionItem": ["mavshared.mission_item"]}
+
+
+@pytest.mark.parametrize(
+    "name", ["wrap_pi", "LocalTangentPlane", "enu_to_ned", "ned_to_enu", "enu_to_geodetic", "geodetic_to_enu"]
+)
+def test_one_copy_of_each_frame_helper(name):
+    assert _definitions({name}) == {name: ["mavshared.frames"]}
+
+
+def test_no_second_angle_wrap_under_another_name():
+    wraps = [
+        f"{module}.{node.name}"
+        for module, tree in TREES.items()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.FunctionDef) and re.fullmatch(r"_*wrap_?(pi|180|2pi|angle)", node.name, re.IGNORECASE)
     ]
-    assert len(where) == 1, where
+    assert wraps == ["mavshared.frames.wrap_pi"]
+
+
+def test_mav_result_values_come_from_pymavlink():
+    """No MAV_RESULT number is written out by hand: pymavlink's dialect has them all."""
+    by_hand = [
+        f"{module}: {ast.unparse(node)}"
+        for module, tree in TREES.items()
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Assign)
+        and isinstance(node.value, ast.Constant)
+        and any(isinstance(t, ast.Name) and t.id.startswith("MAV_RESULT_") for t in node.targets)
+    ]
+    assert by_hand == []
+
+
+def test_pymavlink_is_imported_through_the_one_gate():
+    """``mavshared/mavlink.py`` sets MAVLINK20 before pymavlink reads it; nothing else imports pymavlink's mavutil or
+    dialects, or sets MAVLINK20, so no import order can fall back to MAVLink 1."""
+    direct = [
+        f"{module} imports {name}"
+        for module, tree in TREES.items()
+        if module != PYMAVLINK_GATE
+        for name in _imported_names(tree)
+        if _under(name, "pymavlink.mavutil") or _under(name, "pymavlink.dialects")
+    ]
+    assert direct == []
+    setters = [m for m, p in MODULES.items() if m != PYMAVLINK_GATE and "MAVLINK20" in p.read_text()]
+    assert setters == []
+
+
+def test_no_history_in_the_product():
+    """Comments, docstrings and help text state today's facts: no work periods, no dates."""
+    hits = [
+        f"{path.relative_to(ROOT)}:{i}: {line.strip()}"
+        for module, path in MODULES.items()
+        if module.split(".")[0] in PRODUCT
+        for i, line in enumerate(path.read_text().splitlines(), 1)
+        if HISTORY.search(line)
+    ]
+    assert hits == []

@@ -1,4 +1,4 @@
-"""The ardupilot flavour's autopilot-true model (sitl/ardupilot_model.py, issue #10): ArduCopter's GUIDED shaping and
+"""The ardupilot flavour's autopilot-true model (sitl/autopilot/ardupilot/model.py, issue #10): ArduCopter's GUIDED shaping and
 position controller on the SITL + frame, its parameters served over MAVLink with the real binary's defaults, and a
 PARAM_SET reaching the running controller.
 
@@ -13,17 +13,14 @@ import time
 
 import numpy as np
 import pytest
+from netutil import free_udp_port
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-
-from sitl.ardupilot_model import ArduCopterController, autopilot_model, plus_frame_params  # noqa: E402
-from sitl.autopilot_params import AP_PARAMS  # noqa: E402
-from sitl.dynamics import VehicleState  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
-from sitl.simulator import Setpoint, Simulator  # noqa: E402
+from mavshared.mavlink import mavutil
+from sitl.autopilot.ardupilot.model import ArduCopterController, autopilot_model, plus_frame_params
+from sitl.autopilot.param_table import AP_PARAMS
+from sitl.server import SitlServer
+from sitl.vehicle.dynamics import VehicleState
+from sitl.vehicle.simulator import Setpoint, Simulator
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

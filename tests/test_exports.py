@@ -23,9 +23,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from netutil import free_udp_port  # noqa: E402
+from netutil import free_udp_port
 
 from mavshared.errors import MissionError
+from mavshared.frames import enu_to_ned, geodetic_to_enu
 from mavshared.mission_item import (
     CMD_IMAGE_START_CAPTURE,
     FRAME_GLOBAL_INT,
@@ -38,11 +39,10 @@ from mavshared.mission_item import (
     MissionItem,
 )
 from mission.config import load_config
-from mission.flight.build import build_mission, heading_deg
-from mission.flight.link import mavlink
-from mission.flight.readback import compare
-from mission.flight.setpoints import sample_setpoints
-from mission.frames import enu_to_ned, geodetic_to_enu
+from mission.flight.items.build import build_mission, heading_deg
+from mission.flight.session.link import mavlink
+from mission.flight.stream.setpoints import sample_setpoints
+from mission.flight.transfer.readback import compare
 from mission.outputs.export import CSV_COLUMNS, home_enu_m, load_mission_file, parse_plan_document, write_exports
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
@@ -290,7 +290,7 @@ def test_px4_items_in_amsl_anchored_at_the_vehicles_home_altitude(planned):
     m apart on the real SIH). Fence and rally, ArduCopter and exports stay relative; the anchor is read back off the
     items (``amsl_anchor_of``) for the check before an AUTO flight."""
     from mavshared.mission_item import FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT
-    from mission.flight.build import amsl_anchor_of
+    from mission.flight.items.build import amsl_anchor_of
 
     plan, rel, _ = planned
     home = np.zeros(3)
@@ -537,8 +537,8 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port):
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_round_trip_export_load_upload_download(planned, flavour):
     """What `mission upload FILE` does: load the exported file, upload_verified to the SITL, read back."""
-    from mission.flight.download import download
-    from mission.flight.link import connect
+    from mission.flight.session.link import connect
+    from mission.flight.transfer.download import download
     from sitl.server import SitlServer
 
     _, ms, files = planned
@@ -565,7 +565,7 @@ def test_round_trip_export_load_upload_download(planned, flavour):
 
 
 def upload_verified_items(link, items, mission_type):
-    from mission.flight.verified_upload import upload_verified
+    from mission.flight.transfer.verified_upload import upload_verified
 
     return upload_verified(link, items, mission_type)
 

@@ -12,7 +12,7 @@ import sys
 import pytest
 from realutil import REPO
 
-from mission.flight.sitl_process import SitlProcess
+from mission.flight.session.sitl_process import SitlProcess
 from sitl.server import DEFAULT_HOME
 
 KICK = [sys.executable, str(REPO / "tests" / "kickflight.py")]

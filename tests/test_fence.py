@@ -1,4 +1,4 @@
-"""Fence geometry (mavshared/fence.py) and the product's guard (mission/flight/fence.py): zones parsed from the MAVLink
+"""Fence geometry (mavshared/fence.py) and the product's guard (mission/flight/items/fence.py): zones parsed from the MAVLink
 fence items we build, points inside / outside, the WGS84 tangent-plane conversion, and the refusal of a trajectory
 that leaves the fence. Flights against a fence on the SITLs and the real autopilots: tests/test_fence_flight.py."""
 
@@ -12,11 +12,11 @@ import pymap3d
 import pytest
 
 from mavshared.fence import FenceError, fence_from_items, lat_lon_to_ne_m, points_in_polygon
+from mavshared.frames import enu_to_geodetic
 from mission.config import load_config
-from mission.flight.build import build_mission, fence_polygon_enu_m
-from mission.flight.fence import FenceRefused, check_setpoints_inside, guard_from_items
-from mission.flight.setpoints import sample_setpoints
-from mission.frames import enu_to_geodetic
+from mission.flight.items.build import build_mission, fence_polygon_enu_m
+from mission.flight.items.fence import FenceRefused, check_setpoints_inside, guard_from_items
+from mission.flight.stream.setpoints import sample_setpoints
 from mission.planning.pipeline import plan_mission
 
 REPO = Path(__file__).resolve().parents[1]

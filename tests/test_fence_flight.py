@@ -1,9 +1,9 @@
 """Geofences in flight, on the built-in SITL and the real autopilots (#12):
 
-- the autopilot's own failsafe on the fence ``mission upload`` puts there (mission/flight/fidelity.py
+- the autopilot's own failsafe on the fence ``mission upload`` puts there (harness/fidelity.py
   ``fly_across_fence``: a raw stream straight out across it): PX4 GF_ACTION 2 holds just inside where it left;
   ArduCopter does nothing with FENCE_ENABLE 0 (its default) and goes RTL with FENCE_ENABLE 1. The same assertions
-  hold for the built-in flavour and the real binary (sitl/fence_failsafe.py reproduces them);
+  hold for the built-in flavour and the real binary (sitl/autopilot/fence_failsafe.py reproduces them);
 - the product never streams a setpoint outside the vehicle's fence: ``mission fly`` refuses a trajectory that leaves
   it before anything flies, and stops the stream and holds when a setpoint of its own manoeuvres would leave it.
 """
@@ -20,19 +20,19 @@ import pymap3d
 import pytest
 from realutil import require
 
+from harness.fidelity import fly_across_fence, short_crane_config
+from harness.real_sitl import RealAutopilot, wait_heartbeat
 from mavshared.mission_item import MISSION_TYPE_FENCE
 from mission.config import load_config
-from mission.flight.build import build_fence
-from mission.flight.fence import guard_from_items
-from mission.flight.fidelity import fly_across_fence, short_crane_config
-from mission.flight.flightlog import FlightLog
-from mission.flight.link import connect
-from mission.flight.setpoints import takeoff_ground_enu_m, takeoff_ground_lla
-from mission.flight.sitl_process import REPO, SitlProcess, project_env
-from mission.flight.verified_upload import upload_verified
+from mission.flight.items.build import build_fence
+from mission.flight.items.fence import guard_from_items
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.link import connect
+from mission.flight.session.sitl_process import REPO, SitlProcess, project_env
+from mission.flight.stream.setpoints import takeoff_ground_enu_m, takeoff_ground_lla
+from mission.flight.transfer.verified_upload import upload_verified
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
-from sitl.real import RealAutopilot, wait_heartbeat
 
 TARGETS = ["builtin", "real"]
 #: how far past the fence the raw stream aims (m): far enough to see the failsafe, short enough for a fast test

@@ -16,30 +16,28 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from netutil import free_port, free_udp_port
+from realutil import REAL_SHORT_PLAN_MAX_ERROR_M
+from steadyclock import steady_flights
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_port, free_udp_port  # noqa: E402
-from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
-from steadyclock import steady_flights  # noqa: E402
-
-from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem  # noqa: E402
-from mission import cli  # noqa: E402
-from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, start_sitl  # noqa: E402
-from mission.config import parse_config  # noqa: E402
-from mission.flight.auto_mission import fly_mission  # noqa: E402
-from mission.flight.build import build_mission  # noqa: E402
-from mission.flight.fidelity import fly_builtin  # noqa: E402
-from mission.flight.flight_options import FlightOptions  # noqa: E402
-from mission.flight.flightlog import FlightLog  # noqa: E402
-from mission.flight.link import connect, mavlink  # noqa: E402
-from mission.flight.position_feedback import DEFAULT_GAINS  # noqa: E402
-from mission.flight.sitl_process import SITL_CAMERA_PARAMS  # noqa: E402
-from mission.flight.tracking import mission_report  # noqa: E402
-from mission.flight.upload_set import upload_mission_set  # noqa: E402
-from mission.flight.verified_upload import upload_verified  # noqa: E402
-from mission.planning.pipeline import plan_mission  # noqa: E402
-from mission.planning.plan_io import save_plan  # noqa: E402
+from harness.builtin_sitl import start_sitl
+from harness.fidelity import fly_builtin
+from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem
+from mission import cli
+from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
+from mission.config import parse_config
+from mission.flight.items.build import build_mission
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.report.tracking import mission_report
+from mission.flight.session.auto_mission import fly_mission
+from mission.flight.session.flight_options import FlightOptions
+from mission.flight.session.link import connect, mavlink
+from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS
+from mission.flight.stream.position_feedback import DEFAULT_GAINS
+from mission.flight.transfer.upload_set import upload_mission_set
+from mission.flight.transfer.verified_upload import upload_verified
+from mission.planning.pipeline import plan_mission
+from mission.planning.plan_io import save_plan
 
 REPO = Path(__file__).resolve().parents[1]
 SPEEDUP = 5.0
@@ -263,7 +261,7 @@ def test_upload_and_fly_over_tcp_as_to_an_ardupilot_sitl(plan_dir, capsys, tmp_p
     upload (verified), then fly offboard in GUIDED."""
     import socket
 
-    from mission.flight.setpoints import takeoff_ground_lla
+    from mission.flight.stream.setpoints import takeoff_ground_lla
     from sitl.server import SitlServer
 
     d, plan = plan_dir
@@ -390,7 +388,7 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
     from sitl.server import SitlServer
 
     d, plan = plan_dir
-    from mission.flight.setpoints import takeoff_ground_lla
+    from mission.flight.stream.setpoints import takeoff_ground_lla
 
     port = free_udp_port()
     with SitlServer(
@@ -446,7 +444,7 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
         assert meta["altitude_anchor_amsl_m"] == pytest.approx(meta["mission_home"]["alt_m"], abs=0.01)
         # one anchored 5 m off the vehicle's home altitude: refused before arming, with one line
         from mission.commands.upload import read_home_for_upload
-        from mission.flight.setpoints import home_enu_of
+        from mission.flight.stream.setpoints import home_enu_of
 
         link = connect(url, flavour="px4")
         try:

@@ -9,7 +9,6 @@ flown by ``mission demo`` and ``python bench/stream.py --full``.
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 from dataclasses import replace
@@ -18,32 +17,30 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from realutil import REAL_SHORT_PLAN_MAX_ERROR_M
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from realutil import REAL_SHORT_PLAN_MAX_ERROR_M  # noqa: E402
-
-from mavshared.errors import MissionError  # noqa: E402
-from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, start_sitl  # noqa: E402
-from mission.config import parse_config  # noqa: E402
-from mission.flight.autopilot_clock import AutopilotClock  # noqa: E402
-from mission.flight.autopilot_modes import mode_command_params, mode_name  # noqa: E402
-from mission.flight.flight_options import FlightOptions  # noqa: E402
-from mission.flight.flightlog import FlightLog  # noqa: E402
-from mission.flight.link import connect  # noqa: E402
-from mission.flight.offboard import fly_offboard  # noqa: E402
-from mission.flight.session import VehicleSession  # noqa: E402
-from mission.flight.setpoint_sources import (
+from harness.builtin_sitl import start_sitl
+from mavshared.errors import MissionError
+from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
+from mission.config import parse_config
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.report.tracking import best_time_shift, flown_length, offboard_report, tracking_errors
+from mission.flight.session.autopilot_clock import AutopilotClock
+from mission.flight.session.autopilot_modes import mode_command_params, mode_name
+from mission.flight.session.flight_options import FlightOptions
+from mission.flight.session.link import connect
+from mission.flight.session.offboard import fly_offboard
+from mission.flight.session.session import VehicleSession
+from mission.flight.stream.setpoint_sources import (
     ChainSource,
     HeadingLeadSource,
     HoldSource,
-    ProducerSource,  # noqa: E402
+    ProducerSource,
     Setpoint,
     TableSource,
     quintic_transfer,
 )
-from mission.flight.tracking import best_time_shift, flown_length, offboard_report, tracking_errors  # noqa: E402
-from mission.planning.pipeline import plan_mission  # noqa: E402
+from mission.planning.pipeline import plan_mission
 
 REPO = Path(__file__).resolve().parents[1]
 SPEEDUP = 5.0
@@ -348,7 +345,7 @@ def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream. Each
     setpoint reaches the vehicle ahead of the moment it is for by the autopilot's default ``send_ahead_s`` (30 ms,
     setpoint_stream.SEND_AHEAD_S), as the SITL's receive times show."""
-    from mission.flight.setpoint_stream import SEND_AHEAD_S
+    from mission.flight.stream.setpoint_stream import SEND_AHEAD_S
 
     ahead = SEND_AHEAD_S[flavour]
     assert ahead > 0.0
@@ -387,11 +384,11 @@ def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):
     """On a loaded machine the streamer's process can get no CPU for a while: here it sleeps 0.6 s of wall time in
     the inspection (3 s of the vehicle's at 5x), reading and sending nothing. The SITL holds its clock for the
     client's next setpoint (sitl.server CLIENT_WAIT_WALL_S): the stream has no gap on the vehicle's clock beyond
-    the period + sitl.external_control.CLIENT_LATE_S (+ a control period, + the 50 ms the client's clock may run
+    the period + sitl.autopilot.external_control.CLIENT_LATE_S (+ a control period, + the 50 ms the client's clock may run
     past its newest telemetry, + the 30 ms its setpoints are sent ahead), the vehicle stays in OFFBOARD and the flight tracks as unstarved (without the
     wait: a 1.7 s gap in the stream on the vehicle's clock)."""
-    from mission.flight.setpoint_stream import SEND_AHEAD_S
-    from sitl.external_control import CLIENT_LATE_S
+    from mission.flight.stream.setpoint_stream import SEND_AHEAD_S
+    from sitl.autopilot.external_control import CLIENT_LATE_S
 
     gen = _flight(short_plan, "px4", tmp_path)
     srv, link, log, texts, opts = next(gen)
@@ -424,10 +421,10 @@ def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):
 def test_home_anchor_ignores_gps_altitude_error():
     """Relative altitudes and the local frame are measured from where the vehicle sits: a HOME_POSITION whose GPS
     altitude is 7 m off must not move the mission's altitudes, only its horizontal position counts."""
+    from mavshared.frames import enu_to_geodetic
     from mission.config import load_config
-    from mission.flight.build import build_mission
-    from mission.flight.setpoints import home_altitude_discrepancy_m, home_enu_of, takeoff_ground_enu_m
-    from mission.frames import enu_to_geodetic
+    from mission.flight.items.build import build_mission
+    from mission.flight.stream.setpoints import home_altitude_discrepancy_m, home_enu_of, takeoff_ground_enu_m
     from mission.planning.pipeline import plan_mission
 
     plan = plan_mission(load_config(REPO / "configs" / "portal_crane.yaml"))
@@ -449,8 +446,8 @@ def test_fence_contains_a_displaced_home():
     """A vehicle armed up to max_home_offset_m (20 m) from the take-off point must be inside its inclusion fence,
     and the climb from there is clearance-checked like the rest of the mission."""
     from mission.config import load_config
-    from mission.flight.build import build_mission, fence_polygon_enu_m
-    from mission.flight.setpoints import takeoff_ground_enu_m
+    from mission.flight.items.build import build_mission, fence_polygon_enu_m
+    from mission.flight.stream.setpoints import takeoff_ground_enu_m
     from mission.planning.pipeline import plan_mission
 
     plan = plan_mission(load_config(REPO / "configs" / "portal_crane.yaml"))

@@ -1,12 +1,11 @@
 """Fuzzing (issue #12): the built-in SITL and ``mission``'s link take random, corrupted and hostile MAVLink without a
-crash or a hang (a short run of bench/fuzz.py's campaigns, sitl/fuzz.py), and one regression test per crash the
+crash or a hang (a short run of bench/fuzz.py's campaigns, sitl/tools/fuzz.py), and one regression test per crash the
 fuzzer found. Real sockets, the SITL in its own process for the campaigns; waits on the vehicle's clock or state.
 """
 
 from __future__ import annotations
 
 import math
-import os
 import socket
 import sys
 import threading
@@ -15,19 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from netutil import free_udp_port
+from realutil import plan_short
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-from realutil import plan_short  # noqa: E402
-
-from sitl.endpoint import DIALECTS  # noqa: E402
-from sitl.fuzz import KINDS, SITL_INPUT, Fuzzer  # noqa: E402
-from sitl.server import LoopHistogram, SitlServer  # noqa: E402
+from mavshared.mavlink import mavutil
+from sitl.link.endpoint import DIALECTS
+from sitl.server import LoopHistogram, SitlServer
+from sitl.tools.fuzz import KINDS, SITL_INPUT, Fuzzer
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, health_check, run_client  # noqa: E402
+from fuzz_campaigns import SitlUnderTest, client_download, fuzz_sitl, health_check, run_client
 
 FRAMES = 2000
 
@@ -162,7 +158,7 @@ def test_health_check_calls_a_clock_held_past_its_allowance_a_hang(monkeypatch):
     CLOCK_HOLD_WALL_S), but a clock that stays stopped is a hang: here the SITL's own hold path is kept held (its
     late client never comes, its allowance raised to 60 s) and the check must say so."""
     import sitl.server
-    from mission.flight.link import connect
+    from mission.flight.session.link import connect
 
     monkeypatch.setattr(sitl.server, "CLIENT_WAIT_WALL_S", 60.0)
     port = free_udp_port()
@@ -273,7 +269,7 @@ def test_udp_peers_are_bounded_and_the_newest_answered(px4):
     MAX_UDP_PEERS of them, the ones heard last, so its sends per message stay bounded and its clock holds (before:
     every one got all the telemetry, 200 ports slowed the clock from 5x to 2.6x, 1,000 to 0.7x: the rate with the
     flood is compared with the rate just before it)."""
-    from sitl.endpoint import MAX_UDP_PEERS
+    from sitl.link.endpoint import MAX_UDP_PEERS
 
     srv, gcs = px4
     port = srv.local_address[1]

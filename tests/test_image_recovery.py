@@ -8,12 +8,12 @@ import threading
 import time
 
 from netutil import ImageLosingRelay, free_udp_port
-from pymavlink import mavutil
-from pymavlink.dialects.v20 import common as mavlink
 
-from mission.flight.flightlog import FlightLog
-from mission.flight.link import connect
-from mission.flight.session import VehicleSession
+from mavshared.mavlink import common as mavlink
+from mavshared.mavlink import mavutil
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.link import connect
+from mission.flight.session.session import VehicleSession
 
 
 class VehicleWithCamera(threading.Thread):
@@ -95,13 +95,13 @@ def test_an_image_lost_in_auto_is_recovered_and_judged_at_its_viewpoint(tmp_path
     from test_flight_cli import _config
 
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
-    from mission.flight.auto_mission import fly_mission
-    from mission.flight.build import build_mission
-    from mission.flight.flight_options import FlightOptions
-    from mission.flight.setpoints import takeoff_ground_lla
-    from mission.flight.sitl_process import SITL_CAMERA_PARAMS
-    from mission.flight.tracking import mission_report
-    from mission.flight.upload_set import upload_mission_set
+    from mission.flight.items.build import build_mission
+    from mission.flight.report.tracking import mission_report
+    from mission.flight.session.auto_mission import fly_mission
+    from mission.flight.session.flight_options import FlightOptions
+    from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS
+    from mission.flight.stream.setpoints import takeoff_ground_lla
+    from mission.flight.transfer.upload_set import upload_mission_set
     from mission.planning.pipeline import plan_mission
     from sitl.server import SitlServer
 

@@ -1,4 +1,4 @@
-"""Mission transfers and a flight over a bad link: the built-in SITL behind sitl/relay.py's LossyRelay (real UDP on
+"""Mission transfers and a flight over a bad link: the built-in SITL behind sitl/link/relay.py's LossyRelay (real UDP on
 loopback, seeded loss / duplication / reordering / delay, outages by pause/resume).
 
 Outages start and end on the vehicle's state (its transfer progress, its STATUSTEXT, its simulated clock), never on
@@ -7,7 +7,6 @@ fixed sleeps; wall time only bounds the waits.
 
 from __future__ import annotations
 
-import os
 import sys
 import threading
 import time
@@ -15,20 +14,18 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from mavshared.errors import MissionError  # noqa: E402
-from mavshared.mission_item import MISSION_TYPE_MISSION  # noqa: E402
-from mission.flight.download import download_with_report  # noqa: E402
-from mission.flight.link import connect  # noqa: E402
-from mission.flight.readback import compare  # noqa: E402
-from mission.flight.upload import upload  # noqa: E402
-from mission.flight.verified_upload import upload_verified  # noqa: E402
-from sitl.relay import LinkImpairment, LossyRelay  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
+from mavshared.errors import MissionError
+from mavshared.mission_item import MISSION_TYPE_MISSION
+from mission.flight.session.link import connect
+from mission.flight.transfer.download import download_with_report
+from mission.flight.transfer.readback import compare
+from mission.flight.transfer.upload import upload
+from mission.flight.transfer.verified_upload import upload_verified
+from sitl.link.relay import LinkImpairment, LossyRelay
+from sitl.server import SitlServer
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
-from lossy_link import HOME, waypoints  # noqa: E402  (the bench's 200-item mission, the same items here)
+from lossy_link import HOME, waypoints  # the bench's 200-item mission, the same items here
 
 
 @pytest.fixture
@@ -148,10 +145,11 @@ def test_link_back_after_loss_leaves_the_vehicle_in_its_failsafe(short_plan, tmp
     stops; PX4 (COM_OBL_RC_ACT 0, no RC) leaves OFFBOARD 5 s after the last setpoint and descends in POSCTL. The
     link comes back while it descends: the product says what it sees in one line and logs it, and sends nothing
     that would take the vehicle out of its failsafe (no AUTO.LOITER)."""
-    from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, start_sitl
-    from mission.flight.flight_options import FlightOptions
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.offboard import fly_offboard
+    from harness.builtin_sitl import start_sitl
+    from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.flight_options import FlightOptions
+    from mission.flight.session.offboard import fly_offboard
 
     srv, url = start_sitl(short_plan, "px4", 5.0)
     relay = LossyRelay(url, "udp:127.0.0.1:0").start()
@@ -204,9 +202,8 @@ def test_link_back_after_loss_leaves_the_vehicle_in_its_failsafe(short_plan, tmp
 def test_tcp_stream_is_cut_into_whole_frames():
     """ArduCopter's TCP byte stream (what the relay reads from 5760) -> MAVLink frames, v1 and v2, signed or not,
     split anywhere; leading noise skipped."""
-    from pymavlink.dialects.v20 import common as v20
-
-    from sitl.relay import mavlink_frames
+    from mavshared.mavlink import common as v20
+    from sitl.link.relay import mavlink_frames
 
     mav = v20.MAVLink(None, 1, 1)
     frames = [mav.heartbeat_encode(2, 12, 0, 0, 4).pack(mav), mav.mission_count_encode(1, 1, 200, 0).pack(mav)]

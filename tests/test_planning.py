@@ -12,10 +12,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
 from mavshared.errors import ConfigError, MissionError
-from mavshared.geometry import point_to_polyline_distance
-from mission.config import load_config, parse_config
-from mission.frames import (
-    crane_to_enu,
+from mavshared.frames import (
     enu_to_geodetic,
     enu_to_ned,
     geodetic_to_enu,
@@ -24,6 +21,9 @@ from mission.frames import (
     yaw_enu_to_ned,
     yaw_ned_to_enu,
 )
+from mavshared.geometry import point_to_polyline_distance
+from mission.config import load_config, parse_config
+from mission.crane_frame import crane_to_enu
 from mission.planning.camera import camera_model, place_viewpoints
 from mission.planning.correction import correct_corners
 from mission.planning.pipeline import plan_mission

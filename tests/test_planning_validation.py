@@ -18,7 +18,7 @@ import yaml
 
 from mavshared.errors import ConfigError, MissionError
 from mission.config import parse_config
-from mission.frames import crane_to_enu
+from mission.crane_frame import crane_to_enu
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 

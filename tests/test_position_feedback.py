@@ -1,4 +1,4 @@
-"""Client-side position feedback (mission/flight/position_feedback.py): on PX4 the velocity sent gains K (setpoint -
+"""Client-side position feedback (mission/flight/stream/position_feedback.py): on PX4 the velocity sent gains K (setpoint -
 estimate) (``mission fly --position-feedback K``), on ArduPilot the position sent gains G (setpoint - estimate)
 (``--position-offset G``), bounded and from a fresh estimate only; on the PX4 flavour, whose estimate wanders as
 real PX4's does, it holds the vehicle closer to the trajectory. Its stability after a kick: test_feedback_kick.py."""
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from realutil import REPO, plan_short
 
-from mission.flight.flightlog import FlightLog
-from mission.flight.position_feedback import (
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.stream.position_feedback import (
     DEFAULT_LIMIT_M_S,
     DEFAULT_OFFSET_LIMIT_M,
     MAX_ESTIMATE_AGE_S,

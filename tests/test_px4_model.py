@@ -1,4 +1,4 @@
-"""The px4 flavour's autopilot-true model (sitl/px4_model.py, issue #10): PX4 v1.16's offboard cascade on SIH's
+"""The px4 flavour's autopilot-true model (sitl/autopilot/px4/model.py, issue #10): PX4 v1.16's offboard cascade on SIH's
 default quadrotor behaves as the real PX4 SIH does (docs/sitl.md, "PX4 flavour: what it reproduces").
 
 In-process flights on the truth (no estimator) are deterministic; the MAVLink tests use a real SITL on loopback.
@@ -12,13 +12,13 @@ import time
 import numpy as np
 import pytest
 from netutil import free_udp_port
-from pymavlink import mavutil
 
-from sitl.autopilot_params import PX4_PARAMS, default_values
-from sitl.dynamics import VehicleState
-from sitl.px4_model import Ekf2Estimate, Px4Controller, autopilot_model, sih_quadrotor
+from mavshared.mavlink import mavutil
+from sitl.autopilot.param_table import PX4_PARAMS, default_values
+from sitl.autopilot.px4.model import Ekf2Estimate, Px4Controller, autopilot_model, sih_quadrotor
 from sitl.server import SitlServer
-from sitl.simulator import Setpoint, Simulator
+from sitl.vehicle.dynamics import VehicleState
+from sitl.vehicle.simulator import Setpoint, Simulator
 
 
 def _hovering_sim(params: dict[str, float] | None = None, altitude_m: float = 20.0) -> Simulator:
@@ -209,7 +209,7 @@ def test_mpc_params_over_param_protocol_and_param_set_binds():
 
 @pytest.mark.parametrize("fidelity", ["ideal"])
 def test_ideal_fidelity_keeps_the_geometric_controller(fidelity):
-    from sitl.controller import GeometricController
+    from sitl.vehicle.controller import GeometricController
 
     srv = SitlServer(autopilot="px4", speedup=5.0, out=f"udp:127.0.0.1:{free_udp_port()}", fidelity=fidelity)
     assert isinstance(srv.sim.controller, GeometricController) and srv.sim.estimator is None

@@ -6,8 +6,8 @@ import pytest
 from netutil import ImageLosingRelay
 from realutil import CAMERA_PARAMS, REAL_SPEED, json_out, mission_cli, plan_short, require, start_camera
 
-from mission.flight.flightlog import FlightLog
-from sitl.real import RealAutopilot, wait_heartbeat
+from harness.real_sitl import RealAutopilot, wait_heartbeat
+from mission.flight.report.flightlog import FlightLog
 
 
 @pytest.mark.timeout(600)

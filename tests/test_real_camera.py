@@ -1,5 +1,5 @@
 """Images on real vehicles: the simulated MAVLink camera (``sitl camera``, camera protocol v2) and the autopilots' own
-camera drivers, against a pymavlink peer and against the real PX4 SIH and ArduCopter SITL (``sitl/real.py``, each in a
+camera drivers, against a pymavlink peer and against the real PX4 SIH and ArduCopter SITL (``harness/real_sitl.py``, each in a
 private network namespace, speed-up 5).
 
 No mocks: every exchange is MAVLink over real sockets. Waits are on what the vehicle (or the peer) says and on its
@@ -16,18 +16,15 @@ import time
 from pathlib import Path
 
 import pytest
-
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-from realutil import CAMERA_PARAMS, json_out  # noqa: E402
-from realutil import start_camera_process as _start_camera  # noqa: E402
+from netutil import free_udp_port
+from realutil import CAMERA_PARAMS, json_out
+from realutil import start_camera_process as _start_camera
 from realutil import stop_camera_process as _stop_camera
 
-from sitl import real  # noqa: E402
-from sitl.mavlink_camera import COMPONENT_ID, MavlinkCamera  # noqa: E402
+from harness import real_sitl as real
+from mavshared.mavlink import common as mavlink
+from mavshared.mavlink import mavutil
+from sitl.tools.mavlink_camera import COMPONENT_ID, MavlinkCamera
 
 ROOT = Path(__file__).resolve().parents[1]
 HOME = (31.2304, 121.4737, 10.0)
@@ -503,9 +500,9 @@ def _heartbeat_after_reboot(ap: real.RealAutopilot) -> bool:
 def _product_counts_one_image_per_trigger(ap: real.RealAutopilot, tmp_path: Path) -> None:
     """The product's session on ArduCopter with its MAVLink camera driver: one IMAGE_START_CAPTURE to the autopilot
     comes back twice, as the camera's CAMERA_IMAGE_CAPTURED and as ArduPilot's CAMERA_FEEDBACK: one image."""
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect
-    from mission.flight.session import VehicleSession
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.link import connect
+    from mission.flight.session.session import VehicleSession
 
     with ap.ns.entered():
         link = connect(ap.url, flavour="ardupilot", timeout_s=30.0)
@@ -551,7 +548,7 @@ def test_auto_mission_gives_one_image_per_capture_item(setup, tmp_path):
         try:
             if setup == "ardupilot-mavlink":
                 _product_counts_one_image_per_trigger(ap, tmp_path)
-            # the ground station in this process, at the vehicle's priority (sitl.real.client_priority): on a busy
+            # the ground station in this process, at the vehicle's priority (harness.real_sitl.client_priority): on a busy
             # machine (a fresh-clone suite at load 5) ArduCopter cancelled its upload (MISSION_ACK 13) waiting for it
             with real.client_priority():
                 gcs = Gcs(ap)

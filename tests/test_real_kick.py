@@ -9,7 +9,7 @@ import pytest
 from realutil import require
 from test_feedback_kick import KICK, check_kicks
 
-from sitl.real import RealAutopilot
+from harness.real_sitl import RealAutopilot
 
 
 @pytest.mark.timeout(400)

@@ -1,4 +1,4 @@
-"""The built-in SITL's parameter tables (sitl/autopilot_params.py) against the real binaries of ../shared/autopilots:
+"""The built-in SITL's parameter tables (sitl/autopilot/param_table.py) against the real binaries of ../shared/autopilots:
 every parameter either flavour serves must have the real vehicle's default, as the real one answers PARAM_REQUEST_READ
 through our client's own reading path (VehicleSession.read_params, PX4's bytewise integers decoded).
 
@@ -7,7 +7,7 @@ PX4's multicopter defaults (rc.mc_defaults) set NAV_ACC_RAD 2 and RTL_RETURN_ALT
 and v1.16 has MPC_YAWRAUTO_MAX 60 and MPC_YAW_MODE where MIS_YAWMODE was. Exceptions, each for a stated reason:
 SIM_SP_PROPAGATE is the built-in SITL's own; PX4's posix start script sets COM_OF_LOSS_T to the speed-up x 1 s.
 
-Skipped (with the reason) only where `sitl.real.unavailable_reason` says the real SITL cannot run here.
+Skipped (with the reason) only where `harness.real_sitl.unavailable_reason` says the real SITL cannot run here.
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ import math
 import pytest
 from realutil import REAL_SPEED, require
 
-from mission.flight.flight_options import FlightOptions
-from mission.flight.flightlog import FlightLog
-from mission.flight.link import connect
-from mission.flight.session import start_session
-from sitl.autopilot_params import AP_PARAMS, PX4_PARAMS
-from sitl.real import RealAutopilot, wait_heartbeat
+from harness.real_sitl import RealAutopilot, wait_heartbeat
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.flight_options import FlightOptions
+from mission.flight.session.link import connect
+from mission.flight.session.session import start_session
+from sitl.autopilot.param_table import AP_PARAMS, PX4_PARAMS
 
 TABLES = {"px4": PX4_PARAMS, "ardupilot": AP_PARAMS}
 BUILT_IN_ONLY = {"SIM_SP_PROPAGATE"}  # the built-in SITL's setpoint propagation switch (docs/sitl.md)

@@ -7,7 +7,7 @@
 - PX4 SIH 752ecd3d1b: no MAVLink signing in this build (no MAV_SIGN_CFG; SETUP_SIGNING ignored): ``mission
   signing-setup`` says so in one line.
 
-Skipped (with the reason) only where ``sitl.real.unavailable_reason`` says the real SITL cannot run here.
+Skipped (with the reason) only where ``harness.real_sitl.unavailable_reason`` says the real SITL cannot run here.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import sys
 import pytest
 from realutil import REAL_SPEED, REPO, json_out, plan_short, require
 
-from mission.flight.link import connect
-from sitl.real import RealAutopilot, wait_heartbeat
+from harness.real_sitl import RealAutopilot, wait_heartbeat
+from mission.flight.session.link import connect
 
 SERIAL1 = "tcp:127.0.0.1:5762"
 PARAM = "WPNAV_SPEED"
@@ -78,7 +78,7 @@ def test_arducopter_signed_on_serial1_refuses_unsigned_senders(tmp_path):
         try:
             before = _param(signed, PARAM)
             with ap.ns.entered():
-                from mission.flight.link import open_connection
+                from mission.flight.session.link import open_connection
 
                 intruder = open_connection(SERIAL1, flavour="ardupilot", source_system=200)
             try:

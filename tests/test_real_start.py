@@ -8,8 +8,8 @@ import threading
 import pytest
 from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 
-from mission.flight.flightlog import FlightLog
-from sitl.real import RealAutopilot, wait_heartbeat
+from harness.real_sitl import RealAutopilot, wait_heartbeat
+from mission.flight.report.flightlog import FlightLog
 
 FLYING_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}
 
@@ -39,12 +39,12 @@ def test_what_runs_in_a_vehicles_network_runs_at_the_suites_priority(monkeypatch
     """tests/conftest.py sets CRANE_REAL_NICE: the vehicle and its clients (``Namespace.run``/``popen``) run at that
     priority, a loaded machine's other work behind them; a bad value is one line."""
     require("px4")
-    from sitl.real import Namespace
+    from harness.real_sitl import Namespace
 
     assert os.environ["CRANE_REAL_NICE"] == "-10"
     with Namespace() as ns:
         assert ns.run(["nice"], capture_output=True, text=True).stdout.strip() == "-10"
-        from sitl.real import client_priority
+        from harness.real_sitl import client_priority
 
         tid = threading.get_native_id()
         before = os.getpriority(os.PRIO_PROCESS, tid)

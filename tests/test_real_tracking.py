@@ -10,9 +10,9 @@ import pytest
 from realutil import REAL_SHORT_PLAN_MAX_ERROR_M, REAL_SPEED, json_out, mission_cli, plan_short, require
 from steadyclock import steady_flights
 
-from mission.flight.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_tracking, tracking_of
-from mission.flight.limits import limit_params
-from sitl.real import RealAutopilot, wait_heartbeat
+from harness.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_tracking, tracking_of
+from harness.real_sitl import RealAutopilot, wait_heartbeat
+from mission.flight.stream.limits import limit_params
 
 #: drag coefficient (1/s) the identification must find: PX4 SIH's is SIH_KDV / SIH_MASS = 1 N s/m / 1 kg
 #: (sih_params.yaml defaults); ArduCopter's SITL frame gave 0.32 1/s in every flight measured (docs/flight.md)

@@ -9,7 +9,7 @@
 - PX4's RTL accepting our rally point (its frame), 200 items in under 10 s of the vehicle's clock;
 - the meaning in flight: the mission flown in AUTO (`mission fly --mode auto`) faces each target and holds there.
 
-Skipped (with the reason) only where `sitl.real.unavailable_reason` says the real SITL cannot run here.
+Skipped (with the reason) only where `harness.real_sitl.unavailable_reason` says the real SITL cannot run here.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ import numpy as np
 import pytest
 from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 
+from harness.real_sitl import RealAutopilot, client_priority, wait_heartbeat
+from mavshared.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
 from mavshared.mission_item import (
     CMD_DO_SET_ROI_LOCATION,
     CMD_NAV_RALLY_POINT,
@@ -35,16 +37,14 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.build import build_mission
-from mission.flight.download import download
-from mission.flight.flightlog import FlightLog
-from mission.flight.link import connect, mavlink
-from mission.flight.readback import compare
-from mission.flight.setpoints import home_enu_of
-from mission.flight.verified_upload import upload_verified
-from mission.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
+from mission.flight.items.build import build_mission
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.link import connect, mavlink
+from mission.flight.stream.setpoints import home_enu_of
+from mission.flight.transfer.download import download
+from mission.flight.transfer.readback import compare
+from mission.flight.transfer.verified_upload import upload_verified
 from mission.planning.plan_io import load_plan
-from sitl.real import RealAutopilot, client_priority, wait_heartbeat
 
 FLAVOURS = ("px4", "ardupilot")
 
@@ -318,7 +318,7 @@ def test_200_items_in_under_10_s_of_vehicle_time(vehicle):
     """The issue's target: 200 mission items uploaded and read back (upload_verified) in < 10 s of the vehicle's
     clock. Measured: PX4 0.60-0.74 s, ArduCopter 2.7-4.7 s (ArduCopter re-requests each item from its main loop).
     Our client at the vehicle's priority, as the suite runs every client of a real vehicle, and real-time: the
-    vehicle waits for each of its replies (sitl.real.client_priority). Under two CPU burners (2026-12-24),
+    vehicle waits for each of its replies (harness.real_sitl.client_priority). Under two CPU burners (2026-12-24),
     ArduCopter: nice -10 alone 3.06, 4.58, 8.84 s (11.4-11.6 s in the suite); real-time 1.01-2.13 s in four runs;
     idle, real-time: 2.43 s, PX4 0.63-0.70 s."""
     with client_priority(realtime=True):

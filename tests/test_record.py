@@ -1,9 +1,9 @@
 """Rerun recordings read back with rerun-sdk 0.41's ``rr.chunk.RrdReader(path).stream()`` (the old ``rr.dataframe``
 module is gone): the named entities exist, with the right number of points/rows, on the ``sim_time`` timeline.
 
-The flight log is a real ``mission.flight.flightlog.FlightLog`` filled with records of the kinds the flight stage
+The flight log is a real ``mission.flight.report.flightlog.FlightLog`` filled with records of the kinds the flight stage
 writes (meta home, "inspection scheduled", pos, sp, cam), from the plan plus a known offset, so the expected
-tracking error is known; the truth log is a real ``sitl.simulator.TruthLog``.
+tracking error is known; the truth log is a real ``sitl.vehicle.simulator.TruthLog``.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from mavshared.errors import MissionError
+from mavshared.frames import enu_to_geodetic, enu_to_ned
 from mission.config import load_config
-from mission.frames import enu_to_geodetic, enu_to_ned
 from mission.outputs.record import record_demo, record_plan
 from mission.outputs.recording_layout import camera_rotation
 from mission.outputs.recording_viewer import open_viewer
@@ -88,7 +88,7 @@ def first_time_s(batch, timeline: str) -> float:
 
 
 def synthetic_flight(plan):
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
 
     log = FlightLog.create(None)
     home_enu = plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])
@@ -114,8 +114,8 @@ def synthetic_flight(plan):
 
 
 def truth_log(n: int = 500):
-    from sitl.dynamics import STATE_LEN
-    from sitl.simulator import TruthLog
+    from sitl.vehicle.dynamics import STATE_LEN
+    from sitl.vehicle.simulator import TruthLog
 
     log = TruthLog()
     for k in range(n):
@@ -283,7 +283,7 @@ def test_report_html_self_contained(plan, tmp_path):
     """`mission report`: plan views, deviation, and with a flight log the tracking-error figure and tables."""
     import xml.etree.ElementTree as ET
 
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
     from mission.outputs.report import write_report
     from mission.planning.plan_io import save_plan
 
@@ -320,11 +320,11 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     FlightLog, the SITL its TruthLog; the recording's tracking error is the flight report's (same definition)."""
     import socket
 
-    offboard = pytest.importorskip("mission.flight.offboard")
-    tracking = pytest.importorskip("mission.flight.tracking")
-    from mission.flight.flight_options import FlightOptions
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect
+    offboard = pytest.importorskip("mission.flight.session.offboard")
+    tracking = pytest.importorskip("mission.flight.report.tracking")
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.flight_options import FlightOptions
+    from mission.flight.session.link import connect
     from sitl.server import SitlServer
 
     s = plan.config.site
@@ -372,7 +372,7 @@ def test_spawn_without_display_still_writes(plan, tmp_path, monkeypatch, capsys)
 def test_mission_flight_window_by_mission_current(plan):
     """AUTO flights: the distance to the planned path is taken from the end of the take-off item to the start of
     the RTL item (the RTL climb is the autopilot's, not the plan's)."""
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
     from mission.outputs.flight_series import inspection_window
 
     log = FlightLog.create(None)

@@ -11,14 +11,14 @@ import yaml
 
 from mavshared.errors import ConfigError
 from mission.config import DEFAULT_MAX_DESCENT_M_S, parse_config
-from mission.flight.feedforward import (
+from mission.flight.stream.feedforward import (
     body_z_ned,
     feedforward_acceleration,
     fit_acceleration_lag,
     fit_linear_drag,
     identification_direction_enu,
 )
-from mission.flight.limits import BINDING, effective_limits
+from mission.flight.stream.limits import BINDING, effective_limits
 from mission.planning.minsnap import KinematicLimits, peak_kinematics, stretch, stretch_needed
 from mission.planning.pipeline import plan_mission
 from mission.planning.retime import leg_bounds_s, retime_plan
@@ -160,7 +160,7 @@ def test_drag_and_lag_identified_from_telemetry():
     t, v, rpy, cmd = _simulated_flight(c=0.8, lag_s=0.12)
     fit = fit_linear_drag(t, v, t, rpy)
     assert fit is not None and fit.c_per_s == pytest.approx(0.8, abs=0.03)
-    from mission.flight.feedforward import thrust_acceleration_ned
+    from mission.flight.stream.feedforward import thrust_acceleration_ned
 
     real = thrust_acceleration_ned(t, v, t, rpy, fit.c_per_s)
     lag, corr = fit_acceleration_lag(t, cmd, real)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import yaml
 
+from harness.fidelity import fly_builtin
 from mission.config import load_config, parse_config
-from mission.flight.fidelity import fly_builtin
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
 from mission.planning.scene import CraneScene

@@ -21,17 +21,14 @@ import types
 from pathlib import Path
 
 import pytest
+from netutil import free_udp_port
+from realutil import plan_short
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
-from realutil import plan_short  # noqa: E402
-
-from mavshared.signing import ClockedSigning, install, timestamp_now  # noqa: E402
-from mission.flight.link import open_connection  # noqa: E402
-from mission.flight.sitl_process import SitlProcess, project_env  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
+from mavshared.mavlink import common as mavlink2
+from mavshared.signing import ClockedSigning, install, timestamp_now
+from mission.flight.session.link import open_connection
+from mission.flight.session.sitl_process import SitlProcess, project_env
+from sitl.server import SitlServer
 
 REPO = Path(__file__).resolve().parents[1]
 PARAM = "MPC_XY_CRUISE"  # values within PX4's range 3..20 m/s (the SITL refuses others, as QGC)

@@ -9,17 +9,13 @@ Waits are on telemetry and the simulated clock; wall-clock timeouts are only a s
 from __future__ import annotations
 
 import math
-import os
 import time
 
 import pytest
+from netutil import free_udp_port
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-
-from sitl.server import SitlServer  # noqa: E402
+from mavshared.mavlink import mavutil
+from sitl.server import SitlServer
 
 SPEEDUP = 8.0
 EKF_DELAY_S = 6.0
@@ -206,8 +202,8 @@ def test_ardupilot_guided_streams_timeout_land(ap_sitl):
 def test_ardupilot_mission_start_from_ground(ap_sitl, last_cmd):
     """Recording's AUTO flow: upload (seq 0 home placeholder, NAV_TAKEOFF, NAV_WAYPOINT, NAV_LAND) answered with the
     old MISSION_REQUEST, arm in GUIDED, MAV_CMD_MISSION_START -> AUTO; flown to the landing (needs the mission-server
-    engineer's sitl.mission_server / sitl.mission_exec)."""
-    pytest.importorskip("sitl.mission_exec")
+    engineer's sitl.mission.server / sitl.mission.executor)."""
+    pytest.importorskip("sitl.mission.executor")
     srv, gcs = ap_sitl
     ap = srv.autopilot
     gcs.heartbeat()

@@ -5,20 +5,16 @@ and logs them."""
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 import pytest
+from netutil import free_udp_port
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-
-from mission.flight.flightlog import FlightLog  # noqa: E402
-from mission.flight.link import connect, mavlink  # noqa: E402
-from mission.flight.session import VehicleSession  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.link import connect, mavlink
+from mission.flight.session.session import VehicleSession
+from sitl.server import SitlServer
 
 HOME = (31.2304, 121.4737, 10.0)
 START, STOP = mavlink.MAV_CMD_IMAGE_START_CAPTURE, mavlink.MAV_CMD_IMAGE_STOP_CAPTURE

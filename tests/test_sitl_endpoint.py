@@ -1,4 +1,4 @@
-"""sitl.endpoint / sitl.server / sitl.cli over real sockets: PX4-style udp out + answering the peer, udpin, tcpin,
+"""sitl.link.endpoint / sitl.server / sitl.cli over real sockets: PX4-style udp out + answering the peer, udpin, tcpin,
 garbage bytes and malformed frames ignored without crashing, clean stop, speed-up pacing, CLI errors."""
 
 from __future__ import annotations
@@ -12,15 +12,12 @@ import time
 from pathlib import Path
 
 import pytest
+from netutil import free_port
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_port  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink2  # noqa: E402
-
-from sitl.endpoint import EndpointError, MavlinkEndpoint, parse_url  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
+from mavshared.mavlink import common as mavlink2
+from mavshared.mavlink import mavutil
+from sitl.link.endpoint import EndpointError, MavlinkEndpoint, parse_url
+from sitl.server import SitlServer
 
 
 def _recv_until(ep: MavlinkEndpoint, pred, wall_timeout_s=3.0):
@@ -172,7 +169,7 @@ def test_local_geodesy_matches_pymap3d():
     """The fast local-tangent-plane conversion agrees with pymap3d's exact one to < 1 cm within 2 km."""
     import pymap3d
 
-    from sitl.geodesy import LocalTangentPlane
+    from mavshared.frames import LocalTangentPlane
 
     plane = LocalTangentPlane(31.2304, 121.4737, 10.0)  # the autopilot's default origin (AutopilotConfig)
     for ned in ((0, 0, 0), (500, -300, -40), (-2000, 0, -100), (1400, 1400, 0)):
@@ -208,7 +205,7 @@ def test_home_from_config_block_and_override(tmp_path):
     the `home=` argument / --home wins; a bad block is a one-line error naming the field."""
     import yaml
 
-    from sitl.params import DEFAULT_CONFIG_PATH
+    from sitl.vehicle.config import DEFAULT_CONFIG_PATH
 
     data = yaml.safe_load(DEFAULT_CONFIG_PATH.read_text())
     data["home"] = {"lat_deg": 22.3, "lon_deg": 114.1, "alt_m": 5.0}

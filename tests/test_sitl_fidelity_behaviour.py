@@ -1,5 +1,5 @@
 """Issue #10: the built-in SITL's flavours behave at the MAVLink level as the real binaries do (measured on PX4 SIH
-752ecd3d1b and ArduCopter 90700977c5 on 2026-12-18 with ad-hoc pymavlink probes through sitl.real.RealAutopilot,
+752ecd3d1b and ArduCopter 90700977c5 on 2026-12-18 with ad-hoc pymavlink probes through harness.real_sitl.RealAutopilot,
 speed-up 5; figures in docs/sitl.md "ArduCopter boot, readiness and RC mode switch" and "PX4 RTL safe points"):
 ArduCopter's boot phases and RC mode switch, PX4's RTL safe-point frames. Real UDP, pymavlink GCS; waits on the
 vehicle's messages and simulated clock (wall timeouts are safety nets only).
@@ -8,17 +8,13 @@ vehicle's messages and simulated clock (wall timeouts are safety nets only).
 from __future__ import annotations
 
 import math
-import os
 
 import pytest
+from netutil import free_udp_port
+from test_sitl_ardupilot_pymavlink import Gcs
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from netutil import free_udp_port  # noqa: E402
-from test_sitl_ardupilot_pymavlink import Gcs  # noqa: E402
-
-from sitl.ardupilot_boot import AP_BOOT_REAL_S  # noqa: E402
-from sitl.server import SitlServer  # noqa: E402
+from sitl.autopilot.ardupilot.boot import AP_BOOT_REAL_S
+from sitl.server import SitlServer
 
 HOME = (31.2304, 121.4737, 10.0)
 GUIDED, STABILIZE = 4, 0

@@ -1,4 +1,4 @@
-"""MissionExecutor flown on the real quadrotor simulator (sitl.simulator.Simulator, 500 Hz physics), executor at 50 Hz.
+"""MissionExecutor flown on the real quadrotor simulator (sitl.vehicle.simulator.Simulator, 500 Hz physics), executor at 50 Hz.
 
 Checks: waypoints reached in order within the acceptance radius, captures emitted with positions, hold times in
 simulated time, speed ~ cruise / DO_CHANGE_SPEED, ROI yaw, RTL / LAND hand-over flags, ArduPilot seq-0 home skip.
@@ -12,18 +12,18 @@ from dataclasses import replace
 
 os.environ["MAVLINK20"] = "1"
 
-import numpy as np  # noqa: E402
-import pymap3d  # noqa: E402
-import pytest  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+import numpy as np
+import pymap3d
+import pytest
 
-from mavshared.mission_item import MissionItem  # noqa: E402
-from sitl.dynamics import (
-    QuadrotorParams,  # noqa: E402
-    yaw_from_quat,  # noqa: E402
+from mavshared.mavlink import common as mavlink
+from mavshared.mission_item import MissionItem
+from sitl.mission.executor import MissionExecutor, trapezoid_profile
+from sitl.vehicle.dynamics import (
+    QuadrotorParams,
+    yaw_from_quat,
 )
-from sitl.mission_exec import MissionExecutor, trapezoid_profile  # noqa: E402
-from sitl.simulator import Simulator  # noqa: E402
+from sitl.vehicle.simulator import Simulator
 
 HOME = (31.2304, 121.4737, 10.0)
 EXEC_DIV = 10  # physics steps per executor update (500 Hz / 10 = 50 Hz)

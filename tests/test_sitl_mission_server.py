@@ -12,11 +12,11 @@ import os
 
 os.environ["MAVLINK20"] = "1"
 
-import pytest  # noqa: E402
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+import pytest
 
-from mavshared.mission_item import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY  # noqa: E402
-from sitl.mission_server import MissionServer  # noqa: E402
+from mavshared.mavlink import common as mavlink
+from mavshared.mission_item import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY
+from sitl.mission.server import MissionServer
 
 HOME = (31.2304, 121.4737, 10.0)
 GCS_SYS, GCS_COMP = 255, 190

@@ -8,24 +8,18 @@ from __future__ import annotations
 
 import contextlib
 import math
-import os
 import time
 
 import pytest
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw
+from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry
+from netutil import free_udp_port
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink import mavutil  # noqa: E402
-
-from sitl.server import SitlServer  # noqa: E402
-
-mavsdk = pytest.importorskip("mavsdk")
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402
-from mavsdk.plugins.action import Action  # noqa: E402
-from mavsdk.plugins.mission_raw import MissionItem, MissionRaw  # noqa: E402
-from mavsdk.plugins.offboard import Offboard, PositionNedYaw, VelocityNedYaw  # noqa: E402
-from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
-from netutil import free_udp_port  # noqa: E402
+from mavshared.mavlink import mavutil
+from sitl.server import SitlServer
 
 SPEEDUP = 5.0
 HOME = (31.2304, 121.4737, 10.0)
@@ -60,8 +54,8 @@ def px4_sitl():
 
 def _mission_items_available() -> bool:
     try:
-        import sitl.mission_exec  # noqa: F401
-        import sitl.mission_server  # noqa: F401
+        import sitl.mission.executor  # noqa: F401
+        import sitl.mission.server  # noqa: F401
     except ImportError:
         return False
     return True
@@ -82,8 +76,8 @@ def mavsdk_autopilot(port: int):
 
 @pytest.mark.timeout(120)
 def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
-    """MAVSDK: health_all_ok, arm, takeoff, mission_raw upload + fly to completion (needs sitl.mission_server /
-    sitl.mission_exec from the mission-server engineer), offboard circle with set_position_velocity_ned, land."""
+    """MAVSDK: health_all_ok, arm, takeoff, mission_raw upload + fly to completion (needs sitl.mission.server /
+    sitl.mission.executor from the mission-server engineer), offboard circle with set_position_velocity_ned, land."""
     srv, port = px4_sitl
     ap = srv.autopilot
     with mavsdk_autopilot(port) as system:
@@ -145,7 +139,7 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
             wait_until(holding_near_last_wp, 30, "holding near the last waypoint")
             assert tel.flight_mode() == FlightMode.MISSION
         else:
-            pytest.fail("sitl.mission_server / sitl.mission_exec not importable: mission part not flown")
+            pytest.fail("sitl.mission.server / sitl.mission.executor not importable: mission part not flown")
 
         # ---- offboard circle (radius 5 m about the current point, 2 m/s) ----
         pv = tel.position_velocity_ned().position
@@ -496,8 +490,8 @@ def test_px4_command_results_as_commander_gives_them(px4_sitl):
     NAV_TAKEOFF below the vehicle does not descend."""
     from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION
     from mavshared.mission_item import MissionItem as OurItem
-    from mission.flight.link import connect
-    from mission.flight.upload import upload
+    from mission.flight.session.link import connect
+    from mission.flight.transfer.upload import upload
 
     srv, port = px4_sitl
     ap = srv.autopilot

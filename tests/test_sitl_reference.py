@@ -1,4 +1,4 @@
-"""sitl/reference.py: the controller's reference rebuilt from a stream of timestamped setpoints (feedforward
+"""sitl/vehicle/reference.py: the controller's reference rebuilt from a stream of timestamped setpoints (feedforward
 estimates, Taylor propagation, the stamp rule), and what it buys in closed loop against holding each setpoint."""
 
 from __future__ import annotations
@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from sitl.dynamics import QuadrotorParams, yaw_from_quat
-from sitl.reference import (
+from sitl.vehicle.dynamics import QuadrotorParams, yaw_from_quat
+from sitl.vehicle.reference import (
     HORIZON_S,
     MAX_SAMPLE_DT_S,
     STAMP_TOLERANCE_S,
@@ -18,7 +18,13 @@ from sitl.reference import (
     setpoint_time_s,
     stamp_on_clock,
 )
-from sitl.simulator import Setpoint, Simulator, figure_eight_period_s, figure_eight_reference, state_on_reference
+from sitl.vehicle.simulator import (
+    Setpoint,
+    Simulator,
+    figure_eight_period_s,
+    figure_eight_reference,
+    state_on_reference,
+)
 
 
 def test_feedforward_is_exact_for_a_quadratic_acceleration_on_an_uneven_grid():
@@ -191,12 +197,11 @@ def test_a_50_hz_stream_is_tracked_like_the_continuous_reference_only_when_propa
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_autopilot_times_each_setpoint_and_estimates_feedforward_only_from_on_clock_stamps(flavour):
-    """The autopilot side (sitl/external_control.py): a setpoint stamped 50 ms before it arrived still gets its full
+    """The autopilot side (sitl/autopilot/external_control.py): a setpoint stamped 50 ms before it arrived still gets its full
     100 ms of polynomial after arrival; ArduCopter coasts until GUID_TIMEOUT after arrival; stamps off the clock
     (MAVSDK's, or 0) give receive times and no feedforward."""
-    from pymavlink.dialects.v20 import common as mavlink
-
-    from sitl.autopilot import Autopilot, AutopilotConfig
+    from mavshared.mavlink import common as mavlink
+    from sitl.autopilot.core import Autopilot, AutopilotConfig
 
     ap = Autopilot(
         Simulator(QuadrotorParams()),

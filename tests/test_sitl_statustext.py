@@ -1,18 +1,13 @@
-"""sitl/statustext.py: one STATUSTEXT sender for the autopilot, its mission server and executor (PX4: tab-terminated
+"""sitl/link/statustext.py: one STATUSTEXT sender for the autopilot, its mission server and executor (PX4: tab-terminated
 texts with a counting id, as recorded; ArduPilot: id 0, no tab), and the three sharing it in the SITL."""
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from sitl.autopilot import Autopilot, AutopilotConfig  # noqa: E402
-from sitl.dynamics import QuadrotorParams  # noqa: E402
-from sitl.simulator import Simulator  # noqa: E402
-from sitl.statustext import SEV_CRITICAL, StatusTextSender  # noqa: E402
+from mavshared.mavlink import common as mavlink
+from sitl.autopilot.core import Autopilot, AutopilotConfig
+from sitl.link.statustext import SEV_CRITICAL, StatusTextSender
+from sitl.vehicle.dynamics import QuadrotorParams
+from sitl.vehicle.simulator import Simulator
 
 
 def _decode(msgs):

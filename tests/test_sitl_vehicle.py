@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from sitl.controller import ControllerGains, GeometricController
-from sitl.dynamics import (
+from sitl.vehicle.config import DEFAULT_CONFIG_PATH, VehicleConfigError, load_vehicle_config, parse_vehicle_config
+from sitl.vehicle.controller import ControllerGains, GeometricController
+from sitl.vehicle.dynamics import (
     DynamicsConstants,
     QuadrotorParams,
     VehicleState,
@@ -18,8 +19,7 @@ from sitl.dynamics import (
     rk4_step,
     yaw_from_quat,
 )
-from sitl.params import DEFAULT_CONFIG_PATH, VehicleConfigError, load_vehicle_config, parse_vehicle_config
-from sitl.simulator import (
+from sitl.vehicle.simulator import (
     Setpoint,
     Simulator,
     TruthLog,
@@ -27,7 +27,7 @@ from sitl.simulator import (
     figure_eight_reference,
     state_on_reference,
 )
-from sitl.wind import WindModel, WindParams
+from sitl.vehicle.wind import WindModel, WindParams
 
 P = QuadrotorParams()
 
@@ -304,7 +304,7 @@ def test_config_loads_and_bad_field_is_one_line_value_error():
 
 
 def test_estimate_noise_is_configurable_and_controller_still_holds():
-    from sitl.simulator import EstimateNoise
+    from sitl.vehicle.simulator import EstimateNoise
 
     sim = Simulator(
         P,

@@ -17,14 +17,14 @@ import queue
 import time
 
 import pytest
-from mavsdk import ComponentType, Configuration, Mavsdk  # noqa: E402  (MAVSDK 4 native binding)
-from mavsdk.plugins.mission_raw.mission_raw import MissionItem as MavsdkClientItem  # noqa: E402
-from mavsdk.plugins.mission_raw.mission_raw import MissionRaw  # noqa: E402
-from mavsdk.plugins.mission_raw_server.mission_raw_server import (  # noqa: E402
+from mavsdk import ComponentType, Configuration, Mavsdk  # MAVSDK 4 native binding
+from mavsdk.plugins.mission_raw.mission_raw import MissionItem as MavsdkClientItem
+from mavsdk.plugins.mission_raw.mission_raw import MissionRaw
+from mavsdk.plugins.mission_raw_server.mission_raw_server import (
     MissionRawServer,
     MissionRawServerResult,
 )
-from netutil import free_udp_port  # noqa: E402
+from netutil import free_udp_port
 
 from mavshared.mission_item import (
     CMD_DO_SET_ROI_LOCATION,
@@ -42,10 +42,10 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.download import download, download_with_report
-from mission.flight.link import connect, mavlink
-from mission.flight.readback import compare
-from mission.flight.upload import clear, upload
+from mission.flight.session.link import connect, mavlink
+from mission.flight.transfer.download import download, download_with_report
+from mission.flight.transfer.readback import compare
+from mission.flight.transfer.upload import clear, upload
 
 pytestmark = pytest.mark.timeout(60)
 

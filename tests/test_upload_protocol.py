@@ -20,7 +20,7 @@ import time
 from dataclasses import replace
 
 import pytest
-from netutil import free_udp_port  # noqa: E402
+from netutil import free_udp_port
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import (
@@ -43,13 +43,13 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.download import download, download_with_report
-from mission.flight.link import connect, mavlink, mavutil, open_connection, pymavlink_device
-from mission.flight.link_quality import quality_of
-from mission.flight.mission_transfer import RESULT_MEANING, MissionTransferError
-from mission.flight.readback import compare
-from mission.flight.upload import clear, upload
-from mission.flight.verified_upload import upload_verified
+from mission.flight.session.link import connect, mavlink, mavutil, open_connection, pymavlink_device
+from mission.flight.transfer.download import download, download_with_report
+from mission.flight.transfer.link_quality import quality_of
+from mission.flight.transfer.mission_transfer import RESULT_MEANING, MissionTransferError
+from mission.flight.transfer.readback import compare
+from mission.flight.transfer.upload import clear, upload
+from mission.flight.transfer.verified_upload import upload_verified
 
 pytestmark = pytest.mark.timeout(60)
 

@@ -9,7 +9,13 @@ import pytest
 import yaml
 
 from mission.config import parse_config
-from mission.flight.tracking import TrackingErrors, ViewpointResult, closest_approach, flown_speeds_m_s, violations
+from mission.flight.report.tracking import (
+    TrackingErrors,
+    ViewpointResult,
+    closest_approach,
+    flown_speeds_m_s,
+    violations,
+)
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 
@@ -99,10 +105,10 @@ def _auto_log(plan, late_current_s: float):
     """A PX4-like AUTO log of the short plan: the vehicle passes within 0.2 m of each viewpoint only in the first
     0.5 s after the item before that viewpoint's waypoint is reported reached; MISSION_CURRENT names the waypoint
     ``late_current_s`` after that (PX4 sends it up to 0.7 s of its time later)."""
-    from mission.flight.build import build_mission
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.setpoints import takeoff_ground_enu_m
-    from mission.frames import enu_to_geodetic
+    from mavshared.frames import enu_to_geodetic
+    from mission.flight.items.build import build_mission
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.stream.setpoints import takeoff_ground_enu_m
 
     ms = build_mission(plan, end="land", flavour="px4")
     site, home = plan.config.site, takeoff_ground_enu_m(plan)
@@ -138,7 +144,7 @@ def test_an_auto_viewpoint_is_judged_from_the_moment_its_waypoint_became_current
     """The reach window opens at the item before reported reached, when that comes before MISSION_CURRENT: with
     MISSION_CURRENT 0.7 s late the pass within 0.2 m still counts; with nothing within 0.3 m in the window, it is
     missed."""
-    from mission.flight.tracking import mission_report
+    from mission.flight.report.tracking import mission_report
 
     rep = mission_report(_auto_log(plan, late_current_s=0.7), plan)
     assert [(v.name, v.reached) for v in rep.viewpoints] == [("L9", True), ("L8", True)]
@@ -155,7 +161,7 @@ def test_a_viewpoint_touched_between_two_telemetry_samples_is_reached():
     chord that dips to 0.28 m between two samples at 0.32 m has reached a 0.3 m radius; one that stays at 0.32 m,
     or passes inside it 1 m too high, has not (CI under load, 2026-12-24: the built-in PX4 flavour held at L9 after
     its own reached check, the report's closest sample 0.308 m)."""
-    from mission.flight.tracking import passes_within
+    from mission.flight.report.tracking import passes_within
 
     vp = np.array([10.0, 5.0, 20.0])
     chord = vp + np.array([[-0.12, 0.28, 0.0], [0.12, 0.28, 0.0]])  # ends 0.304 m off, middle 0.28 m
@@ -171,8 +177,8 @@ def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
     current: it was R1's image in the report (17.3 m from R1's target) and R1's own was dropped. An image within the
     hold time of a viewpoint's waypoint becoming current is never that viewpoint's: a second one of the viewpoint
     before it is counted, and given to neither."""
-    from mission.flight.tracking import mission_report
-    from mission.frames import enu_to_geodetic
+    from mavshared.frames import enu_to_geodetic
+    from mission.flight.report.tracking import mission_report
 
     log = _auto_log(plan, late_current_s=0.0)
     site = plan.config.site

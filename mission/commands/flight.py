@@ -17,9 +17,9 @@ from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, config_path, sitl_process
 from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
-from mission.flight.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
-from mission.flight.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
-from mission.flight.setpoint_stream import MAX_SEND_AHEAD_S, SEND_AHEAD_S
+from mission.flight.stream.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
+from mission.flight.stream.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
+from mission.flight.stream.setpoint_stream import MAX_SEND_AHEAD_S, SEND_AHEAD_S
 
 DEMO_SPEEDUP = 6.0
 #: ``mission fly`` flew the whole flight but outside the plan's promises (``violations`` in the report and JSON)
@@ -140,10 +140,10 @@ def _fly(
     wind_note: str = "",
     signing_key: bytes | None = None,
 ):
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect
-    from mission.flight.offboard import fly_offboard
-    from mission.flight.tracking import offboard_report
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.tracking import offboard_report
+    from mission.flight.session.link import connect
+    from mission.flight.session.offboard import fly_offboard
 
     log = FlightLog.create(log_path)  # before connecting: a log that cannot be written stops us on the ground
     try:
@@ -158,7 +158,7 @@ def _fly(
         bar.close()
         log.close()
         link.close()
-    # the plan as flown: re-timed to the vehicle's limits (mission/flight/limits.py), its hover windows moved
+    # the plan as flown: re-timed to the vehicle's limits (mission/flight/stream/limits.py), its hover windows moved
     return result, offboard_report(FlightLog.load(log_path), result.flown_plan or plan)
 
 
@@ -167,11 +167,11 @@ def _vehicle_mission_of(link, plan, flavour: str):
     read-back rules) with the plan's, built with the vehicle's home and either last item (RTL or LAND). Raises if
     it is not this plan's mission: AUTO must not fly a mission we cannot report on."""
     from mavshared.mission_item import MISSION_TYPE_MISSION
-    from mission.flight.build import AMSL_ANCHOR_DRIFT_MAX_M, amsl_anchor_of, build_mission
-    from mission.flight.download import download
-    from mission.flight.readback import compare
-    from mission.flight.setpoints import home_enu_of
-    from mission.flight.verified_upload import without_home_slot
+    from mission.flight.items.build import AMSL_ANCHOR_DRIFT_MAX_M, amsl_anchor_of, build_mission
+    from mission.flight.stream.setpoints import home_enu_of
+    from mission.flight.transfer.download import download
+    from mission.flight.transfer.readback import compare
+    from mission.flight.transfer.verified_upload import without_home_slot
 
     back = without_home_slot(download(link, MISSION_TYPE_MISSION), flavour, MISSION_TYPE_MISSION)
     if not back:
@@ -206,12 +206,12 @@ def _fly_auto(
     plan, url: str, flavour: str | None, log_path: Path, opts, upload_first: bool, signing_key: bytes | None = None
 ):
     """The plan's mission flown in AUTO: uploaded first (``upload_first``, the built-in SITL) or found on the vehicle."""
-    from mission.flight.auto_mission import fly_mission
-    from mission.flight.build import build_mission
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect
-    from mission.flight.tracking import mission_report
-    from mission.flight.upload_set import upload_mission_set
+    from mission.flight.items.build import build_mission
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.tracking import mission_report
+    from mission.flight.session.auto_mission import fly_mission
+    from mission.flight.session.link import connect
+    from mission.flight.transfer.upload_set import upload_mission_set
 
     log = FlightLog.create(log_path)
     try:
@@ -243,8 +243,8 @@ def _fly_auto(
 
 
 def cmd_fly(args) -> int:
-    from mission.flight.flight_options import FlightOptions
-    from mission.flight.tracking import report_json
+    from mission.flight.report.tracking import report_json
+    from mission.flight.session.flight_options import FlightOptions
 
     flavour = flavour_arg(args.autopilot)
     if (args.connect is None) == (not args.sitl):
@@ -317,7 +317,7 @@ def cmd_fly(args) -> int:
         )
         if args.sitl:  # which built-in: an ideal-mode figure is not a prediction of a real autopilot's
             out["sitl_fidelity"] = args.sitl_fidelity
-        if result.limits is not None:  # the vehicle's limits and the re-timing (mission/flight/limits.py)
+        if result.limits is not None:  # the vehicle's limits and the re-timing (mission/flight/stream/limits.py)
             out["limits"] = result.limits
         print(json.dumps(out, indent=1))
     else:
@@ -335,13 +335,13 @@ def cmd_fly(args) -> int:
 def cmd_demo(args) -> int:
     from mission.commands.plan import comparison, format_table
     from mission.config import load_config
-    from mission.flight.auto_mission import fly_mission
-    from mission.flight.build import build_mission
-    from mission.flight.flight_options import FlightOptions
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect
-    from mission.flight.tracking import mission_report, report_json
-    from mission.flight.upload_set import upload_mission_set
+    from mission.flight.items.build import build_mission
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.tracking import mission_report, report_json
+    from mission.flight.session.auto_mission import fly_mission
+    from mission.flight.session.flight_options import FlightOptions
+    from mission.flight.session.link import connect
+    from mission.flight.transfer.upload_set import upload_mission_set
     from mission.planning.pipeline import plan_mission
     from mission.planning.plan_io import save_plan
 
@@ -495,7 +495,7 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="K",
         help="offboard on PX4: add K (setpoint - estimate) to the velocity sent, K in 1/s, 0..5, 0 = off "
-        "(default 3: 2x closer to the trajectory; refused on ArduPilot, where it cycles; "
+        "(default 3 on PX4; refused on ArduPilot, which takes --position-offset; "
         "docs/flight.md, 'Position and heading feedback')",
     )
     f.add_argument(
@@ -513,8 +513,7 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         default=None,
         metavar="S",
         help=f"offboard: send each setpoint S seconds before the moment it is for, 0..{MAX_SEND_AHEAD_S:g} "
-        f"(default {SEND_AHEAD_S['px4']:g} on PX4, real PX4 median 0.61 -> 0.40 m; "
-        f"{SEND_AHEAD_S['ardupilot']:g} on ArduPilot, real ArduCopter 0.166 -> 0.121 m; 0 = on time; "
+        f"(default {SEND_AHEAD_S['px4']:g} on PX4, {SEND_AHEAD_S['ardupilot']:g} on ArduPilot; 0 = on time; "
         "docs/flight.md 'Sent ahead of their moment')",
     )
     f.add_argument(
@@ -522,7 +521,8 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         metavar="K",
-        help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off (default 2)",
+        help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
+        "(default 2; docs/flight.md, 'Position and heading feedback')",
     )
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
     f.add_argument(

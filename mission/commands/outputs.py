@@ -11,7 +11,7 @@ from pathlib import Path
 
 
 def cmd_export(args) -> int:
-    from mission.flight.build import build_mission
+    from mission.flight.items.build import build_mission
     from mission.outputs.export import export, format_of
     from mission.planning.plan_io import load_plan
 

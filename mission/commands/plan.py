@@ -44,7 +44,7 @@ def _experiment_routes(config, n: int) -> list[tuple[str, list[str] | None, tupl
     """N routes (the paper's groups of experiments): experiment 1 takes off from ``route.start_m``, the others from
     points on a ring about the crane's footprint through that start (at least the footprint's half-diagonal plus the
     safety margin and 5 m out), evenly spaced from it; config, reversed and optimised orders in turn."""
-    from mission.frames import crane_to_enu_rotation
+    from mission.crane_frame import crane_to_enu_rotation
     from mission.planning.scene import CraneScene
 
     names = [p.name for p in config.ordered_points()]

@@ -29,7 +29,7 @@ def _mission_source(path: Path, flavour: str):
 def vehicle_time_s(link, timeout_s: float = 5.0) -> float:
     """The vehicle's clock (time_boot_ms of a SYSTEM_TIME asked for, or of its next ATTITUDE), s; NaN if none comes.
     (ArduPilot streams nothing until asked: the request is what makes it answer.)"""
-    from mission.flight.link import mavlink
+    from mission.flight.session.link import mavlink
 
     link.drain()  # what is queued is older than now
     link.send(
@@ -67,7 +67,7 @@ class TransferProgress:
 
 def read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
     """HOME_POSITION if the vehicle has one (ArduPilot before its position estimate has none): None otherwise."""
-    from mission.flight.link import mavlink
+    from mission.flight.session.link import mavlink
 
     link.send(
         link.mav.command_long_encode(
@@ -81,11 +81,11 @@ def read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
 
 
 def cmd_upload(args) -> int:
-    from mission.flight.build import build_mission
-    from mission.flight.link import connect
-    from mission.flight.offboard import check_home
-    from mission.flight.setpoints import home_enu_of
-    from mission.flight.upload_set import upload_mission_set
+    from mission.flight.items.build import build_mission
+    from mission.flight.session.link import connect
+    from mission.flight.session.offboard import check_home
+    from mission.flight.stream.setpoints import home_enu_of
+    from mission.flight.transfer.upload_set import upload_mission_set
 
     flavour = flavour_arg(args.autopilot)
     path = Path(args.plan)
@@ -141,7 +141,7 @@ def cmd_signing_setup(args) -> int:
     SETUP_SIGNING, as MAVProxy's ``signing setup`` does (ArduPilot GCS_Signing.cpp handle_setup_signing: stored,
     active at once on every link), then check that its heartbeats come signed with it."""
     from mavshared.signing import setup_signing_message
-    from mission.flight.link import SigningRequired, connect, mavlink
+    from mission.flight.session.link import SigningRequired, connect, mavlink
 
     key = signing_key_arg(args)
     if key is None:

@@ -29,6 +29,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from mavshared.errors import MissionError
+from mavshared.frames import enu_to_geodetic, geodetic_to_enu
 from mavshared.mission_item import (
     CMD_DO_CHANGE_SPEED,
     CMD_NAV_FENCE_CIRCLE_EXCLUSION,
@@ -49,10 +50,9 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.build import MissionSet, fence_polygon_enu_m, heading_deg
-from mission.flight.link import mavlink
-from mission.flight.setpoints import takeoff_ground_enu_m
-from mission.frames import enu_to_geodetic, geodetic_to_enu
+from mission.flight.items.build import MissionSet, fence_polygon_enu_m, heading_deg
+from mission.flight.session.link import mavlink
+from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
 
@@ -678,7 +678,7 @@ CSV_COLUMNS = (
 
 def setpoints_csv(plan: Plan, mission_set: MissionSet | None = None, rate_hz: float = CSV_RATE_HZ) -> str:
     """``sample_setpoints`` as CSV: ENU about the crane site, NED about the vehicle's home (its local origin)."""
-    from mission.flight.setpoints import sample_setpoints
+    from mission.flight.stream.setpoints import sample_setpoints
 
     if not rate_hz > 0:
         raise MissionError(f"--rate-hz: {rate_hz} must be > 0")

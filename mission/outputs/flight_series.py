@@ -1,4 +1,4 @@
-"""The flights as the recording and the report read them (mission.flight.flightlog.FlightLog, read defensively: the
+"""The flights as the recording and the report read them (mission.flight.report.flightlog.FlightLog, read defensively: the
 format is the flight stage's): logs from paths or results, tracks in site ENU, the inspection's time window, AUTO
 re-timed onto the plan's trajectory time, and the SITL's true thrusts (a TruthLog, an .npz or a recording)."""
 
@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from mavshared.errors import MissionError
-from mission.flight.setpoints import home_enu_of
-from mission.frames import ned_to_enu
+from mavshared.frames import ned_to_enu
+from mission.flight.stream.setpoints import home_enu_of
 from mission.outputs.recording_layout import TIMELINE
 from mission.planning.pipeline import Plan
 
@@ -30,13 +30,13 @@ def as_flight_logs(flight_logs: Any) -> list[tuple[str, Any]]:
     out = []
     for k, (name, log) in enumerate(items):
         if isinstance(log, (str, Path)):
-            from mission.flight.flightlog import FlightLog
+            from mission.flight.report.flightlog import FlightLog
 
             log = FlightLog.load(log)
         if hasattr(log, "log") and not hasattr(log, "records"):  # a FlightResult
             log = log.log
         if not getattr(log, "records", None) and getattr(log, "path", None) is not None:
-            from mission.flight.flightlog import FlightLog  # written to its file only (not kept in memory)
+            from mission.flight.report.flightlog import FlightLog  # written to its file only (not kept in memory)
 
             log = FlightLog.load(log.path)
         meta = getattr(log, "meta", {}) or {}

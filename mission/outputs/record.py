@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 
 from mavshared.errors import MissionError
+from mavshared.frames import geodetic_to_enu, ned_to_enu
 from mavshared.geometry import point_to_polyline_distance
-from mission.flight.tracking import ned_local_to_enu, setpoint_error_series
-from mission.frames import geodetic_to_enu, ned_to_enu
+from mission.flight.report.tracking import ned_local_to_enu, setpoint_error_series
 from mission.outputs.flight_series import (
     as_flight_logs,
     auto_time_map,
@@ -364,7 +364,9 @@ def _log_flight(
         color=color,
     )
     sp = log.setpoints("inspection") if hasattr(log, "setpoints") else {"t_s": np.zeros(0)}
-    if len(sp["t_s"]) >= 2:  # offboard, as mission.flight.tracking defines it: flown - setpoint sent for that time
+    if (
+        len(sp["t_s"]) >= 2
+    ):  # offboard, as mission.flight.report.tracking defines it: flown - setpoint sent for that time
         sp_enu = ned_local_to_enu(sp["pos_ned_m"], *home_of(plan, log.meta))
         t_err, err = setpoint_error_series(t, pos, sp["t_s"], sp_enu)
         err_m = np.linalg.norm(err, axis=1)

@@ -20,8 +20,8 @@ import numpy as np
 
 from mavshared.errors import MissionError
 from mavshared.geometry import point_to_polyline_distance
-from mission.flight import tracking
-from mission.frames import crane_to_enu_rotation
+from mission.crane_frame import crane_to_enu_rotation
+from mission.flight.report import tracking
 from mission.outputs.units import fmt_length, length_unit
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
@@ -546,7 +546,7 @@ def thrust_figure(truth: dict) -> str:
 
 
 # ---------------------------------------------------------------------------------------------------------
-# Flight log (mission.flight.flightlog / tracking), guarded: the flight stage owns that format
+# Flight log (mission.flight.report.flightlog / tracking), guarded: the flight stage owns that format
 # ---------------------------------------------------------------------------------------------------------
 
 
@@ -558,7 +558,7 @@ class FlightData:
     t_inspection_s: float | None
     error_t_s: np.ndarray | None
     error_enu_m: np.ndarray | None
-    report: Any | None  # mission.flight.tracking.FlightReport
+    report: Any | None  # mission.flight.report.tracking.FlightReport
     inspection: np.ndarray | None = None  # (N,) mask of the samples of the inspection proper
     tau_s: np.ndarray | None = None  # (N,) trajectory time of each sample (AUTO: re-timed, record.auto_time_map)
 
@@ -666,7 +666,7 @@ def viewpoint_table(plan: Plan, flight: FlightData | None) -> str:
 def flight_table(flight: FlightData) -> str:
     r = flight.report
     if r is None:
-        return "<p>No flight report (mission.flight.tracking could not read this log).</p>"
+        return "<p>No flight report (mission.flight.report.tracking could not read this log).</p>"
     rows = [["Kind", r.kind], ["Images captured", r.images_captured], ["Flown length (m)", f"{r.flown_length_m:.2f}"]]
     if r.closest_to_crane_m is not None:
         rows.append(["Closest to the crane (m)", f"{r.closest_to_crane_m:.2f}"])
@@ -774,7 +774,7 @@ def write_report(
     """``mission report``: ``input_path`` is a plan (dir or plan.json) or a flight log (then ``plan_path`` is the
     plan it flew); ``flight_log`` adds a flight to a plan's report; ``truth`` (the SITL's truth log as .npz, or the
     demo's .rrd, which holds its thrusts) adds the motor thrusts. Written atomically."""
-    from mission.flight.build import fence_polygon_enu_m
+    from mission.flight.items.build import fence_polygon_enu_m
     from mission.outputs.export import write_text_atomic
     from mission.planning.plan_io import load_plan
 
@@ -790,7 +790,7 @@ def write_report(
     plan = load_plan(plan_src)
     flight = None
     if flight_log is not None:
-        from mission.flight.flightlog import FlightLog
+        from mission.flight.report.flightlog import FlightLog
 
         flight = flight_data(plan, FlightLog.load(flight_log))
     truth_data = None

@@ -15,7 +15,7 @@ import numpy as np
 
 from mavshared.errors import ConfigError, MissionError
 from mission.config import Camera, CraneConfig, VulnerablePoint
-from mission.frames import crane_to_enu, crane_to_enu_rotation
+from mission.crane_frame import crane_to_enu, crane_to_enu_rotation
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from mavshared.errors import ConfigError, MissionError
 from mission.config import CraneConfig
-from mission.frames import crane_to_enu
+from mission.crane_frame import crane_to_enu
 from mission.planning.camera import CameraModel, Viewpoint, camera_model, check_points_on_surfaces, place_viewpoints
 from mission.planning.correction import correct_corners
 from mission.planning.corridor import CorridorBox, build_corridor

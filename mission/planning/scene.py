@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.config import BoxSolid, CraneConfig, CylinderSolid
-from mission.frames import crane_to_enu_rotation
+from mission.crane_frame import crane_to_enu_rotation
 
 _CHUNK = 65536
 

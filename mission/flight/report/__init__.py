@@ -1,0 +1,1 @@
+"""The flight log and the flight report read from it."""

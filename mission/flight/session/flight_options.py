@@ -1,0 +1,56 @@
+"""What a flight (offboard / GUIDED, or the uploaded mission in AUTO) is asked to do, and what it gives back."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mission.flight.report.flightlog import FlightLog
+
+
+@dataclass
+class FlightOptions:
+    rate_hz: float = 50.0
+    end: str = "land"  # "land" (at the end point, which is the take-off point) or "rtl"
+    max_home_offset_m: float = 20.0
+    climb_speed_m_s: float = 1.5
+    settle_s: float = 1.0  # at rest at the trajectory start before it runs, and at its end
+    pre_stream_s: float = 1.2  # PX4: setpoints streamed before OFFBOARD (real PX4 refuses without a stream)
+    wait_landed: bool = True
+    arm_timeout_s: float = 180.0
+    capture: bool = True  # MAV_CMD_IMAGE_START_CAPTURE at the middle of every viewpoint hover
+    speedup_hint: float = 1.0
+    link_timeout_s: float = 3.0
+    link_back_wait_s: float = 10.0  # after a link loss: how long (wall) to watch for it to come back
+    stall_after_tau_s: float | None = None  # testing the watchdog: the source stops producing at this tau
+    #: message ids to switch off (SET_MESSAGE_INTERVAL -1) on this link: less to parse when the SITL shares our
+    #: process (its GIL); never needed on a real vehicle
+    quiet_streams: tuple[int, ...] = ()
+    #: client-side position feedback (position_feedback.py), velocity form: K (1/s) times the position error added
+    #: to the velocity sent; 0 = off, None = the autopilot's default (position_feedback.DEFAULT_GAINS); PX4 only
+    position_feedback_gain_per_s: float | None = None
+    #: position form: G (dimensionless, < 1) times the position error added to the position sent; 0 = off, None =
+    #: the autopilot's default
+    position_offset_gain: float | None = None
+    #: each setpoint sent this long (s, vehicle clock) before the moment it is for; None = the autopilot's default
+    #: (setpoint_stream.SEND_AHEAD_S)
+    send_ahead_s: float | None = None
+    #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s)
+    yaw_feedback_gain_per_s: float | None = None
+
+
+@dataclass
+class FlightResult:
+    log: FlightLog
+    flavour: str
+    home_enu_m: np.ndarray | None  # the plan's anchor (offboard); None for a mission, which needs no plan to fly
+    home_local_ned_m: np.ndarray
+    inspection_t0_s: float  # autopilot time of trajectory time 0 (a mission: of MISSION_START)
+    duration_s: float  # trajectory duration (a mission: MISSION_START to landed and disarmed)
+    completed: bool
+    images: int
+    late_skipped: int
+    limits: dict | None = None  # offboard: the vehicle limits read and the re-timing (flight JSON "limits")
+    flown_plan: Any = None  # offboard: the plan as flown (re-timed to the vehicle's limits): report against it

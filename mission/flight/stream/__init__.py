@@ -1,0 +1,1 @@
+"""The offboard / GUIDED setpoint stream: sampled setpoints, their sources, feedback and feedforward, limits."""

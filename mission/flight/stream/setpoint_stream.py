@@ -1,0 +1,271 @@
+"""The setpoint stream and its watchdog: every SET_POSITION_TARGET_LOCAL_NED comes from the source at the moment it
+is due on the autopilot's clock (setpoint k of a stream started at t0 at t0 + k / rate_hz); when the source has
+nothing for that moment the stream STOPS (not re-sent: a stalled planner must reach the autopilot's loss failsafe),
+and a setpoint outside the vehicle's fence is never sent. A mixin of VehicleSession (mission/flight/session/session.py)."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import gc
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mavshared.errors import MissionError
+from mission.flight.session.link import mavlink
+from mission.flight.stream.position_feedback import (
+    feedback_offset_ned,
+    feedback_velocity_ned,
+    feedback_yaw_rate_ned,
+    velocity_estimate_bias_ned,
+    within_speed,
+)
+from mission.flight.stream.setpoint_sources import ChainSource, Setpoint
+
+#: how early each autopilot's setpoint is sent by default (vehicle s; SetpointStreaming.send_ahead_s, `mission fly
+#: --send-ahead S`). Both autopilots fly a setpoint from the moment it arrives (PX4 stamps an offboard setpoint on
+#: receipt; ArduCopter's set_destination_posvelaccel ignores time_boot_ms and moves the target on at its own
+#: velocity), so a setpoint for t that arrives at t + d leaves the vehicle d behind the plan, and the feedback loop
+#: on the estimate runs with d more delay; 30 ms covers the link and the client's own latency on both, and the
+#: built-in flavours model the same receipt timing (docs/flight.md "Send-ahead" has the measured effect).
+SEND_AHEAD_S: dict[str, float] = {"px4": 0.03, "ardupilot": 0.03}
+#: the most --send-ahead takes (s): more than a few setpoint periods is no latency
+MAX_SEND_AHEAD_S = 0.1
+#: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
+TYPE_MASK_FULL = 0
+#: position + velocity only (the hold after an abort: stop here, no acceleration or yaw change).
+TYPE_MASK_POS_VEL = 64 | 128 | 256 | 1024 | 2048
+
+
+def _on_ms_grid(t_s: float) -> float:
+    """``t_s`` rounded to the millisecond, the resolution of a setpoint's time_boot_ms."""
+    return round(t_s * 1000.0) / 1000.0
+
+
+class StreamStalled(MissionError):
+    """The setpoint source had nothing for the due time: the stream was stopped."""
+
+
+@dataclass
+class ActiveStream:
+    """The stream running: its source, its start t0 on the autopilot's clock, its period and next setpoint."""
+
+    source: Any
+    t0_s: float
+    period_s: float
+    k: int = 0  # index of the next setpoint due at t0 + k * period
+    started_wall_s: float = 0.0
+
+
+class SetpointStreaming:
+    """VehicleSession's stream: the active source, its setpoint grid on the autopilot's clock, the watchdog and the
+    fence check as each setpoint goes out (uses the session's link, log, clock, rate_hz and fence_guard)."""
+
+    def start_stream(self, source: Any, t0_s: float | None = None) -> float:
+        """Stream ``source`` from autopilot time ``t0_s`` (default: now). Returns t0."""
+        now = self.clock.now()
+        if now is None:
+            raise MissionError("no telemetry timestamps from the autopilot yet: cannot start the setpoint stream")
+        t0 = _on_ms_grid(now if t0_s is None else float(t0_s))
+        self._stream = ActiveStream(source, t0, 1.0 / self.rate_hz, 0, time.perf_counter())
+        self.log.record("event", now, text="stream start", source=source.name, t0=t0)
+        self._send_due()
+        return t0
+
+    def switch_stream(self, source: Any) -> float:
+        """Replace the stream's source at its next due time, without a gap in the setpoint grid; returns the new t0."""
+        s = self._stream
+        if s is None:
+            return self.start_stream(source)
+        t0 = _on_ms_grid(s.t0_s + s.k * s.period_s)
+        self._stream = ActiveStream(source, t0, s.period_s, 0, s.started_wall_s)
+        self.log.record("event", self.clock.now(), text="stream switch", source=source.name, t0=t0)
+        return t0
+
+    def stop_stream(self, why: str = "stop") -> None:
+        if self._stream is not None:
+            self.log.record("event", self.clock.now(), text="stream stop", why=why)
+        self._stream = None
+
+    @property
+    def streaming(self) -> bool:
+        return self._stream is not None
+
+    def stream_age_s(self) -> float:
+        """Autopilot seconds since the active stream started (0 without one)."""
+        s, now = self._stream, self.clock.now()
+        return 0.0 if s is None or now is None else now - s.t0_s
+
+    def _send_due(self) -> None:
+        s = self._stream
+        if s is None:
+            return
+        now = self.clock.now()
+        if now is None:
+            return
+        due = s.t0_s + s.k * s.period_s
+        ahead = self.send_ahead_s  # the setpoint for ``due`` goes out this much before it (SEND_AHEAD_S)
+        if now + 1e-6 < due - ahead:
+            return
+        behind = int((now + ahead - due) // s.period_s)  # setpoints we are late for: send only the newest
+        if behind > 0:
+            self.late_skipped += behind
+            s.k += behind
+            due = s.t0_s + s.k * s.period_s
+        # the setpoint is for the moment its time_boot_ms says, to the millisecond: the SITL (and a reviewer of the
+        # log) place it there, and at a 0.4 rad/s camera turn 1 ms is 4e-4 rad of yaw
+        stamp_s = _on_ms_grid(due)
+        tau = stamp_s - s.t0_s
+        if isinstance(s.source, ChainSource):
+            seg, local, sp = s.source.segment_at(tau)
+        else:
+            seg, local, sp = s.source.name, tau, s.source.setpoint_at(tau)
+        if sp is None:  # the watchdog: the producer has not advanced to this moment -> stop, do not re-send
+            self.stalled_at_s = now
+            self._stream = None
+            self.log.record("event", now, text="stream stalled", tau=tau, seg=seg)
+            return
+        st = self.state
+        pos_age = stamp_s - st.pos_t_s if st.pos_t_s is not None else math.inf
+        fbp = None
+        if self.position_offset_gain > 0.0:  # the position form (ArduPilot): the target moved by G e
+            fbp = feedback_offset_ned(
+                sp.pos_ned_m,
+                st.pos_ned_m,
+                pos_age,
+                self.position_offset_gain,
+                self.position_offset_limit_m,
+                st.vel_ned_m_s,
+            )
+        sent_pos = sp.pos_ned_m if fbp is None else sp.pos_ned_m + fbp
+        if self.fence_guard is not None and not self.fence_guard.allows(sent_pos):
+            self._stream = None
+            n, e, d = (float(x) for x in sent_pos)
+            self.fence_refused = (
+                f"the setpoint of '{seg}' at {local:.2f} s (local NED {n:.1f}, {e:.1f}, {d:.1f} m) "
+                "is outside the vehicle's fence: not sent, stream stopped"
+            )
+            self.log.record("event", now, text="setpoint outside the fence", tau=local, seg=seg, p=sent_pos)
+            return
+        fb = bias = None
+        if self.position_feedback_gain_per_s > 0.0:  # the velocity form (PX4): K e added to the velocity
+            fb = feedback_velocity_ned(
+                sp.pos_ned_m,
+                st.pos_ned_m,
+                pos_age,
+                self.position_feedback_gain_per_s,
+                self.position_feedback_limit_m_s,
+                st.vel_ned_m_s,
+            )
+            if self.position_feedback_speed_limit_m_s is not None:  # the position's speed: sent - the estimate's bias
+                bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
+                fb = within_speed(sp.vel_ned_m_s - bias, fb, self.position_feedback_speed_limit_m_s)
+        sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
+        extra = {} if fb is None else {"fb": fb}  # the feedback velocity added to v (v is the planned one)
+        if bias is not None:
+            extra["vb"] = bias  # the velocity estimate's lead over its position's rate, taken off for the speed bound
+        if fbp is not None:
+            sent = dataclasses.replace(sent, pos_ned_m=sent_pos)
+            extra["fbp"] = fbp  # the feedback offset added to p (p is the planned one)
+        if self.yaw_feedback_gain_per_s > 0.0:
+            yaw_ref = sp.yaw_ned_rad if sp.yaw_ref_ned_rad is None else sp.yaw_ref_ned_rad
+            fbw = feedback_yaw_rate_ned(
+                yaw_ref,
+                st.yaw_ned_rad,
+                stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
+                self.yaw_feedback_gain_per_s,
+                st.yaw_rate_rad_s,
+            )
+            sent = dataclasses.replace(sent, yaw_rate_ned_rad_s=sent.yaw_rate_ned_rad_s + fbw)
+            extra["fbw"] = fbw  # the feedback yaw rate added to the one sent
+        self._send_setpoint(stamp_s, sent, TYPE_MASK_FULL)
+        if sp.yaw_ref_ned_rad is None:
+            self.log.record(
+                "sp",
+                stamp_s,
+                tau=local,
+                seg=seg,
+                p=sp.pos_ned_m,
+                v=sp.vel_ned_m_s,
+                a=sp.acc_ned_m_s2,
+                yaw=sp.yaw_ned_rad,
+                w=time.perf_counter(),
+                **extra,
+            )
+        else:  # heading sent early (HeadingLeadSource): yaw is the planned one for this moment, yaw_tx what went out
+            self.log.record(
+                "sp",
+                stamp_s,
+                tau=local,
+                seg=seg,
+                p=sp.pos_ned_m,
+                v=sp.vel_ned_m_s,
+                a=sp.acc_ned_m_s2,
+                yaw=sp.yaw_ref_ned_rad,
+                yaw_tx=sp.yaw_ned_rad,
+                w=time.perf_counter(),
+                **extra,
+            )
+        s.k += 1
+
+    def _send_setpoint(self, t_s: float, sp: Setpoint, type_mask: int) -> None:
+        p, v, a = sp.pos_ned_m, sp.vel_ned_m_s, sp.acc_ned_m_s2
+        msg = self.link.mav.set_position_target_local_ned_encode(
+            int(round(t_s * 1000)) & 0xFFFFFFFF,
+            self.link.target_system,
+            self.link.target_component,
+            mavlink.MAV_FRAME_LOCAL_NED,
+            type_mask,
+            float(p[0]),
+            float(p[1]),
+            float(p[2]),
+            float(v[0]),
+            float(v[1]),
+            float(v[2]),
+            float(a[0]),
+            float(a[1]),
+            float(a[2]),
+            float(sp.yaw_ned_rad),
+            float(sp.yaw_rate_ned_rad_s),
+        )
+        self.link.send(msg)
+        self.sent += 1
+
+    def _wall_to_next_due(self, wall_s: float) -> float:
+        s = self._stream
+        if s is None:
+            return math.inf
+        now = self.clock.now(wall_s)
+        if now is None:
+            return 0.005
+        due = s.t0_s + s.k * s.period_s - self.send_ahead_s
+        return max(0.0, (due - now) / max(self.clock.rate, 1e-3))
+
+
+def _columns(recent) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t_s (N,), pos_ned_m (N, 3), vel_ned_m_s (N, 3)) of VehicleState.recent_pos."""
+    recent = tuple(recent)  # a snapshot in one step: iterating the deque itself fails if telemetry appends meanwhile
+    if not recent:
+        return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
+    return (
+        np.fromiter((r[0] for r in recent), float, len(recent)),
+        np.array([r[1] for r in recent]),
+        np.array([r[2] for r in recent]),
+    )
+
+
+@contextlib.contextmanager
+def no_gc_pauses():
+    """No automatic full garbage collections while streaming (a gen-2 pass over a big heap stops every thread for
+    tens of ms: a gap in the stream); what the flight allocates is freed by reference counting anyway."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()

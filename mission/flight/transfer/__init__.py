@@ -1,0 +1,1 @@
+"""The MAVLink mission protocol, client side: upload, download, read-back comparison, link quality."""

@@ -1,0 +1,1 @@
+"""ArduCopter's control path, estimate and boot, as the ardupilot flavour flies them."""

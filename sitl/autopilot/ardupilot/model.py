@@ -1,0 +1,658 @@
+"""The ardupilot flavour's autopilot-true model: ArduCopter (4.7-dev, SITL ``+`` frame) as measured on the real
+binary (issue #10).
+
+ArduCopter's GUIDED position-control path, at its 400 Hz main loop (SCHED_LOOP_RATE), in plain floats:
+
+1. GUIDED target (ArduCopter/mode_guided.cpp ``set_destination_posvelaccel`` / ``posvelaccel_control_run``): the
+   received pos+vel+accel, held as received and advanced every loop by its own velocity and acceleration
+   (``AC_PosControl::input_pos_vel_accel_xy`` moves its ``pos``/``vel`` arguments by reference with
+   ``update_pos_vel_accel``); GUID_TIMEOUT is handled by the autopilot (sitl/autopilot/external_control.py ``_external_step``).
+2. Shaping (AP_Math/control.cpp ``shape_pos_vel_accel`` / ``shape_pos_vel_accel_xy``): the controller's desired
+   position/velocity/acceleration follow that target with the jerk limit PSC_JERK_XY / PSC_JERK_Z and the correction
+   limits WPNAV_SPEED / WPNAV_ACCEL, WPNAV_SPEED_UP / WPNAV_SPEED_DN / WPNAV_ACCEL_Z (ModeGuided::init).
+3. Position controller (AC_PosControl ``update_xy_controller`` / ``update_z_controller``): position P (PSC_POSXY_P,
+   PSC_POSZ_P, sqrt controller), velocity PID with input/derivative filters (PSC_VELXY_P/I/D/IMAX/FLTE/FLTD,
+   PSC_VELZ_P/I), acceleration feedforward, lean-angle limit ANGLE_MAX; vertical acceleration PID
+   (PSC_ACCZ_P/I/IMAX/FLTE) to throttle about the hover throttle, angle boost, the motors' throttle filter.
+4. Attitude controller (AC_AttitudeControl ``input_euler_angle_roll_pitch_yaw`` / ``input_shaping_angle``,
+   ``attitude_controller_run_quat``): the lean-angle target shaped with ATC_INPUT_TC and ATC_ACCEL_*_MAX, the
+   heading from the GUIDED yaw and yaw rate (AutoYaw ANGLE_RATE), angle P (ATC_ANG_*_P) plus the target's rate as
+   feedforward (ATC_RATE_FF_ENAB).
+5. Rate controller (AC_AttitudeControl_Multi ``rate_controller_run``): ATC_RAT_{RLL,PIT,YAW}_{P,I,D,IMAX,FLTT,FLTD,
+   FLTE} on the gyro low-passed at INS_GYRO_FILTER; outputs in ArduCopter's normalised units mixed as
+   AP_MotorsMatrix does for the ``+`` frame (roll/pitch factors +-0.5, yaw +-0.5) into rotor thrusts.
+
+Every gain and limit is read from the autopilot's live parameters (``bind_params``), with ArduCopter's names and
+defaults (sitl/autopilot/param_table.py AP_PARAMS), so a PARAM_SET takes effect at the next loop as on the real one.
+
+The vehicle (``plus_frame_params``): the SITL ``+`` frame of libraries/SITL/SIM_Frame.cpp's default model (3.0 kg,
+0.35 m diagonal, hover at 0.39 throttle, inertia "50 % of the mass on a ring", momentum + bluff-body drag as an
+equivalent linear drag). The estimate is the truth: ArduCopter SITL's EKF3 output (LOCAL_POSITION_NED) stayed within
+0.02 m RMS / 0.06 m max of its SIMSTATE truth on the crane flight (docs/sitl.md).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mavshared.frames import wrap_pi
+from sitl.autopilot.param_table import AP_PARAMS
+from sitl.vehicle.controller import AttitudeTarget, GeometricController, as_list
+from sitl.vehicle.dynamics import GRAVITY_M_S2, QuadrotorParams, rot_to_quat
+from sitl.vehicle.simulator import AutopilotModel
+
+#: ArduCopter's main loop (SCHED_LOOP_RATE 400): guided run, position, attitude and rate controllers all run here
+LOOP_RATE_HZ = 400.0
+
+# -- the SITL + frame (libraries/SITL/SIM_Frame.cpp, struct Model defaults) ---------------------------------------
+PLUS_MASS_KG = 3.0
+PLUS_DIAGONAL_M = 0.35  # motor to opposite motor
+PLUS_HOVER_THROTTLE = 0.39  # hoverThrOut: thrust share of each motor at hover (MOT_THST_HOVER)
+PLUS_DISC_AREA_M2 = 0.385
+PLUS_MDRAG_COEF = 0.2
+PLUS_REF_SPEED_M_S = 15.08  # refSpd at refAngle 45 deg: the drag reference
+PLUS_REF_ALT_M = 593.0
+
+
+def _air_density(alt_m: float) -> float:
+    """ISA density (SIM_Frame::get_air_density)."""
+    t = 288.15 - 0.0065 * alt_m
+    return 1.225 * (t / 288.15) ** 4.2559
+
+
+def plus_frame_params() -> QuadrotorParams:
+    """The SITL ``+`` frame as our rigid body (SIM_Frame.cpp ``Frame::init``).
+
+    - max thrust per motor: the hover share is 0.39 (hoverThrOut) of it: m g / (4 * 0.39) = 18.86 N;
+    - inertia: "50 % of mass on ring around center": Jxx = Jyy = m/4 (d/2)^2, Jzz = m/2 (d/2)^2;
+    - arm: d/2 = 0.175 m (our physics has an X layout; a + frame is the same rotors turned 45 deg in yaw, and its
+      per-axis torque authority is reproduced by the controller's mixing, ``ArduCopterController._torques``);
+    - drag: momentum drag mdrag_coef sqrt(T rho A_disc) = 0.74 N s/m in the rotor plane at hover, plus the bluff
+      body drag 0.5 rho areaCd v^2 (areaCd from the 45 deg / 15.08 m/s reference less the momentum drag, 0.17 m^2)
+      linearised at 2.5 m/s, the crane's fast legs: 1.0 N s/m horizontally (fitted: 0.9, 1.0, 1.1 replayed against
+      the real flight, 1.0 closest; docs/sitl.md), 0.30 N s/m vertically;
+    - rotor response: SIM_Motor's slew limit (150 /s) and ArduCopter's own output path, as a 10 ms first-order lag
+      (fitted, docs/sitl.md);
+    - yaw torque per newton of thrust 0.009 m: fitted to how late the real one's heading follows (the client's
+      identification turn: real 0.13 / 0.12 s out / back; 0.009 m gives 0.11 / 0.06 s, 0.011 m 0.08 / 0.03 s, 0.016 m
+      0.05 / 0.005 s, 0.006 m 0.24 / 0.34 s) and the yaw error of the four fidelity plans (docs/sitl.md).
+    """
+    g = GRAVITY_M_S2
+    m = PLUS_MASS_KG
+    r = 0.5 * PLUS_DIAGONAL_M
+    rho = _air_density(10.0)
+    hover_thrust = m * g
+    mdrag = PLUS_MDRAG_COEF * math.sqrt(hover_thrust * rho * PLUS_DISC_AREA_M2)
+    return QuadrotorParams(
+        mass_kg=m,
+        inertia_kg_m2=(m * 0.25 * r * r, m * 0.25 * r * r, m * 0.5 * r * r),
+        arm_length_m=r,
+        max_thrust_per_rotor_n=hover_thrust / (4.0 * PLUS_HOVER_THROTTLE),
+        yaw_torque_coeff_m=0.009,  # fitted to the heading lag, see the docstring
+        motor_time_constant_s=0.010,
+        drag_coeff_frd_n_per_m_s=(round(mdrag + 0.26, 2), round(mdrag + 0.26, 2), 0.30),
+        max_tilt_rad=math.radians(30.0),  # ANGLE_MAX 3000 cdeg
+        idle_thrust_fraction=0.02,
+    )
+
+
+# -- AP_Math/control.cpp -----------------------------------------------------------------------------------------
+def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
+    """AP_Math/control.cpp ``sqrt_controller``: linear (p) near zero, sqrt(2 a e) beyond a / p^2, no overshoot in
+    one step."""
+    if p > 0.0 and second_ord_lim > 0.0 and p * dt <= 1.0 and abs(error) * p * p <= second_ord_lim:
+        return error * p  # the linear region (the common case at 400 Hz): |e p| <= |e| / dt already
+    if second_ord_lim <= 0.0:
+        rate = error * p
+    elif p == 0.0:
+        rate = math.copysign(math.sqrt(2.0 * second_ord_lim * abs(error)), error) if error else 0.0
+    else:
+        lin = second_ord_lim / (p * p)
+        if error > lin:
+            rate = math.sqrt(2.0 * second_ord_lim * (error - 0.5 * lin))
+        elif error < -lin:
+            rate = -math.sqrt(2.0 * second_ord_lim * (-error - 0.5 * lin))
+        else:
+            rate = error * p
+    if dt > 0.0:
+        lim = abs(error) / dt
+        rate = min(max(rate, -lim), lim)
+    return rate
+
+
+def sqrt_controller_accel(error: float, rate_cmd: float, rate_state: float, p: float, second_ord_lim: float) -> float:
+    """AP_Math/control.cpp ``sqrt_controller_accel``: the rate of change of the sqrt controller's output along the
+    state's motion (0 when moving away from the target)."""
+    if rate_cmd * rate_state <= 0.0:
+        return 0.0
+    if second_ord_lim <= 0.0:
+        return -p * rate_state
+    if p <= 0.0 or abs(error) > second_ord_lim / (p * p):
+        return 0.0 if rate_cmd == 0.0 else -(second_ord_lim / abs(rate_cmd)) * rate_state
+    return -p * rate_state
+
+
+def shape_pos_vel_accel(
+    pos_in: float,
+    vel_in: float,
+    acc_in: float,
+    pos: float,
+    vel: float,
+    acc: float,
+    vel_min: float,
+    vel_max: float,
+    acc_min: float,
+    acc_max: float,
+    jerk_max: float,
+    dt: float,
+) -> float:
+    """AP_Math/control.cpp ``shape_pos_vel_accel`` (limit_total false, as GUIDED calls it): the jerk-limited
+    acceleration that brings (pos, vel) onto the input trajectory; returns the new acceleration."""
+    err = pos_in - pos
+    if err > 0.0:
+        a_lim = -acc_min
+    else:
+        a_lim = acc_max
+    k_v = jerk_max / a_lim
+    vel_corr = vel - vel_in
+    cmd = sqrt_controller(err, k_v, a_lim, dt)
+    cmd += sqrt_controller_accel(err, cmd, vel_corr, k_v, a_lim) / k_v
+    if vel_min < 0.0:
+        cmd = max(cmd, vel_min)
+    if vel_max > 0.0:
+        cmd = min(cmd, vel_max)
+    a = (vel_in + cmd - vel) * k_v
+    a = min(max(a, acc_min), acc_max) + acc_in
+    step = jerk_max * dt
+    return acc + min(max(a - acc, -step), step)
+
+
+def shape_pos_vel_accel_xy(
+    pn_in: float,
+    pe_in: float,
+    vn_in: float,
+    ve_in: float,
+    an_in: float,
+    ae_in: float,
+    pn: float,
+    pe: float,
+    vn: float,
+    ve: float,
+    an: float,
+    ae: float,
+    vel_max: float,
+    acc_max: float,
+    jerk_max: float,
+    dt: float,
+) -> tuple[float, float]:
+    """AP_Math/control.cpp ``shape_pos_vel_accel_xy`` (limit_total false): the 2-D version along the position error,
+    acceleration limited with ``limit_accel_corner_xy`` (a plain length limit here) and jerk-limited as a vector."""
+    k_v = jerk_max / acc_max
+    en, ee = pn_in - pn, pe_in - pe
+    el = math.hypot(en, ee)
+    cn = ce = 0.0
+    if el > 0.0:
+        proj = ((vn - vn_in) * en + (ve - ve_in) * ee) / el
+        cl = sqrt_controller(el, k_v, acc_max, dt)
+        cl += sqrt_controller_accel(el, cl, proj, k_v, acc_max) / k_v
+        if vel_max > 0.0:
+            cl = min(max(cl, -vel_max), vel_max)
+        cn, ce = en * cl / el, ee * cl / el
+    a_n = (vn_in + cn - vn) * k_v
+    a_e = (ve_in + ce - ve) * k_v
+    al = math.hypot(a_n, a_e)
+    if al > acc_max:
+        a_n, a_e = a_n * acc_max / al, a_e * acc_max / al
+    a_n += an_in
+    a_e += ae_in
+    dn, de = a_n - an, a_e - ae
+    dl = math.hypot(dn, de)
+    step = jerk_max * dt
+    if dl > step:
+        dn, de = dn * step / dl, de * step / dl
+    return an + dn, ae + de
+
+
+def _alpha(cutoff_hz: float, dt: float) -> float:
+    """First-order low-pass coefficient (AP's calc_lowpass_alpha_dt); 0 Hz = no filter."""
+    if cutoff_hz <= 0.0:
+        return 1.0
+    rc = 1.0 / (2.0 * math.pi * cutoff_hz)
+    return dt / (dt + rc)
+
+
+class _Lpf2p:
+    """Butterworth 2-pole low-pass (AP's LowPassFilter2p, the INS gyro filter). As DigitalBiquadFilter does: a cutoff
+    of 0 passes the signal through (INS_GYRO_FILTER 0 is "no filter"; it divided by zero here, found by
+    bench/fuzz.py), one above 40 % of the sample rate is held there (compute_params)."""
+
+    def __init__(self, sample_hz: float, cutoff_hz: float):
+        self.passthrough = not cutoff_hz > 0.0
+        fr = sample_hz / min(cutoff_hz, 0.4 * sample_hz) if not self.passthrough else 4.0
+        ohm = math.tan(math.pi / fr)
+        c = 1.0 + 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm
+        self.b0 = ohm * ohm / c
+        self.b1 = 2.0 * self.b0
+        self.a1 = 2.0 * (ohm * ohm - 1.0) / c
+        self.a2 = (1.0 - 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm) / c
+        self.d1 = self.d2 = 0.0
+        self.primed = False
+
+    def apply(self, x: float) -> float:
+        if self.passthrough:
+            return x
+        if not self.primed:  # start at steady state on the first sample
+            self.d1 = self.d2 = x / (1.0 + self.a1 + self.a2) if (1.0 + self.a1 + self.a2) else 0.0
+            self.primed = True
+        d0 = x - self.d1 * self.a1 - self.d2 * self.a2
+        y = d0 * self.b0 + self.d1 * self.b1 + self.d2 * self.b0
+        self.d2, self.d1 = self.d1, d0
+        return y
+
+
+class _RatePid:
+    """AC_PID as the rate loop uses it: target filter FLTT, error filter FLTE, derivative filter FLTD, I limited to
+    IMAX, output P e + I + D de/dt + FF target."""
+
+    __slots__ = ("keys", "target", "error", "deriv", "integ", "primed")
+
+    def __init__(self, prefix: str):
+        self.keys = tuple(prefix + k for k in ("FLTT", "FLTE", "FLTD", "I", "IMAX", "P", "D", "FF"))
+        self.reset()
+
+    def reset(self) -> None:
+        self.target = self.error = self.deriv = self.integ = 0.0
+        self.primed = False
+
+    def update(self, p: dict, target: float, meas: float, dt: float, limit: bool) -> float:
+        k_fltt, k_flte, k_fltd, k_i, k_imax, k_p, k_d, k_ff = self.keys
+        if not self.primed:
+            self.target = target
+            self.error = target - meas
+            self.deriv = 0.0
+            self.primed = True
+        else:
+            self.target += (target - self.target) * _alpha(p[k_fltt], dt)
+            err_prev = self.error
+            self.error += (self.target - meas - self.error) * _alpha(p[k_flte], dt)
+            d = (self.error - err_prev) / dt
+            self.deriv += (d - self.deriv) * _alpha(p[k_fltd], dt)
+        ki = p[k_i]
+        imax = p[k_imax]
+        if ki > 0.0 and (not limit or self.integ * self.error < 0.0):
+            self.integ = min(max(self.integ + self.error * ki * dt, -imax), imax)
+        return p[k_p] * self.error + self.integ + p[k_d] * self.deriv + p[k_ff] * self.target
+
+
+class ArduCopterController:
+    """ArduCopter's GUIDED position-control path (module docstring), a `sitl.vehicle.simulator.VehicleController`.
+
+    Internally NED metres like the rest of the SITL; ArduCopter's parameters are read in its own units (cm, cm/s,
+    centidegrees) and converted at use."""
+
+    def __init__(self, params: QuadrotorParams, dt_s: float = 1.0 / LOOP_RATE_HZ):
+        self.params = params
+        self.dt_s = float(dt_s)
+        self._p: dict[str, float] = {k: float(v[0]) for k, v in AP_PARAMS.items()}
+        self._m = float(params.mass_kg)
+        self._g = float(params.gravity_m_s2)
+        self._fmax = float(params.max_thrust_per_rotor_n)
+        self._hover_thr = self._m * self._g / (4.0 * self._fmax)  # MOT_THST_HOVER as MOT_HOVER_LEARN learns it
+        arm = float(params.arm_length_m)
+        # + frame: AP_MotorsMatrix roll/pitch factors +-0.5 on the two motors of an axis -> torque per unit output
+        self._tau_rp = self._fmax * arm
+        self._tau_y = 2.0 * self._fmax * float(params.yaw_torque_coeff_m)
+        # allocation of [T, tau] to our rotors, roll/pitch before yaw as AP_MotorsMatrix prioritises them
+        self._mixer = GeometricController(params, dt_s=dt_s)
+        self._gyro_f = [_Lpf2p(1.0 / self.dt_s, 20.0) for _ in range(3)]
+        self._gyro_cut = 20.0
+        self._rate = (_RatePid("ATC_RAT_RLL_"), _RatePid("ATC_RAT_PIT_"), _RatePid("ATC_RAT_YAW_"))
+        self.reset()
+
+    # -- parameters ------------------------------------------------------------------------------
+    def bind_params(self, params: dict) -> None:
+        """The autopilot's live parameter table (name -> value, ArduCopter units); read at every loop."""
+        self._p = params
+
+    # -- protocol --------------------------------------------------------------------------------
+    def reset(self) -> None:
+        self._sp_obj = None
+        self._tgt = None  # GUIDED target [pn, pe, pd, vn, ve, vd, an, ae, ad]
+        self._des = None  # shaped desired [pn, pe, pd, vn, ve, vd, an, ae, ad]
+        self._yaw_tgt = None
+        self._yaw_rate_tgt = 0.0
+        self._vel_err = None  # PSC_VELXY error, filtered (FLTE)
+        self._vel_d = [0.0, 0.0]
+        self._vel_i = [0.0, 0.0]
+        self._velz_err = None
+        self._velz_i = 0.0
+        self._accz_err = None
+        self._accz_i = 0.0
+        self._acc_meas_up = 0.0
+        self._vd_prev = None
+        self._thr_filt = None
+        self._att = None  # attitude target: roll, pitch, yaw (rad) and their euler rates
+        self._att_rate = [0.0, 0.0, 0.0]
+        for pid in self._rate:
+            pid.reset()
+        for f in self._gyro_f:
+            f.primed = False
+        self._target = ((1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)
+
+    def reset_integrator(self) -> None:
+        """On the ground: ArduCopter relaxes its integrators while landed (``relax_*_controllers``)."""
+        self._vel_i = [0.0, 0.0]
+        self._velz_i = 0.0
+        self._accz_i = 0.0
+        for pid in self._rate:
+            pid.integ = 0.0
+
+    def set_passive_target(self, yaw_rad: float, thrust_n: float) -> None:
+        c, s_ = math.cos(yaw_rad), math.sin(yaw_rad)
+        self._target = ((c, -s_, 0.0, s_, c, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), thrust_n)
+
+    @property
+    def attitude_target(self) -> AttitudeTarget:
+        rd, w, thrust = self._target
+        return AttitudeTarget(
+            quat_wxyz=rot_to_quat(((rd[0], rd[1], rd[2]), (rd[3], rd[4], rd[5]), (rd[6], rd[7], rd[8]))),
+            body_rate_frd_rad_s=np.array(w),
+            thrust_n=thrust,
+            thrust_normalized=min(1.0, thrust / (4.0 * self._fmax)),
+        )
+
+    # -- the loop --------------------------------------------------------------------------------
+    def _take_setpoint(self, s: list[float], sp) -> None:
+        """A new GUIDED target (set_destination_posvelaccel); None/NaN parts: current position / zero."""
+        pos = as_list(sp.pos_ned_m)
+        vel = as_list(sp.vel_ned_m_s)
+        acc = as_list(sp.acc_ned_m_s2)
+        old = self._tgt
+        tgt = [0.0] * 9
+        for i in range(3):
+            p_i = pos[i] if pos is not None else math.nan
+            if p_i != p_i:  # velocity control on this axis: the target moves from the shaped position
+                p_i = old[i] if old is not None else (self._des[i] if self._des is not None else s[i])
+            tgt[i] = p_i
+            v_i = vel[i] if vel is not None else 0.0
+            tgt[3 + i] = v_i if v_i == v_i else 0.0
+            a_i = acc[i] if acc is not None else 0.0
+            tgt[6 + i] = a_i if a_i == a_i else 0.0
+        self._tgt = tgt
+        if sp.yaw_rad is not None and sp.yaw_rad == sp.yaw_rad:
+            self._yaw_tgt = float(sp.yaw_rad)
+        yr = sp.yaw_rate_rad_s
+        self._yaw_rate_tgt = float(yr) if yr is not None and yr == yr else 0.0
+
+    def update(self, s: list[float], sp) -> list[float]:
+        p = self._p
+        dt = self.dt_s
+        g = self._g
+        pn, pe, pd, vn, ve, vd = s[0], s[1], s[2], s[3], s[4], s[5]
+        qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+        # body FRD -> NED rotation rows
+        r00 = 1 - 2 * (qy * qy + qz * qz)
+        r01 = 2 * (qx * qy - qw * qz)
+        r02 = 2 * (qx * qz + qw * qy)
+        r10 = 2 * (qx * qy + qw * qz)
+        r11 = 1 - 2 * (qx * qx + qz * qz)
+        r12 = 2 * (qy * qz - qw * qx)
+        r20 = 2 * (qx * qz - qw * qy)
+        r21 = 2 * (qy * qz + qw * qx)
+        r22 = 1 - 2 * (qx * qx + qy * qy)
+        roll = math.atan2(r21, r22)
+        pitch = -math.asin(max(-1.0, min(1.0, r20)))
+        yaw = math.atan2(r10, r00)
+        if self._des is None:  # first loop in GUIDED: desired = where we are (init_xy_controller / init_z)
+            self._des = [pn, pe, pd, vn, ve, vd, 0.0, 0.0, 0.0]
+            self._att = [roll, pitch, yaw]
+            self._att_rate = [0.0, 0.0, 0.0]
+            self._vd_prev = vd
+            if self._yaw_tgt is None:
+                self._yaw_tgt = yaw
+        if sp is not self._sp_obj:
+            self._sp_obj = sp
+            self._take_setpoint(s, sp)
+        tgt = self._tgt
+        des = self._des
+        # 1. the target moves on by its own velocity and acceleration (input_pos_vel_accel_*: update_pos_vel_accel)
+        for i in range(3):
+            tgt[i] += tgt[3 + i] * dt + 0.5 * tgt[6 + i] * dt * dt
+            tgt[3 + i] += tgt[6 + i] * dt
+        self._yaw_tgt = wrap_pi(self._yaw_tgt + self._yaw_rate_tgt * dt)  # AutoYaw ANGLE_RATE
+        # 2. the desired trajectory: advance, then shape toward the target (input_pos_vel_accel_xy / _z)
+        for i in range(3):
+            des[i] += des[3 + i] * dt + 0.5 * des[6 + i] * dt * dt
+            des[3 + i] += des[6 + i] * dt
+        des[6], des[7] = shape_pos_vel_accel_xy(
+            tgt[0],
+            tgt[1],
+            tgt[3],
+            tgt[4],
+            tgt[6],
+            tgt[7],
+            des[0],
+            des[1],
+            des[3],
+            des[4],
+            des[6],
+            des[7],
+            p["WPNAV_SPEED"] * 0.01,
+            p["WPNAV_ACCEL"] * 0.01,
+            self._jerk_xy(),
+            dt,
+        )
+        # z in ArduCopter's up-positive frame
+        acc_z = p["WPNAV_ACCEL_Z"] * 0.01
+        des[8] = -shape_pos_vel_accel(
+            -tgt[2],
+            -tgt[5],
+            -tgt[8],
+            -des[2],
+            -des[5],
+            -des[8],
+            -p["WPNAV_SPEED_DN"] * 0.01,
+            p["WPNAV_SPEED_UP"] * 0.01,
+            -acc_z,
+            acc_z,
+            p["PSC_JERK_Z"],
+            dt,
+        )
+        # 3a. horizontal position and velocity controllers (update_xy_controller)
+        kp = p["PSC_POSXY_P"]
+        en, ee = des[0] - pn, des[1] - pe
+        el = math.hypot(en, ee)
+        if el > 0.0:
+            cl = sqrt_controller(el, kp, p["WPNAV_ACCEL"] * 0.01, dt)
+            vtn, vte = en * cl / el + des[3], ee * cl / el + des[4]
+        else:
+            vtn, vte = des[3], des[4]
+        a_flte = _alpha(p["PSC_VELXY_FLTE"], dt)
+        a_fltd = _alpha(p["PSC_VELXY_FLTD"], dt)
+        err_n, err_e = vtn - vn, vte - ve
+        if self._vel_err is None:
+            self._vel_err = [err_n, err_e]
+            self._vel_d = [0.0, 0.0]
+        else:
+            prev_n, prev_e = self._vel_err
+            fn = prev_n + (err_n - prev_n) * a_flte
+            fe = prev_e + (err_e - prev_e) * a_flte
+            self._vel_err = [fn, fe]
+            self._vel_d[0] += ((fn - prev_n) / dt - self._vel_d[0]) * a_fltd
+            self._vel_d[1] += ((fe - prev_e) / dt - self._vel_d[1]) * a_fltd
+        fn, fe = self._vel_err
+        ki = p["PSC_VELXY_I"]
+        imax = p["PSC_VELXY_IMAX"] * 0.01
+        i_n = self._vel_i[0] + fn * ki * dt
+        i_e = self._vel_i[1] + fe * ki * dt
+        il = math.hypot(i_n, i_e)
+        if il > imax:
+            i_n, i_e = i_n * imax / il, i_e * imax / il
+        self._vel_i = [i_n, i_e]
+        kvp, kvd = p["PSC_VELXY_P"], p["PSC_VELXY_D"]
+        atn = kvp * fn + i_n + kvd * self._vel_d[0] + des[6]
+        ate = kvp * fe + i_e + kvd * self._vel_d[1] + des[7]
+        angle_max = math.radians(p["ANGLE_MAX"] * 0.01)
+        if p["PSC_ANGLE_MAX"] > 0.0:
+            angle_max = min(angle_max, math.radians(p["PSC_ANGLE_MAX"]))
+        amax = g * math.tan(angle_max)
+        al = math.hypot(atn, ate)
+        if al > amax:
+            atn, ate = atn * amax / al, ate * amax / al
+        # accel_to_lean_angles: forward/right in the heading frame
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        a_fwd = atn * cy + ate * sy
+        a_rgt = -atn * sy + ate * cy
+        pitch_cmd = math.atan(-a_fwd / g)
+        roll_cmd = math.atan(a_rgt * math.cos(pitch_cmd) / g)
+        # 3b. vertical: position P, velocity PID, acceleration PID -> throttle (update_z_controller)
+        ez = -(des[2] - pd)  # up
+        vtz = sqrt_controller(ez, p["PSC_POSZ_P"], acc_z, dt) - des[5]
+        e_vz = vtz - (-vd)
+        if self._velz_err is None:
+            self._velz_err = e_vz
+        else:
+            self._velz_err += (e_vz - self._velz_err) * _alpha(p["PSC_VELZ_FLTE"], dt)
+        self._velz_i = min(
+            max(self._velz_i + self._velz_err * p["PSC_VELZ_I"] * dt, -p["PSC_VELZ_IMAX"] * 0.01),
+            p["PSC_VELZ_IMAX"] * 0.01,
+        )
+        atz = p["PSC_VELZ_P"] * self._velz_err + self._velz_i - des[8]
+        # measured vertical acceleration (up): the IMU's earth-frame z, filtered at INS_ACCEL_FILTER
+        a_up = -(vd - self._vd_prev) / dt
+        self._vd_prev = vd
+        self._acc_meas_up += (a_up - self._acc_meas_up) * _alpha(p["INS_ACCEL_FILTER"], dt)
+        e_az = (atz - self._acc_meas_up) * 100.0  # cm/s^2, as PSC_ACCZ works
+        if self._accz_err is None:
+            self._accz_err = e_az
+        else:
+            self._accz_err += (e_az - self._accz_err) * _alpha(p["PSC_ACCZ_FLTE"], dt)
+        accz_imax = p["PSC_ACCZ_IMAX"]
+        self._accz_i = min(max(self._accz_i + self._accz_err * p["PSC_ACCZ_I"] * dt, -accz_imax), accz_imax)
+        thr = (p["PSC_ACCZ_P"] * self._accz_err + self._accz_i) * 0.001 + self._hover_thr
+        # 4. attitude target shaping (input_euler_angle_roll_pitch_yaw with ATC_INPUT_TC and ATC_ACCEL_*_MAX)
+        tc = max(p["ATC_INPUT_TC"], 0.01)
+        att, att_rate = self._att, self._att_rate
+        acc_rp = (math.radians(p["ATC_ACCEL_R_MAX"] * 0.01), math.radians(p["ATC_ACCEL_P_MAX"] * 0.01))
+        acc_y = math.radians(p["ATC_ACCEL_Y_MAX"] * 0.01)
+        for i, cmd in ((0, roll_cmd), (1, pitch_cmd)):
+            att_rate[i] = self._input_shaping_angle(wrap_pi(cmd - att[i]), tc, acc_rp[i], att_rate[i], 0.0, 0.0, dt)
+        slew_y = math.radians(p["ATC_SLEW_YAW"] * 0.01)
+        yr_ff = min(max(self._yaw_rate_tgt, -slew_y), slew_y)
+        att_rate[2] = self._input_shaping_angle(wrap_pi(self._yaw_tgt - att[2]), tc, acc_y, att_rate[2], yr_ff, 0.0, dt)
+        for i in range(3):
+            att[i] += att_rate[i] * dt
+        att[2] = wrap_pi(att[2])
+        # angle boost (get_throttle_boosted) and the motors' throttle filter (POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ)
+        cos_tilt_tgt = math.cos(att[0]) * math.cos(att[1])
+        if p["ATC_ANGLE_BOOST"] > 0.0:
+            thr = thr * min(max(10.0 * r22, 0.0), 1.0) / min(max(cos_tilt_tgt, 0.1), 1.0)
+        thr = min(max(thr, 0.0), 1.0)
+        if self._thr_filt is None:
+            self._thr_filt = thr
+        self._thr_filt += (thr - self._thr_filt) * _alpha(2.0, dt)
+        thr = self._thr_filt
+        # attitude error (body frame rotation vector, R^T R_t) -> body rate target + the target's rate feedforward
+        tr, tp, ty = att
+        cr, sr, cp, sp_, cyt, syt = math.cos(tr), math.sin(tr), math.cos(tp), math.sin(tp), math.cos(ty), math.sin(ty)
+        # the target attitude as the guided modes build it (input_thrust_vector_heading ->
+        # AC_AttitudeControl::attitude_from_thrust_vector): the shortest-arc tilt from level to the thrust direction
+        # (the Euler target's body z), then the heading about the vertical. Its Euler yaw is not the heading when
+        # roll and pitch are both non-zero (second order, about roll x pitch / 2): real ArduCopter's reported
+        # heading error on a constant-heading figure-eight correlates 0.82 with roll x pitch (docs/sitl.md)
+        zx, zy, zz = cr * sp_ * cyt + sr * syt, cr * sp_ * syt - sr * cyt, cr * cp
+        sa = math.sqrt(zx * zx + zy * zy)
+        if sa > 1e-9:
+            kx, ky, c1 = -zy / sa, zx / sa, 1.0 - zz
+            a00, a01, a02 = 1.0 - c1 * (1.0 - kx * kx), c1 * kx * ky, zx
+            a10, a11, a12 = c1 * kx * ky, 1.0 - c1 * (1.0 - ky * ky), zy
+            a20, a21 = -zx, -zy
+        else:
+            a00, a01, a02, a10, a11, a12, a20, a21 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0
+        t00, t01, t02 = a00 * cyt + a01 * syt, a01 * cyt - a00 * syt, a02
+        t10, t11, t12 = a10 * cyt + a11 * syt, a11 * cyt - a10 * syt, a12
+        t20, t21, t22 = a20 * cyt + a21 * syt, a21 * cyt - a20 * syt, zz
+        # E = R^T Rt
+        e01 = r00 * t01 + r10 * t11 + r20 * t21
+        e02 = r00 * t02 + r10 * t12 + r20 * t22
+        e10 = r01 * t00 + r11 * t10 + r21 * t20
+        e12 = r01 * t02 + r11 * t12 + r21 * t22
+        e20 = r02 * t00 + r12 * t10 + r22 * t20
+        e21 = r02 * t01 + r12 * t11 + r22 * t21
+        ex, ey, ez_ = 0.5 * (e21 - e12), 0.5 * (e02 - e20), 0.5 * (e10 - e01)
+        # euler-rate -> body-rate of the target
+        rr, pr, yr = att_rate
+        ffx = rr - sp_ * yr
+        ffy = cr * pr + sr * cp * yr
+        ffz = -sr * pr + cr * cp * yr
+        wx_t = sqrt_controller(ex, p["ATC_ANG_RLL_P"], acc_rp[0], dt) + ffx
+        wy_t = sqrt_controller(ey, p["ATC_ANG_PIT_P"], acc_rp[1], dt) + ffy
+        wz_t = sqrt_controller(ez_, p["ATC_ANG_YAW_P"], acc_y, dt) + ffz
+        # 5. rate loop on the filtered gyro
+        cut = p["INS_GYRO_FILTER"]
+        if cut != self._gyro_cut:
+            self._gyro_cut = cut
+            self._gyro_f = [_Lpf2p(1.0 / dt, cut) for _ in range(3)]
+        gx = self._gyro_f[0].apply(s[10])
+        gy = self._gyro_f[1].apply(s[11])
+        gz = self._gyro_f[2].apply(s[12])
+        sat = thr >= 1.0 or thr <= 0.0
+        out_r = self._rate[0].update(p, wx_t, gx, dt, sat)
+        out_p = self._rate[1].update(p, wy_t, gy, dt, sat)
+        out_y = self._rate[2].update(p, wz_t, gz, dt, sat)
+        out_r = min(max(out_r, -1.0), 1.0)
+        out_p = min(max(out_p, -1.0), 1.0)
+        out_y = min(max(out_y, -1.0), 1.0)
+        thrust = 4.0 * self._fmax * thr
+        self._target = ((t00, t01, t02, t10, t11, t12, t20, t21, t22), (wx_t, wy_t, wz_t), thrust)
+        return self._mixer.mix(thrust, out_r * self._tau_rp, out_p * self._tau_rp, out_y * self._tau_y)
+
+    @property
+    def desired_ned(self) -> tuple[list[float], list[float], list[float]] | None:
+        """The shaped desired position (m), velocity (m/s) and acceleration (m/s^2), NED (AC_PosControl's
+        _pos_desired/_vel_desired/_accel_desired); None before the first loop in GUIDED."""
+        d = self._des
+        return None if d is None else (d[0:3], d[3:6], d[6:9])
+
+    @property
+    def jerk_xy_m_s3(self) -> float:
+        """The horizontal jerk limit in force (m/s^3)."""
+        return self._jerk_xy()
+
+    def _jerk_xy(self) -> float:
+        """PSC_JERK_XY, limited as AC_PosControl::set_max_speed_accel_xy does by the attitude controller's angular
+        acceleration (average jerk 0.5 sqrt(accel_max snap_max), snap_max = ATC_ACCEL_*_MAX g)."""
+        p = self._p
+        jerk = p["PSC_JERK_XY"]
+        snap = min(p["ATC_ACCEL_R_MAX"], p["ATC_ACCEL_P_MAX"]) * 0.01 * math.pi / 180.0 * self._g
+        if snap > 0.0:
+            jerk = min(jerk, 0.5 * math.sqrt(p["WPNAV_ACCEL"] * 0.01 * snap))
+        return jerk
+
+    @staticmethod
+    def _input_shaping_angle(
+        err: float, tc: float, acc_max: float, rate_tgt: float, rate_ff: float, rate_max: float, dt: float
+    ) -> float:
+        """AC_AttitudeControl::input_shaping_angle: first-order approach with time constant tc, decelerating at
+        acc_max; the target rate then changes by at most acc_max dt (input_shaping_ang_vel)."""
+        want = rate_ff + sqrt_controller(err, 1.0 / tc, acc_max, dt)
+        if rate_max > 0.0:
+            want = min(max(want, -rate_max), rate_max)
+        if acc_max > 0.0:
+            d = acc_max * dt
+            want = min(max(want, rate_tgt - d), rate_tgt + d)
+        return want
+
+
+def autopilot_model(vehicle: QuadrotorParams | None = None, *, seed: int = 0) -> AutopilotModel:
+    """The model flying ``vehicle`` (None: the SITL + frame, ``plus_frame_params``) at ArduCopter's 400 Hz loop."""
+    params = vehicle or plus_frame_params()
+    return AutopilotModel(
+        params=params,
+        controller=ArduCopterController(params, dt_s=1.0 / LOOP_RATE_HZ),
+        rate_hz=LOOP_RATE_HZ,
+        controller_rate_hz=LOOP_RATE_HZ,
+        param_defaults={"SIM_SP_PROPAGATE": 0},
+    )

@@ -1,0 +1,1 @@
+"""The simulated quadrotor: rigid-body physics, wind, the ideal flavour's controller, the reference it tracks."""
