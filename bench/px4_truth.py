@@ -94,7 +94,8 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     either."""
     from mavshared.frames import enu_to_ned, geodetic_to_enu
     from mission.flight.report.flightlog import FlightLog
-    from mission.flight.report.tracking import flown_speeds_m_s, interp_rows
+    from mission.flight.report.tracking import interp_rows
+    from mission.flight.report.violations import flown_speeds_m_s
 
     log = FlightLog.load(log_path)
     rows = [json.loads(line) for line in open(truth_path) if line.strip()]

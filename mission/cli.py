@@ -8,7 +8,7 @@ import sys
 import threading
 
 from mavshared.errors import MissionError
-from mission.commands import flight, outputs, plan, upload
+from mission.commands import demo, flight, outputs, plan, upload
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,7 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     upload.add_upload(sub)
     flight.add_fly(sub)
     upload.add_signing_setup(sub)
-    flight.add_demo(sub)
+    demo.add_demo(sub)
     outputs.register(sub)
     return parser
 

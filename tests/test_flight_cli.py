@@ -27,8 +27,8 @@ from mission import cli
 from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
 from mission.config import parse_config
 from mission.flight.items.build import build_mission
+from mission.flight.report.flight_report import mission_report
 from mission.flight.report.flightlog import FlightLog
-from mission.flight.report.tracking import mission_report
 from mission.flight.session.auto_mission import fly_mission
 from mission.flight.session.flight_options import FlightOptions
 from mission.flight.session.link import connect, mavlink

@@ -23,8 +23,9 @@ from harness.builtin_sitl import start_sitl
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
 from mission.config import parse_config
+from mission.flight.report.flight_report import offboard_report
 from mission.flight.report.flightlog import FlightLog
-from mission.flight.report.tracking import best_time_shift, flown_length, offboard_report, tracking_errors
+from mission.flight.report.tracking import best_time_shift, flown_length, tracking_errors
 from mission.flight.session.autopilot_clock import AutopilotClock
 from mission.flight.session.autopilot_modes import mode_command_params, mode_name
 from mission.flight.session.flight_options import FlightOptions

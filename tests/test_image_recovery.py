@@ -96,7 +96,7 @@ def test_an_image_lost_in_auto_is_recovered_and_judged_at_its_viewpoint(tmp_path
 
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
     from mission.flight.items.build import build_mission
-    from mission.flight.report.tracking import mission_report
+    from mission.flight.report.flight_report import mission_report
     from mission.flight.session.auto_mission import fly_mission
     from mission.flight.session.flight_options import FlightOptions
     from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS

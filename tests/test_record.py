@@ -321,7 +321,7 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     import socket
 
     offboard = pytest.importorskip("mission.flight.session.offboard")
-    tracking = pytest.importorskip("mission.flight.report.tracking")
+    flight_report = pytest.importorskip("mission.flight.report.flight_report")
     from mission.flight.report.flightlog import FlightLog
     from mission.flight.session.flight_options import FlightOptions
     from mission.flight.session.link import connect
@@ -353,7 +353,7 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     ((track,),) = column(ents, "/world/flights/offboard/track", "LineStrips3D:strips")
     assert len(track) == len(log.of("pos"))
     err = tracking_error_m(out, ents)
-    report = tracking.offboard_report(log, plan)
+    report = flight_report.offboard_report(log, plan)
     assert err.max() == pytest.approx(report.tracking.max_error_m, abs=1e-3)
     assert err.max() < plan.config.planning.safety_margin_m
     for k in range(1, 5):
@@ -488,7 +488,8 @@ def group_alive(pgid: int) -> bool:
 def test_report_axes_scale_with_their_data():
     """#13: a tracking error of millimetres is plotted and tabled in mm, ticks with the decimals their step needs,
     never "-0"; labels of coincident points merged and no two labels overlapping."""
-    from mission.outputs.report import nice_ticks, place_labels, tick_labels, tracking_figure
+    from mission.outputs.report_figures import tracking_figure
+    from mission.outputs.report_svg import nice_ticks, place_labels, tick_labels
     from mission.outputs.units import fmt_length
 
     t = np.linspace(0.0, 10.0, 200)

@@ -9,13 +9,8 @@ import pytest
 import yaml
 
 from mission.config import parse_config
-from mission.flight.report.tracking import (
-    TrackingErrors,
-    ViewpointResult,
-    closest_approach,
-    flown_speeds_m_s,
-    violations,
-)
+from mission.flight.report.tracking import TrackingErrors, ViewpointResult
+from mission.flight.report.violations import closest_approach, flown_speeds_m_s, violations
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 
@@ -144,7 +139,7 @@ def test_an_auto_viewpoint_is_judged_from_the_moment_its_waypoint_became_current
     """The reach window opens at the item before reported reached, when that comes before MISSION_CURRENT: with
     MISSION_CURRENT 0.7 s late the pass within 0.2 m still counts; with nothing within 0.3 m in the window, it is
     missed."""
-    from mission.flight.report.tracking import mission_report
+    from mission.flight.report.flight_report import mission_report
 
     rep = mission_report(_auto_log(plan, late_current_s=0.7), plan)
     assert [(v.name, v.reached) for v in rep.viewpoints] == [("L9", True), ("L8", True)]
@@ -178,7 +173,7 @@ def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
     hold time of a viewpoint's waypoint becoming current is never that viewpoint's: a second one of the viewpoint
     before it is counted, and given to neither."""
     from mavshared.frames import enu_to_geodetic
-    from mission.flight.report.tracking import mission_report
+    from mission.flight.report.flight_report import mission_report
 
     log = _auto_log(plan, late_current_s=0.0)
     site = plan.config.site

@@ -1,6 +1,5 @@
-"""``mission fly`` (the trajectory in offboard with our streamer, or the uploaded mission in AUTO; the flight report)
-and ``mission demo`` (plan the default crane, start the built-in SITL, upload + verify, fly offboard and in AUTO,
-everything to ``out/``). Bad input is one line naming the field or cause and a non-zero exit (MissionError).
+"""``mission fly``: the trajectory in offboard with our streamer, or the uploaded mission in AUTO, and the flight
+report (``mission demo`` is mission/commands/demo.py). Bad input is one line naming the field or cause and a non-zero exit (MissionError).
 """
 
 from __future__ import annotations
@@ -11,17 +10,15 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from mavshared.errors import MissionError
-from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, config_path, sitl_process
+from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, sitl_process
+from mission.commands.flight_progress import _Progress, format_tracking
 from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
-from mission.commands.upload import read_home_for_upload, vehicle_time_s
+from mission.commands.upload import read_home_for_upload
 from mission.flight.stream.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
 from mission.flight.stream.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
 from mission.flight.stream.setpoint_stream import MAX_SEND_AHEAD_S, SEND_AHEAD_S
 
-DEMO_SPEEDUP = 6.0
 #: ``mission fly`` flew the whole flight but outside the plan's promises (``violations`` in the report and JSON)
 EXIT_VIOLATIONS = 3
 
@@ -36,101 +33,7 @@ def new_log_path(folder: Path, stem: str) -> Path:
     return path
 
 
-class _Progress:
-    """tqdm bar over the trajectory: segment (next viewpoint), distance flown, time left (simulated and wall)."""
-
-    def __init__(self, plan, enabled: bool):
-        self.plan = plan
-        self.bar = None
-        self.last_pos = None
-        self.dist_m = 0.0
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(
-                total=round(plan.after.duration_s, 1),
-                unit="s",
-                file=sys.stderr,
-                leave=False,
-                disable=None,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}",
-            )
-        self.t_wall0 = time.perf_counter()
-        self.tau0 = None
-
-    def __call__(self, info: dict) -> None:
-        if self.bar is None:
-            return
-        tau, dur = info["tau_s"], info["duration_s"]
-        pos = info.get("pos_ned_m")
-        if pos is not None and tau >= 0:
-            if self.last_pos is not None:
-                self.dist_m += float(np.linalg.norm(np.asarray(pos) - self.last_pos))
-            self.last_pos = np.asarray(pos, dtype=float)
-        if tau < 0:
-            seg = "take-off"
-        else:
-            times = np.asarray(self.plan.viewpoint_times_s)
-            k = int(np.searchsorted(times, tau, side="right"))
-            hold = self.plan.config.planning.hold_s
-            if k > 0 and tau < times[k - 1] + hold:
-                seg = f"capture {self.plan.viewpoints[k - 1].name} ({k}/{len(times)})"
-            elif k < len(times):
-                seg = f"-> {self.plan.viewpoints[k].name} ({k + 1}/{len(times)})"
-            else:
-                seg = "-> take-off point"
-        if self.tau0 is None and tau >= 0:
-            self.tau0, self.t_wall0 = tau, time.perf_counter()
-        left = max(0.0, dur - max(tau, 0.0))
-        self.bar.n = round(min(max(tau, 0.0), dur), 1)
-        self.bar.set_postfix_str(f"{seg}, flown {self.dist_m:.0f} m, {left:.0f} s left", refresh=False)
-        self.bar.refresh()
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
-def format_tracking(report) -> str:
-    """The flight report as text: tracking (raw / time-shifted), A* deviation, length, per-viewpoint table."""
-    lines = []
-    tr, ts = report.tracking, report.tracking_shifted
-    if tr is not None:
-        lines.append(f"{'Tracking error (ENU)':32}{'raw':>12}{'shift removed':>15}")
-        for key, label, fmt in (
-            ("max_x_m", "max |x| (east)/m", "{:.3f}"),
-            ("max_y_m", "max |y| (north)/m", "{:.3f}"),
-            ("max_z_m", "max |z| (up)/m", "{:.3f}"),
-            ("max_error_m", "max Euclidean/m", "{:.3f}"),
-            ("rms_error_m", "RMS Euclidean/m", "{:.3f}"),
-            ("max_yaw_error_rad", "max |yaw|/rad", "{:.2e}"),
-            ("time_shift_s", "time shift/s", "{:+.3f}"),
-        ):
-            lines.append(f"{label:32}{fmt.format(getattr(tr, key)):>12}{fmt.format(getattr(ts, key)):>15}")
-        lines.append(
-            f"{'A* path deviation mean/max/m':32}{report.astar_deviation_mean_m:>12.3f}"
-            f"{report.astar_deviation_max_m:>15.3f}"
-        )
-    planned = f" (planned {report.planned_length_m:.1f} m)" if report.planned_length_m is not None else ""
-    closest = "" if report.closest_to_crane_m is None else f", closest to the crane {report.closest_to_crane_m:.2f} m"
-    lines.append(
-        f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}{closest}"
-    )
-    lines.append(
-        f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source"
-    )
-    for v in report.viewpoints:
-        wd = "-" if v.working_distance_m is None else f"{v.working_distance_m:.3f}"
-        err = "-" if v.working_distance_m is None else f"{100 * (v.working_distance_m / v.d_work_m - 1):+.1f}%"
-        lines.append(
-            f"{v.name:10}{'yes' if v.reached else 'NO':>9}{v.min_distance_m:>11.3f}{wd:>16}"
-            f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}"
-        )
-    lines += [f"VIOLATION: {v}" for v in report.violations] or ["violations: none"]
-    return "\n".join(lines)
-
-
-def _fly(
+def fly_offboard(
     plan,
     url: str,
     flavour: str | None,
@@ -140,8 +43,8 @@ def _fly(
     wind_note: str = "",
     signing_key: bytes | None = None,
 ):
+    from mission.flight.report.flight_report import offboard_report
     from mission.flight.report.flightlog import FlightLog
-    from mission.flight.report.tracking import offboard_report
     from mission.flight.session.link import connect
     from mission.flight.session.offboard import fly_offboard
 
@@ -207,8 +110,8 @@ def _fly_auto(
 ):
     """The plan's mission flown in AUTO: uploaded first (``upload_first``, the built-in SITL) or found on the vehicle."""
     from mission.flight.items.build import build_mission
+    from mission.flight.report.flight_report import mission_report
     from mission.flight.report.flightlog import FlightLog
-    from mission.flight.report.tracking import mission_report
     from mission.flight.session.auto_mission import fly_mission
     from mission.flight.session.link import connect
     from mission.flight.transfer.upload_set import upload_mission_set
@@ -243,7 +146,7 @@ def _fly_auto(
 
 
 def cmd_fly(args) -> int:
-    from mission.flight.report.tracking import report_json
+    from mission.flight.report.flight_report import report_json
     from mission.flight.session.flight_options import FlightOptions
 
     flavour = flavour_arg(args.autopilot)
@@ -295,7 +198,7 @@ def cmd_fly(args) -> int:
         if auto:
             result, report = _fly_auto(plan, url, flavour, log_path, opts, upload_first=args.sitl, signing_key=key)
         else:
-            result, report = _fly(plan, url, flavour, log_path, opts, not args.json, signing_key=key)
+            result, report = fly_offboard(plan, url, flavour, log_path, opts, not args.json, signing_key=key)
     finally:
         if srv is not None:
             srv.stop()
@@ -330,114 +233,6 @@ def cmd_fly(args) -> int:
         for v in report.violations:
             print(f"mission fly: violation: {v}", file=sys.stderr)
     return EXIT_VIOLATIONS if report.violations else 0
-
-
-def cmd_demo(args) -> int:
-    from mission.commands.plan import comparison, format_table
-    from mission.config import load_config
-    from mission.flight.items.build import build_mission
-    from mission.flight.report.flightlog import FlightLog
-    from mission.flight.report.tracking import mission_report, report_json
-    from mission.flight.session.auto_mission import fly_mission
-    from mission.flight.session.flight_options import FlightOptions
-    from mission.flight.session.link import connect
-    from mission.flight.transfer.upload_set import upload_mission_set
-    from mission.planning.pipeline import plan_mission
-    from mission.planning.plan_io import save_plan
-
-    flavour = flavour_arg(args.autopilot) or "px4"
-    speedup = args.speedup
-    out = Path(args.out)
-    t0 = time.perf_counter()
-    config = load_config(config_path(args.config))
-    plan = plan_mission(config)
-    save_plan(plan, out / "plan")
-    print(
-        format_table(
-            comparison(plan),
-            f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work "
-            f"{plan.d_work_m:.2f} m, trajectory {plan.after.duration_s:.0f} s",
-        )
-    )
-    truth_path = out / "sitl_truth.npz"
-    srv = sitl_process(plan, flavour, speedup, truth_log=truth_path).start()
-    url = srv.url
-    timings = {"plan_s": round(time.perf_counter() - t0, 2)}
-    try:
-        # NAV_LAND at the take-off point (where the trajectory ends) rather than RTL: the same place, without the
-        # SITL's climb to RTL_RETURN_ALT (30 m) and back down (up at 3 m/s, down at 1.5 then 0.7 m/s: ~40 s simulated)
-        link = connect(url, flavour=flavour, timeout_s=15.0)
-        try:
-            home = read_home_for_upload(link)
-            mission_set = build_mission(
-                plan,
-                end="land",
-                flavour=flavour,  # #9: items per autopilot
-                home_alt_amsl_m=None if home is None else home["alt_m"],
-            )
-            t = time.perf_counter()
-            sim_t = vehicle_time_s(link)
-            summary = upload_mission_set(link, mission_set, flavour)
-            timings["upload_wall_s"] = round(time.perf_counter() - t, 2)
-            timings["upload_sim_s"] = round(vehicle_time_s(link) - sim_t, 2)
-        finally:
-            link.close()
-        print(
-            f"uploaded and verified on the built-in {flavour} SITL (autopilot-true, x{speedup:g}): "
-            + ", ".join(f"{k} {v['items']} items" for k, v in summary.items())
-            + f" in {timings['upload_sim_s']:.2f} s of simulated link time"
-        )
-        opts = FlightOptions(rate_hz=50.0, end="land", speedup_hint=speedup, quiet_streams=SITL_QUIET_STREAMS)
-        t = time.perf_counter()
-        _result, off_report = _fly(plan, url, flavour, out / "flight_offboard.jsonl", opts, True)
-        timings["offboard_wall_s"] = round(time.perf_counter() - t, 2)
-        print(f"\noffboard flight ({timings['offboard_wall_s']:.0f} s wall):")
-        print(format_tracking(off_report))
-        link = connect(url, flavour=flavour, timeout_s=15.0)
-        log = FlightLog.create(out / "flight_mission.jsonl")
-        t = time.perf_counter()
-        try:
-            fly_mission(link, mission_set, log, opts, status=status_line)
-        finally:
-            log.close()
-            link.close()
-        timings["mission_wall_s"] = round(time.perf_counter() - t, 2)
-        auto_report = mission_report(FlightLog.load(out / "flight_mission.jsonl"), plan)
-        print(f"\nmission in AUTO ({timings['mission_wall_s']:.0f} s wall):")
-        print(format_tracking(auto_report))
-    finally:
-        srv.stop()
-    truth = truth_path if truth_path.exists() else None
-    from mission.outputs.export import write_exports, write_text_atomic
-    from mission.outputs.record import record_demo
-
-    written = [out / "plan" / "plan.json", out / "flight_offboard.jsonl", out / "flight_mission.jsonl"]
-    written += write_exports(plan, mission_set, out, flavour)
-    try:
-        written.append(
-            record_demo(
-                plan,
-                out / "demo.rrd",
-                {"offboard": out / "flight_offboard.jsonl", "mission": out / "flight_mission.jsonl"},
-                truth,
-            )
-        )
-    except MissionError as exc:
-        status_line(f"recording skipped: {exc}")
-    timings["total_wall_s"] = round(time.perf_counter() - t0, 2)
-    report = {
-        "offboard": report_json(off_report),
-        "mission": report_json(auto_report),
-        "upload": summary,
-        "timings": timings,
-        "autopilot": flavour,
-        "speedup": speedup,
-        "sitl_fidelity": "autopilot",
-    }
-    write_text_atomic(out / "report.json", json.dumps(report, indent=1))
-    written.append(out / "report.json")
-    print(f"\ndemo finished in {timings['total_wall_s']:.0f} s wall; wrote " + ", ".join(str(p) for p in written))
-    return 0
 
 
 def add_fly(sub: argparse._SubParsersAction) -> None:
@@ -533,12 +328,3 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
     )
     add_signing_args(f)
     f.set_defaults(func=cmd_fly)
-
-
-def add_demo(sub: argparse._SubParsersAction) -> None:
-    d = sub.add_parser("demo", help="plan the default crane, upload, fly offboard and in AUTO on the built-in SITL")
-    d.add_argument("--out", default="out", help="output directory (default out/)")
-    d.add_argument("--speedup", type=float, default=DEMO_SPEEDUP, help=f"SITL speed-up (default {DEMO_SPEEDUP:g})")
-    d.add_argument("--autopilot", default="px4", help="px4 (default) or ardupilot")
-    d.add_argument("--config", default="configs/portal_crane.yaml", help=argparse.SUPPRESS)
-    d.set_defaults(func=cmd_demo)

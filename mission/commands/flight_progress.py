@@ -1,0 +1,103 @@
+"""What a flight prints as it goes and when it is done: the progress line (segment, distance flown, time left) and the
+tracking table."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+
+class _Progress:
+    """tqdm bar over the trajectory: segment (next viewpoint), distance flown, time left (simulated and wall)."""
+
+    def __init__(self, plan, enabled: bool):
+        self.plan = plan
+        self.bar = None
+        self.last_pos = None
+        self.dist_m = 0.0
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=round(plan.after.duration_s, 1),
+                unit="s",
+                file=sys.stderr,
+                leave=False,
+                disable=None,
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s {postfix}",
+            )
+        self.t_wall0 = time.perf_counter()
+        self.tau0 = None
+
+    def __call__(self, info: dict) -> None:
+        if self.bar is None:
+            return
+        tau, dur = info["tau_s"], info["duration_s"]
+        pos = info.get("pos_ned_m")
+        if pos is not None and tau >= 0:
+            if self.last_pos is not None:
+                self.dist_m += float(np.linalg.norm(np.asarray(pos) - self.last_pos))
+            self.last_pos = np.asarray(pos, dtype=float)
+        if tau < 0:
+            seg = "take-off"
+        else:
+            times = np.asarray(self.plan.viewpoint_times_s)
+            k = int(np.searchsorted(times, tau, side="right"))
+            hold = self.plan.config.planning.hold_s
+            if k > 0 and tau < times[k - 1] + hold:
+                seg = f"capture {self.plan.viewpoints[k - 1].name} ({k}/{len(times)})"
+            elif k < len(times):
+                seg = f"-> {self.plan.viewpoints[k].name} ({k + 1}/{len(times)})"
+            else:
+                seg = "-> take-off point"
+        if self.tau0 is None and tau >= 0:
+            self.tau0, self.t_wall0 = tau, time.perf_counter()
+        left = max(0.0, dur - max(tau, 0.0))
+        self.bar.n = round(min(max(tau, 0.0), dur), 1)
+        self.bar.set_postfix_str(f"{seg}, flown {self.dist_m:.0f} m, {left:.0f} s left", refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def format_tracking(report) -> str:
+    """The flight report as text: tracking (raw / time-shifted), A* deviation, length, per-viewpoint table."""
+    lines = []
+    tr, ts = report.tracking, report.tracking_shifted
+    if tr is not None:
+        lines.append(f"{'Tracking error (ENU)':32}{'raw':>12}{'shift removed':>15}")
+        for key, label, fmt in (
+            ("max_x_m", "max |x| (east)/m", "{:.3f}"),
+            ("max_y_m", "max |y| (north)/m", "{:.3f}"),
+            ("max_z_m", "max |z| (up)/m", "{:.3f}"),
+            ("max_error_m", "max Euclidean/m", "{:.3f}"),
+            ("rms_error_m", "RMS Euclidean/m", "{:.3f}"),
+            ("max_yaw_error_rad", "max |yaw|/rad", "{:.2e}"),
+            ("time_shift_s", "time shift/s", "{:+.3f}"),
+        ):
+            lines.append(f"{label:32}{fmt.format(getattr(tr, key)):>12}{fmt.format(getattr(ts, key)):>15}")
+        lines.append(
+            f"{'A* path deviation mean/max/m':32}{report.astar_deviation_mean_m:>12.3f}"
+            f"{report.astar_deviation_max_m:>15.3f}"
+        )
+    planned = f" (planned {report.planned_length_m:.1f} m)" if report.planned_length_m is not None else ""
+    closest = "" if report.closest_to_crane_m is None else f", closest to the crane {report.closest_to_crane_m:.2f} m"
+    lines.append(
+        f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}{closest}"
+    )
+    lines.append(
+        f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source"
+    )
+    for v in report.viewpoints:
+        wd = "-" if v.working_distance_m is None else f"{v.working_distance_m:.3f}"
+        err = "-" if v.working_distance_m is None else f"{100 * (v.working_distance_m / v.d_work_m - 1):+.1f}%"
+        lines.append(
+            f"{v.name:10}{'yes' if v.reached else 'NO':>9}{v.min_distance_m:>11.3f}{wd:>16}"
+            f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}"
+        )
+    lines += [f"VIOLATION: {v}" for v in report.violations] or ["violations: none"]
+    return "\n".join(lines)
