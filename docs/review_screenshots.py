@@ -195,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "review")
     args = ap.parse_args(argv)
     from mission.outputs.flight_series import thrusts_from_recording
-    from mission.outputs.record import record_demo
+    from mission.outputs.recording.record import record_demo
     from mission.outputs.report import write_report
     from mission.planning.plan_io import load_plan
 

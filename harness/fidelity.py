@@ -1,4 +1,4 @@
-"""The same plan flown on the built-in SITL and on a real autopilot, and how far apart their figures are (issue #10).
+"""The same plan flown on the built-in SITL and on a real autopilot, and how far apart their figures are.
 
 The built-in SITL is the default that crews and CI fly first, so its tracking figures must predict the real
 autopilot's: ``compare`` gives the built-in / real ratio of each tracking figure (max and RMS position error, max

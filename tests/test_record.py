@@ -20,9 +20,9 @@ import pytest
 from mavshared.errors import MissionError
 from mavshared.frames import enu_to_geodetic, enu_to_ned
 from mission.config import load_config
-from mission.outputs.record import record_demo, record_plan
-from mission.outputs.recording_layout import camera_rotation
-from mission.outputs.recording_viewer import open_viewer
+from mission.outputs.recording.layout import camera_rotation
+from mission.outputs.recording.record import record_demo, record_plan
+from mission.outputs.recording.viewer import open_viewer
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 
@@ -130,7 +130,7 @@ def truth_log(n: int = 500):
 def test_camera_rotation_looks_at_the_target_for_one_camera_or_a_track():
     """Columns right, down, forward (RDF) in ENU: forward at the target, down towards the ground for a level view,
     orthonormal and right-handed; a track's (N, 3) positions in one call equal the calls one by one; the identity
-    where the camera sits on its target (a vehicle's recorded track, mission/outputs/record.py)."""
+    where the camera sits on its target (a vehicle's recorded track, mission/outputs/recording/record.py)."""
     rng = np.random.default_rng(7)
     pos, tgt = rng.normal(size=(40, 3)) * 10, rng.normal(size=(40, 3)) * 10
     tgt[4] = pos[4]
@@ -389,7 +389,7 @@ def test_recording_colours_labels_and_blueprint(plan, tmp_path):
     (L/R pairs share one); no camera axis arrows; a blueprint with the plots over the whole timeline."""
     from rerun.chunk import RrdReader
 
-    from mission.outputs.recording_layout import COLORS_RGB, MOTOR_COLORS, part_group
+    from mission.outputs.recording.layout import COLORS_RGB, MOTOR_COLORS, part_group
 
     log, _ = synthetic_flight(plan)
     out = record_demo(plan, tmp_path / "demo.rrd", flight_logs={"offboard": log}, truth_log=truth_log())

@@ -58,7 +58,7 @@ def cmd_demo(args) -> int:
             mission_set = build_mission(
                 plan,
                 end="land",
-                flavour=flavour,  # #9: items per autopilot
+                flavour=flavour,  # items per autopilot
                 home_alt_amsl_m=None if home is None else home["alt_m"],
             )
             t = time.perf_counter()
@@ -95,7 +95,7 @@ def cmd_demo(args) -> int:
         srv.stop()
     truth = truth_path if truth_path.exists() else None
     from mission.outputs.export import write_exports, write_text_atomic
-    from mission.outputs.record import record_demo
+    from mission.outputs.recording.record import record_demo
 
     written = [out / "plan" / "plan.json", out / "flight_offboard.jsonl", out / "flight_mission.jsonl"]
     written += write_exports(plan, mission_set, out, flavour)

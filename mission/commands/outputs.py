@@ -35,7 +35,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_review(args) -> int:
-    from mission.outputs.recording_viewer import open_viewer
+    from mission.outputs.recording.viewer import open_viewer
 
     open_viewer(args.recording, web=args.web, bind=args.bind, web_port=args.web_port, grpc_port=args.grpc_port)
     return 0

@@ -112,7 +112,7 @@ def cmd_plan(args) -> int:
     out = Path(args.out)
     save_plan(plan, out)
     if args.record:
-        from mission.outputs.record import record_plan
+        from mission.outputs.recording.record import record_plan
 
         record_plan(plan, args.record, voxels=args.voxels, spawn=args.spawn)
     comp = comparison(plan)

@@ -13,7 +13,7 @@ import numpy as np
 from mavshared.errors import MissionError
 from mavshared.frames import ned_to_enu
 from mission.flight.stream.setpoints import home_enu_of
-from mission.outputs.recording_layout import TIMELINE
+from mission.outputs.recording.layout import TIMELINE
 from mission.planning.pipeline import Plan
 
 

@@ -45,7 +45,7 @@ def corridor_corners_enu_m(box) -> np.ndarray:
 
 def frustum_corners_enu_m(plan: Plan, vp) -> np.ndarray:
     """The camera at ``vp`` (5, 3): its position, then the 4 corners of its image plane at the working distance."""
-    from mission.outputs.recording_layout import camera_rotation
+    from mission.outputs.recording.layout import camera_rotation
 
     r = camera_rotation(vp.position_enu_m, vp.target_enu_m)  # columns right, down, forward
     d = vp.working_distance_m

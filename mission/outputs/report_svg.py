@@ -15,8 +15,8 @@ def _hex(rgb: tuple[int, int, int]) -> str:
 
 
 def _colors() -> dict[str, str]:
-    """The recording's colours (mission.outputs.recording_layout.COLORS_RGB), so a reviewer reads both with one legend."""
-    from mission.outputs.recording_layout import COLORS_RGB, MOTOR_COLORS
+    """The recording's colours (mission.outputs.recording.layout.COLORS_RGB), so a reviewer reads both with one legend."""
+    from mission.outputs.recording.layout import COLORS_RGB, MOTOR_COLORS
 
     c = {k: _hex(v) for k, v in COLORS_RGB.items()}
     c.update(

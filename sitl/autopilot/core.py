@@ -146,7 +146,7 @@ class Autopilot(
         self._failsafe_left_mode = None  # PX4: the mode a failsafe left, shown again once disarmed
         self._mission_finished_announced = False
         # (sim time, text) of notable events, for tests and logs; bounded: a sender of malformed frames adds one per
-        # frame, and an hour's soak must not grow (issue #12)
+        # frame, and an hour's soak must not grow
         self.events: deque[tuple[float, str]] = deque(maxlen=EVENTS_KEPT)
         self.handler_errors: Counter[str] = Counter()  # "MSG: ExcType" -> count of exceptions a message raised
         # one STATUSTEXT sender for the autopilot, its mission server and executor: (t_s, severity, text) in .sent

@@ -215,7 +215,7 @@ def default_values(flavour: str) -> dict[str, float]:
 #: (../shared/autopilots/px4-sih/etc/extras/parameters.json.xz, PX4 752ecd3d1b). The SITL refuses a PARAM_SET outside
 #: it (answers the current value, as a failed set): PX4 would store it (QGroundControl refuses it), but PX4's modules
 #: constrain where they use a value and the models do not: MPC_TKO_SPEED 0 or MPC_THR_HOVER 0 stopped the SITL's loop
-#: with a division by zero (issue #12, bench/fuzz.py --param-names).
+#: with a division by zero (bench/fuzz.py --param-names).
 PX4_PARAM_RANGES: dict[str, tuple[float, float]] = {
     "COM_FAIL_ACT_T": (0.0, 25.0),
     "COM_OF_LOSS_T": (0.0, 60.0),
@@ -285,7 +285,7 @@ PX4_PARAM_RANGES: dict[str, tuple[float, float]] = {
 
 #: ArduCopter: no metadata ships with the SITL binary. Its @Range of the parameters above is non-negative for all but
 #: these (MOT_THST_EXPO -0.5..1, AP_MotorsMulticopter.cpp), so a PARAM_SET below 0 of a parameter whose current value
-#: is not negative is refused: a negative WPNAV_ACCEL divided by zero in the SITL's position smoother (issue #12).
+#: is not negative is refused: a negative WPNAV_ACCEL divided by zero in the SITL's position smoother.
 AP_SIGNED_PARAMS = frozenset({"MOT_THST_EXPO"})
 #: ... and these ranges, where a value in the non-negative half still breaks the model (@Range of each).
 AP_PARAM_RANGES: dict[str, tuple[float, float]] = {

@@ -39,7 +39,7 @@ DIALECTS = {"px4": _common, "common": _common, "ardupilot": _ardupilotmega, "ard
 _MAX_DATAGRAM = 65535
 #: UDP peers answered at once; a new one beyond evicts the one heard from least recently. Every peer gets all the
 #: telemetry, so datagrams from thousands of source ports (anyone on the network can send them) would otherwise
-#: multiply the loop's sends until it cannot keep its clock (issue #12). PX4 answers only its last sender.
+#: multiply the loop's sends until it cannot keep its clock. PX4 answers only its last sender.
 MAX_UDP_PEERS = 16
 
 

@@ -1,4 +1,4 @@
-"""A seeded MAVLink frame fuzzer, for the built-in SITL and for ``mission``'s link (issue #12); the campaigns that
+"""A seeded MAVLink frame fuzzer, for the built-in SITL and for ``mission``'s link; the campaigns that
 aim it at them are bench/fuzz_campaigns.py (bench/fuzz.py, tests/test_fuzz.py).
 
 Why our own: the field's links carry noise (SiK radios at range), truncated datagrams and anyone's MAVLink; the

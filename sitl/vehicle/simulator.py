@@ -87,7 +87,7 @@ class StateEstimator(Protocol):
 
 @dataclass
 class AutopilotModel:
-    """A flavour's autopilot-true vehicle (issue #10): the physics constants, the autopilot's own position
+    """A flavour's autopilot-true vehicle: the physics constants, the autopilot's own position
     controller and estimator, and the parameter defaults they imply (e.g. ``SIM_SP_PROPAGATE`` = 0: setpoints held
     as received). If the controller has ``bind_params(params: dict)``, the SITL hands it the autopilot's live
     parameter table, so PARAM_SET of a gain takes effect as on the real autopilot."""

@@ -1,4 +1,4 @@
-"""The fence on the vehicle, and the product's rule that no setpoint outside it is ever streamed (#12).
+"""The fence on the vehicle, and the product's rule that no setpoint outside it is ever streamed.
 
 A setpoint outside the vehicle's fence hands the vehicle to the autopilot's fence failsafe (PX4 ``GF_ACTION``,
 ArduPilot ``FENCE_ACTION``) in the middle of an inspection beside steel. So before an offboard/GUIDED flight the

@@ -1,5 +1,5 @@
 """Each autopilot's way from the ground to the trajectory's start (measured on the real PX4 / ArduCopter SITLs,
-issue 4; docs/flight.md). PX4: leave a stale OFFBOARD, stream the current position >= 1 s, arm in OFFBOARD, climb
+docs/flight.md). PX4: leave a stale OFFBOARD, stream the current position >= 1 s, arm in OFFBOARD, climb
 along the stream. ArduPilot: arm in GUIDED (refused until the position estimate is ready: retried with the reason
 shown), NAV_TAKEOFF, then a transfer along the stream. Every mode change is confirmed from the HEARTBEAT."""
 

@@ -1,5 +1,5 @@
 """The ardupilot flavour's autopilot-true model: ArduCopter (4.7-dev, SITL ``+`` frame) as measured on the real
-binary (issue #10).
+binary.
 
 ArduCopter's GUIDED position-control path, at its 400 Hz main loop (SCHED_LOOP_RATE), in plain floats:
 

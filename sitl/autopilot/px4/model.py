@@ -1,4 +1,4 @@
-"""The px4 flavour's autopilot-true model: PX4 v1.16 on SIH's default quadrotor (airframe 10040), issue #10.
+"""The px4 flavour's autopilot-true model: PX4 v1.16 on SIH's default quadrotor (airframe 10040).
 
 What flies an offboard setpoint on the real PX4 SIH, in the same order and with the same parameters:
 
