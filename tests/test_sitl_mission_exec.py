@@ -18,7 +18,8 @@ import pytest
 
 from mavshared.mavlink import common as mavlink
 from mavshared.mission_item import MissionItem
-from sitl.mission.executor import MissionExecutor, trapezoid_profile
+from sitl.mission.executor import MissionExecutor
+from sitl.mission.legs import trapezoid_profile
 from sitl.vehicle.dynamics import (
     QuadrotorParams,
     yaw_from_quat,

@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -46,149 +45,18 @@ from mavshared.mission_item import MissionItem
 from sitl.autopilot.camera_trigger import CameraTrigger
 from sitl.autopilot.param_table import default_values
 from sitl.link.statustext import SEV_INFO, StatusTextSender
+from sitl.mission.camera import GimbalState, MissionCamera
 from sitl.mission.items import MAV_ROI_LOCATION, MAV_ROI_NONE
-from sitl.vehicle.dynamics import quat_from_euler, yaw_from_quat
+from sitl.mission.legs import Leg
+from sitl.mission.navigation import NAV_COMMANDS, MissionNavigation
+from sitl.vehicle.dynamics import yaw_from_quat
 from sitl.vehicle.simulator import Setpoint
 
 AP_ALT_REACHED_M = 0.5  # model choice: takeoff altitude tolerance for the ArduPilot flavour
-LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
-LANDED_ALT_M = 0.3  # below this height above home with |v_z| < LANDED_VZ_M_S the land item is complete
-LANDED_VZ_M_S = 0.25
-REACHED_REPEAT_PERIOD_S = 1.0  # PX4 re-sends MISSION_ITEM_REACHED ~1/s (recording), at most 10 times
-REACHED_REPEAT_COUNT = 10
 GIMBAL_MANAGER_FLAGS_YAW_LOCK = 16
-AP_NAV_NAMES = {
-    mi.CMD_NAV_TAKEOFF: "Takeoff",
-    mi.CMD_NAV_WAYPOINT: "WP",
-    mi.CMD_NAV_LAND: "Land",
-    mi.CMD_NAV_RETURN_TO_LAUNCH: "RTL",
-    mi.CMD_NAV_LOITER_TIME: "LoitTime",
-    mi.CMD_NAV_LOITER_UNLIM: "LoitUnlim",
-}
-NAV_COMMANDS = frozenset(
-    {
-        mi.CMD_NAV_WAYPOINT,
-        mi.CMD_NAV_TAKEOFF,
-        mi.CMD_NAV_LAND,
-        mi.CMD_NAV_RETURN_TO_LAUNCH,
-        mi.CMD_NAV_LOITER_TIME,
-        mi.CMD_NAV_LOITER_UNLIM,
-        mi.CMD_NAV_SPLINE_WAYPOINT,
-        mi.CMD_NAV_DELAY,
-        mi.CMD_CONDITION_DELAY,
-    }
-)
 
 
-# --- speed profile (pure) ------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class TrapezoidProfile:
-    """Acceleration-limited speed profile along a segment of length ``length_m``: accelerate (or decelerate) from
-    ``v0`` to the peak speed, cruise, decelerate to ``v1``.  ``sample(t)`` gives (s_m, v_m_s, a_m_s2)."""
-
-    length_m: float
-    v0_m_s: float
-    v_peak_m_s: float
-    v1_m_s: float
-    a1_m_s2: float  # signed acceleration of phase 1
-    a3_m_s2: float  # signed acceleration of phase 3 (<= 0)
-    t1_s: float
-    t2_s: float
-    t3_s: float
-
-    @property
-    def duration_s(self) -> float:
-        return self.t1_s + self.t2_s + self.t3_s
-
-    def sample(self, t_s: float) -> tuple[float, float, float]:
-        if t_s <= 0.0:
-            return 0.0, self.v0_m_s, self.a1_m_s2 if self.t1_s > 0 else 0.0
-        if t_s < self.t1_s:
-            return self.v0_m_s * t_s + 0.5 * self.a1_m_s2 * t_s**2, self.v0_m_s + self.a1_m_s2 * t_s, self.a1_m_s2
-        s1 = self.v0_m_s * self.t1_s + 0.5 * self.a1_m_s2 * self.t1_s**2
-        t = t_s - self.t1_s
-        if t < self.t2_s:
-            return s1 + self.v_peak_m_s * t, self.v_peak_m_s, 0.0
-        s2 = s1 + self.v_peak_m_s * self.t2_s
-        t -= self.t2_s
-        if t < self.t3_s:
-            return (
-                s2 + self.v_peak_m_s * t + 0.5 * self.a3_m_s2 * t**2,
-                self.v_peak_m_s + self.a3_m_s2 * t,
-                self.a3_m_s2,
-            )
-        return self.length_m, self.v1_m_s, 0.0
-
-
-def trapezoid_profile(
-    length_m: float, v0_m_s: float, v1_m_s: float, v_max_m_s: float, a_max_m_s2: float
-) -> TrapezoidProfile:
-    """Time-optimal accel-limited profile over ``length_m`` from speed v0 to v1 with |v| <= v_max (v0 may exceed
-    v_max: it then decelerates first); v1 is lowered/raised to what the length allows."""
-    L = max(float(length_m), 0.0)
-    a = max(float(a_max_m_s2), 1e-6)
-    vmax = max(float(v_max_m_s), 1e-3)
-    v0 = max(float(v0_m_s), 0.0)
-    v1 = min(max(float(v1_m_s), 0.0), vmax)
-    if L < 1e-9:
-        return TrapezoidProfile(0.0, v0, v0, v0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    # v1 reachable from v0 within L?
-    if v1 < v0:
-        v1 = max(v1, math.sqrt(max(v0**2 - 2 * a * L, 0.0)))
-    else:
-        v1 = min(v1, math.sqrt(v0**2 + 2 * a * L))
-    if v0 > vmax:  # decelerate to v_max first (v1 was clamped so that (v0^2 - v1^2) / 2a <= L)
-        v_peak = max(vmax, v1)
-    else:  # triangle if the segment is too short to reach v_max
-        v_peak = max(min(vmax, math.sqrt(max((2 * a * L + v0**2 + v1**2) / 2.0, 0.0))), v0, v1)
-    a1 = a if v_peak >= v0 else -a
-    t1 = abs(v_peak - v0) / a
-    s1 = (v_peak**2 - v0**2) / (2 * a1) if t1 > 0 else 0.0
-    t3 = (v_peak - v1) / a
-    s3 = (v_peak**2 - v1**2) / (2 * a)
-    s2 = L - s1 - s3
-    if s2 < 0.0:  # numerical corner: shrink the deceleration phase
-        s2 = 0.0
-    t2 = s2 / v_peak if v_peak > 1e-9 else 0.0
-    return TrapezoidProfile(L, v0, v_peak, v1, a1, -a, t1, t2, t3)
-
-
-@dataclass
-class _Leg:
-    """A straight line from start to target flown with a trapezoid profile, started at t0."""
-
-    start_ned_m: np.ndarray
-    target_ned_m: np.ndarray
-    profile: TrapezoidProfile
-    t0_s: float
-
-    @property
-    def direction(self) -> np.ndarray:
-        d = self.target_ned_m - self.start_ned_m
-        n = float(np.linalg.norm(d))
-        return d / n if n > 1e-9 else np.zeros(3)
-
-    def sample(self, t_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
-        s, v, a = self.profile.sample(t_s - self.t0_s)
-        u = self.direction
-        done = (t_s - self.t0_s) >= self.profile.duration_s
-        if done:
-            return self.target_ned_m.copy(), np.zeros(3), np.zeros(3), True
-        return self.start_ned_m + u * s, u * v, u * a, False
-
-
-@dataclass
-class GimbalState:
-    """Last commanded gimbal attitude (degrees). yaw_is_earth: yaw relative to north instead of the vehicle."""
-
-    pitch_deg: float = 0.0
-    roll_deg: float = 0.0
-    yaw_deg: float = 0.0
-    yaw_is_earth: bool = False
-    follows_roi: bool = False
-
-
-class MissionExecutor:
+class MissionExecutor(MissionCamera, MissionNavigation):
     """Flies ``items`` (as stored by MissionServer) and reports progress. See the module docstring."""
 
     def __init__(
@@ -264,7 +132,7 @@ class MissionExecutor:
         self._statustext_out = statustext or StatusTextSender(send, mav, self.flavour, lambda: self._last_t or 0.0)
 
         # internal
-        self._leg: _Leg | None = None
+        self._leg: Leg | None = None
         self._nav_started = False
         self._reached_t_s: float | None = None
         self._hold_s = 0.0
@@ -360,191 +228,6 @@ class MissionExecutor:
         else:
             self.current_seq += 1
 
-    def _start_nav(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
-        self._nav_started = True
-        self._reached_t_s = None
-        self._land_phase = 0
-        self._delay_until_s = None
-        self._hold_s = 0.0
-        if self.flavour == "ardupilot":
-            name = AP_NAV_NAMES.get(item.command, str(item.command))
-            self._statustext(f"Mission: {item.seq} {name}")
-        c = item.command
-        if c == mi.CMD_NAV_TAKEOFF:
-            tgt = self._sp_pos.copy()
-            z_tgt = self.item_ned_m(item, pos)[2]
-            if pos[2] > z_tgt - self.alt_rad_m:  # climb, unless already at or above the takeoff altitude (then the
-                tgt[2] = z_tgt  # item is reached where we are, as PX4 and ArduCopter do)
-            self._start_leg(tgt, t_s, speed_m_s=self.takeoff_m_s)
-            self._takeoff_climbed = False
-        elif c in (mi.CMD_NAV_WAYPOINT, mi.CMD_NAV_SPLINE_WAYPOINT, mi.CMD_NAV_LOITER_TIME):
-            self._hold_s = max(float(item.param1), 0.0) if math.isfinite(item.param1) else 0.0
-            if self.flavour == "ardupilot":  # Copter stores the hold in the uint16 cmd.p1: whole seconds
-                self._hold_s = float(int(self._hold_s))
-            self._start_leg(self.item_ned_m(item, pos), t_s, end_speed_m_s=self._pass_speed(item, pos))
-            # PX4 flies the waypoint's yaw (param4, NaN = yaw mode); ArduCopter ignores it (not stored) but a
-            # CONDITION_YAW placed before this waypoint holds its heading during this leg.
-            yaw = item.param4
-            if self.flavour == "px4":
-                self._leg_yaw = math.radians(yaw) if (math.isfinite(yaw) and c == mi.CMD_NAV_WAYPOINT) else None
-            else:
-                self._leg_yaw, self._pending_condition_yaw = self._pending_condition_yaw, None
-        elif c == mi.CMD_NAV_LOITER_UNLIM:
-            self._start_leg(self.item_ned_m(item, pos), t_s)
-        elif c == mi.CMD_NAV_LAND:
-            tgt = self.item_ned_m(item, pos)
-            tgt[2] = self._sp_pos[2]  # fly over the point at the current altitude, then descend
-            self._start_leg(tgt, t_s)
-        elif c == mi.CMD_NAV_RETURN_TO_LAUNCH:
-            self.wants_rtl = True
-            self.finished = True
-        elif c in (mi.CMD_NAV_DELAY, mi.CMD_CONDITION_DELAY):
-            self._delay_until_s = t_s + max(float(item.param1), 0.0)
-
-    def _pass_speed(self, item: MissionItem, pos: np.ndarray) -> float:
-        """Speed at which to pass a waypoint: 0 if holding or the next navigation item is not a waypoint, else
-        cruise * cos^2(turn angle) (straight on: full speed; 90 deg turn or more: stop)."""
-        if math.isfinite(item.param1) and item.param1 > 0:
-            return 0.0
-        nxt = next((i for i in self.items[item.seq + 1 :] if i.command in NAV_COMMANDS), None)
-        if nxt is None or nxt.command != mi.CMD_NAV_WAYPOINT:
-            return 0.0
-        here = self.item_ned_m(item, pos)
-        d1 = here - self._sp_pos
-        d2 = self.item_ned_m(nxt, here) - here
-        n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
-        if n1 < 1e-6 or n2 < 1e-6:
-            return 0.0
-        c = float(np.dot(d1, d2) / (n1 * n2))
-        return self.cruise_m_s * max(c, 0.0) ** 2
-
-    def _start_leg(
-        self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None, end_speed_m_s: float = 0.0
-    ) -> None:
-        start = self._sp_pos.copy()
-        d = target_ned_m - start
-        length = float(np.linalg.norm(d))
-        u = d / length if length > 1e-9 else np.zeros(3)
-        v_max = self._line_speed_limit(u, speed_m_s)
-        v0 = max(float(np.dot(self._sp_vel, u)), 0.0)
-        prof = trapezoid_profile(length, v0, min(end_speed_m_s, v_max), v_max, self._line_accel_limit(u))
-        self._leg = _Leg(start, np.asarray(target_ned_m, dtype=float), prof, t_s)
-
-    def _line_accel_limit(self, u: np.ndarray) -> float:
-        """Largest acceleration along unit direction u with horizontal <= MPC_ACC_HOR / WPNAV_ACCEL and vertical
-        <= MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX / WPNAV_ACCEL_Z (one limit for the whole trapezoid, both signs)."""
-        h = math.hypot(u[0], u[1])
-        lim = [self.accel_m_s2 / h] if h > 1e-6 else []
-        if abs(u[2]) > 1e-6:
-            lim.append(min(self.accel_up_m_s2, self.accel_down_m_s2) / abs(u[2]))
-        return min(lim) if lim else self.accel_m_s2
-
-    def _line_speed_limit(self, u: np.ndarray, speed_m_s: float | None) -> float:
-        """Largest speed along unit direction u with horizontal speed <= cruise and vertical <= climb/descent."""
-        if speed_m_s is not None:
-            return float(speed_m_s)
-        h = math.hypot(u[0], u[1])
-        lim = []
-        if h > 1e-6:
-            lim.append(self.cruise_m_s / h)
-        if abs(u[2]) > 1e-6:
-            vz = self.climb_m_s if u[2] < 0 else self.descent_m_s
-            lim.append(vz / abs(u[2]))
-        return min(lim) if lim else self.cruise_m_s
-
-    def _within(self, target: np.ndarray, pos: np.ndarray, radius_h_m: float) -> bool:
-        dh = math.hypot(target[0] - pos[0], target[1] - pos[1])
-        dz = abs(target[2] - pos[2])
-        if self.flavour == "px4":
-            return dh <= radius_h_m and dz <= self.alt_rad_m
-        return math.sqrt(dh * dh + dz * dz) <= radius_h_m
-
-    def _nav_tick(self, item: MissionItem, t_s: float, pos: np.ndarray) -> bool:
-        """Progress of the current navigation item; True when it is complete."""
-        c = item.command
-        if c == mi.CMD_NAV_RETURN_TO_LAUNCH:
-            return False  # mission ends here; the autopilot switches to RTL (wants_rtl)
-        if c in (mi.CMD_NAV_DELAY, mi.CMD_CONDITION_DELAY):
-            return t_s >= (self._delay_until_s or t_s)
-        leg = self._leg
-        leg_done = leg is not None and (t_s - leg.t0_s) >= leg.profile.duration_s
-        if c == mi.CMD_NAV_LAND:
-            return self._land_tick(item, t_s, pos, leg_done)
-        if c == mi.CMD_NAV_LOITER_UNLIM:
-            return False
-        if self._reached_t_s is None:
-            if c == mi.CMD_NAV_TAKEOFF:
-                reached = (
-                    self._takeoff_climbed
-                    or abs(leg.target_ned_m[2] - pos[2]) <= self.alt_rad_m
-                    and (self.flavour == "px4" or leg_done)
-                )
-                if reached and self.flavour == "px4":
-                    if not self._takeoff_climbed:
-                        # PX4's climb is a work item (WORK_ITEM_TYPE_CLIMB, not reported); then the take-off item
-                        # is flown as a waypoint to its own position (navigator mission_base.cpp), reached there
-                        # within NAV_ACC_RAD (the item has no acceptance radius of its own)
-                        self._takeoff_climbed = True
-                        to_item = self.item_ned_m(item, pos)
-                        to_item[2] = leg.target_ned_m[2]
-                        self._start_leg(to_item, t_s)
-                    reached = self._within(self._leg.target_ned_m, pos, self.acc_rad_m)
-            else:
-                radius = self._acceptance_radius(item)
-                reached = self._within(leg.target_ned_m, pos, radius) and (self.flavour == "px4" or leg_done)
-            if not reached:
-                return False
-            self._reached_t_s = t_s
-            self._report_reached(item, t_s, pos)
-        if t_s - self._reached_t_s < self._hold_s:
-            return False
-        return True
-
-    def _acceptance_radius(self, item: MissionItem) -> float:
-        if self.flavour == "px4" and math.isfinite(item.param2) and item.param2 > 0:
-            return float(item.param2)
-        return self.acc_rad_m
-
-    def _land_tick(self, item: MissionItem, t_s: float, pos: np.ndarray, leg_done: bool) -> bool:
-        if self._land_phase == 0:
-            if (
-                leg_done
-                and math.hypot(*(self._leg.target_ned_m[:2] - pos[:2])) <= max(self.acc_rad_m, 1.0)
-                or (self._leg.profile.length_m < 0.5)
-            ):
-                self._land_phase = 1
-                self.wants_land = True
-            return False
-        vz = float(np.asarray(self._est.vel_ned_m_s)[2])
-        if -pos[2] <= LANDED_ALT_M and abs(vz) < LANDED_VZ_M_S:
-            self.finished = True
-            return True
-        return False
-
-    def _land_descent_m_s(self, height_m: float) -> float:
-        """Descent speed while landing: the auto descent speed above LAND_ALT_FAST_M (PX4 MPC_LAND_ALT1 10 m,
-        ArduCopter LAND_ALT_LOW 10 m), the land speed below (PX4 blends between MPC_LAND_ALT1 and ALT2; not
-        modelled)."""
-        return self.descent_m_s if height_m > LAND_ALT_FAST_M else self.land_m_s
-
-    def _report_reached(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
-        """MISSION_ITEM_REACHED (spec 'Monitor Mission Progress'); PX4 repeats it ~1/s (recording)."""
-        self.reached_seqs.append(item.seq)
-        self.reached_log.append((t_s, item.seq, pos.copy()))
-        self._send(self._mav.mission_item_reached_encode(item.seq))
-        if self.flavour == "px4":
-            self._repeat_reached = (item.seq, t_s + REACHED_REPEAT_PERIOD_S, REACHED_REPEAT_COUNT)
-        elif item.command == mi.CMD_NAV_WAYPOINT:
-            self._statustext(f"Reached command #{item.seq}")
-
-    def _repeat_reached_tick(self, t_s: float) -> None:
-        r = self._repeat_reached
-        if r is None or t_s < r[1]:
-            return
-        seq, _, remaining = r
-        self._send(self._mav.mission_item_reached_encode(seq))
-        self._repeat_reached = (seq, t_s + REACHED_REPEAT_PERIOD_S, remaining - 1) if remaining > 1 else None
-
     # --- DO items ----------------------------------------------------------------------------------------------
     def _do_item(self, item: MissionItem, t_s: float, est: Any) -> None:
         c = item.command
@@ -612,39 +295,6 @@ class MissionExecutor:
                 self._capture(t_s, item.seq, est)
         # other DO items (servo, relay, ...) are accepted and ignored
 
-    # --- camera -----------------------------------------------------------------------------------------------
-    @property
-    def images_captured(self) -> list[tuple[float, int, float, float, float]]:
-        """(t_s, seq, lat, lon, alt AMSL) of every image of the camera."""
-        return self.camera.images_captured
-
-    def _camera_tick(self, t_s: float, est: Any) -> None:
-        if self._owns_camera:
-            self.camera.tick(t_s, est.pos_ned_m, self.camera_quat_wxyz(est))
-        if self._trigg_dist_m > 0 and self._last_trigger_pos is not None:
-            pos = np.asarray(est.pos_ned_m, dtype=float)
-            if float(np.linalg.norm(pos - self._last_trigger_pos)) >= self._trigg_dist_m:
-                self._last_trigger_pos = pos.copy()
-                self._capture(t_s, self.current_seq, est)
-
-    def camera_quat_wxyz(self, est: Any) -> list[float]:
-        """Camera attitude (NED) for a stabilised gimbal: vehicle yaw (+ gimbal yaw, or gimbal yaw alone when
-        yaw-locked to north) and gimbal pitch/roll; the body roll/pitch is removed by the stabilisation."""
-        yaw_v = yaw_from_quat(est.quat_wxyz)
-        g = self.gimbal
-        pitch = math.radians(g.pitch_deg)
-        yaw = math.radians(g.yaw_deg) if g.yaw_is_earth else yaw_v + math.radians(g.yaw_deg)
-        if g.follows_roi and self.roi_ned_m is not None:
-            d = self.roi_ned_m - np.asarray(est.pos_ned_m, dtype=float)
-            h = math.hypot(d[0], d[1])
-            if h > 1e-3 or abs(d[2]) > 1e-3:
-                pitch = math.atan2(-d[2], h)  # up positive (MAVLink gimbal pitch convention)
-                yaw = math.atan2(d[1], d[0]) if h > 1e-3 else yaw
-        return quat_from_euler(wrap_pi(yaw), pitch, math.radians(g.roll_deg))
-
-    def _capture(self, t_s: float, seq: int, est: Any) -> None:
-        self.camera.capture(t_s, seq, est.pos_ned_m, self.camera_quat_wxyz(est))
-
     def _statustext(self, text: str) -> None:
         self.statustexts.append(text)
         self._statustext_out(text, SEV_INFO)
@@ -681,7 +331,7 @@ class MissionExecutor:
             yaw_rad=self._yaw_sp,
         )
 
-    def _yaw_target(self, pos: np.ndarray, leg: _Leg | None) -> float | None:
+    def _yaw_target(self, pos: np.ndarray, leg: Leg | None) -> float | None:
         if self.roi_ned_m is not None:
             d = self.roi_ned_m - self._sp_pos
             if math.hypot(d[0], d[1]) > 1.0:

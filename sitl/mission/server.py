@@ -40,14 +40,8 @@ from mavshared.mission_item import (
     MissionItem,
 )
 from sitl.link.statustext import StatusTextSender
-from sitl.mission.items import (
-    ardupilot_readback,
-    deg_to_e7,
-    px4_readback,
-    received_item,
-    validate_item_ardupilot,
-    validate_item_px4,
-)
+from sitl.mission.items import deg_to_e7, received_item, validate_item_ardupilot, validate_item_px4
+from sitl.mission.readback import ardupilot_readback, px4_readback
 
 # --- timeouts (seconds) -------------------------------------------------------------------------------------------
 SPEC_ITEM_TIMEOUT_S = 0.25  # mission.md "Timeouts and Retries": mission items 250 ms, default 1500 ms, 5 retries

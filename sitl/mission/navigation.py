@@ -1,0 +1,240 @@
+"""How the built-in autopilot flies a mission's navigation items in AUTO: the leg to each item, the speed it passes at,
+when an item is reached (PX4's acceptance radius and NAV_MC_ALT_RAD, ArduPilot's WPNAV_RADIUS), landing."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mavshared import mission_item as mi
+from mavshared.mission_item import MissionItem
+from sitl.mission.legs import Leg, trapezoid_profile
+
+LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
+
+
+LANDED_ALT_M = 0.3  # below this height above home with |v_z| < LANDED_VZ_M_S the land item is complete
+
+
+LANDED_VZ_M_S = 0.25
+
+
+REACHED_REPEAT_PERIOD_S = 1.0  # PX4 re-sends MISSION_ITEM_REACHED ~1/s (recording), at most 10 times
+
+
+REACHED_REPEAT_COUNT = 10
+
+
+AP_NAV_NAMES = {
+    mi.CMD_NAV_TAKEOFF: "Takeoff",
+    mi.CMD_NAV_WAYPOINT: "WP",
+    mi.CMD_NAV_LAND: "Land",
+    mi.CMD_NAV_RETURN_TO_LAUNCH: "RTL",
+    mi.CMD_NAV_LOITER_TIME: "LoitTime",
+    mi.CMD_NAV_LOITER_UNLIM: "LoitUnlim",
+}
+
+
+NAV_COMMANDS = frozenset(
+    {
+        mi.CMD_NAV_WAYPOINT,
+        mi.CMD_NAV_TAKEOFF,
+        mi.CMD_NAV_LAND,
+        mi.CMD_NAV_RETURN_TO_LAUNCH,
+        mi.CMD_NAV_LOITER_TIME,
+        mi.CMD_NAV_LOITER_UNLIM,
+        mi.CMD_NAV_SPLINE_WAYPOINT,
+        mi.CMD_NAV_DELAY,
+        mi.CMD_CONDITION_DELAY,
+    }
+)
+
+
+class MissionNavigation:
+    """MissionExecutor's navigation: its state is the executor's attributes."""
+
+    def _start_nav(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
+        self._nav_started = True
+        self._reached_t_s = None
+        self._land_phase = 0
+        self._delay_until_s = None
+        self._hold_s = 0.0
+        if self.flavour == "ardupilot":
+            name = AP_NAV_NAMES.get(item.command, str(item.command))
+            self._statustext(f"Mission: {item.seq} {name}")
+        c = item.command
+        if c == mi.CMD_NAV_TAKEOFF:
+            tgt = self._sp_pos.copy()
+            z_tgt = self.item_ned_m(item, pos)[2]
+            if pos[2] > z_tgt - self.alt_rad_m:  # climb, unless already at or above the takeoff altitude (then the
+                tgt[2] = z_tgt  # item is reached where we are, as PX4 and ArduCopter do)
+            self._start_leg(tgt, t_s, speed_m_s=self.takeoff_m_s)
+            self._takeoff_climbed = False
+        elif c in (mi.CMD_NAV_WAYPOINT, mi.CMD_NAV_SPLINE_WAYPOINT, mi.CMD_NAV_LOITER_TIME):
+            self._hold_s = max(float(item.param1), 0.0) if math.isfinite(item.param1) else 0.0
+            if self.flavour == "ardupilot":  # Copter stores the hold in the uint16 cmd.p1: whole seconds
+                self._hold_s = float(int(self._hold_s))
+            self._start_leg(self.item_ned_m(item, pos), t_s, end_speed_m_s=self._pass_speed(item, pos))
+            # PX4 flies the waypoint's yaw (param4, NaN = yaw mode); ArduCopter ignores it (not stored) but a
+            # CONDITION_YAW placed before this waypoint holds its heading during this leg.
+            yaw = item.param4
+            if self.flavour == "px4":
+                self._leg_yaw = math.radians(yaw) if (math.isfinite(yaw) and c == mi.CMD_NAV_WAYPOINT) else None
+            else:
+                self._leg_yaw, self._pending_condition_yaw = self._pending_condition_yaw, None
+        elif c == mi.CMD_NAV_LOITER_UNLIM:
+            self._start_leg(self.item_ned_m(item, pos), t_s)
+        elif c == mi.CMD_NAV_LAND:
+            tgt = self.item_ned_m(item, pos)
+            tgt[2] = self._sp_pos[2]  # fly over the point at the current altitude, then descend
+            self._start_leg(tgt, t_s)
+        elif c == mi.CMD_NAV_RETURN_TO_LAUNCH:
+            self.wants_rtl = True
+            self.finished = True
+        elif c in (mi.CMD_NAV_DELAY, mi.CMD_CONDITION_DELAY):
+            self._delay_until_s = t_s + max(float(item.param1), 0.0)
+
+    def _pass_speed(self, item: MissionItem, pos: np.ndarray) -> float:
+        """Speed at which to pass a waypoint: 0 if holding or the next navigation item is not a waypoint, else
+        cruise * cos^2(turn angle) (straight on: full speed; 90 deg turn or more: stop)."""
+        if math.isfinite(item.param1) and item.param1 > 0:
+            return 0.0
+        nxt = next((i for i in self.items[item.seq + 1 :] if i.command in NAV_COMMANDS), None)
+        if nxt is None or nxt.command != mi.CMD_NAV_WAYPOINT:
+            return 0.0
+        here = self.item_ned_m(item, pos)
+        d1 = here - self._sp_pos
+        d2 = self.item_ned_m(nxt, here) - here
+        n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
+        if n1 < 1e-6 or n2 < 1e-6:
+            return 0.0
+        c = float(np.dot(d1, d2) / (n1 * n2))
+        return self.cruise_m_s * max(c, 0.0) ** 2
+
+    def _start_leg(
+        self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None, end_speed_m_s: float = 0.0
+    ) -> None:
+        start = self._sp_pos.copy()
+        d = target_ned_m - start
+        length = float(np.linalg.norm(d))
+        u = d / length if length > 1e-9 else np.zeros(3)
+        v_max = self._line_speed_limit(u, speed_m_s)
+        v0 = max(float(np.dot(self._sp_vel, u)), 0.0)
+        prof = trapezoid_profile(length, v0, min(end_speed_m_s, v_max), v_max, self._line_accel_limit(u))
+        self._leg = Leg(start, np.asarray(target_ned_m, dtype=float), prof, t_s)
+
+    def _line_accel_limit(self, u: np.ndarray) -> float:
+        """Largest acceleration along unit direction u with horizontal <= MPC_ACC_HOR / WPNAV_ACCEL and vertical
+        <= MPC_ACC_UP_MAX, MPC_ACC_DOWN_MAX / WPNAV_ACCEL_Z (one limit for the whole trapezoid, both signs)."""
+        h = math.hypot(u[0], u[1])
+        lim = [self.accel_m_s2 / h] if h > 1e-6 else []
+        if abs(u[2]) > 1e-6:
+            lim.append(min(self.accel_up_m_s2, self.accel_down_m_s2) / abs(u[2]))
+        return min(lim) if lim else self.accel_m_s2
+
+    def _line_speed_limit(self, u: np.ndarray, speed_m_s: float | None) -> float:
+        """Largest speed along unit direction u with horizontal speed <= cruise and vertical <= climb/descent."""
+        if speed_m_s is not None:
+            return float(speed_m_s)
+        h = math.hypot(u[0], u[1])
+        lim = []
+        if h > 1e-6:
+            lim.append(self.cruise_m_s / h)
+        if abs(u[2]) > 1e-6:
+            vz = self.climb_m_s if u[2] < 0 else self.descent_m_s
+            lim.append(vz / abs(u[2]))
+        return min(lim) if lim else self.cruise_m_s
+
+    def _within(self, target: np.ndarray, pos: np.ndarray, radius_h_m: float) -> bool:
+        dh = math.hypot(target[0] - pos[0], target[1] - pos[1])
+        dz = abs(target[2] - pos[2])
+        if self.flavour == "px4":
+            return dh <= radius_h_m and dz <= self.alt_rad_m
+        return math.sqrt(dh * dh + dz * dz) <= radius_h_m
+
+    def _nav_tick(self, item: MissionItem, t_s: float, pos: np.ndarray) -> bool:
+        """Progress of the current navigation item; True when it is complete."""
+        c = item.command
+        if c == mi.CMD_NAV_RETURN_TO_LAUNCH:
+            return False  # mission ends here; the autopilot switches to RTL (wants_rtl)
+        if c in (mi.CMD_NAV_DELAY, mi.CMD_CONDITION_DELAY):
+            return t_s >= (self._delay_until_s or t_s)
+        leg = self._leg
+        leg_done = leg is not None and (t_s - leg.t0_s) >= leg.profile.duration_s
+        if c == mi.CMD_NAV_LAND:
+            return self._land_tick(item, t_s, pos, leg_done)
+        if c == mi.CMD_NAV_LOITER_UNLIM:
+            return False
+        if self._reached_t_s is None:
+            if c == mi.CMD_NAV_TAKEOFF:
+                reached = (
+                    self._takeoff_climbed
+                    or abs(leg.target_ned_m[2] - pos[2]) <= self.alt_rad_m
+                    and (self.flavour == "px4" or leg_done)
+                )
+                if reached and self.flavour == "px4":
+                    if not self._takeoff_climbed:
+                        # PX4's climb is a work item (WORK_ITEM_TYPE_CLIMB, not reported); then the take-off item
+                        # is flown as a waypoint to its own position (navigator mission_base.cpp), reached there
+                        # within NAV_ACC_RAD (the item has no acceptance radius of its own)
+                        self._takeoff_climbed = True
+                        to_item = self.item_ned_m(item, pos)
+                        to_item[2] = leg.target_ned_m[2]
+                        self._start_leg(to_item, t_s)
+                    reached = self._within(self._leg.target_ned_m, pos, self.acc_rad_m)
+            else:
+                radius = self._acceptance_radius(item)
+                reached = self._within(leg.target_ned_m, pos, radius) and (self.flavour == "px4" or leg_done)
+            if not reached:
+                return False
+            self._reached_t_s = t_s
+            self._report_reached(item, t_s, pos)
+        if t_s - self._reached_t_s < self._hold_s:
+            return False
+        return True
+
+    def _acceptance_radius(self, item: MissionItem) -> float:
+        if self.flavour == "px4" and math.isfinite(item.param2) and item.param2 > 0:
+            return float(item.param2)
+        return self.acc_rad_m
+
+    def _land_tick(self, item: MissionItem, t_s: float, pos: np.ndarray, leg_done: bool) -> bool:
+        if self._land_phase == 0:
+            if (
+                leg_done
+                and math.hypot(*(self._leg.target_ned_m[:2] - pos[:2])) <= max(self.acc_rad_m, 1.0)
+                or (self._leg.profile.length_m < 0.5)
+            ):
+                self._land_phase = 1
+                self.wants_land = True
+            return False
+        vz = float(np.asarray(self._est.vel_ned_m_s)[2])
+        if -pos[2] <= LANDED_ALT_M and abs(vz) < LANDED_VZ_M_S:
+            self.finished = True
+            return True
+        return False
+
+    def _land_descent_m_s(self, height_m: float) -> float:
+        """Descent speed while landing: the auto descent speed above LAND_ALT_FAST_M (PX4 MPC_LAND_ALT1 10 m,
+        ArduCopter LAND_ALT_LOW 10 m), the land speed below (PX4 blends between MPC_LAND_ALT1 and ALT2; not
+        modelled)."""
+        return self.descent_m_s if height_m > LAND_ALT_FAST_M else self.land_m_s
+
+    def _report_reached(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
+        """MISSION_ITEM_REACHED (spec 'Monitor Mission Progress'); PX4 repeats it ~1/s (recording)."""
+        self.reached_seqs.append(item.seq)
+        self.reached_log.append((t_s, item.seq, pos.copy()))
+        self._send(self._mav.mission_item_reached_encode(item.seq))
+        if self.flavour == "px4":
+            self._repeat_reached = (item.seq, t_s + REACHED_REPEAT_PERIOD_S, REACHED_REPEAT_COUNT)
+        elif item.command == mi.CMD_NAV_WAYPOINT:
+            self._statustext(f"Reached command #{item.seq}")
+
+    def _repeat_reached_tick(self, t_s: float) -> None:
+        r = self._repeat_reached
+        if r is None or t_s < r[1]:
+            return
+        seq, _, remaining = r
+        self._send(self._mav.mission_item_reached_encode(seq))
+        self._repeat_reached = (seq, t_s + REACHED_REPEAT_PERIOD_S, remaining - 1) if remaining > 1 else None
