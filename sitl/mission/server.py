@@ -26,13 +26,10 @@ must be robust" rule; real ArduPilot is not atomic, see the spec's ArduPilot not
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
 from typing import Any
 
 from mavshared.mavlink import common as mavlink  # constants only; messages come from `mav`
 from mavshared.mission_item import (
-    CMD_NAV_WAYPOINT,
-    FRAME_GLOBAL,
     MISSION_TYPE_ALL,
     MISSION_TYPE_FENCE,
     MISSION_TYPE_MISSION,
@@ -40,8 +37,8 @@ from mavshared.mission_item import (
     MissionItem,
 )
 from sitl.link.statustext import StatusTextSender
-from sitl.mission.items import deg_to_e7, received_item, validate_item_ardupilot, validate_item_px4
-from sitl.mission.readback import ardupilot_readback, px4_readback
+from sitl.mission.download_handler import DownloadState, MissionDownloadHandler
+from sitl.mission.upload_handler import MAV_SEVERITY_CRITICAL, MissionUploadHandler, UploadState
 
 # --- timeouts (seconds) -------------------------------------------------------------------------------------------
 SPEC_ITEM_TIMEOUT_S = 0.25  # mission.md "Timeouts and Retries": mission items 250 ms, default 1500 ms, 5 retries
@@ -49,38 +46,11 @@ PX4_RETRY_TIMEOUT_S = 0.25  # PX4 MAVLINK_MISSION_RETRY_TIMEOUT_DEFAULT (250000 
 PX4_PROTOCOL_TIMEOUT_S = 5.0  # PX4 MAVLINK_MISSION_PROTOCOL_TIMEOUT_DEFAULT (5000000 us), since the last message
 AP_RETRY_TIMEOUT_S = 1.0  # ArduPilot MissionItemProtocol::update(): wp_recv_timeout_ms = 1000 + stream slowdown
 AP_UPLOAD_TIMEOUT_S = 8.0  # ArduPilot MissionItemProtocol.h upload_timeout_ms = 8000
-MAX_ITEMS = 2000
 
 MAV_COMP_ID_MISSIONPLANNER = 190
-MAV_SEVERITY_CRITICAL = 2
-MAV_SEVERITY_INFO = 6
 
 
-# --- transfer state ----------------------------------------------------------------------------------------------
-@dataclass
-class _Upload:
-    partner_sysid: int
-    partner_compid: int
-    mission_type: int
-    count: int
-    next_seq: int = 0
-    items: list | None = None
-    last_request_s: float = 0.0
-    last_recv_s: float = 0.0
-    requests_sent: int = 0
-
-
-@dataclass
-class _Download:
-    partner_sysid: int
-    partner_compid: int
-    mission_type: int
-    count: int
-    next_seq: int = 0
-    last_recv_s: float = 0.0
-
-
-class MissionServer:
+class MissionServer(MissionDownloadHandler, MissionUploadHandler):
     """Vehicle-side mission protocol state machine (upload, download, clear, set current) for PX4 or ArduPilot.
 
     ``send(msg)`` is called with pymavlink message objects built with ``mav`` (the vehicle's own MAVLink instance).
@@ -115,8 +85,8 @@ class MissionServer:
         self.on_current_changed: Callable[[int], None] | None = None
         self.home_lat_lon_alt = home_lat_lon_alt
         self._int_mode = False  # PX4: MavlinkMissionManager starts in float mode (first request is MISSION_REQUEST)
-        self._upload: _Upload | None = None
-        self._download: _Download | None = None
+        self._upload: UploadState | None = None
+        self._download: DownloadState | None = None
         self._last_upload_done: tuple[int, int, int, int] | None = None  # (sysid, compid, type, count) for dup ACK
         self.statustexts: list[str] = []  # every STATUSTEXT this server sent (for tests / logs)
         # the vehicle's STATUSTEXT sender (the autopilot's); standalone: our own
@@ -247,275 +217,6 @@ class MissionServer:
     def _statustext(self, text: str, severity: int) -> None:
         self.statustexts.append(text)
         self._statustext_out(text, severity)
-
-    def _home_item(self) -> MissionItem:
-        lat, lon, alt = self.home_lat_lon_alt if self.home_lat_lon_alt is not None else (0.0, 0.0, 0.0)
-        return MissionItem(
-            seq=0,
-            frame=FRAME_GLOBAL,
-            command=CMD_NAV_WAYPOINT,
-            current=0,
-            autocontinue=1,
-            param1=0.0,
-            param2=0.0,
-            param3=0.0,
-            param4=0.0,
-            x=deg_to_e7(lat),
-            y=deg_to_e7(lon),
-            z=float(alt),
-            mission_type=MISSION_TYPE_MISSION,
-        )
-
-    def _request_item(self, up: _Upload) -> None:
-        """Send the request for up.next_seq: PX4 uses MISSION_REQUEST_INT in int mode, MISSION_REQUEST otherwise;
-        ArduPilot always the legacy MISSION_REQUEST (as recorded)."""
-        use_int = self.flavour == "px4" and self._int_mode
-        enc = self._mav.mission_request_int_encode if use_int else self._mav.mission_request_encode
-        self._send(enc(up.partner_sysid, up.partner_compid, up.next_seq, up.mission_type))
-        up.last_request_s = self._now_s()
-        up.requests_sent += 1
-
-    def _validate(self, item: MissionItem, mission_type: int) -> int:
-        if self.flavour == "px4":
-            return validate_item_px4(item, self._int_mode, mission_type)
-        return validate_item_ardupilot(item, mission_type)
-
-    # --- upload ------------------------------------------------------------------------------------------------
-    def _on_count(self, msg: Any) -> None:
-        sysid, compid = self._src(msg)
-        mtype = int(getattr(msg, "mission_type", 0))
-        now = self._now_s()
-        if mtype not in self._lists:
-            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID, mtype)
-            return
-        up = self._upload
-        if up is not None:
-            same_partner = (sysid, compid) == (up.partner_sysid, up.partner_compid)
-            if self.flavour == "px4":
-                if not same_partner:
-                    self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-                    return
-                if up.next_seq == 0 and up.mission_type == mtype and up.count == msg.count:
-                    up.last_recv_s = now  # our first request was probably lost: ask again (PX4 "again")
-                    self._request_item(up)
-                    return
-                self._statustext("WPM: REJ. CMD: Busy", MAV_SEVERITY_CRITICAL)
-                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-                return
-            if not same_partner:  # ArduPilot: only the uploading GCS may restart
-                self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
-                return
-            self._upload = None  # ArduPilot: same GCS restarts the upload
-        if self._download is not None and self.flavour == "px4":
-            self._statustext("WPM: IGN MISSION_COUNT: Busy", MAV_SEVERITY_CRITICAL)
-            self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-            return
-        if msg.count > MAX_ITEMS:
-            self._ack(sysid, compid, mavlink.MAV_MISSION_NO_SPACE, mtype)
-            return
-        if msg.count == 0:  # spec: an empty upload is the same as clearing
-            self._store(mtype, [])
-            self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
-            return
-        self._upload = _Upload(sysid, compid, mtype, int(msg.count), items=[], last_recv_s=now)
-        self._request_item(self._upload)
-
-    def _on_item(self, msg: Any) -> None:
-        sysid, compid = self._src(msg)
-        is_int = msg.get_type() == "MISSION_ITEM_INT"
-        mtype = int(getattr(msg, "mission_type", 0))
-        if self.flavour == "px4":
-            self._int_mode = is_int  # PX4 handle_mission_item(_int) switches mode to what it receives
-        up = self._upload
-        if up is None:
-            done = self._last_upload_done
-            if (
-                self.flavour == "px4"
-                and done is not None
-                and done[:2] == (sysid, compid)
-                and done[2] == mtype
-                and msg.seq == done[3] - 1
-            ):
-                # duplicate of the last item: the GCS did not get our final ACK (PX4 behaviour)
-                self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
-            elif self.flavour == "px4":
-                self._statustext("IGN MISSION_ITEM: No transfer", MAV_SEVERITY_CRITICAL)
-                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-            return
-        if (sysid, compid) != (up.partner_sysid, up.partner_compid):
-            if self.flavour == "px4":
-                self._statustext("REJ. MIS ITEM: partner id mismatch", MAV_SEVERITY_CRITICAL)
-            else:
-                self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
-            return
-        if mtype != up.mission_type:
-            self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-            return
-        now = self._now_s()
-        up.last_recv_s = now
-        if msg.seq != up.next_seq:
-            # Spec: out-of-sequence items are dropped and the expected one re-requested (not an error).
-            # PX4 drops silently and its 250 ms retry re-requests; ArduPilot answers MAV_MISSION_INVALID_SEQUENCE.
-            if self.flavour == "ardupilot":
-                self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
-            return
-        item = replace(received_item(msg), mission_type=mtype)
-        result = self._validate(item, mtype)
-        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION and item.seq == 0:
-            result = mavlink.MAV_MISSION_ACCEPTED  # seq 0 is home: whatever the GCS sent is replaced
-        if result != mavlink.MAV_MISSION_ACCEPTED:
-            if self.flavour == "px4":
-                self._statustext("IGN MISSION_ITEM: Invalid item", MAV_SEVERITY_CRITICAL)
-            self._ack(sysid, compid, result, mtype)
-            self._upload = None  # the stored list is unchanged (atomic replace)
-            return
-        up.items.append(item)
-        up.next_seq += 1
-        if up.next_seq < up.count:
-            self._request_item(up)
-            return
-        self._upload = None
-        self._last_upload_done = (sysid, compid, mtype, up.count)
-        items = up.items
-        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION:
-            items[0] = self._home_item()
-        self._store(mtype, items)
-        self._ack(sysid, compid, mavlink.MAV_MISSION_ACCEPTED, mtype)
-        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION:
-            self._statustext("Flight plan received", MAV_SEVERITY_INFO)  # as in the ArduCopter recording
-
-    def _store(self, mtype: int, items: list[MissionItem]) -> None:
-        self._lists[mtype] = list(items)
-        if mtype == MISSION_TYPE_MISSION:
-            current = [i.seq for i in items if i.current]
-            self.current_seq = current[0] if (self.flavour == "px4" and current) else 0
-            if self.on_mission_changed is not None:
-                self.on_mission_changed()
-
-    # --- download ----------------------------------------------------------------------------------------------
-    def _download_list(self, mtype: int) -> list[MissionItem]:
-        items = self._lists[mtype]
-        if self.flavour == "ardupilot" and mtype == MISSION_TYPE_MISSION:
-            home = self._home_item()
-            return [home] + items[1:] if items else [home]
-        return items
-
-    def _on_request_list(self, msg: Any) -> None:
-        sysid, compid = self._src(msg)
-        mtype = int(getattr(msg, "mission_type", 0))
-        if mtype not in self._lists:
-            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID, mtype)
-            return
-        if self._upload is not None:
-            if self.flavour == "px4":
-                self._statustext("Mission download request ignored, already active", MAV_SEVERITY_INFO)
-            else:
-                self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
-            return
-        count = len(self._download_list(mtype))
-        if self.flavour == "px4":
-            dl = self._download
-            if (
-                dl is not None
-                and dl.next_seq < dl.count
-                and (sysid, compid, mtype) != (dl.partner_sysid, dl.partner_compid, dl.mission_type)
-            ):
-                self._statustext("Mission download request ignored, already active", MAV_SEVERITY_INFO)
-                return
-            self._download = _Download(sysid, compid, mtype, count, last_recv_s=self._now_s())
-        self._send(self._mav.mission_count_encode(sysid, compid, count, mtype))
-
-    def _on_request(self, msg: Any) -> None:
-        sysid, compid = self._src(msg)
-        mtype = int(getattr(msg, "mission_type", 0))
-        is_int = msg.get_type() == "MISSION_REQUEST_INT"
-        if self.flavour == "px4":
-            self._int_mode = is_int  # PX4 handle_mission_request(_int)
-            dl = self._download
-            if dl is None:
-                return  # PX4 silently ignores requests without a transfer (also our own upload requests echoed)
-            if (sysid, compid) != (dl.partner_sysid, dl.partner_compid):
-                self._statustext("WPM: REJ. CMD: partner id mismatch", MAV_SEVERITY_CRITICAL)
-                return
-            if mtype != dl.mission_type:
-                return
-            dl.last_recv_s = self._now_s()
-            if msg.seq == dl.next_seq and dl.next_seq < dl.count:
-                dl.next_seq += 1
-            elif msg.seq == dl.next_seq - 1:
-                pass  # repeated request
-            else:
-                self._download = None
-                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-                self._statustext("WPM: REJ. CMD: Req. WP was unexpected", MAV_SEVERITY_CRITICAL)
-                return
-            items = self._download_list(mtype)
-            if msg.seq >= len(items):
-                self._download = None
-                self._ack(sysid, compid, mavlink.MAV_MISSION_ERROR, mtype)
-                return
-            self._send_item(sysid, compid, px4_readback(items[msg.seq], is_int), as_int=is_int)
-            return
-        # ArduPilot: stateless read of any item; denied during an upload
-        if self._upload is not None:
-            self._ack(sysid, compid, mavlink.MAV_MISSION_DENIED, mtype)
-            return
-        if mtype not in self._lists:
-            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID, mtype)
-            return
-        items = self._download_list(mtype)
-        if not 0 <= msg.seq < len(items):
-            self._ack(sysid, compid, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
-            return
-        self._send_item(sysid, compid, ardupilot_readback(items[msg.seq]), as_int=is_int)
-
-    def _send_item(self, sysid: int, compid: int, item: MissionItem, as_int: bool) -> None:
-        current = (
-            1
-            if (item.mission_type == MISSION_TYPE_MISSION and item.seq == self.current_seq and self.flavour == "px4")
-            else 0
-        )
-        if as_int:
-            m = self._mav.mission_item_int_encode(
-                sysid,
-                compid,
-                item.seq,
-                item.frame,
-                item.command,
-                current,
-                item.autocontinue,
-                item.param1,
-                item.param2,
-                item.param3,
-                item.param4,
-                int(item.x),
-                int(item.y),
-                item.z,
-                item.mission_type,
-            )
-        else:
-            if item.has_position:
-                x, y = item.x * 1e-7, item.y * 1e-7
-            else:
-                x, y = float(item.x), float(item.y)
-            m = self._mav.mission_item_encode(
-                sysid,
-                compid,
-                item.seq,
-                item.frame,
-                item.command,
-                current,
-                item.autocontinue,
-                item.param1,
-                item.param2,
-                item.param3,
-                item.param4,
-                x,
-                y,
-                item.z,
-                item.mission_type,
-            )
-        self._send(m)
 
     def _on_ack(self, msg: Any) -> None:
         sysid, compid = self._src(msg)
