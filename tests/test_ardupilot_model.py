@@ -16,7 +16,8 @@ import pytest
 from netutil import free_udp_port
 
 from mavshared.mavlink import mavutil
-from sitl.autopilot.ardupilot.model import ArduCopterController, autopilot_model, plus_frame_params
+from sitl.autopilot.ardupilot.frame import plus_frame_params
+from sitl.autopilot.ardupilot.model import ArduCopterController, autopilot_model
 from sitl.autopilot.param_table import AP_PARAMS
 from sitl.server import SitlServer
 from sitl.vehicle.dynamics import VehicleState

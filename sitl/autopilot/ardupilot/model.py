@@ -25,9 +25,7 @@ ArduCopter's GUIDED position-control path, at its 400 Hz main loop (SCHED_LOOP_R
 Every gain and limit is read from the autopilot's live parameters (``bind_params``), with ArduCopter's names and
 defaults (sitl/autopilot/param_table.py AP_PARAMS), so a PARAM_SET takes effect at the next loop as on the real one.
 
-The vehicle (``plus_frame_params``): the SITL ``+`` frame of libraries/SITL/SIM_Frame.cpp's default model (3.0 kg,
-0.35 m diagonal, hover at 0.39 throttle, inertia "50 % of the mass on a ring", momentum + bluff-body drag as an
-equivalent linear drag). The estimate is the truth: ArduCopter SITL's EKF3 output (LOCAL_POSITION_NED) stayed within
+The vehicle: sitl/autopilot/ardupilot/frame.py. The estimate is the truth: ArduCopter SITL's EKF3 output (LOCAL_POSITION_NED) stayed within
 0.02 m RMS / 0.06 m max of its SIMSTATE truth on the crane flight (docs/sitl.md).
 """
 
@@ -38,252 +36,23 @@ import math
 import numpy as np
 
 from mavshared.frames import wrap_pi
+from sitl.autopilot.ardupilot.frame import plus_frame_params
+from sitl.autopilot.ardupilot.shaping import (
+    LowPass2p,
+    RatePid,
+    input_shaping_angle,
+    lowpass_alpha,
+    shape_pos_vel_accel,
+    shape_pos_vel_accel_xy,
+    sqrt_controller,
+)
 from sitl.autopilot.param_table import AP_PARAMS
 from sitl.vehicle.controller import AttitudeTarget, GeometricController, as_list
-from sitl.vehicle.dynamics import GRAVITY_M_S2, QuadrotorParams, rot_to_quat
+from sitl.vehicle.dynamics import QuadrotorParams, rot_to_quat
 from sitl.vehicle.simulator import AutopilotModel
 
 #: ArduCopter's main loop (SCHED_LOOP_RATE 400): guided run, position, attitude and rate controllers all run here
 LOOP_RATE_HZ = 400.0
-
-# -- the SITL + frame (libraries/SITL/SIM_Frame.cpp, struct Model defaults) ---------------------------------------
-PLUS_MASS_KG = 3.0
-PLUS_DIAGONAL_M = 0.35  # motor to opposite motor
-PLUS_HOVER_THROTTLE = 0.39  # hoverThrOut: thrust share of each motor at hover (MOT_THST_HOVER)
-PLUS_DISC_AREA_M2 = 0.385
-PLUS_MDRAG_COEF = 0.2
-PLUS_REF_SPEED_M_S = 15.08  # refSpd at refAngle 45 deg: the drag reference
-PLUS_REF_ALT_M = 593.0
-
-
-def _air_density(alt_m: float) -> float:
-    """ISA density (SIM_Frame::get_air_density)."""
-    t = 288.15 - 0.0065 * alt_m
-    return 1.225 * (t / 288.15) ** 4.2559
-
-
-def plus_frame_params() -> QuadrotorParams:
-    """The SITL ``+`` frame as our rigid body (SIM_Frame.cpp ``Frame::init``).
-
-    - max thrust per motor: the hover share is 0.39 (hoverThrOut) of it: m g / (4 * 0.39) = 18.86 N;
-    - inertia: "50 % of mass on ring around center": Jxx = Jyy = m/4 (d/2)^2, Jzz = m/2 (d/2)^2;
-    - arm: d/2 = 0.175 m (our physics has an X layout; a + frame is the same rotors turned 45 deg in yaw, and its
-      per-axis torque authority is reproduced by the controller's mixing, ``ArduCopterController._torques``);
-    - drag: momentum drag mdrag_coef sqrt(T rho A_disc) = 0.74 N s/m in the rotor plane at hover, plus the bluff
-      body drag 0.5 rho areaCd v^2 (areaCd from the 45 deg / 15.08 m/s reference less the momentum drag, 0.17 m^2)
-      linearised at 2.5 m/s, the crane's fast legs: 1.0 N s/m horizontally (fitted: 0.9, 1.0, 1.1 replayed against
-      the real flight, 1.0 closest; docs/sitl.md), 0.30 N s/m vertically;
-    - rotor response: SIM_Motor's slew limit (150 /s) and ArduCopter's own output path, as a 10 ms first-order lag
-      (fitted, docs/sitl.md);
-    - yaw torque per newton of thrust 0.009 m: fitted to how late the real one's heading follows (the client's
-      identification turn: real 0.13 / 0.12 s out / back; 0.009 m gives 0.11 / 0.06 s, 0.011 m 0.08 / 0.03 s, 0.016 m
-      0.05 / 0.005 s, 0.006 m 0.24 / 0.34 s) and the yaw error of the four fidelity plans (docs/sitl.md).
-    """
-    g = GRAVITY_M_S2
-    m = PLUS_MASS_KG
-    r = 0.5 * PLUS_DIAGONAL_M
-    rho = _air_density(10.0)
-    hover_thrust = m * g
-    mdrag = PLUS_MDRAG_COEF * math.sqrt(hover_thrust * rho * PLUS_DISC_AREA_M2)
-    return QuadrotorParams(
-        mass_kg=m,
-        inertia_kg_m2=(m * 0.25 * r * r, m * 0.25 * r * r, m * 0.5 * r * r),
-        arm_length_m=r,
-        max_thrust_per_rotor_n=hover_thrust / (4.0 * PLUS_HOVER_THROTTLE),
-        yaw_torque_coeff_m=0.009,  # fitted to the heading lag, see the docstring
-        motor_time_constant_s=0.010,
-        drag_coeff_frd_n_per_m_s=(round(mdrag + 0.26, 2), round(mdrag + 0.26, 2), 0.30),
-        max_tilt_rad=math.radians(30.0),  # ANGLE_MAX 3000 cdeg
-        idle_thrust_fraction=0.02,
-    )
-
-
-# -- AP_Math/control.cpp -----------------------------------------------------------------------------------------
-def sqrt_controller(error: float, p: float, second_ord_lim: float, dt: float) -> float:
-    """AP_Math/control.cpp ``sqrt_controller``: linear (p) near zero, sqrt(2 a e) beyond a / p^2, no overshoot in
-    one step."""
-    if p > 0.0 and second_ord_lim > 0.0 and p * dt <= 1.0 and abs(error) * p * p <= second_ord_lim:
-        return error * p  # the linear region (the common case at 400 Hz): |e p| <= |e| / dt already
-    if second_ord_lim <= 0.0:
-        rate = error * p
-    elif p == 0.0:
-        rate = math.copysign(math.sqrt(2.0 * second_ord_lim * abs(error)), error) if error else 0.0
-    else:
-        lin = second_ord_lim / (p * p)
-        if error > lin:
-            rate = math.sqrt(2.0 * second_ord_lim * (error - 0.5 * lin))
-        elif error < -lin:
-            rate = -math.sqrt(2.0 * second_ord_lim * (-error - 0.5 * lin))
-        else:
-            rate = error * p
-    if dt > 0.0:
-        lim = abs(error) / dt
-        rate = min(max(rate, -lim), lim)
-    return rate
-
-
-def sqrt_controller_accel(error: float, rate_cmd: float, rate_state: float, p: float, second_ord_lim: float) -> float:
-    """AP_Math/control.cpp ``sqrt_controller_accel``: the rate of change of the sqrt controller's output along the
-    state's motion (0 when moving away from the target)."""
-    if rate_cmd * rate_state <= 0.0:
-        return 0.0
-    if second_ord_lim <= 0.0:
-        return -p * rate_state
-    if p <= 0.0 or abs(error) > second_ord_lim / (p * p):
-        return 0.0 if rate_cmd == 0.0 else -(second_ord_lim / abs(rate_cmd)) * rate_state
-    return -p * rate_state
-
-
-def shape_pos_vel_accel(
-    pos_in: float,
-    vel_in: float,
-    acc_in: float,
-    pos: float,
-    vel: float,
-    acc: float,
-    vel_min: float,
-    vel_max: float,
-    acc_min: float,
-    acc_max: float,
-    jerk_max: float,
-    dt: float,
-) -> float:
-    """AP_Math/control.cpp ``shape_pos_vel_accel`` (limit_total false, as GUIDED calls it): the jerk-limited
-    acceleration that brings (pos, vel) onto the input trajectory; returns the new acceleration."""
-    err = pos_in - pos
-    if err > 0.0:
-        a_lim = -acc_min
-    else:
-        a_lim = acc_max
-    k_v = jerk_max / a_lim
-    vel_corr = vel - vel_in
-    cmd = sqrt_controller(err, k_v, a_lim, dt)
-    cmd += sqrt_controller_accel(err, cmd, vel_corr, k_v, a_lim) / k_v
-    if vel_min < 0.0:
-        cmd = max(cmd, vel_min)
-    if vel_max > 0.0:
-        cmd = min(cmd, vel_max)
-    a = (vel_in + cmd - vel) * k_v
-    a = min(max(a, acc_min), acc_max) + acc_in
-    step = jerk_max * dt
-    return acc + min(max(a - acc, -step), step)
-
-
-def shape_pos_vel_accel_xy(
-    pn_in: float,
-    pe_in: float,
-    vn_in: float,
-    ve_in: float,
-    an_in: float,
-    ae_in: float,
-    pn: float,
-    pe: float,
-    vn: float,
-    ve: float,
-    an: float,
-    ae: float,
-    vel_max: float,
-    acc_max: float,
-    jerk_max: float,
-    dt: float,
-) -> tuple[float, float]:
-    """AP_Math/control.cpp ``shape_pos_vel_accel_xy`` (limit_total false): the 2-D version along the position error,
-    acceleration limited with ``limit_accel_corner_xy`` (a plain length limit here) and jerk-limited as a vector."""
-    k_v = jerk_max / acc_max
-    en, ee = pn_in - pn, pe_in - pe
-    el = math.hypot(en, ee)
-    cn = ce = 0.0
-    if el > 0.0:
-        proj = ((vn - vn_in) * en + (ve - ve_in) * ee) / el
-        cl = sqrt_controller(el, k_v, acc_max, dt)
-        cl += sqrt_controller_accel(el, cl, proj, k_v, acc_max) / k_v
-        if vel_max > 0.0:
-            cl = min(max(cl, -vel_max), vel_max)
-        cn, ce = en * cl / el, ee * cl / el
-    a_n = (vn_in + cn - vn) * k_v
-    a_e = (ve_in + ce - ve) * k_v
-    al = math.hypot(a_n, a_e)
-    if al > acc_max:
-        a_n, a_e = a_n * acc_max / al, a_e * acc_max / al
-    a_n += an_in
-    a_e += ae_in
-    dn, de = a_n - an, a_e - ae
-    dl = math.hypot(dn, de)
-    step = jerk_max * dt
-    if dl > step:
-        dn, de = dn * step / dl, de * step / dl
-    return an + dn, ae + de
-
-
-def _alpha(cutoff_hz: float, dt: float) -> float:
-    """First-order low-pass coefficient (AP's calc_lowpass_alpha_dt); 0 Hz = no filter."""
-    if cutoff_hz <= 0.0:
-        return 1.0
-    rc = 1.0 / (2.0 * math.pi * cutoff_hz)
-    return dt / (dt + rc)
-
-
-class _Lpf2p:
-    """Butterworth 2-pole low-pass (AP's LowPassFilter2p, the INS gyro filter). As DigitalBiquadFilter does: a cutoff
-    of 0 passes the signal through (INS_GYRO_FILTER 0 is "no filter"; it divided by zero here, found by
-    bench/fuzz.py), one above 40 % of the sample rate is held there (compute_params)."""
-
-    def __init__(self, sample_hz: float, cutoff_hz: float):
-        self.passthrough = not cutoff_hz > 0.0
-        fr = sample_hz / min(cutoff_hz, 0.4 * sample_hz) if not self.passthrough else 4.0
-        ohm = math.tan(math.pi / fr)
-        c = 1.0 + 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm
-        self.b0 = ohm * ohm / c
-        self.b1 = 2.0 * self.b0
-        self.a1 = 2.0 * (ohm * ohm - 1.0) / c
-        self.a2 = (1.0 - 2.0 * math.cos(math.pi / 4.0) * ohm + ohm * ohm) / c
-        self.d1 = self.d2 = 0.0
-        self.primed = False
-
-    def apply(self, x: float) -> float:
-        if self.passthrough:
-            return x
-        if not self.primed:  # start at steady state on the first sample
-            self.d1 = self.d2 = x / (1.0 + self.a1 + self.a2) if (1.0 + self.a1 + self.a2) else 0.0
-            self.primed = True
-        d0 = x - self.d1 * self.a1 - self.d2 * self.a2
-        y = d0 * self.b0 + self.d1 * self.b1 + self.d2 * self.b0
-        self.d2, self.d1 = self.d1, d0
-        return y
-
-
-class _RatePid:
-    """AC_PID as the rate loop uses it: target filter FLTT, error filter FLTE, derivative filter FLTD, I limited to
-    IMAX, output P e + I + D de/dt + FF target."""
-
-    __slots__ = ("keys", "target", "error", "deriv", "integ", "primed")
-
-    def __init__(self, prefix: str):
-        self.keys = tuple(prefix + k for k in ("FLTT", "FLTE", "FLTD", "I", "IMAX", "P", "D", "FF"))
-        self.reset()
-
-    def reset(self) -> None:
-        self.target = self.error = self.deriv = self.integ = 0.0
-        self.primed = False
-
-    def update(self, p: dict, target: float, meas: float, dt: float, limit: bool) -> float:
-        k_fltt, k_flte, k_fltd, k_i, k_imax, k_p, k_d, k_ff = self.keys
-        if not self.primed:
-            self.target = target
-            self.error = target - meas
-            self.deriv = 0.0
-            self.primed = True
-        else:
-            self.target += (target - self.target) * _alpha(p[k_fltt], dt)
-            err_prev = self.error
-            self.error += (self.target - meas - self.error) * _alpha(p[k_flte], dt)
-            d = (self.error - err_prev) / dt
-            self.deriv += (d - self.deriv) * _alpha(p[k_fltd], dt)
-        ki = p[k_i]
-        imax = p[k_imax]
-        if ki > 0.0 and (not limit or self.integ * self.error < 0.0):
-            self.integ = min(max(self.integ + self.error * ki * dt, -imax), imax)
-        return p[k_p] * self.error + self.integ + p[k_d] * self.deriv + p[k_ff] * self.target
 
 
 class ArduCopterController:
@@ -306,9 +75,9 @@ class ArduCopterController:
         self._tau_y = 2.0 * self._fmax * float(params.yaw_torque_coeff_m)
         # allocation of [T, tau] to our rotors, roll/pitch before yaw as AP_MotorsMatrix prioritises them
         self._mixer = GeometricController(params, dt_s=dt_s)
-        self._gyro_f = [_Lpf2p(1.0 / self.dt_s, 20.0) for _ in range(3)]
+        self._gyro_f = [LowPass2p(1.0 / self.dt_s, 20.0) for _ in range(3)]
         self._gyro_cut = 20.0
-        self._rate = (_RatePid("ATC_RAT_RLL_"), _RatePid("ATC_RAT_PIT_"), _RatePid("ATC_RAT_YAW_"))
+        self._rate = (RatePid("ATC_RAT_RLL_"), RatePid("ATC_RAT_PIT_"), RatePid("ATC_RAT_YAW_"))
         self.reset()
 
     # -- parameters ------------------------------------------------------------------------------
@@ -469,8 +238,8 @@ class ArduCopterController:
             vtn, vte = en * cl / el + des[3], ee * cl / el + des[4]
         else:
             vtn, vte = des[3], des[4]
-        a_flte = _alpha(p["PSC_VELXY_FLTE"], dt)
-        a_fltd = _alpha(p["PSC_VELXY_FLTD"], dt)
+        a_flte = lowpass_alpha(p["PSC_VELXY_FLTE"], dt)
+        a_fltd = lowpass_alpha(p["PSC_VELXY_FLTD"], dt)
         err_n, err_e = vtn - vn, vte - ve
         if self._vel_err is None:
             self._vel_err = [err_n, err_e]
@@ -514,7 +283,7 @@ class ArduCopterController:
         if self._velz_err is None:
             self._velz_err = e_vz
         else:
-            self._velz_err += (e_vz - self._velz_err) * _alpha(p["PSC_VELZ_FLTE"], dt)
+            self._velz_err += (e_vz - self._velz_err) * lowpass_alpha(p["PSC_VELZ_FLTE"], dt)
         self._velz_i = min(
             max(self._velz_i + self._velz_err * p["PSC_VELZ_I"] * dt, -p["PSC_VELZ_IMAX"] * 0.01),
             p["PSC_VELZ_IMAX"] * 0.01,
@@ -523,12 +292,12 @@ class ArduCopterController:
         # measured vertical acceleration (up): the IMU's earth-frame z, filtered at INS_ACCEL_FILTER
         a_up = -(vd - self._vd_prev) / dt
         self._vd_prev = vd
-        self._acc_meas_up += (a_up - self._acc_meas_up) * _alpha(p["INS_ACCEL_FILTER"], dt)
+        self._acc_meas_up += (a_up - self._acc_meas_up) * lowpass_alpha(p["INS_ACCEL_FILTER"], dt)
         e_az = (atz - self._acc_meas_up) * 100.0  # cm/s^2, as PSC_ACCZ works
         if self._accz_err is None:
             self._accz_err = e_az
         else:
-            self._accz_err += (e_az - self._accz_err) * _alpha(p["PSC_ACCZ_FLTE"], dt)
+            self._accz_err += (e_az - self._accz_err) * lowpass_alpha(p["PSC_ACCZ_FLTE"], dt)
         accz_imax = p["PSC_ACCZ_IMAX"]
         self._accz_i = min(max(self._accz_i + self._accz_err * p["PSC_ACCZ_I"] * dt, -accz_imax), accz_imax)
         thr = (p["PSC_ACCZ_P"] * self._accz_err + self._accz_i) * 0.001 + self._hover_thr
@@ -538,10 +307,10 @@ class ArduCopterController:
         acc_rp = (math.radians(p["ATC_ACCEL_R_MAX"] * 0.01), math.radians(p["ATC_ACCEL_P_MAX"] * 0.01))
         acc_y = math.radians(p["ATC_ACCEL_Y_MAX"] * 0.01)
         for i, cmd in ((0, roll_cmd), (1, pitch_cmd)):
-            att_rate[i] = self._input_shaping_angle(wrap_pi(cmd - att[i]), tc, acc_rp[i], att_rate[i], 0.0, 0.0, dt)
+            att_rate[i] = input_shaping_angle(wrap_pi(cmd - att[i]), tc, acc_rp[i], att_rate[i], 0.0, 0.0, dt)
         slew_y = math.radians(p["ATC_SLEW_YAW"] * 0.01)
         yr_ff = min(max(self._yaw_rate_tgt, -slew_y), slew_y)
-        att_rate[2] = self._input_shaping_angle(wrap_pi(self._yaw_tgt - att[2]), tc, acc_y, att_rate[2], yr_ff, 0.0, dt)
+        att_rate[2] = input_shaping_angle(wrap_pi(self._yaw_tgt - att[2]), tc, acc_y, att_rate[2], yr_ff, 0.0, dt)
         for i in range(3):
             att[i] += att_rate[i] * dt
         att[2] = wrap_pi(att[2])
@@ -552,7 +321,7 @@ class ArduCopterController:
         thr = min(max(thr, 0.0), 1.0)
         if self._thr_filt is None:
             self._thr_filt = thr
-        self._thr_filt += (thr - self._thr_filt) * _alpha(2.0, dt)
+        self._thr_filt += (thr - self._thr_filt) * lowpass_alpha(2.0, dt)
         thr = self._thr_filt
         # attitude error (body frame rotation vector, R^T R_t) -> body rate target + the target's rate feedforward
         tr, tp, ty = att
@@ -594,7 +363,7 @@ class ArduCopterController:
         cut = p["INS_GYRO_FILTER"]
         if cut != self._gyro_cut:
             self._gyro_cut = cut
-            self._gyro_f = [_Lpf2p(1.0 / dt, cut) for _ in range(3)]
+            self._gyro_f = [LowPass2p(1.0 / dt, cut) for _ in range(3)]
         gx = self._gyro_f[0].apply(s[10])
         gy = self._gyro_f[1].apply(s[11])
         gz = self._gyro_f[2].apply(s[12])
@@ -630,20 +399,6 @@ class ArduCopterController:
         if snap > 0.0:
             jerk = min(jerk, 0.5 * math.sqrt(p["WPNAV_ACCEL"] * 0.01 * snap))
         return jerk
-
-    @staticmethod
-    def _input_shaping_angle(
-        err: float, tc: float, acc_max: float, rate_tgt: float, rate_ff: float, rate_max: float, dt: float
-    ) -> float:
-        """AC_AttitudeControl::input_shaping_angle: first-order approach with time constant tc, decelerating at
-        acc_max; the target rate then changes by at most acc_max dt (input_shaping_ang_vel)."""
-        want = rate_ff + sqrt_controller(err, 1.0 / tc, acc_max, dt)
-        if rate_max > 0.0:
-            want = min(max(want, -rate_max), rate_max)
-        if acc_max > 0.0:
-            d = acc_max * dt
-            want = min(max(want, rate_tgt - d), rate_tgt + d)
-        return want
 
 
 def autopilot_model(vehicle: QuadrotorParams | None = None, *, seed: int = 0) -> AutopilotModel:
