@@ -283,7 +283,7 @@ class SitlServer:
         self.endpoint = MavlinkEndpoint(self.out, self.flavour, bind_port=self.bind_port, signing_key=self._signing_key)
         self.autopilot = Autopilot(self.sim, self.ap_config, self.endpoint.send, self.endpoint.mav)
         if self.camera and self.flavour == "px4":
-            from sitl.tools.mavlink_camera import OnboardCamera
+            from sitl.tools.onboard_camera import OnboardCamera
 
             camera = OnboardCamera(self.endpoint.dialect, self.endpoint.send_bytes, system_id=self.ap_config.system_id)
             if self.endpoint.signing is not None:  # the camera component signs as the autopilot does

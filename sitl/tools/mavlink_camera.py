@@ -50,7 +50,13 @@ from typing import Any
 
 from mavshared.mavlink import common as mavlink
 from mavshared.mavlink import mavutil
-from sitl.autopilot.camera_trigger import CaptureSchedule, image_captured_msg
+from sitl.autopilot.camera_trigger import CaptureSchedule
+from sitl.tools.camera_commands import (
+    CameraCommands,
+    _Cmd,
+)
+from sitl.tools.camera_fix import Image, VehicleFix, euler_to_quat_wxyz, propagate_fix
+from sitl.tools.camera_messages import CameraMessages
 
 PX4, ARDUPILOT = "px4", "ardupilot"
 #: where the camera joins each autopilot by default (see the module docstring)
@@ -59,21 +65,9 @@ COMPONENT_ID = mavlink.MAV_COMP_ID_CAMERA  # 100
 HEARTBEAT_PERIOD_S = 1.0
 #: the vehicle's time_boot_ms going back this far means it rebooted (telemetry of one boot arrives in order to 1 ms)
 REBOOT_BACKSTEP_MS = 3000
-#: a single capture's sequence number repeated within this much vehicle time is a re-transmission
-SEQ_REPEAT_WINDOW_MS = 5000
 
-# commands (common.xml); the deprecated request commands are what older MAVSDK / QGC send
-CMD_REQUEST_MESSAGE = mavlink.MAV_CMD_REQUEST_MESSAGE  # 512
 CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL  # 511
-CMD_IMAGE_START = mavlink.MAV_CMD_IMAGE_START_CAPTURE  # 2000
-CMD_IMAGE_STOP = mavlink.MAV_CMD_IMAGE_STOP_CAPTURE  # 2001
-CMD_DIGICAM_CONTROL = mavlink.MAV_CMD_DO_DIGICAM_CONTROL  # 203
-CMD_SET_CAMERA_MODE = 530
-CMD_RESET_CAMERA_SETTINGS = 529
-LEGACY_REQUESTS = {521: 259, 522: 260, 525: 261, 527: 262, 2002: 263}  # REQUEST_CAMERA_* -> message id
 
-MSG_CAMERA_INFORMATION, MSG_CAMERA_SETTINGS, MSG_STORAGE_INFORMATION = 259, 260, 261
-MSG_CAMERA_CAPTURE_STATUS, MSG_CAMERA_IMAGE_CAPTURED = 262, 263
 #: telemetry the geotag needs, asked of the autopilot on this link
 WANTED_STREAMS = (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION)
 
@@ -95,94 +89,7 @@ class CameraSpec:
     image_size_mib: float = 8.0
 
 
-@dataclass(frozen=True)
-class VehicleFix:
-    """The vehicle's estimate as last received: GLOBAL_POSITION_INT and the attitude (w, x, y, z, NED)."""
-
-    time_boot_ms: int
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-    rel_alt_m: float
-    quat_wxyz: tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
-class Image:
-    index: int
-    fix: VehicleFix
-    file_url: str
-
-
-def euler_to_quat_wxyz(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float, float]:
-    """ZYX Euler angles (ATTITUDE) -> quaternion w, x, y, z (the same rotation as ATTITUDE_QUATERNION)."""
-    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
-    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
-    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
-#: the longest a geotag is carried forward on the vehicle's velocity (older: the last position as it is)
-MAX_PROPAGATION_S = 0.5
-EARTH_RADIUS_M = 6_378_137.0
-
-
-def propagate_fix(fix: VehicleFix, vel_ned_m_s: tuple[float, float, float], t_ms: int) -> VehicleFix:
-    """The fix carried from its own time to the vehicle time ``t_ms`` (the newest telemetry time: the capture moment)
-    on GLOBAL_POSITION_INT's NED velocity. PX4's onboard link sends GLOBAL_POSITION_INT at ~7 Hz of vehicle time
-    while ATTITUDE comes at ~14 Hz, so the newest position can be 0.1-0.2 s older than the capture; at the 0.7 m/s
-    a vehicle can still have at a hover's end that is 0.1 m. Propagation is capped at MAX_PROPAGATION_S."""
-    dt = (int(t_ms) - fix.time_boot_ms) / 1000.0
-    if not 0.0 < dt <= MAX_PROPAGATION_S:
-        return fix
-    vn, ve, vd = vel_ned_m_s
-    dlat = math.degrees(vn * dt / EARTH_RADIUS_M)
-    dlon = math.degrees(ve * dt / (EARTH_RADIUS_M * math.cos(math.radians(fix.lat_deg))))
-    return VehicleFix(
-        int(t_ms),
-        fix.lat_deg + dlat,
-        fix.lon_deg + dlon,
-        fix.alt_amsl_m - vd * dt,
-        fix.rel_alt_m - vd * dt,
-        fix.quat_wxyz,
-    )
-
-
-def _int(v: float, default: int = -1) -> int:
-    """A command parameter that carries an integer; ``default`` for NaN/inf (a sender's garbage: the command is then
-    refused, not raised on)."""
-    return int(v) if math.isfinite(v) else default
-
-
-def _text(s: str, n: int) -> list[int]:
-    """A uint8_t[n] text field (CAMERA_INFORMATION vendor/model names), NUL padded."""
-    b = s.encode()[:n]
-    return list(b) + [0] * (n - len(b))
-
-
-@dataclass
-class _Cmd:
-    command: int
-    params: tuple[float, ...]
-    src_system: int
-    src_component: int
-    confirmation: int = 0
-
-    def same_as(self, other: _Cmd | None) -> bool:
-        return (
-            other is not None
-            and (self.command, self.src_system, self.src_component)
-            == (other.command, other.src_system, other.src_component)
-            and all(a == b or (math.isnan(a) and math.isnan(b)) for a, b in zip(self.params, other.params))
-        )
-
-
-class MavlinkCamera:
+class MavlinkCamera(CameraMessages, CameraCommands):
     """The camera component on one link. ``start()`` runs it on a thread (``stop()`` ends it); ``run(stop_event)``
     runs it on the calling thread. ``on_image(image)`` is called for every image taken."""
 
@@ -394,128 +301,8 @@ class MavlinkCamera:
             confirmation = int(getattr(msg, "confirmation", 0))
             self._command(_Cmd(int(msg.command), params, src_sys, src_comp, confirmation))
 
-    # ------------------------------------------------------------------------------------------ commands
-    def _ack(self, cmd: _Cmd, result: int) -> None:
-        self._last_result = result  # what a re-transmission of this command is answered
-        self._send(self.conn.mav.command_ack_encode(cmd.command, result, 0, 0, cmd.src_system, cmd.src_component))
-
-    def _command(self, cmd: _Cmd) -> None:
-        if cmd.confirmation > 0 and cmd.same_as(self._last_cmd):
-            # a re-transmission (COMMAND_LONG confirmation > 0) of what was just done: our ACK was late or lost.
-            # PX4 re-sends a command it forwards when no ACK came within its timeout (MavlinkCommandSender::
-            # check_timeout, src/modules/mavlink/mavlink_command_sender.cpp); a second image would be wrong
-            self._ack(cmd, self._last_result)
-            return
-        self._last_cmd = cmd
-        self._dispatch(cmd)
-
-    def _dispatch(self, cmd: _Cmd) -> None:
-        c, p = cmd.command, cmd.params
-        if c == CMD_REQUEST_MESSAGE or c in LEGACY_REQUESTS:
-            msg_id = _int(p[0]) if c == CMD_REQUEST_MESSAGE else LEGACY_REQUESTS[c]
-            index = p[1] if c == CMD_REQUEST_MESSAGE else p[0]
-            reply = self._message(msg_id, index)
-            self._ack(
-                cmd,
-                mavlink.MAV_RESULT_ACCEPTED
-                if reply is not None
-                else (
-                    mavlink.MAV_RESULT_DENIED if msg_id == MSG_CAMERA_IMAGE_CAPTURED else mavlink.MAV_RESULT_UNSUPPORTED
-                ),
-            )
-            if reply is not None:
-                self._send(reply)
-        elif c == CMD_IMAGE_START:
-            interval_s, total, seq = float(p[1]), _int(p[2]), _int(p[3], 0)
-            if not (math.isfinite(interval_s) and interval_s >= 0 and total >= 0) or (total != 1 and interval_s <= 0):
-                self._ack(cmd, mavlink.MAV_RESULT_DENIED)  # a sequence needs an interval
-            elif self._pos is None:
-                self._ack(cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)  # nothing to geotag with yet
-            elif total == 1 and seq > 0 and self._repeated_seq(seq):
-                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)  # a re-transmission: already shot
-            else:
-                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
-                if total == 1:
-                    self._last_single_seq = (seq, self._time_ms())
-                self._capture()
-                self._schedule.start(self._vehicle_ms / 1000.0, seq, interval_s, total)
-        elif c == CMD_IMAGE_STOP:
-            self._schedule.stop()
-            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
-        elif c == CMD_DIGICAM_CONTROL:
-            if _int(p[4]) != 1:
-                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)  # zoom/focus/session: nothing to do for a fixed lens
-            elif self._pos is None:
-                self._ack(cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
-            else:
-                self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
-                self._capture()
-        elif c == CMD_SET_CAMERA_MODE:
-            self._ack(
-                cmd,
-                mavlink.MAV_RESULT_ACCEPTED if _int(p[1]) == mavlink.CAMERA_MODE_IMAGE else mavlink.MAV_RESULT_DENIED,
-            )
-        elif c == CMD_RESET_CAMERA_SETTINGS:
-            self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)
-        else:
-            self._ack(cmd, mavlink.MAV_RESULT_UNSUPPORTED)
-
-    def _repeated_seq(self, seq: int) -> bool:
-        """The last single capture's sequence number again within SEQ_REPEAT_WINDOW_MS: a re-transmission (a new
-        flight that starts its numbers again, later, is a new picture)."""
-        last = self._last_single_seq
-        return last is not None and last[0] == seq and self._time_ms() - last[1] <= SEQ_REPEAT_WINDOW_MS
-
     def _time_ms(self) -> int:
         return int(self._vehicle_ms or 0)
-
-    def _message(self, msg_id: int, index: float) -> Any:
-        mav, spec, t = self.conn.mav, self.spec, self._time_ms()
-        if msg_id == MSG_CAMERA_INFORMATION:
-            return mav.camera_information_encode(
-                t,
-                _text(spec.vendor, 32),
-                _text(spec.model, 32),
-                spec.firmware_version,
-                spec.focal_length_mm,
-                spec.sensor_size_h_mm,
-                spec.sensor_size_v_mm,
-                spec.resolution_h_px,
-                spec.resolution_v_px,
-                0,
-                mavlink.CAMERA_CAP_FLAGS_CAPTURE_IMAGE,
-                0,
-                b"",
-            )
-        if msg_id == MSG_CAMERA_SETTINGS:
-            return mav.camera_settings_encode(t, mavlink.CAMERA_MODE_IMAGE, math.nan, math.nan)
-        if msg_id == MSG_STORAGE_INFORMATION:
-            used = len(self.images) * spec.image_size_mib
-            return mav.storage_information_encode(
-                t,
-                1,
-                1,
-                mavlink.STORAGE_STATUS_READY,
-                spec.storage_total_mib,
-                used,
-                spec.storage_total_mib - used,
-                90.0,
-                90.0,
-            )
-        if msg_id == MSG_CAMERA_CAPTURE_STATUS:
-            status = 3 if self._schedule.capturing else 0  # interval set and capturing / idle
-            left = self.spec.storage_total_mib - len(self.images) * spec.image_size_mib
-            return mav.camera_capture_status_encode(t, status, 0, self._schedule.interval_s, 0, left, len(self.images))
-        if msg_id == MSG_CAMERA_IMAGE_CAPTURED:
-            k = int(index) if math.isfinite(index) else -1
-            if k < 0:  # -1 (or NaN): the newest one
-                k = len(self.images) - 1
-            return self._image_msg(self.images[k]) if 0 <= k < len(self.images) else None
-        if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
-            return mav.heartbeat_encode(
-                mavlink.MAV_TYPE_CAMERA, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-            )
-        return None
 
     # ------------------------------------------------------------------------------------------ images
     def _current_fix(self) -> VehicleFix:
@@ -539,66 +326,3 @@ class MavlinkCamera:
         self._send(self._image_msg(image))
         self.on_image(image)
         return image
-
-    def _image_msg(self, image: Image) -> Any:
-        f = image.fix
-        return image_captured_msg(
-            self.conn.mav,
-            f.time_boot_ms,
-            f.lat_deg,
-            f.lon_deg,
-            f.alt_amsl_m,
-            f.rel_alt_m,
-            f.quat_wxyz,
-            image.index,
-            1,
-            image.file_url.encode(),
-        )
-
-
-class _BytesOut:
-    """The file a pymavlink encoder writes to: the SITL link's ``send_bytes``."""
-
-    def __init__(self, send_bytes: Callable[[bytes], None]):
-        self.write = send_bytes
-
-
-class _SharedLink:
-    """What MavlinkCamera uses of a connection (its ``mav``) when the camera shares the built-in SITL's link."""
-
-    def __init__(self, mav: Any):
-        self.mav = mav
-
-    def close(self) -> None:
-        pass
-
-
-class OnboardCamera(MavlinkCamera):
-    """The same camera component inside the built-in SITL's process, on the SITL's own link: what real PX4 plus
-    ``sitl camera`` on its onboard link gives a ground station (the camera's HEARTBEAT, ACKs and images, PX4 forwarding
-    both ways), without a socket or thread of its own. The SITL feeds it (``handle``) the commands addressed to it and
-    the vehicle's own estimate (GLOBAL_POSITION_INT, ATTITUDE_QUATERNION, as PX4's onboard link streams them to a
-    camera: it asks for nothing), and calls ``tick`` once per control period; it sends as component 100 through
-    ``send_bytes``. ``dialect``: the link's pymavlink dialect module."""
-
-    def __init__(self, dialect: Any, send_bytes: Callable[[bytes], None], system_id: int = 1, **kw: Any):
-        super().__init__("onboard", system_id=system_id, **kw)
-        self.conn = _SharedLink(dialect.MAVLink(_BytesOut(send_bytes), srcSystem=system_id, srcComponent=COMPONENT_ID))
-        self.autopilot_component = 1
-        self._streams_acked = True  # the autopilot's estimate comes to it directly
-
-    def connect(self, stop: threading.Event | None = None) -> bool:
-        return True
-
-    def handle(self, msg: Any) -> None:
-        """One message the camera receives (a command for it, or the autopilot's telemetry)."""
-        self._handle(msg)
-
-    @property
-    def capturing(self) -> bool:
-        """An interval capture is running (it wants the vehicle's estimate every tick)."""
-        return self._schedule.capturing
-
-    def tick(self) -> None:
-        """HEARTBEAT at 1 Hz of the vehicle's clock and due interval images."""
-        self._housekeeping()
