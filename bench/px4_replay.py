@@ -24,6 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from sitl.autopilot.px4 import model as px4_model
+from sitl.autopilot.px4.estimate import Ekf2Estimate
 from sitl.vehicle.dynamics import VehicleState
 from sitl.vehicle.simulator import Setpoint, Simulator
 
@@ -45,7 +46,7 @@ def load_setpoints(path: Path) -> list[dict]:
 
 def replay(sps: list[dict], *, seed: int = 0, estimate: bool = True, est_kw: dict | None = None) -> dict:
     m = px4_model.autopilot_model(seed=seed)
-    est = (px4_model.Ekf2Estimate(seed=seed, **est_kw) if est_kw else m.estimator) if estimate else None
+    est = (Ekf2Estimate(seed=seed, **est_kw) if est_kw else m.estimator) if estimate else None
     st = VehicleState(pos_ned_m=np.array(sps[0]["p"], float), motor_thrust_n=np.full(4, m.params.weight_n / 4))
     sim = Simulator(
         m.params,

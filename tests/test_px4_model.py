@@ -15,7 +15,9 @@ from netutil import free_udp_port
 
 from mavshared.mavlink import mavutil
 from sitl.autopilot.param_table import PX4_PARAMS, default_values
-from sitl.autopilot.px4.model import Ekf2Estimate, Px4Controller, autopilot_model, sih_quadrotor
+from sitl.autopilot.px4.estimate import Ekf2Estimate
+from sitl.autopilot.px4.frame import sih_quadrotor
+from sitl.autopilot.px4.model import Px4Controller, autopilot_model
 from sitl.server import SitlServer
 from sitl.vehicle.dynamics import VehicleState
 from sitl.vehicle.simulator import Setpoint, Simulator

@@ -35,36 +35,18 @@ import math
 import numpy as np
 
 from sitl.autopilot.param_table import PX4_PARAMS
+from sitl.autopilot.px4.estimate import ESTIMATE_RATE_HZ, Ekf2Estimate
+from sitl.autopilot.px4.frame import sih_quadrotor
 from sitl.vehicle.controller import AttitudeTarget, as_list, desired_rotation
 from sitl.vehicle.dynamics import GRAVITY_M_S2, MOTOR_DIR_X, MOTOR_DIR_Y, MOTOR_SPIN, QuadrotorParams, quat_from_rot9
 from sitl.vehicle.simulator import AutopilotModel
 
 #: IMU / rate-controller rate (IMU_INTEG_RATE) and the EKF2 output rate (EKF2_PREDICT_US = 10 ms)
-RATE_LOOP_HZ = 250.0
+RATE_LOOP_HZ = ESTIMATE_RATE_HZ  # PX4 on SIH: rate loop and estimate at 250 Hz
 POSITION_LOOP_HZ = 100.0
 _DEG = math.pi / 180.0
 _SQRT_HALF = math.sqrt(0.5)
 _INV_400_DEG = 1.0 / (400.0 * _DEG)
-
-
-def sih_quadrotor() -> QuadrotorParams:
-    """SIH's default quadrotor (sih_params.yaml defaults, read back from the real binary's PARAM list):
-    SIH_MASS 1 kg, SIH_IXX/IYY/IZZ 0.025/0.025/0.03 kg m^2, SIH_T_MAX 5 N per rotor, SIH_Q_MAX 0.1 N m
-    (k_m = Q_MAX / T_MAX = 0.02 m), SIH_L_ROLL = SIH_L_PITCH = 0.2 m (the lever of each rotor about each axis:
-    an X arm of 0.2 sqrt(2) m), SIH_T_TAU 0.05 s, SIH_KDV 1 N s/m (world frame, isotropic, so any body
-    diagonal (1, 1, 1) is the same), SIH_KDW 0.025 N m s/rad; tilt limit MPC_TILTMAX_AIR 45 deg."""
-    return QuadrotorParams(
-        mass_kg=1.0,
-        inertia_kg_m2=(0.025, 0.025, 0.03),
-        arm_length_m=0.2 / _SQRT_HALF,
-        max_thrust_per_rotor_n=5.0,
-        yaw_torque_coeff_m=0.1 / 5.0,
-        motor_time_constant_s=0.05,
-        drag_coeff_frd_n_per_m_s=(1.0, 1.0, 1.0),
-        max_tilt_rad=math.radians(45.0),
-        idle_thrust_fraction=0.05,
-        angular_drag_n_m_s_per_rad=0.025,
-    )
 
 
 def _constrain_xy(v0n: float, v0e: float, v1n: float, v1e: float, vmax: float) -> tuple[float, float]:
@@ -371,112 +353,6 @@ class Px4Controller:
         fmax = self._fmax
         self._passive = None
         return [min(max(u[i] + ky * mix[i][2] * yz, 0.0), 1.0) * fmax for i in range(4)]
-
-
-class Ekf2Estimate:
-    """EKF2's output as the controller and the telemetry see it: the true state with a velocity error and a
-    position error per axis (NED); attitude and rates are the truth's. Seeded: the same seed gives the same flight.
-
-    * velocity error b: a first-order Gauss-Markov process (std ``vel_bias_std_m_s``, correlation time
-      ``vel_bias_tau_s``) -- EKF2's velocity, from the accelerometer through its attitude estimate, between GPS
-      velocity fusions;
-    * position error: b integrated and pulled back towards the GPS with time constant ``gps_tau_s`` (EKF2's position
-      follows its velocity and is corrected by GPS position fusion), plus SIH's GPS noise as white noise through a
-      Gauss-Markov stage (``tau_s``) and a smoothing stage (``smooth_s``) of std ``pos_std_m``.
-
-    The controller follows the estimate, so the true vehicle drifts with -b while the estimate shows only the part
-    of the drift the GPS has corrected: as on the real one, the truth wanders from the setpoint more than the
-    estimate does and the estimate's error against the truth anticorrelates with its error against the setpoint.
-    At rest on the ground (the truth at z = 0) the velocity error decays (0.5 s) and is not driven: EKF2's
-    velocity on the ground is within centimetres per second of zero (zero-velocity and GPS fusion at rest).
-    Fitted to real PX4 SIH flights (docs/sitl.md, "PX4 flavour: what it reproduces")."""
-
-    def __init__(
-        self,
-        vel_bias_std_m_s=(0.15, 0.27, 0.12),
-        vel_bias_tau_s=(5.0, 5.0, 5.0),
-        gps_tau_s=(1.0, 1.0, 3.0),
-        pos_std_m=(0.05, 0.05, 0.25),
-        tau_s=(4.0, 4.0, 3.0),
-        smooth_s=(2.5, 2.5, 2.0),
-        *,
-        seed: int = 0,
-        dt_s: float = 1.0 / RATE_LOOP_HZ,
-    ):
-        def e(t):
-            return math.exp(-self.dt_s / t) if t > 0 else 0.0
-
-        self.vel_bias_std_m_s = tuple(float(v) for v in vel_bias_std_m_s)
-        self.vel_bias_tau_s = tuple(float(v) for v in vel_bias_tau_s)
-        self.gps_tau_s = tuple(float(v) for v in gps_tau_s)
-        self.pos_std_m = tuple(float(v) for v in pos_std_m)
-        self.tau_s = tuple(float(v) for v in tau_s)
-        self.smooth_s = tuple(float(v) for v in smooth_s)
-        self.dt_s = float(dt_s)
-        self._a = tuple(e(t) for t in self.tau_s)
-        self._c = tuple(1.0 - e(t) for t in self.smooth_s)
-        # std of the Gauss-Markov stage so that the smoothed offset has pos_std_m: var_out = var_gm tau/(tau+smooth)
-        self._gm_std = tuple(
-            sd * math.sqrt((t + sm) / t) if t > 0 else sd
-            for sd, t, sm in zip(self.pos_std_m, self.tau_s, self.smooth_s)
-        )
-        self._b = tuple(sd * math.sqrt(1.0 - a * a) for sd, a in zip(self._gm_std, self._a))
-        self._va = tuple(e(t) for t in self.vel_bias_tau_s)
-        self._vb = tuple(sd * math.sqrt(1.0 - a * a) for sd, a in zip(self.vel_bias_std_m_s, self._va))
-        self._gps_k = tuple(self.dt_s / t if t > 0 else 1.0 for t in self.gps_tau_s)
-        self._ground_decay = e(0.5)
-        self._rng = np.random.default_rng(seed + 7_919)
-        self._z: list[list[float]] = []
-        self._k = 0
-        self._gm = [0.0, 0.0, 0.0]
-        self._noise = [0.0, 0.0, 0.0]
-        self.vel_error_ned_m_s = [0.0, 0.0, 0.0]
-        self._drift = [0.0, 0.0, 0.0]
-        self.offset_ned_m = [0.0, 0.0, 0.0]
-        self.latest: list[float] = []
-
-    def _normals(self) -> list[float]:
-        if self._k >= len(self._z):
-            self._z = self._rng.standard_normal((4096, 6)).tolist()
-            self._k = 0
-        z = self._z[self._k]
-        self._k += 1
-        return z
-
-    def reset(self, t_s: float, s_true: list[float]) -> None:
-        """Start from the GPS noise's stationary state and no velocity error (a fresh vehicle on the ground)."""
-        z = self._normals()
-        self._gm = [sd * z[i] for i, sd in enumerate(self._gm_std)]
-        self._noise = [sd * z[i] for i, sd in enumerate(self.pos_std_m)]
-        self.vel_error_ned_m_s = [0.0, 0.0, 0.0]
-        self._drift = [0.0, 0.0, 0.0]
-        self.offset_ned_m = list(self._noise)
-        self._apply(s_true)
-
-    def step(self, t_s: float, s_true: list[float]) -> None:
-        z = self._normals()
-        g, n, b, d, o = self._gm, self._noise, self.vel_error_ned_m_s, self._drift, self.offset_ned_m
-        a, bb, c, va, vb, gk = self._a, self._b, self._c, self._va, self._vb, self._gps_k
-        dt = self.dt_s
-        grounded = s_true[2] >= 0.0
-        for i in range(3):
-            g[i] = a[i] * g[i] + bb[i] * z[i]
-            n[i] += c[i] * (g[i] - n[i])
-            b[i] = b[i] * self._ground_decay if grounded else va[i] * b[i] + vb[i] * z[3 + i]
-            d[i] += b[i] * dt - gk[i] * d[i]
-            o[i] = d[i] + n[i]
-        self._apply(s_true)
-
-    def _apply(self, s_true: list[float]) -> None:
-        s = list(s_true)
-        o, b = self.offset_ned_m, self.vel_error_ned_m_s
-        s[0] += o[0]
-        s[1] += o[1]
-        s[2] += o[2]
-        s[3] += b[0]
-        s[4] += b[1]
-        s[5] += b[2]
-        self.latest = s
 
 
 def autopilot_model(vehicle: QuadrotorParams | None = None, *, seed: int = 0) -> AutopilotModel:
