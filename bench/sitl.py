@@ -30,18 +30,12 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 import numpy as np
 
+from harness.reference_flights import figure_eight_period_s, figure_eight_reference, state_on_reference
 from sitl.vehicle.controller import ControllerGains
 from sitl.vehicle.dynamics import QuadrotorParams
 from sitl.vehicle.reference import HORIZON_S as REFERENCE_HORIZON_S
 from sitl.vehicle.reference import FeedforwardEstimator
-from sitl.vehicle.simulator import (
-    EstimateNoise,
-    Setpoint,
-    Simulator,
-    figure_eight_period_s,
-    figure_eight_reference,
-    state_on_reference,
-)
+from sitl.vehicle.simulator import EstimateNoise, Setpoint, Simulator
 
 HOVER_S = 5.0
 PVA_YAW = ("pos_ned_m", "vel_ned_m_s", "acc_ned_m_s2", "yaw_rad", "yaw_rate_rad_s")

@@ -18,12 +18,10 @@ import math
 import threading
 import time
 from pathlib import Path
-from typing import Any
 
 from sitl.autopilot.core import Autopilot, AutopilotConfig
 from sitl.link.endpoint import MavlinkEndpoint
-
-DEFAULT_HOME = (31.2304, 121.4737, 10.0)  # as both reference recordings
+from sitl.vehicle_setup import DEFAULT_HOME, make_simulator
 
 LOOP_BIN_PER_S = 10000.0  # loop-time histogram: 0.1 ms bins ...
 LOOP_BINS = 1000  # ... up to 100 ms (the last bin holds everything slower)
@@ -57,132 +55,6 @@ class LoopHistogram:
             if run >= rank and c:
                 return (i + 1) * 1000.0 / LOOP_BIN_PER_S
         return LOOP_BINS * 1000.0 / LOOP_BIN_PER_S
-
-
-def _parse_home_block(block, source: str) -> tuple[float, float, float]:
-    """``home: {lat_deg, lon_deg, alt_m}`` from the vehicle YAML (the SITL's own key, removed before the vehicle
-    engineer's strict schema sees the file)."""
-    if not isinstance(block, dict) or set(block) - {"lat_deg", "lon_deg", "alt_m"}:
-        raise ValueError(f"{source}: home: expected a mapping with lat_deg, lon_deg, alt_m")
-    try:
-        lat, lon, alt = (float(block.get(k, d)) for k, d in zip(("lat_deg", "lon_deg", "alt_m"), DEFAULT_HOME))
-    except (TypeError, ValueError):
-        raise ValueError(f"{source}: home: lat_deg, lon_deg and alt_m must be numbers") from None
-    if not (-90.0 <= lat <= 90.0):
-        raise ValueError(f"{source}: home.lat_deg: {lat} outside -90..90")
-    if not (-180.0 <= lon <= 180.0):
-        raise ValueError(f"{source}: home.lon_deg: {lon} outside -180..180")
-    if not math.isfinite(alt):
-        raise ValueError(f"{source}: home.alt_m: {alt} is not finite")
-    return lat, lon, alt
-
-
-FIDELITIES = ("autopilot", "ideal")
-
-
-def _read_vehicle_yaml(path: Path):
-    """(VehicleConfig, home or None) of a vehicle YAML; its optional ``home:`` block is taken out first."""
-    import yaml
-
-    from sitl.vehicle.config import parse_vehicle_config
-
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"{path}: cannot read config ({exc.strerror or exc})") from None
-    except yaml.YAMLError:
-        raise ValueError(f"{path}: not valid YAML") from None
-    home = None
-    if isinstance(data, dict) and "home" in data:
-        data = dict(data)
-        home = _parse_home_block(data.pop("home"), str(path))
-    return parse_vehicle_config(data, str(path)), home
-
-
-def _autopilot_model(flavour: str, vehicle, seed: int):
-    """The flavour's autopilot-true model (sitl/autopilot/px4/model.py, sitl/autopilot/ardupilot/model.py) for ``vehicle``
-    (QuadrotorParams, None = the flavour's own default vehicle)."""
-    if flavour == "px4":
-        from sitl.autopilot.px4.model import autopilot_model
-    else:
-        from sitl.autopilot.ardupilot.model import autopilot_model
-    return autopilot_model(vehicle, seed=seed)
-
-
-def _make_simulator(
-    config_path: str | Path | None,
-    seed: int,
-    controller_rate_hz: float | None,
-    truth_log: bool,
-    wind_path: str | Path | None = None,
-    flavour: str = "px4",
-    fidelity: str = "autopilot",
-):
-    """(Simulator, home or None, AutopilotModel or None).
-
-    ``fidelity="autopilot"``: the flavour's autopilot-true model; its vehicle is the flavour's default unless
-    ``config_path`` names a vehicle YAML, whose vehicle constants (not its controller section) are then flown by
-    the autopilot's controller. ``"ideal"``: configs/quadrotor.yaml (or ``config_path``) with the paper's geometric
-    controller. An optional top-level ``home:`` block in the YAML sets the home position; ``wind_path`` (a wind
-    YAML such as configs/wind_5ms.yaml) replaces its wind."""
-    from sitl.vehicle.simulator import Simulator, TruthLog
-
-    if fidelity not in FIDELITIES:
-        raise ValueError(f"fidelity: '{fidelity}' is not one of {', '.join(FIDELITIES)}")
-    if fidelity == "autopilot":
-        return _make_autopilot_simulator(config_path, seed, truth_log, wind_path, flavour)
-
-    log = TruthLog(every_n_steps=5) if truth_log else None
-    try:
-        from sitl.vehicle.config import DEFAULT_CONFIG_PATH, parse_vehicle_config
-    except ImportError:  # pragma: no cover - loader missing
-        parse_vehicle_config, DEFAULT_CONFIG_PATH = None, None
-    path = Path(config_path) if config_path is not None else DEFAULT_CONFIG_PATH
-    if parse_vehicle_config is not None and path is not None and (config_path is not None or path.exists()):
-        cfg, home = _read_vehicle_yaml(path)
-        if wind_path is not None:
-            from sitl.vehicle.config import load_wind
-
-            cfg.wind = load_wind(wind_path)
-        kw: dict[str, Any] = dict(seed=seed, truth_log=log)
-        if cfg.controller_rate_hz is None and controller_rate_hz is not None:
-            kw["controller_rate_hz"] = controller_rate_hz
-        return cfg.make_simulator(**kw), home, None
-    if config_path is not None:
-        raise FileNotFoundError(f"config: {config_path} not found")
-    from sitl.vehicle.config import load_wind
-    from sitl.vehicle.dynamics import QuadrotorParams
-
-    wind = None if wind_path is None else load_wind(wind_path)
-    return (
-        Simulator(QuadrotorParams(), wind, seed=seed, controller_rate_hz=controller_rate_hz, truth_log=log),
-        None,
-        None,
-    )
-
-
-def _make_autopilot_simulator(config_path, seed: int, truth_log: bool, wind_path, flavour: str):
-    from sitl.vehicle.config import load_wind
-    from sitl.vehicle.simulator import Simulator, TruthLog
-
-    vehicle, wind, home = None, None, None
-    if config_path is not None:
-        cfg, home = _read_vehicle_yaml(Path(config_path))
-        vehicle, wind = cfg.params, cfg.wind
-    if wind_path is not None:
-        wind = load_wind(wind_path)
-    model = _autopilot_model(flavour, vehicle, seed)
-    sim = Simulator(
-        model.params,
-        wind,
-        rate_hz=model.rate_hz,
-        seed=seed,
-        controller_rate_hz=model.controller_rate_hz,
-        truth_log=TruthLog(every_n_steps=5) if truth_log else None,
-        controller=model.controller,
-        estimator=model.estimator,
-    )
-    return sim, home, model
 
 
 class SitlServer:
@@ -234,7 +106,7 @@ class SitlServer:
             raise ValueError(f"control_period_s: {control_period_s} must be within 0.001..0.1 s")
         self.fidelity = fidelity
         self.camera = bool(camera)
-        self.sim, config_home, self.model = _make_simulator(
+        self.sim, config_home, self.model = make_simulator(
             config_path, seed, controller_rate_hz, truth_log, wind_path, autopilot, fidelity
         )
         if self.model is not None:  # the parameters the model implies, under the caller's overrides

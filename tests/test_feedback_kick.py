@@ -13,7 +13,7 @@ import pytest
 from realutil import REPO
 
 from mission.flight.session.sitl_process import SitlProcess
-from sitl.server import DEFAULT_HOME
+from sitl.vehicle_setup import DEFAULT_HOME
 
 KICK = [sys.executable, str(REPO / "tests" / "kickflight.py")]
 #: what a settled hold may still move over its last 10 s (m, peak to peak, estimate): ArduCopter's estimate is steady

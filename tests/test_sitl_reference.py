@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from harness.reference_flights import figure_eight_period_s, figure_eight_reference, state_on_reference
 from sitl.vehicle.dynamics import QuadrotorParams, yaw_from_quat
 from sitl.vehicle.reference import (
     HORIZON_S,
@@ -18,13 +19,7 @@ from sitl.vehicle.reference import (
     setpoint_time_s,
     stamp_on_clock,
 )
-from sitl.vehicle.simulator import (
-    Setpoint,
-    Simulator,
-    figure_eight_period_s,
-    figure_eight_reference,
-    state_on_reference,
-)
+from sitl.vehicle.simulator import Setpoint, Simulator
 
 
 def test_feedforward_is_exact_for_a_quadratic_acceleration_on_an_uneven_grid():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from harness.reference_flights import figure_eight_period_s, figure_eight_reference, state_on_reference
 from sitl.vehicle.config import DEFAULT_CONFIG_PATH, VehicleConfigError, load_vehicle_config, parse_vehicle_config
 from sitl.vehicle.controller import ControllerGains, GeometricController
 from sitl.vehicle.dynamics import (
@@ -19,14 +20,7 @@ from sitl.vehicle.dynamics import (
     rk4_step,
     yaw_from_quat,
 )
-from sitl.vehicle.simulator import (
-    Setpoint,
-    Simulator,
-    TruthLog,
-    figure_eight_period_s,
-    figure_eight_reference,
-    state_on_reference,
-)
+from sitl.vehicle.simulator import Setpoint, Simulator, TruthLog
 from sitl.vehicle.wind import WindModel, WindParams
 
 P = QuadrotorParams()

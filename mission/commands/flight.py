@@ -12,7 +12,7 @@ from pathlib import Path
 
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, sitl_process
-from mission.commands.flight_progress import _Progress, format_tracking
+from mission.commands.flight_progress import FlightProgress, format_tracking
 from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
 from mission.commands.upload import read_home_for_upload
 from mission.flight.stream.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
@@ -54,7 +54,7 @@ def fly_offboard(
     except BaseException:
         log.close()
         raise
-    bar = _Progress(plan, progress_enabled)
+    bar = FlightProgress(plan, progress_enabled)
     try:
         result = fly_offboard(link, plan, log, opts, status=status_line, progress=bar)
     finally:

@@ -9,7 +9,7 @@ import time
 import numpy as np
 
 
-class _Progress:
+class FlightProgress:
     """tqdm bar over the trajectory: segment (next viewpoint), distance flown, time left (simulated and wall)."""
 
     def __init__(self, plan, enabled: bool):

@@ -39,7 +39,8 @@ from sitl.autopilot.param_table import AP_PARAMS, PX4_PARAMS
 from sitl.autopilot.position_reference import PositionReference
 from sitl.autopilot.return_and_land import ReturnAndLand
 from sitl.link.statustext import SEV_CRITICAL, StatusTextSender
-from sitl.link.telemetry import AP_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ, Stream, Telemetry
+from sitl.link.stream_rates import AP_DEFAULT_RATES_HZ, PX4_DEFAULT_RATES_HZ
+from sitl.link.telemetry import Stream, Telemetry
 from sitl.mission.mode import MissionMode
 from sitl.vehicle.reference import FeedforwardEstimator
 from sitl.vehicle.simulator import Setpoint

@@ -31,7 +31,7 @@ from collections import deque
 
 import numpy as np
 
-from sitl.vehicle.controller import as_list, as_list_zero
+from sitl.vehicle.attitude_target import as_list, as_list_zero
 
 #: a setpoint's time_boot_ms is taken as its time when within this of the receive time (else: receive time)
 STAMP_TOLERANCE_S = 0.1

@@ -47,7 +47,8 @@ from sitl.autopilot.ardupilot.shaping import (
     sqrt_controller,
 )
 from sitl.autopilot.param_table import AP_PARAMS
-from sitl.vehicle.controller import AttitudeTarget, GeometricController, as_list
+from sitl.vehicle.attitude_target import AttitudeTarget, as_list
+from sitl.vehicle.controller import GeometricController
 from sitl.vehicle.dynamics import QuadrotorParams, rot_to_quat
 from sitl.vehicle.simulator import AutopilotModel
 

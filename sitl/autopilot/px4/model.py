@@ -37,7 +37,7 @@ import numpy as np
 from sitl.autopilot.param_table import PX4_PARAMS
 from sitl.autopilot.px4.estimate import ESTIMATE_RATE_HZ, Ekf2Estimate
 from sitl.autopilot.px4.frame import sih_quadrotor
-from sitl.vehicle.controller import AttitudeTarget, as_list, desired_rotation
+from sitl.vehicle.attitude_target import AttitudeTarget, as_list, desired_rotation
 from sitl.vehicle.dynamics import GRAVITY_M_S2, MOTOR_DIR_X, MOTOR_DIR_Y, MOTOR_SPIN, QuadrotorParams, quat_from_rot9
 from sitl.vehicle.simulator import AutopilotModel
 
