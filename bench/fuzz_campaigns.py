@@ -26,7 +26,8 @@ sys.path.insert(0, str(REPO))
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.connect import connect
+from mission.flight.session.link import mavlink
 from mission.flight.session.sitl_process import free_port
 from mission.flight.transfer.download import download
 from mission.flight.transfer.verified_upload import upload_verified

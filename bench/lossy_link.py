@@ -27,7 +27,8 @@ sys.path.insert(0, str(REPO))
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION, MissionItem
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.connect import connect
+from mission.flight.session.link import mavlink
 from mission.flight.transfer.verified_upload import upload_verified
 from sitl.link.relay import LinkImpairment, LossyRelay
 

@@ -50,7 +50,8 @@ def _stats(intervals_s: np.ndarray, period_s: float) -> dict:
 def stream_bench(rate_hz: float, seconds: float, speedup: float, sitl_mode: str) -> dict:
     from mission.commands.builtin_sitl import SITL_QUIET_STREAMS
     from mission.flight.report.flightlog import FlightLog
-    from mission.flight.session.link import connect, mavlink
+    from mission.flight.session.connect import connect
+    from mission.flight.session.link import mavlink
     from mission.flight.session.session import VehicleSession
     from mission.flight.session.sitl_process import free_udp_port
     from mission.flight.stream.setpoint_sources import HoldSource

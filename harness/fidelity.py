@@ -230,8 +230,9 @@ def fly_across_fence(
     from mission.flight.items.build import build_mission
     from mission.flight.items.fence import guard_from_items
     from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.connect import connect
     from mission.flight.session.flight_options import FlightOptions
-    from mission.flight.session.link import connect, mavlink
+    from mission.flight.session.link import mavlink
     from mission.flight.session.session import start_session
     from mission.flight.stream.setpoint_sources import ChainSource, HoldSource, quintic_transfer
     from mission.flight.stream.setpoints import home_enu_of, takeoff_ground_lla

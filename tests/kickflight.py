@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.connect import connect
 from mission.flight.session.flight_options import FlightOptions
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.link import mavlink
 from mission.flight.session.session import start_session
 from mission.flight.session.takeoff import ardupilot_home, px4_home
 from mission.flight.stream.setpoint_sources import ChainSource, HoldSource

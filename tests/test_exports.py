@@ -537,7 +537,7 @@ def test_mavsdk_importers_parse_our_files(planned, sitl_port):
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
 def test_round_trip_export_load_upload_download(planned, flavour):
     """What `mission upload FILE` does: load the exported file, upload_verified to the SITL, read back."""
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
     from mission.flight.transfer.download import download
     from sitl.server import SitlServer
 

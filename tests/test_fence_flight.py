@@ -27,7 +27,7 @@ from mission.config import load_config
 from mission.flight.items.build import build_fence
 from mission.flight.items.fence import guard_from_items
 from mission.flight.report.flightlog import FlightLog
-from mission.flight.session.link import connect
+from mission.flight.session.connect import connect
 from mission.flight.session.sitl_process import REPO, SitlProcess, project_env
 from mission.flight.stream.setpoints import takeoff_ground_enu_m, takeoff_ground_lla
 from mission.flight.transfer.verified_upload import upload_verified

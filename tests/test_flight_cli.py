@@ -30,8 +30,9 @@ from mission.flight.items.build import build_mission
 from mission.flight.report.flight_report import mission_report
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.auto_mission import fly_mission
+from mission.flight.session.connect import connect
 from mission.flight.session.flight_options import FlightOptions
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.link import mavlink
 from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS
 from mission.flight.stream.position_feedback import DEFAULT_GAINS
 from mission.flight.transfer.upload_set import upload_mission_set

@@ -28,8 +28,8 @@ from mission.flight.report.flightlog import FlightLog
 from mission.flight.report.tracking import best_time_shift, flown_length, tracking_errors
 from mission.flight.session.autopilot_clock import AutopilotClock
 from mission.flight.session.autopilot_modes import mode_command_params, mode_name
+from mission.flight.session.connect import connect
 from mission.flight.session.flight_options import FlightOptions
-from mission.flight.session.link import connect
 from mission.flight.session.offboard import fly_offboard
 from mission.flight.session.session import VehicleSession
 from mission.flight.stream.setpoint_sources import (

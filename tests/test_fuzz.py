@@ -158,7 +158,7 @@ def test_health_check_calls_a_clock_held_past_its_allowance_a_hang(monkeypatch):
     CLOCK_HOLD_WALL_S), but a clock that stays stopped is a hang: here the SITL's own hold path is kept held (its
     late client never comes, its allowance raised to 60 s) and the check must say so."""
     import sitl.server
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
 
     monkeypatch.setattr(sitl.server, "CLIENT_WAIT_WALL_S", 60.0)
     port = free_udp_port()

@@ -12,7 +12,7 @@ from netutil import ImageLosingRelay, free_udp_port
 from mavshared.mavlink import common as mavlink
 from mavshared.mavlink import mavutil
 from mission.flight.report.flightlog import FlightLog
-from mission.flight.session.link import connect
+from mission.flight.session.connect import connect
 from mission.flight.session.session import VehicleSession
 
 

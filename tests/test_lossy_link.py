@@ -16,7 +16,7 @@ import pytest
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import MISSION_TYPE_MISSION
-from mission.flight.session.link import connect
+from mission.flight.session.connect import connect
 from mission.flight.transfer.download import download_with_report
 from mission.flight.transfer.readback import compare
 from mission.flight.transfer.upload import upload

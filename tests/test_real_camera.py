@@ -501,7 +501,7 @@ def _product_counts_one_image_per_trigger(ap: real.RealAutopilot, tmp_path: Path
     """The product's session on ArduCopter with its MAVLink camera driver: one IMAGE_START_CAPTURE to the autopilot
     comes back twice, as the camera's CAMERA_IMAGE_CAPTURED and as ArduPilot's CAMERA_FEEDBACK: one image."""
     from mission.flight.report.flightlog import FlightLog
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
     from mission.flight.session.session import VehicleSession
 
     with ap.ns.entered():

@@ -19,8 +19,8 @@ from realutil import REAL_SPEED, require
 
 from harness.real_sitl import RealAutopilot, wait_heartbeat
 from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.connect import connect
 from mission.flight.session.flight_options import FlightOptions
-from mission.flight.session.link import connect
 from mission.flight.session.session import start_session
 from sitl.autopilot.param_table import AP_PARAMS, PX4_PARAMS
 

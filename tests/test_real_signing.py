@@ -21,7 +21,7 @@ import pytest
 from realutil import REAL_SPEED, REPO, json_out, plan_short, require
 
 from harness.real_sitl import RealAutopilot, wait_heartbeat
-from mission.flight.session.link import connect
+from mission.flight.session.connect import connect
 
 SERIAL1 = "tcp:127.0.0.1:5762"
 PARAM = "WPNAV_SPEED"
@@ -78,7 +78,7 @@ def test_arducopter_signed_on_serial1_refuses_unsigned_senders(tmp_path):
         try:
             before = _param(signed, PARAM)
             with ap.ns.entered():
-                from mission.flight.session.link import open_connection
+                from mission.flight.session.connect import open_connection
 
                 intruder = open_connection(SERIAL1, flavour="ardupilot", source_system=200)
             try:

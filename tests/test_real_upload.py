@@ -39,7 +39,8 @@ from mavshared.mission_item import (
 )
 from mission.flight.items.build import build_mission
 from mission.flight.report.flightlog import FlightLog
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.connect import connect
+from mission.flight.session.link import mavlink
 from mission.flight.stream.setpoints import home_enu_of
 from mission.flight.transfer.download import download
 from mission.flight.transfer.readback import compare

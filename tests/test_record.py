@@ -323,8 +323,8 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     offboard = pytest.importorskip("mission.flight.session.offboard")
     flight_report = pytest.importorskip("mission.flight.report.flight_report")
     from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.connect import connect
     from mission.flight.session.flight_options import FlightOptions
-    from mission.flight.session.link import connect
     from sitl.server import SitlServer
 
     s = plan.config.site

@@ -26,7 +26,7 @@ from realutil import plan_short
 
 from mavshared.mavlink import common as mavlink2
 from mavshared.signing import ClockedSigning, install, timestamp_now
-from mission.flight.session.link import open_connection
+from mission.flight.session.connect import open_connection
 from mission.flight.session.sitl_process import SitlProcess, project_env
 from sitl.server import SitlServer
 

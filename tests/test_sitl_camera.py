@@ -12,7 +12,8 @@ import pytest
 from netutil import free_udp_port
 
 from mission.flight.report.flightlog import FlightLog
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.connect import connect
+from mission.flight.session.link import mavlink
 from mission.flight.session.session import VehicleSession
 from sitl.server import SitlServer
 

@@ -490,7 +490,7 @@ def test_px4_command_results_as_commander_gives_them(px4_sitl):
     NAV_TAKEOFF below the vehicle does not descend."""
     from mavshared.mission_item import FRAME_GLOBAL_RELATIVE_ALT_INT, MISSION_TYPE_MISSION
     from mavshared.mission_item import MissionItem as OurItem
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
     from mission.flight.transfer.upload import upload
 
     srv, port = px4_sitl

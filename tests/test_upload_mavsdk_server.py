@@ -42,7 +42,8 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.session.link import connect, mavlink
+from mission.flight.session.connect import connect
+from mission.flight.session.link import mavlink
 from mission.flight.transfer.download import download, download_with_report
 from mission.flight.transfer.readback import compare
 from mission.flight.transfer.upload import clear, upload

@@ -43,7 +43,8 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.session.link import connect, mavlink, mavutil, open_connection, pymavlink_device
+from mission.flight.session.connect import connect, open_connection, pymavlink_device
+from mission.flight.session.link import mavlink, mavutil
 from mission.flight.transfer.download import download, download_with_report
 from mission.flight.transfer.link_quality import quality_of
 from mission.flight.transfer.mission_transfer import RESULT_MEANING, MissionTransferError

@@ -25,8 +25,8 @@ def cmd_demo(args) -> int:
     from mission.flight.report.flight_report import mission_report, report_json
     from mission.flight.report.flightlog import FlightLog
     from mission.flight.session.auto_mission import fly_mission
+    from mission.flight.session.connect import connect
     from mission.flight.session.flight_options import FlightOptions
-    from mission.flight.session.link import connect
     from mission.flight.transfer.upload_set import upload_mission_set
     from mission.planning.pipeline import plan_mission
     from mission.planning.plan_io import save_plan

@@ -45,7 +45,7 @@ def fly_offboard(
 ):
     from mission.flight.report.flight_report import offboard_report
     from mission.flight.report.flightlog import FlightLog
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
     from mission.flight.session.offboard import fly_offboard
 
     log = FlightLog.create(log_path)  # before connecting: a log that cannot be written stops us on the ground
@@ -113,7 +113,7 @@ def _fly_auto(
     from mission.flight.report.flight_report import mission_report
     from mission.flight.report.flightlog import FlightLog
     from mission.flight.session.auto_mission import fly_mission
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
     from mission.flight.transfer.upload_set import upload_mission_set
 
     log = FlightLog.create(log_path)

@@ -82,7 +82,7 @@ def read_home_for_upload(link, timeout_s: float = 3.0) -> dict | None:
 
 def cmd_upload(args) -> int:
     from mission.flight.items.build import build_mission
-    from mission.flight.session.link import connect
+    from mission.flight.session.connect import connect
     from mission.flight.session.offboard import check_home
     from mission.flight.stream.setpoints import home_enu_of
     from mission.flight.transfer.upload_set import upload_mission_set
@@ -141,7 +141,8 @@ def cmd_signing_setup(args) -> int:
     SETUP_SIGNING, as MAVProxy's ``signing setup`` does (ArduPilot GCS_Signing.cpp handle_setup_signing: stored,
     active at once on every link), then check that its heartbeats come signed with it."""
     from mavshared.signing import setup_signing_message
-    from mission.flight.session.link import SigningRequired, connect, mavlink
+    from mission.flight.session.connect import connect
+    from mission.flight.session.link import SigningRequired, mavlink
 
     key = signing_key_arg(args)
     if key is None:
