@@ -7,10 +7,7 @@ simulated time, speed ~ cruise / DO_CHANGE_SPEED, ROI yaw, RTL / LAND hand-over 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import replace
-
-os.environ["MAVLINK20"] = "1"
 
 import numpy as np
 import pymap3d

@@ -8,9 +8,6 @@ and the recordings in /work/shared/reference/.
 from __future__ import annotations
 
 import math
-import os
-
-os.environ["MAVLINK20"] = "1"
 
 import pytest
 
