@@ -2,7 +2,7 @@
 
 For each loader of tests/loaders/readers.py (Mission Planner's .waypoints and .plan readers and QGroundControl's, as
 emulated from their sources, and pymavlink's mavwp itself): items written and kept, lines dropped, lines changed
-(mission.flight.readback.compare with the firmware's rules) and the certified clearance of the straight path through
+(mission.flight.transfer.readback.compare with the firmware's rules) and the certified clearance of the straight path through
 the navigation items kept, against the safety margin.
 
     python bench/crew_files.py [--configs configs/portal_crane.yaml configs/sts_crane.yaml]
@@ -23,7 +23,7 @@ def main() -> int:
     from loaders.readers import measure
 
     from mission.config import load_config
-    from mission.flight.build import build_mission
+    from mission.flight.items.build import build_mission
     from mission.planning.pipeline import plan_mission
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     folder = a.read or a.save
     if a.read is None:
-        from sitl.real import unavailable_reason
+        from harness.real_sitl import unavailable_reason
 
         folder.mkdir(parents=True, exist_ok=True)
         chosen = [b for b in BENCHES if only is None or b.name in only]

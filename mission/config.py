@@ -4,7 +4,7 @@ Loaded from YAML and validated with pydantic so that every bad field is reported
 (``ConfigError``, exit code 2 at the CLI). Geometry is given in the *crane frame*: metres, origin at the centre
 of the portal on the rail level, x along the boom (the slewing direction the crane is parked in), y to the
 left of the boom, z up. ``site.heading_deg`` rotates the crane frame into local ENU about ``site`` (see
-``mission.frames``).
+``mavshared.frames``).
 """
 
 from __future__ import annotations

@@ -1,12 +1,11 @@
-"""Shared test helpers for real sockets on loopback: the free ports of mission/flight/sitl_process.py, and a relay
+"""Shared test helpers for real sockets on loopback: the free ports of mission/flight/session/sitl_process.py, and a relay
 that loses one image's record."""
 
 import socket
 
-from pymavlink.dialects.v20 import common as mavlink
-
-from mission.flight.sitl_process import free_port, free_udp_port
-from sitl.relay import LossyRelay, mavlink_frames
+from mavshared.mavlink import common as mavlink
+from mission.flight.session.sitl_process import free_port, free_udp_port
+from sitl.link.relay import LossyRelay, mavlink_frames
 
 #: CAMERA_IMAGE_CAPTURED's message id, as a MAVLink 2 header carries it (3 bytes, little-endian, at offset 7)
 IMAGE_CAPTURED_ID = mavlink.MAVLINK_MSG_ID_CAMERA_IMAGE_CAPTURED.to_bytes(3, "little")

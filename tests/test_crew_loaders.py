@@ -20,7 +20,7 @@ from test_exports import CONFIG
 
 from mavshared.errors import MissionError
 from mission.config import load_config
-from mission.flight.build import build_mission
+from mission.flight.items.build import build_mission
 from mission.outputs.export import export_text
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan

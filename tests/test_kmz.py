@@ -1,7 +1,7 @@
 """DJI WPML export (``mission export --format kmz``) read back as the spec reads it (tests/wpml_spec.py).
 
 Both cranes, each drone, both height modes: the KMZ passes the spec's tables; every viewpoint's position within
-5 cm of the plan (back to ENU through ``mission.frames`` and the EGM96 geoid), heading and gimbal pitch within 1 deg
+5 cm of the plan (back to ENU through ``mavshared.frames`` and the EGM96 geoid), heading and gimbal pitch within 1 deg
 of the aim at its vulnerable point from the position read back, one takePhoto per viewpoint with the point's name
 as file suffix, after a hover of the plan's hold; the straight lines between the placemarks (and the climb and the
 landing below the first and last) clear the crane by the safety margin (``CraneScene.signed_distance``).
@@ -21,9 +21,9 @@ import pytest
 from wpml_spec import check_kmz, read_waylines
 
 from mavshared.errors import MissionError
+from mavshared.frames import geodetic_to_enu
 from mission.config import load_config
-from mission.flight.setpoints import takeoff_ground_enu_m
-from mission.frames import geodetic_to_enu
+from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.geoid import undulation_m
 from mission.outputs.dji_wpml.kmz import kmz_bytes, write_kmz
 from mission.outputs.dji_wpml.products import DRONES, drone_and_payload

@@ -44,17 +44,17 @@ from realutil import (
     start_camera,
 )
 
+from harness.real_sitl import RealAutopilot, wait_heartbeat
 from mavshared.geometry import point_to_polyline_distance
 from mavshared.mission_item import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
-from mission.flight.download import download
-from mission.flight.flightlog import FlightLog
-from mission.flight.link import connect
-from mission.flight.readback import compare
-from mission.flight.setpoints import home_enu_of, takeoff_ground_lla
-from mission.flight.tracking import mission_frame_positions
-from mission.flight.verified_upload import without_home_slot
+from mission.flight.report.flight_report import mission_frame_positions
+from mission.flight.report.flightlog import FlightLog
+from mission.flight.session.connect import connect
+from mission.flight.stream.setpoints import home_enu_of, takeoff_ground_lla
+from mission.flight.transfer.download import download
+from mission.flight.transfer.readback import compare
+from mission.flight.transfer.verified_upload import without_home_slot
 from mission.planning.plan_io import load_plan
-from sitl.real import RealAutopilot, wait_heartbeat
 
 #: (autopilot, crane config, the file flown): each firmware flies each file once, on a different crane
 FLIGHTS = [

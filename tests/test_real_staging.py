@@ -1,4 +1,4 @@
-"""The real PX4 runs wherever the checkout and the autopilots are: PX4 gets a private /tmp (sitl/real.py), so what
+"""The real PX4 runs wherever the checkout and the autopilots are: PX4 gets a private /tmp (harness/real_sitl.py), so what
 it runs must not be reached through /tmp; where it cannot run, one line says why."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 
 from realutil import require
 
-from sitl.real import RealAutopilot, autopilots_dir, stage_px4, unavailable_reason, wait_heartbeat
+from harness.real_sitl import RealAutopilot, autopilots_dir, stage_px4, unavailable_reason, wait_heartbeat
 
 
 def test_px4_kept_under_tmp_boots(tmp_path, monkeypatch):

@@ -1,9 +1,9 @@
 """Rerun recordings read back with rerun-sdk 0.41's ``rr.chunk.RrdReader(path).stream()`` (the old ``rr.dataframe``
 module is gone): the named entities exist, with the right number of points/rows, on the ``sim_time`` timeline.
 
-The flight log is a real ``mission.flight.flightlog.FlightLog`` filled with records of the kinds the flight stage
+The flight log is a real ``mission.flight.report.flightlog.FlightLog`` filled with records of the kinds the flight stage
 writes (meta home, "inspection scheduled", pos, sp, cam), from the plan plus a known offset, so the expected
-tracking error is known; the truth log is a real ``sitl.simulator.TruthLog``.
+tracking error is known; the truth log is a real ``sitl.vehicle.simulator.TruthLog``.
 """
 
 from __future__ import annotations
@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from mavshared.errors import MissionError
+from mavshared.frames import enu_to_geodetic, enu_to_ned
 from mission.config import load_config
-from mission.frames import enu_to_geodetic, enu_to_ned
-from mission.outputs.record import record_demo, record_plan
-from mission.outputs.recording_layout import camera_rotation
-from mission.outputs.recording_viewer import open_viewer
+from mission.outputs.recording.layout import camera_rotation
+from mission.outputs.recording.record import record_demo, record_plan
+from mission.outputs.recording.viewer import open_viewer
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
 
@@ -88,7 +88,7 @@ def first_time_s(batch, timeline: str) -> float:
 
 
 def synthetic_flight(plan):
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
 
     log = FlightLog.create(None)
     home_enu = plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])
@@ -114,8 +114,8 @@ def synthetic_flight(plan):
 
 
 def truth_log(n: int = 500):
-    from sitl.dynamics import STATE_LEN
-    from sitl.simulator import TruthLog
+    from sitl.vehicle.dynamics import STATE_LEN
+    from sitl.vehicle.simulator import TruthLog
 
     log = TruthLog()
     for k in range(n):
@@ -130,7 +130,7 @@ def truth_log(n: int = 500):
 def test_camera_rotation_looks_at_the_target_for_one_camera_or_a_track():
     """Columns right, down, forward (RDF) in ENU: forward at the target, down towards the ground for a level view,
     orthonormal and right-handed; a track's (N, 3) positions in one call equal the calls one by one; the identity
-    where the camera sits on its target (a vehicle's recorded track, mission/outputs/record.py)."""
+    where the camera sits on its target (a vehicle's recorded track, mission/outputs/recording/record.py)."""
     rng = np.random.default_rng(7)
     pos, tgt = rng.normal(size=(40, 3)) * 10, rng.normal(size=(40, 3)) * 10
     tgt[4] = pos[4]
@@ -283,7 +283,7 @@ def test_report_html_self_contained(plan, tmp_path):
     """`mission report`: plan views, deviation, and with a flight log the tracking-error figure and tables."""
     import xml.etree.ElementTree as ET
 
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
     from mission.outputs.report import write_report
     from mission.planning.plan_io import save_plan
 
@@ -320,11 +320,11 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     FlightLog, the SITL its TruthLog; the recording's tracking error is the flight report's (same definition)."""
     import socket
 
-    offboard = pytest.importorskip("mission.flight.offboard")
-    tracking = pytest.importorskip("mission.flight.tracking")
-    from mission.flight.flight_options import FlightOptions
-    from mission.flight.flightlog import FlightLog
-    from mission.flight.link import connect
+    offboard = pytest.importorskip("mission.flight.session.offboard")
+    flight_report = pytest.importorskip("mission.flight.report.flight_report")
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.connect import connect
+    from mission.flight.session.flight_options import FlightOptions
     from sitl.server import SitlServer
 
     s = plan.config.site
@@ -353,7 +353,7 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     ((track,),) = column(ents, "/world/flights/offboard/track", "LineStrips3D:strips")
     assert len(track) == len(log.of("pos"))
     err = tracking_error_m(out, ents)
-    report = tracking.offboard_report(log, plan)
+    report = flight_report.offboard_report(log, plan)
     assert err.max() == pytest.approx(report.tracking.max_error_m, abs=1e-3)
     assert err.max() < plan.config.planning.safety_margin_m
     for k in range(1, 5):
@@ -372,7 +372,7 @@ def test_spawn_without_display_still_writes(plan, tmp_path, monkeypatch, capsys)
 def test_mission_flight_window_by_mission_current(plan):
     """AUTO flights: the distance to the planned path is taken from the end of the take-off item to the start of
     the RTL item (the RTL climb is the autopilot's, not the plan's)."""
-    from mission.flight.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
     from mission.outputs.flight_series import inspection_window
 
     log = FlightLog.create(None)
@@ -389,7 +389,7 @@ def test_recording_colours_labels_and_blueprint(plan, tmp_path):
     (L/R pairs share one); no camera axis arrows; a blueprint with the plots over the whole timeline."""
     from rerun.chunk import RrdReader
 
-    from mission.outputs.recording_layout import COLORS_RGB, MOTOR_COLORS, part_group
+    from mission.outputs.recording.layout import COLORS_RGB, MOTOR_COLORS, part_group
 
     log, _ = synthetic_flight(plan)
     out = record_demo(plan, tmp_path / "demo.rrd", flight_logs={"offboard": log}, truth_log=truth_log())
@@ -488,7 +488,8 @@ def group_alive(pgid: int) -> bool:
 def test_report_axes_scale_with_their_data():
     """#13: a tracking error of millimetres is plotted and tabled in mm, ticks with the decimals their step needs,
     never "-0"; labels of coincident points merged and no two labels overlapping."""
-    from mission.outputs.report import nice_ticks, place_labels, tick_labels, tracking_figure
+    from mission.outputs.report_figures import tracking_figure
+    from mission.outputs.report_svg import nice_ticks, place_labels, tick_labels
     from mission.outputs.units import fmt_length
 
     t = np.linspace(0.0, 10.0, 200)

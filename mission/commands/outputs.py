@@ -13,7 +13,7 @@ from mavshared.errors import MissionError
 
 
 def cmd_export(args) -> int:
-    from mission.flight.build import build_mission
+    from mission.flight.items.build import build_mission
     from mission.outputs.export import QGC_TAKEOFF_NOTE, export, format_of
     from mission.planning.plan_io import load_plan
 
@@ -21,7 +21,7 @@ def cmd_export(args) -> int:
         return _export_kmz(args)
     fmt = format_of(args.out, args.format)  # before the (slower) plan load: a bad option fails at once
     plan = load_plan(args.plan)
-    mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot)  # #9: items per autopilot
+    mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot)
     path = export(plan, mission_set, fmt, args.out, autopilot=args.autopilot, rate_hz=args.rate_hz)
     if fmt == "plan":
         print(
@@ -58,7 +58,7 @@ def _export_kmz(args) -> int:
 
 
 def cmd_review(args) -> int:
-    from mission.outputs.recording_viewer import open_viewer
+    from mission.outputs.recording.viewer import open_viewer
 
     open_viewer(args.recording, web=args.web, bind=args.bind, web_port=args.web_port, grpc_port=args.grpc_port)
     return 0

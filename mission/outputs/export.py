@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from mavshared.errors import MissionError
-from mission.flight.build import MissionSet
+from mission.flight.items.build import MissionSet
 from mission.outputs.files.atomic import write_text_atomic
 from mission.outputs.files.geometry import (
     crane_footprint_enu_m,

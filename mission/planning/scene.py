@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mission.config import BoxSolid, CraneConfig, CylinderSolid
-from mission.frames import crane_to_enu_rotation
+from mission.crane_frame import crane_to_enu_rotation
 
 _CHUNK = 65536
 

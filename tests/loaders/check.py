@@ -1,4 +1,4 @@
-"""What a loader kept of a file, against the items we built: lines dropped or changed (mission.flight.readback.compare
+"""What a loader kept of a file, against the items we built: lines dropped or changed (mission.flight.transfer.readback.compare
 with the firmware's rules: params as that firmware reads them, positions to 1e-7 deg and 1 mm), and the clearance of
 the straight path through the navigation items it kept (mission/planning/scene.py's certified segment bound)."""
 
@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mavshared.frames import geodetic_to_enu
 from mavshared.mission_item import (
     CMD_NAV_LAND,
     CMD_NAV_TAKEOFF,
@@ -17,9 +18,8 @@ from mavshared.mission_item import (
     MISSION_TYPE_MISSION,
     MissionItem,
 )
-from mission.flight.build import MissionSet
-from mission.flight.readback import compare
-from mission.frames import geodetic_to_enu
+from mission.flight.items.build import MissionSet
+from mission.flight.transfer.readback import compare
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 

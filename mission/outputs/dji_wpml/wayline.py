@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from mavshared.errors import MissionError
-from mission.flight.build import check_straight_lines, heading_deg
-from mission.flight.setpoints import takeoff_ground_enu_m
-from mission.frames import enu_to_geodetic
+from mavshared.frames import enu_to_geodetic
+from mission.flight.items.build import check_straight_lines, heading_deg
+from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.geoid import amsl_to_ellipsoidal_m
 from mission.outputs.dji_wpml.products import Drone, Payload
 from mission.planning.pipeline import Plan

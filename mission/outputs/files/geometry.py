@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from mission.flight.build import MissionSet
-from mission.flight.setpoints import takeoff_ground_enu_m
-from mission.frames import geodetic_to_enu
+from mavshared.frames import geodetic_to_enu
+from mission.flight.items.build import MissionSet
+from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
 

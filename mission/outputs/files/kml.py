@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from mavshared.frames import enu_to_geodetic
 from mavshared.mission_item import CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION
-from mission.flight.build import MissionSet, fence_polygon_enu_m, heading_deg
-from mission.frames import enu_to_geodetic
+from mission.flight.items.build import MissionSet, fence_polygon_enu_m, heading_deg
 from mission.outputs.files.geometry import crane_footprint_enu_m, home_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene

@@ -29,8 +29,8 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.build import MissionSet
-from mission.flight.link import mavlink
+from mission.flight.items.build import MissionSet
+from mission.flight.session.link import mavlink
 from mission.outputs.files.items_io import file_frame, item_from_file, num, speed_of, xy_values
 
 #: MAV_AUTOPILOT of the .plan ``firmwareType``; MAV_TYPE_QUADROTOR for ``vehicleType``.

@@ -8,7 +8,7 @@ import io
 import numpy as np
 
 from mavshared.errors import MissionError
-from mission.flight.build import MissionSet
+from mission.flight.items.build import MissionSet
 from mission.outputs.files.geometry import home_enu_m
 from mission.planning.pipeline import Plan
 
@@ -43,7 +43,7 @@ CSV_COLUMNS = (
 
 def setpoints_csv(plan: Plan, mission_set: MissionSet | None = None, rate_hz: float = CSV_RATE_HZ) -> str:
     """``sample_setpoints`` as CSV: ENU about the crane site, NED about the vehicle's home (its local origin)."""
-    from mission.flight.setpoints import sample_setpoints
+    from mission.flight.stream.setpoints import sample_setpoints
 
     if not rate_hz > 0:
         raise MissionError(f"--rate-hz: {rate_hz} must be > 0")

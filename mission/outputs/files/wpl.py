@@ -3,7 +3,7 @@
 https://mavlink.io/en/file_formats/: tab-separated, line 0 the planned home (frame 0, AMSL) as Mission Planner writes
 it, then the mission items from seq 1. No field is ``nan``: Mission Planner parses each with .NET Framework's
 ``double.Parse(..., InvariantCulture)`` (ExtLibs/Utilities/MissionFile.cs ``WaypointFile.ReadWaypointFile``), which
-takes only ``NaN`` and drops the line on anything else; the items are built without NaN (mission/flight/build.py) and
+takes only ``NaN`` and drops the line on anything else; the items are built without NaN (mission/flight/items/build.py) and
 a list that still has one is refused here.
 """
 
@@ -13,7 +13,7 @@ import math
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL, MISSION_TYPE_MISSION
-from mission.flight.build import MissionSet
+from mission.flight.items.build import MissionSet
 from mission.outputs.files.items_io import file_frame, item_from_file, speed_of, xy_values
 
 

@@ -4,7 +4,7 @@ A rest-to-rest minimum-snap curve stretched uniformly in time by k is the minimu
 durations, with velocity / k, acceleration / k^2 and jerk / k^3, so a first guess of the durations is scaled once to
 the limit that binds instead of re-solved. Limits are in ENU (z up): 3D and horizontal norms, climb and descent,
 vertical acceleration and jerk separately, as PX4 (MPC_Z_VEL_MAX_UP / _DN) and ArduCopter (WPNAV_SPEED_UP / _DN,
-PSC_JERK_XY / _Z) bound them (mission/flight/limits.py reads them).
+PSC_JERK_XY / _Z) bound them (mission/flight/stream/limits.py reads them).
 """
 
 from __future__ import annotations
