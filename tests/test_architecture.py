@@ -233,3 +233,12 @@ def test_no_history_in_the_product():
         if HISTORY.search(line)
     ]
     assert hits == []
+
+
+def test_the_module_index_is_the_codes():
+    """docs/architecture.md's "One line per module" is what the modules' docstrings say (docs/module_index.py)."""
+    import subprocess
+    import sys
+
+    run = subprocess.run([sys.executable, str(ROOT / "docs" / "module_index.py"), "--check"], capture_output=True)
+    assert run.returncode == 0, run.stderr.decode()
