@@ -29,9 +29,46 @@ SLOW_FIRST = (
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
 )
 #: node id prefixes of the tests marked ``slow`` and so left out of the fast loop (``-m "not real and not slow"``):
-#: those of 20 s or more of wall time on their own (``--durations``); none listed yet. The real-autopilot tests are
-#: marked ``real`` by their modules' ``pytestmark``
-SLOW: tuple[str, ...] = ()
+#: those of 7 s or more of wall time with 4 workers on 2 cores (``--durations=0`` of the fast loop), most of them
+#: full flights on the built-in SITL. The real-autopilot tests are marked ``real`` by their modules' ``pytestmark``
+SLOW: tuple[str, ...] = (
+    "test_feedback_kick.py::test_the_default_feedback_settles_after_a_kick_on_the_built_in_sitl[ardupilot]",
+    "test_feedback_kick.py::test_the_default_feedback_settles_after_a_kick_on_the_built_in_sitl[px4]",
+    "test_fence_flight.py::test_a_setpoint_outside_the_fence_is_never_sent",
+    "test_fence_flight.py::test_ardupilot_ignores_the_fence_unless_enabled[builtin]",
+    "test_fence_flight.py::test_ardupilot_returns_on_a_breach_when_enabled[builtin]",
+    "test_fence_flight.py::test_px4_holds_just_inside_where_it_left_the_fence[builtin]",
+    "test_flight_cli.py::test_drag_and_wind_identified_in_wind_on_the_autopilot_true_sitl",
+    "test_flight_cli.py::test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboard",
+    "test_flight_cli.py::test_mission_fly_sitl_json[ardupilot]",
+    "test_flight_cli.py::test_mission_fly_sitl_json[px4]",
+    "test_flight_cli.py::test_mission_fly_sitl_json_in_wind",
+    "test_flight_cli.py::test_sigterm_stops_mission_fly_with_the_vehicle_holding",
+    "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
+    "test_flight_cli.py::test_upload_and_fly_over_tcp_as_to_an_ardupilot_sitl",
+    "test_flight_cli.py::test_uploaded_mission_flown_in_auto[ardupilot]",
+    "test_flight_cli.py::test_uploaded_mission_flown_in_auto[px4]",
+    "test_flight_cli.py::test_yaw_through_the_180_deg_turn_on_ardupilot",
+    "test_flight_offboard.py::test_lost_link_stops_the_flight_and_keeps_the_log",
+    "test_flight_offboard.py::test_offboard_flight_tracks_the_trajectory[ardupilot]",
+    "test_flight_offboard.py::test_the_sitl_waits_for_a_starved_client",
+    "test_flight_offboard.py::test_watchdog_stops_the_stream_when_the_source_stalls_px4",
+    "test_fuzz.py::test_health_check_calls_a_clock_held_past_its_allowance_a_hang",
+    "test_fuzz.py::test_mission_against_a_fuzzing_vehicle_fails_with_one_line[fly]",
+    "test_image_recovery.py::test_an_image_lost_in_auto_is_recovered_and_judged_at_its_viewpoint",
+    "test_lossy_link.py::test_60_items_verified_through_loss_duplication_and_reordering",
+    "test_lossy_link.py::test_link_back_after_loss_leaves_the_vehicle_in_its_failsafe",
+    "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
+    "test_record.py::test_real_offboard_flight_recorded",
+    "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
+    "test_signing.py::test_mission_upload_and_fly_signed_and_refused_without_the_key",
+    "test_sitl_ardupilot_pymavlink.py::test_ardupilot_guided_streams_timeout_land",
+    "test_sitl_ardupilot_pymavlink.py::test_ardupilot_mission_start_from_ground[NAV_RETURN_TO_LAUNCH]",
+    "test_sitl_px4_mavsdk.py::test_mavsdk_recorded_mission_from_ground_with_rtl",
+    "test_sitl_px4_mavsdk.py::test_mavsdk_takeoff_mission_offboard_circle_land",
+    "test_sitl_px4_mavsdk.py::test_px4_command_results_as_commander_gives_them",
+    "test_sitl_px4_mavsdk.py::test_px4_global_int_offboard_then_rtl",
+)
 REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilot"}
 #: tests that fly the built-in SITL as a prediction and must not share the machine with a real PX4 SIH: its threads
 #: are SCHED_FIFO and preempt everything else (in a CI run the built-in ArduCopter beside one ran at 2.0-2.9x in its
