@@ -11,8 +11,10 @@ Geodesy goes through pymap3d; the vehicle's telemetry rate takes the tangent-pla
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
+import numpy.typing as npt
 import pymap3d
 
 
@@ -86,7 +88,7 @@ class LocalTangentPlane:
         self._cos_lat0 = math.cos(math.radians(lat0))
         self._tan_lat0_2r = math.tan(math.radians(lat0)) / (2.0 * 6.371e6)
 
-    def ned_to_geodetic(self, ned) -> tuple[float, float, float]:
+    def ned_to_geodetic(self, ned: Sequence[float] | npt.NDArray[np.float64]) -> tuple[float, float, float]:
         n, e, d = float(ned[0]), float(ned[1]), float(ned[2])
         k = 1.0 / (1.0 - d / 6.371e6)  # higher up, a metre spans a smaller angle
         # a straight east line on the tangent plane leaves the parallel towards the equator: e^2 tan(lat0) / 2R
@@ -95,7 +97,7 @@ class LocalTangentPlane:
         lon = self.lon0_deg + e * self._deg_per_m_e * k * self._cos_lat0 / math.cos(math.radians(lat))
         return lat, lon, self.alt0_m - d + (n * n + e * e) * self._inv_2r_m
 
-    def ned_to_geodetic_exact(self, ned) -> tuple[float, float, float]:
+    def ned_to_geodetic_exact(self, ned: Sequence[float] | npt.NDArray[np.float64]) -> tuple[float, float, float]:
         lat, lon, alt = pymap3d.ned2geodetic(
             float(ned[0]), float(ned[1]), float(ned[2]), self.lat0_deg, self.lon0_deg, self.alt0_m
         )
