@@ -15,10 +15,11 @@ camera (`mission fly --mode auto` only follows the flight: with --connect it upl
   MAV_FRAME_GLOBAL_RELATIVE_ALT. QGC's folding of the first DO_CHANGE_SPEED into its Mission Settings is not
   modelled here: the items are flown as the file holds them.
 
-Three real flights (the CI budget): PX4 the default crane's `.plan`, ArduCopter the default crane's `.waypoints` and
-the STS crane's `.plan`; after each flight the mission on the vehicle is read back and both files' items are
-compared with it (the same items). PX4 in AUTO on the STS crane is not yet safe (it came 0.23 m into the steel on
-the real PX4 SIH from the `.waypoints`: docs/field_guide.md), so it is not flown here until it is.
+Two real flights (the CI budget: the suite's real vehicles share 2 cores): PX4 the default crane's `.plan`,
+ArduCopter its `.waypoints`; after each flight the mission on the vehicle is read back and both files' items are
+compared with it (the same items). The STS crane on ArduCopter is flown by adding ("ardupilot", "sts_crane",
+"plan") to FLIGHTS. PX4 in AUTO on the STS crane is not yet safe (it came 0.23 m into the steel on the real PX4
+SIH from the `.waypoints`: docs/field_guide.md), so it is not flown here until it is.
 """
 
 from __future__ import annotations
@@ -57,11 +58,10 @@ from mission.flight.transfer.readback import compare
 from mission.flight.transfer.verified_upload import without_home_slot
 from mission.planning.plan_io import load_plan
 
-#: (autopilot, crane config, the file flown): each firmware flies the default crane, ArduCopter the STS crane too
+#: (autopilot, crane config, the file flown): each firmware flies the default crane, each file is flown once
 FLIGHTS = [
     ("px4", "portal_crane", "plan"),
     ("ardupilot", "portal_crane", "waypoints"),
-    ("ardupilot", "sts_crane", "plan"),
 ]
 
 
