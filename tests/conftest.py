@@ -23,7 +23,6 @@ os.environ.setdefault("CRANE_REAL_NICE", "-10")
 #: tests of 25 s or more in a serial run (its --durations), longest first; the rest keep their order
 SLOW_FIRST = (
     "test_real_tracking.py::test_built_in_sitl_predicts_the_real_autopilot[px4]",
-    "test_record.py::test_real_offboard_flight_recorded",
     "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
     "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",

@@ -314,11 +314,17 @@ def test_report_html_self_contained(plan, tmp_path):
     assert r.returncode != 0 and "--plan" in r.stderr and not (tmp_path / "c.html").exists()
 
 
-@pytest.mark.timeout(400)  # 69 s unloaded, 146 s under two CPU burners (the flight waits on the vehicle's clock)
-def test_real_offboard_flight_recorded(plan, tmp_path):
-    """The whole loop on the built-in SITL (PX4 flavour, real UDP, 5x): the flight stage's fly_offboard writes its
-    FlightLog, the SITL its TruthLog; the recording's tracking error is the flight report's (same definition)."""
+@pytest.mark.timeout(300)  # the flight waits on the vehicle's clock: longer on a loaded machine
+def test_real_offboard_flight_recorded(tmp_path):
+    """The whole loop on the built-in SITL (PX4 flavour, real UDP, 5x) on a two-viewpoint plan: the flight stage's
+    fly_offboard writes its FlightLog, the SITL its TruthLog; the recording's tracking error is the flight report's
+    (same definition), and the report made afterwards from the log and the plan on disk is the live one (the flight
+    re-times the legs over the vehicle's own limits: the log says which)."""
     import socket
+
+    from realutil import plan_short
+
+    from mission.planning.plan_io import load_plan
 
     offboard = pytest.importorskip("mission.flight.session.offboard")
     flight_report = pytest.importorskip("mission.flight.report.flight_report")
@@ -327,6 +333,7 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     from mission.flight.session.flight_options import FlightOptions
     from sitl.server import SitlServer
 
+    plan = load_plan(plan_short(tmp_path, ("L9", "R9")))
     s = plan.config.site
     lat, lon, _ = enu_to_geodetic(plan.start_enu_m, s.latitude_deg, s.longitude_deg, s.ground_altitude_amsl_m)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -354,6 +361,9 @@ def test_real_offboard_flight_recorded(plan, tmp_path):
     assert len(track) == len(log.of("pos"))
     err = tracking_error_m(out, ents)
     report = flight_report.offboard_report(log, plan)
+    assert log.meta["limits"]["retimed"]  # the case the report from the log must get right
+    live = flight_report.offboard_report(log, result.flown_plan)
+    assert report.viewpoints == live.viewpoints and all(v.reached for v in report.viewpoints), report.viewpoints
     assert err.max() == pytest.approx(report.tracking.max_error_m, abs=1e-3)
     assert err.max() < plan.config.planning.safety_margin_m
     for k in range(1, 5):

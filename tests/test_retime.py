@@ -21,7 +21,7 @@ from mission.flight.stream.feedforward import (
 from mission.flight.stream.limits import BINDING, effective_limits
 from mission.planning.minsnap import KinematicLimits, peak_kinematics, stretch, stretch_needed
 from mission.planning.pipeline import plan_mission
-from mission.planning.retime import leg_bounds_s, retime_plan
+from mission.planning.retime import leg_bounds_s, replay_retiming, retime_plan
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -110,6 +110,19 @@ def test_retime_only_the_legs_over_the_limit(plan):
 def test_retime_within_limits_is_the_same_plan(plan):
     new, rep = retime_plan(plan, KinematicLimits(speed_m_s=100.0, jerk_xy_m_s3=1e3))
     assert new is plan and not rep.changed and rep.binding == []
+
+
+def test_a_flight_logs_retiming_replays_to_the_plan_it_flew(plan):
+    """A report made afterwards from a flight log judges the flight against the plan as flown: the leg factors the
+    log records (``Retiming.as_dict``, rounded to 4 decimals) give back the re-timed plan."""
+    new, rep = retime_plan(plan, KinematicLimits(descent_m_s=0.5, speed_m_s=2.0))
+    assert rep.changed
+    factors = [leg["factor"] for leg in rep.as_dict()["legs"]]
+    replayed = replay_retiming(plan, factors)
+    np.testing.assert_allclose(replayed.viewpoint_times_s, new.viewpoint_times_s, atol=0.01)
+    assert replayed.after.duration_s == pytest.approx(new.after.duration_s, abs=0.01)
+    with pytest.raises(ValueError, match="leg factors"):
+        replay_retiming(plan, factors[:-1])
 
 
 # --- vehicle limits -----------------------------------------------------------------------------------------

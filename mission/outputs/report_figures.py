@@ -275,6 +275,7 @@ class FlightData:
 def flight_data(plan: Plan, log: Any) -> FlightData:
     from mission.outputs.flight_series import flight_track_enu, home_of, trajectory_time
 
+    plan = flight_report.plan_as_flown(plan, log)  # an offboard flight's re-timed legs (its log says which)
     track = flight_track_enu(plan, log)
     if track is None:
         raise MissionError(f"flight log {getattr(log, 'path', '')}: no position track with a home to place it")

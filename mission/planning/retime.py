@@ -13,6 +13,7 @@ the viewpoint times move with the legs before them.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -89,6 +90,22 @@ def _segment_index(traj: PiecewisePolynomial, t_s: float) -> int:
 def retime_plan(plan: Plan, limits: KinematicLimits) -> tuple[Plan, Retiming]:
     """``plan`` with every leg that exceeds ``limits`` stretched just enough to meet them (see the module
     docstring); returns the new plan (``after`` and ``viewpoint_times_s`` replaced) and what was done."""
+    return _stretch_legs(plan, lambda k, leg: stretch_needed(leg, limits))
+
+
+def replay_retiming(plan: Plan, factors: Sequence[float]) -> Plan:
+    """``plan`` with its legs stretched by ``factors`` (one per leg, as ``Retiming.as_dict`` records them in a
+    flight log): the plan as that flight flew it, for a report made from the log afterwards."""
+    n_legs = len(plan.viewpoints) + 1
+    if len(factors) != n_legs:
+        raise ValueError(f"{len(factors)} leg factors for a plan of {n_legs} legs: not this plan's re-timing")
+    return _stretch_legs(plan, lambda k, leg: (float(factors[k]), "recorded"))[0]
+
+
+def _stretch_legs(
+    plan: Plan, needed: Callable[[int, PiecewisePolynomial], tuple[float, str | None]]
+) -> tuple[Plan, Retiming]:
+    """``plan`` with leg k stretched by ``max(1, needed(k, leg)[0])``; the second item names the limit."""
     traj = plan.after
     names = ["start"] + [v.name for v in plan.viewpoints] + ["start"]
     pieces: list[PiecewisePolynomial] = []
@@ -103,7 +120,7 @@ def retime_plan(plan: Plan, limits: KinematicLimits) -> tuple[Plan, Retiming]:
             pieces.append(hover)
             t_new += hover.duration_s
         leg = PiecewisePolynomial(traj.coeffs[i0:i1], traj.durations_s[i0:i1])
-        need, which = stretch_needed(leg, limits)
+        need, which = needed(k, leg)
         factor = max(1.0, need)
         if factor > 1.0:
             leg = stretch(leg, factor)

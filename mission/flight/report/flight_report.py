@@ -96,8 +96,27 @@ def _source(capture: dict) -> str:
     return "feedback" if capture.get("k") == "camfb" else "image"
 
 
+def plan_as_flown(plan, log: FlightLog):
+    """``plan`` as the flight of ``log`` flew it: an offboard flight re-times the legs that exceed the vehicle's own
+    limits (``mission.flight.stream.limits.fit_plan_to_vehicle``) and records each leg's factor and the viewpoint
+    times it flew to in the log; the plan on disk is the un-re-timed one. Returns ``plan`` itself when its
+    viewpoint times are already the flown ones (a plan re-timed before, or a flight that changed nothing)."""
+    meta = log.meta
+    flown_times = meta.get("viewpoint_times_s")
+    legs = (meta.get("limits") or {}).get("legs") or []
+    if flown_times is None or not legs or len(flown_times) != len(plan.viewpoint_times_s):
+        return plan
+    if np.allclose(plan.viewpoint_times_s, flown_times, rtol=0.0, atol=0.01):
+        return plan
+    from mission.planning.retime import replay_retiming
+
+    return replay_retiming(plan, [leg["factor"] for leg in legs])
+
+
 def offboard_report(log: FlightLog, plan) -> FlightReport:
-    """Report of an offboard flight of ``plan`` (see the module docstring for the definitions)."""
+    """Report of an offboard flight of ``plan`` (see the module docstring for the definitions); ``plan`` as on
+    disk or as flown (``plan_as_flown``: the viewpoints' hover windows are the flown ones either way)."""
+    plan = plan_as_flown(plan, log)
     home_enu, home_local = _frames(log)
     t_pos, pos_ned, _ = log.positions_ned()
     pos_enu = ned_local_to_enu(pos_ned, home_enu, home_local) if len(t_pos) else np.zeros((0, 3))

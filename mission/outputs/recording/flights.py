@@ -9,6 +9,7 @@ import numpy as np
 
 from mavshared.frames import geodetic_to_enu, ned_to_enu
 from mavshared.geometry import point_to_polyline_distance
+from mission.flight.report.flight_report import plan_as_flown
 from mission.flight.report.tracking import ned_local_to_enu, setpoint_error_series
 from mission.outputs.flight_series import (
     auto_time_map,
@@ -45,6 +46,7 @@ def log_flight(
     working distance at capture and captures of one flight log."""
     import rerun as rr
 
+    plan = plan_as_flown(plan, log)  # an offboard flight's re-timed legs (its log says which)
     track = flight_track_enu(plan, log)
     if track is None:
         rec.log(f"world/flights/{name}", rr.TextDocument("no position track or home in this flight log"), static=True)
