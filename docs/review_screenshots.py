@@ -111,7 +111,7 @@ def _stable_screenshot(page, png: Path, timeout_s: float = 180.0, every_s: float
     last, t_end = None, time.monotonic() + timeout_s
     while time.monotonic() < t_end:
         page.wait_for_timeout(every_s * 1000)
-        shot = page.screenshot(path=str(png))
+        shot = page.screenshot(path=str(png), timeout=120_000)  # software rendering: one frame can take a minute
         if shot == last:
             return True
         last = shot

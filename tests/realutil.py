@@ -12,10 +12,13 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from harness.fidelity import short_crane_config
 from harness.real_sitl import RealAutopilot, client_priority, unavailable_reason
+from mavshared.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
+from mission.flight.stream.setpoints import home_enu_of
 
 REPO = Path(__file__).resolve().parents[1]
 #: the issue's speed-up for the real vehicles
@@ -201,3 +204,53 @@ def gcs_upload(conn, items: list, mission_type: int, timeout_s: float = 1.5, ret
             assert 0 <= msg.seq < len(items), f"request for seq {msg.seq} of {len(items)}"
             last = items[msg.seq]
             conn.mav.send(last)
+
+
+def viewpoint_holds(log, plan, arrive_m: float = 0.5) -> list[dict]:
+    """Per viewpoint, from a `mission fly --mode auto` log: its NAV_WAYPOINT's window (MISSION_CURRENT), the arrival
+    (the vehicle's own global estimate within ``arrive_m`` horizontally: lat/lon of GLOBAL_POSITION_INT, what the
+    autopilot compares a mission item with), the hold (arrival to MISSION_ITEM_REACHED, or to the next item), and
+    over the last second before it moves on (the image is taken as the next item starts): the heading error (ATTITUDE yaw vs the viewpoint's
+    planned heading) and the aim error (yaw vs the bearing from where the vehicle is to the target)."""
+    meta = log.meta
+    off, vseqs = int(meta.get("seq_offset", 0)), meta["viewpoint_seqs"]
+    site = plan.config.site
+    home_enu_of(meta["mission_home"], plan)
+    att = [(r["t"], r["rpy"][2]) for r in log.of("att") if r["t"] is not None]
+    ta, yaw = np.array([a[0] for a in att]), np.unwrap([a[1] for a in att])
+    g = [r for r in log.of("gpos") if r["t"] is not None]
+    tg = np.array([r["t"] for r in g])
+    lla = np.array([[r["lla"][0], r["lla"][1], site.ground_altitude_amsl_m] for r in g])
+    en = geodetic_to_enu(lla, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)[:, :2]
+    cur = [(r["t"], r["seq"]) for r in log.of("cur") if r["t"] is not None]
+    reached = [(r["t"], r["seq"]) for r in log.of("reached") if r["t"] is not None]
+    out = []
+    for vp in plan.viewpoints:
+        seq = int(vseqs[vp.name]) + off
+        wins = [(t, cur[i + 1][0] if i + 1 < len(cur) else tg[-1]) for i, (t, s) in enumerate(cur) if s == seq]
+        row = {"name": vp.name, "reached": False}
+        out.append(row)
+        if not wins:
+            continue
+        a, b = wins[0][0], wins[-1][1]
+        # the hold ends when the autopilot reports the item reached (both send MISSION_ITEM_REACHED after the
+        # hold: Copter ModeAuto::verify_nav_wp, PX4 with the DO items that follow it) -- MISSION_CURRENT of the
+        # next NAV item may come a few hundred ms later, when the vehicle already turns to the next ROI
+        b = min([t for t, s in reached if a < t <= b and s >= seq] + [b])
+        w = (tg >= a) & (tg <= b)
+        d = np.linalg.norm(en[w] - vp.position_enu_m[:2], axis=1)
+        inside = np.nonzero(d <= arrive_m)[0]
+        row.update(reached=bool(len(inside)), min_horizontal_m=round(float(d.min()), 3))
+        if not len(inside):
+            continue
+        last = (tg >= b - 1.0) & (tg <= b)
+        yaw_at = np.interp(tg[last], ta, yaw)
+        to_target = vp.target_enu_m[:2] - en[last]
+        bearing = yaw_enu_to_ned(np.arctan2(to_target[:, 1], to_target[:, 0]))
+        heading = float(yaw_enu_to_ned(vp.yaw_enu_rad))
+        row.update(
+            hold_s=round(float(b - tg[w][inside[0]]), 2),
+            heading_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - heading)))), 4),
+            aim_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - bearing)))), 4),
+        )
+    return out

@@ -12,6 +12,7 @@ from steadyclock import steady_flights
 
 from harness.fidelity import RATIO_BOUNDS, compare, fly_builtin, median_tracking, tracking_of
 from harness.real_sitl import RealAutopilot, wait_heartbeat
+from mission.flight.report.flightlog import FlightLog
 from mission.flight.stream.limits import limit_params
 
 pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
@@ -20,6 +21,7 @@ pytestmark = pytest.mark.real  # boots a real autopilot of ../shared/autopilots
 #: (sih_params.yaml defaults); ArduCopter's SITL frame gave 0.32 1/s in every flight measured (docs/flight.md)
 DRAG_RANGE = {"px4": (0.7, 1.3), "ardupilot": (0.15, 0.5)}
 MAX_ERROR_M = REAL_SHORT_PLAN_MAX_ERROR_M
+FLYING_MODE = {"px4": "OFFBOARD", "ardupilot": "GUIDED"}
 
 
 _FLIGHTS: dict[str, tuple] = {}
@@ -64,6 +66,21 @@ def test_limits_read_retimed_and_drag_identified(flavour, tmp_path_factory):
     assert ff["identified"] and lo <= ff["drag_fit"]["c_per_s"] <= hi, ff
     tr = out["tracking"]
     assert tr["samples"] > 1000 and tr["max_error_m"] <= MAX_ERROR_M[flavour], tr
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_armed_only_in_the_flying_mode_as_the_first_client_after_boot(flavour, tmp_path_factory):
+    """The shared flight is `mission fly` as the first client of a fresh vehicle. ArduCopter reads its RC mode
+    switch once after boot: it put the vehicle back in STABILIZE right after our GUIDED, and it then armed there and
+    refused NAV_TAKEOFF, left armed on the ground. The mode is set before each arming attempt and checked once armed:
+    every armed HEARTBEAT before the inspection shows the flying mode, and the vehicle lands and disarms."""
+    plan, out = _real_flight(flavour, tmp_path_factory)
+    assert len(out["viewpoints"]) == 2
+    log = FlightLog.load(_FLIGHT_LOGS[flavour])
+    t_airborne = log.event_time("inspection flown")
+    armed_modes = {r["name"] for r in log.of("mode") if r["armed"] and r["t"] is not None and r["t"] < t_airborne}
+    assert armed_modes == {FLYING_MODE[flavour]}, armed_modes
+    assert log.event_time("landed and disarmed") is not None
 
 
 @pytest.mark.parametrize("flavour", ["px4", "ardupilot"])

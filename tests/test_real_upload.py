@@ -6,8 +6,8 @@
 - the storage rules of docs/mission_protocol.md pinned to what the binaries really return (a new firmware that
   stores differently fails here first), and compare() still catching real differences: a changed read-back and a
   different mission really uploaded;
-- PX4's RTL accepting our rally point (its frame), 200 items in under 10 s of the vehicle's clock;
-- the meaning in flight: the mission flown in AUTO (`mission fly --mode auto`) faces each target and holds there.
+- PX4's RTL accepting our rally point (its frame), 200 items in under 10 s of the vehicle's clock.
+What the items mean in flight (AUTO faces each target and holds there): tests/test_real_auto.py.
 
 Skipped (with the reason) only where `harness.real_sitl.unavailable_reason` says the real SITL cannot run here.
 """
@@ -16,12 +16,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-import numpy as np
 import pytest
 from realutil import REAL_SPEED, json_out, mission_cli, plan_short, require
 
 from harness.real_sitl import RealAutopilot, client_priority, wait_heartbeat
-from mavshared.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
 from mavshared.mission_item import (
     CMD_DO_SET_ROI_LOCATION,
     CMD_NAV_RALLY_POINT,
@@ -38,10 +36,8 @@ from mavshared.mission_item import (
     MissionItem,
 )
 from mission.flight.items.build import build_mission
-from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.connect import connect
 from mission.flight.session.link import mavlink
-from mission.flight.stream.setpoints import home_enu_of
 from mission.flight.transfer.download import download
 from mission.flight.transfer.readback import compare
 from mission.flight.transfer.verified_upload import upload_verified
@@ -352,86 +348,3 @@ def _upload_200_items(vehicle) -> None:
         assert took < 10.0, f"{took:.2f} s of vehicle time"
     finally:
         link.close()
-
-
-# ---------------------------------------------------------------------------------------------- meaning in flight
-def viewpoint_holds(log: FlightLog, plan, arrive_m: float = 0.5) -> list[dict]:
-    """Per viewpoint, from a `mission fly --mode auto` log: its NAV_WAYPOINT's window (MISSION_CURRENT), the arrival
-    (the vehicle's own global estimate within ``arrive_m`` horizontally: lat/lon of GLOBAL_POSITION_INT, what the
-    autopilot compares a mission item with), the hold (arrival to MISSION_ITEM_REACHED, or to the next item), and
-    over the last second before it moves on (the image is taken as the next item starts): the heading error (ATTITUDE yaw vs the viewpoint's
-    planned heading) and the aim error (yaw vs the bearing from where the vehicle is to the target)."""
-    meta = log.meta
-    off, vseqs = int(meta.get("seq_offset", 0)), meta["viewpoint_seqs"]
-    site = plan.config.site
-    home_enu_of(meta["mission_home"], plan)
-    att = [(r["t"], r["rpy"][2]) for r in log.of("att") if r["t"] is not None]
-    ta, yaw = np.array([a[0] for a in att]), np.unwrap([a[1] for a in att])
-    g = [r for r in log.of("gpos") if r["t"] is not None]
-    tg = np.array([r["t"] for r in g])
-    lla = np.array([[r["lla"][0], r["lla"][1], site.ground_altitude_amsl_m] for r in g])
-    en = geodetic_to_enu(lla, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)[:, :2]
-    cur = [(r["t"], r["seq"]) for r in log.of("cur") if r["t"] is not None]
-    reached = [(r["t"], r["seq"]) for r in log.of("reached") if r["t"] is not None]
-    out = []
-    for vp in plan.viewpoints:
-        seq = int(vseqs[vp.name]) + off
-        wins = [(t, cur[i + 1][0] if i + 1 < len(cur) else tg[-1]) for i, (t, s) in enumerate(cur) if s == seq]
-        row = {"name": vp.name, "reached": False}
-        out.append(row)
-        if not wins:
-            continue
-        a, b = wins[0][0], wins[-1][1]
-        # the hold ends when the autopilot reports the item reached (both send MISSION_ITEM_REACHED after the
-        # hold: Copter ModeAuto::verify_nav_wp, PX4 with the DO items that follow it) -- MISSION_CURRENT of the
-        # next NAV item may come a few hundred ms later, when the vehicle already turns to the next ROI
-        b = min([t for t, s in reached if a < t <= b and s >= seq] + [b])
-        w = (tg >= a) & (tg <= b)
-        d = np.linalg.norm(en[w] - vp.position_enu_m[:2], axis=1)
-        inside = np.nonzero(d <= arrive_m)[0]
-        row.update(reached=bool(len(inside)), min_horizontal_m=round(float(d.min()), 3))
-        if not len(inside):
-            continue
-        last = (tg >= b - 1.0) & (tg <= b)
-        yaw_at = np.interp(tg[last], ta, yaw)
-        to_target = vp.target_enu_m[:2] - en[last]
-        bearing = yaw_enu_to_ned(np.arctan2(to_target[:, 1], to_target[:, 0]))
-        heading = float(yaw_enu_to_ned(vp.yaw_enu_rad))
-        row.update(
-            hold_s=round(float(b - tg[w][inside[0]]), 2),
-            heading_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - heading)))), 4),
-            aim_error_rad=round(float(np.max(np.abs(wrap_pi(yaw_at - bearing)))), 4),
-        )
-    return out
-
-
-@pytest.mark.timeout(300)
-@pytest.mark.parametrize("flavour", FLAVOURS)
-def test_auto_mission_faces_each_target_and_holds(flavour, tmp_path, short_plan, record_property):
-    """The items mean what we intend on each autopilot: flown in AUTO (`mission upload`, then `mission fly --mode
-    auto`), the vehicle holds at every viewpoint for the plan's hold_s and points its nose (the camera) at the
-    target. On ArduCopter that is the ROI alone (it ignores NAV_WAYPOINT yaw; without the ROI it would face along
-    its path: 0.7 and 1.6 rad off at L9 and L8); on PX4 the ROI and the waypoint's yaw. The aim is judged from
-    where the vehicle is (a vehicle 0.5 m off its viewpoint that faces the target is aiming right; the heading
-    error then is up to 0.5/5.8 rad). Measured (2026-12-17, table in docs/mission_protocol.md): PX4 aim 0.008-0.022
-    rad, heading 0.054-0.064 rad, hold 3.75-3.78 s; ArduCopter aim 0.008-0.013 rad, heading 0.017-0.020 rad, hold
-    4.74-4.99 s (3 s after its own arrival check)."""
-    require(flavour)
-    plan_dir, plan = short_plan
-    log_path = tmp_path / "auto.jsonl"
-    with RealAutopilot(flavour, speed=REAL_SPEED) as ap:
-        if flavour == "px4":
-            wait_heartbeat(ap)
-        up = cli_json(ap, "upload", str(plan_dir), "--json", "--end", "land", timeout_s=120)
-        assert up["mission"]["verified"]
-        rep = cli_json(ap, "fly", str(plan_dir), "--mode", "auto", "--json", "--log", str(log_path), timeout_s=240)
-    assert len(rep["viewpoints"]) == len(plan.viewpoints)
-    rows = viewpoint_holds(FlightLog.load(log_path), plan)
-    record_property("viewpoints", rows)
-    print(f"{flavour} AUTO viewpoints:", rows)  # the figures of docs/mission_protocol.md (pytest -s shows them)
-    hold = plan.config.planning.hold_s
-    for row in rows:
-        assert row["reached"], rows
-        assert row["hold_s"] >= hold - 0.2, rows  # the hold is honoured (ArduCopter: whole seconds, rounded up)
-        assert row["aim_error_rad"] <= 0.08, rows  # nose on the target: 0.08 rad is 0.46 m at 5.8 m
-        assert row["heading_error_rad"] <= 0.25, rows
