@@ -11,11 +11,12 @@ import numpy as np
 from mavshared.errors import MissionError
 from mission.flight.session.autopilot_modes import mode_command_params
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, mavlink
+from mission.flight.session.session_base import SessionBase
 from mission.flight.stream.setpoint_sources import Setpoint
 from mission.flight.stream.setpoint_stream import TYPE_MASK_POS_VEL
 
 
-class Holding:
+class Holding(SessionBase):
     """VehicleSession's hold and link-loss handling (uses its stream, commands and receive loop)."""
 
     def hold(self, why: str) -> None:

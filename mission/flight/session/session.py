@@ -18,14 +18,15 @@ from mission.flight.session.link import FLAVOUR_ARDUPILOT, Link, mavlink
 from mission.flight.session.telemetry import LinkLost, TelemetryReceiver, VehicleState
 from mission.flight.session.vehicle_commands import VehicleCommands
 from mission.flight.stream.position_feedback import DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, default_gains
-from mission.flight.stream.setpoint_stream import SEND_AHEAD_S, ActiveStream, SetpointStreaming, StreamStalled
+from mission.flight.stream.setpoint_stream import SEND_AHEAD_S, SetpointStreaming, StreamStalled
 
 
 class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Holding):
     """One flight's conversation with the autopilot: receives and logs telemetry, keeps the clock and the state,
     sends the due setpoints of the active stream, and sends commands and waits on their results. Single-threaded:
     ``poll`` does everything, every wait goes through it, so the stream never pauses while we command. Its parts are
-    mixins, one module each: TelemetryReceiver, SetpointStreaming, VehicleCommands, Holding."""
+    mixins, one module each: TelemetryReceiver, SetpointStreaming, VehicleCommands, Holding; the attributes they share
+    are declared with their types in SessionBase (session_base.py) and set here."""
 
     def __init__(
         self,
@@ -47,36 +48,31 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         self.state = VehicleState()
         self.link_timeout_s = link_timeout_s
         self.status = status or (lambda text: None)
-        self._stream: ActiveStream | None = None
-        self.stalled_at_s: float | None = None
-        self.camera_component: int | None = None  # a MAVLink camera of the vehicle (its HEARTBEAT), else the autopilot
-        self._acks: list[tuple[int, int, float | None]] = []  # (command, result, t)
+        self._stream = None
+        self.stalled_at_s = None
+        self.camera_component = None
+        self._acks = []
         self._last_rx_wall = time.perf_counter()
-        self._listeners: list[Callable[[Any], None]] = []  # TelemetryReceiver.add_listener
+        self._listeners = []
         self._fd = getattr(link.conn, "fd", None)
         self.sent = 0
         self.late_skipped = 0
-        self.params: dict[str, float] = {}  # PARAM_VALUE answers by name (read_params)
-        self.capture: dict[str, list] | None = None  # {"pos": [(t, vx, vy, vz)], "att": [(t, r, p, y)]} while set
-        self._n_text = 0  # STATUSTEXTs received (to tell a fresh reason from an old one)
-        self._n_heartbeats = 0  # the autopilot's HEARTBEATs received (a fresh mode after the link came back)
-        self._images_seen: set[tuple[int, int]] = set()  # (component, image_index) of CAMERA_IMAGE_CAPTURED
-        self._images_asked: set[tuple[int, int]] = set()  # the ones recover_images asked for again
-        self._first_image_index: int | None = None  # the camera's image count before the flight's first capture
-        #: component -> [receipt time - camera time_boot_ms] (s) of its images as they came: its clock on ours
-        self._camera_clock_offsets_s: dict[int, list[float]] = {}
-        self.fence_guard: Any = None  # mission/flight/fence.FenceGuard: a setpoint it does not allow is never sent
-        self.fence_refused: str | None = None  # why the stream was stopped at the fence
-        #: client-side position feedback (position_feedback.py), velocity form: K 1/s, 0 = off; its velocity cap m/s
+        self.params = {}
+        self.capture = None
+        self._n_text = 0
+        self._n_heartbeats = 0
+        self._images_seen = set()
+        self._images_asked = set()
+        self._first_image_index = None
+        self._camera_clock_offsets_s = {}
+        self.fence_guard = None
+        self.fence_refused = None
         self.position_feedback_gain_per_s = 0.0
         self.position_feedback_limit_m_s = DEFAULT_LIMIT_M_S
-        #: position form: G (dimensionless), 0 = off; its offset cap m
         self.position_offset_gain = 0.0
         self.position_offset_limit_m = DEFAULT_OFFSET_LIMIT_M
-        #: the speed (m/s) that planned velocity + feedback must not pass: the plan's vehicle.max_speed_m_s
-        self.position_feedback_speed_limit_m_s: float | None = None
-        self.yaw_feedback_gain_per_s = 0.0  # the heading's client-side loop (position_feedback.py), 1/s, 0 = off
-        #: each setpoint goes out this long before the moment it is for (vehicle s; setpoint_stream.SEND_AHEAD_S)
+        self.position_feedback_speed_limit_m_s = None
+        self.yaw_feedback_gain_per_s = 0.0
         self.send_ahead_s = SEND_AHEAD_S.get(self.flavour, 0.0)
 
     # ------------------------------------------------------------------------------------------ time

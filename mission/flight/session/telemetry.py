@@ -16,6 +16,7 @@ import numpy as np
 from mavshared.errors import MissionError
 from mission.flight.session.autopilot_modes import mode_name
 from mission.flight.session.link import FLAVOUR_PX4, mavlink
+from mission.flight.session.session_base import SessionBase
 
 
 def _param_float(flavour: str, value: float, param_type: int) -> float:
@@ -64,7 +65,7 @@ class VehicleState:
     last_text: str = ""
 
 
-class TelemetryReceiver:
+class TelemetryReceiver(SessionBase):
     """VehicleSession's receiving side: every message from the vehicle's system goes through ``_handle`` (the
     autopilot's own drive the clock, the state and the command ACKs; a camera's images are taken from any component)."""
 
@@ -118,34 +119,35 @@ class TelemetryReceiver:
             if typ != "CAMERA_IMAGE_CAPTURED":
                 return
         tb = getattr(msg, "time_boot_ms", None)
-        if tb is not None and typ in (
+        t_msg_s = None if tb is None else tb / 1000.0  # the message's own time on the autopilot's clock, if stamped
+        if t_msg_s is not None and typ in (
             "LOCAL_POSITION_NED",
             "ATTITUDE",
             "GLOBAL_POSITION_INT",
             "SYSTEM_TIME",
             "ATTITUDE_QUATERNION",
         ):
-            self.clock.observe(tb / 1000.0, wall_s)
+            self.clock.observe(t_msg_s, wall_s)
         st, log = self.state, self.log
         if typ == "LOCAL_POSITION_NED":
             st.pos_ned_m = np.array([msg.x, msg.y, msg.z])
-            st.pos_t_s = tb / 1000.0
+            st.pos_t_s = t_msg_s
             st.vel_ned_m_s = np.array([msg.vx, msg.vy, msg.vz])
             st.recent_pos.append((st.pos_t_s, st.pos_ned_m, st.vel_ned_m_s))
-            log.record("pos", tb / 1000.0, p=st.pos_ned_m, v=st.vel_ned_m_s)
+            log.record("pos", t_msg_s, p=st.pos_ned_m, v=st.vel_ned_m_s)
             if self.capture is not None:  # telemetry kept for the feedforward's identification (feedforward.py)
-                self.capture["pos"].append((tb / 1000.0, msg.vx, msg.vy, msg.vz))
+                self.capture["pos"].append((t_msg_s, msg.vx, msg.vy, msg.vz))
         elif typ == "ATTITUDE":
-            st.yaw_ned_rad, st.yaw_t_s, st.yaw_rate_rad_s = float(msg.yaw), tb / 1000.0, float(msg.yawspeed)
-            log.record("att", tb / 1000.0, rpy=[msg.roll, msg.pitch, msg.yaw])
+            st.yaw_ned_rad, st.yaw_t_s, st.yaw_rate_rad_s = float(msg.yaw), t_msg_s, float(msg.yawspeed)
+            log.record("att", t_msg_s, rpy=[msg.roll, msg.pitch, msg.yaw])
             if self.capture is not None:
-                self.capture["att"].append((tb / 1000.0, msg.roll, msg.pitch, msg.yaw))
+                self.capture["att"].append((t_msg_s, msg.roll, msg.pitch, msg.yaw))
         elif typ == "GLOBAL_POSITION_INT":
             if msg.lat or msg.lon:
                 st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)
                 log.record(
                     "gpos",
-                    tb / 1000.0,
+                    t_msg_s,
                     lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
                     rel=msg.relative_alt / 1000.0,
                 )

@@ -13,6 +13,7 @@ from mission.flight.session.autopilot_modes import (
     mode_command_params,
 )
 from mission.flight.session.link import mavlink
+from mission.flight.session.session_base import SessionBase
 from mission.flight.session.telemetry import LinkLost
 from mission.flight.stream.setpoint_stream import StreamStalled
 
@@ -29,7 +30,7 @@ class ModeRefused(MissionError):
         self.result = result
 
 
-class VehicleCommands:
+class VehicleCommands(SessionBase):
     """VehicleSession's commands to the autopilot (uses the session's link, log, state, clock and wait)."""
 
     def send_command(
@@ -230,7 +231,7 @@ class VehicleCommands:
         for n in want:
             self.params.pop(n, None)
         t_end = None
-        t_next = [None]
+        t_next: list[float | None] = [None]
 
         def done() -> bool:
             nonlocal t_end

@@ -17,6 +17,7 @@ import numpy as np
 
 from mavshared.errors import MissionError
 from mission.flight.session.link import mavlink
+from mission.flight.session.session_base import SessionBase
 from mission.flight.stream.position_feedback import (
     feedback_offset_ned,
     feedback_velocity_ned,
@@ -61,7 +62,7 @@ class ActiveStream:
     started_wall_s: float = 0.0
 
 
-class SetpointStreaming:
+class SetpointStreaming(SessionBase):
     """VehicleSession's stream: the active source, its setpoint grid on the autopilot's clock, the watchdog and the
     fence check as each setpoint goes out (uses the session's link, log, clock, rate_hz and fence_guard)."""
 
@@ -165,7 +166,8 @@ class SetpointStreaming:
                 bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
                 fb = within_speed(sp.vel_ned_m_s - bias, fb, self.position_feedback_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
-        extra = {} if fb is None else {"fb": fb}  # the feedback velocity added to v (v is the planned one)
+        # the feedback velocity added to v (v is the planned one)
+        extra: dict[str, np.ndarray | float] = {} if fb is None else {"fb": fb}
         if bias is not None:
             extra["vb"] = bias  # the velocity estimate's lead over its position's rate, taken off for the speed bound
         if fbp is not None:
