@@ -13,7 +13,7 @@ import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mavshared.errors import MissionError
 
@@ -23,6 +23,9 @@ from mavshared.errors import MissionError
 #: 2.4.50). Encode messages with the connection's own `link.mav`.
 from mavshared.mavlink import ardupilotmega as mavlink
 from mavshared.mavlink import mavutil
+
+if TYPE_CHECKING:
+    from mission.flight.transfer.link_quality import LinkQuality
 
 FLAVOUR_PX4 = "px4"
 FLAVOUR_ARDUPILOT = "ardupilot"
@@ -90,6 +93,8 @@ class Link:
     _hb_thread: threading.Thread | None = field(default=None, repr=False)
     #: the link's signing state (mavshared/signing.py ClockedSigning) or None: unsigned
     signing: Any = field(default=None, repr=False)
+    #: what the mission client has measured of the link (mission/flight/transfer/link_quality.py quality_of)
+    _mission_quality: LinkQuality | None = field(default=None, repr=False, compare=False)
 
     @property
     def mav(self) -> Any:

@@ -74,7 +74,7 @@ class LinkQuality:
 
 def quality_of(link: Link) -> LinkQuality:
     """The LinkQuality the mission client keeps for `link` (created on first use)."""
-    q = getattr(link, "_mission_quality", None)
+    q = link._mission_quality
     if q is None:
         q = LinkQuality()
         link._mission_quality = q
