@@ -15,7 +15,7 @@ class FlightProgress:
     def __init__(self, plan, enabled: bool):
         self.plan = plan
         self.bar = None
-        self.last_pos = None
+        self.last_pos: np.ndarray | None = None
         self.dist_m = 0.0
         if enabled:
             from tqdm import tqdm

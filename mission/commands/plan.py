@@ -40,7 +40,7 @@ def format_table(comparison: dict, title: str = "") -> str:
     return "\n".join(lines)
 
 
-def _experiment_routes(config, n: int) -> list[tuple[str, list[str] | None, tuple, bool]]:
+def _experiment_routes(config, n: int) -> list[tuple[str, list[str], tuple[float, float, float], bool]]:
     """N routes (the paper's groups of experiments): experiment 1 takes off from ``route.start_m``, the others from
     points on a ring about the crane's footprint through that start (at least the footprint's half-diagonal plus the
     safety margin and 5 m out), evenly spaced from it; config, reversed and optimised orders in turn."""
@@ -57,7 +57,7 @@ def _experiment_routes(config, n: int) -> list[tuple[str, list[str] | None, tupl
         float(np.hypot(*rel)), float(np.hypot(hi[0] - lo[0], hi[1] - lo[1])) / 2 + config.planning.safety_margin_m + 5.0
     )
     ang0 = float(np.arctan2(rel[1], rel[0])) if np.hypot(*rel) > 1e-9 else 0.0
-    routes = []
+    routes: list[tuple[str, list[str], tuple[float, float, float], bool]] = []
     for k in range(n):
         if k == 0:
             xy = start[:2]
@@ -98,8 +98,8 @@ def cmd_plan(args) -> int:
             for side in ("before", "after")
         }
         for side in mean:
-            for k in BOOL_KEYS:
-                mean[side][k] = all(c[side][k] for _, c in results)
+            for key in BOOL_KEYS:
+                mean[side][key] = all(c[side][key] for _, c in results)
         if args.json:
             print(json.dumps({"experiments": [dict(title=t, **c) for t, c in results], "mean": mean}, indent=1))
         else:

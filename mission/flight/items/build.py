@@ -342,8 +342,8 @@ def fence_polygon_enu_m(plan: Plan, margin_m: float, home_enu_m: np.ndarray | No
     # a home within a metre of the take-off point adds nothing but a near-duplicate hull vertex
     if home_enu_m is not None and np.linalg.norm(np.asarray(home_enu_m)[:2] - plan.start_enu_m[:2]) > 1.0:
         pts.append(np.asarray(home_enu_m, dtype=float)[None, :2])
-    pts = np.vstack(pts)
-    hull = pts[ConvexHull(pts).vertices]
+    points_en_m = np.vstack(pts)
+    hull = points_en_m[ConvexHull(points_en_m).vertices]
     ring = np.radians(np.arange(0.0, 360.0, 45.0))
     octagon = margin_m / np.cos(np.radians(22.5)) * np.stack([np.cos(ring), np.sin(ring)], axis=1)
     grown = (hull[:, None, :] + octagon[None]).reshape(-1, 2)

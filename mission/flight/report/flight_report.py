@@ -281,9 +281,10 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
                     else float(np.linalg.norm(track[0] - vp.position_enu_m)),
                 )
                 reached |= passes_within(track, vp.position_enu_m, VIEWPOINT_ACCEPTANCE_M, VIEWPOINT_ALT_ACCEPTANCE_M)
-        c = by_vp.get(vp.name)
-        wd = None if c is None else float(np.linalg.norm(_capture_enu(c, site) - vp.target_enu_m))
-        vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, _source(c) if c is not None else "none"))
+        captured = by_vp.get(vp.name)
+        wd = None if captured is None else float(np.linalg.norm(_capture_enu(captured, site) - vp.target_enu_m))
+        source = _source(captured) if captured is not None else "none"
+        vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, source))
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
     return FlightReport(

@@ -133,20 +133,20 @@ def _fly_offboard(
             if s.state.armed:
                 s.disarm()
             raise
-        traj = TableSource.from_local("inspection", table.t_s, local)
+        planned = TableSource.from_local("inspection", table.t_s, local)
         log.record(
             "meta",
             s.now(),
             home_enu_m=home_enu,
             home_local_ned_m=home_local,
             home_offset_m=off,
-            duration_s=traj.duration_s,
+            duration_s=planned.duration_s,
             plan_start_enu_m=plan.start_enu_m,
             viewpoints=[v.name for v in plan.viewpoints],
             viewpoint_times_s=list(map(float, plan.viewpoint_times_s)),
             hold_s=plan.config.planning.hold_s,
         )
-        start = traj.setpoint_at(0.0)
+        start = planned.setpoint_at(0.0)
         if px4:
             first = px4_takeoff(s, opts, start, vlim)
         else:
@@ -169,7 +169,7 @@ def _fly_offboard(
                 table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]
             ),
         )
-        traj = TableSource.from_local("inspection", table.t_s, local_ff)
+        traj: TableSource | HeadingLeadSource = TableSource.from_local("inspection", table.t_s, local_ff)
         heading_lead_s = max(ff["heading_lead_s"] - s.send_ahead_s, 0.0)  # the whole setpoint goes out that early
         heading_accel_s2 = ff.get("heading_accel_lead_s2", 0.0)
         if heading_lead_s > 0 or heading_accel_s2 > 0:
@@ -177,6 +177,7 @@ def _fly_offboard(
         log.record("meta", s.now(), feedforward=ff)
         inner = traj if opts.stall_after_tau_s is None else StallingSource(traj, opts.stall_after_tau_s)
         end = traj.setpoint_at(traj.duration_s)
+        assert end is not None  # a table never stalls, nor a heading lead over one
         chain = ChainSource(
             [
                 HoldSource("settle", start.pos_ned_m, start.yaw_ned_rad, opts.settle_s),

@@ -101,7 +101,7 @@ class SitlProcess:
         self._signing_key = signing_key  # handed over in a private file (--signing-key-file), never in argv
         self._key_dir: tempfile.TemporaryDirectory | None = None
         self.start_timeout_s = start_timeout_s
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen[str] | None = None
 
     def start(self) -> SitlProcess:
         env = project_env()
@@ -116,12 +116,14 @@ class SitlProcess:
         # stderr to a file, not a pipe: a pipe nobody reads would block the SITL once 64 KiB of warnings filled it
         self._stderr = tempfile.TemporaryFile(mode="w+")
         self.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=self._stderr, text=True, cwd=REPO, env=env)
+        stdout = self.proc.stdout
+        assert stdout is not None  # stdout=PIPE
         sel = selectors.DefaultSelector()
-        sel.register(self.proc.stdout, selectors.EVENT_READ)
+        sel.register(stdout, selectors.EVENT_READ)
         deadline = time.monotonic() + self.start_timeout_s
         while time.monotonic() < deadline:
             if sel.select(timeout=0.2):
-                line = self.proc.stdout.readline()
+                line = stdout.readline()
                 if line.startswith("sitl:") and "vehicle on" in line:
                     self._drop_key_file()  # read at start-up: no copy left on disk
                     return self
@@ -152,7 +154,8 @@ class SitlProcess:
         except subprocess.TimeoutExpired:
             self.proc.kill()
             self.proc.wait(5)
-        self.proc.stdout.close()
+        if self.proc.stdout is not None:  # stdout=PIPE: always
+            self.proc.stdout.close()
 
     def __enter__(self) -> SitlProcess:
         return self.start()

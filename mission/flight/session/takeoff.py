@@ -35,6 +35,7 @@ def ardupilot_home(s: VehicleSession, opts: FlightOptions) -> dict:
 
 def px4_takeoff(s: VehicleSession, opts: FlightOptions, start: Setpoint, vlim: Any) -> TableSource:
     """Stream where the vehicle is, arm in OFFBOARD; returns the climb to ``start`` (not yet streamed)."""
+    assert s.state.pos_ned_m is not None  # the flight waited for LOCAL_POSITION_NED before PX4's home
     p0, yaw0 = s.state.pos_ned_m.copy(), float(s.state.yaw_ned_rad or 0.0)
     s.start_stream(HoldSource("ground", p0, yaw0))  # first setpoint = where the vehicle is
     s.wait(lambda: s.stream_age_s() >= opts.pre_stream_s, opts.pre_stream_s + 5.0, "the setpoint pre-stream")
@@ -67,12 +68,14 @@ def ardupilot_takeoff(
     s.wait(
         lambda: (
             s.state.pos_ned_m is not None
+            and s.state.vel_ned_m_s is not None  # set with the position (LOCAL_POSITION_NED)
             and abs(s.state.pos_ned_m[2] - target_z) < 0.3
             and np.linalg.norm(s.state.vel_ned_m_s) < 0.3
         ),
         60.0,
         "the take-off altitude",
     )
+    assert s.state.pos_ned_m is not None  # the wait above returned on a position
     p0, yaw0 = s.state.pos_ned_m.copy(), float(s.state.yaw_ned_rad or 0.0)
     return quintic_transfer(
         "transfer",

@@ -32,6 +32,7 @@ the envelope limits the controller does not apply to our stream.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mission.planning.minsnap import KinematicLimits
@@ -41,7 +42,7 @@ DEFAULT_MARGIN = 0.15  # below the limits that bind our stream in the controller
 ENVELOPE_MARGIN = 0.02  # below the owner's other limits
 
 #: PX4 parameter -> (KinematicLimits field or None for report-only, converter to SI)
-PX4_LIMIT_PARAMS: dict[str, tuple[str | None, object]] = {
+PX4_LIMIT_PARAMS: dict[str, tuple[str | None, Callable[[float], float]]] = {
     "MPC_XY_VEL_MAX": ("speed_xy_m_s", float),
     "MPC_Z_VEL_MAX_UP": ("climb_m_s", float),
     "MPC_Z_VEL_MAX_DN": ("descent_m_s", float),
@@ -52,7 +53,7 @@ PX4_LIMIT_PARAMS: dict[str, tuple[str | None, object]] = {
     "MPC_XY_CRUISE": (None, float),
 }
 #: ArduCopter parameter -> (KinematicLimits field or None, converter to SI)
-ARDUPILOT_LIMIT_PARAMS: dict[str, tuple[str | None, object]] = {
+ARDUPILOT_LIMIT_PARAMS: dict[str, tuple[str | None, Callable[[float], float]]] = {
     "WPNAV_SPEED": ("speed_xy_m_s", lambda cm: float(cm) / 100.0),
     "WPNAV_SPEED_UP": ("climb_m_s", lambda cm: float(cm) / 100.0),
     "WPNAV_SPEED_DN": ("descent_m_s", lambda cm: float(cm) / 100.0),
@@ -74,7 +75,7 @@ BINDING = {
 }
 
 
-def limit_params(flavour: str) -> dict[str, tuple[str | None, object]]:
+def limit_params(flavour: str) -> dict[str, tuple[str | None, Callable[[float], float]]]:
     return PX4_LIMIT_PARAMS if flavour == "px4" else ARDUPILOT_LIMIT_PARAMS
 
 

@@ -218,12 +218,15 @@ def _download_once(
                 raise err
             return False
 
+        def is_item(m: Any, seq: int = seq) -> bool:
+            return cond(m) and m.seq == seq
+
         tries = q.retries_for(count - seq, retries) + 1
         got, sends, waited = _exchange(
             link,
             link.mav.mission_request_int_encode(ts, tc, seq, mission_type),
             ("MISSION_ITEM_INT", "MISSION_ITEM"),
-            lambda m, seq=seq: cond(m) and m.seq == seq,
+            is_item,
             item_timeout_s,
             tries,
             retries,
