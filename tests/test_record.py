@@ -235,6 +235,27 @@ def test_demo_recording_with_flight_and_truth(plan, tmp_path):
     assert abs(first_time_s(batch, "sim_time") - T_INSPECTION_S) < 1e-6
 
 
+def test_thrusts_read_back_keep_each_motor_in_time_order(tmp_path):
+    """A motor logged with fewer samples than motor 1 is put on motor 1's times with its thrusts in time order."""
+    import rerun as rr
+
+    from mission.outputs.flight_series import thrusts_from_recording
+    from mission.outputs.recording.columns import log_scalars
+
+    t = np.arange(6.0)
+    path = tmp_path / "thrust.rrd"
+    rec = rr.RecordingStream("thrust_test", make_default=False, make_thread_default=False)
+    rec.save(path)
+    for k in (1, 3, 4):
+        log_scalars(rec, f"plots/thrust/m{k}", t, np.full(len(t), float(k)))
+    log_scalars(rec, "plots/thrust/m2", t[::2], np.array([3.0, 1.0, 2.0]))
+    rec.flush()
+    rec.disconnect()
+    thrust = thrusts_from_recording(path)["motor_thrust_n"]
+    assert np.allclose(thrust[:, 1], np.interp(t, t[::2], [3.0, 1.0, 2.0]))
+    assert np.allclose(thrust[:, [0, 2, 3]], [1.0, 3.0, 4.0])
+
+
 def test_voxels_optional(plan, tmp_path):
     ents = read_rrd(record_plan(plan, tmp_path / "v.rrd", voxels=True))
     (vox,) = column(ents, "/world/voxels", "Points3D:positions")

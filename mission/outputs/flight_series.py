@@ -119,18 +119,16 @@ def thrusts_from_recording(path: str | Path) -> dict:
     keys = sorted(series)
     t = np.asarray(series[keys[0]][0], dtype=float)
     order = np.argsort(t, kind="stable")
-    cols = [
-        np.interp(
-            t[order], *(np.asarray(a, dtype=float)[np.argsort(a, kind="stable")] for a in (series[k][0], series[k][1]))
-        )
-        if len(series[k][0]) != len(t)
-        else np.asarray(series[k][1], dtype=float)[np.argsort(series[k][0], kind="stable")]
-        for k in keys
-    ]
+    cols = []
+    for k in keys:  # each motor's thrusts in time order; on the first motor's times where it has other samples
+        times_s = np.asarray(series[k][0], dtype=float)
+        by_time = np.argsort(times_s, kind="stable")
+        thrusts_n = np.asarray(series[k][1], dtype=float)[by_time]
+        cols.append(np.interp(t[order], times_s[by_time], thrusts_n) if len(times_s) != len(t) else thrusts_n)
     return {"t_s": t[order], "motor_thrust_n": np.column_stack(cols)}
 
 
-def truth_arrays(truth_log: Any) -> dict | None:
+def truth_arrays(truth_log: Any) -> dict[str, np.ndarray] | None:
     if truth_log is None:
         return None
     if isinstance(truth_log, (str, Path)) and str(truth_log).endswith(".rrd"):
