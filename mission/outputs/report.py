@@ -10,6 +10,7 @@ import datetime as _dt
 import html
 import json
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,8 @@ from mission.planning.pipeline import Plan
 # Tables and the page
 # ---------------------------------------------------------------------------------------------------------
 
-TABLE3 = (
+#: Table 3's rows: (metrics key, label, a formatter or a format string for the value)
+TABLE3: tuple[tuple[str, str, Callable[[float], str] | str], ...] = (
     ("avg_deviation_m", "Average deviation distance, over path length", fmt_length),
     ("max_deviation_m", "Maximum deviation distance", fmt_length),
     ("length_m", "Track length (m)", "{:.2f}"),
@@ -48,7 +50,7 @@ TABLE3 = (
 )
 
 
-def _table(header: list[str], rows: list[list[str]]) -> str:
+def _table(header: list[str], rows: Sequence[Sequence[object]]) -> str:
     h = "".join(f"<th>{html.escape(c)}</th>" for c in header)
     body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
     return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
@@ -57,7 +59,7 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
 def comparison_table(plan: Plan) -> str:
     b, a = plan.before_metrics.as_dict(), plan.after_metrics.as_dict()
 
-    def cell(fmt, v):
+    def cell(fmt: Callable[[float], str] | str, v: float) -> str:
         return fmt(v) if callable(fmt) else fmt.format(v)
 
     rows = [[label, cell(fmt, b[key]), cell(fmt, a[key])] for key, label, fmt in TABLE3 if key in b]
@@ -146,7 +148,7 @@ def render_report(
     flight: FlightData | None = None,
     fence_enu: np.ndarray | None = None,
     source: str = "",
-    truth: dict | None = None,
+    truth: dict[str, np.ndarray] | None = None,
 ) -> str:
     """The whole HTML page (pure: no I/O). ``truth``: the SITL's true state ({"t_s", "motor_thrust_n"}) for the
     thrust figure."""
@@ -178,7 +180,7 @@ def render_report(
         )
     if flight is not None:
         parts.append("<h2>Flight</h2>")
-        if flight.error_enu_m is not None and len(flight.error_enu_m) > 1:
+        if flight.error_t_s is not None and flight.error_enu_m is not None and len(flight.error_enu_m) > 1:
             parts += [
                 "<div class='figs'>",
                 tracking_figure(flight.error_t_s, flight.error_enu_m, "Tracking error: flown - setpoint (Fig. 12)"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -15,6 +15,8 @@ from mission.crane_frame import crane_to_enu_rotation
 from mission.flight.report import flight_report, tracking
 from mission.outputs.report_svg import COLORS, SvgPlot
 from mission.outputs.units import fmt_length, length_unit
+from mission.planning.camera import Viewpoint
+from mission.planning.corridor import CorridorBox
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
 
@@ -37,13 +39,14 @@ def _hull(q: np.ndarray) -> np.ndarray:
         return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
 
 
-def corridor_corners_enu_m(box) -> np.ndarray:
+def corridor_corners_enu_m(box: CorridorBox) -> np.ndarray:
     """The 8 corners (8, 3) of a corridor box (mission.planning.corridor.CorridorBox)."""
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], dtype=float)
-    return box.center_enu_m + (signs * box.half_extent_m) @ np.asarray(box.axes_enu)
+    corners: np.ndarray = box.center_enu_m + (signs * box.half_extent_m) @ np.asarray(box.axes_enu)
+    return corners
 
 
-def frustum_corners_enu_m(plan: Plan, vp) -> np.ndarray:
+def frustum_corners_enu_m(plan: Plan, vp: Viewpoint) -> np.ndarray:
     """The camera at ``vp`` (5, 3): its position, then the 4 corners of its image plane at the working distance."""
     from mission.outputs.recording.layout import camera_rotation
 
@@ -62,7 +65,7 @@ def _view(
     title: str,
     xlabel: str,
     ylabel: str,
-    flights: list,
+    flights: list[FlightData],
     fence_enu: np.ndarray | None = None,
 ) -> str:
     scene = CraneScene.from_config(plan.config)
@@ -122,23 +125,24 @@ def _view(
     return plot.svg()
 
 
-def _flights(flight) -> list:
+_Flight = TypeVar("_Flight")
+
+
+def _flights(flight: _Flight | list[_Flight] | tuple[_Flight, ...] | None) -> list[_Flight]:
     return [] if flight is None else list(flight) if isinstance(flight, (list, tuple)) else [flight]
 
 
-def plan_and_side_views(plan: Plan, flown=None, fence_enu: np.ndarray | None = None) -> str:
+def plan_and_side_views(
+    plan: Plan,
+    flown: FlightData | list[FlightData] | tuple[FlightData, ...] | np.ndarray | None = None,
+    fence_enu: np.ndarray | None = None,
+) -> str:
     """Fig. 8: plan view (east/north) and side view (along the boom / up), with corridors, camera frusta and viewing
     directions, take-off point and the flown tracks (``flown``: FlightData, a list of them, or an (N, 3) track)."""
-    flights = (
-        [
-            FlightData("offboard", np.zeros(len(flown)), np.asarray(flown), None, None, None, None)
-            if isinstance(flown, np.ndarray)
-            else f
-            for f in _flights(flown)
-        ]
-        if flown is not None
-        else []
-    )
+    if isinstance(flown, np.ndarray):
+        flights = [FlightData("offboard", np.zeros(len(flown)), np.asarray(flown), None, None, None, None)]
+    else:
+        flights = _flights(flown)
     top = _view(plan, np.array([[1.0, 0, 0], [0, 1.0, 0]]), "Plan view", "east (m)", "north (m)", flights, fence_enu)
     boom = crane_to_enu_rotation(plan.config.site.heading_deg)[:, 0]
     side = _view(
@@ -161,11 +165,11 @@ def length_mean(pos_enu_m: np.ndarray, values: np.ndarray) -> float:
     return float((0.5 * (values[1:] + values[:-1]) * step).sum() / step.sum())
 
 
-def deviation_figure(plan: Plan, flights=None) -> str:
+def deviation_figure(plan: Plan, flights: FlightData | list[FlightData] | tuple[FlightData, ...] | None = None) -> str:
     """Fig. 9: distance to the pruned A* path over trajectory time, before and after, and flown: offboard on its
     setpoints' trajectory time, AUTO re-timed onto it (mission.outputs.flight_series.auto_time_map). Means are over path
     length, as Table 3's."""
-    series = []
+    series: list[tuple[str, np.ndarray, np.ndarray, np.ndarray, str]] = []
     for label, traj, color in (("before", plan.before, COLORS["before"]), ("after", plan.after, COLORS["after"])):
         t = np.linspace(0.0, traj.duration_s, 3000)
         pos = traj.evaluate(t)
@@ -235,7 +239,7 @@ def tracking_figure(t_s: np.ndarray, err_enu_m: np.ndarray, title: str) -> str:
     return plot.svg()
 
 
-def thrust_figure(truth: dict) -> str:
+def thrust_figure(truth: dict[str, np.ndarray]) -> str:
     """Fig. 10: the four motor thrusts (N) of the SITL's true state over the flight's clock."""
     t = np.asarray(truth["t_s"], dtype=float)
     f = np.asarray(truth["motor_thrust_n"], dtype=float)
@@ -289,8 +293,10 @@ def flight_data(plan: Plan, log: Any) -> FlightData:
         report = None
     err_t = err = None
     sp = log.setpoints("inspection")
+    homes = home_of(plan, log.meta)
+    assert homes is not None  # flight_track_enu placed the track with it
     if len(sp["t_s"]) >= 2:
-        sp_enu = tracking.ned_local_to_enu(sp["pos_ned_m"], *home_of(plan, log.meta))
+        sp_enu = tracking.ned_local_to_enu(sp["pos_ned_m"], *homes)
         err_t, err = tracking.setpoint_error_series(t, pos, sp["t_s"], sp_enu)
     # offboard: the setpoints' trajectory time; AUTO (its own timing, from the end of its take-off item to its
     # RTL): the plan re-timed to the flight

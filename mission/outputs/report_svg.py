@@ -6,8 +6,10 @@ from __future__ import annotations
 import html
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 def _hex(rgb: tuple[int, int, int]) -> str:
@@ -67,7 +69,7 @@ def place_labels(
     """Labels that do not overlap: labels of points within 4 px of each other are merged ("L4/R4", a pair seen
     edge-on), then each is put at the first of 12 positions around its point (near ones first) whose box
     overlaps no label already placed. Returns (x, y, anchor, text, colour) for SVG <text>."""
-    merged: list[list] = []
+    merged: list[list[Any]] = []  # [x, y, [texts], colour]
     for x, y, text, color in points_px:
         for m in merged:
             if abs(m[0] - x) < 4 and abs(m[1] - y) < 4:
@@ -140,23 +142,23 @@ class SvgPlot:
             y0, y1 = cy - self.ph / s / 2, cy + self.ph / s / 2
         self.xlim, self.ylim = (x0, x1), (y0, y1)
 
-    def px(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def px(self, x: ArrayLike, y: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         t, _, _, l = self.margin
         (x0, x1), (y0, y1) = self.xlim, self.ylim
         return (l + (np.asarray(x) - x0) / (x1 - x0) * self.pw, t + (y1 - np.asarray(y)) / (y1 - y0) * self.ph)
 
-    def _points(self, x, y, max_points: int = 1500) -> str:
-        x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        if len(x) > max_points:
-            k = np.unique(np.linspace(0, len(x) - 1, max_points).astype(int))
-            x, y = x[k], y[k]
-        X, Y = self.px(x, y)
+    def _points(self, x: ArrayLike, y: ArrayLike, max_points: int = 1500) -> str:
+        xs, ys = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+        if len(xs) > max_points:
+            k = np.unique(np.linspace(0, len(xs) - 1, max_points).astype(int))
+            xs, ys = xs[k], ys[k]
+        X, Y = self.px(xs, ys)
         return " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(X, Y) if np.isfinite(a) and np.isfinite(b))
 
     def line(
         self,
-        x,
-        y,
+        x: ArrayLike,
+        y: ArrayLike,
         color: str,
         width: float = 1.5,
         label: str | None = None,
@@ -193,7 +195,14 @@ class SvgPlot:
             self.legend.append((label, color, "dash" if dash else "line"))
 
     def polygon(
-        self, x, y, fill: str, stroke: str = "none", opacity: float = 0.5, label: str | None = None, width: float = 1.0
+        self,
+        x: ArrayLike,
+        y: ArrayLike,
+        fill: str,
+        stroke: str = "none",
+        opacity: float = 0.5,
+        label: str | None = None,
+        width: float = 1.0,
     ) -> None:
         self.parts.append(
             f'<polygon fill="{fill}" fill-opacity="{opacity}" stroke="{stroke}" stroke-width="{width}" '
@@ -204,8 +213,8 @@ class SvgPlot:
 
     def points(
         self,
-        x,
-        y,
+        x: ArrayLike,
+        y: ArrayLike,
         color: str,
         r: float = 3.0,
         labels: list[str] | None = None,

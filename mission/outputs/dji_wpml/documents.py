@@ -20,6 +20,8 @@ TURN_MODE = "toPointAndStopWithDiscontinuityCurvature"  # straight to the point,
 HEADING_MODE = "smoothTransition"  # the waypoint's own heading, reached on arrival
 TEMPLATE_HEIGHT_MODE = {"relative": "relativeToStartPoint", "wgs84": "EGM96"}
 EXECUTE_HEIGHT_MODE = {"relative": "relativeToStartPoint", "wgs84": "WGS84"}
+#: an action's parameters: element name -> its text (a number written by _num)
+ActionParams = dict[str, str | float]
 
 
 def _num(v: float, digits: int = 3) -> str:
@@ -28,7 +30,7 @@ def _num(v: float, digits: int = 3) -> str:
     return "0" if s in ("-0", "") else s
 
 
-def _sub(parent: ET.Element, tag: str, text=None) -> ET.Element:
+def _sub(parent: ET.Element, tag: str, text: str | float | None = None) -> ET.Element:
     el = ET.SubElement(parent, f"{{{WPML_NS}}}{tag}")
     if text is not None:
         el.text = text if isinstance(text, str) else _num(text) if isinstance(text, float) else str(text)
@@ -71,7 +73,7 @@ def _turn(parent: ET.Element) -> None:
     _sub(tp, "waypointTurnDampingDist", 0.0)
 
 
-def _action(group: ET.Element, action_id: int, func: str, params: dict) -> None:
+def _action(group: ET.Element, action_id: int, func: str, params: ActionParams) -> None:
     a = _sub(group, "action")
     _sub(a, "actionId", action_id)
     _sub(a, "actionActuatorFunc", func)
@@ -88,7 +90,7 @@ def _action_group(pm: ET.Element, group_id: int, index: int, shot: Shot, lenses:
     _sub(g, "actionGroupMode", "sequence")
     trig = _sub(g, "actionTrigger")
     _sub(trig, "actionTriggerType", "reachPoint")
-    gimbal = {
+    gimbal: ActionParams = {
         "gimbalHeadingYawBase": "north",
         "gimbalRotateMode": "absoluteAngle",
         "gimbalPitchRotateEnable": 1,
@@ -101,10 +103,10 @@ def _action_group(pm: ET.Element, group_id: int, index: int, shot: Shot, lenses:
         "gimbalRotateTime": 0.0,
         "payloadPositionIndex": PAYLOAD_POSITION_INDEX,
     }
-    actions = [("gimbalRotate", gimbal)]
+    actions: list[tuple[str, ActionParams]] = [("gimbalRotate", gimbal)]
     if shot.hold_s > 0:
         actions.append(("hover", {"hoverTime": float(shot.hold_s)}))
-    photo = {
+    photo: ActionParams = {
         "fileSuffix": shot.name,
         "payloadPositionIndex": PAYLOAD_POSITION_INDEX,
         "payloadLensIndex": lenses,

@@ -39,7 +39,7 @@ class Drone:
     takeoff_ref_point: bool  # wpml:takeOffRefPoint is read (Product Support: M30/M30T, M3E, M3D)
 
 
-def _payload(name, label, enum_value, pitch, lenses) -> Payload:
+def _payload(name: str, label: str, enum_value: int, pitch: tuple[float, float], lenses: tuple[str, ...]) -> Payload:
     return Payload(name, label, enum_value, pitch, lenses)
 
 

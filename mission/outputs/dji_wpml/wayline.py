@@ -108,7 +108,9 @@ def _check_viewpoints(plan: Plan, payload: Payload) -> None:
             )
 
 
-def build_wayline(plan: Plan, drone: Drone, payload: Payload, height_mode: str = "relative", end: str = "land"):
+def build_wayline(
+    plan: Plan, drone: Drone, payload: Payload, height_mode: str = "relative", end: str = "land"
+) -> Wayline:
     """The wayline of ``plan`` for ``drone`` with ``payload``; a ``MissionError`` naming the cause when the plan
     cannot be flown as WPML says (gimbal range, speed, heights, a straight line too close to the crane)."""
     if height_mode not in HEIGHT_MODES:
@@ -132,7 +134,9 @@ def build_wayline(plan: Plan, drone: Drone, payload: Payload, height_mode: str =
         )
 
     home = takeoff_ground_enu_m(plan)
-    positions, headings, shots = [plan.start_enu_m], [], [None]
+    positions: list[np.ndarray] = [plan.start_enu_m]
+    headings: list[float] = []
+    shots: list[Shot | None] = [None]
     for k, corrected in enumerate(plan.corrected_legs):
         vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None
         leg_heading = signed_heading_deg((vp or plan.viewpoints[-1]).yaw_enu_rad)

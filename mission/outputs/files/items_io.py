@@ -4,12 +4,13 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import CMD_DO_CHANGE_SPEED, FRAME_MISSION, GLOBAL_FRAMES, INT_FRAME_OF, MissionItem
 
 #: INT frame -> the non-INT twin QGC and Mission Planner store in files (same datum).
-FILE_FRAME_OF = {v: k for k, v in INT_FRAME_OF.items()}
+FILE_FRAME_OF: dict[int, int] = {v: k for k, v in INT_FRAME_OF.items()}
 
 
 def file_frame(item: MissionItem) -> int:
@@ -23,7 +24,7 @@ def xy_values(item: MissionItem) -> tuple[float, float]:
     return float(item.x), float(item.y)
 
 
-def num(value, where: str, allow_null: bool = True) -> float:
+def num(value: object, where: str, allow_null: bool = True) -> float:
     if value is None and allow_null:
         return math.nan
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -37,7 +38,7 @@ def item_from_file(
     command: int,
     current: int,
     autocontinue: int,
-    params,
+    params: Sequence[float],
     x: float,
     y: float,
     z: float,

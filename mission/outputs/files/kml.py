@@ -98,4 +98,4 @@ def kml_text(
     fence.style.polystyle.fill = 0
     fence.style.linestyle.color = simplekml.Color.red
     fence.style.linestyle.width = 2
-    return kml.kml()
+    return str(kml.kml())  # simplekml is untyped: the document as text

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Any
 
 from mavshared.errors import MissionError
 from mavshared.mission_item import (
@@ -46,11 +47,11 @@ def json_or_null(v: float) -> float | None:
     return None if isinstance(v, float) and math.isnan(v) else float(v)
 
 
-def qgc_simple_item(item: MissionItem) -> dict:
+def qgc_simple_item(item: MissionItem) -> dict[str, Any]:
     """One MissionItem as a QGC SimpleItem (doJumpId is 1-based: QGC numbers items from 1)."""
     frame = file_frame(item)
     lat, lon = xy_values(item)
-    out: dict = {}
+    out: dict[str, Any] = {}
     if frame in ALTITUDE_MODE:  # QGC writes the altitude block for items that carry a coordinate
         out.update({"AMSLAltAboveTerrain": None, "Altitude": float(item.z), "AltitudeMode": ALTITUDE_MODE[frame]})
     out.update(
@@ -66,7 +67,7 @@ def qgc_simple_item(item: MissionItem) -> dict:
     return out
 
 
-def _fence_document(fence: list[MissionItem]) -> dict:
+def _fence_document(fence: list[MissionItem]) -> dict[str, Any]:
     """geoFence v2: consecutive polygon vertices grouped by their vertex count (param1), circles as QGC has them."""
     polygons, circles, k = [], [], 0
     while k < len(fence):
@@ -107,7 +108,7 @@ def whole_speed_m_s(speed_m_s: float) -> int:
     return max(1, int(math.floor(speed_m_s + 0.5)))
 
 
-def plan_document(mission_set: MissionSet, autopilot: str = "px4") -> dict:
+def plan_document(mission_set: MissionSet, autopilot: str = "px4") -> dict[str, Any]:
     """The .plan JSON object of a MissionSet. ``autopilot`` sets ``firmwareType`` (QGC picks its command set by it)."""
     if autopilot not in FIRMWARE_TYPE:
         raise MissionError(f"--autopilot: {autopilot!r} is not px4 or ardupilot")
@@ -267,7 +268,8 @@ def parse_plan_document(data: object, source: str = "plan") -> MissionSet:
     home = mission.get("plannedHomePosition")
     if not (isinstance(home, list) and len(home) == 3):
         raise MissionError(f"{source}: mission.plannedHomePosition: expected [lat, lon, alt]")
-    home_lla = tuple(num(v, f"{source}: mission.plannedHomePosition", False) for v in home)
+    where_home = f"{source}: mission.plannedHomePosition"
+    home_lla = (num(home[0], where_home, False), num(home[1], where_home, False), num(home[2], where_home, False))
     speed = speed_of(out, float(mission.get("hoverSpeed") or math.nan))
     return MissionSet(
         mission=out,

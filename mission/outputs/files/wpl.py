@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from mavshared.errors import MissionError
-from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL, MISSION_TYPE_MISSION
+from mavshared.mission_item import CMD_NAV_WAYPOINT, FRAME_GLOBAL, MISSION_TYPE_MISSION, MissionItem
 from mission.flight.items.build import MissionSet
 from mission.outputs.files.items_io import file_frame, item_from_file, speed_of, xy_values
 
@@ -66,7 +66,7 @@ def parse_waypoints_text(text: str, source: str = "waypoints") -> MissionSet:
     if ints0[0] != 0:
         raise MissionError(f"{source}: line {n0}: the first item must be home at seq 0")
     home_lla = (nums0[4], nums0[5], nums0[6])
-    mission = []
+    mission: list[MissionItem] = []
     for n, (seq, _current, frame, command, auto), nums in rows[1:]:
         if seq != len(mission) + 1:
             raise MissionError(f"{source}: line {n}: seq {seq} out of order (expected {len(mission) + 1})")
