@@ -44,7 +44,7 @@ def as_flight_logs(flight_logs: Any) -> list[tuple[str, Any]]:
     return out
 
 
-def home_of(plan: Plan, meta: dict) -> tuple[np.ndarray, np.ndarray] | None:
+def home_of(plan: Plan, meta: dict[str, Any]) -> tuple[np.ndarray, np.ndarray] | None:
     """(home ENU about the site, home in the vehicle's local NED) from a flight log's meta records."""
     home_local = np.asarray(meta.get("home_local_ned_m", np.zeros(3)), dtype=float)
     if "home_enu_m" in meta:
@@ -86,7 +86,8 @@ def inspection_window(plan: Plan, log: Any, t_s: np.ndarray, pos_enu_m: np.ndarr
         t0 = next((t for t, s in cur if s >= 1), None)
         t1 = next((t for t, s in cur if s >= int(n) - 1), None)
         if t0 is not None:
-            return (t_s >= t0) & (t_s <= (t1 if t1 is not None else np.inf))
+            between: np.ndarray = (t_s >= t0) & (t_s <= (t1 if t1 is not None else np.inf))
+            return between
     near = np.flatnonzero(np.linalg.norm(pos_enu_m - plan.start_enu_m, axis=1) <= 1.0)
     if len(near) < 2:
         return np.ones(len(t_s), dtype=bool)
@@ -95,13 +96,13 @@ def inspection_window(plan: Plan, log: Any, t_s: np.ndarray, pos_enu_m: np.ndarr
     return mask
 
 
-def thrusts_from_recording(path: str | Path) -> dict:
+def thrusts_from_recording(path: str | Path) -> dict[str, np.ndarray]:
     """{"t_s": (N,), "motor_thrust_n": (N, 4)} read back from a recording's plots/thrust/m1..m4 (what the SITL's
     TruthLog gave when it was made): the demo keeps its truth log in the recording only."""
     import pyarrow as pa
     from rerun.chunk import RrdReader
 
-    series: dict[int, tuple[list, list]] = {}
+    series: dict[int, tuple[list[float], list[float]]] = {}  # motor -> (times s, thrusts N) as they came
     for chunk in RrdReader(Path(path)).stream():
         m = re.fullmatch(r"/?plots/thrust/m(\d+)", str(chunk.entity_path))
         if not m or TIMELINE not in chunk.timeline_names:
@@ -142,7 +143,8 @@ def truth_arrays(truth_log: Any) -> dict[str, np.ndarray] | None:
     if isinstance(truth_log, dict):
         return truth_log
     if hasattr(truth_log, "as_arrays"):
-        return truth_log.as_arrays()
+        arrays: dict[str, np.ndarray] = truth_log.as_arrays()  # a sitl TruthLog
+        return arrays
     raise MissionError(f"truth_log: expected a sitl TruthLog or its as_arrays() dict, got {type(truth_log).__name__}")
 
 

@@ -4,8 +4,10 @@ moving along a track with its camera, and the time range the recording covers.""
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from mission.outputs.recording.layout import (
     FRUSTUM_LENGTH_M,
@@ -16,27 +18,33 @@ from mission.outputs.recording.layout import (
 )
 from mission.planning.pipeline import Plan
 
+if TYPE_CHECKING:
+    import rerun as rr
+    from rerun.components import MarkerShapeLike
+    from rerun.encodings import Rgba32ArrayLike
 
-def time_columns(t_s: np.ndarray):
+
+def time_columns(t_s: np.ndarray) -> list[rr.TimeColumn]:
     import rerun as rr
 
     return [rr.TimeColumn(TIMELINE, duration=np.asarray(t_s, dtype=float))]
 
 
 def log_scalars(
-    rec,
+    rec: rr.RecordingStream,
     path: str,
     t_s: np.ndarray,
-    values: np.ndarray,
+    values: ArrayLike,
     name: str | None = None,
     points: bool = False,
-    color=None,
-    marker: str | None = None,
+    color: Rgba32ArrayLike | None = None,
+    marker: MarkerShapeLike | None = None,
 ) -> None:
     import rerun as rr
 
     if len(t_s) == 0:
         return
+    style: rr.SeriesPoints | rr.SeriesLines
     if points:
         style = rr.SeriesPoints(names=name, colors=color, markers=marker, marker_sizes=4.0)
     else:
@@ -47,7 +55,15 @@ def log_scalars(
     )
 
 
-def log_vehicle(rec, plan: Plan, path: str, t_s: np.ndarray, pos_enu_m: np.ndarray, tau_s: np.ndarray, color) -> None:
+def log_vehicle(
+    rec: rr.RecordingStream,
+    plan: Plan,
+    path: str,
+    t_s: np.ndarray,
+    pos_enu_m: np.ndarray,
+    tau_s: np.ndarray,
+    color: Rgba32ArrayLike,
+) -> None:
     """A vehicle that moves with the time cursor: ``path`` (Transform3D over time, VEHICLE_HZ) with a body marker
     (a box and two arms) and ``path/camera`` (its frustum, aimed at the vulnerable point of the viewpoint being
     approached or photographed at trajectory time ``tau_s``)."""
@@ -79,12 +95,12 @@ def log_vehicle(rec, plan: Plan, path: str, t_s: np.ndarray, pos_enu_m: np.ndarr
     c = [[-tx, -ty, d], [tx, -ty, d], [tx, ty, d], [-tx, ty, d]]
     rec.log(
         f"{path}/camera",
-        rr.LineStrips3D([[[0, 0, 0], q] for q in c] + [c + c[:1]], colors=color, radii=0.03),
+        rr.LineStrips3D([[[0.0, 0.0, 0.0], q] for q in c] + [c + c[:1]], colors=color, radii=0.03),
         rr.TransformAxes3D(0.0),
         static=True,
     )
 
 
-def extend_time(seen: dict, t0_s: float, t1_s: float) -> None:
+def extend_time(seen: dict[str, Any], t0_s: float, t1_s: float) -> None:
     lo, hi = seen.get("t_range", (math.inf, -math.inf))
     seen["t_range"] = (min(lo, float(t0_s)), max(hi, float(t1_s)))

@@ -3,7 +3,7 @@ truth beside the estimate, on the autopilot's clock."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,22 +24,25 @@ from mission.outputs.recording.layout import (
 from mission.outputs.units import length_unit
 from mission.planning.pipeline import Plan
 
+if TYPE_CHECKING:
+    import rerun as rr
 
-def _tracking_error_scale(seen: dict, err_m: np.ndarray) -> float:
+
+def _tracking_error_scale(seen: dict[str, Any], err_m: np.ndarray) -> float:
     """The factor from metres to the tracking-error plot's unit, chosen by the first flight plotted (mm for the ideal
     flavour's millimetres, m for an autopilot's decimetres: no "1000 mm" axis) and kept in ``seen`` for its title."""
     if "tracking_error_unit" not in seen:
         seen["tracking_error_unit"] = length_unit(float(np.max(err_m)) if err_m.size else 0.0)
     seen["tracking_error"] = True
-    return seen["tracking_error_unit"][1]
+    return float(seen["tracking_error_unit"][1])
 
 
-def _flight_color(name: str, kind: str):
+def _flight_color(name: str, kind: str) -> tuple[int, int, int]:
     return COLORS_RGB["offboard" if kind == "offboard" else "auto"]
 
 
 def log_flight(
-    rec, plan: Plan, name: str, log: Any, samples: np.ndarray, seen: dict
+    rec: rr.RecordingStream, plan: Plan, name: str, log: Any, samples: np.ndarray, seen: dict[str, Any]
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Flown track, moving vehicle, deviation, tracking error (offboard) or distance to the planned path (AUTO),
     working distance at capture and captures of one flight log."""
@@ -69,7 +72,9 @@ def log_flight(
     if (
         len(sp["t_s"]) >= 2
     ):  # offboard, as mission.flight.report.tracking defines it: flown - setpoint sent for that time
-        sp_enu = ned_local_to_enu(sp["pos_ned_m"], *home_of(plan, log.meta))
+        homes = home_of(plan, log.meta)
+        assert homes is not None  # flight_track_enu placed the track with it
+        sp_enu = ned_local_to_enu(sp["pos_ned_m"], *homes)
         t_err, err = setpoint_error_series(t, pos, sp["t_s"], sp_enu)
         err_m = np.linalg.norm(err, axis=1)
         log_scalars(
@@ -168,7 +173,13 @@ def log_flight(
     return t, pos
 
 
-def log_truth(rec, plan: Plan, truth: dict, homes: tuple[np.ndarray, np.ndarray] | None, seen: dict) -> None:
+def log_truth(
+    rec: rr.RecordingStream,
+    plan: Plan,
+    truth: dict[str, np.ndarray],
+    homes: tuple[np.ndarray, np.ndarray] | None,
+    seen: dict[str, Any],
+) -> None:
     import rerun as rr
 
     t = np.asarray(truth["t_s"], dtype=float)

@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import math
 import re
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
+
+if TYPE_CHECKING:
+    import rerun.blueprint as rrb
 
 TIMELINE = "sim_time"
 APPLICATION_ID = "crane_mission"
@@ -36,6 +40,8 @@ COLORS_RGB = {
     "truth": (90, 90, 90),
 }
 MOTOR_COLORS = ((214, 39, 40), (31, 119, 180), (44, 160, 44), (148, 103, 189))  # motors 1-4
+#: the viewer's play state as it opens (rerun's TimePanel): "paused" at the timeline's start, "following" at its end
+PlayStateName = Literal["paused", "following", "playing"]
 
 
 # Geometry helpers (pure)
@@ -44,7 +50,8 @@ MOTOR_COLORS = ((214, 39, 40), (31, 119, 180), (44, 160, 44), (148, 103, 189))  
 
 def quaternion_xyzw(rotation_matrix: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotation matrices (columns = the body axes in ENU) to (..., 4) quaternions x, y, z, w."""
-    return Rotation.from_matrix(np.asarray(rotation_matrix, dtype=float)).as_quat()
+    quaternions: np.ndarray = Rotation.from_matrix(np.asarray(rotation_matrix, dtype=float)).as_quat()
+    return quaternions
 
 
 def z_to_axis_quaternion(axis: np.ndarray) -> np.ndarray:
@@ -56,7 +63,8 @@ def z_to_axis_quaternion(axis: np.ndarray) -> np.ndarray:
     q = np.column_stack([cross, 1.0 + a[:, 2]])  # (sin(t/2) n, cos(t/2)) scaled by 2 cos(t/2)
     flip = q[:, 3] < 1e-9  # axis = -z: half a turn about x
     q[flip] = [1.0, 0.0, 0.0, 0.0]
-    return q / np.linalg.norm(q, axis=1, keepdims=True)
+    unit: np.ndarray = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return unit
 
 
 def camera_rotation(position_enu_m: np.ndarray, target_enu_m: np.ndarray) -> np.ndarray:
@@ -72,7 +80,8 @@ def camera_rotation(position_enu_m: np.ndarray, target_enu_m: np.ndarray) -> np.
     r /= np.linalg.norm(r, axis=1, keepdims=True)
     rot = np.stack([r, np.cross(f, r), f], axis=2)
     rot[same] = np.eye(3)
-    return rot[0] if p.ndim == 1 and q.ndim == 1 else rot
+    out: np.ndarray = rot[0] if p.ndim == 1 and q.ndim == 1 else rot
+    return out
 
 
 def speed_colors(speed_m_s: np.ndarray, v_max_m_s: float) -> np.ndarray:
@@ -81,7 +90,8 @@ def speed_colors(speed_m_s: np.ndarray, v_max_m_s: float) -> np.ndarray:
     r = np.clip(2 * u - 0.5, 0, 1)
     g = np.clip(1.5 - np.abs(2 * u - 1) * 1.5, 0, 1)
     b = np.clip(1.0 - 2 * u, 0, 1)
-    return (np.column_stack([r, g, b, np.ones_like(u)]) * 255).astype(np.uint8)
+    rgba: np.ndarray = (np.column_stack([r, g, b, np.ones_like(u)]) * 255).astype(np.uint8)
+    return rgba
 
 
 def current_target_index(plan: Plan, tau_s: np.ndarray) -> np.ndarray:
@@ -93,7 +103,8 @@ def current_target_index(plan: Plan, tau_s: np.ndarray) -> np.ndarray:
 def working_distance_m(plan: Plan, tau_s: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
     """Distance from ``pos`` to the vulnerable point of the current viewpoint (d_work while hovering there)."""
     targets = np.array([v.target_enu_m for v in plan.viewpoints])
-    return np.linalg.norm(pos_enu_m - targets[current_target_index(plan, tau_s)], axis=1)
+    distance_m: np.ndarray = np.linalg.norm(pos_enu_m - targets[current_target_index(plan, tau_s)], axis=1)
+    return distance_m
 
 
 def face_of(viewpoint_name: str) -> str:
@@ -163,9 +174,9 @@ def blueprint(
     with_flights: bool,
     with_thrust: bool,
     plan: Plan | None = None,
-    seen: dict | None = None,
-    play_state: str = "paused",
-):
+    seen: dict[str, Any] | None = None,
+    play_state: PlayStateName = "paused",
+) -> rrb.Blueprint:
     """3D view (the whole crane, from above a corner) on the left, one quantity per plot on the right, every plot
     over the whole timeline; side panels collapsed; speed colouring and the SITL's true track hidden (switch them
     on in the blueprint panel). ``play_state`` "paused" opens at the start of the timeline (the flight's start);
@@ -187,7 +198,9 @@ def blueprint(
 
     no_legend = rrb.PlotLegend(visible=False)
 
-    def series(origin: str, name: str, axis_y=None, one_series: bool = False):
+    def series(
+        origin: str, name: str, axis_y: rrb.ScalarAxis | None = None, one_series: bool = False
+    ) -> rrb.TimeSeriesView:
         """``one_series``: the title names it; no legend over the y axis's ticks."""
         return rrb.TimeSeriesView(
             origin=origin,
@@ -218,15 +231,15 @@ def blueprint(
     plots.append(
         series("plots/thrust", "Motor thrusts (N)") if seen.get("thrust") else series("plots/speed", "Speed (m/s)")
     )
-    eye = {}
+    eye = None
     if plan is not None:
         position, target = default_eye(plan)
-        eye["eye_controls"] = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0.0, 0.0, 1.0))
+        eye = rrb.EyeControls3D(position=position, look_target=target, eye_up=(0.0, 0.0, 1.0))
     view3d = rrb.Spatial3DView(
         origin="world",
         name="Crane, plan and flights",
         background=(235, 238, 242),
-        **eye,
+        eye_controls=eye,
         overrides={
             "world/trajectory/after_speed": rrb.EntityBehavior(visible=False),
             "world/flights/truth": rrb.EntityBehavior(visible=False),

@@ -39,6 +39,7 @@ from mission.outputs.flight_series import (
 from mission.outputs.recording.flights import log_flight, log_truth
 from mission.outputs.recording.layout import (
     APPLICATION_ID,
+    PlayStateName,
     blueprint,
 )
 from mission.outputs.recording.scene import log_scene, log_trajectories
@@ -57,7 +58,7 @@ def _record(
     truth_log: Any,
     spawn: bool,
     voxels: bool,
-    play_state: str = "paused",
+    play_state: PlayStateName = "paused",
     until_s: float = math.inf,
 ) -> Path:
     import rerun as rr
@@ -71,13 +72,14 @@ def _record(
         raise MissionError(f"{out}: cannot write ({exc.strerror or exc})") from None
     logs = as_flight_logs(flight_logs)
     truth = truth_arrays(truth_log)
-    offset = next((inspection_start_s(log) for _, log in logs if inspection_start_s(log) is not None), 0.0)
+    starts_s = (inspection_start_s(log) for _, log in logs)
+    offset = next((t for t in starts_s if t is not None), 0.0)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".rrd", dir=out.parent)
     os.close(fd)
     rec = rr.RecordingStream(APPLICATION_ID, make_default=False, make_thread_default=False)
     try:
         rec.save(tmp)
-        seen: dict = {}  # which plots got data, and the working distances (the blueprint's views and ranges)
+        seen: dict[str, Any] = {}  # which plots got data, and the working distances (the blueprint's views and ranges)
         log_scene(rec, plan, voxels)
         log_trajectories(rec, plan, offset, seen, until_s)
         samples = plan.after.evaluate(np.linspace(0.0, plan.after.duration_s, 4000))
@@ -116,7 +118,7 @@ def record_demo(
     spawn: bool = False,
     *,
     voxels: bool = False,
-    play_state: str = "paused",
+    play_state: PlayStateName = "paused",
     until_s: float = math.inf,
 ) -> Path:
     """The plan plus its flights: ``flight_logs`` a FlightLog, a path to one, or a list/dict of them (dict keys

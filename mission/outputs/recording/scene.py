@@ -4,7 +4,7 @@ speed, the vehicle moving along them, targets, viewpoints and camera frustums.""
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,11 +23,17 @@ from mission.outputs.recording.layout import (
     speed_colors,
     z_to_axis_quaternion,
 )
+from mission.planning.camera import Viewpoint
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
 
+if TYPE_CHECKING:
+    import rerun as rr
 
-def log_scene(rec, plan: Plan, voxels: bool) -> None:
+    from mission.planning.voxel import VoxelMap
+
+
+def log_scene(rec: rr.RecordingStream, plan: Plan, voxels: bool) -> None:
     import rerun as rr
 
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -108,7 +114,7 @@ def log_scene(rec, plan: Plan, voxels: bool) -> None:
         rr.Points3D([home], labels=["take-off / home"], colors=COLORS_RGB["home"], radii=0.4),
         static=True,
     )
-    by_face: dict[str, list] = {}
+    by_face: dict[str, list[Viewpoint]] = {}
     for vp in plan.viewpoints:
         by_face.setdefault(face_of(vp.name), []).append(vp)
     for face, vps in by_face.items():  # one entity per face: toggled per group; labels on hover/selection
@@ -157,7 +163,7 @@ def log_scene(rec, plan: Plan, voxels: bool) -> None:
         )
 
 
-def _occupied_centers(vmap: Any) -> np.ndarray:
+def _occupied_centers(vmap: VoxelMap) -> np.ndarray:
     """Centres of the occupied (inflated) voxels on the surface of the occupied set: the inside adds nothing to
     look at and would be most of the points."""
     from scipy.ndimage import binary_erosion
@@ -167,7 +173,9 @@ def _occupied_centers(vmap: Any) -> np.ndarray:
     return vmap.center(np.argwhere(surface))
 
 
-def log_trajectories(rec, plan: Plan, t_offset_s: float, seen: dict, until_s: float = math.inf) -> None:
+def log_trajectories(
+    rec: rr.RecordingStream, plan: Plan, t_offset_s: float, seen: dict[str, Any], until_s: float = math.inf
+) -> None:
     import rerun as rr
 
     v_max = plan.config.vehicle.max_speed_m_s
@@ -188,7 +196,12 @@ def log_trajectories(rec, plan: Plan, t_offset_s: float, seen: dict, until_s: fl
             strips = np.stack([pos[:-1], pos[1:]], axis=1)
             rec.log(
                 "world/trajectory/after_speed",
-                rr.LineStrips3D(strips, colors=speed_colors((speed[:-1] + speed[1:]) / 2, v_max), radii=0.1),
+                # rerun takes any float array here (sent as float32); its hint names float32 arrays only
+                rr.LineStrips3D(
+                    strips,  # type: ignore[arg-type]
+                    colors=speed_colors((speed[:-1] + speed[1:]) / 2, v_max),
+                    radii=0.1,
+                ),
                 static=True,
             )
             log_vehicle(

@@ -8,6 +8,8 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from types import FrameType
+from typing import NoReturn, TextIO
 
 from mavshared.errors import MissionError
 
@@ -66,7 +68,7 @@ def web_viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
     return f"http://{host}:{web_port}/?url=" + quote(f"rerun+http://{host}:{grpc_port}/proxy", safe="")
 
 
-def _stop_group(proc: subprocess.Popen, grace_s: float = 2.0) -> None:
+def _stop_group(proc: subprocess.Popen[bytes], grace_s: float = 2.0) -> None:
     """SIGTERM to the viewer's process group (it and whatever it started), SIGKILL after ``grace_s``."""
     import signal
 
@@ -89,7 +91,7 @@ def open_viewer(
     bind: str = "127.0.0.1",
     web_port: int = 9090,
     grpc_port: int = 9876,
-    out=None,
+    out: TextIO | None = None,
 ) -> None:
     """``mission review``: ``rerun FILE.rrd`` (``web``: serve the web viewer on ``bind``, loopback unless told
     otherwise, and print its URL). The viewer runs in a process group of its own, stopped whole when this process
@@ -114,7 +116,7 @@ def open_viewer(
     class _Stop(Exception):
         pass
 
-    def _on_signal(signum, _frame):
+    def _on_signal(signum: int, _frame: FrameType | None) -> NoReturn:
         raise _Stop(signum)
 
     old = {s: signal.signal(s, _on_signal) for s in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP)}
