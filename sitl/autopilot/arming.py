@@ -15,10 +15,11 @@ from sitl.autopilot.mavlink_enums import (
     MAV_RESULT_TEMPORARILY_REJECTED,
     MAV_RESULT_UNSUPPORTED,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 
 
-class Arming:
+class Arming(AutopilotState):
     """Arm state of `sitl.autopilot.core.Autopilot` (the simulator's ``armed``, ``landed``, the times on the ground)."""
 
     def _cmd_arm_disarm(self, cmd: CommandArgs) -> None:
@@ -123,7 +124,8 @@ class Arming:
                     self._statustext("Takeoff detected")
         else:
             descending_or_idle = BEHAVIOUR[self.mode] in ("land", "rtl", "mission", "external", "hold")
-            if on_ground and now - self._on_ground_since_s >= 0.3 and descending_or_idle:
+            on_ground_s = self._on_ground_since_s  # set above while on the ground
+            if on_ground and on_ground_s is not None and now - on_ground_s >= 0.3 and descending_or_idle:
                 self.landed = True
                 self._event("landing detected")
                 if self.px4:

@@ -5,7 +5,7 @@ and IMAGE_STOP_CAPTURE sent to the autopilot."""
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sitl.autopilot.camera_trigger import CameraTrigger
 from sitl.autopilot.commands import CommandArgs, finite_or
@@ -18,13 +18,17 @@ from sitl.autopilot.mavlink_enums import (
     MAV_RESULT_FAILED,
     MAV_RESULT_UNSUPPORTED,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.vehicle.dynamics import quat_from_euler, yaw_from_quat
+
+if TYPE_CHECKING:
+    from sitl.tools.onboard_camera import OnboardCamera
 
 CAMERA_COMPONENT_ID = 100  # MAV_COMP_ID_CAMERA
 CAMERA_FEED_PERIOD_S = 0.1  # PX4's onboard link streams the estimate to a camera at ~7-10 Hz of vehicle time
 
 
-class AutopilotCamera:
+class AutopilotCamera(AutopilotState):
     """``camera`` (the mission's and the commands' camera) and ``onboard_camera`` (PX4's MAVLink camera component) of
     `sitl.autopilot.core.Autopilot`."""
 
@@ -51,19 +55,18 @@ class AutopilotCamera:
         """The camera's attitude: the mission's gimbal/ROI while a mission executor has one, else the vehicle's
         heading with the gimbal level."""
         ex = self._executor
-        if BEHAVIOUR[self.mode] == "mission" and hasattr(ex, "camera_quat_wxyz"):
+        if BEHAVIOUR[self.mode] == "mission" and ex is not None and hasattr(ex, "camera_quat_wxyz"):
             return ex.camera_quat_wxyz(s)
         return quat_from_euler(yaw_from_quat(s.quat_wxyz), 0.0)
 
-    def attach_camera(self, camera: Any) -> None:
+    def attach_camera(self, camera: OnboardCamera) -> None:
         """A MAVLink camera component on this link (sitl.tools.mavlink_camera.OnboardCamera): PX4 forwards commands for
         component 100 to it and its navigator triggers it in missions, as real PX4 with ``sitl camera``."""
         self.onboard_camera = camera
-        self._feed_camera()
+        self._feed_camera(camera)
 
-    def _feed_camera(self) -> None:
+    def _feed_camera(self, cam: OnboardCamera) -> None:
         """The vehicle's estimate as PX4's onboard link streams it to the camera (not sent to the GCS link)."""
-        cam = self.onboard_camera
         self._camera_fed_s = self.t_s
         for msg in (self._msg_heartbeat(), self._msg_global_position_int(), self._msg_attitude_quaternion()):
             msg._header.srcSystem, msg._header.srcComponent = self.cfg.system_id, self.cfg.component_id
@@ -72,7 +75,7 @@ class AutopilotCamera:
     def to_camera(self, msg: Any) -> None:
         """A command for the camera component: with the newest estimate first (the geotag is of now)."""
         if self.onboard_camera is not None:
-            self._feed_camera()
+            self._feed_camera(self.onboard_camera)
             self.onboard_camera.handle(msg)
 
     def _tick_camera(self) -> None:
@@ -80,7 +83,7 @@ class AutopilotCamera:
         if cam is None:
             return
         if cam.capturing or self.t_s - self._camera_fed_s >= CAMERA_FEED_PERIOD_S:
-            self._feed_camera()
+            self._feed_camera(cam)
         cam.tick()
 
     def _cmd_image_start_capture(self, cmd: CommandArgs) -> None:
@@ -135,7 +138,8 @@ class _Px4CameraCommands:
     def capture(self, t_s: float, seq: int, pos_ned_m, quat_wxyz) -> None:
         self._command(203, 0, 0, 0, 0, 1, 0, float(seq))  # MAV_CMD_DO_DIGICAM_CONTROL, shoot
         if self.ap.onboard_camera is not None:
-            self.images_captured.append((t_s, seq, *self.ap.tangent_plane.ned_to_geodetic_exact(pos_ned_m)))
+            lat, lon, alt = self.ap.tangent_plane.ned_to_geodetic_exact(pos_ned_m)
+            self.images_captured.append((t_s, seq, lat, lon, alt))
 
     def start(self, t_s: float, seq: int, interval_s: float, total: int, pos_ned_m, quat_wxyz) -> None:
         if total == 1:

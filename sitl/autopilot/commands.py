@@ -35,6 +35,7 @@ from sitl.autopilot.mavlink_enums import (
     MAV_RESULT_FAILED,
     MAV_RESULT_UNSUPPORTED,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 
 MAX_HOME_ALT_M = 100000.0  # |DO_SET_HOME altitude| accepted, m AMSL
@@ -60,7 +61,7 @@ def finite_or(v: Any, default: float = math.nan) -> float:
     return x if math.isfinite(x) else default
 
 
-class Commands:
+class Commands(AutopilotState):
     """COMMAND_LONG / COMMAND_INT for `sitl.autopilot.core.Autopilot`: one handler per command, ACK as each flavour does."""
 
     def _on_command(self, msg: Any) -> None:

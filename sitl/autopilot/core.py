@@ -13,7 +13,8 @@ Frames: local NED about home on the ground (the simulator's world frame), body F
 This module is the core: the vehicle's state, the dispatch of incoming messages and the control period. Each concept
 is a mixin of its own module: flight_modes, commands, arming, telemetry, param_protocol, external_control (OFFBOARD /
 GUIDED), position_reference, return_and_land, mission_mode, autopilot_camera, ardupilot_boot; geodesy holds the
-origin's frame. The PX4 / ArduCopter differences sit beside each other in each handler, as the recordings show them.
+origin's frame. What they share is declared once, for the type checker, in sitl/autopilot/state.py (the base class of
+each). The PX4 / ArduCopter differences sit beside each other in each handler, as the recordings show them.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import time
 from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +45,10 @@ from sitl.link.telemetry import Stream, Telemetry
 from sitl.mission.mode import MissionMode
 from sitl.vehicle.reference import FeedforwardEstimator
 from sitl.vehicle.simulator import Setpoint
+
+if TYPE_CHECKING:
+    from sitl.mission.server import MissionServer
+    from sitl.vehicle.dynamics import VehicleState
 
 EVENTS_KEPT = 10000  # the newest events Autopilot.events keeps
 
@@ -186,7 +191,7 @@ class Autopilot(
         return self._setpoint
 
     @property
-    def mission_server(self):
+    def mission_server(self) -> MissionServer | None:
         return self._mission_server
 
     def send(self, msg: Any) -> None:
@@ -201,10 +206,10 @@ class Autopilot(
     def p(self, name: str) -> float:
         return self.params[name]
 
-    def _estimate(self):
+    def _estimate(self) -> VehicleState:
         """State estimate, cached per simulated instant (many messages per tick read it)."""
         t = self.sim.t_s
-        if self._est_cache_t != t:
+        if self._est_cache is None or self._est_cache_t != t:
             self._est_cache = self.sim.estimate()
             self._est_cache_t = t
         return self._est_cache

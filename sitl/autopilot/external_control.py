@@ -27,6 +27,7 @@ from sitl.autopilot.mavlink_enums import (
     MAV_FRAME_LOCAL_NED,
     MAV_FRAME_LOCAL_OFFSET_NED,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 from sitl.vehicle.dynamics import euler_from_quat
 from sitl.vehicle.reference import HORIZON_S, STAMP_TOLERANCE_S, setpoint_time_s, stamp_on_clock
@@ -62,7 +63,7 @@ class ExternalTarget:
     period_s: float = -1.0  # since the one before, both stamped on the vehicle's clock (0: the first; -1: not stamped)
 
 
-class ExternalControl:
+class ExternalControl(AutopilotState):
     """The external target of `sitl.autopilot.core.Autopilot` (``_ext``) and the failsafe when it stops coming."""
 
     def _on_position_target_local(self, msg: Any) -> None:
@@ -219,7 +220,7 @@ class ExternalControl:
                 pos = pos + vel * age + (0.5 * acc * age * age if acc is not None else 0.0)
         if vel is not None and acc is not None:
             vel = vel + acc * age
-        if ext.vel is not None:
+        if ext.vel is not None and vel is not None:  # vel is None exactly when ext.vel is
             vel = np.where(np.isnan(ext.vel), math.nan, vel)
         return Setpoint(pos_ned_m=pos, vel_ned_m_s=vel, acc_ned_m_s2=acc, yaw_rad=ext.yaw, yaw_rate_rad_s=ext.yaw_rate)
 

@@ -30,6 +30,7 @@ from sitl.autopilot.mavlink_enums import (
     MAV_STATE_BOOT,
     MAV_STATE_STANDBY,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL, SEV_WARNING
 
 #: the PX4 modes this vehicle flies (custom_mode numbers: mavshared/flight_modes.py); another is refused
@@ -71,7 +72,7 @@ BEHAVIOUR = {
 }
 
 
-class FlightModes:
+class FlightModes(AutopilotState):
     """The mode machine of `sitl.autopilot.core.Autopilot`: ``mode`` (a name of PX4_MODES or AP_MODES) and its changes."""
 
     def custom_mode(self) -> int:

@@ -9,9 +9,10 @@ from typing import Any
 
 from sitl.autopilot.mavlink_enums import MAV_PARAM_TYPE_INT32, MAV_PARAM_TYPE_REAL32
 from sitl.autopilot.param_table import AP_PARAM_RANGES, AP_SIGNED_PARAMS, PX4_PARAM_RANGES
+from sitl.autopilot.state import AutopilotState
 
 
-class ParamProtocol:
+class ParamProtocol(AutopilotState):
     """PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET on `sitl.autopilot.core.Autopilot`'s ``params``."""
 
     def _on_param_request_list(self) -> None:

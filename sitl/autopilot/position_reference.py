@@ -8,11 +8,12 @@ import math
 
 import numpy as np
 
+from sitl.autopilot.state import AutopilotState
 from sitl.vehicle.dynamics import euler_from_quat
 from sitl.vehicle.simulator import Setpoint
 
 
-class PositionReference:
+class PositionReference(AutopilotState):
     """``_goal``, ``_ref_pos``, ``_ref_vel``, ``_yaw_hold`` of `sitl.autopilot.core.Autopilot`: the setpoint of its auto
     modes."""
 

@@ -8,13 +8,14 @@ import math
 import numpy as np
 
 from sitl.autopilot.mavlink_enums import MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 from sitl.vehicle.simulator import Setpoint
 
 PX4_RTL_ESTIMATE_PERIOD_S = 2.0  # navigator: RTL destination / time estimate (measured 2.00-2.02 s on the real SIH)
 
 
-class ReturnAndLand:
+class ReturnAndLand(AutopilotState):
     """RTL (``_rtl_phase``) and landing of `sitl.autopilot.core.Autopilot`, on its position reference."""
 
     def _rtl_alt_m(self) -> float:

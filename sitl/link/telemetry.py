@@ -25,6 +25,7 @@ from sitl.autopilot.mavlink_enums import (
     MAV_RESULT_UNSUPPORTED,
     MAV_TYPE_QUADROTOR,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.link.stream_rates import (
     _AP_STREAM_GROUPS,
     AP_SENSORS_NOT_READY,
@@ -42,7 +43,7 @@ class Stream:
     next_due_s: float = 0.0
 
 
-class Telemetry:
+class Telemetry(AutopilotState):
     """The streams of `sitl.autopilot.core.Autopilot` (``streams``: name -> interval, next due time) and its messages:
     ``_msg_<name>()`` builds message <NAME> (None: nothing to send now)."""
 

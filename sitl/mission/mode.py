@@ -17,13 +17,14 @@ from sitl.autopilot.mavlink_enums import (
     MAV_RESULT_FAILED,
     MAV_RESULT_TEMPORARILY_REJECTED,
 )
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 from sitl.mission.executor import MissionExecutor
 from sitl.mission.server import MissionServer
 from sitl.vehicle.simulator import Setpoint
 
 
-class MissionMode:
+class MissionMode(AutopilotState):
     """The mission side of `sitl.autopilot.core.Autopilot`: ``_mission_server``, ``_executor`` and the mission flags."""
 
     def _init_mission_server(self) -> None:

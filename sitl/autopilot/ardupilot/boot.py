@@ -3,6 +3,7 @@ the RC mode switch's first reading, the EKF origin, the EKF using GPS (armable).
 
 from __future__ import annotations
 
+from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_INFO
 
 # ArduCopter's boot as measured on the real 90700977c5 SITL with a client connected from power-on (time_boot_ms, s;
@@ -15,7 +16,7 @@ AP_BOOT_REAL_S = {"boot_end": 2.451, "rc_switch": 2.642, "origin": 19.942, "read
 AP_FLTMODE_ON_RC = "STABILIZE"
 
 
-class ArduCopterBoot:
+class ArduCopterBoot(AutopilotState):
     """The boot phases of `sitl.autopilot.core.Autopilot` (``_ap_boot_done``, ``_ekf_announced``)."""
 
     @property
