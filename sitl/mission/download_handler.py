@@ -16,6 +16,7 @@ from mavshared.mission_item import (
 )
 from sitl.mission.items import deg_to_e7
 from sitl.mission.readback import ardupilot_readback, px4_readback
+from sitl.mission.server_state import MissionServerState
 from sitl.mission.upload_handler import MAV_SEVERITY_CRITICAL, MAV_SEVERITY_INFO
 
 
@@ -29,7 +30,7 @@ class DownloadState:
     last_recv_s: float = 0.0
 
 
-class MissionDownloadHandler:
+class MissionDownloadHandler(MissionServerState):
     """MissionServer's download: its state is the server's attributes."""
 
     def _home_item(self) -> MissionItem:

@@ -3,7 +3,7 @@ MISSION_COUNT, each item requested in turn and validated as the flavour's store 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from mavshared.mavlink import common as mavlink  # constants only; messages come from `mav`
@@ -12,6 +12,7 @@ from mavshared.mission_item import (
     MissionItem,
 )
 from sitl.mission.items import received_item, validate_item_ardupilot, validate_item_px4
+from sitl.mission.server_state import MissionServerState
 
 MAX_ITEMS = 2000
 
@@ -29,13 +30,13 @@ class UploadState:
     mission_type: int
     count: int
     next_seq: int = 0
-    items: list | None = None
+    items: list[MissionItem] = field(default_factory=list)  # accepted so far, in order
     last_request_s: float = 0.0
     last_recv_s: float = 0.0
     requests_sent: int = 0
 
 
-class MissionUploadHandler:
+class MissionUploadHandler(MissionServerState):
     """MissionServer's upload: its state is the server's attributes."""
 
     def _request_item(self, up: UploadState) -> None:
