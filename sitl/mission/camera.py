@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from mavshared.frames import wrap_pi
+from sitl.mission.executor_state import MissionExecutorState
 from sitl.vehicle.dynamics import quat_from_euler, yaw_from_quat
 
 
@@ -24,7 +25,7 @@ class GimbalState:
     follows_roi: bool = False
 
 
-class MissionCamera:
+class MissionCamera(MissionExecutorState):
     """MissionExecutor's camera and gimbal: its state is the executor's attributes."""
 
     @property
@@ -54,7 +55,7 @@ class MissionCamera:
             if h > 1e-3 or abs(d[2]) > 1e-3:
                 pitch = math.atan2(-d[2], h)  # up positive (MAVLink gimbal pitch convention)
                 yaw = math.atan2(d[1], d[0]) if h > 1e-3 else yaw
-        return quat_from_euler(wrap_pi(yaw), pitch, math.radians(g.roll_deg))
+        return quat_from_euler(float(wrap_pi(yaw)), pitch, math.radians(g.roll_deg))
 
     def _capture(self, t_s: float, seq: int, est: Any) -> None:
         self.camera.capture(t_s, seq, est.pos_ned_m, self.camera_quat_wxyz(est))

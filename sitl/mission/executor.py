@@ -256,7 +256,7 @@ class MissionExecutor(MissionCamera, MissionNavigation):
             if int(_finite(item.param4)) == 1:
                 direction = -1.0 if _finite(item.param3) < 0 else 1.0
                 ang = (self._yaw_sp or 0.0) + direction * ang
-            self._pending_condition_yaw = wrap_pi(ang)
+            self._pending_condition_yaw = float(wrap_pi(ang))
             self._leg_yaw = self._pending_condition_yaw  # also turn now (e.g. while holding at a waypoint)
         elif c == mi.CMD_DO_MOUNT_CONTROL:
             self.gimbal = GimbalState(
@@ -304,6 +304,7 @@ class MissionExecutor(MissionCamera, MissionNavigation):
         acc = np.zeros(3)
         item = self.items[self.current_seq] if self.current_seq < len(self.items) else None
         if item is not None and item.command == mi.CMD_NAV_LAND and self._land_phase == 1:
+            assert self._leg is not None  # descending (_land_phase 1): the land item's leg was started
             self._sp_pos = np.array([self._leg.target_ned_m[0], self._leg.target_ned_m[1], pos[2]])
             self._sp_vel = np.array([0.0, 0.0, self._land_descent_m_s(-pos[2])])
             yaw = self._yaw_target(pos, None)
@@ -324,6 +325,7 @@ class MissionExecutor(MissionCamera, MissionNavigation):
             self._sp_vel = np.zeros(3)
         yaw = self._yaw_target(pos, self._leg)
         self._slew_yaw(yaw, dt)
+        assert self._sp_pos is not None  # update() sets it first
         return Setpoint(
             pos_ned_m=self._sp_pos.copy(),
             vel_ned_m_s=self._sp_vel.copy(),
@@ -349,9 +351,10 @@ class MissionExecutor(MissionCamera, MissionNavigation):
     def _slew_yaw(self, yaw_target: float | None, dt: float) -> None:
         if yaw_target is None:
             return
+        assert self._yaw_sp is not None  # update() sets it first
         err = wrap_pi(yaw_target - self._yaw_sp)
         step = self.yaw_rate_rad_s * dt
-        self._yaw_sp = wrap_pi(self._yaw_sp + max(-step, min(step, err)))
+        self._yaw_sp = float(wrap_pi(self._yaw_sp + max(-step, min(step, err))))
 
 
 def _finite(v: float, default: float = 0.0) -> float:

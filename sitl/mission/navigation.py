@@ -9,6 +9,7 @@ import numpy as np
 
 from mavshared import mission_item as mi
 from mavshared.mission_item import MissionItem
+from sitl.mission.executor_state import MissionExecutorState
 from sitl.mission.legs import Leg, trapezoid_profile
 
 LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
@@ -51,10 +52,11 @@ NAV_COMMANDS = frozenset(
 )
 
 
-class MissionNavigation:
+class MissionNavigation(MissionExecutorState):
     """MissionExecutor's navigation: its state is the executor's attributes."""
 
     def _start_nav(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
+        assert self._sp_pos is not None  # update() sets it before an item starts
         self._nav_started = True
         self._reached_t_s = None
         self._land_phase = 0
@@ -114,7 +116,9 @@ class MissionNavigation:
 
     def _start_leg(
         self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None, end_speed_m_s: float = 0.0
-    ) -> None:
+    ) -> Leg:
+        """Start (and return) the leg from the setpoint to ``target_ned_m``."""
+        assert self._sp_pos is not None  # update() sets it before an item starts
         start = self._sp_pos.copy()
         d = target_ned_m - start
         length = float(np.linalg.norm(d))
@@ -123,6 +127,7 @@ class MissionNavigation:
         v0 = max(float(np.dot(self._sp_vel, u)), 0.0)
         prof = trapezoid_profile(length, v0, min(end_speed_m_s, v_max), v_max, self._line_accel_limit(u))
         self._leg = Leg(start, np.asarray(target_ned_m, dtype=float), prof, t_s)
+        return self._leg
 
     def _line_accel_limit(self, u: np.ndarray) -> float:
         """Largest acceleration along unit direction u with horizontal <= MPC_ACC_HOR / WPNAV_ACCEL and vertical
@@ -167,6 +172,7 @@ class MissionNavigation:
         if c == mi.CMD_NAV_LOITER_UNLIM:
             return False
         if self._reached_t_s is None:
+            assert leg is not None  # _start_nav started the leg of each item that gets here
             if c == mi.CMD_NAV_TAKEOFF:
                 reached = (
                     self._takeoff_climbed
@@ -181,8 +187,8 @@ class MissionNavigation:
                         self._takeoff_climbed = True
                         to_item = self.item_ned_m(item, pos)
                         to_item[2] = leg.target_ned_m[2]
-                        self._start_leg(to_item, t_s)
-                    reached = self._within(self._leg.target_ned_m, pos, self.acc_rad_m)
+                        leg = self._start_leg(to_item, t_s)
+                    reached = self._within(leg.target_ned_m, pos, self.acc_rad_m)
             else:
                 radius = self._acceptance_radius(item)
                 reached = self._within(leg.target_ned_m, pos, radius) and (self.flavour == "px4" or leg_done)
@@ -201,6 +207,7 @@ class MissionNavigation:
 
     def _land_tick(self, item: MissionItem, t_s: float, pos: np.ndarray, leg_done: bool) -> bool:
         if self._land_phase == 0:
+            assert self._leg is not None  # _start_nav started the land item's leg
             if (
                 leg_done
                 and math.hypot(*(self._leg.target_ned_m[:2] - pos[:2])) <= max(self.acc_rad_m, 1.0)
