@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 
 from mavshared.mavlink import common as mavlink
+from sitl.tools.camera_state import CameraState
 
 #: the camera protocol's messages (common.xml)
 MSG_CAMERA_INFORMATION, MSG_CAMERA_SETTINGS, MSG_STORAGE_INFORMATION = 259, 260, 261
@@ -60,7 +61,7 @@ class _Cmd:
         )
 
 
-class CameraCommands:
+class CameraCommands(CameraState):
     """MavlinkCamera's command handling: its state is the camera's attributes."""
 
     # ------------------------------------------------------------------------------------------ commands
@@ -107,7 +108,7 @@ class CameraCommands:
                 if total == 1:
                     self._last_single_seq = (seq, self._time_ms())
                 self._capture()
-                self._schedule.start(self._vehicle_ms / 1000.0, seq, interval_s, total)
+                self._schedule.start(self._time_ms() / 1000.0, seq, interval_s, total)
         elif c == CMD_IMAGE_STOP:
             self._schedule.stop()
             self._ack(cmd, mavlink.MAV_RESULT_ACCEPTED)

@@ -16,6 +16,7 @@ from sitl.tools.camera_commands import (
     MSG_STORAGE_INFORMATION,
 )
 from sitl.tools.camera_fix import Image
+from sitl.tools.camera_state import CameraState
 
 
 def _text(s: str, n: int) -> list[int]:
@@ -24,7 +25,7 @@ def _text(s: str, n: int) -> list[int]:
     return list(b) + [0] * (n - len(b))
 
 
-class CameraMessages:
+class CameraMessages(CameraState):
     """MavlinkCamera's messages: its state is the camera's attributes."""
 
     def _message(self, msg_id: int, index: float) -> Any:

@@ -307,14 +307,14 @@ class MavlinkCamera(CameraMessages, CameraCommands):
     # ------------------------------------------------------------------------------------------ images
     def _current_fix(self) -> VehicleFix:
         p = self._pos
-        q = self._quat or (1.0, 0.0, 0.0, 0.0)
+        qw, qx, qy, qz = self._quat or (1.0, 0.0, 0.0, 0.0)
         fix = VehicleFix(
             int(p.time_boot_ms),
             p.lat / 1e7,
             p.lon / 1e7,
             p.alt / 1000.0,
             p.relative_alt / 1000.0,
-            tuple(float(c) for c in q),
+            (float(qw), float(qx), float(qy), float(qz)),
         )
         return propagate_fix(fix, (p.vx / 100.0, p.vy / 100.0, p.vz / 100.0), int(self._vehicle_ms or p.time_boot_ms))
 
