@@ -60,7 +60,9 @@ class VehicleController(Protocol):
     """What `Simulator` asks of a flight controller. `s` is the state list of `sitl.vehicle.dynamics.VehicleState.to_list`
     (NED position, velocity, quaternion wxyz, FRD body rates, rotor thrusts) as the estimator gives it."""
 
-    attitude_target: AttitudeTarget
+    @property
+    def attitude_target(self) -> AttitudeTarget:
+        """What ATTITUDE_TARGET reports: the controller's attitude, body-rate and thrust setpoint."""
 
     def update(self, s: list[float], sp: Setpoint) -> list[float]:
         """Four rotor thrust commands (N, motor order of `QuadrotorParams.mixer_matrix`) for setpoint `sp`."""
@@ -337,7 +339,7 @@ class Simulator:
                 ctrl.reset_integrator()
             self._k += 1
             t = self._t0_s + self._k * dt
-            if log_every and self._k % log_every == 0:
+            if log is not None and self._k % log_every == 0:
                 log.append(t, s)
         self._s = s
         self.t_s = t

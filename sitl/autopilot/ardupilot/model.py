@@ -37,6 +37,7 @@ import numpy as np
 
 from mavshared.frames import wrap_pi
 from sitl.autopilot.ardupilot.frame import plus_frame_params
+from sitl.autopilot.ardupilot.loop_state import ArduCopterLoopState
 from sitl.autopilot.ardupilot.shaping import (
     LowPass2p,
     RatePid,
@@ -57,7 +58,7 @@ from sitl.vehicle.simulator import AutopilotModel
 LOOP_RATE_HZ = 400.0
 
 
-class ArduCopterController:
+class ArduCopterController(ArduCopterLoopState):
     """ArduCopter's GUIDED position-control path (module docstring), a `sitl.vehicle.simulator.VehicleController`.
 
     Internally NED metres like the rest of the SITL; ArduCopter's parameters are read in its own units (cm, cm/s,
@@ -85,24 +86,6 @@ class ArduCopterController:
     def bind_params(self, params: dict) -> None:
         """The autopilot's live parameter table (name -> value, ArduCopter units); read at every loop."""
         self._p = params
-
-    def reset(self) -> None:
-        self._sp_obj = None
-        self._tgt = None  # GUIDED target [pn, pe, pd, vn, ve, vd, an, ae, ad]
-        self._des = None  # shaped desired [pn, pe, pd, vn, ve, vd, an, ae, ad]
-        self._yaw_tgt, self._yaw_rate_tgt = None, 0.0
-        self._vel_err = None  # PSC_VELXY error, filtered (FLTE)
-        self._vel_d, self._vel_i = [0.0, 0.0], [0.0, 0.0]
-        self._velz_err, self._velz_i = None, 0.0
-        self._accz_err, self._accz_i = None, 0.0
-        self._acc_meas_up, self._vd_prev, self._thr_filt = 0.0, None, None
-        self._att = None  # attitude target: roll, pitch, yaw (rad) and their euler rates
-        self._att_rate = [0.0, 0.0, 0.0]
-        for pid in self._rate:
-            pid.reset()
-        for f in self._gyro_f:
-            f.primed = False
-        self._target = ((1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0)
 
     def reset_integrator(self) -> None:
         """On the ground: ArduCopter relaxes its integrators while landed (``relax_*_controllers``)."""
@@ -178,13 +161,17 @@ class ArduCopterController:
         if sp is not self._sp_obj:
             self._sp_obj = sp
             self._take_setpoint(s, sp)
+        # the first loop in GUIDED (above) set the desired trajectory, the attitude target, the previous down velocity
+        # and the yaw target; the first setpoint, the target
+        assert self._tgt is not None and self._att is not None and self._vd_prev is not None
+        assert self._yaw_tgt is not None
         tgt = self._tgt
         des = self._des
         # 1. the target moves on by its own velocity and acceleration (input_pos_vel_accel_*: update_pos_vel_accel)
         for i in range(3):
             tgt[i] += tgt[3 + i] * dt + 0.5 * tgt[6 + i] * dt * dt
             tgt[3 + i] += tgt[6 + i] * dt
-        self._yaw_tgt = wrap_pi(self._yaw_tgt + self._yaw_rate_tgt * dt)  # AutoYaw ANGLE_RATE
+        self._yaw_tgt = float(wrap_pi(self._yaw_tgt + self._yaw_rate_tgt * dt))  # AutoYaw ANGLE_RATE
         # 2. the desired trajectory: advance, then shape toward the target (input_pos_vel_accel_xy / _z)
         for i in range(3):
             des[i] += des[3 + i] * dt + 0.5 * des[6 + i] * dt * dt
@@ -301,13 +288,14 @@ class ArduCopterController:
         acc_rp = (math.radians(p["ATC_ACCEL_R_MAX"] * 0.01), math.radians(p["ATC_ACCEL_P_MAX"] * 0.01))
         acc_y = math.radians(p["ATC_ACCEL_Y_MAX"] * 0.01)
         for i, cmd in ((0, roll_cmd), (1, pitch_cmd)):
-            att_rate[i] = input_shaping_angle(wrap_pi(cmd - att[i]), tc, acc_rp[i], att_rate[i], 0.0, 0.0, dt)
+            att_rate[i] = input_shaping_angle(float(wrap_pi(cmd - att[i])), tc, acc_rp[i], att_rate[i], 0.0, 0.0, dt)
         slew_y = math.radians(p["ATC_SLEW_YAW"] * 0.01)
         yr_ff = min(max(self._yaw_rate_tgt, -slew_y), slew_y)
-        att_rate[2] = input_shaping_angle(wrap_pi(self._yaw_tgt - att[2]), tc, acc_y, att_rate[2], yr_ff, 0.0, dt)
+        yaw_err_rad = float(wrap_pi(self._yaw_tgt - att[2]))
+        att_rate[2] = input_shaping_angle(yaw_err_rad, tc, acc_y, att_rate[2], yr_ff, 0.0, dt)
         for i in range(3):
             att[i] += att_rate[i] * dt
-        att[2] = wrap_pi(att[2])
+        att[2] = float(wrap_pi(att[2]))
         # angle boost (get_throttle_boosted) and the motors' throttle filter (POSCONTROL_THROTTLE_CUTOFF_FREQ_HZ)
         cos_tilt_tgt = math.cos(att[0]) * math.cos(att[1])
         if p["ATC_ANGLE_BOOST"] > 0.0:

@@ -266,6 +266,7 @@ class Px4Controller:
 
     def _attitude_rate_step(self, s: list[float]) -> tuple[float, float, float]:
         """AttitudeControl::update then RateControl::update; returns the normalised torque setpoint."""
+        assert self._att_gains is not None  # the position step, due at the first update after reset, sets them
         yw, roll_p, pitch_p, yaw_p, rmax, rate_pid, fc_g, fc_d = self._att_gains
         dt = self.dt_s
         q = (s[6], s[7], s[8], s[9])
