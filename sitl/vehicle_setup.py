@@ -82,13 +82,11 @@ def make_simulator(
     if fidelity == "autopilot":
         return make_autopilot_simulator(config_path, seed, truth_log, wind_path, flavour)
 
+    from sitl.vehicle.config import DEFAULT_CONFIG_PATH
+
     log = TruthLog(every_n_steps=5) if truth_log else None
-    try:
-        from sitl.vehicle.config import DEFAULT_CONFIG_PATH, parse_vehicle_config
-    except ImportError:  # pragma: no cover - loader missing
-        parse_vehicle_config, DEFAULT_CONFIG_PATH = None, None
     path = Path(config_path) if config_path is not None else DEFAULT_CONFIG_PATH
-    if parse_vehicle_config is not None and path is not None and (config_path is not None or path.exists()):
+    if config_path is not None or path.exists():
         cfg, home = read_vehicle_yaml(path)
         if wind_path is not None:
             from sitl.vehicle.config import load_wind
@@ -98,8 +96,6 @@ def make_simulator(
         if cfg.controller_rate_hz is None and controller_rate_hz is not None:
             kw["controller_rate_hz"] = controller_rate_hz
         return cfg.make_simulator(**kw), home, None
-    if config_path is not None:
-        raise FileNotFoundError(f"config: {config_path} not found")
     from sitl.vehicle.config import load_wind
     from sitl.vehicle.dynamics import QuadrotorParams
 
