@@ -20,6 +20,7 @@ import signal
 import sys
 import threading
 from pathlib import Path
+from typing import NoReturn
 
 from mavshared.errors import MissionError
 
@@ -27,7 +28,7 @@ EXIT_USAGE = 2
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2 (argparse prints usage too; keep just the cause)
+    def error(self, message: str) -> NoReturn:  # one line, exit 2 (argparse prints usage too; keep just the cause)
         print(f"sitl: {message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
 

@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from sitl.autopilot.core import Autopilot, AutopilotConfig
+from sitl.autopilot.external_control import ExternalTarget
 from sitl.link.endpoint import MavlinkEndpoint
 from sitl.vehicle_setup import DEFAULT_HOME, make_simulator
 
@@ -113,20 +114,20 @@ class SitlServer:
             params = {**self.model.param_defaults, **(params or {})}
         if home is None:  # argument > config file's home: block > the recordings' home
             home = config_home or DEFAULT_HOME
-        home = tuple(float(v) for v in home)
-        if len(home) != 3 or not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
-            raise ValueError(f"home: {home} is not (lat -90..90, lon -180..180, alt)")
+        home_lla = tuple(float(v) for v in home)  # lat deg, lon deg, alt m AMSL
+        if len(home_lla) != 3 or not (-90 <= home_lla[0] <= 90 and -180 <= home_lla[1] <= 180):
+            raise ValueError(f"home: {home_lla} is not (lat -90..90, lon -180..180, alt)")
         self.flavour = autopilot
         self.speedup = float(speedup)
         self.out = out
-        self.home = home
+        self.home = home_lla
         self.bind_port = bind_port
         self._signing_key = signing_key
         self.ap_config = AutopilotConfig(
             flavour=autopilot,
-            home_lat_deg=home[0],
-            home_lon_deg=home[1],
-            home_alt_m=home[2],
+            home_lat_deg=home_lla[0],
+            home_lon_deg=home_lla[1],
+            home_alt_m=home_lla[2],
             ekf_ready_delay_s=ekf_ready_delay_s,
             offboard_min_stream_s=offboard_min_stream_s,
             rates_hz=rates_hz,
@@ -145,7 +146,7 @@ class SitlServer:
         self.sim_elapsed_s = 0.0
         self.lag_resets = 0
         self.client_waits = 0  # times the clock held for a late client (_wait_for_late_client)
-        self._waited_for = None
+        self._waited_for: ExternalTarget | None = None  # the late setpoint the clock last held for
         self.loop_hist = LoopHistogram()
 
     # ------------------------------------------------------------------------------------------ lifecycle
@@ -220,6 +221,7 @@ class SitlServer:
 
     # ------------------------------------------------------------------------------------------ loop
     def _pump(self) -> None:
+        assert self.endpoint is not None and self.autopilot is not None  # start() makes both before the loop
         for msg in self.endpoint.poll():
             self.autopilot.handle(msg)
 
@@ -227,6 +229,7 @@ class SitlServer:
         """Hold the clock while the client streaming on it is late, until its next setpoint (at most
         CLIENT_WAIT_WALL_S, once per setpoint: then the stream is taken as stopped). True if it held."""
         ap, ep = self.autopilot, self.endpoint
+        assert ap is not None and ep is not None  # start() makes both before the loop
         late = ap.late_client_setpoint()
         if late is None or late is self._waited_for:
             return False
@@ -250,6 +253,7 @@ class SitlServer:
 
     def _loop(self) -> None:
         ap, sim, ep = self.autopilot, self.sim, self.endpoint
+        assert ap is not None and ep is not None  # start() makes both before the loop
         n, dt = self._steps_per_chunk, self.control_period_s
         k = self.speedup
         paced = math.isfinite(k)

@@ -188,6 +188,7 @@ class MavlinkEndpoint:
             return
         if self.url.kind == "tcpin":
             for key, peer in list(self._peers.items()):
+                assert peer.sock is not None  # a TCP peer has its connection
                 try:
                     peer.sock.sendall(buf)
                 except OSError:
@@ -227,6 +228,7 @@ class MavlinkEndpoint:
         if self.url.kind == "tcpin":
             self._accept()
             for key, peer in list(self._peers.items()):
+                assert peer.sock is not None  # a TCP peer has its connection
                 while True:
                     try:
                         data = peer.sock.recv(_MAX_DATAGRAM)
@@ -249,14 +251,14 @@ class MavlinkEndpoint:
                 continue  # ICMP unreachable from an earlier sendto (Linux reports it here)
             except OSError:
                 break
-            peer = self._peers.get(addr)
-            if peer is None:
+            sender = self._peers.get(addr)
+            if sender is None:
                 with self._lock:
                     if len(self._peers) >= MAX_UDP_PEERS:
                         del self._peers[min(self._peers, key=lambda a: self._peers[a].last_rx)]
-                    peer = self._peers[addr] = _Peer(self.dialect, addr, signing=self.signing)
-            out.extend(self._parse(peer, data))
-            peer.last_rx = self.packets_in
+                    sender = self._peers[addr] = _Peer(self.dialect, addr, signing=self.signing)
+            out.extend(self._parse(sender, data))
+            sender.last_rx = self.packets_in
         return out
 
     def _parse(self, peer: _Peer, data: bytes) -> list[Any]:
@@ -284,6 +286,7 @@ class MavlinkEndpoint:
         return good
 
     def _accept(self) -> None:
+        assert self._listen is not None  # tcpin: the endpoint listens
         while True:
             try:
                 conn, addr = self._listen.accept()

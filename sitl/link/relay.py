@@ -269,7 +269,7 @@ def mavlink_frames(buf: bytes) -> tuple[list[bytes], bytes]:
     """Whole MAVLink frames at the start of `buf` and the rest (an incomplete frame). MAVLink 2: 0xFD, payload
     length, incompat flags (bit 0: signed, +13 bytes), 10-byte header + payload + 2 CRC; MAVLink 1: 0xFE, 6 + payload
     + 2 (mavlink.io/en/guide/serialization.html). Bytes before a start marker are dropped (line noise)."""
-    frames = []
+    frames: list[bytes] = []
     i = 0
     while True:
         j1, j2 = buf.find(b"\xfd", i), buf.find(b"\xfe", i)

@@ -341,7 +341,7 @@ class Fuzzer:
         sig = bytes(self.rng.randrange(256) for _ in range(13))
         return body + struct.pack("<H", crc.crc) + sig
 
-    def _crc_extra_of(self, buf: bytes) -> int:
+    def _crc_extra_of(self, buf: bytes | bytearray) -> int:
         msgid = buf[7] | buf[8] << 8 | buf[9] << 16
         cls = self.dialect.mavlink_map.get(msgid)
         return cls.crc_extra if cls is not None else 0

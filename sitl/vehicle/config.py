@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -20,6 +20,9 @@ from mavshared.yaml_config import read_yaml, validate
 from sitl.vehicle.controller import ControllerGains
 from sitl.vehicle.dynamics import QuadrotorParams
 from sitl.vehicle.wind import WindParams
+
+if TYPE_CHECKING:
+    from sitl.vehicle.simulator import Simulator
 
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parents[2] / "configs" / "quadrotor.yaml"
 
@@ -97,7 +100,7 @@ class VehicleConfig:
     rate_hz: float = 500.0
     controller_rate_hz: float | None = None
 
-    def make_simulator(self, **kw):
+    def make_simulator(self, **kw: Any) -> Simulator:
         """A `Simulator` with this config (keyword arguments override, e.g. seed=, wind=)."""
         from sitl.vehicle.simulator import Simulator
 
@@ -110,8 +113,8 @@ class VehicleConfig:
 
 def _wind_params(w: _Wind) -> WindParams:
     return WindParams(
-        steady_ned_m_s=tuple(w.steady_ned_m_s),
-        gust_std_ned_m_s=tuple(w.gust_std_ned_m_s),
+        steady_ned_m_s=w.steady_ned_m_s,
+        gust_std_ned_m_s=w.gust_std_ned_m_s,
         gust_length_scale_m=w.gust_length_scale_m,
         seed=w.seed,
     )
@@ -122,12 +125,12 @@ def parse_vehicle_config(data: Any, source: str = "<config>") -> VehicleConfig:
     v, c = cfg.vehicle, cfg.controller
     params = QuadrotorParams(
         mass_kg=v.mass_kg,
-        inertia_kg_m2=tuple(v.inertia_kg_m2),
+        inertia_kg_m2=v.inertia_kg_m2,
         arm_length_m=v.arm_length_m,
         max_thrust_per_rotor_n=v.max_thrust_per_rotor_n,
         yaw_torque_coeff_m=v.yaw_torque_coeff_m,
         motor_time_constant_s=v.motor_time_constant_s,
-        drag_coeff_frd_n_per_m_s=tuple(v.drag_coeff_frd_n_per_m_s),
+        drag_coeff_frd_n_per_m_s=v.drag_coeff_frd_n_per_m_s,
         max_tilt_rad=math.radians(v.max_tilt_deg),
         idle_thrust_fraction=v.idle_thrust_fraction,
     )
