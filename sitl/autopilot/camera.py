@@ -119,7 +119,7 @@ class _Px4CameraCommands:
     becomes DO_DIGICAM_CONTROL (param5 shoot = 1) for the camera component, a sequence goes to it as
     IMAGE_START_CAPTURE, a stop as IMAGE_STOP_CAPTURE. Each command is sent on the link (real PX4 sends it on all
     links) and handed to the attached camera, which answers and takes the picture; without one nothing is taken (bare
-    PX4). Same interface as sitl.autopilot.camera_trigger.CameraTrigger for the mission executor."""
+    PX4). A sitl.autopilot.camera_trigger.CameraDriver for the mission executor, as CameraTrigger is."""
 
     report = "component"
     capturing = False

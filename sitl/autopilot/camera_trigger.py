@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -96,6 +96,27 @@ class CaptureSchedule:
 
 
 REPORTS = ("image", "feedback", None)
+
+
+class CameraDriver(Protocol):
+    """What a mission executor asks of the vehicle's camera: a CameraTrigger, or the PX4 flavour's camera commands
+    to its MAVLink camera component (sitl/autopilot/camera.py). ``images_captured``: (t_s, seq, lat, lon, alt AMSL)."""
+
+    images_captured: list[tuple[float, int, float, float, float]]
+
+    @property
+    def report(self) -> str | None: ...
+
+    @property
+    def capturing(self) -> bool: ...
+
+    def capture(self, t_s: float, seq: int, pos_ned_m: np.ndarray, quat_wxyz: Any) -> None: ...
+
+    def start(self, t_s: float, seq: int, interval_s: float, total: int, pos_ned_m: Any, quat_wxyz: Any) -> None: ...
+
+    def stop(self) -> None: ...
+
+    def tick(self, t_s: float, pos_ned_m: Any, quat_wxyz: Any) -> None: ...
 
 
 class CameraTrigger:

@@ -42,7 +42,7 @@ import numpy as np
 from mavshared import mission_item as mi
 from mavshared.frames import LocalTangentPlane, wrap_pi
 from mavshared.mission_item import MissionItem
-from sitl.autopilot.camera_trigger import CameraTrigger
+from sitl.autopilot.camera_trigger import CameraDriver, CameraTrigger
 from sitl.autopilot.param_table import default_values
 from sitl.link.statustext import SEV_INFO, StatusTextSender
 from sitl.mission.camera import GimbalState, MissionCamera
@@ -71,7 +71,7 @@ class MissionExecutor(MissionCamera, MissionNavigation):
         params: dict | None = None,
         start_seq: int | None = None,
         origin: tuple[float, float, float] | None = None,
-        camera: CameraTrigger | None = None,
+        camera: CameraDriver | None = None,
         statustext: Callable[[str, int], None] | None = None,
     ):
         f = flavour.lower()

@@ -12,7 +12,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from mavshared.mission_item import MissionItem
-    from sitl.autopilot.camera_trigger import CameraTrigger
+    from sitl.autopilot.camera_trigger import CameraDriver
     from sitl.mission.camera import GimbalState
     from sitl.mission.legs import Leg
 
@@ -57,7 +57,7 @@ class MissionExecutorState:
     _pending_condition_yaw: float | None
     _repeat_reached: tuple[int, float, int] | None  # (seq, next_t, remaining)
     # the camera and the gimbal
-    camera: CameraTrigger
+    camera: CameraDriver  # the vehicle's (shared with its commands), else the executor's own CameraTrigger
     _owns_camera: bool
     gimbal: GimbalState
     roi_ned_m: np.ndarray | None

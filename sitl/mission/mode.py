@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from mavshared.mission_item import MissionItem
 from sitl.autopilot.commands import CommandArgs, finite_or
 from sitl.autopilot.flight_modes import BEHAVIOUR
 from sitl.autopilot.mavlink_enums import (
@@ -46,7 +47,7 @@ class MissionMode(AutopilotState):
             ex.set_current(int(seq))
 
     @property
-    def mission_items(self) -> list:
+    def mission_items(self) -> list[MissionItem]:
         return list(self._mission_server.mission) if self._mission_server is not None else []
 
     def _mission_has_nav_items(self) -> bool:
@@ -55,7 +56,7 @@ class MissionMode(AutopilotState):
             items = items[1:]  # ArduPilot seq 0 is home
         return len(items) > 0
 
-    def _make_executor(self):
+    def _make_executor(self) -> MissionExecutor:
         """MissionExecutor (sitl/mission/executor.py) for the stored mission, starting at the mission server's current
         item, with this autopilot's speed/acceptance parameters."""
         start = getattr(self._mission_server, "current_seq", None)
