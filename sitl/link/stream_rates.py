@@ -3,6 +3,8 @@ REQUEST_DATA_STREAM groups, and the identity and sensor flags each sends, as the
 
 from __future__ import annotations
 
+from mavshared.mavlink import ardupilotmega
+
 # Rates in Hz of SIMULATED time. PX4 flavour: close to the PX4 SITL recording (onboard link, 14540).
 PX4_DEFAULT_RATES_HZ: dict[str, float] = {
     "HEARTBEAT": 1.0,
@@ -28,27 +30,31 @@ PX4_DEFAULT_RATES_HZ: dict[str, float] = {
 AP_DEFAULT_RATES_HZ: dict[str, float] = {"HEARTBEAT": 1.0}
 
 
+#: the streamed messages' ids, from pymavlink's generated dialect (the one both flavours speak)
 MSG_IDS: dict[str, int] = {
-    "HEARTBEAT": 0,
-    "SYS_STATUS": 1,
-    "SYSTEM_TIME": 2,
-    "GPS_RAW_INT": 24,
-    "ATTITUDE": 30,
-    "ATTITUDE_QUATERNION": 31,
-    "LOCAL_POSITION_NED": 32,
-    "GLOBAL_POSITION_INT": 33,
-    "MISSION_CURRENT": 42,
-    "NAV_CONTROLLER_OUTPUT": 62,
-    "VFR_HUD": 74,
-    "ATTITUDE_TARGET": 83,
-    "POSITION_TARGET_LOCAL_NED": 85,
-    "BATTERY_STATUS": 147,
-    "AUTOPILOT_VERSION": 148,
-    "EKF_STATUS_REPORT": 193,
-    "HOME_POSITION": 242,
-    "EXTENDED_SYS_STATE": 245,
-    "GPS_GLOBAL_ORIGIN": 49,
-    "ALTITUDE": 141,
+    name: getattr(ardupilotmega, f"MAVLINK_MSG_ID_{name}")
+    for name in (
+        "HEARTBEAT",
+        "SYS_STATUS",
+        "SYSTEM_TIME",
+        "GPS_RAW_INT",
+        "ATTITUDE",
+        "ATTITUDE_QUATERNION",
+        "LOCAL_POSITION_NED",
+        "GLOBAL_POSITION_INT",
+        "MISSION_CURRENT",
+        "NAV_CONTROLLER_OUTPUT",
+        "VFR_HUD",
+        "ATTITUDE_TARGET",
+        "POSITION_TARGET_LOCAL_NED",
+        "BATTERY_STATUS",
+        "AUTOPILOT_VERSION",
+        "EKF_STATUS_REPORT",
+        "HOME_POSITION",
+        "EXTENDED_SYS_STATE",
+        "GPS_GLOBAL_ORIGIN",
+        "ALTITUDE",
+    )
 }
 
 
