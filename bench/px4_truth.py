@@ -173,6 +173,7 @@ def fly(plan: Path, out: Path, speed: float) -> dict:
                     "--json",
                     "--log",
                     str(out / "real.jsonl"),
+                    "--no-camera",
                 ],
                 capture_output=True,
                 text=True,

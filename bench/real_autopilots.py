@@ -152,6 +152,8 @@ def run(
                     return res
             log = work / f"{flavour}-{mode}{tag}.jsonl"
             argv = ["fly", str(plan), "--json", "--log", str(log)] + (["--mode", "auto"] if mode == "auto" else [])
+            if cam is None and "CAM1_TYPE" not in (params or {}):
+                argv.append("--no-camera")
             if mode == "offboard" and gains is not None:
                 for flag, g in zip(("--position-feedback", "--position-offset", "--yaw-feedback"), gains):
                     argv += [flag, f"{g:g}"]

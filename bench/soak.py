@@ -26,7 +26,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
-from mission.flight.session.sitl_process import SitlProcess, project_env
+from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS, SitlProcess, project_env
 from mission.flight.stream.setpoints import takeoff_ground_lla
 from mission.planning.plan_io import load_plan
 from sitl.server import LoopHistogram
@@ -93,7 +93,13 @@ def main() -> int:
     stats = work / "stats.json"
     load0, t0 = os.getloadavg(), time.monotonic()
     flights = []
-    with SitlProcess(args.autopilot, args.speedup, takeoff_ground_lla(load_plan(plan_dir)), stats=stats) as sitl:
+    with SitlProcess(
+        args.autopilot,
+        args.speedup,
+        takeoff_ground_lla(load_plan(plan_dir)),
+        stats=stats,
+        params=SITL_CAMERA_PARAMS.get(args.autopilot),  # the vehicle's camera, as a crew sets it up
+    ) as sitl:
         sampler = Sampler(stats)
         sampler.start()
         while not sampler.samples or sampler.samples[-1]["sim_time_s"] < args.sim_minutes * 60.0:

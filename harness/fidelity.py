@@ -144,7 +144,8 @@ def fly_real(plan_dir: Path, flavour: str, speed: float, *, log: Path | None = N
 
     home = takeoff_ground_lla(load_plan(plan_dir))
     with RealAutopilot(flavour, speed=speed, home=home) as ap:
-        argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", ap.url, "--json"] + (
+        # default parameters: no camera (CAM1_TYPE 0, no MAVLink camera), so no image is asked for or judged
+        argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", ap.url, "--json", "--no-camera"] + (
             ["--log", str(log)] if log else []
         )
         return _report(ap.ns.run(argv, capture_output=True, text=True, cwd=REPO, env=project_env(), timeout=timeout_s))

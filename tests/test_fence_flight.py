@@ -165,7 +165,9 @@ def test_mission_fly_refuses_a_trajectory_outside_the_vehicles_fence(flavour, ta
     plan, plan_dir = short_plan
     log = tmp_path / "f.jsonl"
     with _vehicle_with_fence(flavour, target, plan, _shifted_fence) as (url, run, _):
-        r = run([sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", url, "--log", str(log)])
+        r = run(
+            [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", url, "--log", str(log), "--no-camera"]
+        )
     assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
     err = r.stderr.strip().splitlines()
     assert "Traceback" not in r.stderr and [e for e in err if e.startswith("mission: error")] == err[-1:], r.stderr
@@ -190,7 +192,9 @@ def test_a_setpoint_outside_the_fence_is_never_sent(short_plan, tmp_path):
     plan, plan_dir = short_plan
     log = tmp_path / "f.jsonl"
     with _vehicle_with_fence("px4", "builtin", plan, _tight_fence) as (url, run, fence_items):
-        r = run([sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", url, "--log", str(log)])
+        r = run(
+            [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", url, "--log", str(log), "--no-camera"]
+        )
     assert r.returncode == 1, (r.returncode, r.stderr[-2000:])
     last = r.stderr.strip().splitlines()[-1]
     assert "is outside the vehicle's fence: not sent, stream stopped; the vehicle was commanded to hold" in last, last

@@ -117,6 +117,7 @@ def test_arducopter_signed_on_serial1_refuses_unsigned_senders(tmp_path):
             f"{REAL_SPEED:g}",
             "--log",
             str(tmp_path / "flight.jsonl"),
+            "--no-camera",
         )
         rep = json_out(r)
         assert rep["autopilot"] == "ardupilot" and rep["tracking"]["samples"] > 100

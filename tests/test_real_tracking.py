@@ -46,7 +46,18 @@ def _fly_real(flavour: str, plan, log) -> dict:
         if flavour == "px4":  # ArduCopter boots only once its first TCP client (us) connects
             wait_heartbeat(ap)
         return json_out(
-            mission_cli(ap, "fly", str(plan), "--json", "--log", str(log), "--speedup", str(REAL_SPEED), timeout_s=400)
+            mission_cli(
+                ap,
+                "fly",
+                str(plan),
+                "--json",
+                "--log",
+                str(log),
+                "--speedup",
+                str(REAL_SPEED),
+                "--no-camera",
+                timeout_s=400,
+            )
         )
 
 

@@ -179,6 +179,7 @@ def cmd_fly(args) -> int:
         end=args.end,
         speedup_hint=speedup,
         capture=True,
+        require_camera=not args.no_camera,
         max_home_offset_m=args.max_home_offset,
         quiet_streams=SITL_QUIET_STREAMS if args.sitl else (),
         position_feedback_gain_per_s=args.position_feedback,
@@ -319,6 +320,12 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         metavar="K",
         help="offboard: add K (yaw setpoint - yaw estimate) to the yaw rate sent, K in 1/s, 0..5, 0 = off "
         "(default 2; docs/flight.md, 'Position and heading feedback')",
+    )
+    f.add_argument(
+        "--no-camera",
+        action="store_true",
+        help="fly without images: no capture asked for, none judged (default: before arming, check that the "
+        "vehicle will take them and refuse in one line if not; docs/field_guide.md, 'Camera')",
     )
     f.add_argument("--json", action="store_true", help="print the flight report as JSON")
     f.add_argument(

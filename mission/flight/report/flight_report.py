@@ -11,7 +11,7 @@ import numpy as np
 from mavshared.frames import geodetic_to_enu, yaw_ned_to_enu
 from mavshared.geometry import point_to_polyline_distance
 from mission.flight.items.build import VIEWPOINT_ACCEPTANCE_M  # NAV_WAYPOINT param2 at the viewpoints
-from mission.flight.report.flightlog import FlightLog
+from mission.flight.report.flightlog import NO_CAMERA, FlightLog
 from mission.flight.report.tracking import (
     TrackingErrors,
     ViewpointResult,
@@ -174,7 +174,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
         float(plan.after_metrics.length_m),
         len(captures),
         vps,
-        violations(plan, t_pos, pos_enu, raw, vps, airborne, closest),
+        violations(plan, t_pos, pos_enu, raw, vps, airborne, closest, images_asked=log.meta.get("camera") != NO_CAMERA),
         None if closest is None else closest[0],
     )
 
@@ -316,7 +316,9 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         None,
         len(captures),
         vps,
-        violations(plan, t_pos, pos_enu, None, vps, airborne, closest),
+        violations(
+            plan, t_pos, pos_enu, None, vps, airborne, closest, images_asked=log.meta.get("camera") != NO_CAMERA
+        ),
         None if closest is None else closest[0],
     )
 

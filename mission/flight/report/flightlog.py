@@ -4,7 +4,8 @@ One JSON object per line (JSONL), flushed as it goes, so a crash, a lost link or
 the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since boot, s, from the message's
 ``time_boot_ms``/``time_usec``, or the clock estimate for messages without one). Kinds:
 
-- ``meta``: flavour, connection, plan summary, home (lat/lon/alt and local NED), home ENU about the site;
+- ``meta``: flavour, connection, plan summary, home (lat/lon/alt and local NED), home ENU about the site, ``camera``
+  (how the images are taken: the pre-flight check, mission/flight/session/camera_check.py);
 - ``pos``: LOCAL_POSITION_NED (``p`` NED m, ``v`` NED m/s); ``att``: ATTITUDE (``rpy`` rad, NED yaw);
 - ``gpos``: GLOBAL_POSITION_INT (``lla`` deg, deg, m AMSL; ``rel`` m above home);
 - ``cam``: CAMERA_IMAGE_CAPTURED (``lla``, ``rel``, ``idx`` image index, ``ok``; ``recovered`` 1 for one asked for
@@ -37,6 +38,9 @@ FLUSH_PERIOD_S = 0.1
 _BULK_KINDS = frozenset({"pos", "att", "gpos", "sp"})
 #: latitude/longitude in degrees keep 8 decimals (1 mm); everything else 5 (10 um, 10 urad)
 _LATLON_KEYS = frozenset({"lla", "lat_deg", "lon_deg", "home"})
+
+#: the meta ``camera`` of a flight flown with --no-camera: no image asked for, none judged
+NO_CAMERA = "none (--no-camera)"
 
 
 def _round(v: Any, nd: int = 5) -> Any:

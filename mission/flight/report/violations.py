@@ -49,10 +49,12 @@ def violations(
     viewpoints: list[ViewpointResult],
     airborne: np.ndarray,
     closest: tuple[float, float] | None,
+    images_asked: bool = True,
 ) -> list[str]:
     """What went outside the plan's promises, one line each: the flown track closer to the crane than the safety
     margin less the corridor's half-width, a tracking error beyond that half-width, a speed over the vehicle's limit
-    (the ground speed in AUTO, ``tracking`` None), a viewpoint missed or without its image.
+    (the ground speed in AUTO, ``tracking`` None), a viewpoint missed or without its image (unless no image was asked
+    for: ``images_asked`` False, a flight with --no-camera).
 
     The safety margin is the clearance the plan keeps its trajectory at (``planning.safety_margin_m``: airframe plus
     an allowance for GNSS and tracking error, configs/portal_crane.yaml), and the vehicle may fly up to the
@@ -88,6 +90,6 @@ def violations(
     if missed:
         out.append(f"viewpoint(s) missed: {', '.join(missed)}")
     no_image = [vp.name for vp in viewpoints if vp.capture_source in ("none", "telemetry")]
-    if no_image:
+    if no_image and images_asked:
         out.append(f"no confirmed image at: {', '.join(no_image)}")
     return out

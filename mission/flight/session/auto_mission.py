@@ -12,6 +12,7 @@ import numpy as np
 from mavshared.errors import MissionError
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.autopilot_modes import MAV_RESULT_ACCEPTED, RESULT_NAMES
+from mission.flight.session.camera_check import check_camera
 from mission.flight.session.flight_options import FlightOptions, FlightResult
 from mission.flight.session.link import FLAVOUR_PX4, Link, mavlink
 from mission.flight.session.session import VehicleSession, start_session
@@ -59,6 +60,8 @@ def _fly_mission(
         capture_seqs=mission_set.capture_seqs,
         n_items=len(mission_set.mission),
     )
+    # before anything arms: will the vehicle take the mission's images? (camera_check.py)
+    capture = bool(mission_set.capture_seqs) and check_camera(s, opts.require_camera, True, status, log)
     try:
         # arm in a mode that holds on the ground (PX4 Hold; ArduCopter GUIDED: AUTO is not armable), then start
         s.arm_in("AUTO.LOITER" if px4 else "GUIDED", opts.arm_timeout_s)
@@ -69,7 +72,7 @@ def _fly_mission(
             mission_home=home,
             altitude_anchor_amsl_m=getattr(mission_set, "altitude_anchor_amsl_m", None),
         )
-        if mission_set.capture_seqs:
+        if capture:
             s.note_first_image()
         result = s.command(mavlink.MAV_CMD_MISSION_START, 0, 0)
         if result != MAV_RESULT_ACCEPTED:
@@ -94,7 +97,8 @@ def _fly_mission(
         duration = (s.now() or t_started) - t_started  # MISSION_START to landed and disarmed
         # a CAMERA_IMAGE_CAPTURED lost on the way (real PX4 under load: 2 of 18 forwarded images never
         # came, the camera had taken all 18): asked for again by index, as the camera protocol provides
-        s.recover_images(len(mission_set.capture_seqs))
+        if capture:
+            s.recover_images(len(mission_set.capture_seqs))
         return FlightResult(
             log, s.flavour, None, np.array(home["local_ned_m"]), t_started, duration, True, s.state.images, 0
         )

@@ -21,6 +21,9 @@ class FlightOptions:
     wait_landed: bool = True
     arm_timeout_s: float = 180.0
     capture: bool = True  # MAV_CMD_IMAGE_START_CAPTURE at the middle of every viewpoint hover
+    #: before arming, check that the vehicle will take the images (camera_check.py); False: --no-camera, no image
+    #: asked for or judged
+    require_camera: bool = True
     speedup_hint: float = 1.0
     link_timeout_s: float = 3.0
     link_back_wait_s: float = 10.0  # after a link loss: how long (wall) to watch for it to come back

@@ -29,6 +29,7 @@ from mavshared.errors import MissionError
 from mission.flight.items.fence import FenceRefused, arm_fence_guard, vehicle_fence_items
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.autopilot_modes import MAV_RESULT_ACCEPTED, RESULT_NAMES
+from mission.flight.session.camera_check import check_camera
 from mission.flight.session.flight_options import FlightOptions, FlightResult
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, Link, mavlink
 from mission.flight.session.session import VehicleSession, start_session
@@ -105,6 +106,8 @@ def _fly_offboard(
 
     plan, limits_info = fit_plan_to_vehicle(s, plan, status)  # the vehicle's own limits: re-timed legs, said so
     log.record("meta", s.now(), limits=limits_info)
+    # before anything arms: will the vehicle take the images? (camera_check.py; --no-camera: none asked for)
+    capture = check_camera(s, opts.require_camera, False, status, log) and opts.capture
     table = sample_setpoints(plan, opts.rate_hz)
     vlim = plan.config.vehicle
     s.position_feedback_speed_limit_m_s = vlim.max_speed_m_s  # the feedback never flies faster than the plan may
@@ -185,14 +188,14 @@ def _fly_offboard(
                 HoldSource("end", end.pos_ned_m, end.yaw_ned_rad),
             ]
         )
-        if opts.capture:
+        if capture:
             s.note_first_image()
         t0 = s.switch_stream(chain)
         t_insp = t0 + chain.start_of("inspection")
         log.record("event", s.now(), text="inspection scheduled", t_inspection_s=t_insp)
         captures = (
             []
-            if not opts.capture
+            if not capture
             else [
                 (t_insp + float(t) + plan.config.planning.hold_s / 2, k, vp.name)
                 for k, (t, vp) in enumerate(zip(plan.viewpoint_times_s, plan.viewpoints))
@@ -220,7 +223,7 @@ def _fly_offboard(
 
         s.wait(flown, t_done - (s.now() or 0.0) + 30.0, "the end of the trajectory")
         log.record("event", s.now(), text="inspection flown")
-        if opts.capture:
+        if capture:
             s.recover_images(len(plan.viewpoints))
         if opts.end == "rtl":
             result = s.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)

@@ -61,8 +61,10 @@ class SitlProcess:
         stats: Path | None = None,
         signing_key: bytes | None = None,
         argv_prefix: tuple[str, ...] = (),
+        camera: bool = True,
     ):
-        """``argv_prefix``: run the SITL under it (e.g. ``nice -n -10``)."""
+        """``argv_prefix``: run the SITL under it (e.g. ``nice -n -10``); ``camera`` False: the PX4 flavour without
+        its MAVLink camera component (a bare PX4)."""
         if not (speedup > 0) or not math.isfinite(speedup):
             raise MissionError(f"--speedup: {speedup} must be a finite number > 0", exit_code=2)
         self.port = free_udp_port()
@@ -97,6 +99,8 @@ class SitlProcess:
             self.argv += ["--stats", str(Path(stats).resolve())]
         for name, value in (params or {}).items():
             self.argv += ["--param", f"{name}={value:g}"]
+        if not camera:
+            self.argv.append("--no-camera")
         self.truth_log = truth_log
         self._signing_key = signing_key  # handed over in a private file (--signing-key-file), never in argv
         self._key_dir: tempfile.TemporaryDirectory | None = None
