@@ -679,3 +679,28 @@ def test_offboard_flight_gives_one_image_per_viewpoint(flavour, short_plan, tmp_
     for v in rep["viewpoints"]:  # the image is where the vehicle was: near d_work from its vulnerable point (a
         # loose bound: how well the vehicle holds the viewpoint is the tracking's figure, not the camera's)
         assert abs(v["working_distance_m"] - v["d_work_m"]) < 0.25 * v["d_work_m"], v
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_a_fresh_vehicle_without_a_camera_is_refused_before_it_arms(flavour, short_plan, tmp_path):
+    """The default parameters and no camera (real ArduCopter CAM1_TYPE 0; PX4 without a MAVLink camera):
+    ``mission fly`` refuses in one line naming what to set, and the vehicle never arms (mission/flight/session/
+    camera_check.py)."""
+    from mission.flight.report.flightlog import FlightLog
+
+    _needs(flavour)
+    log = tmp_path / "flight.jsonl"
+    with real.RealAutopilot(flavour, speed=5) as ap:
+        real.wait_heartbeat(ap)
+        r = ap.ns.run(
+            [sys.executable, "-m", "mission", "fly", str(short_plan), "--connect", ap.url, "--log", str(log)],
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+            timeout=240,
+        )
+    err = r.stderr.strip().splitlines()
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert [e for e in err if e.startswith("mission: error")] == err[-1:], r.stderr[-2000:]
+    assert "no camera" in err[-1] and ("CAM1_TYPE" if flavour == "ardupilot" else "MAVLink camera") in err[-1], err
+    assert not any(m["armed"] for m in FlightLog.load(log).of("mode"))
