@@ -87,7 +87,6 @@ def log_vehicle(
     rot = camera_rotation(pos, targets)
     rec.send_columns(f"{path}/camera", indexes=time_columns(t), columns=rr.Transform3D.columns(mat3x3=rot))
     cam = plan.camera
-    math.tan(cam.hfov_rad / 2) / math.tan(cam.vfov_rad / 2)
     # the frustum as lines in the camera's RDF frame (rerun 0.41 draws a Pinhole's image plane as a filled disc
     # that hides the vehicle)
     d = FRUSTUM_LENGTH_M
