@@ -380,6 +380,17 @@ def test_uploaded_mission_flown_in_auto(plan_dir, flavour, tmp_path):
         assert v.reached, v
         assert v.capture_source == ("image" if flavour == "px4" else "feedback")  # as in test_mission_fly_sitl_json
         assert abs(v.working_distance_m - v.d_work_m) <= 0.1 * v.d_work_m, v
+    # reported as offboard flights are: the inspection's duration, the track's distance from the mission's lines
+    print(
+        flavour,
+        "AUTO inspection",
+        rep.inspection_s,
+        "s, off the lines",
+        rep.line_deviation_max_m,
+        rep.line_deviation_rms_m,
+    )
+    assert rep.inspection_s is not None and plan.after.duration_s * 0.5 < rep.inspection_s < plan.after.duration_s * 2
+    assert 0.0 < rep.line_deviation_rms_m <= rep.line_deviation_max_m < plan.config.planning.safety_margin_m
 
 
 def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboard(plan_dir, capsys, tmp_path):

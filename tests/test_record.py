@@ -413,6 +413,13 @@ def test_mission_flight_window_by_mission_current(plan):
     t = np.arange(0.0, 30.0, 1.0)
     mask = inspection_window(plan, log, t, np.zeros((len(t), 3)))
     assert t[mask][0] == 5.0 and t[mask][-1] == 20.0
+    # PX4: DO_CHANGE_SPEED (seq 0) before the take-off (seq 1): the inspection starts at seq 2
+    log = FlightLog.create(None)
+    log.record("meta", 0.0, seq_offset=0, n_items=10, takeoff_seq=1)
+    for t_s, seq in ((1.0, 0), (2.0, 1), (6.0, 2), (18.0, 9)):
+        log.record("cur", t_s, seq=seq)
+    mask = inspection_window(plan, log, t, np.zeros((len(t), 3)))
+    assert t[mask][0] == 6.0 and t[mask][-1] == 18.0
 
 
 def test_recording_colours_labels_and_blueprint(plan, tmp_path):

@@ -209,7 +209,11 @@ def cmd_fly(args) -> int:
         out.update(
             {
                 "mode": args.mode,
-                "inspection_duration_s": round(result.duration_s, 1),
+                # offboard: the trajectory's; AUTO: the inspection proper (end of the take-off item to the start of
+                # the last item, as offboard's), and MISSION_START to landed and disarmed beside it
+                "inspection_duration_s": round(
+                    report.inspection_s if auto and report.inspection_s is not None else result.duration_s, 1
+                ),
                 "autopilot": result.flavour,
                 "wind": bool(args.wind),
                 "speedup": speedup,
@@ -219,6 +223,8 @@ def cmd_fly(args) -> int:
                 "log": str(log_path),
             }
         )
+        if auto:
+            out["mission_duration_s"] = round(result.duration_s, 1)
         if args.sitl:  # which built-in: an ideal-mode figure is not a prediction of a real autopilot's
             out["sitl_fidelity"] = args.sitl_fidelity
         if result.limits is not None:  # the vehicle's limits and the re-timing (mission/flight/stream/limits.py)

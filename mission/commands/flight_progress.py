@@ -89,6 +89,14 @@ def format_tracking(report) -> str:
     lines.append(
         f"flown length {report.flown_length_m:.1f} m{planned}, images captured {report.images_captured}{closest}"
     )
+    if report.inspection_s is not None:  # AUTO
+        dev = (
+            ""
+            if report.line_deviation_max_m is None
+            else f", off the mission's lines max {report.line_deviation_max_m:.2f} m, RMS "
+            f"{report.line_deviation_rms_m:.2f} m"
+        )
+        lines.append(f"inspection {report.inspection_s:.1f} s{dev}")
     lines.append(
         f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source"
     )

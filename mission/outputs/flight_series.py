@@ -12,6 +12,7 @@ import numpy as np
 
 from mavshared.errors import MissionError
 from mavshared.frames import ned_to_enu
+from mission.flight.report.flight_report import mission_inspection_window
 from mission.flight.stream.setpoints import home_enu_of
 from mission.outputs.recording.layout import TIMELINE
 from mission.planning.pipeline import Plan
@@ -75,19 +76,12 @@ def inspection_start_s(log: Any) -> float | None:
 
 
 def inspection_window(plan: Plan, log: Any, t_s: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
-    """Mask of a mission flight's samples from the end of its take-off item to the start of its last item (RTL or
-    LAND), by MISSION_CURRENT: the inspection proper, without take-off, RTL climb and landing, which the plan leaves
-    to the autopilot. Without MISSION_CURRENT records: between the first and last pass within 1 m of the
+    """Mask of a mission flight's samples of the inspection proper (``flight_report.mission_inspection_window``,
+    by MISSION_CURRENT). Without MISSION_CURRENT records: between the first and last pass within 1 m of the
     trajectory's start/end point; all samples if neither is known."""
-    meta = log.meta
-    cur = [(r["t"], int(r["seq"]) - int(meta.get("seq_offset", 0))) for r in log.of("cur") if r.get("t") is not None]
-    n = meta.get("n_items")
-    if cur and n:
-        t0 = next((t for t, s in cur if s >= 1), None)
-        t1 = next((t for t, s in cur if s >= int(n) - 1), None)
-        if t0 is not None:
-            between: np.ndarray = (t_s >= t0) & (t_s <= (t1 if t1 is not None else np.inf))
-            return between
+    window = mission_inspection_window(log, t_s)
+    if window is not None:
+        return window
     near = np.flatnonzero(np.linalg.norm(pos_enu_m - plan.start_enu_m, axis=1) <= 1.0)
     if len(near) < 2:
         return np.ones(len(t_s), dtype=bool)

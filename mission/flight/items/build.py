@@ -152,6 +152,9 @@ class MissionSet:
     #: mission items in AMSL (MAV_FRAME_GLOBAL_INT): their altitude is this + the height above home (PX4, the
     #: vehicle's HOME_POSITION altitude when it was built); None: relative to home (MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
     altitude_anchor_amsl_m: float | None = None
+    #: (N, 3) site ENU m: the straight lines the navigation items fly (home, the climb over it, the start, every
+    #: corrected leg), checked clear of the crane by the safety margin (``check_straight_lines``)
+    checked_lines_enu_m: np.ndarray | None = None
 
 
 class _Items:
@@ -301,7 +304,8 @@ def build_mission(
         m.add(CMD.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     else:
         m.add(CMD.MAV_CMD_NAV_LAND, wp.yaw_unchanged(), np.array([start[0], start[1], home[2]]))
-    check_straight_lines(plan, np.array(flown), "mission")
+    checked_lines = np.array(flown)
+    check_straight_lines(plan, checked_lines, "mission")
     lat, lon, _ = m.lla(home)
     home_lla = (lat, lon, plan.config.site.ground_altitude_amsl_m + float(home[2]))
     return MissionSet(
@@ -313,6 +317,7 @@ def build_mission(
         capture_seqs=capture_seqs,
         cruise_speed_m_s=speed,
         altitude_anchor_amsl_m=anchor,
+        checked_lines_enu_m=checked_lines,
     )
 
 

@@ -44,6 +44,11 @@ class FlightReport:
     viewpoints: list[ViewpointResult]
     violations: list[str] = dataclasses.field(default_factory=list)  # what a reviewer must look at (``violations``)
     closest_to_crane_m: float | None = None  # the airborne track's closest approach to the crane (``closest_approach``)
+    #: AUTO: the inspection proper (end of the take-off item to the start of the last item, by MISSION_CURRENT) and the
+    #: track's distance from the straight lines the items fly (MissionSet.checked_lines_enu_m) over it, max and RMS
+    inspection_s: float | None = None
+    line_deviation_max_m: float | None = None
+    line_deviation_rms_m: float | None = None
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -56,6 +61,9 @@ class FlightReport:
             "flown_length_m",
             "planned_length_m",
             "closest_to_crane_m",
+            "inspection_s",
+            "line_deviation_max_m",
+            "line_deviation_rms_m",
         ):
             if d[k] is not None:
                 d[k] = round(d[k], 4)
@@ -209,6 +217,25 @@ def mission_frame_positions(
     return t, enu
 
 
+def mission_inspection_window(log: FlightLog, t_s: np.ndarray) -> np.ndarray | None:
+    """Mask of a mission flight's samples at ``t_s`` from the end of its take-off item (the item after it current;
+    PX4's DO_CHANGE_SPEED comes before the take-off, ArduPilot's after it) to the start of its last item (RTL or
+    LAND), by MISSION_CURRENT: the inspection proper, without take-off, RTL climb and landing, which the plan
+    leaves to the autopilot. None without MISSION_CURRENT records or the mission's length."""
+    meta = log.meta
+    cur = [(r["t"], int(r["seq"]) - int(meta.get("seq_offset", 0))) for r in log.of("cur") if r.get("t") is not None]
+    n = meta.get("n_items")
+    if not cur or not n:
+        return None
+    first = int(meta["takeoff_seq"]) + 1 if meta.get("takeoff_seq") is not None else 1
+    t0 = next((t for t, s in cur if s >= first), None)
+    t1 = next((t for t, s in cur if s >= int(n) - 1), None)
+    if t0 is None:
+        return None
+    window: np.ndarray = (t_s >= t0) & (t_s <= (t1 if t1 is not None else np.inf))
+    return window
+
+
 def mission_report(log: FlightLog, plan) -> FlightReport:
     """Report of the uploaded mission flown in AUTO: every viewpoint's waypoint, its capture and working distance."""
     meta = log.meta
@@ -306,6 +333,14 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, source))
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
+    inspection_s = dev_max = dev_rms = None
+    window = mission_inspection_window(log, t_mis)
+    if window is not None and window.sum() >= 2:
+        inspection_s = float(t_mis[window][-1] - t_mis[window][0])
+        lines = meta.get("checked_lines_enu_m")
+        if lines is not None and len(lines) >= 2:
+            d = point_to_polyline_distance(pos_mis[window], np.asarray(lines, dtype=float))
+            dev_max, dev_rms = float(d.max()), float(np.sqrt(np.mean(d**2)))
     return FlightReport(
         "mission",
         None,
@@ -320,6 +355,9 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
             plan, t_pos, pos_enu, None, vps, airborne, closest, images_asked=log.meta.get("camera") != NO_CAMERA
         ),
         None if closest is None else closest[0],
+        inspection_s,
+        dev_max,
+        dev_rms,
     )
 
 
@@ -337,6 +375,9 @@ def report_json(report: FlightReport) -> dict:
         out["planned_length_m"] = d["planned_length_m"]
     out["images_captured"] = d["images_captured"]
     out["closest_to_crane_m"] = d["closest_to_crane_m"]
+    if d["kind"] == "mission":
+        out["inspection_s"] = d["inspection_s"]
+        out["line_deviation_m"] = {"max": d["line_deviation_max_m"], "rms": d["line_deviation_rms_m"]}
     out["viewpoints"] = d["viewpoints"]
     out["violations"] = d["violations"]
     return out

@@ -58,7 +58,15 @@ def _fly_mission(
         seq_offset=seq_offset,
         viewpoint_seqs=mission_set.viewpoint_seqs,
         capture_seqs=mission_set.capture_seqs,
+        # the straight lines the items fly (site ENU m): the AUTO report's path deviation is measured from them
+        checked_lines_enu_m=None
+        if mission_set.checked_lines_enu_m is None
+        else mission_set.checked_lines_enu_m.round(3).tolist(),
         n_items=len(mission_set.mission),
+        # the take-off item: the inspection proper starts when the item after it is current
+        takeoff_seq=next(
+            (i for i, it in enumerate(mission_set.mission) if it.command == mavlink.MAV_CMD_NAV_TAKEOFF), None
+        ),
     )
     # before anything arms: will the vehicle take the mission's images? (camera_check.py)
     capture = bool(mission_set.capture_seqs) and check_camera(s, opts.require_camera, True, status, log)

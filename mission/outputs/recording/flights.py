@@ -45,7 +45,7 @@ def _flight_color(name: str, kind: str) -> tuple[int, int, int]:
 def log_flight(
     rec: rr.RecordingStream, plan: Plan, name: str, log: Any, samples: np.ndarray, seen: dict[str, Any]
 ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Flown track, moving vehicle, deviation, tracking error (offboard) or distance to the planned path (AUTO),
+    """Flown track, moving vehicle, deviation, tracking error (offboard) or distance to the mission's lines (AUTO),
     working distance at capture and captures of one flight log."""
     import rerun as rr
 
@@ -110,12 +110,16 @@ def log_flight(
             f"planned, re-timed to {label}",
             color=COLORS_RGB["planned"],
         )
+        # the straight lines its items fly (the log's checked_lines_enu_m), else the planned trajectory
+        checked = log.meta.get("checked_lines_enu_m") if hasattr(log, "meta") else None
+        lines = np.asarray(checked, dtype=float) if checked else samples
+        what = "the mission's lines" if checked else "the planned path"
         log_scalars(
             rec,
             f"plots/auto_path/{name}",
             t[on],
-            point_to_polyline_distance(pos[on], samples),
-            f"{label}: distance to the planned path",
+            point_to_polyline_distance(pos[on], lines),
+            f"{label}: distance to {what}",
             color=color,
         )
         seen["auto_path"] = True

@@ -218,7 +218,7 @@ def blueprint(
             series("plots/tracking_error", f"Offboard tracking error |flown - setpoint| ({unit})", one_series=True)
         )
     if seen.get("auto_path"):
-        plots.append(series("plots/auto_path", "AUTO: distance to the planned path (m)", one_series=True))
+        plots.append(series("plots/auto_path", "AUTO: distance to the mission's lines (m)", one_series=True))
     if seen.get("working_distance"):
         lo, hi = working_distance_range(seen["working_distance"])
         plots.append(
