@@ -34,9 +34,11 @@ def sitl_process(
     fidelity: str = "autopilot",
     truth_log: Path | None = None,
     signing_key: bytes | None = None,
+    seed: int = 0,
 ):
     """The built-in SITL as ``sitl serve`` in a process of its own, home at the plan's take-off point (not started:
-    ``.start()``, or use it as a context manager). Wind: ``configs/wind_5ms.yaml``. ``signing_key``: it signs."""
+    ``.start()``, or use it as a context manager). Wind: ``configs/wind_5ms.yaml``. ``signing_key``: it signs.
+    ``seed``: its random processes (the PX4 flavour's estimate error, the gusts)."""
     from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS, SitlProcess
     from mission.flight.stream.setpoints import takeoff_ground_lla
 
@@ -49,4 +51,5 @@ def sitl_process(
         wind_path=config_path("configs/wind_5ms.yaml") if wind else None,
         params=SITL_CAMERA_PARAMS.get(flavour),  # the vehicle's camera, as a crew sets it up
         signing_key=signing_key,
+        seed=seed,
     )

@@ -46,7 +46,8 @@ def cmd_demo(args) -> int:
         )
     )
     truth_path = out / "sitl_truth.npz"
-    srv = sitl_process(plan, flavour, speedup, truth_log=truth_path).start()
+    srv = sitl_process(plan, flavour, speedup, truth_log=truth_path, seed=args.seed).start()
+    status_line(f"built-in SITL: {flavour} flavour, autopilot-true, speed-up {speedup:g}, seed {args.seed}")
     url = srv.url
     timings = {"plan_s": round(time.perf_counter() - t0, 2)}
     try:
@@ -132,5 +133,12 @@ def add_demo(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--out", default="out", help="output directory (default out/)")
     d.add_argument("--speedup", type=float, default=DEMO_SPEEDUP, help=f"SITL speed-up (default {DEMO_SPEEDUP:g})")
     d.add_argument("--autopilot", default="px4", help="px4 (default) or ardupilot")
+    d.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="the built-in SITL's random processes (the PX4 flavour's estimate error; default 0): the same seed "
+        "flies the same flight",
+    )
     d.add_argument("--config", default="configs/portal_crane.yaml", help=argparse.SUPPRESS)
     d.set_defaults(func=cmd_demo)

@@ -191,7 +191,13 @@ def cmd_fly(args) -> int:
     try:
         if args.sitl:
             srv = sitl_process(
-                plan, flavour or "px4", speedup, wind=args.wind, fidelity=args.sitl_fidelity, signing_key=key
+                plan,
+                flavour or "px4",
+                speedup,
+                wind=args.wind,
+                fidelity=args.sitl_fidelity,
+                signing_key=key,
+                seed=args.seed,
             ).start()
             url = srv.url
         else:
@@ -227,6 +233,7 @@ def cmd_fly(args) -> int:
             out["mission_duration_s"] = round(result.duration_s, 1)
         if args.sitl:  # which built-in: an ideal-mode figure is not a prediction of a real autopilot's
             out["sitl_fidelity"] = args.sitl_fidelity
+            out["sitl_seed"] = args.seed
         if result.limits is not None:  # the vehicle's limits and the re-timing (mission/flight/stream/limits.py)
             out["limits"] = result.limits
         print(json.dumps(out, indent=1))
@@ -270,6 +277,12 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         choices=("autopilot", "ideal"),
         help="with --sitl: autopilot = the flavour's own controller and vehicle as measured on the real "
         "autopilot; ideal = the paper's geometric controller (experiments; figures labelled ideal)",
+    )
+    f.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="with --sitl: its random processes (the PX4 flavour's estimate error, the gusts; default 0)",
     )
     f.add_argument(
         "--end",

@@ -225,6 +225,9 @@ class Simulator:
     def arm(self) -> None:
         self.armed = True
         self.controller.reset()
+        on_arm = getattr(self.estimator, "on_arm", None)
+        if on_arm is not None:  # an estimator's draws restart at arming (Ekf2Estimate.on_arm)
+            on_arm()
 
     def disarm(self) -> None:
         """Motors commanded to zero thrust (they spin down with the rotor lag)."""

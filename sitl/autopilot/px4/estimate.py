@@ -63,7 +63,9 @@ class Ekf2Estimate:
         self._vb = tuple(sd * math.sqrt(1.0 - a * a) for sd, a in zip(self.vel_bias_std_m_s, self._va))
         self._gps_k = tuple(self.dt_s / t if t > 0 else 1.0 for t in self.gps_tau_s)
         self._ground_decay = e(0.5)
-        self._rng = np.random.default_rng(seed + 7_919)
+        self.seed = int(seed)
+        self._arms = 0
+        self._rng = np.random.default_rng(self.seed + 7_919)
         self._z: list[list[float]] = []
         self._k = 0
         self._gm = [0.0, 0.0, 0.0]
@@ -90,6 +92,14 @@ class Ekf2Estimate:
         self._drift = [0.0, 0.0, 0.0]
         self.offset_ned_m = list(self._noise)
         self._apply(s_true)
+
+    def on_arm(self) -> None:
+        """The random stream restarts at each arming from the seed and the arming count: a flight's draws do not
+        depend on how long the vehicle sat on the ground before it (the wall time its client took to connect), so
+        the same seed and the same setpoints fly the same flight. The error's state carries on (no jump)."""
+        self._arms += 1
+        self._rng = np.random.default_rng([self.seed + 7_919, self._arms])
+        self._z, self._k = [], 0
 
     def step(self, t_s: float, s_true: list[float]) -> None:
         z = self._normals()
