@@ -5,6 +5,15 @@ then flight (build -> link -> upload -> offboard), then outputs (export, record,
 runs them through mission/commands/. The mission item, signing and errors are mavshared's (shared with sitl).
 """
 
-from mission.planning.minsnap import min_snap
+from typing import Any
 
 __all__ = ["min_snap"]
+
+
+def __getattr__(name: str) -> Any:
+    """``mission.min_snap`` on first use (PEP 562): importing ``mission`` (the CLI's ``--help``) loads no solver."""
+    if name == "min_snap":
+        from mission.planning.minsnap import min_snap
+
+        return min_snap
+    raise AttributeError(f"module 'mission' has no attribute {name!r}")

@@ -3,7 +3,7 @@ held position 0.3 m down and 1.0 m north (local NED), holding each for ``HOLD_S`
 setpoint is, to the loop around the vehicle, the same as a gust that moves the vehicle by as much: the feedback must
 bring it back and stay there, not cycle (ArduCopter with the velocity form did: 1.8 m peak to peak after the 0.3 m).
 
-    python tests/kickflight.py URL [K G K_YAW]     (gains default: the autopilot's own, position_feedback.DEFAULT_GAINS)
+    python tests/kickflight.py URL [K G K_YAW]     (gains default: the autopilot's own, flight_options.DEFAULT_GAINS)
 
 Prints one JSON object: the gains flown and per kick its axis, step, the largest overshoot past the new setpoint and,
 over the hold's last ``SETTLED_S``, the error's largest magnitude and its peak to peak (m)."""

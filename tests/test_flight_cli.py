@@ -31,10 +31,9 @@ from mission.flight.report.flight_report import mission_report
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.auto_mission import fly_mission
 from mission.flight.session.connect import connect
-from mission.flight.session.flight_options import FlightOptions
+from mission.flight.session.flight_options import DEFAULT_GAINS, FlightOptions
 from mission.flight.session.link import mavlink
 from mission.flight.session.sitl_process import SITL_CAMERA_PARAMS
-from mission.flight.stream.position_feedback import DEFAULT_GAINS
 from mission.flight.transfer.upload_set import upload_mission_set
 from mission.flight.transfer.verified_upload import upload_verified
 from mission.planning.pipeline import plan_mission
@@ -183,7 +182,7 @@ def test_mission_fly_sitl_json(plan_dir, capsys, flavour, tmp_path):
     assert rep["flown_length_m"] == pytest.approx(rep["planned_length_m"], rel=0.15)  # PX4's estimate wanders
     flight = FlightLog.load(log)
     assert flight.of("pos")  # the log on disk
-    # the client-side feedback is on by default (position_feedback.DEFAULT_GAINS), logged as such, in each
+    # the client-side feedback is on by default (flight_options.DEFAULT_GAINS), logged as such, in each
     # autopilot's form: velocity on PX4 (fb), position on ArduPilot (fbp), heading on both (fbw)
     meta = next(r for r in flight.of("meta") if "position_feedback_per_s" in r)
     flown = meta["position_feedback_per_s"], meta["position_offset_gain"], meta["yaw_feedback_per_s"]

@@ -345,8 +345,8 @@ def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     """Whole short inspection flown with our streamer; the log on disk gives the report. ArduPilot waits for its
     position estimate (6 s of autopilot time) with the refusal shown, then NAV_TAKEOFF, then the stream. Each
     setpoint reaches the vehicle ahead of the moment it is for by the autopilot's default ``send_ahead_s`` (30 ms,
-    setpoint_stream.SEND_AHEAD_S), as the SITL's receive times show."""
-    from mission.flight.stream.setpoint_stream import SEND_AHEAD_S
+    flight_options.SEND_AHEAD_S), as the SITL's receive times show."""
+    from mission.flight.session.flight_options import SEND_AHEAD_S
 
     ahead = SEND_AHEAD_S[flavour]
     assert ahead > 0.0
@@ -388,7 +388,7 @@ def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):
     the period + sitl.autopilot.external_control.CLIENT_LATE_S (+ a control period, + the 50 ms the client's clock may run
     past its newest telemetry, + the 30 ms its setpoints are sent ahead), the vehicle stays in OFFBOARD and the flight tracks as unstarved (without the
     wait: a 1.7 s gap in the stream on the vehicle's clock)."""
-    from mission.flight.stream.setpoint_stream import SEND_AHEAD_S
+    from mission.flight.session.flight_options import SEND_AHEAD_S
     from sitl.autopilot.external_control import CLIENT_LATE_S
 
     gen = _flight(short_plan, "px4", tmp_path)

@@ -11,7 +11,6 @@ from pathlib import Path
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, config_path, sitl_process
 from mission.commands.flight import fly_offboard
-from mission.commands.flight_progress import format_tracking
 from mission.commands.options import flavour_arg, status_line
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
 
@@ -19,6 +18,7 @@ DEMO_SPEEDUP = 6.0
 
 
 def cmd_demo(args) -> int:
+    from mission.commands.flight_progress import format_tracking
     from mission.commands.plan import comparison, format_table
     from mission.config import load_config
     from mission.flight.items.build import build_mission

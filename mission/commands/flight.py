@@ -12,12 +12,15 @@ from pathlib import Path
 
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, sitl_process
-from mission.commands.flight_progress import FlightProgress, format_tracking
 from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
 from mission.commands.upload import read_home_for_upload
-from mission.flight.stream.position_feedback import DEFAULT_GAINS, MAX_OFFSET_GAIN
-from mission.flight.stream.position_feedback import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
-from mission.flight.stream.setpoint_stream import MAX_SEND_AHEAD_S, SEND_AHEAD_S
+from mission.flight.session.flight_options import (
+    DEFAULT_GAINS,
+    MAX_OFFSET_GAIN,
+    MAX_SEND_AHEAD_S,
+    SEND_AHEAD_S,
+)
+from mission.flight.session.flight_options import MAX_GAIN_PER_S as MAX_POSITION_FEEDBACK_PER_S
 
 #: ``mission fly`` flew the whole flight but outside the plan's promises (``violations`` in the report and JSON)
 EXIT_VIOLATIONS = 3
@@ -43,6 +46,7 @@ def fly_offboard(
     wind_note: str = "",
     signing_key: bytes | None = None,
 ):
+    from mission.commands.flight_progress import FlightProgress
     from mission.flight.report.flight_report import offboard_report
     from mission.flight.report.flightlog import FlightLog
     from mission.flight.session.connect import connect
@@ -146,6 +150,7 @@ def _fly_auto(
 
 
 def cmd_fly(args) -> int:
+    from mission.commands.flight_progress import format_tracking
     from mission.flight.report.flight_report import report_json
     from mission.flight.session.flight_options import FlightOptions
 

@@ -6,8 +6,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from mavshared.errors import MissionError
 
 TABLE_ROWS = (
@@ -44,6 +42,8 @@ def _experiment_routes(config, n: int) -> list[tuple[str, list[str], tuple[float
     """N routes (the paper's groups of experiments): experiment 1 takes off from ``route.start_m``, the others from
     points on a ring about the crane's footprint through that start (at least the footprint's half-diagonal plus the
     safety margin and 5 m out), evenly spaced from it; config, reversed and optimised orders in turn."""
+    import numpy as np
+
     from mission.crane_frame import crane_to_enu_rotation
     from mission.planning.scene import CraneScene
 
@@ -72,6 +72,8 @@ def _experiment_routes(config, n: int) -> list[tuple[str, list[str], tuple[float
 
 
 def cmd_plan(args) -> int:
+    import numpy as np
+
     from mission.config import load_config
     from mission.planning.pipeline import plan_mission
     from mission.planning.plan_io import save_plan

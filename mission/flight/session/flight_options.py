@@ -3,11 +3,32 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # the CLI reads the bounds below before any flight: nothing heavy at import
+    import numpy as np
 
-from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.flightlog import FlightLog
+
+#: the gains flown unless asked otherwise, per autopilot: (velocity form K 1/s, position form G, heading K_yaw 1/s).
+#: PX4 (docs/flight.md, "Position and heading feedback"): whole default crane on real PX4 SIH 0.96-1.10 m max without,
+#: 0.32-0.60 m with K = 3, K_yaw = 2. ArduPilot, the position form only (position_feedback.py): real ArduCopter 0.22 m
+#: without, 0.16 m with G = 0.8 (0.18 m with 0.5), heading 0.021 -> 0.017 rad; 0.12 m with the setpoints also sent
+#: 30 ms ahead (SEND_AHEAD_S, the default).
+DEFAULT_GAINS = {"px4": (3.0, 0.0, 2.0), "ardupilot": (0.0, 0.8, 2.0)}
+#: the largest position-form gain accepted: the small-gain bound is 1 (position_feedback.py)
+MAX_OFFSET_GAIN = 0.9
+#: the largest gain accepted (1/s): on real PX4 SIH K = 4 was already worse than 3 (noise fed back)
+MAX_GAIN_PER_S = 5.0
+#: how early each autopilot's setpoint is sent by default (vehicle s; SetpointStreaming.send_ahead_s, `mission fly
+#: --send-ahead S`). Both autopilots fly a setpoint from the moment it arrives (PX4 stamps an offboard setpoint on
+#: receipt; ArduCopter's set_destination_posvelaccel ignores time_boot_ms and moves the target on at its own
+#: velocity), so a setpoint for t that arrives at t + d leaves the vehicle d behind the plan, and the feedback loop
+#: on the estimate runs with d more delay; 30 ms covers the link and the client's own latency on both, and the
+#: built-in flavours model the same receipt timing (docs/flight.md "Send-ahead" has the measured effect).
+SEND_AHEAD_S: dict[str, float] = {"px4": 0.03, "ardupilot": 0.03}
+#: the most --send-ahead takes (s): more than a few setpoint periods is no latency
+MAX_SEND_AHEAD_S = 0.1
 
 
 @dataclass
@@ -29,13 +50,13 @@ class FlightOptions:
     #: process (its GIL); never needed on a real vehicle
     quiet_streams: tuple[int, ...] = ()
     #: client-side position feedback (position_feedback.py), velocity form: K (1/s) times the position error added
-    #: to the velocity sent; 0 = off, None = the autopilot's default (position_feedback.DEFAULT_GAINS); PX4 only
+    #: to the velocity sent; 0 = off, None = the autopilot's default (DEFAULT_GAINS); PX4 only
     position_feedback_gain_per_s: float | None = None
     #: position form: G (dimensionless, < 1) times the position error added to the position sent; 0 = off, None =
     #: the autopilot's default
     position_offset_gain: float | None = None
     #: each setpoint sent this long (s, vehicle clock) before the moment it is for; None = the autopilot's default
-    #: (setpoint_stream.SEND_AHEAD_S)
+    #: (SEND_AHEAD_S)
     send_ahead_s: float | None = None
     #: the same for the heading: K wrap(yaw_ref - yaw_estimate) added to the yaw rate sent (1/s)
     yaw_feedback_gain_per_s: float | None = None

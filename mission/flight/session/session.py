@@ -12,13 +12,13 @@ from mavshared.errors import MissionError
 from mission.flight.items.fence import FenceRefused
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.autopilot_clock import AutopilotClock
-from mission.flight.session.flight_options import FlightOptions
+from mission.flight.session.flight_options import SEND_AHEAD_S, FlightOptions
 from mission.flight.session.hold import Holding
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, Link, mavlink
 from mission.flight.session.telemetry import LinkLost, TelemetryReceiver, VehicleState
 from mission.flight.session.vehicle_commands import VehicleCommands
 from mission.flight.stream.position_feedback import DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, default_gains
-from mission.flight.stream.setpoint_stream import SEND_AHEAD_S, SetpointStreaming, StreamStalled
+from mission.flight.stream.setpoint_stream import SetpointStreaming, StreamStalled
 
 
 class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Holding):

@@ -57,7 +57,7 @@ class SessionBase:
     #: the speed (m/s) that planned velocity + feedback must not pass: the plan's vehicle.max_speed_m_s
     position_feedback_speed_limit_m_s: float | None
     yaw_feedback_gain_per_s: float  # the heading's client-side loop (position_feedback.py), 1/s, 0 = off
-    #: each setpoint goes out this long before the moment it is for (vehicle s; setpoint_stream.SEND_AHEAD_S)
+    #: each setpoint goes out this long before the moment it is for (vehicle s; flight_options.SEND_AHEAD_S)
     send_ahead_s: float
 
     if TYPE_CHECKING:

@@ -1,6 +1,6 @@
 """Client-side position and heading feedback: the offboard/GUIDED setpoint corrected by the vehicle's own position
 error e = p_setpoint - p_estimate, bounded, from a fresh estimate only, in the form each autopilot's loop takes safely;
-and the yaw rate by K_yaw wrap(yaw_setpoint - yaw_estimate). On by default (DEFAULT_GAINS).
+and the yaw rate by K_yaw wrap(yaw_setpoint - yaw_estimate). On by default (flight_options.DEFAULT_GAINS).
 
 - PX4, velocity form: v_sent = v_planned + K e (K in 1/s). PX4's offboard position loop (MulticopterPositionControl,
   vel_sp = vel_ff + MPC_XY_P e, MPC_XY_P 0.95 1/s) has no input shaper: K adds to its P gain. It lets its estimate
@@ -22,19 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 from mavshared.frames import wrap_pi
+from mission.flight.session.flight_options import DEFAULT_GAINS
 
-#: the gains flown unless asked otherwise, per autopilot: (velocity form K 1/s, position form G, heading K_yaw 1/s).
-#: PX4 (docs/flight.md, "Position and heading feedback"): whole default crane on real PX4 SIH 0.96-1.10 m max without,
-#: 0.32-0.60 m with K = 3, K_yaw = 2. ArduPilot, the position form only (module docstring): real ArduCopter 0.22 m
-#: without, 0.16 m with G = 0.8 (0.18 m with 0.5), heading 0.021 -> 0.017 rad; 0.12 m with the setpoints also sent
-#: 30 ms ahead (setpoint_stream.SEND_AHEAD_S, the default).
-DEFAULT_GAINS = {"px4": (3.0, 0.0, 2.0), "ardupilot": (0.0, 0.8, 2.0)}
-#: the largest position-form gain accepted: the small-gain bound is 1 (module docstring)
-MAX_OFFSET_GAIN = 0.9
 #: the position form's offset is at most this (m): a wrong or jumping estimate cannot move the target far
 DEFAULT_OFFSET_LIMIT_M = 0.5
-#: the largest gain accepted (1/s): on real PX4 SIH K = 4 was already worse than 3 (noise fed back)
-MAX_GAIN_PER_S = 5.0
 #: the feedback's velocity is at most this (m/s): a wrong or jumping estimate cannot command a dash. 1 m/s capped
 #: 1,479 setpoints of the crane's fast legs on real PX4 (2.7 m/s, 0.8 m behind: max 0.83 m); 2 m/s gave 0.58 m
 DEFAULT_LIMIT_M_S = 2.0

@@ -27,15 +27,6 @@ from mission.flight.stream.position_feedback import (
 )
 from mission.flight.stream.setpoint_sources import ChainSource, Setpoint
 
-#: how early each autopilot's setpoint is sent by default (vehicle s; SetpointStreaming.send_ahead_s, `mission fly
-#: --send-ahead S`). Both autopilots fly a setpoint from the moment it arrives (PX4 stamps an offboard setpoint on
-#: receipt; ArduCopter's set_destination_posvelaccel ignores time_boot_ms and moves the target on at its own
-#: velocity), so a setpoint for t that arrives at t + d leaves the vehicle d behind the plan, and the feedback loop
-#: on the estimate runs with d more delay; 30 ms covers the link and the client's own latency on both, and the
-#: built-in flavours model the same receipt timing (docs/flight.md "Send-ahead" has the measured effect).
-SEND_AHEAD_S: dict[str, float] = {"px4": 0.03, "ardupilot": 0.03}
-#: the most --send-ahead takes (s): more than a few setpoint periods is no latency
-MAX_SEND_AHEAD_S = 0.1
 #: SET_POSITION_TARGET type_mask: 0 = use position, velocity, acceleration, yaw and yaw rate.
 TYPE_MASK_FULL = 0
 #: position + velocity only (the hold after an abort: stop here, no acceleration or yaw change).
@@ -109,7 +100,7 @@ class SetpointStreaming(SessionBase):
         if now is None:
             return
         due = s.t0_s + s.k * s.period_s
-        ahead = self.send_ahead_s  # the setpoint for ``due`` goes out this much before it (SEND_AHEAD_S)
+        ahead = self.send_ahead_s  # the setpoint for ``due`` goes out this much before it (flight_options.SEND_AHEAD_S)
         if now + 1e-6 < due - ahead:
             return
         behind = int((now + ahead - due) // s.period_s)  # setpoints we are late for: send only the newest
