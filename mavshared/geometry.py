@@ -20,8 +20,9 @@ def point_to_polyline_distance(
     out = np.empty(len(p))
     chunk = max(1, pairs_per_chunk // max(len(a), 1))
     for i in range(0, len(p), chunk):
-        q = p[i : i + chunk, None, :]
-        t = np.clip(np.einsum("mkj,kj->mk", q - a[None], ab) / denom, 0.0, 1.0)
-        closest = a[None] + t[..., None] * ab[None]
-        out[i : i + chunk] = np.linalg.norm(q - closest, axis=2).min(axis=1)
+        # one (M, K) array per coordinate, not (M, K, D): contiguous in the segment axis the minimum runs over
+        rel = [p[i : i + chunk, j, None] - a[None, :, j] for j in range(p.shape[1])]
+        t = np.clip(sum(r * ab[:, j] for j, r in enumerate(rel)) / denom, 0.0, 1.0)
+        d2 = sum((r - t * ab[:, j]) ** 2 for j, r in enumerate(rel))
+        out[i : i + chunk] = np.sqrt(np.min(d2, axis=1))
     return out

@@ -3,17 +3,17 @@
 Sampling is uniform in time at ``dt`` chosen so that consecutive samples are at most ``spacing_m`` apart.
 Clearance is continuous, not sampled: the distance field is 1-Lipschitz, so min(sample clearance) - h/2 is a
 certified lower bound for the whole curve (h = the largest sample spacing); the lowest local minima are then
-refined with a bounded scalar search to give the actual minimum.
+refined by golden-section search (Kiefer 1953), all brackets in one vectorised pass, to give the actual minimum.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import minimize_scalar
 
 from mavshared.geometry import point_to_polyline_distance
 from mission.planning.scene import CraneScene
@@ -45,6 +45,37 @@ def sample_times(traj: PiecewisePolynomial, spacing_m: float, max_speed_m_s: flo
     return np.linspace(0.0, traj.duration_s, n)
 
 
+_INV_PHI = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def golden_section_min(
+    f: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    lo: NDArray[np.float64],
+    hi: NDArray[np.float64],
+    xatol: float = 1e-9,
+) -> NDArray[np.float64]:
+    """Minimum of ``f`` over each bracket [lo_k, hi_k], all brackets at once (one call of ``f`` per step).
+
+    Golden-section search (Kiefer 1953): the bracket shrinks by 1/phi per step to ``xatol``; the end points are
+    evaluated too, so a minimum at a bracket's end is found. ``f`` maps (K,) times to (K,) values.
+    """
+    a, b = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    if len(a) == 0:
+        return np.zeros(0)
+    best = np.minimum(f(a), f(b))
+    c, e = b - _INV_PHI * (b - a), a + _INV_PHI * (b - a)
+    fc, fe = f(c), f(e)
+    steps = int(np.ceil(np.log(max(float((b - a).max()), xatol) / xatol) / -np.log(_INV_PHI)))
+    for _ in range(steps):
+        left = fc < fe  # the minimum is in [a, e]: e <- c and a new c; else in [c, b]: c <- e and a new e
+        a, b = np.where(left, a, c), np.where(left, e, b)
+        x = np.where(left, b - _INV_PHI * (b - a), a + _INV_PHI * (b - a))
+        fx = f(x)
+        c, e, fc, fe = np.where(left, x, e), np.where(left, c, x), np.where(left, fx, fe), np.where(left, fc, fx)
+    out: NDArray[np.float64] = np.minimum(best, np.minimum(fc, fe))
+    return out
+
+
 def continuous_min_clearance(
     scene: CraneScene,
     traj: PiecewisePolynomial,
@@ -60,18 +91,11 @@ def continuous_min_clearance(
     interior = np.flatnonzero((d[1:-1] <= d[:-2]) & (d[1:-1] <= d[2:])) + 1
     cands = np.concatenate([interior, [0, len(d) - 1]])
     cands = cands[np.argsort(d[cands])][:refine]
-    best = float(d.min())
-    for i in cands:
-        lo, hi = t_s[max(i - 1, 0)], t_s[min(i + 1, len(t_s) - 1)]
-        if hi <= lo:
-            continue
-        res = minimize_scalar(
-            lambda t: float(scene.signed_distance(traj.evaluate(np.array([t]))[0][None])[0]),
-            bounds=(lo, hi),
-            method="bounded",
-            options={"xatol": 1e-6},
-        )
-        best = min(best, float(res.fun))
+    lo = t_s[np.maximum(cands - 1, 0)]
+    hi = t_s[np.minimum(cands + 1, len(t_s) - 1)]
+    keep = hi > lo
+    refined = golden_section_min(lambda t: scene.signed_distance(traj.evaluate(t)), lo[keep], hi[keep])
+    best = float(min(d.min(), refined.min(initial=np.inf)))
     return best, lower
 
 

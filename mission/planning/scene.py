@@ -88,18 +88,25 @@ class CraneScene:
         sel = np.arange(self.num_boxes + len(self.cyl_radius_m))[solids]
         b = sel[sel < self.num_boxes]
         c = sel[sel >= self.num_boxes] - self.num_boxes
-        # boxes: local coordinates, then the exact box SDF
-        local = np.einsum("mbj,bjk->mbk", p[:, None, :] - self.box_center_enu_m[b][None], self.box_axes_enu[b])
-        q = np.abs(local) - self.box_half_m[b][None]
-        box = np.linalg.norm(np.maximum(q, 0.0), axis=2) + np.minimum(q.max(axis=2, initial=-np.inf), 0.0)
-        # finite cylinders with flat caps
+        # boxes: local coordinates of every box from one matrix product, laid out (M, 3, B) so that each operation
+        # below runs over contiguous (M, B) planes
+        axes = self.box_axes_enu[b]  # (B, 3, 3), columns are the box axes
+        rot = axes.transpose(1, 2, 0).reshape(3, -1)  # (3, 3B), column k * B + b: axis k of box b
+        shift = np.einsum("bj,bjk->kb", self.box_center_enu_m[b], axes).reshape(-1)
+        q = np.abs((p @ rot - shift).reshape(len(p), 3, len(b))) - self.box_half_m[b].T[None]
+        outside = np.maximum(q, 0.0)
+        box = np.sqrt((outside * outside).sum(axis=1)) + np.minimum(q.max(axis=1, initial=-np.inf), 0.0)
+        # finite cylinders with flat caps: axial coordinate t, radial vector by each axis's orthogonal projector
         axis = self.cyl_axis_enu[c]
-        rel = p[:, None, :] - self.cyl_start_enu_m[c][None]
-        t = np.einsum("mcj,cj->mc", rel, axis)
-        radial = np.linalg.norm(rel - t[..., None] * axis[None], axis=2)
+        start = self.cyl_start_enu_m[c]
+        t = p @ axis.T - np.einsum("cj,cj->c", start, axis)
+        proj = np.eye(3)[None] - axis[:, :, None] * axis[:, None, :]  # (C, 3, 3), symmetric
+        radial_vec = p @ proj.transpose(1, 2, 0).reshape(3, -1) - np.einsum("cj,cjk->kc", start, proj).reshape(-1)
+        radial_vec = radial_vec.reshape(len(p), 3, len(c))
+        radial = np.sqrt((radial_vec * radial_vec).sum(axis=1))
         half = self.cyl_length_m[c] / 2
-        d = np.stack([radial - self.cyl_radius_m[c], np.abs(t - half) - half], axis=2)
-        cyl = np.linalg.norm(np.maximum(d, 0.0), axis=2) + np.minimum(d.max(axis=2), 0.0)
+        d_rad, d_cap = radial - self.cyl_radius_m[c], np.abs(t - half) - half
+        cyl = np.hypot(np.maximum(d_rad, 0.0), np.maximum(d_cap, 0.0)) + np.minimum(np.maximum(d_rad, d_cap), 0.0)
         return np.concatenate([box, cyl], axis=1)
 
     def signed_distance(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -135,7 +142,9 @@ def segment_clearance_lower_bound(
     n = np.maximum(1, np.ceil(length / step_m).astype(int))
     counts = n + 1
     seg = np.repeat(np.arange(len(a)), counts)
-    s = np.concatenate([np.linspace(0.0, 1.0, k) for k in counts]) if len(a) else np.zeros(0)
+    # each segment's sample fractions 0, 1/n, ..., 1 without a loop: the position within its run over n
+    first = np.cumsum(counts) - counts
+    s = (np.arange(int(counts.sum())) - np.repeat(first, counts)) / np.repeat(n, counts)
     pts = a[seg] + s[:, None] * (b - a)[seg]
     if solids is None:
         d = scene.signed_distance(pts)
