@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's `mission`, whichever one is installed
 CONFIG = ROOT / "configs" / "portal_crane.yaml"
 
 
@@ -76,6 +77,75 @@ def stage_ms(repeats: int) -> dict[str, float]:
     return best
 
 
+def tour_costs(restarts: int = 1000) -> dict[str, object]:
+    """The default crane's tour on the A* flight-time matrix: the lazy matrix (what `mission plan` does) against the
+    full matrix (every leg planned), and its cost against the configured order, the straight-line nearest neighbour
+    + 2-opt order and the best of ``restarts`` random-restart 2-opt runs, all on the full matrix."""
+    import numpy as np
+
+    from mission.config import load_config
+    from mission.crane_frame import crane_to_enu
+    from mission.planning.camera import place_viewpoints
+    from mission.planning.minsnap import vertical_limits
+    from mission.planning.scene import CraneScene
+    from mission.planning.tour import (
+        best_of_random_two_opt,
+        leg_costs,
+        solve_order,
+        tour_cost_s,
+        tour_on_flight_times,
+    )
+    from mission.planning.voxel import build_voxel_map
+
+    config = load_config(CONFIG)
+    p, veh = config.planning, config.vehicle
+    scene = CraneScene.from_config(config)
+    vps = place_viewpoints(config, scene, p.safety_margin_m + p.voxel_m * np.sqrt(3) / 2)
+    start = crane_to_enu(
+        np.array(config.route.start_m) + [0.0, 0.0, config.route.takeoff_altitude_m], config.site.heading_deg
+    )
+    stops = np.vstack([start] + [v.position_enu_m for v in vps])
+    names = ["start"] + [v.name for v in vps]
+    vmap = build_voxel_map(scene, p.voxel_m, p.safety_margin_m, p.min_altitude_m, stops, p.map_padding_m)
+    margins = (p.safety_margin_m, p.safety_margin_m + np.sqrt(2) * p.corridor_half_width_m)
+    limits = (
+        veh.max_speed_m_s,
+        veh.max_acceleration_m_s2,
+        vertical_limits(veh.climb_m_s, veh.descent_m_s, veh.vertical_acceleration_m_s2),
+    )
+    t0 = time.perf_counter()
+    tour, _ = tour_on_flight_times(vmap, scene, stops, names, margins, *limits)
+    lazy_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    cost_s, _ = leg_costs(vmap, scene, stops, names, margins, *limits)
+    n = len(stops)
+    full = np.array([[cost_s(i, j) if i != j else 0.0 for j in range(n)] for i in range(n)])
+    full_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    best, _ = best_of_random_two_opt(full, restarts, seed=0)
+    two_opt_s = time.perf_counter() - t0
+    lazy_cost = tour_cost_s(full, tour.order + 1)
+    return {
+        "lazy_matrix": {
+            "wall_s": round(lazy_s, 3),
+            "legs_planned": tour.legs_planned,
+            "of": n * (n - 1),
+            "rounds": tour.rounds,
+        },
+        "full_matrix_wall_s": round(full_s, 3),
+        "cost_s": {
+            "configured_order": round(tour_cost_s(full, np.arange(1, n)), 2),
+            "nearest_neighbour_2opt": round(tour_cost_s(full, tour.baseline_order + 1), 2),
+            "ortools_lazy": round(lazy_cost, 2),
+            "ortools_full_matrix": round(tour_cost_s(full, solve_order(full)), 2),
+            f"best_of_{restarts}_random_2opt": round(best, 2),
+        },
+        "ratio_ortools_lazy_to_best_2opt": round(lazy_cost / best, 4),
+        "target_ratio": 1.01,
+        "random_2opt_wall_s": round(two_opt_s, 2),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=5)
@@ -90,6 +160,7 @@ def main() -> None:
                     "target": 1.0,
                 },
                 "help_wall_s": help_wall_s(args.repeats),
+                "tour": tour_costs(),
                 "stages_best_ms": stage_ms(args.repeats),
                 "load_average": os.getloadavg(),
             }

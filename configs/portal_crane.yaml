@@ -83,4 +83,5 @@ planning:
 route:
   start_m: [-5.0, 16.0, 0.0]
   takeoff_altitude_m: 5.0
-  order: [L1, L2, L3, L4, L5, L6, L7, L8, L9, R9, R8, R7, R6, R5, R4, R3, R2, R1]
+  order: [L1, L2, L3, L4, L5, L6, L7, L8, L9, R9, R8, R7, R6, R5, R4, R3, R2, R1]   # --experiments' config order
+  optimise_order: true      # fly the tour on A* flight times instead (mission/planning/tour.py)

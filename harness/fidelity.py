@@ -42,6 +42,7 @@ def short_crane_config(path: Path, names: tuple[str, ...] = SHORT_PLAN_POINTS) -
     data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
     data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in names]
     data["route"]["order"] = list(names)
+    data["route"]["optimise_order"] = False  # visited in that order, not reordered by the tour
     path.write_text(yaml.safe_dump(data))
     return path
 

@@ -185,7 +185,9 @@ class Route(_Strict):
     start_m: Vec3 = Field(description="take-off point on the ground, crane frame")
     takeoff_altitude_m: Annotated[float, Field(gt=0, le=500)]
     order: list[str] | None = Field(default=None, description="visit order by point name; default: listed order")
-    optimise_order: bool = False
+    optimise_order: bool = Field(
+        default=False, description="fly the tour on A* flight times (mission/planning/tour.py) instead of the order"
+    )
 
 
 class CraneConfig(_Strict):

@@ -47,6 +47,7 @@ def _config(names):
     data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
     data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in names]
     data["route"]["order"] = list(names)
+    data["route"]["optimise_order"] = False  # visited in that order, not reordered by the tour
     return parse_config(data, "short test config")
 
 

@@ -51,6 +51,7 @@ def short_config(names=("L9", "L8")):
     data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
     data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in names]
     data["route"]["order"] = list(names)
+    data["route"]["optimise_order"] = False  # visited in that order, not reordered by the tour
     return parse_config(data, "short test config")
 
 

@@ -619,6 +619,7 @@ def short_plan(tmp_path_factory):
     data = yaml.safe_load((ROOT / "configs" / "portal_crane.yaml").read_text())
     data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in ("L9", "L8")]
     data["route"]["order"] = ["L9", "L8"]
+    data["route"]["optimise_order"] = False  # visited in that order, not reordered by the tour
     d = tmp_path_factory.mktemp("plan")
     save_plan(plan_mission(parse_config(data, "two viewpoints")), d)
     return d

@@ -22,6 +22,7 @@ def plan():
     data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
     data["vulnerable_points"] = [p for p in data["vulnerable_points"] if p["name"] in ("L9", "L8")]
     data["route"]["order"] = ["L9", "L8"]
+    data["route"]["optimise_order"] = False  # visited in that order, not reordered by the tour
     return plan_mission(parse_config(data, "short"))
 
 

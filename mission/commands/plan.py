@@ -30,6 +30,28 @@ def comparison(plan) -> dict:
     return out
 
 
+def tour_summary(plan) -> dict | None:
+    """The tour's flight time beside the straight-line nearest neighbour + 2-opt order's, on the same A* matrix."""
+    tour = plan.tour
+    if tour is None:
+        return None
+    return {
+        "cost_s": round(tour.cost_s, 2),
+        "nearest_neighbour_cost_s": round(tour.baseline_cost_s, 2),
+        "order": [v.name for v in plan.viewpoints],
+        "legs_planned": tour.legs_planned,
+        "rounds": tour.rounds,
+    }
+
+
+def format_tour(summary: dict) -> str:
+    return (
+        f"tour on A* flight times: {summary['cost_s']:.1f} s of legs (nearest neighbour + 2-opt on straight lines: "
+        f"{summary['nearest_neighbour_cost_s']:.1f} s; {summary['legs_planned']} legs planned, "
+        f"{summary['rounds']} rounds)"
+    )
+
+
 def format_table(comparison: dict, title: str = "") -> str:
     lines = [title] if title else []
     lines.append(f"{'':32}{'Before':>12}{'After':>12}")
@@ -91,6 +113,8 @@ def cmd_plan(args) -> int:
             except MissionError as exc:
                 raise MissionError(f"{title}: {exc}", exit_code=exc.exit_code) from None
             comp = comparison(plans[-1])
+            if plans[-1].tour is not None:
+                comp["tour"] = tour_summary(plans[-1])
             comp["plan"] = str(out / f"experiment_{k + 1}" / "plan.json")
             results.append((title, comp))
         for k, plan in enumerate(plans):  # all planned before any is written: a failing one leaves nothing behind
@@ -106,7 +130,7 @@ def cmd_plan(args) -> int:
             print(json.dumps({"experiments": [dict(title=t, **c) for t, c in results], "mean": mean}, indent=1))
         else:
             for title, comp in results:
-                print(format_table(comp, title) + "\n")
+                print(format_table(comp, title) + ("\n" + format_tour(comp["tour"]) if "tour" in comp else "") + "\n")
             print(format_table(mean, f"Mean of {len(results)} experiments"))
         return 0
 
@@ -118,6 +142,8 @@ def cmd_plan(args) -> int:
 
         record_plan(plan, args.record, voxels=args.voxels, spawn=args.spawn)
     comp = comparison(plan)
+    if plan.tour is not None:
+        comp["tour"] = tour_summary(plan)
     comp["warnings"] = list(plan.warnings)
     for w in plan.warnings:
         print(f"mission plan: warning: {w}", file=sys.stderr)
@@ -125,6 +151,8 @@ def cmd_plan(args) -> int:
         print(json.dumps(comp, indent=1))
     else:
         print(format_table(comp, f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work {plan.d_work_m:.2f} m"))
+        if "tour" in comp:
+            print(format_tour(comp["tour"]))
         print(
             f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
             f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json"

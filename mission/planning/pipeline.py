@@ -34,8 +34,9 @@ from mission.planning.minsnap import (
     scale_to_limits,
     vertical_limits,
 )
-from mission.planning.route import Leg, optimise_order, plan_route
+from mission.planning.route import Leg, plan_route
 from mission.planning.scene import CraneScene
+from mission.planning.tour import Tour, tour_on_flight_times
 from mission.planning.trajectory import PiecewisePolynomial
 from mission.planning.voxel import build_voxel_map
 
@@ -58,6 +59,7 @@ class Plan:
     corridor_contained: bool
     viewpoint_times_s: NDArray[np.float64]  # (V,) start of the hover at each viewpoint on ``after``
     timings_ms: dict[str, float] = field(default_factory=dict)
+    tour: Tour | None = None  # the order on flight times and the straight-line baseline's cost (route.optimise_order)
     warnings: list[str] = field(default_factory=list)  # plausibility: the plan is made, but a person should look
 
     @property
@@ -193,23 +195,28 @@ def plan_mission(
     viewpoints = place_viewpoints(config, scene, grid_inflation)
     warnings += plausibility_warnings(config, viewpoints)
     start = crane_to_enu(start_crane + np.array([0.0, 0.0, config.route.takeoff_altitude_m]), config.site.heading_deg)
-    if config.route.optimise_order:
-        idx = optimise_order(start, np.array([v.position_enu_m for v in viewpoints]))
-        viewpoints = [viewpoints[i] for i in idx]
     lap("viewpoints")
 
-    stops = np.vstack([start] + [v.position_enu_m for v in viewpoints] + [start])
-    names = ["start"] + [v.name for v in viewpoints] + ["start"]
-    vmap = build_voxel_map(scene, p.voxel_m, p.safety_margin_m, p.min_altitude_m, stops, p.map_padding_m)
+    points = np.vstack([start] + [v.position_enu_m for v in viewpoints])
+    vmap = build_voxel_map(scene, p.voxel_m, p.safety_margin_m, p.min_altitude_m, points, p.map_padding_m)
     lap("voxel_map")
     # shortcuts keep room for the corridor around them (its boxes reach sqrt(2) w from the axis sideways)
-    shortcut_margin = p.safety_margin_m + np.sqrt(2) * p.corridor_half_width_m
-    legs = plan_route(vmap, scene, stops, names, p.safety_margin_m, shortcut_margin)
-    lap("astar")
-
+    margins = (p.safety_margin_m, p.safety_margin_m + np.sqrt(2) * p.corridor_half_width_m)
     veh = config.vehicle
     v_max, a_max = veh.max_speed_m_s, veh.max_acceleration_m_s2
     vertical = vertical_limits(veh.climb_m_s, veh.descent_m_s, veh.vertical_acceleration_m_s2)
+    tour: Tour | None = None
+    known: dict[tuple[str, str], Leg] = {}
+    if config.route.optimise_order:
+        names = ["start"] + [v.name for v in viewpoints]
+        tour, known = tour_on_flight_times(vmap, scene, points, names, margins, v_max, a_max, vertical)
+        viewpoints = [viewpoints[i] for i in tour.order]
+        lap("tour")
+
+    stops = np.vstack([start] + [v.position_enu_m for v in viewpoints] + [start])
+    names = ["start"] + [v.name for v in viewpoints] + ["start"]
+    legs = plan_route(vmap, scene, stops, names, *margins, known=known)
+    lap("astar")
     before_legs = [_leg_trajectory(leg.pruned_enu_m, v_max, a_max, vertical) for leg in legs]
     before, _ = _assemble(before_legs, stops, p.hold_s)
     lap("minsnap_before")
@@ -252,5 +259,6 @@ def plan_mission(
         corridor_contained=bool(contained),
         viewpoint_times_s=hover_t,
         timings_ms=timings,
+        tour=tour,
         warnings=warnings,
     )

@@ -9,6 +9,7 @@ the window has no path.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -160,6 +161,37 @@ def optimise_order(start_enu_m: NDArray[np.float64], stops_enu_m: NDArray[np.flo
     return np.array(tour[1:-1], dtype=np.intp) - 1
 
 
+def entry_cells(
+    vmap: VoxelMap, scene: CraneScene, stops_enu_m: NDArray[np.float64], stop_names: list[str], margin_m: float
+) -> NDArray[np.intp]:
+    """The free cell (S, 3) each stop enters the grid at (``_entry_cell``)."""
+    return np.array([_entry_cell(vmap, scene, p, margin_m, n) for p, n in zip(stops_enu_m, stop_names)])
+
+
+def plan_leg(
+    vmap: VoxelMap,
+    scene: CraneScene,
+    ends_enu_m: tuple[NDArray[np.float64], NDArray[np.float64]],
+    ends_cells: tuple[NDArray[np.intp], NDArray[np.intp]],
+    names: tuple[str, str],
+    margin_m: float,
+    shortcut_margin_m: float,
+) -> Leg:
+    """A* from one stop to the next, then line-of-sight pruning."""
+    path = plan_leg_cells(vmap, ends_cells[0], ends_cells[1])
+    if path is None:
+        raise MissionError(f"route: no collision-free path from {names[0]} to {names[1]}")
+    grid = np.vstack([ends_enu_m[0][None], vmap.center(path), ends_enu_m[1][None]])
+    return Leg(names[0], names[1], grid, prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m))
+
+
+def reversed_leg(leg: Leg, scene: CraneScene, margin_m: float, shortcut_margin_m: float) -> Leg:
+    """The leg flown the other way: the grid's step costs are symmetric, so the reversed A* path is a shortest path
+    back; pruned again from its own start (the greedy pruning depends on the direction)."""
+    grid = leg.grid_path_enu_m[::-1].copy()
+    return Leg(leg.end_name, leg.start_name, grid, prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m))
+
+
 def plan_route(
     vmap: VoxelMap,
     scene: CraneScene,
@@ -167,16 +199,21 @@ def plan_route(
     stop_names: list[str],
     margin_m: float,
     shortcut_margin_m: float,
+    known: Mapping[tuple[str, str], Leg] | None = None,
 ) -> list[Leg]:
-    """A* between each consecutive pair of stops, then line-of-sight pruning; one ``Leg`` per pair."""
+    """A* between each consecutive pair of stops, then line-of-sight pruning; one ``Leg`` per pair. ``known``: legs
+    already planned (by the tour's cost matrix), by (start name, end name), used as they are."""
     stops = np.asarray(stops_enu_m, dtype=float)
-    cells = [_entry_cell(vmap, scene, p, margin_m, n) for p, n in zip(stops, stop_names)]
-    legs = []
-    for k in range(len(stops) - 1):
-        path = plan_leg_cells(vmap, cells[k], cells[k + 1])
-        if path is None:
-            raise MissionError(f"route: no collision-free path from {stop_names[k]} to {stop_names[k + 1]}")
-        grid = np.vstack([stops[k][None], vmap.center(path), stops[k + 1][None]])
-        pruned = prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m)
-        legs.append(Leg(stop_names[k], stop_names[k + 1], grid, pruned))
-    return legs
+    known = known or {}
+    pairs = list(zip(stop_names[:-1], stop_names[1:]))
+    if all(pair in known for pair in pairs):
+        return [known[pair] for pair in pairs]
+    cells = entry_cells(vmap, scene, stops, stop_names, margin_m)
+    return [
+        known[pair]
+        if pair in known
+        else plan_leg(
+            vmap, scene, (stops[k], stops[k + 1]), (cells[k], cells[k + 1]), pair, margin_m, shortcut_margin_m
+        )
+        for k, pair in enumerate(pairs)
+    ]
