@@ -17,7 +17,7 @@ import tcod.path
 from numpy.typing import NDArray
 
 from mavshared.errors import MissionError
-from mission.planning.scene import CraneScene, segment_clearance_lower_bound
+from mission.planning.scene import CraneScene, segment_clearance_lower_bound, solids_near
 from mission.planning.voxel import VoxelMap
 
 STEP_COST = (0, 1000, 1414, 1732)  # by the number of axes a step moves along
@@ -118,22 +118,42 @@ def prune_line_of_sight(
     the inflated map), so pruning never makes the path less safe than the grid path.
     """
     pts = np.asarray(points_enu_m, dtype=float)
+    # the bound is compared with the margins only: a solid farther than the larger margin plus one sample step from
+    # the path's box cannot decide a comparison (the bound of the others is clipped to that reach, still a bound)
+    reach_m = max(shortcut_margin_m, margin_m) + step_m
+    near = solids_near(scene, pts, reach_m)
     kept = [0]
     i = 0
     while i < len(pts) - 1:
-        cand = np.arange(i + 2, len(pts))
-        nxt = i + 1
-        if len(cand):
-            clear = segment_clearance_lower_bound(scene, np.repeat(pts[i][None], len(cand), 0), pts[cand], step_m)
-            # prefer shortcuts that leave room for the corridor; else any shortcut that keeps the margin
-            for need in (shortcut_margin_m, margin_m):
-                ok = cand[clear >= need]
-                if len(ok):
-                    nxt = int(ok.max())
-                    break
+        nxt = _furthest_visible(scene, pts, i, near, (shortcut_margin_m, margin_m), reach_m, step_m)
         kept.append(nxt)
         i = nxt
     return pts[kept]
+
+
+def _furthest_visible(
+    scene: CraneScene,
+    pts: NDArray[np.float64],
+    i: int,
+    solids: NDArray[np.intp],
+    needs_m: tuple[float, float],
+    reach_m: float,
+    step_m: float,
+    chunk: int = 16,
+) -> int:
+    """The furthest point after ``i + 1`` whose segment from ``pts[i]`` keeps ``needs_m[0]``, else the furthest that
+    keeps ``needs_m[1]``, else ``i + 1``. Candidates are priced from the far end, ``chunk`` at a time: the first
+    chunk with a point keeping ``needs_m[0]`` holds the answer, and the nearer ones need no pricing."""
+    clear = np.full(len(pts), -np.inf)
+    for hi in range(len(pts), i + 2, -chunk):
+        cand = np.arange(max(hi - chunk, i + 2), hi)
+        ends = np.repeat(pts[i][None], len(cand), 0)
+        bound = segment_clearance_lower_bound(scene, ends, pts[cand], step_m, solids=solids)
+        clear[cand] = np.minimum(bound, reach_m)
+        if np.any(clear[cand] >= needs_m[0]):
+            return int(cand[clear[cand] >= needs_m[0]].max())
+    ok = np.flatnonzero(clear >= needs_m[1])  # no shortcut leaves room for the corridor: any that keeps the margin
+    return int(ok.max()) if len(ok) else i + 1
 
 
 def optimise_order(start_enu_m: NDArray[np.float64], stops_enu_m: NDArray[np.float64]) -> NDArray[np.intp]:

@@ -124,6 +124,15 @@ class CraneScene:
         return self.names[i], float(d[i])
 
 
+def solids_near(scene: CraneScene, points_enu_m: NDArray[np.float64], distance_m: float) -> NDArray[np.intp]:
+    """Indices of the solids whose bounding box comes within ``distance_m`` of the points' bounding box: every other
+    solid is farther than ``distance_m`` from every point in that box (a solid lies inside its bounding box)."""
+    pts = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
+    lo, hi = scene.solid_bounds_enu_m()
+    gap = np.maximum(np.maximum(lo - pts.max(axis=0), pts.min(axis=0) - hi), 0.0)
+    return np.flatnonzero(np.linalg.norm(gap, axis=1) <= distance_m)
+
+
 def segment_clearance_lower_bound(
     scene: CraneScene,
     a_enu_m: NDArray[np.float64],
