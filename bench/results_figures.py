@@ -48,7 +48,16 @@ def _side(name: str, s: dict) -> Rows:
 
 
 def plan(r: dict) -> Rows:
-    return _side("before", r["before"]) + _side("after", r["after"]) + [("warnings", str(len(r.get("warnings", []))))]
+    rows = _side("before", r["before"]) + _side("after", r["after"])
+    if "tour" in r:
+        t = r["tour"]
+        rows.append(
+            (
+                "tour on A* flight times (legs) / nearest neighbour + 2-opt on straight lines",
+                f"{t['cost_s']:.2f} / {t['nearest_neighbour_cost_s']:.2f} s ({t['legs_planned']} legs planned)",
+            )
+        )
+    return rows + [("warnings", str(len(r.get("warnings", []))))]
 
 
 def experiments(r: dict) -> Rows:
@@ -66,6 +75,29 @@ def plan_speed(r: dict) -> Rows:
         ("`mission plan` wall time, best / median", f"{w['best']:.2f} / {w['median']:.2f} s (target {w['target']} s)")
     ]
     rows += [(f"stage {k}, best", f"{v:.1f} ms") for k, v in r["stages_best_ms"].items()]
+    if "help_wall_s" in r:
+        h = r["help_wall_s"]
+        rows.append(
+            (
+                "`mission --help` wall time, best / a bare interpreter's",
+                f"{h['best']:.3f} / {h['bare_interpreter_best']:.3f} s (target {h['target']} s)",
+            )
+        )
+    if "tour" in r:
+        t, c = r["tour"], r["tour"]["cost_s"]
+        best = next(v for k, v in c.items() if k.startswith("best_of_"))
+        rows += [
+            (
+                "tour cost: configured order / nearest neighbour + 2-opt / OR-Tools (lazy matrix) / best random 2-opt",
+                f"{c['configured_order']:.2f} / {c['nearest_neighbour_2opt']:.2f} / {c['ortools_lazy']:.2f} / "
+                f"{best:.2f} s (ratio {t['ratio_ortools_lazy_to_best_2opt']:.4f}, target {t['target_ratio']})",
+            ),
+            (
+                "A* cost matrix: lazy / full",
+                f"{t['lazy_matrix']['legs_planned']} of {t['lazy_matrix']['of']} legs in "
+                f"{t['lazy_matrix']['wall_s']:.2f} s / all in {t['full_matrix_wall_s']:.2f} s",
+            ),
+        ]
     return rows
 
 
