@@ -181,6 +181,10 @@ class Planning(_Strict):
     ] = 120.0
 
 
+#: the take-off point's name among the route's stops (its legs and messages)
+TAKEOFF_NAME = "start"
+
+
 class Route(_Strict):
     start_m: Vec3 = Field(description="take-off point on the ground, crane frame")
     takeoff_altitude_m: Annotated[float, Field(gt=0, le=500)]
@@ -206,6 +210,10 @@ class CraneConfig(_Strict):
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
             raise ValueError(f"vulnerable_points: duplicate name(s) {', '.join(dupes)}")
+        if TAKEOFF_NAME in names:  # the route's legs are known by the names of their ends
+            raise ValueError(
+                f"vulnerable_points: '{TAKEOFF_NAME}' names the take-off point in the route: rename the point"
+            )
         if self.route.order is not None:
             unknown = [n for n in self.route.order if n not in names]
             if unknown:

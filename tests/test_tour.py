@@ -8,8 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
-from mission.config import load_config
+from mavshared.errors import ConfigError
+from mission.config import load_config, parse_config
 from mission.planning.minsnap import vertical_limits
 from mission.planning.pipeline import plan_mission
 from mission.planning.tour import (
@@ -107,3 +109,12 @@ def test_default_crane_flies_its_tour_within_the_margin():
     flown = sum(leg_time_s(leg.pruned_enu_m, 3.0, 2.0, LIMITS) for leg in plan.legs)
     assert flown == pytest.approx(tour.cost_s)
     assert tour.legs_planned < 18 * 19
+
+
+def test_a_point_named_like_the_take_off_point_is_refused():
+    """The route knows its legs by the names of their ends: 'start' is the take-off point's."""
+    data = yaml.safe_load((ROOT / "configs" / "portal_crane.yaml").read_text())
+    data["vulnerable_points"][0]["name"] = "start"
+    data["route"].pop("order")
+    with pytest.raises(ConfigError, match="vulnerable_points: 'start' names the take-off point"):
+        parse_config(data, "renamed")

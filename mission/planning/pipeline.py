@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from mavshared.errors import ConfigError, MissionError
-from mission.config import CraneConfig
+from mission.config import TAKEOFF_NAME, CraneConfig
 from mission.crane_frame import crane_to_enu
 from mission.planning.camera import CameraModel, Viewpoint, camera_model, check_points_on_surfaces, place_viewpoints
 from mission.planning.correction import correct_corners
@@ -208,13 +208,13 @@ def plan_mission(
     tour: Tour | None = None
     known: dict[tuple[str, str], Leg] = {}
     if config.route.optimise_order:
-        names = ["start"] + [v.name for v in viewpoints]
+        names = [TAKEOFF_NAME] + [v.name for v in viewpoints]
         tour, known = tour_on_flight_times(vmap, scene, points, names, margins, v_max, a_max, vertical)
         viewpoints = [viewpoints[i] for i in tour.order]
         lap("tour")
 
     stops = np.vstack([start] + [v.position_enu_m for v in viewpoints] + [start])
-    names = ["start"] + [v.name for v in viewpoints] + ["start"]
+    names = [TAKEOFF_NAME] + [v.name for v in viewpoints] + [TAKEOFF_NAME]
     legs = plan_route(vmap, scene, stops, names, *margins, known=known)
     lap("astar")
     before_legs = [_leg_trajectory(leg.pruned_enu_m, v_max, a_max, vertical) for leg in legs]
