@@ -9,6 +9,7 @@ the window has no path.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,7 +17,7 @@ import tcod.path
 from numpy.typing import NDArray
 
 from mavshared.errors import MissionError
-from mission.planning.scene import CraneScene, segment_clearance_lower_bound
+from mission.planning.scene import CraneScene, segment_clearance_lower_bound, solids_near
 from mission.planning.voxel import VoxelMap
 
 STEP_COST = (0, 1000, 1414, 1732)  # by the number of axes a step moves along
@@ -117,22 +118,42 @@ def prune_line_of_sight(
     the inflated map), so pruning never makes the path less safe than the grid path.
     """
     pts = np.asarray(points_enu_m, dtype=float)
+    # the bound is compared with the margins only: a solid farther than the larger margin plus one sample step from
+    # the path's box cannot decide a comparison (the bound of the others is clipped to that reach, still a bound)
+    reach_m = max(shortcut_margin_m, margin_m) + step_m
+    near = solids_near(scene, pts, reach_m)
     kept = [0]
     i = 0
     while i < len(pts) - 1:
-        cand = np.arange(i + 2, len(pts))
-        nxt = i + 1
-        if len(cand):
-            clear = segment_clearance_lower_bound(scene, np.repeat(pts[i][None], len(cand), 0), pts[cand], step_m)
-            # prefer shortcuts that leave room for the corridor; else any shortcut that keeps the margin
-            for need in (shortcut_margin_m, margin_m):
-                ok = cand[clear >= need]
-                if len(ok):
-                    nxt = int(ok.max())
-                    break
+        nxt = _furthest_visible(scene, pts, i, near, (shortcut_margin_m, margin_m), reach_m, step_m)
         kept.append(nxt)
         i = nxt
     return pts[kept]
+
+
+def _furthest_visible(
+    scene: CraneScene,
+    pts: NDArray[np.float64],
+    i: int,
+    solids: NDArray[np.intp],
+    needs_m: tuple[float, float],
+    reach_m: float,
+    step_m: float,
+    chunk: int = 16,
+) -> int:
+    """The furthest point after ``i + 1`` whose segment from ``pts[i]`` keeps ``needs_m[0]``, else the furthest that
+    keeps ``needs_m[1]``, else ``i + 1``. Candidates are priced from the far end, ``chunk`` at a time: the first
+    chunk with a point keeping ``needs_m[0]`` holds the answer, and the nearer ones need no pricing."""
+    clear = np.full(len(pts), -np.inf)
+    for hi in range(len(pts), i + 2, -chunk):
+        cand = np.arange(max(hi - chunk, i + 2), hi)
+        ends = np.repeat(pts[i][None], len(cand), 0)
+        bound = segment_clearance_lower_bound(scene, ends, pts[cand], step_m, solids=solids)
+        clear[cand] = np.minimum(bound, reach_m)
+        if np.any(clear[cand] >= needs_m[0]):
+            return int(cand[clear[cand] >= needs_m[0]].max())
+    ok = np.flatnonzero(clear >= needs_m[1])  # no shortcut leaves room for the corridor: any that keeps the margin
+    return int(ok.max()) if len(ok) else i + 1
 
 
 def optimise_order(start_enu_m: NDArray[np.float64], stops_enu_m: NDArray[np.float64]) -> NDArray[np.intp]:
@@ -160,6 +181,37 @@ def optimise_order(start_enu_m: NDArray[np.float64], stops_enu_m: NDArray[np.flo
     return np.array(tour[1:-1], dtype=np.intp) - 1
 
 
+def entry_cells(
+    vmap: VoxelMap, scene: CraneScene, stops_enu_m: NDArray[np.float64], stop_names: list[str], margin_m: float
+) -> NDArray[np.intp]:
+    """The free cell (S, 3) each stop enters the grid at (``_entry_cell``)."""
+    return np.array([_entry_cell(vmap, scene, p, margin_m, n) for p, n in zip(stops_enu_m, stop_names)])
+
+
+def plan_leg(
+    vmap: VoxelMap,
+    scene: CraneScene,
+    ends_enu_m: tuple[NDArray[np.float64], NDArray[np.float64]],
+    ends_cells: tuple[NDArray[np.intp], NDArray[np.intp]],
+    names: tuple[str, str],
+    margin_m: float,
+    shortcut_margin_m: float,
+) -> Leg:
+    """A* from one stop to the next, then line-of-sight pruning."""
+    path = plan_leg_cells(vmap, ends_cells[0], ends_cells[1])
+    if path is None:
+        raise MissionError(f"route: no collision-free path from {names[0]} to {names[1]}")
+    grid = np.vstack([ends_enu_m[0][None], vmap.center(path), ends_enu_m[1][None]])
+    return Leg(names[0], names[1], grid, prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m))
+
+
+def reversed_leg(leg: Leg, scene: CraneScene, margin_m: float, shortcut_margin_m: float) -> Leg:
+    """The leg flown the other way: the grid's step costs are symmetric, so the reversed A* path is a shortest path
+    back; pruned again from its own start (the greedy pruning depends on the direction)."""
+    grid = leg.grid_path_enu_m[::-1].copy()
+    return Leg(leg.end_name, leg.start_name, grid, prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m))
+
+
 def plan_route(
     vmap: VoxelMap,
     scene: CraneScene,
@@ -167,16 +219,21 @@ def plan_route(
     stop_names: list[str],
     margin_m: float,
     shortcut_margin_m: float,
+    known: Mapping[tuple[str, str], Leg] | None = None,
 ) -> list[Leg]:
-    """A* between each consecutive pair of stops, then line-of-sight pruning; one ``Leg`` per pair."""
+    """A* between each consecutive pair of stops, then line-of-sight pruning; one ``Leg`` per pair. ``known``: legs
+    already planned (by the tour's cost matrix), by (start name, end name), used as they are."""
     stops = np.asarray(stops_enu_m, dtype=float)
-    cells = [_entry_cell(vmap, scene, p, margin_m, n) for p, n in zip(stops, stop_names)]
-    legs = []
-    for k in range(len(stops) - 1):
-        path = plan_leg_cells(vmap, cells[k], cells[k + 1])
-        if path is None:
-            raise MissionError(f"route: no collision-free path from {stop_names[k]} to {stop_names[k + 1]}")
-        grid = np.vstack([stops[k][None], vmap.center(path), stops[k + 1][None]])
-        pruned = prune_line_of_sight(scene, grid, margin_m, shortcut_margin_m)
-        legs.append(Leg(stop_names[k], stop_names[k + 1], grid, pruned))
-    return legs
+    known = known or {}
+    pairs = list(zip(stop_names[:-1], stop_names[1:]))
+    if all(pair in known for pair in pairs):
+        return [known[pair] for pair in pairs]
+    cells = entry_cells(vmap, scene, stops, stop_names, margin_m)
+    return [
+        known[pair]
+        if pair in known
+        else plan_leg(
+            vmap, scene, (stops[k], stops[k + 1]), (cells[k], cells[k + 1]), pair, margin_m, shortcut_margin_m
+        )
+        for k, pair in enumerate(pairs)
+    ]
