@@ -21,6 +21,7 @@ from test_exports import CONFIG
 from mavshared.errors import MissionError
 from mission.config import load_config
 from mission.flight.items.build import build_mission
+from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M
 from mission.outputs.export import export_text
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
@@ -84,9 +85,14 @@ def test_mission_planner_drops_a_nan_line_and_what_is_left_flies_into_the_crane(
     ms = build_mission(plan)
     lines = export_text(plan, ms, "waypoints").splitlines()
     # the waypoints flown through a leg's interior (the ones that route around the crane), written as NaN had them
+    radius = f"{PX4_ACCEPTANCE_RADIUS_M:.8f}"
     interior = [
-        n for n, ln in enumerate(lines[2:], start=2) if ln.split("\t")[3] == "16" and ln.split("\t")[5] == "0.50000000"
-    ]
+        n
+        for n, ln in enumerate(lines[2:-1], start=2)
+        if ln.split("\t")[3] == "16"
+        and ln.split("\t")[5] == radius
+        and ln.split("\t")[8:10] != lines[n + 1].split("\t")[8:10]
+    ]  # not a viewpoint's arrival (the viewpoint's own waypoint follows it at the same place)
     assert interior
     for n in interior:
         f = lines[n].split("\t")

@@ -40,6 +40,7 @@ from mavshared.mission_item import (
 )
 from mission.config import load_config
 from mission.flight.items.build import build_mission, heading_deg
+from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M, VERTEX_HOLD_S_PX4, px4_anchor_amsl_m
 from mission.flight.session.link import mavlink
 from mission.flight.stream.setpoints import sample_setpoints
 from mission.flight.transfer.readback import compare
@@ -210,22 +211,34 @@ def test_plan_file_ardupilot_firmware(planned, tmp_path):
 def test_items_per_autopilot_and_their_exports(planned, tmp_path):
     """build_mission(flavour=...) sends each autopilot what it keeps and honours (docs/mission_protocol.md, "Items per
     autopilot"), and the exported files carry exactly that list: ArduCopter gets whole-second holds and 0 where it
-    stores nothing (radius, yaw: its ROI sets the heading), PX4 the float hold, 0.3 m and the heading; both the
+    stores nothing (radius, yaw: its ROI sets the heading), PX4 the float hold, 0.3 m and the heading after an
+    arrival waypoint at the same place (1 m, the vertex hold: mission/flight/items/px4_auto.py); both the
     rally point in frame 3 (PX4's RTL takes 0/3 only) and fence/rally autocontinue 0 (neither stores it)."""
     from mission.outputs.export import plan_document
 
     plan, px4, _ = planned
     ap = build_mission(plan, flavour="ardupilot")
+    # PX4 arrives at each viewpoint on a waypoint of its own (1 m, the vertex hold) before the one it holds on
+    arrivals = {seq - 1 for seq in px4.viewpoint_seqs.values()}
+    px4_shared = [it for i, it in enumerate(px4.mission) if i not in arrivals]
     # the same items, but PX4's DO_CHANGE_SPEED before its take-off (test_the_start_is_a_waypoint_after_the_...)
     ap_in_px4_order = ap.mission[1::-1] + ap.mission[2:]
-    assert [it.command for it in ap_in_px4_order] == [it.command for it in px4.mission]
-    assert [(it.x, it.y, it.z) for it in ap_in_px4_order] == [(it.x, it.y, it.z) for it in px4.mission]
+    assert [it.command for it in ap_in_px4_order] == [it.command for it in px4_shared]
+    assert [(it.x, it.y, it.z) for it in ap_in_px4_order] == [(it.x, it.y, it.z) for it in px4_shared]
     hold = plan.config.planning.hold_s
     for name, seq in px4.viewpoint_seqs.items():
         vp = next(v for v in plan.viewpoints if v.name == name)
         assert px4.mission[seq].params == (hold, 0.3, 0.0, heading_deg(vp.yaw_enu_rad))
-        assert ap.mission[seq].params == (float(math.ceil(hold)), 0.0, 0.0, 0.0)
-        roi = next(it for it in reversed(ap.mission[:seq]) if it.command == mavlink.MAV_CMD_DO_SET_ROI_LOCATION)
+        arrival = px4.mission[seq - 1]
+        assert arrival.command == mavlink.MAV_CMD_NAV_WAYPOINT and (arrival.x, arrival.y, arrival.z) == (
+            px4.mission[seq].x,
+            px4.mission[seq].y,
+            px4.mission[seq].z,
+        )
+        assert arrival.params == (VERTEX_HOLD_S_PX4, PX4_ACCEPTANCE_RADIUS_M, 0.0, heading_deg(vp.yaw_enu_rad))
+        ap_seq = ap.viewpoint_seqs[name]
+        assert ap.mission[ap_seq].params == (float(math.ceil(hold)), 0.0, 0.0, 0.0)
+        roi = next(it for it in reversed(ap.mission[:ap_seq]) if it.command == mavlink.MAV_CMD_DO_SET_ROI_LOCATION)
         assert np.linalg.norm(site_enu(plan, roi.lat_deg, roi.lon_deg, ap.home_lla[2] + roi.z) - vp.target_enu_m) < 0.02
     holds = build_mission(
         replace(
@@ -591,5 +604,8 @@ def test_saved_plan_exports_via_cli(tmp_path, planned, capsys):
     # one line per file, and after the .waypoints the one line on QGC's take-off line (issue 13167)
     assert len(out) == 6 and out[0].startswith("plan: ") and "69 mission items" not in out[2]
     assert out[1].startswith("waypoints: ") and out[2].startswith("note: ") and "13167" in out[2]
-    assert compare(ms.mission, load_mission_file(tmp_path / "m.plan").mission, "generic") == []
-    assert compare(ms.mission, load_mission_file(tmp_path / "m.waypoints").mission, "generic") == []
+    # PX4's files are anchored in AMSL at the plan's take-off point (mission/flight/items/px4_auto.py)
+    anchored = build_mission(plan, home_alt_amsl_m=px4_anchor_amsl_m(plan))
+    assert {it.frame for it in anchored.mission} - {it.frame for it in ms.mission} == {FRAME_GLOBAL_INT}
+    assert compare(anchored.mission, load_mission_file(tmp_path / "m.plan").mission, "generic") == []
+    assert compare(anchored.mission, load_mission_file(tmp_path / "m.waypoints").mission, "generic") == []

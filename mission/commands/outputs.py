@@ -14,6 +14,7 @@ from mavshared.errors import MissionError
 
 def cmd_export(args) -> int:
     from mission.flight.items.build import build_mission
+    from mission.flight.items.px4_auto import px4_anchor_amsl_m
     from mission.outputs.export import QGC_TAKEOFF_NOTE, export, format_of
     from mission.planning.plan_io import load_plan
 
@@ -21,7 +22,9 @@ def cmd_export(args) -> int:
         return _export_kmz(args)
     fmt = format_of(args.out, args.format)  # before the (slower) plan load: a bad option fails at once
     plan = load_plan(args.plan)
-    mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot)
+    # PX4 moves relative items with its home in flight: its files are in AMSL (mission/flight/items/px4_auto.py)
+    anchor = px4_anchor_amsl_m(plan) if args.autopilot == "px4" else None
+    mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot, home_alt_amsl_m=anchor)
     path = export(plan, mission_set, fmt, args.out, autopilot=args.autopilot, rate_hz=args.rate_hz)
     if fmt == "plan":
         print(

@@ -21,16 +21,19 @@ What each autopilot does with it, and so what we send (``flavour``; docs/mission
 - hold: NAV_WAYPOINT param1. ArduCopter keeps whole seconds (cmd.p1, uint16): it gets ceil(hold_s), so it never
   holds shorter than planned; PX4 keeps the float. PX4 also holds VERTEX_HOLD_S_PX4 at each waypoint between
   viewpoints, so that it flies the checked lines from vertex to vertex (``vertex_hold_s``).
-- acceptance radius: NAV_WAYPOINT param2 on PX4 (0.3 m at viewpoints, 0.5 m when passing); ArduCopter ignores it
-  (WPNAV_RADIUS) and gets 0, what it stores.
+- acceptance radius: NAV_WAYPOINT param2 on PX4, PX4_ACCEPTANCE_RADIUS_M (1 m) at every waypoint that ends a
+  line, and each viewpoint a second waypoint at the same place with its hold and 0.3 m (mission/flight/items/
+  px4_auto.py: PX4 leaves a line it is farther from than the radius); ArduCopter ignores it (WPNAV_RADIUS) and
+  gets 0, what it stores, and has one waypoint per viewpoint.
 - rally point: MAV_FRAME_GLOBAL_RELATIVE_ALT (3) on both: PX4's RTL takes a safe point only in frames 0 and 3
   ("RTL: unsupported MAV_FRAME" otherwise, navigator rtl.cpp setSafepointAsDestination at 752ecd3d1b);
   ArduPilot's AP_Rally keeps relative altitude as a flag and returns frame 3.
 - fence vertices and the rally point carry autocontinue 0: neither autopilot stores it for them (they are not
   mission steps), so what we send is what the read-back returns.
 Frames: mission items with a position in MAV_FRAME_GLOBAL_RELATIVE_ALT_INT (x, y = deg * 1e7, z = m above home), or
-for PX4 with a known home altitude in MAV_FRAME_GLOBAL_INT (z = that altitude + m above home: ``build_mission``'s
-``home_alt_amsl_m``); items without one in MAV_FRAME_MISSION (PX4 rejects the whole mission otherwise). Positions are converted from the
+for PX4 with an altitude anchor in MAV_FRAME_GLOBAL_INT (z = the anchor + m above home: ``build_mission``'s
+``home_alt_amsl_m``, the vehicle's home altitude or for exports ``px4_anchor_amsl_m``: PX4 moves relative items
+with its home in flight); items without one in MAV_FRAME_MISSION (PX4 rejects the whole mission otherwise). Positions are converted from the
 plan's ENU (about the crane site) to WGS84 with pymap3d, through ``mavshared.frames``.
 Geofence: an inclusion polygon (the convex hull of the flight, grown by ``fence_margin_m``); rally: the take-off
 point.
@@ -56,17 +59,17 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
+from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M, vertex_hold_s
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, mavlink
 from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
 CMD = mavlink  # MAV_CMD_* constants from pymavlink
+#: PX4: NAV_WAYPOINT param2 at a viewpoint's hold, and how close the flight report requires the vehicle to come
 VIEWPOINT_ACCEPTANCE_M = 0.3
-PASS_ACCEPTANCE_M = 0.5
-#: PX4: the hold (s) at every waypoint between viewpoints (``vertex_hold_s``): the vehicle settles on the vertex of
-#: the checked lines before it flies the next line
-VERTEX_HOLD_S_PX4 = 0.5
+#: a passing waypoint's heading follows the leg arriving unless that leg is shorter than this (``passing_heading_deg``)
+HEADING_MIN_LEG_M = 0.5
 #: rally points: PX4 RTL takes safe points in frames 0 and 3 only; ArduPilot returns 3 for 3 and 6
 RALLY_FRAME = FRAME_GLOBAL_RELATIVE_ALT
 #: an AMSL mission (build_mission's home_alt_amsl_m) is flown only while the vehicle's home altitude is within this
@@ -93,12 +96,12 @@ class WaypointParams:
         return (hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg_)
 
     def passing(self, heading_deg_: float) -> tuple[float, float, float, float]:
-        """A waypoint between viewpoints: a short stop there (``vertex_hold_s``), 0.5 m acceptance and
-        ``heading_deg_`` (``passing_heading_deg``) on PX4; ArduCopter flies through it and stores 0 there. Never
-        NaN: Mission Planner drops a line with one (mission/outputs/files/wpl.py)."""
+        """A waypoint that ends a line: a short stop there (``vertex_hold_s``), PX4_ACCEPTANCE_RADIUS_M and
+        ``heading_deg_`` (``passing_heading_deg``, or a viewpoint's heading at its arrival) on PX4; ArduCopter flies
+        through it and stores 0 there. Never NaN: Mission Planner drops a line with one (mission/outputs/files/wpl.py)."""
         if self.ardupilot:
             return (0.0, 0.0, 0.0, 0.0)
-        return (vertex_hold_s(self.flavour), PASS_ACCEPTANCE_M, 0.0, heading_deg_)
+        return (vertex_hold_s(self.flavour), PX4_ACCEPTANCE_RADIUS_M, 0.0, heading_deg_)
 
     def yaw_unchanged(self) -> tuple[float, float, float, float]:
         """NAV_TAKEOFF / NAV_LAND: 0 on both. A multicopter PX4 never flies their yaw (navigator mission.cpp
@@ -117,25 +120,9 @@ def passing_heading_deg(at_enu_m: np.ndarray, from_enu_m: np.ndarray, to_enu_m: 
         d = np.asarray(roi_enu_m, dtype=float)[:2] - at_enu_m[:2]
     else:
         d = at_enu_m[:2] - from_enu_m[:2]
-        if np.hypot(*d) < PASS_ACCEPTANCE_M:
+        if np.hypot(*d) < HEADING_MIN_LEG_M:
             d = to_enu_m[:2] - at_enu_m[:2]
     return heading_deg(float(np.arctan2(d[1], d[0])))
-
-
-def vertex_hold_s(flavour: str) -> float:
-    """NAV_WAYPOINT param1 at a waypoint between viewpoints: VERTEX_HOLD_S_PX4 on PX4, 0 on ArduCopter (its S-curves
-    fly the lines between waypoints within WPNAV_RADIUS: real ArduCopter 2.10-2.17 m from the steel, both cranes).
-
-    PX4 passes a waypoint without a hold at the speed it plans for the turn, takes it as reached within the
-    acceptance radius and NAV_MC_ALT_RAD (0.8 m) of it, and heads for the next from wherever it is. On the real
-    PX4 SIH (752ecd3d1b, files exported without holds) that left the checked lines: at 3 m/s up the 28 m climb to
-    S2 of the STS crane it reached the last waypoint 0.8 m below S2 and overshot to 0.32 m from the portal beam;
-    on the default crane it missed a transit waypoint by more than its 0.5 m radius, and its look-ahead point ran
-    along the extended line (PositionSmoothing::_getL1Point at 752ecd3d1b; later PX4 aims back at the waypoint):
-    5.6 m off the lines. With a hold PX4 sets no next setpoint (navigator mission_base.cpp: "vehicle will be
-    paused on current waypoint, don't set next item"): its trajectory arrives at the waypoint at rest and then
-    flies the next line from there."""
-    return 0.0 if flavour == FLAVOUR_ARDUPILOT else VERTEX_HOLD_S_PX4
 
 
 @dataclass(frozen=True)
@@ -286,6 +273,8 @@ def build_mission(
             m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(p, flown[-1], corrected[j + 1], roi)), p)
             flown.append(p)
         if vp is not None:
+            if not wp.ardupilot:  # PX4: the line ends here like any vertex; the hold follows on the point itself
+                m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(heading_deg(vp.yaw_enu_rad)), vp.position_enu_m)
             viewpoint_seqs[vp.name] = m.add(
                 CMD.MAV_CMD_NAV_WAYPOINT,
                 wp.viewpoint(plan.config.planning.hold_s, heading_deg(vp.yaw_enu_rad)),
