@@ -40,7 +40,12 @@ from mavshared.mission_item import (
 )
 from mission.config import load_config
 from mission.flight.items.build import build_mission, heading_deg
-from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M, VERTEX_HOLD_S_PX4, px4_anchor_amsl_m
+from mission.flight.items.px4_auto import (
+    PX4_ACCEPTANCE_RADIUS_M,
+    PX4_VIEWPOINT_ACCEPTANCE_M,
+    VERTEX_HOLD_S_PX4,
+    px4_anchor_amsl_m,
+)
 from mission.flight.session.link import mavlink
 from mission.flight.stream.setpoints import sample_setpoints
 from mission.flight.transfer.readback import compare
@@ -211,7 +216,7 @@ def test_plan_file_ardupilot_firmware(planned, tmp_path):
 def test_items_per_autopilot_and_their_exports(planned, tmp_path):
     """build_mission(flavour=...) sends each autopilot what it keeps and honours (docs/mission_protocol.md, "Items per
     autopilot"), and the exported files carry exactly that list: ArduCopter gets whole-second holds and 0 where it
-    stores nothing (radius, yaw: its ROI sets the heading), PX4 the float hold, 0.3 m and the heading after an
+    stores nothing (radius, yaw: its ROI sets the heading), PX4 the float hold, 0.25 m and the heading after an
     arrival waypoint at the same place (1 m, the vertex hold: mission/flight/items/px4_auto.py); both the
     rally point in frame 3 (PX4's RTL takes 0/3 only) and fence/rally autocontinue 0 (neither stores it)."""
     from mission.outputs.export import plan_document
@@ -228,7 +233,7 @@ def test_items_per_autopilot_and_their_exports(planned, tmp_path):
     hold = plan.config.planning.hold_s
     for name, seq in px4.viewpoint_seqs.items():
         vp = next(v for v in plan.viewpoints if v.name == name)
-        assert px4.mission[seq].params == (hold, 0.3, 0.0, heading_deg(vp.yaw_enu_rad))
+        assert px4.mission[seq].params == (hold, PX4_VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg(vp.yaw_enu_rad))
         arrival = px4.mission[seq - 1]
         assert arrival.command == mavlink.MAV_CMD_NAV_WAYPOINT and (arrival.x, arrival.y, arrival.z) == (
             px4.mission[seq].x,

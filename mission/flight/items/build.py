@@ -22,7 +22,7 @@ What each autopilot does with it, and so what we send (``flavour``; docs/mission
   holds shorter than planned; PX4 keeps the float. PX4 also holds VERTEX_HOLD_S_PX4 at each waypoint between
   viewpoints, so that it flies the checked lines from vertex to vertex (``vertex_hold_s``).
 - acceptance radius: NAV_WAYPOINT param2 on PX4, PX4_ACCEPTANCE_RADIUS_M (1 m) at every waypoint that ends a
-  line, and each viewpoint a second waypoint at the same place with its hold and 0.3 m (mission/flight/items/
+  line, and each viewpoint a second waypoint at the same place with its hold and 0.25 m (mission/flight/items/
   px4_auto.py: PX4 leaves a line it is farther from than the radius); ArduCopter ignores it (WPNAV_RADIUS) and
   gets 0, what it stores, and has one waypoint per viewpoint.
 - rally point: MAV_FRAME_GLOBAL_RELATIVE_ALT (3) on both: PX4's RTL takes a safe point only in frames 0 and 3
@@ -59,14 +59,14 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
-from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M, vertex_hold_s
+from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M, PX4_VIEWPOINT_ACCEPTANCE_M, vertex_hold_s
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, mavlink
 from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 
 CMD = mavlink  # MAV_CMD_* constants from pymavlink
-#: PX4: NAV_WAYPOINT param2 at a viewpoint's hold, and how close the flight report requires the vehicle to come
+#: how close the flight report requires the vehicle to come to a viewpoint (PX4's hold item asks for less)
 VIEWPOINT_ACCEPTANCE_M = 0.3
 #: a passing waypoint's heading follows the leg arriving unless that leg is shorter than this (``passing_heading_deg``)
 HEADING_MIN_LEG_M = 0.5
@@ -93,7 +93,7 @@ class WaypointParams:
         truncates), and 0 for what it does not store (radius, yaw: WPNAV_RADIUS and the ROI govern there)."""
         if self.ardupilot:
             return (float(math.ceil(hold_s - 1e-9)), 0.0, 0.0, 0.0)
-        return (hold_s, VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg_)
+        return (hold_s, PX4_VIEWPOINT_ACCEPTANCE_M, 0.0, heading_deg_)
 
     def passing(self, heading_deg_: float) -> tuple[float, float, float, float]:
         """A waypoint that ends a line: a short stop there (``vertex_hold_s``), PX4_ACCEPTANCE_RADIUS_M and

@@ -25,7 +25,7 @@ Three mechanisms, each seen in the vehicle's own log (ulog: ``position_setpoint_
   vertex and flies the next line from there (``vertex_hold_s``).
 
 A viewpoint is then two waypoints at the same place: one that ends its line like any vertex, then the one with the
-viewpoint's hold and 0.3 m radius (the report counts a viewpoint reached within 0.3 m). Between those two the
+viewpoint's hold and ``PX4_VIEWPOINT_ACCEPTANCE_M`` (the report counts a viewpoint reached within 0.3 m). Between those two the
 previous and the current setpoint coincide, which ``_getCurrentState`` takes as "no line following"
 (``State::none``), so the last 1 m is flown straight to the point, never off track.
 """
@@ -38,6 +38,10 @@ from mission.flight.stream.setpoints import takeoff_ground_lla
 #: PX4: NAV_WAYPOINT param2 at every waypoint that ends a line (vertices, the arrival at each viewpoint): above
 #: the real PX4 SIH's estimate-to-setpoint offsets, so ``FlightTaskAuto`` never takes the vehicle as off track
 PX4_ACCEPTANCE_RADIUS_M = 1.0
+#: PX4: NAV_WAYPOINT param2 at a viewpoint's hold, inside the flight report's 0.3 m (``VIEWPOINT_ACCEPTANCE_M``):
+#: the pass PX4 counts (its own estimate, at its own rate) is one the report's telemetry samples put within 0.3 m
+#: (with 0.3 m the real PX4 SIH took S9 of the STS crane as reached where the telemetry shows 0.32 m)
+PX4_VIEWPOINT_ACCEPTANCE_M = 0.25
 #: PX4: the hold (s) at every waypoint between viewpoints and at each viewpoint's arrival (``vertex_hold_s``)
 VERTEX_HOLD_S_PX4 = 0.5
 

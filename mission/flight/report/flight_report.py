@@ -10,7 +10,7 @@ import numpy as np
 
 from mavshared.frames import geodetic_to_enu, yaw_ned_to_enu
 from mavshared.geometry import point_to_polyline_distance
-from mission.flight.items.build import VIEWPOINT_ACCEPTANCE_M  # NAV_WAYPOINT param2 at the viewpoints
+from mission.flight.items.build import VIEWPOINT_ACCEPTANCE_M  # a viewpoint reached: within this horizontally
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.report.tracking import (
     TrackingErrors,
