@@ -76,7 +76,7 @@ def test_mission_upload_of_a_plan_verified(plan_dir, capsys, flavour):
         assert code == 0, err
         summary = json.loads(out)
         assert summary["mission"]["verified"] and summary["fence"]["verified"] and summary["rally"]["verified"]
-        ms = build_mission(plan)
+        ms = build_mission(plan, flavour=flavour)  # PX4: an arrival waypoint before each viewpoint's hold
         assert summary["mission"]["items"] == len(ms.mission)
         stored = srv.autopilot.mission_server.mission
         assert len(stored) == len(ms.mission) + (1 if flavour == "ardupilot" else 0)  # ArduPilot: home at seq 0
