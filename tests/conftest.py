@@ -16,6 +16,8 @@ import os
 
 import pytest
 
+import mavshared.mavlink  # noqa: F401  (MAVLINK20 before a test module's own pymavlink import: mavwp's loader)
+
 # the real vehicles and the clients run in their networks at a higher priority (harness.real_sitl.nice_prefix): under two
 # CPU burners (#12) real PX4 flights gave 1.5-3.4 m and 0.37-0.53 rad of yaw error (0.7-1.1 m, 0.02 rad unloaded)
 os.environ.setdefault("CRANE_REAL_NICE", "-10")
