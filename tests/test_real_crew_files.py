@@ -18,8 +18,9 @@ camera (`mission fly --mode auto` only follows the flight: with --connect it upl
 Two real flights (the CI budget: the suite's real vehicles share 2 cores): PX4 the default crane's `.plan`,
 ArduCopter its `.waypoints`; after each flight the mission on the vehicle is read back and both files' items are
 compared with it (the same items). The STS crane is flown by adding ("px4", "sts_crane", "waypoints") or
-("ardupilot", "sts_crane", "plan") to FLIGHTS (PX4 from its `.waypoints`: closest 1.74 m by its estimate, 20/20
-viewpoints, exit 0; docs/field_guide.md). PX4's files are in AMSL at the plan's take-off point
+("ardupilot", "sts_crane", "plan") to FLIGHTS and selecting it with ``-k "px4 and sts_crane"`` (``sts`` alone also
+matches ``tests``); PX4 from its `.waypoints`: closest 1.74-1.79 m by its estimate, 20/20 viewpoints, exit 0
+(docs/field_guide.md). PX4's files are in AMSL at the plan's take-off point
 (mission/flight/items/px4_auto.py): the vehicle boots there, at the plan's ground altitude, as a crew sets it down.
 """
 

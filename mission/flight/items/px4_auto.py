@@ -9,25 +9,27 @@ Three mechanisms, each seen in the vehicle's own log (ulog: ``position_setpoint_
   ``kHomePositionCorrectionTimeWindow``), and the navigator moves the current, previous and next setpoints of a
   relative-altitude mission by every change (``MissionBase::updateMissionAltAfterHomeChanged``, the items through
   ``get_absolute_altitude_for_item``). On SIH (GNSS altitude noise 0.51 m) the home altitude changed 213 times in
-  those 120 s, over 3.3 m: the 28 m climb to S2 met a target 1.4 m lower than a second before and its trajectory
-  went 1.8 m past it, 1.76 m from the steel. AMSL items (``px4_anchor_amsl_m``) have no such dependence.
+  those 120 s, over 3.3 m: at the top of the 28 m climb to S2 the target dropped 1 m within a second and the
+  trajectory went 1.8 m above the vertex's planned height, 1.76 m from the steel. AMSL items
+  (``px4_anchor_amsl_m``) have no such dependence.
 - **Off its line by more than the acceptance radius, it leaves the line.** ``FlightTaskAuto::_getCurrentState``
   calls the vehicle off track when it is horizontally farther than the current item's acceptance radius from the
   line from the previous setpoint; ``_updateInternalWaypoints`` then aims at the nearest point of the line at the
-  target's altitude from the vehicle's position, and ``PositionSmoothing::_getL1Point`` puts its look-ahead point
-  5 m (``max(acceptance radius, 5 m)``) beyond that along the line from the vehicle through it, past the leg
-  (at 752ecd3d1b it has no guard for a passed target). With 0.3 m at the viewpoints PX4 SIH's ordinary 0.5-0.9 m
-  estimate-to-setpoint offsets set it off: the trajectory setpoint went 4.3 m below the level S3 -> S4 line (3.45 m
-  off it), and on the default crane 3.3 m off L1 -> L2. ``PX4_ACCEPTANCE_RADIUS_M`` at every waypoint that ends a
-  line keeps it out of that state (one flight: off the lines 0.98 m at most, from 3.46-4.48 m).
+  target's altitude from the vehicle's position, and while the trajectory turns (``_isTurning``)
+  ``PositionSmoothing::_getL1Point`` puts its look-ahead point 5 m (``max(acceptance radius, 5 m)``) beyond that
+  along the line from the vehicle through it, past the leg (at 752ecd3d1b it has no guard for a passed target).
+  With 0.3 m at the viewpoints PX4 SIH's ordinary 0.5-0.9 m estimate-to-setpoint offsets set it off: the
+  trajectory setpoint went 3.8 m below the level S3 -> S4 line, and on the default crane 3.2 m off L1 -> L2.
+  ``PX4_ACCEPTANCE_RADIUS_M`` at every waypoint that ends a line keeps it out of that state (one flight: off the
+  lines 0.98 m at most, from 3.46-4.48 m).
 - **A waypoint with a hold is braked for.** The navigator gives no next setpoint for an item with a hold
   (mission.cpp: "vehicle will be paused on current waypoint, don't set next item"), so the trajectory stops at the
   vertex and flies the next line from there (``vertex_hold_s``).
 
 A viewpoint is then two waypoints at the same place: one that ends its line like any vertex, then the one with the
-viewpoint's hold and ``PX4_VIEWPOINT_ACCEPTANCE_M`` (the report counts a viewpoint reached within 0.3 m). Between those two the
-previous and the current setpoint coincide, which ``_getCurrentState`` takes as "no line following"
-(``State::none``), so the last 1 m is flown straight to the point, never off track.
+viewpoint's hold and ``PX4_VIEWPOINT_ACCEPTANCE_M`` (the report counts a viewpoint reached within 0.3 m). Between
+those two the previous and the current setpoint coincide, which ``_getCurrentState`` takes as "no line following"
+(``State::none``), so the last metre is flown straight to the point, never off track.
 """
 
 from __future__ import annotations
