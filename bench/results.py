@@ -83,7 +83,7 @@ BENCHES: tuple[Bench, ...] = (
     Bench("fence-breach", "Real autopilots", "A vehicle streamed across its geofence", (PY, "bench/fence_breach.py"),
           real=True),
     Bench("tests-fast", "Tests", "The fast loop (no real autopilots, no slow tests)",
-          (PY, "-m", "pytest", "-q", "-n", "2", "-m", "not real and not slow", "-p", "no:cacheprovider"), pytest=True),
+          (PY, "-m", "pytest", "-q", "-m", "not real and not slow", "-p", "no:cacheprovider"), pytest=True),
 )  # fmt: skip
 SUBJECTS = tuple(dict.fromkeys(b.subject for b in BENCHES))
 
