@@ -30,13 +30,20 @@ _FLIGHT_LOGS: dict[str, object] = {}  # the flight log of each _FLIGHTS entry
 
 def _real_flight(flavour: str, tmp_path_factory) -> tuple:
     """(plan directory, flight JSON) of the short plan L9 -> R9 on a freshly booted real ``flavour``, flown once
-    per test session and shared by the tests below."""
+    per test session and shared by the tests below: the first flight whose clock kept the speed-up
+    (``steady_flights``: a client starved by a loaded machine measures the machine, not the vehicle)."""
     require(flavour)
     if flavour not in _FLIGHTS:
         tmp = tmp_path_factory.mktemp(f"real-{flavour}")
         plan = plan_short(tmp, ("L9", "R9"))
-        _FLIGHTS[flavour] = (plan, _fly_real(flavour, plan, tmp / "f.jsonl"))
-        _FLIGHT_LOGS[flavour] = tmp / "f.jsonl"
+
+        def fly(k: int) -> tuple[dict, object]:
+            log = tmp / f"f{k}.jsonl"
+            return _fly_real(flavour, plan, log) | {"log": str(log)}, log
+
+        (flight,) = steady_flights(fly, 1, REAL_SPEED)
+        _FLIGHTS[flavour] = (plan, flight)
+        _FLIGHT_LOGS[flavour] = flight["log"]
     return _FLIGHTS[flavour]
 
 
