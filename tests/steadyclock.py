@@ -21,10 +21,14 @@ MAX_UNSTEADY_FLIGHTS = 3
 
 def steady_flights(fly, n: int, speedup: float) -> list[dict]:
     """``n`` flights that kept their speed-up (``STEADY_CLOCK_SHARE``): ``fly(k)`` -> (flight dict, log path) for
-    k = 0, 1, ...; up to ``MAX_UNSTEADY_FLIGHTS`` more are flown for those that did not."""
+    k = 0, 1, ...; up to ``MAX_UNSTEADY_FLIGHTS`` more are flown for those that did not, and for those ``fly`` gives
+    as (None, log): refused by a starved vehicle before the inspection."""
     kept, left = [], []
     for k in range(n + MAX_UNSTEADY_FLIGHTS):
         flight, log = fly(k)
+        if flight is None:  # the vehicle refused to start it for want of CPU (``fly`` says which refusals)
+            left.append({"worst_clock_rate": float("nan")})
+            continue
         rate = worst_clock_rate(FlightLog.load(log))
         (kept if rate >= STEADY_CLOCK_SHARE * speedup else left).append(flight | {"worst_clock_rate": rate})
         if len(kept) == n:

@@ -39,12 +39,29 @@ def _real_flight(flavour: str, tmp_path_factory) -> tuple:
 
         def fly(k: int) -> tuple[dict, object]:
             log = tmp / f"f{k}.jsonl"
-            return _fly_real(flavour, plan, log) | {"log": str(log)}, log
+            flight = _fly_steady(flavour, plan, log)
+            return (None if flight is None else flight | {"log": str(log)}), log
 
         (flight,) = steady_flights(fly, 1, REAL_SPEED)
         _FLIGHTS[flavour] = (plan, flight)
         _FLIGHT_LOGS[flavour] = flight["log"]
     return _FLIGHTS[flavour]
+
+
+#: what a real PX4 SIH starved of CPU says before the inspection (its simulated sensors time out: "Preflight Fail:
+#: No valid data from Compass 0" in a fresh-clone CI run, the vehicle then leaving OFFBOARD): the machine, not the
+#: vehicle; such a flight counts as one that did not keep its speed-up (steadyclock.steady_flights)
+STARVED_PX4 = "Preflight Fail: No valid data from"
+
+
+def _fly_steady(flavour: str, plan, log) -> dict | None:
+    """``_fly_real``, or None when a starved PX4 refused the flight before the inspection (``STARVED_PX4``)."""
+    try:
+        return _fly_real(flavour, plan, log)
+    except AssertionError as exc:
+        if flavour == "px4" and STARVED_PX4 in str(exc) and "before the inspection" in str(exc):
+            return None
+        raise
 
 
 def _fly_real(flavour: str, plan, log) -> dict:
@@ -121,7 +138,8 @@ def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tm
         if k == 0:
             return {"report": real}, _FLIGHT_LOGS[flavour]
         log = tmp_path / f"again-{k}.jsonl"
-        return {"report": _fly_real(flavour, plan, log)}, log
+        flight = _fly_steady(flavour, plan, log)
+        return (None if flight is None else {"report": flight}), log
 
     def fly_built(seed: int) -> tuple[dict, object]:
         log = tmp_path / f"builtin-{seed}.jsonl"
