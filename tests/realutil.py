@@ -233,6 +233,10 @@ def viewpoint_holds(log, plan, arrive_m: float = 0.5) -> list[dict]:
         if not wins:
             continue
         a, b = wins[0][0], wins[-1][1]
+        # PX4 reports the item before reached as it switches and MISSION_CURRENT up to 0.7 s later (the flight
+        # report's windows()); a vehicle already on the point (PX4's arrival waypoint, seq - 1) holds from the switch
+        before = [t for t, s in reached if s == seq - 1 and a - 1.0 <= t < a]
+        a = min([a] + before)
         # the hold ends when the autopilot reports the item reached (both send MISSION_ITEM_REACHED after the
         # hold: Copter ModeAuto::verify_nav_wp, PX4 with the DO items that follow it) -- MISSION_CURRENT of the
         # next NAV item may come a few hundred ms later, when the vehicle already turns to the next ROI
