@@ -317,7 +317,7 @@ def test_200_items_in_under_10_s_of_vehicle_time(vehicle):
     """The issue's target: 200 mission items uploaded and read back (upload_verified) in < 10 s of the vehicle's
     clock. Measured: PX4 0.60-0.74 s, ArduCopter 2.7-4.7 s (ArduCopter re-requests each item from its main loop).
     Our client at the vehicle's priority, as the suite runs every client of a real vehicle, and real-time: the
-    vehicle waits for each of its replies (harness.real_sitl.client_priority). Under two CPU burners (2026-12-24),
+    vehicle waits for each of its replies (harness.real_sitl.client_priority). Under two CPU burners,
     ArduCopter: nice -10 alone 3.06, 4.58, 8.84 s (11.4-11.6 s in the suite); real-time 1.01-2.13 s in four runs;
     idle, real-time: 2.43 s, PX4 0.63-0.70 s."""
     with client_priority(realtime=True):

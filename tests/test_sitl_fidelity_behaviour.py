@@ -1,5 +1,5 @@
 """Issue #10: the built-in SITL's flavours behave at the MAVLink level as the real binaries do (measured on PX4 SIH
-752ecd3d1b and ArduCopter 90700977c5 on 2026-12-18 with ad-hoc pymavlink probes through harness.real_sitl.RealAutopilot,
+752ecd3d1b and ArduCopter 90700977c5 with ad-hoc pymavlink probes through harness.real_sitl.RealAutopilot,
 speed-up 5; figures in docs/sitl.md "ArduCopter boot, readiness and RC mode switch" and "PX4 RTL safe points"):
 ArduCopter's boot phases and RC mode switch, PX4's RTL safe-point frames. Real UDP, pymavlink GCS; waits on the
 vehicle's messages and simulated clock (wall timeouts are safety nets only).
