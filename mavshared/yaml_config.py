@@ -27,7 +27,7 @@ def field_path(loc: tuple[int | str, ...], data: object) -> str:
                 label = f"[{key}:{node[key]['name']}]"
             parts.append(label)
             node = node[key] if isinstance(node, list) and key < len(node) else None
-        elif key in ("box", "cylinder") and parts:
+        elif key in ("box", "cylinder", "mesh", "point_cloud") and parts:
             continue  # discriminator tag, not a field
         else:
             parts.append(("." if parts else "") + str(key))

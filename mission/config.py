@@ -59,7 +59,79 @@ class CylinderSolid(_Strict):
         return self
 
 
-Solid = Annotated[BoxSolid | CylinderSolid, Field(discriminator="kind")]
+class Placement(_Strict):
+    """Where a file's own frame sits in the crane frame: a translation then yaw (about z), pitch (about y), roll
+    (about x), intrinsic z-y'-x'' as aircraft, or a 4x4 homogeneous ``matrix`` (row-major) instead."""
+
+    translation_m: Vec3 = (0.0, 0.0, 0.0)
+    yaw_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
+    pitch_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
+    roll_deg: Annotated[float, Field(ge=-360, le=360)] = 0.0
+    matrix: tuple[tuple[float, float, float, float], ...] | None = None
+
+    @model_validator(mode="after")
+    def _matrix_alone(self) -> Placement:
+        if self.matrix is None:
+            return self
+        if len(self.matrix) != 4 or [round(v, 9) for v in self.matrix[3]] != [0.0, 0.0, 0.0, 1.0]:
+            raise ValueError("matrix must be 4 rows, the last [0, 0, 0, 1]")
+        if any((self.translation_m != (0.0, 0.0, 0.0), self.yaw_deg, self.pitch_deg, self.roll_deg)):
+            raise ValueError("give either matrix or translation_m / yaw_deg / pitch_deg / roll_deg")
+        return self
+
+
+#: the mesh formats trimesh reads that carry triangles, and the point cloud formats (laspy for LAS / LAZ)
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".gltf", ".glb")
+POINT_CLOUD_SUFFIXES = (".ply", ".las", ".laz", ".xyz", ".txt", ".csv")
+
+
+class _FileSolid(_Strict):
+    name: str
+    file: str = Field(description="path of the file, relative to the config's folder")
+    scale: Annotated[float, Field(gt=0, le=1000)] = Field(
+        default=1.0, description="the file's unit in metres (0.001 for millimetres)"
+    )
+    transform: Placement = Placement()
+
+    def _suffix_in(self, suffixes: tuple[str, ...]) -> None:
+        if Path(self.file).suffix.lower() not in suffixes:
+            raise ValueError(f"file: '{self.file}' is not one of {', '.join(suffixes)}")
+
+
+class MeshSolid(_FileSolid):
+    """A triangle mesh (STL, OBJ, PLY, glTF/GLB) in the crane frame after ``scale`` and ``transform``; a file of
+    several parts (glTF nodes, OBJ objects or groups) keeps their names as '<name>/<part>'. What is repaired and
+    what is refused: ``mission/planning/surfaces/mesh_io.py``."""
+
+    kind: Literal["mesh"]
+
+    @model_validator(mode="after")
+    def _format(self) -> MeshSolid:
+        self._suffix_in(MESH_SUFFIXES)
+        return self
+
+
+class PointCloudSolid(_FileSolid):
+    """A scan (PLY, LAS/LAZ, XYZ text): the steel lies within ``allowance_m`` of its points, where the allowance is
+    the largest gap between neighbouring points of the scan plus three standard deviations of its noise."""
+
+    kind: Literal["point_cloud"]
+    point_spacing_m: Annotated[float, Field(gt=0, le=5)] = Field(
+        description="the largest distance from any point of the surface to its nearest scan point"
+    )
+    noise_m: Annotated[float, Field(ge=0, le=1)] = Field(default=0.0, description="the scan's noise, 1 sigma")
+
+    @model_validator(mode="after")
+    def _format(self) -> PointCloudSolid:
+        self._suffix_in(POINT_CLOUD_SUFFIXES)
+        return self
+
+    @property
+    def allowance_m(self) -> float:
+        return self.point_spacing_m + 3.0 * self.noise_m
+
+
+Solid = Annotated[BoxSolid | CylinderSolid | MeshSolid | PointCloudSolid, Field(discriminator="kind")]
 
 
 class VulnerablePoint(_Strict):
@@ -235,7 +307,17 @@ def parse_config(data: object, source: str = "config") -> CraneConfig:
     return validate(CraneConfig, data, source)
 
 
+def _resolve_files(data: object, folder: Path) -> object:
+    """The solids' ``file`` entries as absolute paths (given relative to the config's folder), so that the config a
+    plan embeds still finds them."""
+    if isinstance(data, dict) and isinstance(data.get("solids"), list):
+        for solid in data["solids"]:
+            if isinstance(solid, dict) and isinstance(solid.get("file"), str):
+                solid["file"] = str((folder / solid["file"]).resolve())
+    return data
+
+
 def load_config(path: str | Path) -> CraneConfig:
     """Read and validate a crane config file (YAML)."""
     path = Path(path)
-    return parse_config(read_yaml(path), str(path))
+    return parse_config(_resolve_files(read_yaml(path), path.parent), str(path))

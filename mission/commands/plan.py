@@ -60,6 +60,16 @@ def format_table(comparison: dict, title: str = "") -> str:
     return "\n".join(lines)
 
 
+def mesh_repair_notes(config) -> list[str]:
+    """What the mesh loader repaired in each mesh solid, or accepted as an open surface (one line per part)."""
+    from mission.config import MeshSolid
+    from mission.planning.surfaces import repair_notes
+
+    return [
+        f"{Path(s.file).name}: {note}" for s in config.solids if isinstance(s, MeshSolid) for note in repair_notes(s)
+    ]
+
+
 def _experiment_routes(config, n: int) -> list[tuple[str, list[str], tuple[float, float, float], bool]]:
     """N routes (the paper's groups of experiments): experiment 1 takes off from ``route.start_m``, the others from
     points on a ring about the crane's footprint through that start (at least the footprint's half-diagonal plus the
@@ -147,6 +157,9 @@ def cmd_plan(args) -> int:
     comp["warnings"] = list(plan.warnings)
     for w in plan.warnings:
         print(f"mission plan: warning: {w}", file=sys.stderr)
+    comp["mesh_repairs"] = mesh_repair_notes(config)
+    for note in comp["mesh_repairs"]:
+        print(f"mission plan: mesh: {note}", file=sys.stderr)
     if args.json:
         print(json.dumps(comp, indent=1))
     else:

@@ -162,9 +162,10 @@ def sight_is_clear(
     ends = np.broadcast_to(target_enu_m, cams.shape)
     others = np.setdiff1d(np.arange(len(scene.names)), own)
     other_clear = segment_clearance_lower_bound(scene, cams, ends, 0.05, solids=others) > 0.0
-    own_clear = (
-        segment_clearance_lower_bound(scene, cams, ends + _SIGHT_END_M * direction, _SIGHT_STEP_M, solids=own) > 0.0
-    )
+    # a scan's steel lies up to its allowance inside the scan's distance field: the line's end in that shell is the
+    # target's own
+    end_m = _SIGHT_END_M + max((scene.allowance_m(scene.names[k]) for k in own), default=0.0)
+    own_clear = segment_clearance_lower_bound(scene, cams, ends + end_m * direction, _SIGHT_STEP_M, solids=own) > 0.0
     return other_clear & own_clear
 
 
@@ -175,7 +176,7 @@ def check_points_on_surfaces(config: CraneConfig, scene: CraneScene) -> list[str
     for p in config.vulnerable_points:
         target = crane_to_enu(np.array(p.position_m), config.site.heading_deg)
         name, d = scene.nearest_solid(target)
-        if d < -POINT_ON_SURFACE_TOL_M:
+        if d < -POINT_ON_SURFACE_TOL_M - scene.allowance_m(name):
             raise ConfigError(
                 f"vulnerable_points[{p.name}].position_m: {-d:.2f} m inside solid '{name}' (a point "
                 f"must be on the surface, within {POINT_ON_SURFACE_TOL_M:g} m)"

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from mission.config import BoxSolid, CraneConfig, CylinderSolid
+from mission.config import BoxSolid, CraneConfig, CylinderSolid, MeshSolid, PointCloudSolid
 from mission.crane_frame import crane_to_enu_rotation
+from mission.planning.surfaces import SurfacePart, surface_parts, surface_union
 
 _CHUNK = 65536
 
@@ -28,7 +29,8 @@ def _box_axes(yaw_deg: float, pitch_deg: float) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class CraneScene:
-    """Boxes and cylinders of the crane in ENU metres, as arrays for vectorised distance queries."""
+    """Boxes and cylinders of the crane in ENU metres, as arrays for vectorised distance queries, then the parts of
+    meshes and scans (``mission/planning/surfaces``); solid indices run over boxes, cylinders, surfaces."""
 
     names: tuple[str, ...]
     box_center_enu_m: NDArray[np.float64]  # (B, 3)
@@ -38,6 +40,7 @@ class CraneScene:
     cyl_axis_enu: NDArray[np.float64]  # (C, 3) unit
     cyl_length_m: NDArray[np.float64]  # (C,)
     cyl_radius_m: NDArray[np.float64]  # (C,)
+    surfaces: tuple[SurfacePart, ...] = ()
 
     @classmethod
     def from_config(cls, config: CraneConfig) -> CraneScene:
@@ -50,8 +53,14 @@ class CraneScene:
         c0 = np.array([rot @ np.array(c.start_m) for c in cyls]).reshape(-1, 3)
         c1 = np.array([rot @ np.array(c.end_m) for c in cyls]).reshape(-1, 3)
         length = np.linalg.norm(c1 - c0, axis=1)
+        surfaces = tuple(
+            part
+            for s in config.solids
+            if isinstance(s, MeshSolid | PointCloudSolid)
+            for part in surface_parts(s, config.site.heading_deg)
+        )
         return cls(
-            names=tuple(s.name for s in boxes) + tuple(s.name for s in cyls),
+            names=tuple(s.name for s in boxes) + tuple(s.name for s in cyls) + tuple(p.name for p in surfaces),
             box_center_enu_m=b_center,
             box_axes_enu=b_axes,
             box_half_m=b_half,
@@ -59,6 +68,7 @@ class CraneScene:
             cyl_axis_enu=(c1 - c0) / length[:, None] if len(cyls) else c0,
             cyl_length_m=length,
             cyl_radius_m=np.array([c.radius_m for c in cyls]),
+            surfaces=surfaces,
         )
 
     def bounds_enu_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -70,24 +80,33 @@ class CraneScene:
     def num_boxes(self) -> int:
         return len(self.box_half_m)
 
+    @property
+    def num_primitives(self) -> int:
+        """Boxes and cylinders: the solids before the surfaces in every per-solid array."""
+        return len(self.box_half_m) + len(self.cyl_radius_m)
+
     def solid_bounds_enu_m(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Axis-aligned bounds (lower (S, 3), upper (S, 3)) of each solid, boxes first."""
+        """Axis-aligned bounds (lower (S, 3), upper (S, 3)) of each solid: boxes, cylinders, surfaces."""
         box_extent = np.einsum("bij,bj->bi", np.abs(self.box_axes_enu), self.box_half_m)
         ends = np.stack([self.cyl_start_enu_m, self.cyl_start_enu_m + self.cyl_axis_enu * self.cyl_length_m[:, None]])
         # a disc of radius r perpendicular to unit axis a extends r*sqrt(1 - a_i^2) along axis i
         cyl_extent = self.cyl_radius_m[:, None] * np.sqrt(np.clip(1 - self.cyl_axis_enu**2, 0, 1))
-        lo = np.concatenate([self.box_center_enu_m - box_extent, ends.min(axis=0) - cyl_extent])
-        hi = np.concatenate([self.box_center_enu_m + box_extent, ends.max(axis=0) + cyl_extent])
+        surf_lo = np.array([p.lower_enu_m for p in self.surfaces]).reshape(-1, 3)
+        surf_hi = np.array([p.upper_enu_m for p in self.surfaces]).reshape(-1, 3)
+        lo = np.concatenate([self.box_center_enu_m - box_extent, ends.min(axis=0) - cyl_extent, surf_lo])
+        hi = np.concatenate([self.box_center_enu_m + box_extent, ends.max(axis=0) + cyl_extent, surf_hi])
         return lo, hi
 
     def per_solid_distance(
         self, points_enu_m: NDArray[np.float64], solids: slice | NDArray[np.intp] = slice(None)
     ) -> NDArray[np.float64]:
-        """Signed distance (M, S) from each point to each selected solid (indices over boxes first, then cylinders)."""
+        """Signed distance (M, S) from each point to each selected solid (indices over boxes, cylinders, surfaces;
+        the columns in that order)."""
         p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
-        sel = np.arange(self.num_boxes + len(self.cyl_radius_m))[solids]
+        sel = np.arange(self.num_primitives + len(self.surfaces))[solids]
         b = sel[sel < self.num_boxes]
-        c = sel[sel >= self.num_boxes] - self.num_boxes
+        c = sel[(sel >= self.num_boxes) & (sel < self.num_primitives)] - self.num_boxes
+        surf = [self.surfaces[i - self.num_primitives].distance_m(p) for i in np.sort(sel[sel >= self.num_primitives])]
         # boxes: local coordinates of every box from one matrix product, laid out (M, 3, B) so that each operation
         # below runs over contiguous (M, B) planes
         axes = self.box_axes_enu[b]  # (B, 3, 3), columns are the box axes
@@ -107,15 +126,41 @@ class CraneScene:
         half = self.cyl_length_m[c] / 2
         d_rad, d_cap = radial - self.cyl_radius_m[c], np.abs(t - half) - half
         cyl = np.hypot(np.maximum(d_rad, 0.0), np.maximum(d_cap, 0.0)) + np.minimum(np.maximum(d_rad, d_cap), 0.0)
-        return np.concatenate([box, cyl], axis=1)
+        return np.concatenate([box, cyl, np.array(surf).reshape(len(surf), len(p)).T], axis=1)
 
     def signed_distance(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Signed distance (M,) from each point to the crane (min over solids), positive outside."""
+        return self.min_distance(points_enu_m)
+
+    def min_distance(
+        self, points_enu_m: NDArray[np.float64], solids: NDArray[np.intp] | None = None
+    ) -> NDArray[np.float64]:
+        """Signed distance (M,) from each point to the nearest of the selected solids (default all). All mesh parts
+        together are queried as one union (``TriangleMesh.union``, exact outside the crane); a selection of parts
+        queries each part only at the points its bounding box may bring nearer than the solids before it."""
         p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
-        out = np.empty(len(p))
-        for i in range(0, len(p), _CHUNK):
-            out[i : i + _CHUNK] = self.per_solid_distance(p[i : i + _CHUNK]).min(axis=1)
+        sel = np.arange(self.num_primitives + len(self.surfaces)) if solids is None else np.asarray(solids)
+        primitives = sel[sel < self.num_primitives]
+        out = np.full(len(p), np.inf)
+        if len(primitives):
+            for i in range(0, len(p), _CHUNK):
+                out[i : i + _CHUNK] = self.per_solid_distance(p[i : i + _CHUNK], primitives).min(axis=1)
+        if solids is None:
+            for surface in surface_union(self.surfaces):
+                out = np.minimum(out, surface.distance_m(p))
+            return out
+        for k in np.sort(sel[sel >= self.num_primitives]):
+            part = self.surfaces[k - self.num_primitives]
+            gap = np.maximum(np.maximum(part.lower_enu_m - p, p - part.upper_enu_m), 0.0)
+            near = np.flatnonzero(np.linalg.norm(gap, axis=1) < out)  # the box is a lower bound outside it
+            if len(near):
+                out[near] = np.minimum(out[near], part.distance_m(p[near]))
         return out
+
+    def allowance_m(self, name: str) -> float:
+        """How far inside a solid's distance field its true surface may lie: a scan's allowance, else 0."""
+        k = self.names.index(name) - self.num_primitives
+        return float(getattr(self.surfaces[k], "allowance_m", 0.0)) if k >= 0 else 0.0
 
     def nearest_solid(self, point_enu_m: NDArray[np.float64]) -> tuple[str, float]:
         """Name of the solid nearest to one point, and its signed distance."""
@@ -155,12 +200,7 @@ def segment_clearance_lower_bound(
     first = np.cumsum(counts) - counts
     s = (np.arange(int(counts.sum())) - np.repeat(first, counts)) / np.repeat(n, counts)
     pts = a[seg] + s[:, None] * (b - a)[seg]
-    if solids is None:
-        d = scene.signed_distance(pts)
-    elif len(solids) == 0:
-        d = np.full(len(pts), np.inf)
-    else:
-        d = scene.per_solid_distance(pts, np.asarray(solids)).min(axis=1)
+    d = scene.min_distance(pts, None if solids is None else np.asarray(solids, dtype=np.intp))
     mins = np.full(len(a), np.inf)
     np.minimum.at(mins, seg, d)
     bound: NDArray[np.float64] = mins - (length / n) / 2

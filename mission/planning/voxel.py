@@ -8,6 +8,7 @@ Cells below the minimum altitude are blocked too (the ground).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,9 +83,54 @@ def build_voxel_map(
         ]
         if not all(len(s) for s in sel):
             continue
+        if k >= scene.num_primitives:
+            part = scene.surfaces[k - scene.num_primitives]
+            sub_origin = np.array([axes[i][sel[i][0]] for i in range(3)])
+            blocked = blocked_cells(part.distance_m, sub_origin, voxel_m, tuple(len(s) for s in sel), inflation)
+            free[np.ix_(sel[0], sel[1], sel[2])] &= ~blocked
+            continue
         gx, gy, gz = np.meshgrid(axes[0][sel[0]], axes[1][sel[1]], axes[2][sel[2]], indexing="ij")
         pts = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
         d = scene.per_solid_distance(pts, np.array([k]))[:, 0].reshape(gx.shape)
         free[np.ix_(sel[0], sel[1], sel[2])] &= d >= inflation
     free[:, :, axes[2] < min_altitude_m] = False
     return VoxelMap(origin_enu_m=lo, voxel_m=voxel_m, free=free, inflation_m=inflation)
+
+
+def blocked_cells(
+    distance_m: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    origin_enu_m: NDArray[np.float64],
+    voxel_m: float,
+    shape: tuple[int, ...],
+    inflation_m: float,
+    block_cells: int = 16,
+) -> NDArray[np.bool_]:
+    """Cells (shape) whose centre is closer than ``inflation_m`` to a surface, from a 1-Lipschitz distance
+    evaluated coarse to fine: a block of cells whose centre is at distance d, with every cell centre within r of it,
+    is all free when d - r >= inflation and all blocked when d + r < inflation; other blocks split in eight down to
+    single cells, evaluated exactly. The result is the cell-by-cell one; a mesh of many triangles is queried near
+    its surface only (``mission/planning/surfaces``)."""
+    blocked = np.zeros(shape, dtype=bool)
+    dims = np.array(shape)
+    lo = np.stack(np.meshgrid(*[np.arange(0, n, block_cells) for n in shape], indexing="ij"), -1).reshape(-1, 3)
+    size = np.minimum(block_cells, dims - lo)
+    while len(lo):
+        centre = origin_enu_m + (lo + (size - 1) / 2) * voxel_m
+        radius = np.linalg.norm(size - 1, axis=1) * voxel_m / 2
+        d = distance_m(centre)
+        full = d + radius < inflation_m
+        for a, n in zip(lo[full], size[full]):
+            blocked[a[0] : a[0] + n[0], a[1] : a[1] + n[1], a[2] : a[2] + n[2]] = True
+        split = (d - radius < inflation_m) & ~full & (size.max(axis=1) > 1)
+        lo, size = lo[split], size[split]
+        # halve every dimension longer than one cell: up to eight children per block
+        first = (size + 1) // 2
+        children_lo, children_size = [], []
+        for corner in np.ndindex(2, 2, 2):
+            c = np.array(corner)
+            child_size = np.where(c == 0, np.where(size > 1, first, size), size - first)
+            keep = (child_size > 0).all(axis=1)
+            children_lo.append((lo + c * first)[keep])
+            children_size.append(child_size[keep])
+        lo, size = np.concatenate(children_lo), np.concatenate(children_size)
+    return blocked

@@ -10,11 +10,12 @@ from mission.flight.items.build import MissionSet
 from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
+from mission.planning.surfaces import MeshPart
 
 
 def solid_point_sets_enu_m(scene: CraneScene, ring: int = 16) -> list[np.ndarray]:
-    """Per solid (boxes first), (K, 3) points whose convex hull is the solid: box corners, points on each
-    cylinder's end circles."""
+    """Per solid (boxes, cylinders, surfaces), (K, 3) points whose convex hull holds the solid: box corners, points
+    on each cylinder's end circles, a mesh part's vertices, a scan's points."""
     sets = []
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     for c, axes, half in zip(scene.box_center_enu_m, scene.box_axes_enu, scene.box_half_m):
@@ -26,6 +27,8 @@ def solid_point_sets_enu_m(scene: CraneScene, ring: int = 16) -> list[np.ndarray
         v = np.cross(a, u)
         circle = r * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
         sets.append(np.vstack([p0 + circle, p0 + a * length + circle]))
+    for part in scene.surfaces:  # a mesh part's vertices, a scan's points: their hull holds the part
+        sets.append(part.vertices_enu_m if isinstance(part, MeshPart) else part.points_enu_m)
     return sets
 
 

@@ -120,12 +120,13 @@ def part_group(name: str) -> str:
 
 def part_label_points(scene: CraneScene) -> tuple[np.ndarray, list[str]]:
     """One label point per part group (see ``part_group``): above the group's highest member centre."""
-    nb = scene.num_boxes
-    centers = list(scene.box_center_enu_m) + list(
-        scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None] / 2
+    centers = (
+        list(scene.box_center_enu_m)
+        + list(scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None] / 2)
+        + [(part.lower_enu_m + part.upper_enu_m) / 2 for part in scene.surfaces]
     )
     groups: dict[str, list[np.ndarray]] = {}
-    for name, c in zip(scene.names[: nb + len(scene.cyl_radius_m)], centers):
+    for name, c in zip(scene.names, centers):
         groups.setdefault(part_group(name), []).append(np.asarray(c, dtype=float))
     pts = []
     for members in groups.values():
@@ -143,6 +144,8 @@ def default_eye(plan: Plan) -> tuple[np.ndarray, np.ndarray]:
             scene.box_center_enu_m,
             scene.cyl_start_enu_m,
             scene.cyl_start_enu_m + scene.cyl_axis_enu * scene.cyl_length_m[:, None],
+            np.array([p.lower_enu_m for p in scene.surfaces]).reshape(-1, 3),
+            np.array([p.upper_enu_m for p in scene.surfaces]).reshape(-1, 3),
             [v.position_enu_m for v in plan.viewpoints],
             [plan.start_enu_m],
         ]

@@ -33,6 +33,31 @@ if TYPE_CHECKING:
     from mission.planning.voxel import VoxelMap
 
 
+def log_surfaces(rec: rr.RecordingStream, scene: CraneScene) -> None:
+    """The mesh parts as the meshes themselves (one entity per part, named as in the config) and the scans as their
+    points, in the crane's colour."""
+    import rerun as rr
+
+    from mission.planning.surfaces import MeshPart
+
+    for k, part in enumerate(scene.surfaces):
+        path = f"world/crane/surfaces/{k}"
+        if isinstance(part, MeshPart):
+            rec.log(
+                path,
+                rr.Mesh3D(
+                    vertex_positions=part.vertices_enu_m,
+                    triangle_indices=part.faces,
+                    vertex_normals=part.mesh.vertex_normals,
+                    albedo_factor=CRANE_COLOR,
+                ),
+                static=True,
+            )
+        else:
+            rec.log(path, rr.Points3D(part.points_enu_m, colors=CRANE_COLOR, radii=part.allowance_m / 2), static=True)
+        rec.log(path, rr.AnyValues(part_name=part.name), static=True)
+
+
 def log_scene(rec: rr.RecordingStream, plan: Plan, voxels: bool) -> None:
     import rerun as rr
 
@@ -70,6 +95,7 @@ def log_scene(rec: rr.RecordingStream, plan: Plan, voxels: bool) -> None:
             ),
             static=True,
         )
+    log_surfaces(rec, scene)
     pts, names = part_label_points(scene)
     rec.log(
         "world/labels/crane",

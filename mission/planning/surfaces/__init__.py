@@ -1,0 +1,52 @@
+"""Solids given as files: triangle meshes (``mesh_io``, ``mesh_distance``) and scans (``point_cloud``), each part with
+its bounds and its 1-Lipschitz distance in ENU metres, as the scene's boxes and cylinders have theirs."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from mission.config import MeshSolid, PointCloudSolid
+from mission.crane_frame import crane_to_enu
+from mission.planning.surfaces.mesh_distance import MeshPart, TriangleMesh
+from mission.planning.surfaces.mesh_io import mesh_parts
+from mission.planning.surfaces.point_cloud import ScanPart, scan_points
+
+SurfacePart = MeshPart | ScanPart
+__all__ = ["MeshPart", "ScanPart", "SurfacePart", "TriangleMesh", "repair_notes", "surface_parts", "surface_union"]
+
+
+@lru_cache(maxsize=32)
+def _placed(solid: MeshSolid | PointCloudSolid, heading_deg: float, version: int) -> tuple[SurfacePart, ...]:
+    if isinstance(solid, MeshSolid):
+        return tuple(
+            MeshPart.build(p.name, crane_to_enu(p.vertices_m, heading_deg), p.faces, p.closed)
+            for p in mesh_parts(solid)
+        )
+    return (ScanPart(solid.name, crane_to_enu(scan_points(solid), heading_deg), solid.allowance_m),)
+
+
+def surface_parts(solid: MeshSolid | PointCloudSolid, heading_deg: float) -> tuple[SurfacePart, ...]:
+    """The solid's parts in ENU (their search trees built once per file version and heading)."""
+    from pathlib import Path
+
+    try:
+        version = Path(solid.file).stat().st_mtime_ns
+    except OSError:
+        version = -1  # the loader names the file and the cause
+    return _placed(solid, heading_deg, version)
+
+
+@lru_cache(maxsize=8)
+def surface_union(parts: tuple[SurfacePart, ...]) -> tuple[TriangleMesh | ScanPart, ...]:
+    """What the scene's distance queries: the mesh parts as one union (one closest-point query per point), and each
+    scan."""
+    meshes = [p.mesh for p in parts if isinstance(p, MeshPart)]
+    union: list[TriangleMesh | ScanPart] = [TriangleMesh.union(meshes)] if meshes else []
+    return (*union, *(p for p in parts if isinstance(p, ScanPart)))
+
+
+def repair_notes(solid: MeshSolid | PointCloudSolid) -> list[str]:
+    """What the mesh loader repaired or accepted as open, one line per part (nothing for a scan)."""
+    if not isinstance(solid, MeshSolid):
+        return []
+    return [f"{p.name}: {', '.join(p.repairs)}" for p in mesh_parts(solid) if p.repairs]

@@ -1,0 +1,143 @@
+"""Exact distance to a triangle mesh part: libigl's AABB tree for the closest point, the sign by the angle-weighted
+pseudonormal of the closest feature (Baerentzen & Aanaes 2005, as libigl's ``pseudonormal_test``), vectorised.
+
+A closed part (every edge shared by two consistently wound faces) gets the signed distance, negative inside; an open
+part (a plate, a shell with holes) gets the unsigned distance to its surface, as steel of no thickness. Both are
+1-Lipschitz, which is what the planner's certified clearance checks need (``mission/planning/scene.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import igl
+import numpy as np
+from numpy.typing import NDArray
+
+#: a barycentric coordinate below this (relative) puts the closest point on an edge or a vertex
+_FEATURE_EPS = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class TriangleMesh:
+    """Triangles in ENU metres wound outward, with an AABB tree and the normals of every face, edge and vertex;
+    ``face_closed`` marks the faces of parts that enclose a volume (their side decides the sign)."""
+
+    vertices_enu_m: NDArray[np.float64]  # (V, 3)
+    faces: NDArray[np.int64]  # (F, 3)
+    face_closed: NDArray[np.bool_]  # (F,)
+    face_normals: NDArray[np.float64]  # (F, 3)
+    vertex_normals: NDArray[np.float64]  # (V, 3), angle-weighted
+    edge_normals: NDArray[np.float64]  # (E, 3)
+    edge_of_corner: NDArray[np.int64]  # (F, 3): the edge opposite each corner
+    _tree: igl.AABB = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        tree = igl.AABB()
+        tree.init(self.vertices_enu_m, self.faces)
+        object.__setattr__(self, "_tree", tree)
+
+    @classmethod
+    def of_part(cls, vertices_enu_m: NDArray[np.float64], faces: NDArray[np.int64], closed: bool) -> TriangleMesh:
+        v = np.ascontiguousarray(vertices_enu_m, dtype=np.float64)
+        f = np.ascontiguousarray(faces, dtype=np.int64)
+        fn = igl.per_face_normals(v, f, np.zeros(3))
+        vn = igl.per_vertex_normals(v, f, igl.PER_VERTEX_NORMALS_WEIGHTING_TYPE_ANGLE, fn)
+        en, _, emap = igl.per_edge_normals(v, f, igl.PER_EDGE_NORMALS_WEIGHTING_TYPE_UNIFORM)
+        # libigl's EMAP: the edge opposite corner c of face f is EMAP[f + c * F]
+        corner_edges = np.asarray(emap, dtype=np.int64).reshape(3, len(f)).T
+        return cls(v, f, np.full(len(f), closed), fn, vn, np.asarray(en), np.ascontiguousarray(corner_edges))
+
+    @classmethod
+    def union(cls, meshes: list[TriangleMesh]) -> TriangleMesh:
+        """All parts in one tree: one closest-point query per point, whatever the number of parts."""
+        v_off = np.cumsum([0] + [len(m.vertices_enu_m) for m in meshes])
+        e_off = np.cumsum([0] + [len(m.edge_normals) for m in meshes])
+        return cls(
+            np.vstack([m.vertices_enu_m for m in meshes]),
+            np.vstack([m.faces + o for m, o in zip(meshes, v_off)]),
+            np.concatenate([m.face_closed for m in meshes]),
+            np.vstack([m.face_normals for m in meshes]),
+            np.vstack([m.vertex_normals for m in meshes]),
+            np.vstack([m.edge_normals for m in meshes]),
+            np.vstack([m.edge_of_corner + o for m, o in zip(meshes, e_off)]),
+        )
+
+    def distance_m(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Distance (M,) from each point to the nearest triangle, negative when that triangle's part is closed and
+        the point lies on its inner side. For one part: its exact signed (closed) or unsigned (open) distance. For a
+        union of parts: exact outside every part; inside, the distance to the nearest surface, negative unless that
+        surface is another part's buried in this one (the voxel map takes each part alone, ``voxel.blocked_cells``)."""
+        p = np.ascontiguousarray(np.asarray(points_enu_m, dtype=np.float64).reshape(-1, 3))
+        if len(p) == 0:
+            return np.zeros(0)
+        d2, face, closest = self._tree.squared_distance(self.vertices_enu_m, self.faces, p)
+        d: NDArray[np.float64] = np.sqrt(np.maximum(d2, 0.0))
+        face = np.asarray(face, dtype=np.int64)
+        signed = self.face_closed[face]
+        if not signed.any():
+            return d
+        normal = self._pseudonormal(face[signed], closest[signed])
+        inside = np.zeros(len(p), dtype=bool)
+        inside[signed] = np.einsum("ij,ij->i", p[signed] - closest[signed], normal) < 0.0
+        return np.where(inside, -d, d)
+
+    def _pseudonormal(self, face: NDArray[np.int64], closest: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The normal of the feature the closest point lies on: the face's, an edge's (mean of its faces'), or a
+        vertex's (angle-weighted): with it the sign of (p - c) . n is exact for a closed, consistently wound mesh."""
+        tri = self.vertices_enu_m[self.faces[face]]  # (M, 3, 3)
+        e0, e1 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+        w = closest - tri[:, 0]
+        d00, d01, d11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+        d20, d21 = (w * e0).sum(1), (w * e1).sum(1)
+        denom = np.maximum(d00 * d11 - d01 * d01, np.finfo(float).tiny)
+        b1 = (d11 * d20 - d01 * d21) / denom
+        b2 = (d00 * d21 - d01 * d20) / denom
+        bary = np.stack([1.0 - b1 - b2, b1, b2], axis=1)
+        on_zero = bary <= _FEATURE_EPS
+        zeros = on_zero.sum(axis=1)
+        normal = self.face_normals[face].copy()
+        edge = zeros == 1  # on the edge opposite the corner whose coordinate is zero
+        if edge.any():
+            corner = np.argmax(on_zero[edge], axis=1)
+            normal[edge] = self.edge_normals[self.edge_of_corner[face[edge], corner]]
+        vertex = zeros >= 2  # at the corner whose coordinate is the largest
+        if vertex.any():
+            corner = np.argmax(bary[vertex], axis=1)
+            normal[vertex] = self.vertex_normals[self.faces[face[vertex], corner]]
+        return normal
+
+
+@dataclass(frozen=True, eq=False)
+class MeshPart:
+    """One named part of a mesh solid: its triangles and whether it encloses a volume."""
+
+    name: str
+    mesh: TriangleMesh
+    closed: bool
+
+    @classmethod
+    def build(cls, name: str, vertices_enu_m: NDArray[np.float64], faces: NDArray[np.int64], closed: bool) -> MeshPart:
+        return cls(name, TriangleMesh.of_part(vertices_enu_m, faces, closed), closed)
+
+    @property
+    def vertices_enu_m(self) -> NDArray[np.float64]:
+        return self.mesh.vertices_enu_m
+
+    @property
+    def faces(self) -> NDArray[np.int64]:
+        return self.mesh.faces
+
+    @property
+    def lower_enu_m(self) -> NDArray[np.float64]:
+        lo: NDArray[np.float64] = self.mesh.vertices_enu_m.min(axis=0)
+        return lo
+
+    @property
+    def upper_enu_m(self) -> NDArray[np.float64]:
+        hi: NDArray[np.float64] = self.mesh.vertices_enu_m.max(axis=0)
+        return hi
+
+    def distance_m(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Signed (closed part) or unsigned (open part) distance (M,) from each point to the part's surface."""
+        return self.mesh.distance_m(points_enu_m)

@@ -1,0 +1,228 @@
+"""Cranes given as meshes and scans plan as their primitives do (issue 24): the STS crane's 30 solids exported as a
+1,800-triangle glTF of named parts, and sampled as a 40 points/m^2 scan with 2 cm noise; defects accepted, repaired
+or refused as mission/planning/surfaces/mesh_io.py documents; the distance exact and 1-Lipschitz."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+from meshutil import primitive_meshes, primitive_scene
+
+from mavshared.errors import ConfigError
+from mission.config import load_config
+from mission.planning.pipeline import plan_mission
+from mission.planning.scene import CraneScene
+from mission.planning.surfaces.mesh_distance import MeshPart
+from mission.planning.voxel import blocked_cells
+
+REPO = Path(__file__).resolve().parents[1]
+STS = REPO / "configs" / "sts_crane.yaml"
+PORTAL = REPO / "configs" / "portal_crane.yaml"
+
+
+def _config_with(tmp_path: Path, source: Path, solids: list[dict]) -> Path:
+    data = yaml.safe_load(source.read_text())
+    data["solids"] = solids
+    path = tmp_path / f"{source.stem}_files.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="module")
+def sts_plans(tmp_path_factory):
+    """The STS crane planned from its primitives and from its own mesh export (one glTF node per solid)."""
+    tmp = tmp_path_factory.mktemp("sts_mesh")
+    config = load_config(STS)
+    mesh = primitive_scene(config)
+    mesh.export(tmp / "sts.glb")
+    mesh_config = load_config(_config_with(tmp, STS, [{"kind": "mesh", "name": "sts", "file": "sts.glb"}]))
+    return config, plan_mission(config), mesh_config, plan_mission(mesh_config), mesh
+
+
+def test_sts_from_its_mesh_plans_the_same_viewpoints_and_clearance(sts_plans):
+    config, prim, mesh_config, from_mesh, mesh = sts_plans
+    assert sum(len(g.faces) for g in mesh.geometry.values()) <= 1800
+    assert [v.name for v in from_mesh.viewpoints] == [v.name for v in prim.viewpoints]
+    a = np.array([v.position_enu_m for v in prim.viewpoints])
+    b = np.array([v.position_enu_m for v in from_mesh.viewpoints])
+    assert np.linalg.norm(a - b, axis=1).max() <= 0.02
+    clearance_prim, clearance_mesh = prim.after_metrics.min_clearance_m, from_mesh.after_metrics.min_clearance_m
+    assert abs(clearance_mesh - clearance_prim) <= 0.01
+    assert from_mesh.after_metrics.margin_respected and from_mesh.corridor_contained
+    # measured against the true geometry (the primitives), the mesh plan keeps the margin: the mesh holds the solids
+    t = np.linspace(0.0, from_mesh.after.duration_s, 20000)
+    true_clearance = CraneScene.from_config(config).signed_distance(from_mesh.after.evaluate(t))
+    assert true_clearance.min() >= config.planning.safety_margin_m - 1e-6
+
+
+def test_mesh_parts_keep_their_names(sts_plans):
+    config, _, mesh_config, from_mesh, _ = sts_plans
+    scene = CraneScene.from_config(mesh_config)
+    assert set(scene.names) == {f"sts/{s.name}" for s in config.solids}
+    prim_scene = CraneScene.from_config(config)
+    for vp in from_mesh.viewpoints:
+        expected, _ = prim_scene.nearest_solid(vp.target_enu_m)
+        got, d = scene.nearest_solid(vp.target_enu_m)
+        assert got == f"sts/{expected}" or abs(d) < 0.05, (vp.name, got, expected)
+
+
+def test_sts_from_a_noisy_scan_keeps_the_margin_to_the_true_steel(tmp_path):
+    """A 40 points/m^2 scan of the STS crane with 2 cm noise, as LAS: the plan's clearance against the true geometry
+    stays at or above the safety margin."""
+    import laspy
+
+    config = load_config(STS)
+    rng = np.random.default_rng(7)
+    surface = trimesh.util.concatenate(list(primitive_meshes(config).values()))
+    count = int(surface.area * 40.0)
+    points, _ = trimesh.sample.sample_surface_even(surface, count, seed=7)
+    points = points + rng.normal(0.0, 0.02, points.shape)
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = np.array([0.001, 0.001, 0.001])
+    header.offsets = points.min(axis=0)
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = points[:, 0], points[:, 1], points[:, 2]
+    las.write(tmp_path / "sts.las")
+    # the largest gap, measured on the true surface: what a crew reads off its scanner's specification
+    probe, _ = trimesh.sample.sample_surface(surface, 200_000, seed=8)
+    gap = float(np.max(np.asarray(__import__("scipy.spatial").spatial.cKDTree(points).query(probe)[0])))
+    solid = {"kind": "point_cloud", "name": "scan", "file": "sts.las", "point_spacing_m": gap, "noise_m": 0.02}
+    scan_config = load_config(_config_with(tmp_path, STS, [solid]))
+    plan = plan_mission(scan_config)
+    assert len(plan.viewpoints) == len(config.vulnerable_points)
+    t = np.linspace(0.0, plan.after.duration_s, 20000)
+    true_clearance = CraneScene.from_config(config).signed_distance(plan.after.evaluate(t))
+    assert true_clearance.min() >= config.planning.safety_margin_m
+    assert plan.after_metrics.margin_respected
+
+
+def test_mesh_distance_is_the_exact_signed_distance_of_a_box_and_one_lipschitz():
+    rng = np.random.default_rng(3)
+    box = trimesh.creation.box(extents=[4.0, 2.0, 1.0])
+    part = MeshPart.build("box", np.asarray(box.vertices), np.asarray(box.faces), closed=True)
+    p = rng.uniform(-4.0, 4.0, (20000, 3))
+    q = np.abs(p) - np.array([2.0, 1.0, 0.5])
+    exact = np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+    d = part.distance_m(p)
+    assert np.abs(d - exact).max() < 1e-9
+    step = rng.normal(0.0, 0.3, p.shape)
+    assert (np.abs(part.distance_m(p + step) - d) <= np.linalg.norm(step, axis=1) + 1e-9).all()
+    plate = MeshPart.build("plate", np.asarray(box.vertices), np.asarray(box.faces)[:2], closed=False)
+    assert (plate.distance_m(p) >= 0.0).all()
+
+
+def test_voxel_blocks_from_coarse_to_fine_are_the_cell_by_cell_ones():
+    scene = CraneScene.from_config(load_config(PORTAL))
+    lo, hi = scene.solid_bounds_enu_m()
+    for k in (0, 5, 14, 19):
+        distance = lambda p, k=k: scene.per_solid_distance(p, np.array([k]))[:, 0]  # noqa: E731
+        origin = lo[k] - 3.0
+        shape = tuple(int(n) for n in np.ceil((hi[k] - lo[k] + 6.0) / 0.5).astype(int) + 1)
+        axes = [origin[i] + 0.5 * np.arange(shape[i]) for i in range(3)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+        expected = (distance(grid) < 2.43).reshape(shape)
+        assert np.array_equal(blocked_cells(distance, origin, 0.5, shape, 2.43), expected), scene.names[k]
+
+
+def _plan_cli(config: Path, out: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "mission", "plan", str(config), "--out", str(out), "--json"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+
+
+def _small_crane_mesh(tmp_path: Path, mesh: trimesh.Trimesh, name: str = "part.ply", **extra) -> Path:
+    """configs/portal_crane.yaml with its counterweight box replaced by ``mesh`` (in the crane frame)."""
+    mesh.export(tmp_path / name)
+    data = yaml.safe_load(PORTAL.read_text())
+    data["solids"] = [s for s in data["solids"] if s["name"] != "counterweight"]
+    data["solids"].append({"kind": "mesh", "name": "counterweight", "file": name, **extra})
+    path = tmp_path / "crane.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _counterweight(**kwargs) -> trimesh.Trimesh:
+    transform = np.eye(4)
+    transform[:3, 3] = [-10.8, 0.0, 26.3]
+    return trimesh.creation.box(extents=[3.0, 3.2, 2.6], transform=transform, **kwargs)
+
+
+def test_usual_defects_are_repaired_or_accepted_and_said(tmp_path):
+    box = _counterweight()
+    faces = np.asarray(box.faces)
+    defective = trimesh.Trimesh(
+        np.asarray(box.vertices),
+        np.vstack([faces[:1, ::-1], faces[1:], faces[:3]]),  # one face wound inward, three duplicated
+        process=False,
+    )
+    r = _plan_cli(_small_crane_mesh(tmp_path, defective, "defective.stl"), tmp_path / "plan")
+    assert r.returncode == 0, r.stderr
+    notes = [line for line in r.stderr.splitlines() if line.startswith("mission plan: mesh:")]
+    assert any("degenerate or duplicate faces dropped" in n for n in notes), r.stderr
+    assert any("winding made consistent" in n for n in notes), r.stderr
+    scene = CraneScene.from_config(load_config(tmp_path / "crane.yaml"))
+    inside = scene.signed_distance(np.array([[-10.8, 0.0, 26.3]]) @ np.diag([1.0, 1.0, 1.0]))
+    # the crane is heading east: crane x is ENU east, y north
+    assert inside[0] < -1.0
+    # a box with one face missing (a hole of a sixth of its area) is not capped but accepted as an open shell
+    normals = np.asarray(box.face_normals)
+    open_box = trimesh.Trimesh(np.asarray(box.vertices), faces[normals[:, 2] < 0.5], process=False)
+    assert not open_box.is_watertight
+    plate = open_box
+    r = _plan_cli(_small_crane_mesh(tmp_path, plate, "plate.ply"), tmp_path / "plan2")
+    assert r.returncode == 0, r.stderr
+    assert "open: distance to its surface, unsigned" in r.stderr
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("points", "no triangles in the file (a scan? use kind: point_cloud)"),
+        ("millimetres", "is the file in millimetres? set scale: 0.001"),
+        ("missing", "cannot read the mesh"),
+        ("garbage", "no triangles in the file"),
+        ("suffix", "is not one of .stl, .obj, .ply, .gltf, .glb"),
+    ],
+)
+def test_bad_meshes_are_refused_in_one_line_naming_the_file(tmp_path, case, message):
+    box = _counterweight()
+    if case == "points":
+        path = _small_crane_mesh(tmp_path, trimesh.PointCloud(np.asarray(box.vertices)), "cloud.ply")
+    elif case == "millimetres":
+        path = _small_crane_mesh(tmp_path, box.apply_scale(1000.0), "mm.stl")
+    else:
+        path = _small_crane_mesh(tmp_path, box, "cw.stl")
+        data = yaml.safe_load(path.read_text())
+        name = {"missing": "absent.stl", "garbage": "garbage.stl", "suffix": "cw.step"}[case]
+        (tmp_path / "garbage.stl").write_bytes(b"\x00\x01 not a mesh")
+        data["solids"][-1]["file"] = name
+        path.write_text(yaml.safe_dump(data))
+    r = _plan_cli(path, tmp_path / "out")
+    assert r.returncode == 2, r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0] and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_scale_and_transform_place_the_mesh_in_the_crane_frame(tmp_path):
+    box = trimesh.creation.box(extents=[3000.0, 3200.0, 2600.0])  # millimetres, centred on its own origin
+    placement = {"translation_m": [-10.8, 0.0, 26.3], "yaw_deg": 90.0}
+    path = _small_crane_mesh(tmp_path, box, "cw_mm.stl", scale=0.001, transform=placement)
+    scene = CraneScene.from_config(load_config(path))
+    part = scene.surfaces[0]
+    # yawed 90 deg: the 3.0 m side lies along the crane's y; crane x is east, y north (heading 90)
+    extent = part.upper_enu_m - part.lower_enu_m
+    assert np.allclose(extent, [3.2, 3.0, 2.6], atol=1e-9)
+    assert np.allclose((part.upper_enu_m + part.lower_enu_m) / 2, [-10.8, 0.0, 26.3], atol=1e-9)
+    with pytest.raises(ConfigError, match="give either matrix or translation_m"):
+        _small_crane_mesh(tmp_path, box, "cw2.stl", transform={"matrix": np.eye(4).tolist(), "yaw_deg": 3.0})
+        load_config(tmp_path / "crane.yaml")
