@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import trimesh
 import yaml
-from meshutil import primitive_meshes, primitive_scene
 
+from harness.crane_meshes import primitive_meshes, primitive_scene
 from mavshared.errors import ConfigError
 from mission.config import load_config
 from mission.planning.pipeline import plan_mission
@@ -226,3 +226,32 @@ def test_scale_and_transform_place_the_mesh_in_the_crane_frame(tmp_path):
     with pytest.raises(ConfigError, match="give either matrix or translation_m"):
         _small_crane_mesh(tmp_path, box, "cw2.stl", transform={"matrix": np.eye(4).tolist(), "yaw_deg": 3.0})
         load_config(tmp_path / "crane.yaml")
+
+
+def test_obj_objects_are_parts_and_a_text_scan_is_read(tmp_path):
+    """An OBJ of two objects gives two named parts; an XYZ text scan gives its points' distance less the allowance."""
+    a = trimesh.creation.box(extents=[1.0, 1.0, 1.0])
+    b = trimesh.creation.box(extents=[1.0, 1.0, 1.0], transform=trimesh.transformations.translation_matrix([3, 0, 0]))
+    lines = []
+    offset = 1
+    for name, mesh in (("left beam", a), ("right beam", b)):
+        lines.append(f"o {name}")
+        lines += [f"v {x} {y} {z}" for x, y, z in mesh.vertices]
+        lines += [f"f {i + offset} {j + offset} {k + offset}" for i, j, k in mesh.faces]
+        offset += len(mesh.vertices)
+    (tmp_path / "two.obj").write_text("\n".join(lines) + "\n")
+    points = np.array([[0.0, 0.0, 10.0], [1.0, 0.0, 10.0]])
+    np.savetxt(tmp_path / "scan.xyz", points)
+    data = yaml.safe_load(PORTAL.read_text())
+    data["solids"] = [
+        {"kind": "mesh", "name": "beams", "file": "two.obj"},
+        {"kind": "point_cloud", "name": "scan", "file": "scan.xyz", "point_spacing_m": 0.1, "noise_m": 0.01},
+    ]
+    data["site"]["heading_deg"] = 0.0  # crane x north, y west
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(data))
+    scene = CraneScene.from_config(load_config(tmp_path / "c.yaml"))
+    assert scene.names == ("beams/left beam", "beams/right beam", "scan")
+    assert scene.nearest_solid(np.array([0.0, 3.0, 0.0]))[0] == "beams/right beam"  # crane (3, 0, 0) is north
+    d = scene.per_solid_distance(np.array([[0.0, 0.0, 12.0]]))[0]
+    assert d[2] == pytest.approx(2.0 - 0.13)
+    assert d[0] == pytest.approx(11.5)

@@ -12,7 +12,16 @@ from mission.planning.surfaces.mesh_io import mesh_parts
 from mission.planning.surfaces.point_cloud import ScanPart, scan_points
 
 SurfacePart = MeshPart | ScanPart
-__all__ = ["MeshPart", "ScanPart", "SurfacePart", "TriangleMesh", "repair_notes", "surface_parts", "surface_union"]
+__all__ = [
+    "MeshPart",
+    "ScanPart",
+    "SurfacePart",
+    "TriangleMesh",
+    "clear_caches",
+    "repair_notes",
+    "surface_parts",
+    "surface_union",
+]
 
 
 @lru_cache(maxsize=32)
@@ -43,6 +52,14 @@ def surface_union(parts: tuple[SurfacePart, ...]) -> tuple[TriangleMesh | ScanPa
     meshes = [p.mesh for p in parts if isinstance(p, MeshPart)]
     union: list[TriangleMesh | ScanPart] = [TriangleMesh.union(meshes)] if meshes else []
     return (*union, *(p for p in parts if isinstance(p, ScanPart)))
+
+
+def clear_caches() -> None:
+    """Forget every file read and tree built (a benchmark's cold start)."""
+    from mission.planning.surfaces import mesh_io, point_cloud
+
+    for cached in (_placed, surface_union, mesh_io.load_mesh, point_cloud.load_scan):
+        cached.cache_clear()
 
 
 def repair_notes(solid: MeshSolid | PointCloudSolid) -> list[str]:

@@ -90,7 +90,7 @@ def _read_parts(path: Path) -> list[tuple[str, trimesh.Trimesh]]:
     except Exception as exc:  # noqa: BLE001 (trimesh raises many kinds for a bad file; each is one line here)
         raise ConfigError(f"{path}: cannot read the mesh ({type(exc).__name__}: {exc})") from None
     parts = []
-    for node in loaded.graph.nodes_geometry:
+    for node in sorted(loaded.graph.nodes_geometry):  # by name: the file's node order is not kept by every reader
         transform, geometry_name = loaded.graph[node]
         geometry = loaded.geometry[geometry_name]
         if isinstance(geometry, trimesh.Trimesh) and len(geometry.faces):
