@@ -16,6 +16,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from mavshared.yaml_config import read_yaml, validate
+from mission.cranes.spec import CraneSpec, expand_crane
 
 #: the largest coordinate or size a config may give, in metres: a port crane is under 200 m, a site a few km; a
 #: bigger number is a typo (or 1e12) that would otherwise end in a voxel map of terabytes
@@ -197,12 +198,20 @@ class Route(_Strict):
 class CraneConfig(_Strict):
     name: str
     site: Site
+    crane: CraneSpec | None = Field(
+        default=None, description="a parametric crane: its solids and points (mission/cranes/)"
+    )
     solids: Annotated[list[Solid], Field(min_length=1)]
     vulnerable_points: Annotated[list[VulnerablePoint], Field(min_length=1)]
     camera: Camera
     vehicle: Vehicle
     planning: Planning
     route: Route
+
+    @model_validator(mode="before")
+    @classmethod
+    def _expand_crane(cls, data: object) -> object:
+        return expand_crane(data)  # a ``crane`` block becomes its solids and vulnerable points
 
     @model_validator(mode="after")
     def _consistent(self) -> CraneConfig:

@@ -12,7 +12,14 @@ from pathlib import Path
 
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, sitl_process
-from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
+from mission.commands.options import (
+    add_signing_args,
+    crane_pose_line,
+    flavour_arg,
+    load_plan_arg,
+    signing_key_arg,
+    status_line,
+)
 from mission.commands.upload import read_home_for_upload
 from mission.flight.session.flight_options import (
     DEFAULT_GAINS,
@@ -174,6 +181,7 @@ def cmd_fly(args) -> int:
         )
     key = signing_key_arg(args)
     plan = load_plan_arg(args.plan)
+    crane_pose_line(plan)
     plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
     auto = args.mode == "auto"
     log_path = Path(args.log) if args.log else new_log_path(plan_dir, "flight_mission" if auto else "flight_offboard")

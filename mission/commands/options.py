@@ -51,3 +51,10 @@ def add_signing_args(p: argparse.ArgumentParser) -> None:
 
 def status_line(text: str) -> None:
     print(f"mission: {text}", file=sys.stderr, flush=True)
+
+
+def crane_pose_line(plan) -> None:
+    """Before a flight or an upload: the pose a parametric crane was planned for is what must be true on site."""
+    crane = plan.config.crane if plan is not None else None
+    if crane is not None:
+        status_line(f"the crane must be parked: {crane.parked()} (the plan's pose; the site frame is the portal's)")

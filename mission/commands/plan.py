@@ -101,6 +101,8 @@ def cmd_plan(args) -> int:
     from mission.planning.plan_io import save_plan
 
     config = load_config(args.config)
+    if config.crane is not None:  # the pose planned for, before anything else: the crane must be in it on site
+        print(f"crane: {config.crane.summary()}", file=sys.stderr if args.json else sys.stdout)
     if args.experiments:
         if args.experiments < 1:
             raise MissionError("--experiments must be at least 1", exit_code=2)

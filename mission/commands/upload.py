@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from mavshared.errors import MissionError
-from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg
+from mission.commands.options import add_signing_args, crane_pose_line, flavour_arg, load_plan_arg, signing_key_arg
 
 
 def _mission_source(path: Path, flavour: str):
@@ -93,6 +93,7 @@ def cmd_upload(args) -> int:
         raise MissionError(f"plan: {path}: no such file or directory", exit_code=2)
     key = signing_key_arg(args)
     mission_set, plan = _mission_source(path, flavour or "px4")
+    crane_pose_line(plan)
     link = connect(args.connect, flavour=flavour, timeout_s=args.timeout, signing_key=key)
     try:
         note = ""

@@ -41,6 +41,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "version": FORMAT_VERSION,
         "frame": "ENU metres about config.site (east, north, up)",
         "config": plan.config.model_dump(mode="json"),
+        "crane": None if plan.config.crane is None else plan.config.crane.summary(),  # the pose planned for
         "camera": {k: float(v) for k, v in vars(plan.camera).items()},
         "start_enu_m": arr(plan.start_enu_m),
         "viewpoints": [
