@@ -34,6 +34,8 @@ SLOW_FIRST = (
 #: full flights on the built-in SITL. The real-autopilot tests are marked ``real`` by their modules' ``pytestmark``
 SLOW: tuple[str, ...] = (
     "test_camera_check.py::test_a_vehicle_with_its_camera_driver_says_how_it_takes_the_images",
+    "test_cranes.py::test_each_type_plans_collision_free_and_sees_every_point[sts",
+    "test_cranes.py::test_the_plan_keeps_the_pose_and_the_preflight_says_how_to_park",
     "test_camera_check.py::test_a_vehicle_without_a_camera_is_refused_before_it_arms[ardupilot-auto-True-None-CAM1_TYPE]",
     "test_camera_check.py::test_no_camera_flies_without_asking_for_images_or_judging_them",
     "test_feedback_kick.py::test_the_default_feedback_settles_after_a_kick_on_the_built_in_sitl[ardupilot]",

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import least_squares
 
 Vec2 = NDArray[np.float64]
 
@@ -102,6 +101,8 @@ def derive_jib(
 ) -> JibLinkage:
     """The jib linkage whose nose stays nearest ``nose_height_m`` over the luff range; ValueError if the nose cannot
     be on that level somewhere in the range (the front arm too short for the boom tip's height there)."""
+    from scipy.optimize import least_squares  # here: scipy.optimize takes a second to import, a config needs none
+
     jib = JibLinkage(hinge, boom_m, apex_pin, front_arm_m, nose_height_m, 0.0, 0.0, 0.0)
     angles = np.append(np.linspace(*luff_range_rad, 25), reference_rad)
     for a in angles:
@@ -162,6 +163,8 @@ def derive_balance(
     reference_rad: float,
 ) -> BalanceLinkage:
     """The balance linkage fitted to close at both ends of the luff range and at the reference pose."""
+    from scipy.optimize import least_squares
+
     angles = (luff_range_rad[0], reference_rad, luff_range_rad[1])
 
     def residual(x: NDArray[np.float64]) -> list[float]:
