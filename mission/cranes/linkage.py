@@ -6,7 +6,7 @@ its front arm reaching the nose N, its rear arm the rear end R; the large pull r
 pin A to R. Level luffing asks N to stay at one height while the boom turns: for each boom angle that fixes where N
 is (on the level line, a front arm's length from T), so where R must be; the rear arm (its length and its angle to
 the front arm) and the pull rod's length are the least-squares fit of |R - A| = rod over the luff range (the
-reference pose weighted most). The balance system: the balance beam turns about its pivot O on the apex, its front
+reference pose weighted most), refined on the solved linkage's nose heights. The balance system: the balance beam turns about its pivot O on the apex, its front
 arm pinned to the small pull rod, whose other end is on the boom; the front arm's length, the rod's length and how
 fast the beam turns with the boom are the least-squares fit of the linkage closing at the range's two ends and at
 the reference pose with the beam at its reference angle there (a fit, not exact: solved, the beam lies within a few
@@ -16,6 +16,7 @@ degrees of it).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,33 @@ def _unit(rad: float) -> Vec2:
 def _turn(v: Vec2, rad: float) -> Vec2:
     c, s = math.cos(rad), math.sin(rad)
     return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+def least_squares(
+    residual: Callable[[NDArray[np.float64]], NDArray[np.float64]], x0: Sequence[float], iterations: int = 60
+) -> NDArray[np.float64]:
+    """Levenberg-Marquardt on a few parameters with a forward-difference Jacobian: the minimiser of the residual's
+    sum of squares near ``x0``. (Three parameters, a few dozen residuals: scipy.optimize would do the same, but
+    takes a second to import on every config load.)"""
+    x = np.asarray(x0, dtype=float)
+    r = residual(x)
+    damping = 1e-3
+    for _ in range(iterations):
+        step = 1e-7 * np.maximum(np.abs(x), 1.0)
+        jac = np.column_stack([(residual(x + step[i] * np.eye(len(x))[i]) - r) / step[i] for i in range(len(x))])
+        jtj, g = jac.T @ jac, jac.T @ r
+        while True:
+            dx = np.linalg.solve(jtj + damping * np.diag(np.diag(jtj) + 1e-12), -g)
+            trial = residual(x + dx)
+            if trial @ trial < r @ r:
+                x, r, damping = x + dx, trial, max(damping / 3, 1e-9)
+                break
+            damping *= 4
+            if damping > 1e8:
+                return x
+        if np.abs(dx).max() < 1e-10 * max(np.abs(x).max(), 1.0):
+            break
+    return x
 
 
 def circle_meet(c0: Vec2, r0: float, c1: Vec2, r1: float) -> tuple[Vec2, Vec2] | None:
@@ -101,8 +129,6 @@ def derive_jib(
 ) -> JibLinkage:
     """The jib linkage whose nose stays nearest ``nose_height_m`` over the luff range; ValueError if the nose cannot
     be on that level somewhere in the range (the front arm too short for the boom tip's height there)."""
-    from scipy.optimize import least_squares  # here: scipy.optimize takes a second to import, a config needs none
-
     jib = JibLinkage(hinge, boom_m, apex_pin, front_arm_m, nose_height_m, 0.0, 0.0, 0.0)
     angles = np.append(np.linspace(*luff_range_rad, 25), reference_rad)
     for a in angles:
@@ -119,8 +145,15 @@ def derive_jib(
         return weights * np.array([np.linalg.norm(r - apex_pin) - rod for r in rears if r is not None])
 
     guess_rod = float(np.linalg.norm(_rear_for(jib, reference_rad, 0.6 * front_arm_m, -0.7) - apex_pin))  # type: ignore[operator]
-    fit = least_squares(residual, [0.6 * front_arm_m, -0.7, guess_rod])
-    arm, bend, rod = (float(v) for v in fit.x)
+    first = least_squares(residual, [0.6 * front_arm_m, -0.7, guess_rod])
+
+    def nose_error(x: NDArray[np.float64]) -> NDArray[np.float64]:  # the linkage itself: its nose off the level
+        trial = JibLinkage(hinge, boom_m, apex_pin, front_arm_m, nose_height_m, abs(x[0]), x[1], abs(x[2]))
+        closed = [trial.solve(float(a)) for a in angles]
+        return weights * np.array([2 * front_arm_m if c is None else c[2][1] - nose_height_m for c in closed])
+
+    fitted = least_squares(nose_error, first)  # refined on what the nose does, from the rod-length fit
+    arm, bend, rod = (float(v) for v in fitted)
     return JibLinkage(hinge, boom_m, apex_pin, front_arm_m, nose_height_m, abs(arm), bend, abs(rod))
 
 
@@ -163,8 +196,6 @@ def derive_balance(
     reference_rad: float,
 ) -> BalanceLinkage:
     """The balance linkage fitted to close at both ends of the luff range and at the reference pose."""
-    from scipy.optimize import least_squares
-
     angles = (luff_range_rad[0], reference_rad, luff_range_rad[1])
 
     def residual(x: NDArray[np.float64]) -> list[float]:
@@ -176,8 +207,9 @@ def derive_balance(
         return out
 
     guess = float(np.linalg.norm(pivot - (hinge + rod_at_m * _unit(reference_rad))))
-    fit = least_squares(residual, [0.5 * guess, 0.8 * guess, 1.0])
-    front, rod, gain = (float(v) for v in fit.x)
+    front, rod, gain = (
+        float(v) for v in least_squares(lambda x: np.array(residual(x)), [0.5 * guess, 0.8 * guess, 1.0])
+    )
     return BalanceLinkage(
         hinge, rod_at_m, pivot, rear_arm_m, abs(front), abs(rod), reference_rad, beam_reference_rad, gain
     )
