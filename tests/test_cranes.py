@@ -145,7 +145,7 @@ def test_the_default_portal_against_the_hand_model():
     machine house, A-frame, boom and nose point (and so L3, L6-L9) are the hand model's within 5 cm. The linkage's
     moving ends are not: the hand model's pull rod and balance beam only close from 55 deg of boom up, so the
     derived linkage (level over 40-75 deg) puts the nose beam's rear end (L4, L5) and the small pull rod's top end
-    (L2) 3-4 m from the hand model's, and the counterweight (L1) 0.7 m."""
+    (L2) 3.1-4.1 m from the hand model's, and the counterweight (L1) 0.7 m."""
     solids, points = _expanded("portal_jib", slew_deg=0.0, luff_deg=62.15)
     hand = load_config(REPO / "configs" / "portal_crane.yaml")
     hand_solids = {s.name: s for s in hand.solids}
@@ -166,7 +166,7 @@ def test_the_default_portal_against_the_hand_model():
         if p.name[1:] in ("3", "6", "7", "8", "9"):
             assert d <= HAND_TOLERANCE_M, (p.name, d)
         else:
-            assert d <= 4.5, (p.name, d)
+            assert d <= 4.5, (p.name, d)  # L1 0.7 m, L2 3.1 m, L4 4.1 m, L5 3.7 m
         assert points[p.name].outward == pytest.approx(p.outward), p.name
 
 

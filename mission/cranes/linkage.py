@@ -35,7 +35,9 @@ def _turn(v: Vec2, rad: float) -> Vec2:
 
 
 def least_squares(
-    residual: Callable[[NDArray[np.float64]], NDArray[np.float64]], x0: Sequence[float], iterations: int = 60
+    residual: Callable[[NDArray[np.float64]], NDArray[np.float64]],
+    x0: Sequence[float] | NDArray[np.float64],
+    iterations: int = 60,
 ) -> NDArray[np.float64]:
     """Levenberg-Marquardt on a few parameters with a forward-difference Jacobian: the minimiser of the residual's
     sum of squares near ``x0``. (Three parameters, a few dozen residuals: scipy.optimize would do the same, but
