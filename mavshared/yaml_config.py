@@ -59,4 +59,5 @@ def validate(model: type[Model], data: object, source: str, error: type[ConfigEr
         err = exc.errors()[0]
         more = f" (+{exc.error_count() - 1} more)" if exc.error_count() > 1 else ""
         msg = err["msg"].removeprefix("Value error, ")
-        raise error(f"{source}: {field_path(err['loc'], data)}: {msg}{more}") from None
+        where = f"{field_path(err['loc'], data)}: " if err["loc"] else ""  # a whole-model error names its own fields
+        raise error(f"{source}: {where}{msg}{more}") from None

@@ -18,7 +18,13 @@ import yaml
 
 from mavshared.errors import ConfigError
 from mission.config import load_config, parse_config
-from mission.cranes.portal_jib import PortalJibDimensions, PortalJibPose, linkages, portal_jib_solids_and_points
+from mission.cranes.portal_jib import (
+    SMALL_ROD_AT,
+    PortalJibDimensions,
+    PortalJibPose,
+    linkages,
+    portal_jib_solids_and_points,
+)
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import load_plan, save_plan
 from mission.planning.scene import CraneScene
@@ -73,6 +79,40 @@ def test_each_type_plans_collision_free_and_sees_every_point(kind, pose):
         assert scene.signed_distance(line).min() > 0.0, v.name
 
 
+GRID = (
+    [
+        ("portal_jib", {"slew_deg": s, "luff_deg": lf})
+        for s in (0.0, 90.0, 200.0, 315.0)
+        for lf in (40, 47, 55, 62, 69, 75)
+    ]
+    + [
+        ("sts", {"boom_angle_deg": b, "trolley_m": t, "spreader_m": sp})
+        for b in (0.0, 25.0, 50.0, 85.0)
+        for t in (-30.0, 0.0, 13.0)
+        for sp in (None, 2.0, 44.0)
+    ]
+    + [("sts", {"boom_angle_deg": 0.0, "trolley_m": t, "spreader_m": 2.0}) for t in (30.0, 60.0)]
+    + [("rtg", {"trolley_m": t, "spreader_m": sp}) for t in (-8.0, 0.0, 8.0) for sp in (None, 0.0, 16.7)]
+)
+
+
+def test_every_pose_on_a_grid_has_its_points_on_the_steel_and_a_clear_view():
+    """Over the poses' whole ranges (not only the three planned), each point is on its member's surface and has a
+    viewpoint at the working distance, clear of the margin, with a clear line of sight (the planner's own placement,
+    which raises otherwise); the take-off column stays clear."""
+    from mission.planning.camera import check_points_on_surfaces, place_viewpoints
+    from mission.planning.pipeline import check_takeoff_point
+
+    for kind, pose in GRID:
+        config = parse_config(_config(kind, **pose), f"{kind} {pose}")
+        scene = CraneScene.from_config(config)
+        assert check_points_on_surfaces(config, scene) == [], (kind, pose)
+        check_takeoff_point(config, scene, config.route.start_m)
+        p = config.planning
+        views = place_viewpoints(config, scene, p.safety_margin_m + p.voxel_m * math.sqrt(3) / 2)
+        assert len(views) == len(config.vulnerable_points)
+
+
 def _expanded(kind: str, **pose):
     c = parse_config(_config(kind, **pose), kind)
     return {s.name: s for s in c.solids}, {p.name: p for p in c.vulnerable_points}
@@ -109,7 +149,7 @@ def test_the_nose_luffs_level_and_the_boom_points_follow_the_boom():
     for luff in (40.0, 57.0, 75.0):
         _, points = portal_jib_solids_and_points(d, PortalJibPose(luff_deg=luff))
         by = {p["name"]: np.array(p["position_m"]) for p in points}
-        assert np.linalg.norm(by["L8"] - hinge) == pytest.approx(0.45 * d.boom_length_m, abs=1e-5)
+        assert np.linalg.norm(by["L8"] - hinge) == pytest.approx(SMALL_ROD_AT * d.boom_length_m, abs=1e-5)
         angle = math.degrees(math.atan2(by["L6"][2] - hinge[2], by["L6"][0] - hinge[0]))
         assert angle == pytest.approx(luff, abs=1.0)  # L6 is 1.1 m down the boom from its tip, on its face
 
@@ -142,10 +182,10 @@ def test_the_default_sts_is_the_hand_model():
 
 def test_the_default_portal_against_the_hand_model():
     """The reference pose (slew 0, boom 62.15 deg) against configs/portal_crane.yaml. The portal, slewing platform,
-    machine house, A-frame, boom and nose point (and so L3, L6-L9) are the hand model's within 5 cm. The linkage's
-    moving ends are not: the hand model's pull rod and balance beam only close from 55 deg of boom up, so the
-    derived linkage (level over 40-75 deg) puts the nose beam's rear end (L4, L5) and the small pull rod's top end
-    (L2) 3.1-4.1 m from the hand model's, and the counterweight (L1) 0.7 m."""
+    machine house, A-frame, boom and nose point (and so L3, L6, L7, L9) are the hand model's within 5 cm. The
+    linkage's moving ends are not (docs/crane_model.md): the hand model's pull rod only closes from 55 deg of boom up
+    and its balance beam only by reaching over the boom, so the derived linkage moves L1, L2, L4, L5 and L8 by
+    0.5-4.5 m."""
     solids, points = _expanded("portal_jib", slew_deg=0.0, luff_deg=62.15)
     hand = load_config(REPO / "configs" / "portal_crane.yaml")
     hand_solids = {s.name: s for s in hand.solids}
@@ -163,10 +203,10 @@ def test_the_default_portal_against_the_hand_model():
     assert solids["boom"].pitch_deg == pytest.approx(hand_solids["boom"].pitch_deg, abs=0.1)
     for p in hand.vulnerable_points:
         d = math.dist(points[p.name].position_m, p.position_m)
-        if p.name[1:] in ("3", "6", "7", "8", "9"):
+        if p.name[1:] in ("3", "6", "7", "9"):
             assert d <= HAND_TOLERANCE_M, (p.name, d)
         else:
-            assert d <= 4.5, (p.name, d)  # L1 0.7 m, L2 3.1 m, L4 4.1 m, L5 3.7 m
+            assert d <= 4.6, (p.name, d)  # L1 0.5 m, L2 1.4 m, L4 4.1 m, L5 3.4 m, L8 4.5 m
         assert points[p.name].outward == pytest.approx(p.outward), p.name
 
 

@@ -27,8 +27,10 @@ REFERENCE_LUFF_DEG = 62.15
 BALANCE_PIVOT_FROM_APEX_M = (-0.5, -0.289)
 BALANCE_REAR_ARM_M = 11.296
 BALANCE_REFERENCE_DEG = 17.04
-#: the small pull rod's pin on the boom, as a share of the boom's length from the hinge
-SMALL_ROD_AT = 0.45
+#: the small pull rod's pin on the boom, as a share of the boom's length from the hinge: at 0.3 the balance beam's
+#: front end stays 2.9 m or more above the boom's centre line over the luff range (at the hand model's 0.45 the
+#: linkage closes only with the beam's front end reaching over the boom, through it at 75 deg)
+SMALL_ROD_AT = 0.3
 
 
 class PortalJibDimensions(Strict):
@@ -171,7 +173,7 @@ def portal_jib_solids_and_points(d: PortalJibDimensions, pose: PortalJibPose) ->
         ("2", "middle of the small pull rod", (front + pin) / 2, 0.85),
         ("3", "lower end of the large pull rod", rod_lo, 1.15),
         ("4", "upper end of the large pull rod", rod_hi, 1.15),
-        ("5", "nose beam rear end", _along(rear, tip, 0.56), 0.7),
+        ("5", "nose beam rear end", _along(rear, tip, 1.5), 0.7),  # clear of the pull rods' ends at any luff
         ("6", "upper end of the boom", _along(tip, hinge, 1.12), 0.9),
         ("7", "nose beam front end", _along(nose, tip, 0.49), 0.7),
         ("8", "boom-small pull rod joint", pin, 0.9),
