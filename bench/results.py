@@ -53,6 +53,13 @@ BENCHES: tuple[Bench, ...] = (
           (*MISSION, "plan", "configs/portal_crane.yaml", "--out", "{tmp}", "--experiments", "5", "--json")),
     Bench("plan-sts", "Planning", "Second crane type (configs/sts_crane.yaml, ship-to-shore gantry)",
           (*MISSION, "plan", "configs/sts_crane.yaml", "--out", "{tmp}", "--json")),
+    Bench("plan-portal-jib-parametric", "Planning", "Parametric portal jib crane, slewed 120 deg, boom at 45 deg "
+          "(configs/portal_jib_parametric.yaml)",
+          (*MISSION, "plan", "configs/portal_jib_parametric.yaml", "--out", "{tmp}", "--json")),
+    Bench("plan-sts-parametric", "Planning", "Parametric STS crane, boom raised to 45 deg, spreader at 30 m "
+          "(configs/sts_parametric.yaml)", (*MISSION, "plan", "configs/sts_parametric.yaml", "--out", "{tmp}", "--json")),
+    Bench("plan-rtg-parametric", "Planning", "Parametric RTG, trolley at 5 m, spreader at 10 m "
+          "(configs/rtg_parametric.yaml)", (*MISSION, "plan", "configs/rtg_parametric.yaml", "--out", "{tmp}", "--json")),
     Bench("plan-speed", "Planning", "`mission plan` wall time and stage timings", (PY, "bench/plan.py")),
     Bench("minsnap", "Planning", "Minimum snap and corridor QP solve times (peers when the bench extra is installed)",
           (PY, "bench/minsnap.py")),

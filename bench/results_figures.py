@@ -174,6 +174,9 @@ def tests(r: dict) -> Rows:
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
     "plan-portal": plan,
     "plan-sts": plan,
+    "plan-portal-jib-parametric": plan,
+    "plan-sts-parametric": plan,
+    "plan-rtg-parametric": plan,
     "plan-experiments": experiments,
     "plan-speed": plan_speed,
     "minsnap": minsnap,

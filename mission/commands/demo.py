@@ -11,7 +11,7 @@ from pathlib import Path
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import SITL_QUIET_STREAMS, config_path, sitl_process
 from mission.commands.flight import fly_offboard
-from mission.commands.options import flavour_arg, status_line
+from mission.commands.options import crane_pose_line, flavour_arg, status_line
 from mission.commands.upload import read_home_for_upload, vehicle_time_s
 
 DEMO_SPEEDUP = 6.0
@@ -38,6 +38,7 @@ def cmd_demo(args) -> int:
     config = load_config(config_path(args.config))
     plan = plan_mission(config)
     save_plan(plan, out / "plan")
+    crane_pose_line(plan)
     print(
         format_table(
             comparison(plan),

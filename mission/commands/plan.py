@@ -147,6 +147,8 @@ def cmd_plan(args) -> int:
     if plan.tour is not None:
         comp["tour"] = tour_summary(plan)
     comp["warnings"] = list(plan.warnings)
+    if config.crane is not None:
+        comp["crane"] = config.crane.summary()
     for w in plan.warnings:
         print(f"mission plan: warning: {w}", file=sys.stderr)
     if args.json:
