@@ -273,7 +273,8 @@ def test_the_plan_keeps_the_pose_and_the_preflight_says_how_to_park(tmp_path):
     assert plan_json["config"]["crane"]["pose"] == {"slew_deg": 120.0, "luff_deg": 45.0}
     back = load_plan(tmp_path / "p")  # the recorded solids are checked against the crane's expansion
     assert back.config == load_config(CONFIGS["portal_jib"])
-    # the pre-flight line comes before the link is tried (nothing listens on the discard port)
+    # the pre-flight line comes before the link is tried; site.heading_deg 90 (east) slewed 120 deg counter-clockwise:
+    # the boom points 30 deg west of north (nothing listens on the discard port)
     up = subprocess.run(
         [
             sys.executable,
@@ -291,7 +292,10 @@ def test_the_plan_keeps_the_pose_and_the_preflight_says_how_to_park(tmp_path):
         cwd=REPO,
     )
     assert up.returncode != 0
-    assert "mission: the crane must be parked: slewed to 120 deg, boom at 45 deg" in up.stderr, up.stderr
+    assert (
+        "mission: the crane must be parked: slewed to 120 deg (boom pointing 330 deg from north), boom at 45 deg"
+        in up.stderr
+    ), up.stderr
 
 
 def test_a_plan_with_other_solids_for_its_crane_is_refused(tmp_path):

@@ -57,4 +57,6 @@ def crane_pose_line(plan) -> None:
     """Before a flight or an upload: the pose a parametric crane was planned for is what must be true on site."""
     crane = plan.config.crane if plan is not None else None
     if crane is not None:
-        status_line(f"the crane must be parked: {crane.parked()} (the pose the plan was made for)")
+        status_line(
+            f"the crane must be parked: {crane.parked(plan.config.site.heading_deg)} (the pose the plan was made for)"
+        )

@@ -91,8 +91,11 @@ class PortalJibCrane(Strict):
             f"(outreach {closed[2][0]:.1f} m)"
         )
 
-    def parked(self) -> str:
-        return f"slewed to {self.pose.slew_deg:g} deg, boom at {self.pose.luff_deg:g} deg"
+    def parked(self, site_heading_deg: float = 0.0) -> str:
+        """What must be true on site; the boom's compass heading from the site's heading of the crane frame's +x
+        (a slew is counter-clockwise seen from above, a compass heading clockwise)."""
+        boom = (site_heading_deg - self.pose.slew_deg) % 360.0
+        return f"slewed to {self.pose.slew_deg:g} deg (boom pointing {boom:.0f} deg from north), boom at {self.pose.luff_deg:g} deg"
 
     def expand(self) -> tuple[list[Item], list[Item]]:
         return portal_jib_solids_and_points(self.dimensions, self.pose)

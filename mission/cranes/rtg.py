@@ -64,7 +64,7 @@ class RtgCrane(Strict):
     def summary(self) -> str:
         return f"rtg, {self.parked()}"
 
-    def parked(self) -> str:
+    def parked(self, site_heading_deg: float = 0.0) -> str:
         s = self.pose.spreader_m
         return f"trolley at {self.pose.trolley_m:g} m, " + ("spreader up" if s is None else f"spreader at {s:g} m")
 

@@ -76,7 +76,7 @@ class StsCrane(Strict):
     def summary(self) -> str:
         return f"sts, boom at {self.pose.boom_angle_deg:g} deg, {self._trolley()}"
 
-    def parked(self) -> str:
+    def parked(self, site_heading_deg: float = 0.0) -> str:
         return f"boom at {self.pose.boom_angle_deg:g} deg, {self._trolley()}"
 
     def _trolley(self) -> str:
