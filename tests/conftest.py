@@ -28,16 +28,18 @@ SLOW_FIRST = (
     "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
     "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
+    "test_cranes.py::test_a_part_of_the_slewed_portal_is_flown",
 )
 #: node id prefixes of the tests marked ``slow`` and so left out of the fast loop (``-m "not real and not slow"``):
 #: those of 7 s or more of wall time with 4 workers on 2 cores (``--durations=0`` of the fast loop), most of them
 #: full flights on the built-in SITL. The real-autopilot tests are marked ``real`` by their modules' ``pytestmark``
 SLOW: tuple[str, ...] = (
     "test_camera_check.py::test_a_vehicle_with_its_camera_driver_says_how_it_takes_the_images",
-    "test_cranes.py::test_each_type_plans_collision_free_and_sees_every_point[sts",
-    "test_cranes.py::test_the_plan_keeps_the_pose_and_the_preflight_says_how_to_park",
     "test_camera_check.py::test_a_vehicle_without_a_camera_is_refused_before_it_arms[ardupilot-auto-True-None-CAM1_TYPE]",
     "test_camera_check.py::test_no_camera_flies_without_asking_for_images_or_judging_them",
+    "test_cranes.py::test_a_part_of_the_slewed_portal_is_flown",
+    "test_cranes.py::test_each_type_plans_collision_free_and_sees_every_point[sts",
+    "test_cranes.py::test_the_plan_keeps_the_pose_and_the_preflight_says_how_to_park",
     "test_feedback_kick.py::test_the_default_feedback_settles_after_a_kick_on_the_built_in_sitl[ardupilot]",
     "test_feedback_kick.py::test_the_default_feedback_settles_after_a_kick_on_the_built_in_sitl[px4]",
     "test_fence_flight.py::test_a_setpoint_outside_the_fence_is_never_sent",

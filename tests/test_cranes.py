@@ -1,8 +1,9 @@
-"""The parametric cranes (mission/cranes/): each type planned at three poses, collision-free with every inspection
-point seen along a clear line of sight (checked here on the scene, not from the planner's own flags alone); the
-points and solids follow the pose (a slew is a rotation about the slewing axis, a luff keeps the nose level, a
-raised STS boom turns about its hinge); the default poses against the hand models (configs/portal_crane.yaml,
-configs/sts_crane.yaml); bad dimensions and poses are one line at the CLI; the plan file keeps the pose."""
+"""The parametric cranes (mission/cranes/): each type planned at three poses (and a part of the slewed portal flown),
+collision-free with every inspection point seen along a clear line of sight (checked here on the scene, not from the
+planner's own flags alone); the points and solids follow the pose (a slew is a rotation about the slewing axis, a
+luff keeps the nose level, a raised STS boom turns about its hinge); the default poses against the hand models
+(configs/portal_crane.yaml, configs/sts_crane.yaml); bad dimensions and poses are one line at the CLI; the plan file
+keeps the pose."""
 
 from __future__ import annotations
 
@@ -307,3 +308,24 @@ def test_a_plan_with_other_solids_for_its_crane_is_refused(tmp_path):
     path.write_text(json.dumps(data))
     with pytest.raises(ConfigError, match="not its own"):
         load_plan(path)
+
+
+def test_a_part_of_the_slewed_portal_is_flown(tmp_path):
+    """The nose of the parametric portal crane, slewed 120 deg with the boom at 45 deg (L6, L7: the boom's upper end
+    and the nose beam's front end, 34 m out and 35 m up), flown in offboard on the built-in SITL (PX4 flavour,
+    autopilot-true), each program in its own process: both viewpoints reached with an image each, never closer to
+    the crane than the margin."""
+    from harness.fidelity import fly_builtin
+
+    data = yaml.safe_load(CONFIGS["portal_jib"].read_text())
+    data["route"].update(order=["L6", "L7"], optimise_order=False)  # the route's order: only these two points
+    plan = plan_mission(parse_config(data, "portal part"))
+    assert [v.name for v in plan.viewpoints] == ["L6", "L7"]
+    save_plan(plan, tmp_path / "plan")
+    flight = fly_builtin(tmp_path / "plan", "px4", 5.0, log=tmp_path / "f.jsonl", timeout_s=400)
+    assert flight["exit"] in (0, 3), flight["error"]
+    rep = flight["report"]
+    assert not [v for v in rep["violations"] if "of the crane" in v], rep["violations"]
+    assert rep["closest_to_crane_m"] >= plan.config.planning.safety_margin_m, rep["closest_to_crane_m"]
+    assert all(v["reached"] for v in rep["viewpoints"]), rep["viewpoints"]
+    assert rep["images_captured"] == 2
