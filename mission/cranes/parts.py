@@ -78,13 +78,3 @@ def slewed(items: list[Item], slew_deg: float) -> list[Item]:
             new["yaw_deg"] = _r((item["yaw_deg"] + slew_deg + 180.0) % 360.0 - 180.0)
         out.append(new)
     return out
-
-
-def mirrored_pair(name: str, part: str, position: Vec, side_y_m: float) -> list[Item]:
-    """A point and its mirror image across the x-z plane: ``L``+name on the left face (+y), ``R``+name on the right
-    (-y), each looked at from its face's outward normal."""
-    x, _, z = position
-    return [
-        point("L" + name, part, (x, side_y_m, z), (0.0, 1.0, 0.0)),
-        point("R" + name, part, (x, -side_y_m, z), (0.0, -1.0, 0.0)),
-    ]
