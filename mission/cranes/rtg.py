@@ -92,7 +92,7 @@ def rtg_solids_and_points(d: RtgDimensions, pose: RtgPose) -> tuple[list[Item], 
         box(f"end tie {e}", (sx * gx, 0.0, zg), (LEG_M, d.wheelbase_m - LEG_M, GIRDER_DEPTH_M - 0.4)) for e, sx in ends
     ]
     solids += [
-        box("power house", (gx + 2.1, 0.0, sill_top + 1.3), (2.4, 5.0, 2.6)),
+        box("power house", (gx, gy + 2.75, sill_top + 1.3), (2.4, 2.5, 2.6)),  # past the east sill beam's end
         box(
             "trolley",
             (pose.trolley_m, 0.0, zg + GIRDER_DEPTH_M / 2 + TROLLEY_M[1] / 2),
