@@ -230,6 +230,7 @@ BAD = [
     ("sts", {"boom_angle_deg": 90.0}, None, "crane.pose.boom_angle_deg: Input should be less than or equal to 85"),
     ("rtg", {"trolley_m": 0.0, "spreader_m": 30.0}, None, "crane.pose.spreader_m: 30 m is above the lift height"),
     ("rtg", None, ("span_m", -3.0), "crane.dimensions.span_m: Input should be greater than 0"),
+    ("rtg", None, ("type", "lattice"), "crane.type: 'lattice' is not one of portal_jib, sts, rtg"),
     # the take-off point stays where the site frame has it: a spreader lowered onto it is refused
     (
         "sts",
@@ -247,6 +248,8 @@ def test_bad_dimensions_and_poses_are_one_line_at_the_cli(tmp_path, kind, pose, 
         data["crane"]["pose"] = pose
     if dim is not None and dim[0] == "start":
         data["route"]["start_m"] = dim[1]
+    elif dim is not None and dim[0] == "type":
+        data["crane"]["type"] = dim[1]
     elif dim is not None:
         data["crane"]["dimensions"][dim[0]] = dim[1]
     r = _plan_cli(tmp_path, data)
@@ -329,3 +332,12 @@ def test_a_part_of_the_slewed_portal_is_flown(tmp_path):
     assert rep["closest_to_crane_m"] >= plan.config.planning.safety_margin_m, rep["closest_to_crane_m"]
     assert all(v["reached"] for v in rep["viewpoints"]), rep["viewpoints"]
     assert rep["images_captured"] == 2
+
+
+def test_plan_json_carries_the_pose_and_stdout_stays_json(tmp_path):
+    r = _plan_cli(tmp_path, yaml.safe_load(CONFIGS["rtg"].read_text()), "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)  # the pose line went to stderr
+    assert out["crane"] == "rtg, trolley at 5 m, spreader at 10 m"
+    assert "crane: rtg, trolley at 5 m, spreader at 10 m" in r.stderr
+    assert out["warnings"] == [] and out["after"]["margin_respected"] is True
