@@ -1,4 +1,4 @@
-"""The level-luffing four-link portal jib crane (Tang et al. 2022, Figs. 1-2): portal, slewing upper works, boom,
+"""The level-luffing four-link portal jib crane of Tang et al. 2022 (their figures 1-2): portal, slewing upper works, boom,
 nose beam, large pull rods, balance beam with its counterweight and small pull rods, from the main dimensions and the
 pose (slew, boom angle); the paper's inspection points L1-L9 / R1-R9 on them.
 
