@@ -1,16 +1,14 @@
-"""The level-luffing portal crane's two four-bar linkages in the boom's vertical plane (x out, z up, metres),
-derived from the main dimensions and solved for a boom angle.
-
-The jib system: the boom (crank) turns about its root hinge H; the nose beam (coupler) is pinned at the boom tip T,
-its front arm reaching the nose N, its rear arm the rear end R; the large pull rod (rocker) runs from the A-frame apex
-pin A to R. Level luffing asks N to stay at one height while the boom turns: for each boom angle that fixes where N
-is (on the level line, a front arm's length from T), so where R must be; the rear arm (its length and its angle to
-the front arm) and the pull rod's length are the least-squares fit of |R - A| = rod over the luff range (the
-reference pose weighted most), refined on the solved linkage's nose heights. The balance system: the balance beam turns about its pivot O on the apex, its front
-arm pinned to the small pull rod, whose other end is on the boom; the front arm's length, the rod's length and how
-fast the beam turns with the boom are the least-squares fit of the linkage closing at the range's two ends and at
-the reference pose with the beam at its reference angle there (a fit, not exact: solved, the beam lies within a few
-degrees of it).
+"""The level-luffing portal crane's two four-bar linkages in the boom's vertical plane (x out, z up, metres), derived
+from the main dimensions and solved for a boom angle. The jib system: the boom (crank) turns about its root hinge H;
+the nose beam (coupler) is pinned at the boom tip T, its front arm reaching the nose N, its rear arm the rear end R;
+the large pull rod (rocker) runs from the A-frame apex pin A to R. Level luffing asks N to stay at one height while
+the boom turns: for each boom angle that fixes where N is (on the level line, a front arm's length from T), so where
+R must be; the rear arm (its length and its angle to the front arm) and the pull rod's length are the least-squares
+fit of |R - A| = rod over the luff range (the reference pose weighted most), refined on the solved linkage's nose
+heights. The balance system: the balance beam turns about its pivot O on the apex, its front arm pinned to the small
+pull rod, whose other end is on the boom; the front arm's length, the rod's length and how fast the beam turns with
+the boom are the least-squares fit of the linkage closing at the range's two ends and at the reference pose with the
+beam at its reference angle there (a fit, not exact: solved, the beam lies within a few degrees of it).
 """
 
 from __future__ import annotations
@@ -146,7 +144,9 @@ def derive_jib(
         rears = [_rear_for(jib, float(a), arm, bend) for a in angles]
         return weights * np.array([np.linalg.norm(r - apex_pin) - rod for r in rears if r is not None])
 
-    guess_rod = float(np.linalg.norm(_rear_for(jib, reference_rad, 0.6 * front_arm_m, -0.7) - apex_pin))  # type: ignore[operator]
+    rear_guess = _rear_for(jib, reference_rad, 0.6 * front_arm_m, -0.7)
+    assert rear_guess is not None  # the nose reaches its level at the reference: checked above
+    guess_rod = float(np.linalg.norm(rear_guess - apex_pin))
     first = least_squares(residual, [0.6 * front_arm_m, -0.7, guess_rod])
 
     def nose_error(x: NDArray[np.float64]) -> NDArray[np.float64]:  # the linkage itself: its nose off the level

@@ -1,6 +1,6 @@
-"""The level-luffing four-link portal jib crane of Tang et al. 2022 (their figures 1-2): portal, slewing upper works, boom,
-nose beam, large pull rods, balance beam with its counterweight and small pull rods, from the main dimensions and the
-pose (slew, boom angle); the paper's inspection points L1-L9 / R1-R9 on them.
+"""The level-luffing four-link portal jib crane of Tang et al. 2022 (their figures 1-2): portal, slewing upper works,
+boom, nose beam, large pull rods, balance beam with its counterweight and small pull rods, from the main dimensions
+and the pose (slew, boom angle); the paper's inspection points L1-L9 / R1-R9 on them.
 
 Crane frame as every config's: origin at the portal centre on rail level, z up, x along the boom when the crane is
 slewed to 0 deg, y to its left. The portal stands; the upper works turn about the slewing axis (z) by ``slew_deg``,
@@ -76,7 +76,8 @@ class PortalJibCrane(Strict):
         d, luff = self.dimensions, self.pose.luff_deg
         if not d.luff_min_deg <= luff <= d.luff_max_deg:
             raise ValueError(
-                f"pose.luff_deg: {luff:g} deg is outside the linkage's luff range {d.luff_min_deg:g}..{d.luff_max_deg:g}"
+                f"pose.luff_deg: {luff:g} deg is outside the linkage's luff range "
+                f"{d.luff_min_deg:g}..{d.luff_max_deg:g}"
                 " deg (dimensions.luff_min_deg / luff_max_deg)"
             )
         linkages(d)  # the linkage closes over the range, or a one-line error
@@ -95,7 +96,10 @@ class PortalJibCrane(Strict):
         """What must be true on site; the boom's compass heading from the site's heading of the crane frame's +x
         (a slew is counter-clockwise seen from above, a compass heading clockwise)."""
         boom = (site_heading_deg - self.pose.slew_deg) % 360.0
-        return f"slewed to {self.pose.slew_deg:g} deg (boom pointing {boom:.0f} deg from north), boom at {self.pose.luff_deg:g} deg"
+        return (
+            f"slewed to {self.pose.slew_deg:g} deg (boom pointing {boom:.0f} deg from north), "
+            f"boom at {self.pose.luff_deg:g} deg"
+        )
 
     def expand(self) -> tuple[list[Item], list[Item]]:
         return portal_jib_solids_and_points(self.dimensions, self.pose)
