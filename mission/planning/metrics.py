@@ -76,6 +76,26 @@ def golden_section_min(
     return out
 
 
+def coarse_clearance(
+    scene: CraneScene, positions_m: NDArray[np.float64], stride: int = 16
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """The signed distance at every ``stride``-th sample and the last (their indices, (C,)), and from it a lower bound
+    (M,) at every sample: the field is 1-Lipschitz, so a sample is at least as far from the crane as either coarse
+    neighbour less its distance from that neighbour (exact at the coarse samples themselves)."""
+    p = np.asarray(positions_m, dtype=float)
+    n = len(p)
+    coarse = np.unique(np.concatenate([np.arange(0, n, stride), [n - 1]]))
+    d_coarse = scene.signed_distance(p[coarse])
+    before = np.minimum(np.arange(n) // stride, len(coarse) - 1)
+    after = np.minimum(before + 1, len(coarse) - 1)
+    lower = np.maximum(
+        d_coarse[before] - np.linalg.norm(p - p[coarse[before]], axis=1),
+        d_coarse[after] - np.linalg.norm(p - p[coarse[after]], axis=1),
+    )
+    lower[coarse] = d_coarse
+    return coarse, lower
+
+
 def continuous_min_clearance(
     scene: CraneScene,
     traj: PiecewisePolynomial,
@@ -83,14 +103,32 @@ def continuous_min_clearance(
     positions_m: NDArray[np.float64],
     refine: int = 8,
 ) -> tuple[float, float]:
-    """(refined minimum clearance, certified lower bound) of the trajectory against the crane."""
-    d = scene.signed_distance(positions_m)
+    """(refined minimum clearance, certified lower bound) of the trajectory against the crane.
+
+    The sampled distance is evaluated exactly only where its lower bound (``coarse_clearance``) is at most a
+    threshold, raised until ``refine`` local minima lie below it: then its minimum and its ``refine`` lowest local
+    minima are those of every sample's exact distance (a sample above the threshold is no lower minimum, and does
+    not change whether a sample below it is a local minimum)."""
     spacing = np.linalg.norm(np.diff(positions_m, axis=0), axis=1).max(initial=0.0)
+    coarse, d = coarse_clearance(scene, positions_m)
+    exact = np.zeros(len(d), dtype=bool)
+    exact[coarse] = True
+    below = float(np.sort(d[coarse])[min(refine, len(coarse) - 1)])
+    while True:
+        todo = ~exact & (d <= below)
+        d[todo] = scene.signed_distance(positions_m[todo])
+        exact |= todo
+        known = exact & (d <= below)
+        interior = np.flatnonzero(known[1:-1] & (d[1:-1] <= d[:-2]) & (d[1:-1] <= d[2:])) + 1
+        if len(interior) >= refine or np.all(exact):
+            break
+        below += 2.0 * max(below - float(d.min()), float(spacing), 1e-3)
+    if np.all(exact):
+        interior = np.flatnonzero((d[1:-1] <= d[:-2]) & (d[1:-1] <= d[2:])) + 1
     lower = float(d.min() - spacing / 2)
     # refine around the lowest local minima of the sampled clearance
-    interior = np.flatnonzero((d[1:-1] <= d[:-2]) & (d[1:-1] <= d[2:])) + 1
     cands = np.concatenate([interior, [0, len(d) - 1]])
-    cands = cands[np.argsort(d[cands])][:refine]
+    cands = cands[np.argsort(d[cands], kind="stable")][:refine]
     lo = t_s[np.maximum(cands - 1, 0)]
     hi = t_s[np.minimum(cands + 1, len(t_s) - 1)]
     keep = hi > lo

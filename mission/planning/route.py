@@ -46,7 +46,8 @@ def astar_cells(
 ) -> NDArray[np.intp] | None:
     """Shortest 26-connected path of cell indices (K, 3) from start to goal over ``free`` cells, or None."""
     order = np.array(_AXIS_ORDER)
-    grid = np.ascontiguousarray(free.transpose(order), dtype=np.int8)
+    # a view, not a copy: the bool cells read as int8 costs (1 free, 0 blocked), axes permuted by strides
+    grid = np.asarray(free, dtype=bool).view(np.int8).transpose(order)
     graph = tcod.path.CustomGraph(grid.shape)
     graph.add_edges(edge_map=_EDGE_MAP, cost=grid)
     graph.set_heuristic(**HEURISTIC)

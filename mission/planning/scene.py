@@ -15,7 +15,9 @@ from numpy.typing import NDArray
 from mission.config import BoxSolid, CraneConfig, CylinderSolid
 from mission.crane_frame import crane_to_enu_rotation
 
-_CHUNK = 65536
+#: points per block of ``signed_distance``: its (block, 3, solids) temporaries stay in the CPU's cache (65,536 ran
+#: 1.5-3 times slower on a plan's 20,000 trajectory samples)
+_CHUNK = 4096
 
 
 def _box_axes(yaw_deg: float, pitch_deg: float) -> NDArray[np.float64]:
