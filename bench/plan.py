@@ -2,7 +2,10 @@
 the in-process stage timings of `plan_mission`, and `mission --help` against a bare interpreter's start in the same
 run (its ratio is what the CLI adds on this machine, whatever its load). Prints one JSON object.
 
-    python bench/plan.py [--repeats 5]
+    python bench/plan.py [--repeats 5] [--against ../main]
+
+``--against CHECKOUT`` also times that checkout's `mission plan` (another worktree, say main), interleaved with this
+one's run by run so that both see the same load, and gives the ratio of the medians and of the bests.
 
 Targets (issue 26): the command, A* cost matrix included, in < 1 s of wall time on a 2-core machine; `mission --help`
 in < 0.3 s.
@@ -48,19 +51,25 @@ def help_wall_s(repeats: int) -> dict[str, float]:
     }
 
 
-def command_wall_s(repeats: int) -> list[float]:
-    times = []
+def _plan_argv(root: Path, out: str) -> list[str]:
+    return [sys.executable, "-m", "mission", "plan", str(root / "configs" / "portal_crane.yaml"), "--out", out, "--json"]
+
+
+def command_wall_s(repeats: int, roots: tuple[Path, ...] = (ROOT,)) -> list[list[float]]:
+    """Wall time of `mission plan` of each checkout in ``roots``, run after run in turn (cwd: the checkout, so that
+    its own `mission` is imported, whichever one is installed)."""
+    times: list[list[float]] = [[] for _ in roots]
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            subprocess.run(
-                [sys.executable, "-m", "mission", "plan", str(CONFIG), "--out", tmp, "--json"],
-                check=True,
-                capture_output=True,
-                cwd=ROOT,  # this checkout's `mission`, whichever one is installed
-            )
-            times.append(time.perf_counter() - t0)
+            for k, root in enumerate(roots):
+                t0 = time.perf_counter()
+                subprocess.run(_plan_argv(root, str(Path(tmp) / str(k))), check=True, capture_output=True, cwd=root)
+                times[k].append(time.perf_counter() - t0)
     return times
+
+
+def _summary(times: list[float]) -> dict[str, float]:
+    return {"best": round(min(times), 3), "median": round(sorted(times)[len(times) // 2], 3)}
 
 
 def stage_ms(repeats: int) -> dict[str, float]:
@@ -149,23 +158,24 @@ def tour_costs(restarts: int = 1000) -> dict[str, object]:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--against", type=Path, help="another checkout to time `mission plan` of, interleaved")
     args = parser.parse_args()
-    wall = command_wall_s(args.repeats)
-    print(
-        json.dumps(
-            {
-                "command_wall_s": {
-                    "best": round(min(wall), 3),
-                    "median": round(sorted(wall)[len(wall) // 2], 3),
-                    "target": 1.0,
-                },
-                "help_wall_s": help_wall_s(args.repeats),
-                "tour": tour_costs(),
-                "stages_best_ms": stage_ms(args.repeats),
-                "load_average": os.getloadavg(),
-            }
-        )
-    )
+    roots = (ROOT,) if args.against is None else (ROOT, args.against.resolve())
+    wall = command_wall_s(args.repeats, roots)
+    result: dict[str, object] = {"command_wall_s": {**_summary(wall[0]), "target": 1.0}}
+    if args.against is not None:
+        mine, other = _summary(wall[0]), _summary(wall[1])
+        result["against"] = {
+            "checkout": str(roots[1]),
+            "command_wall_s": other,
+            "ratio_median": round(mine["median"] / other["median"], 3),
+            "ratio_best": round(mine["best"] / other["best"], 3),
+        }
+    result["help_wall_s"] = help_wall_s(args.repeats)
+    result["tour"] = tour_costs()
+    result["stages_best_ms"] = stage_ms(args.repeats)
+    result["load_average"] = os.getloadavg()
+    print(json.dumps(result))
 
 
 if __name__ == "__main__":

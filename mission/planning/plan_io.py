@@ -1,6 +1,7 @@
 """A plan on disk: ``plan.json`` in a directory (trajectory coefficients and segment times, viewpoints, paths).
 
-Written atomically (a temporary directory renamed into place), so a failed run leaves nothing half-written.
+Written atomically (a temporary directory renamed into place), so a failed run leaves nothing half-written, and
+compact (no indentation), as json.dumps writes it fastest.
 Positions are ENU metres about the config's site; the config itself is embedded so the plan is self-contained.
 """
 
@@ -132,7 +133,7 @@ def plan_from_dict(data: dict[str, Any], source: str = "plan") -> Plan:
 def save_plan(plan: Plan, out_dir: str | Path) -> Path:
     """Write ``out_dir/plan.json`` atomically; returns its path."""
     out_dir = Path(out_dir)
-    text = json.dumps(plan_to_dict(plan), indent=1)
+    text = json.dumps(plan_to_dict(plan))  # compact: the C encoder (indent takes the pure-Python one, 3 times slower)
     tmp = None
     try:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
