@@ -52,7 +52,8 @@ def help_wall_s(repeats: int) -> dict[str, float]:
 
 
 def _plan_argv(root: Path, out: str) -> list[str]:
-    return [sys.executable, "-m", "mission", "plan", str(root / "configs" / "portal_crane.yaml"), "--out", out, "--json"]
+    config = root / "configs" / "portal_crane.yaml"
+    return [sys.executable, "-m", "mission", "plan", str(config), "--out", out, "--json"]
 
 
 def command_wall_s(repeats: int, roots: tuple[Path, ...] = (ROOT,)) -> list[list[float]]:

@@ -49,6 +49,46 @@ class VoxelMap:
 MAX_VOXELS = 1e8
 
 
+#: the coarse lattice of ``_closer_than``: every this many cells along each axis (2: a third of the default
+#: crane's and the STS crane's distance evaluations, the same map)
+COARSE_CELLS = 2
+
+
+def _lattice(n: int) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Along an axis of ``n`` points: the lattice (every ``COARSE_CELLS``-th point and the last) and each point's
+    nearest lattice point, as an index into the lattice."""
+    lattice = np.unique(np.append(np.arange(0, n, COARSE_CELLS), n - 1))
+    i = np.arange(n)
+    below = np.minimum(i // COARSE_CELLS, len(lattice) - 1)
+    above = np.minimum(below + 1, len(lattice) - 1)
+    rank: NDArray[np.intp] = np.where(i - lattice[below] <= lattice[above] - i, below, above)
+    return lattice, rank
+
+
+def _closer_than(
+    scene: CraneScene, solid: int, axes_m: list[NDArray[np.float64]], distance_m: float
+) -> NDArray[np.bool_]:
+    """(nx, ny, nz): where solid ``solid``'s signed distance at the grid points ``axes_m`` is below ``distance_m``.
+
+    The distance is evaluated on a lattice of every ``COARSE_CELLS``-th point (and the last) along each axis; the
+    field is 1-Lipschitz, so a point whose nearest lattice point's distance is more than their separation from
+    ``distance_m`` is decided by it, and only the others (a shell about the level set) are evaluated."""
+    lattices, ranks = zip(*(_lattice(len(a)) for a in axes_m))
+    gap = [np.abs(a - a[lattice[rank]]) for a, lattice, rank in zip(axes_m, lattices, ranks)]
+    lattice_pts = np.stack(np.meshgrid(*[a[lattice] for a, lattice in zip(axes_m, lattices)], indexing="ij"), axis=-1)
+    d_lattice = scene.per_solid_distance(lattice_pts.reshape(-1, 3), np.array([solid]))[:, 0]
+    d_near = d_lattice.reshape(lattice_pts.shape[:3])[np.ix_(*ranks)]
+    sep = np.sqrt(gap[0][:, None, None] ** 2 + gap[1][None, :, None] ** 2 + gap[2][None, None, :] ** 2)
+    slack = 1e-9  # rounding of the distances and separations, far below any margin
+    closer: NDArray[np.bool_] = d_near + sep < distance_m - slack
+    unsure = ~closer & (d_near - sep < distance_m + slack)
+    if np.any(unsure):
+        i, j, k = np.nonzero(unsure)
+        pts = np.column_stack([axes_m[0][i], axes_m[1][j], axes_m[2][k]])
+        closer[i, j, k] = scene.per_solid_distance(pts, np.array([solid]))[:, 0] < distance_m
+    return closer
+
+
 def build_voxel_map(
     scene: CraneScene,
     voxel_m: float,
@@ -82,9 +122,7 @@ def build_voxel_map(
         ]
         if not all(len(s) for s in sel):
             continue
-        gx, gy, gz = np.meshgrid(axes[0][sel[0]], axes[1][sel[1]], axes[2][sel[2]], indexing="ij")
-        pts = np.stack([gx.ravel(), gy.ravel(), gz.ravel()], axis=1)
-        d = scene.per_solid_distance(pts, np.array([k]))[:, 0].reshape(gx.shape)
-        free[np.ix_(sel[0], sel[1], sel[2])] &= d >= inflation
+        box_axes = [axes[i][sel[i]] for i in range(3)]
+        free[np.ix_(sel[0], sel[1], sel[2])] &= ~_closer_than(scene, k, box_axes, inflation)
     free[:, :, axes[2] < min_altitude_m] = False
     return VoxelMap(origin_enu_m=lo, voxel_m=voxel_m, free=free, inflation_m=inflation)
