@@ -5,7 +5,8 @@ run (its ratio is what the CLI adds on this machine, whatever its load). Prints 
     python bench/plan.py [--repeats 5] [--against ../main]
 
 ``--against CHECKOUT`` also times that checkout's `mission plan` (another worktree, say main), interleaved with this
-one's run by run so that both see the same load, and gives the ratio of the medians and of the bests.
+one's run by run so that both see the same load, and gives the ratios of the medians and of the bests (wall time, and
+CPU time, which the other engineers' load moves less).
 
 Targets (issue 26): the command, A* cost matrix included, in < 1 s of wall time on a 2-core machine; `mission --help`
 in < 0.3 s.
@@ -56,17 +57,23 @@ def _plan_argv(root: Path, out: str) -> list[str]:
     return [sys.executable, "-m", "mission", "plan", str(config), "--out", out, "--json"]
 
 
-def command_wall_s(repeats: int, roots: tuple[Path, ...] = (ROOT,)) -> list[list[float]]:
-    """Wall time of `mission plan` of each checkout in ``roots``, run after run in turn (cwd: the checkout, so that
-    its own `mission` is imported, whichever one is installed)."""
-    times: list[list[float]] = [[] for _ in roots]
+def command_wall_s(repeats: int, roots: tuple[Path, ...] = (ROOT,)) -> tuple[list[list[float]], list[list[float]]]:
+    """Wall and CPU (user + system) times of `mission plan` of each checkout in ``roots``, run after run in turn (cwd:
+    the checkout, so that its own `mission` is imported, whichever one is installed). The CPU time is the work the
+    command did; on a shared machine its wall time is that plus the wait for a core."""
+    wall: list[list[float]] = [[] for _ in roots]
+    cpu: list[list[float]] = [[] for _ in roots]
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
             for k, root in enumerate(roots):
-                t0 = time.perf_counter()
+                before, t0 = os.times(), time.perf_counter()
                 subprocess.run(_plan_argv(root, str(Path(tmp) / str(k))), check=True, capture_output=True, cwd=root)
-                times[k].append(time.perf_counter() - t0)
-    return times
+                after = os.times()
+                wall[k].append(time.perf_counter() - t0)
+                cpu[k].append(
+                    after.children_user - before.children_user + after.children_system - before.children_system
+                )
+    return wall, cpu
 
 
 def _summary(times: list[float]) -> dict[str, float]:
@@ -162,15 +169,22 @@ def main() -> None:
     parser.add_argument("--against", type=Path, help="another checkout to time `mission plan` of, interleaved")
     args = parser.parse_args()
     roots = (ROOT,) if args.against is None else (ROOT, args.against.resolve())
-    wall = command_wall_s(args.repeats, roots)
-    result: dict[str, object] = {"command_wall_s": {**_summary(wall[0]), "target": 1.0}}
+    wall, cpu = command_wall_s(args.repeats, roots)
+    result: dict[str, object] = {
+        "command_wall_s": {**_summary(wall[0]), "target": 1.0},
+        "command_cpu_s": _summary(cpu[0]),
+    }
     if args.against is not None:
         mine, other = _summary(wall[0]), _summary(wall[1])
+        mine_cpu, other_cpu = _summary(cpu[0]), _summary(cpu[1])
         result["against"] = {
             "checkout": str(roots[1]),
             "command_wall_s": other,
+            "command_cpu_s": other_cpu,
             "ratio_median": round(mine["median"] / other["median"], 3),
             "ratio_best": round(mine["best"] / other["best"], 3),
+            "cpu_ratio_median": round(mine_cpu["median"] / other_cpu["median"], 3),
+            "cpu_ratio_best": round(mine_cpu["best"] / other_cpu["best"], 3),
         }
     result["help_wall_s"] = help_wall_s(args.repeats)
     result["tour"] = tour_costs()

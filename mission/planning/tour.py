@@ -16,6 +16,13 @@ limits beats), the tour is solved, the legs it uses are planned and their bounds
 the tour uses planned legs only. Its cost is then exact, and every other tour costs at least its bound sum, so the
 tour is as good on the full matrix as the solver's answer on the bounds.
 
+On the default crane the lazy matrix plans 63 of the 342 legs (40 A* searches, the rest their reversals) and finds
+the tour of the full matrix (103.32 s, the best of 1,000 random-restart 2-opt runs) in about a third of the full
+matrix's time (``bench/plan.py``, ``tour``). The other ways to the matrix cost more here: one Dijkstra per stop over
+the window that holds every stop (1.3 M cells) takes about three times as long as the 18 windowed A* searches from
+that stop; a coarser grid's cells are inflated by half their larger diagonal, so it can close gaps the route's grid
+passes through, and it would rank the orders on legs that are not the ones flown.
+
 The solver (guided local search, Voudouris and Tsang 1999) stops after a fixed number of solutions, so the order
 does not depend on the machine's speed; its time limit only caps a pathological case.
 """
