@@ -74,6 +74,11 @@ def plan_speed(r: dict) -> Rows:
     rows = [
         ("`mission plan` wall time, best / median", f"{w['best']:.2f} / {w['median']:.2f} s (target {w['target']} s)")
     ]
+    if "command_cpu_s" in r:  # the work done, which the machine's other load moves less than the wall time
+        c = r["command_cpu_s"]
+        rows.append(
+            ("`mission plan` CPU time (user + system), best / median", f"{c['best']:.2f} / {c['median']:.2f} s")
+        )
     rows += [(f"stage {k}, best", f"{v:.1f} ms") for k, v in r["stages_best_ms"].items()]
     if "help_wall_s" in r:
         h = r["help_wall_s"]
