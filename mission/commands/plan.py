@@ -111,6 +111,8 @@ def cmd_plan(args) -> int:
     from mission.planning.plan_io import save_plan
 
     config = load_config(args.config)
+    if config.crane is not None:  # the pose planned for, before anything else: the crane must be in it on site
+        print(f"crane: {config.crane.summary()}", file=sys.stderr if args.json else sys.stdout)
     if args.experiments:
         if args.experiments < 1:
             raise MissionError("--experiments must be at least 1", exit_code=2)
@@ -155,6 +157,8 @@ def cmd_plan(args) -> int:
     if plan.tour is not None:
         comp["tour"] = tour_summary(plan)
     comp["warnings"] = list(plan.warnings)
+    if config.crane is not None:
+        comp["crane"] = config.crane.summary()
     for w in plan.warnings:
         print(f"mission plan: warning: {w}", file=sys.stderr)
     comp["mesh_repairs"] = mesh_repair_notes(config)
