@@ -114,6 +114,63 @@ DEFAULT_MAX_CLIMB_M_S = 2.5
 DEFAULT_MAX_DESCENT_M_S = 1.5
 
 
+class PowerModel(_Strict):
+    """Electrical power of a multirotor in flight (mission/planning/energy.py): the rotary-wing model of Zeng, Xu
+    and Zhang 2019 (eq. 12: blade profile, induced and parasite power against forward speed), scaled with the thrust
+    the acceleration asks for, plus climb power m g v_z / efficiency. Defaults: configs/quadrotor.yaml's 2.5 kg
+    X500-class quadrotor on four 10-inch (0.127 m) rotors: ideal induced power (m g)^1.5 / sqrt(2 rho A) = 172 W at
+    sea level, over a figure of merit of 0.65 and a motor and ESC efficiency of 0.85, 310 W at the battery; induced
+    velocity in hover sqrt(m g / (2 rho A)) = 7.0 m/s."""
+
+    mass_kg: Annotated[float, Field(gt=0, le=100)] = 2.5
+    hover_power_w: Annotated[float, Field(gt=0, le=100000)] = 310.0
+    profile_fraction: Annotated[
+        float, Field(ge=0, le=1, description="share of the hover power spent on blade profile drag (P0 / P_hover)")
+    ] = 0.35
+    induced_velocity_m_s: Annotated[float, Field(gt=0, le=50, description="rotor induced velocity in hover v0")] = 7.0
+    rotor_tip_speed_m_s: Annotated[float, Field(gt=0, le=400)] = 75.0
+    flat_plate_area_m2: Annotated[
+        float, Field(ge=0, le=10, description="fuselage equivalent flat-plate area d0 s A, parasite drag")
+    ] = 0.04
+    air_density_kg_m3: Annotated[float, Field(gt=0, le=2)] = 1.225
+    climb_efficiency: Annotated[
+        float, Field(gt=0, le=1, description="climb power is m g v_z / climb_efficiency on top of level flight")
+    ] = 0.7
+    descent_recovery: Annotated[
+        float,
+        Field(ge=0, le=1, description="share of m g |v_z| a descent saves on level flight (0: none, conservative)"),
+    ] = 0.0
+
+
+class Battery(_Strict):
+    """What a sortie may spend: the battery's usable energy (``usable_energy_wh``) or its endurance in hover
+    (``endurance_s``, times the power model's hover power), of which ``reserve`` (a fraction) is kept at landing."""
+
+    usable_energy_wh: Annotated[float, Field(gt=0, le=100000)] | None = None
+    endurance_s: Annotated[float, Field(gt=0, le=86400)] | None = None
+    reserve: Annotated[float, Field(ge=0, lt=1)] = 0.25
+    power: PowerModel = PowerModel()
+
+    @model_validator(mode="after")
+    def _one_capacity(self) -> Battery:
+        if (self.usable_energy_wh is None) == (self.endurance_s is None):
+            raise ValueError("give one of usable_energy_wh or endurance_s")
+        return self
+
+    @property
+    def energy_j(self) -> float:
+        """The whole usable energy, reserve included (J)."""
+        if self.usable_energy_wh is not None:
+            return self.usable_energy_wh * 3600.0
+        assert self.endurance_s is not None
+        return self.endurance_s * self.power.hover_power_w
+
+    @property
+    def sortie_energy_j(self) -> float:
+        """What one sortie may spend: the usable energy less the reserve (J)."""
+        return self.energy_j * (1.0 - self.reserve)
+
+
 class Vehicle(_Strict):
     """The planner's kinematic limits. ``max_speed_m_s`` / ``max_acceleration_m_s2`` bound the 3D speed and
     acceleration; climb and descent (vertical speed, up / down) and the vertical acceleration have their own limits
@@ -126,6 +183,7 @@ class Vehicle(_Strict):
     max_climb_m_s: Annotated[float, Field(gt=0, le=30)] | None = None
     max_descent_m_s: Annotated[float, Field(gt=0, le=30)] | None = None
     max_vertical_acceleration_m_s2: Annotated[float, Field(gt=0, le=30)] | None = None
+    battery: Battery | None = Field(default=None, description="energy per sortie; none: the plan is not split")
 
     @model_validator(mode="after")
     def _vertical_within_total(self) -> Vehicle:

@@ -52,6 +52,51 @@ def format_tour(summary: dict) -> str:
     )
 
 
+def energy_summary(plan) -> dict:
+    """The plan's energy against its battery, why it was split, and one row per sortie (sorties.sortie_rows)."""
+    from mission.planning.sorties import sortie_rows
+
+    out: dict = {"energy": None if plan.energy is None else plan.energy.as_dict()}
+    out["split"] = None if plan.split is None else plan.split.as_dict()
+    out["sorties"] = sortie_rows(plan)
+    return out
+
+
+def _wh(j: float) -> str:
+    return f"{j / 3600.0:.1f} Wh"
+
+
+def format_energy(plan) -> str:
+    """What the plan's flight takes from the battery and leaves, or how and why it is split into sorties."""
+    from mission.planning.sorties import sortie_rows
+
+    e, split = plan.energy, plan.split
+    if e is None:
+        return ""
+    needed = f"energy: {_wh(e.needed_j)} (flight {_wh(e.flight_j)}, take-off and landing {_wh(e.takeoff_landing_j)})"
+    if e.battery_j is None or e.reserve_j is None:
+        return needed + "; no vehicle.battery: not checked against one"
+    if split is None:
+        return (
+            f"{needed} of the battery's {_wh(e.battery_j)}: {_wh(e.battery_j - e.needed_j)} left at landing, "
+            f"reserve {_wh(e.reserve_j)}: one sortie"
+        )
+    rows = sortie_rows(plan)
+    met = "met" if len(rows) == split.lower_bound else f"not met: {len(rows) - split.lower_bound} more"
+    lines = [
+        f"{needed} in one tour, more than a sortie's {_wh(split.available_j)} (the battery's {_wh(e.battery_j)} "
+        f"less its {_wh(e.reserve_j)} reserve): {len(rows)} sorties; lower bound ceil({_wh(split.needed_j)} / "
+        f"{_wh(split.available_j)}) = {split.lower_bound}: {met}",
+        f"{'sortie':>8}{'viewpoints':>12}{'duration/s':>12}{'energy/Wh':>11}{'left/Wh':>9}  order",
+    ]
+    for r in rows:
+        lines.append(
+            f"{r['sortie']:>8}{len(r['viewpoints']):>12}{r['duration_s']:>12.1f}{r['energy_wh']:>11.1f}"
+            f"{r['left_wh']:>9.1f}  " + " ".join(r["viewpoints"])
+        )
+    return "\n".join(lines)
+
+
 def format_table(comparison: dict, title: str = "") -> str:
     lines = [title] if title else []
     lines.append(f"{'':32}{'Before':>12}{'After':>12}")
@@ -99,6 +144,7 @@ def cmd_plan(args) -> int:
     from mission.config import load_config
     from mission.planning.pipeline import plan_mission
     from mission.planning.plan_io import save_plan
+    from mission.planning.sorties import plan_sorties
 
     config = load_config(args.config)
     if args.experiments:
@@ -134,7 +180,7 @@ def cmd_plan(args) -> int:
             print(format_table(mean, f"Mean of {len(results)} experiments"))
         return 0
 
-    plan = plan_mission(config)
+    plan = plan_sorties(config)
     out = Path(args.out)
     save_plan(plan, out)
     if args.record:
@@ -144,6 +190,7 @@ def cmd_plan(args) -> int:
     comp = comparison(plan)
     if plan.tour is not None:
         comp["tour"] = tour_summary(plan)
+    comp.update(energy_summary(plan))
     comp["warnings"] = list(plan.warnings)
     for w in plan.warnings:
         print(f"mission plan: warning: {w}", file=sys.stderr)
@@ -153,6 +200,8 @@ def cmd_plan(args) -> int:
         print(format_table(comp, f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work {plan.d_work_m:.2f} m"))
         if "tour" in comp:
             print(format_tour(comp["tour"]))
+        if plan.energy is not None:
+            print(format_energy(plan))
         print(
             f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
             f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json"

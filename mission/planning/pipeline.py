@@ -23,6 +23,7 @@ from mission.crane_frame import crane_to_enu
 from mission.planning.camera import CameraModel, Viewpoint, camera_model, check_points_on_surfaces, place_viewpoints
 from mission.planning.correction import correct_corners
 from mission.planning.corridor import CorridorBox, build_corridor
+from mission.planning.energy import EnergyBudget, SortieSplit, energy_budget
 from mission.planning.metrics import TrajectoryMetrics, trajectory_metrics
 from mission.planning.minsnap import (
     CorridorInfeasibleError,
@@ -61,6 +62,9 @@ class Plan:
     timings_ms: dict[str, float] = field(default_factory=dict)
     tour: Tour | None = None  # the order on flight times and the straight-line baseline's cost (route.optimise_order)
     warnings: list[str] = field(default_factory=list)  # plausibility: the plan is made, but a person should look
+    energy: EnergyBudget | None = None  # ``after`` against the battery (mission/planning/energy.py)
+    sorties: list[Plan] = field(default_factory=list)  # when it does not fit: the sorties that do (sorties.py)
+    split: SortieSplit | None = None  # why it was split, and the lower bound on the count
 
     @property
     def astar_path_enu_m(self) -> NDArray[np.float64]:
@@ -261,4 +265,5 @@ def plan_mission(
         timings_ms=timings,
         tour=tour,
         warnings=warnings,
+        energy=energy_budget(after, veh.battery, config.route.takeoff_altitude_m, veh.climb_m_s, veh.descent_m_s),
     )

@@ -20,6 +20,7 @@ from mavshared.errors import MissionError
 from mission.config import parse_config
 from mission.planning.camera import CameraModel, Viewpoint
 from mission.planning.corridor import CorridorBox
+from mission.planning.energy import EnergyBudget, SortieSplit
 from mission.planning.metrics import TrajectoryMetrics
 from mission.planning.pipeline import Plan
 from mission.planning.route import Leg
@@ -85,7 +86,26 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
         "corridor_contained": plan.corridor_contained,
         "timings_ms": plan.timings_ms,
         "warnings": list(plan.warnings),
+        **_sorties_to_dict(plan),
     }
+
+
+def _sorties_to_dict(plan: Plan) -> dict[str, Any]:
+    """The energy budget, and a split plan's sorties (each a plan of its own) and why: only what the plan has."""
+    out: dict[str, Any] = {}
+    if plan.energy is not None:
+        out["energy"] = plan.energy.as_dict()
+    if plan.sorties:
+        out["sorties"] = [plan_to_dict(s) for s in plan.sorties]
+    if plan.split is not None:
+        out["split"] = plan.split.as_dict()
+    return out
+
+
+def _energy_from_dict(data: dict[str, Any] | None) -> EnergyBudget | None:
+    if data is None:
+        return None
+    return EnergyBudget(data["flight_j"], data["takeoff_landing_j"], data["battery_j"], data["reserve_j"])
 
 
 def plan_from_dict(data: dict[str, Any], source: str = "plan") -> Plan:
@@ -126,6 +146,9 @@ def plan_from_dict(data: dict[str, Any], source: str = "plan") -> Plan:
         viewpoint_times_s=a(data["viewpoint_times_s"]),
         timings_ms=dict(data.get("timings_ms", {})),
         warnings=list(data.get("warnings", [])),
+        energy=_energy_from_dict(data.get("energy")),
+        sorties=[plan_from_dict(d, f"{source}: sortie {k + 1}") for k, d in enumerate(data.get("sorties", []))],
+        split=SortieSplit(**data["split"]) if "split" in data else None,
     )
 
 
