@@ -12,7 +12,15 @@ from pathlib import Path
 
 from mavshared.errors import MissionError
 from mission.commands.builtin_sitl import DEFAULT_SITL_SPEEDUP, SITL_QUIET_STREAMS, sitl_process
-from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg, status_line
+from mission.commands.options import (
+    add_signing_args,
+    add_sortie_arg,
+    flavour_arg,
+    load_plan_arg,
+    signing_key_arg,
+    sortie_arg,
+    status_line,
+)
 from mission.commands.upload import read_home_for_upload
 from mission.flight.session.flight_options import (
     DEFAULT_GAINS,
@@ -173,10 +181,11 @@ def cmd_fly(args) -> int:
             exit_code=2,
         )
     key = signing_key_arg(args)
-    plan = load_plan_arg(args.plan)
+    plan = sortie_arg(load_plan_arg(args.plan), args.sortie)
     plan_dir = Path(args.plan) if Path(args.plan).is_dir() else Path(args.plan).parent
     auto = args.mode == "auto"
-    log_path = Path(args.log) if args.log else new_log_path(plan_dir, "flight_mission" if auto else "flight_offboard")
+    log_name = ("flight_mission" if auto else "flight_offboard") + (f"_sortie{args.sortie}" if args.sortie else "")
+    log_path = Path(args.log) if args.log else new_log_path(plan_dir, log_name)
     srv = None
     speedup = args.speedup if args.speedup is not None else (DEFAULT_SITL_SPEEDUP if args.sitl else 1.0)
     opts = FlightOptions(
@@ -264,6 +273,7 @@ def add_fly(sub: argparse._SubParsersAction) -> None:
         "limit, a viewpoint missed or without its image; listed in the report and JSON)",
     )
     f.add_argument("plan", help="plan directory (or plan.json)")
+    add_sortie_arg(f, "fly")
     f.add_argument("--connect", metavar="URL", help="MAVLink connection of the vehicle (see 'mission upload')")
     f.add_argument(
         "--sitl", action="store_true", help="start the built-in SITL in this process, home at the take-off point"

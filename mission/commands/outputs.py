@@ -13,19 +13,43 @@ from mavshared.errors import MissionError
 
 
 def cmd_export(args) -> int:
-    from mission.flight.items.build import build_mission
-    from mission.flight.items.px4_auto import px4_anchor_amsl_m
-    from mission.outputs.export import QGC_TAKEOFF_NOTE, export, format_of
+    from mission.commands.options import sortie_arg
+    from mission.outputs.export import format_of
     from mission.planning.plan_io import load_plan
 
-    if args.format == "kmz" or (args.format is None and Path(args.out).suffix.lower() == ".kmz"):
-        return _export_kmz(args)
-    fmt = format_of(args.out, args.format)  # before the (slower) plan load: a bad option fails at once
-    plan = load_plan(args.plan)
+    kmz = args.format == "kmz" or (args.format is None and Path(args.out).suffix.lower() == ".kmz")
+    if kmz:
+        from mission.outputs.dji_wpml.products import drone_and_payload
+
+        if args.drone is None:
+            raise MissionError("--drone: required with --format kmz (m30, m30t, m300 or m350)", exit_code=2)
+        drone_and_payload(args.drone, args.payload)  # before the (slower) plan load: a bad option fails at once
+    fmt = None if kmz else format_of(args.out, args.format)
+    plan = sortie_arg(load_plan(args.plan), args.sortie, allow_all=True)
+    out = Path(args.out)
+    # a split plan without --sortie: one file per sortie, its number in the name (mission_sortie2.plan)
+    targets = (
+        [(plan, out)]
+        if not plan.sorties
+        else [(s, out.with_name(f"{out.stem}_sortie{k + 1}{out.suffix}")) for k, s in enumerate(plan.sorties)]
+    )
+    for p, path in targets:
+        if fmt is None:
+            _export_kmz(p, path, args)
+        else:
+            _export_one(p, path, fmt, args)
+    return 0
+
+
+def _export_one(plan, out: Path, fmt: str, args) -> None:
+    from mission.flight.items.build import build_mission
+    from mission.flight.items.px4_auto import px4_anchor_amsl_m
+    from mission.outputs.export import QGC_TAKEOFF_NOTE, export
+
     # PX4 moves relative items with its home in flight: its files are in AMSL (mission/flight/items/px4_auto.py)
     anchor = px4_anchor_amsl_m(plan) if args.autopilot == "px4" else None
     mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot, home_alt_amsl_m=anchor)
-    path = export(plan, mission_set, fmt, args.out, autopilot=args.autopilot, rate_hz=args.rate_hz)
+    path = export(plan, mission_set, fmt, out, autopilot=args.autopilot, rate_hz=args.rate_hz)
     if fmt == "plan":
         print(
             f"{fmt}: {path} ({len(mission_set.mission)} mission items, {len(mission_set.fence)} fence vertices, "
@@ -39,25 +63,20 @@ def cmd_export(args) -> int:
         print(f"note: {QGC_TAKEOFF_NOTE}")
     else:
         print(f"{fmt}: {path}")
-    return 0
 
 
-def _export_kmz(args) -> int:
+def _export_kmz(plan, out: Path, args) -> None:
     from mission.outputs.dji_wpml.kmz import write_kmz
     from mission.outputs.dji_wpml.products import drone_and_payload
-    from mission.planning.plan_io import load_plan
 
-    if args.drone is None:
-        raise MissionError("--drone: required with --format kmz (m30, m30t, m300 or m350)", exit_code=2)
-    drone, payload = drone_and_payload(args.drone, args.payload)  # before the plan load: a bad option fails at once
-    path, w = write_kmz(load_plan(args.plan), args.out, drone.name, payload.name, args.height_mode, args.end or "land")
+    drone, payload = drone_and_payload(args.drone, args.payload)
+    path, w = write_kmz(plan, out, drone.name, payload.name, args.height_mode, args.end or "land")
     shots = sum(p.shot is not None for p in w.points)
     print(
         f"kmz: {path} ({drone.label}, {payload.label}; {len(w.points)} waypoints, {shots} photos; heights "
         f"{'relative to the take-off point' if w.height_mode == 'relative' else 'WGS84 ellipsoidal'}; "
         f"finish {w.finish_action}; straight lines {w.clearance_m:.2f} m from the crane)"
     )
-    return 0
 
 
 def cmd_review(args) -> int:
@@ -84,6 +103,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="export a plan for QGroundControl, Mission Planner, DJI Pilot 2 / FlightHub 2, Google Earth or as CSV",
     )
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")
+    p.add_argument(
+        "--sortie",
+        type=int,
+        metavar="K",
+        help="export sortie K (1-based) of a plan split into battery sorties; without it each sortie gets its "
+        "own file, _sortieK before the suffix",
+    )
     p.add_argument(
         "--format",
         choices=(*FORMATS, "kmz"),

@@ -13,16 +13,26 @@ import time
 from pathlib import Path
 
 from mavshared.errors import MissionError
-from mission.commands.options import add_signing_args, flavour_arg, load_plan_arg, signing_key_arg
+from mission.commands.options import (
+    add_signing_args,
+    add_sortie_arg,
+    flavour_arg,
+    load_plan_arg,
+    signing_key_arg,
+    sortie_arg,
+)
 
 
-def _mission_source(path: Path, flavour: str):
-    """(MissionSet, plan or None) from a plan directory / plan.json, or an exported .plan / .waypoints file."""
+def _mission_source(path: Path, flavour: str, sortie: int | None = None):
+    """(MissionSet, plan or None) from a plan directory / plan.json (its sortie ``sortie``), or an exported .plan /
+    .waypoints file."""
     if path.is_file() and path.suffix in (".plan", ".waypoints"):
         from mission.outputs.export import load_mission_file
 
+        if sortie is not None:
+            raise MissionError(f"--sortie: {path} holds one mission; --sortie is for a plan directory", exit_code=2)
         return load_mission_file(path), None
-    plan = load_plan_arg(path)
+    plan = sortie_arg(load_plan_arg(path), sortie)
     return None, plan
 
 
@@ -92,7 +102,7 @@ def cmd_upload(args) -> int:
     if not path.exists():
         raise MissionError(f"plan: {path}: no such file or directory", exit_code=2)
     key = signing_key_arg(args)
-    mission_set, plan = _mission_source(path, flavour or "px4")
+    mission_set, plan = _mission_source(path, flavour or "px4", args.sortie)
     link = connect(args.connect, flavour=flavour, timeout_s=args.timeout, signing_key=key)
     try:
         note = ""
@@ -185,6 +195,7 @@ def add_upload(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "plan", metavar="PLAN_OR_FILE", help="plan directory (or plan.json), or an exported .plan/.waypoints"
     )
+    add_sortie_arg(p, "upload")
     p.add_argument(
         "--connect",
         required=True,

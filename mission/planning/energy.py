@@ -46,9 +46,7 @@ def power_w(
     weight_n = model.mass_kg * G_M_S2
     vz = v[:, 2]
     climb = np.where(vz > 0.0, weight_n * vz / model.climb_efficiency, model.descent_recovery * weight_n * vz)
-    p: NDArray[np.float64] = np.maximum(
-        model.hover_power_w * thrust**1.5 * (profile + induced) + parasite + climb, 0.0
-    )
+    p: NDArray[np.float64] = np.maximum(model.hover_power_w * thrust**1.5 * (profile + induced) + parasite + climb, 0.0)
     return p
 
 
@@ -67,7 +65,8 @@ def takeoff_landing_energy_j(altitude_m: float, climb_m_s: float, descent_m_s: f
     down = np.array([[0.0, 0.0, -descent_m_s]])
     still = np.zeros((1, 3))
     return float(
-        power_w(up, still, model)[0] * altitude_m / climb_m_s + power_w(down, still, model)[0] * altitude_m / descent_m_s
+        power_w(up, still, model)[0] * altitude_m / climb_m_s
+        + power_w(down, still, model)[0] * altitude_m / descent_m_s
     )
 
 

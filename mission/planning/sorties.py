@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -173,7 +174,7 @@ def plan_sorties(config: CraneConfig) -> Plan:
             f"vehicle.battery: viewpoint {names[alone[0]]} alone takes more than a sortie's "
             f"{available / 3600:.1f} Wh (the reserve kept): a bigger battery, or a take-off point nearer to it"
         )
-    legs_planned, sorties = 0, []
+    legs_planned, sorties = 0, list[Plan]()
     for attempt in range(1, MAX_ATTEMPTS + 1):
         routes, legs_planned = lazy_sorties(
             lower, leg_s, lambda t: scale * raw_energy(t), capacity, max(lower_bound, len(sorties))
@@ -202,10 +203,10 @@ def flown_sorties(plan: Plan) -> list[Plan]:
     return list(plan.sorties) or [plan]
 
 
-def sortie_rows(plan: Plan) -> list[dict[str, object]]:
+def sortie_rows(plan: Plan) -> list[dict[str, Any]]:
     """One row per sortie flown (``flown_sorties``): its viewpoints in order, its duration and its energy against
     the battery, in Wh (what a crew reads on its chargers); the energy keys are None where the plan has no budget."""
-    rows: list[dict[str, object]] = []
+    rows: list[dict[str, Any]] = []
     for k, s in enumerate(flown_sorties(plan)):
         e = s.energy
         left = None if e is None or e.left_j is None else round(e.left_j / 3600.0, 2)
