@@ -69,6 +69,9 @@ camera:                     # 1-inch CCD (13.2 x 8.8 mm), 24 mm lens, each image
 vehicle:                    # inspection quadrotor limits used for time allocation
   max_speed_m_s: 3.0
   max_acceleration_m_s2: 2.0
+  battery:                  # 15 minutes of hover, 25 % kept at landing (mission/planning/energy.py)
+    endurance_s: 900
+    reserve: 0.25
 
 planning:
   safety_margin_m: 2.0      # UAV centre to any crane surface: 0.5 m airframe + 1.5 m for GNSS/tracking error

@@ -19,7 +19,7 @@ DEMO_SPEEDUP = 6.0
 
 def cmd_demo(args) -> int:
     from mission.commands.flight_progress import format_tracking
-    from mission.commands.plan import comparison, format_table
+    from mission.commands.plan import comparison, energy_summary, format_energy, format_table
     from mission.config import load_config
     from mission.flight.items.build import build_mission
     from mission.flight.report.flight_report import mission_report, report_json
@@ -28,23 +28,27 @@ def cmd_demo(args) -> int:
     from mission.flight.session.connect import connect
     from mission.flight.session.flight_options import FlightOptions
     from mission.flight.transfer.upload_set import upload_mission_set
-    from mission.planning.pipeline import plan_mission
     from mission.planning.plan_io import save_plan
+    from mission.planning.sorties import plan_sorties
 
     flavour = flavour_arg(args.autopilot) or "px4"
     speedup = args.speedup
     out = Path(args.out)
     t0 = time.perf_counter()
     config = load_config(config_path(args.config))
-    plan = plan_mission(config)
-    save_plan(plan, out / "plan")
+    whole = plan_sorties(config)
+    save_plan(whole, out / "plan")
     print(
         format_table(
-            comparison(plan),
-            f"{config.name}: {len(plan.viewpoints)} viewpoints, d_work "
-            f"{plan.d_work_m:.2f} m, trajectory {plan.after.duration_s:.0f} s",
+            comparison(whole),
+            f"{config.name}: {len(whole.viewpoints)} viewpoints, d_work "
+            f"{whole.d_work_m:.2f} m, trajectory {whole.after.duration_s:.0f} s",
         )
     )
+    print(format_energy(whole))
+    plan = whole.sorties[0] if whole.sorties else whole  # a split plan: its first sortie is flown
+    if whole.sorties:
+        status_line(f"flying sortie 1 of {len(whole.sorties)}")
     truth_path = out / "sitl_truth.npz"
     srv = sitl_process(plan, flavour, speedup, truth_log=truth_path, seed=args.seed).start()
     status_line(f"built-in SITL: {flavour} flavour, autopilot-true, speed-up {speedup:g}, seed {args.seed}")
@@ -116,6 +120,7 @@ def cmd_demo(args) -> int:
         "offboard": report_json(off_report),
         "mission": report_json(auto_report),
         "upload": summary,
+        "sorties": energy_summary(whole)["sorties"],
         "timings": timings,
         "autopilot": flavour,
         "speedup": speedup,

@@ -56,6 +56,30 @@ def _table(header: list[str], rows: Sequence[Sequence[object]]) -> str:
     return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
 
 
+def sortie_table(plan: Plan) -> str:
+    """One row per sortie flown (a plan that fits its battery is one): viewpoints, duration, energy, what is left."""
+    from mission.planning.sorties import sortie_rows
+
+    def wh(v: float | None) -> str:
+        return "" if v is None else f"{v:.1f}"
+
+    rows = [
+        (r["sortie"], len(r["viewpoints"]), " ".join(r["viewpoints"]), f"{r['duration_s']:.1f}")
+        + (wh(r["energy_wh"]), wh(r["left_wh"]), wh(r["reserve_wh"]), "" if r["fits"] is None else r["fits"])
+        for r in sortie_rows(plan)
+    ]
+    header = ["Sortie", "Viewpoints", "Order", "Duration (s)", "Energy (Wh)", "Left (Wh)", "Reserve (Wh)", "Fits"]
+    split = plan.split
+    why = (
+        ""
+        if split is None
+        else f"<p class='note'>The single tour needs {split.needed_j / 3600:.1f} Wh, one sortie may spend "
+        f"{split.available_j / 3600:.1f} Wh (the reserve kept): lower bound {split.lower_bound} sorties, "
+        f"{'met' if len(rows) == split.lower_bound else 'not met'}.</p>"
+    )
+    return _table(header, rows) + why
+
+
 def comparison_table(plan: Plan) -> str:
     b, a = plan.before_metrics.as_dict(), plan.after_metrics.as_dict()
 
@@ -166,6 +190,8 @@ def render_report(
         "</div>",
         "<h2>Before / after (Table 3)</h2>",
         comparison_table(plan),
+        "<h2>Sorties</h2>",
+        sortie_table(plan),
         "<p class='note'>Averages are over path length (hovering counts for nothing), here and in Fig. 9's "
         "legend; maxima over all samples.</p>",
         "<h2>Deviation (Fig. 9)</h2><div class='figs'>",
