@@ -39,7 +39,7 @@ from mission.planning.voxel import build_voxel_map
 
 #: the routing solver's stop per solve (solutions found; deterministic) and its wall-time cap
 SOLUTION_LIMIT = 200
-TIME_LIMIT_S = 5.0
+TIME_LIMIT_S = 2.0
 #: rounds of the lazy matrix loop per split, and splits after a sortie's trajectory took more than the matrix said
 MAX_ROUNDS = 200
 MAX_ATTEMPTS = 5
