@@ -53,6 +53,8 @@ BENCHES: tuple[Bench, ...] = (
           (*MISSION, "plan", "configs/portal_crane.yaml", "--out", "{tmp}", "--experiments", "5", "--json")),
     Bench("plan-sts", "Planning", "Second crane type (configs/sts_crane.yaml, ship-to-shore gantry)",
           (*MISSION, "plan", "configs/sts_crane.yaml", "--out", "{tmp}", "--json")),
+    Bench("plan-sts60", "Planning", "The STS crane with 60 points on a 15-minute battery (configs/sts_crane_60.yaml): "
+          "its sorties", (*MISSION, "plan", "configs/sts_crane_60.yaml", "--out", "{tmp}", "--json")),
     Bench("plan-speed", "Planning", "`mission plan` wall time and stage timings", (PY, "bench/plan.py")),
     Bench("minsnap", "Planning", "Minimum snap and corridor QP solve times (peers when the bench extra is installed)",
           (PY, "bench/minsnap.py")),

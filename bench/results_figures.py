@@ -57,7 +57,33 @@ def plan(r: dict) -> Rows:
                 f"{t['cost_s']:.2f} / {t['nearest_neighbour_cost_s']:.2f} s ({t['legs_planned']} legs planned)",
             )
         )
-    return rows + [("warnings", str(len(r.get("warnings", []))))]
+    return rows + _energy(r) + [("warnings", str(len(r.get("warnings", []))))]
+
+
+def _energy(r: dict) -> Rows:
+    """The energy against the battery, and each sortie of a split plan (mission plan --json: energy, split, sorties)."""
+    e, split = r.get("energy"), r.get("split")
+    if not e:
+        return []
+    rows = [("energy needed (trajectory + take-off and landing)", f"{e['needed_j'] / 3600:.2f} Wh")]
+    if e.get("battery_j") is not None:
+        rows.append(("battery / reserve", f"{e['battery_j'] / 3600:.2f} / {e['reserve_j'] / 3600:.2f} Wh"))
+    if split:
+        rows.append(
+            (
+                "sorties / lower bound (single tour's energy over one sortie's)",
+                f"{len(r['sorties'])} / {split['lower_bound']} ({split['needed_j'] / 3600:.2f} / "
+                f"{split['available_j'] / 3600:.2f} Wh)",
+            )
+        )
+        for s in r["sorties"]:
+            rows.append(
+                (
+                    f"sortie {s['sortie']}: viewpoints, duration, energy, left",
+                    f"{len(s['viewpoints'])}, {s['duration_s']:.1f} s, {s['energy_wh']:.2f} Wh, {s['left_wh']:.2f} Wh",
+                )
+            )
+    return rows
 
 
 def experiments(r: dict) -> Rows:
@@ -174,6 +200,7 @@ def tests(r: dict) -> Rows:
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
     "plan-portal": plan,
     "plan-sts": plan,
+    "plan-sts60": plan,
     "plan-experiments": experiments,
     "plan-speed": plan_speed,
     "minsnap": minsnap,
