@@ -53,25 +53,17 @@ def status_line(text: str) -> None:
     print(f"mission: {text}", file=sys.stderr, flush=True)
 
 
-def add_sortie_arg(p: argparse.ArgumentParser, what: str) -> None:
+def add_sortie_arg(p: argparse.ArgumentParser, what: str, more: str = "") -> None:
     p.add_argument(
         "--sortie",
         type=int,
         metavar="K",
-        help=f"{what} sortie K (1-based) of a plan split into battery sorties (mission plan prints them)",
+        help=f"{what} sortie K (1-based) of a plan split into battery sorties (mission plan prints them){more}",
     )
 
 
 def sortie_arg(plan, k: int | None, allow_all: bool = False):
-    """The plan of ``--sortie K`` (1-based): sortie K of a split plan, or a plan of one sortie itself for K = 1;
-    without K the plan itself, which a split plan is only where ``allow_all`` (its sorties each get their files).
-    Anything else is a one-line error naming the sorties there are."""
-    n = len(plan.sorties)
-    if k is None:
-        if n and not allow_all:
-            raise MissionError(f"plan has {n} sorties: give --sortie 1..{n}", exit_code=2)
-        return plan
-    if not 1 <= k <= max(n, 1):
-        there = f"{n} sorties: give --sortie 1..{n}" if n else "one sortie: --sortie 1, or none"
-        raise MissionError(f"--sortie {k}: the plan has {there}", exit_code=2)
-    return plan.sorties[k - 1] if n else plan
+    """The plan of ``--sortie K`` (mission/planning/sorties.py ``select_sortie``)."""
+    from mission.planning.sorties import select_sortie
+
+    return select_sortie(plan, k, allow_all)

@@ -10,6 +10,7 @@ import argparse
 from pathlib import Path
 
 from mavshared.errors import MissionError
+from mission.commands.options import add_sortie_arg
 
 
 def cmd_export(args) -> int:
@@ -89,7 +90,9 @@ def cmd_review(args) -> int:
 def cmd_report(args) -> int:
     from mission.outputs.report import write_report
 
-    path = write_report(args.input, args.out, flight_log=args.flight_log, plan_path=args.plan, truth=args.truth)
+    path = write_report(
+        args.input, args.out, flight_log=args.flight_log, plan_path=args.plan, truth=args.truth, sortie=args.sortie
+    )
     print(f"report: {path}")
     return 0
 
@@ -103,13 +106,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="export a plan for QGroundControl, Mission Planner, DJI Pilot 2 / FlightHub 2, Google Earth or as CSV",
     )
     p.add_argument("plan", help="plan directory or plan.json (from 'mission plan')")
-    p.add_argument(
-        "--sortie",
-        type=int,
-        metavar="K",
-        help="export sortie K (1-based) of a plan split into battery sorties; without it each sortie gets its "
-        "own file, _sortieK before the suffix",
-    )
+    add_sortie_arg(p, "export", "; without it each sortie gets its own file, _sortieK before the suffix")
     p.add_argument(
         "--format",
         choices=(*FORMATS, "kmz"),
@@ -165,6 +162,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--flight-log", help="flight log (JSONL from 'mission fly'/'mission demo') to add to a plan's report"
     )
     p.add_argument("--plan", help="the plan a flight log given as INPUT flew")
+    add_sortie_arg(p, "report on", "; a flight log of one needs it")
     p.add_argument(
         "--truth", help="motor thrusts for Fig. 10: the SITL's truth log (.npz) or the demo's recording (.rrd)"
     )

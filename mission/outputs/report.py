@@ -241,13 +241,16 @@ def write_report(
     flight_log: str | Path | None = None,
     plan_path: str | Path | None = None,
     truth: str | Path | None = None,
+    sortie: int | None = None,
 ) -> Path:
     """``mission report``: ``input_path`` is a plan (dir or plan.json) or a flight log (then ``plan_path`` is the
     plan it flew); ``flight_log`` adds a flight to a plan's report; ``truth`` (the SITL's truth log as .npz, or the
-    demo's .rrd, which holds its thrusts) adds the motor thrusts. Written atomically."""
+    demo's .rrd, which holds its thrusts) adds the motor thrusts; ``sortie`` (1-based): the report of that sortie of a
+    plan split into battery sorties, which a flight log of one needs. Written atomically."""
     from mission.flight.items.build import fence_polygon_enu_m
     from mission.outputs.export import write_text_atomic
     from mission.planning.plan_io import load_plan
+    from mission.planning.sorties import select_sortie
 
     input_path = Path(input_path)
     if not input_path.exists():
@@ -258,7 +261,7 @@ def write_report(
         flight_log, plan_src = input_path, Path(plan_path)
     else:
         plan_src = input_path
-    plan = load_plan(plan_src)
+    plan = select_sortie(load_plan(plan_src), sortie, allow_all=flight_log is None)
     flight = None
     if flight_log is not None:
         from mission.flight.report.flightlog import FlightLog

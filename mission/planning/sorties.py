@@ -198,6 +198,21 @@ def _sortie_plan(config: CraneConfig, order: list[str]) -> Plan:
     return plan_mission(config.model_copy(update={"route": route}))
 
 
+def select_sortie(plan: Plan, k: int | None, allow_all: bool = False) -> Plan:
+    """The plan of ``--sortie K`` (1-based): sortie K of a split plan, or a plan of one sortie itself for K = 1;
+    without K the plan itself, which a split plan is only where ``allow_all`` (its sorties each get their files).
+    Anything else is a one-line error naming the sorties there are."""
+    n = len(plan.sorties)
+    if k is None:
+        if n and not allow_all:
+            raise MissionError(f"plan has {n} sorties: give --sortie 1..{n}", exit_code=2)
+        return plan
+    if not 1 <= k <= max(n, 1):
+        there = f"{n} sorties: give --sortie 1..{n}" if n else "one sortie: --sortie 1, or none"
+        raise MissionError(f"--sortie {k}: the plan has {there}", exit_code=2)
+    return plan.sorties[k - 1] if n else plan
+
+
 def flown_sorties(plan: Plan) -> list[Plan]:
     """The plans a crew flies: a split plan's sorties, or the plan itself."""
     return list(plan.sorties) or [plan]
