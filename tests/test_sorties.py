@@ -147,6 +147,11 @@ def test_split_plan_exports_one_file_per_sortie(split_dir, tmp_path, capsys):
     assert main(["export", str(split_dir), "--out", str(tmp_path / "two.waypoints"), "--sortie", "2"]) == 0
     items = load_mission_file(tmp_path / "two.waypoints").mission
     assert any(it.command == CMD.MAV_CMD_NAV_TAKEOFF for it in items)
+    # the HTML report: a row per sortie
+    assert main(["report", str(split_dir), "--out", str(tmp_path / "r.html")]) == 0
+    page = (tmp_path / "r.html").read_text()
+    table = page[page.index("<h2>Sorties</h2>") :].split("</table>")[0]
+    assert table.count("<tr>") == n + 1  # the header and one row each
     capsys.readouterr()
 
 
