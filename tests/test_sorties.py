@@ -197,3 +197,14 @@ def test_split_of_sixty_points_on_a_fifteen_minute_battery():
     assert not plan.energy.fits
     lower = _check_sorties(plan, config)
     assert len(plan.sorties) == lower == plan.split.lower_bound
+
+
+def test_a_battery_too_small_for_one_viewpoint_is_one_line_and_writes_nothing(tmp_path, capsys):
+    import yaml
+
+    data = load_config("configs/portal_crane.yaml").model_dump(mode="json")
+    data["vehicle"]["battery"] = {"endurance_s": 30}  # 22.5 s of hover to spend: no viewpoint is that near
+    (tmp_path / "crane.yaml").write_text(yaml.safe_dump(data))
+    err = _error(["plan", str(tmp_path / "crane.yaml"), "--out", str(tmp_path / "plan")], capsys)
+    assert err.startswith("mission: error: vehicle.battery: viewpoint ") and "alone takes" in err
+    assert not (tmp_path / "plan").exists()

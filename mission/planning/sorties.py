@@ -6,9 +6,10 @@ The split is a capacitated vehicle routing problem on the tour's own leg matrix 
 lazily from straight-line lower bounds): one vehicle per sortie from the depot (the take-off point) and back, an
 energy dimension whose capacity is what a sortie may spend after its take-off and landing, a fixed cost per vehicle
 larger than any tour, so that the count comes first and the flight time second, solved by OR-Tools' routing solver
-with K = the lower bound vehicles first, then K + 1, ... A leg's energy on the matrix is its time at hover power,
-its climb (m g dz / eta) and the hover at the viewpoint it ends at, scaled so that the single tour's matrix
-energy equals its trajectory's (the minimum-snap legs are slower than the matrix's rest-to-rest times).
+with K = the lower bound vehicles (or one per viewpoint, if the solver finds no split with K). A leg's energy on the
+matrix is its time at hover power, its climb (m g dz / eta) and the hover at the viewpoint it ends at, scaled so
+that the single tour's matrix energy equals its trajectory's (the minimum-snap legs are slower than the matrix's
+rest-to-rest times).
 
 Each sortie is then planned as a plan of its own (its viewpoints in the solver's order, pipeline.plan_mission) and
 its energy measured on its own minimum-snap trajectory; if one takes more than the battery gives, the capacity is
@@ -37,9 +38,10 @@ from mission.planning.scene import CraneScene
 from mission.planning.tour import leg_costs, leg_time_s, lower_bounds_s
 from mission.planning.voxel import build_voxel_map
 
-#: the routing solver's stop per solve (solutions found; deterministic) and its wall-time cap
+#: the routing solver's stop per solve (solutions found; deterministic: 0.5-1.2 s a solve on the 60-point crane on a
+#: loaded machine) and its wall-time cap, which binds only where no split with K sorties exists
 SOLUTION_LIMIT = 200
-TIME_LIMIT_S = 2.0
+TIME_LIMIT_S = 10.0
 #: rounds of the lazy matrix loop per split, and splits after a sortie's trajectory took more than the matrix said
 MAX_ROUNDS = 200
 MAX_ATTEMPTS = 5
@@ -106,18 +108,19 @@ def lazy_sorties(
 ) -> tuple[list[list[int]], int]:
     """The split on a leg matrix known as lower bounds ``lower_s`` and computed on demand by ``leg_s(i, j)``, as
     tour.lazy_tour fills it: solved, the legs its routes use planned, again until they use planned legs only (so
-    each route's energy is that of its planned legs). ``energy_of``: the energy matrix of a time matrix. K vehicles
-    from ``min_vehicles`` up, until the solver finds a split. Returns the routes and the legs planned."""
+    each route's energy is that of its planned legs). ``energy_of``: the energy matrix of a time matrix. K =
+    ``min_vehicles`` vehicles, or where the solver finds no split with K, one per viewpoint (the fixed cost per
+    sortie then brings the count down). Returns the routes and the legs planned."""
     cost = np.array(lower_s, dtype=float)
     known = np.eye(len(cost), dtype=bool)
     n_stops = len(cost) - 1
     vehicles, routes = max(1, min_vehicles), None
     for _ in range(MAX_ROUNDS):
         found = solve_sorties(cost, energy_of(cost), capacity_j, vehicles, routes)
-        if found is None:
+        if found is None:  # none with that many: as many as viewpoints, the fixed cost bringing the count down
             if vehicles >= n_stops:
                 break
-            vehicles += 1
+            vehicles = n_stops
             continue
         routes = found
         todo = {(i, j) for r in routes for i, j in zip([0, *r], [*r, 0]) if not known[i, j]}
@@ -168,14 +171,17 @@ def plan_sorties(config: CraneConfig) -> Plan:
 
     capacity = available - overhead
     out_and_back = scale * (raw_energy(lower)[0, :] + raw_energy(lower)[:, 0])
-    alone = [k for k in range(1, len(stops)) if out_and_back[k] > capacity]
-    if alone:
-        raise MissionError(
-            f"vehicle.battery: viewpoint {names[alone[0]]} alone takes more than a sortie's "
-            f"{available / 3600:.1f} Wh (the reserve kept): a bigger battery, or a take-off point nearer to it"
-        )
     legs_planned, sorties = 0, list[Plan]()
     for attempt in range(1, MAX_ATTEMPTS + 1):
+        k = int(np.argmax(out_and_back))
+        if out_and_back[k] > capacity:  # at least that, as measured against the matrix so far
+            alone_j = overhead + out_and_back[k] * (available - overhead) / capacity
+            raise MissionError(
+                f"vehicle.battery: viewpoint {names[k]} alone takes about {alone_j / 3600:.1f} Wh there and back, "
+                f"more than a sortie's {available / 3600:.1f} Wh (the reserve kept): a bigger battery, or a "
+                "take-off point nearer to it",
+                exit_code=2,
+            )
         routes, legs_planned = lazy_sorties(
             lower, leg_s, lambda t: scale * raw_energy(t), capacity, max(lower_bound, len(sorties))
         )
