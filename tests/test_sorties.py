@@ -11,7 +11,7 @@ from mavshared.errors import ConfigError
 from mavshared.mavlink import mavutil
 from mission.cli import main
 from mission.config import Battery, PowerModel, load_config
-from mission.flight.items.build import build_mission
+from mission.flight.items.build import build_mission, fence_polygon_enu_m
 from mission.planning.energy import takeoff_landing_energy_j, trajectory_energy_j
 from mission.planning.pipeline import hover, plan_mission
 from mission.planning.plan_io import load_plan, save_plan
@@ -177,6 +177,14 @@ def _check_sorties(plan, config):
         ]
         assert nav[0].command == CMD.MAV_CMD_NAV_TAKEOFF and nav[-1].command == CMD.MAV_CMD_NAV_LAND
         assert (nav[-1].x, nav[-1].y) == (nav[0].x, nav[0].y)  # down where it went up
+        # PX4 keeps at most 64 fence vertices (dataman.h DM_KEY_FENCE_POINTS_MAX); the trajectory 10 m inside them
+        fence = fence_polygon_enu_m(s, 10.0)
+        assert len(fence) <= 64
+        edge = np.roll(fence, -1, axis=0) - fence
+        inward = np.stack([-edge[:, 1], edge[:, 0]], axis=1) / np.linalg.norm(edge, axis=1)[:, None]
+        track = s.after.evaluate(np.linspace(0.0, s.after.duration_s, 2000))[:, :2]
+        inside_m = ((track[:, None, :] - fence[None]) * inward[None]).sum(axis=2).min(axis=1)
+        assert inside_m.min() >= 10.0 - 1e-6
     # the fewest: no fewer sorties carry the single tour's energy (sorties.py's lower bound)
     lower = math.ceil(plan.energy.needed_j / (battery.energy_j * (1 - battery.reserve)))
     return lower

@@ -34,22 +34,28 @@ def cmd_export(args) -> int:
         if not plan.sorties
         else [(s, out.with_name(f"{out.stem}_sortie{k + 1}{out.suffix}")) for k, s in enumerate(plan.sorties)]
     )
-    for p, path in targets:
-        if fmt is None:
+    if fmt is None:
+        for p, path in targets:
             _export_kmz(p, path, args)
-        else:
-            _export_one(p, path, fmt, args)
+        return 0
+    missions = [_mission_set(p, args) for p, _ in targets]  # all built (and checked) before any file is written
+    for (p, path), mission_set in zip(targets, missions):
+        _export_one(p, mission_set, path, fmt, args)
     return 0
 
 
-def _export_one(plan, out: Path, fmt: str, args) -> None:
+def _mission_set(plan, args):
     from mission.flight.items.build import build_mission
     from mission.flight.items.px4_auto import px4_anchor_amsl_m
-    from mission.outputs.export import QGC_TAKEOFF_NOTE, export
 
     # PX4 moves relative items with its home in flight: its files are in AMSL (mission/flight/items/px4_auto.py)
     anchor = px4_anchor_amsl_m(plan) if args.autopilot == "px4" else None
-    mission_set = build_mission(plan, end=args.end or "rtl", flavour=args.autopilot, home_alt_amsl_m=anchor)
+    return build_mission(plan, end=args.end or "rtl", flavour=args.autopilot, home_alt_amsl_m=anchor)
+
+
+def _export_one(plan, mission_set, out: Path, fmt: str, args) -> None:
+    from mission.outputs.export import QGC_TAKEOFF_NOTE, export
+
     path = export(plan, mission_set, fmt, out, autopilot=args.autopilot, rate_hz=args.rate_hz)
     if fmt == "plan":
         print(

@@ -72,6 +72,10 @@ VIEWPOINT_ACCEPTANCE_M = 0.3
 HEADING_MIN_LEG_M = 0.5
 #: rally points: PX4 RTL takes safe points in frames 0 and 3 only; ArduPilot returns 3 for 3 and 6
 RALLY_FRAME = FRAME_GLOBAL_RELATIVE_ALT
+#: fence vertices PX4 stores (dataman.h DM_KEY_FENCE_POINTS_MAX, 64); a hull grown into more is replaced by the
+#: polygon of this many supporting lines (``fence_polygon_enu_m``)
+FENCE_MAX_VERTICES = 64
+FENCE_SUPPORT_LINES = 32
 #: an AMSL mission (build_mission's home_alt_amsl_m) is flown only while the vehicle's home altitude is within this
 #: of the one it was built on: PX4 re-sets its home on the ground when its estimate moves past twice its vertical
 #: accuracy (HomePosition::hasMovedFromCurrentHomeLocation); farther, the mission would be flown that much off
@@ -341,7 +345,17 @@ def fence_polygon_enu_m(plan: Plan, margin_m: float, home_enu_m: np.ndarray | No
     ring = np.radians(np.arange(0.0, 360.0, 45.0))
     octagon = margin_m / np.cos(np.radians(22.5)) * np.stack([np.cos(ring), np.sin(ring)], axis=1)
     grown = (hull[:, None, :] + octagon[None]).reshape(-1, 2)
-    return grown[ConvexHull(grown).vertices]  # scipy returns 2-D hull vertices counter-clockwise
+    fence = grown[ConvexHull(grown).vertices]  # scipy returns 2-D hull vertices counter-clockwise
+    if len(fence) <= FENCE_MAX_VERTICES:
+        return fence
+    # too many for PX4: the polygon of FENCE_SUPPORT_LINES lines each ``margin_m`` out from a supporting line of the
+    # hull, so every point of the hull is at least ``margin_m`` from each of them, and so inside by that much
+    angle = np.radians(np.arange(FENCE_SUPPORT_LINES) * 360.0 / FENCE_SUPPORT_LINES)
+    u = np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    h = (hull @ u.T).max(axis=0) + margin_m
+    nxt = np.roll(np.arange(FENCE_SUPPORT_LINES), -1)
+    corners: np.ndarray = np.linalg.solve(np.stack([u, u[nxt]], axis=1), np.stack([h, h[nxt]], axis=1)[..., None])
+    return corners[..., 0]  # counter-clockwise: the lines' normals turn that way
 
 
 def build_fence(plan: Plan, home_enu_m: np.ndarray, margin_m: float) -> list[MissionItem]:
