@@ -60,6 +60,8 @@ BENCHES: tuple[Bench, ...] = (
           "(configs/sts_parametric.yaml)", (*MISSION, "plan", "configs/sts_parametric.yaml", "--out", "{tmp}", "--json")),
     Bench("plan-rtg-parametric", "Planning", "Parametric RTG, trolley at 5 m, spreader at 10 m "
           "(configs/rtg_parametric.yaml)", (*MISSION, "plan", "configs/rtg_parametric.yaml", "--out", "{tmp}", "--json")),
+    Bench("plan-sts60", "Planning", "The STS crane with 60 points on a 15-minute battery (configs/sts_crane_60.yaml): "
+          "its sorties", (*MISSION, "plan", "configs/sts_crane_60.yaml", "--out", "{tmp}", "--json")),
     Bench("plan-speed", "Planning", "`mission plan` wall time and stage timings", (PY, "bench/plan.py")),
     Bench("minsnap", "Planning", "Minimum snap and corridor QP solve times (peers when the bench extra is installed)",
           (PY, "bench/minsnap.py")),

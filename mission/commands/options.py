@@ -60,3 +60,19 @@ def crane_pose_line(plan) -> None:
         status_line(
             f"the crane must be parked: {crane.parked(plan.config.site.heading_deg)} (the pose the plan was made for)"
         )
+
+
+def add_sortie_arg(p: argparse.ArgumentParser, what: str, more: str = "") -> None:
+    p.add_argument(
+        "--sortie",
+        type=int,
+        metavar="K",
+        help=f"{what} sortie K (1-based) of a plan split into battery sorties (mission plan prints them){more}",
+    )
+
+
+def sortie_arg(plan, k: int | None, allow_all: bool = False):
+    """The plan of ``--sortie K`` (mission/planning/sorties.py ``select_sortie``)."""
+    from mission.planning.sorties import select_sortie
+
+    return select_sortie(plan, k, allow_all)
