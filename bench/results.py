@@ -63,6 +63,8 @@ BENCHES: tuple[Bench, ...] = (
     Bench("plan-sts60", "Planning", "The STS crane with 60 points on a 15-minute battery (configs/sts_crane_60.yaml): "
           "its sorties", (*MISSION, "plan", "configs/sts_crane_60.yaml", "--out", "{tmp}", "--json")),
     Bench("plan-speed", "Planning", "`mission plan` wall time and stage timings", (PY, "bench/plan.py")),
+    Bench("plan-mesh", "Planning", "The STS crane planned from its primitives, its 1,800-triangle glTF and that mesh "
+          "refined to about 200,000 triangles", (PY, "bench/plan_mesh.py")),
     Bench("minsnap", "Planning", "Minimum snap and corridor QP solve times (peers when the bench extra is installed)",
           (PY, "bench/minsnap.py")),
     Bench("crew-files", "Field outputs", "What each crew tool's loader keeps of our .plan / .waypoints, both cranes "

@@ -95,6 +95,26 @@ def experiments(r: dict) -> Rows:
     return rows
 
 
+def plan_mesh(r: dict) -> Rows:
+    rows = []
+    for case, what in (
+        ("primitives", "from its boxes and cylinders"),
+        ("mesh", "from its glTF"),
+        ("mesh_refined", "refined"),
+    ):
+        c = r[case]
+        label = f"STS crane {what}" + (f" ({c['triangles']:,} triangles)" if c["triangles"] else "")
+        rows.append(
+            (
+                f"{label}: plan wall time, ratio to the primitives'",
+                f"{c['wall_s']:.2f} s, {c['ratio_to_primitives']:.2f}x (viewpoints within {c['viewpoint_offset_max_m']:.3f} m, "
+                f"min clearance {c['min_clearance_m']:.3f} m)",
+            )
+        )
+    rows.append(("target (issue 24)", f"a 200,000-triangle mesh in under {r['target_s']:g} s"))
+    return rows
+
+
 def plan_speed(r: dict) -> Rows:
     w = r["command_wall_s"]
     rows = [
@@ -211,6 +231,7 @@ EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
     "plan-sts60": plan,
     "plan-experiments": experiments,
     "plan-speed": plan_speed,
+    "plan-mesh": plan_mesh,
     "minsnap": minsnap,
     "demo": demo,
     "fly-ardupilot": fly,

@@ -18,7 +18,7 @@ from mavshared.errors import ConfigError
 from mission.config import load_config
 from mission.planning.pipeline import plan_mission
 from mission.planning.scene import CraneScene
-from mission.planning.surfaces.mesh_distance import MeshPart
+from mission.planning.surfaces.mesh_distance import MeshPart, TriangleMesh
 from mission.planning.voxel import blocked_cells
 
 REPO = Path(__file__).resolve().parents[1]
@@ -255,3 +255,28 @@ def test_obj_objects_are_parts_and_a_text_scan_is_read(tmp_path):
     d = scene.per_solid_distance(np.array([[0.0, 0.0, 12.0]]))[0]
     assert d[2] == pytest.approx(2.0 - 0.13)
     assert d[0] == pytest.approx(11.5)
+
+
+def test_voxel_blocks_of_a_fine_mesh_from_its_cheap_bounds_are_the_cell_by_cell_ones():
+    """A sphere of 81,920 triangles (fine enough for surface samples) overlapping a box: the cells decided from the
+    union's sample bounds where the blocks lie outside, exactly elsewhere, are those of the exact distance."""
+    sphere = trimesh.creation.icosphere(subdivisions=6, radius=3.0)
+    box = trimesh.creation.box(extents=[6.0, 1.0, 1.0], transform=trimesh.transformations.translation_matrix([3, 0, 0]))
+    parts = [
+        MeshPart.build(n, np.asarray(m.vertices), np.asarray(m.faces), True) for n, m in (("s", sphere), ("b", box))
+    ]
+    union = TriangleMesh.union([p.mesh for p in parts])
+    assert union.sample_spacing_m() is not None
+
+    def exact(q):
+        return np.minimum(parts[0].distance_m(q), parts[1].distance_m(q))
+
+    origin, shape = np.array([-6.0, -6.0, -6.0]), (37, 25, 25)
+    axes = [origin[i] + 0.5 * np.arange(shape[i]) for i in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    expected = (exact(grid) < 2.43).reshape(shape)
+    got = blocked_cells(exact, origin, 0.5, shape, 2.43, bounds_m=union.distance_bounds_m)
+    assert np.array_equal(got, expected)
+    lower, upper = union.distance_bounds_m(grid)
+    d = exact(grid)
+    assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()

@@ -147,17 +147,32 @@ class CraneScene:
         if len(primitives):
             for i in range(0, len(p), _CHUNK):
                 out[i : i + _CHUNK] = self.per_solid_distance(p[i : i + _CHUNK], primitives).min(axis=1)
-        if solids is None:
+        if solids is None or self.selects_all_surfaces(sel):
             for surface in surface_union(self.surfaces):
                 out = np.minimum(out, surface.distance_m(p))
             return out
-        for k in np.sort(sel[sel >= self.num_primitives]):
+        return self.parts_distance(p, sel[sel >= self.num_primitives], out)
+
+    def parts_distance(
+        self, points_enu_m: NDArray[np.float64], solids: NDArray[np.intp], nearer_than_m: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Min of ``nearer_than_m`` and the signed distance to the given surface solids, each part alone (its own
+        inside negative, overlaps included), queried only at the points its bounding box may bring nearer."""
+        p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
+        out = np.array(nearer_than_m, dtype=float)
+        for k in np.sort(solids):
             part = self.surfaces[k - self.num_primitives]
             gap = np.maximum(np.maximum(part.lower_enu_m - p, p - part.upper_enu_m), 0.0)
             near = np.flatnonzero(np.linalg.norm(gap, axis=1) < out)  # the box is a lower bound outside it
             if len(near):
                 out[near] = np.minimum(out[near], part.distance_m(p[near]))
         return out
+
+    def selects_all_surfaces(self, solids: NDArray[np.intp]) -> bool:
+        """Whether the selection holds every mesh part and scan (then queried as one union)."""
+        return bool(len(self.surfaces)) and bool(
+            np.isin(np.arange(len(self.surfaces)) + self.num_primitives, solids).all()
+        )
 
     def allowance_m(self, name: str) -> float:
         """How far inside a solid's distance field its true surface may lie: a scan's allowance, else 0."""
@@ -177,7 +192,10 @@ def solids_near(scene: CraneScene, points_enu_m: NDArray[np.float64], distance_m
     pts = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
     lo, hi = scene.solid_bounds_enu_m()
     gap = np.maximum(np.maximum(lo - pts.max(axis=0), pts.min(axis=0) - hi), 0.0)
-    return np.flatnonzero(np.linalg.norm(gap, axis=1) <= distance_m)
+    near = np.linalg.norm(gap, axis=1) <= distance_m
+    if near[scene.num_primitives :].any():  # all surface parts, queried as one union (``CraneScene.min_distance``)
+        near[scene.num_primitives :] = True
+    return np.flatnonzero(near)
 
 
 def segment_clearance_lower_bound(
@@ -202,8 +220,52 @@ def segment_clearance_lower_bound(
     first = np.cumsum(counts) - counts
     s = (np.arange(int(counts.sum())) - np.repeat(first, counts)) / np.repeat(n, counts)
     pts = a[seg] + s[:, None] * (b - a)[seg]
-    d = scene.min_distance(pts, None if solids is None else np.asarray(solids, dtype=np.intp))
-    mins = np.full(len(a), np.inf)
-    np.minimum.at(mins, seg, d)
+    mins = segment_minima(scene, pts, seg, len(a), None if solids is None else np.asarray(solids, dtype=np.intp))
     bound: NDArray[np.float64] = mins - (length / n) / 2
     return bound
+
+
+def segment_minima(
+    scene: CraneScene,
+    points_enu_m: NDArray[np.float64],
+    segment: NDArray[np.intp],
+    count: int,
+    solids: NDArray[np.intp] | None = None,
+) -> NDArray[np.float64]:
+    """Per segment (``count``), the least distance (``CraneScene.min_distance``) over its points (``segment`` gives
+    each point's). Without surfaces, every point evaluated. With mesh parts, each point's cheap bounds first
+    (``TriangleMesh.distance_bounds_m``): only the points whose lower bound is below the segment's least upper bound
+    are evaluated exactly. The result is the exact minimum when the segment is outside the crane; a segment that
+    enters a part has a point next to the crossing among those evaluated, so its minimum is at most that point's
+    distance, within half a step of zero, as the certified bound needs."""
+    p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
+    mins = np.full(count, np.inf)
+    if not scene.surfaces:
+        np.minimum.at(mins, segment, scene.min_distance(p, solids))
+        return mins
+    sel = np.arange(scene.num_primitives + len(scene.surfaces)) if solids is None else np.asarray(solids)
+    primitives = sel[sel < scene.num_primitives]
+    exact_primitives = (
+        scene.per_solid_distance(p, primitives).min(axis=1) if len(primitives) else np.full(len(p), np.inf)
+    )
+    lower, upper = exact_primitives.copy(), exact_primitives.copy()
+    everything = scene.selects_all_surfaces(sel) or solids is None
+    for part in (
+        surface_union(scene.surfaces)
+        if everything
+        else [scene.surfaces[k - scene.num_primitives] for k in sel[sel >= scene.num_primitives]]
+    ):
+        gap = np.linalg.norm(np.maximum(np.maximum(part.lower_enu_m - p, p - part.upper_enu_m), 0.0), axis=1)
+        # outside the part's box, the distance to the box bounds the part's from below (inside it, nothing does)
+        box_lower = np.where(gap > 0.0, gap, -np.inf)
+        near = gap < upper
+        lower[~near] = np.minimum(lower[~near], box_lower[~near])
+        if near.any():
+            lo, hi = part.distance_bounds_m(p[near])
+            lower[near] = np.minimum(lower[near], np.maximum(lo, box_lower[near]))
+            upper[near] = np.minimum(upper[near], hi)
+    least_upper = np.full(count, np.inf)
+    np.minimum.at(least_upper, segment, upper)
+    candidates = np.flatnonzero(lower <= least_upper[segment])
+    np.minimum.at(mins, segment[candidates], scene.min_distance(p[candidates], solids))
+    return mins

@@ -16,6 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from mavshared.errors import ConfigError
 from mission.planning.scene import CraneScene
+from mission.planning.surfaces import MeshPart
 
 
 @dataclass(frozen=True)
@@ -125,8 +126,12 @@ def build_voxel_map(
             continue
         if k >= scene.num_primitives:  # a mesh part or a scan: queried near its surface only
             part = scene.surfaces[k - scene.num_primitives]
+            # a part fine enough for surface samples: their bounds where they decide (``blocked_cells``)
+            fine = isinstance(part, MeshPart) and part.mesh.sample_spacing_m() is not None
+            bounds = part.mesh.distance_bounds_m if isinstance(part, MeshPart) and fine else None
             sub_origin = np.array([axes[i][sel[i][0]] for i in range(3)])
-            blocked = blocked_cells(part.distance_m, sub_origin, voxel_m, tuple(len(s) for s in sel), inflation)
+            shape = tuple(len(s) for s in sel)
+            blocked = blocked_cells(part.distance_m, sub_origin, voxel_m, shape, inflation, bounds_m=bounds)
         else:
             blocked = _closer_than(scene, k, [axes[i][sel[i]] for i in range(3)], inflation)
         free[np.ix_(sel[0], sel[1], sel[2])] &= ~blocked
@@ -141,35 +146,50 @@ def blocked_cells(
     shape: tuple[int, ...],
     inflation_m: float,
     block_cells: int = 16,
+    bounds_m: Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]] | None = None,
 ) -> NDArray[np.bool_]:
     """Cells (shape) whose centre is closer than ``inflation_m`` to a surface, from a 1-Lipschitz distance
     evaluated coarse to fine: a block of cells whose centre is at distance d, with every cell centre within r of it,
     is all free when d - r >= inflation and all blocked when d + r < inflation; other blocks split in eight down to
-    single cells, evaluated exactly. The result is the cell-by-cell one. For mesh parts and scans, whose query costs
-    grow with the triangles or points near it: queried near the surface only. Boxes and cylinders take
-    ``_closer_than``'s one lattice level, whose vectorised evaluation costs less than this bookkeeping (STS crane:
-    0.09 s against 0.20 s, the same map)."""
+    single cells. A block whose centre is farther than r from the surface lies outside it, and so do its children:
+    for them ``bounds_m`` (lower, upper; the lower one valid outside) decides where it can, the exact distance
+    only where it cannot. The result is the cell-by-cell one. For mesh parts and scans, whose queries cost with
+    the triangles or points near them: queried near the surface only. Boxes and cylinders take ``_closer_than``'s
+    one lattice level, whose vectorised evaluation costs less than this bookkeeping (STS crane: 0.09 s against
+    0.20 s, the same map)."""
     blocked = np.zeros(shape, dtype=bool)
     dims = np.array(shape)
     lo = np.stack(np.meshgrid(*[np.arange(0, n, block_cells) for n in shape], indexing="ij"), -1).reshape(-1, 3)
     size = np.minimum(block_cells, dims - lo)
+    outside = np.zeros(len(lo), dtype=bool)
     while len(lo):
         centre = origin_enu_m + (lo + (size - 1) / 2) * voxel_m
         radius = np.linalg.norm(size - 1, axis=1) * voxel_m / 2
-        d = distance_m(centre)
-        full = d + radius < inflation_m
+        lower, upper = np.full(len(lo), -np.inf), np.full(len(lo), np.inf)
+        if bounds_m is not None and outside.any():
+            lower[outside], upper[outside] = bounds_m(centre[outside])
+        # exact where the bounds cannot decide: the block neither all blocked nor all free by them
+        undecided = ~((upper + radius < inflation_m) | (lower - radius >= inflation_m))
+        unsure = undecided & (~outside | (size.max(axis=1) == 1) | (bounds_m is None))
+        if unsure.any():
+            lower[unsure] = upper[unsure] = distance_m(centre[unsure])
+        full = upper + radius < inflation_m
         for a, n in zip(lo[full], size[full]):
             blocked[a[0] : a[0] + n[0], a[1] : a[1] + n[1], a[2] : a[2] + n[2]] = True
-        split = (d - radius < inflation_m) & ~full & (size.max(axis=1) > 1)
+        split = (lower - radius < inflation_m) & ~full & (size.max(axis=1) > 1)
+        # no surface within a block whose centre is farther than its radius from it: all of it outside
+        child_outside = (outside | (lower > radius))[split]
         lo, size = lo[split], size[split]
         # halve every dimension longer than one cell: up to eight children per block
         first = (size + 1) // 2
-        children_lo, children_size = [], []
+        children_lo, children_size, children_outside = [], [], []
         for corner in np.ndindex(2, 2, 2):
             c = np.array(corner)
             child_size = np.where(c == 0, np.where(size > 1, first, size), size - first)
             keep = (child_size > 0).all(axis=1)
             children_lo.append((lo + c * first)[keep])
             children_size.append(child_size[keep])
+            children_outside.append(child_outside[keep])
         lo, size = np.concatenate(children_lo), np.concatenate(children_size)
+        outside = np.concatenate(children_outside)
     return blocked

@@ -13,9 +13,17 @@ from dataclasses import dataclass, field
 import igl
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from mission.planning.surfaces.kdtree import query_workers
 
 #: a barycentric coordinate below this (relative) puts the closest point on an edge or a vertex
 _FEATURE_EPS = 1e-9
+#: the surface points that bound the distance cheaply (``TriangleMesh.distance_bounds_m``): their least spacing, the
+#: triangles a mesh needs for them to pay, and how many times its triangles may multiply to reach the spacing
+SAMPLE_SPACING_M = 0.25
+MIN_SAMPLED_FACES = 20_000
+MAX_SAMPLE_SPLIT = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,6 +44,16 @@ class TriangleMesh:
         tree = igl.AABB()
         tree.init(self.vertices_enu_m, self.faces)
         object.__setattr__(self, "_tree", tree)
+
+    @property
+    def lower_enu_m(self) -> NDArray[np.float64]:
+        lo: NDArray[np.float64] = self.vertices_enu_m.min(axis=0)
+        return lo
+
+    @property
+    def upper_enu_m(self) -> NDArray[np.float64]:
+        hi: NDArray[np.float64] = self.vertices_enu_m.max(axis=0)
+        return hi
 
     @classmethod
     def of_part(cls, vertices_enu_m: NDArray[np.float64], faces: NDArray[np.int64], closed: bool) -> TriangleMesh:
@@ -62,6 +80,61 @@ class TriangleMesh:
             np.vstack([m.edge_normals for m in meshes]),
             np.vstack([m.edge_of_corner + o for m, o in zip(meshes, e_off)]),
         )
+
+    def distance_bounds_m(self, points_enu_m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(lower, upper) bounds (M,) of ``distance_m``. A mesh of many small triangles (``sample_spacing_m``): from
+        the nearest of points spread over the surface, none of it farther than the spacing from one (a k-d tree
+        query, a fraction of the exact one, whose tree search grows with the triangles near the point); the upper
+        bound holds everywhere, the lower one outside the part (inside, the distance is negative). Another mesh: the
+        exact distance, which costs it less than the samples would."""
+        q = np.asarray(points_enu_m, dtype=np.float64).reshape(-1, 3)
+        spacing = self.sample_spacing_m()
+        if spacing is None:
+            d = self.distance_m(q)
+            return d, d
+        near, _ = self._samples().query(q, workers=query_workers(len(q)))
+        upper = np.asarray(near, dtype=np.float64)
+        return upper - spacing, upper
+
+    def sample_spacing_m(self) -> float | None:
+        """The spacing of the surface samples, or None where the exact query is cheaper: under ``MIN_SAMPLED_FACES``
+        triangles, or triangles so long and thin (a tessellated cylinder) that splitting them to half the median
+        longest edge would multiply them more than ``MAX_SAMPLE_SPLIT`` times."""
+        if "_spacing" not in self.__dict__:
+            spacing: float | None
+            if len(self.faces) < MIN_SAMPLED_FACES:
+                spacing = None
+            else:
+                edges = self.vertices_enu_m[self.faces] - self.vertices_enu_m[np.roll(self.faces, 1, axis=1)]
+                longest = np.linalg.norm(edges, axis=2).max(axis=1)
+                spacing = max(SAMPLE_SPACING_M, float(np.median(longest)) / 2)
+                splits = np.ceil(np.log2(np.maximum(longest / spacing, 1.0)))
+                if np.sum(4.0**splits) > MAX_SAMPLE_SPLIT * len(self.faces):
+                    spacing = None
+            object.__setattr__(self, "_spacing", spacing)
+        result: float | None = self.__dict__["_spacing"]
+        return result
+
+    def sample_points_enu_m(self) -> NDArray[np.float64]:
+        """Points on the surface that cover it to ``sample_spacing_m``: every point of a triangle is within its
+        longest edge of each of its corners, so the corners of triangles split to edges of at most the spacing."""
+        if "_sample_points" not in self.__dict__:
+            import trimesh
+
+            spacing = self.sample_spacing_m()
+            assert spacing is not None
+            v, _ = trimesh.remesh.subdivide_to_size(  # type: ignore[no-untyped-call]
+                self.vertices_enu_m, self.faces, max_edge=spacing, max_iter=64
+            )
+            object.__setattr__(self, "_sample_points", np.asarray(v, dtype=np.float64))
+        points: NDArray[np.float64] = self.__dict__["_sample_points"]
+        return points
+
+    def _samples(self) -> cKDTree:
+        if "_sample_tree" not in self.__dict__:
+            object.__setattr__(self, "_sample_tree", cKDTree(self.sample_points_enu_m()))
+        tree: cKDTree = self.__dict__["_sample_tree"]
+        return tree
 
     def distance_m(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (M,) from each point to the nearest triangle, negative when that triangle's part is closed and
@@ -130,14 +203,15 @@ class MeshPart:
 
     @property
     def lower_enu_m(self) -> NDArray[np.float64]:
-        lo: NDArray[np.float64] = self.mesh.vertices_enu_m.min(axis=0)
-        return lo
+        return self.mesh.lower_enu_m
 
     @property
     def upper_enu_m(self) -> NDArray[np.float64]:
-        hi: NDArray[np.float64] = self.mesh.vertices_enu_m.max(axis=0)
-        return hi
+        return self.mesh.upper_enu_m
 
     def distance_m(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Signed (closed part) or unsigned (open part) distance (M,) from each point to the part's surface."""
         return self.mesh.distance_m(points_enu_m)
+
+    def distance_bounds_m(self, points_enu_m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return self.mesh.distance_bounds_m(points_enu_m)

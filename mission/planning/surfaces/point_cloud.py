@@ -19,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from mavshared.errors import ConfigError
 from mission.config import PointCloudSolid
+from mission.planning.surfaces.kdtree import query_workers
 from mission.planning.surfaces.mesh_io import apply_matrix, check_extent, placement_matrix
 
 
@@ -44,10 +45,15 @@ class ScanPart:
         hi: NDArray[np.float64] = self.points_enu_m.max(axis=0) + self.allowance_m
         return hi
 
+    def distance_bounds_m(self, points_enu_m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The distance itself as both bounds: it costs no more."""
+        d = self.distance_m(points_enu_m)
+        return d, d
+
     def distance_m(self, points_enu_m: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (M,) from each point to the nearest scan point, less the allowance."""
         p = np.asarray(points_enu_m, dtype=float).reshape(-1, 3)
-        d, _ = self._tree.query(p, workers=-1)
+        d, _ = self._tree.query(p, workers=query_workers(len(p)))
         return np.asarray(d, dtype=np.float64) - self.allowance_m
 
 
