@@ -2,6 +2,9 @@
 
     python bench/sitl_fidelity.py [--autopilots px4,ardupilot] [--plans crane,fig8_2,fig8_3,short] [--speed 5]
                                   [--fidelity autopilot] [--no-real] [--repeats N]
+    python bench/sitl_fidelity.py --mode auto [--autopilots px4,ardupilot]
+                                  [--configs configs/portal_crane.yaml,configs/sts_crane.yaml] [--speed 5]
+                                  [--no-real] [--repeats N] [--sides builtin,real]
 
 Plans: ``crane`` (configs/portal_crane.yaml, the whole inspection), ``short`` (its viewpoints L9 and R9 only: the
 CI test's plan), ``fig8_V`` (two laps of a 12 x 6 m figure-eight
@@ -13,6 +16,13 @@ they are within the issue's bounds ([0.67, 1.5] for position, [0.5, 2] for yaw).
 (built-in seeds 0..N-1, N fresh real boots), compares the medians and adds every flight's figures: PX4's estimate
 wanders at random, so one flight is one draw. Flights run one after another: parallel flights on a 2-core machine
 change the figures.
+
+``--mode auto``: each crane config's whole mission flown in AUTO as a crew flies it (harness/fidelity_auto.py: the
+crew's file exported and uploaded, ``mission fly --mode auto``), per firmware, built-in against real: inspection
+duration, path deviation from the mission's lines (max, RMS), the distance from the lines the plan checked, closest
+approach, their built-in / real ratios and whether they are within the issue's targets (duration [0.9, 1.1],
+deviation max and RMS [0.67, 1.5]). A flight whose clock did not keep 90 % of the speed-up in every second (a
+machine that starved it) is flown again, up to three times per side (tests/steadyclock.py's rule).
 """
 
 from __future__ import annotations
@@ -41,6 +51,9 @@ from harness.real_sitl import unavailable_reason
 from mission.config import load_config
 from mission.planning.pipeline import plan_mission
 from mission.planning.plan_io import save_plan
+
+#: flights flown again at most, per side, when one did not keep its speed-up (tests/steadyclock.py)
+MAX_UNSTEADY = 3
 
 
 def make_plans(names: list[str], work: Path) -> dict[str, Path]:
@@ -85,8 +98,75 @@ def _fly_side(repeats: int, fly) -> dict:
     return side
 
 
+def _fly_auto_side(fly, plan, repeats: int, speed: float) -> dict:
+    """``repeats`` flights that kept their speed-up (``fly(k)`` for k = 0, 1, ...), up to MAX_UNSTEADY more for
+    those that did not: the medians, each flight's figures and the ones set aside."""
+    from harness.fidelity_auto import auto_figures, median_figures, steady
+
+    kept, unsteady, failed = [], [], []
+    for k in range(repeats + MAX_UNSTEADY):
+        t0 = time.perf_counter()
+        flight = fly(k)
+        fig = auto_figures(flight, plan)
+        entry = {"exit": flight["exit"], "error": flight["error"], "wall_s": round(time.perf_counter() - t0, 1)}
+        if fig is None:
+            failed.append(entry | {"stage": flight.get("stage")})
+        elif steady(fig, speed):
+            kept.append(fig | entry)
+        else:
+            unsteady.append(fig | entry)
+        if len(kept) == repeats:
+            break
+    return {"figures": median_figures(kept), "flights": kept, "unsteady": unsteady, "failed": failed}
+
+
+def main_auto(args) -> int:
+    from harness.fidelity_auto import compare_auto, fly_auto_builtin, fly_auto_real
+    from mission.planning.plan_io import load_plan
+
+    work = Path(tempfile.mkdtemp(prefix="bench-fidelity-auto-"))
+    sides = args.sides.split(",")
+    runs = []
+    for cfg in args.configs.split(","):
+        name = Path(cfg).stem
+        plan_dir = work / name
+        save_plan(plan_mission(load_config(REPO / cfg if not Path(cfg).is_absolute() else cfg)), plan_dir)
+        plan = load_plan(plan_dir)
+        for flavour in args.autopilots.split(","):
+            run: dict = {"autopilot": flavour, "config": name}
+            if "builtin" in sides:
+                run["builtin"] = _fly_auto_side(
+                    lambda k: fly_auto_builtin(
+                        plan_dir, flavour, args.speed, work / f"{name}-{flavour}-builtin-{k}.jsonl", seed=k
+                    ),
+                    plan,
+                    args.repeats,
+                    args.speed,
+                )
+            why = None if args.no_real else unavailable_reason(flavour)
+            if "real" not in sides or args.no_real or why:
+                run["real"] = {"skipped": why or "--no-real / --sides"}
+            else:
+                run["real"] = _fly_auto_side(
+                    lambda k: fly_auto_real(plan_dir, flavour, args.speed, work / f"{name}-{flavour}-real-{k}.jsonl"),
+                    plan,
+                    args.repeats,
+                    args.speed,
+                )
+            if "builtin" in run and "figures" in run["real"]:
+                run.update(compare_auto(run["builtin"]["figures"], run["real"]["figures"]))
+            runs.append(run)
+            print(json.dumps(run), file=sys.stderr, flush=True)
+    out = {"mode": "auto", "speed": args.speed, "load_average": os.getloadavg(), "work": str(work), "runs": runs}
+    print(json.dumps(out, indent=1))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mode", default="offboard", choices=("offboard", "auto"))
+    ap.add_argument("--configs", default="configs/portal_crane.yaml,configs/sts_crane.yaml", help="--mode auto")
+    ap.add_argument("--sides", default="builtin,real", help="--mode auto: the sides to fly")
     ap.add_argument("--autopilots", default="px4,ardupilot")
     ap.add_argument("--plans", default="crane,fig8_2,fig8_3")
     ap.add_argument("--speed", type=float, default=5.0)
@@ -94,6 +174,8 @@ def main() -> int:
     ap.add_argument("--no-real", action="store_true", help="fly the built-in only")
     ap.add_argument("--repeats", type=int, default=1, help="flights of each plan on each side (medians compared)")
     args = ap.parse_args()
+    if args.mode == "auto":
+        return main_auto(args)
     work = Path(tempfile.mkdtemp(prefix="bench-fidelity-"))
     plans = make_plans(args.plans.split(","), work)
     runs = []

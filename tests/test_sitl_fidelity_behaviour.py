@@ -197,3 +197,69 @@ def test_px4_rtl_safe_point_frames():
         assert _frame_texts(srv, t1 + 0.05, srv.sim_time_s) == []
     finally:
         srv.stop()
+
+
+#: real PX4 SIH (752ecd3d1b) from a fresh boot, arming asked every 0.5 s of its clock: TEMPORARILY_REJECTED up to
+#: 3.29 s, accepted from 3.80 s at speed-up 5 (4.04 and 4.15 s in two boots at speed-up 1), no STATUSTEXT heard
+#: on the links without a ground station's heartbeat; Commander::arm's refusal text is
+#: "Arming denied: Resolve system health failures first" (PX4 ends it with a tab)
+PX4_REFUSED_UNTIL_S, PX4_ARMED_BY_S = 3.29, 4.15
+PREARM_CHECK = 0x10000000  # MAV_SYS_STATUS_PREARM_CHECK (MAVLink common.xml)
+
+
+def test_px4_refuses_arming_until_its_estimate_is_ready():
+    """A GCS that arms at once is refused (TEMPORARILY_REJECTED, Commander's text, SYS_STATUS's pre-arm bit clear)
+    until the vehicle time at which the real PX4 SIH armed; asked again every 0.25 s it is accepted between the real
+    one's last refusal and its latest acceptance."""
+    srv, gcs = _sitl("px4", 5.0)
+    try:
+        gcs.wait(lambda: "SYS_STATUS" in gcs.last, 5, "SYS_STATUS")
+        assert not gcs.last["SYS_STATUS"].onboard_control_sensors_health & PREARM_CHECK
+        n0 = len(gcs.seen)
+        ack = gcs.command(400, 1)
+        assert ack.result == 1 and not srv.autopilot.armed  # MAV_RESULT_TEMPORARILY_REJECTED
+        gcs.wait(lambda: any(t.startswith("Arming denied: ") for t in gcs.texts_since(n0)), 5, "the text on the wire")
+        assert "Arming denied: Resolve system health failures first" in [t for _, _, t in srv.autopilot.statustexts]
+        while True:
+            t_asked = srv.sim_time_s
+            if gcs.command(400, 1).result == 0:
+                break
+            assert t_asked < PX4_ARMED_BY_S
+            gcs.wait(lambda: srv.sim_time_s > t_asked + 0.25, 5, "0.25 s of vehicle time")
+        assert PX4_REFUSED_UNTIL_S <= t_asked <= PX4_ARMED_BY_S and srv.autopilot.armed
+        n1 = len(gcs.seen)
+        gcs.wait(lambda: any(m.get_type() == "SYS_STATUS" for _, m in gcs.seen[n1:]), 5, "SYS_STATUS")
+        assert gcs.last["SYS_STATUS"].onboard_control_sensors_health & PREARM_CHECK
+    finally:
+        srv.stop()
+
+
+def test_the_products_arming_waits_for_the_px4_estimate(tmp_path):
+    """Our client's arm_in (mission/flight/session/vehicle_commands.py), started as soon as the vehicle is heard,
+    retries the refusals on the vehicle's clock and arms once PX4 accepts: within one retry period (1 s of vehicle
+    time) after the estimate is ready, never before."""
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.session.connect import connect
+    from mission.flight.session.flight_options import FlightOptions
+    from mission.flight.session.session import start_session
+    from sitl.autopilot.arming import PX4_ESTIMATE_READY_S
+
+    port = free_udp_port()
+    srv = SitlServer(autopilot="px4", speedup=5.0, out=f"udp:127.0.0.1:{port}", home=HOME)
+    srv.start()
+    try:
+        link = connect(f"udp:127.0.0.1:{port}", flavour="px4", timeout_s=15.0)
+        try:
+            log = FlightLog.create(tmp_path / "arm.jsonl", keep=True)
+            s = start_session(link, log, FlightOptions(), lambda text: None, "arming")
+            assert srv.sim_time_s < PX4_ESTIMATE_READY_S  # the client is up before the estimate
+            s.arm_in("AUTO.LOITER", 30.0)
+            armed_at = next(r["t"] for r in log.of("event") if r["text"] == "armed in AUTO.LOITER")
+            # one retry period, one HEARTBEAT period (1 s: the armed state is confirmed from it), arm_in's 0.3 s look
+            # at the mode it armed in, 0.2 s for the exchanges
+            assert PX4_ESTIMATE_READY_S <= armed_at <= PX4_ESTIMATE_READY_S + 1.0 + 1.0 + 0.3 + 0.2
+            s.disarm_on_ground()
+        finally:
+            link.close()
+    finally:
+        srv.stop()

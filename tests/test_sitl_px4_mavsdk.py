@@ -84,6 +84,8 @@ def test_mavsdk_takeoff_mission_offboard_circle_land(px4_sitl):
         tel, act, off, mis = Telemetry(system), Action(system), Offboard(system), MissionRaw(system)
 
         wait_until(tel.health_all_ok, 20, "health_all_ok")
+        # PX4 refuses arming until its estimate is ready (sitl.autopilot.arming): MAVSDK says when
+        wait_until(lambda: tel.health().is_armable, 20, "is_armable")
         h = tel.health()
         assert h.is_global_position_ok and h.is_home_position_ok and h.is_local_position_ok and h.is_armable
         home = tel.home()
@@ -221,9 +223,21 @@ def _drain(gcs):
         pass
 
 
+def _wait_armable(gcs, wall_timeout_s: float = 20.0) -> None:
+    """Until SYS_STATUS says the pre-arm checks pass (the PREARM_CHECK bit's health, as PX4's Commander sets it):
+    PX4 refuses arming before its estimate is ready."""
+    t_end = time.monotonic() + wall_timeout_s
+    while time.monotonic() < t_end:
+        m = gcs.recv_match(type="SYS_STATUS", blocking=True, timeout=0.2)
+        if m is not None and m.onboard_control_sensors_health & mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK:
+            return
+    raise AssertionError("the pre-arm checks never passed")
+
+
 def _arm_takeoff(srv, gcs, alt_m=5.0):
     hb = _heartbeat_mode(gcs)
     assert (hb.autopilot, hb.type, hb.base_mode, hb.custom_mode, hb.system_status) == (12, 2, 29, 50593792, 3)
+    _wait_armable(gcs)
     assert _cmd(gcs, 400, 1, 0, 0, 0, 0, 0, 0).result == 0
     assert _cmd(gcs, 22, 0, 0, 0, 0, 0, 0, HOME[2] + alt_m).result == 0
     wait_until(lambda: srv.autopilot.mode == "AUTO.LOITER" and not srv.autopilot.landed, 30, "hold after takeoff")
@@ -453,8 +467,13 @@ def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
     with mavsdk_autopilot(port) as system:
         tel, act, mis, par = Telemetry(system), Action(system), MissionRaw(system), Param(system)
         wait_until(tel.health_all_ok, 20, "health_all_ok")
+        # PX4 refuses arming until its estimate is ready (sitl.autopilot.arming): MAVSDK says when
+        wait_until(lambda: tel.health().is_armable, 20, "is_armable")
         par.set_param_float("RTL_RETURN_ALT", 15.0)
         par.set_param_int("COM_OBL_RC_ACT", 5)
+        # no cone (rtl.cpp computeReturnAltitude): the climb to RTL_RETURN_ALT wherever RTL starts; with the
+        # default 45 deg it starts within RTL_MIN_DIST (10 m) of home here and would keep its 12 m
+        par.set_param_int("RTL_CONE_ANG", 0)
         assert abs(par.get_param_float("RTL_RETURN_ALT") - 15.0) < 1e-6
         assert par.get_param_int("COM_OBL_RC_ACT") == 5 and ap.p("COM_OBL_RC_ACT") == 5
         items = [  # as in px4_sih_mavsdk_session (3.32 s)
@@ -478,7 +497,9 @@ def test_mavsdk_recorded_mission_from_ground_with_rtl(px4_sitl):
         assert math.hypot(p.north_m, p.east_m) < PX4_WANDER_M and p.down_m > -1.0  # the estimate, landed
         assert ap.mode == "AUTO.RTL"
         track = srv.truth_log.as_arrays()["pos_ned_m"]
-        assert track[:, 0].max() > 10.0  # flew to the waypoint 11 m north
+        # flew to the waypoint 11.1 m north: PX4 accepts it within NAV_ACC_RAD (2 m) of its estimate and goes on
+        # (PositionSmoothing brakes into RTL from there); the truth is the estimate's 0.5 m away at most here
+        assert track[:, 0].max() > 11.1 - 2.0 - 0.5
         assert -track[:, 2].max() > -0.5 and -track[:, 2].min() > 14.5  # RTL climbed to RTL_RETURN_ALT (15 m)
 
 
@@ -503,6 +524,7 @@ def test_px4_command_results_as_commander_gives_them(px4_sitl):
     assert _cmd(gcs, 176, 129, 4, 0, 0, 0, 0, 0).result == 1  # AUTO + sub 0 = Mission: no mission to switch to
     assert _cmd(gcs, 176, 129, 4, 9, 0, 0, 0, 0).result == 1
     assert "Unsupported auto mode" in texts()
+    _wait_armable(gcs)
     assert _cmd(gcs, 400, 0.6, 0, 0, 0, 0, 0, 0).result == 0 and ap.armed  # lroundf(0.6) = 1: arm
     assert _cmd(gcs, 400, 0.4, 0, 0, 0, 0, 0, 0).result == 0 and not ap.armed
     _arm_takeoff(srv, gcs, alt_m=6.0)

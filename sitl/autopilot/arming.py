@@ -19,6 +19,15 @@ from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 
 
+#: vehicle time (s) from which the PX4 flavour's estimate is ready and it arms. Real PX4 SIH (v1.16, fresh boots,
+#: arming asked every 0.5 s): TEMPORARILY_REJECTED up to 3.29 s, accepted from 3.80 s at speed-up 5 (4.04-4.15 s at
+#: speed-up 1); its home came at 2.2 s, its global position at 2.7 s
+PX4_ESTIMATE_READY_S = 3.8
+#: what PX4's Commander::arm says when the health and arming checks refuse (``canArm`` false: here
+#: modeCheck.cpp's "No valid global position estimate", check_modes_global_pos, until EKF2 has a global position)
+PX4_ARMING_DENIED = "Arming denied: Resolve system health failures first"
+
+
 class Arming(AutopilotState):
     """Arm state of `sitl.autopilot.core.Autopilot` (the simulator's ``armed``, ``landed``, the times on the ground)."""
 
@@ -63,7 +72,18 @@ class Arming(AutopilotState):
                 before_text=lambda: self._ack(cmd, MAV_RESULT_ACCEPTED),
             )
 
+    @property
+    def px4_armable(self) -> bool:
+        """The PX4 flavour's estimate is ready (``cfg.px4_estimate_ready_s``): it arms, and SYS_STATUS says its pre-arm
+        checks pass (MAVSDK's ``health().is_armable``)."""
+        return self.t_s >= self.cfg.px4_estimate_ready_s
+
     def _arming_refusal(self) -> str | None:
+        if self.px4 and not self.px4_armable:
+            # Commander::arm: ``_health_and_arming_checks.canArm`` false until the estimator's position is valid;
+            # mavlink_log_critical("Arming denied: Resolve system health failures first\t") and TRANSITION_DENIED,
+            # which the command answers MAV_RESULT_TEMPORARILY_REJECTED
+            return PX4_ARMING_DENIED
         if not self.origin_set:
             # ArduCopter until its EKF origin: in every mode (real: with "Accels inconsistent" and others early on)
             return "Arm: AHRS: waiting for home"

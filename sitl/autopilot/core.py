@@ -29,7 +29,7 @@ import numpy as np
 
 from mavshared.frames import LocalTangentPlane
 from sitl.autopilot.ardupilot.boot import ArduCopterBoot
-from sitl.autopilot.arming import Arming
+from sitl.autopilot.arming import PX4_ESTIMATE_READY_S, Arming
 from sitl.autopilot.camera import CAMERA_COMPONENT_ID, AutopilotCamera
 from sitl.autopilot.commands import CommandArgs, Commands
 from sitl.autopilot.external_control import ExternalControl, ExternalTarget
@@ -68,6 +68,9 @@ class AutopilotConfig:
     system_id: int = 1
     component_id: int = 1
     ekf_ready_delay_s: float = 2.0
+    #: PX4 flavour: arming refused (TEMPORARILY_REJECTED) before this vehicle time, as the real PX4 SIH's estimate
+    #: is not ready before it
+    px4_estimate_ready_s: float = PX4_ESTIMATE_READY_S
     offboard_min_stream_s: float = 0.0
     rates_hz: dict[str, float] | None = None  # overrides of the flavour's default stream rates
     params: dict[str, float] | None = None  # overrides of parameter defaults

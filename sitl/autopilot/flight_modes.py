@@ -194,9 +194,9 @@ class FlightModes(AutopilotState):
             if not self.px4:
                 v = np.array(s.vel_ned_m_s[:2], dtype=float)
                 xy = xy + v * float(np.linalg.norm(v)) / (2.0 * max(0.5, self._acc_m_s2()))
-            self._goal = np.array([xy[0], xy[1], min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())])
+            self._goal = np.array([xy[0], xy[1], self._rtl_climb_z_ned(s.pos_ned_m)])
             if self.px4:
-                self._statustext(f"RTL: climb to {self._rtl_alt_m():.0f} m above home")
+                self._statustext(f"RTL: climb to {self.home_ned_m[2] - self._goal[2]:.0f} m above home")
         elif beh == "mission":
             self._enter_mission()
         elif beh == "external":

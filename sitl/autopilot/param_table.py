@@ -27,6 +27,11 @@ PX4_PARAMS: dict[str, tuple[float, bool]] = {
     "MPC_ACC_UP_MAX": (4.0, False),  # m/s^2
     "MPC_ACC_DOWN_MAX": (3.0, False),  # m/s^2
     "MPC_YAWRAUTO_MAX": (60.0, False),  # deg/s, yaw rate in missions
+    "MPC_JERK_AUTO": (4.0, False),  # m/s^3, jerk of the auto modes' trajectory (PositionSmoothing)
+    "MPC_XY_ERR_MAX": (2.0, False),  # m, horizontal lag at which the auto trajectory's time stops
+    "MPC_XY_TRAJ_P": (0.5, False),  # share of MPC_ACC_HOR in a turn through a waypoint
+    "RTL_CONE_ANG": (45, True),  # deg, half-angle of the cone that lowers RTL's climb near home (0: none)
+    "RTL_MIN_DIST": (10.0, False),  # m, within this of home RTL's climb follows the cone
     "RTL_RETURN_ALT": (30.0, False),  # m above home (rc.mc_defaults; the parameter's own default is 60)
     "NAV_ACC_RAD": (2.0, False),  # m, horizontal acceptance radius (rc.mc_defaults; the parameter's own: 10)
     "NAV_MC_ALT_RAD": (0.8, False),  # m, vertical acceptance radius
@@ -102,6 +107,8 @@ AP_PARAMS: dict[str, tuple[float, bool]] = {
     "ATC_SLEW_YAW": (6000.0, False),  # centideg/s, yaw rate in missions
     "LAND_SPEED": (50.0, False),  # cm/s
     "RTL_ALT": (1500.0, False),  # cm
+    "RTL_CONE_SLOPE": (3.0, False),  # RTL's climb near home: at most distance x slope (below 0.5: none)
+    "RTL_CLIMB_MIN": (0.0, False),  # cm, RTL's least climb
     "DISARM_DELAY": (10, True),  # s, auto-disarm when landed and idle
     "CAM1_TYPE": (0, True),  # camera driver, read at boot: 0 none (SITL default), 1 servo, 5 MAVLink v2
     # geofence (AC_Fence), the real SITL's values (bench/fence_breach.py; copter.parm sets FENCE_RADIUS 150)

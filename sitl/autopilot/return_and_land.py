@@ -18,8 +18,36 @@ PX4_RTL_ESTIMATE_PERIOD_S = 2.0  # navigator: RTL destination / time estimate (m
 class ReturnAndLand(AutopilotState):
     """RTL (``_rtl_phase``) and landing of `sitl.autopilot.core.Autopilot`, on its position reference."""
 
-    def _rtl_alt_m(self) -> float:
-        return self.p("RTL_RETURN_ALT") if self.px4 else self.p("RTL_ALT") / 100.0
+    def _rtl_climb_z_ned(self, pos_ned_m: np.ndarray) -> float:
+        """The NED z RTL climbs to from ``pos_ned_m`` (never down), lowered near its destination as each firmware
+        does. PX4 (navigator rtl.cpp ``computeReturnAltitude``, RTL_CONE_ANG > 0): within NAV_ACC_RAD of the
+        destination 2 x its distance, within RTL_MIN_DIST the cone's height ``dist / tan(RTL_CONE_ANG)``, at least
+        2 x NAV_ACC_RAD, constrained to [the current height, RTL_RETURN_ALT]. ArduCopter (ModeRTL
+        ``compute_return_target``): max(RTL_ALT, RTL_ALT_MIN 2 m, current + RTL_CLIMB_MIN), then with
+        RTL_CONE_SLOPE >= 0.5 at most max(dist x slope, current + RTL_ABS_MIN_CLIMB 2.5 m), never below current."""
+        home_z = float(self.home_ned_m[2])
+        h_now = home_z - float(pos_ned_m[2])
+        dest = self._rtl_destination_ned()
+        dist = math.hypot(float(dest[0] - pos_ned_m[0]), float(dest[1] - pos_ned_m[1]))
+        if self.px4:
+            top = self.p("RTL_RETURN_ALT")
+            cone, acc_rad = self.p("RTL_CONE_ANG"), self.p("NAV_ACC_RAD")
+            if cone <= 0:
+                return home_z - max(h_now, top)
+            if dist <= acc_rad:
+                h = 2.0 * dist
+            else:
+                h = top
+                if dist <= self.p("RTL_MIN_DIST"):
+                    h = min(dist / math.tan(math.radians(min(max(cone, 1.0), 89.0))), h)
+                h = max(h, 2.0 * acc_rad)
+            h = h_now if h < h_now else min(h, top)  # math::constrain(h, current, RTL_RETURN_ALT)
+            return home_z - h
+        h = max(self.p("RTL_ALT") / 100.0, 2.0, h_now + max(0.0, self.p("RTL_CLIMB_MIN") / 100.0))
+        slope = self.p("RTL_CONE_SLOPE")
+        if slope >= 0.5:
+            h = max(h_now, min(h, max(dist * slope, h_now + 2.5)))
+        return home_z - h
 
     def _land_step(self, dt_s: float) -> Setpoint | None:
         if self.landed:

@@ -23,6 +23,7 @@ from sitl.autopilot.mavlink_enums import (
     MAV_RESULT_ACCEPTED,
     MAV_RESULT_FAILED,
     MAV_RESULT_UNSUPPORTED,
+    MAV_SYS_STATUS_PREARM_CHECK,
     MAV_TYPE_QUADROTOR,
 )
 from sitl.autopilot.state import AutopilotState
@@ -89,6 +90,8 @@ class Telemetry(AutopilotState):
     def _msg_sys_status(self):
         if self.px4:
             present, enabled, health = PX4_SENSORS
+            if not self.px4_armable:  # Commander: the pre-arm bit's health is pre_flight_checks_pass
+                health &= ~MAV_SYS_STATUS_PREARM_CHECK
             volt, cur = 16200, -100
         else:
             present, enabled, health = AP_SENSORS_READY if self.ekf_ready else AP_SENSORS_NOT_READY

@@ -112,6 +112,7 @@ class MissionExecutor(MissionCamera, MissionNavigation):
             self.yaw_rate_rad_s = math.radians(float(p["ATC_SLEW_YAW"]) / 100.0)
             self.face_travel = int(p["WP_YAW_BEHAVIOR"]) != 0
         self.cruise_m_s = self.default_cruise_m_s
+        self._init_smoothing(p)
 
         # public progress
         self.finished = False
@@ -316,7 +317,10 @@ class MissionExecutor(MissionCamera, MissionNavigation):
                 yaw_rad=self._yaw_sp,
             )
         if self._leg is not None and not self.finished:
-            p, v, acc, _ = self._leg.sample(t_s)
+            if self.smoother is not None:  # PX4: PositionSmoothing's loop (smoothing.py)
+                p, v, acc = self.smoother.step(dt, self._leg.target_ned_m, pos, self._leg_end_speed_m_s)
+            else:
+                p, v, acc, _ = self._leg.sample(t_s)
             self._sp_pos, self._sp_vel = p, v
         elif self.finished:
             # PX4 loiters at the last waypoint ("Mission finished, loitering"), not where it was accepted

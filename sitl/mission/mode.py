@@ -141,9 +141,7 @@ class MissionMode(AutopilotState):
         self._mission_land = False
         self._rtl_phase = "climb"
         self._start_ref(s)
-        self._goal = np.array(
-            [s.pos_ned_m[0], s.pos_ned_m[1], min(float(s.pos_ned_m[2]), self.home_ned_m[2] - self._rtl_alt_m())]
-        )
+        self._goal = np.array([s.pos_ned_m[0], s.pos_ned_m[1], self._rtl_climb_z_ned(s.pos_ned_m)])
         self._executor = _RtlInAuto(self, self._executor)
 
     def _cmd_mission_start(self, cmd: CommandArgs) -> None:

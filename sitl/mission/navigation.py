@@ -1,9 +1,15 @@
 """How the built-in autopilot flies a mission's navigation items in AUTO: the leg to each item, the speed it passes at,
-when an item is reached (PX4's acceptance radius and NAV_MC_ALT_RAD, ArduPilot's WPNAV_RADIUS), landing."""
+when an item is reached (PX4's acceptance radius and NAV_MC_ALT_RAD, ArduPilot's WPNAV_RADIUS), landing.
+
+The trajectory along the legs is each firmware's (sitl/mission/smoothing.py): PX4 flies them on PositionSmoothing's
+jerk-limited loop (``Px4Smoother``, continuous across items: a leg starts from the trajectory's state, which is still
+closing on the last waypoint while its hold runs), ArduCopter's waypoint legs are AC_WPNav S-curves
+(``scurve_profile``); the take-off climb and the land descent keep their trapezoids."""
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -11,6 +17,7 @@ from mavshared import mission_item as mi
 from mavshared.mission_item import MissionItem
 from sitl.mission.executor_state import MissionExecutorState
 from sitl.mission.legs import Leg, trapezoid_profile
+from sitl.mission.smoothing import Px4Limits, Px4Smoother, px4_max_speed_in_waypoint, scurve_profile
 
 LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
 
@@ -97,9 +104,22 @@ class MissionNavigation(MissionExecutorState):
         elif c in (mi.CMD_NAV_DELAY, mi.CMD_CONDITION_DELAY):
             self._delay_until_s = t_s + max(float(item.param1), 0.0)
 
+    def _init_smoothing(self, p: dict[str, float]) -> None:
+        """The trajectory's jerk and the PX4 loop's limits (MPC_JERK_AUTO, MPC_XY_ERR_MAX, MPC_XY_TRAJ_P;
+        ArduCopter WPNAV_JERK, m/s^3)."""
+        self.smoother: Px4Smoother | None = None
+        self._leg_end_speed_m_s = 0.0
+        if self.flavour == "px4":
+            self.jerk_m_s3 = float(p["MPC_JERK_AUTO"])
+            self.xy_err_max_m = float(p["MPC_XY_ERR_MAX"])
+            self.traj_gain = float(p["MPC_XY_TRAJ_P"])
+        else:
+            self.jerk_m_s3 = float(p["WPNAV_JERK"])
+
     def _pass_speed(self, item: MissionItem, pos: np.ndarray) -> float:
-        """Speed at which to pass a waypoint: 0 if holding or the next navigation item is not a waypoint, else
-        cruise * cos^2(turn angle) (straight on: full speed; 90 deg turn or more: stop)."""
+        """Speed at which to pass a waypoint: 0 if holding or the next navigation item is not a waypoint, else PX4's
+        ``computeMaxSpeedInWaypoint`` at its acceptance radius (smoothing.py); ArduCopter's S-curves end each leg
+        at rest (their corner blending is not modelled)."""
         if math.isfinite(item.param1) and item.param1 > 0:
             return 0.0
         nxt = next((i for i in self.items[item.seq + 1 :] if i.command in NAV_COMMANDS), None)
@@ -111,8 +131,12 @@ class MissionNavigation(MissionExecutorState):
         n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
         if n1 < 1e-6 or n2 < 1e-6:
             return 0.0
-        c = float(np.dot(d1, d2) / (n1 * n2))
-        return self.cruise_m_s * max(c, 0.0) ** 2
+        if self.flavour != "px4":
+            return 0.0
+        alpha = math.acos(max(-1.0, min(1.0, float(np.dot(-d1, d2) / (n1 * n2)))))  # pi: straight on
+        speed = px4_max_speed_in_waypoint(min(alpha, math.pi - 1e-6), self.traj_gain * self.accel_m_s2,
+                                          self._acceptance_radius(item))  # fmt: skip
+        return min(speed, self.cruise_m_s)
 
     def _start_leg(
         self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None, end_speed_m_s: float = 0.0
@@ -125,8 +149,28 @@ class MissionNavigation(MissionExecutorState):
         u = d / length if length > 1e-9 else np.zeros(3)
         v_max = self._line_speed_limit(u, speed_m_s)
         v0 = max(float(np.dot(self._sp_vel, u)), 0.0)
-        prof = trapezoid_profile(length, v0, min(end_speed_m_s, v_max), v_max, self._line_accel_limit(u))
+        self._leg_end_speed_m_s = min(end_speed_m_s, v_max)
+        if self.flavour == "ardupilot" and speed_m_s is None:
+            prof: Any = scurve_profile(length, v_max, self._line_accel_limit(u), self.jerk_m_s3)
+        else:
+            prof = trapezoid_profile(length, v0, self._leg_end_speed_m_s, v_max, self._line_accel_limit(u))
         self._leg = Leg(start, np.asarray(target_ned_m, dtype=float), prof, t_s)
+        if self.flavour == "px4":  # the trajectory goes on from where it is, towards the new target
+            limits = Px4Limits(
+                self.cruise_m_s,
+                self.climb_m_s if speed_m_s is None else float(speed_m_s),
+                self.descent_m_s,
+                self.accel_m_s2,
+                self.accel_up_m_s2,
+                self.accel_down_m_s2,
+                self.jerk_m_s3,
+                self.xy_err_max_m,
+                self.traj_gain,
+            )
+            if self.smoother is None or float(np.linalg.norm(self.smoother.pos - start)) > 0.01:
+                self.smoother = Px4Smoother(limits, start.copy(), self._sp_vel.copy())
+            else:
+                self.smoother.limits = limits
         return self._leg
 
     def _line_accel_limit(self, u: np.ndarray) -> float:

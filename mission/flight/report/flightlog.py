@@ -13,6 +13,7 @@ the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since 
   receipt);
 - ``cur``: MISSION_CURRENT seq; ``reached``: MISSION_ITEM_REACHED seq; ``mode``: a mode change from HEARTBEAT
   (``name``, ``armed``); ``text``: STATUSTEXT; ``ack``: COMMAND_ACK; ``event``: our own actions;
+- ``clk``: the autopilot's time beside the wall time it came at (``w``, s), every 0.25 s of wall time;
 - ``sp``: a setpoint sent (``tau`` trajectory time s, ``seg`` segment name, ``p``/``v``/``a`` NED, ``yaw`` NED rad,
   ``w`` wall send time s for the jitter figures).
 
@@ -35,7 +36,7 @@ from mavshared.errors import MissionError
 #: telemetry and setpoints (tens per second) are flushed at least every FLUSH_PERIOD_S of wall time; everything
 #: else (modes, events, captures, texts) at once. A flush per line costs ~0.1 ms, which the stream cannot spare.
 FLUSH_PERIOD_S = 0.1
-_BULK_KINDS = frozenset({"pos", "att", "gpos", "sp"})
+_BULK_KINDS = frozenset({"pos", "att", "gpos", "sp", "clk"})
 #: latitude/longitude in degrees keep 8 decimals (1 mm); everything else 5 (10 um, 10 urad)
 _LATLON_KEYS = frozenset({"lla", "lat_deg", "lon_deg", "home"})
 

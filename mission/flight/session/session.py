@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import Any
@@ -65,6 +66,7 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         self._images_asked = set()
         self._first_image_index = None
         self._camera_clock_offsets_s = {}
+        self._clk_logged_wall_s = -math.inf
         self.fence_guard = None
         self.fence_refused = None
         self.position_feedback_gain_per_s = 0.0

@@ -46,6 +46,7 @@ class SessionBase:
     _first_image_index: int | None  # the camera's image count before the flight's first capture
     #: component -> [receipt time - camera time_boot_ms] (s) of its images as they came: its clock on ours
     _camera_clock_offsets_s: dict[int, list[float]]
+    _clk_logged_wall_s: float  # wall time of the last ``clk`` record
     fence_guard: FenceGuard | None  # mission/flight/items/fence.py: a setpoint it does not allow is never sent
     fence_refused: str | None  # why the stream was stopped at the fence
     #: client-side position feedback (position_feedback.py), velocity form: K 1/s, 0 = off; its velocity cap m/s

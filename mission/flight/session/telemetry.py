@@ -37,6 +37,9 @@ class LinkLost(MissionError):
 
 #: estimates kept in VehicleState.recent_pos: over a second at PX4's and ArduPilot's 50 Hz LOCAL_POSITION_NED
 RECENT_POSITIONS = 64
+#: a ``clk`` record (the autopilot's time beside the wall time it came at) at most this often: how fast the vehicle's
+#: clock ran as the client saw it, in any mode (a flight without setpoints, AUTO, has no ``sp`` wall times)
+CLOCK_RECORD_PERIOD_S = 0.25
 
 
 @dataclass
@@ -128,6 +131,9 @@ class TelemetryReceiver(SessionBase):
             "ATTITUDE_QUATERNION",
         ):
             self.clock.observe(t_msg_s, wall_s)
+            if wall_s - self._clk_logged_wall_s >= CLOCK_RECORD_PERIOD_S:
+                self._clk_logged_wall_s = wall_s
+                self.log.record("clk", t_msg_s, w=wall_s)
         st, log = self.state, self.log
         if typ == "LOCAL_POSITION_NED":
             st.pos_ned_m = np.array([msg.x, msg.y, msg.z])
