@@ -167,9 +167,7 @@ def test_ardupilot_recorded_mission_skips_home_and_lands():
     cap = Capture()
     # WPNAV_JERK 20 m/s^3: with the default 1 m/s^3 an S-curve (AC_WPNav) needs 46 m to reach 8 m/s and back to
     # rest (jerk pulses of 2.5 s at WPNAV_ACCEL 2.5 m/s^2), more than this 40 m leg; at 20 it cruises from 27 m
-    exe = MissionExecutor(
-        items, *HOME, "ardupilot", cap, cap.mav, params={"WPNAV_SPEED": 800, "WPNAV_JERK": 20.0}
-    )
+    exe = MissionExecutor(items, *HOME, "ardupilot", cap, cap.mav, params={"WPNAV_SPEED": 800, "WPNAV_JERK": 20.0})
     assert exe.current_seq == 1  # seq 0 is home
     trace = fly(exe, 120.0)
     assert exe.finished and exe.wants_land and not exe.wants_rtl

@@ -18,7 +18,6 @@ from sitl.autopilot.mavlink_enums import (
 from sitl.autopilot.state import AutopilotState
 from sitl.link.statustext import SEV_CRITICAL
 
-
 #: vehicle time (s) from which the PX4 flavour's estimate is ready and it arms. Real PX4 SIH (v1.16, fresh boots,
 #: arming asked every 0.5 s): TEMPORARILY_REJECTED up to 3.29 s, accepted from 3.80 s at speed-up 5 (4.04-4.15 s at
 #: speed-up 1); its home came at 2.2 s, its global position at 2.7 s

@@ -1,5 +1,6 @@
-"""Straight legs flown with an acceleration-limited trapezoidal speed profile along the line, as both flight stacks fly
-a mission's navigation items between waypoints (pure)."""
+"""Straight legs: a profile along the line from start to target (pure). The take-off climb and the land approach fly
+an acceleration-limited trapezoid; ArduCopter's waypoint legs an S-curve (sitl/mission/smoothing.py), the PX4
+flavour's waypoints PositionSmoothing's loop there."""
 
 from __future__ import annotations
 
