@@ -4,7 +4,7 @@
                                   [--fidelity autopilot] [--no-real] [--repeats N]
     python bench/sitl_fidelity.py --mode auto [--autopilots px4,ardupilot]
                                   [--configs configs/portal_crane.yaml,configs/sts_crane.yaml] [--speed 5]
-                                  [--no-real] [--repeats N] [--sides builtin,real]
+                                  [--no-real] [--repeats N] [--builtin-repeats N] [--sides builtin,real]
 
 Plans: ``crane`` (configs/portal_crane.yaml, the whole inspection), ``short`` (its viewpoints L9 and R9 only: the
 CI test's plan), ``fig8_V`` (two laps of a 12 x 6 m figure-eight
@@ -22,7 +22,8 @@ crew's file exported and uploaded, ``mission fly --mode auto``), per firmware, b
 duration, path deviation from the mission's lines (max, RMS), the distance from the lines the plan checked, closest
 approach, their built-in / real ratios and whether they are within the issue's targets (duration [0.9, 1.1],
 deviation max and RMS [0.67, 1.5]). A flight whose clock did not keep 90 % of the speed-up in every second (a
-machine that starved it) is flown again, up to three times per side (tests/steadyclock.py's rule).
+machine that starved it) is flown again, up to three times (tests/steadyclock.py's rule); the built-in's AUTO flights
+are kept whatever their clock did (its figures do not depend on it: ``_fly_auto_side``), their clock rate reported.
 """
 
 from __future__ import annotations
@@ -98,9 +99,13 @@ def _fly_side(repeats: int, fly) -> dict:
     return side
 
 
-def _fly_auto_side(fly, plan, repeats: int, speed: float) -> dict:
+def _fly_auto_side(fly, plan, repeats: int, speed: float, require_steady: bool = True) -> dict:
     """``repeats`` flights that kept their speed-up (``fly(k)`` for k = 0, 1, ...), up to MAX_UNSTEADY more for
-    those that did not: the medians, each flight's figures and the ones set aside."""
+    those that did not: the medians, each flight's figures and the ones set aside. ``require_steady`` False (the
+    built-in): every flight that flew is kept, its clock rate reported. The built-in steps its vehicle on simulated
+    time and nothing in its AUTO loop waits on the client, so a starved built-in flight flies the same mission: the
+    PX4 flavour's seed 0 gave 267.9 s at worst clock rates 0.40, 1.36 and 2.99 (of 5), seed 3 247.9 s at 2.88 and
+    4.59."""
     from harness.fidelity_auto import auto_figures, median_figures, steady
 
     kept, unsteady, failed = [], [], []
@@ -111,7 +116,7 @@ def _fly_auto_side(fly, plan, repeats: int, speed: float) -> dict:
         entry = {"exit": flight["exit"], "error": flight["error"], "wall_s": round(time.perf_counter() - t0, 1)}
         if fig is None:
             failed.append(entry | {"stage": flight.get("stage")})
-        elif steady(fig, speed):
+        elif steady(fig, speed) or not require_steady:
             kept.append(fig | entry)
         else:
             unsteady.append(fig | entry)
@@ -140,8 +145,9 @@ def main_auto(args) -> int:
                         plan_dir, flavour, args.speed, work / f"{name}-{flavour}-builtin-{k}.jsonl", seed=k
                     ),
                     plan,
-                    args.repeats,
+                    args.builtin_repeats or args.repeats,
                     args.speed,
+                    require_steady=False,
                 )
             why = None if args.no_real else unavailable_reason(flavour)
             if "real" not in sides or args.no_real or why:
@@ -167,6 +173,7 @@ def main() -> int:
     ap.add_argument("--mode", default="offboard", choices=("offboard", "auto"))
     ap.add_argument("--configs", default="configs/portal_crane.yaml,configs/sts_crane.yaml", help="--mode auto")
     ap.add_argument("--sides", default="builtin,real", help="--mode auto: the sides to fly")
+    ap.add_argument("--builtin-repeats", type=int, help="--mode auto: built-in flights (seeds), default --repeats")
     ap.add_argument("--autopilots", default="px4,ardupilot")
     ap.add_argument("--plans", default="crane,fig8_2,fig8_3")
     ap.add_argument("--speed", type=float, default=5.0)
