@@ -120,6 +120,15 @@ class _Gcs:
                 return m
         return None
 
+    def wait_armable(self, timeout_s: float = 20.0) -> None:
+        """Until SYS_STATUS's pre-arm bit says healthy: PX4 refuses arming before its estimate is ready."""
+        t_end = time.monotonic() + timeout_s
+        while time.monotonic() < t_end:
+            m = self.conn.recv_match(type="SYS_STATUS", blocking=True, timeout=0.2)
+            if m is not None and m.onboard_control_sensors_health & mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK:
+                return
+        raise AssertionError("the pre-arm checks never passed")
+
     def cmd(self, command: int, *p: float, component: int = 1):
         """Send, and re-send (confirmation counting up, as a GCS does) until its COMMAND_ACK; None after 3."""
         p = list(p) + [0.0] * (7 - len(p))
@@ -187,6 +196,7 @@ def test_non_finite_offboard_setpoints_are_unset_not_flown(px4):
     its controller holds (the true altitude differs from it by PX4's estimate error, 0.6 m seen)."""
     srv, gcs = px4
     assert gcs.cmd(22, 0, 0, 0, math.nan, math.nan, math.nan, math.nan).result == 0
+    gcs.wait_armable()
     assert gcs.cmd(400, 1).result == 0
     _wait(lambda: -srv.sim.estimate().pos_ned_m[2] > 2.0, 30, "takeoff")
     hold = [float(v) for v in srv.sim.estimate().pos_ned_m]
@@ -324,6 +334,7 @@ def test_param_set_out_of_range_is_refused(px4):
     assert param_set(b"MPC_YAW_MODE", -3.4e38) == 0.0
     assert param_set(b"MPC_TKO_SPEED", 2.0) == pytest.approx(2.0)
     assert gcs.cmd(22, 0, 0, 0, math.nan, math.nan, math.nan, math.nan).result == 0
+    gcs.wait_armable()
     assert gcs.cmd(400, 1).result == 0
     _wait(lambda: -srv.sim.state.pos_ned_m[2] > 1.0 or not srv.running, 30, "takeoff")
     assert srv.running, srv.error
