@@ -294,6 +294,8 @@ def sitl_rtf(seconds: float = 60.0) -> dict:
     srv.wait_ready()
     gcs = mavlink2.MAVLink(None, srcSystem=245, srcComponent=190)
     addr = srv.local_address
+    while not srv.autopilot.px4_armable:  # PX4 refuses arming before its estimate is ready (3.8 s of its clock)
+        time.sleep(0.01)
     rx.sendto(gcs.command_long_encode(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0).pack(gcs), ("127.0.0.1", addr[1]))
     rx.sendto(gcs.command_long_encode(1, 1, 22, 0, 0, 0, 0, 0, 0, 0, 20.0).pack(gcs), ("127.0.0.1", addr[1]))
     t_wall0, t_sim0, n0, sent0 = time.perf_counter(), srv.sim_time_s, counts["datagrams"], srv.endpoint.packets_out
