@@ -115,3 +115,24 @@ def test_ardupilot_leg_is_a_jerk_limited_s_curve_of_the_time_optimal_length():
     short = [r for r in _of(trace, 4) if _hspeed(r[3]) > 1e-6]
     v_peak = (5.0 * math.sqrt(AP_JERK) / 2.0) ** (2.0 / 3.0)
     assert abs(max(_hspeed(v) for *_, v, _ in short) - v_peak) <= 0.05
+
+
+def test_ardupilot_rounds_a_corner_without_a_hold_within_wpnav_radius():
+    """At a waypoint without a hold followed by another (AC_WPNav fast waypoint), SCurve starts the next leg before
+    the corner and sums both: the target passes within WPNAV_RADIUS (2 m) of the corner without stopping there."""
+    items = [
+        nav(0, 16, alt=0.0),  # home slot
+        nav(1, 22, alt=10.0),
+        do(2, 178, p1=1.0, p2=SPEED, p3=-1.0),
+        nav(3, 16, n=30.0, alt=10.0, p1=0.0),
+        nav(4, 16, n=30.0, e=20.0, alt=10.0, p1=1.0),
+    ]
+    cap = Capture()
+    exe = MissionExecutor(items, *HOME, "ardupilot", cap, cap.mav)
+    trace = _fly_setpoints(exe, 120.0)
+    assert exe.finished and 3 in exe.reached_seqs
+    corner = np.array([30.0, 0.0])
+    near = [(float(np.linalg.norm(corner - p[:2])), _hspeed(v)) for _, _, p, v, _ in trace if 5 < p[0] and p[1] < 15]
+    d_min = min(d for d, _ in near)
+    assert 0.05 < d_min <= 2.0, d_min  # rounded, within WPNAV_RADIUS
+    assert min(v for d, v in near if d < 5.0) > 0.3  # never stopped at the corner

@@ -321,6 +321,17 @@ class MissionExecutor(MissionCamera, MissionNavigation):
                 p, v, acc = self.smoother.step(dt, self._leg.target_ned_m, pos, self._leg_end_speed_m_s)
             else:
                 p, v, acc, _ = self._leg.sample(t_s)
+                # ArduCopter rounding a corner: the next leg summed in from its start, or the leg before until it ends
+                other = self._ap_next if self._ap_next is not None and t_s >= self._ap_next.t0_s else self._blend
+                if other is not None:
+                    po, vo, ao, done = other.sample(t_s)
+                    p, v, acc = (
+                        p + po - (other.start_ned_m if other is self._ap_next else other.target_ned_m),
+                        v + vo,
+                        acc + ao,
+                    )
+                    if done and other is self._blend:
+                        self._blend = None
             self._sp_pos, self._sp_vel = p, v
         elif self.finished:
             # PX4 loiters at the last waypoint ("Mission finished, loitering"), not where it was accepted

@@ -6,8 +6,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sitl.mission.smoothing import SCurveProfile
 
 
 @dataclass(frozen=True)
@@ -88,7 +92,7 @@ class Leg:
 
     start_ned_m: np.ndarray
     target_ned_m: np.ndarray
-    profile: TrapezoidProfile
+    profile: TrapezoidProfile | SCurveProfile
     t0_s: float
 
     @property

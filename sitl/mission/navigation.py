@@ -17,7 +17,13 @@ from mavshared import mission_item as mi
 from mavshared.mission_item import MissionItem
 from sitl.mission.executor_state import MissionExecutorState
 from sitl.mission.legs import Leg, trapezoid_profile
-from sitl.mission.smoothing import Px4Limits, Px4Smoother, px4_max_speed_in_waypoint, scurve_profile
+from sitl.mission.smoothing import (
+    Px4Limits,
+    Px4Smoother,
+    SCurveProfile,
+    px4_max_speed_in_waypoint,
+    scurve_profile,
+)
 
 LAND_ALT_FAST_M = 10.0  # PX4 MPC_LAND_ALT1 / ArduCopter LAND_ALT_LOW (1000 cm): land speed only below this
 
@@ -62,6 +68,10 @@ NAV_COMMANDS = frozenset(
 class MissionNavigation(MissionExecutorState):
     """MissionExecutor's navigation: its state is the executor's attributes."""
 
+    _ap_turn_s: float | None  # ArduCopter: when a waypoint it rounds is reached
+    _ap_next: Leg | None  # ArduCopter: the next leg, started before the corner
+    _blend: Leg | None  # ArduCopter: the leg before, still finishing while the next one runs
+
     def _start_nav(self, item: MissionItem, t_s: float, pos: np.ndarray) -> None:
         assert self._sp_pos is not None  # update() sets it before an item starts
         self._nav_started = True
@@ -85,6 +95,8 @@ class MissionNavigation(MissionExecutorState):
             if self.flavour == "ardupilot":  # Copter stores the hold in the uint16 cmd.p1: whole seconds
                 self._hold_s = float(int(self._hold_s))
             self._start_leg(self.item_ned_m(item, pos), t_s, end_speed_m_s=self._pass_speed(item, pos))
+            if self.flavour == "ardupilot":
+                self._ap_turn_s = self._ap_turn_time(item)
             # PX4 flies the waypoint's yaw (param4, NaN = yaw mode); ArduCopter ignores it (not stored) but a
             # CONDITION_YAW placed before this waypoint holds its heading during this leg.
             yaw = item.param4
@@ -109,6 +121,7 @@ class MissionNavigation(MissionExecutorState):
         ArduCopter WPNAV_JERK, m/s^3)."""
         self.smoother: Px4Smoother | None = None
         self._leg_end_speed_m_s = 0.0
+        self._ap_turn_s = self._ap_next = self._blend = None
         if self.flavour == "px4":
             self.jerk_m_s3 = float(p["MPC_JERK_AUTO"])
             self.xy_err_max_m = float(p["MPC_XY_ERR_MAX"])
@@ -119,7 +132,7 @@ class MissionNavigation(MissionExecutorState):
     def _pass_speed(self, item: MissionItem, pos: np.ndarray) -> float:
         """Speed at which to pass a waypoint: 0 if holding or the next navigation item is not a waypoint, else PX4's
         ``computeMaxSpeedInWaypoint`` at its acceptance radius (smoothing.py); ArduCopter's S-curves end each leg
-        at rest (their corner blending is not modelled)."""
+        at rest, the next one summed in at a corner (``_ap_turn_time``)."""
         if math.isfinite(item.param1) and item.param1 > 0:
             return 0.0
         nxt = next((i for i in self.items[item.seq + 1 :] if i.command in NAV_COMMANDS), None)
@@ -138,11 +151,49 @@ class MissionNavigation(MissionExecutorState):
                                           self._acceptance_radius(item))  # fmt: skip
         return min(speed, self.cruise_m_s)
 
+    def _ap_turn_time(self, item: MissionItem) -> float | None:
+        """When ArduCopter's S-curve to a waypoint without a hold, followed by another waypoint, hands over to the
+        next leg (SCurve::advance_target_along_track, fast waypoint): the next leg starts when this one has its
+        deceleration left, or the next one's acceleration if shorter, and both are summed from then on (the corner is
+        rounded), provided the target is then within WPNAV_RADIUS of the corner halfway through that overlap
+        (else later, with a shorter overlap); the waypoint is reached halfway (``s_finished``: the next leg's elapsed
+        time is this one's remaining). Sets ``_ap_next``; returns the time it is reached, None where it stops."""
+        leg = self._leg
+        if leg is None or self._hold_s > 0 or not isinstance(leg.profile, SCurveProfile):
+            return None
+        nxt = next((i for i in self.items[item.seq + 1 :] if i.command in NAV_COMMANDS), None)
+        if nxt is None or nxt.command != mi.CMD_NAV_WAYPOINT:
+            return None
+        d2 = self.item_ned_m(nxt, leg.target_ned_m) - leg.target_ned_m
+        length2 = float(np.linalg.norm(d2))
+        if length2 < 1e-6 or leg.profile.length_m < 1e-6:
+            return None
+        u2 = d2 / length2
+        prof2 = scurve_profile(length2, self._line_speed_limit(u2, None), self._line_accel_limit(u2), self.jerk_m_s3)
+        p1, end1 = leg.profile, leg.profile.duration_s
+        overlap = min(p1.accel_phase_s, prof2.accel_phase_s)
+        while overlap > 0.02:
+            offset = (
+                -leg.direction * (p1.length_m - p1.sample(end1 - overlap / 2)[0]) + u2 * prof2.sample(overlap / 2)[0]
+            )
+            if float(np.linalg.norm(offset)) < self.acc_rad_m:
+                t_turn = leg.t0_s + end1 - overlap
+                self._ap_next = Leg(leg.target_ned_m.copy(), leg.target_ned_m + d2, prof2, t_turn)
+                return t_turn + overlap / 2
+            overlap -= 0.05
+        return None
+
     def _start_leg(
         self, target_ned_m: np.ndarray, t_s: float, speed_m_s: float | None = None, end_speed_m_s: float = 0.0
     ) -> Leg:
         """Start (and return) the leg from the setpoint to ``target_ned_m``."""
         assert self._sp_pos is not None  # update() sets it before an item starts
+        # ArduCopter after a corner it rounds: the leg started there, the leg before summed in until it ends
+        nxt, self._ap_next, self._ap_turn_s = self._ap_next, None, None
+        if nxt is not None and self._blend is not None and np.allclose(nxt.target_ned_m, target_ned_m, atol=1e-6):
+            self._leg = nxt
+            return nxt
+        self._blend = None
         start = self._sp_pos.copy()
         d = target_ned_m - start
         length = float(np.linalg.norm(d))
@@ -236,6 +287,8 @@ class MissionNavigation(MissionExecutorState):
             else:
                 radius = self._acceptance_radius(item)
                 reached = self._within(leg.target_ned_m, pos, radius) and (self.flavour == "px4" or leg_done)
+                if self._ap_turn_s is not None and t_s >= self._ap_turn_s:  # ArduCopter rounding the corner
+                    reached, self._blend = True, leg
             if not reached:
                 return False
             self._reached_t_s = t_s

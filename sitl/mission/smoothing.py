@@ -19,7 +19,8 @@ from rest to rest along the line, its jerk WPNAV_JERK (``calc_scurve_jerk_and_sn
 rate limits x g)), its acceleration WPNAV_ACCEL / WPNAV_ACCEL_Z and speed WPNAV_SPEED (or the mission's) /
 WPNAV_SPEED_UP / DN along the line (``SCurve::set_kinematic_limits``). ``scurve_profile`` is that profile with
 constant-jerk pulses; SCurve's raised-cosine jerk (snap-limited, jerk rise time pi Jm / 2 Sm, 0.3 s at the
-defaults) is not modelled.
+defaults) is not modelled. At a waypoint without a hold the next leg's curve is summed in before the corner
+(sitl/mission/navigation.py ``_ap_turn_time``).
 """
 
 from __future__ import annotations
