@@ -8,7 +8,8 @@ executor flown on the quadrotor simulator (as tests/test_sitl_mission_exec.py), 
   (sqrt(MPC_XY_TRAJ_P MPC_ACC_HOR R tan(45 deg)), R the item's acceptance radius), not zero.
 - ArduCopter (AC_WPNav S-curves, SCurve.cpp): the leg's speed within WPNAV_SPEED / the mission's, its acceleration
   within WPNAV_ACCEL, its jerk within WPNAV_JERK (1 m/s^3), and the leg takes the time-optimal rest-to-rest time
-  under those three limits (a trapezoid, WPNAV_JERK unbounded, would be 2.2 s faster on this leg).
+  under those three limits (a trapezoid, WPNAV_JERK unbounded, would be 2.2 s faster on this leg); at a waypoint
+  without a hold it rounds the corner within WPNAV_RADIUS and does not stop (SCurve's fast waypoint).
 The bounds are the sources' formulas written out here, not the model's functions.
 """
 
