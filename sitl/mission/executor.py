@@ -112,6 +112,7 @@ class MissionExecutor(MissionCamera, MissionNavigation):
             self.yaw_rate_rad_s = math.radians(float(p["ATC_SLEW_YAW"]) / 100.0)
             self.face_travel = int(p["WP_YAW_BEHAVIOR"]) != 0
         self.cruise_m_s = self.default_cruise_m_s
+        self._init_smoothing(p)
 
         # public progress
         self.finished = False
@@ -316,7 +317,21 @@ class MissionExecutor(MissionCamera, MissionNavigation):
                 yaw_rad=self._yaw_sp,
             )
         if self._leg is not None and not self.finished:
-            p, v, acc, _ = self._leg.sample(t_s)
+            if self.smoother is not None:  # PX4: PositionSmoothing's loop (smoothing.py)
+                p, v, acc = self.smoother.step(dt, self._leg.target_ned_m, pos, self._leg_end_speed_m_s)
+            else:
+                p, v, acc, _ = self._leg.sample(t_s)
+                # ArduCopter rounding a corner: the next leg summed in from its start, or the leg before until it ends
+                other = self._ap_next if self._ap_next is not None and t_s >= self._ap_next.t0_s else self._blend
+                if other is not None:
+                    po, vo, ao, done = other.sample(t_s)
+                    p, v, acc = (
+                        p + po - (other.start_ned_m if other is self._ap_next else other.target_ned_m),
+                        v + vo,
+                        acc + ao,
+                    )
+                    if done and other is self._blend:
+                        self._blend = None
             self._sp_pos, self._sp_vel = p, v
         elif self.finished:
             # PX4 loiters at the last waypoint ("Mission finished, loitering"), not where it was accepted

@@ -1,12 +1,17 @@
-"""Straight legs flown with an acceleration-limited trapezoidal speed profile along the line, as both flight stacks fly
-a mission's navigation items between waypoints (pure)."""
+"""Straight legs: a profile along the line from start to target (pure). The take-off climb and the land approach fly
+an acceleration-limited trapezoid; ArduCopter's waypoint legs an S-curve (sitl/mission/smoothing.py), the PX4
+flavour's waypoints PositionSmoothing's loop there."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from sitl.mission.smoothing import SCurveProfile
 
 
 @dataclass(frozen=True)
@@ -87,7 +92,7 @@ class Leg:
 
     start_ned_m: np.ndarray
     target_ned_m: np.ndarray
-    profile: TrapezoidProfile
+    profile: TrapezoidProfile | SCurveProfile
     t0_s: float
 
     @property
