@@ -31,7 +31,6 @@ import math
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 from pymavlink import mavwp
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -48,13 +47,11 @@ from realutil import (
     start_camera,
 )
 
+from harness.fidelity_auto import off_checked_lines
 from harness.real_sitl import RealAutopilot, wait_heartbeat
-from mavshared.geometry import point_to_polyline_distance
 from mavshared.mission_item import MISSION_TYPE_FENCE, MISSION_TYPE_MISSION, MISSION_TYPE_RALLY, MissionItem
-from mission.flight.report.flight_report import mission_frame_positions
-from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.connect import connect
-from mission.flight.stream.setpoints import home_enu_of, takeoff_ground_lla
+from mission.flight.stream.setpoints import takeoff_ground_lla
 from mission.flight.transfer.download import download
 from mission.flight.transfer.readback import compare
 from mission.flight.transfer.verified_upload import without_home_slot
@@ -178,18 +175,10 @@ def as_items(msgs: list, flavour: str) -> list[MissionItem]:
 
 
 def off_checked_lines_m(log_path, plan) -> float:
-    """The airborne track's farthest distance (m) from the straight lines build_mission checks (home, the climb,
-    the start, every corrected leg), in the frame the mission's items are flown in: what the firmware made of
-    the lines between our waypoints (measured, not asserted: PX4 v1.16 leaves them, issue #23)."""
-    log = FlightLog.load(log_path)
-    meta = log.meta
-    home = home_enu_of(meta["mission_home"], plan)
-    _, track = mission_frame_positions(log, plan, home, meta.get("altitude_anchor_amsl_m"))
-    start = plan.start_enu_m
-    lines = [home, np.array([home[0], home[1], start[2]]), start]
-    lines += [p for leg in plan.corrected_legs for p in leg[1:]]
-    airborne = track[track[:, 2] > home[2] + 0.5]
-    return float(point_to_polyline_distance(airborne, np.array(lines)).max())
+    """The airborne track's farthest distance (m) from the straight lines build_mission checks, in the frame the
+    mission's items are flown in (harness/fidelity_auto.py ``off_checked_lines``): what the firmware made of the
+    lines between our waypoints (measured, not asserted: PX4 v1.16 leaves them, issue #23)."""
+    return off_checked_lines(log_path, plan)[0]
 
 
 def export(plan_dir, out, fmt: str, flavour: str) -> None:

@@ -162,8 +162,9 @@ class CraneScene:
         out = np.array(nearer_than_m, dtype=float)
         for k in np.sort(solids):
             part = self.surfaces[k - self.num_primitives]
-            gap = np.maximum(np.maximum(part.lower_enu_m - p, p - part.upper_enu_m), 0.0)
-            near = np.flatnonzero(np.linalg.norm(gap, axis=1) < out)  # the box is a lower bound outside it
+            near = np.flatnonzero(
+                box_gap_m(part.lower_enu_m, part.upper_enu_m, p) < out
+            )  # the box is a lower bound outside it
             if len(near):
                 out[near] = np.minimum(out[near], part.distance_m(p[near]))
         return out
@@ -184,6 +185,16 @@ class CraneScene:
         d = self.per_solid_distance(np.asarray(point_enu_m)[None])[0]
         i = int(np.argmin(d))
         return self.names[i], float(d[i])
+
+
+def box_gap_m(
+    lower_enu_m: NDArray[np.float64], upper_enu_m: NDArray[np.float64], points_enu_m: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distance (M,) from each point to the axis-aligned box, 0 inside: outside it, a lower bound of the distance to
+    anything the box holds."""
+    gap = np.maximum(np.maximum(lower_enu_m - points_enu_m, points_enu_m - upper_enu_m), 0.0)
+    result: NDArray[np.float64] = np.linalg.norm(gap, axis=1)
+    return result
 
 
 def solids_near(scene: CraneScene, points_enu_m: NDArray[np.float64], distance_m: float) -> NDArray[np.intp]:
@@ -255,7 +266,7 @@ def segment_minima(
         if everything
         else [scene.surfaces[k - scene.num_primitives] for k in sel[sel >= scene.num_primitives]]
     ):
-        gap = np.linalg.norm(np.maximum(np.maximum(part.lower_enu_m - p, p - part.upper_enu_m), 0.0), axis=1)
+        gap = box_gap_m(part.lower_enu_m, part.upper_enu_m, p)
         # outside the part's box, the distance to the box bounds the part's from below (inside it, nothing does)
         box_lower = np.where(gap > 0.0, gap, -np.inf)
         near = gap < upper

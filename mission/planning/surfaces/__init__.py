@@ -4,11 +4,12 @@ its bounds and its 1-Lipschitz distance in ENU metres, as the scene's boxes and 
 from __future__ import annotations
 
 from functools import lru_cache
+from pathlib import Path
 
 from mission.config import MeshSolid, PointCloudSolid
 from mission.crane_frame import crane_to_enu
 from mission.planning.surfaces.mesh_distance import MeshPart, TriangleMesh
-from mission.planning.surfaces.mesh_io import mesh_parts
+from mission.planning.surfaces.mesh_io import file_version_ns, mesh_parts
 from mission.planning.surfaces.point_cloud import ScanPart, scan_points
 
 SurfacePart = MeshPart | ScanPart
@@ -36,13 +37,8 @@ def _placed(solid: MeshSolid | PointCloudSolid, heading_deg: float, version: int
 
 def surface_parts(solid: MeshSolid | PointCloudSolid, heading_deg: float) -> tuple[SurfacePart, ...]:
     """The solid's parts in ENU (their search trees built once per file version and heading)."""
-    from pathlib import Path
-
-    try:
-        version = Path(solid.file).stat().st_mtime_ns
-    except OSError:
-        version = -1  # the loader names the file and the cause
-    return _placed(solid, heading_deg, version)
+    what = "mesh" if isinstance(solid, MeshSolid) else "scan"
+    return _placed(solid, heading_deg, file_version_ns(Path(solid.file), what))
 
 
 @lru_cache(maxsize=8)

@@ -136,7 +136,6 @@ def load_mesh(solid: MeshSolid, mtime_ns: int) -> tuple[LoadedPart, ...]:
     """The solid's parts in the crane frame (``mtime_ns`` keys the cache to the file's version)."""
     path = Path(solid.file)
     matrix = placement_matrix(solid.scale, solid.transform)
-    single = None
     parts = []
     for part_name, geometry in _read_parts(path):
         what = f"{path.name} part '{part_name}'"
@@ -148,20 +147,23 @@ def load_mesh(solid: MeshSolid, mtime_ns: int) -> tuple[LoadedPart, ...]:
         parts.append(
             LoadedPart(part_name, np.asarray(mesh.vertices), np.asarray(mesh.faces, np.int64), closed, tuple(repairs))
         )
-        single = part_name
     if not parts:
         raise ConfigError(f"{path}: no triangles in the file (a scan? use kind: point_cloud)")
-    if len(parts) == 1 and single is not None:
+    if len(parts) == 1:
         only = parts[0]
         return (LoadedPart(solid.name, only.vertices_m, only.faces, only.closed, only.repairs),)
     return tuple(LoadedPart(f"{solid.name}/{p.name}", p.vertices_m, p.faces, p.closed, p.repairs) for p in parts)
 
 
+def file_version_ns(path: Path, what: str) -> int:
+    """The file's modification time, which keys the caches of what is read from it; a file that cannot be read is
+    ``ConfigError`` ("cannot read the <what>")."""
+    try:
+        return path.stat().st_mtime_ns
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+
+
 def mesh_parts(solid: MeshSolid) -> tuple[LoadedPart, ...]:
     """The solid's parts, read once per file version."""
-    path = Path(solid.file)
-    try:
-        mtime_ns = path.stat().st_mtime_ns
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the mesh ({exc.strerror or exc})") from None
-    return load_mesh(solid, mtime_ns)
+    return load_mesh(solid, file_version_ns(Path(solid.file), "mesh"))

@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from mavshared.errors import ConfigError
 from mission.config import PointCloudSolid
 from mission.planning.surfaces.kdtree import query_workers
-from mission.planning.surfaces.mesh_io import apply_matrix, check_extent, placement_matrix
+from mission.planning.surfaces.mesh_io import apply_matrix, check_extent, file_version_ns, placement_matrix
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,9 +91,4 @@ def load_scan(solid: PointCloudSolid, mtime_ns: int) -> NDArray[np.float64]:
 
 def scan_points(solid: PointCloudSolid) -> NDArray[np.float64]:
     """The scan's points in the crane frame, read once per file version."""
-    path = Path(solid.file)
-    try:
-        mtime_ns = path.stat().st_mtime_ns
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the scan ({exc.strerror or exc})") from None
-    return load_scan(solid, mtime_ns)
+    return load_scan(solid, file_version_ns(Path(solid.file), "scan"))
