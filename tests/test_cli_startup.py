@@ -32,3 +32,19 @@ def test_help_loads_nothing_heavy(argv):
     loaded = out.stdout.split()
     assert "mission.cli" in loaded  # the probe ran this checkout's CLI
     assert [m for m in loaded if m.partition(".")[0] in HEAVY or m.startswith(HEAVY)] == []
+
+
+def test_a_crane_of_primitives_plans_without_the_mesh_libraries(tmp_path):
+    """trimesh and libigl (about half a second to import) load with the first mesh or scan solid only."""
+    out = subprocess.run(
+        [sys.executable, "-c", _PROBE, "plan", str(ROOT / "configs" / "portal_crane.yaml"), "--out", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    loaded = out.stdout.split()
+    assert (tmp_path / "plan.json").is_file()  # the probe planned
+    assert "mission.planning.pipeline" in loaded
+    assert [m for m in loaded if m.partition(".")[0] in ("trimesh", "igl", "laspy", "networkx")] == []

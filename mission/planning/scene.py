@@ -8,13 +8,17 @@ if every sample of a curve, spaced at most ``h`` apart, is at distance >= m + h/
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mission.config import BoxSolid, CraneConfig, CylinderSolid, MeshSolid, PointCloudSolid
 from mission.crane_frame import crane_to_enu_rotation
-from mission.planning.surfaces import SurfacePart, surface_parts, surface_union
+from mission.planning.surfaces import surface_parts, surface_union
+
+if TYPE_CHECKING:
+    from mission.planning.surfaces import SurfacePart
 
 #: points per block of ``signed_distance``: its (block, 3, solids) temporaries stay in the CPU's cache (65,536 ran
 #: 1.5-3 times slower on a plan's 20,000 trajectory samples)

@@ -16,7 +16,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from mavshared.errors import ConfigError
 from mission.planning.scene import CraneScene
-from mission.planning.surfaces import MeshPart
 
 
 @dataclass(frozen=True)
@@ -125,6 +124,8 @@ def build_voxel_map(
         if not all(len(s) for s in sel):
             continue
         if k >= scene.num_primitives:  # a mesh part or a scan: queried near its surface only
+            from mission.planning.surfaces import MeshPart  # with the mesh libraries: only a crane with surfaces
+
             part = scene.surfaces[k - scene.num_primitives]
             # a part fine enough for surface samples: their bounds where they decide (``blocked_cells``)
             fine = isinstance(part, MeshPart) and part.mesh.sample_spacing_m() is not None

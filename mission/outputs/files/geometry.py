@@ -10,7 +10,6 @@ from mission.flight.items.build import MissionSet
 from mission.flight.stream.setpoints import takeoff_ground_enu_m
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
-from mission.planning.surfaces import MeshPart
 
 
 def solid_point_sets_enu_m(scene: CraneScene, ring: int = 16) -> list[np.ndarray]:
@@ -27,6 +26,8 @@ def solid_point_sets_enu_m(scene: CraneScene, ring: int = 16) -> list[np.ndarray
         v = np.cross(a, u)
         circle = r * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
         sets.append(np.vstack([p0 + circle, p0 + a * length + circle]))
+    from mission.planning.surfaces import MeshPart  # with the mesh libraries, only for a crane that has surfaces
+
     for part in scene.surfaces:  # a mesh part's vertices, a scan's points: their hull holds the part
         sets.append(part.vertices_enu_m if isinstance(part, MeshPart) else part.points_enu_m)
     return sets
