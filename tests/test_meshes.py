@@ -280,3 +280,107 @@ def test_voxel_blocks_of_a_fine_mesh_from_its_cheap_bounds_are_the_cell_by_cell_
     lower, upper = union.distance_bounds_m(grid)
     d = exact(grid)
     assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()
+
+
+def _refined_parts(max_edge_m: float) -> list[MeshPart]:
+    """A box and a 63-sided tube, their flat sides split into many triangles (the slivers of a fine CAD export)."""
+    box = trimesh.creation.box(extents=[6.0, 2.0, 3.0])
+    tube = trimesh.creation.cylinder(radius=0.4, segment=[[-4.0, 2.5, -1.0], [5.0, 2.5, 2.0]], sections=63)
+    parts = []
+    for name, mesh in (("box", box), ("tube", tube)):
+        v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max_edge_m, max_iter=30)
+        parts.append(MeshPart.build(name, np.asarray(v), np.asarray(f), True))
+    return parts
+
+
+def test_planar_proxy_bounds_the_exact_distance_and_decides_as_it_does():
+    """A fine box and tube (flat sides of many triangles): each part's planar proxy has its few flat sides'
+    triangles; its bounds hold against the exact signed distance (the upper everywhere, the lower outside), the voxel
+    cells decided with them are the cell-by-cell ones, and the line checks' minima are the exact ones."""
+    from mission.planning.scene import CraneScene, segment_minima
+
+    parts = _refined_parts(0.3)
+    for part in parts:
+        proxy = part.mesh.proxy()
+        assert proxy is not None and len(proxy.faces) <= 0.05 * len(part.faces)
+        assert proxy.slack_m <= 1e-6
+    union = TriangleMesh.union([p.mesh for p in parts])
+    assert len(union.faces) >= 20_000 and union.proxy() is not None
+
+    def exact(q):
+        return np.minimum(parts[0].distance_m(q), parts[1].distance_m(q))
+
+    origin, shape = np.array([-7.0, -5.0, -5.0]), (31, 25, 23)
+    axes = [origin[i] + 0.5 * np.arange(shape[i]) for i in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    rng = np.random.default_rng(3)
+    probe = np.vstack([grid, rng.uniform([-7, -5, -5], [8, 7, 6], (5000, 3))])
+    d = exact(probe)
+    lower, upper = union.distance_bounds_m(probe)
+    assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()
+    assert np.abs(upper - np.abs(d)).max() <= 1e-6  # the proxy is the same surface: the bounds are tight
+    expected = (exact(grid) < 2.43).reshape(shape)
+    for part in parts:  # as the voxel map takes them: each part alone
+        got = blocked_cells(part.distance_m, origin, 0.5, shape, 2.43, bounds_m=part.mesh.distance_bounds_m)
+        assert np.array_equal(got, (part.distance_m(grid) < 2.43).reshape(shape))
+    got = blocked_cells(exact, origin, 0.5, shape, 2.43, bounds_m=union.distance_bounds_m)
+    assert np.array_equal(got, expected)
+    # straight lines past the parts, sampled 5 cm apart: per line the exact least distance over its samples
+    scene = CraneScene(
+        ("box", "tube"),
+        *[np.zeros((0, 3))] * 3,
+        *[np.zeros((0, 3))] * 2,
+        np.zeros(0),
+        np.zeros(0),
+        surfaces=tuple(parts),
+    )
+    a, b = rng.uniform([-8, -6, -6], [9, 8, 7], (200, 3)), rng.uniform([-8, -6, -6], [9, 8, 7], (200, 3))
+    n = 60
+    s = np.repeat(np.linspace(0.0, 1.0, n)[None], len(a), axis=0).reshape(-1)
+    seg = np.repeat(np.arange(len(a)), n)
+    pts = a[seg] + s[:, None] * (b - a)[seg]
+    d_pts = exact(pts)
+    want = np.full(len(a), np.inf)
+    np.minimum.at(want, seg, d_pts)
+    got_min = segment_minima(scene, pts, seg, len(a))
+    outside = want > 0
+    assert outside.sum() >= 50
+    assert np.allclose(got_min[outside], want[outside], atol=1e-9)
+
+
+def test_fine_mesh_plans_as_its_full_evaluation(tmp_path, monkeypatch):
+    """The STS crane's mesh refined to some 60,000 triangles plans, with its planar proxy's bounds deciding where
+    they can, what it plans with every distance evaluated exactly (no proxy, no surface samples): the same A* path,
+    corrected corners, corridor boxes and viewpoints, and the same minimum clearance."""
+    from harness.crane_meshes import refined_scene
+    from mission.planning.surfaces import clear_caches, mesh_distance
+
+    config = load_config(STS)
+    refined_scene(config, 60_000).export(tmp_path / "fine.glb")
+    mesh_config = load_config(_config_with(tmp_path, STS, [{"kind": "mesh", "name": "sts", "file": "fine.glb"}]))
+    clear_caches()
+    fast = plan_mission(mesh_config)
+    parts = CraneScene.from_config(mesh_config).surfaces
+    assert sum(len(p.faces) for p in parts) >= 50_000
+    assert any(p.mesh.proxy() is not None for p in parts)
+    monkeypatch.setattr(mesh_distance, "MIN_PROXY_FACES", 10**9)
+    monkeypatch.setattr(mesh_distance, "MIN_SAMPLED_FACES", 10**9)
+    clear_caches()
+    full = plan_mission(mesh_config)
+    assert not any(p.mesh.has_cheap_bounds() for p in CraneScene.from_config(mesh_config).surfaces)
+    clear_caches()
+    assert [v.name for v in fast.viewpoints] == [v.name for v in full.viewpoints]
+    np.testing.assert_allclose(
+        [v.position_enu_m for v in fast.viewpoints], [v.position_enu_m for v in full.viewpoints], atol=1e-9
+    )
+    for a, b in zip(fast.legs, full.legs, strict=True):
+        np.testing.assert_allclose(a.pruned_enu_m, b.pruned_enu_m, atol=1e-9)
+    for a, b in zip(fast.corrected_legs, full.corrected_legs, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    for boxes_a, boxes_b in zip(fast.corridors, full.corridors, strict=True):
+        assert len(boxes_a) == len(boxes_b)
+        for a, b in zip(boxes_a, boxes_b):
+            np.testing.assert_allclose(a.center_enu_m, b.center_enu_m, atol=1e-9)
+            np.testing.assert_allclose(a.half_extent_m, b.half_extent_m, atol=1e-9)
+    assert fast.after_metrics.min_clearance_m == pytest.approx(full.after_metrics.min_clearance_m, abs=1e-9)
+    assert fast.after_metrics.margin_respected and fast.corridor_contained

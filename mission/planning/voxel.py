@@ -126,8 +126,8 @@ def build_voxel_map(
             continue
         if k >= scene.num_primitives:  # a mesh part or a scan: queried near its surface only
             part = scene.surfaces[k - scene.num_primitives]
-            # a part fine enough for surface samples: their bounds where they decide (``blocked_cells``)
-            fine = isinstance(part, MeshPart) and part.mesh.sample_spacing_m() is not None
+            # a part with cheap bounds (a planar proxy, surface samples): they decide where they can (``blocked_cells``)
+            fine = isinstance(part, MeshPart) and part.mesh.has_cheap_bounds()
             bounds = part.mesh.distance_bounds_m if isinstance(part, MeshPart) and fine else None
             sub_origin = np.array([axes[i][sel[i][0]] for i in range(3)])
             shape = tuple(len(s) for s in sel)
@@ -151,9 +151,10 @@ def blocked_cells(
     """Cells (shape) whose centre is closer than ``inflation_m`` to a surface, from a 1-Lipschitz distance
     evaluated coarse to fine: a block of cells whose centre is at distance d, with every cell centre within r of it,
     is all free when d - r >= inflation and all blocked when d + r < inflation; other blocks split in eight down to
-    single cells. A block whose centre is farther than r from the surface lies outside it, and so do its children:
-    for them ``bounds_m`` (lower, upper; the lower one valid outside) decides where it can, the exact distance
-    only where it cannot. The result is the cell-by-cell one. For mesh parts and scans, whose queries cost with
+    single cells. ``bounds_m`` (lower, upper: the upper one valid everywhere, the lower one outside) decides where
+    it can, the exact distance only where it cannot: the upper bound a block all blocked anywhere, the lower one a
+    block all free once it is known to lie outside (its centre, or its parent's, farther than the radius from the
+    surface). The result is the cell-by-cell one. For mesh parts and scans, whose queries cost with
     the triangles or points near them: queried near the surface only. Boxes and cylinders take ``_closer_than``'s
     one lattice level, whose vectorised evaluation costs less than this bookkeeping (STS crane: 0.09 s against
     0.20 s, the same map)."""
@@ -166,8 +167,9 @@ def blocked_cells(
         centre = origin_enu_m + (lo + (size - 1) / 2) * voxel_m
         radius = np.linalg.norm(size - 1, axis=1) * voxel_m / 2
         lower, upper = np.full(len(lo), -np.inf), np.full(len(lo), np.inf)
-        if bounds_m is not None and outside.any():
-            lower[outside], upper[outside] = bounds_m(centre[outside])
+        if bounds_m is not None:
+            cheap_lower, upper = bounds_m(centre)
+            lower[outside] = cheap_lower[outside]
         # exact where the bounds cannot decide: the block neither all blocked nor all free by them
         undecided = ~((upper + radius < inflation_m) | (lower - radius >= inflation_m))
         unsure = undecided & (~outside | (size.max(axis=1) == 1) | (bounds_m is None))

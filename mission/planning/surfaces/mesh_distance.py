@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from mission.planning.surfaces.kdtree import query_workers
+from mission.planning.surfaces.planar_proxy import MAX_PROXY_SHARE, PlanarProxy, planar_proxy
 
 #: a barycentric coordinate below this (relative) puts the closest point on an edge or a vertex
 _FEATURE_EPS = 1e-9
@@ -24,6 +25,8 @@ _FEATURE_EPS = 1e-9
 SAMPLE_SPACING_M = 0.25
 MIN_SAMPLED_FACES = 20_000
 MAX_SAMPLE_SPLIT = 16
+#: the least triangles for which a planar proxy (``planar_proxy``) is tried
+MIN_PROXY_FACES = 500
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,12 +50,16 @@ class TriangleMesh:
 
     @property
     def lower_enu_m(self) -> NDArray[np.float64]:
-        lo: NDArray[np.float64] = self.vertices_enu_m.min(axis=0)
+        if "_lower" not in self.__dict__:
+            object.__setattr__(self, "_lower", self.vertices_enu_m.min(axis=0))
+        lo: NDArray[np.float64] = self.__dict__["_lower"]
         return lo
 
     @property
     def upper_enu_m(self) -> NDArray[np.float64]:
-        hi: NDArray[np.float64] = self.vertices_enu_m.max(axis=0)
+        if "_upper" not in self.__dict__:
+            object.__setattr__(self, "_upper", self.vertices_enu_m.max(axis=0))
+        hi: NDArray[np.float64] = self.__dict__["_upper"]
         return hi
 
     @classmethod
@@ -71,7 +78,7 @@ class TriangleMesh:
         """All parts in one tree: one closest-point query per point, whatever the number of parts."""
         v_off = np.cumsum([0] + [len(m.vertices_enu_m) for m in meshes])
         e_off = np.cumsum([0] + [len(m.edge_normals) for m in meshes])
-        return cls(
+        union = cls(
             np.vstack([m.vertices_enu_m for m in meshes]),
             np.vstack([m.faces + o for m, o in zip(meshes, v_off)]),
             np.concatenate([m.face_closed for m in meshes]),
@@ -80,14 +87,21 @@ class TriangleMesh:
             np.vstack([m.edge_normals for m in meshes]),
             np.vstack([m.edge_of_corner + o for m, o in zip(meshes, e_off)]),
         )
+        object.__setattr__(union, "_parts", tuple(meshes))
+        return union
 
     def distance_bounds_m(self, points_enu_m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(lower, upper) bounds (M,) of ``distance_m``. A mesh of many small triangles (``sample_spacing_m``): from
+        """(lower, upper) bounds (M,) of ``distance_m``; the upper one holds everywhere, the lower one outside the part
+        (inside, the distance is negative). A mesh whose flat regions are many triangles (``proxy``): the unsigned
+        distance to the proxy, plus or less its slack. Else a mesh of many small triangles (``sample_spacing_m``): from
         the nearest of points spread over the surface, none of it farther than the spacing from one (a k-d tree
-        query, a fraction of the exact one, whose tree search grows with the triangles near the point); the upper
-        bound holds everywhere, the lower one outside the part (inside, the distance is negative). Another mesh: the
-        exact distance, which costs it less than the samples would."""
+        query, a fraction of the exact one, whose tree search grows with the triangles near the point). Another mesh:
+        the exact distance, which costs it less than the samples would."""
         q = np.asarray(points_enu_m, dtype=np.float64).reshape(-1, 3)
+        proxy = self.proxy()
+        if proxy is not None:
+            to_proxy = proxy.unsigned_distance_m(q)
+            return to_proxy - proxy.slack_m, to_proxy + proxy.slack_m
         spacing = self.sample_spacing_m()
         if spacing is None:
             d = self.distance_m(q)
@@ -95,6 +109,24 @@ class TriangleMesh:
         near, _ = self._samples().query(q, workers=query_workers(len(q)))
         upper = np.asarray(near, dtype=np.float64)
         return upper - spacing, upper
+
+    def has_cheap_bounds(self) -> bool:
+        """Whether ``distance_bounds_m`` costs less than ``distance_m`` (a proxy or surface samples)."""
+        return self.proxy() is not None or self.sample_spacing_m() is not None
+
+    def proxy(self) -> PlanarProxy | None:
+        """The planar proxy (``planar_proxy``) of a mesh of at least ``MIN_PROXY_FACES`` triangles where it pays; a
+        union's from its parts' (a part without one in it as its own triangles)."""
+        if "_proxy" not in self.__dict__:
+            proxy: PlanarProxy | None = None
+            if len(self.faces) >= MIN_PROXY_FACES:
+                if "_parts" in self.__dict__:
+                    proxy = _joined_proxy(self.__dict__["_parts"], len(self.faces))
+                else:
+                    proxy = planar_proxy(self.vertices_enu_m, self.faces, self.face_normals)
+            object.__setattr__(self, "_proxy", proxy)
+        result: PlanarProxy | None = self.__dict__["_proxy"]
+        return result
 
     def sample_spacing_m(self) -> float | None:
         """The spacing of the surface samples, or None where the exact query is cheaper: under ``MIN_SAMPLED_FACES``
@@ -179,6 +211,19 @@ class TriangleMesh:
             corner = np.argmax(bary[vertex], axis=1)
             normal[vertex] = self.vertex_normals[self.faces[face[vertex], corner]]
         return normal
+
+
+def _joined_proxy(parts: tuple[TriangleMesh, ...], faces: int) -> PlanarProxy | None:
+    """The parts' proxies (or their own triangles) as one, where it pays."""
+    pieces = [m.proxy() or PlanarProxy(m.vertices_enu_m, m.faces, 0.0) for m in parts]
+    if sum(len(p.faces) for p in pieces) > MAX_PROXY_SHARE * faces:
+        return None
+    offsets = np.cumsum([0] + [len(p.vertices_enu_m) for p in pieces])
+    return PlanarProxy(
+        np.ascontiguousarray(np.vstack([p.vertices_enu_m for p in pieces])),
+        np.ascontiguousarray(np.vstack([p.faces + o for p, o in zip(pieces, offsets)])),
+        max(p.slack_m for p in pieces),
+    )
 
 
 @dataclass(frozen=True, eq=False)
