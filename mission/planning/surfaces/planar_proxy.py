@@ -2,11 +2,11 @@
 
 A fine export splits each flat face of the steel (a plate, a box side, one side strip of a tessellated tube) into many
 triangles, and a closest-point query near such a surface visits a number of them that grows with the query's
-distance over the triangles' size. The proxy keeps each *planar facet* (an edge-connected set of at least
-``MIN_FACET_FACES`` triangles in one plane, within ``PLANE_TOLERANCE_M``) that is a disc filling its convex hull as
-the fan of that hull's corners, and every other triangle as it is. Each triangle of the mesh lies within the plane
-tolerance of the proxy (its facet's vertices project into their hull), and each point of a hull within the plane
-tolerance plus the hull's unfilled share (the hull's area less the facet's, at most a rounding's) of the facet, so:
+distance over the triangles' size. The proxy keeps each *planar facet* (edge-connected triangles whose normals agree
+within ``JOIN_ANGLE_RAD``, at least ``MIN_FACET_FACES`` of them) that is a flat disc with a convex outline as the
+fan of that outline's corners, and every other triangle as it is. The facet's vertices lie within ``off_plane`` of
+its plane and its outline within ``off_edge`` of the edges between the corners kept, so the facet and its fan are
+within their sum (the facet's slack) of each other, and so the mesh and the proxy within ``slack_m``, the largest:
 
     |d_mesh(p)| >= |d_proxy(p)| - slack_m   and   |d_mesh(p)| <= |d_proxy(p)| + slack_m
 
