@@ -151,10 +151,11 @@ def blocked_cells(
     """Cells (shape) whose centre is closer than ``inflation_m`` to a surface, from a 1-Lipschitz distance
     evaluated coarse to fine: a block of cells whose centre is at distance d, with every cell centre within r of it,
     is all free when d - r >= inflation and all blocked when d + r < inflation; other blocks split in eight down to
-    single cells. ``bounds_m`` (lower, upper: the upper one valid everywhere, the lower one outside) decides where
-    it can, the exact distance only where it cannot: the upper bound a block all blocked anywhere, the lower one a
-    block all free once it is known to lie outside (its centre, or its parent's, farther than the radius from the
-    surface). The result is the cell-by-cell one. For mesh parts and scans, whose queries cost with
+    single cells. ``bounds_m`` (lower, upper: the upper one valid everywhere, the lower one a bound of the distance
+    outside and of its magnitude everywhere) decides where it can, the exact distance only where it cannot: the
+    upper bound a block all blocked anywhere, the lower one a block all free once it is known to lie outside. A
+    block is known to lie on one side when no surface comes within a ball about its centre that holds its cells and
+    a point whose side is known (an ancestor's centre evaluated exactly), then a block inside is all blocked. The result is the cell-by-cell one. For mesh parts and scans, whose queries cost with
     the triangles or points near them: queried near the surface only. Boxes and cylinders take ``_closer_than``'s
     one lattice level, whose vectorised evaluation costs less than this bookkeeping (STS crane: 0.09 s against
     0.20 s, the same map)."""
@@ -163,35 +164,44 @@ def blocked_cells(
     lo = np.stack(np.meshgrid(*[np.arange(0, n, block_cells) for n in shape], indexing="ij"), -1).reshape(-1, 3)
     size = np.minimum(block_cells, dims - lo)
     outside = np.zeros(len(lo), dtype=bool)
+    # a point whose side of the surface is known (its exact distance's sign: 1 outside, -1 inside, 0 none yet)
+    anchor, anchor_side = np.zeros((len(lo), 3)), np.zeros(len(lo))
     while len(lo):
         centre = origin_enu_m + (lo + (size - 1) / 2) * voxel_m
         radius = np.linalg.norm(size - 1, axis=1) * voxel_m / 2
         lower, upper = np.full(len(lo), -np.inf), np.full(len(lo), np.inf)
         if bounds_m is not None:
             cheap_lower, upper = bounds_m(centre)
+            # no surface within a ball about the centre that holds every cell and the anchor: all on the anchor's side
+            reach = np.maximum(radius, np.linalg.norm(centre - anchor, axis=1))
+            same_side = (anchor_side != 0) & (cheap_lower > reach)
+            outside |= same_side & (anchor_side > 0)
+            inside = same_side & (anchor_side < 0)
+            upper[inside] = np.minimum(upper[inside], -cheap_lower[inside])
             lower[outside] = cheap_lower[outside]
         # exact where the bounds cannot decide: the block neither all blocked nor all free by them
         undecided = ~((upper + radius < inflation_m) | (lower - radius >= inflation_m))
         unsure = undecided & (~outside | (size.max(axis=1) == 1) | (bounds_m is None))
         if unsure.any():
             lower[unsure] = upper[unsure] = distance_m(centre[unsure])
+            anchor[unsure], anchor_side[unsure] = centre[unsure], np.sign(lower[unsure])
         full = upper + radius < inflation_m
         for a, n in zip(lo[full], size[full]):
             blocked[a[0] : a[0] + n[0], a[1] : a[1] + n[1], a[2] : a[2] + n[2]] = True
         split = (lower - radius < inflation_m) & ~full & (size.max(axis=1) > 1)
         # no surface within a block whose centre is farther than its radius from it: all of it outside
         child_outside = (outside | (lower > radius))[split]
-        lo, size = lo[split], size[split]
+        lo, size, anchor, anchor_side = lo[split], size[split], anchor[split], anchor_side[split]
         # halve every dimension longer than one cell: up to eight children per block
         first = (size + 1) // 2
-        children_lo, children_size, children_outside = [], [], []
+        children: list[list[NDArray[np.float64]]] = [[], [], [], [], []]
         for corner in np.ndindex(2, 2, 2):
             c = np.array(corner)
             child_size = np.where(c == 0, np.where(size > 1, first, size), size - first)
             keep = (child_size > 0).all(axis=1)
-            children_lo.append((lo + c * first)[keep])
-            children_size.append(child_size[keep])
-            children_outside.append(child_outside[keep])
-        lo, size = np.concatenate(children_lo), np.concatenate(children_size)
-        outside = np.concatenate(children_outside)
+            for kept, value in zip(children, (lo + c * first, child_size, child_outside, anchor, anchor_side)):
+                kept.append(value[keep])
+        lo, size = np.concatenate(children[0]), np.concatenate(children[1])
+        outside = np.concatenate(children[2])
+        anchor, anchor_side = np.concatenate(children[3]), np.concatenate(children[4])
     return blocked
