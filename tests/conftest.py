@@ -38,6 +38,7 @@ SLOW: tuple[str, ...] = (
     "test_meshes.py::test_sts_from_its_mesh_plans_the_same_viewpoints_and_clearance",
     "test_meshes.py::test_mesh_parts_keep_their_names",
     "test_meshes.py::test_fine_mesh_plans_as_its_full_evaluation",
+    "test_meshes.py::test_report_views_draw_a_mesh_as_its_triangles",
     "test_camera_check.py::test_a_vehicle_with_its_camera_driver_says_how_it_takes_the_images",
     "test_camera_check.py::test_a_vehicle_without_a_camera_is_refused_before_it_arms[ardupilot-auto-True-None-CAM1_TYPE]",
     "test_camera_check.py::test_no_camera_flies_without_asking_for_images_or_judging_them",

@@ -384,3 +384,50 @@ def test_fine_mesh_plans_as_its_full_evaluation(tmp_path, monkeypatch):
             np.testing.assert_allclose(a.half_extent_m, b.half_extent_m, atol=1e-9)
     assert fast.after_metrics.min_clearance_m == pytest.approx(full.after_metrics.min_clearance_m, abs=1e-9)
     assert fast.after_metrics.margin_respected and fast.corridor_contained
+
+
+def test_report_views_draw_a_mesh_as_its_triangles(tmp_path):
+    """The STS crane as one mesh part (its 30 solids in one body, far from convex): the report's plan and side
+    views draw its triangles, whose union is the crane's own projection (the primitives' on a 1 m grid, but for the
+    cells its outline crosses), where the part's convex outline would cover more than twice that."""
+    from mission.crane_frame import crane_to_enu_rotation
+    from mission.outputs.report_figures import _hull, _solid_outlines
+
+    config = load_config(STS)
+    trimesh.util.concatenate(list(primitive_meshes(config).values())).export(tmp_path / "body.stl")
+    mesh_config = load_config(_config_with(tmp_path, STS, [{"kind": "mesh", "name": "sts", "file": "body.stl"}]))
+    scene, truth = CraneScene.from_config(mesh_config), CraneScene.from_config(config)
+    assert len(scene.surfaces) == 1
+
+    def cross(a, b):
+        return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+    lo, hi = truth.bounds_enu_m()
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    boom = crane_to_enu_rotation(config.site.heading_deg)[:, 0]
+    for axes in (np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.vstack([boom, [0.0, 0.0, 1.0]])):
+        outlines, meshes = _solid_outlines(scene, axes)
+        assert outlines == [] and len(meshes) == 1
+        tri, flat, depth_axis = meshes[0], corners @ axes.T, np.cross(axes[0], axes[1])
+        grid = np.stack(
+            np.meshgrid(*[np.arange(a - 1, b + 1, 1.0) for a, b in zip(flat.min(0), flat.max(0))], indexing="ij"), -1
+        ).reshape(-1, 2)
+        drawn = np.zeros(len(grid), dtype=bool)  # inside a triangle: all wound alike, three edge functions >= 0
+        for chunk in np.array_split(np.arange(len(tri)), max(1, len(tri) // 100)):
+            t = tri[chunk]
+            e = [cross(t[None, :, (i + 1) % 3] - t[None, :, i], grid[:, None] - t[None, :, i]) for i in range(3)]
+            drawn |= ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)).any(axis=1)
+        # the truth, from the line along the view through each grid point, sampled 0.5 m apart: a sample inside a
+        # primitive puts the point surely in the projection; none within half the step of one, surely out of it
+        d_lo, d_hi = np.sort(corners @ depth_axis)[[0, -1]]
+        depths = np.arange(d_lo - 0.5, d_hi + 0.5, 0.5)
+        nearest = np.zeros(len(grid))
+        for i in range(0, len(grid), 400):
+            line = (grid[i : i + 400] @ axes)[:, None] + depths[None, :, None] * depth_axis
+            nearest[i : i + 400] = truth.signed_distance(line.reshape(-1, 3)).reshape(len(line), -1).min(axis=1)
+        inside, reach = nearest < 0.0, nearest <= 0.25 + 0.01  # the mesh's prisms hold the cylinders: +0.1 %
+        assert inside.sum() >= 60
+        assert not (drawn & ~reach).any() and (inside & ~drawn).sum() <= 0.005 * inside.sum()
+        hull = _hull(np.asarray(scene.surfaces[0].vertices_enu_m) @ axes.T)
+        in_hull = np.all(cross(np.roll(hull, -1, axis=0)[None] - hull[None], grid[:, None] - hull[None]) >= 0, axis=1)
+        assert in_hull.sum() >= 2 * reach.sum()

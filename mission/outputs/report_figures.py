@@ -19,13 +19,50 @@ from mission.planning.camera import Viewpoint
 from mission.planning.corridor import CorridorBox
 from mission.planning.pipeline import Plan
 from mission.planning.scene import CraneScene
+from mission.planning.surfaces import MeshPart
+
+#: the most mesh triangles a view draws (all parts together, those facing the viewer); past it each part is drawn as
+#: its convex outline
+MAX_DRAWN_TRIANGLES = 6000
 
 
-def _solid_outlines(scene: CraneScene, axes: np.ndarray) -> list[np.ndarray]:
-    """Each solid projected onto the 2 rows of ``axes`` (2, 3) as a convex outline (K, 2)."""
+def _solid_outlines(scene: CraneScene, axes: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """The solids projected onto the 2 rows of ``axes`` (2, 3): (convex outlines (K, 2) of the boxes, cylinders and
+    scans, and of the mesh parts when they have too many triangles to draw; the mesh parts' triangles (T, 3, 2))."""
     from mission.outputs.export import solid_point_sets_enu_m
 
-    return [_hull(pts @ axes.T) for pts in solid_point_sets_enu_m(scene)]
+    sets = solid_point_sets_enu_m(scene)
+    meshes = _mesh_triangles(scene, axes)
+    first_mesh = scene.num_primitives
+    outlines = [
+        _hull(pts @ axes.T)
+        for k, pts in enumerate(sets)
+        if not (meshes and k >= first_mesh and isinstance(scene.surfaces[k - first_mesh], MeshPart))
+    ]
+    return outlines, meshes
+
+
+def _mesh_triangles(scene: CraneScene, axes: np.ndarray) -> list[np.ndarray]:
+    """Per mesh part, the triangles (T, 3, 2) whose union is its projection, wound alike: a closed part's facing the
+    viewer (the others lie behind them), an open part's all; a part's planar proxy's where it has one (the same
+    surface, in fewer triangles). Empty when they would be more than ``MAX_DRAWN_TRIANGLES``."""
+    toward_viewer = np.cross(axes[0], axes[1])
+    drawn = []
+    for part in scene.surfaces:
+        if not isinstance(part, MeshPart):
+            continue
+        proxy = part.mesh.proxy()
+        v, f = (proxy.vertices_enu_m, proxy.faces) if proxy is not None else (part.vertices_enu_m, part.faces)
+        tri3 = v[f]
+        normal = np.cross(tri3[:, 1] - tri3[:, 0], tri3[:, 2] - tri3[:, 0])
+        # the cosine of the angle to the viewer; a triangle seen edge-on (rounding's cosine) covers nothing
+        facing = (normal @ toward_viewer) / np.maximum(np.linalg.norm(normal, axis=1), np.finfo(float).tiny)
+        tri = tri3 @ axes.T
+        tri = np.where((facing < 0)[:, None, None], tri[:, ::-1], tri)  # an open part's back faces turned round
+        drawn.append(tri[facing > 1e-9] if part.closed else tri[np.abs(facing) > 1e-9])
+    if sum(len(t) for t in drawn) > MAX_DRAWN_TRIANGLES:
+        return []
+    return drawn
 
 
 def _hull(q: np.ndarray) -> np.ndarray:
@@ -72,7 +109,7 @@ def _view(
     t = np.linspace(0.0, plan.after.duration_s, 3000)
     after = plan.after.evaluate(t) @ axes.T
     before = plan.before.evaluate(np.linspace(0.0, plan.before.duration_s, 3000)) @ axes.T
-    outlines = _solid_outlines(scene, axes)
+    outlines, meshes = _solid_outlines(scene, axes)
     fence = None
     if fence_enu is not None:
         f3 = np.column_stack([fence_enu[:, :2], np.zeros(len(fence_enu))])
@@ -80,6 +117,7 @@ def _view(
     home = (plan.start_enu_m - np.array([0.0, 0.0, plan.config.route.takeoff_altitude_m])) @ axes.T
     allpts = np.vstack(
         outlines
+        + [t.reshape(-1, 2) for t in meshes]
         + [after, before, home[None]]
         + [f.pos_enu_m @ axes.T for f in flights]
         + ([fence] if fence is not None else [])
@@ -96,6 +134,8 @@ def _view(
         plot.polygon(o[:, 0], o[:, 1], COLORS["corridor"], "none", 0.10, "corridor (safe boxes)" if k == 0 else None)
     for k, o in enumerate(outlines):
         plot.polygon(o[:, 0], o[:, 1], COLORS["crane"], COLORS["crane"], 0.45, "crane" if k == 0 else None)
+    for k, tri in enumerate(meshes):  # a mesh part as itself: its triangles' union, painted once
+        plot.triangles(tri, COLORS["crane"], 0.45, "crane" if k == 0 and not outlines else None)
     for k, vp in enumerate(plan.viewpoints):  # camera frusta: what each image sees, at the working distance
         f = frustum_corners_enu_m(plan, vp) @ axes.T
         o = _hull(f)

@@ -211,6 +211,16 @@ class SvgPlot:
         if label:
             self.legend.append((label, stroke if fill == "none" else fill, "box"))
 
+    def triangles(self, tri: np.ndarray, fill: str, opacity: float = 0.5, label: str | None = None) -> None:
+        """Filled triangles (T, 3, 2) as one SVG path painted once (overlaps not darker); all of them wound alike,
+        so that the nonzero fill rule fills their union."""
+        X, Y = self.px(tri[..., 0].reshape(-1), tri[..., 1].reshape(-1))
+        xy = np.column_stack([X, Y]).reshape(-1, 6)
+        d = "".join(f"M{a:.1f},{b:.1f}L{c:.1f},{e:.1f}L{f:.1f},{g:.1f}Z" for a, b, c, e, f, g in xy)
+        self.parts.append(f'<path fill="{fill}" fill-opacity="{opacity}" stroke="none" fill-rule="nonzero" d="{d}"/>')
+        if label:
+            self.legend.append((label, fill, "box"))
+
     def points(
         self,
         x: ArrayLike,
