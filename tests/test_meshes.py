@@ -431,3 +431,40 @@ def test_report_views_draw_a_mesh_as_its_triangles(tmp_path):
         hull = _hull(np.asarray(scene.surfaces[0].vertices_enu_m) @ axes.T)
         in_hull = np.all(cross(np.roll(hull, -1, axis=0)[None] - hull[None], grid[:, None] - hull[None]) >= 0, axis=1)
         assert in_hull.sum() >= 2 * reach.sum()
+
+
+def test_planar_proxy_keeps_the_facets_it_cannot_replace():
+    """An L-shaped beam (its two end caps flat but not convex) and a flat plate with a square hole (a facet that is no
+    disc), finely split: the caps and the plate stay as their own triangles, the beam's six sides become fans, and
+    the bounds still hold against the exact distance."""
+    outline = np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3]], dtype=float)
+    # the L beam by hand: two caps (fans from the inner corner, which see every edge) and six side quads
+    n = len(outline)
+    v = np.vstack([np.column_stack([outline, np.zeros(n)]), np.column_stack([outline, np.full(n, 5.0)])])
+    cap = [[3, (3 + k) % n, (4 + k) % n] for k in range(1, n - 1)]
+    faces = [[a, c, b] for a, b, c in cap] + [[a + n, b + n, c + n] for a, b, c in cap]
+    for k in range(n):
+        a, b = k, (k + 1) % n
+        faces += [[a, b, b + n], [a, b + n, a + n]]
+    beam = trimesh.Trimesh(v, faces, process=False)
+    assert beam.is_watertight and beam.volume > 0
+    hole = np.array([[-1, -1], [5, -1], [5, 4], [-1, 4], [1.5, 1.5], [3, 1.5], [3, 2.5], [1.5, 2.5]], dtype=float)
+    plate_v = np.column_stack([hole, np.full(8, -2.0)])
+    plate_f = [[0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]]
+    parts = []
+    for name, mv, mf, closed in (("beam", beam.vertices, beam.faces, True), ("plate", plate_v, plate_f, False)):
+        sv, sf = trimesh.remesh.subdivide_to_size(np.asarray(mv, float), np.asarray(mf), max_edge=0.2, max_iter=30)
+        parts.append(MeshPart.build(name, np.asarray(sv), np.asarray(sf), closed))
+    assert min(len(p.faces) for p in parts) >= 1000  # both tried (``MIN_PROXY_FACES``)
+    proxy = parts[0].mesh.proxy()
+    assert proxy is not None
+    cap_faces = sum(1 for t in parts[0].faces if np.ptp(parts[0].vertices_enu_m[t][:, 2]) == 0)
+    assert len(proxy.faces) == cap_faces + 6 * 2  # the caps as they were, each side as two triangles
+    assert parts[1].mesh.proxy() is None  # nothing to replace: the plate keeps all its triangles
+    rng = np.random.default_rng(5)
+    probe = rng.uniform([-3, -3, -4], [7, 6, 8], (20000, 3))
+    for part in parts:
+        d = part.distance_m(probe)
+        lower, upper = part.mesh.distance_bounds_m(probe)
+        assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()
+        assert (lower <= np.abs(d) + 1e-9).all()
