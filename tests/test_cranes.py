@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 import yaml
 
 from mavshared.errors import ConfigError
@@ -260,11 +262,43 @@ def test_bad_dimensions_and_poses_are_one_line_at_the_cli(tmp_path, kind, pose, 
     assert not (tmp_path / "p").exists()  # nothing half-written
 
 
-def test_the_crane_block_and_solids_beside_it_must_agree(tmp_path):
+def test_extra_solids_beside_the_crane_block_are_planned_around_and_kept(tmp_path):
+    """A container stack beside the RTG (an extra box, and a mesh file given relative to the config): the config's
+    solids are the crane's then the extras; the plan keeps clear of the stack and, saved and read back, has the same
+    config; an extra solid named as one of the crane's, or vulnerable points beside the block, are refused in one
+    line."""
     data = yaml.safe_load(CONFIGS["rtg"].read_text())
-    data["solids"] = [{"kind": "box", "name": "x", "center_m": [0, 0, 1], "size_m": [1, 1, 1]}]
-    with pytest.raises(ConfigError, match="not its own: give the crane block or the solids and points, not both"):
-        parse_config(data, "c")
+    own = parse_config(yaml.safe_load(CONFIGS["rtg"].read_text()), "c")
+    # a stack of containers in the way from the take-off point to the gantry's first viewpoint
+    stack = {"kind": "box", "name": "container stack", "center_m": [8.0, 9.0, 3.0], "size_m": [2.4, 2.4, 6.0]}
+    trimesh.creation.box(extents=[1.0, 1.0, 8.0]).export(tmp_path / "mast.stl")
+    mast = {"kind": "mesh", "name": "mast", "file": "mast.stl", "transform": {"translation_m": [0.0, 30.0, 4.0]}}
+    data["solids"] = [stack, mast]
+    (tmp_path / "rtg_yard.yaml").write_text(yaml.safe_dump(data))
+    config = load_config(tmp_path / "rtg_yard.yaml")
+    assert [s.name for s in config.solids] == [s.name for s in own.solids] + ["container stack", "mast"]
+    assert config.vulnerable_points == own.vulnerable_points
+    assert Path(config.solids[-1].file).is_absolute()
+    plan = plan_mission(config)
+    assert plan.after_metrics.margin_respected and plan.corridor_contained
+    stack_only = CraneScene.from_config(config.model_copy(update={"solids": [config.solids[-2]]}))
+    straight = plan.start_enu_m + np.linspace(0.0, 1.0, 500)[:, None] * (
+        plan.viewpoints[0].position_enu_m - plan.start_enu_m
+    )
+    assert stack_only.signed_distance(straight).min() < 0.0  # the direct way goes through the stack
+    t = np.linspace(0.0, plan.after.duration_s, 20000)
+    assert stack_only.signed_distance(plan.after.evaluate(t)).min() >= config.planning.safety_margin_m
+    save_plan(plan, tmp_path / "p")
+    assert load_plan(tmp_path / "p").config == config
+    for bad, message in (
+        ({**data, "solids": [{**stack, "name": own.solids[0].name}]}, f"(solid '{own.solids[0].name}' is the crane's)"),
+        (
+            {**data, "vulnerable_points": [{"name": "x", "part": "p", "position_m": [0, 0, 1], "outward": [1, 0, 0]}]},
+            "not its own",
+        ),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            parse_config(bad, "c")
 
 
 def test_the_plan_keeps_the_pose_and_the_preflight_says_how_to_park(tmp_path):

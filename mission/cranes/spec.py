@@ -1,9 +1,11 @@
 """The config's ``crane`` block: which parametric type, its dimensions and its pose, and its expansion into the
 config's ``solids`` and ``vulnerable_points`` (run by ``mission/config.py`` before it validates).
 
-A config gives either ``crane`` or ``solids`` + ``vulnerable_points``. A plan file records both (the crane it was
-planned for and the solids planned around): read back, the recorded solids and points must be the crane's own
-expansion, so a plan made with other crane geometry is refused rather than flown against the wrong structure.
+A config gives either ``crane`` or ``solids`` + ``vulnerable_points``, or ``crane`` and extra ``solids`` beside it
+(what stands near the crane: a container stack, a light mast, a mesh of the ship), planned around after the crane's
+own and named apart from them. A plan file records the block and every solid planned around, the crane's first:
+read back, they must begin with the crane's own expansion (and the points be its own), so a plan made with other
+crane geometry is refused rather than flown against the wrong structure.
 """
 
 from __future__ import annotations
@@ -45,10 +47,21 @@ def expand_crane(data: Any) -> Any:
             raise ValueError(f"crane.{field_path(loc, block)}: {msg}") from None
         raise ValueError(f"crane.{msg}" if msg.startswith(("pose.", "dimensions")) else f"crane: {msg}") from None
     solids, points = spec.expand()
-    given = {k: data[k] for k in ("solids", "vulnerable_points") if k in data}
-    if given and not (_same(given.get("solids"), solids) and _same(given.get("vulnerable_points"), points)):
-        raise ValueError(
-            f"crane: solids / vulnerable_points given beside a {spec.type} crane are not its own: give the crane "
-            "block or the solids and points, not both"
-        )
-    return {**data, "solids": solids, "vulnerable_points": points}
+    if "vulnerable_points" in data and not _same(data["vulnerable_points"], points):
+        raise ValueError(_NOT_ITS_OWN.format(spec.type))
+    given = data.get("solids") or []
+    if not isinstance(given, list):
+        return {**data, "solids": given, "vulnerable_points": points}  # the config's validation names it
+    recorded = len(given) >= len(solids) and _same(given[: len(solids)], solids)  # a plan file's: the crane's first
+    extra = given[len(solids) :] if recorded else given
+    own = {s["name"] for s in solids}
+    clash = sorted({str(s.get("name")) for s in extra if isinstance(s, dict)} & own)
+    if clash:
+        raise ValueError(_NOT_ITS_OWN.format(spec.type) + f" (solid {clash[0]!r} is the crane's)")
+    return {**data, "solids": [*solids, *extra], "vulnerable_points": points}
+
+
+_NOT_ITS_OWN = (
+    "crane: solids / vulnerable_points given beside a {} crane are not its own: give the crane block (with extra "
+    "solids named apart from its own) or the solids and points, not both"
+)
