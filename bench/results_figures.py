@@ -111,6 +111,23 @@ def plan_mesh(r: dict) -> Rows:
                 f"min clearance {c['min_clearance_m']:.3f} m)",
             )
         )
+    refined = r["mesh_refined"]
+    if refined.get("proxy_triangles"):
+        rows.append(
+            (
+                "refined mesh's planar proxy: triangles, slack",
+                f"{refined['proxy_triangles']:,}, {refined['proxy_slack_m'] * 1e6:.1f} micrometres",
+            )
+        )
+    if "against" in r:
+        a = r["against"]
+        rows.append(
+            (
+                f"refined mesh against {a['checkout']}, interleaved: best wall, CPU ratio",
+                f"{a['this_wall_s']:.2f} s / {a['wall_s']:.2f} s = {a['ratio_best_wall']:.3f}, CPU {a['ratio_best_cpu']:.3f}"
+                f" (viewpoints within {a['viewpoint_offset_max_m']:.3f} m)",
+            )
+        )
     rows.append(("target (issue 24)", f"a 200,000-triangle mesh in under {r['target_s']:g} s"))
     return rows
 
