@@ -26,7 +26,7 @@ from scipy.sparse.csgraph import connected_components
 
 #: the least triangles a facet needs to be replaced (a quad is two: nothing to gain)
 MIN_FACET_FACES = 3
-#: faces whose normals differ by less than this are tried as one facet (a tube of up to about 100 sides keeps its sides
+#: faces whose normals differ by less than this are tried as one facet (a tube of up to 300 sides keeps its sides
 #: apart; a sliver's normal from vertices rounded to 32-bit floats is off by some 1e-3 rad)
 JOIN_ANGLE_RAD = 0.02
 #: how far a facet's vertices may lie off its plane, and its outline off the edges kept (metres; the slack)
