@@ -155,8 +155,9 @@ def blocked_cells(
     outside and of its magnitude everywhere) decides where it can, the exact distance only where it cannot: the
     upper bound a block all blocked anywhere, the lower one a block all free once it is known to lie outside. A
     block is known to lie on one side when no surface comes within a ball about its centre that holds its cells and
-    a point whose side is known (an ancestor's centre evaluated exactly), then a block inside is all blocked. The result is the cell-by-cell one. For mesh parts and scans, whose queries cost with
-    the triangles or points near them: queried near the surface only. Boxes and cylinders take ``_closer_than``'s
+    a point whose side is known (an ancestor's centre evaluated exactly), then a block inside is all blocked. The
+    result is the cell-by-cell one. For mesh parts and scans, whose queries cost with the triangles or points near
+    them: queried near the surface only. Boxes and cylinders take ``_closer_than``'s
     one lattice level, whose vectorised evaluation costs less than this bookkeeping (STS crane: 0.09 s against
     0.20 s, the same map)."""
     blocked = np.zeros(shape, dtype=bool)
