@@ -92,10 +92,11 @@ class TriangleMesh:
 
     def distance_bounds_m(self, points_enu_m: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(lower, upper) bounds (M,) of ``distance_m``; the upper one holds everywhere, the lower one outside the part
-        (inside, the distance is negative) and for the distance's magnitude everywhere. A mesh whose flat regions are many triangles (``proxy``): the unsigned
-        distance to the proxy, plus or less its slack. Else a mesh of many small triangles (``sample_spacing_m``): from
-        the nearest of points spread over the surface, none of it farther than the spacing from one (a k-d tree
-        query, a fraction of the exact one, whose tree search grows with the triangles near the point). Another mesh:
+        (inside, the distance is negative) and for the distance's magnitude everywhere. A mesh whose flat regions are
+        many triangles (``proxy``): the unsigned distance to the proxy, plus or less its slack. Else a mesh of many
+        small triangles (``sample_spacing_m``): from the nearest of points spread over the surface, none of it farther
+        than the spacing from one (a k-d tree query, a fraction of the exact one, whose tree search grows with the
+        triangles near the point). Another mesh:
         the exact distance, which costs it less than the samples would."""
         q = np.asarray(points_enu_m, dtype=np.float64).reshape(-1, 3)
         proxy = self.proxy()
