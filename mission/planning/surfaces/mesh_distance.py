@@ -96,8 +96,7 @@ class TriangleMesh:
         many triangles (``proxy``): the unsigned distance to the proxy, plus or less its slack. Else a mesh of many
         small triangles (``sample_spacing_m``): from the nearest of points spread over the surface, none of it farther
         than the spacing from one (a k-d tree query, a fraction of the exact one, whose tree search grows with the
-        triangles near the point). Another mesh:
-        the exact distance, which costs it less than the samples would."""
+        triangles near the point). Another mesh: the exact distance, which costs it less than the samples would."""
         q = np.asarray(points_enu_m, dtype=np.float64).reshape(-1, 3)
         proxy = self.proxy()
         if proxy is not None:
