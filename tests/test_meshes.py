@@ -280,3 +280,191 @@ def test_voxel_blocks_of_a_fine_mesh_from_its_cheap_bounds_are_the_cell_by_cell_
     lower, upper = union.distance_bounds_m(grid)
     d = exact(grid)
     assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()
+
+
+def _refined_parts(max_edge_m: float) -> list[MeshPart]:
+    """A box and a 63-sided tube, their flat sides split into many triangles (the slivers of a fine CAD export)."""
+    box = trimesh.creation.box(extents=[6.0, 2.0, 3.0])
+    tube = trimesh.creation.cylinder(radius=0.4, segment=[[-4.0, 2.5, -1.0], [5.0, 2.5, 2.0]], sections=63)
+    parts = []
+    for name, mesh in (("box", box), ("tube", tube)):
+        v, f = trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=max_edge_m, max_iter=30)
+        parts.append(MeshPart.build(name, np.asarray(v), np.asarray(f), True))
+    return parts
+
+
+def test_planar_proxy_bounds_the_exact_distance_and_decides_as_it_does():
+    """A fine box and tube (flat sides of many triangles): each part's planar proxy has its few flat sides'
+    triangles; its bounds hold against the exact signed distance (the upper everywhere, the lower outside), the voxel
+    cells decided with them are the cell-by-cell ones, and the line checks' minima are the exact ones."""
+    from mission.planning.scene import CraneScene, segment_minima
+
+    parts = _refined_parts(0.3)
+    for part in parts:
+        proxy = part.mesh.proxy()
+        assert proxy is not None and len(proxy.faces) <= 0.05 * len(part.faces)
+        assert proxy.slack_m <= 1e-6
+    union = TriangleMesh.union([p.mesh for p in parts])
+    assert len(union.faces) >= 20_000 and union.proxy() is not None
+
+    def exact(q):
+        return np.minimum(parts[0].distance_m(q), parts[1].distance_m(q))
+
+    origin, shape = np.array([-7.0, -5.0, -5.0]), (31, 25, 23)
+    axes = [origin[i] + 0.5 * np.arange(shape[i]) for i in range(3)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    rng = np.random.default_rng(3)
+    probe = np.vstack([grid, rng.uniform([-7, -5, -5], [8, 7, 6], (5000, 3))])
+    d = exact(probe)
+    lower, upper = union.distance_bounds_m(probe)
+    assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()
+    assert np.abs(upper - np.abs(d)).max() <= 1e-6  # the proxy is the same surface: the bounds are tight
+    expected = (exact(grid) < 2.43).reshape(shape)
+    for part in parts:  # as the voxel map takes them: each part alone
+        got = blocked_cells(part.distance_m, origin, 0.5, shape, 2.43, bounds_m=part.mesh.distance_bounds_m)
+        assert np.array_equal(got, (part.distance_m(grid) < 2.43).reshape(shape))
+    got = blocked_cells(exact, origin, 0.5, shape, 2.43, bounds_m=union.distance_bounds_m)
+    assert np.array_equal(got, expected)
+    # straight lines past the parts, sampled 5 cm apart: per line the exact least distance over its samples
+    scene = CraneScene(
+        ("box", "tube"),
+        *[np.zeros((0, 3))] * 3,
+        *[np.zeros((0, 3))] * 2,
+        np.zeros(0),
+        np.zeros(0),
+        surfaces=tuple(parts),
+    )
+    a, b = rng.uniform([-8, -6, -6], [9, 8, 7], (200, 3)), rng.uniform([-8, -6, -6], [9, 8, 7], (200, 3))
+    n = 60
+    s = np.repeat(np.linspace(0.0, 1.0, n)[None], len(a), axis=0).reshape(-1)
+    seg = np.repeat(np.arange(len(a)), n)
+    pts = a[seg] + s[:, None] * (b - a)[seg]
+    d_pts = exact(pts)
+    want = np.full(len(a), np.inf)
+    np.minimum.at(want, seg, d_pts)
+    got_min = segment_minima(scene, pts, seg, len(a))
+    outside = want > 0
+    assert outside.sum() >= 50
+    assert np.allclose(got_min[outside], want[outside], atol=1e-9)
+
+
+def test_fine_mesh_plans_as_its_full_evaluation(tmp_path, monkeypatch):
+    """The STS crane's mesh refined to some 60,000 triangles plans, with its planar proxy's bounds deciding where
+    they can, what it plans with every distance evaluated exactly (no proxy, no surface samples): the same A* path,
+    corrected corners, corridor boxes and viewpoints, and the same minimum clearance."""
+    from harness.crane_meshes import refined_scene
+    from mission.planning.surfaces import clear_caches, mesh_distance
+
+    config = load_config(STS)
+    refined_scene(config, 60_000).export(tmp_path / "fine.glb")
+    mesh_config = load_config(_config_with(tmp_path, STS, [{"kind": "mesh", "name": "sts", "file": "fine.glb"}]))
+    clear_caches()
+    fast = plan_mission(mesh_config)
+    parts = CraneScene.from_config(mesh_config).surfaces
+    assert sum(len(p.faces) for p in parts) >= 50_000
+    assert any(p.mesh.proxy() is not None for p in parts)
+    monkeypatch.setattr(mesh_distance, "MIN_PROXY_FACES", 10**9)
+    monkeypatch.setattr(mesh_distance, "MIN_SAMPLED_FACES", 10**9)
+    clear_caches()
+    full = plan_mission(mesh_config)
+    assert not any(p.mesh.has_cheap_bounds() for p in CraneScene.from_config(mesh_config).surfaces)
+    clear_caches()
+    assert [v.name for v in fast.viewpoints] == [v.name for v in full.viewpoints]
+    np.testing.assert_allclose(
+        [v.position_enu_m for v in fast.viewpoints], [v.position_enu_m for v in full.viewpoints], atol=1e-9
+    )
+    for a, b in zip(fast.legs, full.legs, strict=True):
+        np.testing.assert_allclose(a.pruned_enu_m, b.pruned_enu_m, atol=1e-9)
+    for a, b in zip(fast.corrected_legs, full.corrected_legs, strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    for boxes_a, boxes_b in zip(fast.corridors, full.corridors, strict=True):
+        assert len(boxes_a) == len(boxes_b)
+        for a, b in zip(boxes_a, boxes_b):
+            np.testing.assert_allclose(a.center_enu_m, b.center_enu_m, atol=1e-9)
+            np.testing.assert_allclose(a.half_extent_m, b.half_extent_m, atol=1e-9)
+    assert fast.after_metrics.min_clearance_m == pytest.approx(full.after_metrics.min_clearance_m, abs=1e-9)
+    assert fast.after_metrics.margin_respected and fast.corridor_contained
+
+
+def test_report_views_draw_a_mesh_as_its_triangles(tmp_path):
+    """The STS crane as one mesh part (its 30 solids in one body, far from convex): the report's plan and side
+    views draw its triangles, whose union is the crane's own projection (the primitives' on a 1 m grid, but for the
+    cells its outline crosses), where the part's convex outline would cover more than twice that."""
+    from mission.crane_frame import crane_to_enu_rotation
+    from mission.outputs.report_figures import _hull, _solid_outlines
+
+    config = load_config(STS)
+    trimesh.util.concatenate(list(primitive_meshes(config).values())).export(tmp_path / "body.stl")
+    mesh_config = load_config(_config_with(tmp_path, STS, [{"kind": "mesh", "name": "sts", "file": "body.stl"}]))
+    scene, truth = CraneScene.from_config(mesh_config), CraneScene.from_config(config)
+    assert len(scene.surfaces) == 1
+
+    def cross(a, b):
+        return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+    lo, hi = truth.bounds_enu_m()
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    boom = crane_to_enu_rotation(config.site.heading_deg)[:, 0]
+    for axes in (np.array([[1.0, 0, 0], [0, 1.0, 0]]), np.vstack([boom, [0.0, 0.0, 1.0]])):
+        outlines, meshes = _solid_outlines(scene, axes)
+        assert outlines == [] and len(meshes) == 1
+        tri, flat, depth_axis = meshes[0], corners @ axes.T, np.cross(axes[0], axes[1])
+        grid = np.stack(
+            np.meshgrid(*[np.arange(a - 1, b + 1, 1.0) for a, b in zip(flat.min(0), flat.max(0))], indexing="ij"), -1
+        ).reshape(-1, 2)
+        drawn = np.zeros(len(grid), dtype=bool)  # inside a triangle: all wound alike, three edge functions >= 0
+        for chunk in np.array_split(np.arange(len(tri)), max(1, len(tri) // 100)):
+            t = tri[chunk]
+            e = [cross(t[None, :, (i + 1) % 3] - t[None, :, i], grid[:, None] - t[None, :, i]) for i in range(3)]
+            drawn |= ((e[0] >= 0) & (e[1] >= 0) & (e[2] >= 0)).any(axis=1)
+        # the truth, from the line along the view through each grid point, sampled 0.5 m apart: a sample inside a
+        # primitive puts the point surely in the projection; none within half the step of one, surely out of it
+        d_lo, d_hi = np.sort(corners @ depth_axis)[[0, -1]]
+        depths = np.arange(d_lo - 0.5, d_hi + 0.5, 0.5)
+        nearest = np.zeros(len(grid))
+        for i in range(0, len(grid), 400):
+            line = (grid[i : i + 400] @ axes)[:, None] + depths[None, :, None] * depth_axis
+            nearest[i : i + 400] = truth.signed_distance(line.reshape(-1, 3)).reshape(len(line), -1).min(axis=1)
+        inside, reach = nearest < 0.0, nearest <= 0.25 + 0.01  # the mesh's prisms hold the cylinders: +0.1 %
+        assert inside.sum() >= 60
+        assert not (drawn & ~reach).any() and (inside & ~drawn).sum() <= 0.005 * inside.sum()
+        hull = _hull(np.asarray(scene.surfaces[0].vertices_enu_m) @ axes.T)
+        in_hull = np.all(cross(np.roll(hull, -1, axis=0)[None] - hull[None], grid[:, None] - hull[None]) >= 0, axis=1)
+        assert in_hull.sum() >= 2 * reach.sum()
+
+
+def test_planar_proxy_keeps_the_facets_it_cannot_replace():
+    """An L-shaped beam (its two end caps flat but not convex) and a flat plate with a square hole (a facet that is no
+    disc), finely split: the caps and the plate stay as their own triangles, the beam's six sides become fans, and
+    the bounds still hold against the exact distance."""
+    outline = np.array([[0, 0], [4, 0], [4, 1], [1, 1], [1, 3], [0, 3]], dtype=float)
+    # the L beam by hand: two caps (fans from the inner corner, which see every edge) and six side quads
+    n = len(outline)
+    v = np.vstack([np.column_stack([outline, np.zeros(n)]), np.column_stack([outline, np.full(n, 5.0)])])
+    cap = [[3, (3 + k) % n, (4 + k) % n] for k in range(1, n - 1)]
+    faces = [[a, c, b] for a, b, c in cap] + [[a + n, b + n, c + n] for a, b, c in cap]
+    for k in range(n):
+        a, b = k, (k + 1) % n
+        faces += [[a, b, b + n], [a, b + n, a + n]]
+    beam = trimesh.Trimesh(v, faces, process=False)
+    assert beam.is_watertight and beam.volume > 0
+    hole = np.array([[-1, -1], [5, -1], [5, 4], [-1, 4], [1.5, 1.5], [3, 1.5], [3, 2.5], [1.5, 2.5]], dtype=float)
+    plate_v = np.column_stack([hole, np.full(8, -2.0)])
+    plate_f = [[0, 1, 5], [0, 5, 4], [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]]
+    parts = []
+    for name, mv, mf, closed in (("beam", beam.vertices, beam.faces, True), ("plate", plate_v, plate_f, False)):
+        sv, sf = trimesh.remesh.subdivide_to_size(np.asarray(mv, float), np.asarray(mf), max_edge=0.2, max_iter=30)
+        parts.append(MeshPart.build(name, np.asarray(sv), np.asarray(sf), closed))
+    assert min(len(p.faces) for p in parts) >= 1000  # both tried (``MIN_PROXY_FACES``)
+    proxy = parts[0].mesh.proxy()
+    assert proxy is not None
+    cap_faces = sum(1 for t in parts[0].faces if np.ptp(parts[0].vertices_enu_m[t][:, 2]) == 0)
+    assert len(proxy.faces) == cap_faces + 6 * 2  # the caps as they were, each side as two triangles
+    assert parts[1].mesh.proxy() is None  # nothing to replace: the plate keeps all its triangles
+    rng = np.random.default_rng(5)
+    probe = rng.uniform([-3, -3, -4], [7, 6, 8], (20000, 3))
+    for part in parts:
+        d = part.distance_m(probe)
+        lower, upper = part.mesh.distance_bounds_m(probe)
+        assert (upper >= d - 1e-9).all() and (lower[d > 0] <= d[d > 0] + 1e-9).all()
+        assert (lower <= np.abs(d) + 1e-9).all()
