@@ -214,13 +214,20 @@ def test_camera_component_protocol_answers(peer):
     ap.command(mavlink.MAV_CMD_DO_DIGICAM_CONTROL, 0, 0, 0, 0, 1, confirmation=1)
     ap.pump(0.2)
     assert len(ap.got["CAMERA_IMAGE_CAPTURED"]) == n + 1
+    # ... also when another command came between the first send and its repeat (here a status request)
+    n_status = len(ap.got.get("CAMERA_CAPTURE_STATUS", []))
+    ap.command(527)
+    wait_for(lambda: len(ap.got.get("CAMERA_CAPTURE_STATUS", [])) > n_status, 5.0, "CAMERA_CAPTURE_STATUS", ap.pump)
+    ap.command(mavlink.MAV_CMD_DO_DIGICAM_CONTROL, 0, 0, 0, 0, 1, confirmation=2)
+    ap.pump(0.2)
+    assert len(ap.got["CAMERA_IMAGE_CAPTURED"]) == n + 1
     # a lost image is fetched again by its index
     ap.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 263, 0)
     wait_for(lambda: len(ap.got["CAMERA_IMAGE_CAPTURED"]) == n + 2, 5.0, "image 0 again", ap.pump)
     again = ap.got["CAMERA_IMAGE_CAPTURED"][-1]
     assert again.image_index == 0 and again.lat == img.lat and again.time_boot_ms == img.time_boot_ms
     ap.command(527)
-    wait_for(lambda: len(ap.got["CAMERA_CAPTURE_STATUS"]) == 2, 5.0, "CAMERA_CAPTURE_STATUS", ap.pump)
+    wait_for(lambda: len(ap.got["CAMERA_CAPTURE_STATUS"]) == n_status + 2, 5.0, "CAMERA_CAPTURE_STATUS", ap.pump)
     assert ap.got["CAMERA_CAPTURE_STATUS"][-1].image_count == len(cam.images) == n + 1
 
     # the newest position is carried to the newest vehicle time on its velocity (here 2 m/s north, 0.2 s later)

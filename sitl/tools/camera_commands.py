@@ -14,6 +14,10 @@ MSG_CAMERA_INFORMATION, MSG_CAMERA_SETTINGS, MSG_STORAGE_INFORMATION = 259, 260,
 MSG_CAMERA_CAPTURE_STATUS, MSG_CAMERA_IMAGE_CAPTURED = 262, 263
 #: a single capture's sequence number repeated within this much vehicle time is a re-transmission
 SEQ_REPEAT_WINDOW_MS = 5000
+#: how long a command done is remembered for its re-transmissions (COMMAND_LONG confirmation > 0), in vehicle time:
+#: PX4 re-sends a forwarded command up to RETRIES = 3 times, TIMEOUT_US = 500 ms apart on its own clock
+#: (src/modules/mavlink/mavlink_command_sender.h), so its last repeat comes 1.5 s after the first send
+RETRANSMIT_WINDOW_MS = 2000
 
 
 # commands (common.xml); the deprecated request commands are what older MAVSDK / QGC send
@@ -66,18 +70,22 @@ class CameraCommands(CameraState):
 
     # ------------------------------------------------------------------------------------------ commands
     def _ack(self, cmd: _Cmd, result: int) -> None:
-        self._last_result = result  # what a re-transmission of this command is answered
+        self._last_result = result  # recorded with the command done (``_done``) for its re-transmissions
         self._send(self.conn.mav.command_ack_encode(cmd.command, result, 0, 0, cmd.src_system, cmd.src_component))
 
     def _command(self, cmd: _Cmd) -> None:
-        if cmd.confirmation > 0 and cmd.same_as(self._last_cmd):
-            # a re-transmission (COMMAND_LONG confirmation > 0) of what was just done: our ACK was late or lost.
-            # PX4 re-sends a command it forwards when no ACK came within its timeout (MavlinkCommandSender::
-            # check_timeout, src/modules/mavlink/mavlink_command_sender.cpp); a second image would be wrong
-            self._ack(cmd, self._last_result)
-            return
-        self._last_cmd = cmd
+        key = (cmd.command, cmd.src_system, cmd.src_component)
+        done = self._done.get(key)
+        if cmd.confirmation > 0 and done is not None and cmd.same_as(done[0]):
+            if self._time_ms() - done[2] <= RETRANSMIT_WINDOW_MS:
+                # a re-transmission of a command done: our ACK was late or lost. PX4 re-sends a command it forwards
+                # when no ACK came within its timeout (MavlinkCommandSender::check_timeout,
+                # src/modules/mavlink/mavlink_command_sender.cpp), and other commands (an image fetched again, a
+                # status asked for) may come between: remembered per command and sender, a second image is not shot
+                self._ack(cmd, done[1])
+                return
         self._dispatch(cmd)
+        self._done[key] = (cmd, self._last_result, self._time_ms())
 
     def _dispatch(self, cmd: _Cmd) -> None:
         c, p = cmd.command, cmd.params

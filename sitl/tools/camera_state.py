@@ -24,8 +24,9 @@ class CameraState:
     _schedule: CaptureSchedule
     _vehicle_ms: int | None  # newest time_boot_ms of the autopilot's telemetry on this link
     _last_single_seq: tuple[int, int] | None  # (sequence number, vehicle ms) of the last single shot
-    _last_cmd: _Cmd | None
-    _last_result: int  # the MAV_RESULT a re-transmission of _last_cmd is answered
+    _last_result: int  # the MAV_RESULT of the command answered last
+    #: per (command, sender system, sender component): the last one done, its MAV_RESULT and the vehicle ms it came
+    _done: dict[tuple[int, int, int], tuple[_Cmd, int, int]]
 
     if TYPE_CHECKING:
         # sitl/tools/mavlink_camera.py

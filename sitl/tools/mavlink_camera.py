@@ -122,8 +122,8 @@ class MavlinkCamera(CameraMessages, CameraCommands):
         self._quat_from_quaternion = False
         self._schedule = CaptureSchedule()
         self._last_single_seq: tuple[int, int] | None = None  # (sequence number, vehicle ms) of the last single shot
-        self._last_cmd: _Cmd | None = None
         self._last_result = mavlink.MAV_RESULT_ACCEPTED
+        self._done: dict[tuple[int, int, int], tuple[_Cmd, int, int]] = {}
         self._hb_vehicle_ms: int | None = None
         self._hb_wall = -math.inf
         self._streams_asked_wall = -math.inf
