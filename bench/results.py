@@ -91,6 +91,9 @@ BENCHES: tuple[Bench, ...] = (
           (PY, "bench/real_autopilots.py"), real=True),
     Bench("sitl-fidelity", "Real autopilots", "Built-in SITL against the real autopilots, same plans",
           (PY, "bench/sitl_fidelity.py"), real=True),
+    Bench("sitl-fidelity-auto", "Real autopilots", "Built-in SITL against the real autopilots in AUTO: both cranes' "
+          "whole missions as a crew flies them (harness/fidelity_auto.py)",
+          (PY, "bench/sitl_fidelity.py", "--mode", "auto"), real=True),
     Bench("fence-breach", "Real autopilots", "A vehicle streamed across its geofence", (PY, "bench/fence_breach.py"),
           real=True),
     Bench("tests-fast", "Tests", "The fast loop (no real autopilots, no slow tests)",
