@@ -9,9 +9,9 @@ from mavshared.errors import MissionError
 
 DEFAULT_SITL_SPEEDUP = 5.0
 #: telemetry the built-in SITL's PX4 flavour streams by default that no flight here reads (ATTITUDE_QUATERNION,
-#: ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, VFR_HUD, GPS_RAW_INT, BATTERY_STATUS): switched off when the SITL
+#: ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED, VFR_HUD, BATTERY_STATUS): switched off when the SITL
 #: runs in our process, where every message parsed is time the shared interpreter lock does not give the stream
-SITL_QUIET_STREAMS = (31, 83, 85, 74, 24, 147)
+SITL_QUIET_STREAMS = (31, 83, 85, 74, 147)
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 

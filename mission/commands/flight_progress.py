@@ -8,6 +8,8 @@ import time
 
 import numpy as np
 
+from mission.flight.report.violations import judging_summary
+
 
 class FlightProgress:
     """tqdm bar over the trajectory: segment (next viewpoint), distance flown, time left (simulated and wall)."""
@@ -108,4 +110,6 @@ def format_tracking(report) -> str:
             f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}"
         )
     lines += [f"VIOLATION: {v}" for v in report.violations] or ["violations: none"]
+    if report.judging:
+        lines.append(f"judged with the estimate's uncertainty: {judging_summary(report.judging)}")
     return "\n".join(lines)

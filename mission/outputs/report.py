@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mavshared.errors import MissionError
+from mission.flight.report.violations import judging_summary
 from mission.outputs.report_figures import (
     FlightData,
     deviation_figure,
@@ -158,6 +159,8 @@ def flight_table(flight: FlightData) -> str:
             ]
         )
     rows += [["VIOLATION", v] for v in r.violations] or [["Violations", "none"]]
+    if r.judging:
+        rows.append(["Judged with the estimate's uncertainty", judging_summary(r.judging)])
     return _table(["Flight", ""], rows)
 
 

@@ -22,7 +22,8 @@ from mission.flight.report.tracking import (
     path_deviation,
     tracking_errors,
 )
-from mission.flight.report.violations import closest_approach, violations
+from mission.flight.report.uncertainty import uncertainty_of
+from mission.flight.report.violations import closest_approach, judge
 from mission.flight.stream.setpoints import home_enu_of
 
 #: vertical acceptance of a viewpoint waypoint in AUTO: PX4 judges the acceptance radius horizontally and the altitude
@@ -49,6 +50,9 @@ class FlightReport:
     inspection_s: float | None = None
     line_deviation_max_m: float | None = None
     line_deviation_rms_m: float | None = None
+    #: how speed and proximity were judged: per check the estimate's uncertainty source, k and the allowed value
+    #: (mission/flight/report/violations.py ``judge``)
+    judging: dict = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -102,6 +106,12 @@ def _nearer_to(capture: dict, a, b, site, up_m: float | None) -> bool:
 def _source(capture: dict) -> str:
     """``capture_source`` of a confirmed image: ``image`` (CAMERA_IMAGE_CAPTURED) or ``feedback`` (CAMERA_FEEDBACK)."""
     return "feedback" if capture.get("k") == "camfb" else "image"
+
+
+def _judged(log: FlightLog, plan, t_pos, pos_enu, tracking, vps, airborne, closest) -> tuple[list[str], dict]:
+    """``violations.judge`` of a flight, with the estimate's uncertainty its log reported."""
+    images = log.meta.get("camera") != NO_CAMERA
+    return judge(plan, t_pos, pos_enu, tracking, vps, airborne, closest, images, uncertainty_of(log))
 
 
 def plan_as_flown(plan, log: FlightLog):
@@ -172,6 +182,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
         vps.append(ViewpointResult(vp.name, bool(dmin <= VIEWPOINT_ACCEPTANCE_M), dmin, wd, plan.d_work_m, src))
     airborne = m & (pos_enu[:, 2] > home_enu[2] + 0.5) if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
+    found, judging = _judged(log, plan, t_pos, pos_enu, raw, vps, airborne, closest)
     return FlightReport(
         "offboard",
         raw,
@@ -182,8 +193,9 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
         float(plan.after_metrics.length_m),
         len(captures),
         vps,
-        violations(plan, t_pos, pos_enu, raw, vps, airborne, closest, images_asked=log.meta.get("camera") != NO_CAMERA),
+        found,
         None if closest is None else closest[0],
+        judging=judging,
     )
 
 
@@ -333,6 +345,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         vps.append(ViewpointResult(vp.name, reached, dmin, wd, plan.d_work_m, source))
     airborne = pos_enu[:, 2] > home_enu[2] + 0.5 if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
+    found, judging = _judged(log, plan, t_pos, pos_enu, None, vps, airborne, closest)
     inspection_s = dev_max = dev_rms = None
     window = mission_inspection_window(log, t_mis)
     if window is not None and window.sum() >= 2:
@@ -351,13 +364,12 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         None,
         len(captures),
         vps,
-        violations(
-            plan, t_pos, pos_enu, None, vps, airborne, closest, images_asked=log.meta.get("camera") != NO_CAMERA
-        ),
+        found,
         None if closest is None else closest[0],
         inspection_s,
         dev_max,
         dev_rms,
+        judging,
     )
 
 
@@ -380,4 +392,5 @@ def report_json(report: FlightReport) -> dict:
         out["line_deviation_m"] = {"max": d["line_deviation_max_m"], "rms": d["line_deviation_rms_m"]}
     out["viewpoints"] = d["viewpoints"]
     out["violations"] = d["violations"]
+    out["judging"] = d["judging"]
     return out

@@ -11,6 +11,10 @@ the last message. Every record has ``k`` (kind) and ``t`` (autopilot time since 
 - ``cam``: CAMERA_IMAGE_CAPTURED (``lla``, ``rel``, ``idx`` image index, ``ok``; ``recovered`` 1 for one asked for
   again after its record was lost, timed when it was taken); ``camfb``: CAMERA_FEEDBACK (same fields, timed at
   receipt);
+- ``odo``: ODOMETRY's position and velocity variances (``pv``, ``vv``: the covariances' diagonals, m^2, m^2/s^2);
+  ``est``: ESTIMATOR_STATUS (``h``, ``v``: position accuracies, m); ``gps``: GPS_RAW_INT (``fix``, ``h``, ``v`` m,
+  ``vel`` m/s: the receiver's accuracies, 0 not reported); ``ekf``: EKF_STATUS_REPORT (``vel``, ``ph``, ``pv``:
+  normalised innovation test ratios, ``flags``): the estimate's uncertainty (mission/flight/report/uncertainty.py);
 - ``cur``: MISSION_CURRENT seq; ``reached``: MISSION_ITEM_REACHED seq; ``mode``: a mode change from HEARTBEAT
   (``name``, ``armed``); ``text``: STATUSTEXT; ``ack``: COMMAND_ACK; ``event``: our own actions;
 - ``clk``: the autopilot's time beside the wall time it came at (``w``, s), every 0.25 s of wall time;
@@ -36,7 +40,7 @@ from mavshared.errors import MissionError
 #: telemetry and setpoints (tens per second) are flushed at least every FLUSH_PERIOD_S of wall time; everything
 #: else (modes, events, captures, texts) at once. A flush per line costs ~0.1 ms, which the stream cannot spare.
 FLUSH_PERIOD_S = 0.1
-_BULK_KINDS = frozenset({"pos", "att", "gpos", "sp", "clk"})
+_BULK_KINDS = frozenset({"pos", "att", "gpos", "sp", "clk", "odo", "est", "gps", "ekf"})
 #: latitude/longitude in degrees keep 8 decimals (1 mm); everything else 5 (10 um, 10 urad)
 _LATLON_KEYS = frozenset({"lla", "lat_deg", "lon_deg", "home"})
 

@@ -35,6 +35,9 @@ class LinkLost(MissionError):
     """No message from the autopilot for ``link_timeout_s`` of wall time."""
 
 
+#: the messages that carry the estimate's uncertainty (TelemetryReceiver._record_uncertainty)
+_UNCERTAINTY_TYPES = frozenset({"ODOMETRY", "ESTIMATOR_STATUS", "GPS_RAW_INT", "EKF_STATUS_REPORT"})
+
 #: estimates kept in VehicleState.recent_pos: over a second at PX4's and ArduPilot's 50 Hz LOCAL_POSITION_NED
 RECENT_POSITIONS = 64
 #: a ``clk`` record (the autopilot's time beside the wall time it came at) at most this often: how fast the vehicle's
@@ -157,6 +160,8 @@ class TelemetryReceiver(SessionBase):
                     lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
                     rel=msg.relative_alt / 1000.0,
                 )
+        elif typ in _UNCERTAINTY_TYPES:
+            self._record_uncertainty(typ, msg, t_msg_s)
         elif typ == "HEARTBEAT":
             self._n_heartbeats += 1
             name = mode_name(self.flavour, int(msg.custom_mode))
@@ -225,6 +230,38 @@ class TelemetryReceiver(SessionBase):
                 return  # the answer to another ground station's command
             self._acks.append((int(msg.command), int(msg.result), self._t()))
             log.record("ack", self._t(), cmd=int(msg.command), result=int(msg.result))
+
+    def _record_uncertainty(self, typ: str, msg: Any, t_msg_s: float | None) -> None:
+        """The estimate's own uncertainty as the autopilot reports it, logged for the report's judging
+        (mission/flight/report/uncertainty.py): ODOMETRY's covariance diagonals (PX4: NED position and velocity
+        variances, m^2 and m^2/s^2; NaN where unknown), ESTIMATOR_STATUS's accuracies (PX4 EKF2: horizontal =
+        sqrt of the sum of the two horizontal position variances, vertical; m), GPS_RAW_INT's receiver accuracies
+        (h_acc, v_acc m, vel_acc m/s; 0 = not reported) and EKF_STATUS_REPORT's normalised innovation test
+        ratios (ArduPilot EKF3: sqrt(innovation^2 / (gate^2 variance)), < 1 passes its gate; not metres)."""
+        t = t_msg_s if t_msg_s is not None else self._t()
+        if typ == "ODOMETRY":
+            pc, vc = list(msg.pose_covariance), list(msg.velocity_covariance)
+            self.log.record("odo", t, pv=[pc[0], pc[6], pc[11]], vv=[vc[0], vc[6], vc[11]], f=int(msg.frame_id))
+        elif typ == "ESTIMATOR_STATUS":
+            self.log.record("est", t, h=float(msg.pos_horiz_accuracy), v=float(msg.pos_vert_accuracy))
+        elif typ == "GPS_RAW_INT":
+            self.log.record(
+                "gps",
+                t,
+                fix=int(msg.fix_type),
+                h=getattr(msg, "h_acc", 0) / 1000.0,
+                v=getattr(msg, "v_acc", 0) / 1000.0,
+                vel=getattr(msg, "vel_acc", 0) / 1000.0,
+            )
+        elif typ == "EKF_STATUS_REPORT":
+            self.log.record(
+                "ekf",
+                t,
+                vel=float(msg.velocity_variance),
+                ph=float(msg.pos_horiz_variance),
+                pv=float(msg.pos_vert_variance),
+                flags=int(msg.flags),
+            )
 
     def _receive(self, timeout_wall_s: float) -> None:
         conn = self.link.conn

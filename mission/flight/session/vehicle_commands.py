@@ -20,6 +20,10 @@ from mission.flight.stream.setpoint_stream import StreamStalled
 #: telemetry we need, message id -> rate Hz (ArduPilot streams nothing unless asked; PX4 accepts the same requests).
 STREAM_RATES_HZ = {32: 50.0, 30: 50.0, 33: 10.0, 242: 1.0, 1: 2.0, 42: 2.0, 245: 2.0, 2: 1.0}
 _REQUIRED_STREAMS = (32, 30)  # LOCAL_POSITION_NED, ATTITUDE: no flight without them
+#: the estimate's uncertainty, per flavour (the report judges speed and proximity with it: report/uncertainty.py):
+#: PX4 ODOMETRY (331, its covariances; 30 Hz by default on the onboard link, fewer are enough), ESTIMATOR_STATUS
+#: (230) and GPS_RAW_INT (24); ArduPilot GPS_RAW_INT and EKF_STATUS_REPORT (193; it sends no ODOMETRY unasked)
+UNCERTAINTY_STREAMS_HZ = {"px4": {331: 5.0, 230: 1.0, 24: 2.0}, "ardupilot": {24: 2.0, 193: 2.0}}
 
 
 class ModeRefused(MissionError):
@@ -60,8 +64,11 @@ class VehicleCommands(SessionBase):
                 continue
         raise MissionError(f"no COMMAND_ACK for command {command} after {retries + 1} attempts")
 
-    def request_streams(self, rates_hz: dict[int, float] = STREAM_RATES_HZ) -> None:
-        """SET_MESSAGE_INTERVAL for every message the flight needs; the ACKs are checked (the required ones must pass)."""
+    def request_streams(self, rates_hz: dict[int, float] | None = None) -> None:
+        """SET_MESSAGE_INTERVAL for every message the flight needs (default: ``STREAM_RATES_HZ`` and the flavour's
+        ``UNCERTAINTY_STREAMS_HZ``); the ACKs are checked (the required ones must pass)."""
+        if rates_hz is None:
+            rates_hz = {**STREAM_RATES_HZ, **UNCERTAINTY_STREAMS_HZ.get(self.flavour, {})}
         for msg_id, hz in rates_hz.items():
             result = self.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / hz)
             if result != MAV_RESULT_ACCEPTED:
