@@ -23,6 +23,8 @@ PX4_DEFAULT_RATES_HZ: dict[str, float] = {
     "HOME_POSITION": 0.5,
     "MISSION_CURRENT": 1.0,
     "ALTITUDE": 10.0,
+    "ODOMETRY": 30.0,
+    "ESTIMATOR_STATUS": 1.0,
 }
 
 
@@ -54,8 +56,13 @@ MSG_IDS: dict[str, int] = {
         "EXTENDED_SYS_STATE",
         "GPS_GLOBAL_ORIGIN",
         "ALTITUDE",
+        "ODOMETRY",
+        "ESTIMATOR_STATUS",
     )
 }
+
+#: PX4's messages that ArduCopter refuses to stream (SET_MESSAGE_INTERVAL answered DENIED on the real one)
+PX4_ONLY_MESSAGES = frozenset({"ODOMETRY", "ESTIMATOR_STATUS"})
 
 
 MSG_NAMES = {v: k for k, v in MSG_IDS.items()}

@@ -21,18 +21,20 @@ from sitl.autopilot.mavlink_enums import (
     MAV_AUTOPILOT_PX4,
     MAV_FRAME_LOCAL_NED,
     MAV_RESULT_ACCEPTED,
+    MAV_RESULT_DENIED,
     MAV_RESULT_FAILED,
     MAV_RESULT_UNSUPPORTED,
     MAV_SYS_STATUS_PREARM_CHECK,
     MAV_TYPE_QUADROTOR,
 )
-from sitl.autopilot.state import AutopilotState
+from sitl.link.estimate_reports import EstimateReports
 from sitl.link.stream_rates import (
     _AP_STREAM_GROUPS,
     AP_SENSORS_NOT_READY,
     AP_SENSORS_READY,
     MSG_NAMES,
     PX4_AUTOPILOT_VERSION,
+    PX4_ONLY_MESSAGES,
     PX4_SENSORS,
 )
 from sitl.vehicle.dynamics import euler_from_quat
@@ -44,7 +46,7 @@ class Stream:
     next_due_s: float = 0.0
 
 
-class Telemetry(AutopilotState):
+class Telemetry(EstimateReports):
     """The streams of `sitl.autopilot.core.Autopilot` (``streams``: name -> interval, next due time) and its messages:
     ``_msg_<name>()`` builds message <NAME> (None: nothing to send now)."""
 
@@ -145,34 +147,6 @@ class Telemetry(AutopilotState):
             int(round(v[1] * 100)),
             int(round(v[2] * 100)),
             hdg,
-        )
-
-    def _msg_gps_raw_int(self):
-        if not self.ekf_ready:
-            return self.mav.gps_raw_int_encode(0, 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
-        s = self._estimate()
-        p, v = s.pos_ned_m, s.vel_ned_m_s
-        lat, lon, alt = self.tangent_plane.ned_to_geodetic(p)
-        gs = math.hypot(float(v[0]), float(v[1]))
-        cog = int(round(math.degrees(math.atan2(float(v[1]), float(v[0]))) % 360.0 * 100)) % 36000
-        alt_mm = int(round(alt * 1000))
-        return self.mav.gps_raw_int_encode(
-            self.time_usec,
-            3,
-            int(round(lat * 1e7)),
-            int(round(lon * 1e7)),
-            alt_mm,
-            70,
-            110,
-            int(round(gs * 100)),
-            cog,
-            10,
-            alt_mm,
-            900,
-            1780,
-            400,
-            0,
-            0,
         )
 
     def _msg_vfr_hud(self):
@@ -278,12 +252,6 @@ class Telemetry(AutopilotState):
             state = 2
         return self.mav.mission_current_encode(seq, total, state, 1 if in_mission else (2 if self.px4 else 0))
 
-    def _msg_ekf_status_report(self):
-        if not hasattr(self.mav, "ekf_status_report_encode"):
-            return None
-        flags = 831 if self.ekf_ready else 167  # values from the ArduCopter recording
-        return self.mav.ekf_status_report_encode(flags, 0.01, 0.01, 0.01, 0.01, 0.0)
-
     def _msg_nav_controller_output(self):
         s = self._estimate()
         d = self._goal - s.pos_ned_m
@@ -306,6 +274,9 @@ class Telemetry(AutopilotState):
         name = MSG_NAMES.get(msg_id)
         if name is None or not hasattr(self, "_msg_" + name.lower()):
             self._ack(cmd, MAV_RESULT_UNSUPPORTED if self.px4 else MAV_RESULT_FAILED)
+            return
+        if not self.px4 and name in PX4_ONLY_MESSAGES:
+            self._ack(cmd, MAV_RESULT_DENIED)  # real ArduCopter: DENIED for ODOMETRY and ESTIMATOR_STATUS
             return
         if name == "HEARTBEAT":
             # PX4 MavlinkReceiver::set_message_interval refuses HEARTBEAT (PX4_ERROR): one unsigned command must not

@@ -75,6 +75,17 @@ class Ekf2Estimate:
         self.offset_ned_m = [0.0, 0.0, 0.0]
         self.latest: list[float] = []
 
+    def std_ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """The error's stationary standard deviations per NED axis, (position m, velocity m/s): what this estimate
+        reports as its uncertainty (ODOMETRY, ESTIMATOR_STATUS), as EKF2 reports its covariance. The position error
+        is the velocity error b (Gauss-Markov, sigma_b, tau_b) low-passed by the GPS pull-back (tau_g), var =
+        tau_g^2 sigma_b^2 tau_b / (tau_b + tau_g), plus the GPS noise stage's pos_std^2."""
+        pos = tuple(
+            math.sqrt(tg * tg * sb * sb * tb / (tb + tg) + sp * sp)
+            for tg, sb, tb, sp in zip(self.gps_tau_s, self.vel_bias_std_m_s, self.vel_bias_tau_s, self.pos_std_m)
+        )
+        return (pos[0], pos[1], pos[2]), (self.vel_bias_std_m_s[0], self.vel_bias_std_m_s[1], self.vel_bias_std_m_s[2])
+
     def _normals(self) -> list[float]:
         if self._k >= len(self._z):
             self._z = self._rng.standard_normal((4096, 6)).tolist()
