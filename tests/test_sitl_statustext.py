@@ -20,7 +20,8 @@ def test_px4_texts_end_with_a_tab_and_count_ids_ardupilot_sends_id_0():
     px4 = StatusTextSender(out.append, mav, "px4", lambda: 1.5)
     px4("Armed by external command")
     px4("x" * 80, SEV_CRITICAL)
-    assert _decode(out) == [(6, "Armed by external command\t", 1), (2, "x" * 50, 2)]
+    # a long text in 50-byte chunks under one id (PX4 streams/STATUSTEXT.hpp)
+    assert _decode(out) == [(6, "Armed by external command\t", 1), (2, "x" * 50, 2), (2, "x" * 30 + "\t", 2)]
     assert px4.sent == [(1.5, 6, "Armed by external command"), (1.5, 2, "x" * 80)]
     out.clear()
     ap = StatusTextSender(out.append, mav, "ardupilot", lambda: 0.0)

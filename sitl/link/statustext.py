@@ -2,13 +2,16 @@
 executor, so ids and formatting agree.
 
 PX4 (events-backed texts) ends every text with a tab and counts ``id`` up (recording px4_sih_mavsdk_session);
-ArduPilot sends id 0 and no tab (ardupilot_copter_pymavlink_session). Texts are cut to the field's 50 bytes.
+ArduPilot sends id 0 and no tab (ardupilot_copter_pymavlink_session). A text longer than the field's 50 bytes goes
+out in chunks (``id``, ``chunk_seq``) as each autopilot splits it (mavshared/statustext.py).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from typing import Any
+
+from mavshared.statustext import chunks
 
 SEV_CRITICAL = 2
 SEV_WARNING = 4
@@ -31,6 +34,8 @@ class StatusTextSender:
         a plain mavlink_log message (no tab), e.g. the geofence's "Geofence: approaching or outside geofence"."""
         self.sent.append((self._now_s(), severity, text))
         wire = text + "\t" if self._px4 and px4_event else text
-        if self._px4:
-            self._id = (self._id + 1) & 0xFFFF
-        self._send(self._mav.statustext_encode(severity, wire.encode()[:50], self._id))
+        data = wire.encode()
+        if self._px4 or len(data) > 50:  # PX4: every text takes an id; ArduPilot: a text of chunks, never 0
+            self._id = (self._id + 1) & 0xFFFF or 1
+        for part, text_id, seq in chunks(data, "px4" if self._px4 else "ardupilot", self._id):
+            self._send(self._mav.statustext_encode(severity, part, text_id, seq))

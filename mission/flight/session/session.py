@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import Any
 
 from mavshared.errors import MissionError
+from mavshared.statustext import StatusTextJoiner
 from mission.flight.items.fence import FenceRefused
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.autopilot_clock import AutopilotClock
@@ -61,6 +62,7 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         self.params = {}
         self.capture = None
         self._n_text = 0
+        self._texts = StatusTextJoiner()
         self._n_heartbeats = 0
         self._images_seen = set()
         self._images_asked = set()

@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from mavshared.statustext import StatusTextJoiner
     from mission.flight.items.fence import FenceGuard
     from mission.flight.report.flightlog import FlightLog
     from mission.flight.session.autopilot_clock import AutopilotClock
@@ -40,6 +41,7 @@ class SessionBase:
     params: dict[str, float]  # PARAM_VALUE answers by name (read_params)
     capture: dict[str, list] | None  # {"pos": [(t, vx, vy, vz)], "att": [(t, r, p, y)]} while set
     _n_text: int  # STATUSTEXTs received (to tell a fresh reason from an old one)
+    _texts: StatusTextJoiner  # their chunks joined (mavshared/statustext.py)
     _n_heartbeats: int  # the autopilot's HEARTBEATs received (a fresh mode after the link came back)
     _images_seen: set[tuple[int, int]]  # (component, image_index) of CAMERA_IMAGE_CAPTURED
     _images_asked: set[tuple[int, int]]  # the ones recover_images asked for again

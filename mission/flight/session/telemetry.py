@@ -164,6 +164,7 @@ class TelemetryReceiver(SessionBase):
             self._record_uncertainty(typ, msg, t_msg_s)
         elif typ == "HEARTBEAT":
             self._n_heartbeats += 1
+            self._texts_in(self._texts.flush(wall_s))  # a text whose last chunk never came
             name = mode_name(self.flavour, int(msg.custom_mode))
             armed = bool(msg.base_mode & 128)
             if name != st.mode or armed != st.armed:
@@ -217,11 +218,14 @@ class TelemetryReceiver(SessionBase):
                 ok=1,
             )
         elif typ == "STATUSTEXT":
+            # a text longer than the field's 50 bytes comes in chunks (id, chunk_seq): joined before it is read
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")
-            text = text.split("\x00", 1)[0]
-            st.last_text = text
-            self._n_text += 1
-            log.record("text", self._t(), sev=int(msg.severity), text=text)
+            sender = (msg.get_srcSystem(), msg.get_srcComponent())
+            cut = text.split("\x00", 1)[0]
+            sev = int(msg.severity)
+            self._texts_in(
+                self._texts.add(sender, sev, cut, getattr(msg, "id", 0), getattr(msg, "chunk_seq", 0), wall_s)
+            )
         elif typ == "PARAM_VALUE":  # answers to read_params (PARAM protocol, mavlink.io/en/services/parameter.html)
             name = msg.param_id if isinstance(msg.param_id, str) else bytes(msg.param_id).decode(errors="replace")
             self.params[name.split("\x00", 1)[0]] = _param_float(self.flavour, msg.param_value, int(msg.param_type))
@@ -230,6 +234,12 @@ class TelemetryReceiver(SessionBase):
                 return  # the answer to another ground station's command
             self._acks.append((int(msg.command), int(msg.result), self._t()))
             log.record("ack", self._t(), cmd=int(msg.command), result=int(msg.result))
+
+    def _texts_in(self, texts: list[tuple[int, str]]) -> None:
+        for sev, text in texts:
+            self.state.last_text = text
+            self._n_text += 1
+            self.log.record("text", self._t(), sev=sev, text=text)
 
     def _record_uncertainty(self, typ: str, msg: Any, t_msg_s: float | None) -> None:
         """The estimate's own uncertainty as the autopilot reports it, logged for the report's judging
