@@ -222,7 +222,43 @@ def tests(r: dict) -> Rows:
     return rows + [(f"slowest {i + 1}", line) for i, line in enumerate(r.get("slowest", []))]
 
 
+def fidelity_auto(r: dict) -> Rows:
+    """bench/sitl_fidelity.py --mode auto: per (crane, firmware) the built-in and real AUTO figures, their ratios and
+    whether the ratios are within the issue's targets."""
+    rows: Rows = []
+    for run in r["runs"]:
+        name = f"{run['config']}, {run['autopilot']}"
+        b, re_ = (run.get(side, {}).get("figures") or {} for side in ("builtin", "real"))
+        for key, label, unit in (
+            ("inspection_duration_s", "inspection", "s"),
+            ("line_deviation_max_m", "off the mission's lines max", "m"),
+            ("line_deviation_rms_m", "off the mission's lines RMS", "m"),
+            ("off_checked_lines_max_m", "off the checked lines max", "m"),
+            ("closest_to_crane_m", "closest approach", "m"),
+        ):
+            ratio = (run.get("ratio") or {}).get(key)
+            inside = (run.get("within") or {}).get(key)
+            verdict = "" if inside is None else (" (within target)" if inside else " (OUTSIDE target)")
+            rows.append(
+                (
+                    f"{name}: {label}, built-in / real",
+                    f"{_num(b.get(key))} / {_num(re_.get(key))} {unit}, ratio {_num(ratio)}{verdict}",
+                )
+            )
+        rows.append(
+            (
+                f"{name}: images, viewpoints reached (built-in / real)",
+                f"{_num(b.get('images'))}, {_num(b.get('viewpoints_reached'))} / "
+                f"{_num(re_.get('images'))}, {_num(re_.get('viewpoints_reached'))}",
+            )
+        )
+        flown = {side: len(run.get(side, {}).get("unsteady", [])) for side in ("builtin", "real")}
+        rows.append((f"{name}: real flights set aside for an unsteady clock", str(flown["real"])))
+    return rows
+
+
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
+    "sitl-fidelity-auto": fidelity_auto,
     "plan-portal": plan,
     "plan-sts": plan,
     "plan-portal-jib-parametric": plan,
