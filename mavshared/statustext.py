@@ -39,10 +39,10 @@ class StatusTextJoiner:
 
     def __init__(self) -> None:
         #: sender -> (id, severity, started, seq -> chunk)
-        self._open: dict[tuple, tuple[int, int, float, dict[int, str]]] = {}
+        self._open: dict[tuple[int, int], tuple[int, int, float, dict[int, str]]] = {}
 
     def add(
-        self, sender: tuple, severity: int, text: str, text_id: int, chunk_seq: int, now_s: float
+        self, sender: tuple[int, int], severity: int, text: str, text_id: int, chunk_seq: int, now_s: float
     ) -> list[tuple[int, str]]:
         """``text``: the chunk as decoded, cut at its NUL (shorter than the field: the text's last chunk). Returns
         the texts this completes, oldest first: an unfinished one of the sender is given out as it stands when
@@ -63,6 +63,6 @@ class StatusTextJoiner:
         late = [s for s, (_, _, t0, _) in self._open.items() if now_s is None or now_s - t0 >= PARTIAL_TIMEOUT_S]
         return [self._close(s) for s in late]
 
-    def _close(self, sender: tuple) -> tuple[int, str]:
+    def _close(self, sender: tuple[int, int]) -> tuple[int, str]:
         _, severity, _, parts = self._open.pop(sender)
         return severity, "".join(parts[k] for k in sorted(parts))

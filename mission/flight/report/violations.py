@@ -81,7 +81,10 @@ def _judge_speed(cfg, t_s, track, ground_only: bool, unc: Uncertainty | None) ->
     if unc is None or unc.velocity is None:
         allowed = np.full(len(v), SPEED_TOLERANCE * limit)
         sigma = np.zeros(len(v))
-        how = {"source": f"none reported: {SPEED_TOLERANCE - 1:.0%} of the limit", "k": None}
+        how: dict[str, str | float | None] = {
+            "source": f"none reported: {SPEED_TOLERANCE - 1:.0%} of the limit",
+            "k": None,
+        }
     else:
         std = unc.velocity.at(t_s[i])
         if ground_only:
@@ -117,7 +120,8 @@ def _judge_proximity(plan, pos_enu_m, t_pos_s, closest, unc: Uncertainty | None)
     if closest is None:
         return None, None
     d, t = closest
-    sigma, how = 0.0, {"source": "none reported: the estimate as it is", "k": None}
+    sigma = 0.0
+    how: dict[str, str | float | None] = {"source": "none reported: the estimate as it is", "k": None}
     if unc is not None and unc.position is not None:
         k = int(np.argmin(np.abs(t_pos_s - t)))
         std = unc.position.at(np.array([t]))[0]
