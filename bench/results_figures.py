@@ -242,18 +242,29 @@ def fidelity_auto(r: dict) -> Rows:
             rows.append(
                 (
                     f"{name}: {label}, built-in / real",
-                    f"{_num(b.get(key))} / {_num(re_.get(key))} {unit}, ratio {_num(ratio)}{verdict}",
+                    f"{_num(b.get(key, '-'))} / {_num(re_.get(key, '-'))} {unit}, ratio {_num(ratio)}{verdict}",
                 )
             )
+        kept = {side: run.get(side, {}).get("flights") or [] for side in ("builtin", "real")}
         rows.append(
             (
-                f"{name}: images, viewpoints reached (built-in / real)",
-                f"{_num(b.get('images'))}, {_num(b.get('viewpoints_reached'))} / "
-                f"{_num(re_.get('images'))}, {_num(re_.get('viewpoints_reached'))}",
+                f"{name}: images / viewpoints reached, each flight (built-in; real)",
+                "; ".join(
+                    ", ".join(f"{_num(f.get('images'))}/{_num(f.get('viewpoints_reached'))}" for f in kept[side]) or "-"
+                    for side in ("builtin", "real")
+                ),
             )
         )
-        flown = {side: len(run.get(side, {}).get("unsteady", [])) for side in ("builtin", "real")}
-        rows.append((f"{name}: real flights set aside for an unsteady clock", str(flown["real"])))
+        aside = run.get("real", {}).get("unsteady", [])
+        rows.append(
+            (
+                f"{name}: real flights set aside for an unsteady clock (inspection s, worst clock rate)",
+                ", ".join(
+                    f"{_num(u.get('inspection_duration_s'))} s at {_num(u.get('worst_clock_rate'))}" for u in aside
+                )
+                or "none",
+            )
+        )
     return rows
 
 
