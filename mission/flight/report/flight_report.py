@@ -111,7 +111,8 @@ def _source(capture: dict) -> str:
 def _judged(log: FlightLog, plan, t_pos, pos_enu, tracking, vps, airborne, closest) -> tuple[list[str], dict]:
     """``violations.judge`` of a flight, with the estimate's uncertainty its log reported."""
     images = log.meta.get("camera") != NO_CAMERA
-    return judge(plan, t_pos, pos_enu, tracking, vps, airborne, closest, images, uncertainty_of(log))
+    flown = (float(t_pos[airborne].min()), float(t_pos[airborne].max())) if airborne.any() else None
+    return judge(plan, t_pos, pos_enu, tracking, vps, airborne, closest, images, uncertainty_of(log, flown))
 
 
 def plan_as_flown(plan, log: FlightLog):

@@ -87,8 +87,9 @@ def _sqrt3(v: list) -> list[float] | None:
         return None
 
 
-def uncertainty_of(log: FlightLog) -> Uncertainty:
-    """The flight's position and velocity uncertainty from the best source it reported (None: none reported)."""
+def uncertainty_of(log: FlightLog, t_range_s: tuple[float, float] | None = None) -> Uncertainty:
+    """The flight's position and velocity uncertainty from the best source it reported (None: none reported);
+    ``t_range_s``: the EKF test ratios' maxima over that time only (the flight, not the boot)."""
     odo, est, gps, ekf = log.of("odo"), log.of("est"), log.of("gps"), log.of("ekf")
     r2 = math.sqrt(2.0)
     pos = (
@@ -116,6 +117,8 @@ def uncertainty_of(log: FlightLog) -> Uncertainty:
                 np.full((1, 3), AP_VELNE_NOISE_M_S),
             )
     ratios = None
+    if t_range_s is not None:
+        ekf = [r for r in ekf if r.get("t") is not None and t_range_s[0] <= r["t"] <= t_range_s[1]]
     if ekf:
         ratios = {k: round(max(float(r[k]) for r in ekf), 4) for k in ("vel", "ph", "pv")}
         ratios = {"vel": ratios["vel"], "pos_horiz": ratios["ph"], "pos_vert": ratios["pv"]}
