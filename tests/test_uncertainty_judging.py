@@ -28,9 +28,13 @@ from mission.planning.scene import CraneScene
 
 REPO = Path(__file__).resolve().parents[1]
 SPEEDUP = 5.0
-#: the real PX4 SIH's ESTIMATOR_STATUS in flight (reference recording and a fresh SIH boot): pos_horiz_accuracy
-#: 0.28-0.30 m, pos_vert_accuracy 0.29-0.32 m
-REAL_PX4_HORIZ_ACCURACY_M = (0.25, 0.35)
+#: the real PX4 SIH in flight (a whole-crane offboard flight, bench/real_autopilots.py --truth; the reference
+#: recording agrees): ODOMETRY position sigma 0.20-0.21 m (N, E), 0.28-0.30 m (D), velocity 0.09-0.10 m/s (N, E),
+#: 0.07 m/s (D); ESTIMATOR_STATUS pos_horiz_accuracy 0.28-0.30 m. Its error against SIH's truth: position RMS 0.75,
+#: 1.13, 1.31 x those sigmas (N, E, D); velocity along the fast legs 0.253 m/s RMS, 2.7 x
+REAL_PX4_POS_STD_M = ((0.19, 0.22), (0.19, 0.22), (0.27, 0.31))
+REAL_PX4_VEL_STD_M_S = ((0.085, 0.105), (0.085, 0.105), (0.06, 0.08))
+REAL_PX4_HORIZ_ACCURACY_M = (0.27, 0.31)
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +64,10 @@ def px4_flight(plan, tmp_path_factory):
     return _fly(plan, "px4", tmp_path_factory.mktemp("px4") / "flight.jsonl")
 
 
-def test_the_builtin_px4_reports_its_estimates_uncertainty_and_its_error_stays_within_it(px4_flight):
+def test_the_builtin_px4_reports_its_uncertainty_as_the_real_one_does(px4_flight):
+    """The same messages with the real PX4 SIH's values, and an error against the simulator's truth that relates to
+    them as the real one's does: position within about its sigma, velocity larger (the real EKF2 reports less than
+    its error)."""
     log, truth = px4_flight
     odo, est, gps = log.of("odo"), log.of("est"), log.of("gps")
     assert len(odo) > 100 and len(est) > 20 and len(gps) > 20, (len(odo), len(est), len(gps))
@@ -69,21 +76,22 @@ def test_the_builtin_px4_reports_its_estimates_uncertainty_and_its_error_stays_w
     assert all((r["h"], r["v"], r["vel"]) == (0.9, 1.78, 0.4) for r in gps)  # PX4 SIH's receiver, as recorded
     pos_std = np.sqrt(np.array(odo[-1]["pv"]))  # NED
     vel_std = np.sqrt(np.array(odo[-1]["vv"]))
+    for std, bounds in ((pos_std, REAL_PX4_POS_STD_M), (vel_std, REAL_PX4_VEL_STD_M_S)):
+        assert all(lo <= x <= hi for x, (lo, hi) in zip(std, bounds)), (std, bounds)
     # ESTIMATOR_STATUS is the same covariance: horizontal = sqrt(var_n + var_e), vertical = sqrt(var_d)
     assert est[-1]["h"] == pytest.approx(math.hypot(pos_std[0], pos_std[1]), rel=1e-3)
     assert est[-1]["v"] == pytest.approx(pos_std[2], rel=1e-3)
-    # the estimate's error against the simulator's truth, airborne: its spread is what the vehicle reports
     t, p_est, v_est = log.positions_ned()
     air = truth["pos_ned_m"][:, 2] < -1.0
     tt = truth["t_s"][air]
     m = (t > tt[0]) & (t < tt[-1])
     p_true = np.stack([np.interp(t[m], truth["t_s"], truth["pos_ned_m"][:, i]) for i in range(3)], axis=1)
     v_true = np.stack([np.interp(t[m], truth["t_s"], truth["vel_ned_m_s"][:, i]) for i in range(3)], axis=1)
-    pos_err, vel_err = p_est[m] - p_true, v_est[m] - v_true
-    for err, std in ((pos_err, pos_std), (vel_err, vel_std)):
-        rms = np.sqrt(np.mean(err**2, axis=0))
-        assert np.all(rms <= 1.5 * std), (rms, std)  # a flight of ~50 s is one draw of processes of 5 s memory
-        assert np.mean(np.abs(err) > 3 * std) < 0.01, (np.abs(err).max(axis=0), std)
+    pos_ratio = np.sqrt(np.mean((p_est[m] - p_true) ** 2, axis=0)) / pos_std
+    vel_ratio = np.sqrt(np.mean((v_est[m] - v_true) ** 2, axis=0)) / vel_std
+    # one ~50 s flight is one draw of processes of 5 s memory: the real ratios (0.75-1.31, 2.7) with room for that
+    assert np.all((pos_ratio > 0.3) & (pos_ratio < 2.5)), pos_ratio
+    assert np.all(vel_ratio[:2] > 1.0) and np.all(vel_ratio < 6.0), vel_ratio
 
 
 def test_the_report_says_how_it_judged(px4_flight, plan):

@@ -1,9 +1,9 @@
 """The messages that report the estimate's uncertainty, as each real autopilot sends them: PX4 ODOMETRY (EKF2's
 covariance diagonals) and ESTIMATOR_STATUS (its accuracies), GPS_RAW_INT (the receiver's accuracies: PX4 SIH's
-fixed ones, ArduCopter SITL's) and ArduPilot's EKF_STATUS_REPORT (EKF3's innovation test ratios). The built-in's
-estimate reports what it is: the PX4 flavour's EKF2 model its error's standard deviations
-(sitl/autopilot/px4/estimate.py ``std_ned``); an estimate without error reports none of its own (ODOMETRY and
-ESTIMATOR_STATUS zeros), only the receiver's accuracy."""
+fixed ones, ArduCopter SITL's) and ArduPilot's EKF_STATUS_REPORT (EKF3's innovation test ratios). The PX4 flavour's
+EKF2 model reports what the real EKF2 reports in flight (sitl/autopilot/px4/estimate.py ``reported_std_ned``), so
+the built-in and the real flights are judged alike; an estimate without error (ideal fidelity) reports none of its
+own (ODOMETRY and ESTIMATOR_STATUS zeros), only the receiver's accuracy."""
 
 from __future__ import annotations
 
@@ -28,8 +28,8 @@ class EstimateReports(AutopilotState):
     def _estimate_std_ned(self) -> tuple[tuple[float, ...], tuple[float, ...]] | None:
         """(position m, velocity m/s) standard deviations per NED axis of this vehicle's estimate; None: no error."""
         est = self.sim.estimator
-        if est is not None and hasattr(est, "std_ned"):
-            pos, vel = est.std_ned()
+        if est is not None and hasattr(est, "reported_std_ned"):
+            pos, vel = est.reported_std_ned()
             return tuple(pos), tuple(vel)
         n = self.sim.estimate_noise
         if n.pos_std_m > 0.0 or n.vel_std_m_s > 0.0:

@@ -9,6 +9,12 @@ import numpy as np
 
 #: PX4's rate loop on SIH (250 Hz), where the estimate is stepped
 ESTIMATE_RATE_HZ = 250.0
+#: EKF2's standard deviations per NED axis as the real PX4 SIH reports them in flight (ODOMETRY's covariance; the
+#: medians of a whole-crane offboard flight, 5th-95th percentiles within 0.01: position 0.205, 0.205, 0.287 m,
+#: velocity 0.094, 0.094, 0.070 m/s; ESTIMATOR_STATUS pos_horiz_accuracy 0.288 m). Its error against SIH's truth
+#: on that flight: position RMS 0.154, 0.231, 0.377 m; velocity along the fast legs 0.253 m/s RMS
+REPORTED_POS_STD_M = (0.205, 0.205, 0.287)
+REPORTED_VEL_STD_M_S = (0.094, 0.094, 0.070)
 
 
 class Ekf2Estimate:
@@ -75,16 +81,12 @@ class Ekf2Estimate:
         self.offset_ned_m = [0.0, 0.0, 0.0]
         self.latest: list[float] = []
 
-    def std_ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """The error's stationary standard deviations per NED axis, (position m, velocity m/s): what this estimate
-        reports as its uncertainty (ODOMETRY, ESTIMATOR_STATUS), as EKF2 reports its covariance. The position error
-        is the velocity error b (Gauss-Markov, sigma_b, tau_b) low-passed by the GPS pull-back (tau_g), var =
-        tau_g^2 sigma_b^2 tau_b / (tau_b + tau_g), plus the GPS noise stage's pos_std^2."""
-        pos = tuple(
-            math.sqrt(tg * tg * sb * sb * tb / (tb + tg) + sp * sp)
-            for tg, sb, tb, sp in zip(self.gps_tau_s, self.vel_bias_std_m_s, self.vel_bias_tau_s, self.pos_std_m)
-        )
-        return (pos[0], pos[1], pos[2]), (self.vel_bias_std_m_s[0], self.vel_bias_std_m_s[1], self.vel_bias_std_m_s[2])
+    def reported_std_ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """What this estimate reports as its uncertainty (ODOMETRY, ESTIMATOR_STATUS): EKF2's standard deviations as
+        the real PX4 SIH reports them in flight (``REPORTED_POS_STD_M``, ``REPORTED_VEL_STD_M_S``), not this
+        model's own spread: the real EKF2 reports less than its error against SIH's truth (velocity 0.094 m/s an
+        axis against 0.25 m/s RMS along the fast legs), and the built-in is judged as the real one is."""
+        return REPORTED_POS_STD_M, REPORTED_VEL_STD_M_S
 
     def _normals(self) -> list[float]:
         if self._k >= len(self._z):
