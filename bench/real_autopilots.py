@@ -5,7 +5,8 @@
                                     [--feedback default,0,3:0:2,0:0.8:2] [--send-ahead default,0.03] [--repeats 1]
                                     [--truth]
 
-Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (harness/real_sitl.py), default
+Each (autopilot, mode) pair gets a freshly booted vehicle in its own network namespace (harness/real_sitl.py), home at
+the plan's take-off point (so any --config's site), default
 parameters, the product as its first client, and the simulated MAVLink camera (`sitl camera`) on the vehicle's camera
 link unless --no-camera. Offboard: `mission fly PLAN --connect URL --json`. AUTO: `mission upload` then
 `mission fly PLAN --connect URL --mode auto --json`. Prints one JSON object: per run the tracking figures, viewpoints
@@ -137,7 +138,11 @@ def run(
     res: dict = {"autopilot": flavour, "mode": mode, "speed": speed}
     params = CAMERA_PARAMS.get(flavour, {}) if camera else {}
     truth_path = work / f"truth-{flavour}-{mode}{tag}.jsonl"
-    with RealAutopilot(flavour, speed=speed, params=params) as ap:
+    from mission.flight.stream.setpoints import takeoff_ground_lla
+    from mission.planning.plan_io import load_plan
+
+    home = takeoff_ground_lla(load_plan(plan))  # the vehicle where the plan takes off (--config's site)
+    with RealAutopilot(flavour, speed=speed, params=params, home=home) as ap:
         cam = recorder = None
         try:
             if flavour == "px4" or camera:
