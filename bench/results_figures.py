@@ -268,7 +268,17 @@ def fidelity_auto(r: dict) -> Rows:
     return rows
 
 
+def demo_seeds(r: dict) -> Rows:
+    """`mission demo --seeds N`: min / median / max of each figure over the seeds."""
+    rows: Rows = [("seeds", ", ".join(str(s) for s in r["seeds"]))]
+    for name, f in r["spread"].items():
+        unit = f" {f['unit']}" if f["unit"] else ""
+        rows.append((f"{name}: min / median / max", f"{_num(f['min'])} / {_num(f['median'])} / {_num(f['max'])}{unit}"))
+    return rows
+
+
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
+    "demo-seeds": demo_seeds,
     "sitl-fidelity-auto": fidelity_auto,
     "plan-portal": plan,
     "plan-sts": plan,

@@ -154,3 +154,25 @@ def test_built_in_sitl_predicts_the_real_autopilot(flavour, tmp_path_factory, tm
     print(flavour, "built-in", built, "real", real, result)
     each = {"built-in": [tracking_of(f) for f in flights], "real": [tracking_of(f) for f in reals]}
     assert result["all_within"], (result, RATIO_BOUNDS, built, real, each)
+
+
+#: what each real autopilot reports its estimate's uncertainty in, as the report names it (docs/flight.md, "Judged
+#: with the estimate's uncertainty"), and the sigma it reports there: PX4 SIH's EKF2 0.20-0.21 m a horizontal axis,
+#: 0.28-0.30 m vertically, 0.09-0.10 m/s; ArduCopter SITL's receiver 0.3 m (h_acc, v_acc), no speed accuracy
+REAL_JUDGING = {
+    "px4": ("ODOMETRY pose_covariance", (0.19, 0.31), "ODOMETRY velocity_covariance", (0.06, 0.11)),
+    "ardupilot": ("GPS_RAW_INT h_acc/v_acc", (0.2, 0.31), "EK3_VELNE_M_NSE default 0.3 m/s", (0.29, 0.31)),
+}
+
+
+@pytest.mark.parametrize("flavour", ["px4", "ardupilot"])
+def test_speed_and_proximity_judged_with_the_vehicles_own_uncertainty(flavour, tmp_path_factory):
+    plan, out = _real_flight(flavour, tmp_path_factory)
+    j = out["judging"]
+    pos_src, pos_sigma, vel_src, vel_sigma = REAL_JUDGING[flavour]
+    assert j["proximity"]["source"] == pos_src and j["proximity"]["k"] == 3.0, j
+    assert pos_sigma[0] <= j["proximity"]["sigma_m"] <= pos_sigma[1], j
+    assert j["speed"]["source"].startswith(vel_src) and j["speed"]["k"] == 3.0, j
+    assert vel_sigma[0] <= j["speed"]["sigma_m_s"] <= vel_sigma[1], j
+    if flavour == "ardupilot":  # EKF3's innovation test ratios: well inside its gates in a calm SITL flight
+        assert all(0.0 <= v < 0.5 for v in j["ekf_test_ratio_max"].values()), j
