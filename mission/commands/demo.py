@@ -203,14 +203,14 @@ def _demo_seeds(plan, flavour: str, speedup: float, seed0: int, n: int, out: Pat
             f"seed {seed}: " + ", ".join(f"{k} {_fmt(v)}" for k, v in per_seed[seed].items() if not isinstance(v, list))
         )
     spread = {}
-    lines = [f"{'figure':28}{'min':>10}{'median':>10}{'max':>10}  over seeds {seed0}..{seed0 + n - 1}"]
+    lines = [f"{'figure':32}{'min':>10}{'median':>10}{'max':>10}  over seeds {seed0}..{seed0 + n - 1}"]
     for name, unit, _ in SEED_FIGURES:
         vals = [v[name] for v in per_seed.values() if v[name] is not None]
         if not vals:
             continue
         lo, med, hi = min(vals), statistics.median(vals), max(vals)
         spread[name] = {"unit": unit, "min": lo, "median": med, "max": hi}
-        lines.append(f"{name + (f' ({unit})' if unit else ''):28}{_fmt(lo):>10}{_fmt(med):>10}{_fmt(hi):>10}")
+        lines.append(f"{name + (f' ({unit})' if unit else ''):32}{_fmt(lo):>10}{_fmt(med):>10}{_fmt(hi):>10}")
     print("\n".join(lines))
     report = {
         "autopilot": flavour,
