@@ -10,7 +10,8 @@ the plan's take-off point (so any --config's site), default
 parameters, the product as its first client, and the simulated MAVLink camera (`sitl camera`) on the vehicle's camera
 link unless --no-camera. Offboard: `mission fly PLAN --connect URL --json`. AUTO: `mission upload` then
 `mission fly PLAN --connect URL --mode auto --json`. Prints one JSON object: per run the tracking figures, viewpoints
-reached, images, working distances, the inspection's duration and the wall time. ``--feedback`` flies each
+reached, images, working distances, the inspection's duration and the wall time, and per autopilot flown in both
+modes its AUTO inspection's duration over the offboard one's (``auto_over_offboard_inspection``). ``--feedback`` flies each
 offboard run once per gain triple listed, K:G:Y (`mission fly --position-feedback K --position-offset G
 --yaw-feedback Y`: velocity form K 1/s, position form G, heading Y 1/s; missing ones 0, so `0` is no feedback) or
 ``default`` (the product's own gains, the default of this option); the gains flown are read back from the flight
@@ -243,10 +244,27 @@ def main() -> int:
                             run(flavour, mode, plan, args.speed, not args.no_camera, work, gain, tag, ahead, args.truth)
                         )
                         print(json.dumps(runs[-1]), file=sys.stderr, flush=True)
-    print(
-        json.dumps({"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs}, indent=1)
-    )
+    out = {"config": args.config, "load_average": os.getloadavg(), "work": str(work), "runs": runs}
+    out["auto_over_offboard_inspection"] = _auto_over_offboard(runs)
+    print(json.dumps(out, indent=1))
     return 0
+
+
+def _auto_over_offboard(runs: list[dict]) -> dict:
+    """Per autopilot flown in both modes: its AUTO inspection's duration over the offboard one's (medians; the
+    issue's target: <= 1.1)."""
+    import statistics
+
+    out = {}
+    for flavour in dict.fromkeys(r["autopilot"] for r in runs):
+        d = {
+            mode: [r["inspection_duration_s"] for r in runs if r["autopilot"] == flavour and r["mode"] == mode
+                   and r.get("inspection_duration_s")]
+            for mode in ("offboard", "auto")
+        }  # fmt: skip
+        if d["offboard"] and d["auto"]:
+            out[flavour] = round(statistics.median(d["auto"]) / statistics.median(d["offboard"]), 3)
+    return out
 
 
 if __name__ == "__main__":
