@@ -174,9 +174,9 @@ def judge(
     With ``uncertainty`` (``uncertainty_of`` the flight's log) a limit counts as broken only beyond ``K_SIGMA``
     standard deviations of the estimate: the closest approach less than the limit by more than k sigma of the
     position estimate along the nearest steel's normal there; a window's speed over the limit by more than k sigma
-    of the velocity estimate along its direction (the position estimate follows its velocity between GNSS
-    corrections, so a window's speed is off the truth by about the velocity's error). Without one, the proximity
-    is judged on the estimate as it is and the speed with ``SPEED_TOLERANCE``."""
+    of the velocity estimate along its direction (on the real PX4 SIH a window's speed is off the truth's by
+    0.10-0.11 m/s RMS, 99 % within 3 x EKF2's 0.094 m/s: docs/flight.md). Without one, the proximity is judged on
+    the estimate as it is and the speed with ``SPEED_TOLERANCE``."""
     cfg = plan.config
     out: list[str] = []
     judging: dict = {}

@@ -84,8 +84,8 @@ class Ekf2Estimate:
     def reported_std_ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """What this estimate reports as its uncertainty (ODOMETRY, ESTIMATOR_STATUS): EKF2's standard deviations as
         the real PX4 SIH reports them in flight (``REPORTED_POS_STD_M``, ``REPORTED_VEL_STD_M_S``), not this
-        model's own spread: the real EKF2 reports less than its error against SIH's truth (velocity 0.094 m/s an
-        axis against 0.25 m/s RMS along the fast legs), and the built-in is judged as the real one is."""
+        model's own spread (fitted to the real one's error against SIH's truth, which is larger than EKF2 reports:
+        position up to 1.3x, its velocity estimate 2.7x), so the built-in is judged as the real one is."""
         return REPORTED_POS_STD_M, REPORTED_VEL_STD_M_S
 
     def _normals(self) -> list[float]:
