@@ -223,3 +223,29 @@ def takeoff_ground_up_m(plan) -> float:
     from mission.flight.stream.setpoints import takeoff_ground_enu_m
 
     return float(takeoff_ground_enu_m(plan)[2])
+
+
+def test_uncertainty_sources_in_order_and_per_axis():
+    """ODOMETRY's covariance before ESTIMATOR_STATUS's accuracies before GPS_RAW_INT's; EKF2's pos_horiz_accuracy is
+    sqrt(var_n + var_e), so one horizontal axis has h / sqrt 2; NED variances become ENU sigmas (east first)."""
+    from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.uncertainty import uncertainty_of
+
+    def log(*recs):
+        out = FlightLog.create(None)
+        for kind, t, data in recs:
+            out.record(kind, t, **data)
+        return out
+
+    est = ("est", 1.0, {"h": 0.3, "v": 0.4})
+    gps = ("gps", 1.0, {"fix": 3, "h": 0.9, "v": 1.78, "vel": 0.4})
+    odo = ("odo", 1.0, {"pv": [0.04, 0.09, 0.16], "vv": [0.01, 0.04, float("nan")], "f": 1})
+    u = uncertainty_of(log(est, gps))
+    assert u.position.source.startswith("ESTIMATOR_STATUS")
+    assert u.position.at(np.array([5.0]))[0] == pytest.approx([0.3 / 2**0.5, 0.3 / 2**0.5, 0.4])
+    assert u.velocity.source == "GPS_RAW_INT vel_acc" and u.velocity.at(np.array([0.0]))[0][0] == 0.4
+    u = uncertainty_of(log(est, gps, odo))
+    assert u.position.source == "ODOMETRY pose_covariance"
+    assert u.position.at(np.array([1.0]))[0] == pytest.approx([0.3, 0.2, 0.4])  # (E, N, U) of NED (0.2, 0.3, 0.4)
+    assert u.velocity.source == "GPS_RAW_INT vel_acc"  # ODOMETRY's velocity has a NaN: not used
+    assert uncertainty_of(log(("gps", 1.0, {"fix": 1, "h": 0.0, "v": 0.0, "vel": 0.0}))).position is None
