@@ -92,6 +92,9 @@ BENCHES: tuple[Bench, ...] = (
           (PY, "bench/soak.py", "--speedup", "8")),
     Bench("real-autopilots", "Real autopilots", "Full crane on the real PX4 SIH and ArduCopter SITL, offboard and AUTO",
           (PY, "bench/real_autopilots.py"), real=True),
+    Bench("real-autopilots-sts", "Real autopilots", "The STS crane (configs/sts_crane.yaml) on the real PX4 SIH and "
+          "ArduCopter SITL, offboard and AUTO", (PY, "bench/real_autopilots.py", "--config", "configs/sts_crane.yaml"),
+          real=True),
     Bench("sitl-fidelity", "Real autopilots", "Built-in SITL against the real autopilots, same plans",
           (PY, "bench/sitl_fidelity.py"), real=True),
     Bench("sitl-fidelity-auto", "Real autopilots", "Built-in SITL against the real autopilots in AUTO: both cranes' "
