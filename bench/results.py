@@ -71,8 +71,8 @@ BENCHES: tuple[Bench, ...] = (
           "x PX4 / ArduPilot, and the clearance of the kept path", (PY, "bench/crew_files.py")),
     Bench("demo", "Flight on the built-in SITL", "`mission demo`: PX4 flavour, autopilot-true, offboard then AUTO",
           (*MISSION, "demo", "--out", "{tmp}"), json_file="report.json"),
-    Bench("demo-seeds", "Flight on the built-in SITL", "`mission demo --seeds 5`: the spread of the demo's figures "
-          "over the built-in's seeds 0-4", (*MISSION, "demo", "--seeds", "5", "--out", "{tmp}"),
+    Bench("demo-seeds", "Flight on the built-in SITL", "`mission demo --seeds 3`: the spread of the demo's figures "
+          "over the built-in's seeds 0-2", (*MISSION, "demo", "--seeds", "3", "--out", "{tmp}"),
           json_file="seeds.json"),
     Bench("fly-ardupilot", "Flight on the built-in SITL", "ArduPilot flavour, autopilot-true, offboard (GUIDED)",
           (*MISSION, "fly", "{plan}", "--sitl", "--autopilot", "ardupilot", "--json")),

@@ -277,7 +277,35 @@ def demo_seeds(r: dict) -> Rows:
     return rows
 
 
+def real_autopilots(r: dict) -> Rows:
+    """bench/real_autopilots.py: per (autopilot, mode) the inspection, images, tracking and closest approach; AUTO
+    over offboard inspection per autopilot (the issue's target <= 1.1)."""
+    rows: Rows = []
+    for run in r["runs"]:
+        name = f"{run['autopilot']} {run['mode']}"
+        if run.get("error") and run.get("exit") not in (0, 3):
+            rows.append((name, f"exit {run.get('exit')}: {run['error'][:200]}"))
+            continue
+        tr = run.get("tracking")
+        track = f", tracking max {tr['max_error_m']:.3f} m, RMS {tr['rms_error_m']:.3f} m" if tr else ""
+        rows.append(
+            (
+                name,
+                f"inspection {_num(run.get('inspection_duration_s'))} s, {_num(run.get('images_captured'))} images, "
+                f"{_num(run.get('viewpoints_reached'))}/{_num(run.get('viewpoints'))} viewpoints{track}, closest "
+                f"{_num(run.get('closest_to_crane_m'))} m, exit {run.get('exit')}",
+            )
+        )
+        if run.get("exit") == 3 and run.get("error"):
+            rows.append((f"{name}: violation", run["error"][:300]))
+    for flavour, ratio in (r.get("auto_over_offboard_inspection") or {}).items():
+        rows.append((f"{flavour}: AUTO / offboard inspection", _num(ratio)))
+    return rows
+
+
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
+    "real-autopilots": real_autopilots,
+    "real-autopilots-sts": real_autopilots,
     "demo-seeds": demo_seeds,
     "sitl-fidelity-auto": fidelity_auto,
     "plan-portal": plan,
