@@ -80,6 +80,7 @@ SLOW: tuple[str, ...] = (
     "test_sitl_px4_mavsdk.py::test_px4_command_results_as_commander_gives_them",
     "test_sitl_px4_mavsdk.py::test_px4_global_int_offboard_then_rtl",
     "test_sorties.py::test_split_",
+    "test_demo_seeds.py::test_the_spread_over_seeds_of_the_demos_flights",
     "test_uncertainty_judging.py::",  # every test judges the module's built-in flight (~20 s) or flies its own
 )
 REAL_FLAVOURS = {"px4": "px4", "ardupilot": "ardupilot", "arducopter": "ardupilot"}
