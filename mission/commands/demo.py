@@ -1,5 +1,6 @@
 """`mission demo`: the default crane planned, uploaded and verified, flown offboard and in AUTO on the built-in SITL, and
-every output written (plan, logs, exports, recording, report.json)."""
+every output written (plan, logs, exports, recording, report.json); ``--seeds N``: both flights once per built-in seed
+and the spread of their figures (seeds.json)."""
 
 from __future__ import annotations
 
