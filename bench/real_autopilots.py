@@ -100,7 +100,7 @@ def _summary(out: dict | None) -> dict:
             k: out["tracking"][k]
             for k in ("max_x_m", "max_y_m", "max_z_m", "max_error_m", "rms_error_m", "max_yaw_error_rad")
         }
-    for k in ("limits", "flown_length_m", "planned_length_m", "closest_to_crane_m"):
+    for k in ("limits", "flown_length_m", "planned_length_m", "closest_to_crane_m", "judging"):
         if k in out:
             s[k] = out[k]
     return s
