@@ -71,6 +71,9 @@ BENCHES: tuple[Bench, ...] = (
           "x PX4 / ArduPilot, and the clearance of the kept path", (PY, "bench/crew_files.py")),
     Bench("demo", "Flight on the built-in SITL", "`mission demo`: PX4 flavour, autopilot-true, offboard then AUTO",
           (*MISSION, "demo", "--out", "{tmp}"), json_file="report.json"),
+    Bench("demo-seeds", "Flight on the built-in SITL", "`mission demo --seeds 3`: the spread of the demo's figures "
+          "over the built-in's seeds 0-2", (*MISSION, "demo", "--seeds", "3", "--out", "{tmp}"),
+          json_file="seeds.json"),
     Bench("fly-ardupilot", "Flight on the built-in SITL", "ArduPilot flavour, autopilot-true, offboard (GUIDED)",
           (*MISSION, "fly", "{plan}", "--sitl", "--autopilot", "ardupilot", "--json")),
     Bench("fly-wind", "Flight on the built-in SITL", "PX4 flavour, autopilot-true, 5 m/s wind + gusts",
@@ -89,8 +92,14 @@ BENCHES: tuple[Bench, ...] = (
           (PY, "bench/soak.py", "--speedup", "8")),
     Bench("real-autopilots", "Real autopilots", "Full crane on the real PX4 SIH and ArduCopter SITL, offboard and AUTO",
           (PY, "bench/real_autopilots.py"), real=True),
+    Bench("real-autopilots-sts", "Real autopilots", "The STS crane (configs/sts_crane.yaml) on the real PX4 SIH and "
+          "ArduCopter SITL, offboard and AUTO", (PY, "bench/real_autopilots.py", "--config", "configs/sts_crane.yaml"),
+          real=True),
     Bench("sitl-fidelity", "Real autopilots", "Built-in SITL against the real autopilots, same plans",
           (PY, "bench/sitl_fidelity.py"), real=True),
+    Bench("sitl-fidelity-auto", "Real autopilots", "Built-in SITL against the real autopilots in AUTO: both cranes' "
+          "whole missions as a crew flies them (harness/fidelity_auto.py)",
+          (PY, "bench/sitl_fidelity.py", "--mode", "auto"), real=True),
     Bench("fence-breach", "Real autopilots", "A vehicle streamed across its geofence", (PY, "bench/fence_breach.py"),
           real=True),
     Bench("tests-fast", "Tests", "The fast loop (no real autopilots, no slow tests)",

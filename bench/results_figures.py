@@ -239,7 +239,92 @@ def tests(r: dict) -> Rows:
     return rows + [(f"slowest {i + 1}", line) for i, line in enumerate(r.get("slowest", []))]
 
 
+def fidelity_auto(r: dict) -> Rows:
+    """bench/sitl_fidelity.py --mode auto: per (crane, firmware) the built-in and real AUTO figures, their ratios and
+    whether the ratios are within the issue's targets."""
+    rows: Rows = []
+    for run in r["runs"]:
+        name = f"{run['config']}, {run['autopilot']}"
+        b, re_ = (run.get(side, {}).get("figures") or {} for side in ("builtin", "real"))
+        for key, label, unit in (
+            ("inspection_duration_s", "inspection", "s"),
+            ("line_deviation_max_m", "off the mission's lines max", "m"),
+            ("line_deviation_rms_m", "off the mission's lines RMS", "m"),
+            ("off_checked_lines_max_m", "off the checked lines max", "m"),
+            ("closest_to_crane_m", "closest approach", "m"),
+        ):
+            ratio = (run.get("ratio") or {}).get(key)
+            inside = (run.get("within") or {}).get(key)
+            verdict = "" if inside is None else (" (within target)" if inside else " (OUTSIDE target)")
+            rows.append(
+                (
+                    f"{name}: {label}, built-in / real",
+                    f"{_num(b.get(key, '-'))} / {_num(re_.get(key, '-'))} {unit}, ratio {_num(ratio)}{verdict}",
+                )
+            )
+        kept = {side: run.get(side, {}).get("flights") or [] for side in ("builtin", "real")}
+        rows.append(
+            (
+                f"{name}: images / viewpoints reached, each flight (built-in; real)",
+                "; ".join(
+                    ", ".join(f"{_num(f.get('images'))}/{_num(f.get('viewpoints_reached'))}" for f in kept[side]) or "-"
+                    for side in ("builtin", "real")
+                ),
+            )
+        )
+        aside = run.get("real", {}).get("unsteady", [])
+        rows.append(
+            (
+                f"{name}: real flights set aside for an unsteady clock (inspection s, worst clock rate)",
+                ", ".join(
+                    f"{_num(u.get('inspection_duration_s'))} s at {_num(u.get('worst_clock_rate'))}" for u in aside
+                )
+                or "none",
+            )
+        )
+    return rows
+
+
+def demo_seeds(r: dict) -> Rows:
+    """`mission demo --seeds N`: min / median / max of each figure over the seeds."""
+    rows: Rows = [("seeds", ", ".join(str(s) for s in r["seeds"]))]
+    for name, f in r["spread"].items():
+        unit = f" {f['unit']}" if f["unit"] else ""
+        rows.append((f"{name}: min / median / max", f"{_num(f['min'])} / {_num(f['median'])} / {_num(f['max'])}{unit}"))
+    return rows
+
+
+def real_autopilots(r: dict) -> Rows:
+    """bench/real_autopilots.py: per (autopilot, mode) the inspection, images, tracking and closest approach; AUTO
+    over offboard inspection per autopilot (the issue's target <= 1.1)."""
+    rows: Rows = []
+    for run in r["runs"]:
+        name = f"{run['autopilot']} {run['mode']}"
+        if run.get("error") and run.get("exit") not in (0, 3):
+            rows.append((name, f"exit {run.get('exit')}: {run['error'][:200]}"))
+            continue
+        tr = run.get("tracking")
+        track = f", tracking max {tr['max_error_m']:.3f} m, RMS {tr['rms_error_m']:.3f} m" if tr else ""
+        rows.append(
+            (
+                name,
+                f"inspection {_num(run.get('inspection_duration_s'))} s, {_num(run.get('images_captured'))} images, "
+                f"{_num(run.get('viewpoints_reached'))}/{_num(run.get('viewpoints'))} viewpoints{track}, closest "
+                f"{_num(run.get('closest_to_crane_m'))} m, exit {run.get('exit')}",
+            )
+        )
+        if run.get("exit") == 3 and run.get("error"):
+            rows.append((f"{name}: violation", run["error"][:300]))
+    for flavour, ratio in (r.get("auto_over_offboard_inspection") or {}).items():
+        rows.append((f"{flavour}: AUTO / offboard inspection", _num(ratio)))
+    return rows
+
+
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
+    "real-autopilots": real_autopilots,
+    "real-autopilots-sts": real_autopilots,
+    "demo-seeds": demo_seeds,
+    "sitl-fidelity-auto": fidelity_auto,
     "plan-portal": plan,
     "plan-sts": plan,
     "plan-portal-jib-parametric": plan,

@@ -35,6 +35,9 @@ class LinkLost(MissionError):
     """No message from the autopilot for ``link_timeout_s`` of wall time."""
 
 
+#: the messages that carry the estimate's uncertainty (TelemetryReceiver._record_uncertainty)
+_UNCERTAINTY_TYPES = frozenset({"ODOMETRY", "ESTIMATOR_STATUS", "GPS_RAW_INT", "EKF_STATUS_REPORT"})
+
 #: estimates kept in VehicleState.recent_pos: over a second at PX4's and ArduPilot's 50 Hz LOCAL_POSITION_NED
 RECENT_POSITIONS = 64
 #: a ``clk`` record (the autopilot's time beside the wall time it came at) at most this often: how fast the vehicle's
@@ -157,8 +160,11 @@ class TelemetryReceiver(SessionBase):
                     lla=[msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0],
                     rel=msg.relative_alt / 1000.0,
                 )
+        elif typ in _UNCERTAINTY_TYPES:
+            self._record_uncertainty(typ, msg, t_msg_s)
         elif typ == "HEARTBEAT":
             self._n_heartbeats += 1
+            self._texts_in(self._texts.flush(wall_s))  # a text whose last chunk never came
             name = mode_name(self.flavour, int(msg.custom_mode))
             armed = bool(msg.base_mode & 128)
             if name != st.mode or armed != st.armed:
@@ -212,11 +218,14 @@ class TelemetryReceiver(SessionBase):
                 ok=1,
             )
         elif typ == "STATUSTEXT":
+            # a text longer than the field's 50 bytes comes in chunks (id, chunk_seq): joined before it is read
             text = msg.text if isinstance(msg.text, str) else bytes(msg.text).decode(errors="replace")
-            text = text.split("\x00", 1)[0]
-            st.last_text = text
-            self._n_text += 1
-            log.record("text", self._t(), sev=int(msg.severity), text=text)
+            sender = (msg.get_srcSystem(), msg.get_srcComponent())
+            cut = text.split("\x00", 1)[0]
+            sev = int(msg.severity)
+            self._texts_in(
+                self._texts.add(sender, sev, cut, getattr(msg, "id", 0), getattr(msg, "chunk_seq", 0), wall_s)
+            )
         elif typ == "PARAM_VALUE":  # answers to read_params (PARAM protocol, mavlink.io/en/services/parameter.html)
             name = msg.param_id if isinstance(msg.param_id, str) else bytes(msg.param_id).decode(errors="replace")
             self.params[name.split("\x00", 1)[0]] = _param_float(self.flavour, msg.param_value, int(msg.param_type))
@@ -225,6 +234,44 @@ class TelemetryReceiver(SessionBase):
                 return  # the answer to another ground station's command
             self._acks.append((int(msg.command), int(msg.result), self._t()))
             log.record("ack", self._t(), cmd=int(msg.command), result=int(msg.result))
+
+    def _texts_in(self, texts: list[tuple[int, str]]) -> None:
+        for sev, text in texts:
+            self.state.last_text = text
+            self._n_text += 1
+            self.log.record("text", self._t(), sev=sev, text=text)
+
+    def _record_uncertainty(self, typ: str, msg: Any, t_msg_s: float | None) -> None:
+        """The estimate's own uncertainty as the autopilot reports it, logged for the report's judging
+        (mission/flight/report/uncertainty.py): ODOMETRY's covariance diagonals (PX4: NED position and velocity
+        variances, m^2 and m^2/s^2; NaN where unknown), ESTIMATOR_STATUS's accuracies (PX4 EKF2: horizontal =
+        sqrt of the sum of the two horizontal position variances, vertical; m), GPS_RAW_INT's receiver accuracies
+        (h_acc, v_acc m, vel_acc m/s; 0 = not reported) and EKF_STATUS_REPORT's normalised innovation test
+        ratios (ArduPilot EKF3: sqrt(innovation^2 / (gate^2 variance)), < 1 passes its gate; not metres)."""
+        t = t_msg_s if t_msg_s is not None else self._t()
+        if typ == "ODOMETRY":
+            pc, vc = list(msg.pose_covariance), list(msg.velocity_covariance)
+            self.log.record("odo", t, pv=[pc[0], pc[6], pc[11]], vv=[vc[0], vc[6], vc[11]], f=int(msg.frame_id))
+        elif typ == "ESTIMATOR_STATUS":
+            self.log.record("est", t, h=float(msg.pos_horiz_accuracy), v=float(msg.pos_vert_accuracy))
+        elif typ == "GPS_RAW_INT":
+            self.log.record(
+                "gps",
+                t,
+                fix=int(msg.fix_type),
+                h=getattr(msg, "h_acc", 0) / 1000.0,
+                v=getattr(msg, "v_acc", 0) / 1000.0,
+                vel=getattr(msg, "vel_acc", 0) / 1000.0,
+            )
+        elif typ == "EKF_STATUS_REPORT":
+            self.log.record(
+                "ekf",
+                t,
+                vel=float(msg.velocity_variance),
+                ph=float(msg.pos_horiz_variance),
+                pv=float(msg.pos_vert_variance),
+                flags=int(msg.flags),
+            )
 
     def _receive(self, timeout_wall_s: float) -> None:
         conn = self.link.conn

@@ -9,6 +9,12 @@ import numpy as np
 
 #: PX4's rate loop on SIH (250 Hz), where the estimate is stepped
 ESTIMATE_RATE_HZ = 250.0
+#: EKF2's standard deviations per NED axis as the real PX4 SIH reports them in flight (ODOMETRY's covariance; the
+#: medians of a whole-crane offboard flight, 5th-95th percentiles within 0.01: position 0.205, 0.205, 0.287 m,
+#: velocity 0.094, 0.094, 0.070 m/s; ESTIMATOR_STATUS pos_horiz_accuracy 0.288 m). Its error against SIH's truth
+#: on that flight: position RMS 0.154, 0.231, 0.377 m; velocity along the fast legs 0.253 m/s RMS
+REPORTED_POS_STD_M = (0.205, 0.205, 0.287)
+REPORTED_VEL_STD_M_S = (0.094, 0.094, 0.070)
 
 
 class Ekf2Estimate:
@@ -74,6 +80,13 @@ class Ekf2Estimate:
         self._drift = [0.0, 0.0, 0.0]
         self.offset_ned_m = [0.0, 0.0, 0.0]
         self.latest: list[float] = []
+
+    def reported_std_ned(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """What this estimate reports as its uncertainty (ODOMETRY, ESTIMATOR_STATUS): EKF2's standard deviations as
+        the real PX4 SIH reports them in flight (``REPORTED_POS_STD_M``, ``REPORTED_VEL_STD_M_S``), not this
+        model's own spread (fitted to the real one's error against SIH's truth, which is larger than EKF2 reports:
+        position up to 1.3x, its velocity estimate 2.7x), so the built-in is judged as the real one is."""
+        return REPORTED_POS_STD_M, REPORTED_VEL_STD_M_S
 
     def _normals(self) -> list[float]:
         if self._k >= len(self._z):
