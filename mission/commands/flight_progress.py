@@ -45,7 +45,7 @@ class FlightProgress:
         else:
             times = np.asarray(self.plan.viewpoint_times_s)
             k = int(np.searchsorted(times, tau, side="right"))
-            hold = self.plan.config.planning.hold_s
+            hold = self.plan.hold_s
             if k > 0 and tau < times[k - 1] + hold:
                 seg = f"capture {self.plan.viewpoints[k - 1].name} ({k}/{len(times)})"
             elif k < len(times):

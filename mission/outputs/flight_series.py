@@ -154,7 +154,7 @@ def auto_time_map(
     idx = np.flatnonzero(window) if window is not None else np.arange(len(t_s))
     if len(idx) < 2:
         return np.array([0.0, 1.0]), np.array([0.0, plan.after.duration_s])
-    hold = plan.config.planning.hold_s
+    hold = plan.hold_s
     knots_t, knots_tau = [t_s[idx[0]]], [0.0]
     lo = 0
     for vp, tv in zip(plan.viewpoints, plan.viewpoint_times_s):

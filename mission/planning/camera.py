@@ -49,6 +49,55 @@ def camera_model(camera: Camera) -> CameraModel:
 
 
 @dataclass(frozen=True)
+class CaptureBounds:
+    """How fast an image may be taken on the move (``planning.capture: fly_through``), from the optics.
+
+    The ground sample distance at the working distance is the object width one pixel covers, GSD = Fov_H / N_H
+    (eq. 1's Fov_H over the sensor's pixels across; the same as d_work * pixel pitch / focal length). Moving at v
+    through an exposure t_e smears the image by v t_e / GSD pixels, so v <= max_blur_px * GSD / t_e. Turning the
+    heading at omega smears it by f_px omega t_e pixels (f_px = focal length in pixels), so omega <= max_blur_px /
+    (f_px t_e). Both use the whole budget: the plan passes at ``PASS_SPEED_SHARE`` of the speed bound with the heading
+    held (zero rate), and the flight report adds the two smears of what was flown."""
+
+    gsd_m: float  # ground sample distance at d_work (m per pixel)
+    focal_px: float  # focal length in pixels
+    exposure_s: float
+    max_blur_px: float
+    speed_m_s: float  # the pass speed bound
+    yaw_rate_rad_s: float  # the heading-rate bound through the exposure
+    latency_s: float  # IMAGE_START_CAPTURE to exposure
+
+    @property
+    def pass_speed_m_s(self) -> float:
+        """The speed the plan passes each viewpoint at: a share of the bound, room for the vehicle's lag."""
+        return PASS_SPEED_SHARE * self.speed_m_s
+
+    def blur_px(self, speed_m_s: float, yaw_rate_rad_s: float = 0.0) -> float:
+        """The smear (px) an exposure at this speed and heading rate shows: motion plus turn."""
+        return (abs(speed_m_s) / self.gsd_m + self.focal_px * abs(yaw_rate_rad_s)) * self.exposure_s
+
+
+#: the share of the blur bound's speed the plan passes a viewpoint at (the rest for the vehicle's tracking)
+PASS_SPEED_SHARE = 0.8
+
+
+def capture_bounds(camera: Camera) -> CaptureBounds:
+    """The speed and heading-rate bounds of an exposure on the move (see ``CaptureBounds``)."""
+    res_w = camera.resolution_px[0]
+    gsd = camera_model(camera).fov_width_m / res_w
+    focal_px = camera.focal_length_mm * res_w / camera.chip_width_mm
+    return CaptureBounds(
+        gsd_m=gsd,
+        focal_px=focal_px,
+        exposure_s=camera.exposure_s,
+        max_blur_px=camera.max_blur_px,
+        speed_m_s=camera.max_blur_px * gsd / camera.exposure_s,
+        yaw_rate_rad_s=camera.max_blur_px / (focal_px * camera.exposure_s),
+        latency_s=camera.capture_latency_s,
+    )
+
+
+@dataclass(frozen=True)
 class Viewpoint:
     """Where the UAV hovers to photograph one vulnerable point (ENU metres)."""
 

@@ -3,8 +3,9 @@
 scene -> viewpoints (eqs. 1-2) -> voxel map -> A* route -> pruning -> corner correction (Fig. 5) ->
 corridor (eq. 15) -> minimum snap (eqs. 7-14) with and without the corridor -> metrics (Table 3).
 
-The UAV stops at every viewpoint to take its picture, so the trajectory is one rest-to-rest minimum-snap leg
-per pair of consecutive stops, joined by hover segments of ``planning.hold_s``. "Before" is the paper's
+With ``planning.capture: hover`` the UAV stops at every viewpoint to take its picture, so the trajectory is one
+rest-to-rest minimum-snap leg per pair of consecutive stops, joined by hover segments of ``planning.hold_s``; with
+``fly_through`` the legs are joined in motion at the viewpoints (mission/planning/flythrough.py). "Before" is the paper's
 baseline: minimum snap through the pruned A* waypoints, no correction, no corridor. "After" is ours: corrected
 corners and the corridor-constrained minimum snap.
 """
@@ -20,10 +21,18 @@ from numpy.typing import ArrayLike, NDArray
 from mavshared.errors import ConfigError, MissionError
 from mission.config import TAKEOFF_NAME, CraneConfig
 from mission.crane_frame import crane_to_enu
-from mission.planning.camera import CameraModel, Viewpoint, camera_model, check_points_on_surfaces, place_viewpoints
+from mission.planning.camera import (
+    CameraModel,
+    Viewpoint,
+    camera_model,
+    capture_bounds,
+    check_points_on_surfaces,
+    place_viewpoints,
+)
 from mission.planning.correction import correct_corners
 from mission.planning.corridor import CorridorBox, build_corridor
 from mission.planning.energy import EnergyBudget, SortieSplit, energy_budget
+from mission.planning.flythrough import fly_through_legs
 from mission.planning.metrics import TrajectoryMetrics, trajectory_metrics
 from mission.planning.minsnap import (
     CorridorInfeasibleError,
@@ -58,7 +67,7 @@ class Plan:
     before_metrics: TrajectoryMetrics
     after_metrics: TrajectoryMetrics
     corridor_contained: bool
-    viewpoint_times_s: NDArray[np.float64]  # (V,) start of the hover at each viewpoint on ``after``
+    viewpoint_times_s: NDArray[np.float64]  # (V,) start of the hover at (or the pass of) each viewpoint on ``after``
     timings_ms: dict[str, float] = field(default_factory=dict)
     tour: Tour | None = None  # the order on flight times and the straight-line baseline's cost (route.optimise_order)
     warnings: list[str] = field(default_factory=list)  # plausibility: the plan is made, but a person should look
@@ -78,6 +87,16 @@ class Plan:
     @property
     def d_work_m(self) -> float:
         return self.camera.working_distance_m
+
+    @property
+    def hold_s(self) -> float:
+        """The hover at each viewpoint on ``after``: ``planning.hold_s``, none when flown through."""
+        return 0.0 if self.config.planning.capture == "fly_through" else self.config.planning.hold_s
+
+    @property
+    def exposure_times_s(self) -> NDArray[np.float64]:
+        """(V,) when each viewpoint's image is taken on ``after``: the middle of its hover, or its pass."""
+        return np.asarray(self.viewpoint_times_s, dtype=float) + self.hold_s / 2
 
 
 def _join(polylines: list[NDArray[np.float64]]) -> NDArray[np.float64]:
@@ -225,24 +244,32 @@ def plan_mission(
     before, _ = _assemble(before_legs, stops, p.hold_s)
     lap("minsnap_before")
 
-    corrected, corridors, after_legs, contained = [], [], [], True
+    corrected, corridors, allocated, after_legs, contained = [], [], [], [], True
     for leg in legs:
         path = correct_corners(
             scene, leg.pruned_enu_m, p.safety_margin_m, p.max_corner_cut_m, p.corridor_half_width_m / 2
         )
-        boxes = build_corridor(scene, path, p.corridor_half_width_m, p.safety_margin_m)
-        durations = allocate_durations(path, v_max, a_max, vertical=vertical)
-        if len(path) > 2:
-            traj, report = _corridor_leg(path, durations, boxes, f"{leg.start_name}->{leg.end_name}")
-            contained &= report.contained
-            # a time scaling keeps the geometry inside the corridor
-            traj = scale_to_limits(traj, v_max, a_max, vertical=vertical)
-        else:
-            traj = min_snap(path, durations)  # a straight leg: the min-snap curve stays on the segment
         corrected.append(path)
-        corridors.append(boxes)
-        after_legs.append(traj)
-    after, hover_t = _assemble(after_legs, stops, p.hold_s)
+        corridors.append(build_corridor(scene, path, p.corridor_half_width_m, p.safety_margin_m))
+        allocated.append(allocate_durations(path, v_max, a_max, vertical=vertical))
+    if p.capture == "fly_through":
+        limits = KinematicLimits(speed_m_s=v_max, accel_m_s2=a_max).tightest(vertical)
+        passes = fly_through_legs(
+            corrected, corridors, allocated, capture_bounds(config.camera).pass_speed_m_s, limits, names
+        )
+        after_legs = [leg.trajectory for leg in passes]
+        contained = all(leg.report.contained for leg in passes)
+    else:
+        for leg, path, boxes, durations in zip(legs, corrected, corridors, allocated):
+            if len(path) > 2:
+                traj, report = _corridor_leg(path, durations, boxes, f"{leg.start_name}->{leg.end_name}")
+                contained &= report.contained
+                # a time scaling keeps the geometry inside the corridor
+                traj = scale_to_limits(traj, v_max, a_max, vertical=vertical)
+            else:
+                traj = min_snap(path, durations)  # a straight leg: the min-snap curve stays on the segment
+            after_legs.append(traj)
+    after, hover_t = _assemble(after_legs, stops, 0.0 if p.capture == "fly_through" else p.hold_s)
     lap("correction_corridor_qp")
 
     astar_path = _join([leg.pruned_enu_m for leg in legs])

@@ -7,7 +7,8 @@ neighbours: durations x k, velocity / k, acceleration / k^2, jerk / k^3, the sam
 containment and the clearances of the plan still hold), and a uniformly stretched minimum-snap leg is the
 minimum-snap leg of the stretched durations (``minsnap.stretch``). Only the legs whose peaks exceed a limit get
 slower, by just enough (the limits passed in already carry the caller's margin); the hovers keep their length and
-the viewpoint times move with the legs before them.
+the viewpoint times move with the legs before them. A plan flown through its viewpoints (no hovers, legs joined in
+motion) is stretched as a whole, by one factor.
 """
 
 from __future__ import annotations
@@ -71,7 +72,7 @@ class Retiming:
 
 def leg_bounds_s(plan: Plan) -> list[tuple[float, float]]:
     """(start, end) times of every leg of ``plan.after``: the moving parts between the hovers."""
-    hold = plan.config.planning.hold_s
+    hold = plan.hold_s
     vt = np.asarray(plan.viewpoint_times_s, dtype=float)
     starts = np.concatenate([[0.0], vt + hold])
     ends = np.concatenate([vt, [plan.after.duration_s]])
@@ -89,7 +90,12 @@ def _segment_index(traj: PiecewisePolynomial, t_s: float) -> int:
 
 def retime_plan(plan: Plan, limits: KinematicLimits) -> tuple[Plan, Retiming]:
     """``plan`` with every leg that exceeds ``limits`` stretched just enough to meet them (see the module
-    docstring); returns the new plan (``after`` and ``viewpoint_times_s`` replaced) and what was done."""
+    docstring); returns the new plan (``after`` and ``viewpoint_times_s`` replaced) and what was done. Flown
+    through (``planning.capture: fly_through``), the legs are joined in motion: every leg gets the factor the whole
+    trajectory needs, so the speeds stay continuous and each pass only gets slower (within the blur bound)."""
+    if plan.config.planning.capture == "fly_through":
+        k, which = stretch_needed(plan.after, limits)
+        return _stretch_legs(plan, lambda _k, _leg: (k, which))
     return _stretch_legs(plan, lambda k, leg: stretch_needed(leg, limits))
 
 

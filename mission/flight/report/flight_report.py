@@ -143,7 +143,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     m = (t_pos >= sp["t_s"][0]) & (t_pos <= sp["t_s"][-1])
     dev_mean, dev_max = path_deviation(pos_enu[m], plan.astar_path_enu_m)
     t_insp0 = float(sp["t_s"][0] - sp["tau_s"][0])
-    hold = plan.config.planning.hold_s
+    hold = plan.hold_s
     requests = {r.get("viewpoint"): r["t"] for r in log.of("event") if r.get("text") == "capture request"}
     captures = log.captures()
     in_hover = [
@@ -285,7 +285,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     captures = log.captures()
     by_vp: dict[str, dict] = {}
     order = [v.name for v in plan.viewpoints]
-    hold = plan.config.planning.hold_s
+    hold = plan.hold_s
     anchor = meta.get("altitude_anchor_amsl_m")
 
     def capture_up_m(c: dict) -> float | None:

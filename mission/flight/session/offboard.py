@@ -147,7 +147,9 @@ def _fly_offboard(
             plan_start_enu_m=plan.start_enu_m,
             viewpoints=[v.name for v in plan.viewpoints],
             viewpoint_times_s=list(map(float, plan.viewpoint_times_s)),
-            hold_s=plan.config.planning.hold_s,
+            hold_s=plan.hold_s,
+            capture=plan.config.planning.capture,
+            exposure_times_s=list(map(float, plan.exposure_times_s)),
         )
         start = planned.setpoint_at(0.0)
         if px4:
@@ -193,12 +195,15 @@ def _fly_offboard(
         t0 = s.switch_stream(chain)
         t_insp = t0 + chain.start_of("inspection")
         log.record("event", s.now(), text="inspection scheduled", t_inspection_s=t_insp)
+        # each IMAGE_START_CAPTURE goes out the camera's latency before its exposure time (the middle of the hover,
+        # or the pass when flown through), so that the image is taken there
+        lead_s = plan.config.camera.capture_latency_s
         captures = (
             []
             if not capture
             else [
-                (t_insp + float(t) + plan.config.planning.hold_s / 2, k, vp.name)
-                for k, (t, vp) in enumerate(zip(plan.viewpoint_times_s, plan.viewpoints))
+                (t_insp + float(t) - lead_s, k, vp.name)
+                for k, (t, vp) in enumerate(zip(plan.exposure_times_s, plan.viewpoints))
             ]
         )
         t_done = t_insp + traj.duration_s + opts.settle_s

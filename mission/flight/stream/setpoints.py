@@ -4,7 +4,8 @@ One source for everything that needs setpoints (the offboard streamer, the CSV e
 Positions are ENU about the crane site as planned; ``SetpointTable.local_ned(home_enu_m)`` gives the MAVLink
 local NED frame of a vehicle whose local origin is ``home_enu_m`` (its HOME_POSITION / EKF origin).
 
-Yaw: the camera faces each vulnerable point while hovering at its viewpoint; on the way from one stop to the next
+Yaw: the camera faces each vulnerable point while hovering at its viewpoint (flown through: for
+``HEADING_HELD_S`` either side of the pass); on the way from one stop to the next
 the heading turns from one viewpoint's yaw to the next with a quintic smoothstep (zero yaw rate and yaw
 acceleration at both ends), along the shorter way round. The turn also uses the edges of the hovers
 (``YAW_TURN_INTO_HOVER_S`` after arriving and before leaving, at most a third of the hover each): the camera faces
@@ -54,17 +55,24 @@ def _smoothstep5(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 #: seconds of each hover's start and end that the heading turn may use (see the module docstring)
 YAW_TURN_INTO_HOVER_S = 1.0
+#: flown through (``planning.capture: fly_through``): the heading is held this long before and after each pass, so the
+#: exposure sees no heading turn (the blur bound's yaw rate, mission/planning/camera.py) despite the vehicle's lag
+HEADING_HELD_S = 0.75
 
 
 def yaw_profile(plan: Plan, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(yaw_enu_rad, yaw_rate_enu_rad_s) at times ``t_s`` on ``plan.after``."""
     t = np.asarray(t_s, dtype=float)
     yaws = np.array([v.yaw_enu_rad for v in plan.viewpoints])
-    hold = plan.config.planning.hold_s
-    edge = min(YAW_TURN_INTO_HOVER_S, hold / 3.0)
-    # the facing part of each hover: [arrival + edge, departure - edge]
-    hover_start = np.asarray(plan.viewpoint_times_s, dtype=float) + edge
-    hover_end = np.asarray(plan.viewpoint_times_s, dtype=float) + hold - edge
+    vt = np.asarray(plan.viewpoint_times_s, dtype=float)
+    hold = plan.hold_s
+    if hold > 0:  # the facing part of each hover: [arrival + edge, departure - edge]
+        edge = min(YAW_TURN_INTO_HOVER_S, hold / 3.0)
+        hover_start, hover_end = vt + edge, vt + hold - edge
+    else:  # flown through: the heading held on either side of the pass, within a third of each leg
+        legs = np.diff(np.concatenate([[0.0], vt, [plan.after.duration_s]]))
+        held = np.minimum(HEADING_HELD_S, np.minimum(legs[:-1], legs[1:]) / 3.0)
+        hover_start, hover_end = vt - held, vt + held
     # turn k runs from the end of stop k-1's hover (0 for the take-off) to the start of stop k's hover
     turn_start = np.concatenate([[0.0], hover_end])
     turn_end = np.concatenate([hover_start, [plan.after.duration_s]])

@@ -100,7 +100,7 @@ def log_flight(
     else:  # AUTO: against its own reference, the planned trajectory re-timed to this flight (auto_time_map)
         ref = plan.after.evaluate(np.clip(tau[on], 0.0, plan.after.duration_s))
         log_vehicle(rec, plan, f"world/flights/{name}/reference", t[on], ref, tau[on], COLORS_RGB["planned"])
-        hover = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.config.planning.hold_s / 2
+        hover = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.hold_s / 2
         kt, ktau = auto_time_map(plan, t, pos, on)
         log_scalars(
             rec,

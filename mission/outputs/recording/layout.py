@@ -96,7 +96,7 @@ def speed_colors(speed_m_s: np.ndarray, v_max_m_s: float) -> np.ndarray:
 
 def current_target_index(plan: Plan, tau_s: np.ndarray) -> np.ndarray:
     """Index of the viewpoint being approached or photographed at trajectory time ``tau_s``."""
-    hover_end = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.config.planning.hold_s
+    hover_end = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.hold_s
     return np.clip(np.searchsorted(hover_end, tau_s, side="left"), 0, len(plan.viewpoints) - 1)
 
 

@@ -233,7 +233,7 @@ def log_trajectories(
             log_vehicle(
                 rec, plan, "world/trajectory/vehicle", t[now] + t_offset_s, pos[now], t[now], COLORS_RGB["planned"]
             )
-            hover = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.config.planning.hold_s / 2
+            hover = np.asarray(plan.viewpoint_times_s, dtype=float) + plan.hold_s / 2
             wd = [v.working_distance_m for v in plan.viewpoints]
             hover_now = hover + t_offset_s <= until_s
             log_scalars(

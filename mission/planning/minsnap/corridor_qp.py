@@ -149,6 +149,7 @@ def corridor_min_snap(
     tolerance_m: float = 1e-6,
     eps: float = 1e-7,
     max_iter: int = 50000,
+    end_velocities_m_s: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> tuple[PiecewisePolynomial, CorridorReport]:
     """Minimum snap with every point of segment i inside the polytope {p : A_i p <= b_i} (eq. 15, 3D).
 
@@ -160,6 +161,11 @@ def corridor_min_snap(
 
     Raises ValueError for bad inputs or a waypoint outside its segment's polytope, CorridorInfeasibleError if
     OSQP reports infeasible or stops without a solution. Containment is re-checked on the result.
+
+    ``end_velocities_m_s`` (v0, v1): the ends pass at these velocities instead of resting, with zero acceleration
+    and jerk (a viewpoint flown through: ``mission/planning/flythrough.py``). In the Bernstein basis v(0) = 7 (P1 -
+    P0) / T, a(0) = 0 and j(0) = 0 fix P1, P2, P3 = P0 + (1, 2, 3) v0 T / 7, and the end's P6, P5, P4 likewise; fixed
+    control points are not in the QP, so the caller keeps them in the corridor (``contained`` checks every one).
     """
     t_start = time.perf_counter()
     wp, dur = check_waypoints_durations(waypoints_m, durations_s)
@@ -197,12 +203,13 @@ def corridor_min_snap(
     for k, src in ((0, wp[:-1]), (DEGREE, wp[1:])):
         fixed_var_parts.append((3 * NCOEF * seg_idx[:, None] + 3 * k + ax[None, :]).ravel())
         fixed_val_parts.append(src.ravel())
-    for k in (1, 2, 3):  # v = a = j = 0 at t = 0  <=>  P0 = P1 = P2 = P3
+    v0, v1 = (np.zeros(3), np.zeros(3)) if end_velocities_m_s is None else map(np.asarray, end_velocities_m_s)
+    for k in (1, 2, 3):  # v = v0, a = j = 0 at t = 0  <=>  P_k = P0 + k v0 T / 7 (rest: P0 = P1 = P2 = P3)
         fixed_var_parts.append(3 * k + ax)
-        fixed_val_parts.append(wp[0])
-    for k in (4, 5, 6):  # ... and P4 = .. = P7 at the end
+        fixed_val_parts.append(wp[0] + k * v0 * dur[0] / DEGREE)
+    for k in (4, 5, 6):  # ... and P_k = P7 - (7 - k) v1 T / 7 at the end
         fixed_var_parts.append(3 * NCOEF * (n_seg - 1) + 3 * k + ax)
-        fixed_val_parts.append(wp[-1])
+        fixed_val_parts.append(wp[-1] - (DEGREE - k) * v1 * dur[-1] / DEGREE)
     fixed_var = np.concatenate(fixed_var_parts)
     fixed_val = np.concatenate(fixed_val_parts)
 
@@ -237,6 +244,8 @@ def corridor_min_snap(
     p_red = sp.triu(p_full[free][:, free], format="csc")
     q_red = p_full[free] @ x_fix
 
+    if not free.any():  # one segment with both ends' derivatives given: the curve is fixed
+        return _report_on(x_fix, dur, a_all, b_all, seg_of_row, a_cont, n_cont, "fixed", -2, 0, t_start, tolerance_m)
     x0 = control_points_m(min_snap(wp, dur)).reshape(-1)[free]
 
     prob = osqp.OSQP()
@@ -272,6 +281,38 @@ def corridor_min_snap(
         prob.update_settings(eps_abs=eps * 1e-2, eps_rel=eps * 1e-2)
     x_sol = x_fix.copy()
     x_sol[free] = res.x
+    return _report_on(
+        x_sol,
+        dur,
+        a_all,
+        b_all,
+        seg_of_row,
+        a_cont,
+        n_cont,
+        status,
+        int(res.info.status_polish),
+        iterations,
+        t_start,
+        tolerance_m,
+    )
+
+
+def _report_on(
+    x_sol: NDArray[np.float64],
+    dur: NDArray[np.float64],
+    a_all: NDArray[np.float64],
+    b_all: NDArray[np.float64],
+    seg_of_row: NDArray[np.intp],
+    a_cont: sp.csc_matrix,
+    n_cont: int,
+    status: str,
+    polish: int,
+    iterations: int,
+    t_start: float,
+    tolerance_m: float,
+) -> tuple[PiecewisePolynomial, CorridorReport]:
+    """The trajectory of the control points ``x_sol`` and its report, checked on what is returned."""
+    n_seg = dur.shape[0]
     cps = x_sol.reshape(n_seg, NCOEF, 3)
     coeffs = normalised_to_local(np.einsum("kj,nja->nka", _B2P, cps), dur)
     traj = PiecewisePolynomial(coeffs=coeffs, durations_s=dur.copy())
@@ -287,8 +328,8 @@ def corridor_min_snap(
         max_violation_m=max_violation,
         max_continuity_error=cont_res,
         solver_status=status,
-        polish_status={1: "successful", 0: "not performed", -1: "unsuccessful"}.get(
-            int(res.info.status_polish), str(res.info.status_polish)
+        polish_status={1: "successful", 0: "not performed", -1: "unsuccessful", -2: "no free variable"}.get(
+            polish, str(polish)
         ),
         iterations=iterations,
         solve_ms=(time.perf_counter() - t_start) * 1e3,
