@@ -8,7 +8,7 @@ more than 180 degrees less a little (a path that turns back) has no such directi
 Every leg is the corridor QP (eq. 15, mission/planning/minsnap/corridor_qp.py) with those end velocities as
 waypoint velocity constraints. A velocity at a joint fixes three control points on each side of it, which the QP no
 longer moves, so the speed is also capped where the corridor box would not hold them (``CORRIDOR_SHARE`` of the
-room along the ray). A leg with moving ends stretched in time is no longer the minimum-snap leg of its stretched
+room along the ray, for legs up to ``RETIME_ROOM`` times as long). A leg with moving ends stretched in time is no longer the minimum-snap leg of its stretched
 durations (its end speeds would drop), so its durations are found by re-solving: the duration scale is iterated
 on the limit that binds (``stretch_needed``) until its peak sits within ``TIMING_TOLERANCE`` under the limit.
 """
@@ -34,6 +34,9 @@ from mission.planning.trajectory import PiecewisePolynomial
 
 #: the share of the corridor's room along the pass direction that the fixed control points may use
 CORRIDOR_SHARE = 0.9
+#: the velocities' control points stay in the corridor for legs up to this many times as long: the re-timing to an
+#: autopilot's own limits (mission/planning/retime.py) solves a leg again at longer times with the same velocities
+RETIME_ROOM = 1.5
 #: a leg's binding peak ends within this share under its limit
 TIMING_TOLERANCE = 0.03
 #: the limits a leg is timed to, as scale_to_limits keeps them: 1 % under
@@ -86,8 +89,9 @@ def pass_velocities(
             continue
         d = _unit(bisector)
         # the farthest fixed control point is 3 v T / 7 from the joint, T the adjacent segment's duration
-        room_in = ray_room_m(corridors[k][-1], wp, -d) / (3 * durations[k][-1] / DEGREE)
-        room_out = ray_room_m(corridors[k + 1][0], wp, d) / (3 * durations[k + 1][0] / DEGREE)
+        # (with the room for a re-timing RETIME_ROOM times as long: mission/planning/retime.py keeps the velocities)
+        room_in = ray_room_m(corridors[k][-1], wp, -d) / (3 * RETIME_ROOM * durations[k][-1] / DEGREE)
+        room_out = ray_room_m(corridors[k + 1][0], wp, d) / (3 * RETIME_ROOM * durations[k + 1][0] / DEGREE)
         out[k] = d * min(speed_m_s, CORRIDOR_SHARE * room_in, CORRIDOR_SHARE * room_out)
     return out
 

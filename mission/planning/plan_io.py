@@ -60,6 +60,7 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             for v in plan.viewpoints
         ],
         "viewpoint_times_s": arr(plan.viewpoint_times_s),
+        "exposure_times_s": arr(plan.exposure_times_s),  # derived (hover middle or pass); not read back
         "legs": [
             {
                 "from": leg.start_name,

@@ -20,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from mission.planning.minsnap import KinematicLimits, peak_kinematics, stretch, stretch_needed
+from mission.planning.flythrough import timed_leg
+from mission.planning.minsnap import KinematicLimits, peak_kinematics, stretch, stretch_needed, vertical_limits
 from mission.planning.pipeline import Plan, concatenate
 from mission.planning.trajectory import PiecewisePolynomial
 
@@ -94,9 +95,38 @@ def retime_plan(plan: Plan, limits: KinematicLimits) -> tuple[Plan, Retiming]:
     through (``planning.capture: fly_through``), the legs are joined in motion: every leg gets the factor the whole
     trajectory needs, so the speeds stay continuous and each pass only gets slower (within the blur bound)."""
     if plan.config.planning.capture == "fly_through":
-        k, which = stretch_needed(plan.after, limits)
-        return _stretch_legs(plan, lambda _k, _leg: (k, which))
+        return _retime_passes(plan, limits)
     return _stretch_legs(plan, lambda k, leg: stretch_needed(leg, limits))
+
+
+def _retime_passes(plan: Plan, limits: KinematicLimits) -> tuple[Plan, Retiming]:
+    """A fly-through's legs re-timed: each leg over ``limits`` solved again (flythrough.timed_leg) with the same
+    velocities at its ends, inside its corridor, at the shortest uniform scale of its durations that meets them and
+    the plan's own limits; the factor is that scale. If some leg has no such timing, the whole trajectory is
+    stretched by the one factor it needs instead (continuous too, every pass slower)."""
+    veh = plan.config.vehicle
+    own = KinematicLimits(speed_m_s=veh.max_speed_m_s, accel_m_s2=veh.max_acceleration_m_s2).tightest(
+        vertical_limits(veh.climb_m_s, veh.descent_m_s, veh.vertical_acceleration_m_s2)
+    )
+    both = limits.tightest(own)
+    solved: dict[int, tuple[PiecewisePolynomial, str | None]] = {}
+    for k, (t0, t1) in enumerate(leg_bounds_s(plan)):
+        i0, i1 = _segment_index(plan.after, t0), _segment_index(plan.after, t1)
+        leg = PiecewisePolynomial(plan.after.coeffs[i0:i1], plan.after.durations_s[i0:i1])
+        need, which = stretch_needed(leg, limits)
+        if need <= 1.0:
+            continue
+        v0, v1 = leg.evaluate(0.0, 1)[0], leg.evaluate(leg.duration_s, 1)[0]
+        got = timed_leg(plan.corrected_legs[k], leg.durations_s * need, plan.corridors[k], v0, v1, both)
+        if got is None:
+            k_all, which_all = stretch_needed(plan.after, limits)
+            return _stretch_legs(plan, lambda _k, _leg: (k_all, which_all))
+        solved[k] = (got[0], which)
+    return _stretch_legs(
+        plan,
+        lambda k, leg: (solved[k][0].duration_s / leg.duration_s, solved[k][1]) if k in solved else (1.0, None),
+        lambda k, leg, factor: solved[k][0],
+    )
 
 
 def replay_retiming(plan: Plan, factors: Sequence[float]) -> Plan:
@@ -109,9 +139,12 @@ def replay_retiming(plan: Plan, factors: Sequence[float]) -> Plan:
 
 
 def _stretch_legs(
-    plan: Plan, needed: Callable[[int, PiecewisePolynomial], tuple[float, str | None]]
+    plan: Plan,
+    needed: Callable[[int, PiecewisePolynomial], tuple[float, str | None]],
+    replace: Callable[[int, PiecewisePolynomial, float], PiecewisePolynomial] | None = None,
 ) -> tuple[Plan, Retiming]:
-    """``plan`` with leg k stretched by ``max(1, needed(k, leg)[0])``; the second item names the limit."""
+    """``plan`` with leg k stretched by ``max(1, needed(k, leg)[0])``; the second item names the limit. ``replace``:
+    the leg that takes its place instead of the stretched one (a fly-through's leg solved again)."""
     traj = plan.after
     names = ["start"] + [v.name for v in plan.viewpoints] + ["start"]
     pieces: list[PiecewisePolynomial] = []
@@ -129,7 +162,7 @@ def _stretch_legs(
         need, which = needed(k, leg)
         factor = max(1.0, need)
         if factor > 1.0:
-            leg = stretch(leg, factor)
+            leg = stretch(leg, factor) if replace is None else replace(k, leg, factor)
         pieces.append(leg)
         t_new += leg.duration_s
         if k < len(plan.viewpoints):

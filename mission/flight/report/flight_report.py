@@ -8,9 +8,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from mavshared.frames import geodetic_to_enu, yaw_ned_to_enu
+from mavshared.frames import geodetic_to_enu, ned_to_enu, yaw_ned_to_enu
 from mavshared.geometry import point_to_polyline_distance
 from mission.flight.items.build import VIEWPOINT_ACCEPTANCE_M  # a viewpoint reached: within this horizontally
+from mission.flight.report.exposures import Exposure, exposures, summary
 from mission.flight.report.flightlog import NO_CAMERA, FlightLog
 from mission.flight.report.tracking import (
     TrackingErrors,
@@ -49,6 +50,9 @@ class FlightReport:
     inspection_s: float | None = None
     line_deviation_max_m: float | None = None
     line_deviation_rms_m: float | None = None
+    #: each image as a capture on the move (mission/flight/report/exposures.py) and the worst of them
+    exposures: list[Exposure] = dataclasses.field(default_factory=list)
+    exposure_summary: dict | None = None
 
     def as_dict(self) -> dict:
         d = asdict(self)
@@ -126,7 +130,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     disk or as flown (``plan_as_flown``: the viewpoints' hover windows are the flown ones either way)."""
     plan = plan_as_flown(plan, log)
     home_enu, home_local = _frames(log)
-    t_pos, pos_ned, _ = log.positions_ned()
+    t_pos, pos_ned, vel_ned = log.positions_ned()
     pos_enu = ned_local_to_enu(pos_ned, home_enu, home_local) if len(t_pos) else np.zeros((0, 3))
     t_yaw, yaw_ned = log.yaw_ned()
     yaw_enu = np.asarray(yaw_ned_to_enu(yaw_ned)) if len(t_yaw) else np.zeros(0)
@@ -161,7 +165,8 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
             in_hover[k] = [c]
     vps = []
     for vp, t_vp, cams in zip(plan.viewpoints, plan.viewpoint_times_s, in_hover):
-        w = (t_pos >= t_insp0 + t_vp) & (t_pos <= t_insp0 + t_vp + hold)
+        pad = 0.0 if hold > 0 else 0.5  # flown through: the half second either side of the pass
+        w = (t_pos >= t_insp0 + t_vp - pad) & (t_pos <= t_insp0 + t_vp + hold + pad)
         dmin = float(np.min(np.linalg.norm(pos_enu[w] - vp.position_enu_m, axis=1))) if w.any() else float("inf")
         wd, src = None, "none"
         if cams:
@@ -172,6 +177,9 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
         vps.append(ViewpointResult(vp.name, bool(dmin <= VIEWPOINT_ACCEPTANCE_M), dmin, wd, plan.d_work_m, src))
     airborne = m & (pos_enu[:, 2] > home_enu[2] + 0.5) if len(pos_enu) else np.zeros(0, bool)
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
+    vel_enu = ned_to_enu(vel_ned) if len(t_pos) else np.zeros((0, 3))
+    images = {vp.name: cams[0] for vp, cams in zip(plan.viewpoints, in_hover) if cams}
+    shots = exposures(plan, images, requests, t_pos, vel_enu, t_yaw, yaw_enu)
     return FlightReport(
         "offboard",
         raw,
@@ -184,6 +192,8 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
         vps,
         violations(plan, t_pos, pos_enu, raw, vps, airborne, closest, images_asked=log.meta.get("camera") != NO_CAMERA),
         None if closest is None else closest[0],
+        exposures=shots,
+        exposure_summary=summary(shots, plan),
     )
 
 
@@ -379,5 +389,7 @@ def report_json(report: FlightReport) -> dict:
         out["inspection_s"] = d["inspection_s"]
         out["line_deviation_m"] = {"max": d["line_deviation_max_m"], "rms": d["line_deviation_rms_m"]}
     out["viewpoints"] = d["viewpoints"]
+    out["exposures"] = [e.as_dict() for e in report.exposures]
+    out["exposure_summary"] = d["exposure_summary"]
     out["violations"] = d["violations"]
     return out

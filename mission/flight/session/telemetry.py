@@ -194,6 +194,7 @@ class TelemetryReceiver(SessionBase):
                 rel=msg.relative_alt / 1000.0,
                 idx=int(msg.image_index),
                 ok=int(msg.capture_result),
+                tb=msg.time_boot_ms / 1000.0,  # the stamp as sent: the camera latency (flight/report/exposures.py)
                 **extra,
             )
         elif typ == "CAMERA_FEEDBACK":
