@@ -102,7 +102,7 @@ def viewpoint_table(plan: Plan, flight: FlightData | None) -> str:
         "Working distance planned (m)",
         "Standoff adjusted (deg)",
         "Clearance (m)",
-        "Hover starts (s)",
+        "Hover starts (s)" if plan.hold_s > 0 else "Passed at (s)",
     ]
     if flown:
         header += ["Reached", "Working distance at capture (m)", "Source"]
@@ -159,6 +159,45 @@ def flight_table(flight: FlightData) -> str:
         )
     rows += [["VIOLATION", v] for v in r.violations] or [["Violations", "none"]]
     return _table(["Flight", ""], rows)
+
+
+def exposure_table(plan: Plan, flight: FlightData) -> str:
+    """Each image as a capture on the move (mission/flight/report/exposures.py): where it was taken against its
+    viewpoint and d_work, the speed and heading rate then, the blur they imply and the camera's latency."""
+    r = flight.report
+    if r is None or not r.exposures:
+        return ""
+    from mission.planning.camera import capture_bounds
+
+    b = capture_bounds(plan.config.camera)
+    rows = [
+        [
+            e.name,
+            fmt_length(e.position_error_m),
+            f"{e.working_distance_m:.3f} ({100 * (e.working_distance_m / e.d_work_m - 1):+.1f} %)",
+            "-" if e.speed_m_s is None else f"{e.speed_m_s:.3f}",
+            "-" if e.yaw_rate_rad_s is None else f"{e.yaw_rate_rad_s:.4f}",
+            "-" if e.blur_px is None else f"{e.blur_px:.2f}" + ("" if e.within_blur else " OVER"),
+            "-" if e.latency_s is None else f"{1000 * e.latency_s:.0f}",
+        ]
+        for e in r.exposures
+    ]
+    header = [
+        "Image",
+        "Off its viewpoint",
+        f"Working distance (m; d_work {plan.d_work_m:.3f})",
+        "Speed (m/s)",
+        "Heading rate (rad/s)",
+        f"Blur (px; max {b.max_blur_px:g})",
+        "Latency (ms)",
+    ]
+    note = (
+        f"<p class='note'>Blur = (speed / GSD + f_px x heading rate) x exposure: GSD {1000 * b.gsd_m:.3f} mm at "
+        f"d_work, f_px {b.focal_px:.0f}, exposure {1000 * b.exposure_s:g} ms; speed from the vehicle's "
+        f"LOCAL_POSITION_NED (its own estimate). Corridor half-width "
+        f"{plan.config.planning.corridor_half_width_m:g} m.</p>"
+    )
+    return "<h2>Exposures</h2>" + _table(header, rows) + note
 
 
 CSS = """body{font-family:sans-serif;max-width:1060px;margin:24px auto;color:#222}
@@ -218,6 +257,7 @@ def render_report(
                 "a tracking error; Fig. 9 shows its distance to the A* path).</p>"
             )
         parts.append(flight_table(flight))
+        parts.append(exposure_table(plan, flight))
     if truth is not None and len(truth.get("t_s", [])) > 1:
         parts += ["<h2>Motor thrusts (Fig. 10)</h2><div class='figs'>", thrust_figure(truth), "</div>"]
     parts += ["<h2>Viewpoints</h2>", viewpoint_table(plan, flight), "</body></html>"]

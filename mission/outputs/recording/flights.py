@@ -7,9 +7,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mavshared.errors import MissionError
 from mavshared.frames import geodetic_to_enu, ned_to_enu
 from mavshared.geometry import point_to_polyline_distance
-from mission.flight.report.flight_report import plan_as_flown
+from mission.flight.report.flight_report import offboard_report, plan_as_flown
 from mission.flight.report.tracking import ned_local_to_enu, setpoint_error_series
 from mission.outputs.flight_series import (
     auto_time_map,
@@ -176,7 +177,45 @@ def log_flight(
             marker="diamond" if kind == "offboard" else "square",
         )
         seen.setdefault("working_distance", []).extend(d.tolist())
+    if kind == "offboard":
+        _log_exposures(rec, plan, name, log, label, color, seen)
     return t, pos
+
+
+def _log_exposures(rec: rr.RecordingStream, plan: Plan, name: str, log: Any, label: str, color, seen: dict) -> None:
+    """Each image of an offboard flight as a capture on the move (mission/flight/report/exposures.py): its geotag's
+    distance from its viewpoint and the blur its speed and heading rate imply, at the image's time."""
+    try:
+        shots = offboard_report(log, plan).exposures
+    except (MissionError, KeyError, ValueError):  # a log the report cannot read has no exposures to show
+        return
+    if not shots:
+        return
+    t_shot = np.array([e.t_s for e in shots])
+    log_scalars(
+        rec,
+        f"plots/exposure/{name}_off_viewpoint_m",
+        t_shot,
+        np.array([e.position_error_m for e in shots]),
+        f"{label}: off its viewpoint (m)",
+        points=True,
+        color=color,
+        marker="diamond",
+    )
+    blur = [(e.t_s, e.blur_px) for e in shots if e.blur_px is not None]
+    if blur:
+        tb, vb = np.array(blur).T
+        log_scalars(
+            rec,
+            f"plots/exposure/{name}_blur_px",
+            tb,
+            vb,
+            f"{label}: blur (px)",
+            points=True,
+            color=color,
+            marker="cross",
+        )
+    seen["exposure"] = True
 
 
 def log_truth(

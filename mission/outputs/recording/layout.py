@@ -231,6 +231,8 @@ def blueprint(
                 rrb.ScalarAxis(range=(lo, hi), zoom_lock=False),
             )
         )
+    if seen.get("exposure"):
+        plots.append(series("plots/exposure", "Each image: off its viewpoint (m) and blur (px)"))
     plots.append(
         series("plots/thrust", "Motor thrusts (N)") if seen.get("thrust") else series("plots/speed", "Speed (m/s)")
     )
