@@ -65,6 +65,8 @@ camera:                     # 1-inch CCD (13.2 x 8.8 mm), 24 mm lens, each image
   chip_height_mm: 8.8
   focal_length_mm: 24.0
   required_fov_width_m: 3.2
+  # capture on the move (planning.capture: fly_through) also reads resolution_px [5472, 3648], exposure_s 0.001,
+  # max_blur_px 1.0 and capture_latency_s 0.0: the defaults, this 1-inch camera's (mission/config.py Camera)
 
 vehicle:                    # inspection quadrotor limits used for time allocation
   max_speed_m_s: 3.0
@@ -80,6 +82,7 @@ planning:
   min_altitude_m: 2.0
   map_padding_m: 12.0
   hold_s: 3.0               # hover at each viewpoint for the capture
+  capture: hover            # or fly_through: pass each viewpoint within the camera's blur bound (docs/flight.md)
   standoff_cone_deg: 45.0
   max_corner_cut_m: 3.0
 

@@ -95,9 +95,11 @@ def fly_builtin(
     timeout_s: float = 1800.0,
     seed: int = 0,
     fly_args: tuple[str, ...] = (),
+    truth_log: Path | None = None,
 ) -> dict:
     """``sitl serve`` (home at the plan's take-off point) and ``mission fly --connect``, each in its own process.
-    ``seed``: the vehicle's random processes (PX4's estimate error, gusts); ``fly_args``: more for ``mission fly``.
+    ``seed``: the vehicle's random processes (PX4's estimate error, gusts); ``fly_args``: more for ``mission fly``;
+    ``truth_log``: the true state flown written there (.npz) when the SITL stops.
     Both run at the real vehicles' priority (``harness.real_sitl.nice_prefix``, ``$CRANE_REAL_NICE``; none unless set), so a
     comparison with ``fly_real`` on a busy machine gives both sides the same CPU: under two CPU burners the built-in
     ArduCopter's yaw error, flown at the default priority, read 2.4x the real one's (0.039 against 0.016 rad)."""
@@ -116,6 +118,7 @@ def fly_builtin(
         seed=seed,
         params=SITL_CAMERA_PARAMS.get(flavour),
         argv_prefix=prefix,
+        truth_log=truth_log,
     ) as sitl:
         argv = [
             *prefix,

@@ -1,0 +1,184 @@
+"""Capture on the move against the hover (issue #26): the default crane planned with ``planning.capture: hover`` and
+``fly_through``, both flown offboard on the built-in SITL (``sitl serve`` and ``mission fly --connect``, each its own
+process, the SITL's truth written), or on a real autopilot with ``--real`` (harness/real_sitl.py, the MAVLink camera
+beside it). Prints one JSON object: each capture mode's inspection time (flown, the autopilot's clock) and their
+ratio, and the exposures as the flight report judges them (mission/flight/report/exposures.py: off the viewpoint,
+working distance, blur from the vehicle's estimated speed, the camera's latency); on the built-in SITL also the blur
+from the TRUE speed at each image (the estimate's velocity error is PX4's EKF2 model there, up to a few dm/s).
+
+    python bench/flythrough.py [--autopilot px4|ardupilot] [--speed 5] [--only fly_through] [--real]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # this checkout's `mission`, whichever one is installed
+
+
+def _plan(capture: str, out: Path):
+    from mission.config import parse_config
+    from mission.planning.pipeline import plan_mission
+    from mission.planning.plan_io import save_plan
+
+    data = yaml.safe_load((ROOT / "configs" / "portal_crane.yaml").read_text())
+    data["planning"]["capture"] = capture
+    plan = plan_mission(parse_config(data, capture))
+    save_plan(plan, out)
+    return plan
+
+
+def _true_blur(plan, report: dict, truth_path: Path, log_path: Path) -> dict | None:
+    """The blur of each image from the SITL's true velocity at the image's time (its clock is the autopilot's)."""
+    from mission.planning.camera import capture_bounds
+
+    if not truth_path.exists():
+        return None
+    truth = np.load(truth_path)
+    t, v = truth["t_s"], truth["vel_ned_m_s"]
+    b = capture_bounds(plan.config.camera)
+    out = {}
+    for e in report.get("exposures", []):
+        speed = float(np.linalg.norm([np.interp(e["t_s"], t, v[:, i]) for i in range(3)]))
+        out[e["name"]] = {
+            "true_speed_m_s": round(speed, 4),
+            "true_blur_px": round(b.blur_px(speed, e["yaw_rate_rad_s"] or 0.0), 3),
+        }
+    worst = max((x["true_blur_px"] for x in out.values()), default=None)
+    return {"max_true_blur_px": worst, "clock_check": _clock_check(t, v, log_path), "per_image": out}
+
+
+def _clock_check(t_true: np.ndarray, v_true: np.ndarray, log_path: Path) -> dict:
+    """The truth's clock against the log's (the autopilot's): the median |estimated - true velocity| with the truth
+    shifted by each of -0.5..0.5 s; its least at 0 says both are one clock."""
+    from mission.flight.report.flightlog import FlightLog
+
+    t, _, v = FlightLog.load(log_path).positions_ned()
+    out = {}
+    for shift in (-0.5, -0.2, -0.1, 0.0, 0.1, 0.2, 0.5):
+        vt = np.column_stack([np.interp(t + shift, t_true, v_true[:, i]) for i in range(3)])
+        out[f"{shift:+.1f}"] = round(float(np.median(np.linalg.norm(v - vt, axis=1))), 4)
+    return out
+
+
+def _wait_vehicle_time(ap, ms: int) -> None:
+    """Until the vehicle's clock (time_boot_ms of its telemetry) reaches ``ms``: ArduCopter's RC mode switch can put
+    it back in STABILIZE in its first minute (tests/test_real_camera.py ARDUPILOT_SETTLED_MS)."""
+    import time
+
+    from mavshared.mavlink import mavutil
+
+    with ap.ns.entered():
+        conn = mavutil.mavlink_connection(ap.url, source_system=255, source_component=190)
+    try:
+        conn.mav.request_data_stream_send(1, 1, 0, 10, 1)
+        deadline = time.monotonic() + 300.0
+        while time.monotonic() < deadline:
+            m = conn.recv_match(type=["SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE"], blocking=True, timeout=1.0)
+            if m is not None and m.time_boot_ms >= ms:
+                return
+        raise RuntimeError(f"the vehicle's clock did not reach {ms} ms")
+    finally:
+        conn.close()
+
+
+def _fly_real(plan_dir: Path, flavour: str, speed: float, log: Path) -> dict:
+    """``mission fly --connect`` on a freshly booted real autopilot with ``sitl camera`` on its camera link (as
+    tests/test_real_camera.py flies it), both in the vehicle's network namespace."""
+    import os
+    import subprocess
+    import threading
+
+    from harness.fidelity import _report
+    from harness.real_sitl import RealAutopilot, wait_heartbeat
+    from mission.flight.stream.setpoints import takeoff_ground_lla
+    from mission.planning.plan_io import load_plan
+
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with RealAutopilot(flavour, speed=speed, home=takeoff_ground_lla(load_plan(plan_dir))) as ap:
+        wait_heartbeat(ap)
+        cam = ap.ns.popen(
+            [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", flavour],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        ready = threading.Event()
+        lines: list[str] = []
+
+        def read() -> None:
+            for line in cam.stdout:
+                lines.append(line)
+                if "Ctrl-C to stop" in line:
+                    ready.set()
+            ready.set()
+
+        threading.Thread(target=read, daemon=True).start()
+        try:
+            if not ready.wait(90.0) or cam.poll() is not None:
+                raise RuntimeError(f"sitl camera did not start: {''.join(lines)[-500:]}")
+            if flavour == "ardupilot":
+                _wait_vehicle_time(ap, 60_000)
+            argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", ap.url, "--json"]
+            argv += ["--speedup", f"{speed:g}", "--log", str(log)]
+            r = ap.ns.run(argv, capture_output=True, text=True, env=env, cwd=ROOT, timeout=1800)
+        finally:
+            cam.terminate()
+            try:
+                cam.wait(10)
+            except subprocess.TimeoutExpired:
+                cam.kill()
+        return _report(r)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--autopilot", default="px4", choices=("px4", "ardupilot"))
+    ap.add_argument("--speed", type=float, default=5.0)
+    ap.add_argument("--only", choices=("hover", "fly_through"))
+    ap.add_argument("--real", action="store_true", help="the real autopilot (harness/real_sitl.py) instead")
+    args = ap.parse_args()
+    from harness.fidelity import fly_builtin
+
+    out: dict = {"autopilot": args.autopilot, "vehicle": "real" if args.real else "built-in", "speed": args.speed}
+    with tempfile.TemporaryDirectory() as tmp:
+        for capture in ("hover", "fly_through"):
+            if args.only and capture != args.only:
+                continue
+            plan = _plan(capture, Path(tmp) / capture)
+            truth, log = Path(tmp) / f"{capture}_truth.npz", Path(tmp) / f"{capture}.jsonl"
+            if args.real:
+                flight = _fly_real(Path(tmp) / capture, args.autopilot, args.speed, log)
+            else:
+                flight = fly_builtin(
+                    Path(tmp) / capture, args.autopilot, args.speed, truth_log=truth, log=log, timeout_s=1800
+                )
+            rep = flight.get("report") or {}
+            out[capture] = {
+                "exit": flight.get("exit"),
+                "error": flight.get("error"),
+                "planned_s": round(plan.after.duration_s, 2),
+                "inspection_s": rep.get("inspection_duration_s"),
+                "images": rep.get("images_captured"),
+                "tracking_max_m": (rep.get("tracking") or {}).get("max_error_m"),
+                "violations": rep.get("violations"),
+                "exposures": rep.get("exposure_summary"),
+                "true": None if args.real else _true_blur(plan, rep, truth, log),
+            }
+    if "hover" in out and "fly_through" in out and out["hover"]["inspection_s"] and out["fly_through"]["inspection_s"]:
+        out["fly_through_over_hover"] = round(out["fly_through"]["inspection_s"] / out["hover"]["inspection_s"], 4)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
