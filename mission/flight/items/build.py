@@ -284,7 +284,7 @@ def build_mission(
                 m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(heading_deg(vp.yaw_enu_rad)), vp.position_enu_m)
             viewpoint_seqs[vp.name] = m.add(
                 CMD.MAV_CMD_NAV_WAYPOINT,
-                wp.viewpoint(plan.hold_s, heading_deg(vp.yaw_enu_rad)),
+                wp.viewpoint(plan.config.planning.hold_s, heading_deg(vp.yaw_enu_rad)),
                 vp.position_enu_m,
             )
             # param1 target camera id (0 = all), param2 interval 0, param3 one image, param4 sequence number

@@ -295,7 +295,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     captures = log.captures()
     by_vp: dict[str, dict] = {}
     order = [v.name for v in plan.viewpoints]
-    hold = plan.hold_s
+    hold = plan.config.planning.hold_s  # the mission's viewpoints hover in either capture mode (items/build.py)
     anchor = meta.get("altitude_anchor_amsl_m")
 
     def capture_up_m(c: dict) -> float | None:
