@@ -178,20 +178,13 @@ class Camera(_Strict):
     required_fov_width_m: Annotated[
         float, Field(gt=0, le=100, description="object width one image must cover (Fov_H of eq. 1)")
     ]
-    # What the blur bound of a capture on the move needs (mission/planning/camera.py, ``capture_bounds``). The
-    # defaults are a 1-inch 20 MP sensor (13.2 x 8.8 mm, 5472 x 3648 px: Sony IMX183 class) at 1/1000 s.
-    resolution_px: tuple[Annotated[int, Field(gt=0, le=100000)], Annotated[int, Field(gt=0, le=100000)]] = Field(
-        default=(5472, 3648), description="sensor pixels across the chip width and height"
-    )
-    exposure_s: Annotated[float, Field(gt=0, le=1)] = Field(default=0.001, description="shutter time of an image")
-    max_blur_px: Annotated[float, Field(gt=0, le=100)] = Field(
-        default=1.0, description="largest smear an image may show, in pixels (motion and heading turn together)"
-    )
-    capture_latency_s: Annotated[float, Field(ge=0, le=5)] = Field(
-        default=0.0,
-        description="from IMAGE_START_CAPTURE sent to the exposure: the capture is sent this much early in "
-        "fly_through (the built-in SITL's camera and the MAVLink camera exposing at the command's arrival: 0)",
-    )
+    # the blur bound on the move (planning/camera.py); defaults: the 1-inch 20 MP sensor at 1/1000 s, 1 px, no lag
+    resolution_px: tuple[Annotated[int, Field(gt=0, le=100000)], Annotated[int, Field(gt=0, le=100000)]] = (5472, 3648)
+    exposure_s: Annotated[float, Field(gt=0, le=1)] = 0.001
+    max_blur_px: Annotated[float, Field(gt=0, le=100, description="smear an image may show (motion + turn)")] = 1.0
+    capture_latency_s: Annotated[
+        float, Field(ge=0, le=5, description="IMAGE_START_CAPTURE to exposure: the capture is sent this early")
+    ] = 0.0
 
 
 #: vertical speed limits when a config gives none: ArduCopter's WPNAV_SPEED_UP / WPNAV_SPEED_DN defaults (250 / 150
@@ -313,9 +306,7 @@ class Planning(_Strict):
     map_padding_m: Annotated[float, Field(gt=0, le=500)] = 12.0
     hold_s: Annotated[float, Field(ge=0, le=600)] = 3.0
     capture: Literal["hover", "fly_through"] = Field(
-        default="hover",
-        description="hover: stop and hold ``hold_s`` at each viewpoint; fly_through: pass it at a speed the "
-        "camera takes without blur, heading held (mission/planning/flythrough.py)",
+        default="hover", description="stop and hold hold_s, or pass within the blur bound (planning/flythrough.py)"
     )
     standoff_cone_deg: Annotated[float, Field(gt=0, le=90)] = 45.0
     max_corner_cut_m: Annotated[float, Field(gt=0, le=50)] = 3.0

@@ -52,6 +52,29 @@ def format_tour(summary: dict) -> str:
     )
 
 
+def capture_summary(plan) -> dict:
+    """How the images are taken: hover or flown through, the trajectory's length in time, the pass speeds against
+    the camera's blur bound (mission/planning/camera.py) and each exposure's time."""
+    import numpy as np
+
+    from mission.planning.camera import capture_bounds
+
+    b = capture_bounds(plan.config.camera)
+    speeds = np.linalg.norm(plan.after.evaluate(plan.exposure_times_s, 1), axis=1) if len(plan.viewpoints) else [0.0]
+    return {
+        "mode": plan.config.planning.capture,
+        "inspection_s": round(plan.after.duration_s, 3),
+        "exposure_times_s": [round(float(t), 3) for t in plan.exposure_times_s],
+        "pass_speed_min_m_s": round(float(np.min(speeds)), 4),
+        "pass_speed_max_m_s": round(float(np.max(speeds)), 4),
+        "speed_bound_m_s": round(b.speed_m_s, 4),
+        "yaw_rate_bound_rad_s": round(b.yaw_rate_rad_s, 5),
+        "gsd_m": b.gsd_m,
+        "exposure_s": b.exposure_s,
+        "max_blur_px": b.max_blur_px,
+    }
+
+
 def energy_summary(plan) -> dict:
     """The plan's energy against its battery, why it was split, and one row per sortie (sorties.sortie_rows)."""
     from mission.planning.sorties import sortie_rows
@@ -203,6 +226,7 @@ def cmd_plan(args) -> int:
     if plan.tour is not None:
         comp["tour"] = tour_summary(plan)
     comp.update(energy_summary(plan))
+    comp["capture"] = capture_summary(plan)
     comp["warnings"] = list(plan.warnings)
     if config.crane is not None:
         comp["crane"] = config.crane.summary()
@@ -219,6 +243,13 @@ def cmd_plan(args) -> int:
             print(format_tour(comp["tour"]))
         if plan.energy is not None:
             print(format_energy(plan))
+        c = comp["capture"]
+        if c["mode"] == "fly_through":
+            print(
+                f"capture: fly_through, {c['inspection_s']:.1f} s of trajectory; passes at {c['pass_speed_min_m_s']:.2f}"
+                f"-{c['pass_speed_max_m_s']:.2f} m/s (blur bound {c['speed_bound_m_s']:.3f} m/s: {c['max_blur_px']:g} px "
+                f"in {1000 * c['exposure_s']:g} ms at GSD {1000 * c['gsd_m']:.3f} mm)"
+            )
         print(
             f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
             f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json"

@@ -97,7 +97,11 @@ def pass_velocities(
 
 
 def _solve(
-    path: NDArray[np.float64], durations: NDArray[np.float64], boxes: list[CorridorBox], v0, v1
+    path: NDArray[np.float64],
+    durations: NDArray[np.float64],
+    boxes: list[CorridorBox],
+    v0: NDArray[np.float64],
+    v1: NDArray[np.float64],
 ) -> tuple[PiecewisePolynomial, CorridorReport]:
     """The corridor QP with end velocities, continuous through snap, else through jerk (as the hover legs)."""
     halfspaces = [b.halfspaces() for b in boxes]

@@ -96,7 +96,8 @@ class Plan:
     @property
     def exposure_times_s(self) -> NDArray[np.float64]:
         """(V,) when each viewpoint's image is taken on ``after``: the middle of its hover, or its pass."""
-        return np.asarray(self.viewpoint_times_s, dtype=float) + self.hold_s / 2
+        times: NDArray[np.float64] = np.asarray(self.viewpoint_times_s, dtype=float) + self.hold_s / 2
+        return times
 
 
 def _join(polylines: list[NDArray[np.float64]]) -> NDArray[np.float64]:

@@ -1,4 +1,4 @@
-"""Each exposure of a flight judged as a capture on the move is (pure functions): where the image was taken against
+"""Each image of a flight judged as a capture on the move (pure functions): where it was taken against
 its viewpoint, its working distance against d_work, the speed and heading rate the vehicle had and the blur they
 imply (mission/planning/camera.py ``CaptureBounds``), and how long after its IMAGE_START_CAPTURE it was taken.
 
@@ -54,7 +54,7 @@ def _rate_at(t: np.ndarray, t_yaw: np.ndarray, yaw: np.ndarray) -> np.ndarray:
 def exposures(
     plan,
     images: dict[str, dict],
-    requests: dict[str, float],
+    requests: dict,
     t_pos: np.ndarray,
     vel_enu_m_s: np.ndarray,
     t_yaw: np.ndarray,

@@ -182,7 +182,9 @@ def log_flight(
     return t, pos
 
 
-def _log_exposures(rec: rr.RecordingStream, plan: Plan, name: str, log: Any, label: str, color, seen: dict) -> None:
+def _log_exposures(
+    rec: rr.RecordingStream, plan: Plan, name: str, log: Any, label: str, color: Any, seen: dict[str, Any]
+) -> None:
     """Each image of an offboard flight as a capture on the move (mission/flight/report/exposures.py): its geotag's
     distance from its viewpoint and the blur its speed and heading rate imply, at the image's time."""
     try:
