@@ -69,78 +69,6 @@ def _clock_check(t_true: np.ndarray, v_true: np.ndarray, log_path: Path) -> dict
     return out
 
 
-def _wait_vehicle_time(ap, ms: int) -> None:
-    """Until the vehicle's clock (time_boot_ms of its telemetry) reaches ``ms``: ArduCopter's RC mode switch can put
-    it back in STABILIZE in its first minute (tests/test_real_camera.py ARDUPILOT_SETTLED_MS)."""
-    import time
-
-    from mavshared.mavlink import mavutil
-
-    with ap.ns.entered():
-        conn = mavutil.mavlink_connection(ap.url, source_system=255, source_component=190)
-    try:
-        conn.mav.request_data_stream_send(1, 1, 0, 10, 1)
-        deadline = time.monotonic() + 300.0
-        while time.monotonic() < deadline:
-            m = conn.recv_match(type=["SYSTEM_TIME", "GLOBAL_POSITION_INT", "ATTITUDE"], blocking=True, timeout=1.0)
-            if m is not None and m.time_boot_ms >= ms:
-                return
-        raise RuntimeError(f"the vehicle's clock did not reach {ms} ms")
-    finally:
-        conn.close()
-
-
-def _fly_real(plan_dir: Path, flavour: str, speed: float, log: Path) -> dict:
-    """``mission fly --connect`` on a freshly booted real autopilot with ``sitl camera`` on its camera link (as
-    tests/test_real_camera.py flies it), both in the vehicle's network namespace."""
-    import os
-    import subprocess
-    import threading
-
-    from harness.fidelity import _report
-    from harness.real_sitl import RealAutopilot, wait_heartbeat
-    from mission.flight.stream.setpoints import takeoff_ground_lla
-    from mission.planning.plan_io import load_plan
-
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    with RealAutopilot(flavour, speed=speed, home=takeoff_ground_lla(load_plan(plan_dir))) as ap:
-        wait_heartbeat(ap)
-        cam = ap.ns.popen(
-            [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", flavour],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            start_new_session=True,
-        )
-        ready = threading.Event()
-        lines: list[str] = []
-
-        def read() -> None:
-            for line in cam.stdout:
-                lines.append(line)
-                if "Ctrl-C to stop" in line:
-                    ready.set()
-            ready.set()
-
-        threading.Thread(target=read, daemon=True).start()
-        try:
-            if not ready.wait(90.0) or cam.poll() is not None:
-                raise RuntimeError(f"sitl camera did not start: {''.join(lines)[-500:]}")
-            if flavour == "ardupilot":
-                _wait_vehicle_time(ap, 60_000)
-            argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", ap.url, "--json"]
-            argv += ["--speedup", f"{speed:g}", "--log", str(log)]
-            r = ap.ns.run(argv, capture_output=True, text=True, env=env, cwd=ROOT, timeout=1800)
-        finally:
-            cam.terminate()
-            try:
-                cam.wait(10)
-            except subprocess.TimeoutExpired:
-                cam.kill()
-        return _report(r)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--autopilot", default="px4", choices=("px4", "ardupilot"))
@@ -149,6 +77,7 @@ def main() -> None:
     ap.add_argument("--real", action="store_true", help="the real autopilot (harness/real_sitl.py) instead")
     args = ap.parse_args()
     from harness.fidelity import fly_builtin
+    from harness.real_imaging import fly_real_imaging
 
     out: dict = {"autopilot": args.autopilot, "vehicle": "real" if args.real else "built-in", "speed": args.speed}
     with tempfile.TemporaryDirectory() as tmp:
@@ -158,7 +87,7 @@ def main() -> None:
             plan = _plan(capture, Path(tmp) / capture)
             truth, log = Path(tmp) / f"{capture}_truth.npz", Path(tmp) / f"{capture}.jsonl"
             if args.real:
-                flight = _fly_real(Path(tmp) / capture, args.autopilot, args.speed, log)
+                flight = fly_real_imaging(Path(tmp) / capture, args.autopilot, args.speed, log)
             else:
                 flight = fly_builtin(
                     Path(tmp) / capture, args.autopilot, args.speed, truth_log=truth, log=log, timeout_s=1800
