@@ -153,3 +153,22 @@ def test_a_fly_through_is_flown_with_one_image_at_each_viewpoint(tmp_path):
     for e in shots:
         assert e["position_error_m"] <= half, e
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+
+
+@pytest.mark.parametrize(
+    "where, value, field",
+    [
+        (("planning", "capture"), "fly", "planning.capture"),
+        (("camera", "exposure_s"), 0.0, "camera.exposure_s"),
+        (("camera", "resolution_px"), [5472], "camera.resolution_px"),
+        (("camera", "max_blur_px"), -1.0, "camera.max_blur_px"),
+    ],
+)
+def test_a_bad_capture_setting_is_one_line_naming_it(where, value, field):
+    from mavshared.errors import ConfigError
+
+    data = _data()
+    data[where[0]][where[1]] = value
+    with pytest.raises(ConfigError) as err:
+        parse_config(data, "bad")
+    assert field in str(err.value) and "\n" not in str(err.value)
