@@ -153,6 +153,20 @@ def test_a_fly_through_is_flown_with_one_image_at_each_viewpoint(tmp_path):
     for e in shots:
         assert e["position_error_m"] <= half, e
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+    # the HTML report's table and the recording's plots carry each image
+    from test_record import read_rrd
+
+    from mission.flight.report.flightlog import FlightLog
+    from mission.outputs.recording.record import record_demo
+    from mission.outputs.report import write_report
+
+    html = write_report(tmp_path / "plan", tmp_path / "r.html", flight_log=tmp_path / "f.jsonl").read_text()
+    table = html[html.index("<h2>Exposures</h2>") :]
+    assert all(f"<td>{n}</td>" in table for n in names)
+    ents = read_rrd(
+        record_demo(plan, tmp_path / "f.rrd", flight_logs={"offboard": FlightLog.load(tmp_path / "f.jsonl")})
+    )
+    assert any(e.startswith("/plots/exposure/") and e.endswith("_off_viewpoint_m") for e in ents), sorted(ents)
 
 
 @pytest.mark.parametrize(
