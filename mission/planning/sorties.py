@@ -148,7 +148,7 @@ def plan_sorties(config: CraneConfig) -> Plan:
     vertical = vertical_limits(veh.climb_m_s, veh.descent_m_s, veh.vertical_acceleration_m_s2)
 
     climb = np.maximum(stops[None, :, 2] - stops[:, None, 2], 0.0) * power.mass_kg * G_M_S2 / power.climb_efficiency
-    hold = np.full(len(stops), p.hold_s * power.hover_power_w)
+    hold = np.full(len(stops), plan.hold_s * power.hover_power_w)  # none when flown through
     hold[0] = 0.0
 
     def raw_energy(time_s: NDArray[np.float64]) -> NDArray[np.float64]:
