@@ -246,9 +246,9 @@ def cmd_plan(args) -> int:
         c = comp["capture"]
         if c["mode"] == "fly_through":
             print(
-                f"capture: fly_through, {c['inspection_s']:.1f} s of trajectory; passes at {c['pass_speed_min_m_s']:.2f}"
-                f"-{c['pass_speed_max_m_s']:.2f} m/s (blur bound {c['speed_bound_m_s']:.3f} m/s: {c['max_blur_px']:g} px "
-                f"in {1000 * c['exposure_s']:g} ms at GSD {1000 * c['gsd_m']:.3f} mm)"
+                f"capture: fly_through, {c['inspection_s']:.1f} s of trajectory; passes at "
+                f"{c['pass_speed_min_m_s']:.2f}-{c['pass_speed_max_m_s']:.2f} m/s (blur bound "
+                f"{c['speed_bound_m_s']:.3f} m/s: {c['max_blur_px']:g} px in {1000 * c['exposure_s']:g} ms at GSD {1000 * c['gsd_m']:.3f} mm)"
             )
         print(
             f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "

@@ -8,9 +8,10 @@ more than 180 degrees less a little (a path that turns back) has no such directi
 Every leg is the corridor QP (eq. 15, mission/planning/minsnap/corridor_qp.py) with those end velocities as
 waypoint velocity constraints. A velocity at a joint fixes three control points on each side of it, which the QP no
 longer moves, so the speed is also capped where the corridor box would not hold them (``CORRIDOR_SHARE`` of the
-room along the ray, for legs up to ``RETIME_ROOM`` times as long). A leg with moving ends stretched in time is no longer the minimum-snap leg of its stretched
-durations (its end speeds would drop), so its durations are found by re-solving: the duration scale is iterated
-on the limit that binds (``stretch_needed``) until its peak sits within ``TIMING_TOLERANCE`` under the limit.
+room along the ray, for legs up to ``RETIME_ROOM`` times as long). A leg with moving ends stretched in time is no
+longer the minimum-snap leg of its stretched durations (its end speeds would drop), so its durations are found by
+re-solving: the duration scale is iterated on the limit that binds (``stretch_needed``) until its peak sits within
+``TIMING_TOLERANCE`` under the limit.
 """
 
 from __future__ import annotations

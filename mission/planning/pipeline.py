@@ -5,8 +5,8 @@ corridor (eq. 15) -> minimum snap (eqs. 7-14) with and without the corridor -> m
 
 With ``planning.capture: hover`` the UAV stops at every viewpoint to take its picture, so the trajectory is one
 rest-to-rest minimum-snap leg per pair of consecutive stops, joined by hover segments of ``planning.hold_s``; with
-``fly_through`` the legs are joined in motion at the viewpoints (mission/planning/flythrough.py). "Before" is the paper's
-baseline: minimum snap through the pruned A* waypoints, no correction, no corridor. "After" is ours: corrected
+``fly_through`` the legs are joined in motion at the viewpoints (mission/planning/flythrough.py). "Before" is the
+paper's baseline: minimum snap through the pruned A* waypoints, no correction, no corridor. "After" is ours: corrected
 corners and the corridor-constrained minimum snap.
 """
 
