@@ -250,7 +250,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     """Report of the uploaded mission flown in AUTO: every viewpoint's waypoint, its capture and working distance."""
     meta = log.meta
     site = plan.config.site
-    t_pos, pos_ned, _ = log.positions_ned()
+    t_pos, pos_ned, vel_ned = log.positions_ned()
     home = meta.get("mission_home")
     if home is None:
         from mavshared.errors import MissionError
@@ -351,6 +351,9 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         if lines is not None and len(lines) >= 2:
             d = point_to_polyline_distance(pos_mis[window], np.asarray(lines, dtype=float))
             dev_max, dev_rms = float(d.max()), float(np.sqrt(np.mean(d**2)))
+    t_yaw, yaw_ned = log.yaw_ned()
+    vel_enu, yaw_enu = ned_to_enu(vel_ned), np.asarray(yaw_ned_to_enu(yaw_ned)) if len(t_yaw) else np.zeros(0)
+    shots = exposures(plan, by_vp, {}, t_pos, vel_enu, t_yaw, yaw_enu)  # the capture items: no request times
     return FlightReport(
         "mission",
         None,
@@ -368,6 +371,8 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         inspection_s,
         dev_max,
         dev_rms,
+        shots,
+        summary(shots, plan),
     )
 
 
