@@ -102,6 +102,12 @@ def main() -> None:
                 "tracking_max_m": (rep.get("tracking") or {}).get("max_error_m"),
                 "violations": rep.get("violations"),
                 "exposures": rep.get("exposure_summary"),
+                "per_image": {
+                    e["name"]: {
+                        k: e[k] for k in ("position_error_m", "working_distance_m", "speed_m_s", "blur_px", "latency_s")
+                    }
+                    for e in rep.get("exposures", [])
+                },
                 "true": None if args.real else _true_blur(plan, rep, truth, log),
             }
     if "hover" in out and "fly_through" in out and out["hover"]["inspection_s"] and out["fly_through"]["inspection_s"]:
