@@ -156,8 +156,8 @@ def off_checked_lines(log_path: Path, plan) -> tuple[float, float]:
     """(max, RMS) of the airborne track's distance (m) from the straight lines ``build_mission`` checks (home, the
     climb, the start, every corrected leg), in the frame the mission's items are flown in."""
     from mavshared.geometry import point_to_polyline_distance
-    from mission.flight.report.flight_report import mission_frame_positions
     from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.mission_report import mission_frame_positions
     from mission.flight.stream.setpoints import home_enu_of
 
     log = FlightLog.load(log_path)

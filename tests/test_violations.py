@@ -140,7 +140,7 @@ def test_an_auto_viewpoint_is_judged_from_the_moment_its_waypoint_became_current
     """The reach window opens at the item before reported reached, when that comes before MISSION_CURRENT: with
     MISSION_CURRENT 0.7 s late the pass within 0.2 m still counts; with nothing within 0.3 m in the window, it is
     missed."""
-    from mission.flight.report.flight_report import mission_report
+    from mission.flight.report.mission_report import mission_report
 
     rep = mission_report(_auto_log(plan, late_current_s=0.7), plan)
     assert [(v.name, v.reached) for v in rep.viewpoints] == [("L9", True), ("L8", True)]
@@ -174,7 +174,7 @@ def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
     hold time of a viewpoint's waypoint becoming current is never that viewpoint's: a second one of the viewpoint
     before it is counted, and given to neither."""
     from mavshared.frames import enu_to_geodetic
-    from mission.flight.report.flight_report import mission_report
+    from mission.flight.report.mission_report import mission_report
 
     log = _auto_log(plan, late_current_s=0.0)
     site = plan.config.site
@@ -201,7 +201,7 @@ def test_an_image_taken_at_its_viewpoint_soon_after_its_waypoint_became_current_
     at R5 2.4 s after R5's waypoint was reported current, was read as a second image of R6 and R5 had none. Taken
     where its own viewpoint is, it is that viewpoint's; taken at the one before, the one before's."""
     from mavshared.frames import enu_to_geodetic
-    from mission.flight.report.flight_report import mission_report
+    from mission.flight.report.mission_report import mission_report
 
     site = plan.config.site
     l9, l8 = plan.viewpoints

@@ -100,8 +100,8 @@ def _fly_demo(
     then the mission in AUTO; their reports, the upload summary, the mission set and the timings."""
     from mission.commands.flight_progress import format_tracking
     from mission.flight.items.build import build_mission
-    from mission.flight.report.flight_report import mission_report
     from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.mission_report import mission_report
     from mission.flight.session.auto_mission import fly_mission
     from mission.flight.session.connect import connect
     from mission.flight.session.flight_options import FlightOptions

@@ -123,8 +123,8 @@ def _fly_auto(
 ):
     """The plan's mission flown in AUTO: uploaded first (``upload_first``, the built-in SITL) or found on the vehicle."""
     from mission.flight.items.build import build_mission
-    from mission.flight.report.flight_report import mission_report
     from mission.flight.report.flightlog import FlightLog
+    from mission.flight.report.mission_report import mission_report
     from mission.flight.session.auto_mission import fly_mission
     from mission.flight.session.connect import connect
     from mission.flight.transfer.upload_set import upload_mission_set

@@ -12,7 +12,7 @@ import numpy as np
 
 from mavshared.errors import MissionError
 from mavshared.frames import ned_to_enu
-from mission.flight.report.flight_report import mission_inspection_window
+from mission.flight.report.mission_report import mission_inspection_window
 from mission.flight.stream.setpoints import home_enu_of
 from mission.outputs.recording.layout import TIMELINE
 from mission.planning.pipeline import Plan
@@ -76,7 +76,7 @@ def inspection_start_s(log: Any) -> float | None:
 
 
 def inspection_window(plan: Plan, log: Any, t_s: np.ndarray, pos_enu_m: np.ndarray) -> np.ndarray:
-    """Mask of a mission flight's samples of the inspection proper (``flight_report.mission_inspection_window``,
+    """Mask of a mission flight's samples of the inspection proper (``mission_report.mission_inspection_window``,
     by MISSION_CURRENT). Without MISSION_CURRENT records: between the first and last pass within 1 m of the
     trajectory's start/end point; all samples if neither is known."""
     window = mission_inspection_window(log, t_s)
@@ -154,7 +154,7 @@ def auto_time_map(
     idx = np.flatnonzero(window) if window is not None else np.arange(len(t_s))
     if len(idx) < 2:
         return np.array([0.0, 1.0]), np.array([0.0, plan.after.duration_s])
-    hold = plan.config.planning.hold_s
+    hold = plan.hold_s
     knots_t, knots_tau = [t_s[idx[0]]], [0.0]
     lo = 0
     for vp, tv in zip(plan.viewpoints, plan.viewpoint_times_s):

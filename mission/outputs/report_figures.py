@@ -12,7 +12,7 @@ import numpy as np
 from mavshared.errors import MissionError
 from mavshared.geometry import point_to_polyline_distance
 from mission.crane_frame import crane_to_enu_rotation
-from mission.flight.report import flight_report, tracking
+from mission.flight.report import flight_report, mission_report, tracking
 from mission.outputs.report_svg import COLORS, SvgPlot
 from mission.outputs.units import fmt_length, length_unit
 from mission.planning.camera import Viewpoint
@@ -328,7 +328,7 @@ def flight_data(plan: Plan, log: Any) -> FlightData:
     report = None
     try:
         report = (
-            flight_report.offboard_report(log, plan) if kind == "offboard" else flight_report.mission_report(log, plan)
+            flight_report.offboard_report(log, plan) if kind == "offboard" else mission_report.mission_report(log, plan)
         )
     except (MissionError, KeyError):
         report = None
