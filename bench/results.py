@@ -74,6 +74,10 @@ BENCHES: tuple[Bench, ...] = (
     Bench("demo-seeds", "Flight on the built-in SITL", "`mission demo --seeds 3`: the spread of the demo's figures "
           "over the built-in's seeds 0-2", (*MISSION, "demo", "--seeds", "3", "--out", "{tmp}"),
           json_file="seeds.json"),
+    Bench("flythrough", "Flight on the built-in SITL", "Capture on the move against the hover, default crane, "
+          "PX4 flavour, offboard (`planning.capture`)", (PY, "bench/flythrough.py")),
+    Bench("flythrough-ardupilot", "Flight on the built-in SITL", "Capture on the move against the hover, default "
+          "crane, ArduPilot flavour, offboard", (PY, "bench/flythrough.py", "--autopilot", "ardupilot")),
     Bench("fly-ardupilot", "Flight on the built-in SITL", "ArduPilot flavour, autopilot-true, offboard (GUIDED)",
           (*MISSION, "fly", "{plan}", "--sitl", "--autopilot", "ardupilot", "--json")),
     Bench("fly-wind", "Flight on the built-in SITL", "PX4 flavour, autopilot-true, 5 m/s wind + gusts",

@@ -320,7 +320,34 @@ def real_autopilots(r: dict) -> Rows:
     return rows
 
 
+def flythrough(r: dict) -> Rows:
+    """bench/flythrough.py: per capture mode the inspection, images and the worst exposure; fly-through over hover."""
+    rows: Rows = [("vehicle", f"{r['vehicle']} {r['autopilot']}, speed-up {_num(r['speed'])}")]
+    for mode in ("hover", "fly_through"):
+        f = r.get(mode)
+        if not f:
+            continue
+        worst = f.get("exposures") or {}
+        rows.append(
+            (
+                mode,
+                f"inspection {_num(f['inspection_s'])} s (planned {_num(f['planned_s'])} s), {_num(f['images'])} "
+                f"images, tracking max {_num(f['tracking_max_m'])} m, exit {f['exit']}",
+            )
+        )
+        rows += [(f"{mode}: {k}", str(v) if isinstance(v, bool) else _num(v)) for k, v in worst.items()]
+        if f.get("true"):
+            rows.append((f"{mode}: worst blur by the true speed (px)", _num(f["true"]["max_true_blur_px"])))
+        if f.get("violations"):
+            rows.append((f"{mode}: violations", "; ".join(f["violations"])[:300]))
+    if "fly_through_over_hover" in r:
+        rows.append(("fly-through / hover inspection (target <= 0.75)", _num(r["fly_through_over_hover"])))
+    return rows
+
+
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
+    "flythrough": flythrough,
+    "flythrough-ardupilot": flythrough,
     "real-autopilots": real_autopilots,
     "real-autopilots-sts": real_autopilots,
     "demo-seeds": demo_seeds,

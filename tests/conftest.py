@@ -27,6 +27,7 @@ SLOW_FIRST = (
     "test_real_tracking.py::test_built_in_sitl_predicts_the_real_autopilot[px4]",
     "test_flight_cli.py::test_tracking_targets_over_the_whole_inspection",
     "test_position_feedback.py::test_px4_flavour_tracks_closer_with_position_feedback",
+    "test_demo_seeds.py::test_the_spread_over_seeds_of_the_demos_flights",
     "test_second_crane.py::test_a_part_of_the_sts_crane_is_flown",
     "test_cranes.py::test_a_part_of_the_slewed_portal_is_flown",
 )
