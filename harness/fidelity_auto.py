@@ -16,12 +16,12 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 
 from harness.fidelity import _report
+from harness.real_imaging import start_camera, stop_camera
 from mission.flight.session.sitl_process import REPO, project_env
 
 #: the issue's targets for built-in / real in AUTO
@@ -92,42 +92,11 @@ def fly_auto_real(plan_dir: Path, flavour: str, speed: float, log: Path, *, time
     home = takeoff_ground_lla(load_plan(plan_dir))
     with RealAutopilot(flavour, speed=speed, home=home, params=REAL_CAMERA_PARAMS.get(flavour, {})) as ap:
         wait_heartbeat(ap)  # ArduCopter boots (and opens its camera port) once a client is on 5760
-        cam = _start_camera(ap)
+        cam = start_camera(ap)
         try:
             return _upload_and_fly(ap.ns.run, ap.url, flavour, plan_dir, log, timeout_s)
         finally:
-            cam.terminate()
-            try:
-                cam.wait(10)
-            except subprocess.TimeoutExpired:
-                cam.kill()
-                cam.wait()
-
-
-def _start_camera(ap, timeout_wall_s: float = 90.0) -> subprocess.Popen:
-    """``sitl camera --autopilot F`` in the vehicle's namespace; returns once it says it is on the link."""
-    proc = ap.ns.popen(
-        [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour],
-        env=project_env(),
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
-    ready = threading.Event()
-
-    def read() -> None:
-        for line in proc.stdout:
-            if "Ctrl-C to stop" in line:
-                ready.set()
-        ready.set()
-
-    threading.Thread(target=read, daemon=True).start()
-    if not ready.wait(timeout_wall_s) or proc.poll() is not None:
-        proc.kill()
-        raise RuntimeError(f"sitl camera did not start on the {ap.flavour} vehicle")
-    return proc
+            stop_camera(cam)
 
 
 def worst_clock_rate(log_path: Path) -> float:

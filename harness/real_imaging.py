@@ -4,13 +4,59 @@ tests/test_real_camera.py flies it) and ``mission fly --connect``, each a proces
 
 from __future__ import annotations
 
+import subprocess
 import sys
+import threading
 from pathlib import Path
 
-from mission.flight.session.sitl_process import REPO
+from mission.flight.session.sitl_process import REPO, project_env
 
 #: ArduCopter's RC mode switch can put it back in STABILIZE in its first minute (FLTMODE from copter.parm): fly after
 ARDUPILOT_SETTLED_MS = 60_000
+
+
+def start_camera(ap, timeout_wall_s: float = 90.0) -> subprocess.Popen:
+    """``sitl camera --autopilot F`` in the vehicle's network namespace, on its default camera link; returns once it
+    says it is on the link (its start-up is wall time, a loaded machine's, not the vehicle's). Its output is kept in
+    ``proc.lines`` (``stop_camera`` returns it)."""
+    proc = ap.ns.popen(
+        [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour],
+        env=project_env(),
+        cwd=REPO,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
+    lines: list[str] = []
+    ready = threading.Event()
+
+    def read() -> None:
+        for line in proc.stdout:
+            lines.append(line)
+            if "Ctrl-C to stop" in line:
+                ready.set()
+        ready.set()
+
+    proc.lines = lines  # type: ignore[attr-defined]
+    proc.reader = threading.Thread(target=read, daemon=True)  # type: ignore[attr-defined]
+    proc.reader.start()  # type: ignore[attr-defined]
+    if not ready.wait(timeout_wall_s) or proc.poll() is not None:
+        proc.kill()
+        raise RuntimeError(f"sitl camera did not start on the {ap.flavour} vehicle: {''.join(lines)[-1000:]}")
+    return proc
+
+
+def stop_camera(proc: subprocess.Popen) -> str:
+    """Stop a ``start_camera`` process; what it printed."""
+    proc.terminate()
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    proc.reader.join(5)  # type: ignore[attr-defined]
+    return "".join(proc.lines)  # type: ignore[attr-defined]
 
 
 def wait_vehicle_time(ap, ms: int) -> None:
@@ -37,49 +83,20 @@ def wait_vehicle_time(ap, ms: int) -> None:
 def fly_real_imaging(plan_dir: Path, flavour: str, speed: float, log: Path, timeout_s: float = 1800.0) -> dict:
     """``mission fly --connect`` on a freshly booted real autopilot with ``sitl camera`` on its camera link (as
     tests/test_real_camera.py flies it), both in the vehicle's network namespace."""
-    import os
-    import subprocess
-    import threading
-
     from harness.fidelity import _report
     from harness.real_sitl import RealAutopilot, wait_heartbeat
     from mission.flight.stream.setpoints import takeoff_ground_lla
     from mission.planning.plan_io import load_plan
 
-    env = {**os.environ, "PYTHONPATH": str(REPO)}
     with RealAutopilot(flavour, speed=speed, home=takeoff_ground_lla(load_plan(plan_dir))) as ap:
         wait_heartbeat(ap)
-        cam = ap.ns.popen(
-            [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", flavour],
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            start_new_session=True,
-        )
-        ready = threading.Event()
-        lines: list[str] = []
-
-        def read() -> None:
-            for line in cam.stdout:
-                lines.append(line)
-                if "Ctrl-C to stop" in line:
-                    ready.set()
-            ready.set()
-
-        threading.Thread(target=read, daemon=True).start()
+        cam = start_camera(ap)
         try:
-            if not ready.wait(90.0) or cam.poll() is not None:
-                raise RuntimeError(f"sitl camera did not start: {''.join(lines)[-500:]}")
             if flavour == "ardupilot":
                 wait_vehicle_time(ap, ARDUPILOT_SETTLED_MS)
             argv = [sys.executable, "-m", "mission", "fly", str(plan_dir), "--connect", ap.url, "--json"]
             argv += ["--speedup", f"{speed:g}", "--log", str(log)]
-            r = ap.ns.run(argv, capture_output=True, text=True, env=env, cwd=REPO, timeout=timeout_s)
+            r = ap.ns.run(argv, capture_output=True, text=True, env=project_env(), cwd=REPO, timeout=timeout_s)
         finally:
-            cam.terminate()
-            try:
-                cam.wait(10)
-            except subprocess.TimeoutExpired:
-                cam.kill()
+            stop_camera(cam)
         return _report(r)

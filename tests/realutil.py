@@ -8,13 +8,13 @@ import os
 import socket
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from harness import real_imaging
 from harness.fidelity import short_crane_config
 from harness.real_sitl import RealAutopilot, client_priority, unavailable_reason
 from mavshared.frames import geodetic_to_enu, wrap_pi, yaw_enu_to_ned
@@ -96,43 +96,15 @@ def start_camera(ap: RealAutopilot):
 
 
 def start_camera_process(ap: RealAutopilot) -> subprocess.Popen:
-    """``sitl camera --autopilot F`` in the vehicle's namespace, on its default link; returns once it is on the link
-    (its start-up is wall time, a loaded machine's, not the vehicle's)."""
-    proc = ap.ns.popen(
-        [sys.executable, "-m", "sitl.cli", "camera", "--autopilot", ap.flavour],
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-    )
-    lines: list[str] = []
-    ready = threading.Event()
-
-    def read() -> None:
-        for line in proc.stdout:
-            lines.append(line)
-            if "Ctrl-C to stop" in line:
-                ready.set()
-        ready.set()
-
-    proc.lines = lines
-    proc.reader = threading.Thread(target=read, daemon=True)
-    proc.reader.start()
-    ok = ready.wait(90.0) and proc.poll() is None
-    assert ok, f"sitl camera did not start: {''.join(lines)[-1000:]}\n{ap.flavour} console:\n{ap.console()[-1500:]}"
-    return proc
+    """``harness.real_imaging.start_camera``, a failure to start an assertion with the vehicle's console."""
+    try:
+        return real_imaging.start_camera(ap)
+    except RuntimeError as exc:
+        raise AssertionError(f"{exc}\n{ap.flavour} console:\n{ap.console()[-1500:]}") from None
 
 
 def stop_camera_process(proc: subprocess.Popen) -> str:
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    proc.reader.join(5)
-    return "".join(proc.lines)
+    return real_imaging.stop_camera(proc)
 
 
 # ---------------------------------------------------------------------------------------------- a ground station
