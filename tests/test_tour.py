@@ -111,6 +111,26 @@ def test_default_crane_flies_its_tour_within_the_margin():
     assert tour.legs_planned < 18 * 19
 
 
+def test_legs_planned_in_threads_are_the_legs_planned_one_by_one(monkeypatch):
+    """The lazy tour's rounds plan their legs in ``LEG_THREADS`` threads: the same legs, tour and trajectory as
+    planned in one thread (each A* and its pruning depend on the map and the ends only)."""
+    from mission.planning import tour as tour_module
+
+    config = load_config(ROOT / "configs" / "portal_crane.yaml")
+    monkeypatch.setattr(tour_module, "LEG_THREADS", 2)
+    threaded = plan_mission(config)
+    monkeypatch.setattr(tour_module, "LEG_THREADS", 1)
+    alone = plan_mission(config)
+    assert threaded.tour is not None and alone.tour is not None
+    assert threaded.tour.order.tolist() == alone.tour.order.tolist()
+    assert threaded.tour.cost_s == alone.tour.cost_s and threaded.tour.legs_planned == alone.tour.legs_planned
+    for a, b in zip(threaded.legs, alone.legs, strict=True):
+        np.testing.assert_array_equal(a.grid_path_enu_m, b.grid_path_enu_m)
+        np.testing.assert_array_equal(a.pruned_enu_m, b.pruned_enu_m)
+    t = np.linspace(0.0, alone.after.duration_s, 500)
+    np.testing.assert_array_equal(threaded.after.evaluate(t), alone.after.evaluate(t))
+
+
 def test_a_point_named_like_the_take_off_point_is_refused():
     """The route knows its legs by the names of their ends: 'start' is the take-off point's."""
     data = yaml.safe_load((ROOT / "configs" / "portal_crane.yaml").read_text())

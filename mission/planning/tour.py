@@ -29,7 +29,9 @@ does not depend on the machine's speed; its time limit only caps a pathological 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,17 +153,21 @@ def lazy_tour(
     leg_time_s: Callable[[int, int], float],
     baseline: NDArray[np.intp],
     solve: Callable[[NDArray[np.float64], int, NDArray[np.intp] | None], NDArray[np.intp]] = solve_order,
+    prefetch: Callable[[list[tuple[int, int]]], None] | None = None,
 ) -> Tour:
     """The tour on a matrix whose entries are known as lower bounds ``lower_s`` and computed on demand by
     ``leg_time_s(i, j)`` (stop 0 is the take-off point; stops 1..N-1 the viewpoints), filled lazily (module
     docstring): 2-opt from ``baseline`` until its tour's legs are planned, then the routing solver from there, again
-    until the solver's tour uses planned legs only. ``baseline``: also the stop order whose cost is reported."""
+    until the solver's tour uses planned legs only. ``baseline``: also the stop order whose cost is reported;
+    ``prefetch(pairs)``: told each round's legs before they are asked for one by one (``LegCosts.prefetch``)."""
     cost = np.array(lower_s, dtype=float)
     known = np.eye(len(cost), dtype=bool)
 
     def fill(order: NDArray[np.intp]) -> int:
         stops = np.concatenate([[0], order, [0]])
         todo = [(int(i), int(j)) for i, j in zip(stops[:-1], stops[1:]) if not known[i, j]]
+        if prefetch is not None and todo:
+            prefetch(todo)
         for i, j in todo:
             cost[i, j], known[i, j] = leg_time_s(i, j), True
         return len(todo)
@@ -225,6 +231,66 @@ def best_of_random_two_opt(cost_s: NDArray[np.float64], restarts: int, seed: int
     return best_cost, best
 
 
+#: threads that plan one round's legs at once: A* (tcod's path_compute) and the line-of-sight pruning's numpy
+#: release the GIL, so two cores plan a round's legs in about half the time
+LEG_THREADS = min(2, len(os.sched_getaffinity(0)))
+
+
+class LegCosts:
+    """``cost_s(i, j)``: the leg time from stop i to stop j, its leg planned on first use into ``legs`` (by (start
+    name, end name)). A* runs from the lower stop index to the higher; the other way round is that path reversed
+    (``reversed_leg``), so an entry does not depend on which direction is asked for first. ``prefetch(pairs)``
+    plans the legs of ``pairs`` not planned yet in ``LEG_THREADS`` threads; each leg is the same as planned alone."""
+
+    def __init__(
+        self,
+        vmap: VoxelMap,
+        scene: CraneScene,
+        stops_enu_m: NDArray[np.float64],
+        names: list[str],
+        margins_m: tuple[float, float],
+        speed_m_s: float,
+        accel_m_s2: float,
+        vertical: KinematicLimits,
+    ) -> None:
+        self.vmap, self.scene, self.names, self.margins_m = vmap, scene, names, margins_m
+        self.stops = np.asarray(stops_enu_m, dtype=float)
+        self.speed_m_s, self.accel_m_s2, self.vertical = speed_m_s, accel_m_s2, vertical
+        self.cells = entry_cells(vmap, scene, self.stops, names, margins_m[0])
+        self.legs: dict[tuple[str, str], Leg] = {}
+
+    def _forward(self, i: int, j: int) -> Leg:
+        """The leg from stop i to stop j > i, planned with A*."""
+        key = (self.names[i], self.names[j])
+        ends = (self.stops[i], self.stops[j])
+        return plan_leg(self.vmap, self.scene, ends, (self.cells[i], self.cells[j]), key, *self.margins_m)
+
+    def leg(self, i: int, j: int) -> Leg:
+        key = (self.names[i], self.names[j])
+        if key not in self.legs:
+            if i < j:
+                self.legs[key] = self._forward(i, j)
+            else:
+                self.legs[key] = reversed_leg(self.leg(j, i), self.scene, *self.margins_m)
+        return self.legs[key]
+
+    def prefetch(self, pairs: Iterable[tuple[int, int]]) -> None:
+        todo = sorted({(min(i, j), max(i, j)) for i, j in pairs} - {p for p in self._planned()})
+        if len(todo) < 2 or LEG_THREADS < 2:
+            return
+        with ThreadPoolExecutor(LEG_THREADS) as pool:
+            planned = list(pool.map(lambda p: self._forward(*p), todo))
+        for (i, j), leg in zip(todo, planned):
+            self.legs[(self.names[i], self.names[j])] = leg
+
+    def _planned(self) -> set[tuple[int, int]]:
+        index = {n: k for k, n in enumerate(self.names)}
+        return {(index[a], index[b]) for a, b in self.legs}
+
+    def __call__(self, i: int, j: int) -> float:
+        return leg_time_s(self.leg(i, j).pruned_enu_m, self.speed_m_s, self.accel_m_s2, self.vertical)
+
+
 def leg_costs(
     vmap: VoxelMap,
     scene: CraneScene,
@@ -234,27 +300,10 @@ def leg_costs(
     speed_m_s: float,
     accel_m_s2: float,
     vertical: KinematicLimits,
-) -> tuple[Callable[[int, int], float], dict[tuple[str, str], Leg]]:
-    """``cost_s(i, j)``: the leg time from stop i to stop j, its leg planned on first use into the returned dict (by
-    (start name, end name)). A* runs from the lower stop index to the higher; the other way round is that path
-    reversed (``reversed_leg``), so an entry does not depend on which direction is asked for first."""
-    stops = np.asarray(stops_enu_m, dtype=float)
-    cells = entry_cells(vmap, scene, stops, names, margins_m[0])
-    legs: dict[tuple[str, str], Leg] = {}
-
-    def leg_of(i: int, j: int) -> Leg:
-        key = (names[i], names[j])
-        if key not in legs:
-            if i < j:
-                legs[key] = plan_leg(vmap, scene, (stops[i], stops[j]), (cells[i], cells[j]), key, *margins_m)
-            else:
-                legs[key] = reversed_leg(leg_of(j, i), scene, *margins_m)
-        return legs[key]
-
-    def cost_s(i: int, j: int) -> float:
-        return leg_time_s(leg_of(i, j).pruned_enu_m, speed_m_s, accel_m_s2, vertical)
-
-    return cost_s, legs
+) -> tuple[LegCosts, dict[tuple[str, str], Leg]]:
+    """The ``LegCosts`` of the stops and the dict its legs are planned into."""
+    costs = LegCosts(vmap, scene, stops_enu_m, names, margins_m, speed_m_s, accel_m_s2, vertical)
+    return costs, costs.legs
 
 
 def tour_on_flight_times(
@@ -272,5 +321,5 @@ def tour_on_flight_times(
     cost_s, legs = leg_costs(vmap, scene, stops_enu_m, names, margins_m, speed_m_s, accel_m_s2, vertical)
     stops = np.asarray(stops_enu_m, dtype=float)
     baseline = optimise_order(stops[0], stops[1:]) + 1
-    tour = lazy_tour(lower_bounds_s(stops, speed_m_s, accel_m_s2, vertical), cost_s, baseline)
+    tour = lazy_tour(lower_bounds_s(stops, speed_m_s, accel_m_s2, vertical), cost_s, baseline, prefetch=cost_s.prefetch)
     return tour, legs
