@@ -106,8 +106,8 @@ def tour_costs(restarts: int = 1000) -> dict[str, object]:
     from mission.planning.minsnap import vertical_limits
     from mission.planning.scene import CraneScene
     from mission.planning.tour import (
+        LegCosts,
         best_of_random_two_opt,
-        leg_costs,
         solve_order,
         tour_cost_s,
         tour_on_flight_times,
@@ -134,7 +134,7 @@ def tour_costs(restarts: int = 1000) -> dict[str, object]:
     tour, _ = tour_on_flight_times(vmap, scene, stops, names, margins, *limits)
     lazy_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    cost_s, _ = leg_costs(vmap, scene, stops, names, margins, *limits)
+    cost_s = LegCosts(vmap, scene, stops, names, margins, *limits)
     n = len(stops)
     full = np.array([[cost_s(i, j) if i != j else 0.0 for j in range(n)] for i in range(n)])
     full_s = time.perf_counter() - t0

@@ -35,7 +35,7 @@ from mission.planning.energy import G_M_S2, SortieSplit, takeoff_landing_energy_
 from mission.planning.minsnap import vertical_limits
 from mission.planning.pipeline import Plan, plan_mission
 from mission.planning.scene import CraneScene
-from mission.planning.tour import leg_costs, leg_time_s, lower_bounds_s
+from mission.planning.tour import LegCosts, leg_time_s, lower_bounds_s
 from mission.planning.voxel import build_voxel_map
 
 #: the routing solver's stop per solve (solutions found; deterministic: 0.5-1.2 s a solve on the 60-point crane on a
@@ -166,7 +166,7 @@ def plan_sorties(config: CraneConfig) -> Plan:
     scene = CraneScene.from_config(plan.config)
     vmap = build_voxel_map(scene, p.voxel_m, p.safety_margin_m, p.min_altitude_m, stops, p.map_padding_m)
     margins = (p.safety_margin_m, p.safety_margin_m + np.sqrt(2) * p.corridor_half_width_m)
-    leg_s, _legs = leg_costs(vmap, scene, stops, names, margins, v_max, a_max, vertical)
+    leg_s = LegCosts(vmap, scene, stops, names, margins, v_max, a_max, vertical)
     lower = lower_bounds_s(stops, v_max, a_max, vertical)
 
     capacity = available - overhead

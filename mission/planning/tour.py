@@ -291,21 +291,6 @@ class LegCosts:
         return leg_time_s(self.leg(i, j).pruned_enu_m, self.speed_m_s, self.accel_m_s2, self.vertical)
 
 
-def leg_costs(
-    vmap: VoxelMap,
-    scene: CraneScene,
-    stops_enu_m: NDArray[np.float64],
-    names: list[str],
-    margins_m: tuple[float, float],
-    speed_m_s: float,
-    accel_m_s2: float,
-    vertical: KinematicLimits,
-) -> tuple[LegCosts, dict[tuple[str, str], Leg]]:
-    """The ``LegCosts`` of the stops and the dict its legs are planned into."""
-    costs = LegCosts(vmap, scene, stops_enu_m, names, margins_m, speed_m_s, accel_m_s2, vertical)
-    return costs, costs.legs
-
-
 def tour_on_flight_times(
     vmap: VoxelMap,
     scene: CraneScene,
@@ -318,8 +303,8 @@ def tour_on_flight_times(
 ) -> tuple[Tour, dict[tuple[str, str], Leg]]:
     """The tour of stops (0: the take-off point, then the viewpoints) on the planner's leg times, and the legs planned
     for it by (start name, end name), for the route to reuse. ``margins_m``: the route's safety and shortcut margins."""
-    cost_s, legs = leg_costs(vmap, scene, stops_enu_m, names, margins_m, speed_m_s, accel_m_s2, vertical)
+    cost_s = LegCosts(vmap, scene, stops_enu_m, names, margins_m, speed_m_s, accel_m_s2, vertical)
     stops = np.asarray(stops_enu_m, dtype=float)
     baseline = optimise_order(stops[0], stops[1:]) + 1
     tour = lazy_tour(lower_bounds_s(stops, speed_m_s, accel_m_s2, vertical), cost_s, baseline, prefetch=cost_s.prefetch)
-    return tour, legs
+    return tour, cost_s.legs
