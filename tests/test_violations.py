@@ -196,6 +196,32 @@ def test_a_second_image_of_a_viewpoint_is_not_taken_for_the_next_ones(plan):
     assert [round(v.working_distance_m, 3) for v in rep.viewpoints] == [round(plan.d_work_m, 3)] * 2
 
 
+def test_an_image_confirmed_after_its_capture_item_moved_on_is_its_viewpoints(plan):
+    """PX4 runs a capture item and the items after it at once: the confirmation of L5's image came when
+    MISSION_CURRENT already named the item after the capture (real PX4 SIH in CI), its geotag 0.71 m from L5 and
+    0.70 m from L4, and the report gave it to L4 (L5: no confirmed image). The image of the last capture item run."""
+    from mavshared.frames import enu_to_geodetic
+    from mission.flight.items.build import build_mission
+    from mission.flight.report.mission_report import mission_report
+
+    ms = build_mission(plan, end="land", flavour="px4")
+    site = plan.config.site
+    l9, l8 = plan.viewpoints
+    after_capture = ms.capture_seqs[l9.name] + 1
+    assert after_capture < ms.viewpoint_seqs[l8.name]  # an item between the capture and the next viewpoint
+    log = _auto_log(plan, late_current_s=0.0)
+    t_vp = sorted(r["t"] for r in log.records if r["k"] == "reached")
+    log.record("cur", t_vp[0] + 3.01, seq=after_capture)
+    nearer_l8 = l9.position_enu_m + 0.55 * (l8.position_enu_m - l9.position_enu_m)  # the geotag alone: L8's
+    for t, p in ((t_vp[0] + 3.02, nearer_l8), (t_vp[1] + 3.05, l8.position_enu_m)):
+        la, lo, al = enu_to_geodetic(p, site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m)
+        rel = float(p[2] - takeoff_ground_up_m(plan))
+        log.record("cam", t, lla=[float(la), float(lo), float(al)], rel=rel, idx=len(log.captures()), ok=1)
+    log.records.sort(key=lambda r: (r["t"] is not None, r["t"] or 0.0))
+    rep = mission_report(log, plan)
+    assert [v.capture_source for v in rep.viewpoints] == ["image", "image"]
+
+
 def test_an_image_taken_at_its_viewpoint_soon_after_its_waypoint_became_current_is_its_own(plan):
     """Under load PX4's MISSION_CURRENT came seconds late (real PX4 SIH beside two CPU burners): R5's image, taken
     at R5 2.4 s after R5's waypoint was reported current, was read as a second image of R6 and R5 had none. Taken

@@ -146,6 +146,12 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     for c in captures:
         s = seq_at(c["t"])
         name = next((n for n in cseq if s in (cseq[n], vseq[n])), None)
+        if name is None and s is not None:
+            # an item after a capture (PX4 runs the capture and the items after it at once: its confirmation can
+            # come when MISSION_CURRENT names the next one): the image of the last capture item before it. Its
+            # geotag cannot tell two viewpoints 1.2 m apart (real PX4 SIH: L5's image 0.71 m from L5, 0.70 m from L4)
+            before = [n for n in cseq if cseq[n] <= s]
+            name = max(before, key=lambda n: cseq[n]) if before else None
         if name is None:  # no MISSION_CURRENT to go by: the nearest viewpoint
             p = capture_enu(c, site)
             name = min(plan.viewpoints, key=lambda v: float(np.linalg.norm(v.position_enu_m - p))).name
