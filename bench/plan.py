@@ -131,7 +131,7 @@ def tour_costs(restarts: int = 1000) -> dict[str, object]:
         vertical_limits(veh.climb_m_s, veh.descent_m_s, veh.vertical_acceleration_m_s2),
     )
     t0 = time.perf_counter()
-    tour, _ = tour_on_flight_times(vmap, scene, stops, names, margins, *limits)
+    tour = tour_on_flight_times(LegCosts(vmap, scene, stops, names, margins, *limits))
     lazy_s = time.perf_counter() - t0
     t0 = time.perf_counter()
     cost_s = LegCosts(vmap, scene, stops, names, margins, *limits)

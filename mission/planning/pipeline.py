@@ -46,7 +46,7 @@ from mission.planning.minsnap import (
 )
 from mission.planning.route import Leg, plan_route
 from mission.planning.scene import CraneScene
-from mission.planning.tour import Tour, tour_on_flight_times
+from mission.planning.tour import LegCosts, Tour, tour_on_flight_times
 from mission.planning.trajectory import PiecewisePolynomial
 from mission.planning.voxel import build_voxel_map
 
@@ -233,7 +233,8 @@ def plan_mission(
     known: dict[tuple[str, str], Leg] = {}
     if config.route.optimise_order:
         names = [TAKEOFF_NAME] + [v.name for v in viewpoints]
-        tour, known = tour_on_flight_times(vmap, scene, points, names, margins, v_max, a_max, vertical)
+        costs = LegCosts(vmap, scene, points, names, margins, v_max, a_max, vertical)
+        tour, known = tour_on_flight_times(costs), costs.legs
         viewpoints = [viewpoints[i] for i in tour.order]
         lap("tour")
 

@@ -275,7 +275,8 @@ class LegCosts:
         return self.legs[key]
 
     def prefetch(self, pairs: Iterable[tuple[int, int]]) -> None:
-        todo = sorted({(min(i, j), max(i, j)) for i, j in pairs} - {p for p in self._planned()})
+        forward = sorted({(min(i, j), max(i, j)) for i, j in pairs})
+        todo = [(i, j) for i, j in forward if (self.names[i], self.names[j]) not in self.legs]
         if len(todo) < 2 or LEG_THREADS < 2:
             return
         with ThreadPoolExecutor(LEG_THREADS) as pool:
@@ -283,28 +284,14 @@ class LegCosts:
         for (i, j), leg in zip(todo, planned):
             self.legs[(self.names[i], self.names[j])] = leg
 
-    def _planned(self) -> set[tuple[int, int]]:
-        index = {n: k for k, n in enumerate(self.names)}
-        return {(index[a], index[b]) for a, b in self.legs}
-
     def __call__(self, i: int, j: int) -> float:
         return leg_time_s(self.leg(i, j).pruned_enu_m, self.speed_m_s, self.accel_m_s2, self.vertical)
 
 
-def tour_on_flight_times(
-    vmap: VoxelMap,
-    scene: CraneScene,
-    stops_enu_m: NDArray[np.float64],
-    names: list[str],
-    margins_m: tuple[float, float],
-    speed_m_s: float,
-    accel_m_s2: float,
-    vertical: KinematicLimits,
-) -> tuple[Tour, dict[tuple[str, str], Leg]]:
-    """The tour of stops (0: the take-off point, then the viewpoints) on the planner's leg times, and the legs planned
-    for it by (start name, end name), for the route to reuse. ``margins_m``: the route's safety and shortcut margins."""
-    cost_s = LegCosts(vmap, scene, stops_enu_m, names, margins_m, speed_m_s, accel_m_s2, vertical)
-    stops = np.asarray(stops_enu_m, dtype=float)
+def tour_on_flight_times(costs: LegCosts) -> Tour:
+    """The tour of ``costs``'s stops (0: the take-off point, then the viewpoints) on the planner's leg times; the legs
+    planned for it stay in ``costs.legs`` (by (start name, end name)) for the route to reuse."""
+    stops = costs.stops
     baseline = optimise_order(stops[0], stops[1:]) + 1
-    tour = lazy_tour(lower_bounds_s(stops, speed_m_s, accel_m_s2, vertical), cost_s, baseline, prefetch=cost_s.prefetch)
-    return tour, cost_s.legs
+    lower = lower_bounds_s(stops, costs.speed_m_s, costs.accel_m_s2, costs.vertical)
+    return lazy_tour(lower, costs, baseline, prefetch=costs.prefetch)
