@@ -59,10 +59,14 @@ def _plan_argv(root: Path, out: str) -> list[str]:
 
 def command_wall_s(repeats: int, roots: tuple[Path, ...] = (ROOT,)) -> tuple[list[list[float]], list[list[float]]]:
     """Wall and CPU (user + system) times of `mission plan` of each checkout in ``roots``, run after run in turn (cwd:
-    the checkout, so that its own `mission` is imported, whichever one is installed). The CPU time is the work the
-    command did; on a shared machine its wall time is that plus the wait for a core."""
+    the checkout, so that its own `mission` is imported, whichever one is installed), each checkout byte-compiled
+    first. The CPU time is the work the command did; on a shared machine its wall time is that plus the wait for a
+    core."""
     wall: list[list[float]] = [[] for _ in roots]
     cpu: list[list[float]] = [[] for _ in roots]
+    for root in roots:  # as `pip install` leaves a package: its modules byte-compiled (under PYTHONDONTWRITEBYTECODE a
+        # checkout compiles every module it imports on every start, 0.06-0.09 s of the plan's here)
+        subprocess.run([sys.executable, "-m", "compileall", "-q", "mission", "mavshared"], check=True, cwd=root)
     with tempfile.TemporaryDirectory() as tmp:
         for _ in range(repeats):
             for k, root in enumerate(roots):
@@ -146,6 +150,7 @@ def tour_costs(restarts: int = 1000) -> dict[str, object]:
         "lazy_matrix": {
             "wall_s": round(lazy_s, 3),
             "legs_planned": tour.legs_planned,
+            "legs_in_sight": tour.legs_in_sight,
             "of": n * (n - 1),
             "rounds": tour.rounds,
         },

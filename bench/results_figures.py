@@ -162,7 +162,8 @@ def plan_speed(r: dict) -> Rows:
             ),
             (
                 "A* cost matrix: lazy / full",
-                f"{t['lazy_matrix']['legs_planned']} of {t['lazy_matrix']['of']} legs in "
+                f"{t['lazy_matrix']['legs_planned']} of {t['lazy_matrix']['of']} legs planned with A* "
+                f"({t['lazy_matrix'].get('legs_in_sight', 0)} straight in sight) in "
                 f"{t['lazy_matrix']['wall_s']:.2f} s / all in {t['full_matrix_wall_s']:.2f} s",
             ),
         ]

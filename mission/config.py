@@ -13,10 +13,11 @@ import math
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, InstanceOf, SerializeAsAny, field_validator, model_validator
 
 from mavshared.yaml_config import read_yaml, validate
-from mission.cranes.spec import CraneSpec, expand_crane
+from mission.cranes.parts import CraneType
+from mission.cranes.spec import expand_crane
 
 #: the largest coordinate or size a config may give, in metres: a port crane is under 200 m, a site a few km; a
 #: bigger number is a typo (or 1e12) that would otherwise end in a voxel map of terabytes
@@ -338,8 +339,8 @@ class Route(_Strict):
 class CraneConfig(_Strict):
     name: str
     site: Site
-    crane: CraneSpec | None = Field(
-        default=None, description="a parametric crane: its solids and points (mission/cranes/)"
+    crane: SerializeAsAny[InstanceOf[CraneType]] | None = Field(
+        default=None, description="a parametric crane: its solids and points (mission/cranes/), validated on expansion"
     )
     solids: Annotated[list[Solid], Field(min_length=1)]
     vulnerable_points: Annotated[list[VulnerablePoint], Field(min_length=1)]

@@ -35,7 +35,8 @@ def test_help_loads_nothing_heavy(argv):
 
 
 def test_a_crane_of_primitives_plans_without_the_mesh_libraries(tmp_path):
-    """trimesh and libigl (about half a second to import) load with the first mesh or scan solid only."""
+    """trimesh and libigl (about half a second to import) load with the first mesh or scan solid only; the crane
+    types' modules with the first ``crane`` block."""
     out = subprocess.run(
         [sys.executable, "-c", _PROBE, "plan", str(ROOT / "configs" / "portal_crane.yaml"), "--out", str(tmp_path)],
         cwd=ROOT,
@@ -48,3 +49,4 @@ def test_a_crane_of_primitives_plans_without_the_mesh_libraries(tmp_path):
     assert (tmp_path / "plan.json").is_file()  # the probe planned
     assert "mission.planning.pipeline" in loaded
     assert [m for m in loaded if m.partition(".")[0] in ("trimesh", "igl", "laspy", "networkx")] == []
+    assert [m for m in loaded if m in ("mission.cranes.portal_jib", "mission.cranes.sts", "mission.cranes.rtg")] == []

@@ -111,6 +111,38 @@ def test_default_crane_flies_its_tour_within_the_margin():
     assert tour.legs_planned < 18 * 19
 
 
+def test_stops_in_sight_get_the_leg_that_a_star_and_pruning_give():
+    """``LegCosts`` joins stops in sight of each other by their segment without a search: for every such pair of the
+    default crane, A* on the voxel map and the pruning give that segment too, and its time is the lower bound; the
+    pairs not in sight are at least as slow as their bound and get an A* leg of more than two points."""
+    from mission.planning.route import plan_leg_cells, prune_line_of_sight
+    from mission.planning.scene import CraneScene
+    from mission.planning.tour import LegCosts
+    from mission.planning.voxel import build_voxel_map
+
+    config = load_config(ROOT / "configs" / "portal_crane.yaml")
+    plan = plan_mission(config)
+    p, veh = config.planning, config.vehicle
+    scene = CraneScene.from_config(config)
+    stops = np.vstack([plan.start_enu_m] + [v.position_enu_m for v in plan.viewpoints])
+    names = ["start"] + [v.name for v in plan.viewpoints]
+    vmap = build_voxel_map(scene, p.voxel_m, p.safety_margin_m, p.min_altitude_m, stops, p.map_padding_m)
+    margins = (p.safety_margin_m, p.safety_margin_m + np.sqrt(2) * p.corridor_half_width_m)
+    vertical = vertical_limits(veh.climb_m_s, veh.descent_m_s, veh.vertical_acceleration_m_s2)
+    costs = LegCosts(vmap, scene, stops, names, margins, veh.max_speed_m_s, veh.max_acceleration_m_s2, vertical)
+    lower = lower_bounds_s(stops, veh.max_speed_m_s, veh.max_acceleration_m_s2, vertical)
+    sight = costs.in_sight
+    assert 0 < sight.sum() < len(stops) * (len(stops) - 1)
+    cells = costs._entry_cells(range(len(stops)))
+    for i, j in zip(*np.nonzero(np.triu(sight))):
+        grid = np.vstack([stops[i], vmap.center(plan_leg_cells(vmap, cells[i], cells[j])), stops[j]])
+        np.testing.assert_array_equal(prune_line_of_sight(scene, grid, *margins), stops[[i, j]])
+        assert costs(int(i), int(j)) == pytest.approx(lower[i, j], rel=1e-12)
+    for i, j in list(zip(*np.nonzero(~sight & ~np.eye(len(stops), dtype=bool))))[:6]:
+        assert len(costs.leg(int(i), int(j)).pruned_enu_m) > 2
+        assert costs(int(i), int(j)) >= lower[i, j]
+
+
 def test_legs_planned_in_threads_are_the_legs_planned_one_by_one(monkeypatch):
     """The lazy tour's rounds plan their legs in ``LEG_THREADS`` threads: the same legs, tour and trajectory as
     planned in one thread (each A* and its pruning depend on the map and the ends only)."""

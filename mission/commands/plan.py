@@ -40,6 +40,7 @@ def tour_summary(plan) -> dict | None:
         "nearest_neighbour_cost_s": round(tour.baseline_cost_s, 2),
         "order": [v.name for v in plan.viewpoints],
         "legs_planned": tour.legs_planned,
+        "legs_in_sight": tour.legs_in_sight,
         "rounds": tour.rounds,
     }
 
@@ -47,8 +48,8 @@ def tour_summary(plan) -> dict | None:
 def format_tour(summary: dict) -> str:
     return (
         f"tour on A* flight times: {summary['cost_s']:.1f} s of legs (nearest neighbour + 2-opt on straight lines: "
-        f"{summary['nearest_neighbour_cost_s']:.1f} s; {summary['legs_planned']} legs planned, "
-        f"{summary['rounds']} rounds)"
+        f"{summary['nearest_neighbour_cost_s']:.1f} s; {summary['legs_planned']} legs planned with A*, "
+        f"{summary['legs_in_sight']} straight in sight, {summary['rounds']} rounds)"
     )
 
 

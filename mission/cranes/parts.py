@@ -24,6 +24,22 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+class CraneType(Strict):
+    """What every crane type gives (``portal_jib``, ``sts``, ``rtg``): its summary line, what must be true on site,
+    and its solids and vulnerable points as config data."""
+
+    type: str
+
+    def summary(self) -> str:
+        raise NotImplementedError
+
+    def parked(self, site_heading_deg: float = 0.0) -> str:
+        raise NotImplementedError
+
+    def expand(self) -> tuple[list[Item], list[Item]]:
+        raise NotImplementedError
+
+
 def _r(v: float) -> float:
     return round(float(v), 6) + 0.0  # + 0.0: no -0.0 in the files
 

@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from mission.cranes.linkage import BalanceLinkage, JibLinkage, derive_balance, derive_jib
-from mission.cranes.parts import Item, Strict, box, box_between, cylinder, point, slewed
+from mission.cranes.parts import CraneType, Item, Strict, box, box_between, cylinder, point, slewed
 
 Size = Annotated[float, Field(gt=0, le=200)]
 #: the boom angle the hand model (configs/portal_crane.yaml) has: the linkages are fitted to close exactly there
@@ -66,7 +66,7 @@ class PortalJibPose(Strict):
     luff_deg: Annotated[float, Field(ge=0, le=90, description="boom angle over the horizontal")] = REFERENCE_LUFF_DEG
 
 
-class PortalJibCrane(Strict):
+class PortalJibCrane(CraneType):
     type: Literal["portal_jib"]
     dimensions: PortalJibDimensions = PortalJibDimensions()
     pose: PortalJibPose = PortalJibPose()

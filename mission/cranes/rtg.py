@@ -13,7 +13,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from mission.cranes.parts import Item, Strict, box, cylinder, point
+from mission.cranes.parts import CraneType, Item, Strict, box, cylinder, point
 
 Size = Annotated[float, Field(gt=0, le=100)]
 LEG_M = 1.2
@@ -45,7 +45,7 @@ class RtgPose(Strict):
     spreader_m: Annotated[float, Field(ge=0, le=100, description="spreader's underside over the ground")] | None = None
 
 
-class RtgCrane(Strict):
+class RtgCrane(CraneType):
     type: Literal["rtg"]
     dimensions: RtgDimensions = RtgDimensions()
     pose: RtgPose = RtgPose()

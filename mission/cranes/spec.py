@@ -10,19 +10,28 @@ crane geometry is refused rather than flown against the wrong structure.
 
 from __future__ import annotations
 
+import functools
 import json
 from typing import Annotated, Any
 
 from pydantic import Field, TypeAdapter, ValidationError
 
 from mavshared.yaml_config import field_path
-from mission.cranes.portal_jib import PortalJibCrane
-from mission.cranes.rtg import RtgCrane
-from mission.cranes.sts import StsCrane
+from mission.cranes.parts import CraneType
 
-CraneSpec = Annotated[PortalJibCrane | StsCrane | RtgCrane, Field(discriminator="type")]
-_SPEC: TypeAdapter[PortalJibCrane | StsCrane | RtgCrane] = TypeAdapter(CraneSpec)
 TYPES = ("portal_jib", "sts", "rtg")
+
+
+@functools.cache
+def _spec() -> TypeAdapter[CraneType]:
+    """The union of the crane types, by ``type``: imported with the first ``crane`` block, so a config of solids
+    loads none of them."""
+    from mission.cranes.portal_jib import PortalJibCrane
+    from mission.cranes.rtg import RtgCrane
+    from mission.cranes.sts import StsCrane
+
+    union = Annotated[PortalJibCrane | StsCrane | RtgCrane, Field(discriminator="type")]
+    return TypeAdapter(union)
 
 
 def _same(a: object, b: object) -> bool:
@@ -30,15 +39,16 @@ def _same(a: object, b: object) -> bool:
 
 
 def expand_crane(data: Any) -> Any:
-    """``data`` (a config mapping) with its ``crane`` block's solids and vulnerable points filled in; ValueError,
-    one line naming the crane's field, for a bad block or a pose the crane cannot take."""
+    """``data`` (a config mapping) with its ``crane`` block validated (the crane type's spec) and its solids and
+    vulnerable points filled in; ValueError, one line naming the crane's field, for a bad block or a pose the crane
+    cannot take."""
     if not isinstance(data, dict) or data.get("crane") is None:
         return data
     block = data["crane"]
     if isinstance(block, dict) and block.get("type") not in TYPES:
         raise ValueError(f"crane.type: {block.get('type')!r} is not one of {', '.join(TYPES)}")
     try:
-        spec = _SPEC.validate_python(block)
+        spec = _spec().validate_python(block)
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = tuple(k for k in err["loc"] if k not in TYPES)
@@ -51,14 +61,14 @@ def expand_crane(data: Any) -> Any:
         raise ValueError(_NOT_ITS_OWN.format(spec.type))
     given = data.get("solids") or []
     if not isinstance(given, list):
-        return {**data, "solids": given, "vulnerable_points": points}  # the config's validation names it
+        return {**data, "crane": spec, "solids": given, "vulnerable_points": points}  # the config's validation names it
     recorded = len(given) >= len(solids) and _same(given[: len(solids)], solids)  # a plan file's: the crane's first
     extra = given[len(solids) :] if recorded else given
     own = {s["name"] for s in solids}
     clash = sorted({str(s.get("name")) for s in extra if isinstance(s, dict)} & own)
     if clash:
         raise ValueError(_NOT_ITS_OWN.format(spec.type) + f" (solid {clash[0]!r} is the crane's)")
-    return {**data, "solids": [*solids, *extra], "vulnerable_points": points}
+    return {**data, "crane": spec, "solids": [*solids, *extra], "vulnerable_points": points}
 
 
 _NOT_ITS_OWN = (

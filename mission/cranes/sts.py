@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
-from mission.cranes.parts import Item, Strict, box, cylinder, point
+from mission.cranes.parts import CraneType, Item, Strict, box, cylinder, point
 
 Size = Annotated[float, Field(gt=0, le=300)]
 MAX_BOOM_DEG = 85.0
@@ -54,7 +54,7 @@ class StsPose(Strict):
     spreader_m: Annotated[float, Field(ge=0, le=300, description="spreader's underside over the rails")] | None = None
 
 
-class StsCrane(Strict):
+class StsCrane(CraneType):
     type: Literal["sts"]
     dimensions: StsDimensions = StsDimensions()
     pose: StsPose = StsPose()

@@ -1,5 +1,9 @@
 """Route: visit order, A* on the 26-connected voxel grid between consecutive stops, line-of-sight pruning.
 
+Two stops that see each other with the shortcut margin are joined by their straight segment without a search: A*
+and the pruning would give the same (the pruning jumps from each kept point to the furthest point in sight, and
+the far stop is in sight of the near one). On the default crane 82 of the 171 pairs of stops are in sight.
+
 A* runs in C (libtcod's pathfinder, python-tcod). Edge costs are the step lengths 1, sqrt(2), sqrt(3) scaled to
 integers (1000, 1414, 1732); the heuristic is libtcod's octile distance on two axes plus ``318 * |d|`` on the
 third, which never exceeds the cost of any of the 26 steps, so it is admissible and consistent and the path is
@@ -37,7 +41,7 @@ class Leg:
 
     start_name: str
     end_name: str
-    grid_path_enu_m: NDArray[np.float64]  # (K, 3): stop, free cell centres found by A*, stop
+    grid_path_enu_m: NDArray[np.float64]  # (K, 3): stop, free cell centres found by A*, stop (stops in sight: 2)
     pruned_enu_m: NDArray[np.float64]  # (P, 3): the same after line-of-sight pruning
 
 
@@ -106,12 +110,30 @@ def plan_leg_cells(
     return astar_cells(vmap.free, tuple(start_cell), tuple(goal_cell))
 
 
+#: the sample spacing of the pruning's line checks (``segment_clearance_lower_bound``'s step)
+PRUNE_STEP_M = 0.25
+
+
+def in_sight(
+    scene: CraneScene, a_enu_m: NDArray[np.float64], b_enu_m: NDArray[np.float64], shortcut_margin_m: float
+) -> NDArray[np.bool_]:
+    """Whether each segment a -> b (K, 3 each) keeps ``shortcut_margin_m`` by the pruning's own certified check,
+    against every solid (a bound over fewer solids is no lower, so the pruning would keep the segment too)."""
+    return segment_clearance_lower_bound(scene, a_enu_m, b_enu_m, PRUNE_STEP_M) >= shortcut_margin_m
+
+
+def straight_leg(names: tuple[str, str], a_enu_m: NDArray[np.float64], b_enu_m: NDArray[np.float64]) -> Leg:
+    """The leg between two stops in sight of each other (``in_sight``): their segment, no search."""
+    ends = np.vstack([a_enu_m, b_enu_m]).astype(float)
+    return Leg(names[0], names[1], ends, ends.copy())
+
+
 def prune_line_of_sight(
     scene: CraneScene,
     points_enu_m: NDArray[np.float64],
     margin_m: float,
     shortcut_margin_m: float,
-    step_m: float = 0.25,
+    step_m: float = PRUNE_STEP_M,
 ) -> NDArray[np.float64]:
     """Greedy string pulling: from each kept point jump to the furthest point visible with ``shortcut_margin_m``.
 
@@ -198,7 +220,9 @@ def plan_leg(
     margin_m: float,
     shortcut_margin_m: float,
 ) -> Leg:
-    """A* from one stop to the next, then line-of-sight pruning."""
+    """A* from one stop to the next, then line-of-sight pruning; the straight segment where they are in sight."""
+    if in_sight(scene, ends_enu_m[0][None], ends_enu_m[1][None], shortcut_margin_m)[0]:
+        return straight_leg(names, *ends_enu_m)
     path = plan_leg_cells(vmap, ends_cells[0], ends_cells[1])
     if path is None:
         raise MissionError(f"route: no collision-free path from {names[0]} to {names[1]}")

@@ -105,14 +105,17 @@ def lazy_sorties(
     energy_of: Callable[[NDArray[np.float64]], NDArray[np.float64]],
     capacity_j: float,
     min_vehicles: int,
+    exact: NDArray[np.bool_] | None = None,
 ) -> tuple[list[list[int]], int]:
     """The split on a leg matrix known as lower bounds ``lower_s`` and computed on demand by ``leg_s(i, j)``, as
     tour.lazy_tour fills it: solved, the legs its routes use planned, again until they use planned legs only (so
     each route's energy is that of its planned legs). ``energy_of``: the energy matrix of a time matrix. K =
     ``min_vehicles`` vehicles, or where the solver finds no split with K, one per viewpoint (the fixed cost per
-    sortie then brings the count down). Returns the routes and the legs planned."""
+    sortie then brings the count down). ``exact``: the entries of ``lower_s`` that are the leg times already
+    (``LegCosts.in_sight``). Returns the routes and the legs planned."""
     cost = np.array(lower_s, dtype=float)
-    known = np.eye(len(cost), dtype=bool)
+    given = np.eye(len(cost), dtype=bool) | (False if exact is None else np.asarray(exact, dtype=bool))
+    known = given.copy()
     n_stops = len(cost) - 1
     vehicles, routes = max(1, min_vehicles), None
     for _ in range(MAX_ROUNDS):
@@ -127,7 +130,7 @@ def lazy_sorties(
         for i, j in sorted(todo):
             cost[i, j], known[i, j] = leg_s(i, j), True
         if not todo:
-            return routes, int(known.sum() - len(cost))
+            return routes, int((known & ~given).sum())
     raise MissionError(f"sorties: the routing solver found no split of the {n_stops} viewpoints into sorties")
 
 
@@ -183,7 +186,7 @@ def plan_sorties(config: CraneConfig) -> Plan:
                 exit_code=2,
             )
         routes, legs_planned = lazy_sorties(
-            lower, leg_s, lambda t: scale * raw_energy(t), capacity, max(lower_bound, len(sorties))
+            lower, leg_s, lambda t: scale * raw_energy(t), capacity, max(lower_bound, len(sorties)), leg_s.in_sight
         )
         sorties = [_sortie_plan(plan.config, [names[i] for i in route]) for route in routes]
         needed = max(s.energy.needed_j for s in sorties if s.energy is not None)

@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from mavshared.errors import MissionError
 from mission.planning.minsnap import KinematicLimits
-from mission.planning.route import Leg, entry_cells, optimise_order, plan_leg, reversed_leg
+from mission.planning.route import Leg, entry_cells, in_sight, optimise_order, plan_leg, reversed_leg, straight_leg
 from mission.planning.scene import CraneScene
 from mission.planning.voxel import VoxelMap
 
@@ -61,6 +61,7 @@ class Tour:
     baseline_order: NDArray[np.intp]  # nearest neighbour + 2-opt on straight-line lengths (route.optimise_order)
     baseline_cost_s: float  # the same order's flight time on the same matrix
     legs_planned: int  # legs planned with A* for the matrix, of the N (N - 1) between the N stops
+    legs_in_sight: int  # legs straight from the start, their ends in sight of each other (``route.in_sight``)
     rounds: int  # solves of the lazy loop: 2-opt rounds and the routing solver's
 
 
@@ -154,14 +155,17 @@ def lazy_tour(
     baseline: NDArray[np.intp],
     solve: Callable[[NDArray[np.float64], int, NDArray[np.intp] | None], NDArray[np.intp]] = solve_order,
     prefetch: Callable[[list[tuple[int, int]]], None] | None = None,
+    exact: NDArray[np.bool_] | None = None,
 ) -> Tour:
     """The tour on a matrix whose entries are known as lower bounds ``lower_s`` and computed on demand by
     ``leg_time_s(i, j)`` (stop 0 is the take-off point; stops 1..N-1 the viewpoints), filled lazily (module
     docstring): 2-opt from ``baseline`` until its tour's legs are planned, then the routing solver from there, again
     until the solver's tour uses planned legs only. ``baseline``: also the stop order whose cost is reported;
-    ``prefetch(pairs)``: told each round's legs before they are asked for one by one (``LegCosts.prefetch``)."""
+    ``prefetch(pairs)``: told each round's legs before they are asked for one by one (``LegCosts.prefetch``);
+    ``exact``: the entries of ``lower_s`` that are already the leg times (``LegCosts.in_sight``), never asked for."""
     cost = np.array(lower_s, dtype=float)
-    known = np.eye(len(cost), dtype=bool)
+    given = np.eye(len(cost), dtype=bool) | (False if exact is None else np.asarray(exact, dtype=bool))
+    known = given.copy()
 
     def fill(order: NDArray[np.intp]) -> int:
         stops = np.concatenate([[0], order, [0]])
@@ -186,7 +190,8 @@ def lazy_tour(
         cost_s=tour_cost_s(cost, order),
         baseline_order=np.asarray(baseline, dtype=np.intp) - 1,
         baseline_cost_s=tour_cost_s(cost, baseline),
-        legs_planned=int(known.sum() - len(cost)),
+        legs_planned=int((known & ~given).sum()),
+        legs_in_sight=int(given.sum() - len(cost)),
         rounds=rounds,
     )
 
@@ -256,29 +261,45 @@ class LegCosts:
         self.vmap, self.scene, self.names, self.margins_m = vmap, scene, names, margins_m
         self.stops = np.asarray(stops_enu_m, dtype=float)
         self.speed_m_s, self.accel_m_s2, self.vertical = speed_m_s, accel_m_s2, vertical
-        self.cells = entry_cells(vmap, scene, self.stops, names, margins_m[0])
+        self._cells: dict[int, NDArray[np.intp]] = {}  # each stop's entry cell, found for its first A* leg
         self.legs: dict[tuple[str, str], Leg] = {}
+        # (N, N): the stops in sight of each other, their legs straight (``route.in_sight``), their times the bounds'
+        i, j = np.triu_indices(len(self.stops), 1)
+        self.in_sight = np.zeros((len(self.stops),) * 2, dtype=bool)
+        self.in_sight[i, j] = in_sight(scene, self.stops[i], self.stops[j], margins_m[1])
+        self.in_sight |= self.in_sight.T
+
+    def _entry_cells(self, stops: Iterable[int]) -> list[NDArray[np.intp]]:
+        new = sorted(set(stops) - set(self._cells))
+        if new:
+            found = entry_cells(self.vmap, self.scene, self.stops[new], [self.names[k] for k in new], self.margins_m[0])
+            self._cells.update(zip(new, found))
+        return [self._cells[k] for k in stops]
 
     def _forward(self, i: int, j: int) -> Leg:
         """The leg from stop i to stop j > i, planned with A*."""
         key = (self.names[i], self.names[j])
         ends = (self.stops[i], self.stops[j])
-        return plan_leg(self.vmap, self.scene, ends, (self.cells[i], self.cells[j]), key, *self.margins_m)
+        cells = self._entry_cells((i, j))
+        return plan_leg(self.vmap, self.scene, ends, (cells[0], cells[1]), key, *self.margins_m)
 
     def leg(self, i: int, j: int) -> Leg:
         key = (self.names[i], self.names[j])
         if key not in self.legs:
-            if i < j:
+            if self.in_sight[i, j]:
+                self.legs[key] = straight_leg(key, self.stops[i], self.stops[j])
+            elif i < j:
                 self.legs[key] = self._forward(i, j)
             else:
                 self.legs[key] = reversed_leg(self.leg(j, i), self.scene, *self.margins_m)
         return self.legs[key]
 
     def prefetch(self, pairs: Iterable[tuple[int, int]]) -> None:
-        forward = sorted({(min(i, j), max(i, j)) for i, j in pairs})
+        forward = sorted({(min(i, j), max(i, j)) for i, j in pairs if not self.in_sight[i, j]})
         todo = [(i, j) for i, j in forward if (self.names[i], self.names[j]) not in self.legs]
         if len(todo) < 2 or LEG_THREADS < 2:
             return
+        self._entry_cells([k for pair in todo for k in pair])  # before the threads: each cell found once
         with ThreadPoolExecutor(LEG_THREADS) as pool:
             planned = list(pool.map(lambda p: self._forward(*p), todo))
         for (i, j), leg in zip(todo, planned):
@@ -294,4 +315,8 @@ def tour_on_flight_times(costs: LegCosts) -> Tour:
     stops = costs.stops
     baseline = optimise_order(stops[0], stops[1:]) + 1
     lower = lower_bounds_s(stops, costs.speed_m_s, costs.accel_m_s2, costs.vertical)
-    return lazy_tour(lower, costs, baseline, prefetch=costs.prefetch)
+    tour = lazy_tour(lower, costs, baseline, prefetch=costs.prefetch, exact=costs.in_sight)
+    visits = [0, *(tour.order + 1).tolist(), 0]
+    for i, j in zip(visits[:-1], visits[1:]):  # its straight legs too, never asked for by the lazy loop
+        costs.leg(i, j)
+    return tour
