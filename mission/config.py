@@ -31,7 +31,9 @@ Length = Annotated[float, Field(gt=0, le=MAX_EXTENT_M)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    # defer_build: each model's validator is built with the config's on its first validation, not one by one at
+    # import (0.04-0.06 s of every command's start)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True)
 
 
 class BoxSolid(_Strict):
