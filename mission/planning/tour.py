@@ -14,10 +14,11 @@ Kavraki 2000) checks only the edges of its current best path: every entry starts
 rest-to-rest time of the straight line at the limits, which no trajectory between the two points keeping the
 limits beats), the tour is solved, the legs it uses are planned and their bounds replaced by their times, until
 the tour uses planned legs only. Its cost is then exact, and every other tour costs at least its bound sum, so the
-tour is as good on the full matrix as the solver's answer on the bounds.
+tour is as good on the full matrix as the solver's answer on the bounds. Where two stops are in sight of each other
+(``route.in_sight``) the bound is the leg's time from the start: their leg is the straight line.
 
-On the default crane the lazy matrix plans 63 of the 342 legs (40 A* searches, the rest their reversals) and finds
-the tour of the full matrix (103.32 s, the best of 1,000 random-restart 2-opt runs) in about a third of the full
+On the default crane 164 of the 342 legs are in sight; the lazy matrix plans 18 more (13 A* searches, the rest
+their reversals) and finds the tour of the full matrix (103.32 s, the best of 1,000 random-restart 2-opt runs) in about a third of the full
 matrix's time (``bench/plan.py``, ``tour``). The other ways to the matrix cost more here: one Dijkstra per stop over
 the window that holds every stop (1.3 M cells) takes about three times as long as the 18 windowed A* searches from
 that stop; a coarser grid's cells are inflated by half their larger diagonal, so it can close gaps the route's grid
