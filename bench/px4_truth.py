@@ -89,13 +89,13 @@ def _rms(a: np.ndarray):
     return r.round(3).tolist() if np.ndim(r) else round(float(r), 3)
 
 
-def analyse(log_path: Path, truth_path: Path) -> dict:
-    """The figures of a flight log and the truth recorded beside it (module docstring); empty without enough of
+def truth_on_vehicle_clock(log_path: Path, truth_path: Path) -> dict | None:
+    """SIH's truth recorded beside a flight (``record``) on the vehicle's clock, in the estimate's local NED (module
+    docstring): t_s, pos_ned_m, vel_ned_m_s over the whole recording, and the flight log; None without enough of
     either."""
     from mavshared.frames import enu_to_ned, geodetic_to_enu
     from mission.flight.report.flightlog import FlightLog
     from mission.flight.report.tracking import interp_rows
-    from mission.flight.report.violations import flown_speeds_m_s
 
     log = FlightLog.load(log_path)
     rows = [json.loads(line) for line in open(truth_path) if line.strip()]
@@ -103,7 +103,7 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     sp = log.setpoints("inspection")
     gpos = list(log.of("gpos"))
     if len(rows) < 100 or len(sps) < 100 or len(sp["t_s"]) < 100 or len(gpos) < 10:
-        return {}
+        return None
     ahead = next((r.get("send_ahead_s") for r in log.of("meta") if "send_ahead_s" in r), 0.0) or 0.0
     w, t_sent = np.array([r["w"] for r in sps]), np.array([r["t"] for r in sps]) - ahead
     fit = np.polyfit(w, t_sent, 1)
@@ -116,15 +116,42 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     local_from_global = np.median(interp_rows(t, t_g, est_global_ned) - pos, axis=0)
     seen = (t >= t_truth[0]) & (t <= t_truth[-1])
     if not seen.any():
-        return {}
+        return None
     p_true_all = interp_rows(t, t_truth, truth_ned) - local_from_global
     at_rest = seen & (t < sp["t_s"][0]) & (np.abs(p_true_all[:, 2] - p_true_all[seen][0, 2]) < 0.05)
     m = seen & (t >= sp["t_s"][0]) & (t <= sp["t_s"][-1])
     if m.sum() < 100:
-        return {}
+        return None
     offset = np.median((pos - p_true_all)[at_rest if at_rest.sum() > 20 else m], axis=0)
-    t, pos, vel, p_true = t[m], pos[m], vel[m], p_true_all[m] + offset  # the truth in the estimate's frame
-    v_true = interp_rows(t, t_truth, np.array([r["v"] for r in rows], dtype=float))
+    return {
+        "t_s": t_truth,
+        "pos_ned_m": truth_ned - local_from_global + offset,
+        "vel_ned_m_s": np.array([r["v"] for r in rows], dtype=float),
+        "offset_at_rest_m": offset if at_rest.sum() > 20 else None,
+        "clock_fit": fit,
+        "clock_fit_residual_s": float(np.std(t_sent - np.polyval(fit, w))),
+        "log": log,
+        "sp": sp,
+        "mask": m,
+    }
+
+
+def analyse(log_path: Path, truth_path: Path) -> dict:
+    """The figures of a flight log and the truth recorded beside it (module docstring); empty without enough of
+    either."""
+    from mission.flight.report.tracking import interp_rows
+    from mission.flight.report.violations import flown_speeds_m_s
+
+    tr = truth_on_vehicle_clock(log_path, truth_path)
+    if tr is None:
+        return {}
+    sp, m, fit = tr["sp"], tr["mask"], tr["clock_fit"]
+    t, pos, vel = tr["log"].positions_ned()
+    t_truth = tr["t_s"]
+    t, pos, vel = t[m], pos[m], vel[m]
+    p_true = interp_rows(t, t_truth, tr["pos_ned_m"])
+    offset = tr["offset_at_rest_m"]
+    v_true = interp_rows(t, t_truth, tr["vel_ned_m_s"])
     p_sp, v_sp = interp_rows(t, sp["t_s"], sp["pos_ned_m"]), interp_rows(t, sp["t_s"], sp["vel_ned_m_s"])
     e_sp, tr_sp, e_tr = pos - p_sp, p_true - p_sp, pos - p_true
     horiz = np.linalg.norm(e_tr[:, :2], axis=1)
@@ -134,7 +161,7 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
     truth_from_sp = np.linalg.norm(tr_sp, axis=1)
     return {
         "samples": int(m.sum()),
-        "clock_fit_residual_ms": round(float(np.std(t_sent - np.polyval(fit, w))) * 1000.0, 1),
+        "clock_fit_residual_ms": round(tr["clock_fit_residual_s"] * 1000.0, 1),
         "vehicle_speedup": round(float(fit[0]), 2),  # vehicle seconds per wall second
         "estimate_minus_setpoint_rms_axes_m": _rms(e_sp),
         "truth_minus_setpoint_rms_axes_m": _rms(tr_sp),
@@ -142,7 +169,7 @@ def analyse(log_path: Path, truth_path: Path) -> dict:
         "corr_setpoint_error_vs_estimate_error": [
             round(float(np.corrcoef(e_sp[:, i], e_tr[:, i])[0, 1]), 2) for i in range(3)
         ],
-        "ekf_offset_at_rest_m": offset.round(3).tolist() if at_rest.sum() > 20 else None,
+        "ekf_offset_at_rest_m": None if offset is None else offset.round(3).tolist(),
         "truth_from_setpoint_max_m": round(float(truth_from_sp.max()), 3),
         "truth_from_setpoint_rms_m": _rms(truth_from_sp),
         "estimate_error_horizontal_rms_m": _rms(horiz),

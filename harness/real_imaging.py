@@ -80,9 +80,12 @@ def wait_vehicle_time(ap, ms: int) -> None:
         conn.close()
 
 
-def fly_real_imaging(plan_dir: Path, flavour: str, speed: float, log: Path, timeout_s: float = 1800.0) -> dict:
+def fly_real_imaging(
+    plan_dir: Path, flavour: str, speed: float, log: Path, timeout_s: float = 1800.0, beside=None
+) -> dict:
     """``mission fly --connect`` on a freshly booted real autopilot with ``sitl camera`` on its camera link (as
-    tests/test_real_camera.py flies it), both in the vehicle's network namespace."""
+    tests/test_real_camera.py flies it), both in the vehicle's network namespace. ``beside(ap)``: a process started
+    before the flight and terminated after it (bench/px4_truth.py's recorder of SIH's ground truth)."""
     from harness.fidelity import _report
     from harness.real_sitl import RealAutopilot, wait_heartbeat
     from mission.flight.stream.setpoints import takeoff_ground_lla
@@ -91,6 +94,7 @@ def fly_real_imaging(plan_dir: Path, flavour: str, speed: float, log: Path, time
     with RealAutopilot(flavour, speed=speed, home=takeoff_ground_lla(load_plan(plan_dir))) as ap:
         wait_heartbeat(ap)
         cam = start_camera(ap)
+        other = beside(ap) if beside is not None else None
         try:
             if flavour == "ardupilot":
                 wait_vehicle_time(ap, ARDUPILOT_SETTLED_MS)
@@ -99,4 +103,7 @@ def fly_real_imaging(plan_dir: Path, flavour: str, speed: float, log: Path, time
             r = ap.ns.run(argv, capture_output=True, text=True, env=project_env(), cwd=REPO, timeout=timeout_s)
         finally:
             stop_camera(cam)
+            if other is not None:
+                other.terminate()
+                other.wait(5)
         return _report(r)

@@ -83,7 +83,7 @@ def test_the_qp_passes_every_viewpoint_within_the_blur_bound(crane):
     np.testing.assert_allclose(fly.after.evaluate(t), [v.position_enu_m for v in fly.viewpoints], atol=1e-6)
     speed = np.linalg.norm(fly.after.evaluate(t, 1), axis=1)
     assert speed.max() <= PASS_SPEED_SHARE * bound.speed_m_s + 1e-9
-    assert speed.max() > 0.5 * bound.speed_m_s  # it does pass: not a stop renamed
+    assert speed.max() > 0.5 * PASS_SPEED_SHARE * bound.speed_m_s  # it does pass: not a stop renamed
     assert np.abs(fly.after.evaluate(t, 2)).max() < 1e-6
     legs_t = np.concatenate([[0.0], t, [fly.after.duration_s]])
     for k, boxes in enumerate(fly.corridors):

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from mavshared.errors import MissionError
+from mission.flight.report.exposures import SPEED_HALF_WINDOW_S
 from mission.flight.report.violations import judging_summary
 from mission.outputs.report_figures import (
     FlightData,
@@ -196,8 +197,8 @@ def exposure_table(plan: Plan, flight: FlightData) -> str:
     ]
     note = (
         f"<p class='note'>Blur = (speed / GSD + f_px x heading rate) x exposure: GSD {1000 * b.gsd_m:.3f} mm at "
-        f"d_work, f_px {b.focal_px:.0f}, exposure {1000 * b.exposure_s:g} ms; speed from the vehicle's "
-        f"LOCAL_POSITION_NED (its own estimate). Corridor half-width "
+        f"d_work, f_px {b.focal_px:.0f}, exposure {1000 * b.exposure_s:g} ms; speed: the rate of the vehicle's "
+        f"LOCAL_POSITION_NED position (its own estimate) over +-{SPEED_HALF_WINDOW_S:g} s. Corridor half-width "
         f"{plan.config.planning.corridor_half_width_m:g} m.</p>"
     )
     return "<h2>Exposures</h2>" + _table(header, rows) + note

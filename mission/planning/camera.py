@@ -56,8 +56,9 @@ class CaptureBounds:
     (eq. 1's Fov_H over the sensor's pixels across; the same as d_work * pixel pitch / focal length). Moving at v
     through an exposure t_e smears the image by v t_e / GSD pixels, so v <= max_blur_px * GSD / t_e. Turning the
     heading at omega smears it by f_px omega t_e pixels (f_px = focal length in pixels), so omega <= max_blur_px /
-    (f_px t_e). Both use the whole budget: the plan passes at ``PASS_SPEED_SHARE`` of the speed bound with the heading
-    held (zero rate), and the flight report adds the two smears of what was flown."""
+    (f_px t_e). Both use the one budget: the plan passes at ``PASS_SPEED_SHARE`` of the speed bound with the heading
+    held (zero rate), the flight commands at most ``PASS_LIMIT_SHARE`` and ``PASS_YAW_LIMIT_SHARE`` of them through
+    the pass, and the flight report adds the two smears of what was flown."""
 
     gsd_m: float  # ground sample distance at d_work (m per pixel)
     focal_px: float  # focal length in pixels
@@ -72,13 +73,37 @@ class CaptureBounds:
         """The speed the plan passes each viewpoint at: a share of the bound, room for the vehicle's lag."""
         return PASS_SPEED_SHARE * self.speed_m_s
 
+    @property
+    def pass_limit_m_s(self) -> float:
+        """The speed the flight may command through a pass, its feedback included (``PASS_LIMIT_SHARE``)."""
+        return PASS_LIMIT_SHARE * self.speed_m_s
+
+    @property
+    def pass_yaw_limit_rad_s(self) -> float:
+        """The yaw rate it may command there, its autopilot's own heading loop included (``PASS_YAW_LIMIT_SHARE``)."""
+        return PASS_YAW_LIMIT_SHARE * self.yaw_rate_rad_s
+
     def blur_px(self, speed_m_s: float, yaw_rate_rad_s: float = 0.0) -> float:
         """The smear (px) an exposure at this speed and heading rate shows: motion plus turn."""
         return (abs(speed_m_s) / self.gsd_m + self.focal_px * abs(yaw_rate_rad_s)) * self.exposure_s
 
 
-#: the share of the blur bound's speed the plan passes a viewpoint at (the rest for the vehicle's tracking)
-PASS_SPEED_SHARE = 0.8
+#: the blur budget of a pass (blur / max_blur_px = v / v_max + omega / omega_max <= 1), shared out from what the real
+#: PX4 SIH did through 18 passes planned at 0.8 of the speed bound (docs/flight.md, "Capture on the move"): the blur
+#: beyond the planned speed's share (the vehicle's own speed and heading deviations: EKF2's velocity error chased
+#: by the position loops, yaw disturbances) was 0.25 px median, 0.59 p90, 0.87 at worst; the built-in PX4 flavour
+#: 0.17-0.20, 0.47, 0.63-0.68. The plan passes at ``PASS_SPEED_SHARE`` of the speed bound with the heading held
+#: (a lower share costs little: the default crane's fly-through 169.2 s at 0.8, 171.9 s at 0.3)
+PASS_SPEED_SHARE = 0.3
+#: the flight may command up to ``PASS_LIMIT_SHARE`` of the speed bound through a pass, its feedback and the
+#: autopilot's own P term included (mission/flight/stream/setpoint_stream.py), and ``PASS_YAW_LIMIT_SHARE`` of the
+#: heading-rate bound: 0.6 px commanded at most, 0.4 px left for what the vehicle adds on its own
+PASS_LIMIT_SHARE = 0.5
+PASS_YAW_LIMIT_SHARE = 0.1
+#: the capture on the move is sent at the first moment within the pass's last ``CAPTURE_GATE_S`` before its
+#: exposure time that the vehicle's state predicts at most this share of the blur bound
+#: (mission/flight/stream/capture_gate.py), else at the exposure time
+CAPTURE_GATE_BLUR_SHARE = 0.6
 
 
 def capture_bounds(camera: Camera) -> CaptureBounds:

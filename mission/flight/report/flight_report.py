@@ -86,6 +86,7 @@ def _frames(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
 
 
 def capture_enu(rec: dict, site) -> np.ndarray:
+    """A capture record's geotag (CAMERA_IMAGE_CAPTURED / CAMERA_FEEDBACK lat, lon, alt AMSL) in the site's ENU."""
     return geodetic_to_enu(
         np.array(rec["lla"], dtype=float), site.latitude_deg, site.longitude_deg, site.ground_altitude_amsl_m
     )
@@ -120,6 +121,26 @@ def plan_as_flown(plan, log: FlightLog):
     return replay_retiming(plan, [leg["factor"] for leg in legs])
 
 
+def in_flown_frame(captures: list[dict], log: FlightLog, plan) -> list[dict]:
+    """The captures of an offboard flight with their geotag's altitude in the frame the flight flew: less the home's
+    altitude discrepancy (``home_altitude_discrepancy_m``: HOME_POSITION's altitude minus the plan's ground). The
+    flight flies its altitudes relative to where the vehicle sat (setpoints.home_enu_of), and the geotag's AMSL
+    altitude carries the same GPS altitude error as the home's: on the real PX4 SIH HOME_POSITION read 10.289 m for
+    a 10.0 m ground, and every GLOBAL_POSITION_INT altitude was the local track's + 0.289 m (std below 1 mm). A log
+    without the home's record: the geotags as they are."""
+    home = log.meta.get("home")
+    if not home or home.get("alt_m") is None:
+        return captures
+    from mission.flight.stream.setpoints import home_altitude_discrepancy_m
+
+    dz = home_altitude_discrepancy_m(home, plan)
+    out = []
+    for c in captures:
+        lla = c.get("lla")
+        out.append(c if not lla else {**c, "lla": [lla[0], lla[1], float(lla[2]) - dz]})
+    return out
+
+
 def offboard_report(log: FlightLog, plan) -> FlightReport:
     """Report of an offboard flight of ``plan`` (see the module docstring for the definitions); ``plan`` as on
     disk or as flown (``plan_as_flown``: the viewpoints' hover windows are the flown ones either way)."""
@@ -144,7 +165,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     t_insp0 = float(sp["t_s"][0] - sp["tau_s"][0])
     hold = plan.hold_s
     requests = {r.get("viewpoint"): r["t"] for r in log.of("event") if r.get("text") == "capture request"}
-    captures = log.captures()
+    captures = in_flown_frame(log.captures(), log, plan)
     in_hover = [
         [c for c in captures if t_insp0 + t_vp - 0.5 <= c["t"] <= t_insp0 + t_vp + hold + 0.5]
         for t_vp in plan.viewpoint_times_s
@@ -178,7 +199,7 @@ def offboard_report(log: FlightLog, plan) -> FlightReport:
     found, judging = judged(log, plan, t_pos, pos_enu, raw, vps, airborne, closest)
     vel_enu = ned_to_enu(vel_ned) if len(t_pos) else np.zeros((0, 3))
     images = {vp.name: cams[0] for vp, cams in zip(plan.viewpoints, in_hover) if cams}
-    shots = exposures(plan, images, requests, t_pos, vel_enu, t_yaw, yaw_enu)
+    shots = exposures(plan, images, requests, t_pos, pos_enu, vel_enu, t_yaw, yaw_enu)
     return FlightReport(
         "offboard",
         raw,

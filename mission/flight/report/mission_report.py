@@ -199,7 +199,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
             dev_max, dev_rms = float(d.max()), float(np.sqrt(np.mean(d**2)))
     t_yaw, yaw_ned = log.yaw_ned()
     vel_enu, yaw_enu = ned_to_enu(vel_ned), np.asarray(yaw_ned_to_enu(yaw_ned)) if len(t_yaw) else np.zeros(0)
-    shots = exposures(plan, by_vp, {}, t_pos, vel_enu, t_yaw, yaw_enu)  # the capture items: no request times
+    shots = exposures(plan, by_vp, {}, t_pos, pos_enu, vel_enu, t_yaw, yaw_enu)  # the capture items: no request times
     return FlightReport(
         "mission",
         None,

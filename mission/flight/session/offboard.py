@@ -26,6 +26,8 @@ from typing import Any
 import numpy as np
 
 from mavshared.errors import MissionError
+from mavshared.frames import enu_to_ned
+from mission.flight.items.build import VIEWPOINT_ACCEPTANCE_M
 from mission.flight.items.fence import FenceRefused, arm_fence_guard, vehicle_fence_items
 from mission.flight.report.flightlog import FlightLog
 from mission.flight.session.autopilot_modes import MAV_RESULT_ACCEPTED, RESULT_NAMES
@@ -35,23 +37,37 @@ from mission.flight.session.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, Link, ma
 from mission.flight.session.session import VehicleSession, start_session
 from mission.flight.session.takeoff import ardupilot_home, ardupilot_takeoff, px4_home, px4_takeoff
 from mission.flight.session.telemetry import LinkLost
+from mission.flight.stream.capture_gate import CAPTURE_GATE_S, capture_ready
 from mission.flight.stream.feedforward import feedforward_acceleration
 from mission.flight.stream.feedforward_identification import identify_feedforward
-from mission.flight.stream.limits import fit_plan_to_vehicle
+from mission.flight.stream.limits import PX4_OWN_GAINS, fit_plan_to_vehicle
 from mission.flight.stream.setpoint_sources import (
     ChainSource,
     HeadingLeadSource,
     HoldSource,
+    PassSpeedSource,
     StallingSource,
     TableSource,
 )
 from mission.flight.stream.setpoint_stream import StreamStalled, no_gc_pauses
 from mission.flight.stream.setpoints import (
+    HEADING_HELD_S,
     home_altitude_discrepancy_m,
     home_enu_of,
     sample_setpoints,
     takeoff_ground_enu_m,
 )
+from mission.planning.camera import CAPTURE_GATE_BLUR_SHARE, capture_bounds
+
+#: flown through: the setpoints this long (s) either side of an exposure hold the commanded speed to the camera's
+#: pass limit (PassSpeedSource), the span the heading is held for
+PASS_WINDOW_S = HEADING_HELD_S
+
+
+def local_viewpoints(plan: Any, home_enu_m: np.ndarray, home_local_ned_m: np.ndarray) -> np.ndarray:
+    """(N, 3) the plan's viewpoints in the vehicle's local NED (the frame of its LOCAL_POSITION_NED)."""
+    enu = np.array([vp.position_enu_m for vp in plan.viewpoints], dtype=float).reshape(-1, 3)
+    return enu_to_ned(enu - np.asarray(home_enu_m, dtype=float)) + np.asarray(home_local_ned_m, dtype=float)
 
 
 def check_home(plan: Any, home_enu_m: np.ndarray, max_offset_m: float) -> float:
@@ -111,6 +127,10 @@ def _fly_offboard(
     table = sample_setpoints(plan, opts.rate_hz)
     vlim = plan.config.vehicle
     s.position_feedback_speed_limit_m_s = vlim.max_speed_m_s  # the feedback never flies faster than the plan may
+    if px4:  # PX4 adds its own P terms on the errors to the velocity and yaw rate we send: counted through a pass
+        read = {**PX4_OWN_GAINS, **limits_info.get("read", {})}
+        s.autopilot_position_gain_per_s = (read["MPC_XY_P"], read["MPC_XY_P"], read["MPC_Z_P"])
+        s.autopilot_heading_gain_per_s = read["MC_YAW_P"]
     completed = False
     try:
         s.wait(lambda: s.state.pos_ned_m is not None or not px4, 10.0, "LOCAL_POSITION_NED")
@@ -174,7 +194,14 @@ def _fly_offboard(
                 table.t_s, local["vel_ned_m_s"], local["acc_ned_m_s2"], ff["c_per_s"], ff["lead_s"]
             ),
         )
-        traj: TableSource | HeadingLeadSource = TableSource.from_local("inspection", table.t_s, local_ff)
+        traj: TableSource | PassSpeedSource | HeadingLeadSource = TableSource.from_local(
+            "inspection", table.t_s, local_ff
+        )
+        if plan.hold_s == 0 and len(plan.exposure_times_s):  # flown through: the speed bounded through each pass
+            bounds = capture_bounds(plan.config.camera)
+            traj = PassSpeedSource(
+                traj, plan.exposure_times_s, PASS_WINDOW_S, bounds.pass_limit_m_s, bounds.pass_yaw_limit_rad_s
+            )
         heading_lead_s = max(ff["heading_lead_s"] - s.send_ahead_s, 0.0)  # the whole setpoint goes out that early
         heading_accel_s2 = ff.get("heading_accel_lead_s2", 0.0)
         if heading_lead_s > 0 or heading_accel_s2 > 0:
@@ -196,13 +223,17 @@ def _fly_offboard(
         t_insp = t0 + chain.start_of("inspection")
         log.record("event", s.now(), text="inspection scheduled", t_inspection_s=t_insp)
         # each IMAGE_START_CAPTURE goes out the camera's latency before its exposure time (the middle of the hover,
-        # or the pass when flown through), so that the image is taken there
+        # or the pass when flown through), so that the image is taken there; flown through, from CAPTURE_GATE_S
+        # before it as soon as the vehicle is near and quiet enough (capture_gate.py)
         lead_s = plan.config.camera.capture_latency_s
+        gate_s = CAPTURE_GATE_S if plan.hold_s == 0 else 0.0
+        bounds = capture_bounds(plan.config.camera)
+        vp_local = local_viewpoints(plan, home_enu, home_local)
         captures = (
             []
             if not capture
             else [
-                (t_insp + float(t) - lead_s, k, vp.name)
+                (t_insp + float(t) - lead_s - gate_s, t_insp + float(t) - lead_s, k, vp.name)
                 for k, (t, vp) in enumerate(zip(plan.exposure_times_s, plan.viewpoints))
             ]
         )
@@ -217,10 +248,21 @@ def _fly_offboard(
                     + (f": {s.state.last_text}" if s.state.last_text else "")
                 )
             while captures and now >= captures[0][0]:
-                _, k, name = captures.pop(0)
+                _, due, k, name = captures[0]
+                early = now < due
+                if early and not capture_ready(
+                    s.state.recent_pos,
+                    s.state.recent_yaw,
+                    vp_local[k],
+                    bounds,
+                    CAPTURE_GATE_BLUR_SHARE,
+                    VIEWPOINT_ACCEPTANCE_M,
+                ):
+                    break
+                captures.pop(0)
                 # camera protocol: one image (param3 = 1), sequence number param4; no ACK wait (streaming goes on)
                 s.send_command(mavlink.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1, k + 1, target_component=s.camera_component)
-                log.record("event", now, text="capture request", viewpoint=name)
+                log.record("event", now, text="capture request", viewpoint=name, early_s=round(due - now, 3))
             if progress is not None and now - last_progress[0] >= 0.5:
                 last_progress[0] = now
                 progress({"tau_s": now - t_insp, "duration_s": traj.duration_s, "pos_ned_m": s.state.pos_ned_m})

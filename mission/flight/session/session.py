@@ -77,6 +77,8 @@ class VehicleSession(TelemetryReceiver, SetpointStreaming, VehicleCommands, Hold
         self.position_offset_limit_m = DEFAULT_OFFSET_LIMIT_M
         self.position_feedback_speed_limit_m_s = None
         self.yaw_feedback_gain_per_s = 0.0
+        self.autopilot_position_gain_per_s = (0.0, 0.0, 0.0)
+        self.autopilot_heading_gain_per_s = 0.0
         self.send_ahead_s = SEND_AHEAD_S.get(self.flavour, 0.0)
 
     # ------------------------------------------------------------------------------------------ time

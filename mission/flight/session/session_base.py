@@ -60,6 +60,11 @@ class SessionBase:
     #: the speed (m/s) that planned velocity + feedback must not pass: the plan's vehicle.max_speed_m_s
     position_feedback_speed_limit_m_s: float | None
     yaw_feedback_gain_per_s: float  # the heading's client-side loop (position_feedback.py), 1/s, 0 = off
+    #: the autopilot's own position P gain per NED axis (1/s; PX4 MPC_XY_P, MPC_XY_P, MPC_Z_P): what it adds to the
+    #: velocity sent, counted in a pass's speed bound (setpoint_stream.py)
+    autopilot_position_gain_per_s: tuple[float, float, float]
+    #: and its heading gain (1/s; PX4 MC_YAW_P): the yaw rate its attitude loop adds per radian of heading error
+    autopilot_heading_gain_per_s: float
     #: each setpoint goes out this long before the moment it is for (vehicle s; flight_options.SEND_AHEAD_S)
     send_ahead_s: float
 

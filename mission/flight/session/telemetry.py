@@ -40,6 +40,8 @@ _UNCERTAINTY_TYPES = frozenset({"ODOMETRY", "ESTIMATOR_STATUS", "GPS_RAW_INT", "
 
 #: estimates kept in VehicleState.recent_pos: over a second at PX4's and ArduPilot's 50 Hz LOCAL_POSITION_NED
 RECENT_POSITIONS = 64
+#: headings kept in VehicleState.recent_yaw: a few tenths of a second of ATTITUDE (the capture gate's heading rate)
+RECENT_HEADINGS = 24
 #: a ``clk`` record (the autopilot's time beside the wall time it came at) at most this often: how fast the vehicle's
 #: clock ran as the client saw it, in any mode (a flight without setpoints, AUTO, has no ``sp`` wall times)
 CLOCK_RECORD_PERIOD_S = 0.25
@@ -59,6 +61,8 @@ class VehicleState:
     yaw_ned_rad: float | None = None
     yaw_t_s: float | None = None  # vehicle time of yaw_ned_rad (ATTITUDE time_boot_ms)
     yaw_rate_rad_s: float = 0.0  # ATTITUDE yawspeed (body z; the heading's rate at small tilt)
+    #: the last ATTITUDE headings (t_s, yaw_ned_rad), for the capture gate (mission/flight/stream/capture_gate.py)
+    recent_yaw: collections.deque = field(default_factory=lambda: collections.deque(maxlen=RECENT_HEADINGS))
     lla: tuple[float, float, float] | None = None
     home: dict | None = None  # lat_deg, lon_deg, alt_m, local_ned_m
     landed_state: int | None = None
@@ -148,6 +152,7 @@ class TelemetryReceiver(SessionBase):
                 self.capture["pos"].append((t_msg_s, msg.vx, msg.vy, msg.vz))
         elif typ == "ATTITUDE":
             st.yaw_ned_rad, st.yaw_t_s, st.yaw_rate_rad_s = float(msg.yaw), t_msg_s, float(msg.yawspeed)
+            st.recent_yaw.append((t_msg_s, st.yaw_ned_rad))
             log.record("att", t_msg_s, rpy=[msg.roll, msg.pitch, msg.yaw])
             if self.capture is not None:
                 self.capture["att"].append((t_msg_s, msg.roll, msg.pitch, msg.yaw))

@@ -51,7 +51,16 @@ PX4_LIMIT_PARAMS: dict[str, tuple[str | None, Callable[[float], float]]] = {
     "MPC_ACC_DOWN_MAX": ("accel_down_m_s2", float),
     "MPC_TILTMAX_AIR": ("accel_xy_m_s2", lambda deg: GRAVITY_M_S2 * math.tan(math.radians(min(float(deg), 89.0)))),
     "MPC_XY_CRUISE": (None, float),
+    # the position and heading loops' P gains (1/s): not limits, read for the pass bound (PX4_OWN_GAINS)
+    "MPC_XY_P": (None, float),
+    "MPC_Z_P": (None, float),
+    "MC_YAW_P": (None, float),
 }
+#: PX4 v1.16's defaults of the gains it adds to what we send (1/s), used when the vehicle does not answer for them:
+#: vel_sp = v + MPC_XY_P e (MPC_Z_P vertically, PositionControl::_positionControl); yaw rate = yawspeed +
+#: MC_YAW_P x the heading error (AttitudeControl::update: the yaw gain is divided by MC_YAW_WEIGHT and the yaw
+#: error multiplied by it)
+PX4_OWN_GAINS = {"MPC_XY_P": 0.95, "MPC_Z_P": 1.0, "MC_YAW_P": 2.8}
 #: ArduCopter parameter -> (KinematicLimits field or None, converter to SI)
 ARDUPILOT_LIMIT_PARAMS: dict[str, tuple[str | None, Callable[[float], float]]] = {
     "WPNAV_SPEED": ("speed_xy_m_s", lambda cm: float(cm) / 100.0),

@@ -132,6 +132,34 @@ def within_speed(planned_vel_ned_m_s: np.ndarray, feedback_ned_m_s: np.ndarray, 
     return along * u + across
 
 
+def within_pass_speed(
+    planned_vel_ned_m_s: np.ndarray, base_ned_m_s: np.ndarray, feedback_ned_m_s: np.ndarray, speed_limit_m_s: float
+) -> np.ndarray:
+    """The feedback changed so that ``base + feedback`` is at most ``speed_limit_m_s`` fast, where ``base`` is what
+    the vehicle's position moves at without it: the planned velocity, plus the autopilot's own position P term on
+    the same error (PX4: vel_sp = v_sent + MPC_XY_P e), minus the velocity estimate's bias. Through an exposure
+    the speed is the blur (mission/planning/camera.py), so unlike ``within_speed`` the feedback may slow the vehicle
+    below base, cancelling the autopilot's P term and the bias: along the planned velocity the total is at most the
+    limit either way (the pass's timing kept first), across it keeps what room the limit leaves. Without a planned
+    velocity the total's norm is capped."""
+    v = np.asarray(planned_vel_ned_m_s, dtype=float)
+    base, fb = np.asarray(base_ned_m_s, dtype=float), np.asarray(feedback_ned_m_s, dtype=float)
+    total = base + fb
+    if float(np.dot(total, total)) <= speed_limit_m_s**2:
+        return fb
+    speed = float(np.linalg.norm(v))
+    if speed < 1e-6:
+        return _capped(total, speed_limit_m_s) - base
+    u = v / speed
+    along = float(np.clip(np.dot(total, u), -speed_limit_m_s, speed_limit_m_s))
+    across = total - float(np.dot(total, u)) * u
+    q = float(np.linalg.norm(across))
+    room = float(np.sqrt(max(speed_limit_m_s**2 - along * along, 0.0)))
+    if q > room:
+        across = across * (room / q)
+    return along * u + across - base
+
+
 #: the window (s of vehicle time) over which the velocity estimate is compared with its own position's rate
 VELOCITY_BIAS_WINDOW_S = 0.5
 #: the velocity estimate's bias is taken as at most this (m/s): more is a position reset, not a drift
@@ -185,3 +213,28 @@ def feedback_yaw_rate_ned(
     if not np.isfinite(err):
         return 0.0
     return float(np.clip(gain_per_s * err, -limit_rad_s, limit_rad_s))
+
+
+def within_pass_heading(
+    yaw_ned_rad: float,
+    yaw_rate_ned_rad_s: float,
+    yaw_estimate_ned_rad: float | None,
+    estimate_age_s: float,
+    own_gain_per_s: float,
+    limit_rad_s: float,
+    yaw_rate_estimate_rad_s: float = 0.0,
+) -> tuple[float, float]:
+    """(heading, yaw rate) to send through a pass so that the yaw rate commanded is at most ``limit_rad_s``: the rate
+    sent (the plan's, the heading feedback's) capped, and the heading sent at most the rest of the limit over the
+    autopilot's own heading gain from its estimate (PX4's attitude loop turns at MC_YAW_P x the heading error on top
+    of the rate sent): a heading error left at the pass (the camera a few cm off its point) waits until after it. The
+    estimate is carried to the setpoint's moment with its yaw rate; without a usable one (MAX_ESTIMATE_AGE_S) or an
+    own gain the heading goes as planned."""
+    rate = float(np.clip(yaw_rate_ned_rad_s, -limit_rad_s, limit_rad_s))
+    if own_gain_per_s <= 0.0 or yaw_estimate_ned_rad is None or not abs(estimate_age_s) <= MAX_ESTIMATE_AGE_S:
+        return float(yaw_ned_rad), rate
+    w = float(yaw_rate_estimate_rad_s) if np.isfinite(yaw_rate_estimate_rad_s) else 0.0
+    here = float(yaw_estimate_ned_rad) + w * estimate_age_s
+    room = max(limit_rad_s - abs(rate), 0.0) / own_gain_per_s
+    step = float(np.clip(wrap_pi(float(yaw_ned_rad) - here), -room, room))
+    return float(wrap_pi(here + step)), rate

@@ -27,6 +27,11 @@ class Setpoint:
     #: when the heading goes out early (``HeadingLeadSource``): the planned heading for the setpoint's own moment,
     #: which the log keeps as the setpoint (the yaw error stays flown vs planned; the early one is logged as yaw_tx)
     yaw_ref_ned_rad: float | None = None
+    #: within a pass (``PassSpeedSource``): the speed (m/s) the vehicle's position may move at, the autopilot's own
+    #: P term and the client's feedback included (setpoint_stream.py); None: the vehicle's speed limit only
+    pass_speed_limit_m_s: float | None = None
+    #: and the yaw rate (rad/s) the heading may turn at, the autopilot's own heading loop included
+    pass_yaw_rate_limit_rad_s: float | None = None
 
 
 class SetpointSource(Protocol):
@@ -132,6 +137,35 @@ class HeadingLeadSource:
             yaw = float(wrap_pi(yaw + self.accel_s2 * (r2 - r0) / (2.0 * h)))
             rate += self.accel_s2 * (r2 - 2.0 * rate + r0) / h**2
         return dataclasses.replace(sp, yaw_ned_rad=yaw, yaw_rate_ned_rad_s=rate, yaw_ref_ned_rad=sp.yaw_ned_rad)
+
+
+class PassSpeedSource:
+    """``inner`` with a blur bound through every pass of a fly-through: the setpoints within ``window_s`` of an
+    exposure time (``exposure_times_s``, trajectory time) carry ``pass_speed_limit_m_s`` = the larger of
+    ``limit_m_s`` and the planned speed there (the plan decelerating into the pass is not slowed further) and
+    ``pass_yaw_rate_limit_rad_s`` likewise of ``yaw_limit_rad_s`` and the planned yaw rate, which the stream holds
+    the commanded speed and yaw rate to (setpoint_stream.py, ``within_pass_speed``, ``within_pass_heading``)."""
+
+    def __init__(self, inner: Any, exposure_times_s, window_s: float, limit_m_s: float, yaw_limit_rad_s: float):
+        self.inner, self.window_s = inner, float(window_s)
+        self.limit_m_s, self.yaw_limit_rad_s = float(limit_m_s), float(yaw_limit_rad_s)
+        self.exposure_times_s = np.sort(np.asarray(exposure_times_s, dtype=float))
+        self.name, self.duration_s = inner.name, inner.duration_s
+
+    def in_pass(self, tau_s: float) -> bool:
+        t = self.exposure_times_s
+        k = int(np.searchsorted(t, tau_s))
+        return any(abs(tau_s - t[i]) <= self.window_s for i in (k - 1, k) if 0 <= i < len(t))
+
+    def setpoint_at(self, tau_s: float) -> Setpoint | None:
+        sp = self.inner.setpoint_at(tau_s)
+        if sp is None or not self.in_pass(tau_s):
+            return sp
+        return dataclasses.replace(
+            sp,
+            pass_speed_limit_m_s=max(self.limit_m_s, float(np.linalg.norm(sp.vel_ned_m_s))),
+            pass_yaw_rate_limit_rad_s=max(self.yaw_limit_rad_s, abs(sp.yaw_rate_ned_rad_s)),
+        )
 
 
 class HoldSource:

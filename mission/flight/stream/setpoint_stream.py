@@ -19,10 +19,13 @@ from mavshared.errors import MissionError
 from mission.flight.session.link import mavlink
 from mission.flight.session.session_base import SessionBase
 from mission.flight.stream.position_feedback import (
+    carried_error_ned,
     feedback_offset_ned,
     feedback_velocity_ned,
     feedback_yaw_rate_ned,
     velocity_estimate_bias_ned,
+    within_pass_heading,
+    within_pass_speed,
     within_speed,
 )
 from mission.flight.stream.setpoint_sources import ChainSource, Setpoint
@@ -156,9 +159,17 @@ class SetpointStreaming(SessionBase):
             if self.position_feedback_speed_limit_m_s is not None:  # the position's speed: sent - the estimate's bias
                 bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
                 fb = within_speed(sp.vel_ned_m_s - bias, fb, self.position_feedback_speed_limit_m_s)
+            if sp.pass_speed_limit_m_s is not None:  # a pass: the speed commanded, the autopilot's own P term too
+                if bias is None:
+                    bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
+                err = carried_error_ned(sp.pos_ned_m, st.pos_ned_m, pos_age, st.vel_ned_m_s)
+                own = np.zeros(3) if err is None else np.asarray(self.autopilot_position_gain_per_s) * err
+                fb = within_pass_speed(sp.vel_ned_m_s, sp.vel_ned_m_s - bias + own, fb, sp.pass_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
         # the feedback velocity added to v (v is the planned one)
         extra: dict[str, np.ndarray | float] = {} if fb is None else {"fb": fb}
+        if sp.pass_speed_limit_m_s is not None and fb is not None:
+            extra["vpass"] = sp.pass_speed_limit_m_s  # a pass: the speed the feedback was held to
         if bias is not None:
             extra["vb"] = bias  # the velocity estimate's lead over its position's rate, taken off for the speed bound
         if fbp is not None:
@@ -175,6 +186,18 @@ class SetpointStreaming(SessionBase):
             )
             sent = dataclasses.replace(sent, yaw_rate_ned_rad_s=sent.yaw_rate_ned_rad_s + fbw)
             extra["fbw"] = fbw  # the feedback yaw rate added to the one sent
+        if sp.pass_yaw_rate_limit_rad_s is not None and self.autopilot_heading_gain_per_s > 0.0:
+            yaw, rate = within_pass_heading(
+                sent.yaw_ned_rad,
+                sent.yaw_rate_ned_rad_s,
+                st.yaw_ned_rad,
+                stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
+                self.autopilot_heading_gain_per_s,
+                sp.pass_yaw_rate_limit_rad_s,
+                st.yaw_rate_rad_s,
+            )
+            sent = dataclasses.replace(sent, yaw_ned_rad=yaw, yaw_rate_ned_rad_s=rate)
+            extra["yaw_pass"] = yaw  # a pass: the heading sent (its yaw rate bounded)
         self._send_setpoint(stamp_s, sent, TYPE_MASK_FULL)
         if sp.yaw_ref_ned_rad is None:
             self.log.record(
