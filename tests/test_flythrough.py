@@ -135,19 +135,24 @@ def test_the_retiming_keeps_the_passes(crane):
     assert peaks["descent_m_s"] <= 1.275 * 1.001 and peaks["accel_m_s2"] <= 1.0 * 1.001
 
 
-def test_a_fly_through_is_flown_with_one_image_at_each_viewpoint(tmp_path):
-    """Four viewpoints on the boom's left face (L6, L5, L4, L7) flown through on the built-in SITL (ArduPilot flavour,
-    its camera driver as CAM1_TYPE sets it up; each program its own process): one image each, every exposure's geotag
-    within the corridor's half-width of its viewpoint and its working distance within 10 % of d_work (issue #26's
-    targets). Not the PX4 flavour: its estimate wanders as the real EKF2's does (docs/sitl.md), and a pass's tracking
-    error reads 0.36-0.51 m by it, at the corridor's 0.5 m (docs/flight.md, "Capture on the move")."""
+@pytest.mark.parametrize("flavour", ["ardupilot", "px4"])
+def test_a_fly_through_is_flown_with_one_image_at_each_viewpoint(flavour, tmp_path):
+    """Four viewpoints on the boom's left face (L6, L5, L4, L7) flown through on the built-in SITL (each program its
+    own process; ArduPilot with its camera driver as CAM1_TYPE sets it up, PX4 with its EKF2 model's wandering
+    estimate and its own P terms on top of our setpoints): one image each, every exposure's geotag within the
+    corridor's half-width of its viewpoint, its working distance within 10 % of d_work and its blur within the
+    camera's bound (issue #26's targets)."""
     names = ("L6", "L5", "L4", "L7")
     plan = plan_mission(parse_config(_data(names), "boom"))
     save_plan(plan, tmp_path / "plan")
     assert load_plan(tmp_path / "plan").config.planning.capture == "fly_through"
-    flight = fly_builtin(tmp_path / "plan", "ardupilot", 10.0, log=tmp_path / "f.jsonl", timeout_s=300)
-    assert flight["exit"] == 0, flight["error"]
+    flight = fly_builtin(tmp_path / "plan", flavour, 10.0, log=tmp_path / "f.jsonl", timeout_s=300)
     rep = flight["report"]
+    if flavour == "px4":  # the tracking of the whole flight may leave the corridor a little, as on the real PX4 SIH
+        assert flight["exit"] in (0, 3), flight["error"]
+        assert all(v.startswith("left the corridor") for v in rep["violations"]), rep["violations"]
+    else:
+        assert flight["exit"] == 0, flight["error"]
     assert rep["images_captured"] == len(names)
     shots = rep["exposures"]
     assert [e["name"] for e in shots] == list(names)
@@ -155,6 +160,7 @@ def test_a_fly_through_is_flown_with_one_image_at_each_viewpoint(tmp_path):
     for e in shots:
         assert e["position_error_m"] <= half, e
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+        assert e["blur_px"] <= plan.config.camera.max_blur_px, e
     # the HTML report's table and the recording's plots carry each image
     from test_record import read_rrd
 

@@ -1,6 +1,7 @@
 """Capture on the move on the real autopilots (issue #26): the boom's left face (L6, L5, L4, L7) flown through offboard
 on a fresh real PX4 SIH / ArduCopter SITL with ``sitl camera`` on its camera link (harness/real_imaging.py): one
-image at each viewpoint, each exposure within the corridor's half-width of its viewpoint and within 10 % of d_work."""
+image at each viewpoint, each exposure within the corridor's half-width of its viewpoint, within 10 % of d_work and
+within the camera's blur bound."""
 
 from __future__ import annotations
 
@@ -35,3 +36,4 @@ def test_a_fly_through_images_each_viewpoint_within_the_corridor(flavour, tmp_pa
     for e in shots:
         assert e["position_error_m"] <= half, e
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+        assert e["blur_px"] <= plan.config.camera.max_blur_px, e

@@ -89,12 +89,14 @@ class CaptureBounds:
 
 
 #: the blur budget of a pass (blur / max_blur_px = v / v_max + omega / omega_max <= 1), shared out from what the real
-#: PX4 SIH did through 18 passes planned at 0.8 of the speed bound (docs/flight.md, "Capture on the move"): the blur
-#: beyond the planned speed's share (the vehicle's own speed and heading deviations: EKF2's velocity error chased
-#: by the position loops, yaw disturbances) was 0.25 px median, 0.59 p90, 0.87 at worst; the built-in PX4 flavour
-#: 0.17-0.20, 0.47, 0.63-0.68. The plan passes at ``PASS_SPEED_SHARE`` of the speed bound with the heading held
-#: (a lower share costs little: the default crane's fly-through 169.2 s at 0.8, 171.9 s at 0.3)
-PASS_SPEED_SHARE = 0.3
+#: PX4 SIH did (docs/flight.md, "Capture on the move"). Beyond the planned speed's share the vehicle adds blur of its
+#: own (EKF2's velocity error chased by the position loops, yaw disturbances): through 18 passes planned at 0.8 of
+#: the speed bound 0.25 px median, 0.59 p90, 0.87 at worst; with the commanded speed and yaw rate bounded through
+#: the pass (``PASS_LIMIT_SHARE``) and the capture gated, planned at 0.3 and at 0.4, 0.15-0.22 median, 0.35-0.43
+#: p90, 0.49-0.51 at worst. So the plan passes at ``PASS_SPEED_SHARE`` of the speed bound with the heading held,
+#: 0.1 px under 1 - 0.5 (a lower share costs little: the default crane's fly-through 169.2 s at 0.8, 171.2 s at 0.4,
+#: 171.9 s at 0.3)
+PASS_SPEED_SHARE = 0.4
 #: the flight may command up to ``PASS_LIMIT_SHARE`` of the speed bound through a pass, its feedback and the
 #: autopilot's own P term included (mission/flight/stream/setpoint_stream.py), and ``PASS_YAW_LIMIT_SHARE`` of the
 #: heading-rate bound: 0.6 px commanded at most, 0.4 px left for what the vehicle adds on its own
