@@ -105,14 +105,15 @@ def test_the_capture_gate_predicts_the_speed_from_the_position_and_waits_for_a_q
     pos, yaw = _telemetry(0.2, 0.0)
     assert predicted_speed_m_s(pos) == pytest.approx(0.2, abs=1e-9)
     assert predicted_yaw_rate_rad_s(yaw) == pytest.approx(0.0, abs=1e-12)
-    assert capture_ready(pos, yaw, vp, b, 0.6, 0.3)  # 0.34 px predicted
+    assert capture_ready(1.0, pos, yaw, vp, b, 0.6, 0.3)  # 0.34 px predicted
     # EKF2's velocity 0.4 m/s ahead of its position's rate: its velocity less the bias is what the position does
     pos_b, _ = _telemetry(0.2, 0.0, vel_bias_m_s=0.4)
     assert predicted_speed_m_s(pos_b) == pytest.approx(0.2, abs=1e-9)
-    assert not capture_ready(*_telemetry(0.4, 0.0), vp, b, 0.6, 0.3)  # 0.68 px
-    assert not capture_ready(*_telemetry(0.1, 0.05), vp, b, 0.6, 0.3)  # 0.17 + 0.50 px
-    assert not capture_ready(pos, yaw, vp + [0.4, 0.0, 0.0], b, 0.6, 0.3)  # 0.4 m from its viewpoint
-    assert not capture_ready(collections.deque(list(pos)[:2]), yaw, vp, b, 0.6, 0.3)  # no telemetry to tell
+    assert not capture_ready(1.0, *_telemetry(0.4, 0.0), vp, b, 0.6, 0.3)  # 0.68 px
+    assert not capture_ready(1.0, *_telemetry(0.1, 0.05), vp, b, 0.6, 0.3)  # 0.17 + 0.50 px
+    assert not capture_ready(1.0, pos, yaw, vp + [0.4, 0.0, 0.0], b, 0.6, 0.3)  # 0.4 m from its viewpoint
+    assert not capture_ready(1.0, collections.deque(list(pos)[:2]), yaw, vp, b, 0.6, 0.3)  # no telemetry to tell
+    assert not capture_ready(1.3, pos, yaw, vp, b, 0.6, 0.3)  # the newest 0.3 s old: a stalled stream
 
 
 def test_an_exposure_is_judged_in_the_frame_flown_at_its_tracks_speed(tmp_path):

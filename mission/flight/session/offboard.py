@@ -251,6 +251,7 @@ def _fly_offboard(
                 _, due, k, name = captures[0]
                 early = now < due
                 if early and not capture_ready(
+                    now,
                     s.state.recent_pos,
                     s.state.recent_yaw,
                     vp_local[k],

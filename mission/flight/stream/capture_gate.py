@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mission.flight.stream.position_feedback import velocity_estimate_bias_ned
+from mission.flight.stream.position_feedback import MAX_ESTIMATE_AGE_S, velocity_estimate_bias_ned
 
 #: how long (s) before a pass's exposure time its capture may go out early: within the report's half second either
 #: side of the pass (mission/flight/report/flight_report.py) and the heading held 0.75 s (setpoints.HEADING_HELD_S)
@@ -62,13 +62,22 @@ def predicted_yaw_rate_rad_s(recent_yaw) -> float | None:
 
 
 def capture_ready(
-    recent_pos, recent_yaw, viewpoint_ned_m: np.ndarray, bounds, max_blur_share: float, max_distance_m: float
+    now_s: float,
+    recent_pos,
+    recent_yaw,
+    viewpoint_ned_m: np.ndarray,
+    bounds,
+    max_blur_share: float,
+    max_distance_m: float,
 ) -> bool:
     """Whether the vehicle is near enough (its newest position estimate within ``max_distance_m`` of
     ``viewpoint_ned_m``) and quiet enough (predicted blur at most ``max_blur_share`` of ``bounds.max_blur_px``) for
-    the image now; False without the telemetry to tell."""
-    recent = tuple(recent_pos)
-    speed, rate = predicted_speed_m_s(recent), predicted_yaw_rate_rad_s(recent_yaw)
+    the image at ``now_s`` (vehicle time); False without the telemetry to tell, or with none within
+    MAX_ESTIMATE_AGE_S of now (a stalled stream says nothing of now)."""
+    recent, headings = tuple(recent_pos), tuple(recent_yaw)
+    if not recent or not headings or max(now_s - recent[-1][0], now_s - headings[-1][0]) > MAX_ESTIMATE_AGE_S:
+        return False
+    speed, rate = predicted_speed_m_s(recent), predicted_yaw_rate_rad_s(headings)
     if speed is None or rate is None:
         return False
     if float(np.linalg.norm(np.asarray(recent[-1][1]) - viewpoint_ned_m)) > max_distance_m:
