@@ -36,6 +36,17 @@ def _plan(capture: str, out: Path):
     return plan
 
 
+def exposure_figures(rep: dict, *extra: str) -> dict:
+    """The report's violations, exposure summary and per image its distance from the viewpoint, working distance,
+    speed, blur and the ``extra`` fields."""
+    keys = ("position_error_m", "working_distance_m", "speed_m_s", "blur_px", *extra)
+    return {
+        "violations": rep.get("violations"),
+        "exposures": rep.get("exposure_summary"),
+        "per_image": {e["name"]: {k: e[k] for k in keys} for e in rep.get("exposures", [])},
+    }
+
+
 def _true_blur(plan, report: dict, truth_path: Path, log_path: Path) -> dict | None:
     """The blur of each image from the SITL's true velocity at the image's time (its clock is the autopilot's)."""
     from mission.planning.camera import capture_bounds
@@ -69,13 +80,18 @@ def _clock_check(t_true: np.ndarray, v_true: np.ndarray, log_path: Path) -> dict
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def arguments(doc: str) -> argparse.ArgumentParser:
+    """The options both capture benches take (this one and bench/flythrough_auto.py)."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--autopilot", default="px4", choices=("px4", "ardupilot"))
     ap.add_argument("--speed", type=float, default=5.0)
     ap.add_argument("--only", choices=("hover", "fly_through"))
     ap.add_argument("--real", action="store_true", help="the real autopilot (harness/real_sitl.py) instead")
-    args = ap.parse_args()
+    return ap
+
+
+def main() -> None:
+    args = arguments(__doc__ or "").parse_args()
     from harness.fidelity import fly_builtin
     from harness.real_imaging import fly_real_imaging
 
@@ -100,14 +116,7 @@ def main() -> None:
                 "inspection_s": rep.get("inspection_duration_s"),
                 "images": rep.get("images_captured"),
                 "tracking_max_m": (rep.get("tracking") or {}).get("max_error_m"),
-                "violations": rep.get("violations"),
-                "exposures": rep.get("exposure_summary"),
-                "per_image": {
-                    e["name"]: {
-                        k: e[k] for k in ("position_error_m", "working_distance_m", "speed_m_s", "blur_px", "latency_s")
-                    }
-                    for e in rep.get("exposures", [])
-                },
+                **exposure_figures(rep, "latency_s"),
                 "true": None if args.real else _true_blur(plan, rep, truth, log),
             }
     if "hover" in out and "fly_through" in out and out["hover"]["inspection_s"] and out["fly_through"]["inspection_s"]:

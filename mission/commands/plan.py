@@ -72,7 +72,20 @@ def capture_summary(plan) -> dict:
         "gsd_m": b.gsd_m,
         "exposure_s": b.exposure_s,
         "max_blur_px": b.max_blur_px,
+        "auto": auto_capture_lines(plan),
     }
+
+
+def auto_capture_lines(plan) -> dict[str, str]:
+    """Per autopilot, how a fly-through plan's mission takes its images in AUTO (mission/flight/items/passes.py):
+    the viewpoints passed and those hovered at, and why; {} for a hover plan."""
+    if plan.config.planning.capture != "fly_through":
+        return {}
+    from mission.flight.items.passes import mission_passes
+    from mission.flight.items.passes import passes_line
+
+    lines = {f: passes_line(mission_passes(plan, f), f) for f in ("px4", "ardupilot")}
+    return {f: line for f, line in lines.items() if line}
 
 
 def energy_summary(plan) -> dict:
@@ -250,6 +263,8 @@ def cmd_plan(args) -> int:
                 f"{c['pass_speed_min_m_s']:.2f}-{c['pass_speed_max_m_s']:.2f} m/s (blur bound "
                 f"{c['speed_bound_m_s']:.3f} m/s: {c['max_blur_px']:g} px in {1000 * c['exposure_s']:g} ms at GSD {1000 * c['gsd_m']:.3f} mm)"
             )
+            for line in c["auto"].values():
+                print(f"capture: {line}")
         print(
             f"corridor containment: {'holds' if plan.corridor_contained else 'VIOLATED'}; "
             f"planned in {sum(plan.timings_ms.values()):.0f} ms; plan written to {out}/plan.json"

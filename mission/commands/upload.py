@@ -140,7 +140,12 @@ def cmd_upload(args) -> int:
             )
         )
     else:
+        from mission.flight.items.passes import passes_line
+
         parts = ", ".join(f"{k} {v['items']} items" for k, v in summary.items())
+        line = passes_line(getattr(mission_set, "passes", {}), link.flavour)
+        if line:
+            print(f"mission upload: {line}")
         print(
             f"uploaded to {link.flavour} system {link.target_system} on {args.connect}: {parts}; "
             f"each read back and identical (per-field rules) in {wall:.2f} s" + (f"; altitudes {note}" if note else "")

@@ -21,6 +21,7 @@ from sitl.mission.smoothing import (
     Px4Limits,
     Px4Smoother,
     SCurveProfile,
+    px4_max_speed_from_distance,
     px4_max_speed_in_waypoint,
     scurve_profile,
 )
@@ -149,7 +150,10 @@ class MissionNavigation(MissionExecutorState):
         alpha = math.acos(max(-1.0, min(1.0, float(np.dot(-d1, d2) / (n1 * n2)))))  # pi: straight on
         speed = px4_max_speed_in_waypoint(min(alpha, math.pi - 1e-6), self.traj_gain * self.accel_m_s2,
                                           self._acceptance_radius(item))  # fmt: skip
-        return min(speed, self.cruise_m_s)
+        # ... and no faster than it can stop from at the next one (TrajMath computeXYSpeedFromWaypoints: the speed
+        # at the last of the three waypoints it plans through is zero), horizontally
+        stop = px4_max_speed_from_distance(self.jerk_m_s3, self.accel_m_s2, math.hypot(d2[0], d2[1]), 0.0)
+        return min(speed, stop, self.cruise_m_s)
 
     def _ap_turn_time(self, item: MissionItem) -> float | None:
         """When ArduCopter's S-curve to a waypoint without a hold, followed by another waypoint, hands over to the

@@ -9,7 +9,8 @@ Mission (mavlink.io mission protocol, MAV_CMD semantics as PX4 and ArduPilot exe
   NAV_WAYPOINT at the viewpoint with the hover time, and IMAGE_START_CAPTURE (one image), which both autopilots
   run when the waypoint and its hover are done (PX4 runs items in order; ArduPilot's AP_Mission starts the DO
   items after a NAV item once that NAV item is complete, AP_Mission::advance_current_nav_cmd). Finally
-  DO_SET_ROI_NONE, the way back and NAV_RETURN_TO_LAUNCH (or NAV_LAND).
+  DO_SET_ROI_NONE, the way back and NAV_RETURN_TO_LAUNCH (or NAV_LAND). A fly-through plan's viewpoints are passed
+  instead (a waypoint without a hold, the capture after it; mission/flight/items/passes.py).
 
 What each autopilot does with it, and so what we send (``flavour``; docs/mission_protocol.md has the tables):
 - no NaN in any param (Mission Planner drops a .waypoints line with one): where PX4 reads NaN as "as it is", the
@@ -42,7 +43,7 @@ point.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import ConvexHull
@@ -59,6 +60,7 @@ from mavshared.mission_item import (
     MISSION_TYPE_RALLY,
     MissionItem,
 )
+from mission.flight.items.passes import leg_vertices, mission_passes, pass_params
 from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M, PX4_VIEWPOINT_ACCEPTANCE_M, vertex_hold_s
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, FLAVOUR_PX4, FLAVOURS, mavlink
 from mission.flight.stream.setpoints import takeoff_ground_enu_m
@@ -146,6 +148,8 @@ class MissionSet:
     #: (N, 3) site ENU m: the straight lines the navigation items fly (home, the climb over it, the start, every
     #: corrected leg), checked clear of the crane by the safety margin (``check_straight_lines``)
     checked_lines_enu_m: np.ndarray | None = None
+    #: fly-through plans: each viewpoint's AUTO pass (mission/flight/items/passes.py), {} in hover
+    passes: dict = field(default_factory=dict)
 
 
 class _Items:
@@ -155,9 +159,7 @@ class _Items:
         self.site = plan.config.site
         self.home_enu = home_enu_m
         self.mission_type = mission_type
-        self.anchor_amsl_m = (
-            anchor_amsl_m  # positional items in AMSL, anchored here (MissionSet.altitude_anchor_amsl_m)
-        )
+        self.anchor_amsl_m = anchor_amsl_m  # items in AMSL, anchored here (MissionSet.altitude_anchor_amsl_m)
         self.items: list[MissionItem] = []
 
     def lla(self, p_enu: np.ndarray) -> tuple[float, float, float]:
@@ -233,11 +235,9 @@ def build_mission(
 
     ``home_alt_amsl_m`` (PX4 only, the vehicle's HOME_POSITION altitude): the mission's positions in AMSL
     (MAV_FRAME_GLOBAL_INT), that altitude + their height above home. PX4 converts a relative item with the home
-    it has *now*, and it republishes its home in flight, about 300 times on the short plan, with altitudes up to
-    1.8-3.2 m apart: each viewpoint's target altitude jumped with it and the vehicle chased it (real PX4 SIH
-    in its log's position_setpoint_triplet; up to 4.3 m above L9 during a hold on SIH's truth). With AMSL
-    items the targets held to 0.00 m in two flights. Exports and a vehicle without a home stay relative: the
-    anchor must be the vehicle's own altitude reference, not the plan's ground."""
+    it has *now*, and it republishes its home in flight (px4_auto.py): each viewpoint's target altitude jumped with
+    it. Exports and a vehicle without a home stay relative: the anchor must be the vehicle's own altitude
+    reference, not the plan's ground."""
     if end not in ("rtl", "land"):
         raise MissionError(f"end must be 'rtl' or 'land', got {end!r}")
     if flavour not in FLAVOURS:
@@ -268,18 +268,34 @@ def build_mission(
     m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(start, start, first_leg[1], None)), start)
     flown = [home, np.array([home[0], home[1], start[2]]), start]
     viewpoint_seqs, capture_seqs = {}, {}
+    passes = mission_passes(plan, flavour)
     for k, corrected in enumerate(plan.corrected_legs):
         vp = plan.viewpoints[k] if k < len(plan.viewpoints) else None
         roi = vp.target_enu_m if vp is not None else None
+        before = passes.get(plan.viewpoints[k - 1].name) if k > 0 else None
+        if before is not None and before.brake_enu_m is not None:  # ArduCopter: past the last pass, then its ROI
+            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(0.0), before.brake_enu_m)
+            flown.append(before.brake_enu_m)
         if vp is not None:
             m.add(CMD.MAV_CMD_DO_SET_ROI_LOCATION, (0.0, 0.0, 0.0, 0.0), vp.target_enu_m)
         else:
             m.add(CMD.MAV_CMD_DO_SET_ROI_NONE)
-        for j in range(1, len(corrected) - 1):
-            p = corrected[j]
-            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(p, flown[-1], corrected[j + 1], roi)), p)
+        pas = passes.get(vp.name) if vp is not None else None
+        vertices, slow_after = leg_vertices(corrected, pas)
+        nxt = [*vertices[1:], corrected[-1]]
+        for j, p in enumerate(vertices):
+            m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(p, flown[-1], nxt[j], roi)), p)
             flown.append(p)
-        if vp is not None:
+            if j == slow_after and pas is not None:  # PX4's approach point: settled at, its heading held
+                m.add(CMD.MAV_CMD_NAV_WAYPOINT, (0.0, PX4_VIEWPOINT_ACCEPTANCE_M, 0.0, pas.heading_deg or 0.0), p)
+                m.add(CMD.MAV_CMD_DO_SET_ROI_NONE)
+                m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, pas.horizontal_speed_m_s, -1.0, 0.0))
+        if pas is not None and pas.hover is None and vp is not None and pas.waypoint_enu_m is not None:
+            viewpoint_seqs[vp.name] = m.add(CMD.MAV_CMD_NAV_WAYPOINT, pass_params(flavour, pas), pas.waypoint_enu_m)
+            capture_seqs[vp.name] = m.add(CMD.MAV_CMD_IMAGE_START_CAPTURE, (0.0, 0.0, 1.0, float(k + 1)))
+            if slow_after is not None:  # PX4: back to the cruise speed
+                m.add(*change_speed)
+        elif vp is not None:
             if not wp.ardupilot:  # PX4: the line ends here like any vertex; the hold follows on the point itself
                 m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(heading_deg(vp.yaw_enu_rad)), vp.position_enu_m)
             viewpoint_seqs[vp.name] = m.add(
@@ -311,6 +327,7 @@ def build_mission(
         cruise_speed_m_s=speed,
         altitude_anchor_amsl_m=anchor,
         checked_lines_enu_m=checked_lines,
+        passes=passes,
     )
 
 
