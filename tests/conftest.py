@@ -57,6 +57,7 @@ SLOW: tuple[str, ...] = (
     "test_fence_flight.py::test_px4_holds_just_inside_where_it_left_the_fence[builtin]",
     "test_flight_cli.py::test_drag_and_wind_identified_in_wind_on_the_autopilot_true_sitl",
     "test_flythrough.py::test_a_fly_through_is_flown_with_one_image_at_each_viewpoint",
+    "test_flythrough_auto.py::test_a_fly_through_is_flown_in_auto_with_one_image_per_viewpoint",
     "test_flight_cli.py::test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboard",
     "test_flight_cli.py::test_mission_fly_sitl_json[ardupilot]",
     "test_flight_cli.py::test_mission_fly_sitl_json[px4]",

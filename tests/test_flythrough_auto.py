@@ -14,8 +14,13 @@ from test_flythrough import _data
 from mavshared.mission_item import CMD_DO_CHANGE_SPEED, CMD_IMAGE_START_CAPTURE, CMD_NAV_WAYPOINT
 from mission.config import parse_config
 from mission.flight.items.build import build_mission
-from mission.flight.items.passes import mission_passes
-from mission.flight.items.passes import ardupilot_brake_m, reach_offset_m, roi_pass_speed_m_s
+from mission.flight.items.passes import (
+    AP_MIN_LEG_M,
+    ardupilot_brake_m,
+    mission_passes,
+    reach_offset_m,
+    roi_pass_speed_m_s,
+)
 from mission.flight.items.px4_auto import PX4_ACCEPTANCE_RADIUS_M
 from mission.planning.camera import PASS_SPEED_SHARE, capture_bounds
 from mission.planning.pipeline import plan_mission
@@ -73,9 +78,11 @@ def test_fly_through_items_pass_each_viewpoint(crane, flavour):
     items = ms.mission
     cruise = crane.config.vehicle.max_speed_m_s
     speeds = np.linalg.norm(crane.after.evaluate(crane.exposure_times_s, 1), axis=1)
-    for vp, v in zip(crane.viewpoints, speeds):
+    for k, (vp, v) in enumerate(zip(crane.viewpoints, speeds)):
         pas = passes[vp.name]
-        assert (pas.hover is None) == (v >= 0.05), (pas, v)  # the plan's stops are hovered at, every pass passed
+        leg = float(np.linalg.norm(np.diff(crane.corrected_legs[k], axis=0), axis=1).sum())
+        short = flavour == "ardupilot" and k > 0 and leg < AP_MIN_LEG_M
+        assert (pas.hover is None) == (v >= 0.05 and not short), (pas, v)  # the plan's stops are hovered at
         if pas.hover is not None:
             assert items[ms.viewpoint_seqs[vp.name]].param1 >= crane.config.planning.hold_s
             continue
@@ -112,21 +119,26 @@ def test_a_hover_plan_keeps_its_hover_items():
         assert all(ms.mission[s].param1 >= plan.config.planning.hold_s for s in ms.viewpoint_seqs.values())
 
 
-def test_a_fly_through_is_flown_in_auto_with_one_image_per_viewpoint(boom, tmp_path):
-    """The boom's left face exported, uploaded and flown in AUTO on the built-in SITL (ArduPilot flavour, as the real
-    ArduCopter flies it: see docs/flight.md): one image at each viewpoint, each within the corridor half-width of its
-    viewpoint, within 10 % of d_work and within the blur bound (speed and heading rate at the image)."""
+def test_a_fly_through_is_flown_in_auto_with_one_image_per_viewpoint(tmp_path):
+    """The boom's first four points (L1, L3, L2 passed, L8 a stop of the plan) exported, uploaded and flown in AUTO
+    on the built-in SITL (ArduPilot flavour, as the real ArduCopter flies it: see docs/flight.md): one image at each
+    viewpoint, each within the corridor half-width of its viewpoint, within 10 % of d_work and within the blur bound
+    (speed and heading rate at the image)."""
     from harness.fidelity_auto import fly_auto_builtin
 
-    save_plan(boom, tmp_path / "plan")
+    names = ("L1", "L3", "L2", "L8")
+    plan = plan_mission(parse_config(_data(names), "four"))
+    passed = [n for n, p in mission_passes(plan, "ardupilot").items() if p.hover is None]
+    assert passed == ["L1", "L3", "L2"]
+    save_plan(plan, tmp_path / "plan")
     flight = fly_auto_builtin(tmp_path / "plan", "ardupilot", 5.0, tmp_path / "f.jsonl", timeout_s=600)
     assert flight["exit"] == 0, flight["error"]
     rep = flight["report"]
-    assert rep["images_captured"] == len(NAMES)
+    assert rep["images_captured"] == len(names)
     shots = rep["exposures"]
-    assert sorted(e["name"] for e in shots) == sorted(NAMES)
-    b = capture_bounds(boom.config.camera)
+    assert sorted(e["name"] for e in shots) == sorted(names)
+    b = capture_bounds(plan.config.camera)
     for e in shots:
-        assert e["position_error_m"] <= boom.config.planning.corridor_half_width_m, e
-        assert abs(e["working_distance_m"] - boom.d_work_m) <= 0.1 * boom.d_work_m, e
-        assert e["blur_px"] is not None and e["blur_px"] <= b.max_blur_px, e
+        assert e["position_error_m"] <= plan.config.planning.corridor_half_width_m, str(e)
+        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, str(e)
+        assert e["blur_px"] is not None and e["blur_px"] <= b.max_blur_px, str(e)

@@ -1,6 +1,8 @@
 """Capture on the move on the real autopilots (issue #26): the boom's left face (L6, L5, L4, L7) flown through offboard
 on a fresh real PX4 SIH / ArduCopter SITL with ``sitl camera`` on its camera link (harness/real_imaging.py): one
-image at each viewpoint, each exposure within the corridor's half-width of its viewpoint and within 10 % of d_work."""
+image at each viewpoint, each exposure within the corridor's half-width of its viewpoint and within 10 % of d_work;
+and the default crane's fly-through mission flown in AUTO on the real ArduCopter within those and the blur bound
+(PX4 SIH's estimate reads exposures off their viewpoints in AUTO hover too: docs/flight.md)."""
 
 from __future__ import annotations
 
@@ -35,3 +37,27 @@ def test_a_fly_through_images_each_viewpoint_within_the_corridor(flavour, tmp_pa
     for e in shots:
         assert e["position_error_m"] <= half, e
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+
+
+def test_an_auto_fly_through_on_the_real_arducopter_images_each_viewpoint_within_the_bounds(tmp_path):
+    """The default crane's fly-through mission (mission/flight/items/passes.py: each passed viewpoint a fast
+    waypoint with its brake point after it) exported, uploaded and flown in AUTO on a fresh real ArduCopter with its
+    servo camera: one image per viewpoint, each within the corridor half-width of its viewpoint, within 10 % of d_work
+    and within the blur bound (the vehicle's speed and heading rate at the image)."""
+    from harness.fidelity_auto import fly_auto_real
+    from mission.planning.camera import capture_bounds
+
+    require("ardupilot")
+    plan = plan_mission(parse_config(_data(), "crane"))
+    save_plan(plan, tmp_path / "plan")
+    flight = fly_auto_real(tmp_path / "plan", "ardupilot", REAL_SPEED, tmp_path / "f.jsonl", timeout_s=1200)
+    assert flight["exit"] == 0, flight["error"]
+    rep = flight["report"]
+    print(rep["exposure_summary"], rep.get("inspection_duration_s"))
+    assert rep["images_captured"] == len(plan.viewpoints)
+    assert sorted(e["name"] for e in rep["exposures"]) == sorted(v.name for v in plan.viewpoints)
+    bound = capture_bounds(plan.config.camera).max_blur_px
+    for e in rep["exposures"]:
+        assert e["position_error_m"] <= plan.config.planning.corridor_half_width_m, e
+        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+        assert e["blur_px"] is not None and e["blur_px"] <= bound, e

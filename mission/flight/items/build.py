@@ -286,8 +286,7 @@ def build_mission(
         for j, p in enumerate(vertices):
             m.add(CMD.MAV_CMD_NAV_WAYPOINT, wp.passing(passing_heading_deg(p, flown[-1], nxt[j], roi)), p)
             flown.append(p)
-            if j == slow_after and pas is not None:  # PX4's approach point: settled at, its heading held
-                m.add(CMD.MAV_CMD_NAV_WAYPOINT, (0.0, PX4_VIEWPOINT_ACCEPTANCE_M, 0.0, pas.heading_deg or 0.0), p)
+            if j == slow_after and pas is not None:  # PX4's approach point: its heading held, not the ROI's
                 m.add(CMD.MAV_CMD_DO_SET_ROI_NONE)
                 m.add(CMD.MAV_CMD_DO_CHANGE_SPEED, (1.0, pas.horizontal_speed_m_s, -1.0, 0.0))
         if pas is not None and pas.hover is None and vp is not None and pas.waypoint_enu_m is not None:

@@ -1,33 +1,28 @@
 """Capture on the move in AUTO (``planning.capture: fly_through``): how each firmware passes a viewpoint's waypoint
-and where the capture item after it lands, and so the items of each pass.
+and where the capture item after it lands, and so the items of each pass (docs/flight.md "Capture on the move").
 
-Both autopilots run a capture item right after a navigation item when that item is reached (PX4: the navigator
-moves on when ``MissionBlock::is_mission_item_reached_or_completed``, the capture item is complete at once;
+Both autopilots run a capture item right after a navigation item when that item counts as reached (PX4: the
+navigator moves on at ``MissionBlock::is_mission_item_reached_or_completed``, the capture item complete at once;
 ArduCopter: ``AP_Mission`` starts the DO items after a NAV item once it is complete), so the exposure is where the
-vehicle is when its waypoint counts as reached, at its speed then. Neither plans a slower pass for a camera: the
-speed at a waypoint flown through is the mission's speed or the turn's (PX4 ``computeMaxSpeedInWaypoint``;
-ArduCopter's S-curves summed at the corner). So each pass is
+vehicle is then, at its speed then. Neither slows for a camera, so:
 
-- an **approach point** on the path ``APPROACH_M`` before the viewpoint, where DO_CHANGE_SPEED sets the pass speed
-  (the firmware brakes to it along the last stretch: PX4 from its vertex stop, ArduCopter from its fast waypoint);
-- the **pass waypoint**, hold 0 (flown through: PX4 sets its next setpoint, ArduCopter takes it as a fast waypoint),
-  then IMAGE_START_CAPTURE and DO_CHANGE_SPEED back to the cruise speed.
+- **ArduCopter**: the viewpoint a fast waypoint (no hold, a waypoint next), reached when its S-curve target finishes
+  the leg, at the corner's apex (``SCurve::advance_target_along_track``): at the viewpoint. A leg's speed is fixed
+  when it is computed (at the start of the item before it), so a DO_CHANGE_SPEED cannot slow the leg in progress
+  (the real one flew a 6 m approach at 1.9 m/s after one); instead a **brake point** follows the viewpoint, so close
+  (``ardupilot_brake_m``) that the rest-to-rest S-curve over it peaks at the pass speed: the corner at the viewpoint,
+  the two legs summed, is no faster. The ROI stays on (without one it faces its next waypoint, WP_YAW_BEHAVIOR):
+  the heading turns at v / d_work through the exposure, so the pass speed keeps both smears within the bound
+  (``roi_pass_speed_m_s``); the next ROI is set at the brake point.
+- **PX4**: reached within the acceptance radius horizontally and NAV_MC_ALT_RAD (0.8 m) vertically, on its estimate,
+  and passed at the mission's (horizontal) speed or the turn's. So an **approach point** ``APPROACH_M`` before the
+  viewpoint on its line (a vertex stop, px4_auto.py), DO_SET_ROI_NONE and DO_CHANGE_SPEED to the pass speed's
+  horizontal part, then the **pass waypoint** past the viewpoint along that line by the distance at which its
+  radius' edge is met (``reach_offset_m``), so the capture runs at the viewpoint; the radius stays
+  PX4_ACCEPTANCE_RADIUS_M (never off track, px4_auto.py) and its param4 holds the heading (no turn in the exposure).
 
-Where it counts as reached: PX4 within its acceptance radius horizontally and NAV_MC_ALT_RAD (0.8 m) vertically of
-the item, on its estimate; so the pass waypoint is put past the viewpoint along the approach by the distance at which
-that radius' edge is met (``reach_offset_m``), and the exposure lands at the viewpoint; the radius stays
-PX4_ACCEPTANCE_RADIUS_M, so the vehicle is never off track (px4_auto.py). ArduCopter's fast waypoint is reached
-when its S-curve target finishes the leg (``AC_WPNav::advance_wp_target_along_track``, ``s_finished``): at the
-waypoint, so the pass waypoint is the viewpoint.
-
-Blur: PX4 passes with the ROI off and the heading of the approach point to the target held (param4; no heading turn
-through the exposure), at ``PASS_SPEED_SHARE`` of the speed bound; ArduCopter keeps its ROI (without one it faces its
-next waypoint, WP_YAW_BEHAVIOR), which turns the heading at v / d_work as it passes: the smear of both together,
-v t_e (1 / GSD + f_px / d_work), within the bound (``roi_pass_speed_m_s``).
-
-A viewpoint the plan stops at (its path turns back), one whose approach the path does not have room for, or whose
-pass waypoint's stub past it is not clear of the crane, is hovered at as in ``capture: hover`` (``AutoPass.hover``
-says why; ``mission plan`` and ``mission upload`` print it).
+A viewpoint the plan stops at (its path turns back), or one a firmware cannot pass so (``AutoPass.hover`` says why),
+is hovered at as in ``capture: hover``; ``mission plan`` and ``mission upload`` print which (``passes_line``).
 """
 
 from __future__ import annotations
@@ -50,6 +45,10 @@ APPROACH_M = 0.6
 PX4_PASS_SPEED_SHARE = 0.55
 #: ArduCopter's WPNAV_JERK default (m/s^3): its S-curves' jerk (``ardupilot_brake_m``)
 AP_WPNAV_JERK_M_S3 = 1.0
+#: ArduCopter: a viewpoint whose leg from the last one is shorter is hovered at. Its heading turns to the new ROI
+#: after the last brake point; over the default crane's 1.2 m legs (L5 -> L4, R5 -> R4) the built-in ArduPilot
+#: flavour's heading still swung at 0.12-0.14 rad/s at the image (1.2-1.5 px; the real ArduCopter 0.05 rad/s)
+AP_MIN_LEG_M = 2.0
 #: PX4's NAV_MC_ALT_RAD default: the vertical half of its acceptance test
 PX4_ALT_ACCEPTANCE_M = 0.8
 #: an approach whose horizontal share is under this: its pass speed would need a vertical limit (hovered at)
@@ -174,6 +173,11 @@ def ardupilot_brake_m(speed_m_s: float, jerk_m_s3: float = AP_WPNAV_JERK_M_S3) -
 def _ardupilot_pass(plan, k: int) -> AutoPass:
     """ArduCopter: the viewpoint a fast waypoint, the brake point ``ardupilot_brake_m`` after it on the next leg."""
     vp = plan.viewpoints[k]
+    leg = np.asarray(plan.corrected_legs[k], dtype=float)
+    if k > 0 and float(np.linalg.norm(np.diff(leg, axis=0), axis=1).sum()) < AP_MIN_LEG_M:
+        return AutoPass(
+            vp.name, f"its leg from the last viewpoint is under {AP_MIN_LEG_M:g} m: the heading would still turn"
+        )
     speed = roi_pass_speed_m_s(plan)
     brake = ardupilot_brake_m(speed)
     nxt = np.asarray(plan.corrected_legs[k + 1], dtype=float)

@@ -134,7 +134,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     captures = log.captures()
     by_vp: dict[str, dict] = {}
     order = [v.name for v in plan.viewpoints]
-    hold = plan.config.planning.hold_s  # the mission's viewpoints hover in either capture mode (items/build.py)
+    hold = plan.config.planning.hold_s  # a hovered viewpoint's hold (a fly-through mission passes the others)
     anchor = meta.get("altitude_anchor_amsl_m")
 
     def capture_up_m(c: dict) -> float | None:
