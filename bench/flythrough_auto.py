@@ -46,7 +46,9 @@ def main() -> None:
                 "exit": flight.get("exit"),
                 "error": flight.get("error"),
                 "stage": flight.get("stage"),
+                "planned_s": round(plan.after.duration_s, 2),
                 "inspection_s": rep.get("inspection_duration_s"),
+                "tracking_max_m": None,  # AUTO: no setpoints to track (line_deviation_m in the report)
                 "hovered": sorted(n for n, p in mission_passes(plan, args.autopilot).items() if p.hover)
                 if capture == "fly_through"
                 else None,

@@ -78,6 +78,15 @@ BENCHES: tuple[Bench, ...] = (
           "PX4 flavour, offboard (`planning.capture`)", (PY, "bench/flythrough.py")),
     Bench("flythrough-ardupilot", "Flight on the built-in SITL", "Capture on the move against the hover, default "
           "crane, ArduPilot flavour, offboard", (PY, "bench/flythrough.py", "--autopilot", "ardupilot")),
+    Bench("flythrough-auto", "Flight on the built-in SITL", "Capture on the move against the hover in AUTO, default "
+          "crane, PX4 flavour (mission/flight/items/passes.py)", (PY, "bench/flythrough_auto.py")),
+    Bench("flythrough-auto-ardupilot", "Flight on the built-in SITL", "Capture on the move against the hover in "
+          "AUTO, default crane, ArduPilot flavour", (PY, "bench/flythrough_auto.py", "--autopilot", "ardupilot")),
+    Bench("flythrough-auto-real", "Real autopilots", "Capture on the move against the hover in AUTO, default crane, "
+          "real PX4 SIH", (PY, "bench/flythrough_auto.py", "--real"), real=True),
+    Bench("flythrough-auto-real-ardupilot", "Real autopilots", "Capture on the move against the hover in AUTO, "
+          "default crane, real ArduCopter", (PY, "bench/flythrough_auto.py", "--real", "--autopilot", "ardupilot"),
+          real=True),
     Bench("fly-ardupilot", "Flight on the built-in SITL", "ArduPilot flavour, autopilot-true, offboard (GUIDED)",
           (*MISSION, "fly", "{plan}", "--sitl", "--autopilot", "ardupilot", "--json")),
     Bench("fly-wind", "Flight on the built-in SITL", "PX4 flavour, autopilot-true, 5 m/s wind + gusts",

@@ -332,9 +332,12 @@ def flythrough(r: dict) -> Rows:
             (
                 mode,
                 f"inspection {_num(f['inspection_s'])} s (planned {_num(f['planned_s'])} s), {_num(f['images'])} "
-                f"images, tracking max {_num(f['tracking_max_m'])} m, exit {f['exit']}",
+                + (f"images, tracking max {_num(f['tracking_max_m'])} m, " if f.get("tracking_max_m") else "images, ")
+                + f"exit {f['exit']}",
             )
         )
+        if f.get("hovered"):
+            rows.append((f"{mode}: hovered at in AUTO", ", ".join(f["hovered"])))
         rows += [(f"{mode}: {k}", str(v) if isinstance(v, bool) else _num(v)) for k, v in worst.items()]
         if f.get("true"):
             rows.append((f"{mode}: worst blur by the true speed (px)", _num(f["true"]["max_true_blur_px"])))
@@ -348,6 +351,10 @@ def flythrough(r: dict) -> Rows:
 EXTRACTORS: dict[str, Callable[[dict], Rows]] = {
     "flythrough": flythrough,
     "flythrough-ardupilot": flythrough,
+    "flythrough-auto": flythrough,
+    "flythrough-auto-ardupilot": flythrough,
+    "flythrough-auto-real": flythrough,
+    "flythrough-auto-real-ardupilot": flythrough,
     "real-autopilots": real_autopilots,
     "real-autopilots-sts": real_autopilots,
     "demo-seeds": demo_seeds,

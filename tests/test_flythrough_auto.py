@@ -142,3 +142,15 @@ def test_a_fly_through_is_flown_in_auto_with_one_image_per_viewpoint(tmp_path):
         assert e["position_error_m"] <= plan.config.planning.corridor_half_width_m, str(e)
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, str(e)
         assert e["blur_px"] is not None and e["blur_px"] <= b.max_blur_px, str(e)
+
+
+def test_mission_plan_says_which_viewpoints_auto_hovers_at(crane):
+    """`mission plan` on a fly-through plan: per autopilot the viewpoints passed in AUTO and those hovered at, why."""
+    from mission.commands.plan import capture_summary
+
+    lines = capture_summary(crane)["auto"]
+    assert set(lines) == {"px4", "ardupilot"}
+    for flavour, line in lines.items():
+        hovered = [n for n, p in mission_passes(crane, flavour).items() if p.hover]
+        assert f"{len(crane.viewpoints) - len(hovered)} of {len(crane.viewpoints)} viewpoints passed" in line, line
+        assert all(n in line for n in hovered) and "turns back" in line, line
