@@ -81,8 +81,7 @@ def auto_capture_lines(plan) -> dict[str, str]:
     the viewpoints passed and those hovered at, and why; {} for a hover plan."""
     if plan.config.planning.capture != "fly_through":
         return {}
-    from mission.flight.items.passes import mission_passes
-    from mission.flight.items.passes import passes_line
+    from mission.flight.items.passes import mission_passes, passes_line
 
     lines = {f: passes_line(mission_passes(plan, f), f) for f in ("px4", "ardupilot")}
     return {f: line for f, line in lines.items() if line}
