@@ -40,8 +40,8 @@ from mission.planning.scene import CraneScene, segment_clearance_lower_bound
 #: PX4: how far before the viewpoint (along the path) the approach point is, where the pass speed is set after
 #: the vertex stop there: from rest it reaches the pass speed within 0.1 m (MPC_JERK_AUTO 4 m/s^3)
 APPROACH_M = 0.6
-#: PX4: the share of the speed bound it passes at. On the real PX4 SIH the estimated speed at a 0.468 m/s pass
-#: (PASS_SPEED_SHARE) read up to 0.77 m/s (1.65 times), so the blur bound held at 0.8 px or less only this slow
+#: PX4: the share of the speed bound it passes at: the real PX4 SIH's estimated speed at a pass reads up to 1.65
+#: times the pass speed PX4 is given (docs/flight.md), and 0.55 x 1.65 is still under the bound
 PX4_PASS_SPEED_SHARE = 0.55
 #: ArduCopter's WPNAV_JERK default (m/s^3): its S-curves' jerk (``ardupilot_brake_m``)
 AP_WPNAV_JERK_M_S3 = 1.0
