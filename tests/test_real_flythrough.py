@@ -61,3 +61,23 @@ def test_an_auto_fly_through_on_the_real_arducopter_images_each_viewpoint_within
         assert e["position_error_m"] <= plan.config.planning.corridor_half_width_m, e
         assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
         assert e["blur_px"] is not None and e["blur_px"] <= bound, e
+
+
+def test_an_auto_fly_through_on_the_real_px4_images_each_viewpoint_at_its_working_distance(tmp_path):
+    """The same on a fresh real PX4 SIH with ``sitl camera`` (each passed viewpoint: approach point, DO_CHANGE_SPEED,
+    the pass waypoint past it): one image per viewpoint, each within 10 % of d_work. Its corridor and blur bounds are
+    not asserted: by SIH's own estimate its hover misses them too (docs/flight.md)."""
+    from harness.fidelity_auto import fly_auto_real
+
+    require("px4")
+    plan = plan_mission(parse_config(_data(), "crane"))
+    save_plan(plan, tmp_path / "plan")
+    flight = fly_auto_real(tmp_path / "plan", "px4", REAL_SPEED, tmp_path / "f.jsonl", timeout_s=1200)
+    assert flight["exit"] in (0, 3), flight["error"]  # 3: flown, with violations (a pass off its line by > 0.3 m)
+    rep = flight["report"]
+    print(rep["exposure_summary"], rep.get("inspection_duration_s"))
+    assert not [v for v in rep["violations"] if "image" in v], rep["violations"]
+    assert rep["images_captured"] == len(plan.viewpoints)
+    assert sorted(e["name"] for e in rep["exposures"]) == sorted(v.name for v in plan.viewpoints)
+    for e in rep["exposures"]:
+        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
