@@ -37,6 +37,17 @@ def _plan(capture: str, out: Path):
     return plan
 
 
+def exposure_figures(rep: dict, *extra: str) -> dict:
+    """The report's violations, exposure summary and per image its distance from the viewpoint, working distance,
+    speed, blur and the ``extra`` fields."""
+    keys = ("position_error_m", "working_distance_m", "speed_m_s", "blur_px", *extra)
+    return {
+        "violations": rep.get("violations"),
+        "exposures": rep.get("exposure_summary"),
+        "per_image": {e["name"]: {k: e[k] for k in keys} for e in rep.get("exposures", [])},
+    }
+
+
 def _truth(truth_path: Path, log_path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """(t_s, pos_ned_m, vel_ned_m_s) of the true vehicle on the autopilot's clock, in its local NED: the built-in
     SITL's own log (.npz), or SIH's ground truth recorded beside a real PX4 flight (.jsonl, bench/px4_truth.py)."""
@@ -98,14 +109,19 @@ def _clock_check(t_true: np.ndarray, v_true: np.ndarray, log_path: Path) -> dict
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def arguments(doc: str) -> argparse.ArgumentParser:
+    """The options both capture benches take (this one and bench/flythrough_auto.py)."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--autopilot", default="px4", choices=("px4", "ardupilot"))
     ap.add_argument("--speed", type=float, default=5.0)
     ap.add_argument("--only", choices=("hover", "fly_through"))
     ap.add_argument("--real", action="store_true", help="the real autopilot (harness/real_sitl.py) instead")
     ap.add_argument("--keep", type=Path, metavar="DIR", help="keep the plans and flight logs in DIR")
-    args = ap.parse_args()
+    return ap
+
+
+def main() -> None:
+    args = arguments(__doc__ or "").parse_args()
     from px4_truth import start_recorder
 
     from harness.fidelity import fly_builtin
@@ -138,14 +154,7 @@ def main() -> None:
                 "inspection_s": rep.get("inspection_duration_s"),
                 "images": rep.get("images_captured"),
                 "tracking_max_m": (rep.get("tracking") or {}).get("max_error_m"),
-                "violations": rep.get("violations"),
-                "exposures": rep.get("exposure_summary"),
-                "per_image": {
-                    e["name"]: {
-                        k: e[k] for k in ("position_error_m", "working_distance_m", "speed_m_s", "blur_px", "latency_s")
-                    }
-                    for e in rep.get("exposures", [])
-                },
+                **exposure_figures(rep, "latency_s"),
                 "true": _true_blur(plan, rep, truth, log),
             }
     if "hover" in out and "fly_through" in out and out["hover"]["inspection_s"] and out["fly_through"]["inspection_s"]:
