@@ -1,10 +1,9 @@
 """The crane scene configuration: structure, vulnerable points, site, camera and planning limits.
 
 Loaded from YAML and validated with pydantic so that every bad field is reported as one line naming it
-(``ConfigError``, exit code 2 at the CLI). Geometry is given in the *crane frame*: metres, origin at the centre
-of the portal on the rail level, x along the boom (the slewing direction the crane is parked in), y to the
-left of the boom, z up. ``site.heading_deg`` rotates the crane frame into local ENU about ``site`` (see
-``mavshared.frames``).
+(``ConfigError``, exit code 2 at the CLI). Geometry is given in the *crane frame*: metres, origin at the centre of
+the portal on the rail level, x along the boom (the slewing direction the crane is parked in), y to the left of the
+boom, z up. ``site.heading_deg`` rotates the crane frame into local ENU about ``site`` (see ``mavshared.frames``).
 """
 
 from __future__ import annotations
@@ -31,8 +30,7 @@ Length = Annotated[float, Field(gt=0, le=MAX_EXTENT_M)]
 
 
 class _Strict(BaseModel):
-    # defer_build: each model's validator is built with the config's on its first validation, not one by one at
-    # import (0.04-0.06 s of every command's start)
+    # defer_build: validators built with the config's on its first validation, not at import (0.04-0.06 s a start)
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True)
 
 
@@ -388,8 +386,7 @@ def parse_config(data: object, source: str = "config") -> CraneConfig:
 
 
 def _resolve_files(data: object, folder: Path) -> object:
-    """The solids' ``file`` entries as absolute paths (given relative to the config's folder), so that the config a
-    plan embeds still finds them."""
+    """The solids' ``file`` entries as absolute paths (given relative to the config's folder): a plan's config finds them."""
     if isinstance(data, dict) and isinstance(data.get("solids"), list):
         for solid in data["solids"]:
             if isinstance(solid, dict) and isinstance(solid.get("file"), str):
