@@ -380,6 +380,20 @@ def test_offboard_flight_tracks_the_trajectory(short_plan, tmp_path, flavour):
     rep = offboard_report(back, short_plan)
     assert all(v.reached for v in rep.viewpoints)
     assert rep.tracking.max_error_m <= REAL_SHORT_PLAN_MAX_ERROR_M[flavour], rep.tracking  # as the real ArduCopter
+    # the flight's timeline is the vehicle's: every setpoint on the grid of the estimate's stamps (whole periods
+    # after a LOCAL_POSITION_NED), and the inspection starts at the first of them from the moment the feedforward
+    # scheduled, FIT_MARGIN_S after its last window, not whenever the client had its fits ready
+    period = 1.0 / opts.rate_hz
+    pos_t = back.positions_ned()[0]
+    stamps = np.array([r["t"] for r in back.of("sp")])
+    phase = np.mod(stamps - pos_t[len(pos_t) // 2] + period / 2, period) - period / 2
+    assert np.abs(phase).max() < 1e-6, np.abs(phase).max()
+    ff = next(r["feedforward"] for r in back.of("meta") if "feedforward" in r)
+    t_insp = next(r["t_inspection_s"] for r in back.of("event") if r.get("text") == "inspection scheduled")
+    start = t_insp - opts.settle_s
+    assert ff["next_segment_at_s"] - 1e-6 <= start < ff["next_segment_at_s"] + period, (start, ff)
+    first_settle = min(r["t"] for r in back.of("sp") if r.get("seg") == "settle" and r["t"] >= start - 1e-6)
+    assert abs(first_settle - start) < 1e-6
 
 
 def test_the_sitl_waits_for_a_starved_client(short_plan, tmp_path):

@@ -217,22 +217,25 @@ def test_ideal_fidelity_keeps_the_geometric_controller(fidelity):
     assert isinstance(srv.sim.controller, GeometricController) and srv.sim.estimator is None
 
 
-def test_the_estimate_draws_restart_at_arming():
-    """A flight's estimate error does not depend on how long the vehicle sat on the ground before arming (the
-    wall time its client took to connect): the draws restart at each arming from the seed (Ekf2Estimate.on_arm).
-    On the ground the velocity error has died out, so after arming two vehicles that waited 2 s and 60 s fly the
-    same velocity error; the position error's GPS part starts where each was and the two converge."""
+def test_the_estimate_draws_start_at_take_off():
+    """A flight's estimate error does not depend on how long the vehicle sat on the ground, disarmed or armed (the
+    wall time its client took to connect, upload and start): the draws restart at each arming from the seed
+    (Ekf2Estimate.on_arm) and nothing is drawn on the ground, where the velocity error dies out. So two vehicles of
+    one seed that waited 2 s and 60 s before arming, and 0.1 s and 5 s armed on the ground, take off with the same
+    error and fly the same one, to the bit; and it is a real error."""
     ground = [0.0] * 17
     ground[6] = 1.0
     air = list(ground)
     air[2] = -10.0
     runs = []
-    for wait_steps in (500, 15_000):
+    for wait_steps, armed_steps in ((500, 25), (15_000, 1_250)):
         est = Ekf2Estimate(seed=5)
         est.reset(0.0, ground)
         for _ in range(wait_steps):
             est.step(0.0, ground)
         est.on_arm()
+        for _ in range(armed_steps):
+            est.step(0.0, ground)
         vel, pos = [], []
         for _ in range(250 * 30):
             est.step(0.0, air)
@@ -240,8 +243,8 @@ def test_the_estimate_draws_restart_at_arming():
             pos.append(est.offset_ned_m[:])
         runs.append((np.array(vel), np.array(pos)))
     (v1, p1), (v2, p2) = runs
-    assert np.abs(v1 - v2).max() < 0.002 and np.abs(v1).max() > 0.05  # the same drawn error, a real one
-    assert np.abs(p1[-1] - p2[-1]).max() < 0.01
+    assert np.abs(v1).max() > 0.05 and np.abs(p1).max() > 0.05  # a real error
+    assert np.abs(v1 - v2).max() < 1e-12 and np.abs(p1 - p2).max() < 1e-12
 
 
 def test_hover_estimate_wanders_from_the_setpoint_as_on_the_real_one():

@@ -98,6 +98,12 @@ def format_tracking(report) -> str:
             else f", off the mission's lines max {report.line_deviation_max_m:.2f} m, RMS "
             f"{report.line_deviation_rms_m:.2f} m"
         )
+        if report.setpoint_line_deviation_max_m is not None:  # the firmware's own path, and the track from it
+            dev += (
+                f" (the autopilot's own setpoint: max {report.setpoint_line_deviation_max_m:.2f} m, RMS "
+                f"{report.setpoint_line_deviation_rms_m:.2f} m; the track from it: max {report.off_setpoint_max_m:.2f}"
+                f" m, RMS {report.off_setpoint_rms_m:.2f} m)"
+            )
         lines.append(f"inspection {report.inspection_s:.1f} s{dev}")
     lines.append(
         f"{'viewpoint':10}{'reached':>9}{'closest/m':>11}{'d at capture/m':>16}{'d_work/m':>10}{'error':>8}  source"

@@ -44,6 +44,12 @@ class FlightReport:
     inspection_s: float | None = None
     line_deviation_max_m: float | None = None
     line_deviation_rms_m: float | None = None
+    #: AUTO, told apart (mission_report.own_setpoint_deviation): the autopilot's own setpoint (the path its trajectory
+    #: generator plans between the items) from those lines, and the track from that setpoint, max and RMS
+    setpoint_line_deviation_max_m: float | None = None
+    setpoint_line_deviation_rms_m: float | None = None
+    off_setpoint_max_m: float | None = None
+    off_setpoint_rms_m: float | None = None
     #: how speed and proximity were judged: per check the estimate's uncertainty source, k and the allowed value
     #: (mission/flight/report/violations.py ``judge``)
     judging: dict = dataclasses.field(default_factory=dict)
@@ -65,6 +71,10 @@ class FlightReport:
             "inspection_s",
             "line_deviation_max_m",
             "line_deviation_rms_m",
+            "setpoint_line_deviation_max_m",
+            "setpoint_line_deviation_rms_m",
+            "off_setpoint_max_m",
+            "off_setpoint_rms_m",
         ):
             if d[k] is not None:
                 d[k] = round(d[k], 4)
@@ -214,6 +224,15 @@ def report_json(report: FlightReport) -> dict:
     if d["kind"] == "mission":
         out["inspection_s"] = d["inspection_s"]
         out["line_deviation_m"] = {"max": d["line_deviation_max_m"], "rms": d["line_deviation_rms_m"]}
+        if d["setpoint_line_deviation_max_m"] is not None:  # the autopilot's own path, and the track from it
+            out["line_deviation_m"]["autopilot_setpoint"] = {
+                "max": d["setpoint_line_deviation_max_m"],
+                "rms": d["setpoint_line_deviation_rms_m"],
+            }
+            out["line_deviation_m"]["from_autopilot_setpoint"] = {
+                "max": d["off_setpoint_max_m"],
+                "rms": d["off_setpoint_rms_m"],
+            }
     out["viewpoints"] = d["viewpoints"]
     out["exposures"] = [e.as_dict() for e in report.exposures]
     out["exposure_summary"] = d["exposure_summary"]

@@ -66,6 +66,39 @@ def mission_frame_positions(
     return t, enu
 
 
+def own_setpoint_deviation(
+    log: FlightLog,
+    lines_enu_m: np.ndarray,
+    home_enu_m: np.ndarray,
+    home_local_ned_m: np.ndarray,
+    local: tuple[np.ndarray, np.ndarray],
+    mission_frame: tuple[np.ndarray, np.ndarray],
+) -> tuple[float, float, float, float] | None:
+    """Over the inspection: the autopilot's own setpoint's distance from ``lines_enu_m`` (max, RMS), and the track's
+    distance from that setpoint (max, RMS); None without two ``tgt`` records in it (POSITION_TARGET_LOCAL_NED:
+    in AUTO the path PX4's trajectory generator plans between the items, FlightTaskAuto / PositionSmoothing, with
+    its turns and acceptance radii; ArduCopter sends none in AUTO). So a distance from the lines is told apart: the
+    path the firmware chose, or the vehicle's following of it. The setpoint is local NED: it is moved into the
+    mission's frame by the local track's offset from that frame at its moment (``local``: t_s and the local track
+    in site ENU, ``mission_frame``: ``mission_frame_positions``)."""
+    recs = [r for r in log.of("tgt") if r["t"] is not None]
+    (t_loc, p_loc), (t_mis, p_mis) = local, mission_frame
+    if len(recs) < 2 or len(t_loc) < 2 or len(t_mis) < 2:
+        return None
+    t = np.array([r["t"] for r in recs], dtype=float)
+    window = mission_inspection_window(log, t)
+    if window is None or window.sum() < 2:
+        return None
+    t = t[window]
+    sp = ned_local_to_enu(np.array([r["p"] for r in recs], dtype=float)[window], home_enu_m, home_local_ned_m)
+    track = np.stack([np.interp(t, t_mis, p_mis[:, i]) for i in range(3)], 1)
+    sp = sp + track - np.stack([np.interp(t, t_loc, p_loc[:, i]) for i in range(3)], 1)
+    d_lines = point_to_polyline_distance(sp, np.asarray(lines_enu_m, dtype=float))
+    d_track = np.linalg.norm(track - sp, axis=1)
+    rms = lambda d: float(np.sqrt(np.mean(d**2)))  # noqa: E731
+    return float(d_lines.max()), rms(d_lines), float(d_track.max()), rms(d_track)
+
+
 def mission_inspection_window(log: FlightLog, t_s: np.ndarray) -> np.ndarray | None:
     """Mask of a mission flight's samples at ``t_s`` from the end of its take-off item (the item after it current;
     PX4's DO_CHANGE_SPEED comes before the take-off, ArduPilot's after it) to the start of its last item (RTL or
@@ -190,6 +223,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
     closest = closest_approach(plan, t_pos, pos_enu, airborne)
     found, judging = judged(log, plan, t_pos, pos_enu, None, vps, airborne, closest)
     inspection_s = dev_max = dev_rms = None
+    own: tuple[float, float, float, float] | None = None
     window = mission_inspection_window(log, t_mis)
     if window is not None and window.sum() >= 2:
         inspection_s = float(t_mis[window][-1] - t_mis[window][0])
@@ -197,9 +231,16 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         if lines is not None and len(lines) >= 2:
             d = point_to_polyline_distance(pos_mis[window], np.asarray(lines, dtype=float))
             dev_max, dev_rms = float(d.max()), float(np.sqrt(np.mean(d**2)))
+            local_ned = np.array(home["local_ned_m"])
+            own = own_setpoint_deviation(log, lines, home_enu, local_ned, (t_pos, pos_enu), (t_mis, pos_mis))
     t_yaw, yaw_ned = log.yaw_ned()
     vel_enu, yaw_enu = ned_to_enu(vel_ned), np.asarray(yaw_ned_to_enu(yaw_ned)) if len(t_yaw) else np.zeros(0)
     shots = exposures(plan, by_vp, {}, t_pos, vel_enu, t_yaw, yaw_enu)  # the capture items: no request times
+    if own is not None and own[0] > plan.config.planning.corridor_half_width_m:
+        found.append(
+            f"the autopilot's own path left the corridor: its setpoint up to {own[0]:.2f} m from the mission's lines "
+            f"(corridor half-width {plan.config.planning.corridor_half_width_m:g} m)"
+        )
     return FlightReport(
         "mission",
         None,
@@ -215,7 +256,11 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
         inspection_s,
         dev_max,
         dev_rms,
-        judging,
-        shots,
-        summary(shots, plan),
+        setpoint_line_deviation_max_m=None if own is None else own[0],
+        setpoint_line_deviation_rms_m=None if own is None else own[1],
+        off_setpoint_max_m=None if own is None else own[2],
+        off_setpoint_rms_m=None if own is None else own[3],
+        judging=judging,
+        exposures=shots,
+        exposure_summary=summary(shots, plan),
     )

@@ -192,7 +192,7 @@ def _fly_offboard(
         )
         if capture:
             s.note_first_image()
-        t0 = s.switch_stream(chain)
+        t0 = s.switch_stream(chain, ff["next_segment_at_s"])  # at a moment of the vehicle's clock
         t_insp = t0 + chain.start_of("inspection")
         log.record("event", s.now(), text="inspection scheduled", t_inspection_s=t_insp)
         # each IMAGE_START_CAPTURE goes out the camera's latency before its exposure time (the middle of the hover,

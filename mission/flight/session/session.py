@@ -18,7 +18,7 @@ from mission.flight.session.flight_options import SEND_AHEAD_S, FlightOptions
 from mission.flight.session.hold import Holding
 from mission.flight.session.link import FLAVOUR_ARDUPILOT, Link, mavlink
 from mission.flight.session.telemetry import LinkLost, TelemetryReceiver, VehicleState
-from mission.flight.session.vehicle_commands import VehicleCommands
+from mission.flight.session.vehicle_commands import MISSION_STREAMS_HZ, VehicleCommands
 from mission.flight.stream.position_feedback import DEFAULT_LIMIT_M_S, DEFAULT_OFFSET_LIMIT_M, default_gains
 from mission.flight.stream.setpoint_stream import SetpointStreaming, StreamStalled
 
@@ -180,6 +180,8 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
         send_ahead_s=s.send_ahead_s,
     )
     s.request_streams()
+    if what == "mission":
+        s.request_streams(MISSION_STREAMS_HZ)
     for msg_id in opts.quiet_streams:
         s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)
     s.wait(lambda: s.clock.started and s.state.mode is not None, 10.0, "telemetry with timestamps and a HEARTBEAT")

@@ -5,6 +5,7 @@ A mixin of VehicleSession (mission/flight/session/session.py)."""
 from __future__ import annotations
 
 import collections
+import math
 import select
 import time
 from collections.abc import Callable
@@ -59,6 +60,8 @@ class VehicleState:
     yaw_ned_rad: float | None = None
     yaw_t_s: float | None = None  # vehicle time of yaw_ned_rad (ATTITUDE time_boot_ms)
     yaw_rate_rad_s: float = 0.0  # ATTITUDE yawspeed (body z; the heading's rate at small tilt)
+    #: the last ATTITUDE headings (t_s, yaw, yawspeed), for the heading feedback (setpoint_stream)
+    recent_att: collections.deque = field(default_factory=lambda: collections.deque(maxlen=RECENT_POSITIONS))
     lla: tuple[float, float, float] | None = None
     home: dict | None = None  # lat_deg, lon_deg, alt_m, local_ned_m
     landed_state: int | None = None
@@ -148,9 +151,16 @@ class TelemetryReceiver(SessionBase):
                 self.capture["pos"].append((t_msg_s, msg.vx, msg.vy, msg.vz))
         elif typ == "ATTITUDE":
             st.yaw_ned_rad, st.yaw_t_s, st.yaw_rate_rad_s = float(msg.yaw), t_msg_s, float(msg.yawspeed)
+            st.recent_att.append((t_msg_s, st.yaw_ned_rad, st.yaw_rate_rad_s))
             log.record("att", t_msg_s, rpy=[msg.roll, msg.pitch, msg.yaw])
             if self.capture is not None:
                 self.capture["att"].append((t_msg_s, msg.roll, msg.pitch, msg.yaw))
+        elif typ == "POSITION_TARGET_LOCAL_NED" and t_msg_s is not None:
+            # the autopilot's own setpoint: in AUTO the path its trajectory generator plans (PX4's
+            # vehicle_local_position_setpoint), which the AUTO report tells from how the vehicle followed it
+            p = (msg.x, msg.y, msg.z)
+            if all(math.isfinite(v) for v in p):
+                log.record("tgt", t_msg_s, p=p)
         elif typ == "GLOBAL_POSITION_INT":
             if msg.lat or msg.lon:
                 st.lla = (msg.lat / 1e7, msg.lon / 1e7, msg.alt / 1000.0)

@@ -24,6 +24,9 @@ _REQUIRED_STREAMS = (32, 30)  # LOCAL_POSITION_NED, ATTITUDE: no flight without 
 #: PX4 ODOMETRY (331, its covariances; 30 Hz by default on the onboard link, fewer are enough), ESTIMATOR_STATUS
 #: (230) and GPS_RAW_INT (24); ArduPilot GPS_RAW_INT and EKF_STATUS_REPORT (193; it sends no ODOMETRY unasked)
 UNCERTAINTY_STREAMS_HZ = {"px4": {331: 5.0, 230: 1.0, 24: 2.0}, "ardupilot": {24: 2.0, 193: 2.0}}
+#: a mission in AUTO also: the autopilot's own setpoint, POSITION_TARGET_LOCAL_NED (85): the path it plans between
+#: the items, which the AUTO report measures apart from the vehicle's tracking of it (telemetry.py ``tgt``)
+MISSION_STREAMS_HZ = {85: 10.0}
 
 
 class ModeRefused(MissionError):

@@ -49,6 +49,10 @@ HEADING_LAG_S = {FLAVOUR_PX4: 0.03, FLAVOUR_ARDUPILOT: 0.07}
 HEADING_ACCEL_LAG_S2 = {FLAVOUR_PX4: 0.17}
 #: the acceleration is never sent earlier than this (a lag fit beyond it is not the attitude loop)
 FEEDFORWARD_MAX_LEAD_S = 0.3
+#: vehicle seconds from the end of a fit's window to the next segment, which starts then (SetpointStreaming
+#: .switch_stream ``at_s``): the fit and the next source are computed meanwhile (tens of ms of the client's time; at
+#: a SITL's speed-up 6, 1 s of the vehicle's is 170 ms), so the flight's timeline is the vehicle's, not its client's
+FIT_MARGIN_S = 1.0
 
 
 def identify_feedforward(
@@ -67,14 +71,28 @@ def identify_feedforward(
     acceleration, feedforward.fit_linear_drag) and how its velocity follows ours (fit_velocity_lag): the drag is
     fed forward if the velocity falls short in proportion to speed (``DRAG_DEFICIT``). The way back is flown with that
     feedforward: the remaining lag is fitted on it and becomes the acceleration lead (if above ``MIN_LEAD_S``). Returns the
-    feedforward's parameters and the fits. Without a clear direction or too few samples: no feedforward, said so."""
+    feedforward's parameters and the fits, and when the inspection is to start (``next_segment_at_s``, vehicle time:
+    ``FIT_MARGIN_S`` after the last window). Without a clear direction or too few samples: no feedforward, said so."""
     vlim = plan.config.vehicle
     want = "OFFBOARD" if s.flavour == FLAVOUR_PX4 else "GUIDED"
-    none = {"c_per_s": 0.0, "lead_s": 0.0, "heading_lead_s": 0.0, "heading_accel_lead_s2": 0.0, "identified": False}
+    ends = [0.0]  # the end of the last window (vehicle time)
 
-    def run(chain: ChainSource, until: str, extra_s: float) -> tuple[float, dict]:
-        t0 = s.switch_stream(chain) if s.streaming else s.start_stream(chain)
-        t_end = t0 + chain.start_of(until) + extra_s
+    def none() -> dict:
+        return {
+            "c_per_s": 0.0,
+            "lead_s": 0.0,
+            "heading_lead_s": 0.0,
+            "heading_accel_lead_s2": 0.0,
+            "identified": False,
+            "next_segment_at_s": ends[0] + FIT_MARGIN_S,
+        }
+
+    def run(chain: ChainSource, until: str, extra_s: float, at_s: float | None = None) -> tuple[float, dict]:
+        """Stream ``chain`` (from ``at_s`` if given) until ``extra_s`` after its segment ``until`` starts; (t0, the
+        telemetry stamped within [t0, that end]): the fits take a fixed window of the vehicle's time, not the
+        samples that arrived by then."""
+        t0 = s.switch_stream(chain, at_s) if s.streaming else s.start_stream(chain)
+        t_end = ends[0] = t0 + chain.start_of(until) + extra_s
         s.capture = {"pos": [], "att": []}
 
         def done() -> bool:
@@ -83,20 +101,21 @@ def identify_feedforward(
                     f"the autopilot left {want} for {s.state.mode} before the inspection"
                     + (f": {s.state.last_text}" if s.state.last_text else "")
                 )
-            return (s.now() or 0.0) >= t_end
+            # the window is whole once both streams have passed its end (telemetry comes in its own order)
+            return min(s.state.pos_t_s or 0.0, s.state.yaw_t_s or 0.0) >= t_end
 
         try:
             s.wait(done, t_end - (s.now() or 0.0) + 30.0, "the feedforward's identification manoeuvre")
         finally:
             cap, s.capture = s.capture, None
-        return t0, cap
+        return t0, {k: [r for r in rows if t0 <= r[0] <= t_end] for k, rows in cap.items()}
 
     settle = HoldSource("settle", start.pos_ned_m, start.yaw_ned_rad, opts.settle_s)
     d_enu = identification_direction_enu(plan)
     if d_enu is None:
         status("feedforward: no clear direction for the identification at the start: no drag feedforward, no lead")
         run(ChainSource([first, settle, HoldSource("hold", start.pos_ned_m, start.yaw_ned_rad)]), "hold", 0.0)
-        return none
+        return none()
     p_out = start.pos_ned_m + enu_to_ned(d_enu * IDENT_LENGTH_M)
     kw = dict(v_max_m_s=vlim.max_speed_m_s, a_max_m_s2=vlim.max_acceleration_m_s2, rate_hz=opts.rate_hz)
     yaw0, yaw1 = start.yaw_ned_rad, float(wrap_pi(start.yaw_ned_rad + IDENT_YAW_TURN_RAD))  # does the heading lag?
@@ -116,14 +135,14 @@ def identify_feedforward(
     back = TableSource(
         "identify-back", back0.t_s, back0.pos, back0.vel, back0.acc + c_ff * back0.vel, back0.yaw, back0.yaw_rate
     )
-    t1, cap = run(ChainSource([back, HoldSource("hold", start.pos_ned_m, yaw0)]), "hold", 0.5)
+    t1, cap = run(ChainSource([back, HoldSource("hold", start.pos_ned_m, yaw0)]), "hold", 0.5, ends[0] + FIT_MARGIN_S)
     pos = np.array(cap["pos"], dtype=float).reshape(-1, 4)
     att = np.array(cap["att"], dtype=float).reshape(-1, 4)
     lag = fit_velocity_lag(pos[:, 0], pos[:, 1:4], t1 + back0.t_s, back0.vel, back0.acc)
     yaw_lags.append(fit_yaw_lag(att[:, 0], att[:, 3], t1 + back0.t_s, back0.yaw, back0.yaw_rate))
     if drag is None or lag is None or lag_out is None:
         status("feedforward: the identification gave too few samples: no drag feedforward, no lead")
-        return none
+        return none()
     lead = float(np.clip(lag.lag_s, 0.0, FEEDFORWARD_MAX_LEAD_S)) if lag.lag_s > MIN_LEAD_S else 0.0
     heading_lags = [x for x in yaw_lags if x is not None]
     heading_lags_at_all = bool(heading_lags) and min(heading_lags) > MIN_LEAD_S
@@ -148,4 +167,5 @@ def identify_feedforward(
         "direction_enu": [round(float(x), 3) for x in d_enu],
         "length_m": IDENT_LENGTH_M,
         "duration_s": round(out.duration_s + back.duration_s, 3),
+        "next_segment_at_s": ends[0] + FIT_MARGIN_S,
     }

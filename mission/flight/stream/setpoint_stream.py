@@ -38,6 +38,31 @@ def _on_ms_grid(t_s: float) -> float:
     return round(t_s * 1000.0) / 1000.0
 
 
+def _on_estimate_grid(t_s: float, period_s: float, estimate_t_s: float | None) -> float:
+    """The first moment at or after ``t_s`` that is a whole number of ``period_s`` after the newest estimate's
+    stamp ``estimate_t_s`` (LOCAL_POSITION_NED; without one, after the clock's zero), to the millisecond. The
+    autopilot sends its estimate on its own clock at a phase of its own (PX4's MavlinkStream counts the interval from
+    its first send), so a stream started on that grid has its setpoints at the same moments of every estimate period,
+    whenever its client happened to start it: the feedback reads an estimate of the same age, the feedforward's fits
+    sample the manoeuvre at the same moments, flight after flight."""
+    period_ms = max(1, round(period_s * 1000.0))
+    ref_ms = 0 if estimate_t_s is None else round(estimate_t_s * 1000.0)
+    ahead_ms = max(0, math.ceil(t_s * 1000.0 - 1e-6) - ref_ms)
+    return (ref_ms + -(-ahead_ms // period_ms) * period_ms) / 1000.0
+
+
+def _newest_until(recent, t_max_s: float):
+    """The newest of ``recent`` (a deque of (t_s, ...) in arrival order) stamped at or before ``t_max_s``, else the
+    oldest (None if empty). The setpoint's feedback reads the estimate the vehicle had when the setpoint was due to
+    go out, not whichever came last: a SITL running faster than real time can have sent a newer one by then, a real
+    autopilot cannot (its clock runs at ours)."""
+    rows = tuple(recent)  # one step under the GIL (telemetry appends meanwhile)
+    for row in reversed(rows):
+        if row[0] is not None and row[0] <= t_max_s + 1e-9:
+            return row
+    return rows[0] if rows else None
+
+
 class StreamStalled(MissionError):
     """The setpoint source had nothing for the due time: the stream was stopped."""
 
@@ -51,6 +76,7 @@ class ActiveStream:
     period_s: float
     k: int = 0  # index of the next setpoint due at t0 + k * period
     started_wall_s: float = 0.0
+    pending: tuple[Any, float] | None = None  # (source, t0): the switch scheduled for a moment of the vehicle's clock
 
 
 class SetpointStreaming(SessionBase):
@@ -62,20 +88,31 @@ class SetpointStreaming(SessionBase):
         now = self.clock.now()
         if now is None:
             raise MissionError("no telemetry timestamps from the autopilot yet: cannot start the setpoint stream")
-        t0 = _on_ms_grid(now if t0_s is None else float(t0_s))
-        self._stream = ActiveStream(source, t0, 1.0 / self.rate_hz, 0, time.perf_counter())
+        period = 1.0 / self.rate_hz
+        t0 = _on_estimate_grid(now, period, self.state.pos_t_s) if t0_s is None else _on_ms_grid(float(t0_s))
+        self._stream = ActiveStream(source, t0, period, 0, time.perf_counter())
         self.log.record("event", now, text="stream start", source=source.name, t0=t0)
         self._send_due()
         return t0
 
-    def switch_stream(self, source: Any) -> float:
-        """Replace the stream's source at its next due time, without a gap in the setpoint grid; returns the new t0."""
+    def switch_stream(self, source: Any, at_s: float | None = None) -> float:
+        """Replace the stream's source without a gap in the setpoint grid: at its next due time, or (``at_s``, vehicle
+        time) at the first grid moment from ``at_s`` on, the current source streaming until then, so that the new
+        one starts at a moment of the vehicle's clock, not when its client got round to it (a switch asked for too
+        late to make it is made at the next due time, logged as late). Returns the new t0."""
         s = self._stream
         if s is None:
             return self.start_stream(source)
-        t0 = _on_ms_grid(s.t0_s + s.k * s.period_s)
+        nxt = s.t0_s + s.k * s.period_s
+        if at_s is not None and at_s > nxt + 1e-9:
+            t0 = _on_ms_grid(s.t0_s + math.ceil((at_s - s.t0_s) / s.period_s - 1e-9) * s.period_s)
+            s.pending = (source, t0)
+            self.log.record("event", self.clock.now(), text="stream switch scheduled", source=source.name, t0=t0)
+            return t0
+        t0 = _on_ms_grid(nxt)
         self._stream = ActiveStream(source, t0, s.period_s, 0, s.started_wall_s)
-        self.log.record("event", self.clock.now(), text="stream switch", source=source.name, t0=t0)
+        extra = {} if at_s is None else {"late_s": round(t0 - at_s, 4)}
+        self.log.record("event", self.clock.now(), text="stream switch", source=source.name, t0=t0, **extra)
         return t0
 
     def stop_stream(self, why: str = "stop") -> None:
@@ -108,6 +145,10 @@ class SetpointStreaming(SessionBase):
             self.late_skipped += behind
             s.k += behind
             due = s.t0_s + s.k * s.period_s
+        if s.pending is not None and due >= s.pending[1] - 1e-9:  # the scheduled switch is due: on the same grid
+            source, t0 = s.pending
+            s = self._stream = ActiveStream(source, t0, s.period_s, round((due - t0) / s.period_s), s.started_wall_s)
+            self.log.record("event", now, text="stream switch", source=source.name, t0=t0)
         # the setpoint is for the moment its time_boot_ms says, to the millisecond: the SITL (and a reviewer of the
         # log) place it there, and at a 0.4 rad/s camera turn 1 ms is 4e-4 rad of yaw
         stamp_s = _on_ms_grid(due)
@@ -122,16 +163,20 @@ class SetpointStreaming(SessionBase):
             self.log.record("event", now, text="stream stalled", tau=tau, seg=seg)
             return
         st = self.state
-        pos_age = stamp_s - st.pos_t_s if st.pos_t_s is not None else math.inf
+        # the estimate the feedback reads: the newest stamped by the moment this setpoint was due to go out
+        sent_at_s = stamp_s - ahead
+        est = _newest_until(st.recent_pos, sent_at_s)
+        est_pos, est_vel = (None, None) if est is None else (est[1], est[2])
+        pos_age = stamp_s - est[0] if est is not None else math.inf
         fbp = None
         if self.position_offset_gain > 0.0:  # the position form (ArduPilot): the target moved by G e
             fbp = feedback_offset_ned(
                 sp.pos_ned_m,
-                st.pos_ned_m,
+                est_pos,
                 pos_age,
                 self.position_offset_gain,
                 self.position_offset_limit_m,
-                st.vel_ned_m_s,
+                est_vel,
             )
         sent_pos = sp.pos_ned_m if fbp is None else sp.pos_ned_m + fbp
         if self.fence_guard is not None and not self.fence_guard.allows(sent_pos):
@@ -147,14 +192,14 @@ class SetpointStreaming(SessionBase):
         if self.position_feedback_gain_per_s > 0.0:  # the velocity form (PX4): K e added to the velocity
             fb = feedback_velocity_ned(
                 sp.pos_ned_m,
-                st.pos_ned_m,
+                est_pos,
                 pos_age,
                 self.position_feedback_gain_per_s,
                 self.position_feedback_limit_m_s,
-                st.vel_ned_m_s,
+                est_vel,
             )
             if self.position_feedback_speed_limit_m_s is not None:  # the position's speed: sent - the estimate's bias
-                bias = velocity_estimate_bias_ned(*_columns(st.recent_pos))
+                bias = velocity_estimate_bias_ned(*_columns(st.recent_pos, sent_at_s))
                 fb = within_speed(sp.vel_ned_m_s - bias, fb, self.position_feedback_speed_limit_m_s)
         sent = sp if fb is None else dataclasses.replace(sp, vel_ned_m_s=sp.vel_ned_m_s + fb)
         # the feedback velocity added to v (v is the planned one)
@@ -166,12 +211,13 @@ class SetpointStreaming(SessionBase):
             extra["fbp"] = fbp  # the feedback offset added to p (p is the planned one)
         if self.yaw_feedback_gain_per_s > 0.0:
             yaw_ref = sp.yaw_ned_rad if sp.yaw_ref_ned_rad is None else sp.yaw_ref_ned_rad
+            att = _newest_until(st.recent_att, sent_at_s)
             fbw = feedback_yaw_rate_ned(
                 yaw_ref,
-                st.yaw_ned_rad,
-                stamp_s - st.yaw_t_s if st.yaw_t_s is not None else math.inf,
+                None if att is None else att[1],
+                math.inf if att is None else stamp_s - att[0],
                 self.yaw_feedback_gain_per_s,
-                st.yaw_rate_rad_s,
+                0.0 if att is None else att[2],
             )
             sent = dataclasses.replace(sent, yaw_rate_ned_rad_s=sent.yaw_rate_ned_rad_s + fbw)
             extra["fbw"] = fbw  # the feedback yaw rate added to the one sent
@@ -239,9 +285,10 @@ class SetpointStreaming(SessionBase):
         return max(0.0, (due - now) / max(self.clock.rate, 1e-3))
 
 
-def _columns(recent) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(t_s (N,), pos_ned_m (N, 3), vel_ned_m_s (N, 3)) of VehicleState.recent_pos."""
+def _columns(recent, t_max_s: float = math.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t_s (N,), pos_ned_m (N, 3), vel_ned_m_s (N, 3)) of VehicleState.recent_pos stamped at or before ``t_max_s``."""
     recent = tuple(recent)  # a snapshot in one step: iterating the deque itself fails if telemetry appends meanwhile
+    recent = tuple(r for r in recent if r[0] is not None and r[0] <= t_max_s + 1e-9)
     if not recent:
         return np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3))
     return (

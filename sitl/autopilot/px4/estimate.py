@@ -15,6 +15,10 @@ ESTIMATE_RATE_HZ = 250.0
 #: on that flight: position RMS 0.154, 0.231, 0.377 m; velocity along the fast legs 0.253 m/s RMS
 REPORTED_POS_STD_M = (0.205, 0.205, 0.287)
 REPORTED_VEL_STD_M_S = (0.094, 0.094, 0.070)
+#: the vehicle counts as on the ground for the estimate's draws while its truth is within this height of the
+#: ground (m): the draws start once it has left the ground, at a moment its setpoints decide, not at the first
+#: micrometre a contact's bounce lifts it (which setpoint timing of a millisecond moves by a second)
+GROUND_BAND_M = 0.1
 
 
 class Ekf2Estimate:
@@ -31,8 +35,12 @@ class Ekf2Estimate:
     The controller follows the estimate, so the true vehicle drifts with -b while the estimate shows only the part
     of the drift the GPS has corrected: as on the real one, the truth wanders from the setpoint more than the
     estimate does and the estimate's error against the truth anticorrelates with its error against the setpoint.
-    At rest on the ground (the truth at z = 0) the velocity error decays (0.5 s) and is not driven: EKF2's
-    velocity on the ground is within centimetres per second of zero (zero-velocity and GPS fusion at rest).
+    At rest on the ground (the truth within ``GROUND_BAND_M`` of it) the velocity error decays (0.5 s) and is not
+    driven: EKF2's velocity on the ground is within centimetres per second of zero (zero-velocity and GPS fusion at
+    rest). There the GPS noise holds its value and nothing is drawn: how long the vehicle sat on the ground (its
+    client's wall time: connecting, uploading, arming) changes neither the error it takes off with nor the draws it
+    flies with, so a seed's flight is a function of the vehicle's time since take-off. (The real EKF2's estimate
+    wanders by its GPS noise on the ground too, 0.05 m horizontally; no figure of a flight is taken there.)
     Fitted to real PX4 SIH flights (docs/sitl.md, "PX4 flavour: what it reproduces")."""
 
     def __init__(
@@ -107,23 +115,31 @@ class Ekf2Estimate:
         self._apply(s_true)
 
     def on_arm(self) -> None:
-        """The random stream restarts at each arming from the seed and the arming count: a flight's draws do not
-        depend on how long the vehicle sat on the ground before it (the wall time its client took to connect), so
-        the same seed and the same setpoints fly the same flight. The error's state carries on (no jump)."""
+        """The random stream restarts at each arming from the seed and the arming count, and nothing is drawn on the
+        ground: a flight's draws start at its take-off, whatever the wall time its client took to connect, upload
+        and arm, so the same seed and the same setpoints fly the same flight. The error's state carries on (no
+        jump)."""
         self._arms += 1
         self._rng = np.random.default_rng([self.seed + 7_919, self._arms])
         self._z, self._k = [], 0
 
     def step(self, t_s: float, s_true: list[float]) -> None:
-        z = self._normals()
         g, n, b, d, o = self._gm, self._noise, self.vel_error_ned_m_s, self._drift, self.offset_ned_m
-        a, bb, c, va, vb, gk = self._a, self._b, self._c, self._va, self._vb, self._gps_k
         dt = self.dt_s
-        grounded = s_true[2] >= 0.0
+        if s_true[2] > -GROUND_BAND_M:  # on the ground: no draw (the class docstring); the velocity error decays
+            gk, decay = self._gps_k, self._ground_decay
+            for i in range(3):
+                b[i] *= decay
+                d[i] += b[i] * dt - gk[i] * d[i]
+                o[i] = d[i] + n[i]
+            self._apply(s_true)
+            return
+        z = self._normals()
+        a, bb, c, va, vb, gk = self._a, self._b, self._c, self._va, self._vb, self._gps_k
         for i in range(3):
             g[i] = a[i] * g[i] + bb[i] * z[i]
             n[i] += c[i] * (g[i] - n[i])
-            b[i] = b[i] * self._ground_decay if grounded else va[i] * b[i] + vb[i] * z[3 + i]
+            b[i] = va[i] * b[i] + vb[i] * z[3 + i]
             d[i] += b[i] * dt - gk[i] * d[i]
             o[i] = d[i] + n[i]
         self._apply(s_true)
