@@ -453,9 +453,15 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
         code, out, err = _run(["fly", str(other_dir), "--connect", url, "--mode", "auto"], capsys)
         assert code == 1 and "not this plan's" in err and err.count("\n") == 1, err
         assert not srv.autopilot.armed
-        # PX4 gets its mission in AMSL, anchored at its home altitude (build_mission): flown and reported so
+        # PX4 gets its mission in AMSL, anchored at its home altitude (build_mission): flown and reported so. The
+        # home the flight records is the one PX4 sets at arming, from its estimate, which sits off the vehicle by its
+        # GPS noise (the PX4 flavour: as EKF2 reports it, 0.287 m vertical sigma): within 3 sigma of the anchor
+        from sitl.autopilot.px4.estimate import REPORTED_POS_STD_M
+
         meta = FlightLog.load(tmp_path / "auto.jsonl").meta
-        assert meta["altitude_anchor_amsl_m"] == pytest.approx(meta["mission_home"]["alt_m"], abs=0.01)
+        assert meta["altitude_anchor_amsl_m"] == pytest.approx(
+            meta["mission_home"]["alt_m"], abs=3 * REPORTED_POS_STD_M[2]
+        )
         # one anchored 5 m off the vehicle's home altitude: refused before arming, with one line
         from mission.commands.upload import read_home_for_upload
         from mission.flight.stream.setpoints import home_enu_of

@@ -127,7 +127,7 @@ def format_tracking(report) -> str:
     )
     for v in report.viewpoints:
         wd = "-" if v.working_distance_m is None else m.format(v.working_distance_m)
-        err = "-" if v.working_distance_m is None else f"{100 * (v.working_distance_m / v.d_work_m - 1):+.0f}%"
+        err = "-" if v.working_distance_m is None else f"{round(100 * (v.working_distance_m / v.d_work_m - 1)):+d}%"
         lines.append(
             f"{v.name:10}{'yes' if v.reached else 'NO':>9}{m.format(v.min_distance_m):>11}{wd:>16}"
             f"{v.d_work_m:>10.3f}{err:>8}  {v.capture_source}"
