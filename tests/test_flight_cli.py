@@ -441,6 +441,12 @@ def test_mission_fly_mode_auto_flies_the_uploaded_mission_and_reports_as_offboar
         ), err
         assert rep["mode"] == "auto" and rep["kind"] == "mission"
         assert rep["images_captured"] == 2 and rep["inspection_duration_s"] > 0
+        # the autopilot's own setpoint (POSITION_TARGET_LOCAL_NED) told apart from the vehicle's following of it: the
+        # built-in's trajectory generator plans on the checked lines (within the corridor's half-width), and the
+        # vehicle follows it as PX4's estimate wanders (not exactly)
+        dev = rep["line_deviation_m"]
+        assert dev["autopilot_setpoint"]["max"] <= plan.config.planning.corridor_half_width_m, dev
+        assert 0.0 < dev["from_autopilot_setpoint"]["rms"] <= dev["from_autopilot_setpoint"]["max"], dev
         for v in rep["viewpoints"]:
             assert v["reached"] and v["capture_source"] == "image", v
             assert abs(v["working_distance_m"] - v["d_work_m"]) <= 0.1 * v["d_work_m"], v

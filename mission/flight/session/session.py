@@ -180,9 +180,9 @@ def start_session(link: Link, log: FlightLog, opts: FlightOptions, status, what:
         send_ahead_s=s.send_ahead_s,
     )
     s.request_streams()
-    if what == "mission":
-        s.request_streams(MISSION_STREAMS_HZ)
     for msg_id in opts.quiet_streams:
         s.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), -1.0)
+    if what == "mission":  # after the quiet ones: a mission flight's own streams are not switched off
+        s.request_streams(MISSION_STREAMS_HZ)
     s.wait(lambda: s.clock.started and s.state.mode is not None, 10.0, "telemetry with timestamps and a HEARTBEAT")
     return s
