@@ -222,7 +222,7 @@ def test_the_estimate_draws_start_at_take_off():
     wall time its client took to connect, upload and start): the draws restart at each arming from the seed
     (Ekf2Estimate.on_arm) and nothing is drawn on the ground, where the velocity error dies out. So two vehicles of
     one seed that waited 2 s and 60 s before arming, and 0.1 s and 5 s armed on the ground, take off with the same
-    error and fly the same one, to the bit; and it is a real error."""
+    error and fly the same one, to the bit; and it is a real error. The flight before does not matter either."""
     ground = [0.0] * 17
     ground[6] = 1.0
     air = list(ground)
@@ -245,6 +245,27 @@ def test_the_estimate_draws_start_at_take_off():
     (v1, p1), (v2, p2) = runs
     assert np.abs(v1).max() > 0.05 and np.abs(p1).max() > 0.05  # a real error
     assert np.abs(v1 - v2).max() < 1e-12 and np.abs(p1 - p2).max() < 1e-12
+    # nor on how the flight before ended: on the ground the GPS noise relaxes to its boot value, so after 10 s and
+    # 25 s first flights and 40 s on the ground, the second flights' errors agree within 0.1 mm (the first ones'
+    # ends were decimetres apart)
+    second = []
+    for first_steps in (250 * 10, 250 * 25):
+        est = Ekf2Estimate(seed=5)
+        est.reset(0.0, ground)
+        est.on_arm()
+        for _ in range(first_steps):
+            est.step(0.0, air)
+        ended = est.offset_ned_m[:]
+        for _ in range(250 * 40):
+            est.step(0.0, ground)
+        est.on_arm()
+        pos = []
+        for _ in range(250 * 20):
+            est.step(0.0, air)
+            pos.append(est.offset_ned_m[:])
+        second.append((np.array(ended), np.array(pos)))
+    (e1, q1), (e2, q2) = second
+    assert np.abs(e1 - e2).max() > 0.05 and np.abs(q1 - q2).max() < 1e-4, (e1, e2, np.abs(q1 - q2).max())
 
 
 def test_hover_estimate_wanders_from_the_setpoint_as_on_the_real_one():

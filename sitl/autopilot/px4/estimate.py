@@ -37,10 +37,11 @@ class Ekf2Estimate:
     estimate does and the estimate's error against the truth anticorrelates with its error against the setpoint.
     At rest on the ground (the truth within ``GROUND_BAND_M`` of it) the velocity error decays (0.5 s) and is not
     driven: EKF2's velocity on the ground is within centimetres per second of zero (zero-velocity and GPS fusion at
-    rest). There the GPS noise holds its value and nothing is drawn: how long the vehicle sat on the ground (its
-    client's wall time: connecting, uploading, arming) changes neither the error it takes off with nor the draws it
-    flies with, so a seed's flight is a function of the vehicle's time since take-off. (The real EKF2's estimate
-    wanders by its GPS noise on the ground too, 0.05 m horizontally; no figure of a flight is taken there.)
+    rest). There nothing is drawn and the GPS noise relaxes, undriven, to the value it booted with (its own time
+    constants: after a landing, within 1 mm in 30 s): how long the vehicle sat on the ground (its client's wall time:
+    connecting, uploading, arming) and how the flight before ended change neither the error it takes off with nor
+    the draws it flies with, so a seed's flight is a function of the vehicle's time since take-off. (The real EKF2's
+    estimate wanders by its GPS noise on the ground too, 0.05 m horizontally; no figure of a flight is taken there.)
     Fitted to real PX4 SIH flights (docs/sitl.md, "PX4 flavour: what it reproduces")."""
 
     def __init__(
@@ -109,6 +110,7 @@ class Ekf2Estimate:
         z = self._normals()
         self._gm = [sd * z[i] for i, sd in enumerate(self._gm_std)]
         self._noise = [sd * z[i] for i, sd in enumerate(self.pos_std_m)]
+        self._gm_boot, self._noise_boot = list(self._gm), list(self._noise)  # what the ground relaxes to
         self.vel_error_ned_m_s = [0.0, 0.0, 0.0]
         self._drift = [0.0, 0.0, 0.0]
         self.offset_ned_m = list(self._noise)
@@ -126,9 +128,12 @@ class Ekf2Estimate:
     def step(self, t_s: float, s_true: list[float]) -> None:
         g, n, b, d, o = self._gm, self._noise, self.vel_error_ned_m_s, self._drift, self.offset_ned_m
         dt = self.dt_s
-        if s_true[2] > -GROUND_BAND_M:  # on the ground: no draw (the class docstring); the velocity error decays
-            gk, decay = self._gps_k, self._ground_decay
+        if s_true[2] > -GROUND_BAND_M:  # on the ground: no draw (the class docstring), every stage relaxes undriven
+            a, c, gk, decay = self._a, self._c, self._gps_k, self._ground_decay
+            g0, n0 = self._gm_boot, self._noise_boot
             for i in range(3):
+                g[i] = g0[i] + a[i] * (g[i] - g0[i])
+                n[i] += c[i] * (n0[i] - n[i])
                 b[i] *= decay
                 d[i] += b[i] * dt - gk[i] * d[i]
                 o[i] = d[i] + n[i]
