@@ -67,8 +67,15 @@ def _single_interval_stop(s: VehicleSession, log: FlightLog, first_idx: int, sen
     # the receipt times in the log also hold how late this process read each one (28 ms seen under a full suite)
     assert len(s.shot_at_s) == len(cams)
     np.testing.assert_allclose(np.diff(s.shot_at_s[1:4]), 0.5, atol=0.021)
-    for c in cams:  # on the ground at home
-        assert c["lla"][0] == pytest.approx(HOME[0], abs=1e-6) and c["lla"][1] == pytest.approx(HOME[1], abs=1e-6)
+    # on the ground at home, as the vehicle's estimate puts it: within 3 sigma of its GPS noise (the PX4 flavour:
+    # 0.05 m per horizontal axis, sitl/autopilot/px4/estimate.py)
+    from mavshared.frames import geodetic_to_enu
+    from sitl.autopilot.px4.estimate import Ekf2Estimate
+
+    allowed_m = 3.0 * float(np.hypot(*Ekf2Estimate().pos_std_m[:2]))
+    for c in cams:
+        enu = geodetic_to_enu(np.array([c["lla"]], dtype=float), HOME[0], HOME[1], HOME[2])[0]
+        assert float(np.hypot(enu[0], enu[1])) <= allowed_m, (c["lla"], enu)
         assert abs(c["rel"]) < 0.25 and c["ok"] == 1  # the vehicle's estimate (autopilot fidelity: 0.1 m off)
 
 
