@@ -235,7 +235,7 @@ def mission_report(log: FlightLog, plan) -> FlightReport:
             own = own_setpoint_deviation(log, lines, home_enu, local_ned, (t_pos, pos_enu), (t_mis, pos_mis))
     t_yaw, yaw_ned = log.yaw_ned()
     vel_enu, yaw_enu = ned_to_enu(vel_ned), np.asarray(yaw_ned_to_enu(yaw_ned)) if len(t_yaw) else np.zeros(0)
-    shots = exposures(plan, by_vp, {}, t_pos, vel_enu, t_yaw, yaw_enu)  # the capture items: no request times
+    shots = exposures(plan, by_vp, {}, t_pos, pos_enu, vel_enu, t_yaw, yaw_enu)  # the capture items: no request times
     if own is not None and own[0] > plan.config.planning.corridor_half_width_m:
         found.append(
             f"the autopilot's own path left the corridor: its setpoint up to {own[0]:.2f} m from the mission's lines "
