@@ -52,7 +52,7 @@ def predicted_speed_m_s(recent_pos) -> float | None:
 
 
 def predicted_yaw_rate_rad_s(recent_yaw) -> float | None:
-    """|heading rate| over the last ``YAW_WINDOW_S`` of ``VehicleState.recent_yaw`` ((t, yaw) pairs)."""
+    """|heading rate| over the last ``YAW_WINDOW_S`` of ``VehicleState.recent_yaw`` ((t, yaw, yaw rate) records)."""
     recent = tuple(recent_yaw)
     if len(recent) < 3:
         return None
