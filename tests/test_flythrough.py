@@ -21,6 +21,17 @@ from mission.planning.retime import retime_plan
 REPO = Path(__file__).resolve().parents[1]
 
 
+def assert_exposures_within_bounds(plan, exposures: list[dict], blur: bool = True) -> None:
+    """Each exposure of a flight report within the corridor's half-width of its viewpoint, within 10 % of d_work
+    and (``blur``) within the camera's blur bound."""
+    half = plan.config.planning.corridor_half_width_m
+    for e in exposures:
+        assert e["position_error_m"] <= half, e
+        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
+        if blur:
+            assert e["blur_px"] is not None and e["blur_px"] <= plan.config.camera.max_blur_px, e
+
+
 def _data(names: tuple[str, ...] | None = None, capture: str = "fly_through") -> dict:
     data = yaml.safe_load((REPO / "configs" / "portal_crane.yaml").read_text())
     data["planning"]["capture"] = capture
@@ -156,11 +167,7 @@ def test_a_fly_through_is_flown_with_one_image_at_each_viewpoint(flavour, tmp_pa
     assert rep["images_captured"] == len(names)
     shots = rep["exposures"]
     assert [e["name"] for e in shots] == list(names)
-    half = plan.config.planning.corridor_half_width_m
-    for e in shots:
-        assert e["position_error_m"] <= half, e
-        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
-        assert e["blur_px"] <= plan.config.camera.max_blur_px, e
+    assert_exposures_within_bounds(plan, shots)
     # the HTML report's table and the recording's plots carry each image
     from test_record import read_rrd
 

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from test_flythrough import _data
+from test_flythrough import _data, assert_exposures_within_bounds
 
 from mavshared.mission_item import CMD_DO_CHANGE_SPEED, CMD_IMAGE_START_CAPTURE, CMD_NAV_WAYPOINT
 from mission.config import parse_config
@@ -139,10 +139,9 @@ def test_a_fly_through_is_flown_in_auto_with_one_image_per_viewpoint(tmp_path):
     assert rep["images_captured"] == len(names)
     shots = rep["exposures"]
     assert sorted(e["name"] for e in shots) == sorted(names)
+    assert_exposures_within_bounds(plan, shots, blur=False)
     b = capture_bounds(plan.config.camera)
     for e in shots:
-        assert e["position_error_m"] <= plan.config.planning.corridor_half_width_m, str(e)
-        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, str(e)
         assert e["speed_m_s"] is not None and e["speed_m_s"] <= b.speed_m_s, str(e)
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import pytest
 from realutil import REAL_SPEED, require
-from test_flythrough import _data
+from test_flythrough import _data, assert_exposures_within_bounds
 
 from harness.real_imaging import fly_real_imaging
 from mission.config import parse_config
@@ -33,11 +33,7 @@ def test_a_fly_through_images_each_viewpoint_within_the_corridor(flavour, tmp_pa
     shots = rep["exposures"]
     print(flavour, rep["exposure_summary"])
     assert [e["name"] for e in shots] == list(NAMES)
-    half = plan.config.planning.corridor_half_width_m
-    for e in shots:
-        assert e["position_error_m"] <= half, e
-        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
-        assert e["blur_px"] <= plan.config.camera.max_blur_px, e
+    assert_exposures_within_bounds(plan, shots)
 
 
 def test_an_auto_fly_through_on_the_real_arducopter_images_each_viewpoint_within_the_bounds(tmp_path):
@@ -46,7 +42,6 @@ def test_an_auto_fly_through_on_the_real_arducopter_images_each_viewpoint_within
     servo camera: one image per viewpoint, each within the corridor half-width of its viewpoint, within 10 % of d_work
     and within the blur bound (the vehicle's speed and heading rate at the image)."""
     from harness.fidelity_auto import fly_auto_real
-    from mission.planning.camera import capture_bounds
 
     require("ardupilot")
     plan = plan_mission(parse_config(_data(), "crane"))
@@ -57,11 +52,7 @@ def test_an_auto_fly_through_on_the_real_arducopter_images_each_viewpoint_within
     print(rep["exposure_summary"], rep.get("inspection_duration_s"))
     assert rep["images_captured"] == len(plan.viewpoints)
     assert sorted(e["name"] for e in rep["exposures"]) == sorted(v.name for v in plan.viewpoints)
-    bound = capture_bounds(plan.config.camera).max_blur_px
-    for e in rep["exposures"]:
-        assert e["position_error_m"] <= plan.config.planning.corridor_half_width_m, e
-        assert abs(e["working_distance_m"] - plan.d_work_m) <= 0.1 * plan.d_work_m, e
-        assert e["blur_px"] is not None and e["blur_px"] <= bound, e
+    assert_exposures_within_bounds(plan, rep["exposures"])
 
 
 def test_an_auto_fly_through_on_the_real_px4_images_each_viewpoint_at_its_working_distance(tmp_path):
